@@ -1,0 +1,1 @@
+//! # harness — the `ptbench` command's library: scenes, sweeps, metrics, CSV and plots.

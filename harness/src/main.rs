@@ -1,0 +1,2 @@
+//! The `ptbench` command.
+fn main() {}

@@ -1,0 +1,62 @@
+//! Shared helpers of the integration tests: where `shared/` is, the golden fixtures.
+
+use std::path::PathBuf;
+
+/// The `shared/` folder beside the project (`../shared` from the repository root), or the
+/// folder named by `PTBENCH_SHARED`. `None` when absent: tests that need it skip, saying so.
+pub fn shared_dir() -> Option<PathBuf> {
+    let p = std::env::var_os("PTBENCH_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
+    p.is_dir().then_some(p)
+}
+
+/// A path under `shared/`, or `None` (after printing why the test skips).
+pub fn shared_path(rel: &str) -> Option<PathBuf> {
+    match shared_dir().map(|d| d.join(rel)) {
+        Some(p) if p.exists() => Some(p),
+        _ => {
+            eprintln!("SKIP: {rel} not found under ../shared (set PTBENCH_SHARED to its folder)");
+            None
+        }
+    }
+}
+
+/// One golden segment: `(sf, sb, l)` and its premultiplied RGBA.
+#[derive(Clone, Copy, Debug)]
+pub struct GoldenRow {
+    /// Front scalar.
+    pub sf: f64,
+    /// Back scalar.
+    pub sb: f64,
+    /// Length.
+    pub l: f64,
+    /// Expected `[r, g, b, a]`.
+    pub rgba: [f64; 4],
+}
+
+/// The golden TF and rows from `shared/golden/`, or `None` where absent.
+pub fn golden() -> Option<(fits::TransferFunction, Vec<GoldenRow>)> {
+    let tf_path = shared_path("golden/tf_golden.json")?;
+    let csv_path = shared_path("golden/expected_golden.csv")?;
+    let tf = fits::TransferFunction::from_path(&tf_path, None).expect("golden TF parses");
+    let text = std::fs::read_to_string(csv_path).expect("golden CSV readable");
+    let rows = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|line| {
+            let v: Vec<f64> = line
+                .split(',')
+                .map(|x| x.trim().parse().expect("number"))
+                .collect();
+            GoldenRow {
+                sf: v[0],
+                sb: v[1],
+                l: v[2],
+                rgba: [v[3], v[4], v[5], v[6]],
+            }
+        })
+        .collect();
+    Some((tf, rows))
+}

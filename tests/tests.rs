@@ -1,0 +1,4 @@
+//! ptbench integration tests: one binary, one module per area.
+
+/// `exact` against the independent golden values.
+mod segment_exact;
