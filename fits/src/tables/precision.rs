@@ -1,0 +1,84 @@
+//! Limited-precision storage: every table is quantised as a texture of the chosen format
+//! would hold it (SPEC §2). Unsigned-normalised formats store `(v − bias) / scale` in
+//! `[0, 1]` with a scale and bias per channel (the slides' "normalise coefficients"), so a
+//! limited format keeps what it can of each channel's own range.
+
+use super::Precision;
+
+/// Scale and bias of one quantised channel: stored `q ∈ [0, 1]`, value `bias + scale · q`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScaleBias {
+    /// Multiplier of the stored value.
+    pub scale: f32,
+    /// Offset added after scaling.
+    pub bias: f32,
+}
+
+impl ScaleBias {
+    /// No normalisation: the channel is stored as is (values must lie in [0, 1] for the
+    /// unsigned formats, else they clamp).
+    pub const IDENTITY: ScaleBias = ScaleBias {
+        scale: 1.0,
+        bias: 0.0,
+    };
+}
+
+/// Levels of an unsigned-normalised format, or `None` for float formats.
+pub const fn unorm_levels(p: Precision) -> Option<f32> {
+    match p {
+        Precision::U8 => Some(255.0),
+        Precision::U12 => Some(4095.0),
+        Precision::U16 => Some(65535.0),
+        Precision::F32 | Precision::F16 => None,
+    }
+}
+
+/// Rounds one value as storage of format `p` would (after normalisation for unorm).
+#[inline]
+pub fn round_value(v: f32, p: Precision) -> f32 {
+    match p {
+        Precision::F32 => v,
+        Precision::F16 => half::f16::from_f32(v).to_f32(),
+        _ => {
+            let n = unorm_levels(p).expect("unorm");
+            (v.clamp(0.0, 1.0) * n).round() / n
+        }
+    }
+}
+
+/// Quantises `values` (one channel, any stride-free slice) in place to format `p`.
+/// With `normalize`, unorm formats get a scale/bias from the channel's range; float
+/// formats never need one. Returns the scale/bias used.
+pub fn quantize_channel(values: &mut [f32], p: Precision, normalize: bool) -> ScaleBias {
+    if unorm_levels(p).is_none() {
+        for v in values.iter_mut() {
+            *v = round_value(*v, p);
+        }
+        return ScaleBias::IDENTITY;
+    }
+    let sb = if normalize {
+        let (lo, hi) = values
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        if lo.is_finite() && hi > lo {
+            ScaleBias {
+                scale: hi - lo,
+                bias: lo,
+            }
+        } else {
+            ScaleBias {
+                scale: 1.0,
+                bias: if lo.is_finite() { lo } else { 0.0 },
+            }
+        }
+    } else {
+        ScaleBias::IDENTITY
+    };
+    for v in values.iter_mut() {
+        let q = round_value((*v - sb.bias) / sb.scale, p);
+        *v = sb.bias + sb.scale * q;
+    }
+    sb
+}
