@@ -2,3 +2,5 @@
 
 /// `exact` against the independent golden values.
 mod segment_exact;
+/// Transfer functions: parsing, evaluation, error messages.
+mod tf;

@@ -166,7 +166,8 @@ pub(crate) fn validate(
 
 impl TransferFunction {
     /// Reads a TF from a file: native JSON (`{"name", "color_points", "extinction_points"}`)
-    /// or ParaView colour-map JSON (needs `extinction_scale`, ρ = K · opacity).
+    /// or ParaView colour-map JSON (an array of objects with `RGBPoints` and `Points`), which
+    /// needs `extinction_scale` K (ρ = K · opacity).
     pub fn from_path(path: &Path, extinction_scale: Option<f64>) -> Result<Self, TfError> {
         let source = TfSource::File(path.to_path_buf());
         let text = std::fs::read_to_string(path).map_err(|err| TfError::Io {
@@ -182,65 +183,199 @@ impl TransferFunction {
         source: &TfSource,
         extinction_scale: Option<f64>,
     ) -> Result<Self, TfError> {
-        let _ = extinction_scale;
-        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| TfError::Parse {
+        let perr = |msg: String| TfError::Parse {
             source_name: source.clone(),
-            msg: format!(
+            msg,
+        };
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+            perr(format!(
                 "not valid JSON at line {}, column {}: {e}",
                 e.line(),
                 e.column()
-            ),
+            ))
         })?;
-        let obj = v.as_object().ok_or_else(|| TfError::Parse {
-            source_name: source.clone(),
-            msg: "expected a JSON object {\"name\", \"color_points\", \"extinction_points\"}"
-                .into(),
-        })?;
-        let name = obj
-            .get("name")
-            .and_then(|n| n.as_str())
-            .unwrap_or("unnamed")
-            .to_string();
-        let arr = |key: &'static str, width: usize| -> Result<Vec<Vec<f64>>, TfError> {
-            let a = obj
-                .get(key)
-                .and_then(|a| a.as_array())
-                .ok_or_else(|| TfError::Parse {
-                    source_name: source.clone(),
-                    msg: format!("missing array \"{key}\""),
-                })?;
-            a.iter()
-                .enumerate()
-                .map(|(i, k)| {
-                    let row = k.as_array().filter(|r| r.len() == width).ok_or_else(|| {
-                        TfError::BadKnot {
-                            source_name: source.clone(),
-                            key,
-                            index: i,
-                            msg: format!("expected an array of {width} numbers"),
-                        }
-                    })?;
-                    row.iter()
-                        .map(|x| {
-                            x.as_f64().ok_or_else(|| TfError::BadKnot {
-                                source_name: source.clone(),
-                                key,
-                                index: i,
-                                msg: format!("{x} is not a number"),
-                            })
-                        })
-                        .collect()
-                })
-                .collect()
+        let is_paraview = match &v {
+            serde_json::Value::Array(_) => true,
+            serde_json::Value::Object(o) => o.contains_key("RGBPoints"),
+            _ => false,
         };
-        let color = arr("color_points", 4)?
+        if is_paraview {
+            return from_paraview(&v, source, extinction_scale);
+        }
+        if extinction_scale.is_some() {
+            return Err(perr(
+                "--extinction-scale applies only to ParaView colour maps; this is a native TF \
+                 whose extinction_points are already per world unit: drop the option"
+                    .into(),
+            ));
+        }
+        let obj = v.as_object().ok_or_else(|| {
+            perr(
+                "expected a JSON object {\"name\": ..., \"color_points\": [[s, r, g, b], ...], \
+                  \"extinction_points\": [[s, rho], ...]} or a ParaView colour-map array"
+                    .into(),
+            )
+        })?;
+        for key in obj.keys() {
+            if !matches!(key.as_str(), "name" | "color_points" | "extinction_points") {
+                return Err(perr(format!(
+                    "unknown key \"{key}\"; a native TF has only \"name\", \"color_points\" and \
+                     \"extinction_points\""
+                )));
+            }
+        }
+        let name = match obj.get("name") {
+            None => "unnamed".to_string(),
+            Some(serde_json::Value::String(n)) => n.clone(),
+            Some(other) => return Err(perr(format!("\"name\" must be a string, found {other}"))),
+        };
+        let color = knot_rows(obj.get("color_points"), "color_points", 4, source)?
             .into_iter()
             .map(|r| (r[0], [r[1], r[2], r[3]]))
             .collect();
-        let ext = arr("extinction_points", 2)?
+        let ext = knot_rows(obj.get("extinction_points"), "extinction_points", 2, source)?
             .into_iter()
             .map(|r| (r[0], r[1]))
             .collect();
         TransferFunction::new(name, color, ext, source)
     }
+}
+
+/// The rows of a knot array: each an array of `width` numbers.
+fn knot_rows(
+    v: Option<&serde_json::Value>,
+    key: &'static str,
+    width: usize,
+    source: &TfSource,
+) -> Result<Vec<Vec<f64>>, TfError> {
+    let shape = if width == 4 {
+        "[[s, r, g, b], ...]"
+    } else {
+        "[[s, rho], ...]"
+    };
+    let a = v.and_then(|a| a.as_array()).ok_or_else(|| TfError::Parse {
+        source_name: source.clone(),
+        msg: format!("missing array \"{key}\": give it as {shape}"),
+    })?;
+    a.iter()
+        .enumerate()
+        .map(|(i, k)| {
+            let bad = |msg: String| TfError::BadKnot {
+                source_name: source.clone(),
+                key,
+                index: i,
+                msg,
+            };
+            let row = k.as_array().filter(|r| r.len() == width).ok_or_else(|| {
+                bad(format!(
+                    "expected an array of {width} numbers {shape}, found {k}"
+                ))
+            })?;
+            row.iter()
+                .map(|x| {
+                    x.as_f64()
+                        .ok_or_else(|| bad(format!("{x} is not a number")))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// ParaView colour-map JSON: `[{"RGBPoints": [x, r, g, b, ...], "Points": [x, o, mid, sharp,
+/// ...], ...}]` (the first map of the array is used). Only the linear default of each
+/// opacity node (midpoint 0.5, sharpness 0) is piecewise linear; anything else is refused.
+fn from_paraview(
+    v: &serde_json::Value,
+    source: &TfSource,
+    extinction_scale: Option<f64>,
+) -> Result<TransferFunction, TfError> {
+    let perr = |msg: String| TfError::Parse {
+        source_name: source.clone(),
+        msg,
+    };
+    let map = match v {
+        serde_json::Value::Array(a) => a
+            .first()
+            .ok_or_else(|| perr("empty ParaView colour-map array".into()))?,
+        other => other,
+    };
+    let obj = map
+        .as_object()
+        .ok_or_else(|| perr("ParaView colour map: expected an object".into()))?;
+    let k = extinction_scale.ok_or_else(|| {
+        perr(
+            "a ParaView colour map has opacities, not extinctions: give --extinction-scale K \
+              (extinction per world unit = K * opacity)"
+                .into(),
+        )
+    })?;
+    if !(k.is_finite() && k > 0.0) {
+        return Err(perr(format!(
+            "--extinction-scale {k} must be a positive finite number"
+        )));
+    }
+    let flat = |key: &'static str, stride: usize| -> Result<Vec<f64>, TfError> {
+        let a = obj.get(key).and_then(|a| a.as_array()).ok_or_else(|| {
+            perr(format!(
+                "ParaView colour map has no \"{key}\" array (flat list of {stride}-tuples)"
+            ))
+        })?;
+        if a.len() % stride != 0 {
+            return Err(perr(format!(
+                "\"{key}\" has {} numbers, not a multiple of {stride}",
+                a.len()
+            )));
+        }
+        a.iter()
+            .enumerate()
+            .map(|(i, x)| {
+                x.as_f64().ok_or_else(|| TfError::BadKnot {
+                    source_name: source.clone(),
+                    key: if stride == 4 && key == "RGBPoints" {
+                        "RGBPoints"
+                    } else {
+                        "Points"
+                    },
+                    index: i / stride,
+                    msg: format!("{x} is not a number"),
+                })
+            })
+            .collect()
+    };
+    let rgb = flat("RGBPoints", 4)?;
+    let pts = flat("Points", 4)?;
+    let mut ext = Vec::with_capacity(pts.len() / 4);
+    for (i, p) in pts.chunks_exact(4).enumerate() {
+        let (mid, sharp) = (p[2], p[3]);
+        if (mid - 0.5).abs() > 1e-12 || sharp.abs() > 1e-12 {
+            return Err(TfError::BadKnot {
+                source_name: source.clone(),
+                key: "Points",
+                index: i,
+                msg: format!(
+                    "midpoint {mid} / sharpness {sharp} is not the linear default (0.5 / 0); \
+                     ptbench's TFs are piecewise linear: reset the node's midpoint and sharpness in ParaView"
+                ),
+            });
+        }
+        if !(0.0..=1.0).contains(&p[1]) {
+            return Err(TfError::BadKnot {
+                source_name: source.clone(),
+                key: "Points",
+                index: i,
+                msg: format!("opacity {} is outside [0, 1]", p[1]),
+            });
+        }
+        ext.push((p[0], k * p[1]));
+    }
+    let color = rgb
+        .chunks_exact(4)
+        .map(|c| (c[0], [c[1], c[2], c[3]]))
+        .collect();
+    let name = obj
+        .get("Name")
+        .and_then(|n| n.as_str())
+        .unwrap_or("paraview")
+        .to_string();
+    TransferFunction::new(name, color, ext, source)
 }

@@ -9,7 +9,7 @@
 mod builtin;
 mod io;
 
-pub use builtin::{BUILTINS, BuiltinTf, builtin, builtin_names};
+pub use builtin::{BUILTINS, BuiltinTf, builtin, builtin_names, load};
 pub use io::{TfError, TfSource};
 
 /// A piecewise-linear transfer function.

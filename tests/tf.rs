@@ -1,0 +1,228 @@
+//! Transfer functions: parsing (native and ParaView), evaluation, and every error case with
+//! its message (file, key, index, fix).
+
+use fits::tf::{self, TfSource, TransferFunction};
+
+fn parse(text: &str) -> Result<TransferFunction, String> {
+    TransferFunction::from_json_str(text, &TfSource::File("t.json".into()), None)
+        .map_err(|e| e.to_string())
+}
+
+fn parse_pv(text: &str, k: Option<f64>) -> Result<TransferFunction, String> {
+    TransferFunction::from_json_str(text, &TfSource::File("pv.json".into()), k)
+        .map_err(|e| e.to_string())
+}
+
+fn err_contains(r: Result<TransferFunction, String>, parts: &[&str]) {
+    let e = r.expect_err("expected an error");
+    for p in parts {
+        assert!(e.contains(p), "error message {e:?} lacks {p:?}");
+    }
+}
+
+const GOOD: &str = r#"{"name": "t", "color_points": [[0, 1, 0, 0], [1, 0, 0, 1]], "extinction_points": [[0, 1], [0.5, 3], [0.5, 0], [1, 2]]}"#;
+
+#[test]
+fn native_reads_exactly_as_written() {
+    let t = parse(GOOD).unwrap();
+    assert_eq!(t.name, "t");
+    assert_eq!(
+        t.color_points(),
+        &[(0.0, [1.0, 0.0, 0.0]), (1.0, [0.0, 0.0, 1.0])]
+    );
+    assert_eq!(
+        t.extinction_points(),
+        &[(0.0, 1.0), (0.5, 3.0), (0.5, 0.0), (1.0, 2.0)]
+    );
+    assert_eq!(t.knots(), &[0.0, 0.5, 1.0]);
+    // Interpolation, clamping, right-continuous step.
+    assert_eq!(t.extinction_at(0.25), 2.0);
+    assert_eq!(t.extinction_at(0.5), 0.0);
+    assert_eq!(t.extinction_at(-3.0), 1.0);
+    assert_eq!(t.extinction_at(7.0), 2.0);
+    assert_eq!(t.color_at(0.5), [0.5, 0.0, 0.5]);
+    // A piece just left of the step takes the left side's values.
+    let p = t.piece(0.25, 0.5);
+    assert_eq!(p.rho, [2.0, 3.0]);
+    let q = t.piece(0.5, 0.75);
+    assert_eq!(q.rho, [0.0, 1.0]);
+}
+
+#[test]
+fn golden_tf_files_parse() {
+    for f in ["golden/tf_golden.json", "golden/tf_cylinder.json"] {
+        let Some(p) = ptbench_tests::shared_path(f) else {
+            return;
+        };
+        let t = TransferFunction::from_path(&p, None).unwrap();
+        assert!(t.knots().len() >= 4, "{f}");
+    }
+}
+
+#[test]
+fn mean_extinction_is_exact_and_stable_near_equal_scalars() {
+    let t = parse(GOOD).unwrap();
+    // ∫ over [0, 0.5] of 1→3 is 1.0; over [0.5, 1] of 0→2 is 0.5.
+    assert!((t.mean_extinction(0.0, 1.0) - 1.5).abs() < 1e-15);
+    assert!((t.mean_extinction(1.0, 0.0) - 1.5).abs() < 1e-15);
+    // As Sb → Sf the average tends to ρ(Sf) with no cancellation.
+    for d in [1e-3, 1e-8, 1e-14, 0.0] {
+        let m = t.mean_extinction(0.2, 0.2 + d);
+        assert!(
+            (m - t.extinction_at(0.2 + d / 2.0)).abs() < 1e-12,
+            "d={d}: {m}"
+        );
+    }
+    // R(s) agrees with the trapezoid sums.
+    let r = |s| t.extinction_integral(s);
+    assert!(((r(0.9) - r(0.1)) / 0.8 - t.mean_extinction(0.1, 0.9)).abs() < 1e-14);
+}
+
+#[test]
+fn builtins_all_load() {
+    for name in tf::builtin_names() {
+        let t = tf::builtin(name).unwrap();
+        assert!(t.max_extinction() > 0.0, "{name}");
+    }
+    let t = tf::builtin("bluntfin").unwrap();
+    let (lo, hi) = t.domain();
+    assert!(
+        lo <= 0.1926 && hi >= 4.9775,
+        "bluntfin TF covers the density range"
+    );
+    let e = tf::builtin("nope").unwrap_err().to_string();
+    assert!(
+        e.contains("nope") && e.contains("smooth") && e.contains("spiky"),
+        "{e}"
+    );
+}
+
+#[test]
+fn empty_arrays() {
+    err_contains(
+        parse(r#"{"color_points": [], "extinction_points": [[0, 1]]}"#),
+        &["t.json", "color_points", "empty"],
+    );
+    err_contains(
+        parse(r#"{"color_points": [[0,1,1,1]], "extinction_points": []}"#),
+        &["t.json", "extinction_points", "empty"],
+    );
+}
+
+#[test]
+fn unsorted_knots() {
+    err_contains(
+        parse(
+            r#"{"color_points": [[0,1,1,1]], "extinction_points": [[0, 1], [0.6, 1], [0.5, 2]]}"#,
+        ),
+        &["t.json", "extinction_points", "[2]", "sorted"],
+    );
+    err_contains(
+        parse(r#"{"color_points": [[0.5,1,1,1], [0.1,1,1,1]], "extinction_points": [[0, 1]]}"#),
+        &["t.json", "color_points", "[1]", "sorted"],
+    );
+}
+
+#[test]
+fn nan_and_inf() {
+    // JSON has no NaN literal: serde_json refuses it with a line and column.
+    err_contains(
+        parse(r#"{"color_points": [[0,NaN,1,1]], "extinction_points": [[0, 1]]}"#),
+        &["t.json", "line 1", "column"],
+    );
+    // Values too large for f64 overflow to inf in the parser's eyes.
+    err_contains(
+        parse(r#"{"color_points": [[0,1,1,1]], "extinction_points": [[0, 1e999]]}"#),
+        &["t.json"],
+    );
+    // Through the API (generators, ParaView import), non-finite values are refused with the index.
+    let src = TfSource::Code;
+    let e = TransferFunction::new(
+        "x",
+        vec![(0.0, [1.0; 3])],
+        vec![(0.0, 1.0), (f64::NAN, 2.0)],
+        &src,
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("extinction_points\"[1]") && e.to_string().contains("not finite"),
+        "{e}"
+    );
+    let e = TransferFunction::new(
+        "x",
+        vec![(0.0, [1.0, f64::INFINITY, 0.0])],
+        vec![(0.0, 1.0)],
+        &src,
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("color_points\"[0]") && e.to_string().contains("g = inf"),
+        "{e}"
+    );
+}
+
+#[test]
+fn negative_extinction() {
+    err_contains(
+        parse(r#"{"color_points": [[0,1,1,1]], "extinction_points": [[0, 1], [1, -0.5]]}"#),
+        &["t.json", "extinction_points", "[1]", "negative"],
+    );
+}
+
+#[test]
+fn colour_outside_unit_range() {
+    err_contains(
+        parse(r#"{"color_points": [[0,1,1.5,1]], "extinction_points": [[0, 1]]}"#),
+        &["t.json", "color_points", "[0]", "g = 1.5", "[0, 1]"],
+    );
+}
+
+#[test]
+fn unknown_keys_and_bad_shapes() {
+    err_contains(
+        parse(r#"{"name": "x", "colour_points": [[0,1,1,1]], "extinction_points": [[0, 1]]}"#),
+        &["t.json", "unknown key", "colour_points"],
+    );
+    err_contains(
+        parse(r#"{"color_points": [[0,1,1]], "extinction_points": [[0, 1]]}"#),
+        &["t.json", "color_points", "[0]", "4 numbers"],
+    );
+    err_contains(
+        parse(r#"{"color_points": [[0,1,1,1]]}"#),
+        &["t.json", "missing", "extinction_points"],
+    );
+    err_contains(
+        parse("{\"color_points\": [[0,1,1,1]],\n \"extinction_points\": [[0, 1]"),
+        &["t.json", "line 2"],
+    );
+}
+
+const PV: &str = r#"[{"ColorSpace": "RGB", "Name": "pv", "RGBPoints": [0, 0, 0, 1, 10, 1, 0, 0], "Points": [0, 0, 0.5, 0, 10, 0.5, 0.5, 0]}]"#;
+
+#[test]
+fn paraview_import() {
+    let t = parse_pv(PV, Some(4.0)).unwrap();
+    assert_eq!(t.name, "pv");
+    assert_eq!(t.extinction_points(), &[(0.0, 0.0), (10.0, 2.0)]);
+    assert_eq!(t.color_at(5.0), [0.5, 0.0, 0.5]);
+    err_contains(parse_pv(PV, None), &["pv.json", "--extinction-scale"]);
+    err_contains(parse_pv(PV, Some(-1.0)), &["pv.json", "positive"]);
+    let curved = PV.replace("10, 0.5, 0.5, 0]", "10, 0.5, 0.3, 0]");
+    err_contains(
+        parse_pv(&curved, Some(1.0)),
+        &["pv.json", "Points", "[1]", "midpoint", "linear default"],
+    );
+    let sharp = PV.replace("10, 0.5, 0.5, 0]", "10, 0.5, 0.5, 0.2]");
+    err_contains(parse_pv(&sharp, Some(1.0)), &["pv.json", "sharpness"]);
+    err_contains(
+        parse(GOOD).map(|_| ()).and(parse_pv(GOOD, Some(2.0))),
+        &["only to ParaView"],
+    );
+}
+
+#[test]
+fn load_by_name_or_path() {
+    assert_eq!(tf::load("spiky", None).unwrap().name, "spiky");
+    let e = tf::load("missing/file.json", None).unwrap_err().to_string();
+    assert!(e.contains("missing/file.json"), "{e}");
+}
