@@ -1,5 +1,7 @@
 //! ptbench integration tests: one binary, one module per area.
 
+/// The `ptbench` command's library: integrate, sweep CSV and plots, list, option errors.
+mod harness;
 /// `exact` against the independent golden values.
 mod segment_exact;
 /// Transfer functions: parsing, evaluation, error messages.

@@ -1,1 +1,16 @@
-//! # harness — the `ptbench` command's library: scenes, sweeps, metrics, CSV and plots.
+//! # harness — the `ptbench` command's library: sweeps, metrics, CSV, plots
+//!
+//! Every subcommand is a module with a clap `Args` struct and a `run` function; `main.rs`
+//! only parses and dispatches ([`cli::Cli`]). Results are long-format CSV rows
+//! ([`sweep::Row`]) with a provenance header ([`provenance::Provenance`]); plots are drawn
+//! from the CSV afterwards ([`plot`]).
+
+pub mod cli;
+pub mod integrate;
+pub mod list;
+pub mod options;
+pub mod plot;
+pub mod progress;
+pub mod provenance;
+pub mod run;
+pub mod sweep;

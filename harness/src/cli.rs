@@ -1,0 +1,41 @@
+//! The command tree of `ptbench`.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// ptbench — measure the approximations of the volume-rendering ray integral used by
+/// projected-tetrahedra renderers: how wrong each one is, where it breaks, what it costs.
+#[derive(Parser, Debug)]
+#[command(name = "ptbench", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// The main job: segment sweeps on the built-in TFs, results under results/.
+    Run(crate::run::RunArgs),
+    /// List methods, fits, precisions, builds and built-in TFs, one per line.
+    List,
+    /// RGBA of the segments of a CSV file (`sf,sb,l`) by one or more methods.
+    Integrate(crate::integrate::IntegrateArgs),
+    /// The segment-level sweep: error vs exact, by optical depth, and throughput.
+    Segments(crate::sweep::SegmentsArgs),
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Run(a) => crate::run::run(&a)?,
+        Command::List => print!("{}", crate::list::list_text()),
+        Command::Integrate(a) => crate::integrate::run(&a)?,
+        Command::Segments(a) => {
+            crate::sweep::run(&a)?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

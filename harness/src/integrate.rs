@@ -1,0 +1,146 @@
+//! `ptbench integrate`: RGBA of given segments by one or more methods, CSV in, CSV out.
+
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail, ensure};
+use clap::Args;
+use fits::{Fit, Method, Precision, SegmentMethod, method_desc};
+
+use crate::options::{TableArgs, TfArgs, parse_enum};
+
+/// Options of `ptbench integrate`.
+#[derive(Args, Clone, Debug)]
+pub struct IntegrateArgs {
+    #[command(flatten)]
+    /// Transfer function.
+    pub tf: TfArgs,
+    /// Method(s), comma-separated (`exact,analytic,poly2`); see `ptbench list`.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub method: Vec<String>,
+    /// Polynomial fit for poly* methods: slice | lsq | cheb.
+    #[arg(long, default_value = "slice", value_parser = parse_enum::<Fit>)]
+    pub fit: Fit,
+    /// Table precision: f32 | f16 | u16 | u12 | u8.
+    #[arg(long, default_value = "f32", value_parser = parse_enum::<Precision>)]
+    pub precision: Precision,
+    #[command(flatten)]
+    /// Table options.
+    pub table: TableArgs,
+    /// Input CSV with header `sf,sb,l` (lines starting with `#` are comments).
+    #[arg(long, value_name = "IN.csv")]
+    pub segments: PathBuf,
+    /// Output CSV: `sf,sb,l,r,g,b,a`, or `sf,sb,l,<method>_r,...` for several methods.
+    #[arg(long, value_name = "OUT.csv")]
+    pub out: PathBuf,
+}
+
+/// Reads `sf,sb,l` rows; every malformed row is an error naming the file and line.
+pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
+    let f = std::fs::File::open(path)
+        .with_context(|| format!("{}: cannot open segments file", path.display()))?;
+    let mut rows = Vec::new();
+    let mut header_seen = false;
+    for (i, line) in BufReader::new(f).lines().enumerate() {
+        let n = i + 1;
+        let line = line.with_context(|| format!("{}:{n}: cannot read line", path.display()))?;
+        let t = line.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = t.split(',').map(str::trim).collect();
+        if !header_seen {
+            ensure!(
+                fields == ["sf", "sb", "l"],
+                "{}:{n}: expected the header `sf,sb,l`, found `{t}`",
+                path.display()
+            );
+            header_seen = true;
+            continue;
+        }
+        ensure!(
+            fields.len() == 3,
+            "{}:{n}: expected 3 fields `sf,sb,l`, found {} in `{t}`",
+            path.display(),
+            fields.len()
+        );
+        let mut v = [0.0; 3];
+        for (k, (name, s)) in ["sf", "sb", "l"].iter().zip(&fields).enumerate() {
+            v[k] = s.parse::<f64>().map_err(|_| {
+                anyhow::anyhow!("{}:{n}: {name} = `{s}` is not a number", path.display())
+            })?;
+            ensure!(
+                v[k].is_finite(),
+                "{}:{n}: {name} = {s} is not finite",
+                path.display()
+            );
+        }
+        ensure!(
+            v[2] >= 0.0,
+            "{}:{n}: l = {} is negative; a segment length is ≥ 0",
+            path.display(),
+            v[2]
+        );
+        rows.push(v);
+    }
+    if !header_seen {
+        bail!(
+            "{}: empty file; expected the header `sf,sb,l` and rows",
+            path.display()
+        );
+    }
+    Ok(rows)
+}
+
+/// Runs `ptbench integrate`.
+pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
+    let tf = a.tf.load()?;
+    let rows = read_segments(&a.segments)?;
+    let mut methods = Vec::new();
+    for name in &a.method {
+        let desc = method_desc(name)?;
+        let mut spec = a.table.spec(a.fit, a.precision)?;
+        if desc.uses_tables() && a.table.l_max == fits::TableSpec::default().l_max {
+            // Cover the input's thickest segment unless --l-max was chosen.
+            let lmax = rows.iter().map(|r| r[2]).fold(0.0, f64::max);
+            if lmax > spec.l_max {
+                spec.l_max = lmax;
+                eprintln!(
+                    "note: {name}: tables built to l_max = {lmax} (the thickest input segment)"
+                );
+            }
+        }
+        let m =
+            Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
+        methods.push((name.clone(), m));
+    }
+    let f = std::fs::File::create(&a.out)
+        .with_context(|| format!("{}: cannot create output", a.out.display()))?;
+    let mut w = BufWriter::new(f);
+    write!(w, "sf,sb,l")?;
+    for (name, _) in &methods {
+        if methods.len() == 1 {
+            write!(w, ",r,g,b,a")?;
+        } else {
+            write!(w, ",{name}_r,{name}_g,{name}_b,{name}_a")?;
+        }
+    }
+    writeln!(w)?;
+    for r in &rows {
+        // `{}` of an f64 is the shortest string that round-trips exactly.
+        write!(w, "{},{},{}", r[0], r[1], r[2])?;
+        for (_, m) in &methods {
+            let c = m.integrate(r[0], r[1], r[2]);
+            write!(w, ",{},{},{},{}", c.r, c.g, c.b, c.a)?;
+        }
+        writeln!(w)?;
+    }
+    w.flush()?;
+    eprintln!(
+        "wrote {} segments × {} method(s) to {}",
+        rows.len(),
+        methods.len(),
+        a.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,113 @@
+//! Command-line options shared by several commands: the transfer function and the table
+//! options of SPEC §2.
+
+use clap::Args;
+use fits::{Build, Fit, LAxis, Precision, TableSpec, TransferFunction};
+
+/// `--tf` and `--extinction-scale`.
+#[derive(Args, Clone, Debug)]
+pub struct TfArgs {
+    /// Transfer function: a built-in name (`ptbench list`) or a JSON file (native
+    /// `{"name", "color_points", "extinction_points"}` or a ParaView colour map).
+    #[arg(long, default_value = "smooth")]
+    pub tf: String,
+    /// For ParaView colour maps: extinction per world unit = K × opacity.
+    #[arg(long, value_name = "K")]
+    pub extinction_scale: Option<f64>,
+}
+
+impl TfArgs {
+    /// Loads the TF.
+    pub fn load(&self) -> anyhow::Result<TransferFunction> {
+        Ok(fits::tf::load(&self.tf, self.extinction_scale)?)
+    }
+}
+
+/// Options of the table methods (ignored by the methods that have no tables).
+#[derive(Args, Clone, Debug)]
+pub struct TableArgs {
+    /// Largest thickness the tables cover, in world units.
+    #[arg(long, default_value_t = TableSpec::default().l_max, value_name = "L", allow_negative_numbers = true)]
+    pub l_max: f64,
+    /// Texels per scalar axis of the 2D tables and of the 3D table's scalar axes.
+    #[arg(long, default_value_t = TableSpec::default().n_scalar, value_name = "N")]
+    pub table_size: usize,
+    /// Thickness slices of the 3D pre-integration table.
+    #[arg(long, default_value_t = TableSpec::default().n_thickness, value_name = "N")]
+    pub l_slices: usize,
+    /// Thickness axis of the 3D table: linear | log.
+    #[arg(long, default_value = "linear", value_parser = parse_enum::<LAxis>)]
+    pub l_axis: LAxis,
+    /// How table entries are computed: direct | incremental | doubling | hw-u8 | hw-u12.
+    #[arg(long, default_value = "direct", value_parser = parse_enum::<Build>)]
+    pub build: Build,
+    /// Blending operations per thickness slice in the hw-* builds.
+    #[arg(long, default_value_t = TableSpec::default().blend_steps, value_name = "N")]
+    pub blend_steps: usize,
+    /// Store polynomial coefficients without the per-order scale and bias (to measure what
+    /// normalisation buys at limited precision).
+    #[arg(long)]
+    pub no_normalize: bool,
+}
+
+impl TableArgs {
+    /// The spec for one fit and precision, after checking the options are sane.
+    pub fn spec(&self, fit: Fit, precision: Precision) -> anyhow::Result<TableSpec> {
+        anyhow::ensure!(
+            self.l_max.is_finite() && self.l_max > 0.0,
+            "--l-max {} must be a positive finite thickness in world units",
+            self.l_max
+        );
+        anyhow::ensure!(
+            (2..=4096).contains(&self.table_size),
+            "--table-size {} is out of range; use 2..=4096 texels per axis",
+            self.table_size
+        );
+        anyhow::ensure!(
+            (2..=4096).contains(&self.l_slices),
+            "--l-slices {} is out of range; use 2..=4096 slices",
+            self.l_slices
+        );
+        anyhow::ensure!(
+            (1..=1_000_000).contains(&self.blend_steps),
+            "--blend-steps {} is out of range; use 1..=1000000",
+            self.blend_steps
+        );
+        Ok(TableSpec {
+            n_scalar: self.table_size,
+            n_thickness: self.l_slices,
+            l_max: self.l_max,
+            fit,
+            precision,
+            build: self.build,
+            l_axis: self.l_axis,
+            blend_steps: self.blend_steps,
+            normalize: !self.no_normalize,
+        })
+    }
+}
+
+/// clap value parser for the option enums of `fits` (their `FromStr` lists the names).
+pub fn parse_enum<T: std::str::FromStr<Err = String>>(s: &str) -> Result<T, String> {
+    s.parse()
+}
+
+/// The label that names one configuration of a method in CSV rows, plots and file names:
+/// `poly2-slice-f32`, `preint3d-u8-hw-u8`, `stein` (SPEC/STYLE: competing implementations
+/// share a stem).
+pub fn label(desc: &fits::MethodDesc, spec: &TableSpec) -> String {
+    let mut s = desc.name.to_string();
+    if desc.uses_fit() {
+        s.push('-');
+        s.push_str(spec.fit.name());
+    }
+    if desc.uses_tables() {
+        s.push('-');
+        s.push_str(spec.precision.name());
+    }
+    if desc.uses_build() && spec.build != Build::Direct {
+        s.push('-');
+        s.push_str(spec.build.name());
+    }
+    s
+}

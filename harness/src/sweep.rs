@@ -1,0 +1,572 @@
+//! `ptbench segments`: the segment-level sweep. Stratified samples of `(Sf, Sb, l)`; every
+//! method × fit × precision asked is built once, evaluated on its f32 path (what a renderer
+//! computes) and compared with `exact` at the same (f32-rounded) inputs; errors overall and
+//! per optical-depth bin, throughput on one core and on all cores, build time and memory.
+//! Results are long-format rows ([`Row`]), one measurement each; plots are drawn afterwards
+//! from the CSV ([`crate::plot`]).
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+use fits::{Fit, Precision, method_desc};
+use fits::{
+    METHODS, Method, MethodDesc, Rgba, Segment, SegmentMethod, TableSpec, TransferFunction,
+};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+
+use crate::options::{TableArgs, TfArgs, label, parse_enum};
+use crate::provenance::Provenance;
+
+/// Edges of the optical-depth bins `τ = l·ρ̄` (the last bin is open).
+pub const TAU_EDGES: [f64; 9] = [0.0, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3, f64::INFINITY];
+
+/// Options of `ptbench segments`.
+#[derive(Args, Clone, Debug)]
+pub struct SegmentsArgs {
+    #[command(flatten)]
+    /// Transfer function.
+    pub tf: TfArgs,
+    /// Methods to measure, comma-separated (default: every segment method).
+    #[arg(long, value_delimiter = ',')]
+    pub methods: Vec<String>,
+    /// Fits for the poly* methods, comma-separated.
+    #[arg(long = "fit", value_delimiter = ',', default_value = "slice", value_parser = parse_enum::<Fit>)]
+    pub fits: Vec<Fit>,
+    /// Precisions for the table methods, comma-separated.
+    #[arg(long = "precision", value_delimiter = ',', default_value = "f32", value_parser = parse_enum::<Precision>)]
+    pub precisions: Vec<Precision>,
+    #[command(flatten)]
+    /// Table options.
+    pub table: TableArgs,
+    /// Number of stratified samples.
+    #[arg(long, default_value_t = 100_000)]
+    pub samples: usize,
+    /// Seed of the sampler (results are deterministic for a seed).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Least time spent per throughput measurement, seconds.
+    #[arg(long, default_value_t = 0.3)]
+    pub timing_seconds: f64,
+    /// Folder for `segments.csv` and the plots (a subfolder per TF is made).
+    #[arg(long, default_value = "results/segments")]
+    pub out_dir: PathBuf,
+    /// Skip drawing the PNG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// One measurement.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct Row {
+    /// Transfer function name.
+    pub tf: String,
+    /// Method name (registry).
+    pub method: String,
+    /// Configuration label (`poly2-slice-f32`).
+    pub label: String,
+    /// Fit (`-` where unused).
+    pub fit: String,
+    /// Precision (`-` where unused).
+    pub precision: String,
+    /// Build (`-` where unused).
+    pub build: String,
+    /// Thickness range of the tables and of the samples.
+    pub l_max: f64,
+    /// Texels per scalar axis (0 where unused).
+    pub table_size: usize,
+    /// Samples measured.
+    pub samples: usize,
+    /// `rmse`, `mean_abs`, `p99_abs`, `max_abs`, `nonfinite`, `throughput_1core`,
+    /// `throughput_all`, `build_time`, `memory`.
+    pub metric: String,
+    /// `rgba` (all four channels pooled), `rgb`, `a`, or `-`.
+    pub channel: String,
+    /// `all` or the optical-depth bin `[lo,hi)`.
+    pub tau_bin: String,
+    /// Samples in this bin (equal to `samples` for `all`).
+    pub bin_count: usize,
+    /// The value.
+    pub value: f64,
+    /// Unit of the value.
+    pub unit: String,
+}
+
+/// The samples and their reference values.
+pub struct Samples {
+    /// Segments as the render path has them (f32).
+    pub segs: Vec<Segment>,
+    /// `exact` at the f32 inputs widened to f64.
+    pub reference: Vec<Rgba>,
+    /// Optical depth `l·ρ̄(Sf, Sb)` of each sample.
+    pub tau: Vec<f64>,
+}
+
+/// Latin-hypercube stratified samples over the TF domain × the TF domain × `[0, l_max]`.
+pub fn stratified_samples(tf: &TransferFunction, n: usize, l_max: f64, seed: u64) -> Vec<Segment> {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let (lo, hi) = tf.domain();
+    let mut axis = |lo: f64, hi: f64| -> Vec<f32> {
+        let mut v: Vec<f32> = (0..n)
+            .map(|i| (lo + (hi - lo) * ((i as f64 + rng.random::<f64>()) / n as f64)) as f32)
+            .collect();
+        // Fisher–Yates shuffle decorrelates the axes.
+        for i in (1..n).rev() {
+            let j = rng.random_range(0..=i);
+            v.swap(i, j);
+        }
+        v
+    };
+    let sf = axis(lo, hi);
+    let sb = axis(lo, hi);
+    let l = axis(0.0, l_max);
+    (0..n)
+        .map(|i| Segment {
+            sf: sf[i],
+            sb: sb[i],
+            l: l[i],
+        })
+        .collect()
+}
+
+impl Samples {
+    /// Draws samples and computes the reference in parallel.
+    pub fn new(tf: &TransferFunction, n: usize, l_max: f64, seed: u64) -> Self {
+        let segs = stratified_samples(tf, n, l_max, seed);
+        let reference: Vec<Rgba> = segs
+            .par_iter()
+            .map(|s| fits::exact::integrate(tf, s.sf as f64, s.sb as f64, s.l as f64))
+            .collect();
+        let tau = segs
+            .iter()
+            .map(|s| s.l as f64 * tf.mean_extinction(s.sf as f64, s.sb as f64))
+            .collect();
+        Samples {
+            segs,
+            reference,
+            tau,
+        }
+    }
+}
+
+/// One configuration to measure.
+#[derive(Clone, Debug)]
+pub struct Case {
+    /// Registry entry.
+    pub desc: &'static MethodDesc,
+    /// Table options.
+    pub spec: TableSpec,
+}
+
+impl Case {
+    /// `poly2-slice-f32` etc.
+    pub fn label(&self) -> String {
+        label(self.desc, &self.spec)
+    }
+}
+
+/// Expands methods × fits × precisions, skipping combinations a method does not use.
+pub fn expand_cases(
+    methods: &[String],
+    fits: &[Fit],
+    precisions: &[Precision],
+    table: &TableArgs,
+) -> anyhow::Result<Vec<Case>> {
+    let descs: Vec<&'static MethodDesc> = if methods.is_empty() {
+        METHODS.iter().filter(|d| d.is_segment_method()).collect()
+    } else {
+        methods
+            .iter()
+            .map(|m| method_desc(m))
+            .collect::<Result<_, _>>()?
+    };
+    let mut cases = Vec::new();
+    for desc in descs {
+        anyhow::ensure!(
+            desc.is_segment_method(),
+            "{}",
+            fits::MethodError::NotSegmentMethod(desc.name)
+        );
+        let fs: &[Fit] = if desc.uses_fit() { fits } else { &fits[..1] };
+        let ps: &[Precision] = if desc.uses_tables() {
+            precisions
+        } else {
+            &precisions[..1]
+        };
+        for &f in fs {
+            for &p in ps {
+                cases.push(Case {
+                    desc,
+                    spec: table.spec(f, p)?,
+                });
+            }
+        }
+    }
+    Ok(cases)
+}
+
+/// Error statistics of absolute errors.
+fn stats(mut e: Vec<f64>) -> [f64; 4] {
+    if e.is_empty() {
+        return [f64::NAN; 4];
+    }
+    let n = e.len() as f64;
+    let rmse = (e.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    let mean = e.iter().sum::<f64>() / n;
+    e.sort_by(f64::total_cmp);
+    let p99 = e[((e.len() as f64 * 0.99).ceil() as usize).clamp(1, e.len()) - 1];
+    [rmse, mean, p99, e[e.len() - 1]]
+}
+
+fn bin_name(i: usize) -> String {
+    format!("[{},{})", TAU_EDGES[i], TAU_EDGES[i + 1])
+}
+
+/// Measures throughput (segments per second) of `m` on `segs`: repeated batches for at least
+/// `min_time`, on one core, then on all cores (rayon chunks).
+fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
+    let mut out = vec![[0f32; 4]; segs.len()];
+    let one = {
+        let t0 = Instant::now();
+        let mut n = 0usize;
+        while t0.elapsed() < min_time || n == 0 {
+            m.integrate_batch(std::hint::black_box(segs), &mut out);
+            n += segs.len();
+        }
+        n as f64 / t0.elapsed().as_secs_f64()
+    };
+    let all = {
+        let t0 = Instant::now();
+        let mut n = 0usize;
+        while t0.elapsed() < min_time || n == 0 {
+            out.par_chunks_mut(16384)
+                .zip(segs.par_chunks(16384))
+                .for_each(|(o, s)| m.integrate_batch(std::hint::black_box(s), o));
+            n += segs.len();
+        }
+        n as f64 / t0.elapsed().as_secs_f64()
+    };
+    (one, all)
+}
+
+/// Measures one case: builds it, evaluates the samples, returns its rows.
+pub fn measure(
+    tf: &TransferFunction,
+    case: &Case,
+    s: &Samples,
+    min_time: Duration,
+) -> anyhow::Result<Vec<Row>> {
+    let t0 = Instant::now();
+    let m = Method::build(case.desc.name, tf, &case.spec)
+        .with_context(|| format!("building {}", case.label()))?;
+    let build_time = t0.elapsed().as_secs_f64();
+    let mut out = vec![[0f32; 4]; s.segs.len()];
+    m.integrate_batch(&s.segs, &mut out);
+    let desc = case.desc;
+    let dash = |b: bool, v: &str| if b { v.to_string() } else { "-".to_string() };
+    let base = Row {
+        tf: tf.name.clone(),
+        method: desc.name.to_string(),
+        label: case.label(),
+        fit: dash(desc.uses_fit(), case.spec.fit.name()),
+        precision: dash(desc.uses_tables(), case.spec.precision.name()),
+        build: dash(desc.uses_build(), case.spec.build.name()),
+        l_max: case.spec.l_max,
+        table_size: if desc.uses_tables() {
+            case.spec.n_scalar
+        } else {
+            0
+        },
+        samples: s.segs.len(),
+        metric: String::new(),
+        channel: "-".into(),
+        tau_bin: "all".into(),
+        bin_count: s.segs.len(),
+        value: 0.0,
+        unit: String::new(),
+    };
+    let row =
+        |metric: &str, channel: &str, bin: String, count: usize, value: f64, unit: &str| Row {
+            metric: metric.into(),
+            channel: channel.into(),
+            tau_bin: bin,
+            bin_count: count,
+            value,
+            unit: unit.into(),
+            ..base.clone()
+        };
+    let mut rows = Vec::new();
+    let nonfinite = out
+        .iter()
+        .filter(|o| o.iter().any(|x| !x.is_finite()))
+        .count();
+    rows.push(row(
+        "nonfinite",
+        "rgba",
+        "all".into(),
+        s.segs.len(),
+        nonfinite as f64,
+        "segments",
+    ));
+    // Absolute errors per channel; a non-finite output counts as an error of 1 (the range).
+    let err = |i: usize, ch: usize| {
+        let e = (out[i][ch] as f64 - s.reference[i].to_array()[ch]).abs();
+        if e.is_finite() { e } else { 1.0 }
+    };
+    let channels: [(&str, &[usize]); 3] =
+        [("rgba", &[0, 1, 2, 3]), ("rgb", &[0, 1, 2]), ("a", &[3])];
+    for b in 0..=TAU_EDGES.len() - 1 {
+        // b == TAU_EDGES.len() - 1 stands for "all".
+        let all = b == TAU_EDGES.len() - 1;
+        let idx: Vec<usize> = (0..s.segs.len())
+            .filter(|&i| all || (s.tau[i] >= TAU_EDGES[b] && s.tau[i] < TAU_EDGES[b + 1]))
+            .collect();
+        if idx.is_empty() {
+            continue;
+        }
+        let bin = if all { "all".to_string() } else { bin_name(b) };
+        for (cname, chs) in channels {
+            if !all && cname == "rgb" {
+                continue;
+            }
+            let e: Vec<f64> = idx
+                .iter()
+                .flat_map(|&i| chs.iter().map(move |&c| (i, c)))
+                .map(|(i, c)| err(i, c))
+                .collect();
+            let [rmse, mean, p99, max] = stats(e);
+            for (name, v) in [
+                ("rmse", rmse),
+                ("mean_abs", mean),
+                ("p99_abs", p99),
+                ("max_abs", max),
+            ] {
+                rows.push(row(name, cname, bin.clone(), idx.len(), v, "abs"));
+            }
+        }
+    }
+    let (one, all) = throughput(&m, &s.segs, min_time);
+    rows.push(row(
+        "throughput_1core",
+        "-",
+        "all".into(),
+        s.segs.len(),
+        one,
+        "segments/s",
+    ));
+    rows.push(row(
+        "throughput_all",
+        "-",
+        "all".into(),
+        s.segs.len(),
+        all,
+        "segments/s",
+    ));
+    rows.push(row(
+        "build_time",
+        "-",
+        "all".into(),
+        s.segs.len(),
+        build_time,
+        "s",
+    ));
+    rows.push(row(
+        "memory",
+        "-",
+        "all".into(),
+        s.segs.len(),
+        m.memory_bytes() as f64,
+        "bytes",
+    ));
+    Ok(rows)
+}
+
+/// The sweep's outcome: its rows and the cases that failed (one bad case does not stop it).
+pub struct SweepReport {
+    /// Every measurement.
+    pub rows: Vec<Row>,
+    /// `(label, error)` of every case that could not be measured.
+    pub failures: Vec<(String, anyhow::Error)>,
+}
+
+/// Measures every case on one set of samples, with a progress bar unless `quiet`.
+pub fn sweep(
+    tf: &TransferFunction,
+    cases: &[Case],
+    s: &Samples,
+    min_time: Duration,
+    quiet: bool,
+) -> SweepReport {
+    let pb = crate::progress::bar(cases.len() as u64, &format!("segments {}", tf.name), quiet);
+    let mut rows = Vec::new();
+    let mut failures = Vec::new();
+    for c in cases {
+        pb.set_message(c.label());
+        match measure(tf, c, s, min_time) {
+            Ok(r) => rows.extend(r),
+            Err(e) => failures.push((c.label(), e)),
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    SweepReport { rows, failures }
+}
+
+/// Writes rows as CSV with the provenance header.
+pub fn write_csv(
+    path: &Path,
+    rows: &[Row],
+    prov: &Provenance,
+    options: &str,
+) -> anyhow::Result<()> {
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d)
+            .with_context(|| format!("{}: cannot create folder", d.display()))?;
+    }
+    let mut f = std::fs::File::create(path)
+        .with_context(|| format!("{}: cannot create", path.display()))?;
+    prov.write_header(&mut f, options)?;
+    let mut w = csv::Writer::from_writer(f);
+    for r in rows {
+        w.serialize(r)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Reads rows written by [`write_csv`].
+pub fn read_csv(path: &Path) -> anyhow::Result<Vec<Row>> {
+    let mut r = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_path(path)
+        .with_context(|| format!("{}: cannot open", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(i, x)| x.with_context(|| format!("{}: record {}", path.display(), i + 1)))
+        .collect()
+}
+
+/// The one-line summary table printed after a sweep.
+pub fn summary(rows: &[Row]) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "{:<26} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9} {:>10}",
+        "label", "rmse", "p99", "max", "a_max", "M/s 1c", "M/s all", "build s", "MiB"
+    );
+    let mut labels: Vec<&str> = rows.iter().map(|r| r.label.as_str()).collect();
+    labels.dedup();
+    for l in labels {
+        let get = |m: &str, ch: &str| {
+            rows.iter()
+                .find(|r| r.label == l && r.metric == m && r.channel == ch && r.tau_bin == "all")
+                .map_or(f64::NAN, |r| r.value)
+        };
+        let _ = writeln!(
+            o,
+            "{:<26} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>9.2} {:>9.2} {:>9.3} {:>10.2}",
+            l,
+            get("rmse", "rgba"),
+            get("p99_abs", "rgba"),
+            get("max_abs", "rgba"),
+            get("max_abs", "a"),
+            get("throughput_1core", "-") / 1e6,
+            get("throughput_all", "-") / 1e6,
+            get("build_time", "-"),
+            get("memory", "-") / (1 << 20) as f64
+        );
+    }
+    o
+}
+
+/// Runs `ptbench segments` for one TF; returns the CSV path.
+pub fn run(a: &SegmentsArgs) -> anyhow::Result<PathBuf> {
+    let tf = a.tf.load()?;
+    run_for_tf(a, &tf)
+}
+
+/// The sweep of `a` on `tf` (used by `segments` and by `run`).
+pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<PathBuf> {
+    anyhow::ensure!(
+        (16..=100_000_000).contains(&a.samples),
+        "--samples {} is out of range; use 16..=100000000",
+        a.samples
+    );
+    anyhow::ensure!(
+        a.timing_seconds.is_finite() && a.timing_seconds > 0.0 && a.timing_seconds <= 600.0,
+        "--timing-seconds {} must be in (0, 600]",
+        a.timing_seconds
+    );
+    let cases = expand_cases(&a.methods, &a.fits, &a.precisions, &a.table)?;
+    let prov = Provenance::capture();
+    let t0 = Instant::now();
+    let s = Samples::new(tf, a.samples, a.table.l_max, a.seed);
+    eprintln!(
+        "{}: {} stratified samples, exact reference in {:.2} s",
+        tf.name,
+        a.samples,
+        t0.elapsed().as_secs_f64()
+    );
+    let rep = sweep(
+        tf,
+        &cases,
+        &s,
+        Duration::from_secs_f64(a.timing_seconds),
+        a.quiet,
+    );
+    let dir = a.out_dir.join(sanitize(&tf.name));
+    let csv_path = dir.join("segments.csv");
+    let options = format!(
+        "tf={} samples={} seed={} l_max={} table_size={} l_slices={} l_axis={} build={} blend_steps={} normalize={} fits={:?} precisions={:?} methods={:?}",
+        tf.name,
+        a.samples,
+        a.seed,
+        a.table.l_max,
+        a.table.table_size,
+        a.table.l_slices,
+        a.table.l_axis,
+        a.table.build,
+        a.table.blend_steps,
+        !a.table.no_normalize,
+        a.fits.iter().map(|f| f.name()).collect::<Vec<_>>(),
+        a.precisions.iter().map(|p| p.name()).collect::<Vec<_>>(),
+        a.methods
+    );
+    write_csv(&csv_path, &rep.rows, &prov, &options)?;
+    print!("{}", summary(&rep.rows));
+    println!("wrote {}", csv_path.display());
+    if !a.no_plots {
+        let rows = read_csv(&csv_path)?;
+        for p in crate::plot::segment_plots(&rows, &dir)? {
+            println!("wrote {}", p.display());
+        }
+    }
+    for (l, e) in &rep.failures {
+        eprintln!("FAILED {l}: {e:#}");
+    }
+    anyhow::ensure!(
+        rep.failures.is_empty(),
+        "{} case(s) failed (see above); the rows of the others were written",
+        rep.failures.len()
+    );
+    Ok(csv_path)
+}
+
+/// A TF name as a file-name component.
+pub fn sanitize(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}

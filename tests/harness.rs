@@ -1,0 +1,247 @@
+//! The `ptbench` command's library: `integrate` CSV in/out, the segment sweep's CSV and plots,
+//! `list`, and option errors.
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use harness::cli::{Cli, Command};
+
+/// Largest error of a value in [0, 1] rounded to f32: half an ulp of 1.0, 2^-24.
+const F32_OUTPUT_ROUNDING: f64 = 5.960464477539063e-8;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ptbench-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> anyhow::Result<()> {
+    let cli = Cli::try_parse_from(std::iter::once("ptbench").chain(args.iter().copied()))?;
+    harness::cli::run(cli).map(|_| ())
+}
+
+#[test]
+fn integrate_writes_round_trip_values() {
+    let d = tmp("integrate");
+    let inp = d.join("in.csv");
+    std::fs::write(
+        &inp,
+        "sf,sb,l\n0.1,0.9,0.5\n# a comment\n0.3,0.3,2\n0.7,0.2,1e-9\n",
+    )
+    .unwrap();
+    let out = d.join("out.csv");
+    run(&[
+        "integrate",
+        "--tf",
+        "smooth",
+        "--method",
+        "exact",
+        "--segments",
+        inp.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("sf,sb,l,r,g,b,a"));
+    let tf = fits::tf::builtin("smooth").unwrap();
+    for line in lines {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let e = fits::exact::integrate(&tf, v[0], v[1], v[2]).to_array();
+        // Printed with round-trip precision: bit-identical after parsing.
+        assert_eq!(&v[3..], &e[..], "{line}");
+    }
+}
+
+#[test]
+fn integrate_several_methods_names_columns() {
+    let d = tmp("integrate-multi");
+    let inp = d.join("in.csv");
+    std::fs::write(&inp, "sf,sb,l\n0.1,0.9,0.5\n").unwrap();
+    let out = d.join("out.csv");
+    run(&[
+        "integrate",
+        "--method",
+        "exact,stein",
+        "--segments",
+        inp.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(
+        text.lines().next(),
+        Some("sf,sb,l,exact_r,exact_g,exact_b,exact_a,stein_r,stein_g,stein_b,stein_a")
+    );
+}
+
+#[test]
+fn integrate_malformed_rows_name_the_line() {
+    let d = tmp("integrate-bad");
+    let out = d.join("out.csv");
+    let cases = [
+        ("sf,sb,l\n0.1,0.2,0.3\n0.1,zz,0.3\n", ":3:", "sb = `zz`"),
+        ("sf,sb,l\n0.1,0.2\n", ":2:", "3 fields"),
+        ("sf,sb,x\n", ":1:", "header"),
+        ("sf,sb,l\n0.1,0.2,-1\n", ":2:", "negative"),
+        ("sf,sb,l\n0.1,inf,1\n", ":2:", "not finite"),
+        ("", "empty", "header"),
+    ];
+    for (i, (text, line, what)) in cases.iter().enumerate() {
+        let inp = d.join(format!("bad{i}.csv"));
+        std::fs::write(&inp, text).unwrap();
+        let e = run(&[
+            "integrate",
+            "--method",
+            "exact",
+            "--segments",
+            inp.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains(&format!("bad{i}.csv")) && msg.contains(line) && msg.contains(what),
+            "case {i}: {msg}"
+        );
+    }
+    let e = run(&[
+        "integrate",
+        "--method",
+        "nosuch",
+        "--segments",
+        "x.csv",
+        "--out",
+        "y.csv",
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("x.csv"), "{e:#}");
+    let inp = d.join("ok.csv");
+    std::fs::write(&inp, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let e = run(&[
+        "integrate",
+        "--method",
+        "nosuch",
+        "--segments",
+        inp.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(msg.contains("nosuch") && msg.contains("analytic"), "{msg}");
+    let e = run(&[
+        "integrate",
+        "--method",
+        "vertex-linear",
+        "--segments",
+        inp.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("ptbench render"), "{e:#}");
+}
+
+#[test]
+fn absurd_options_are_refused() {
+    for (args, what) in [
+        (vec!["segments", "--l-max", "-1"], "--l-max"),
+        (vec!["segments", "--table-size", "1"], "--table-size"),
+        (vec!["segments", "--samples", "0"], "--samples"),
+        (vec!["segments", "--precision", "u7"], "u7"),
+        (vec!["segments", "--tf", "no-such-tf"], "no-such-tf"),
+    ] {
+        let e = run(&args).unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains(what), "{args:?}: {msg}");
+    }
+}
+
+#[test]
+fn segment_sweep_writes_csv_and_plots() {
+    let d = tmp("sweep");
+    let Command::Segments(a) = Cli::try_parse_from([
+        "ptbench",
+        "segments",
+        "--tf",
+        "spiky",
+        "--methods",
+        "exact,stein",
+        "--samples",
+        "400",
+        "--timing-seconds",
+        "0.01",
+        "--quiet",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ])
+    .unwrap()
+    .command
+    else {
+        unreachable!()
+    };
+    let csv = harness::sweep::run(&a).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    for key in [
+        "# command:",
+        "# commit:",
+        "# machine:",
+        "# date:",
+        "# options:",
+    ] {
+        assert!(text.contains(key), "provenance line {key} missing");
+    }
+    let rows = harness::sweep::read_csv(&csv).unwrap();
+    let get = |label: &str, metric: &str| {
+        rows.iter()
+            .find(|r| {
+                r.label == label && r.metric == metric && r.channel == "rgba" && r.tau_bin == "all"
+            })
+            .unwrap()
+            .value
+    };
+    // The sweep measures the f32 render path: exact against itself differs only by the
+    // rounding of its output to f32 (half an ulp of 1 is 2^-24 ≈ 6e-8).
+    assert!(
+        get("exact", "max_abs") <= F32_OUTPUT_ROUNDING,
+        "exact against itself"
+    );
+    assert!(get("stein", "rmse") > 0.0);
+    assert!(
+        rows.iter()
+            .any(|r| r.metric == "throughput_1core" && r.value > 0.0)
+    );
+    assert!(
+        rows.iter().any(|r| r.tau_bin.starts_with('[')),
+        "per-τ bins present"
+    );
+    for png in ["pareto.png", "error_vs_tau.png"] {
+        let p = csv.parent().unwrap().join(png);
+        let bytes = std::fs::read(&p).unwrap();
+        assert!(
+            bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000,
+            "{png}"
+        );
+    }
+}
+
+#[test]
+fn list_names_everything() {
+    let t = harness::list::list_text();
+    for m in fits::METHODS {
+        assert!(t.contains(m.name), "{}", m.name);
+    }
+    for n in fits::tf::builtin_names() {
+        assert!(t.contains(n), "{n}");
+    }
+    for w in [
+        "slice", "lsq", "cheb", "f16", "u12", "hw-u8", "doubling", "log", "MiB",
+    ] {
+        assert!(t.contains(w), "{w}");
+    }
+}
