@@ -17,8 +17,8 @@ fn exact_matches_golden() {
     let mut worst = (0.0_f64, 0usize);
     for (i, r) in rows.iter().enumerate() {
         let got = m.integrate(r.sf, r.sb, r.l).to_array();
-        for ch in 0..4 {
-            let e = (got[ch] - r.rgba[ch]).abs();
+        for (g, want) in got.iter().zip(r.rgba) {
+            let e = (g - want).abs();
             if e > worst.0 {
                 worst = (e, i);
             }

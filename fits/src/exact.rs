@@ -77,7 +77,7 @@ pub fn split_points(tf: &TransferFunction, sf: f64, sb: f64, out: &mut Vec<f64>)
 
 /// `exact` for one segment (see the module documentation).
 pub fn integrate(tf: &TransferFunction, sf: f64, sb: f64, l: f64) -> Rgba {
-    if !(l > 0.0) || !sf.is_finite() || !sb.is_finite() {
+    if l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite() {
         return Rgba::ZERO;
     }
     let mut pts = Vec::with_capacity(8);
@@ -89,14 +89,14 @@ pub fn integrate(tf: &TransferFunction, sf: f64, sb: f64, l: f64) -> Rgba {
         let (s0, s1) = (w[0], w[1]);
         // Length of this piece along the ray.
         let dt = if ds == 0.0 { l } else { l * ((s1 - s0) / ds) };
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             continue;
         }
         let p = tf.piece(s0, s1);
         let piece_c = integrate_piece(dt, p.rho, p.kappa);
         let trans = (-tau).exp();
-        for ch in 0..3 {
-            c[ch] += trans * piece_c[ch];
+        for (acc, v) in c.iter_mut().zip(piece_c) {
+            *acc += trans * v;
         }
         tau += dt * 0.5 * (p.rho[0] + p.rho[1]);
     }
@@ -124,8 +124,8 @@ fn integrate_piece(dt: f64, rho: [f64; 2], kappa: [[f64; 3]; 2]) -> [f64; 3] {
             let tau0 = a * x0 * x0 + b * x0;
             let r = adaptive(&f, x0, x1, tau0, 0);
             let t0 = (-tau0).exp();
-            for ch in 0..3 {
-                out[ch] += t0 * r.val[ch];
+            for (acc, v) in out.iter_mut().zip(r.val) {
+                *acc += t0 * v;
             }
         }
         if x1 >= 1.0 {
@@ -199,6 +199,7 @@ fn adaptive(f: &Integrand, x0: f64, x1: f64, tau0: f64, depth: u32) -> GkResult 
 
 /// Kronrod-15 nodes (positive half, descending from 1) and weights; Gauss-7 weights on the
 /// odd-indexed nodes (QUADPACK's `qk15`).
+#[allow(clippy::excessive_precision)] // QUADPACK's published digits
 const XGK: [f64; 8] = [
     0.991_455_371_120_812_639_206_854_697_526_329,
     0.949_107_912_342_758_524_526_189_684_047_851,
@@ -209,6 +210,7 @@ const XGK: [f64; 8] = [
     0.207_784_955_007_898_467_600_689_403_773_245,
     0.0,
 ];
+#[allow(clippy::excessive_precision)]
 const WGK: [f64; 8] = [
     0.022_935_322_010_529_224_963_732_008_058_970,
     0.063_092_092_629_978_553_290_700_663_189_204,
@@ -219,6 +221,7 @@ const WGK: [f64; 8] = [
     0.204_432_940_075_298_892_414_161_999_234_649,
     0.209_482_141_084_727_828_012_999_174_891_714,
 ];
+#[allow(clippy::excessive_precision)]
 const WG: [f64; 4] = [
     0.129_484_966_168_869_693_270_611_432_679_082,
     0.279_705_391_489_276_667_901_467_771_423_780,
