@@ -17,9 +17,11 @@
 
 pub mod analytic;
 pub mod exact;
+pub mod fastmath;
 pub mod methods;
 pub mod partial;
 pub mod segment;
+pub mod simd;
 pub mod stein;
 pub mod tables;
 pub mod tf;

@@ -74,7 +74,7 @@ impl MethodDesc {
         let n2 = spec.n_scalar * spec.n_scalar;
         match self.kind {
             MethodKind::Exact | MethodKind::Analytic | MethodKind::VertexLinear => 0,
-            MethodKind::Stein => crate::stein::STEIN_SAMPLES * 16,
+            MethodKind::Stein => crate::stein::STEIN_SAMPLES * 32,
             // n+1 RGBA 2D textures (RGB: C_i; A of the first: ρ̄) + the 1D exp table.
             MethodKind::Poly(n) => {
                 (n as usize + 1) * n2 * 4 * texel + crate::tables::EXP_TABLE_SIZE * texel

@@ -115,10 +115,9 @@ pub trait SegmentMethod: Sync + Send {
     }
 
     /// Many segments at once; `out.len()` must equal `segs.len()`.
+    /// The default runs [`integrate_f32`](SegmentMethod::integrate_f32) in a loop compiled
+    /// for the best instruction set of the CPU ([`crate::simd::batch`]).
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
-        for (s, o) in segs.iter().zip(out.iter_mut()) {
-            *o = self.integrate_f32(s.sf, s.sb, s.l);
-        }
+        crate::simd::batch(self, segs, out)
     }
 }

@@ -7,16 +7,22 @@
 use crate::segment::{Rgba, SegmentMethod};
 use crate::tf::TransferFunction;
 
-/// Texels of Stein's 1D lookup table. The built-in TFs have ≤ 12 knots, so 4096 samples put
-/// the interpolation error of the table below 1e-6 of the knot spacing's curvature (zero for
-/// a knot-aligned linear TF).
+/// Texels of Stein's 1D lookup table (a power of two, so a masked index needs no bounds
+/// check and the batch loop vectorises with gathers). With linear interpolation the table is
+/// exact for a TF whose knots fall on texels and otherwise errs only within one texel
+/// (1/4095 of the domain) of a knot.
 pub const STEIN_SAMPLES: usize = 4096;
+
+/// Values and slopes per texel of one channel: `v[i] + f·d[i]` for `x = i + f`.
+type Lut = Box<[f32; STEIN_SAMPLES]>;
 
 /// Stein's average-extinction method, tabulated.
 #[derive(Clone, Debug)]
 pub struct Stein {
-    /// `[r, g, b, ρ]` per texel over the TF domain.
-    lut: Vec<[f32; 4]>,
+    /// Values of r, g, b, ρ at the texels.
+    v: [Lut; 4],
+    /// Differences to the next texel (0 at the last).
+    d: [Lut; 4],
     tf: TransferFunction,
     s0: f32,
     inv_ds: f32,
@@ -28,20 +34,36 @@ impl Stein {
         let (lo, hi) = tf.domain();
         let span = if hi > lo { hi - lo } else { 1.0 };
         let n = STEIN_SAMPLES;
-        let lut = (0..n)
-            .map(|i| {
-                let s = lo + span * i as f64 / (n - 1) as f64;
-                let c = tf.color_at(s);
-                [
-                    c[0] as f32,
-                    c[1] as f32,
-                    c[2] as f32,
-                    tf.extinction_at(s) as f32,
-                ]
+        let sample = |i: usize| {
+            let s = lo + span * i as f64 / (n - 1) as f64;
+            let c = tf.color_at(s);
+            [
+                c[0] as f32,
+                c[1] as f32,
+                c[2] as f32,
+                tf.extinction_at(s) as f32,
+            ]
+        };
+        let texels: Vec<[f32; 4]> = (0..n).map(sample).collect();
+        let lut = |f: &dyn Fn(usize) -> f32| -> Lut {
+            let v: Vec<f32> = (0..n).map(f).collect();
+            v.into_boxed_slice()
+                .try_into()
+                .expect("STEIN_SAMPLES entries")
+        };
+        let v = std::array::from_fn(|ch| lut(&|i| texels[i][ch]));
+        let d = std::array::from_fn(|ch| {
+            lut(&|i| {
+                if i + 1 < n {
+                    texels[i + 1][ch] - texels[i][ch]
+                } else {
+                    0.0
+                }
             })
-            .collect();
+        });
         Stein {
-            lut,
+            v,
+            d,
             tf: tf.clone(),
             s0: lo as f32,
             inv_ds: ((n - 1) as f64 / span) as f32,
@@ -50,22 +72,17 @@ impl Stein {
 
     #[inline(always)]
     fn fetch(&self, s: f32) -> [f32; 4] {
-        let x = ((s - self.s0) * self.inv_ds).clamp(0.0, (self.lut.len() - 1) as f32);
-        let i = (x as usize).min(self.lut.len() - 2);
+        let x = ((s - self.s0) * self.inv_ds)
+            .max(0.0)
+            .min((STEIN_SAMPLES - 1) as f32);
+        let i = (x as u32 as usize) & (STEIN_SAMPLES - 1);
         let f = x - i as f32;
-        let a = self.lut[i];
-        let b = self.lut[i + 1];
-        [
-            a[0] + (b[0] - a[0]) * f,
-            a[1] + (b[1] - a[1]) * f,
-            a[2] + (b[2] - a[2]) * f,
-            a[3] + (b[3] - a[3]) * f,
-        ]
+        std::array::from_fn(|ch| self.v[ch][i] + f * self.d[ch][i])
     }
 
     /// Bytes of table memory.
     pub fn memory_bytes(&self) -> usize {
-        self.lut.len() * 16
+        STEIN_SAMPLES * 8 * 4
     }
 }
 
@@ -88,7 +105,7 @@ impl SegmentMethod for Stein {
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         let f = self.fetch(sf);
         let b = self.fetch(sb);
-        let a = -(-(l * 0.5 * (f[3] + b[3]))).exp_m1();
+        let a = crate::fastmath::one_minus_exp_neg(l * 0.5 * (f[3] + b[3]));
         let h = 0.5 * a;
         [h * (f[0] + b[0]), h * (f[1] + b[1]), h * (f[2] + b[2]), a]
     }
