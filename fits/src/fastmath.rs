@@ -10,6 +10,7 @@
 #[inline(always)]
 pub fn one_minus_exp_neg(x: f32) -> f32 {
     // Clamp: NaN → 0 (max ignores NaN), beyond 88 e^−x underflows f32.
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep the NaN
     let x = x.max(0.0).min(88.0);
     // Small x: −expm1(−x) = x − x²/2 + x³/6 − x⁴/24 + x⁵/120 − x⁶/720 (Horner).
     let small = x
@@ -26,6 +27,7 @@ pub fn one_minus_exp_neg(x: f32) -> f32 {
 pub fn exp_neg(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep the NaN
     let x = x.max(0.0).min(88.0);
     let n = (x * std::f32::consts::LOG2_E + 0.5).floor();
     let r = -((x - n * LN2_HI) - n * LN2_LO); // e^−x = 2^−n · e^r, r ∈ [−ln2/2, ln2/2]
