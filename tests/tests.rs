@@ -6,3 +6,5 @@ mod harness;
 mod segment_exact;
 /// Transfer functions: parsing, evaluation, error messages.
 mod tf;
+/// Every registry method on every built-in TF: SPEC §1 invariants.
+mod registry;
