@@ -17,7 +17,12 @@ const NO_TABLE_BOUND_SLACK: f64 = 1e-6;
 const MONOTONE_SLACK: f64 = 1e-6;
 
 fn small_spec() -> TableSpec {
-    TableSpec { n_scalar: 48, n_thickness: 16, l_max: 2.0, ..TableSpec::default() }
+    TableSpec {
+        n_scalar: 48,
+        n_thickness: 16,
+        l_max: 2.0,
+        ..TableSpec::default()
+    }
 }
 
 #[test]
@@ -27,7 +32,19 @@ fn registry_is_consistent() {
     names.sort();
     names.dedup();
     assert_eq!(names.len(), n, "duplicate method names");
-    for want in ["exact", "analytic", "vertex-linear", "stein", "poly0", "poly1", "poly2", "poly3", "poly4", "preint3d", "partial"] {
+    for want in [
+        "exact",
+        "analytic",
+        "vertex-linear",
+        "stein",
+        "poly0",
+        "poly1",
+        "poly2",
+        "poly3",
+        "poly4",
+        "preint3d",
+        "partial",
+    ] {
         assert!(names.contains(&want), "{want} missing from the registry");
     }
 }
@@ -40,8 +57,13 @@ fn invariants_hold_for_every_method_and_tf() {
         let (lo, hi) = tf.domain();
         let span = hi - lo;
         for desc in METHODS.iter().filter(|d| d.is_segment_method()) {
-            let m = Method::build(desc.name, &tf, &spec).unwrap_or_else(|e| panic!("{} on {tf_name}: {e}", desc.name));
-            let slack = if desc.uses_tables() { TABLE_BOUND_SLACK } else { NO_TABLE_BOUND_SLACK };
+            let m = Method::build(desc.name, &tf, &spec)
+                .unwrap_or_else(|e| panic!("{} on {tf_name}: {e}", desc.name));
+            let slack = if desc.uses_tables() {
+                TABLE_BOUND_SLACK
+            } else {
+                NO_TABLE_BOUND_SLACK
+            };
             let mut worst_excess = 0.0f64;
             let g = 13;
             for i in 0..=g {
@@ -53,22 +75,34 @@ fn invariants_hold_for_every_method_and_tf() {
                     for k in 0..=12 {
                         let l = spec.l_max * k as f64 / 12.0;
                         let c = m.integrate_f32(sf as f32, sb as f32, l as f32);
-                        let ctx = || format!("{} on {tf_name} at ({sf}, {sb}, {l}): {c:?}", desc.name);
+                        let ctx =
+                            || format!("{} on {tf_name} at ({sf}, {sb}, {l}): {c:?}", desc.name);
                         assert!(c.iter().all(|x| x.is_finite()), "non-finite: {}", ctx());
                         let a = c[3] as f64;
-                        assert!((-slack..=1.0 + slack).contains(&a), "α out of [0, 1]: {}", ctx());
+                        assert!(
+                            (-slack..=1.0 + slack).contains(&a),
+                            "α out of [0, 1]: {}",
+                            ctx()
+                        );
                         for &ch in &c[..3] {
                             let excess = (ch as f64 - a).max(-(ch as f64));
                             worst_excess = worst_excess.max(excess);
                             assert!(excess <= slack, "colour outside [0, α]: {}", ctx());
                         }
-                        assert!(a >= prev_a - MONOTONE_SLACK, "α decreases with l: {}", ctx());
+                        assert!(
+                            a >= prev_a - MONOTONE_SLACK,
+                            "α decreases with l: {}",
+                            ctx()
+                        );
                         prev_a = a;
                     }
                 }
             }
             if worst_excess > 0.0 {
-                eprintln!("{:<10} {:<9} worst colour excess over [0, α]: {worst_excess:.2e}", desc.name, tf_name);
+                eprintln!(
+                    "{:<10} {:<9} worst colour excess over [0, α]: {worst_excess:.2e}",
+                    desc.name, tf_name
+                );
             }
         }
     }

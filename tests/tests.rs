@@ -2,9 +2,9 @@
 
 /// The `ptbench` command's library: integrate, sweep CSV and plots, list, option errors.
 mod harness;
+/// Every registry method on every built-in TF: SPEC §1 invariants.
+mod registry;
 /// `exact` against the independent golden values.
 mod segment_exact;
 /// Transfer functions: parsing, evaluation, error messages.
 mod tf;
-/// Every registry method on every built-in TF: SPEC §1 invariants.
-mod registry;

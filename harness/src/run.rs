@@ -38,6 +38,12 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     };
     let mut written = Vec::new();
     let mut failed = Vec::new();
+    let prov = crate::provenance::Provenance::capture();
+    let mut summary = Vec::new();
+    prov.write_header(
+        &mut summary,
+        &format!("samples={} tfs={:?}", a.samples, tfs),
+    )?;
     for name in &tfs {
         let tf = fits::tf::builtin(name)?;
         let args = SegmentsArgs {
@@ -57,17 +63,31 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             quiet: a.quiet,
         };
         match crate::sweep::run_for_tf(&args, &tf) {
-            Ok(p) => written.push(p),
+            Ok(p) => {
+                let rows = crate::sweep::read_csv(&p)?;
+                use std::io::Write;
+                writeln!(
+                    summary,
+                    "\n## TF {name} ({})\n\n```\n{}```",
+                    p.display(),
+                    crate::sweep::summary(&rows)
+                )?;
+                written.push(p);
+            }
             Err(e) => {
                 eprintln!("{name}: {e:#}");
                 failed.push(name.clone());
             }
         }
     }
+    std::fs::create_dir_all(&a.out_dir)?;
+    let summary_path = a.out_dir.join("summary.md");
+    std::fs::write(&summary_path, summary)?;
     println!(
-        "ptbench run: wrote {} sweep(s) under {}",
+        "ptbench run: wrote {} sweep(s) under {}; summary table in {}",
         written.len(),
-        a.out_dir.display()
+        a.out_dir.display(),
+        summary_path.display()
     );
     for p in &written {
         println!("  {}", p.display());
