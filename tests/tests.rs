@@ -2,6 +2,8 @@
 
 /// The `ptbench` command's library: integrate, sweep CSV and plots, list, option errors.
 mod harness;
+/// Cameras and images: conventions, EXR/PNG I/O, error metrics.
+mod images;
 /// Every registry method on every built-in TF: SPEC §1 invariants.
 mod registry;
 /// `exact` against the independent golden values.

@@ -1,0 +1,324 @@
+//! Images: premultiplied RGBA f32 in memory (row 0 at the top), OpenEXR for exact values
+//! (the `exr` crate; channels `R, G, B, A` and optionally `coverage`), PNG over a background
+//! colour for viewing, a false-colour difference image, and the error metrics of issue 4.
+
+use std::path::{Path, PathBuf};
+
+/// A premultiplied RGBA f32 image with an optional coverage mask.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Pixels, row-major, row 0 at the top.
+    pub data: Vec<[f32; 4]>,
+    /// 1 where the pixel's ray meets the mesh (when known).
+    pub coverage: Option<Vec<f32>>,
+}
+
+/// Image I/O errors.
+#[derive(thiserror::Error, Debug)]
+#[non_exhaustive]
+pub enum ImageError {
+    /// The EXR file could not be read or written.
+    #[error("{path}: {msg}")]
+    Exr {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        msg: String,
+    },
+    /// The PNG could not be written.
+    #[error("{path}: cannot write PNG: {msg}")]
+    Png {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        msg: String,
+    },
+    /// Two images of different sizes were compared.
+    #[error(
+        "image sizes differ: {a} is {aw}x{ah}, {b} is {bw}x{bh}; render both at the same --size"
+    )]
+    SizeMismatch {
+        /// First image name.
+        a: String,
+        /// Its width.
+        aw: usize,
+        /// Its height.
+        ah: usize,
+        /// Second image name.
+        b: String,
+        /// Its width.
+        bw: usize,
+        /// Its height.
+        bh: usize,
+    },
+}
+
+impl Image {
+    /// A transparent image.
+    pub fn new(width: usize, height: usize) -> Self {
+        Image {
+            width,
+            height,
+            data: vec![[0.0; 4]; width * height],
+            coverage: None,
+        }
+    }
+
+    /// Pixel `(i, j)`.
+    pub fn at(&self, i: usize, j: usize) -> [f32; 4] {
+        self.data[j * self.width + i]
+    }
+
+    /// Writes OpenEXR (f32 channels R, G, B, A, and coverage when present). `comment` goes
+    /// into the header (camera, method, command) so the image says how it was made.
+    pub fn write_exr(&self, path: &Path, comment: &str) -> Result<(), ImageError> {
+        use exr::prelude::*;
+        let ch = |c: usize| FlatSamples::F32(self.data.iter().map(|p| p[c]).collect());
+        let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
+        list.push(AnyChannel::new("R", ch(0)));
+        list.push(AnyChannel::new("G", ch(1)));
+        list.push(AnyChannel::new("B", ch(2)));
+        list.push(AnyChannel::new("A", ch(3)));
+        if let Some(c) = &self.coverage {
+            list.push(AnyChannel::new("coverage", FlatSamples::F32(c.clone())));
+        }
+        let mut layer = Layer::new(
+            (self.width, self.height),
+            LayerAttributes::named("rgba"),
+            Encoding::FAST_LOSSLESS,
+            AnyChannels::sort(list),
+        );
+        layer.attributes.comments = Some(Text::new_or_panic(sanitize_text(comment)));
+        Image::from_layer(layer)
+            .write()
+            .to_file(path)
+            .map_err(|e| ImageError::Exr {
+                path: path.to_path_buf(),
+                msg: e.to_string(),
+            })
+    }
+
+    /// Reads an OpenEXR file with channels R, G, B, A (and coverage, if present).
+    pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
+        let err = |msg: String| ImageError::Exr {
+            path: path.to_path_buf(),
+            msg,
+        };
+        let img = exr::prelude::read_first_flat_layer_from_file(path)
+            .map_err(|e| err(format!("cannot read OpenEXR: {e}")))?;
+        let layer = img.layer_data;
+        let (w, h) = (layer.size.x(), layer.size.y());
+        let get = |name: &str| {
+            layer
+                .channel_data
+                .list
+                .iter()
+                .find(|c| c.name.to_string() == name)
+                .map(|c| c.sample_data.values_as_f32().collect::<Vec<f32>>())
+        };
+        let mut chans = Vec::new();
+        for n in ["R", "G", "B", "A"] {
+            chans.push(get(n).ok_or_else(|| {
+                err(format!(
+                    "no channel '{n}'; expected premultiplied R, G, B, A"
+                ))
+            })?);
+        }
+        let data = (0..w * h)
+            .map(|k| [chans[0][k], chans[1][k], chans[2][k], chans[3][k]])
+            .collect();
+        Ok(Image {
+            width: w,
+            height: h,
+            data,
+            coverage: get("coverage"),
+        })
+    }
+
+    /// Writes an 8-bit PNG of the image composited over `background` (linear values,
+    /// clamped to [0, 1]).
+    pub fn write_png(&self, path: &Path, background: [f32; 3]) -> Result<(), ImageError> {
+        let bytes: Vec<u8> = self
+            .data
+            .iter()
+            .flat_map(|p| {
+                let t = 1.0 - p[3];
+                [
+                    p[0] + t * background[0],
+                    p[1] + t * background[1],
+                    p[2] + t * background[2],
+                ]
+            })
+            .map(to_u8)
+            .collect();
+        write_png_rgb(path, self.width, self.height, &bytes)
+    }
+}
+
+fn to_u8(v: f32) -> u8 {
+    (v.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+fn sanitize_text(s: &str) -> String {
+    s.chars()
+        .filter(|c| c.is_ascii() && !c.is_ascii_control())
+        .collect()
+}
+
+/// Writes an RGB8 PNG.
+pub fn write_png_rgb(
+    path: &Path,
+    width: usize,
+    height: usize,
+    rgb: &[u8],
+) -> Result<(), ImageError> {
+    let err = |msg: String| ImageError::Png {
+        path: path.to_path_buf(),
+        msg,
+    };
+    let f = std::fs::File::create(path).map_err(|e| err(e.to_string()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), width as u32, height as u32);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().map_err(|e| err(e.to_string()))?;
+    w.write_image_data(rgb).map_err(|e| err(e.to_string()))
+}
+
+/// Error metrics of one image against a reference, on premultiplied RGBA in [0, 1], pooled
+/// over the four channels of the covered pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageMetrics {
+    /// Root mean square error.
+    pub rmse: f64,
+    /// Mean absolute error.
+    pub mean_abs: f64,
+    /// Largest absolute error.
+    pub max_abs: f64,
+    /// 99th percentile of the absolute error.
+    pub p99_abs: f64,
+    /// Peak signal-to-noise ratio, dB (peak 1); infinite for identical images.
+    pub psnr: f64,
+    /// Pixels compared: covered in either image (coverage channel, or α > 0).
+    pub covered_pixels: usize,
+}
+
+impl ImageMetrics {
+    /// The CSV header of [`ImageMetrics::csv_row`].
+    pub const CSV_HEADER: &'static str = "rmse,mean_abs,max_abs,p99_abs,psnr,covered_pixels";
+
+    /// One CSV row (full f64 round-trip precision).
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{},{},{},{},{},{}",
+            self.rmse, self.mean_abs, self.max_abs, self.p99_abs, self.psnr, self.covered_pixels
+        )
+    }
+}
+
+fn covered(img: &Image, k: usize) -> bool {
+    match &img.coverage {
+        Some(c) => c[k] > 0.0,
+        None => img.data[k][3] > 0.0,
+    }
+}
+
+/// Compares `a` with the reference `b` over the pixels covered in either; `mask`, when
+/// given, excludes the pixels where it is false (e.g. pixel centres on projected edges).
+pub fn compare(
+    a: &Image,
+    b: &Image,
+    names: (&str, &str),
+    mask: Option<&[bool]>,
+) -> Result<ImageMetrics, ImageError> {
+    if a.width != b.width || a.height != b.height {
+        return Err(ImageError::SizeMismatch {
+            a: names.0.into(),
+            aw: a.width,
+            ah: a.height,
+            b: names.1.into(),
+            bw: b.width,
+            bh: b.height,
+        });
+    }
+    let mut e: Vec<f64> = Vec::new();
+    let mut n = 0usize;
+    for k in 0..a.data.len() {
+        if !(covered(a, k) || covered(b, k)) || mask.is_some_and(|m| !m[k]) {
+            continue;
+        }
+        n += 1;
+        for c in 0..4 {
+            let d = (a.data[k][c] as f64 - b.data[k][c] as f64).abs();
+            e.push(if d.is_finite() { d } else { 1.0 });
+        }
+    }
+    if e.is_empty() {
+        return Ok(ImageMetrics {
+            rmse: 0.0,
+            mean_abs: 0.0,
+            max_abs: 0.0,
+            p99_abs: 0.0,
+            psnr: f64::INFINITY,
+            covered_pixels: 0,
+        });
+    }
+    let m = e.len() as f64;
+    let mse = e.iter().map(|x| x * x).sum::<f64>() / m;
+    let mean_abs = e.iter().sum::<f64>() / m;
+    e.sort_by(f64::total_cmp);
+    let p99_abs = e[((m * 0.99).ceil() as usize).clamp(1, e.len()) - 1];
+    let max_abs = e[e.len() - 1];
+    let psnr = if mse > 0.0 {
+        -10.0 * mse.log10()
+    } else {
+        f64::INFINITY
+    };
+    Ok(ImageMetrics {
+        rmse: mse.sqrt(),
+        mean_abs,
+        max_abs,
+        p99_abs,
+        psnr,
+        covered_pixels: n,
+    })
+}
+
+/// A false-colour image of the largest per-channel difference of `a` and `b`: black where
+/// equal, then blue → green → yellow → red over log10 of the error from 1e-7 to 1 (white
+/// for non-finite).
+pub fn diff_image(a: &Image, b: &Image) -> Vec<u8> {
+    let mut out = Vec::with_capacity(a.data.len() * 3);
+    for (p, q) in a.data.iter().zip(&b.data) {
+        let d = (0..4).map(|c| (p[c] - q[c]).abs()).fold(0.0f32, f32::max);
+        let rgb = if !d.is_finite() {
+            [255, 255, 255]
+        } else if d == 0.0 {
+            [0, 0, 0]
+        } else {
+            let t = ((d.log10() + 7.0) / 7.0).clamp(0.0, 1.0);
+            ramp(t)
+        };
+        out.extend_from_slice(&rgb);
+    }
+    out
+}
+
+/// Blue → cyan → green → yellow → red.
+fn ramp(t: f32) -> [u8; 3] {
+    let stops = [
+        [0.0, 0.0, 0.6],
+        [0.0, 0.8, 0.9],
+        [0.1, 0.8, 0.1],
+        [1.0, 0.9, 0.0],
+        [1.0, 0.0, 0.0],
+    ];
+    let x = t * 4.0;
+    let i = (x as usize).min(3);
+    let f = x - i as f32;
+    let c = |k: usize| to_u8(stops[i][k] + (stops[i + 1][k] - stops[i][k]) * f);
+    [c(0), c(1), c(2)]
+}
