@@ -5,11 +5,15 @@ use glam::DVec3;
 use renderers::camera::{Camera, Projection};
 use renderers::image::{Image, compare, diff_image};
 
+/// The golden README's up vector, literally (not 1/√2: the camera must match it exactly).
+#[allow(clippy::approx_constant)]
+const GOLDEN_UP: DVec3 = DVec3::new(0.7071, 0.7071, 0.0);
+
 fn golden_camera() -> Camera {
     Camera::look_at(
         DVec3::new(0.12, -0.12, 0.08),
         DVec3::new(0.0, 0.0, 0.05),
-        DVec3::new(0.7071, 0.7071, 0.0),
+        GOLDEN_UP,
         Projection::Orthographic { height: 0.04 },
         192,
         72,
@@ -25,7 +29,7 @@ const GEOMETRY_TOL: f64 = 1e-15;
 fn pixel_rays_follow_the_golden_convention() {
     let cam = golden_camera();
     let d = (DVec3::new(0.0, 0.0, 0.05) - DVec3::new(0.12, -0.12, 0.08)).normalize();
-    let right = d.cross(DVec3::new(0.7071, 0.7071, 0.0)).normalize();
+    let right = d.cross(GOLDEN_UP).normalize();
     let up = right.cross(d);
     for (i, j) in [(0u32, 0u32), (191, 71), (95, 36), (13, 60)] {
         let r = cam.pixel_ray(i, j);
