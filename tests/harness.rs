@@ -245,3 +245,29 @@ fn list_names_everything() {
         assert!(t.contains(w), "{w}");
     }
 }
+
+#[test]
+fn compare_reports_metrics_and_writes_diff() {
+    let Some(g) = ptbench_tests::shared_path("golden/cylinder_reference.exr") else {
+        return;
+    };
+    let d = tmp("compare");
+    let mut img = renderers::image::Image::read_exr(&g).unwrap();
+    let k = img
+        .coverage
+        .as_ref()
+        .unwrap()
+        .iter()
+        .position(|&c| c > 0.0)
+        .unwrap();
+    img.data[k][0] += 0.25;
+    let a = d.join("a.exr");
+    img.write_exr(&a, "perturbed").unwrap();
+    let (m, diff) = harness::compare::compare_files(&a, &g, None).unwrap();
+    assert!((m.max_abs - 0.25).abs() < 1e-6, "{m:?}");
+    assert!(m.covered_pixels > 1000);
+    assert!(std::fs::read(diff).unwrap().starts_with(b"\x89PNG"));
+    run(&["compare", a.to_str().unwrap(), g.to_str().unwrap(), "--csv"]).unwrap();
+    let e = run(&["compare", "nope.exr", g.to_str().unwrap()]).unwrap_err();
+    assert!(format!("{e:#}").contains("nope.exr"), "{e:#}");
+}

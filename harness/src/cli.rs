@@ -25,6 +25,8 @@ pub enum Command {
     Integrate(crate::integrate::IntegrateArgs),
     /// The segment-level sweep: error vs exact, by optical depth, and throughput.
     Segments(crate::sweep::SegmentsArgs),
+    /// Error of image A against reference B (EXR): RMSE, mean, max, p99, PSNR; diff PNG.
+    Compare(crate::compare::CompareArgs),
 }
 
 /// Runs a parsed command line.
@@ -33,6 +35,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(a) => crate::run::run(&a)?,
         Command::List => print!("{}", crate::list::list_text()),
         Command::Integrate(a) => crate::integrate::run(&a)?,
+        Command::Compare(a) => crate::compare::run(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;
         }

@@ -6,6 +6,7 @@
 //! from the CSV afterwards ([`plot`]).
 
 pub mod cli;
+pub mod compare;
 pub mod integrate;
 pub mod list;
 pub mod options;
