@@ -1,1 +1,24 @@
-//! Meshes and scenes (mesh helper).
+//! # renderers — meshes and scenes (and, with issue 4, the renderers)
+//!
+//! The mesh layer: [`mesh::Mesh`] (validated, oriented, indexed tetrahedra with named
+//! point scalars), loaders for legacy VTK, PLOT3D and Exodus II ([`io`]), generated
+//! meshes at the paper's sizes ([`gen`]), how commands name a mesh ([`source`]), and
+//! scenes ([`scene`]).
+//!
+//! # Brief overview
+//!
+//! ```
+//! use renderers::source::{MeshSource, load};
+//! let src = MeshSource::parse("prototype", None, None).unwrap();
+//! let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+//! assert_eq!(mesh.tets().len(), 12_960); // 5 · 12 · 12 · 18, within 1 % of 12,936
+//! assert!(mesh.report().is_clean());
+//! ```
+
+pub mod generate;
+pub mod io;
+pub mod mesh;
+pub mod scene;
+pub mod source;
+
+pub use mesh::{Mesh, MeshError};

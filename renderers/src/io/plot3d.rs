@@ -1,0 +1,202 @@
+//! PLOT3D whole-grid files, binary big-endian float32 without Fortran record markers,
+//! single 3-D grid (VTK's `vtkMultiBlockPLOT3DReader` with BinaryFile on, MultiGrid off,
+//! HasByteCount off, ByteOrder BigEndian): the grid `.xyz` (`ni nj nk`, X, Y, Z, and an
+//! optional int32 IBLANK array, told apart by the file size) and the solution `.q`
+//! (`ni nj nk`, `mach alpha re time`, then ρ, ρu, ρv, ρw, e₀).
+//!
+//! Hexahedra become five tetrahedra with the parity split of [`five_split`]; a hexahedron
+//! with any blanked corner (IBLANK ≤ 0, VTK's rule) is dropped.
+//!
+//! Point scalars (from the `.q` file): `density`, `momentum-x|y|z`, `energy` (stagnation
+//! energy per volume e₀), `velocity-magnitude` (|ρv|/ρ), `pressure` (γ = 1.4:
+//! `(γ − 1)(e₀ − ½ρ|v|²)`, VTK scalar function 110). Default: `density`, unless it is
+//! constant (incompressible solvers store ρ ≡ 1), then `velocity-magnitude`.
+
+use super::cursor::Cursor;
+use crate::generate::grid::five_split;
+use crate::mesh::{MeshError, RawMesh, Records, ScalarField};
+
+/// The ratio of specific heats used for `pressure`.
+pub const GAMMA: f64 = 1.4;
+
+const FIX_FLAVOUR: &str = "supported: single-grid whole 3-D PLOT3D, binary, big-endian, float32, \
+                           no Fortran record markers (VTK: MultiGrid off, HasByteCount off)";
+
+fn dims(c: &mut Cursor, what: &str) -> Result<[usize; 3], MeshError> {
+    let d = [c.be_i32(what)?, c.be_i32(what)?, c.be_i32(what)?];
+    let ok = d.iter().all(|&x| x >= 2)
+        && (d[0] as i64) * (d[1] as i64) * (d[2] as i64) < (u32::MAX as i64) / 5;
+    if !ok {
+        let le = d.map(|x| x.swap_bytes());
+        let hint = if le.iter().all(|&x| (2..100_000).contains(&x)) {
+            format!(
+                "; read little-endian they would be {le:?}: this file is little-endian, convert it to big-endian"
+            )
+        } else if d[0] == 12 || d[0] == 4 {
+            "; a leading 12 or 4 looks like a Fortran record marker or a grid count".to_string()
+        } else {
+            String::new()
+        };
+        return Err(c.syntax(
+            0,
+            format!("{what}: three big-endian int32 grid dimensions, each ≥ 2"),
+            &format!("{d:?}"),
+            &format!("{FIX_FLAVOUR}{hint}"),
+        ));
+    }
+    Ok(d.map(|x| x as usize))
+}
+
+/// Reads a grid and, optionally, its solution.
+pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawMesh, MeshError> {
+    let mut c = Cursor::new(xyz, xyz_name);
+    c.binary = true;
+    let d = dims(&mut c, "grid header")?;
+    let n = d[0] * d[1] * d[2];
+    let size = xyz.len();
+    let (plain, blanked) = (12 + 12 * n, 12 + 16 * n);
+    let tail_zero = |from: usize| xyz[from..].iter().all(|&b| b == 0);
+    let has_iblank = if size == plain {
+        false
+    } else if size >= blanked {
+        true
+    } else if size > plain && tail_zero(plain) {
+        false
+    } else if size < plain {
+        // Let the read below report the truncation.
+        false
+    } else {
+        return Err(MeshError::Inconsistent {
+            file: xyz_name.into(),
+            what: format!(
+                "grid {}×{}×{} needs {plain} bytes (or {blanked} with IBLANK), the file has {size}",
+                d[0], d[1], d[2]
+            ),
+            fix: FIX_FLAVOUR.into(),
+        });
+    };
+    let x = c.be_f32s(n, "X coordinates")?;
+    let y = c.be_f32s(n, "Y coordinates")?;
+    let z = c.be_f32s(n, "Z coordinates")?;
+    let iblank = if has_iblank {
+        Some(c.be_i32s(n, "IBLANK")?)
+    } else {
+        None
+    };
+    let positions: Vec<[f64; 3]> = (0..n)
+        .map(|i| [x[i] as f64, y[i] as f64, z[i] as f64])
+        .collect();
+    let mut notes = Vec::new();
+    if c.pos < size {
+        notes.push(format!(
+            "{xyz_name}: {} trailing bytes after the grid ignored",
+            size - c.pos
+        ));
+    }
+    let (tets, origin) = match &iblank {
+        None => five_split(d, |_, _, _| true),
+        Some(ib) => {
+            let blanked = ib.iter().filter(|&&b| b <= 0).count();
+            let (t, o) = five_split(d, |i, j, k| {
+                (0..8).all(|cr| {
+                    let p = crate::generate::grid::point_index(
+                        d,
+                        i + (cr & 1),
+                        j + ((cr >> 1) & 1),
+                        k + ((cr >> 2) & 1),
+                    );
+                    ib[p] > 0
+                })
+            });
+            let hexes = (d[0] - 1) * (d[1] - 1) * (d[2] - 1);
+            notes.push(format!(
+                "IBLANK: {blanked} of {n} points blanked; {} of {hexes} hexahedra dropped",
+                hexes - t.len() / 5
+            ));
+            (t, o)
+        }
+    };
+
+    let mut fields = Vec::new();
+    let mut default_field = None;
+    if let Some((qb, qname)) = q {
+        let mut qc = Cursor::new(qb, qname);
+        qc.binary = true;
+        let qd = dims(&mut qc, "solution header")?;
+        if qd != d {
+            return Err(MeshError::Inconsistent {
+                file: qname.into(),
+                what: format!(
+                    "solution dimensions {qd:?} differ from the grid's {d:?} ({xyz_name})"
+                ),
+                fix: "give the solution file that belongs to this grid".into(),
+            });
+        }
+        let _header = qc.be_f32s(4, "mach, alpha, re, time")?;
+        let names = [
+            "density",
+            "momentum-x",
+            "momentum-y",
+            "momentum-z",
+            "energy",
+        ];
+        let mut v: Vec<Vec<f64>> = Vec::with_capacity(5);
+        for nm in names {
+            v.push(
+                qc.be_f32s(n, &format!("solution variable {nm}"))?
+                    .into_iter()
+                    .map(|x| x as f64)
+                    .collect(),
+            );
+        }
+        if qc.pos < qb.len() {
+            let nonzero = qb[qc.pos..].iter().any(|&b| b != 0);
+            if nonzero {
+                notes.push(format!(
+                    "{qname}: {} trailing bytes after the solution (not all zero) ignored",
+                    qb.len() - qc.pos
+                ));
+            }
+        }
+        let vel: Vec<f64> = (0..n)
+            .map(|i| (v[1][i].powi(2) + v[2][i].powi(2) + v[3][i].powi(2)).sqrt() / v[0][i])
+            .collect();
+        let pres: Vec<f64> = (0..n)
+            .map(|i| {
+                let m2 = v[1][i].powi(2) + v[2][i].powi(2) + v[3][i].powi(2);
+                (GAMMA - 1.0) * (v[4][i] - 0.5 * m2 / v[0][i])
+            })
+            .collect();
+        let (lo, hi) = v[0]
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        for (nm, vals) in names.iter().zip(v) {
+            fields.push(ScalarField::new(*nm, vals));
+        }
+        fields.push(ScalarField::new("velocity-magnitude", vel));
+        fields.push(ScalarField::new("pressure", pres));
+        default_field = Some(if lo == hi {
+            notes.push(format!(
+                "density is constant ({lo}) in {qname}: default scalar is velocity-magnitude"
+            ));
+            5
+        } else {
+            0
+        });
+    }
+    Ok(RawMesh {
+        source: xyz_name.into(),
+        positions,
+        tets,
+        fields,
+        default_field,
+        records: Records::Structured {
+            dims: d,
+            per_hex: 5,
+            origin,
+        },
+        notes,
+    })
+}

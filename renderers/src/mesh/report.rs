@@ -1,0 +1,108 @@
+//! The validation report that [`Mesh::build`](super::Mesh::build) returns with the mesh:
+//! what was repaired, excluded or suspicious, with the first few records of each.
+
+use std::fmt;
+
+/// How many example records each report entry keeps.
+pub const MAX_RECORDS: usize = 5;
+
+/// A count with its first few example records.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Finding {
+    /// How many.
+    pub count: usize,
+    /// The first [`MAX_RECORDS`] of them, as descriptions.
+    pub examples: Vec<String>,
+}
+
+impl Finding {
+    /// Counts one more, keeping its description if there is room.
+    pub fn push(&mut self, describe: impl FnOnce() -> String) {
+        if self.examples.len() < MAX_RECORDS {
+            self.examples.push(describe());
+        }
+        self.count += 1;
+    }
+
+    fn fmt_line(&self, f: &mut fmt::Formatter<'_>, label: &str) -> fmt::Result {
+        write!(f, "  {label}: {}", self.count)?;
+        if !self.examples.is_empty() {
+            let more = if self.count > self.examples.len() {
+                ", ..."
+            } else {
+                ""
+            };
+            write!(f, " (e.g. {}{more})", self.examples.join("; "))?;
+        }
+        writeln!(f)
+    }
+}
+
+/// What validation found and did. Errors are not here: they are [`MeshError`](super::MeshError)s.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ValidationReport {
+    /// The file or preset.
+    pub source: String,
+    /// Tetrahedra delivered by the loader (before exclusions).
+    pub input_tets: usize,
+    /// Tetrahedra with negative volume, re-oriented (two vertices swapped).
+    pub reoriented: Finding,
+    /// Zero-volume tetrahedra (coincident or coplanar points, see
+    /// [`ZERO_VOLUME_REL`](super::ZERO_VOLUME_REL)), excluded from rendering.
+    pub zero_volume: Finding,
+    /// Boundary faces that exist only because a zero-volume neighbour was excluded.
+    pub faces_opened_by_exclusion: usize,
+    /// Points that no kept tetrahedron uses (blanked cells, stray points).
+    pub unused_vertices: Finding,
+    /// Points whose position equals another point's (seams, collapsed edges): they do not
+    /// share index, so faces across them are boundary faces.
+    pub coincident_vertices: usize,
+    /// Non-finite values on points no tetrahedron uses (harmless, reported).
+    pub non_finite_unused: usize,
+    /// Remarks from the loader (skipped cells, blanking, scalar choice).
+    pub notes: Vec<String>,
+}
+
+impl ValidationReport {
+    /// True when nothing was repaired, excluded or noted as suspicious.
+    pub fn is_clean(&self) -> bool {
+        self.reoriented.count == 0
+            && self.zero_volume.count == 0
+            && self.unused_vertices.count == 0
+            && self.non_finite_unused == 0
+    }
+}
+
+impl fmt::Display for ValidationReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "validation of {}:", self.source)?;
+        writeln!(f, "  input tetrahedra: {}", self.input_tets)?;
+        self.reoriented.fmt_line(f, "re-oriented (were negative)")?;
+        self.zero_volume
+            .fmt_line(f, "zero-volume, excluded from rendering")?;
+        if self.faces_opened_by_exclusion > 0 {
+            writeln!(
+                f,
+                "  boundary faces opened by that exclusion: {}",
+                self.faces_opened_by_exclusion
+            )?;
+        }
+        self.unused_vertices.fmt_line(f, "unused points")?;
+        writeln!(
+            f,
+            "  points coinciding with another point: {}",
+            self.coincident_vertices
+        )?;
+        if self.non_finite_unused > 0 {
+            writeln!(
+                f,
+                "  non-finite values on unused points: {}",
+                self.non_finite_unused
+            )?;
+        }
+        for n in &self.notes {
+            writeln!(f, "  note: {n}")?;
+        }
+        Ok(())
+    }
+}
