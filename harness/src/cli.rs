@@ -27,6 +27,10 @@ pub enum Command {
     Segments(crate::sweep::SegmentsArgs),
     /// Error of image A against reference B (EXR): RMSE, mean, max, p99, PSNR; diff PNG.
     Compare(crate::compare::CompareArgs),
+    /// Counts, bounds, scalar range, thickness statistics and validation report of a mesh.
+    MeshInfo(crate::mesh_cmd::MeshInfoArgs),
+    /// Writes a mesh (file or generated preset) as legacy VTK, e.g. to open it in ParaView.
+    Export(crate::mesh_cmd::ExportArgs),
 }
 
 /// Runs a parsed command line.
@@ -36,6 +40,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::List => print!("{}", crate::list::list_text()),
         Command::Integrate(a) => crate::integrate::run(&a)?,
         Command::Compare(a) => crate::compare::run(&a)?,
+        Command::MeshInfo(a) => crate::mesh_cmd::run_mesh_info(&a)?,
+        Command::Export(a) => crate::mesh_cmd::run_export(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;
         }

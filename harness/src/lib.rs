@@ -9,6 +9,7 @@ pub mod cli;
 pub mod compare;
 pub mod integrate;
 pub mod list;
+pub mod mesh_cmd;
 pub mod options;
 pub mod plot;
 pub mod progress;

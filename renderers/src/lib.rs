@@ -1,6 +1,27 @@
-//! # renderers — meshes, scenes, cameras, images, and the renderers of ptbench
+//! # renderers — meshes, scenes, cameras, images (and, with issue 4, the renderers)
 //!
-//! (Mesh layer: issue 3. Cameras and images: the start of issue 4.)
+//! The mesh layer: [`mesh::Mesh`] (validated, oriented, indexed tetrahedra with named
+//! point scalars), loaders for legacy VTK, PLOT3D and Exodus II ([`io`]), generated
+//! meshes at the paper's sizes ([`gen`]), how commands name a mesh ([`source`]), and
+//! scenes ([`scene`]); cameras ([`camera`]) and images ([`image`]: EXR/PNG I/O and error
+//! metrics).
+//!
+//! # Brief overview
+//!
+//! ```
+//! use renderers::source::{MeshSource, load};
+//! let src = MeshSource::parse("prototype", None, None).unwrap();
+//! let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+//! assert_eq!(mesh.tets().len(), 12_960); // 5 · 12 · 12 · 18, within 1 % of 12,936
+//! assert!(mesh.report().is_clean());
+//! ```
 
 pub mod camera;
+pub mod generate;
 pub mod image;
+pub mod io;
+pub mod mesh;
+pub mod scene;
+pub mod source;
+
+pub use mesh::{Mesh, MeshError};
