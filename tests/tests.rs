@@ -4,6 +4,8 @@
 mod harness;
 /// Cameras and images: conventions, EXR/PNG I/O, error metrics.
 mod images;
+/// Projected tetrahedra: golden image, coverage, degenerate cells, determinism.
+mod pt;
 /// Every registry method on every built-in TF: SPEC §1 invariants.
 mod registry;
 /// `exact` against the independent golden values.

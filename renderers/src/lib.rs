@@ -21,6 +21,7 @@ pub mod generate;
 pub mod image;
 pub mod io;
 pub mod mesh;
+pub mod pt;
 pub mod scene;
 pub mod source;
 

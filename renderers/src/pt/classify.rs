@@ -1,0 +1,247 @@
+//! Projection and classification of one tetrahedron (Shirley & Tuchman 1990, SPEC §3): the
+//! fan of 3 (class 1) or 4 (class 2) triangles around the thick vertex, with the ray's entry
+//! and exit points there.
+
+use glam::DVec3;
+
+use crate::camera::Camera;
+
+/// One vertex of a fan triangle: continuous pixel position, and the front and back points
+/// of the ray through it (scalar and view depth at each).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FanVertex {
+    /// Continuous pixel x.
+    pub x: f64,
+    /// Continuous pixel y.
+    pub y: f64,
+    /// Scalar where the ray enters.
+    pub sf: f64,
+    /// Scalar where the ray leaves.
+    pub sb: f64,
+    /// Distance between entry and exit.
+    pub l: f64,
+    /// View depth (along the camera's forward axis) of the entry point.
+    pub zf: f64,
+    /// View depth of the exit point.
+    pub zb: f64,
+}
+
+/// The classification of a projected tetrahedron.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Class {
+    /// One vertex projects inside the triangle of the other three: 3 triangles.
+    One,
+    /// Two projected edges cross: 4 triangles.
+    Two,
+    /// Coincident or collinear projections: nothing to draw (zero projected area).
+    Degenerate,
+}
+
+/// A projected tetrahedron: its class and up to four fan triangles (vertex 0 of each is
+/// the thick vertex).
+#[derive(Clone, Copy, Debug)]
+pub struct Fan {
+    /// Class.
+    pub class: Class,
+    /// Triangles, `count` of them valid.
+    pub tris: [[FanVertex; 3]; 4],
+    /// Number of triangles.
+    pub count: usize,
+}
+
+#[inline]
+fn cross2(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> f64 {
+    (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)
+}
+
+/// The other three vertices of each vertex.
+const OTHERS: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
+
+/// Relative size below which a projected area counts as zero (collinear projections).
+const AREA_EPS: f64 = 1e-12;
+
+/// Projects and classifies tetrahedron `p` (positions) with scalars `s`; `sp` are the
+/// projected `(x, y, depth)` of the four vertices.
+pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 4]) -> Fan {
+    let q: [(f64, f64); 4] = sp.map(|v| (v.0, v.1));
+    let silhouette = |k: usize| FanVertex {
+        x: q[k].0,
+        y: q[k].1,
+        sf: s[k],
+        sb: s[k],
+        l: 0.0,
+        zf: sp[k].2,
+        zb: sp[k].2,
+    };
+    let empty = Fan {
+        class: Class::Degenerate,
+        tris: [[silhouette(0); 3]; 4],
+        count: 0,
+    };
+    // Scale for the degeneracy test: the squared extent of the projection.
+    let ext = {
+        let (mut lo, mut hi) = (
+            (f64::INFINITY, f64::INFINITY),
+            (f64::NEG_INFINITY, f64::NEG_INFINITY),
+        );
+        for v in q {
+            lo = (lo.0.min(v.0), lo.1.min(v.1));
+            hi = (hi.0.max(v.0), hi.1.max(v.1));
+        }
+        ((hi.0 - lo.0).powi(2) + (hi.1 - lo.1).powi(2)).max(1e-300)
+    };
+    // Class 1: vertex k strictly inside (or on the boundary of) the triangle of the others.
+    for (k, &[a, b, c]) in OTHERS.iter().enumerate() {
+        let area = cross2(q[a], q[b], q[c]);
+        if area.abs() <= AREA_EPS * ext {
+            continue;
+        }
+        let sg = area.signum();
+        let w0 = cross2(q[b], q[c], q[k]) * sg;
+        let w1 = cross2(q[c], q[a], q[k]) * sg;
+        let w2 = cross2(q[a], q[b], q[k]) * sg;
+        if w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0 {
+            // The ray through vertex k meets the plane of face (a, b, c) at Q.
+            let ray = cam.ray_at(q[k].0, q[k].1);
+            let n = (p[b] - p[a]).cross(p[c] - p[a]);
+            let den = ray.dir.dot(n);
+            let thick = if den.abs() > 0.0 {
+                // Parameter of p[k] and of Q along the ray (both from the ray origin).
+                let tk = (p[k] - ray.origin).dot(ray.dir);
+                let tq = (p[a] - ray.origin).dot(n) / den;
+                let qpt = ray.origin + tq * ray.dir;
+                // Scalar at Q: barycentric in the face, from the screen weights (exact under
+                // orthographic projection; under perspective from 3D sub-areas).
+                let sq = face_scalar(p[a], p[b], p[c], s[a], s[b], s[c], qpt);
+                let (zk, zq) = (sp[k].2, (qpt - cam.eye).dot(cam.forward));
+                let l = (tq - tk).abs();
+                if tk <= tq {
+                    FanVertex {
+                        x: q[k].0,
+                        y: q[k].1,
+                        sf: s[k],
+                        sb: sq,
+                        l,
+                        zf: zk,
+                        zb: zq,
+                    }
+                } else {
+                    FanVertex {
+                        x: q[k].0,
+                        y: q[k].1,
+                        sf: sq,
+                        sb: s[k],
+                        l,
+                        zf: zq,
+                        zb: zk,
+                    }
+                }
+            } else {
+                silhouette(k)
+            };
+            let tris = [
+                [thick, silhouette(a), silhouette(b)],
+                [thick, silhouette(b), silhouette(c)],
+                [thick, silhouette(c), silhouette(a)],
+                [thick, silhouette(a), silhouette(b)],
+            ];
+            return Fan {
+                class: Class::One,
+                tris,
+                count: 3,
+            };
+        }
+    }
+    // Class 2: the crossing pair among (01,23), (02,13), (03,12).
+    for (i, j, k, m) in [(0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2)] {
+        let d1 = cross2(q[i], q[j], q[k]);
+        let d2 = cross2(q[i], q[j], q[m]);
+        let d3 = cross2(q[k], q[m], q[i]);
+        let d4 = cross2(q[k], q[m], q[j]);
+        if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+            // Screen crossing point X at parameter t along i→j.
+            let t = d3 / (d3 - d4);
+            let x = (
+                q[i].0 + t * (q[j].0 - q[i].0),
+                q[i].1 + t * (q[j].1 - q[i].1),
+            );
+            let ray = cam.ray_at(x.0, x.1);
+            let (ta, a) = closest_on_segment(ray.origin, ray.dir, p[i], p[j]);
+            let (tb, b) = closest_on_segment(ray.origin, ray.dir, p[k], p[m]);
+            let sa = s[i] + ta * (s[j] - s[i]);
+            let sb = s[k] + tb * (s[m] - s[k]);
+            let (da, db) = ((a - ray.origin).dot(ray.dir), (b - ray.origin).dot(ray.dir));
+            let (za, zb) = (
+                (a - cam.eye).dot(cam.forward),
+                (b - cam.eye).dot(cam.forward),
+            );
+            let l = (db - da).abs();
+            let thick = if da <= db {
+                FanVertex {
+                    x: x.0,
+                    y: x.1,
+                    sf: sa,
+                    sb,
+                    l,
+                    zf: za,
+                    zb,
+                }
+            } else {
+                FanVertex {
+                    x: x.0,
+                    y: x.1,
+                    sf: sb,
+                    sb: sa,
+                    l,
+                    zf: zb,
+                    zb: za,
+                }
+            };
+            // Fan around X through the silhouette quadrilateral i, k, j, m.
+            let tris = [
+                [thick, silhouette(i), silhouette(k)],
+                [thick, silhouette(k), silhouette(j)],
+                [thick, silhouette(j), silhouette(m)],
+                [thick, silhouette(m), silhouette(i)],
+            ];
+            return Fan {
+                class: Class::Two,
+                tris,
+                count: 4,
+            };
+        }
+    }
+    empty
+}
+
+/// The point of segment `a→b` closest to the ray `o + t·d` (unit `d`), as `(u, point)` with
+/// `u ∈ [0, 1]` along the segment.
+fn closest_on_segment(o: DVec3, d: DVec3, a: DVec3, b: DVec3) -> (f64, DVec3) {
+    let e = b - a;
+    let w = a - o;
+    let (ee, ed, we, wd) = (e.dot(e), e.dot(d), w.dot(e), w.dot(d));
+    let den = ee - ed * ed; // |e|² sin² of the angle: > 0 unless the edge is along the ray
+    let u = if den > 1e-300 {
+        ((ed * wd - we) / den).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (u, a + u * e)
+}
+
+/// Linear scalar at point `x` of the plane of triangle `(a, b, c)` (barycentric by areas).
+fn face_scalar(a: DVec3, b: DVec3, c: DVec3, sa: f64, sb: f64, sc: f64, x: DVec3) -> f64 {
+    let n = (b - a).cross(c - a);
+    let nn = n.dot(n);
+    if nn <= 0.0 {
+        return (sa + sb + sc) / 3.0;
+    }
+    let wa = (c - b).cross(x - b).dot(n) / nn;
+    let wb = (a - c).cross(x - c).dot(n) / nn;
+    let wc = 1.0 - wa - wb;
+    // The point lies inside the face (it is under the projected vertex inside the
+    // triangle); clamping only absorbs rounding at the face's edges.
+    let (wa, wb, wc) = (wa.max(0.0), wb.max(0.0), wc.max(0.0));
+    let sum = wa + wb + wc;
+    (wa * sa + wb * sb + wc * sc) / sum
+}

@@ -1,0 +1,614 @@
+//! Projected tetrahedra (Shirley & Tuchman 1990; SPEC §3): sort, project and classify every
+//! visible tetrahedron, rasterise its fan of triangles with a top-left fill rule, evaluate a
+//! segment method per fragment, blend back to front.
+//!
+//! Parallelism: triangles are binned to screen tiles in visibility order and each tile is
+//! drawn by one thread in that order, so the image does not depend on the thread count.
+//! Coverage uses integer edge functions on positions snapped to 1/[`SUBPIXEL`] pixel (shared
+//! edges are exact: no cracks, no double coverage); attributes are interpolated with
+//! barycentrics from the unsnapped f64 positions, clamped to the triangle.
+
+mod classify;
+mod sort;
+
+pub use classify::{Class, Fan, FanVertex, classify};
+pub use sort::{centroid_order, mpvo_order};
+
+use std::time::{Duration, Instant};
+
+use fits::{Method, MethodVisitor, Segment, SegmentMethod, TransferFunction};
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::camera::{Camera, Projection};
+use crate::image::Image;
+use crate::mesh::Mesh;
+
+/// Sub-pixel resolution of the coverage test (8 bits, as graphics hardware uses).
+pub const SUBPIXEL: f64 = 256.0;
+
+/// Tile edge in pixels.
+pub const TILE: usize = 32;
+
+/// How fragment attributes are interpolated across a triangle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interp {
+    /// Screen-linear `(Sf, Sb, l)`, as the 2002 hardware did (exact under orthographic
+    /// projection).
+    Screen,
+    /// Perspective-correct: `1/z` and `S/z` of the entry and exit surfaces interpolated
+    /// screen-linearly (each surface is planar over a fan triangle), `l` from the depths.
+    Perspective,
+}
+
+/// Storage of the framebuffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Framebuffer {
+    /// f32 per channel.
+    F32,
+    /// 8 bits per channel, rounded after every blend.
+    U8,
+}
+
+/// What the fragments compute.
+pub enum Shading<'a> {
+    /// A segment method of the registry, per fragment.
+    Segment(&'a Method),
+    /// Shirley–Tuchman: RGBA of the thick vertex by this method (use `analytic`), zero at the
+    /// silhouette, interpolated linearly.
+    VertexLinear(&'a Method),
+    /// The "speed of light": a constant instead of the integrand (same projection and
+    /// rasterisation), to show what rasterising alone costs.
+    Constant([f32; 4]),
+}
+
+/// Options of one PT render.
+#[derive(Clone, Copy, Debug)]
+pub struct PtOptions {
+    /// Attribute interpolation.
+    pub interp: Interp,
+    /// Framebuffer precision.
+    pub framebuffer: Framebuffer,
+}
+
+impl Default for PtOptions {
+    fn default() -> Self {
+        PtOptions {
+            interp: Interp::Screen,
+            framebuffer: Framebuffer::F32,
+        }
+    }
+}
+
+/// What a render did and skipped, and how long each phase took.
+#[derive(Clone, Debug, Default)]
+pub struct PtStats {
+    /// Tetrahedra in the mesh.
+    pub tets: usize,
+    /// Culled because the TF gives zero extinction over their whole scalar range.
+    pub culled_invisible: usize,
+    /// Culled because their projection misses the image (or, in perspective, they reach
+    /// behind the eye).
+    pub culled_offscreen: usize,
+    /// Class 1 tetrahedra drawn.
+    pub class1: usize,
+    /// Class 2 tetrahedra drawn.
+    pub class2: usize,
+    /// Degenerate projections (zero area: nothing to draw).
+    pub degenerate: usize,
+    /// Triangles rasterised.
+    pub triangles: usize,
+    /// Fragments shaded.
+    pub fragments: u64,
+    /// Time of projection and classification.
+    pub project: Duration,
+    /// Time of binning triangles to tiles.
+    pub bin: Duration,
+    /// Time of rasterisation, integration and blending.
+    pub raster: Duration,
+}
+
+/// Visibility order of the tetrahedra for one camera, back to front (far first).
+#[derive(Clone, Debug)]
+pub struct Order {
+    /// Tetrahedron indices, farthest first.
+    pub tets: Vec<u32>,
+    /// Time the sort took.
+    pub time: Duration,
+    /// Visibility cycles broken (MPVO only).
+    pub cycles: usize,
+}
+
+/// True where the TF's extinction is zero over the whole of `[lo, hi]`.
+pub fn invisible(tf: &TransferFunction, lo: f64, hi: f64) -> bool {
+    if tf.extinction_at(lo) > 0.0 || tf.extinction_at(hi) > 0.0 {
+        return false;
+    }
+    // Piecewise linear: the maximum over [lo, hi] is at an end or a knot (both sides of a
+    // step: the left value through `piece`).
+    for &k in tf.knots().iter().filter(|&&k| k > lo && k < hi) {
+        if tf.extinction_at(k) > 0.0 || tf.piece(lo, k).rho[1] > 0.0 {
+            return false;
+        }
+    }
+    true
+}
+
+/// A triangle ready for rasterisation: snapped integer vertices, unsnapped positions, and
+/// four attributes per vertex (see [`Interp`]).
+#[derive(Clone, Copy, Debug)]
+struct Tri {
+    xi: [i64; 3],
+    yi: [i64; 3],
+    x: [f64; 3],
+    y: [f64; 3],
+    attr: [[f64; 4]; 3],
+    bbox: [i32; 4],
+}
+
+fn make_tri(v: &[FanVertex; 3], mode: AttrMode, w: usize, h: usize) -> Option<Tri> {
+    let snap = |x: f64| (x * SUBPIXEL).round() as i64;
+    let mut xi = [snap(v[0].x), snap(v[1].x), snap(v[2].x)];
+    let mut yi = [snap(v[0].y), snap(v[1].y), snap(v[2].y)];
+    let mut idx = [0usize, 1, 2];
+    let area = (xi[1] - xi[0]) * (yi[2] - yi[0]) - (yi[1] - yi[0]) * (xi[2] - xi[0]);
+    if area == 0 {
+        return None;
+    }
+    if area < 0 {
+        xi.swap(1, 2);
+        yi.swap(1, 2);
+        idx.swap(1, 2);
+    }
+    let attr = idx.map(|k| mode.vertex(&v[k]));
+    let x = idx.map(|k| v[k].x);
+    let y = idx.map(|k| v[k].y);
+    // Pixels whose centre (i + ½) may be covered: i from ceil(min − ½) to floor(max − ½).
+    let fx0 = x.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    let fx1 = x.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+    let fy0 = y.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    let fy1 = y.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+    let bx0 = ((fx0 - 0.5).floor() as i64).max(0);
+    let by0 = ((fy0 - 0.5).floor() as i64).max(0);
+    let bx1 = ((fx1 - 0.5).ceil() as i64).min(w as i64 - 1);
+    let by1 = ((fy1 - 0.5).ceil() as i64).min(h as i64 - 1);
+    if bx0 > bx1 || by0 > by1 {
+        return None;
+    }
+    Some(Tri {
+        xi,
+        yi,
+        x,
+        y,
+        attr,
+        bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
+    })
+}
+
+/// What the four attributes of a vertex are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum AttrMode {
+    /// `[sf, sb, l, 0]`.
+    Screen,
+    /// `[1/zf, sf/zf, 1/zb, sb/zb]`.
+    Perspective,
+    /// Premultiplied RGBA.
+    Rgba,
+}
+
+impl AttrMode {
+    fn vertex(self, v: &FanVertex) -> [f64; 4] {
+        match self {
+            AttrMode::Screen => [v.sf, v.sb, v.l, 0.0],
+            AttrMode::Perspective => [1.0 / v.zf, v.sf / v.zf, 1.0 / v.zb, v.sb / v.zb],
+            // Filled in by the caller (needs the method).
+            AttrMode::Rgba => [v.sf, v.sb, v.l, 0.0],
+        }
+    }
+}
+
+/// Renders `mesh` with scalar values `mesh.scalar()` through `cam`: the tetrahedra of
+/// `order` (back to front) shaded by `shading` under `tf` (used for culling).
+pub fn render(
+    mesh: &Mesh,
+    tf: &TransferFunction,
+    cam: &Camera,
+    order: &Order,
+    shading: &Shading,
+    opts: &PtOptions,
+) -> (Image, PtStats) {
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let mut stats = PtStats {
+        tets: mesh.tets().len(),
+        ..PtStats::default()
+    };
+    let perspective = matches!(cam.projection, Projection::Perspective { .. });
+    let mode = match shading {
+        Shading::VertexLinear(_) => AttrMode::Rgba,
+        _ if perspective && opts.interp == Interp::Perspective => AttrMode::Perspective,
+        _ => AttrMode::Screen,
+    };
+    let pos = mesh.positions();
+    let sc = mesh.scalar();
+
+    // Project and classify, in visibility order.
+    let t0 = Instant::now();
+    struct Out {
+        tris: [Option<Tri>; 4],
+        class: Option<Class>, // None: culled
+        invisible: bool,
+    }
+    let outs: Vec<Out> = order
+        .tets
+        .par_iter()
+        .map(|&t| {
+            let tet = mesh.tets()[t as usize];
+            let s = tet.map(|v| sc[v as usize]);
+            let (lo, hi) = s.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, &v| {
+                (a.0.min(v), a.1.max(v))
+            });
+            let none = [None; 4];
+            if invisible(tf, lo, hi) {
+                return Out {
+                    tris: none,
+                    class: None,
+                    invisible: true,
+                };
+            }
+            let p = tet.map(|v| DVec3::from(pos[v as usize]));
+            let mut sp = [(0.0, 0.0, 0.0); 4];
+            for k in 0..4 {
+                match cam.project(p[k]) {
+                    Some(v) if v.2 > 0.0 || !perspective => sp[k] = v,
+                    _ => {
+                        return Out {
+                            tris: none,
+                            class: None,
+                            invisible: false,
+                        };
+                    }
+                }
+            }
+            let (x0, x1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
+                (a.0.min(v.0), a.1.max(v.0))
+            });
+            let (y0, y1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
+                (a.0.min(v.1), a.1.max(v.1))
+            });
+            if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
+                return Out {
+                    tris: none,
+                    class: None,
+                    invisible: false,
+                };
+            }
+            let fan = classify(cam, p, s, sp);
+            let mut tris = none;
+            for (k, tri) in fan.tris[..fan.count].iter().enumerate() {
+                let mut tri = make_tri(tri, mode, w, h);
+                if let (Some(t), Shading::VertexLinear(m)) = (&mut tri, shading) {
+                    for a in t.attr.iter_mut() {
+                        let (sf, sb, l) = (a[0], a[1], a[2]);
+                        *a = if l > 0.0 {
+                            m.integrate(sf, sb, l).to_array()
+                        } else {
+                            [0.0; 4]
+                        };
+                    }
+                }
+                tris[k] = tri;
+            }
+            Out {
+                tris,
+                class: Some(fan.class),
+                invisible: false,
+            }
+        })
+        .collect();
+    stats.project = t0.elapsed();
+
+    // Bin to tiles in order.
+    let t1 = Instant::now();
+    let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    let mut tris: Vec<Tri> = Vec::new();
+    for o in &outs {
+        match o.class {
+            None if o.invisible => stats.culled_invisible += 1,
+            None => stats.culled_offscreen += 1,
+            Some(Class::One) => stats.class1 += 1,
+            Some(Class::Two) => stats.class2 += 1,
+            Some(Class::Degenerate) => stats.degenerate += 1,
+        }
+        tris.extend(o.tris.iter().flatten().copied());
+    }
+    drop(outs);
+    stats.triangles = tris.len();
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); tw * th];
+    for (k, t) in tris.iter().enumerate() {
+        let [x0, y0, x1, y1] = t.bbox;
+        for ty in (y0 as usize / TILE)..=(y1 as usize / TILE) {
+            for tx in (x0 as usize / TILE)..=(x1 as usize / TILE) {
+                bins[ty * tw + tx].push(k as u32);
+            }
+        }
+    }
+    stats.bin = t1.elapsed();
+
+    // Rasterise tiles in parallel; each tile in order.
+    let t2 = Instant::now();
+    struct Tile {
+        px: Vec<[f32; 4]>,
+        cov: Vec<f32>,
+        fragments: u64,
+    }
+    let ctx = RasterCtx {
+        cam,
+        mode,
+        fb: opts.framebuffer,
+        tw,
+        w,
+        h,
+    };
+    let tiles: Vec<Tile> = (0..tw * th)
+        .into_par_iter()
+        .map(|ti| {
+            let mut tile = Tile {
+                px: vec![[0.0; 4]; TILE * TILE],
+                cov: vec![0.0; TILE * TILE],
+                fragments: 0,
+            };
+            let list = &bins[ti];
+            if list.is_empty() {
+                return tile;
+            }
+            tile.fragments = match shading {
+                Shading::Segment(m) => m.visit(TileVisit {
+                    ctx: &ctx,
+                    ti,
+                    list,
+                    tris: &tris,
+                    px: &mut tile.px,
+                    cov: &mut tile.cov,
+                }),
+                Shading::VertexLinear(_) => raster_tile(
+                    &ctx,
+                    ti,
+                    list,
+                    &tris,
+                    &mut tile.px,
+                    &mut tile.cov,
+                    &Interpolated,
+                ),
+                Shading::Constant(c) => raster_tile(
+                    &ctx,
+                    ti,
+                    list,
+                    &tris,
+                    &mut tile.px,
+                    &mut tile.cov,
+                    &ConstantMethod(*c),
+                ),
+            };
+            tile
+        })
+        .collect();
+    let mut img = Image::new(w, h);
+    let mut cov = vec![0.0f32; w * h];
+    for (ti, t) in tiles.iter().enumerate() {
+        stats.fragments += t.fragments;
+        let (ox, oy) = ((ti % tw) * TILE, (ti / tw) * TILE);
+        for ly in 0..TILE.min(h - oy) {
+            for lx in 0..TILE.min(w - ox) {
+                img.data[(oy + ly) * w + ox + lx] = t.px[ly * TILE + lx];
+                cov[(oy + ly) * w + ox + lx] = t.cov[ly * TILE + lx];
+            }
+        }
+    }
+    img.coverage = Some(cov);
+    stats.raster = t2.elapsed();
+    (img, stats)
+}
+
+struct RasterCtx<'a> {
+    cam: &'a Camera,
+    mode: AttrMode,
+    fb: Framebuffer,
+    tw: usize,
+    w: usize,
+    h: usize,
+}
+
+struct TileVisit<'a> {
+    ctx: &'a RasterCtx<'a>,
+    ti: usize,
+    list: &'a [u32],
+    tris: &'a [Tri],
+    px: &'a mut [[f32; 4]],
+    cov: &'a mut [f32],
+}
+
+impl MethodVisitor for TileVisit<'_> {
+    type Output = u64;
+    fn visit<M: SegmentMethod>(self, m: &M) -> u64 {
+        raster_tile(
+            self.ctx,
+            self.ti,
+            self.list,
+            self.tris,
+            self.px,
+            self.cov,
+            &AsShader(m),
+        )
+    }
+}
+
+/// Turns interpolated attributes into fragment colours, a batch at a time.
+trait Shader {
+    /// True when the attributes are RGBA already (no segment to integrate).
+    const RGBA: bool;
+    fn shade(&self, segs: &[Segment], out: &mut [[f32; 4]]);
+}
+
+struct AsShader<'a, M>(&'a M);
+impl<M: SegmentMethod> Shader for AsShader<'_, M> {
+    const RGBA: bool = false;
+    #[inline]
+    fn shade(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        self.0.integrate_batch(segs, out)
+    }
+}
+
+struct Interpolated;
+impl Shader for Interpolated {
+    const RGBA: bool = true;
+    fn shade(&self, _: &[Segment], _: &mut [[f32; 4]]) {}
+}
+
+/// The speed-of-light integrand.
+struct ConstantMethod([f32; 4]);
+impl SegmentMethod for ConstantMethod {
+    fn integrate(&self, _: f64, _: f64, _: f64) -> fits::Rgba {
+        fits::Rgba::from_f32(self.0)
+    }
+    #[inline(always)]
+    fn integrate_f32(&self, _: f32, _: f32, l: f32) -> [f32; 4] {
+        // Depend on the input so the work per fragment is not optimised away entirely.
+        let k = if l >= 0.0 { 1.0 } else { 0.0 };
+        [self.0[0] * k, self.0[1] * k, self.0[2] * k, self.0[3] * k]
+    }
+}
+impl Shader for ConstantMethod {
+    const RGBA: bool = false;
+    fn shade(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        self.integrate_batch(segs, out)
+    }
+}
+
+#[inline]
+fn round_u8(v: f32) -> f32 {
+    (v.clamp(0.0, 1.0) * 255.0).round() / 255.0
+}
+
+/// Rasterises the triangles `list` (indices into `tris`, back to front) into tile `ti`.
+fn raster_tile<S: Shader>(
+    ctx: &RasterCtx,
+    ti: usize,
+    list: &[u32],
+    tris: &[Tri],
+    px: &mut [[f32; 4]],
+    cov: &mut [f32],
+    shader: &S,
+) -> u64 {
+    let (ox, oy) = ((ti % ctx.tw) * TILE, (ti / ctx.tw) * TILE);
+    let (ex, ey) = (
+        (ox + TILE).min(ctx.w) as i32 - 1,
+        (oy + TILE).min(ctx.h) as i32 - 1,
+    );
+    let mut segs: Vec<Segment> = Vec::with_capacity(TILE * TILE);
+    let mut idx: Vec<u32> = Vec::with_capacity(TILE * TILE);
+    let mut rgba: Vec<[f32; 4]> = Vec::with_capacity(TILE * TILE);
+    let mut fragments = 0u64;
+    for &k in list {
+        let t = &tris[k as usize];
+        let x0 = t.bbox[0].max(ox as i32);
+        let y0 = t.bbox[1].max(oy as i32);
+        let x1 = t.bbox[2].min(ex);
+        let y1 = t.bbox[3].min(ey);
+        if x0 > x1 || y0 > y1 {
+            continue;
+        }
+        segs.clear();
+        idx.clear();
+        rgba.clear();
+        // Edge e runs from vertex e+1 to e+2 (opposite vertex e).
+        let mut bias = [0i64; 3];
+        for (e, b) in bias.iter_mut().enumerate() {
+            let (a, c) = ((e + 1) % 3, (e + 2) % 3);
+            let dx = t.xi[c] - t.xi[a];
+            let dy = t.yi[c] - t.yi[a];
+            // Positive area with y down: top edges have dy = 0, dx > 0; left edges dy < 0.
+            let top_left = (dy == 0 && dx > 0) || dy < 0;
+            *b = if top_left { 0 } else { -1 };
+        }
+        let edge = |e: usize, px: i64, py: i64| {
+            let (a, c) = ((e + 1) % 3, (e + 2) % 3);
+            (t.xi[c] - t.xi[a]) * (py - t.yi[a]) - (t.yi[c] - t.yi[a]) * (px - t.xi[a])
+        };
+        // f64 barycentrics from the unsnapped positions.
+        let area = (t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - (t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);
+        let fedge = |e: usize, x: f64, y: f64| {
+            let (a, c) = ((e + 1) % 3, (e + 2) % 3);
+            (t.x[c] - t.x[a]) * (y - t.y[a]) - (t.y[c] - t.y[a]) * (x - t.x[a])
+        };
+        let step = SUBPIXEL as i64;
+        for j in y0..=y1 {
+            let py = j as i64 * step + step / 2;
+            let yc = j as f64 + 0.5;
+            for i in x0..=x1 {
+                let pxs = i as i64 * step + step / 2;
+                let inside = (0..3).all(|e| edge(e, pxs, py) + bias[e] >= 0);
+                if !inside {
+                    continue;
+                }
+                let xc = i as f64 + 0.5;
+                let mut l = [fedge(0, xc, yc), fedge(1, xc, yc), fedge(2, xc, yc)];
+                if area != 0.0 {
+                    for v in l.iter_mut() {
+                        *v = (*v / area).max(0.0);
+                    }
+                }
+                let sum = l[0] + l[1] + l[2];
+                let l = if sum > 0.0 {
+                    [l[0] / sum, l[1] / sum, l[2] / sum]
+                } else {
+                    [1.0 / 3.0; 3]
+                };
+                let mut a = [0.0f64; 4];
+                for (c, av) in a.iter_mut().enumerate() {
+                    *av = l[0] * t.attr[0][c] + l[1] * t.attr[1][c] + l[2] * t.attr[2][c];
+                }
+                let local = ((j as usize - oy) * TILE + (i as usize - ox)) as u32;
+                idx.push(local);
+                if S::RGBA {
+                    rgba.push([a[0] as f32, a[1] as f32, a[2] as f32, a[3] as f32]);
+                } else {
+                    let (sf, sb, len) = match ctx.mode {
+                        AttrMode::Perspective => {
+                            let (zf, zb) = (1.0 / a[0], 1.0 / a[2]);
+                            let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
+                            (a[1] * zf, a[3] * zb, ((zb - zf) / cos).max(0.0))
+                        }
+                        _ => (a[0], a[1], a[2].max(0.0)),
+                    };
+                    segs.push(Segment {
+                        sf: sf as f32,
+                        sb: sb as f32,
+                        l: len as f32,
+                    });
+                }
+            }
+        }
+        if idx.is_empty() {
+            continue;
+        }
+        if !S::RGBA {
+            rgba.resize(segs.len(), [0.0; 4]);
+            shader.shade(&segs, &mut rgba);
+        }
+        fragments += idx.len() as u64;
+        for (&p, src) in idx.iter().zip(&rgba) {
+            let d = &mut px[p as usize];
+            let t = 1.0 - src[3];
+            for c in 0..4 {
+                d[c] = src[c] + t * d[c];
+            }
+            if ctx.fb == Framebuffer::U8 {
+                for v in d.iter_mut() {
+                    *v = round_u8(*v);
+                }
+            }
+            cov[p as usize] = 1.0;
+        }
+    }
+    fragments
+}
