@@ -134,23 +134,34 @@ pub fn invisible(tf: &TransferFunction, lo: f64, hi: f64) -> bool {
     true
 }
 
-/// A triangle ready for rasterisation: snapped integer vertices, unsnapped positions, and
-/// four attributes per vertex (see [`Interp`]).
+/// A triangle ready for rasterisation: snapped integer vertices (positive orientation),
+/// the plane equation `c0 + cx·x + cy·y` of each of its four attributes over continuous
+/// pixel coordinates (from the unsnapped f64 positions), the attributes' range over the
+/// vertices (fragments are clamped to it, which bounds near-degenerate triangles), and the
+/// pixel bounding box.
 #[derive(Clone, Copy, Debug)]
 struct Tri {
     xi: [i64; 3],
     yi: [i64; 3],
-    x: [f64; 3],
-    y: [f64; 3],
-    attr: [[f64; 4]; 3],
+    plane: [[f64; 3]; 4],
+    lo: [f32; 4],
+    hi: [f32; 4],
     bbox: [i32; 4],
 }
 
-fn make_tri(v: &[FanVertex; 3], mode: AttrMode, w: usize, h: usize) -> Option<Tri> {
+/// Coordinates beyond this many pixels off-image are not snapped (their triangles are
+/// culled as off-screen), which keeps the integer edge functions far from overflow.
+const MAX_COORD: f64 = 1e6;
+
+fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], w: usize, h: usize) -> Option<Tri> {
+    if v.iter()
+        .any(|p| !(p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD))
+    {
+        return None;
+    }
     let snap = |x: f64| (x * SUBPIXEL).round() as i64;
     let mut xi = [snap(v[0].x), snap(v[1].x), snap(v[2].x)];
     let mut yi = [snap(v[0].y), snap(v[1].y), snap(v[2].y)];
-    let mut idx = [0usize, 1, 2];
     let area = (xi[1] - xi[0]) * (yi[2] - yi[0]) - (yi[1] - yi[0]) * (xi[2] - xi[0]);
     if area == 0 {
         return None;
@@ -158,16 +169,14 @@ fn make_tri(v: &[FanVertex; 3], mode: AttrMode, w: usize, h: usize) -> Option<Tr
     if area < 0 {
         xi.swap(1, 2);
         yi.swap(1, 2);
-        idx.swap(1, 2);
     }
-    let attr = idx.map(|k| mode.vertex(&v[k]));
-    let x = idx.map(|k| v[k].x);
-    let y = idx.map(|k| v[k].y);
-    // Pixels whose centre (i + ½) may be covered: i from ceil(min − ½) to floor(max − ½).
-    let fx0 = x.iter().fold(f64::INFINITY, |a, &b| a.min(b));
-    let fx1 = x.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
-    let fy0 = y.iter().fold(f64::INFINITY, |a, &b| a.min(b));
-    let fy1 = y.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+    // Pixels whose centre (i + ½) may be covered: i from floor(min − ½) to ceil(max − ½).
+    let (fx0, fx1) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+        (a.0.min(p.x), a.1.max(p.x))
+    });
+    let (fy0, fy1) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+        (a.0.min(p.y), a.1.max(p.y))
+    });
     let bx0 = ((fx0 - 0.5).floor() as i64).max(0);
     let by0 = ((fy0 - 0.5).floor() as i64).max(0);
     let bx1 = ((fx1 - 0.5).ceil() as i64).min(w as i64 - 1);
@@ -175,14 +184,51 @@ fn make_tri(v: &[FanVertex; 3], mode: AttrMode, w: usize, h: usize) -> Option<Tr
     if bx0 > bx1 || by0 > by1 {
         return None;
     }
+    // Plane equations from the unsnapped positions (orientation does not matter here).
+    let (x0, y0) = (v[0].x, v[0].y);
+    let (e1x, e1y, e2x, e2y) = (v[1].x - x0, v[1].y - y0, v[2].x - x0, v[2].y - y0);
+    let det = e1x * e2y - e1y * e2x;
+    let mut plane = [[0.0; 3]; 4];
+    let mut lo = [0.0f32; 4];
+    let mut hi = [0.0f32; 4];
+    for c in 0..4 {
+        let (a0, a1, a2) = (attr[0][c], attr[1][c], attr[2][c]);
+        let (gx, gy) = if det != 0.0 {
+            let (d1, d2) = (a1 - a0, a2 - a0);
+            ((d1 * e2y - d2 * e1y) / det, (d2 * e1x - d1 * e2x) / det)
+        } else {
+            (0.0, 0.0)
+        };
+        plane[c] = [a0 - gx * x0 - gy * y0, gx, gy];
+        let (mn, mx) = (a0.min(a1).min(a2), a0.max(a1).max(a2));
+        // Round the clamp range outward so it never cuts a value the vertices allow.
+        lo[c] = next_down(mn as f32);
+        hi[c] = next_up(mx as f32);
+    }
     Some(Tri {
         xi,
         yi,
-        x,
-        y,
-        attr,
+        plane,
+        lo,
+        hi,
         bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
     })
+}
+
+fn next_up(x: f32) -> f32 {
+    if x.is_finite() {
+        x + x.abs() * 1e-6 + 1e-30
+    } else {
+        x
+    }
+}
+
+fn next_down(x: f32) -> f32 {
+    if x.is_finite() {
+        x - x.abs() * 1e-6 - 1e-30
+    } else {
+        x
+    }
 }
 
 /// What the four attributes of a vertex are.
@@ -228,110 +274,63 @@ pub fn render(
         _ if perspective && opts.interp == Interp::Perspective => AttrMode::Perspective,
         _ => AttrMode::Screen,
     };
-    let pos = mesh.positions();
-    let sc = mesh.scalar();
-
-    // Project and classify, in visibility order.
+    // Project and classify, in visibility order. Code per tet: 0 culled by the TF,
+    // 1 off-screen, 2 class 1, 3 class 2, 4 degenerate.
     let t0 = Instant::now();
-    struct Out {
-        tris: [Option<Tri>; 4],
-        class: Option<Class>, // None: culled
-        invisible: bool,
-    }
-    let outs: Vec<Out> = order
+    let (codes, tris): (Vec<u8>, Vec<Vec<Tri>>) = order
         .tets
-        .par_iter()
-        .map(|&t| {
-            let tet = mesh.tets()[t as usize];
-            let s = tet.map(|v| sc[v as usize]);
-            let (lo, hi) = s.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, &v| {
-                (a.0.min(v), a.1.max(v))
-            });
-            let none = [None; 4];
-            if invisible(tf, lo, hi) {
-                return Out {
-                    tris: none,
-                    class: None,
-                    invisible: true,
-                };
+        .par_chunks(4096)
+        .map(|chunk| {
+            let mut codes = Vec::with_capacity(chunk.len());
+            let mut tris = Vec::with_capacity(chunk.len() * 4);
+            for &t in chunk {
+                codes.push(project_tet(
+                    mesh,
+                    tf,
+                    cam,
+                    t as usize,
+                    perspective,
+                    mode,
+                    shading,
+                    w,
+                    h,
+                    &mut tris,
+                ));
             }
-            let p = tet.map(|v| DVec3::from(pos[v as usize]));
-            let mut sp = [(0.0, 0.0, 0.0); 4];
-            for k in 0..4 {
-                match cam.project(p[k]) {
-                    Some(v) if v.2 > 0.0 || !perspective => sp[k] = v,
-                    _ => {
-                        return Out {
-                            tris: none,
-                            class: None,
-                            invisible: false,
-                        };
-                    }
-                }
-            }
-            let (x0, x1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
-                (a.0.min(v.0), a.1.max(v.0))
-            });
-            let (y0, y1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
-                (a.0.min(v.1), a.1.max(v.1))
-            });
-            if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
-                return Out {
-                    tris: none,
-                    class: None,
-                    invisible: false,
-                };
-            }
-            let fan = classify(cam, p, s, sp);
-            let mut tris = none;
-            for (k, tri) in fan.tris[..fan.count].iter().enumerate() {
-                let mut tri = make_tri(tri, mode, w, h);
-                if let (Some(t), Shading::VertexLinear(m)) = (&mut tri, shading) {
-                    for a in t.attr.iter_mut() {
-                        let (sf, sb, l) = (a[0], a[1], a[2]);
-                        *a = if l > 0.0 {
-                            m.integrate(sf, sb, l).to_array()
-                        } else {
-                            [0.0; 4]
-                        };
-                    }
-                }
-                tris[k] = tri;
-            }
-            Out {
-                tris,
-                class: Some(fan.class),
-                invisible: false,
-            }
+            (codes, tris)
         })
-        .collect();
+        .unzip_into_flat();
+    for c in &codes {
+        match c {
+            0 => stats.culled_invisible += 1,
+            1 => stats.culled_offscreen += 1,
+            2 => stats.class1 += 1,
+            3 => stats.class2 += 1,
+            _ => stats.degenerate += 1,
+        }
+    }
+    stats.triangles = tris.iter().map(Vec::len).sum();
     stats.project = t0.elapsed();
 
-    // Bin to tiles in order.
+    // Bin to tiles: each chunk of triangles (in order) into its own lists, in parallel; a
+    // tile then walks the chunks' lists in chunk order.
     let t1 = Instant::now();
     let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    let mut tris: Vec<Tri> = Vec::new();
-    for o in &outs {
-        match o.class {
-            None if o.invisible => stats.culled_invisible += 1,
-            None => stats.culled_offscreen += 1,
-            Some(Class::One) => stats.class1 += 1,
-            Some(Class::Two) => stats.class2 += 1,
-            Some(Class::Degenerate) => stats.degenerate += 1,
-        }
-        tris.extend(o.tris.iter().flatten().copied());
-    }
-    drop(outs);
-    stats.triangles = tris.len();
-    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); tw * th];
-    for (k, t) in tris.iter().enumerate() {
-        let [x0, y0, x1, y1] = t.bbox;
-        for ty in (y0 as usize / TILE)..=(y1 as usize / TILE) {
-            for tx in (x0 as usize / TILE)..=(x1 as usize / TILE) {
-                bins[ty * tw + tx].push(k as u32);
+    let bins: Vec<Vec<Vec<u32>>> = tris
+        .par_iter()
+        .map(|chunk| {
+            let mut b: Vec<Vec<u32>> = vec![Vec::new(); tw * th];
+            for (k, t) in chunk.iter().enumerate() {
+                let [x0, y0, x1, y1] = t.bbox;
+                for ty in (y0 as usize / TILE)..=(y1 as usize / TILE) {
+                    for tx in (x0 as usize / TILE)..=(x1 as usize / TILE) {
+                        b[ty * tw + tx].push(k as u32);
+                    }
+                }
             }
-        }
-    }
+            b
+        })
+        .collect();
     stats.bin = t1.elapsed();
 
     // Rasterise tiles in parallel; each tile in order.
@@ -357,38 +356,29 @@ pub fn render(
                 cov: vec![0.0; TILE * TILE],
                 fragments: 0,
             };
-            let list = &bins[ti];
-            if list.is_empty() {
-                return tile;
+            for (chunk, b) in tris.iter().zip(&bins) {
+                let list = &b[ti];
+                if list.is_empty() {
+                    continue;
+                }
+                let (px, cov) = (&mut tile.px, &mut tile.cov);
+                tile.fragments += match shading {
+                    Shading::Segment(m) => m.visit(TileVisit {
+                        ctx: &ctx,
+                        ti,
+                        list,
+                        tris: chunk,
+                        px,
+                        cov,
+                    }),
+                    Shading::VertexLinear(_) => {
+                        raster_tile(&ctx, ti, list, chunk, px, cov, &Interpolated)
+                    }
+                    Shading::Constant(c) => {
+                        raster_tile(&ctx, ti, list, chunk, px, cov, &ConstantMethod(*c))
+                    }
+                };
             }
-            tile.fragments = match shading {
-                Shading::Segment(m) => m.visit(TileVisit {
-                    ctx: &ctx,
-                    ti,
-                    list,
-                    tris: &tris,
-                    px: &mut tile.px,
-                    cov: &mut tile.cov,
-                }),
-                Shading::VertexLinear(_) => raster_tile(
-                    &ctx,
-                    ti,
-                    list,
-                    &tris,
-                    &mut tile.px,
-                    &mut tile.cov,
-                    &Interpolated,
-                ),
-                Shading::Constant(c) => raster_tile(
-                    &ctx,
-                    ti,
-                    list,
-                    &tris,
-                    &mut tile.px,
-                    &mut tile.cov,
-                    &ConstantMethod(*c),
-                ),
-            };
             tile
         })
         .collect();
@@ -407,6 +397,94 @@ pub fn render(
     img.coverage = Some(cov);
     stats.raster = t2.elapsed();
     (img, stats)
+}
+
+/// Projects, culls and classifies tetrahedron `t`, appending its fan triangles to `out`;
+/// returns its code (see [`render`]).
+#[allow(clippy::too_many_arguments)]
+fn project_tet(
+    mesh: &Mesh,
+    tf: &TransferFunction,
+    cam: &Camera,
+    t: usize,
+    perspective: bool,
+    mode: AttrMode,
+    shading: &Shading,
+    w: usize,
+    h: usize,
+    out: &mut Vec<Tri>,
+) -> u8 {
+    let pos = mesh.positions();
+    let sc = mesh.scalar();
+    let tet = mesh.tets()[t];
+    let s = tet.map(|v| sc[v as usize]);
+    let (lo, hi) = s.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, &v| {
+        (a.0.min(v), a.1.max(v))
+    });
+    if invisible(tf, lo, hi) {
+        return 0;
+    }
+    let p = tet.map(|v| DVec3::from(pos[v as usize]));
+    let mut sp = [(0.0, 0.0, 0.0); 4];
+    for k in 0..4 {
+        match cam.project(p[k]) {
+            Some(v) if v.2 > 0.0 || !perspective => sp[k] = v,
+            _ => return 1,
+        }
+    }
+    let (x0, x1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
+        (a.0.min(v.0), a.1.max(v.0))
+    });
+    let (y0, y1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
+        (a.0.min(v.1), a.1.max(v.1))
+    });
+    if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
+        return 1;
+    }
+    let fan = classify(cam, p, s, sp);
+    for tri in &fan.tris[..fan.count] {
+        let attr = tri.map(|v| match (mode, shading) {
+            (AttrMode::Rgba, Shading::VertexLinear(m)) => {
+                if v.l > 0.0 {
+                    m.integrate(v.sf, v.sb, v.l).to_array()
+                } else {
+                    [0.0; 4]
+                }
+            }
+            _ => mode.vertex(&v),
+        });
+        if let Some(t) = make_tri(tri, attr, w, h) {
+            out.push(t);
+        }
+    }
+    match fan.class {
+        Class::One => 2,
+        Class::Two => 3,
+        Class::Degenerate => 4,
+    }
+}
+
+/// Collects `(Vec<u8>, Vec<T>)` pairs of ordered chunks into one flat code list and the
+/// per-chunk item lists (kept per chunk for the binning).
+trait UnzipFlat<T> {
+    fn unzip_into_flat(self) -> (Vec<u8>, Vec<Vec<T>>);
+}
+
+impl<I, T> UnzipFlat<T> for I
+where
+    I: IndexedParallelIterator<Item = (Vec<u8>, Vec<T>)>,
+    T: Send,
+{
+    fn unzip_into_flat(self) -> (Vec<u8>, Vec<Vec<T>>) {
+        let parts: Vec<(Vec<u8>, Vec<T>)> = self.collect();
+        let mut codes = Vec::new();
+        let mut items = Vec::with_capacity(parts.len());
+        for (c, t) in parts {
+            codes.extend(c);
+            items.push(t);
+        }
+        (codes, items)
+    }
 }
 
 struct RasterCtx<'a> {
@@ -484,6 +562,25 @@ impl Shader for ConstantMethod {
     }
 }
 
+#[inline(always)]
+fn prefetch<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = (p as *const T).cast::<i8>();
+        // SAFETY: SSE is part of the x86_64 baseline, so the intrinsic's target feature is
+        // always present; a prefetch is only a hint and cannot fault or change memory.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(p);
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(128));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 #[inline]
 fn round_u8(v: f32) -> f32 {
     (v.clamp(0.0, 1.0) * 255.0).round() / 255.0
@@ -508,7 +605,12 @@ fn raster_tile<S: Shader>(
     let mut idx: Vec<u32> = Vec::with_capacity(TILE * TILE);
     let mut rgba: Vec<[f32; 4]> = Vec::with_capacity(TILE * TILE);
     let mut fragments = 0u64;
-    for &k in list {
+    for (n, &k) in list.iter().enumerate() {
+        // The list is in visibility order, not screen order: fetch ahead to hide the
+        // cache misses on triangle records (a third of the raster time without it).
+        if let Some(&ahead) = list.get(n + 8) {
+            prefetch(&tris[ahead as usize]);
+        }
         let t = &tris[k as usize];
         let x0 = t.bbox[0].max(ox as i32);
         let y0 = t.bbox[1].max(oy as i32);
@@ -520,72 +622,65 @@ fn raster_tile<S: Shader>(
         segs.clear();
         idx.clear();
         rgba.clear();
-        // Edge e runs from vertex e+1 to e+2 (opposite vertex e).
+        // Edge e runs from vertex e+1 to e+2 (opposite vertex e): E(p) = dx·(py − ay) −
+        // dy·(px − ax), ≥ 0 inside for positive orientation with y down. Top edges have
+        // dy = 0 and dx > 0, left edges dy < 0; the others exclude their own points (bias −1).
+        let step = SUBPIXEL as i64;
+        let mut row = [0i64; 3];
+        let mut inc = [0i64; 3];
         let mut bias = [0i64; 3];
-        for (e, b) in bias.iter_mut().enumerate() {
+        let (px0, py0) = (x0 as i64 * step + step / 2, y0 as i64 * step + step / 2);
+        for e in 0..3 {
             let (a, c) = ((e + 1) % 3, (e + 2) % 3);
             let dx = t.xi[c] - t.xi[a];
             let dy = t.yi[c] - t.yi[a];
-            // Positive area with y down: top edges have dy = 0, dx > 0; left edges dy < 0.
-            let top_left = (dy == 0 && dx > 0) || dy < 0;
-            *b = if top_left { 0 } else { -1 };
+            bias[e] = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+            row[e] = dx * (py0 - t.yi[a]) - dy * (px0 - t.xi[a]) + bias[e];
+            inc[e] = -dy * step;
+            // One row down adds dx·step.
+            bias[e] = dx * step;
         }
-        let edge = |e: usize, px: i64, py: i64| {
-            let (a, c) = ((e + 1) % 3, (e + 2) % 3);
-            (t.xi[c] - t.xi[a]) * (py - t.yi[a]) - (t.yi[c] - t.yi[a]) * (px - t.xi[a])
-        };
-        // f64 barycentrics from the unsnapped positions.
-        let area = (t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - (t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);
-        let fedge = |e: usize, x: f64, y: f64| {
-            let (a, c) = ((e + 1) % 3, (e + 2) % 3);
-            (t.x[c] - t.x[a]) * (y - t.y[a]) - (t.y[c] - t.y[a]) * (x - t.x[a])
-        };
-        let step = SUBPIXEL as i64;
+        let pl = &t.plane;
         for j in y0..=y1 {
-            let py = j as i64 * step + step / 2;
             let yc = j as f64 + 0.5;
+            let mut ev = row;
             for i in x0..=x1 {
-                let pxs = i as i64 * step + step / 2;
-                let inside = (0..3).all(|e| edge(e, pxs, py) + bias[e] >= 0);
-                if !inside {
-                    continue;
-                }
-                let xc = i as f64 + 0.5;
-                let mut l = [fedge(0, xc, yc), fedge(1, xc, yc), fedge(2, xc, yc)];
-                if area != 0.0 {
-                    for v in l.iter_mut() {
-                        *v = (*v / area).max(0.0);
+                if (ev[0] | ev[1] | ev[2]) >= 0 {
+                    let xc = i as f64 + 0.5;
+                    let mut a = [0.0f32; 4];
+                    for c in 0..4 {
+                        let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
+                        a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
+                    }
+                    let local = ((j as usize - oy) * TILE + (i as usize - ox)) as u32;
+                    idx.push(local);
+                    if S::RGBA {
+                        rgba.push(a);
+                    } else {
+                        segs.push(match ctx.mode {
+                            AttrMode::Perspective => {
+                                let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
+                                let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
+                                Segment {
+                                    sf: (a[1] as f64 * zf) as f32,
+                                    sb: (a[3] as f64 * zb) as f32,
+                                    l: ((zb - zf) / cos).max(0.0) as f32,
+                                }
+                            }
+                            _ => Segment {
+                                sf: a[0],
+                                sb: a[1],
+                                l: a[2].max(0.0),
+                            },
+                        });
                     }
                 }
-                let sum = l[0] + l[1] + l[2];
-                let l = if sum > 0.0 {
-                    [l[0] / sum, l[1] / sum, l[2] / sum]
-                } else {
-                    [1.0 / 3.0; 3]
-                };
-                let mut a = [0.0f64; 4];
-                for (c, av) in a.iter_mut().enumerate() {
-                    *av = l[0] * t.attr[0][c] + l[1] * t.attr[1][c] + l[2] * t.attr[2][c];
+                for e in 0..3 {
+                    ev[e] += inc[e];
                 }
-                let local = ((j as usize - oy) * TILE + (i as usize - ox)) as u32;
-                idx.push(local);
-                if S::RGBA {
-                    rgba.push([a[0] as f32, a[1] as f32, a[2] as f32, a[3] as f32]);
-                } else {
-                    let (sf, sb, len) = match ctx.mode {
-                        AttrMode::Perspective => {
-                            let (zf, zb) = (1.0 / a[0], 1.0 / a[2]);
-                            let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
-                            (a[1] * zf, a[3] * zb, ((zb - zf) / cos).max(0.0))
-                        }
-                        _ => (a[0], a[1], a[2].max(0.0)),
-                    };
-                    segs.push(Segment {
-                        sf: sf as f32,
-                        sb: sb as f32,
-                        l: len as f32,
-                    });
-                }
+            }
+            for e in 0..3 {
+                row[e] += bias[e];
             }
         }
         if idx.is_empty() {
