@@ -7,13 +7,13 @@
 
 mod poly;
 pub mod precision;
-mod preint3d;
+pub mod preint3d;
 pub mod slices;
 mod spec;
 
 pub use poly::PolyMethod;
-pub use preint3d::Preint3dMethod;
-pub use slices::{BuildReport, Slices, build_slices};
+pub use preint3d::{LOG_AXIS_KNEE, Preint3dMethod, slice_thickness};
+pub use slices::{BuildReport, SliceError, Slices, build_slices, compare_to_direct};
 pub use spec::{Build, Fit, LAxis, Precision, TableSpec};
 
 /// Entries of the 1D `1 − exp(−x)` table.

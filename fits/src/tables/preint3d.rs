@@ -1,31 +1,269 @@
 //! `preint3d`: the RGBA 3D pre-integration table over `(Sf, Sb, l)` with trilinear lookup
-//! (Röttger, Kraus & Ertl 2000; log thickness axis: Kraus, Qiao & Ebert 2004).
-//! PLACEHOLDER for the tables helper.
+//! (Röttger, Kraus & Ertl 2000; logarithmic thickness axis after Kraus, Qiao & Ebert 2004).
+//!
+//! # Layout
+//! `n_scalar² × n_thickness` RGBA texels, `texels[(k·n + j)·n + i]` for `Sf = s_i`,
+//! `Sb = s_j` (the scalar grid of [`super::slices`], end points included) and thickness
+//! slice `k` — the layout of a 3D texture with `Sf` fastest. Slice 0 is `l = 0`
+//! (all zero), slice `n_thickness − 1` is `l = l_max`.
+//!
+//! # Thickness axis
+//! - [`LAxis::Linear`]: `l_k = k·l_max/(n_l − 1)`, texture coordinate `z = l·(n_l − 1)/l_max`.
+//! - [`LAxis::Log`]: `z = (n_l − 1)·ln(1 + l/c)/ln(1 + l_max/c)` with the knee
+//!   `c = LOG_AXIS_KNEE·l_max`, i.e. `l_k = c·((1 + l_max/c)^{k/(n_l − 1)} − 1)`. The
+//!   mapping includes `l = 0` (at `z = 0`), is close to linear for `l ≪ c` and logarithmic
+//!   for `l ≫ c`, so the thin end of the axis (where a dense TF changes fastest with `l`)
+//!   gets slices `≈ (l_max/c)/ln(1 + l_max/c) ≈ 9×` closer than the linear axis, and the
+//!   thick end `≈ 3.4×` wider (for the default knee and 64 slices).
+//!
+//! # Lookup (the f32 path, what a fragment program computes)
+//! Scalars are clamped to the TF domain (clamp-to-edge addressing), `l ≤ 0` (and NaN) gives
+//! zero. Thicknesses above `l_max` are *composed*, not clamped: the segment is cut into
+//! `m = ⌈l/l_max⌉` equal parts (at most [`MAX_COMPOSE_PARTS`]; beyond `l_max ·
+//! MAX_COMPOSE_PARTS` each part's thickness is clamped to `l_max`), each is looked up and
+//! they are composited front to back (SPEC §1). Texels are quantised at `spec.precision`
+//! (per channel, scale/bias from the channel's range where `spec.normalize`) and stored
+//! dequantised as f32, so the lookup is the same for every precision.
 
-use super::{TableError, TableSpec};
+use super::precision::{ScaleBias, quantize_channel};
+use super::slices::{BuildReport, build_slices};
+use super::{LAxis, Precision, TableError, TableSpec};
 use crate::segment::{Rgba, SegmentMethod};
 use crate::tf::TransferFunction;
 
-/// `preint3d`.
+/// Knee of the logarithmic thickness axis as a fraction of `l_max` (`c` in the module
+/// documentation). `1/32` puts the first non-zero slice of a 64-slice table at
+/// `1.8e-3·l_max` (the linear axis: `1.6e-2·l_max`) while the thickest slice spacing grows
+/// only to `5.4e-2·l_max`.
+pub const LOG_AXIS_KNEE: f64 = 1.0 / 32.0;
+
+/// Most parts a segment thicker than `l_max` is cut into by the lookup.
+pub const MAX_COMPOSE_PARTS: usize = 64;
+
+/// `preint3d`: the built 3D table and its lookup.
 #[derive(Clone, Debug)]
 pub struct Preint3dMethod {
-    tf: TransferFunction,
+    n: usize,
+    nl: usize,
+    s_lo: f32,
+    /// `(n − 1)/(hi − lo)`, or 0 for a one-point domain.
+    inv_ds: f32,
+    l_max: f32,
+    axis: LAxis,
+    /// Linear: `(n_l − 1)/l_max`; log: `(n_l − 1)/ln(1 + l_max/c)`.
+    z_scale: f32,
+    /// `1/c` (log axis only).
+    inv_knee: f32,
+    ls: Vec<f64>,
+    precision: Precision,
+    scale_bias: [ScaleBias; 4],
+    texels: Vec<[f32; 4]>,
+    report: BuildReport,
+}
+
+/// The thickness of slice `k` of `nl` on `axis` over `[0, l_max]`.
+pub fn slice_thickness(axis: LAxis, k: usize, nl: usize, l_max: f64) -> f64 {
+    if k + 1 >= nl {
+        return l_max;
+    }
+    let u = k as f64 / (nl - 1) as f64;
+    match axis {
+        LAxis::Linear => u * l_max,
+        LAxis::Log => {
+            let c = LOG_AXIS_KNEE * l_max;
+            c * (u * (l_max / c).ln_1p()).exp_m1()
+        }
+    }
 }
 
 impl Preint3dMethod {
-    /// Builds the 3D table.
+    /// Builds the 3D table for `tf` with `spec.n_scalar`, `spec.n_thickness`, `spec.l_max`,
+    /// `spec.l_axis`, `spec.build` (and `spec.blend_steps`), `spec.precision` and
+    /// `spec.normalize`.
     pub fn build(tf: &TransferFunction, spec: &TableSpec) -> Result<Self, TableError> {
-        let _ = spec;
-        Ok(Preint3dMethod { tf: tf.clone() })
+        if spec.n_thickness < 2 {
+            return Err(TableError::BadOption(format!(
+                "n_thickness {} is too small; use at least 2 slices (l = 0 and l = l_max)",
+                spec.n_thickness
+            )));
+        }
+        if !(spec.l_max.is_finite() && spec.l_max > 0.0) {
+            return Err(TableError::BadOption(format!(
+                "l_max {} must be finite and > 0",
+                spec.l_max
+            )));
+        }
+        let (n, nl) = (spec.n_scalar, spec.n_thickness);
+        n.checked_mul(n)
+            .and_then(|x| x.checked_mul(nl))
+            .filter(|&x| x <= 1 << 30)
+            .ok_or_else(|| {
+                TableError::BadOption(format!(
+                    "a {n}² × {nl} table has too many texels (at most 2^30)"
+                ))
+            })?;
+        let ls: Vec<f64> = (0..nl)
+            .map(|k| slice_thickness(spec.l_axis, k, nl, spec.l_max))
+            .collect();
+        let (slices, report) = build_slices(tf, n, &ls, spec.build, spec.blend_steps)?;
+        let mut texels: Vec<[f32; 4]> = slices.data.iter().map(|e| e.to_f32()).collect();
+        drop(slices);
+        let mut scale_bias = [ScaleBias::IDENTITY; 4];
+        if spec.precision != Precision::F32 {
+            let mut chan = vec![0f32; texels.len()];
+            for (ch, sb) in scale_bias.iter_mut().enumerate() {
+                for (c, t) in chan.iter_mut().zip(&texels) {
+                    *c = t[ch];
+                }
+                *sb = quantize_channel(&mut chan, spec.precision, spec.normalize);
+                for (t, c) in texels.iter_mut().zip(&chan) {
+                    t[ch] = *c;
+                }
+            }
+        }
+        let (lo, hi) = tf.domain();
+        let inv_ds = if hi > lo {
+            ((n - 1) as f64 / (hi - lo)) as f32
+        } else {
+            0.0
+        };
+        let c = LOG_AXIS_KNEE * spec.l_max;
+        let z_scale = match spec.l_axis {
+            LAxis::Linear => (nl - 1) as f64 / spec.l_max,
+            LAxis::Log => (nl - 1) as f64 / (spec.l_max / c).ln_1p(),
+        } as f32;
+        Ok(Preint3dMethod {
+            n,
+            nl,
+            s_lo: lo as f32,
+            inv_ds,
+            l_max: spec.l_max as f32,
+            axis: spec.l_axis,
+            z_scale,
+            inv_knee: (1.0 / c) as f32,
+            ls,
+            precision: spec.precision,
+            scale_bias,
+            texels,
+            report,
+        })
     }
-    /// Bytes of table memory.
+
+    /// Bytes of table memory as texture storage at the table's precision
+    /// (`n² · n_l · 4` channels; 12-bit values count as 16-bit storage), the figure
+    /// `ptbench list` prints ([`crate::methods::precision_bytes`]).
     pub fn memory_bytes(&self) -> usize {
-        0
+        self.texels.len() * 4 * crate::methods::precision_bytes(self.precision)
+    }
+
+    /// Bytes this process holds for the table (dequantised f32 texels).
+    pub fn host_bytes(&self) -> usize {
+        self.texels.len() * std::mem::size_of::<[f32; 4]>()
+    }
+
+    /// What the build cost.
+    pub fn build_report(&self) -> &BuildReport {
+        &self.report
+    }
+
+    /// Thickness of every slice, `l_0 = 0 … l_{n_l−1} = l_max`.
+    pub fn thicknesses(&self) -> &[f64] {
+        &self.ls
+    }
+
+    /// Scale and bias of each channel's quantisation (identity for f32/f16, or without
+    /// normalisation).
+    pub fn scale_bias(&self) -> [ScaleBias; 4] {
+        self.scale_bias
+    }
+
+    /// The stored texel of slice `k` at grid point `(Sf = s_i, Sb = s_j)`.
+    pub fn texel(&self, k: usize, i: usize, j: usize) -> [f32; 4] {
+        self.texels[(k * self.n + j) * self.n + i]
+    }
+
+    /// The texture coordinate along the thickness axis, in slices (unclamped).
+    #[inline]
+    fn z_of(&self, l: f32) -> f32 {
+        match self.axis {
+            LAxis::Linear => l * self.z_scale,
+            LAxis::Log => (l * self.inv_knee).ln_1p() * self.z_scale,
+        }
+    }
+
+    /// Trilinear lookup for `0 < l ≤ l_max`: scalars clamped to the domain.
+    #[inline]
+    fn lookup(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        let n = self.n;
+        let top = (n - 1) as f32;
+        // max/min (not clamp) so that NaN maps to the edge instead of propagating.
+        let x = ((sf - self.s_lo) * self.inv_ds).max(0.0).min(top);
+        let y = ((sb - self.s_lo) * self.inv_ds).max(0.0).min(top);
+        let z = self.z_of(l).max(0.0).min((self.nl - 1) as f32);
+        let i0 = (x as usize).min(n - 2);
+        let j0 = (y as usize).min(n - 2);
+        let k0 = (z as usize).min(self.nl - 2);
+        let (fx, fy, fz) = (x - i0 as f32, y - j0 as f32, z - k0 as f32);
+        let n2 = n * n;
+        let base = (k0 * n + j0) * n + i0;
+        let t = &self.texels[base..base + n2 + n + 2];
+        let lerp4 = |a: [f32; 4], b: [f32; 4], w: f32| {
+            [
+                a[0] + (b[0] - a[0]) * w,
+                a[1] + (b[1] - a[1]) * w,
+                a[2] + (b[2] - a[2]) * w,
+                a[3] + (b[3] - a[3]) * w,
+            ]
+        };
+        let c00 = lerp4(t[0], t[1], fx);
+        let c10 = lerp4(t[n], t[n + 1], fx);
+        let c01 = lerp4(t[n2], t[n2 + 1], fx);
+        let c11 = lerp4(t[n2 + n], t[n2 + n + 1], fx);
+        let c0 = lerp4(c00, c10, fy);
+        let c1 = lerp4(c01, c11, fy);
+        lerp4(c0, c1, fz)
+    }
+
+    /// `l > l_max`: the segment cut into equal parts ≤ `l_max`, composed front to back.
+    #[cold]
+    fn compose_long(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        let parts = ((l / self.l_max).ceil() as usize).clamp(2, MAX_COMPOSE_PARTS);
+        let lp = (l / parts as f32).min(self.l_max);
+        let ds = (sb - sf) / parts as f32;
+        let mut acc = [0f32; 4];
+        for p in 0..parts {
+            let a = sf + ds * p as f32;
+            let b = if p + 1 == parts { sb } else { a + ds };
+            let e = self.lookup(a, b, lp);
+            let t = 1.0 - acc[3];
+            for ch in 0..4 {
+                acc[ch] += t * e[ch];
+            }
+        }
+        acc
     }
 }
 
 impl SegmentMethod for Preint3dMethod {
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        crate::exact::integrate(&self.tf, sf, sb, l)
+        Rgba::from_f32(self.integrate_f32(sf as f32, sb as f32, l as f32))
+    }
+
+    #[inline]
+    fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        if l <= self.l_max {
+            if l > 0.0 {
+                self.lookup(sf, sb, l)
+            } else {
+                [0.0; 4]
+            }
+        } else if l.is_finite() {
+            self.compose_long(sf, sb, l)
+        } else if l > 0.0 {
+            // +inf: as thick as the lookup composes.
+            self.compose_long(sf, sb, self.l_max * MAX_COMPOSE_PARTS as f32)
+        } else {
+            [0.0; 4] // NaN
+        }
     }
 }

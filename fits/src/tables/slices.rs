@@ -6,14 +6,68 @@
 //! (end points included, so a lookup at the domain's ends is exact); entry `(i, j)` has
 //! `Sf = s_i`, `Sb = s_j`. Layout: `data[(k·n + j)·n + i]` for slice `k` — row-major with
 //! `Sf` fastest, the layout of a 2D (or, stacked, 3D) texture.
+//!
+//! # The builds and their recurrences
+//!
+//! Write `E(sf, sb, l)` for the exact RGBA of a segment and `A ⊕ B` for "A in front of B"
+//! ([`Rgba::over`], SPEC §1). Every composition build uses the *generalised composition
+//! rule*: a segment of length `la + lb` from `sf` to `sb` is its front part of length `la`
+//! from `sf` to `sm = sf + (la/(la+lb))·(sb − sf)` followed by its back part of length `lb`
+//! from `sm` to `sb`. This is exact for the integral; the builds' only approximations are
+//! that `sm` generally falls between grid points, where the two parts are *linearly
+//! interpolated* in the grid ([`compose`]), and what each build does for its first slice.
+//!
+//! - [`Build::Direct`]: every entry by [`crate::exact::integrate`]. The reference.
+//! - [`Build::Incremental`]: the running composition of Weiler et al. 2003, which VTK's
+//!   `vtkUnstructuredGridPreIntegration` uses as its "incremental pre-integration" (the
+//!   SPEC's "Engel et al. 2001 style": the table is built from sums over the TF along the
+//!   scalar axis rather than a quadrature per entry). On a uniform thickness ladder
+//!   `l_k = k·δ`: `E_1` is computed directly (`n²` quadratures), then
+//!   `E_k(sf, sb) = E_1(sf, sm) ⊕ E_{k−1}(sm, sb)` with `sm = sf + (sb − sf)/k`, i.e. each
+//!   entry is the entry of a shorter scalar interval plus one more thin sub-step: `O(n²)`
+//!   per slice. Approximation: the interpolation of `E_1` and `E_{k−1}` at the off-grid
+//!   `sm`, applied `k − 1` times in a chain, so its error grows with `k` (VTK rounds `sm` to
+//!   the nearest grid point instead; we interpolate, which is more accurate). Engel et al.'s
+//!   own 2001 formula (integral functions, self-attenuation neglected in the colour) is not
+//!   used: it lets `C` exceed `α` for thick segments.
+//! - [`Build::Doubling`]: the paper's recurrence, slice `2l` from two slices of `l`:
+//!   `E_{2l}(sf, sb) = E_l(sf, sm) ⊕ E_l(sm, sb)` with the midpoint `sm = (sf + sb)/2`
+//!   (on the grid when `i + j` is even, interpolated otherwise). The first slice `δ` (the
+//!   thinnest positive requested thickness) is computed directly; the powers
+//!   `P_m = E_{2^m δ}` are built by doubling, and a requested thickness `l = q·δ` is
+//!   composed from the powers of the binary digits of `⌊q⌋` (unequal parts, generalised
+//!   rule, largest power in front); a fractional remainder `f·δ` (`0 < f < 1`, only where
+//!   the requested thicknesses are not multiples of `δ`) is the base slice rescaled with the
+//!   exact opacity `1 − (1 − α_δ)^f` and the colour scaled by the same factor (first order
+//!   in the colour; see [`thin_fraction`]). Interpolation depth: `log₂ q` levels.
+//! - [`Build::HwU8`], [`Build::HwU12`]: the paper's hardware build emulated ([`hw_blend`]):
+//!   each slice of constant `l` is composed back to front from `N = blend_steps` thin slabs
+//!   of length `l/N` by framebuffer blending, `dst ← src + (1 − α_src)·dst`, every blend
+//!   result (and every slab's source value) rounded to 8 or 12 bits as the framebuffer
+//!   would. Slab `m` (0 = front) takes the TF at the midpoint scalar of its sub-interval,
+//!   `s = sf + ((m + ½)/N)·(sb − sf)`: `α = 1 − exp(−ρ(s)·l/N)`, `C = α·κ(s)` (a midpoint
+//!   rule, what a 1D TF texture lookup per slab gives). Its errors are the midpoint rule's
+//!   (few blends) and the rounding (8 bits).
 
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
-use super::{Build, TableError};
+use super::{Build, Precision, TableError, precision::round_value};
 use crate::segment::Rgba;
 use crate::tf::TransferFunction;
+
+/// Most ladder steps the incremental build runs; where the thinnest requested thickness
+/// would need more, the ladder step grows to `max(ls) / INCREMENTAL_MAX_STEPS` and thinner
+/// slices are the first ladder slice rescaled ([`thin_fraction`]).
+pub const INCREMENTAL_MAX_STEPS: usize = 4096;
+
+/// Most blending operations per slice of the `hw-*` builds (the TF is sampled at
+/// `2·N·(n − 1) + 1` scalars, so this bounds that sample table too).
+pub const MAX_BLEND_STEPS: usize = 1 << 16;
+
+/// Relative slack when deciding that a thickness is an integer multiple of the ladder step.
+const MULTIPLE_EPS: f64 = 1e-9;
 
 /// Exact (or build-approximated) RGBA slices at given thicknesses.
 #[derive(Clone, Debug)]
@@ -40,9 +94,43 @@ impl Slices {
     pub fn at(&self, k: usize, i: usize, j: usize) -> Rgba {
         self.data[(k * self.n + j) * self.n + i]
     }
+
+    /// Slice `k` as one `n × n` plane (`Sf` fastest).
+    pub fn plane(&self, k: usize) -> &[Rgba] {
+        let n2 = self.n * self.n;
+        &self.data[k * n2..(k + 1) * n2]
+    }
 }
 
-/// What a build cost.
+/// Error of a set of slices against a reference on the same grid, per channel `[r, g, b, a]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SliceError {
+    /// Root-mean-square absolute error per channel.
+    pub rms: [f64; 4],
+    /// Largest absolute error per channel.
+    pub max: [f64; 4],
+    /// Entries compared.
+    pub entries: usize,
+}
+
+impl SliceError {
+    /// RMS over the three colour channels together.
+    pub fn rms_color(&self) -> f64 {
+        ((self.rms[0].powi(2) + self.rms[1].powi(2) + self.rms[2].powi(2)) / 3.0).sqrt()
+    }
+
+    /// Largest colour-channel error.
+    pub fn max_color(&self) -> f64 {
+        self.max[0].max(self.max[1]).max(self.max[2])
+    }
+
+    /// Largest error of any channel.
+    pub fn max_any(&self) -> f64 {
+        self.max_color().max(self.max[3])
+    }
+}
+
+/// What a build cost (and, once [`compare_to_direct`] has been run, how wrong it is).
 #[derive(Clone, Debug, PartialEq)]
 pub struct BuildReport {
     /// The build used.
@@ -51,6 +139,15 @@ pub struct BuildReport {
     pub time: Duration,
     /// Entries computed (`n² × slices`).
     pub entries: usize,
+    /// Calls of the reference quadrature the build made.
+    pub exact_calls: usize,
+    /// Entry compositions (composition builds) or blends (`hw-*`) the build made.
+    pub blends: usize,
+    /// Blending operations per slice (`hw-*` builds only, else 0).
+    pub blend_steps: usize,
+    /// Error against [`Build::Direct`] on the same grid, where measured
+    /// ([`compare_to_direct`]); `None` from [`build_slices`] itself.
+    pub error_vs_direct: Option<SliceError>,
 }
 
 /// Grid point `i` of `n` over `[lo, hi]`.
@@ -63,7 +160,9 @@ pub fn grid_scalar(lo: f64, hi: f64, n: usize, i: usize) -> f64 {
     }
 }
 
-/// Computes slices of thickness `ls` on an `n × n` grid over the TF domain with `build`.
+/// Computes slices of thickness `ls` on an `n × n` grid over the TF domain with `build`
+/// (see the module documentation for each build's recurrence). `blend_steps` is the number
+/// of blending operations per slice of the `hw-*` builds and is ignored by the others.
 pub fn build_slices(
     tf: &TransferFunction,
     n: usize,
@@ -76,21 +175,53 @@ pub fn build_slices(
             "table size {n} is too small; use at least 2 texels per axis"
         )));
     }
-    let _ = blend_steps;
+    if let Some((k, &l)) = ls
+        .iter()
+        .enumerate()
+        .find(|(_, l)| !(l.is_finite() && **l >= 0.0))
+    {
+        return Err(TableError::BadOption(format!(
+            "slice thickness {l} (slice {k}) must be finite and ≥ 0"
+        )));
+    }
     let (s_lo, s_hi) = tf.domain();
+    let g = Grid {
+        n,
+        lo: s_lo,
+        hi: s_hi,
+    };
     let t0 = Instant::now();
+    let mut counts = Counts::default();
     let data = match build {
-        Build::Direct => direct(tf, n, s_lo, s_hi, ls),
-        other => {
-            return Err(TableError::Unsupported(format!(
-                "build '{other}' is not implemented yet"
-            )));
+        Build::Direct => {
+            counts.exact_calls = n * n * ls.len();
+            direct(tf, g, ls)
+        }
+        Build::Incremental => incremental(tf, g, ls, &mut counts),
+        Build::Doubling => doubling(tf, g, ls, &mut counts),
+        Build::HwU8 | Build::HwU12 => {
+            let p = if build == Build::HwU8 {
+                Precision::U8
+            } else {
+                Precision::U12
+            };
+            let d = hw_blend(tf, n, ls, blend_steps, p)?;
+            counts.blends = n * n * ls.len() * blend_steps;
+            d
         }
     };
     let report = BuildReport {
         build,
         time: t0.elapsed(),
         entries: data.len(),
+        exact_calls: counts.exact_calls,
+        blends: counts.blends,
+        blend_steps: if matches!(build, Build::HwU8 | Build::HwU12) {
+            blend_steps
+        } else {
+            0
+        },
+        error_vs_direct: None,
     };
     Ok((
         Slices {
@@ -104,16 +235,341 @@ pub fn build_slices(
     ))
 }
 
+/// Error of `slices` against `reference` (same grid and thicknesses required).
+pub fn compare_slices(slices: &Slices, reference: &Slices) -> Result<SliceError, TableError> {
+    if slices.n != reference.n
+        || slices.ls.len() != reference.ls.len()
+        || slices.s_lo != reference.s_lo
+        || slices.s_hi != reference.s_hi
+        || slices
+            .ls
+            .iter()
+            .zip(&reference.ls)
+            .any(|(a, b)| (a - b).abs() > MULTIPLE_EPS * a.abs().max(b.abs()))
+    {
+        return Err(TableError::BadOption(
+            "compared slices must share the grid and the thicknesses".to_string(),
+        ));
+    }
+    let mut sum = [0.0_f64; 4];
+    let mut max = [0.0_f64; 4];
+    for (a, b) in slices.data.iter().zip(&reference.data) {
+        let (a, b) = (a.to_array(), b.to_array());
+        for ch in 0..4 {
+            let e = (a[ch] - b[ch]).abs();
+            sum[ch] += e * e;
+            // NaN must show as an error, not vanish in max().
+            max[ch] = if e.is_nan() { f64::NAN } else { max[ch].max(e) };
+        }
+    }
+    let m = slices.data.len().max(1) as f64;
+    Ok(SliceError {
+        rms: sum.map(|s| (s / m).sqrt()),
+        max,
+        entries: slices.data.len(),
+    })
+}
+
+/// Error of `slices` (built from `tf`) against a [`Build::Direct`] build of the same grid
+/// and thicknesses, which this computes (`n² × slices` quadratures: as slow as a direct
+/// build). The sweep stores the result in [`BuildReport::error_vs_direct`].
+pub fn compare_to_direct(tf: &TransferFunction, slices: &Slices) -> Result<SliceError, TableError> {
+    let (reference, _) = build_slices(tf, slices.n, &slices.ls, Build::Direct, 0)?;
+    compare_slices(slices, &reference)
+}
+
+/// The scalar grid of a build.
+#[derive(Clone, Copy, Debug)]
+struct Grid {
+    n: usize,
+    lo: f64,
+    hi: f64,
+}
+
+#[derive(Default)]
+struct Counts {
+    exact_calls: usize,
+    blends: usize,
+}
+
 /// Every entry by the reference quadrature ([`crate::exact`]), in parallel over rows.
-fn direct(tf: &TransferFunction, n: usize, lo: f64, hi: f64, ls: &[f64]) -> Vec<Rgba> {
+fn direct(tf: &TransferFunction, g: Grid, ls: &[f64]) -> Vec<Rgba> {
+    let n = g.n;
     let mut data = vec![Rgba::ZERO; n * n * ls.len()];
     data.par_chunks_mut(n).enumerate().for_each(|(row, out)| {
         let k = row / n;
         let j = row % n;
-        let sb = grid_scalar(lo, hi, n, j);
+        let sb = grid_scalar(g.lo, g.hi, n, j);
         for (i, o) in out.iter_mut().enumerate() {
-            *o = crate::exact::integrate(tf, grid_scalar(lo, hi, n, i), sb, ls[k]);
+            *o = crate::exact::integrate(tf, grid_scalar(g.lo, g.hi, n, i), sb, ls[k]);
         }
     });
     data
+}
+
+/// One directly computed plane of thickness `l`.
+fn direct_plane(tf: &TransferFunction, g: Grid, l: f64, counts: &mut Counts) -> Vec<Rgba> {
+    counts.exact_calls += g.n * g.n;
+    direct(tf, g, &[l])
+}
+
+/// Linear interpolation of two entries.
+#[inline]
+fn lerp(a: Rgba, b: Rgba, t: f64) -> Rgba {
+    Rgba::new(
+        a.r + (b.r - a.r) * t,
+        a.g + (b.g - a.g) * t,
+        a.b + (b.b - a.b) * t,
+        a.a + (b.a - a.a) * t,
+    )
+}
+
+/// The generalised composition rule on the grid: `out` (thickness `la + lb`) from `front`
+/// (thickness `la`) and `back` (thickness `lb`), with `frac = la / (la + lb)`.
+///
+/// Entry `(i, j)`: the split scalar is at grid coordinate `m = i + frac·(j − i)`; the front
+/// part `front(s_i, s_m)` is interpolated linearly along `Sb` between the grid points either
+/// side of `m`, the back part `back(s_m, s_j)` along `Sf`, and the result is
+/// `front ⊕ back` (SPEC §1). Where `m` is a grid point (e.g. `frac = ½` and `i + j` even)
+/// no interpolation happens and the composition is exact.
+pub fn compose(front: &[Rgba], back: &[Rgba], n: usize, frac: f64, out: &mut [Rgba]) {
+    assert!(
+        n >= 2 && front.len() == n * n && back.len() == n * n && out.len() == n * n,
+        "compose: planes must be n × n with n ≥ 2"
+    );
+    out.par_chunks_mut(n).enumerate().for_each(|(j, row)| {
+        let back_row = &back[j * n..(j + 1) * n];
+        for (i, o) in row.iter_mut().enumerate() {
+            let m = i as f64 + frac * (j as f64 - i as f64);
+            let m0 = (m.floor().max(0.0) as usize).min(n - 2);
+            let t = m - m0 as f64;
+            let f = lerp(front[m0 * n + i], front[(m0 + 1) * n + i], t);
+            let b = lerp(back_row[m0], back_row[m0 + 1], t);
+            *o = f.over(b);
+        }
+    });
+}
+
+/// A slice of thickness `f·δ` (`0 ≤ f ≤ 1`) from the slice `base` of thickness `δ`: the
+/// opacity exactly (`τ` is linear in `l` at fixed `Sf`, `Sb`, so
+/// `1 − α_{fδ} = (1 − α_δ)^f`), the colour scaled by the same factor `α_{fδ}/α_δ`
+/// (exact to first order in the optical depth: the opacity-weighted colour of a thin
+/// segment does not depend on its length to that order).
+pub fn thin_fraction(base: &[Rgba], f: f64) -> Vec<Rgba> {
+    base.par_iter()
+        .map(|e| {
+            let a = if e.a < 1.0 {
+                -((f * (-e.a).ln_1p()).exp_m1())
+            } else {
+                1.0
+            };
+            let s = if e.a > 0.0 { a / e.a } else { f };
+            Rgba::new(e.r * s, e.g * s, e.b * s, a)
+        })
+        .collect()
+}
+
+/// The thinnest positive thickness in `ls`, or `None` when all are zero.
+fn thinnest(ls: &[f64]) -> Option<f64> {
+    ls.iter().copied().filter(|&l| l > 0.0).reduce(f64::min)
+}
+
+/// `l / δ` split into an integer part and a remainder in `[0, 1)`, treating values within
+/// [`MULTIPLE_EPS`] of an integer as that integer.
+fn split_multiple(l: f64, delta: f64) -> (u64, f64) {
+    let q = l / delta;
+    let r = q.round();
+    if (q - r).abs() <= MULTIPLE_EPS * q.max(1.0) {
+        (r as u64, 0.0)
+    } else {
+        (q.floor() as u64, q - q.floor())
+    }
+}
+
+/// [`Build::Incremental`]: see the module documentation.
+fn incremental(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> Vec<Rgba> {
+    let n = g.n;
+    let n2 = n * n;
+    let mut data = vec![Rgba::ZERO; n2 * ls.len()];
+    let Some(thin) = thinnest(ls) else {
+        return data;
+    };
+    let top = ls.iter().copied().fold(0.0, f64::max);
+    let mut delta = thin;
+    let mut steps = split_multiple(top, delta).0 as usize + 1;
+    if steps > INCREMENTAL_MAX_STEPS {
+        delta = top / INCREMENTAL_MAX_STEPS as f64;
+        steps = INCREMENTAL_MAX_STEPS;
+    }
+    let base = direct_plane(tf, g, delta, counts);
+    // Requested slices in ascending order of their ladder position.
+    let mut order: Vec<usize> = (0..ls.len()).filter(|&k| ls[k] > 0.0).collect();
+    order.sort_by(|&a, &b| ls[a].total_cmp(&ls[b]));
+    // The ladder slice each request needs: its own multiple, or the one above it.
+    let need = |idx: usize| {
+        let (q, f) = split_multiple(ls[idx], delta);
+        (if f == 0.0 { q as usize } else { q as usize + 1 }, f)
+    };
+    let mut next = 0;
+    let mut prev = vec![Rgba::ZERO; n2]; // E_{k−1}
+    let mut cur = base.clone(); // E_k
+    let mut scratch = vec![Rgba::ZERO; n2];
+    for k in 1..=steps {
+        if next == order.len() {
+            break;
+        }
+        if k > 1 {
+            compose(&base, &cur, n, 1.0 / k as f64, &mut scratch);
+            counts.blends += n2;
+            std::mem::swap(&mut prev, &mut cur);
+            std::mem::swap(&mut cur, &mut scratch);
+        }
+        while next < order.len() && need(order[next]).0 <= k {
+            let idx = order[next];
+            let f = need(idx).1;
+            let out = &mut data[idx * n2..(idx + 1) * n2];
+            if f == 0.0 {
+                out.copy_from_slice(&cur);
+            } else if k == 1 {
+                out.copy_from_slice(&thin_fraction(&base, f));
+            } else {
+                // Linear in l between the ladder slices k − 1 and k.
+                for ((o, a), b) in out.iter_mut().zip(&prev).zip(&cur) {
+                    *o = lerp(*a, *b, f);
+                }
+            }
+            next += 1;
+        }
+    }
+    data
+}
+
+/// [`Build::Doubling`]: see the module documentation.
+fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> Vec<Rgba> {
+    let n = g.n;
+    let n2 = n * n;
+    let mut data = vec![Rgba::ZERO; n2 * ls.len()];
+    let Some(delta) = thinnest(ls) else {
+        return data;
+    };
+    let top_q = ls
+        .iter()
+        .map(|&l| split_multiple(l, delta).0)
+        .max()
+        .unwrap_or(1);
+    // P_m = E(2^m δ) for every bit that a requested multiple uses.
+    let mut powers = vec![direct_plane(tf, g, delta, counts)];
+    while (1u64 << powers.len()) <= top_q {
+        let p = powers.last().expect("non-empty");
+        let mut out = vec![Rgba::ZERO; n2];
+        compose(p, p, n, 0.5, &mut out);
+        counts.blends += n2;
+        powers.push(out);
+    }
+    for (k, &l) in ls.iter().enumerate() {
+        if l <= 0.0 {
+            continue;
+        }
+        let (q, f) = split_multiple(l, delta);
+        // Accumulate from the back (remainder, then low bits) to the front (high bits).
+        let mut acc: Option<(Vec<Rgba>, f64)> =
+            (f > 0.0).then(|| (thin_fraction(&powers[0], f), f));
+        for (m, p) in powers.iter().enumerate() {
+            if q & (1u64 << m) == 0 {
+                continue;
+            }
+            let len = (1u64 << m) as f64;
+            acc = Some(match acc {
+                None => (p.clone(), len),
+                Some((back, blen)) => {
+                    let mut out = vec![Rgba::ZERO; n2];
+                    compose(p, &back, n, len / (len + blen), &mut out);
+                    counts.blends += n2;
+                    (out, len + blen)
+                }
+            });
+        }
+        if let Some((plane, _)) = acc {
+            data[k * n2..(k + 1) * n2].copy_from_slice(&plane);
+        }
+    }
+    data
+}
+
+/// The paper's hardware build, emulated (see the module documentation): every slice of
+/// `ls` composed back to front from `steps` thin slabs by blending, every slab value and
+/// every blend result rounded to `precision` as a framebuffer of that format would
+/// ([`Precision::F32`]: a float framebuffer, f32 arithmetic and no rounding beyond it).
+///
+/// The TF is sampled exactly (no 1D texture resolution limit) at every slab midpoint: on
+/// the grid, slab `m` of entry `(i, j)` has its midpoint at `q·Δs/(2N)` with the integer
+/// `q = i·(2N − 2m − 1) + j·(2m + 1)`, so `2N(n − 1) + 1` samples cover every slab.
+pub fn hw_blend(
+    tf: &TransferFunction,
+    n: usize,
+    ls: &[f64],
+    steps: usize,
+    precision: Precision,
+) -> Result<Vec<Rgba>, TableError> {
+    if steps == 0 || steps > MAX_BLEND_STEPS {
+        return Err(TableError::BadOption(format!(
+            "--blend-steps {steps} is out of range; use 1 to {MAX_BLEND_STEPS}"
+        )));
+    }
+    if n < 2 {
+        return Err(TableError::BadOption(format!(
+            "table size {n} is too small; use at least 2 texels per axis"
+        )));
+    }
+    let (lo, hi) = tf.domain();
+    let two_n = 2 * steps;
+    let samples = two_n * (n - 1) + 1;
+    let ds = (hi - lo) / (samples - 1) as f64;
+    let rho: Vec<f64> = (0..samples)
+        .map(|q| tf.extinction_at(lo + q as f64 * ds))
+        .collect();
+    let kappa: Vec<[f64; 3]> = (0..samples)
+        .map(|q| tf.color_at(lo + q as f64 * ds))
+        .collect();
+    let round = |v: f32| round_value(v, precision);
+    let n2 = n * n;
+    let mut data = vec![Rgba::ZERO; n2 * ls.len()];
+    let mut slab = vec![[0f32; 4]; samples];
+    for (k, &l) in ls.iter().enumerate() {
+        let h = l / steps as f64;
+        // The slab "texture": RGBA of a slab of length h at each sample scalar.
+        slab.par_iter_mut().enumerate().for_each(|(q, s)| {
+            let a = round(-((-h * rho[q]).exp_m1()) as f32);
+            let c = kappa[q];
+            *s = [
+                round(a * c[0] as f32),
+                round(a * c[1] as f32),
+                round(a * c[2] as f32),
+                a,
+            ];
+        });
+        let slab = &slab;
+        data[k * n2..(k + 1) * n2]
+            .par_chunks_mut(n)
+            .enumerate()
+            .for_each(|(j, row)| {
+                for (i, o) in row.iter_mut().enumerate() {
+                    let mut dst = [0f32; 4];
+                    // Back to front: the slab drawn last is the front one (m = 0).
+                    for m in (0..steps).rev() {
+                        let q = i * (two_n - 2 * m - 1) + j * (2 * m + 1);
+                        let s = slab[q];
+                        let t = 1.0 - s[3];
+                        dst = [
+                            round(s[0] + t * dst[0]),
+                            round(s[1] + t * dst[1]),
+                            round(s[2] + t * dst[2]),
+                            round(s[3] + t * dst[3]),
+                        ];
+                    }
+                    *o = Rgba::from_f32(dst);
+                }
+            });
+    }
+    Ok(data)
 }
