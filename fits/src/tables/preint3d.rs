@@ -182,12 +182,23 @@ impl Preint3dMethod {
         self.texels[(k * self.n + j) * self.n + i]
     }
 
+    /// Texels per scalar axis and thickness slices: `(n_scalar, n_thickness)`.
+    pub fn dims(&self) -> (usize, usize) {
+        (self.n, self.nl)
+    }
+
+    /// The dequantised f32 RGBA texels in texture layout (see the module documentation):
+    /// what a GPU backend uploads as a 3D texture.
+    pub fn texels(&self) -> &[[f32; 4]] {
+        &self.texels
+    }
+
     /// The texture coordinate along the thickness axis, in slices (unclamped).
     #[inline]
     fn z_of(&self, l: f32) -> f32 {
         match self.axis {
             LAxis::Linear => l * self.z_scale,
-            LAxis::Log => (l * self.inv_knee).ln_1p() * self.z_scale,
+            LAxis::Log => fast_ln(1.0 + l * self.inv_knee) * self.z_scale,
         }
     }
 
@@ -242,6 +253,22 @@ impl Preint3dMethod {
         }
         acc
     }
+}
+
+/// `ln x` for finite `x ≥ 1` in f32 without a libm call (the log axis's per-lookup cost:
+/// `f32::ln_1p` made the log-axis lookup 1.7× slower). `x = 2^e·m` with
+/// `m ∈ [√½, √2)`, `ln m = 2·atanh(u)`, `u = (m − 1)/(m + 1)`, `|u| ≤ 0.172`, by its series
+/// to `u⁷`: truncation below `2u⁹/9 ≈ 3e-8`, about f32 rounding.
+#[inline]
+pub fn fast_ln(x: f32) -> f32 {
+    const SQRT_HALF_BITS: u32 = 0x3f35_04f3;
+    let bits = x.to_bits();
+    let e = (bits.wrapping_sub(SQRT_HALF_BITS) as i32) >> 23;
+    let m = f32::from_bits(bits.wrapping_sub((e as u32) << 23));
+    let u = (m - 1.0) / (m + 1.0);
+    let u2 = u * u;
+    let p = u * (2.0 + u2 * (2.0 / 3.0 + u2 * (2.0 / 5.0 + u2 * (2.0 / 7.0))));
+    e as f32 * std::f32::consts::LN_2 + p
 }
 
 impl SegmentMethod for Preint3dMethod {
