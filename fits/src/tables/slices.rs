@@ -62,9 +62,12 @@ use crate::tf::TransferFunction;
 /// slices are the first ladder slice rescaled ([`thin_fraction`]).
 pub const INCREMENTAL_MAX_STEPS: usize = 4096;
 
-/// Most blending operations per slice of the `hw-*` builds (the TF is sampled at
-/// `2·N·(n − 1) + 1` scalars, so this bounds that sample table too).
+/// Most blending operations per slice of the `hw-*` builds.
 pub const MAX_BLEND_STEPS: usize = 1 << 16;
+
+/// Most TF samples of the `hw-*` builds (`2·N·(n − 1) + 1` for `N` blends per slice and
+/// `n` texels per axis; 48 bytes each): bounds their memory to about 400 MB.
+pub const MAX_HW_SAMPLES: usize = 1 << 23;
 
 /// Relative slack when deciding that a thickness is an integer multiple of the ladder step.
 const MULTIPLE_EPS: f64 = 1e-9;
@@ -496,6 +499,68 @@ fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> 
     data
 }
 
+/// Inputs of [`hw_slices`].
+struct HwArgs<'a> {
+    n: usize,
+    ls: &'a [f64],
+    steps: usize,
+    rho: &'a [f64],
+    kappa: &'a [[f64; 3]],
+}
+
+/// The blend loops of [`hw_blend`] with the framebuffer's rounding `round`.
+fn hw_slices<R: Fn(f32) -> f32 + Sync>(a: &HwArgs<'_>, round: R, data: &mut [Rgba]) {
+    let (n, steps) = (a.n, a.steps);
+    let two_n = 2 * steps;
+    let n2 = n * n;
+    let mut slab = vec![[0f32; 4]; a.rho.len()];
+    for (k, &l) in a.ls.iter().enumerate() {
+        let h = l / steps as f64;
+        // The slab "texture": RGBA of a slab of length h at each sample scalar.
+        slab.par_iter_mut().enumerate().for_each(|(q, s)| {
+            let al = round(-((-h * a.rho[q]).exp_m1()) as f32);
+            let c = a.kappa[q];
+            *s = [
+                round(al * c[0] as f32),
+                round(al * c[1] as f32),
+                round(al * c[2] as f32),
+                al,
+            ];
+        });
+        let slab = &slab;
+        let round = &round;
+        data[k * n2..(k + 1) * n2]
+            .par_chunks_mut(n)
+            .enumerate()
+            .for_each_init(
+                || vec![[0f32; 4]; n],
+                |fb, (j, row)| {
+                    // One framebuffer row; each blend pass covers the whole row (as a
+                    // full-screen quad would), which also keeps the passes' rounding chains
+                    // independent across texels for the CPU.
+                    fb.fill([0.0; 4]);
+                    // Back to front: the slab drawn last is the front one (m = 0).
+                    for m in (0..steps).rev() {
+                        let (di, q0) = (two_n - 2 * m - 1, j * (2 * m + 1));
+                        for (i, dst) in fb.iter_mut().enumerate() {
+                            let s = slab[q0 + i * di];
+                            let t = 1.0 - s[3];
+                            *dst = [
+                                round(s[0] + t * dst[0]),
+                                round(s[1] + t * dst[1]),
+                                round(s[2] + t * dst[2]),
+                                round(s[3] + t * dst[3]),
+                            ];
+                        }
+                    }
+                    for (o, d) in row.iter_mut().zip(fb.iter()) {
+                        *o = Rgba::from_f32(*d);
+                    }
+                },
+            );
+    }
+}
+
 /// The paper's hardware build, emulated (see the module documentation): every slice of
 /// `ls` composed back to front from `steps` thin slabs by blending, every slab value and
 /// every blend result rounded to `precision` as a framebuffer of that format would
@@ -524,6 +589,12 @@ pub fn hw_blend(
     let (lo, hi) = tf.domain();
     let two_n = 2 * steps;
     let samples = two_n * (n - 1) + 1;
+    if samples > MAX_HW_SAMPLES {
+        return Err(TableError::BadOption(format!(
+            "--blend-steps {steps} with {n} texels per axis needs {samples} TF samples \
+             (at most {MAX_HW_SAMPLES}); use fewer blend steps or a smaller table"
+        )));
+    }
     let ds = (hi - lo) / (samples - 1) as f64;
     let rho: Vec<f64> = (0..samples)
         .map(|q| tf.extinction_at(lo + q as f64 * ds))
@@ -531,45 +602,30 @@ pub fn hw_blend(
     let kappa: Vec<[f64; 3]> = (0..samples)
         .map(|q| tf.color_at(lo + q as f64 * ds))
         .collect();
-    let round = |v: f32| round_value(v, precision);
-    let n2 = n * n;
-    let mut data = vec![Rgba::ZERO; n2 * ls.len()];
-    let mut slab = vec![[0f32; 4]; samples];
-    for (k, &l) in ls.iter().enumerate() {
-        let h = l / steps as f64;
-        // The slab "texture": RGBA of a slab of length h at each sample scalar.
-        slab.par_iter_mut().enumerate().for_each(|(q, s)| {
-            let a = round(-((-h * rho[q]).exp_m1()) as f32);
-            let c = kappa[q];
-            *s = [
-                round(a * c[0] as f32),
-                round(a * c[1] as f32),
-                round(a * c[2] as f32),
-                a,
-            ];
-        });
-        let slab = &slab;
-        data[k * n2..(k + 1) * n2]
-            .par_chunks_mut(n)
-            .enumerate()
-            .for_each(|(j, row)| {
-                for (i, o) in row.iter_mut().enumerate() {
-                    let mut dst = [0f32; 4];
-                    // Back to front: the slab drawn last is the front one (m = 0).
-                    for m in (0..steps).rev() {
-                        let q = i * (two_n - 2 * m - 1) + j * (2 * m + 1);
-                        let s = slab[q];
-                        let t = 1.0 - s[3];
-                        dst = [
-                            round(s[0] + t * dst[0]),
-                            round(s[1] + t * dst[1]),
-                            round(s[2] + t * dst[2]),
-                            round(s[3] + t * dst[3]),
-                        ];
-                    }
-                    *o = Rgba::from_f32(dst);
-                }
-            });
+    let mut data = vec![Rgba::ZERO; n * n * ls.len()];
+    let args = HwArgs {
+        n,
+        ls,
+        steps,
+        rho: &rho,
+        kappa: &kappa,
+    };
+    // One monomorphised blend loop per format, so the rounding is not a branch per blend.
+    match precision {
+        Precision::F32 => hw_slices(&args, |v| v, &mut data),
+        Precision::F16 => hw_slices(&args, |v| round_value(v, Precision::F16), &mut data),
+        p => {
+            let lv = super::precision::unorm_levels(p).expect("unorm format");
+            // Round to nearest (ties to even, as a float-to-unorm conversion may) by the
+            // 2^23 trick: `f32::round` is a libm call on baseline x86-64 and made this loop
+            // 2× slower. Differs from `round_value` (ties away from zero) only at exact ties.
+            const MAGIC: f32 = 8_388_608.0;
+            hw_slices(
+                &args,
+                move |v| ((v.clamp(0.0, 1.0) * lv + MAGIC) - MAGIC) / lv,
+                &mut data,
+            )
+        }
     }
     Ok(data)
 }
