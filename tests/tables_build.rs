@@ -4,7 +4,9 @@
 //! slides' claim 8: "high error with few blending operations", "accuracy of 8 bits too
 //! low", "no problem with new floating point hardware").
 
-use fits::tables::slices::{Slices, build_slices, compare_slices, compose, hw_blend};
+use fits::tables::slices::{
+    Slices, build_slices, compare_slices, compare_to_direct, compose, hw_blend, hw_blend_grouped,
+};
 use fits::{Build, Precision, TransferFunction, tf};
 
 /// Grid of these tests: 33 scalars per axis (a 1/32 step over the smooth TF's [0, 1]).
@@ -83,6 +85,10 @@ fn every_build_against_direct_on_smooth() {
             "{build}: rms {:.3e} > {rms_tol:e}",
             e.rms_color()
         );
+        // The sweep's entry point computes the same figures (it builds its own direct).
+        if build == Build::Doubling {
+            assert_eq!(compare_to_direct(&tf, &s).expect("same grid"), e);
+        }
         // Slice 0 (l = 0) is zero in every build.
         assert!(
             s.plane(0)
@@ -234,4 +240,42 @@ fn builds_on_a_non_uniform_axis() {
         );
         assert!(e.max_any() <= tol, "{build}: {:.3e}", e.max_any());
     }
+}
+
+/// Claim 9's 12-bit scheme: four blends per framebuffer write, in registers between writes,
+/// rounds a quarter as often. Measured on this grid at 64 blends: RMS colour error 1.03e-3
+/// (every blend rounded) vs 8.2e-4 (grouped by 4): lower, but not 4× lower; asserted only
+/// as "lower" (the claim is about speed, this is its side effect on accuracy).
+#[test]
+fn grouped_blends_round_less() {
+    let tf = smooth();
+    let reference = direct(&tf);
+    let rms = |group: usize| {
+        let data = hw_blend_grouped(&tf, N, &ls(), 64, Precision::U12, group).expect("hw build");
+        let s = Slices {
+            data,
+            ..reference.clone()
+        };
+        compare_slices(&s, &reference)
+            .expect("same grid")
+            .rms_color()
+    };
+    let (one, four) = (rms(1), rms(4));
+    eprintln!("hw-u12, 64 blends: rms colour every blend rounded {one:.3e}, every 4th {four:.3e}");
+    assert!(
+        four < one,
+        "grouping did not reduce the rounding error: {four:.3e} vs {one:.3e}"
+    );
+    assert_eq!(rms(1), {
+        let d = hw_blend(&tf, N, &ls(), 64, Precision::U12).expect("hw build");
+        compare_slices(
+            &Slices {
+                data: d,
+                ..reference.clone()
+            },
+            &reference,
+        )
+        .expect("same grid")
+        .rms_color()
+    });
 }

@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use fits::tables::slices::{build_slices, compare_slices, hw_blend};
+use fits::tables::slices::{build_slices, compare_slices, hw_blend, hw_blend_grouped};
 use fits::tables::{Preint3dMethod, Slices};
 use fits::tf::{TfSource, TransferFunction};
 use fits::{Build, LAxis, Precision, SegmentMethod, TableSpec};
@@ -77,6 +77,17 @@ fn main() {
                 ..direct.clone()
             };
             row("hw", p.name(), steps, t, &s);
+        }
+        // The slides' 12-bit scheme: 4 blends per framebuffer write (claim 9).
+        for p in [Precision::U8, Precision::U12] {
+            let t0 = Instant::now();
+            let data = hw_blend_grouped(&tf, n, &ls, steps, p, 4).unwrap();
+            let t = t0.elapsed().as_secs_f64();
+            let s = Slices {
+                data,
+                ..direct.clone()
+            };
+            row("hw-group4", p.name(), steps, t, &s);
         }
     }
     // preint3d against exact on random segments over [0, l_max] and on thin ones.

@@ -506,6 +506,29 @@ struct HwArgs<'a> {
     steps: usize,
     rho: &'a [f64],
     kappa: &'a [[f64; 3]],
+    group: usize,
+}
+
+/// One blend pass over a framebuffer row: `dst ← round(src + (1 − α_src)·dst)`, the
+/// sources of texel `i` at `slab[q0 + i·di]`.
+#[inline]
+fn blend_pass<R: Fn(f32) -> f32>(
+    fb: &mut [[f32; 4]],
+    slab: &[[f32; 4]],
+    q0: usize,
+    di: usize,
+    round: &R,
+) {
+    for (i, dst) in fb.iter_mut().enumerate() {
+        let s = slab[q0 + i * di];
+        let t = 1.0 - s[3];
+        *dst = [
+            round(s[0] + t * dst[0]),
+            round(s[1] + t * dst[1]),
+            round(s[2] + t * dst[2]),
+            round(s[3] + t * dst[3]),
+        ];
+    }
 }
 
 /// The blend loops of [`hw_blend`] with the framebuffer's rounding `round`.
@@ -539,18 +562,15 @@ fn hw_slices<R: Fn(f32) -> f32 + Sync>(a: &HwArgs<'_>, round: R, data: &mut [Rgb
                     // full-screen quad would), which also keeps the passes' rounding chains
                     // independent across texels for the CPU.
                     fb.fill([0.0; 4]);
-                    // Back to front: the slab drawn last is the front one (m = 0).
+                    // Back to front: the slab drawn last is the front one (m = 0). The
+                    // framebuffer write (and its rounding) happens after every `group`
+                    // blends and after the last.
                     for m in (0..steps).rev() {
                         let (di, q0) = (two_n - 2 * m - 1, j * (2 * m + 1));
-                        for (i, dst) in fb.iter_mut().enumerate() {
-                            let s = slab[q0 + i * di];
-                            let t = 1.0 - s[3];
-                            *dst = [
-                                round(s[0] + t * dst[0]),
-                                round(s[1] + t * dst[1]),
-                                round(s[2] + t * dst[2]),
-                                round(s[3] + t * dst[3]),
-                            ];
+                        if (steps - m) % a.group == 0 || m == 0 {
+                            blend_pass(fb, slab, q0, di, round);
+                        } else {
+                            blend_pass(fb, slab, q0, di, &|v: f32| v);
                         }
                     }
                     for (o, d) in row.iter_mut().zip(fb.iter()) {
@@ -576,6 +596,26 @@ pub fn hw_blend(
     steps: usize,
     precision: Precision,
 ) -> Result<Vec<Rgba>, TableError> {
+    hw_blend_grouped(tf, n, ls, steps, precision, 1)
+}
+
+/// [`hw_blend`] with the framebuffer written (and rounded) only after every `group`
+/// blends, the blends in between kept in f32 registers: the slides' 12-bit scheme, "4
+/// blending operations in one step" in the pixel shader (claim 9; `group = 4`). The slab
+/// sources are still rounded to `precision` (they are texels). `group = 1` is [`hw_blend`].
+pub fn hw_blend_grouped(
+    tf: &TransferFunction,
+    n: usize,
+    ls: &[f64],
+    steps: usize,
+    precision: Precision,
+    group: usize,
+) -> Result<Vec<Rgba>, TableError> {
+    if group == 0 {
+        return Err(TableError::BadOption(
+            "blends per framebuffer write must be at least 1".to_string(),
+        ));
+    }
     if steps == 0 || steps > MAX_BLEND_STEPS {
         return Err(TableError::BadOption(format!(
             "--blend-steps {steps} is out of range; use 1 to {MAX_BLEND_STEPS}"
@@ -609,6 +649,7 @@ pub fn hw_blend(
         steps,
         rho: &rho,
         kappa: &kappa,
+        group,
     };
     // One monomorphised blend loop per format, so the rounding is not a branch per blend.
     match precision {
