@@ -347,3 +347,50 @@ fn preint3d_on_a_spiky_tf_reports_its_error() {
         }
     }
 }
+
+/// Split-at-midpoint composition (SPEC §1) for `preint3d`: the whole segment against its two
+/// halves looked up and composed, on the 64² × 16 smooth table over random segments in
+/// `[0, l_max]` (log axis). Both sides carry the table's interpolation error (see
+/// [`INTERP_MAX_RGB`]): measured max 2.0e-3; 1.5× margin.
+const SPLIT_MAX: f64 = 3e-3;
+
+/// Largest allowed fall of α when `l` grows by 1 %: measured exactly 0 (trilinear weights
+/// are monotone and so is f32 rounding of a lerp); one f32 ulp of 1 for safety.
+const ALPHA_DROP_MAX: f64 = 1.2e-7;
+
+#[test]
+fn preint3d_split_composition_and_monotone_alpha() {
+    let tf = smooth();
+    let spec = TableSpec {
+        n_scalar: 64,
+        n_thickness: 16,
+        l_axis: LAxis::Log,
+        ..TableSpec::default()
+    };
+    let m = Preint3dMethod::build(&tf, &spec).expect("builds");
+    let mut worst = 0.0_f64;
+    let mut worst_drop = 0.0_f64;
+    for (sf, sb, l) in random_segments(&tf, 2000, 1.0, 4) {
+        let whole = m.integrate(sf, sb, l);
+        let sm = 0.5 * (sf + sb);
+        let halves = m
+            .integrate(sf, sm, 0.5 * l)
+            .over(m.integrate(sm, sb, 0.5 * l));
+        worst = worst.max(whole.max_abs_diff(halves));
+        // α is monotone in l within the table (trilinear weights along a monotone axis of
+        // slices whose α grows with l, and rounding is monotone).
+        let thicker = m.integrate(sf, sb, (l * 1.01).min(spec.l_max));
+        worst_drop = worst_drop.max(whole.a - thicker.a);
+    }
+    eprintln!(
+        "preint3d split composition: worst {worst:.3e}; worst α drop with l {worst_drop:.3e}"
+    );
+    assert!(
+        worst <= SPLIT_MAX,
+        "split composition {worst:.3e} > {SPLIT_MAX:e}"
+    );
+    assert!(
+        worst_drop <= ALPHA_DROP_MAX,
+        "α fell with growing l by {worst_drop:.3e}"
+    );
+}
