@@ -27,16 +27,17 @@ fn direct(tf: &TransferFunction) -> Slices {
         .0
 }
 
-/// `incremental` vs `direct`, largest error of any channel, smooth TF, 33² × 8 slices.
-/// Measured 3.9e-3 (colour; the chain of up to 6 interpolated compositions); 1.5× margin.
-const INCREMENTAL_MAX_ERR: f64 = 6e-3;
-/// `incremental` vs `direct`, RMS over colour channels. Measured 2.5e-4; 1.6× margin.
-const INCREMENTAL_RMS_ERR: f64 = 4e-4;
+/// `incremental` vs `direct`, largest error of any channel, smooth TF, 33² × 8 slices
+/// (ladder step 1/14: the builds halve 1/7 to at most `max(ls)/16`). Measured 6.3e-3
+/// (colour; the chain of up to 13 interpolated compositions); 1.5× margin.
+const INCREMENTAL_MAX_ERR: f64 = 9.5e-3;
+/// `incremental` vs `direct`, RMS over colour channels. Measured 8.9e-4; 1.5× margin.
+const INCREMENTAL_RMS_ERR: f64 = 1.35e-3;
 /// `doubling` vs `direct`, largest error of any channel. Measured 1.7e-3 (the
 /// interpolated midpoints where `i + j` is odd); 1.5× margin.
-const DOUBLING_MAX_ERR: f64 = 2.5e-3;
-/// `doubling` vs `direct`, RMS over colour channels. Measured 1.8e-4; 1.5× margin.
-const DOUBLING_RMS_ERR: f64 = 2.7e-4;
+const DOUBLING_MAX_ERR: f64 = 2.6e-3;
+/// `doubling` vs `direct`, RMS over colour channels. Measured 2.6e-4; 1.5× margin.
+const DOUBLING_RMS_ERR: f64 = 3.9e-4;
 /// `hw-u12` (64 blends per slice) vs `direct`, largest error of any channel. Measured
 /// 1.25e-2 (64 blends, each rounded to 1/4095); 1.5× margin.
 const HW_U12_MAX_ERR: f64 = 1.9e-2;

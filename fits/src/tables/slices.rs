@@ -22,7 +22,8 @@
 //!   `vtkUnstructuredGridPreIntegration` uses as its "incremental pre-integration" (the
 //!   SPEC's "Engel et al. 2001 style": the table is built from sums over the TF along the
 //!   scalar axis rather than a quadrature per entry). On a uniform thickness ladder
-//!   `l_k = k·δ`: `E_1` is computed directly (`n²` quadratures), then
+//!   `l_k = k·δ` (`δ` as for doubling below; requested thicknesses between ladder slices
+//!   are interpolated linearly in `l`): `E_1` is computed directly (`n²` quadratures), then
 //!   `E_k(sf, sb) = E_1(sf, sm) ⊕ E_{k−1}(sm, sb)` with `sm = sf + (sb − sf)/k`, i.e. each
 //!   entry is the entry of a shorter scalar interval plus one more thin sub-step: `O(n²)`
 //!   per slice. Approximation: the interpolation of `E_1` and `E_{k−1}` at the off-grid
@@ -33,7 +34,8 @@
 //! - [`Build::Doubling`]: the paper's recurrence, slice `2l` from two slices of `l`:
 //!   `E_{2l}(sf, sb) = E_l(sf, sm) ⊕ E_l(sm, sb)` with the midpoint `sm = (sf + sb)/2`
 //!   (on the grid when `i + j` is even, interpolated otherwise). The first slice `δ` (the
-//!   thinnest positive requested thickness) is computed directly; the powers
+//!   thinnest positive requested thickness, halved until it is at most
+//!   `max(ls)/MIN_LADDER_STEPS`) is computed directly; the powers
 //!   `P_m = E_{2^m δ}` are built by doubling, and a requested thickness `l = q·δ` is
 //!   composed from the powers of the binary digits of `⌊q⌋` (unequal parts, generalised
 //!   rule, largest power in front); a fractional remainder `f·δ` (`0 < f < 1`, only where
@@ -372,9 +374,23 @@ pub fn thin_fraction(base: &[Rgba], f: f64) -> Vec<Rgba> {
         .collect()
 }
 
-/// The thinnest positive thickness in `ls`, or `None` when all are zero.
+/// Fewest ladder steps (incremental) or doubling levels' worth of base slices (doubling)
+/// below the thickest requested slice: the base slice is at most `max(ls)/16`, so that a
+/// few thick requested slices (e.g. a polynomial fit's) are still built by the recurrence
+/// from a thin slice rather than directly.
+pub const MIN_LADDER_STEPS: usize = 16;
+
+/// The ladder's base step: the thinnest positive thickness in `ls`, halved until it is at
+/// most `max(ls)/MIN_LADDER_STEPS` (halving keeps every multiple of it a multiple), or
+/// `None` when all are zero.
 fn thinnest(ls: &[f64]) -> Option<f64> {
-    ls.iter().copied().filter(|&l| l > 0.0).reduce(f64::min)
+    let thin = ls.iter().copied().filter(|&l| l > 0.0).reduce(f64::min)?;
+    let top = ls.iter().copied().fold(0.0, f64::max);
+    let mut d = thin;
+    while d * MIN_LADDER_STEPS as f64 > top * (1.0 + MULTIPLE_EPS) {
+        d *= 0.5;
+    }
+    Some(d)
 }
 
 /// `l / δ` split into an integer part and a remainder in `[0, 1)`, treating values within
