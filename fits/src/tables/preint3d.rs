@@ -14,7 +14,7 @@
 //!   mapping includes `l = 0` (at `z = 0`), is close to linear for `l ≪ c` and logarithmic
 //!   for `l ≫ c`, so the thin end of the axis (where a dense TF changes fastest with `l`)
 //!   gets slices `≈ (l_max/c)/ln(1 + l_max/c) ≈ 9×` closer than the linear axis, and the
-//!   thick end `≈ 3.4×` wider (for the default knee and 64 slices).
+//!   thick end `≈ 3.5×` wider (for the default knee and 64 slices).
 //!
 //! # Lookup (the f32 path, what a fragment program computes)
 //! Scalars are clamped to the TF domain (clamp-to-edge addressing), `l ≤ 0` (and NaN) gives
@@ -24,6 +24,14 @@
 //! they are composited front to back (SPEC §1). Texels are quantised at `spec.precision`
 //! (per channel, scale/bias from the channel's range where `spec.normalize`) and stored
 //! dequantised as f32, so the lookup is the same for every precision.
+//!
+//! # Speed
+//! The lookup is memory-bound at the default size: on the bench's `coherent` stream one
+//! core does ≈ 90 M lookups/s on a table that fits in L1/L2 (16²×8, 64²×16), ≈ 57 M/s at
+//! 128²×64 (16 MiB) and ≈ 35–43 M/s at 256²×64 (64 MiB of f32 RGBA): a random walk in
+//! three dimensions keeps reaching cache lines it has not touched recently (measured with
+//! `cargo run --release -p fits --example preint_speed`, on-CPU time). Bricked (4³) and
+//! padded layouts were tried and measured no faster; 2 MiB pages gave ≈ 10 %.
 
 use super::precision::{ScaleBias, quantize_channel};
 use super::slices::{BuildReport, build_slices};
@@ -34,7 +42,7 @@ use crate::tf::TransferFunction;
 /// Knee of the logarithmic thickness axis as a fraction of `l_max` (`c` in the module
 /// documentation). `1/32` puts the first non-zero slice of a 64-slice table at
 /// `1.8e-3·l_max` (the linear axis: `1.6e-2·l_max`) while the thickest slice spacing grows
-/// only to `5.4e-2·l_max`.
+/// only to `5.6e-2·l_max`.
 pub const LOG_AXIS_KNEE: f64 = 1.0 / 32.0;
 
 /// Most parts a segment thicker than `l_max` is cut into by the lookup.
