@@ -12,3 +12,9 @@ mod registry;
 mod segment_exact;
 /// Transfer functions: parsing, evaluation, error messages.
 mod tf;
+
+/// Table builds (`--build`) against `direct`; the emulated hardware build.
+mod tables_build;
+
+/// `preint3d`: the 3D table against `exact` (grid points, interpolation, axes, spiky TF).
+mod tables_preint3d;
