@@ -79,12 +79,14 @@ impl<'a> Nc<'a> {
     }
     fn attrs(&mut self) -> Result<Vec<(String, Vec<u8>)>, MeshError> {
         let n = self.list_header(0x0C, "attribute list")?;
-        let mut out = Vec::with_capacity(n);
+        let mut out = Vec::with_capacity(n.min(64));
         for _ in 0..n {
             let name = self.name()?;
             let ty = self.u32("attribute type")?;
             let cnt = self.u32("attribute length")? as usize;
-            let sz = type_size(ty).ok_or_else(|| self.err("a netCDF-3 type (1..6)"))? * cnt;
+            let sz = type_size(ty)
+                .ok_or_else(|| self.err("a netCDF-3 type (1..6)"))?
+                .saturating_mul(cnt);
             let v = self.take(sz, "attribute values")?.to_vec();
             self.take((4 - sz % 4) % 4, "attribute padding")?;
             out.push((name, v));
@@ -110,7 +112,7 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
     let v2 = magic[3] == 2;
     let _numrecs = c.u32("record count")?;
     let nd = c.list_header(0x0A, "dimension list")?;
-    let mut dims: Vec<(String, usize)> = Vec::with_capacity(nd);
+    let mut dims: Vec<(String, usize)> = Vec::with_capacity(nd.min(raw.len() / 8));
     for _ in 0..nd {
         let n = c.name()?;
         let len = c.u32("dimension length")? as usize;
@@ -118,11 +120,11 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
     }
     let _gatts = c.attrs()?;
     let nv = c.list_header(0x0B, "variable list")?;
-    let mut vars = Vec::with_capacity(nv);
+    let mut vars = Vec::with_capacity(nv.min(raw.len() / 8));
     for _ in 0..nv {
         let name = c.name()?;
         let k = c.u32("variable rank")? as usize;
-        let mut vd = Vec::with_capacity(k);
+        let mut vd = Vec::with_capacity(k.min(16));
         for _ in 0..k {
             let id = c.u32("dimension id")? as usize;
             vd.push(id);
@@ -157,14 +159,17 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
             .collect()
     };
     let read_f64 = |v: &Var| -> Result<Vec<f64>, MeshError> {
-        let n: usize = shape(v).iter().product();
+        let n = shape(v)
+            .iter()
+            .try_fold(1usize, |a, &b| a.checked_mul(b))
+            .unwrap_or(usize::MAX);
         let sz = type_size(v.ty).unwrap_or(0);
         let mut cc = Nc {
             raw,
             pos: v.begin as usize,
             file,
         };
-        let b = cc.take(n * sz, &format!("variable {}", v.name))?;
+        let b = cc.take(n.saturating_mul(sz), &format!("variable {}", v.name))?;
         Ok(match v.ty {
             5 => b
                 .chunks_exact(4)
@@ -206,6 +211,11 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
         out
     };
     let n = coords[0].len();
+    if n == 0 || coords.iter().any(|c| c.len() != n) {
+        return Err(bad(
+            "the coordinate arrays are empty or of different lengths".into(),
+        ));
+    }
     let positions: Vec<[f64; 3]> = (0..n)
         .map(|i| [coords[0][i], coords[1][i], coords[2][i]])
         .collect();
@@ -274,7 +284,11 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
             pos: v.begin as usize,
             file,
         };
-        let b = cc.take(s.iter().product(), "name_nod_var")?;
+        let len = s
+            .iter()
+            .try_fold(1usize, |a, &b| a.checked_mul(b))
+            .unwrap_or(usize::MAX);
+        let b = cc.take(len, "name_nod_var")?;
         if s.len() == 2 && s[1] > 0 {
             names = b
                 .chunks_exact(s[1])

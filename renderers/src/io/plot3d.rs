@@ -25,7 +25,7 @@ const FIX_FLAVOUR: &str = "supported: single-grid whole 3-D PLOT3D, binary, big-
 fn dims(c: &mut Cursor, what: &str) -> Result<[usize; 3], MeshError> {
     let d = [c.be_i32(what)?, c.be_i32(what)?, c.be_i32(what)?];
     let ok = d.iter().all(|&x| x >= 2)
-        && (d[0] as i64) * (d[1] as i64) * (d[2] as i64) < (u32::MAX as i64) / 5;
+        && (d[0] as i128) * (d[1] as i128) * (d[2] as i128) < (u32::MAX as i128) / 5;
     if !ok {
         let le = d.map(|x| x.swap_bytes());
         let hint = if le.iter().all(|&x| (2..100_000).contains(&x)) {

@@ -157,6 +157,18 @@ impl<'a> Reader<'a> {
     }
 
     fn array(&mut self, ty: Ty, count: usize, what: &str) -> Result<Arr, MeshError> {
+        // A count can never exceed the bytes left (each value takes at least one byte):
+        // this bounds allocations for corrupt headers.
+        let left = self.c.raw.len().saturating_sub(self.c.pos);
+        if count > left {
+            return Err(MeshError::Truncated {
+                file: self.c.file.into(),
+                what: format!("{what} ({count} values)"),
+                offset: self.c.pos as u64,
+                needed: count.saturating_mul(if self.c.binary { ty.size() } else { 2 }) as u64,
+                len: self.c.raw.len() as u64,
+            });
+        }
         if self.c.binary {
             let b = self.c.take(count * ty.size(), what)?;
             let v = match ty {
@@ -263,8 +275,12 @@ impl<'a> Reader<'a> {
 
 fn num(c: &Cursor, off: usize, w: Option<&str>, what: &str) -> Result<usize, MeshError> {
     let w = w.unwrap_or("");
+    // Counts above 2^40 cannot belong to a file that fits in memory; refusing them here
+    // keeps every `count * components` product far from overflow.
     w.parse::<usize>()
-        .map_err(|_| c.syntax(off, format!("a non-negative count ({what})"), w, ""))
+        .ok()
+        .filter(|&n| n < 1 << 40)
+        .ok_or_else(|| c.syntax(off, format!("a non-negative count ({what})"), w, ""))
 }
 
 /// Parses a legacy VTK unstructured grid. `file` names it in messages.
@@ -384,7 +400,7 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
                     conn = Some((offs, cv));
                 } else {
                     let flat = r.ints(Ty::I32, b, "CELLS", off)?;
-                    let mut offs = Vec::with_capacity(a + 1);
+                    let mut offs = Vec::with_capacity(a.min(flat.len()) + 1);
                     let mut cv = Vec::with_capacity(b.saturating_sub(a));
                     offs.push(0);
                     let mut i = 0usize;
