@@ -825,10 +825,10 @@ fn zero_volume_tets_are_reported_and_excluded() {
 #[test]
 fn bad_counts_and_names() {
     let s = err_text(
-        &tiny_vtk(PTS, &[&[0, 1, 2, 3]], &[10, 10], SCAL).replace("CELL_TYPES 2", "CELL_TYPES 2"),
+        &tiny_vtk(PTS, &[&[0, 1, 2, 3]], &[10, 10], SCAL).replace("CELL_TYPES 1", "CELL_TYPES 2"),
     );
     assert!(
-        s.contains("CELL_TYPES has 2 entries for 1 cells") || s.contains("keyword"),
+        s.contains("CELL_TYPES has 2 entries for 1 cells; give one type per cell"),
         "{s}"
     );
     let e = Mesh::build(

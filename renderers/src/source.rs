@@ -37,10 +37,7 @@ impl MeshSource {
             }
         };
         if let Some(m) = resolve(Path::new(spec)) {
-            let q = match q {
-                Some(qp) => Some(resolve(qp).unwrap_or_else(|| qp.to_path_buf())),
-                None => None,
-            };
+            let q = q.map(|qp| resolve(qp).unwrap_or_else(|| qp.to_path_buf()));
             return Ok(MeshSource::File { mesh: m, q });
         }
         match PresetSpec::parse(spec) {

@@ -282,11 +282,11 @@ impl PresetSpec {
         let zl = self.z_levels();
         let h = [2.0 / c[0] as f64, 2.0 / c[1] as f64];
         let mut pos = Vec::with_capacity(d[0] * d[1] * d[2]);
-        for k in 0..d[2] {
+        for (k, &z) in zl.iter().enumerate() {
             for j in 0..d[1] {
                 for i in 0..d[0] {
                     let idx = [i, j, k];
-                    let mut p = [-1.0 + h[0] * i as f64, -1.0 + h[1] * j as f64, zl[k]];
+                    let mut p = [-1.0 + h[0] * i as f64, -1.0 + h[1] * j as f64, z];
                     for a in 0..3 {
                         let r: f64 = rng.random_range(-1.0..1.0);
                         let interior = idx[a] > 0 && idx[a] < c[a];
