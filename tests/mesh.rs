@@ -1011,3 +1011,84 @@ fn corrupt_inputs_never_panic() {
     );
     assert!(outcomes.1 > 0);
 }
+
+// ---------------------------------------------------------------- scenes and commands
+
+#[test]
+fn scenes_build_or_say_what_is_missing() {
+    use renderers::scene::Scene;
+    let s = Scene::named("prototype", None, 1).unwrap();
+    assert_eq!(s.mesh.tets().len(), 12_960);
+    assert_eq!(s.scalar_domain, s.mesh.scalar_range());
+    let e = Scene::named("bluntfin", None, 1).unwrap_err().to_string();
+    assert!(
+        e.contains("bluntfin") && e.contains("--data-dir") && e.contains("PTBENCH_DATA_DIR"),
+        "{e}"
+    );
+    let e = Scene::named("bluntfin", Some(std::path::Path::new("/nonexistent")), 1)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/nonexistent/bluntfin/bluntfinxyz.bin"), "{e}");
+    let Some(dir) = ptbench_tests::shared_path("data") else {
+        return;
+    };
+    let s = Scene::named("bluntfin", Some(&dir), 1).unwrap();
+    assert_eq!(s.mesh.tets().len(), 187_395 - 77);
+    assert_eq!(s.mesh.scalar_name(), "density");
+    assert!(close(s.scalar_domain.1, 4.9775, 4.8));
+}
+
+#[test]
+fn mesh_info_and_export_commands() {
+    use harness::mesh_cmd::{
+        ExportArgs, MeshInfoArgs, MeshOpts, mesh_info_text, run_export, run_mesh_info,
+    };
+    let opts = MeshOpts {
+        seed: 4,
+        ..Default::default()
+    };
+    let (m, t) = opts.load("lshape:5000").unwrap();
+    let text = mesh_info_text(&m, &t);
+    eprintln!("{text}");
+    for want in [
+        "mesh: preset:lshape",
+        &format!("tetrahedra: {}", m.tets().len()),
+        "boundary",
+        "bounds: x [-1.000000, 1.000000]",
+        "scalar: prototype in [",
+        "thickness l_max (longest edge): min",
+        "validation of preset:lshape",
+        "time: read",
+    ] {
+        assert!(text.contains(want), "mesh-info lacks '{want}'");
+    }
+    run_mesh_info(&MeshInfoArgs {
+        mesh: "prototype".into(),
+        opts: opts.clone(),
+    })
+    .unwrap();
+    let e = run_mesh_info(&MeshInfoArgs {
+        mesh: "prototype".into(),
+        opts: MeshOpts {
+            scalar: Some("nope".into()),
+            ..opts.clone()
+        },
+    })
+    .unwrap_err();
+    assert!(
+        format!("{e:#}").contains("no point scalar named 'nope'"),
+        "{e:#}"
+    );
+    let out = std::env::temp_dir().join(format!("ptbench-export-{}.vtk", std::process::id()));
+    run_export(&ExportArgs {
+        mesh: "lshape:5000".into(),
+        opts: opts.clone(),
+        out: out.clone(),
+        ascii: false,
+    })
+    .unwrap();
+    let back = io::load_path(&out, None, None).unwrap();
+    assert_eq!(back.tets(), m.tets());
+    assert_eq!(back.positions(), m.positions());
+    let _ = std::fs::remove_file(out);
+}

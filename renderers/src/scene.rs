@@ -85,24 +85,19 @@ impl Scene {
                 known: SCENES.iter().map(|s| s.name).collect::<Vec<_>>().join(", "),
             })?;
         let src = if d.needs_data {
-            let dir = data_dir.ok_or_else(|| MeshError::NoTets {
-                file: d.mesh.into(),
-                why: format!(
-                    "scene '{name}' needs the real data; give --data-dir DIR or set PTBENCH_DATA_DIR"
-                ),
+            let fix = "give --data-dir DIR or set PTBENCH_DATA_DIR to the folder that holds it \
+                       (the project's ../shared/data)";
+            let dir = data_dir.ok_or_else(|| MeshError::MissingData {
+                scene: name.into(),
+                path: d.mesh.into(),
+                fix: fix.into(),
             })?;
             let mesh = dir.join(d.mesh);
             if !mesh.exists() {
-                return Err(MeshError::Io {
-                    file: mesh.display().to_string(),
-                    source: std::io::Error::new(
-                        std::io::ErrorKind::NotFound,
-                        format!(
-                            "scene '{name}' needs this file; give --data-dir DIR (or PTBENCH_DATA_DIR) \
-                             pointing at the folder that holds {}",
-                            d.mesh
-                        ),
-                    ),
+                return Err(MeshError::MissingData {
+                    scene: name.into(),
+                    path: mesh.display().to_string(),
+                    fix: fix.into(),
                 });
             }
             MeshSource::File {

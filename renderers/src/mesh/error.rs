@@ -195,6 +195,16 @@ pub enum MeshError {
         /// What is wrong.
         msg: String,
     },
+    /// A named scene needs real data that is not there.
+    #[error("scene '{scene}' needs {path}: {fix}")]
+    MissingData {
+        /// The scene.
+        scene: String,
+        /// The file it needs.
+        path: String,
+        /// How to provide it.
+        fix: String,
+    },
     /// Writing a file failed.
     #[error("{file}: cannot write: {source}")]
     Write {
