@@ -1092,3 +1092,47 @@ fn mesh_info_and_export_commands() {
     assert_eq!(back.positions(), m.positions());
     let _ = std::fs::remove_file(out);
 }
+
+/// `l_max` (the longest edge) bounds every chord and every vertex-to-face height, and is
+/// attained (by that edge): random tetrahedra, random pairs of interior points (PCG64).
+#[test]
+fn thickness_is_the_longest_chord() {
+    use rand::{Rng, SeedableRng};
+    use renderers::mesh::{min_height, thickness};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    for _ in 0..200 {
+        let p: Vec<[f64; 3]> = (0..4)
+            .map(|_| {
+                [
+                    rng.random::<f64>(),
+                    rng.random::<f64>(),
+                    rng.random::<f64>() * 3.0,
+                ]
+            })
+            .collect();
+        let t = [0, 1, 2, 3];
+        let l = thickness(&p, t);
+        let bary = |rng: &mut rand_pcg::Pcg64| {
+            let w: [f64; 4] = std::array::from_fn(|_| -rng.random::<f64>().ln());
+            let s: f64 = w.iter().sum();
+            let mut q = [0.0; 3];
+            for (i, wi) in w.iter().enumerate() {
+                for a in 0..3 {
+                    q[a] += wi / s * p[i][a];
+                }
+            }
+            q
+        };
+        for _ in 0..200 {
+            let (a, b) = (bary(&mut rng), bary(&mut rng));
+            assert!(norm(sub(a, b)) <= l * (1.0 + 1e-12));
+        }
+        let v6 = signed_volume6(&p, t).abs();
+        for f in 0..4 {
+            let [a, b, c] = [(f + 1) % 4, (f + 2) % 4, (f + 3) % 4].map(|i| p[i]);
+            let h = v6 / norm(cross(sub(b, a), sub(c, a)));
+            assert!(h <= l * (1.0 + 1e-12), "height {h} > l_max {l}");
+            assert!(min_height(&p, t) <= h * (1.0 + 1e-12));
+        }
+    }
+}

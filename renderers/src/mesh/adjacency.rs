@@ -37,40 +37,58 @@ fn face_key(t: [u32; 4], f: usize) -> [u32; 3] {
     sorted3(t[a], t[b], t[c])
 }
 
+/// A face key and its owner packed in one `u128`: the sorted point indices in the top 96
+/// bits, `tet << 2 | face` in the low 32, so that one plain integer sort groups equal faces.
+#[inline]
+fn pack_face(k: [u32; 3], id: u32) -> u128 {
+    (k[0] as u128) << 96 | (k[1] as u128) << 64 | (k[2] as u128) << 32 | id as u128
+}
+
+#[inline]
+fn unpack_key(x: u128) -> [u32; 3] {
+    [(x >> 96) as u32, (x >> 64) as u32, (x >> 32) as u32]
+}
+
+#[inline]
+fn pack_tet(t: [u32; 4]) -> u128 {
+    let mut k = t;
+    k.sort_unstable();
+    (k[0] as u128) << 96 | (k[1] as u128) << 64 | (k[2] as u128) << 32 | k[3] as u128
+}
+
 /// Errors on the first pair of tetrahedra with the same point set.
 pub(crate) fn check_duplicates(
     tets: &[[u32; 4]],
     describe: impl Fn(usize) -> String,
     src: &str,
 ) -> Result<(), MeshError> {
-    let mut keys: Vec<([u32; 4], u32)> = tets
-        .par_iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let mut k = *t;
-            k.sort_unstable();
-            (k, i as u32)
-        })
-        .collect();
+    let mut keys: Vec<u128> = tets.par_iter().map(|&t| pack_tet(t)).collect();
     keys.par_sort_unstable();
-    let mut first: Option<(u32, u32, [u32; 4])> = None;
-    let mut count = 0;
-    for w in keys.windows(2) {
-        if w[0].0 == w[1].0 {
-            count += 1;
-            first.get_or_insert((w[0].1, w[1].1, w[0].0));
-        }
+    let count = keys.windows(2).filter(|w| w[0] == w[1]).count();
+    if count == 0 {
+        return Ok(());
     }
-    match first {
-        None => Ok(()),
-        Some((a, b, points)) => Err(MeshError::DuplicateTet {
-            file: src.into(),
-            first: describe(a as usize),
-            second: describe(b as usize),
-            points,
-            count,
-        }),
-    }
+    // Rare path: find the first repeated set and the two cells that hold it.
+    let dup = keys.windows(2).find(|w| w[0] == w[1]).map_or(0, |w| w[0]);
+    let mut owners = tets
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| pack_tet(**t) == dup)
+        .map(|(i, _)| i);
+    let (a, b) = (owners.next().unwrap_or(0), owners.next().unwrap_or(0));
+    let points = [
+        (dup >> 96) as u32,
+        (dup >> 64) as u32,
+        (dup >> 32) as u32,
+        dup as u32,
+    ];
+    Err(MeshError::DuplicateTet {
+        file: src.into(),
+        first: describe(a),
+        second: describe(b),
+        points,
+        count,
+    })
 }
 
 /// Builds neighbours and boundary faces; errors on a face shared by more than two.
@@ -79,32 +97,35 @@ pub(crate) fn build(
     describe: impl Fn(usize) -> String,
     src: &str,
 ) -> Result<Adjacency, MeshError> {
-    let mut faces: Vec<([u32; 3], u32)> = tets
+    let mut faces: Vec<u128> = tets
         .par_iter()
         .enumerate()
-        .flat_map_iter(|(i, &t)| (0..4).map(move |f| (face_key(t, f), (i as u32) << 2 | f as u32)))
+        .flat_map_iter(|(i, &t)| {
+            (0..4).map(move |f| pack_face(face_key(t, f), (i as u32) << 2 | f as u32))
+        })
         .collect();
-    faces.par_sort_unstable_by_key(|x| x.0);
+    faces.par_sort_unstable();
     let mut neighbors = vec![[BOUNDARY; 4]; tets.len()];
     let mut boundary = Vec::new();
     let mut bad: Option<(usize, usize)> = None;
     let mut bad_count = 0;
     let mut i = 0;
     while i < faces.len() {
+        let key = faces[i] >> 32;
         let mut j = i + 1;
-        while j < faces.len() && faces[j].0 == faces[i].0 {
+        while j < faces.len() && faces[j] >> 32 == key {
             j += 1;
         }
         match j - i {
             1 => {
-                let id = faces[i].1;
+                let id = faces[i] as u32;
                 boundary.push(BoundaryFace {
                     tet: id >> 2,
                     face: (id & 3) as u8,
                 });
             }
             2 => {
-                let (a, b) = (faces[i].1, faces[i + 1].1);
+                let (a, b) = (faces[i] as u32, faces[i + 1] as u32);
                 neighbors[(a >> 2) as usize][(a & 3) as usize] = b >> 2;
                 neighbors[(b >> 2) as usize][(b & 3) as usize] = a >> 2;
             }
@@ -118,12 +139,12 @@ pub(crate) fn build(
     if let Some((i, j)) = bad {
         let records = faces[i..j]
             .iter()
-            .map(|x| describe((x.1 >> 2) as usize))
+            .map(|&x| describe((x as u32 >> 2) as usize))
             .collect::<Vec<_>>()
             .join(", ");
         return Err(MeshError::NonManifold {
             file: src.into(),
-            face: faces[i].0,
+            face: unpack_key(faces[i]),
             n: j - i,
             records,
             count: bad_count,
