@@ -493,9 +493,10 @@ fn vtk_export_round_trips() {
     }
 }
 
-/// A 3×3×3-hexahedron unstructured VTK mesh with shuffled point ids, so that local hex
-/// numbering says nothing about the global one.
-fn hex_block_vtk(cell_type: u32) -> String {
+/// A 3×3×3-block unstructured VTK mesh with shuffled point ids (so that local numbering says
+/// nothing about the global one), each block cell given as one hexahedron (12) or voxel
+/// (11), two wedges (13), or six pyramids (14) around an extra centre point.
+fn block_vtk(cell_type: u32) -> String {
     let n = 4usize;
     let perm: Vec<usize> = (0..n * n * n)
         .map(|i| (i * 37 + 11) % (n * n * n))
@@ -509,51 +510,65 @@ fn hex_block_vtk(cell_type: u32) -> String {
         }
     }
     let id = |i: usize, j: usize, k: usize| perm[i + n * (j + n * k)];
+    let mut cells: Vec<Vec<usize>> = Vec::new();
+    for k in 0..3 {
+        for j in 0..3 {
+            for i in 0..3 {
+                // VTK hexahedron order.
+                let h = [
+                    id(i, j, k),
+                    id(i + 1, j, k),
+                    id(i + 1, j + 1, k),
+                    id(i, j + 1, k),
+                    id(i, j, k + 1),
+                    id(i + 1, j, k + 1),
+                    id(i + 1, j + 1, k + 1),
+                    id(i, j + 1, k + 1),
+                ];
+                match cell_type {
+                    12 => cells.push(h.to_vec()),
+                    11 => cells.push(vec![h[0], h[1], h[3], h[2], h[4], h[5], h[7], h[6]]),
+                    13 => {
+                        cells.push(vec![h[0], h[1], h[2], h[4], h[5], h[6]]);
+                        cells.push(vec![h[0], h[2], h[3], h[4], h[6], h[7]]);
+                    }
+                    _ => {
+                        let c = pts.len();
+                        pts.push([
+                            i as f64 + 0.5,
+                            (j as f64 + 0.5) * 1.5,
+                            (k as f64 + 0.5) * 0.5,
+                        ]);
+                        for f in renderers::io::vtk::HEX_FACES {
+                            let mut cell: Vec<usize> = f.iter().map(|&x| h[x]).collect();
+                            cell.push(c);
+                            cells.push(cell);
+                        }
+                    }
+                }
+            }
+        }
+    }
     let mut s = format!(
-        "# vtk DataFile Version 2.0\nhexes\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} double\n",
-        n * n * n
+        "# vtk DataFile Version 2.0\nblock\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} double\n",
+        pts.len()
     );
     for p in &pts {
         s += &format!("{} {} {}\n", p[0], p[1], p[2]);
     }
-    s += "CELLS 27 243\n";
-    for k in 0..3 {
-        for j in 0..3 {
-            for i in 0..3 {
-                let h = if cell_type == 12 {
-                    [
-                        id(i, j, k),
-                        id(i + 1, j, k),
-                        id(i + 1, j + 1, k),
-                        id(i, j + 1, k),
-                        id(i, j, k + 1),
-                        id(i + 1, j, k + 1),
-                        id(i + 1, j + 1, k + 1),
-                        id(i, j + 1, k + 1),
-                    ]
-                } else {
-                    [
-                        id(i, j, k),
-                        id(i + 1, j, k),
-                        id(i, j + 1, k),
-                        id(i + 1, j + 1, k),
-                        id(i, j, k + 1),
-                        id(i + 1, j, k + 1),
-                        id(i, j + 1, k + 1),
-                        id(i + 1, j + 1, k + 1),
-                    ]
-                };
-                s += &format!("8 {}\n", h.map(|x| x.to_string()).join(" "));
-            }
-        }
+    let size: usize = cells.iter().map(|c| c.len() + 1).sum();
+    s += &format!("CELLS {} {size}\n", cells.len());
+    for c in &cells {
+        let ids: Vec<String> = c.iter().map(|x| x.to_string()).collect();
+        s += &format!("{} {}\n", c.len(), ids.join(" "));
     }
-    s += "CELL_TYPES 27\n";
-    for _ in 0..27 {
+    s += &format!("CELL_TYPES {}\n", cells.len());
+    for _ in &cells {
         s += &format!("{cell_type}\n");
     }
     s += &format!(
         "POINT_DATA {}\nSCALARS s float\nLOOKUP_TABLE default\n",
-        n * n * n
+        pts.len()
     );
     for p in &pts {
         s += &format!("{}\n", p[0] + p[2]);
@@ -562,14 +577,18 @@ fn hex_block_vtk(cell_type: u32) -> String {
 }
 
 #[test]
-fn hexahedra_and_voxels_split_conformingly() {
-    for ty in [12, 11] {
-        let raw = io::vtk::read(hex_block_vtk(ty).as_bytes(), "hexes.vtk").unwrap();
-        assert_eq!(raw.tets.len(), 27 * 6);
+fn hexahedra_voxels_wedges_pyramids_split_conformingly() {
+    for (ty, per_block) in [(12, 6), (11, 6), (13, 6), (14, 12)] {
+        let raw = io::vtk::read(block_vtk(ty).as_bytes(), "block.vtk").unwrap();
+        assert_eq!(raw.tets.len(), 27 * per_block, "type {ty}");
+        // 6 sides × 9 quads, two triangles each; nothing shared by more than two.
         assert_eq!(face_census(&raw.tets), (2 * 6 * 9, 0), "type {ty}");
         let m = Mesh::build(raw, None).unwrap();
         assert_eq!(m.report().zero_volume.count, 0);
-        assert!((total_volume(&m) - 3.0 * 4.5 * 1.5).abs() < 1e-12);
+        assert!(
+            (total_volume(&m) - 3.0 * 4.5 * 1.5).abs() < 1e-12,
+            "type {ty}"
+        );
         check_invariants(&m);
     }
 }
@@ -766,12 +785,13 @@ fn bad_duplicate_tet() {
 fn bad_unsupported_cell_type() {
     let s = err_text(&tiny_vtk(
         PTS,
-        &[&[0, 1, 2, 3], &[0, 1, 2, 3, 4, 0]],
-        &[10, 13],
+        &[&[0, 1, 2, 3], &[0, 1, 2, 3, 4, 0, 1, 2, 3, 4]],
+        &[10, 24],
         SCAL,
     ));
     assert!(
-        s.contains("cell 1 has VTK cell type 13 (wedge)") && s.contains("Tetrahedralize"),
+        s.contains("cell 1 has VTK cell type 24 (quadratic or higher-order cell)")
+            && s.contains("Tetrahedralize"),
         "{s}"
     );
     // 2-D cells are skipped with a note, not refused.

@@ -7,8 +7,9 @@
 //! `v` gives `v-magnitude`, `v-x`, `v-y`, `v-z`). Dataset-level FIELD data, CELL_DATA,
 //! lookup tables, normals, tensors, texture coordinates and METADATA are skipped.
 //!
-//! Cells: tetrahedra (10) are used as they are; hexahedra (12) and voxels (11) are split
-//! into 6 tetrahedra conformingly ([`split_hex`]); vertices, lines, polygons and other 0-D
+//! Cells: tetrahedra (10) are used as they are; hexahedra (12), voxels (11), wedges (13)
+//! and pyramids (14) are split into 6, 6, 3 and 2 tetrahedra conformingly
+//! ([`split_cone`]); vertices, lines, polygons and other 0-D
 //! to 2-D cells (1–9) are skipped with a note; every other type is an error.
 //!
 //! Why not the `vtkio` crate: version 0.7.0-rc2 rejects `post.vtk` (a file that VTK reads)
@@ -47,38 +48,67 @@ pub fn cell_type_name(t: i64) -> &'static str {
 }
 
 /// The hexahedron's six quads in VTK order (0-1-2-3 bottom, 4-5-6-7 top).
-const HEX_QUADS: [[usize; 4]; 6] = [
-    [0, 1, 2, 3],
-    [4, 5, 6, 7],
-    [0, 1, 5, 4],
-    [1, 2, 6, 5],
-    [2, 3, 7, 6],
-    [3, 0, 4, 7],
+pub const HEX_FACES: &[&[usize]] = &[
+    &[0, 1, 2, 3],
+    &[4, 5, 6, 7],
+    &[0, 1, 5, 4],
+    &[1, 2, 6, 5],
+    &[2, 3, 7, 6],
+    &[3, 0, 4, 7],
 ];
 
-/// Splits a hexahedron (VTK point order) into 6 tetrahedra so that neighbouring cells agree
-/// on every shared quad, whatever their local numbering: each quad is cut along the
-/// diagonal through its smallest global point index. The hexahedron's smallest-index point
-/// `v` lies on three quads, whose diagonals therefore all pass through `v`; the six
-/// tetrahedra are the cone from `v` over the two triangles of each of the three quads not
-/// containing `v`. Orientation is left to validation.
-pub fn split_hex(h: [u32; 8]) -> [[u32; 4]; 6] {
-    let vmin = (0..8).min_by_key(|&i| h[i]).unwrap_or(0);
-    let mut out = [[0u32; 4]; 6];
-    let mut n = 0;
-    for q in HEX_QUADS.iter().filter(|q| !q.contains(&vmin)) {
-        let g = q.map(|i| h[i]);
-        let m = (0..4).min_by_key(|&i| g[i]).unwrap_or(0);
-        let (t1, t2) = if m % 2 == 0 {
-            ([g[0], g[1], g[2]], [g[0], g[2], g[3]])
-        } else {
-            ([g[0], g[1], g[3]], [g[1], g[2], g[3]])
-        };
-        out[n] = [h[vmin], t1[0], t1[1], t1[2]];
-        out[n + 1] = [h[vmin], t2[0], t2[1], t2[2]];
-        n += 2;
+/// The wedge's faces in VTK order (0-1-2 bottom triangle, 3-4-5 top, 3 above 0).
+pub const WEDGE_FACES: &[&[usize]] = &[
+    &[0, 1, 2],
+    &[3, 4, 5],
+    &[0, 1, 4, 3],
+    &[1, 2, 5, 4],
+    &[2, 0, 3, 5],
+];
+
+/// The pyramid's faces in VTK order (0-1-2-3 base, 4 apex).
+pub const PYRAMID_FACES: &[&[usize]] = &[
+    &[0, 1, 2, 3],
+    &[0, 1, 4],
+    &[1, 2, 4],
+    &[2, 3, 4],
+    &[3, 0, 4],
+];
+
+/// Splits a convex cell with triangle and quad faces into tetrahedra so that neighbouring
+/// cells agree on every shared quad, whatever their local numbering: each quad is cut
+/// along the diagonal through its smallest global point index. The cell's smallest-index
+/// point `v` therefore lies on the diagonals of all its own quads, and the tetrahedra are
+/// the cone from `v` over the triangles of every face that does not contain `v`
+/// (a hexahedron gives 6, a wedge 3, a pyramid 2; no Steiner points). Orientation is left
+/// to validation.
+pub fn split_cone(ids: &[u32], faces: &[&[usize]], out: &mut Vec<[u32; 4]>) {
+    let vmin = (0..ids.len()).min_by_key(|&i| ids[i]).unwrap_or(0);
+    let v = ids[vmin];
+    for f in faces.iter().filter(|f| !f.contains(&vmin)) {
+        match **f {
+            [a, b, c] => out.push([v, ids[a], ids[b], ids[c]]),
+            [a, b, c, d] => {
+                let g = [ids[a], ids[b], ids[c], ids[d]];
+                let m = (0..4).min_by_key(|&i| g[i]).unwrap_or(0);
+                if m % 2 == 0 {
+                    out.push([v, g[0], g[1], g[2]]);
+                    out.push([v, g[0], g[2], g[3]]);
+                } else {
+                    out.push([v, g[0], g[1], g[3]]);
+                    out.push([v, g[1], g[2], g[3]]);
+                }
+            }
+            _ => {}
+        }
     }
-    out
+}
+
+/// [`split_cone`] for a hexahedron (VTK point order): always 6 tetrahedra.
+pub fn split_hex(h: [u32; 8]) -> [[u32; 4]; 6] {
+    let mut v = Vec::with_capacity(6);
+    split_cone(&h, HEX_FACES, &mut v);
+    std::array::from_fn(|i| v[i])
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -622,6 +652,8 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
         let want = match ty {
             10 => 4,
             11 | 12 => 8,
+            13 => 6,
+            14 => 5,
             1..=9 => {
                 skipped += 1;
                 continue;
@@ -656,15 +688,18 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
                 origin.push(cell as u32);
             }
             _ => {
-                let h = if ty == 11 {
-                    [g[0], g[1], g[3], g[2], g[4], g[5], g[7], g[6]]
-                } else {
-                    g
-                };
-                for t in split_hex(h) {
-                    tets.push(t);
-                    origin.push(cell as u32);
+                let before = tets.len();
+                match ty {
+                    11 => split_cone(
+                        &[g[0], g[1], g[3], g[2], g[4], g[5], g[7], g[6]],
+                        HEX_FACES,
+                        &mut tets,
+                    ),
+                    12 => split_cone(&g, HEX_FACES, &mut tets),
+                    13 => split_cone(&g[..6], WEDGE_FACES, &mut tets),
+                    _ => split_cone(&g[..5], PYRAMID_FACES, &mut tets),
                 }
+                origin.extend(std::iter::repeat_n(cell as u32, tets.len() - before));
             }
         }
     }

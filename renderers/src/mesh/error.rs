@@ -63,8 +63,8 @@ pub enum MeshError {
     /// A 3D cell type this loader neither renders nor splits.
     #[error(
         "{file}: cell {cell} has VTK cell type {cell_type} ({name}); only tetrahedra (10) are \
-         used and hexahedra (12) / voxels (11) are split; tetrahedralise the mesh first \
-         (e.g. ParaView's Tetrahedralize filter)"
+         used, and voxels (11), hexahedra (12), wedges (13) and pyramids (14) are split; \
+         tetrahedralise the mesh first (e.g. ParaView's Tetrahedralize filter)"
     )]
     UnsupportedCell {
         /// The path.
