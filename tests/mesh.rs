@@ -62,6 +62,7 @@ fn check_invariants(mesh: &Mesh) {
             }
             let o = o as usize;
             let back = (0..4).filter(|&g| nb[o][g] == t as u32).collect::<Vec<_>>();
+            assert_eq!(mesh.across(t, f), Some((o as u32, back[0] as u8)));
             assert_eq!(
                 back.len(),
                 1,

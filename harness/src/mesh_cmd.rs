@@ -182,10 +182,10 @@ pub fn mesh_info_text(mesh: &Mesh, times: &LoadTimes) -> String {
     ));
     s.push_str(&mesh.report().to_string());
     s.push_str(&format!(
-        "time: read {:.3} s, validate+index {:.3} s, total {:.3} s\n",
-        times.read.as_secs_f64(),
-        times.index.as_secs_f64(),
-        (times.read + times.index).as_secs_f64()
+        "time: read {:.1} ms, validate+index {:.1} ms, total {:.1} ms\n",
+        1e3 * times.read.as_secs_f64(),
+        1e3 * times.index.as_secs_f64(),
+        1e3 * (times.read + times.index).as_secs_f64()
     ));
     s
 }

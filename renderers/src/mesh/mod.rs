@@ -291,6 +291,18 @@ impl Mesh {
     pub fn neighbors(&self) -> &[[u32; 4]] {
         &self.neighbors
     }
+    /// Across face `f` of tetrahedron `t`: the neighbour and which of *its* faces is the
+    /// shared one (the face opposite its only point not in `t`), or `None` on the boundary.
+    pub fn across(&self, t: usize, f: usize) -> Option<(u32, u8)> {
+        let o = self.neighbors[t][f];
+        if o == BOUNDARY {
+            return None;
+        }
+        let mine = self.tets[t];
+        let theirs = self.tets[o as usize];
+        let g = (0..4).find(|&g| !mine.contains(&theirs[g]))?;
+        Some((o, g as u8))
+    }
     /// The boundary faces (including those of internal cavities and seams).
     pub fn boundary_faces(&self) -> &[BoundaryFace] {
         &self.boundary
