@@ -1157,3 +1157,23 @@ fn thickness_is_the_longest_chord() {
         }
     }
 }
+
+/// A hand-built `RawMesh` with an index past the points is an error, not a panic.
+#[test]
+fn bad_hand_built_raw_mesh() {
+    use renderers::mesh::{RawMesh, Records, ScalarField};
+    let raw = RawMesh {
+        source: "hand".into(),
+        positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        tets: vec![[0, 1, 2, 3], [0, 1, 2, 7]],
+        fields: vec![ScalarField::new("s", vec![0.0; 4])],
+        default_field: None,
+        records: Records::Identity,
+        notes: vec![],
+    };
+    let e = Mesh::build(raw, None).unwrap_err().to_string();
+    assert!(
+        e.contains("hand: tetrahedron 1 refers to point 7, but there are 4 points"),
+        "{e}"
+    );
+}

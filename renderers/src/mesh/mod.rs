@@ -130,8 +130,17 @@ impl Mesh {
         let mut origin: Vec<u32> = Vec::with_capacity(raw.tets.len());
         let mut excluded: Vec<[u32; 4]> = Vec::new();
         let mut used_in = vec![false; n];
-        for t in &raw.tets {
+        for (i, t) in raw.tets.iter().enumerate() {
             for &v in t {
+                // Loaders range-check already; a hand-built RawMesh may not have.
+                if v as usize >= n {
+                    return Err(MeshError::IndexOutOfRange {
+                        file: src,
+                        record: raw.records.describe(i),
+                        index: v as i64,
+                        n_points: n,
+                    });
+                }
                 used_in[v as usize] = true;
             }
         }

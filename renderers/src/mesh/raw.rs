@@ -50,16 +50,21 @@ impl Records {
     /// Describes tetrahedron `t` of the raw mesh.
     pub fn describe(&self, t: usize) -> String {
         match self {
-            Records::Cells { origin, noun } => format!("{noun} {}", origin[t]),
+            Records::Cells { origin, noun } => match origin.get(t) {
+                Some(o) => format!("{noun} {o}"),
+                None => format!("tetrahedron {t}"),
+            },
             Records::Structured {
                 dims,
                 per_hex,
                 origin,
             } => {
-                let o = origin[t] as usize;
-                let per = *per_hex as usize;
-                let (h, piece) = (o / per, o % per);
-                let (ci, cj) = (dims[0] - 1, dims[1] - 1);
+                let Some(&o) = origin.get(t) else {
+                    return format!("tetrahedron {t}");
+                };
+                let per = (*per_hex as usize).max(1);
+                let (h, piece) = (o as usize / per, o as usize % per);
+                let (ci, cj) = (dims[0].max(2) - 1, dims[1].max(2) - 1);
                 let (i, j, k) = (h % ci, (h / ci) % cj, h / (ci * cj));
                 format!("hexahedron (i,j,k) = ({i},{j},{k}), tetrahedron {piece} of {per}")
             }
