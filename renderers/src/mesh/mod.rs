@@ -21,6 +21,8 @@ pub use geometry::{
     Aabb, EDGES, FACES, ZERO_VOLUME_REL, longest_edge, min_height, signed_volume6, thickness,
 };
 pub use raw::{RawMesh, Records, ScalarField};
+
+use rayon::prelude::*;
 pub use report::{Finding, MAX_RECORDS, ValidationReport};
 
 /// A validated, indexed tetrahedral mesh.
@@ -196,11 +198,31 @@ impl Mesh {
                 ));
             }
         }
-        for (i, &t) in raw.tets.iter().enumerate() {
-            let repeated = (0..4).any(|a| (a + 1..4).any(|b| t[a] == t[b]));
-            let v6 = if repeated { 0.0 } else { signed_volume6(p, t) };
-            let l = longest_edge(p, t);
-            if repeated || v6.abs() <= ZERO_VOLUME_REL * l * l * l {
+        // Classify in parallel (0: zero volume, 1: repeated point, -1: inverted, 2: fine),
+        // then
+        // record sequentially so that reports list records in input order.
+        let class: Vec<i8> = raw
+            .tets
+            .par_iter()
+            .map(|&t| {
+                let repeated = (0..4).any(|a| (a + 1..4).any(|b| t[a] == t[b]));
+                if repeated {
+                    return 1;
+                }
+                let v6 = signed_volume6(p, t);
+                let l = longest_edge(p, t);
+                if v6.abs() <= ZERO_VOLUME_REL * l * l * l {
+                    0
+                } else if v6 < 0.0 {
+                    -1
+                } else {
+                    2
+                }
+            })
+            .collect();
+        for (i, (&t, &c)) in raw.tets.iter().zip(&class).enumerate() {
+            let repeated = c == 1;
+            if c == 0 || repeated {
                 report.zero_volume.push(|| {
                     let why = if repeated {
                         "repeated point index"
@@ -212,7 +234,7 @@ impl Mesh {
                 excluded.push(t);
                 continue;
             }
-            let t = if v6 < 0.0 {
+            let t = if c < 0 {
                 report.reoriented.push(|| raw.records.describe(i));
                 [t[0], t[1], t[3], t[2]]
             } else {
@@ -256,7 +278,7 @@ impl Mesh {
                 bounds.include(*q);
             }
         }
-        let thick: Vec<f64> = kept.iter().map(|&t| thickness(p, t)).collect();
+        let thick: Vec<f64> = kept.par_iter().map(|&t| thickness(p, t)).collect();
         let scalar_range = range_over(&raw.fields[active].values, &used);
         Ok(Mesh {
             source: src,
