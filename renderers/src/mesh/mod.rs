@@ -199,8 +199,7 @@ impl Mesh {
             }
         }
         // Classify in parallel (0: zero volume, 1: repeated point, -1: inverted, 2: fine),
-        // then
-        // record sequentially so that reports list records in input order.
+        // then record sequentially so that reports list records in input order.
         let class: Vec<i8> = raw
             .tets
             .par_iter()
