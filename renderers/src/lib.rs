@@ -2,7 +2,7 @@
 //!
 //! The mesh layer: [`mesh::Mesh`] (validated, oriented, indexed tetrahedra with named
 //! point scalars), loaders for legacy VTK, PLOT3D and Exodus II ([`io`]), generated
-//! meshes at the paper's sizes ([`gen`]), how commands name a mesh ([`source`]), and
+//! meshes at the paper's sizes ([`generate`]), how commands name a mesh ([`source`]), and
 //! scenes ([`scene`]).
 //!
 //! # Brief overview

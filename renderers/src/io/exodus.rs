@@ -4,7 +4,7 @@
 //! Exodus files are not read.
 //!
 //! Reads `coord` (or `coordx/y/z`), every element block `connectN` of type HEX8 (split
-//! into 6 tetrahedra conformingly by [`split_hex`](super::vtk::split_hex), whose rule, the
+//! into 6 tetrahedra conformingly by [`split_hex`], whose rule, the
 //! diagonal through the smallest global node id, makes neighbours agree) or TETRA/TET4,
 //! and the nodal variables of the first time step (`vals_nod_var` or `vals_nod_varN`,
 //! named by `name_nod_var`). The default scalar is the first nodal variable.
