@@ -18,3 +18,6 @@ mod tables_build;
 
 /// `preint3d`: the 3D table against `exact` (grid points, interpolation, axes, spiky TF).
 mod tables_preint3d;
+
+/// Meshes: real-data loaders, validation, adjacency, generated presets, bad input.
+mod mesh;

@@ -63,8 +63,8 @@ pub enum MeshError {
     /// A 3D cell type this loader neither renders nor splits.
     #[error(
         "{file}: cell {cell} has VTK cell type {cell_type} ({name}); only tetrahedra (10) are \
-         used and hexahedra (12) / voxels (11) are split; tetrahedralise the mesh first \
-         (e.g. ParaView's Tetrahedralize filter)"
+         used, and voxels (11), hexahedra (12), wedges (13) and pyramids (14) are split; \
+         tetrahedralise the mesh first (e.g. ParaView's Tetrahedralize filter)"
     )]
     UnsupportedCell {
         /// The path.
@@ -194,6 +194,16 @@ pub enum MeshError {
         name: String,
         /// What is wrong.
         msg: String,
+    },
+    /// A named scene needs real data that is not there.
+    #[error("scene '{scene}' needs {path}: {fix}")]
+    MissingData {
+        /// The scene.
+        scene: String,
+        /// The file it needs.
+        path: String,
+        /// How to provide it.
+        fix: String,
     },
     /// Writing a file failed.
     #[error("{file}: cannot write: {source}")]
