@@ -17,29 +17,48 @@ fn bench(c: &mut Criterion) {
     let xyz = Path::new("../shared/data/bluntfin/bluntfinxyz.bin");
     let q = Path::new("../shared/data/bluntfin/bluntfinq.bin");
     let (mesh, tf) = if xyz.exists() && q.exists() {
-        let src = MeshSource::parse(xyz.to_str().unwrap(), Some(q), None).expect("blunt fin source");
-        (load(&src, None, 1).expect("blunt fin loads"), fits::tf::builtin("bluntfin").unwrap())
+        let src =
+            MeshSource::parse(xyz.to_str().unwrap(), Some(q), None).expect("blunt fin source");
+        (
+            load(&src, None, 1).expect("blunt fin loads"),
+            fits::tf::builtin("bluntfin").unwrap(),
+        )
     } else {
-        eprintln!("../shared/data/bluntfin absent: timing the generated bluntfin-size preset instead");
+        eprintln!(
+            "../shared/data/bluntfin absent: timing the generated bluntfin-size preset instead"
+        );
         let src = MeshSource::parse("bluntfin-size", None, None).unwrap();
-        (load(&src, None, 1).unwrap(), fits::tf::builtin("smooth").unwrap())
+        (
+            load(&src, None, 1).unwrap(),
+            fits::tf::builtin("smooth").unwrap(),
+        )
     };
     let b = mesh.bounds();
     let cam = Camera::framing(DVec3::from(b.min), DVec3::from(b.max), 1280, 960).unwrap();
-    let spec = fits::TableSpec { l_max: mesh.max_thickness(), ..Default::default() };
+    let spec = fits::TableSpec {
+        l_max: mesh.max_thickness(),
+        ..Default::default()
+    };
     let poly2 = fits::Method::build("poly2", &tf, &spec).unwrap();
     let stein = fits::Method::build("stein", &tf, &spec).unwrap();
     let mut g = c.benchmark_group("pt-bluntfin-1280x960");
     g.sample_size(10);
-    g.bench_function("centroid-sort", |bch| bch.iter(|| centroid_order(&mesh, &cam)));
+    g.bench_function("centroid-sort", |bch| {
+        bch.iter(|| centroid_order(&mesh, &cam))
+    });
     let order = centroid_order(&mesh, &cam);
     let opts = PtOptions::default();
     for (name, sh) in [
-        ("speed-of-light", Shading::Constant([0.01, 0.01, 0.01, 0.02])),
+        (
+            "speed-of-light",
+            Shading::Constant([0.01, 0.01, 0.01, 0.02]),
+        ),
         ("stein", Shading::Segment(&stein)),
         ("poly2", Shading::Segment(&poly2)),
     ] {
-        g.bench_function(name, |bch| bch.iter(|| render(&mesh, &tf, &cam, &order, &sh, &opts)));
+        g.bench_function(name, |bch| {
+            bch.iter(|| render(&mesh, &tf, &cam, &order, &sh, &opts))
+        });
     }
     g.finish();
 }

@@ -153,6 +153,9 @@ pub struct BuildReport {
     /// Error against [`Build::Direct`] on the same grid, where measured
     /// ([`compare_to_direct`]); `None` from [`build_slices`] itself.
     pub error_vs_direct: Option<SliceError>,
+    /// True when [`build_slices`] returned a cached copy (then `time` is the original
+    /// build's time, and nothing was recomputed).
+    pub cached: bool,
 }
 
 /// Grid point `i` of `n` over `[lo, hi]`.
@@ -168,7 +171,81 @@ pub fn grid_scalar(lo: f64, hi: f64, n: usize, i: usize) -> f64 {
 /// Computes slices of thickness `ls` on an `n × n` grid over the TF domain with `build`
 /// (see the module documentation for each build's recurrence). `blend_steps` is the number
 /// of blending operations per slice of the `hw-*` builds and is ignored by the others.
+///
+/// Results are cached in memory (keyed by the TF's knots, the grid, the thicknesses, the
+/// build and the blend steps; at most [`CACHE_BYTES`] in all, oldest evicted first), so
+/// that methods sharing slices — several precisions or fits of one table — build them once.
 pub fn build_slices(
+    tf: &TransferFunction,
+    n: usize,
+    ls: &[f64],
+    build: Build,
+    blend_steps: usize,
+) -> Result<(Slices, BuildReport), TableError> {
+    let key = cache_key(tf, n, ls, build, blend_steps);
+    {
+        let cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, hit)) = cache.iter().find(|(k, _)| *k == key) {
+            let (s, r) = &**hit;
+            return Ok((
+                s.clone(),
+                BuildReport {
+                    cached: true,
+                    ..r.clone()
+                },
+            ));
+        }
+    }
+    let (s, r) = build_slices_uncached(tf, n, ls, build, blend_steps)?;
+    let bytes = s.data.len() * std::mem::size_of::<Rgba>();
+    if bytes <= CACHE_BYTES {
+        let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+        let mut total: usize = cache
+            .iter()
+            .map(|(_, e)| e.0.data.len() * std::mem::size_of::<Rgba>())
+            .sum();
+        while total + bytes > CACHE_BYTES && !cache.is_empty() {
+            let (_, old) = cache.remove(0);
+            total -= old.0.data.len() * std::mem::size_of::<Rgba>();
+        }
+        cache.push((key, std::sync::Arc::new((s.clone(), r.clone()))));
+    }
+    Ok((s, r))
+}
+
+/// Largest total size of the cached slices (bytes).
+pub const CACHE_BYTES: usize = 512 << 20;
+
+type CacheEntry = (u64, std::sync::Arc<(Slices, BuildReport)>);
+static CACHE: std::sync::Mutex<Vec<CacheEntry>> = std::sync::Mutex::new(Vec::new());
+
+/// Empties the slice cache (for timing a build from scratch).
+pub fn clear_slice_cache() {
+    CACHE.lock().unwrap_or_else(|e| e.into_inner()).clear();
+}
+
+fn cache_key(tf: &TransferFunction, n: usize, ls: &[f64], build: Build, blend_steps: usize) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for (s, c) in tf.color_points() {
+        s.to_bits().hash(&mut h);
+        c.map(f64::to_bits).hash(&mut h);
+    }
+    0xfeed_u32.hash(&mut h);
+    for (s, r) in tf.extinction_points() {
+        (s.to_bits(), r.to_bits()).hash(&mut h);
+    }
+    n.hash(&mut h);
+    ls.iter()
+        .map(|l| l.to_bits())
+        .collect::<Vec<_>>()
+        .hash(&mut h);
+    build.name().hash(&mut h);
+    blend_steps.hash(&mut h);
+    h.finish()
+}
+
+fn build_slices_uncached(
     tf: &TransferFunction,
     n: usize,
     ls: &[f64],
@@ -227,6 +304,7 @@ pub fn build_slices(
             0
         },
         error_vs_direct: None,
+        cached: false,
     };
     Ok((
         Slices {

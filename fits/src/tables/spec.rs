@@ -121,7 +121,9 @@ impl Default for TableSpec {
             precision: Precision::F32,
             build: Build::Direct,
             l_axis: LAxis::Linear,
-            blend_steps: 64,
+            // 16: the measured optimum of hw-u12 on the smooth TF (more blends add more
+            // rounding than they remove quadrature error; see tests/tables_build.rs).
+            blend_steps: 16,
             normalize: true,
         }
     }
