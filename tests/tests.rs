@@ -4,6 +4,8 @@
 mod harness;
 /// Cameras and images: conventions, EXR/PNG I/O, error metrics.
 mod images;
+/// The reference ray caster: golden image, brute-force clip, degenerate cells, threads.
+mod raycast;
 /// Every registry method on every built-in TF: SPEC §1 invariants.
 mod registry;
 /// `exact` against the independent golden values.

@@ -31,6 +31,8 @@ pub enum Command {
     MeshInfo(crate::mesh_cmd::MeshInfoArgs),
     /// Writes a mesh (file or generated preset) as legacy VTK, e.g. to open it in ParaView.
     Export(crate::mesh_cmd::ExportArgs),
+    /// Ray-cast reference image (one ray per pixel centre, exact segments), cached on disk.
+    Reference(crate::reference_cmd::ReferenceArgs),
 }
 
 /// Runs a parsed command line.
@@ -42,6 +44,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Compare(a) => crate::compare::run(&a)?,
         Command::MeshInfo(a) => crate::mesh_cmd::run_mesh_info(&a)?,
         Command::Export(a) => crate::mesh_cmd::run_export(&a)?,
+        Command::Reference(a) => crate::reference_cmd::run(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;
         }

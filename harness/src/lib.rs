@@ -5,6 +5,7 @@
 //! ([`sweep::Row`]) with a provenance header ([`provenance::Provenance`]); plots are drawn
 //! from the CSV afterwards ([`plot`]).
 
+pub mod camera_args;
 pub mod cli;
 pub mod compare;
 pub mod integrate;
@@ -14,5 +15,6 @@ pub mod options;
 pub mod plot;
 pub mod progress;
 pub mod provenance;
+pub mod reference_cmd;
 pub mod run;
 pub mod sweep;

@@ -4,7 +4,7 @@
 //! point scalars), loaders for legacy VTK, PLOT3D and Exodus II ([`io`]), generated
 //! meshes at the paper's sizes ([`gen`]), how commands name a mesh ([`source`]), and
 //! scenes ([`scene`]); cameras ([`camera`]) and images ([`image`]: EXR/PNG I/O and error
-//! metrics).
+//! metrics); the reference ray caster ([`raycast`]).
 //!
 //! # Brief overview
 //!
@@ -21,6 +21,7 @@ pub mod generate;
 pub mod image;
 pub mod io;
 pub mod mesh;
+pub mod raycast;
 pub mod scene;
 pub mod source;
 

@@ -1,0 +1,723 @@
+//! The reference ray caster (SPEC §4, issue 4): one ray per pixel centre, walked cell to
+//! cell through face adjacency, every segment integrated by a [`SegmentMethod`] in f64 and
+//! composited front to back in f64.
+//!
+//! # How a ray is traced
+//!
+//! 1. **Camera space.** Every point is transformed once into the camera's frame
+//!    `(u, v, w)` = components along `right`, `up` and `forward` from the eye. Rays are the
+//!    lines `(u, v) = (u₀, v₀)` (orthographic) or `t·(x, y, 1)` (perspective).
+//! 2. **Edge tests (Plücker).** Whether a ray passes a triangle, and where, is decided by
+//!    the signed value `s(a, b)` of the ray against each directed edge `a → b` (the
+//!    permuted inner product of the two lines; for orthographic rays a 2D cross product).
+//!    `s(b, a) = −s(a, b)` holds *exactly* in floating point, and both tetrahedra that share
+//!    a face evaluate the same edges on the same camera-space points, so the decisions of
+//!    neighbouring cells agree bit for bit: a ray cannot slip between two cells, or between
+//!    a boundary face and its coincident twin (the blunt fin's collapsed cells). An exact
+//!    zero is resolved by a fixed symbolic perturbation of the ray (lexicographic order of
+//!    the edge's end points for orthographic rays, of the edge's moment for perspective
+//!    ones), which is again antisymmetric. The exit point's barycentric coordinates on the
+//!    exit face are the three edge values over their sum, from which the exit depth and
+//!    the (linear) scalar there follow.
+//! 3. **Entry faces.** The boundary faces are binned into a screen-space grid of
+//!    [`TILE`]×[`TILE`]-pixel tiles by their projected bounding boxes (faces that contain no
+//!    pixel centre are dropped; under perspective, faces that reach behind the eye plane
+//!    are tested by every ray). A ray tests the faces of its tile with the same edge tests,
+//!    keeps entries (front-facing) and exits (back-facing) sorted by depth, and starts at the
+//!    first entry in front of the eye (or, when the eye is inside the mesh, at the last entry
+//!    behind it, integrating only the part in front).
+//! 4. **Walk.** In each cell the exit face is the one of the three other faces that the ray
+//!    passes; where rounding makes no face (or two) pass, the face with the largest smallest
+//!    edge value is taken and the step is counted as *recovered*. At a boundary face the ray
+//!    leaves the mesh; it re-enters at the next entry face whose depth is not less than the
+//!    exit's (minus [`REENTRY_TOL_REL`] of the mesh diagonal), which handles non-convex
+//!    meshes, cavities and the faces opened by excluded zero-volume cells alike.
+//! 5. **Termination.** A ray stops early only when its transmittance falls below
+//!    [`TERMINATION_TRANSMITTANCE`]. A walk longer than [`MAX_WALK_STEPS`] cells is *stuck*:
+//!    it is counted, and the ray resumes at the next entry face beyond its current depth.
+//!
+//! Rows are traced in parallel (rayon); each pixel depends on nothing but its own ray, so
+//! the image is bit-identical for any thread count.
+
+use crate::camera::{Camera, Projection};
+use crate::image::Image;
+use crate::mesh::{BOUNDARY, FACES, Mesh};
+use fits::{Method, MethodVisitor, Rgba, SegmentMethod};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// A ray stops early once its remaining transmittance is below this (its pixel can change
+/// by at most this much more, well below f32 resolution near 1 and the 1e-6 image
+/// tolerances).
+pub const TERMINATION_TRANSMITTANCE: f64 = 1e-9;
+
+/// Most cells one walk (from one entry face to the boundary) may cross before the ray
+/// counts as stuck. A straight line crosses a few cells per grid layer: 100,000 is far
+/// beyond any mesh here (a regular grid would need ~10¹³ cells to need it), so only a
+/// cycle reaches it.
+pub const MAX_WALK_STEPS: u32 = 100_000;
+
+/// After leaving through a boundary face at depth `t`, an entry face counts as the
+/// re-entry if its depth is at least `t − REENTRY_TOL_REL · diagonal`. Coincident faces (a
+/// zero-volume cell removed between two cells) give depths equal to rounding (~1e-16
+/// relative); 1e-9 of the mesh size is far above that and far below any real gap.
+pub const REENTRY_TOL_REL: f64 = 1e-9;
+
+/// Side of the square screen tiles that bin the boundary faces, in pixels.
+pub const TILE: usize = 8;
+
+/// Margin, in pixels, by which a projected boundary face's bounding box is grown when it
+/// is binned, so that rounding in the projection cannot drop a face that a ray hits
+/// (projection and ray generation agree to ~1e-12 pixel).
+const BIN_MARGIN_PX: f64 = 1e-6;
+
+/// What the tracing found, summed over all rays.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RaycastStats {
+    /// Rays cast (one per pixel).
+    pub rays: u64,
+    /// Rays that met the mesh (coverage 1).
+    pub covered: u64,
+    /// Rays stopped because their transmittance fell below [`TERMINATION_TRANSMITTANCE`].
+    pub terminated: u64,
+    /// Rays with a walk that exceeded [`MAX_WALK_STEPS`] (they resume at the next entry).
+    pub stuck: u64,
+    /// Re-entries: walks after a ray's first (it left the mesh and came back).
+    pub reentries: u64,
+    /// Rays that re-entered at least once.
+    pub reentered_rays: u64,
+    /// Cells crossed, over all rays.
+    pub steps: u64,
+    /// Segments of positive length integrated.
+    pub segments: u64,
+    /// Steps where rounding left no single exit face and the best one was taken.
+    pub recovered: u64,
+    /// Segments whose integral was not finite (skipped; should be zero).
+    pub non_finite: u64,
+    /// Boundary faces tested against rays.
+    pub face_tests: u64,
+}
+
+impl RaycastStats {
+    fn add(&mut self, o: &RaycastStats) {
+        self.rays += o.rays;
+        self.covered += o.covered;
+        self.terminated += o.terminated;
+        self.stuck += o.stuck;
+        self.reentries += o.reentries;
+        self.reentered_rays += o.reentered_rays;
+        self.steps += o.steps;
+        self.segments += o.segments;
+        self.recovered += o.recovered;
+        self.non_finite += o.non_finite;
+        self.face_tests += o.face_tests;
+    }
+}
+
+/// A rendered reference image with its counts and timings.
+#[derive(Clone, Debug)]
+pub struct RaycastOutput {
+    /// Premultiplied RGBA with coverage (1 where the ray met the mesh).
+    pub image: Image,
+    /// Counts.
+    pub stats: RaycastStats,
+    /// Camera-space transform and boundary-face binning.
+    pub setup: Duration,
+    /// Tracing all rays.
+    pub trace: Duration,
+    /// Boundary faces binned (not counting those that contain no pixel centre).
+    pub binned_faces: usize,
+    /// Boundary faces tested by every ray (perspective faces reaching behind the eye).
+    pub global_faces: usize,
+}
+
+/// Ray-casts `mesh` (its active scalar, mapped by the method's TF) with `camera`,
+/// integrating every segment with `method` (the reference uses `analytic` or `exact`).
+pub fn render(mesh: &Mesh, camera: &Camera, method: &Method) -> RaycastOutput {
+    struct V<'a>(&'a Mesh, &'a Camera);
+    impl MethodVisitor for V<'_> {
+        type Output = RaycastOutput;
+        fn visit<M: SegmentMethod>(self, m: &M) -> RaycastOutput {
+            render_with(self.0, self.1, m)
+        }
+    }
+    method.visit(V(mesh, camera))
+}
+
+/// [`render`] for a concrete segment method (monomorphised inner loop).
+pub fn render_with<M: SegmentMethod>(mesh: &Mesh, camera: &Camera, method: &M) -> RaycastOutput {
+    match camera.projection {
+        Projection::Orthographic { .. } => run::<M, Ortho>(mesh, camera, method),
+        Projection::Perspective { .. } => run::<M, Persp>(mesh, camera, method),
+    }
+}
+
+/// A camera-space point: `(u, v, w)` and the scalar.
+type Pt = [f64; 4];
+
+/// How a kind of ray evaluates edges and depths.
+trait Frame: Copy + Send + Sync {
+    /// Per-ray constants.
+    type Ray: Copy;
+    /// The ray through continuous pixel position `(x, y)`.
+    fn ray(cam: &Camera, x: f64, y: f64) -> Self::Ray;
+    /// `s(a, b)` and whether the directed edge `a → b` counts as positive (ties broken by
+    /// a fixed perturbation; `pass(a, b)` and `pass(b, a)` are complementary unless the edge
+    /// is parallel to the ray).
+    fn edge(r: &Self::Ray, a: &Pt, b: &Pt) -> (f64, bool, bool);
+    /// Depth along the ray of the camera-space point `p` that lies on it.
+    fn depth(r: &Self::Ray, p: [f64; 3]) -> f64;
+}
+
+#[derive(Clone, Copy)]
+struct Ortho;
+
+#[derive(Clone, Copy)]
+struct Persp;
+
+#[inline(always)]
+fn lex_less2(a: &Pt, b: &Pt) -> bool {
+    a[0] < b[0] || (a[0] == b[0] && a[1] < b[1])
+}
+
+impl Frame for Ortho {
+    type Ray = (f64, f64);
+    fn ray(cam: &Camera, x: f64, y: f64) -> (f64, f64) {
+        let r = cam.ray_at(x, y);
+        let q = r.origin - cam.eye;
+        (q.dot(cam.right), q.dot(cam.up))
+    }
+    #[inline(always)]
+    fn edge(r: &(f64, f64), a: &Pt, b: &Pt) -> (f64, bool, bool) {
+        let (au, av) = (a[0] - r.0, a[1] - r.1);
+        let (bu, bv) = (b[0] - r.0, b[1] - r.1);
+        // forward · (a' × b') in the left-handed (right, up, forward) basis.
+        let s = av * bu - au * bv;
+        if s != 0.0 {
+            (s, s > 0.0, s < 0.0)
+        } else {
+            // Perturbing the ray origin by (ε², −ε) gives sign(s) = lex sign of b − a.
+            (0.0, lex_less2(a, b), lex_less2(b, a))
+        }
+    }
+    #[inline(always)]
+    fn depth(_: &(f64, f64), p: [f64; 3]) -> f64 {
+        p[2]
+    }
+}
+
+/// Perspective ray: direction in camera space and its inverse length.
+#[derive(Clone, Copy)]
+struct PRay {
+    d: [f64; 3],
+    inv_len: f64,
+}
+
+/// Whether the first non-zero component of `c` is negative.
+#[inline(always)]
+fn lex_neg(c: [f64; 3]) -> bool {
+    if c[0] != 0.0 {
+        c[0] < 0.0
+    } else if c[1] != 0.0 {
+        c[1] < 0.0
+    } else {
+        c[2] < 0.0
+    }
+}
+
+impl Frame for Persp {
+    type Ray = PRay;
+    fn ray(cam: &Camera, x: f64, y: f64) -> PRay {
+        let r = cam.ray_at(x, y);
+        let d = [r.dir.dot(cam.right), r.dir.dot(cam.up), r.dir.dot(cam.forward)];
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        PRay { d, inv_len: 1.0 / len }
+    }
+    #[inline(always)]
+    fn edge(r: &PRay, a: &Pt, b: &Pt) -> (f64, bool, bool) {
+        let c = [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ];
+        let s = -(c[0] * r.d[0] + c[1] * r.d[1] + c[2] * r.d[2]);
+        if s != 0.0 {
+            (s, s > 0.0, s < 0.0)
+        } else {
+            // Perturbing the direction by (ε, ε², ε³) gives sign(s) = lex sign of −c.
+            let n = [-c[0], -c[1], -c[2]];
+            (0.0, lex_neg(c), lex_neg(n))
+        }
+    }
+    #[inline(always)]
+    fn depth(r: &PRay, p: [f64; 3]) -> f64 {
+        (p[0] * r.d[0] + p[1] * r.d[1] + p[2] * r.d[2]) * r.inv_len
+    }
+}
+
+/// The six edges of a tetrahedron as vertex-slot pairs `(i, j)`, `i < j`.
+const EDGE_SLOTS: [[usize; 2]; 6] = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]];
+
+/// For face `f` (outward order `FACES[f] = [x0, x1, x2]`) and its directed edges
+/// `x0→x1, x1→x2, x2→x0`: the index into [`EDGE_SLOTS`] and whether the direction is
+/// reversed against it.
+const FACE_EDGES: [[(usize, bool); 3]; 4] = face_edges();
+
+const fn edge_index(i: usize, j: usize) -> (usize, bool) {
+    let (a, b, rev) = if i < j { (i, j, false) } else { (j, i, true) };
+    let mut k = 0;
+    while k < 6 {
+        if EDGE_SLOTS[k][0] == a && EDGE_SLOTS[k][1] == b {
+            return (k, rev);
+        }
+        k += 1;
+    }
+    panic!("not an edge")
+}
+
+const fn face_edges() -> [[(usize, bool); 3]; 4] {
+    let mut out = [[(0, false); 3]; 4];
+    let mut f = 0;
+    while f < 4 {
+        let v = FACES[f];
+        out[f][0] = edge_index(v[0], v[1]);
+        out[f][1] = edge_index(v[1], v[2]);
+        out[f][2] = edge_index(v[2], v[0]);
+        f += 1;
+    }
+    out
+}
+
+/// One boundary face as the binning stores it.
+#[derive(Clone, Copy)]
+struct BFace {
+    /// Outward-ordered points.
+    v: [u32; 3],
+    /// The tetrahedron it bounds.
+    tet: u32,
+    /// Which of its faces.
+    face: u8,
+}
+
+/// A boundary face met by a ray.
+#[derive(Clone, Copy, Debug)]
+struct Hit {
+    t: f64,
+    s: f64,
+    face: u32,
+    entry: bool,
+}
+
+/// Everything the rays share.
+struct Scene<'a, M> {
+    cam: &'a Camera,
+    pts: Vec<Pt>,
+    tets: &'a [[u32; 4]],
+    nbrs: &'a [[u32; 4]],
+    faces: Vec<BFace>,
+    tile_start: Vec<u32>,
+    tile_faces: Vec<u32>,
+    global: Vec<u32>,
+    tiles_x: usize,
+    reentry_tol: f64,
+    method: &'a M,
+}
+
+fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> RaycastOutput {
+    let t0 = Instant::now();
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let scal = mesh.scalar();
+    let pts: Vec<Pt> = mesh
+        .positions()
+        .par_iter()
+        .zip(scal.par_iter())
+        .map(|(p, &s)| {
+            let q = glam::DVec3::from_array(*p) - cam.eye;
+            [q.dot(cam.right), q.dot(cam.up), q.dot(cam.forward), s]
+        })
+        .collect();
+    let faces: Vec<BFace> = mesh
+        .boundary_faces()
+        .iter()
+        .map(|b| BFace {
+            v: mesh.face(b.tet as usize, b.face as usize),
+            tet: b.tet,
+            face: b.face,
+        })
+        .collect();
+    let tiles_x = w.div_ceil(TILE);
+    let tiles_y = h.div_ceil(TILE);
+    // Pixel-centre index ranges of each face (or global).
+    let mut global = Vec::new();
+    let mut ranges: Vec<(u32, [usize; 4])> = Vec::with_capacity(faces.len());
+    for (k, f) in faces.iter().enumerate() {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        let mut behind = false;
+        for &v in &f.v {
+            match cam.project(glam::DVec3::from_array(mesh.positions()[v as usize])) {
+                Some((x, y, depth)) if depth > 0.0 || matches!(cam.projection, Projection::Orthographic { .. }) => {
+                    lo = [lo[0].min(x), lo[1].min(y)];
+                    hi = [hi[0].max(x), hi[1].max(y)];
+                }
+                _ => behind = true,
+            }
+        }
+        if behind {
+            global.push(k as u32);
+            continue;
+        }
+        // Pixel i has its centre at i + 0.5.
+        let i0 = (lo[0] - BIN_MARGIN_PX - 0.5).ceil().max(0.0);
+        let i1 = (hi[0] + BIN_MARGIN_PX - 0.5).floor().min(w as f64 - 1.0);
+        let j0 = (lo[1] - BIN_MARGIN_PX - 0.5).ceil().max(0.0);
+        let j1 = (hi[1] + BIN_MARGIN_PX - 0.5).floor().min(h as f64 - 1.0);
+        if !(i0 <= i1 && j0 <= j1) {
+            continue;
+        }
+        let r = [
+            i0 as usize / TILE,
+            i1 as usize / TILE,
+            j0 as usize / TILE,
+            j1 as usize / TILE,
+        ];
+        ranges.push((k as u32, r));
+    }
+    let mut count = vec![0u32; tiles_x * tiles_y + 1];
+    for (_, r) in &ranges {
+        for ty in r[2]..=r[3] {
+            for tx in r[0]..=r[1] {
+                count[ty * tiles_x + tx + 1] += 1;
+            }
+        }
+    }
+    for k in 1..count.len() {
+        count[k] += count[k - 1];
+    }
+    let tile_start = count.clone();
+    let mut fill = count;
+    let mut tile_faces = vec![0u32; *tile_start.last().unwrap_or(&0) as usize];
+    for (k, r) in &ranges {
+        for ty in r[2]..=r[3] {
+            for tx in r[0]..=r[1] {
+                let slot = &mut fill[ty * tiles_x + tx];
+                tile_faces[*slot as usize] = *k;
+                *slot += 1;
+            }
+        }
+    }
+    let binned_faces = ranges.len();
+    let global_faces = global.len();
+    let scene = Scene {
+        cam,
+        pts,
+        tets: mesh.tets(),
+        nbrs: mesh.neighbors(),
+        faces,
+        tile_start,
+        tile_faces,
+        global,
+        tiles_x,
+        reentry_tol: REENTRY_TOL_REL * mesh.bounds().diagonal().max(f64::MIN_POSITIVE),
+        method,
+    };
+    let setup = t0.elapsed();
+
+    let t1 = Instant::now();
+    let mut data = vec![[0.0f32; 4]; w * h];
+    let mut cov = vec![0.0f32; w * h];
+    let stats = data
+        .par_chunks_mut(w)
+        .zip(cov.par_chunks_mut(w))
+        .enumerate()
+        .map(|(j, (row, crow))| {
+            let mut st = RaycastStats::default();
+            let mut hits: Vec<Hit> = Vec::with_capacity(64);
+            for i in 0..w {
+                let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut st);
+                row[i] = px;
+                crow[i] = c;
+            }
+            st
+        })
+        .reduce(RaycastStats::default, |mut a, b| {
+            a.add(&b);
+            a
+        });
+    let trace = t1.elapsed();
+    RaycastOutput {
+        image: Image {
+            width: w,
+            height: h,
+            data,
+            coverage: Some(cov),
+        },
+        stats,
+        setup,
+        trace,
+        binned_faces,
+        global_faces,
+    }
+}
+
+/// Tests boundary face `k` against the ray; pushes a hit when the ray passes it.
+#[inline(always)]
+fn test_face<F: Frame, M>(sc: &Scene<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec<Hit>) {
+    let f = &sc.faces[k as usize];
+    let p = [
+        &sc.pts[f.v[0] as usize],
+        &sc.pts[f.v[1] as usize],
+        &sc.pts[f.v[2] as usize],
+    ];
+    let e = [F::edge(r, p[0], p[1]), F::edge(r, p[1], p[2]), F::edge(r, p[2], p[0])];
+    let sign = if e[0].1 && e[1].1 && e[2].1 {
+        1.0
+    } else if e[0].2 && e[1].2 && e[2].2 {
+        -1.0
+    } else {
+        return;
+    };
+    // Weight of the vertex opposite each edge.
+    let l = [
+        (sign * e[1].0).max(0.0),
+        (sign * e[2].0).max(0.0),
+        (sign * e[0].0).max(0.0),
+    ];
+    let (x, s) = bary(l, p);
+    hits.push(Hit {
+        t: F::depth(r, x),
+        s,
+        face: k,
+        entry: sign < 0.0,
+    });
+}
+
+/// The point and scalar with (unnormalised, non-negative) barycentric weights `l` on the
+/// triangle `p`; `None`-like fallback (the centroid) when all weights vanish.
+#[inline(always)]
+fn bary(l: [f64; 3], p: [&Pt; 3]) -> ([f64; 3], f64) {
+    let sum = l[0] + l[1] + l[2];
+    let l = if sum > 0.0 {
+        [l[0] / sum, l[1] / sum, l[2] / sum]
+    } else {
+        [1.0 / 3.0; 3]
+    };
+    let x = [
+        l[0] * p[0][0] + l[1] * p[1][0] + l[2] * p[2][0],
+        l[0] * p[0][1] + l[1] * p[1][1] + l[2] * p[2][1],
+        l[0] * p[0][2] + l[1] * p[1][2] + l[2] * p[2][2],
+    ];
+    (x, l[0] * p[0][3] + l[1] * p[1][3] + l[2] * p[2][3])
+}
+
+/// Front-to-back accumulation along one ray.
+struct Acc {
+    c: [f64; 3],
+    trans: f64,
+}
+
+/// Traces pixel `(i, j)`: its premultiplied RGBA and coverage.
+fn trace<M: SegmentMethod, F: Frame>(
+    sc: &Scene<'_, M>,
+    i: usize,
+    j: usize,
+    hits: &mut Vec<Hit>,
+    st: &mut RaycastStats,
+) -> ([f32; 4], f32) {
+    st.rays += 1;
+    let r = F::ray(sc.cam, i as f64 + 0.5, j as f64 + 0.5);
+    hits.clear();
+    let tile = (j / TILE) * sc.tiles_x + i / TILE;
+    let list = &sc.tile_faces[sc.tile_start[tile] as usize..sc.tile_start[tile + 1] as usize];
+    for &k in list.iter().chain(sc.global.iter()) {
+        test_face::<F, M>(sc, &r, k, hits);
+    }
+    st.face_tests += (list.len() + sc.global.len()) as u64;
+    if !hits.iter().any(|h| h.entry) {
+        return ([0.0; 4], 0.0);
+    }
+    // Insertion sort by depth (exits before entries at equal depth): lists are short.
+    for a in 1..hits.len() {
+        let mut b = a;
+        while b > 0 && key(&hits[b - 1]) > key(&hits[b]) {
+            hits.swap(b - 1, b);
+            b -= 1;
+        }
+    }
+    // Where to start: the last entry behind the eye if the eye is inside the mesh, else the
+    // first entry in front of it.
+    let first_front = hits.iter().position(|h| h.t >= 0.0).unwrap_or(hits.len());
+    let mut cur = match first_front.checked_sub(1).map(|k| hits[k]) {
+        Some(h) if h.entry => first_front - 1,
+        _ => match hits[first_front..].iter().position(|h| h.entry) {
+            Some(k) => first_front + k,
+            None => return ([0.0; 4], 0.0),
+        },
+    };
+    let mut acc = Acc {
+        c: [0.0; 3],
+        trans: 1.0,
+    };
+    let mut runs = 0u64;
+    let mut stuck = false;
+    let mut terminated = false;
+    'runs: loop {
+        runs += 1;
+        let h = hits[cur];
+        let bf = sc.faces[h.face as usize];
+        let mut tet = bf.tet;
+        let mut f_in = bf.face as usize;
+        let mut t_in = h.t;
+        let mut s_in = h.s;
+        let mut steps = 0u32;
+        let t_out_run = loop {
+            let (g, t_out, s_out, ok) = exit::<F, M>(sc, &r, tet as usize, f_in, t_in, s_in);
+            if !ok {
+                st.recovered += 1;
+            }
+            st.steps += 1;
+            // Clip to the part in front of the ray origin.
+            if t_out > 0.0 {
+                let (t0, s0) = if t_in >= 0.0 {
+                    (t_in, s_in)
+                } else {
+                    let f = -t_in / (t_out - t_in);
+                    (0.0, s_in + f * (s_out - s_in))
+                };
+                let l = t_out - t0;
+                if l > 0.0 {
+                    let seg = sc.method.integrate(s0, s_out, l);
+                    if seg.is_finite() {
+                        st.segments += 1;
+                        composite(&mut acc, seg);
+                    } else {
+                        st.non_finite += 1;
+                    }
+                    if acc.trans < TERMINATION_TRANSMITTANCE {
+                        terminated = true;
+                        break 'runs;
+                    }
+                }
+            }
+            let nb = sc.nbrs[tet as usize][g];
+            if nb == BOUNDARY {
+                break t_out;
+            }
+            let back = &sc.nbrs[nb as usize];
+            f_in = (0..4).find(|&k| back[k] == tet).unwrap_or(0);
+            tet = nb;
+            t_in = t_out;
+            s_in = s_out;
+            steps += 1;
+            if steps >= MAX_WALK_STEPS {
+                stuck = true;
+                break t_out;
+            }
+        };
+        let min_t = if stuck {
+            t_out_run + sc.reentry_tol
+        } else {
+            t_out_run - sc.reentry_tol
+        };
+        match hits[cur + 1..]
+            .iter()
+            .position(|h| h.entry && h.t >= min_t)
+        {
+            Some(k) => cur = cur + 1 + k,
+            None => break,
+        }
+    }
+    st.covered += 1;
+    if runs > 1 {
+        st.reentries += runs - 1;
+        st.reentered_rays += 1;
+    }
+    st.stuck += stuck as u64;
+    st.terminated += terminated as u64;
+    (
+        [
+            acc.c[0] as f32,
+            acc.c[1] as f32,
+            acc.c[2] as f32,
+            (1.0 - acc.trans) as f32,
+        ],
+        1.0,
+    )
+}
+
+#[inline(always)]
+fn key(h: &Hit) -> (f64, bool) {
+    (h.t, h.entry)
+}
+
+/// `acc` in front, `seg` behind (SPEC §1), with the transmittance kept as a product.
+#[inline(always)]
+fn composite(acc: &mut Acc, seg: Rgba) {
+    acc.c[0] += acc.trans * seg.r;
+    acc.c[1] += acc.trans * seg.g;
+    acc.c[2] += acc.trans * seg.b;
+    acc.trans *= 1.0 - seg.a;
+}
+
+/// The exit of the ray from tetrahedron `tet` entered through face `f_in` at depth `t_in`
+/// with scalar `s_in`: exit face, depth (never less than `t_in`), scalar, and whether
+/// exactly one face passed the edge tests.
+#[inline(always)]
+fn exit<F: Frame, M>(
+    sc: &Scene<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    f_in: usize,
+    t_in: f64,
+    s_in: f64,
+) -> (usize, f64, f64, bool) {
+    let tv = sc.tets[tet];
+    let p: [&Pt; 4] = [
+        &sc.pts[tv[0] as usize],
+        &sc.pts[tv[1] as usize],
+        &sc.pts[tv[2] as usize],
+        &sc.pts[tv[3] as usize],
+    ];
+    let mut e = [(0.0, false, false); 6];
+    for (k, [a, b]) in EDGE_SLOTS.iter().enumerate() {
+        e[k] = F::edge(r, p[*a], p[*b]);
+    }
+    let oriented = |f: usize, k: usize| -> (f64, bool) {
+        let (idx, rev) = FACE_EDGES[f][k];
+        let (s, pf, pr) = e[idx];
+        if rev { (-s, pr) } else { (s, pf) }
+    };
+    let mut pass_face = usize::MAX;
+    let mut passes = 0;
+    let mut best = (f64::NEG_INFINITY, usize::MAX);
+    for g in 0..4 {
+        if g == f_in {
+            continue;
+        }
+        let o = [oriented(g, 0), oriented(g, 1), oriented(g, 2)];
+        if o[0].1 && o[1].1 && o[2].1 {
+            passes += 1;
+            pass_face = g;
+        }
+        let score = o[0].0.min(o[1].0).min(o[2].0);
+        if score > best.0 || best.1 == usize::MAX {
+            best = (score, g);
+        }
+    }
+    let ok = passes == 1;
+    let g = if ok { pass_face } else { best.1 };
+    let fv = FACES[g];
+    let q = [p[fv[0]], p[fv[1]], p[fv[2]]];
+    let o = [oriented(g, 0).0, oriented(g, 1).0, oriented(g, 2).0];
+    let l = [o[1].max(0.0), o[2].max(0.0), o[0].max(0.0)];
+    if l[0] + l[1] + l[2] > 0.0 {
+        let (x, s) = bary(l, q);
+        let t = F::depth(r, x);
+        if t >= t_in {
+            return (g, t, s, ok);
+        }
+        (g, t_in, s, ok)
+    } else {
+        (g, t_in, s_in, ok)
+    }
+}

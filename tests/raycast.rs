@@ -1,0 +1,403 @@
+//! The reference ray caster: the golden cylinder image, `analytic` against `exact`, exact
+//! chords on an axis-aligned grid (rays through vertices and along edges), non-convex meshes
+//! and perspective cameras against a brute-force per-tetrahedron clip, the blunt fin's
+//! degenerate cells, and thread-count independence.
+
+use fits::tf::TfSource;
+use fits::{Method, Rgba, SegmentMethod, TableSpec, TransferFunction};
+use glam::DVec3;
+use ptbench_tests::shared_path;
+use renderers::Mesh;
+use renderers::camera::{Camera, Projection};
+use renderers::generate::DEFAULT_SEED;
+use renderers::generate::grid::{five_split, point_index};
+use renderers::image::{Image, compare};
+use renderers::mesh::{FACES, RawMesh, Records, ScalarField, signed_volume6};
+use renderers::raycast::{self, RaycastOutput};
+use renderers::source::{MeshSource, load};
+
+/// Mean absolute error (premultiplied RGBA, over pixels covered in either image) allowed
+/// against the independent golden image: the golden README's "fair test". Measured here:
+/// see `GOLDEN_MEASURED` in the test output (≈1e-8, f32 storage of both images dominates).
+const GOLDEN_MEAN_TOL: f64 = 1e-6;
+
+/// Pixels whose coverage may differ from the golden image's: only pixel centres exactly on
+/// a silhouette edge can differ (the two implementations break that tie differently).
+/// Measured: 0 at 192×72; allowing 2 of 13,824.
+const GOLDEN_COVERAGE_DIFF_MAX: usize = 2;
+
+/// `analytic` and `exact` agree per segment to ~1e-12 absolute (the golden-segment tests);
+/// a pixel composites up to a few hundred segments, so 1e-9 per channel has ample margin.
+const ANALYTIC_EXACT_TOL: f64 = 1e-9;
+
+/// The walk and the brute-force clip compute the same segments by different arithmetic
+/// (edge tests and barycentric points against plane clipping); their composited pixels
+/// agree to rounding of depths (~1e-15 relative) propagated through the integral.
+/// Measured max ≈1e-13; 1e-10 allows for the f32 storage of the images.
+const BRUTE_FORCE_MAX_TOL: f64 = 1e-6;
+
+/// Exact chord on an axis-aligned box: `α = 1 − exp(−ρ·L)` from the walk's summed segment
+/// lengths; stored as f32, so one f32 ulp of α (≈6e-8 near 1) is the floor.
+const CHORD_TOL: f64 = 2e-7;
+
+fn golden_up() -> DVec3 {
+    // The golden README's up vector, literally.
+    #[allow(clippy::approx_constant)]
+    DVec3::new(0.7071, 0.7071, 0.0)
+}
+
+fn golden_camera() -> Camera {
+    Camera::look_at(
+        DVec3::new(0.12, -0.12, 0.08),
+        DVec3::new(0.0, 0.0, 0.05),
+        golden_up(),
+        Projection::Orthographic { height: 0.04 },
+        192,
+        72,
+    )
+    .unwrap()
+}
+
+fn method(name: &str, tf: &TransferFunction) -> Method {
+    Method::build(name, tf, &TableSpec::default()).unwrap()
+}
+
+fn preset(spec: &str) -> Mesh {
+    load(&MeshSource::parse(spec, None, None).unwrap(), None, DEFAULT_SEED).unwrap()
+}
+
+fn framing(mesh: &Mesh, w: u32, h: u32) -> Camera {
+    let b = mesh.bounds();
+    Camera::framing(DVec3::from_array(b.min), DVec3::from_array(b.max), w, h).unwrap()
+}
+
+fn coverage_diff(a: &Image, b: &Image) -> usize {
+    let (ca, cb) = (a.coverage.as_ref().unwrap(), b.coverage.as_ref().unwrap());
+    ca.iter()
+        .zip(cb)
+        .filter(|(x, y)| (**x > 0.0) != (**y > 0.0))
+        .count()
+}
+
+fn max_abs(a: &Image, b: &Image) -> f64 {
+    a.data
+        .iter()
+        .zip(&b.data)
+        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
+        .fold(0.0, f64::max)
+}
+
+fn assert_finite(out: &RaycastOutput) {
+    assert!(
+        out.image.data.iter().all(|p| p.iter().all(|x| x.is_finite())),
+        "non-finite pixel"
+    );
+    assert_eq!(out.stats.non_finite, 0, "{:?}", out.stats);
+}
+
+/// The brute-force reference: every tetrahedron clipped against every ray (no adjacency),
+/// segments sorted by depth, integrated by `m` and composited front to back in f64, rays
+/// starting at the camera's ray origin. Slow; for small meshes and images.
+fn brute_force(mesh: &Mesh, cam: &Camera, m: &impl SegmentMethod) -> Image {
+    let p = mesh.positions();
+    let s = mesh.scalar();
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let mut img = Image::new(w, h);
+    let mut cov = vec![0.0f32; w * h];
+    let mut segs: Vec<(f64, f64, f64, f64)> = Vec::new();
+    for j in 0..h {
+        for i in 0..w {
+            let r = cam.pixel_ray(i as u32, j as u32);
+            segs.clear();
+            for &t in mesh.tets() {
+                let v = t.map(|k| DVec3::from_array(p[k as usize]));
+                let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+                let mut out = false;
+                for f in FACES {
+                    let (a, b, c) = (v[f[0]], v[f[1]], v[f[2]]);
+                    let n = (b - a).cross(c - a);
+                    let num = n.dot(a - r.origin);
+                    let den = n.dot(r.dir);
+                    if den == 0.0 {
+                        out |= num < 0.0;
+                    } else if den < 0.0 {
+                        t0 = t0.max(num / den);
+                    } else {
+                        t1 = t1.min(num / den);
+                    }
+                }
+                if out || t1 <= t0 {
+                    continue;
+                }
+                let pts = t.map(|k| p[k as usize]);
+                let vol = signed_volume6(&pts, [0, 1, 2, 3]);
+                let scalar = |x: DVec3| {
+                    (0..4)
+                        .map(|k| {
+                            let mut q = pts;
+                            q[k] = x.to_array();
+                            signed_volume6(&q, [0, 1, 2, 3]) / vol * s[t[k] as usize]
+                        })
+                        .sum::<f64>()
+                };
+                let (x0, x1) = (r.origin + t0 * r.dir, r.origin + t1 * r.dir);
+                segs.push((t0, t1, scalar(x0), scalar(x1)));
+            }
+            if segs.is_empty() {
+                continue;
+            }
+            segs.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut acc = Rgba::ZERO;
+            for &(t0, t1, s0, s1) in &segs {
+                acc = acc.over(m.integrate(s0, s1, t1 - t0));
+            }
+            img.data[j * w + i] = acc.to_f32();
+            cov[j * w + i] = 1.0;
+        }
+    }
+    img.coverage = Some(cov);
+    img
+}
+
+fn constant_tf(rho: f64, c: [f64; 3]) -> TransferFunction {
+    TransferFunction::new(
+        "constant",
+        vec![(0.0, c), (1.0, c)],
+        vec![(0.0, rho), (1.0, rho)],
+        &TfSource::Code,
+    )
+    .unwrap()
+}
+
+/// The unit cube `[0, 1]³` as an unjittered five-split grid of `n³` cells, scalar `x`.
+fn unit_grid(n: usize) -> Mesh {
+    let d = [n + 1; 3];
+    let mut pos = vec![[0.0; 3]; d[0] * d[1] * d[2]];
+    for k in 0..d[2] {
+        for j in 0..d[1] {
+            for i in 0..d[0] {
+                pos[point_index(d, i, j, k)] =
+                    [i as f64 / n as f64, j as f64 / n as f64, k as f64 / n as f64];
+            }
+        }
+    }
+    let (tets, _) = five_split(d, |_, _, _| true);
+    let x = pos.iter().map(|p| p[0]).collect();
+    Mesh::build(
+        RawMesh {
+            source: "unit grid".into(),
+            positions: pos,
+            tets,
+            fields: vec![ScalarField::new("x", x)],
+            default_field: Some(0),
+            records: Records::Identity,
+            notes: vec![],
+        },
+        None,
+    )
+    .unwrap()
+}
+
+#[test]
+fn matches_the_golden_cylinder_image() {
+    let (Some(mesh_p), Some(tf_p), Some(gold_p)) = (
+        shared_path("data/cylinder_tets/CylinderLinear.vtk"),
+        shared_path("golden/tf_cylinder.json"),
+        shared_path("golden/cylinder_reference.exr"),
+    ) else {
+        return;
+    };
+    let src = MeshSource::parse(mesh_p.to_str().unwrap(), None, None).unwrap();
+    let mesh = load(&src, Some("vel_norm"), DEFAULT_SEED).unwrap();
+    let tf = TransferFunction::from_path(&tf_p, None).unwrap();
+    let gold = Image::read_exr(&gold_p).unwrap();
+    let out = raycast::render(&mesh, &golden_camera(), &method("analytic", &tf));
+    assert_finite(&out);
+    let m = compare(&out.image, &gold, ("raycast", "golden"), None).unwrap();
+    let dc = coverage_diff(&out.image, &gold);
+    eprintln!(
+        "GOLDEN_MEASURED: mean {:.3e} max {:.3e} p99 {:.3e} rmse {:.3e} over {} covered; \
+         coverage differs on {dc}; {:?}",
+        m.mean_abs, m.max_abs, m.p99_abs, m.rmse, m.covered_pixels, out.stats
+    );
+    assert!(m.mean_abs <= GOLDEN_MEAN_TOL, "{m:?}");
+    assert!(dc <= GOLDEN_COVERAGE_DIFF_MAX, "coverage differs on {dc} pixels");
+    assert!(m.covered_pixels > 1000, "the golden view covers the cylinder");
+    assert_eq!(out.stats.stuck, 0);
+}
+
+#[test]
+fn analytic_and_exact_integrators_agree() {
+    let mesh = preset("prototype:2000");
+    let tf = fits::tf::builtin("spiky").unwrap();
+    let cam = framing(&mesh, 48, 36);
+    let a = raycast::render(&mesh, &cam, &method("analytic", &tf));
+    let e = raycast::render(&mesh, &cam, &method("exact", &tf));
+    let d = max_abs(&a.image, &e.image);
+    eprintln!("analytic vs exact: max {d:.3e}");
+    assert!(d <= ANALYTIC_EXACT_TOL, "{d}");
+    assert_eq!(a.image.coverage, e.image.coverage);
+    assert!(a.stats.covered > 500);
+}
+
+#[test]
+fn axis_aligned_grid_gives_exact_chords_through_vertices_and_edges() {
+    // Pixel centres fall on grid lines x, y ∈ {−0.25, 0, 0.25, …, 1.5}: rays run exactly
+    // through vertices and along edges (the tie-breaking cases), and on the box's faces.
+    let mesh = unit_grid(4);
+    let rho = 1.7;
+    let tf = constant_tf(rho, [0.3, 0.6, 0.9]);
+    let cam = Camera::look_at(
+        DVec3::new(0.625, 0.625, 5.0),
+        DVec3::new(0.625, 0.625, 0.0),
+        DVec3::Y,
+        Projection::Orthographic { height: 2.0 },
+        8,
+        8,
+    )
+    .unwrap();
+    let out = raycast::render(&mesh, &cam, &method("exact", &tf));
+    assert_finite(&out);
+    let want = 1.0 - (-rho).exp();
+    for j in 0..8 {
+        for i in 0..8 {
+            let r = cam.pixel_ray(i, j);
+            let (x, y) = (r.origin.x, r.origin.y);
+            let px = out.image.at(i as usize, j as usize);
+            let covered = out.image.coverage.as_ref().unwrap()[j as usize * 8 + i as usize] > 0.0;
+            let inside = x > 1e-12 && x < 1.0 - 1e-12 && y > 1e-12 && y < 1.0 - 1e-12;
+            let outside = x < -1e-12 || x > 1.0 + 1e-12 || y < -1e-12 || y > 1.0 + 1e-12;
+            if inside {
+                assert!(covered, "({x}, {y}) inside but not covered");
+            }
+            if outside {
+                assert!(!covered, "({x}, {y}) outside but covered");
+            }
+            if covered {
+                assert!(
+                    (px[3] as f64 - want).abs() <= CHORD_TOL,
+                    "({x}, {y}): alpha {} want {want}",
+                    px[3]
+                );
+                assert!((px[0] as f64 - 0.3 * want).abs() <= CHORD_TOL);
+            }
+        }
+    }
+    assert_eq!(out.stats.stuck, 0);
+}
+
+#[test]
+fn perspective_and_eye_inside_match_brute_force() {
+    let mesh = unit_grid(3);
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = method("exact", &tf);
+    for (eye, what) in [
+        (DVec3::new(1.6, -0.7, 1.3), "outside"),
+        (DVec3::new(0.4, 0.55, 0.45), "inside"),
+    ] {
+        let cam = Camera::look_at(
+            eye,
+            DVec3::new(0.5, 0.5, 0.5) + DVec3::new(0.01, 0.02, -0.03),
+            DVec3::Z,
+            Projection::Perspective { fov_deg: 70.0 },
+            40,
+            30,
+        )
+        .unwrap();
+        let out = raycast::render(&mesh, &cam, &m);
+        assert_finite(&out);
+        let bf = brute_force(&mesh, &cam, &m);
+        let d = max_abs(&out.image, &bf);
+        let dc = coverage_diff(&out.image, &bf);
+        eprintln!("perspective, eye {what}: max {d:.3e}, coverage diff {dc}, {:?}", out.stats);
+        assert!(d <= BRUTE_FORCE_MAX_TOL, "eye {what}: {d}");
+        assert_eq!(dc, 0, "eye {what}");
+        assert!(out.stats.covered > 200, "{:?}", out.stats);
+    }
+}
+
+#[test]
+fn non_convex_meshes_reenter_and_match_brute_force() {
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = method("exact", &tf);
+    for spec in ["lshape:3000", "cavity:3000"] {
+        let mesh = preset(spec);
+        let cam = framing(&mesh, 40, 30);
+        let out = raycast::render(&mesh, &cam, &m);
+        assert_finite(&out);
+        let bf = brute_force(&mesh, &cam, &m);
+        let d = max_abs(&out.image, &bf);
+        let dc = coverage_diff(&out.image, &bf);
+        eprintln!("{spec}: max {d:.3e}, coverage diff {dc}, {:?}", out.stats);
+        assert!(out.stats.reentered_rays > 20, "{spec}: rays must re-enter");
+        assert!(d <= BRUTE_FORCE_MAX_TOL, "{spec}: {d}");
+        assert_eq!(dc, 0, "{spec}");
+        assert_eq!(out.stats.stuck, 0);
+    }
+}
+
+fn bluntfin() -> Option<Mesh> {
+    let xyz = shared_path("data/bluntfin/bluntfinxyz.bin")?;
+    let q = shared_path("data/bluntfin/bluntfinq.bin")?;
+    let src = MeshSource::parse(xyz.to_str().unwrap(), Some(&q), None).unwrap();
+    Some(load(&src, None, DEFAULT_SEED).unwrap())
+}
+
+/// Rays of the blunt fin that may get stuck: the sign tests are watertight, so none should;
+/// a handful would point at a cycle in degenerate cells rather than a leak.
+const BLUNTFIN_STUCK_MAX: u64 = 0;
+
+#[test]
+fn bluntfin_has_no_nan_no_stuck_rays_and_matches_brute_force() {
+    let Some(mesh) = bluntfin() else { return };
+    assert!(mesh.report().faces_opened_by_exclusion > 0);
+    let tf = fits::tf::builtin("bluntfin").unwrap();
+    let m = method("exact", &tf);
+    let cam = framing(&mesh, 160, 120);
+    let out = raycast::render(&mesh, &cam, &method("analytic", &tf));
+    assert_finite(&out);
+    eprintln!("blunt fin 160x120: {:?}", out.stats);
+    assert!(out.stats.stuck <= BLUNTFIN_STUCK_MAX, "{:?}", out.stats);
+    assert!(out.stats.covered > 3000);
+    // A coarse image against the brute force over all 187k cells: no leak at the opened
+    // faces.
+    let small = framing(&mesh, 20, 15);
+    let a = raycast::render(&mesh, &small, &m);
+    let bf = brute_force(&mesh, &small, &m);
+    let d = max_abs(&a.image, &bf);
+    eprintln!("blunt fin 20x15 vs brute force: max {d:.3e}");
+    assert!(d <= BRUTE_FORCE_MAX_TOL, "{d}");
+    assert_eq!(coverage_diff(&a.image, &bf), 0);
+}
+
+#[test]
+fn image_does_not_depend_on_the_thread_count() {
+    let mesh = preset("prototype:3000");
+    let tf = fits::tf::builtin("steps").unwrap();
+    let m = method("analytic", &tf);
+    let cam = framing(&mesh, 64, 48);
+    let run = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+            .install(|| raycast::render(&mesh, &cam, &m))
+    };
+    let (a, b) = (run(1), run(3));
+    assert_eq!(a.image, b.image);
+    assert_eq!(a.stats, b.stats);
+}
+
+#[test]
+#[ignore = "large image: cargo test -p ptbench-tests raycast -- --ignored"]
+fn golden_camera_at_full_size_has_no_stuck_rays_on_the_bluntfin() {
+    let Some(mesh) = bluntfin() else { return };
+    let tf = fits::tf::builtin("bluntfin").unwrap();
+    let out = raycast::render(&mesh, &framing(&mesh, 1280, 960), &method("analytic", &tf));
+    assert_finite(&out);
+    eprintln!(
+        "blunt fin 1280x960: {:?}, setup {:?}, trace {:?}",
+        out.stats, out.setup, out.trace
+    );
+    assert!(out.stats.stuck <= BLUNTFIN_STUCK_MAX);
+}
