@@ -17,13 +17,14 @@ use renderers::raycast::{self, RaycastOutput};
 use renderers::source::{MeshSource, load};
 
 /// Mean absolute error (premultiplied RGBA, over pixels covered in either image) allowed
-/// against the independent golden image: the golden README's "fair test". Measured here:
-/// see `GOLDEN_MEASURED` in the test output (≈1e-8, f32 storage of both images dominates).
+/// against the independent golden image: the golden README's "fair test". Measured here
+/// (`GOLDEN_MEASURED` in the test output): mean 0, max 0 — every covered pixel is
+/// bit-identical in f32 to the golden image.
 const GOLDEN_MEAN_TOL: f64 = 1e-6;
 
 /// Pixels whose coverage may differ from the golden image's: only pixel centres exactly on
 /// a silhouette edge can differ (the two implementations break that tie differently).
-/// Measured: 0 at 192×72; allowing 2 of 13,824.
+/// Measured: 0 of 13,824 at 192×72; allowing 2.
 const GOLDEN_COVERAGE_DIFF_MAX: usize = 2;
 
 /// `analytic` and `exact` agree per segment to ~1e-12 absolute (the golden-segment tests);
@@ -33,8 +34,9 @@ const ANALYTIC_EXACT_TOL: f64 = 1e-9;
 /// The walk and the brute-force clip compute the same segments by different arithmetic
 /// (edge tests and barycentric points against plane clipping); their composited pixels
 /// agree to rounding of depths (~1e-15 relative) propagated through the integral.
-/// Measured max ≈1e-13; 1e-10 allows for the f32 storage of the images.
-const BRUTE_FORCE_MAX_TOL: f64 = 1e-6;
+/// Measured: 0 (bit-identical f32 pixels) on every scene below; f64 results that differ by
+/// ~1e-15 can still round to neighbouring f32 values, so two f32 ulps of 1.0 are allowed.
+const BRUTE_FORCE_MAX_TOL: f64 = 2.4e-7;
 
 /// Exact chord on an axis-aligned box: `α = 1 − exp(−ρ·L)` from the walk's summed segment
 /// lengths; stored as f32, so one f32 ulp of α (≈6e-8 near 1) is the floor.
@@ -63,7 +65,12 @@ fn method(name: &str, tf: &TransferFunction) -> Method {
 }
 
 fn preset(spec: &str) -> Mesh {
-    load(&MeshSource::parse(spec, None, None).unwrap(), None, DEFAULT_SEED).unwrap()
+    load(
+        &MeshSource::parse(spec, None, None).unwrap(),
+        None,
+        DEFAULT_SEED,
+    )
+    .unwrap()
 }
 
 fn framing(mesh: &Mesh, w: u32, h: u32) -> Camera {
@@ -89,7 +96,10 @@ fn max_abs(a: &Image, b: &Image) -> f64 {
 
 fn assert_finite(out: &RaycastOutput) {
     assert!(
-        out.image.data.iter().all(|p| p.iter().all(|x| x.is_finite())),
+        out.image
+            .data
+            .iter()
+            .all(|p| p.iter().all(|x| x.is_finite())),
         "non-finite pixel"
     );
     assert_eq!(out.stats.non_finite, 0, "{:?}", out.stats);
@@ -176,8 +186,11 @@ fn unit_grid(n: usize) -> Mesh {
     for k in 0..d[2] {
         for j in 0..d[1] {
             for i in 0..d[0] {
-                pos[point_index(d, i, j, k)] =
-                    [i as f64 / n as f64, j as f64 / n as f64, k as f64 / n as f64];
+                pos[point_index(d, i, j, k)] = [
+                    i as f64 / n as f64,
+                    j as f64 / n as f64,
+                    k as f64 / n as f64,
+                ];
             }
         }
     }
@@ -221,8 +234,14 @@ fn matches_the_golden_cylinder_image() {
         m.mean_abs, m.max_abs, m.p99_abs, m.rmse, m.covered_pixels, out.stats
     );
     assert!(m.mean_abs <= GOLDEN_MEAN_TOL, "{m:?}");
-    assert!(dc <= GOLDEN_COVERAGE_DIFF_MAX, "coverage differs on {dc} pixels");
-    assert!(m.covered_pixels > 1000, "the golden view covers the cylinder");
+    assert!(
+        dc <= GOLDEN_COVERAGE_DIFF_MAX,
+        "coverage differs on {dc} pixels"
+    );
+    assert!(
+        m.covered_pixels > 1000,
+        "the golden view covers the cylinder"
+    );
     assert_eq!(out.stats.stuck, 0);
 }
 
@@ -265,8 +284,9 @@ fn axis_aligned_grid_gives_exact_chords_through_vertices_and_edges() {
             let (x, y) = (r.origin.x, r.origin.y);
             let px = out.image.at(i as usize, j as usize);
             let covered = out.image.coverage.as_ref().unwrap()[j as usize * 8 + i as usize] > 0.0;
-            let inside = x > 1e-12 && x < 1.0 - 1e-12 && y > 1e-12 && y < 1.0 - 1e-12;
-            let outside = x < -1e-12 || x > 1.0 + 1e-12 || y < -1e-12 || y > 1.0 + 1e-12;
+            let (strict, loose) = (1e-12..=1.0 - 1e-12, -1e-12..=1.0 + 1e-12);
+            let inside = strict.contains(&x) && strict.contains(&y);
+            let outside = !(loose.contains(&x) && loose.contains(&y));
             if inside {
                 assert!(covered, "({x}, {y}) inside but not covered");
             }
@@ -309,7 +329,10 @@ fn perspective_and_eye_inside_match_brute_force() {
         let bf = brute_force(&mesh, &cam, &m);
         let d = max_abs(&out.image, &bf);
         let dc = coverage_diff(&out.image, &bf);
-        eprintln!("perspective, eye {what}: max {d:.3e}, coverage diff {dc}, {:?}", out.stats);
+        eprintln!(
+            "perspective, eye {what}: max {d:.3e}, coverage diff {dc}, {:?}",
+            out.stats
+        );
         assert!(d <= BRUTE_FORCE_MAX_TOL, "eye {what}: {d}");
         assert_eq!(dc, 0, "eye {what}");
         assert!(out.stats.covered > 200, "{:?}", out.stats);
@@ -343,10 +366,6 @@ fn bluntfin() -> Option<Mesh> {
     Some(load(&src, None, DEFAULT_SEED).unwrap())
 }
 
-/// Rays of the blunt fin that may get stuck: the sign tests are watertight, so none should;
-/// a handful would point at a cycle in degenerate cells rather than a leak.
-const BLUNTFIN_STUCK_MAX: u64 = 0;
-
 #[test]
 fn bluntfin_has_no_nan_no_stuck_rays_and_matches_brute_force() {
     let Some(mesh) = bluntfin() else { return };
@@ -357,7 +376,9 @@ fn bluntfin_has_no_nan_no_stuck_rays_and_matches_brute_force() {
     let out = raycast::render(&mesh, &cam, &method("analytic", &tf));
     assert_finite(&out);
     eprintln!("blunt fin 160x120: {:?}", out.stats);
-    assert!(out.stats.stuck <= BLUNTFIN_STUCK_MAX, "{:?}", out.stats);
+    // The edge tests are watertight and the walk's depth never decreases: no ray may get
+    // stuck (measured: 0 at 160×120 and at 1280×960).
+    assert_eq!(out.stats.stuck, 0, "{:?}", out.stats);
     assert!(out.stats.covered > 3000);
     // A coarse image against the brute force over all 187k cells: no leak at the opened
     // faces.
@@ -390,7 +411,7 @@ fn image_does_not_depend_on_the_thread_count() {
 
 #[test]
 #[ignore = "large image: cargo test -p ptbench-tests raycast -- --ignored"]
-fn golden_camera_at_full_size_has_no_stuck_rays_on_the_bluntfin() {
+fn bluntfin_at_1280x960_has_no_nan_and_no_stuck_rays() {
     let Some(mesh) = bluntfin() else { return };
     let tf = fits::tf::builtin("bluntfin").unwrap();
     let out = raycast::render(&mesh, &framing(&mesh, 1280, 960), &method("analytic", &tf));
@@ -399,5 +420,124 @@ fn golden_camera_at_full_size_has_no_stuck_rays_on_the_bluntfin() {
         "blunt fin 1280x960: {:?}, setup {:?}, trace {:?}",
         out.stats, out.setup, out.trace
     );
-    assert!(out.stats.stuck <= BLUNTFIN_STUCK_MAX);
+    assert_eq!(out.stats.stuck, 0);
+}
+
+fn run_cli(args: &[&str]) -> anyhow::Result<()> {
+    use clap::Parser;
+    let cli =
+        harness::cli::Cli::try_parse_from(std::iter::once("ptbench").chain(args.iter().copied()))?;
+    harness::cli::run(cli).map(|_| ())
+}
+
+#[test]
+fn reference_command_writes_and_reuses_the_cache() {
+    let d = std::env::temp_dir().join(format!("ptbench-test-{}-reference", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let (out, png, cache) = (d.join("r.exr"), d.join("r.png"), d.join("cache"));
+    let args = [
+        "reference",
+        "--mesh",
+        "prototype:600",
+        "--tf",
+        "smooth",
+        "--size",
+        "24x18",
+        "--azimuth",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+        "--cache-dir",
+        cache.to_str().unwrap(),
+    ];
+    run_cli(&args).unwrap();
+    let first = Image::read_exr(&out).unwrap();
+    assert!(png.exists());
+    let cached: Vec<_> = std::fs::read_dir(&cache)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(cached.len(), 2, "{cached:?}"); // the image and its key
+    // The same request again: served from the cache, identical.
+    std::fs::remove_file(&out).unwrap();
+    run_cli(&args).unwrap();
+    assert_eq!(Image::read_exr(&out).unwrap(), first);
+    // The library call sees the hit; a different camera misses.
+    let mesh = preset("prototype:600");
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let src = MeshSource::parse("prototype:600", None, None).unwrap();
+    let key = harness::reference_cmd::mesh_key(&src, DEFAULT_SEED, &mesh);
+    let ca = harness::camera_args::CameraArgs {
+        size: (24, 18),
+        azimuth: Some(30.0),
+        ..Default::default()
+    };
+    let cam = ca.camera(mesh.bounds()).unwrap();
+    let integ = harness::reference_cmd::Integrator::Analytic;
+    let hit =
+        harness::reference_cmd::reference(&mesh, &key, &tf, &cam, integ, Some(&cache)).unwrap();
+    assert!(hit.cached);
+    assert_eq!(hit.image, first);
+    let other = framing(&mesh, 24, 18);
+    let miss = harness::reference_cmd::reference(&mesh, &key, &tf, &other, integ, None).unwrap();
+    assert!(!miss.cached);
+    assert_ne!(miss.image, first);
+    // --no-cache recomputes the same image.
+    let mut nc = args.to_vec();
+    nc.push("--no-cache");
+    run_cli(&nc).unwrap();
+    assert_eq!(Image::read_exr(&out).unwrap(), first);
+}
+
+#[test]
+fn camera_options_give_exact_cameras_and_clear_errors() {
+    use harness::camera_args::CameraArgs;
+    let mesh = unit_grid(1);
+    let exact = CameraArgs {
+        size: (192, 72),
+        eye: Some(DVec3::new(0.12, -0.12, 0.08)),
+        look: Some(DVec3::new(0.0, 0.0, 0.05)),
+        up: Some(golden_up()),
+        ortho_height: Some(0.04),
+        ..Default::default()
+    };
+    assert_eq!(exact.camera(mesh.bounds()).unwrap(), golden_camera());
+    let b = mesh.bounds();
+    assert_eq!(
+        CameraArgs::default().camera(b).unwrap(),
+        Camera::framing(
+            DVec3::from_array(b.min),
+            DVec3::from_array(b.max),
+            1280,
+            960
+        )
+        .unwrap()
+    );
+    let bad = CameraArgs {
+        eye: Some(DVec3::ZERO),
+        look: Some(DVec3::ZERO),
+        ..Default::default()
+    };
+    let e = bad.camera(b).unwrap_err().to_string();
+    assert!(e.contains("coincide"), "{e}");
+    for (arg, want) in [
+        (&["--size", "12"][..], "WxH"),
+        (&["--eye", "1,2"][..], "X,Y,Z"),
+        (
+            &["--ortho-height", "1", "--fov", "30"][..],
+            "cannot be used with",
+        ),
+        (
+            &["--eye", "1,2,3", "--azimuth", "4"][..],
+            "cannot be used with",
+        ),
+    ] {
+        let mut a = vec!["reference", "--out", "/nonexistent/x.exr"];
+        a.extend_from_slice(arg);
+        let e = run_cli(&a).unwrap_err().to_string();
+        assert!(e.contains(want), "{arg:?}: {e}");
+    }
 }

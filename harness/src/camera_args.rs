@@ -77,9 +77,7 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let w: u32 = w.trim().parse().map_err(|_| bad())?;
     let h: u32 = h.trim().parse().map_err(|_| bad())?;
     if w == 0 || h == 0 || w > 32768 || h > 32768 {
-        return Err(format!(
-            "image size {w}x{h}: use 1..=32768 pixels per side"
-        ));
+        return Err(format!("image size {w}x{h}: use 1..=32768 pixels per side"));
     }
     Ok((w, h))
 }

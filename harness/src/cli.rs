@@ -32,7 +32,7 @@ pub enum Command {
     /// Writes a mesh (file or generated preset) as legacy VTK, e.g. to open it in ParaView.
     Export(crate::mesh_cmd::ExportArgs),
     /// Ray-cast reference image (one ray per pixel centre, exact segments), cached on disk.
-    Reference(crate::reference_cmd::ReferenceArgs),
+    Reference(Box<crate::reference_cmd::ReferenceArgs>),
 }
 
 /// Runs a parsed command line.

@@ -121,7 +121,9 @@ pub fn mesh_key(src: &MeshSource, seed: u64, mesh: &Mesh) -> String {
             Some(q) => format!("file={} q={}", file_key(path), file_key(q)),
             None => format!("file={}", file_key(path)),
         },
-        MeshSource::Preset(p) => format!("preset={} cells={:?} seed={seed}", p.preset.name, p.cells),
+        MeshSource::Preset(p) => {
+            format!("preset={} cells={:?} seed={seed}", p.preset.name, p.cells)
+        }
     };
     format!(
         "{s} scalar={} tets={} points={}",
@@ -369,7 +371,10 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     if r.cached {
         println!(
             "time: load {load_s:.3} s, image from the cache {} (computed earlier in setup {:.3} s + trace {:.3} s; --no-cache to recompute), write {write_s:.3} s",
-            r.cache_path.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+            r.cache_path
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
             r.seconds.0,
             r.seconds.1
         );

@@ -229,9 +229,16 @@ impl Frame for Persp {
     type Ray = PRay;
     fn ray(cam: &Camera, x: f64, y: f64) -> PRay {
         let r = cam.ray_at(x, y);
-        let d = [r.dir.dot(cam.right), r.dir.dot(cam.up), r.dir.dot(cam.forward)];
+        let d = [
+            r.dir.dot(cam.right),
+            r.dir.dot(cam.up),
+            r.dir.dot(cam.forward),
+        ];
         let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        PRay { d, inv_len: 1.0 / len }
+        PRay {
+            d,
+            inv_len: 1.0 / len,
+        }
     }
     #[inline(always)]
     fn edge(r: &PRay, a: &Pt, b: &Pt) -> (f64, bool, bool) {
@@ -309,7 +316,7 @@ struct Hit {
 }
 
 /// Everything the rays share.
-struct Scene<'a, M> {
+struct Shared<'a, M> {
     cam: &'a Camera,
     pts: Vec<Pt>,
     tets: &'a [[u32; 4]],
@@ -356,7 +363,9 @@ fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> Ray
         let mut behind = false;
         for &v in &f.v {
             match cam.project(glam::DVec3::from_array(mesh.positions()[v as usize])) {
-                Some((x, y, depth)) if depth > 0.0 || matches!(cam.projection, Projection::Orthographic { .. }) => {
+                Some((x, y, depth))
+                    if depth > 0.0 || matches!(cam.projection, Projection::Orthographic { .. }) =>
+                {
                     lo = [lo[0].min(x), lo[1].min(y)];
                     hi = [hi[0].max(x), hi[1].max(y)];
                 }
@@ -408,7 +417,7 @@ fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> Ray
     }
     let binned_faces = ranges.len();
     let global_faces = global.len();
-    let scene = Scene {
+    let scene = Shared {
         cam,
         pts,
         tets: mesh.tets(),
@@ -462,14 +471,18 @@ fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> Ray
 
 /// Tests boundary face `k` against the ray; pushes a hit when the ray passes it.
 #[inline(always)]
-fn test_face<F: Frame, M>(sc: &Scene<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec<Hit>) {
+fn test_face<F: Frame, M>(sc: &Shared<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec<Hit>) {
     let f = &sc.faces[k as usize];
     let p = [
         &sc.pts[f.v[0] as usize],
         &sc.pts[f.v[1] as usize],
         &sc.pts[f.v[2] as usize],
     ];
-    let e = [F::edge(r, p[0], p[1]), F::edge(r, p[1], p[2]), F::edge(r, p[2], p[0])];
+    let e = [
+        F::edge(r, p[0], p[1]),
+        F::edge(r, p[1], p[2]),
+        F::edge(r, p[2], p[0]),
+    ];
     let sign = if e[0].1 && e[1].1 && e[2].1 {
         1.0
     } else if e[0].2 && e[1].2 && e[2].2 {
@@ -518,7 +531,7 @@ struct Acc {
 
 /// Traces pixel `(i, j)`: its premultiplied RGBA and coverage.
 fn trace<M: SegmentMethod, F: Frame>(
-    sc: &Scene<'_, M>,
+    sc: &Shared<'_, M>,
     i: usize,
     j: usize,
     hits: &mut Vec<Hit>,
@@ -619,10 +632,7 @@ fn trace<M: SegmentMethod, F: Frame>(
         } else {
             t_out_run - sc.reentry_tol
         };
-        match hits[cur + 1..]
-            .iter()
-            .position(|h| h.entry && h.t >= min_t)
-        {
+        match hits[cur + 1..].iter().position(|h| h.entry && h.t >= min_t) {
             Some(k) => cur = cur + 1 + k,
             None => break,
         }
@@ -664,7 +674,7 @@ fn composite(acc: &mut Acc, seg: Rgba) {
 /// exactly one face passed the edge tests.
 #[inline(always)]
 fn exit<F: Frame, M>(
-    sc: &Scene<'_, M>,
+    sc: &Shared<'_, M>,
     r: &F::Ray,
     tet: usize,
     f_in: usize,
