@@ -6,6 +6,8 @@ mod harness;
 mod images;
 /// Projected tetrahedra: golden image, coverage, degenerate cells, determinism.
 mod pt;
+/// The reference ray caster: golden image, brute-force clip, degenerate cells, threads.
+mod raycast;
 /// Every registry method on every built-in TF: SPEC §1 invariants.
 mod registry;
 /// `exact` against the independent golden values.

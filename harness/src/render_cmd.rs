@@ -1,0 +1,265 @@
+//! `ptbench render`: projected tetrahedra with any method of the registry, with the
+//! phases timed, what was skipped counted, and (with `--against`) the error against a
+//! reference image.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use fits::{Fit, Method, MethodKind, Precision, method_desc};
+use renderers::pt::{
+    Framebuffer, Interp, Order, PtOptions, PtStats, Shading, centroid_order, mpvo_order, render,
+};
+
+use crate::camera_args::CameraArgs;
+use crate::mesh_cmd::MeshArgs;
+use crate::options::{TableArgs, TfArgs, parse_enum};
+
+/// Visibility sort.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SortArg {
+    /// By view depth of the centroid (fast, approximate).
+    Centroid,
+    /// Williams' MPVO through face adjacency (exact for convex acyclic meshes).
+    Mpvo,
+}
+
+/// Fragment interpolation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum InterpArg {
+    /// Screen-linear (Sf, Sb, l), as the 2002 hardware (exact for orthographic cameras).
+    Screen,
+    /// Perspective-correct entry/exit surfaces.
+    Perspective,
+}
+
+/// Framebuffer precision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FramebufferArg {
+    /// f32 per channel.
+    F32,
+    /// 8 bits per channel, rounded after every blend.
+    U8,
+}
+
+/// Options of `ptbench render`.
+#[derive(Args, Clone, Debug)]
+#[command(after_long_help = crate::camera_args::PIXEL_CONVENTION_HELP)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    /// The mesh.
+    pub mesh: MeshArgs,
+    #[command(flatten)]
+    /// Transfer function.
+    pub tf: TfArgs,
+    /// Segment method per fragment (`ptbench list`), or `vertex-linear`.
+    #[arg(long, default_value = "poly2")]
+    pub method: String,
+    /// Polynomial fit (poly* methods).
+    #[arg(long, default_value = "slice", value_parser = parse_enum::<Fit>)]
+    pub fit: Fit,
+    /// Table precision (table methods).
+    #[arg(long, default_value = "f32", value_parser = parse_enum::<Precision>)]
+    pub precision: Precision,
+    #[command(flatten)]
+    /// Table options (`--l-max` defaults to the mesh's largest tetrahedron thickness).
+    pub table: TableArgs,
+    #[command(flatten)]
+    /// Camera and image size.
+    pub camera: CameraArgs,
+    /// Visibility sort.
+    #[arg(long, value_enum, default_value = "centroid")]
+    pub sort: SortArg,
+    /// Fragment interpolation.
+    #[arg(long, value_enum, default_value = "screen")]
+    pub interp: InterpArg,
+    /// Framebuffer precision.
+    #[arg(long, value_enum, default_value = "f32")]
+    pub framebuffer: FramebufferArg,
+    /// Output image (OpenEXR, premultiplied RGBA + coverage).
+    #[arg(long, default_value = "results/render.exr")]
+    pub out: PathBuf,
+    /// Also write a PNG over the background.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// Background of the PNG, `R,G,B` in [0, 1].
+    #[arg(long, default_value = "1,1,1", value_parser = crate::reference_cmd::parse_rgb)]
+    pub background: [f32; 3],
+    /// Reference image to compare with (e.g. from `ptbench reference`).
+    #[arg(long)]
+    pub against: Option<PathBuf>,
+    /// With --against: print the metrics as a CSV header and row.
+    #[arg(long)]
+    pub csv: bool,
+    /// Time N frames (median) and the "speed of light" (same rasterisation, constant
+    /// integrand).
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "3")]
+    pub timing: Option<usize>,
+    /// Also render with the other sort and count the pixels that change by more than 1/255.
+    #[arg(long)]
+    pub compare_sorts: bool,
+}
+
+fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
+    println!(
+        "tets {}: drawn {} (class 1 {}, class 2 {}), skipped: {} invisible under the TF, {} off-screen, {} degenerate projections",
+        st.tets,
+        st.class1 + st.class2,
+        st.class1,
+        st.class2,
+        st.culled_invisible,
+        st.culled_offscreen,
+        st.degenerate
+    );
+    println!(
+        "triangles {}, fragments {}; time: sort {:.1} ms, projection {:.1} ms, binning {:.1} ms, raster+integration {:.1} ms, frame {:.1} ms",
+        st.triangles,
+        st.fragments,
+        order.time.as_secs_f64() * 1e3,
+        st.project.as_secs_f64() * 1e3,
+        st.bin.as_secs_f64() * 1e3,
+        st.raster.as_secs_f64() * 1e3,
+        wall.as_secs_f64() * 1e3
+    );
+    if order.cycles > 0 {
+        println!("mpvo: {} visibility cycles broken", order.cycles);
+    }
+}
+
+/// Runs `ptbench render`.
+pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
+    let mesh = a.mesh.load()?;
+    let tf = a.tf.load()?;
+    let cam = a.camera.camera(mesh.bounds())?;
+    let desc = method_desc(&a.method)?;
+    let mut spec = a.table.spec(a.fit, a.precision)?;
+    if a.table.l_max == fits::TableSpec::default().l_max {
+        spec.l_max = mesh.max_thickness();
+    }
+    let t0 = Instant::now();
+    let method = match desc.kind {
+        MethodKind::VertexLinear => Method::build("analytic", &tf, &spec)?,
+        _ => Method::build(&a.method, &tf, &spec)?,
+    };
+    let build = t0.elapsed();
+    let label = crate::options::label(desc, &spec);
+    println!(
+        "{label}: tables built in {:.3} s ({} bytes); l_max {}",
+        build.as_secs_f64(),
+        method.memory_bytes(),
+        spec.l_max
+    );
+    let shading = match desc.kind {
+        MethodKind::VertexLinear => Shading::VertexLinear(&method),
+        _ => Shading::Segment(&method),
+    };
+    let opts = PtOptions {
+        interp: match a.interp {
+            InterpArg::Screen => Interp::Screen,
+            InterpArg::Perspective => Interp::Perspective,
+        },
+        framebuffer: match a.framebuffer {
+            FramebufferArg::F32 => Framebuffer::F32,
+            FramebufferArg::U8 => Framebuffer::U8,
+        },
+    };
+    let sort = |s: SortArg| match s {
+        SortArg::Centroid => centroid_order(&mesh, &cam),
+        SortArg::Mpvo => mpvo_order(&mesh, &cam),
+    };
+    let order = sort(a.sort);
+    let t1 = Instant::now();
+    let (img, st) = render(&mesh, &tf, &cam, &order, &shading, &opts);
+    print_stats(&st, &order, t1.elapsed());
+    if let Some(n) = a.timing {
+        anyhow::ensure!(
+            (1..=1000).contains(&n),
+            "--timing {n}: give 1..=1000 frames"
+        );
+        let median = |sh: &Shading| {
+            let mut ts: Vec<f64> = (0..n)
+                .map(|_| {
+                    let t = Instant::now();
+                    let _ = render(&mesh, &tf, &cam, &order, sh, &opts);
+                    t.elapsed().as_secs_f64()
+                })
+                .collect();
+            ts.sort_by(f64::total_cmp);
+            ts[n / 2]
+        };
+        let m = median(&shading);
+        let sol = median(&Shading::Constant([0.01, 0.01, 0.01, 0.02]));
+        println!(
+            "timing over {n} frames (median): {label} {:.1} ms ({:.1} M fragments/s); speed of light (constant integrand) {:.1} ms; integration share {:.0} %",
+            m * 1e3,
+            st.fragments as f64 / m / 1e6,
+            sol * 1e3,
+            100.0 * (1.0 - sol / m).max(0.0)
+        );
+    }
+    if a.compare_sorts {
+        let other = sort(if a.sort == SortArg::Centroid {
+            SortArg::Mpvo
+        } else {
+            SortArg::Centroid
+        });
+        let (img2, _) = render(&mesh, &tf, &cam, &other, &shading, &opts);
+        let changed = img
+            .data
+            .iter()
+            .zip(&img2.data)
+            .filter(|(p, q)| {
+                p.iter()
+                    .zip(q.iter())
+                    .any(|(x, y)| (x - y).abs() > 1.0 / 255.0)
+            })
+            .count();
+        println!(
+            "centroid vs mpvo: {changed} pixels differ by more than 1/255 (mpvo cycles: {})",
+            if a.sort == SortArg::Mpvo {
+                order.cycles
+            } else {
+                other.cycles
+            }
+        );
+    }
+    if let Some(d) = a.out.parent() {
+        std::fs::create_dir_all(d)
+            .with_context(|| format!("{}: cannot create folder", d.display()))?;
+    }
+    let comment = format!(
+        "ptbench render: method {label}, tf {}, sort {:?}, interp {:?}, framebuffer {:?}; camera {}",
+        tf.name,
+        a.sort,
+        a.interp,
+        a.framebuffer,
+        cam.describe()
+    );
+    img.write_exr(&a.out, &comment)?;
+    println!("wrote {}", a.out.display());
+    if let Some(p) = &a.png {
+        img.write_png(p, a.background)?;
+        println!("wrote {}", p.display());
+    }
+    if let Some(r) = &a.against {
+        let (m, diff) = crate::compare::compare_files(&a.out, r, None)?;
+        if a.csv {
+            println!("{}", renderers::image::ImageMetrics::CSV_HEADER);
+            println!("{}", m.csv_row());
+        } else {
+            println!(
+                "against {}: RMSE {:.4e} mean {:.4e} max {:.4e} p99 {:.4e} PSNR {:.2} dB over {} px; diff {}",
+                r.display(),
+                m.rmse,
+                m.mean_abs,
+                m.max_abs,
+                m.p99_abs,
+                m.psnr,
+                m.covered_pixels,
+                diff.display()
+            );
+        }
+    }
+    Ok(())
+}
