@@ -643,44 +643,60 @@ fn raster_tile<S: Shader>(
         let pl = &t.plane;
         for j in y0..=y1 {
             let yc = j as f64 + 0.5;
-            let mut ev = row;
-            for i in x0..=x1 {
-                if (ev[0] | ev[1] | ev[2]) >= 0 {
-                    let xc = i as f64 + 0.5;
-                    let mut a = [0.0f32; 4];
-                    for c in 0..4 {
-                        let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
-                        a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
+            // The covered span of this row, from the three half-planes E(x0 + k) =
+            // row + inc·k ≥ 0 (no per-pixel test, no branch on coverage).
+            let (mut k0, mut k1) = (0i64, (x1 - x0) as i64);
+            for e in 0..3 {
+                let (r, d) = (row[e], inc[e]);
+                if d > 0 {
+                    if r < 0 {
+                        k0 = k0.max((-r + d - 1) / d);
                     }
-                    let local = ((j as usize - oy) * TILE + (i as usize - ox)) as u32;
-                    idx.push(local);
-                    if S::RGBA {
-                        rgba.push(a);
+                } else if d < 0 {
+                    if r < 0 {
+                        k1 = -1;
                     } else {
-                        segs.push(match ctx.mode {
-                            AttrMode::Perspective => {
-                                let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
-                                let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
-                                Segment {
-                                    sf: (a[1] as f64 * zf) as f32,
-                                    sb: (a[3] as f64 * zb) as f32,
-                                    l: ((zb - zf) / cos).max(0.0) as f32,
-                                }
-                            }
-                            _ => Segment {
-                                sf: a[0],
-                                sb: a[1],
-                                l: a[2].max(0.0),
-                            },
-                        });
+                        k1 = k1.min(r / -d);
                     }
-                }
-                for e in 0..3 {
-                    ev[e] += inc[e];
+                } else if r < 0 {
+                    k1 = -1;
                 }
             }
             for e in 0..3 {
                 row[e] += bias[e];
+            }
+            if k0 > k1 {
+                continue;
+            }
+            let base = (j as usize - oy) * TILE;
+            for i in (x0 + k0 as i32)..=(x0 + k1 as i32) {
+                let xc = i as f64 + 0.5;
+                let mut a = [0.0f32; 4];
+                for c in 0..4 {
+                    let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
+                    a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
+                }
+                idx.push((base + (i as usize - ox)) as u32);
+                if S::RGBA {
+                    rgba.push(a);
+                } else {
+                    segs.push(match ctx.mode {
+                        AttrMode::Perspective => {
+                            let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
+                            let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
+                            Segment {
+                                sf: (a[1] as f64 * zf) as f32,
+                                sb: (a[3] as f64 * zb) as f32,
+                                l: ((zb - zf) / cos).max(0.0) as f32,
+                            }
+                        }
+                        _ => Segment {
+                            sf: a[0],
+                            sb: a[1],
+                            l: a[2].max(0.0),
+                        },
+                    });
+                }
             }
         }
         if idx.is_empty() {
