@@ -5,14 +5,17 @@
 //! Layouts are texture layouts (row-major, `Sf` fastest, RGBA interleaved) so that the GPU
 //! backend can upload them unchanged.
 
+pub mod fit;
 mod poly;
 pub mod precision;
 mod preint3d;
+pub mod rhobar;
 pub mod slices;
 mod spec;
 
-pub use poly::PolyMethod;
+pub use poly::{LSQ_NODES, MAX_ORDER, PolyBuildReport, PolyFit, PolyMethod, chromaticity_limit};
 pub use preint3d::Preint3dMethod;
+pub use rhobar::{EXP_X_MAX, ExpTable, RhoBarTable};
 pub use slices::{BuildReport, Slices, build_slices};
 pub use spec::{Build, Fit, LAxis, Precision, TableSpec};
 

@@ -1,34 +1,568 @@
-//! `poly0`…`poly4`: opacity from the 2D `ρ̄` table and `1 − exp`, colour as a polynomial in
-//! `l` with 2D coefficient tables (Guthe et al. 2002). PLACEHOLDER for the tables helper.
+//! `poly0`…`poly4`: opacity from the 2D `ρ̄` table and `1 − exp` ([`super::rhobar`]),
+//! colour as a polynomial in `l` with 2D coefficient tables (Guthe et al. 2002):
+//!
+//! ```text
+//! α = 1 − exp(−l·ρ̄(Sf, Sb)),     C ≈ α · sat(Σᵢ₌₀ⁿ uⁱ d_i(Sf, Sb)),   u = l / l_max
+//! ```
+//!
+//! (`d_i = l_maxⁱ · C_i` of the slides; fitting in `u` keeps the system's condition
+//! independent of the length unit, see [`super::fit`]). `sat` clamps to `[0, 1]` as a
+//! shader's saturate modifier would: the true chromaticity `C/α` is a weighted mean of `κ`
+//! and so lies in `[0, 1]`, hence the clamp never adds error and it guarantees SPEC §1's
+//! `0 ≤ C ≤ α`.
+//!
+//! **What is fitted.** Per texel `(Sf, Sb)` the chromaticity `g(l) = C(Sf, Sb, l) / α(Sf,
+//! Sb, l)` of thickness slices from [`super::build_slices`] (`spec.build` decides how they
+//! are computed). Its `l → 0` limit is the extinction-weighted mean colour
+//! `g(0) = ∫₀¹ κρ dv / ∫₀¹ ρ dv` ([`chromaticity_limit`], exact for the piecewise-linear
+//! TF); where `ρ ≡ 0` on the segment `α ≡ 0` and `C ≡ 0`, any `g` is exact and the plain
+//! mean of `κ` is used. `g(l)` is an entire function of `l` for fixed `(Sf, Sb)`
+//! (`C = l ∫₀¹ e^{−l T(v)} κρ dv`), so polynomial fits converge quickly where
+//! `l_max·ρ̄` is moderate, and slowly where the segment is optically deep.
+//!
+//! **Fits** (`spec.fit`): `slice` interpolates at `u_j = j/n` (`l_j = j·l_max/n`, `j = 0..n`,
+//! the `j = 0` node being the `l → 0` limit, so `n` slices are built; `poly0` uses only the
+//! limit: the average-colour table, no slice at all); `cheb` interpolates at the `n + 1`
+//! Chebyshev nodes of `[0, l_max]`; `lsq` minimises `∫₀^{l_max} α²(p − g)² dl`, which is
+//! the squared error of `C` itself, by [`LSQ_NODES`]-point Gauss–Legendre quadrature in
+//! `l` (the `lsq` slices are those nodes).
+//!
+//! **Storage.** One interleaved array of `n² × (order+1)` RGBA blocks: texel `(i, j)` holds
+//! blocks `[d_n.rgb, ρ̄]`, `[d_{n−1}.rgb, 0]`, …, `[d_0.rgb, 0]` contiguously (the slides'
+//! texture units 0…n, unit 0 with `ρ̄` in A), so a bilinear fetch reads two short runs of
+//! memory per row; [`PolyMethod::texture`] splits it into per-unit textures for a GPU.
+//! Every coefficient channel (order × RGB) is quantised at `spec.precision` with its own
+//! scale and bias when `spec.normalize` (the slides' "normalise coefficients"); without,
+//! unorm formats use a single scale/bias spanning all orders and channels, the least a
+//! unorm texture needs to hold signed coefficients at all. `ρ̄` always has its own. Float
+//! formats store values as they are (their precision is relative, so a scale would buy
+//! nothing).
+//!
+//! **Opacity.** At `f32` the lookup computes `1 − exp(−x)` directly (`exp_m1`): measured
+//! more accurate than the table (table error ≤ 2.1e-6, `exp_m1` ≤ 1 ulp) and no slower
+//! (see the issue note); at every limited precision it reads the quantised 1D table as
+//! the paper's hardware did. [`PolyMethod::with_exp_table`] forces the table path.
 
-use super::{TableError, TableSpec};
-use crate::segment::{Rgba, SegmentMethod};
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+use super::fit::{Interpolator, WeightedLsq, cheb_nodes, gauss_legendre01, slice_nodes};
+use super::precision::{
+    ScaleBias, channel_range, quantize_channel, quantize_with, range_scale_bias, unorm_levels,
+};
+use super::rhobar::{ExpTable, RhoBarTable, axis_map, bilinear_coords, precision_bytes};
+use super::slices::grid_scalar;
+use super::{BuildReport, Fit, Precision, TableError, TableSpec, build_slices};
+use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::tf::TransferFunction;
 
-/// `poly0`…`poly4`.
-#[derive(Clone, Debug)]
-pub struct PolyMethod {
-    tf: TransferFunction,
+/// Highest polynomial order (the Radeon 8500 variant).
+pub const MAX_ORDER: usize = 4;
+
+/// Gauss–Legendre nodes in `l` of the `lsq` fit. The objective `∫ α²(p − g)² dl` is
+/// analytic in `l`; 16 nodes integrate polynomials of degree 31 exactly, and doubling them
+/// to 32 changed the `poly4`/`lsq` RMS error on `smooth` by less than 1e-9 (measured with
+/// the `lsq_nodes_converged` test), so more slices would only cost build time.
+pub const LSQ_NODES: usize = 16;
+
+/// The extinction-weighted mean colour `∫₀¹ κρ dv / ∫₀¹ ρ dv` of the segment from `sf` to
+/// `sb` (the `l → 0` limit of `C/α`), exact for piecewise-linear TFs (Simpson per knot
+/// piece, exact for the quadratic `κρ`). Where `ρ ≡ 0` on the segment it is the plain mean
+/// `∫₀¹ κ dv` (the limit as `ρ → 0` uniformly).
+pub fn chromaticity_limit(tf: &TransferFunction, sf: f64, sb: f64) -> [f64; 3] {
+    let (lo, hi) = if sf <= sb { (sf, sb) } else { (sb, sf) };
+    if hi == lo {
+        return tf.color_at(lo);
+    }
+    let mut kr = [0.0; 3];
+    let mut k = [0.0; 3];
+    let mut r = 0.0;
+    let mut a = lo;
+    for &b in tf
+        .knots()
+        .iter()
+        .filter(|&&x| x > lo && x < hi)
+        .chain(std::iter::once(&hi))
+    {
+        let p = tf.piece(a, b);
+        let w = b - a;
+        let rm = 0.5 * (p.rho[0] + p.rho[1]);
+        r += w * rm;
+        for ch in 0..3 {
+            let km = 0.5 * (p.kappa[0][ch] + p.kappa[1][ch]);
+            kr[ch] += w / 6.0
+                * (p.kappa[0][ch] * p.rho[0] + 4.0 * km * rm + p.kappa[1][ch] * p.rho[1]);
+            k[ch] += w * km;
+        }
+        a = b;
+    }
+    if r > 0.0 {
+        kr.map(|v| (v / r).clamp(0.0, 1.0))
+    } else {
+        k.map(|v| (v / (hi - lo)).clamp(0.0, 1.0))
+    }
 }
 
-impl PolyMethod {
-    /// Builds the tables of `poly<order>`.
+/// What a `poly*` build cost, split so the sweep can report each part.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolyBuildReport {
+    /// The thickness slices (`None` where the fit needs none: `poly0` with `slice`).
+    pub slices: Option<BuildReport>,
+    /// Thicknesses of the slices that were built.
+    pub slice_ls: Vec<f64>,
+    /// Building the exact 2D `ρ̄` table.
+    pub rho_time: Duration,
+    /// Fitting the coefficients (including the `l → 0` limits).
+    pub fit_time: Duration,
+    /// Quantising and laying out the tables.
+    pub quantize_time: Duration,
+}
+
+impl PolyBuildReport {
+    /// Wall time of the slices (zero where none were built).
+    pub fn slices_time(&self) -> Duration {
+        self.slices.as_ref().map_or(Duration::ZERO, |s| s.time)
+    }
+
+    /// Wall time of the whole build.
+    pub fn total(&self) -> Duration {
+        self.slices_time() + self.rho_time + self.fit_time + self.quantize_time
+    }
+}
+
+/// The fitted, not yet quantised coefficients of `poly<order>` (f64), from which
+/// [`PolyMethod::from_fit`] makes the tables at any precision without refitting.
+#[derive(Clone, Debug)]
+pub struct PolyFit {
+    order: usize,
+    fit: Fit,
+    l_max: f64,
+    rho: RhoBarTable,
+    /// `coef[(j·n + i)·(order+1) + k]`: `d_k` (coefficient of `uᵏ`) at texel `(i, j)`.
+    coef: Vec<[f64; 3]>,
+    nodes_u: Vec<f64>,
+    report: PolyBuildReport,
+}
+
+impl PolyFit {
+    /// Fits `poly<order>` for `tf` with the options of `spec` (sizes, `l_max`, fit, build).
     pub fn build(
         tf: &TransferFunction,
         order: usize,
         spec: &TableSpec,
     ) -> Result<Self, TableError> {
-        let _ = (order, spec);
-        Ok(PolyMethod { tf: tf.clone() })
+        Self::build_with_lsq_nodes(tf, order, spec, LSQ_NODES)
     }
-    /// Bytes of table memory.
+
+    /// As [`PolyFit::build`] with `lsq_nodes` Gauss–Legendre nodes for `--fit lsq`
+    /// (ignored by the other fits; at least `order + 2` are used): to measure the
+    /// convergence of the least-squares objective.
+    pub fn build_with_lsq_nodes(
+        tf: &TransferFunction,
+        order: usize,
+        spec: &TableSpec,
+        lsq_nodes: usize,
+    ) -> Result<Self, TableError> {
+        if order > MAX_ORDER {
+            return Err(TableError::BadOption(format!(
+                "polynomial order {order} is above the highest supported, {MAX_ORDER}"
+            )));
+        }
+        if !(spec.l_max > 0.0 && spec.l_max.is_finite()) {
+            return Err(TableError::BadOption(format!(
+                "l_max must be a positive finite thickness, got {}",
+                spec.l_max
+            )));
+        }
+        let n = spec.n_scalar;
+        let t_rho = Instant::now();
+        let rho = RhoBarTable::build(tf, n, Precision::F32)?;
+        let rho_time = t_rho.elapsed();
+
+        let k1 = order + 1;
+        let (nodes_u, lsq_weights) = match spec.fit {
+            Fit::Slice => (slice_nodes(order), None),
+            Fit::Cheb => (cheb_nodes(order), None),
+            Fit::Lsq => {
+                let (u, w) = gauss_legendre01(lsq_nodes.max(k1 + 1));
+                (u, Some(w))
+            }
+        };
+        // Slices at every node except u = 0, which is the l → 0 limit.
+        let sliced: Vec<usize> = (0..nodes_u.len()).filter(|&m| nodes_u[m] > 0.0).collect();
+        let ls: Vec<f64> = sliced.iter().map(|&m| nodes_u[m] * spec.l_max).collect();
+        let slices = if ls.is_empty() {
+            None
+        } else {
+            Some(build_slices(tf, n, &ls, spec.build, spec.blend_steps)?)
+        };
+
+        let t_fit = Instant::now();
+        let interp = match spec.fit {
+            Fit::Slice | Fit::Cheb => Some(Interpolator::new(&nodes_u)?),
+            Fit::Lsq => None,
+        };
+        let lsq = match spec.fit {
+            Fit::Lsq => Some(WeightedLsq::new(&nodes_u, order)?),
+            _ => None,
+        };
+        let (s_lo, s_hi) = tf.domain();
+        let mut coef = vec![[0.0; 3]; n * n * k1];
+        let m_nodes = nodes_u.len();
+        coef.par_chunks_mut(n * k1).enumerate().for_each(|(j, row)| {
+            let sb = grid_scalar(s_lo, s_hi, n, j);
+            let mut g = vec![[0.0; 3]; m_nodes];
+            let mut w = vec![0.0; m_nodes];
+            for i in 0..n {
+                let sf = grid_scalar(s_lo, s_hi, n, i);
+                let g0 = chromaticity_limit(tf, sf, sb);
+                let mut slot = 0;
+                for m in 0..m_nodes {
+                    if nodes_u[m] > 0.0 {
+                        let e = slices.as_ref().expect("sliced nodes have slices").0.at(slot, i, j);
+                        slot += 1;
+                        g[m] = chroma(e, g0);
+                        w[m] = lsq_weights.as_ref().map_or(0.0, |gw| gw[m] * e.a * e.a);
+                    } else {
+                        g[m] = g0;
+                        w[m] = 0.0;
+                    }
+                }
+                let out = &mut row[i * k1..(i + 1) * k1];
+                if let Some(ip) = &interp {
+                    ip.coeffs(&g, out);
+                } else if let Some(ls) = &lsq
+                    && !ls.solve(&w, &g, out)
+                {
+                    // α ≡ 0 on this texel (ρ ≡ 0): C ≡ 0, any colour is exact.
+                    out.fill([0.0; 3]);
+                    out[0] = g0;
+                }
+            }
+        });
+        let fit_time = t_fit.elapsed();
+        Ok(PolyFit {
+            order,
+            fit: spec.fit,
+            l_max: spec.l_max,
+            rho,
+            coef,
+            nodes_u,
+            report: PolyBuildReport {
+                slices: slices.map(|s| s.1),
+                slice_ls: ls,
+                rho_time,
+                fit_time,
+                quantize_time: Duration::ZERO,
+            },
+        })
+    }
+
+    /// Polynomial order.
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// The fit used.
+    pub fn fit(&self) -> Fit {
+        self.fit
+    }
+
+    /// The fit's nodes in `u = l / l_max` (`0` = the `l → 0` limit).
+    pub fn nodes_u(&self) -> &[f64] {
+        &self.nodes_u
+    }
+
+    /// The exact `ρ̄` table.
+    pub fn rho(&self) -> &RhoBarTable {
+        &self.rho
+    }
+
+    /// `d_k`, `k = 0..=order`, at texel `(i, j)`.
+    pub fn coefficients(&self, i: usize, j: usize) -> &[[f64; 3]] {
+        let k1 = self.order + 1;
+        let t = j * self.rho.n() + i;
+        &self.coef[t * k1..(t + 1) * k1]
+    }
+
+    /// What the fit cost.
+    pub fn report(&self) -> &PolyBuildReport {
+        &self.report
+    }
+}
+
+/// `C/α` of a slice entry, clamped to `[0, 1]` (an approximate build may round it past);
+/// the `l → 0` limit `g0` where `α` is 0.
+#[inline]
+fn chroma(e: Rgba, g0: [f64; 3]) -> [f64; 3] {
+    if e.a > 0.0 && e.a.is_finite() {
+        [e.r, e.g, e.b].map(|c| (c / e.a).clamp(0.0, 1.0))
+    } else {
+        g0
+    }
+}
+
+/// `poly0`…`poly4`, built and quantised.
+#[derive(Clone, Debug)]
+pub struct PolyMethod {
+    order: usize,
+    n: usize,
+    s0: f32,
+    inv_ds: f32,
+    inv_lmax: f32,
+    l_max: f64,
+    fit: Fit,
+    precision: Precision,
+    normalize: bool,
+    exp_table: bool,
+    /// `n² × (order+1)` RGBA blocks, texel-major (see the module documentation).
+    texels: Vec<[f32; 4]>,
+    exp: ExpTable,
+    /// Scale/bias of `d_k`'s RGB channels, index `k` (power of `u`).
+    coef_sb: Vec<[ScaleBias; 3]>,
+    rho_sb: ScaleBias,
+    report: PolyBuildReport,
+}
+
+impl PolyMethod {
+    /// Builds the tables of `poly<order>` (fit, then quantise at `spec.precision`).
+    pub fn build(
+        tf: &TransferFunction,
+        order: usize,
+        spec: &TableSpec,
+    ) -> Result<Self, TableError> {
+        let fit = PolyFit::build(tf, order, spec)?;
+        Ok(Self::from_fit(&fit, spec.precision, spec.normalize))
+    }
+
+    /// Quantises a fit at `precision` (normalised per coefficient channel when
+    /// `normalize`), and lays out the interleaved tables.
+    pub fn from_fit(fit: &PolyFit, precision: Precision, normalize: bool) -> Self {
+        let t0 = Instant::now();
+        let k1 = fit.order + 1;
+        let n = fit.rho.n();
+        let n2 = n * n;
+        // One channel per (power k, colour ch), quantised across all texels.
+        let mut chans: Vec<Vec<f32>> = (0..k1 * 3)
+            .map(|c| {
+                let (k, ch) = (c / 3, c % 3);
+                (0..n2).map(|t| fit.coef[t * k1 + k][ch] as f32).collect()
+            })
+            .collect();
+        let mut coef_sb = vec![[ScaleBias::IDENTITY; 3]; k1];
+        if normalize || unorm_levels(precision).is_none() {
+            for (c, v) in chans.iter_mut().enumerate() {
+                coef_sb[c / 3][c % 3] = quantize_channel(v, precision, true);
+            }
+        } else {
+            // One range for every order and channel (see the module documentation).
+            let (lo, hi) = chans
+                .iter()
+                .map(|v| channel_range(v))
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |a, b| {
+                    (a.0.min(b.0), a.1.max(b.1))
+                });
+            let sb = range_scale_bias(lo, hi);
+            for (c, v) in chans.iter_mut().enumerate() {
+                quantize_with(v, precision, sb);
+                coef_sb[c / 3][c % 3] = sb;
+            }
+        }
+        let rho_q = fit.rho.requantized(precision);
+        let mut texels = vec![[0.0f32; 4]; n2 * k1];
+        for t in 0..n2 {
+            for b in 0..k1 {
+                // Block b holds d_{order − b}; block 0 carries ρ̄ in A.
+                let k = fit.order - b;
+                texels[t * k1 + b] = [
+                    chans[k * 3][t],
+                    chans[k * 3 + 1][t],
+                    chans[k * 3 + 2][t],
+                    if b == 0 { rho_q.stored()[t] } else { 0.0 },
+                ];
+            }
+        }
+        let (s0, inv_ds) = axis_map(fit.rho.domain().0, fit.rho.domain().1, n);
+        let mut report = fit.report.clone();
+        report.quantize_time = t0.elapsed();
+        PolyMethod {
+            order: fit.order,
+            n,
+            s0,
+            inv_ds,
+            inv_lmax: (1.0 / fit.l_max) as f32,
+            l_max: fit.l_max,
+            fit: fit.fit,
+            precision,
+            normalize,
+            exp_table: precision != Precision::F32,
+            texels,
+            exp: ExpTable::build(precision),
+            coef_sb,
+            rho_sb: rho_q.scale_bias(),
+            report,
+        }
+    }
+
+    /// Forces (`true`) or forbids (`false`) the `1 − exp` table lookup; by default only
+    /// `f32` computes `1 − exp(−x)` directly.
+    pub fn with_exp_table(mut self, table: bool) -> Self {
+        self.exp_table = table;
+        self
+    }
+
+    /// True when opacity comes from the 1D `1 − exp` table.
+    pub fn uses_exp_table(&self) -> bool {
+        self.exp_table
+    }
+
+    /// Polynomial order `n`.
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// Texels per scalar axis.
+    pub fn n_scalar(&self) -> usize {
+        self.n
+    }
+
+    /// Largest thickness the fit covers.
+    pub fn l_max(&self) -> f64 {
+        self.l_max
+    }
+
+    /// The fit used.
+    pub fn fit(&self) -> Fit {
+        self.fit
+    }
+
+    /// Table precision.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// True when coefficients were normalised per channel.
+    pub fn normalized(&self) -> bool {
+        self.normalize
+    }
+
+    /// Scale/bias of coefficient `d_k` (RGB) as stored.
+    pub fn coefficient_scale_bias(&self, k: usize) -> [ScaleBias; 3] {
+        self.coef_sb[k]
+    }
+
+    /// Scale/bias of the stored `ρ̄` channel.
+    pub fn rho_scale_bias(&self) -> ScaleBias {
+        self.rho_sb
+    }
+
+    /// Texture unit `unit` (`0..=order`) as the slides lay it out: RGB = `d_{order − unit}`,
+    /// A = `ρ̄` for unit 0 and 0 otherwise; `n × n` texels, `Sf` fastest. Values are the
+    /// dequantised ones the lookup uses.
+    pub fn texture(&self, unit: usize) -> Vec<[f32; 4]> {
+        let k1 = self.order + 1;
+        (0..self.n * self.n)
+            .map(|t| self.texels[t * k1 + unit])
+            .collect()
+    }
+
+    /// The stored `ρ̄` by bilinear lookup.
+    pub fn rho_bar(&self, sf: f32, sb: f32) -> f32 {
+        let c = bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n);
+        let k1 = self.order + 1;
+        let t = &self.texels;
+        let n = self.n;
+        c.w[0] * t[c.base * k1][3]
+            + c.w[1] * t[(c.base + 1) * k1][3]
+            + c.w[2] * t[(c.base + n) * k1][3]
+            + c.w[3] * t[(c.base + n + 1) * k1][3]
+    }
+
+    /// Bytes of texture memory at the stored precision: `order + 1` RGBA 2D textures and
+    /// the 1D `1 − exp` table (the GPU layout; the CPU copy holds the same texels as f32).
     pub fn memory_bytes(&self) -> usize {
-        0
+        (self.order + 1) * self.n * self.n * 4 * precision_bytes(self.precision)
+            + self.exp.memory_bytes()
+    }
+
+    /// What the build cost: slices, `ρ̄`, fit, quantisation.
+    pub fn build_report(&self) -> &PolyBuildReport {
+        &self.report
+    }
+
+    /// The lookup of `poly<N>` (`N == self.order`): bilinear fetch of the `N + 1` blocks,
+    /// Horner in `u`, saturate, opacity.
+    #[inline(always)]
+    fn eval<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        let l = l.max(0.0); // NaN and negative lengths are empty segments
+        let c = bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n);
+        let k1 = N + 1;
+        let t = &self.texels;
+        let b0 = c.base * k1;
+        let b2 = (c.base + self.n) * k1;
+        let r0 = &t[b0..b0 + 2 * k1];
+        let r1 = &t[b2..b2 + 2 * k1];
+        let mut v = [[0.0f32; 4]; 5];
+        for (b, vb) in v.iter_mut().enumerate().take(k1) {
+            let (a, bb, cc, d) = (r0[b], r0[k1 + b], r1[b], r1[k1 + b]);
+            for ch in 0..4 {
+                vb[ch] = c.w[0] * a[ch] + c.w[1] * bb[ch] + c.w[2] * cc[ch] + c.w[3] * d[ch];
+            }
+        }
+        let x = l * v[0][3];
+        let alpha = if self.exp_table {
+            self.exp.lookup(x)
+        } else {
+            -(-x).exp_m1()
+        };
+        let u = l * self.inv_lmax;
+        let mut p = [v[0][0], v[0][1], v[0][2]];
+        for vb in v.iter().take(k1).skip(1) {
+            for ch in 0..3 {
+                p[ch] = p[ch] * u + vb[ch];
+            }
+        }
+        [
+            alpha * p[0].clamp(0.0, 1.0),
+            alpha * p[1].clamp(0.0, 1.0),
+            alpha * p[2].clamp(0.0, 1.0),
+            alpha,
+        ]
+    }
+
+    fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        for (s, o) in segs.iter().zip(out.iter_mut()) {
+            *o = self.eval::<N>(s.sf, s.sb, s.l);
+        }
     }
 }
 
 impl SegmentMethod for PolyMethod {
+    /// The f32 lookup, widened.
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        crate::exact::integrate(&self.tf, sf, sb, l)
+        Rgba::from_f32(self.integrate_f32(sf as f32, sb as f32, l as f32))
+    }
+
+    #[inline]
+    fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        match self.order {
+            0 => self.eval::<0>(sf, sb, l),
+            1 => self.eval::<1>(sf, sb, l),
+            2 => self.eval::<2>(sf, sb, l),
+            3 => self.eval::<3>(sf, sb, l),
+            _ => self.eval::<4>(sf, sb, l),
+        }
+    }
+
+    fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+        match self.order {
+            0 => self.batch::<0>(segs, out),
+            1 => self.batch::<1>(segs, out),
+            2 => self.batch::<2>(segs, out),
+            3 => self.batch::<3>(segs, out),
+            _ => self.batch::<4>(segs, out),
+        }
     }
 }

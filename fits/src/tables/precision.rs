@@ -57,28 +57,58 @@ pub fn quantize_channel(values: &mut [f32], p: Precision, normalize: bool) -> Sc
         return ScaleBias::IDENTITY;
     }
     let sb = if normalize {
-        let (lo, hi) = values
-            .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
-        if lo.is_finite() && hi > lo {
-            ScaleBias {
-                scale: hi - lo,
-                bias: lo,
-            }
-        } else {
-            ScaleBias {
-                scale: 1.0,
-                bias: if lo.is_finite() { lo } else { 0.0 },
-            }
-        }
+        let (lo, hi) = channel_range(values);
+        range_scale_bias(lo, hi)
     } else {
         ScaleBias::IDENTITY
     };
+    quantize_with(values, p, sb);
+    sb
+}
+
+/// `(min, max)` of the finite values (`(+∞, −∞)` when there are none).
+pub fn channel_range(values: &[f32]) -> (f32, f32) {
+    values
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        })
+}
+
+/// The scale and bias that map `[lo, hi]` onto `[0, 1]` (a constant range keeps its value
+/// exactly: scale 1, bias `lo`; an empty or non-finite range gives the identity).
+pub fn range_scale_bias(lo: f32, hi: f32) -> ScaleBias {
+    if lo.is_finite() && hi.is_finite() && hi > lo {
+        ScaleBias {
+            scale: hi - lo,
+            bias: lo,
+        }
+    } else if lo.is_finite() {
+        ScaleBias {
+            scale: 1.0,
+            bias: lo,
+        }
+    } else {
+        ScaleBias {
+            scale: 1.0,
+            bias: 0.0,
+        }
+    }
+}
+
+/// Quantises `values` in place to format `p` with a given scale and bias: unorm formats
+/// store `round((v − bias)/scale)` clamped to `[0, 1]` and give back `bias + scale·q`; float
+/// formats round the value itself and ignore `sb`.
+pub fn quantize_with(values: &mut [f32], p: Precision, sb: ScaleBias) {
+    if unorm_levels(p).is_none() {
+        for v in values.iter_mut() {
+            *v = round_value(*v, p);
+        }
+        return;
+    }
     for v in values.iter_mut() {
         let q = round_value((*v - sb.bias) / sb.scale, p);
         *v = sb.bias + sb.scale * q;
     }
-    sb
 }
