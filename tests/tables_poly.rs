@@ -389,3 +389,138 @@ fn exp_table_accuracy() {
     assert_eq!(t.lookup(f32::NAN), 0.0);
     assert_eq!(t.lookup(-3.0), 0.0);
 }
+
+/// A TF with a narrow, strong extinction spike and a zero-extinction region: optical
+/// depths up to ~100 within `l_max`, and `ρ̄ = 0` texels (the `α → 0` fit fallback).
+fn spiky() -> &'static TransferFunction {
+    static TF: OnceLock<TransferFunction> = OnceLock::new();
+    TF.get_or_init(|| {
+        TransferFunction::new(
+            "spiky-test",
+            vec![
+                (0.0, [0.0, 0.0, 1.0]),
+                (0.5, [1.0, 1.0, 1.0]),
+                (1.0, [1.0, 0.0, 0.0]),
+            ],
+            vec![
+                (0.0, 0.0),
+                (0.3, 0.0),
+                (0.48, 0.5),
+                (0.5, 200.0),
+                (0.52, 0.5),
+                (1.0, 3.0),
+            ],
+            &fits::tf::TfSource::Code,
+        )
+        .expect("valid TF")
+    })
+}
+
+/// Every poly method (order × fit × precision × normalised or not) on `smooth` and on
+/// the spiky TF, 15² tables (the invariants do not depend on the size). Not 16²: on that
+/// grid the `cheb` poly4 slice at `l = 0.794` asks `exact` for the segment
+/// `(1/3, 1, 0.7938926261462365)` of the spiky TF, which takes over 100 s (the adaptive
+/// quadrature recursing to its depth limit; reported to the lead, `exact` is not ours).
+fn invariant_methods() -> &'static Vec<(String, PolyMethod)> {
+    static M: OnceLock<Vec<(String, PolyMethod)>> = OnceLock::new();
+    M.get_or_init(|| {
+        let mut v = Vec::new();
+        for (name, tf) in [("smooth", smooth()), ("spiky", spiky())] {
+            for order in 0..=4 {
+                for &fit in Fit::ALL {
+                    let s = TableSpec {
+                        n_scalar: 15,
+                        ..spec(fit)
+                    };
+                    let f = PolyFit::build(tf, order, &s).expect("builds");
+                    for &p in Precision::ALL {
+                        for norm in [true, false] {
+                            v.push((
+                                format!("{name} poly{order}-{fit} {p} norm={norm}"),
+                                PolyMethod::from_fit(&f, p, norm),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        v
+    })
+}
+
+mod invariants {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// SPEC §1 for every poly method: α ∈ [0, 1], 0 ≤ C ≤ α per channel (κ ≤ 1), no
+        /// NaN/inf, α non-decreasing in l; scalars beyond the domain and l beyond l_max
+        /// (extrapolated) included.
+        #[test]
+        fn poly_invariants(
+            k in 0usize..300,
+            sf in -0.3f64..1.3,
+            sb in -0.3f64..1.3,
+            l in prop_oneof![Just(0.0), 0.0f64..1e-6, 0.0f64..3.0],
+            dl in 0.0f64..1.0,
+            same in proptest::bool::weighted(0.2),
+        ) {
+            let ms = invariant_methods();
+            let (name, m) = &ms[k % ms.len()];
+            let sb = if same { sf } else { sb };
+            let a = m.integrate(sf, sb, l);
+            prop_assert!(a.is_finite(), "{name}: {a:?}");
+            prop_assert!((0.0..=1.0).contains(&a.a), "{name}: alpha {a:?}");
+            for c in [a.r, a.g, a.b] {
+                prop_assert!(c >= 0.0 && c <= a.a, "{name}: colour {a:?}");
+            }
+            let b = m.integrate(sf, sb, l + dl);
+            prop_assert!(b.a >= a.a, "{name}: alpha decreases from l={l} to {}: {} > {}", l + dl, a.a, b.a);
+        }
+    }
+
+    #[test]
+    fn poly_invariants_on_bad_input() {
+        for (name, m) in invariant_methods().iter().step_by(7) {
+            for (sf, sb, l) in [
+                (f64::NAN, 0.5, 0.5),
+                (0.5, f64::NAN, 0.5),
+                (0.5, 0.5, f64::NAN),
+                (0.5, 0.5, -1.0),
+                (f64::INFINITY, f64::NEG_INFINITY, 0.5),
+            ] {
+                let a = m.integrate(sf, sb, l);
+                assert!(a.is_finite() && (0.0..=1.0).contains(&a.a), "{name} ({sf}, {sb}, {l}): {a:?}");
+            }
+            assert_eq!(m.integrate(0.5, 0.5, 0.0), Rgba::ZERO, "{name}: l = 0");
+        }
+    }
+}
+
+/// Splitting a segment at its midpoint and composing the halves (SPEC §1), f32 tables on
+/// `smooth`, 64²: the composed pair differs from the whole by the two approximations'
+/// errors (the halves sit at other `(Sf, Sb, l)` than the whole). Measured max per order
+/// 0.146 / 6.9e-3 / 2.2e-3 / 2.2e-3 / 2.2e-3 (printed); bound × 1.5.
+const POLY_SPLIT_F32_MAX: [f64; 5] = [0.22, 1.1e-2, 3.3e-3, 3.3e-3, 3.3e-3];
+
+#[test]
+fn poly_midpoint_composition() {
+    let mut fails = Vec::new();
+    for order in 0..=4 {
+        let m = method(order, Fit::Slice, Precision::F32, true);
+        let mut worst: f64 = 0.0;
+        for &((sf, sb, l), _) in samples() {
+            let sm = 0.5 * (sf + sb);
+            let whole = m.integrate(sf, sb, l);
+            let pair = m.integrate(sf, sm, 0.5 * l).over(m.integrate(sm, sb, 0.5 * l));
+            worst = worst.max(whole.max_abs_diff(pair));
+        }
+        eprintln!("poly{order}-slice midpoint split: max {worst:.3e}");
+        if worst > POLY_SPLIT_F32_MAX[order] {
+            fails.push(format!("poly{order}: {worst:e}"));
+        }
+    }
+    assert!(fails.is_empty(), "{fails:?}");
+}
