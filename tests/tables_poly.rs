@@ -28,6 +28,8 @@ pub(crate) struct Err {
     pub max: f64,
     /// RMS of the α channel alone.
     pub rms_alpha: f64,
+    /// RMS of the colour channels alone.
+    pub rms_rgb: f64,
     /// Largest α error.
     pub max_alpha: f64,
 }
@@ -71,7 +73,7 @@ pub(crate) fn samples() -> &'static [((f64, f64, f64), Rgba)] {
 
 /// RMS and max of `m` against the exact samples.
 pub(crate) fn error(m: &impl SegmentMethod) -> Err {
-    let (mut s, mut sa) = (0.0, 0.0);
+    let (mut s, mut sa, mut sc) = (0.0, 0.0, 0.0);
     let (mut mx, mut mxa): (f64, f64) = (0.0, 0.0);
     let set = samples();
     for &((sf, sb, l), e) in set {
@@ -82,6 +84,7 @@ pub(crate) fn error(m: &impl SegmentMethod) -> Err {
             mx = mx.max(d.abs());
         }
         let da = g[3] - e.a;
+        sc += (0..3).map(|c| (g[c] - e.to_array()[c]).powi(2)).sum::<f64>();
         sa += da * da;
         mxa = mxa.max(da.abs());
     }
@@ -89,6 +92,7 @@ pub(crate) fn error(m: &impl SegmentMethod) -> Err {
         rms: (s / (4 * set.len()) as f64).sqrt(),
         max: mx,
         rms_alpha: (sa / set.len() as f64).sqrt(),
+        rms_rgb: (sc / (3 * set.len()) as f64).sqrt(),
         max_alpha: mxa,
     }
 }
@@ -502,8 +506,8 @@ mod invariants {
 /// Splitting a segment at its midpoint and composing the halves (SPEC §1), f32 tables on
 /// `smooth`, 64²: the composed pair differs from the whole by the two approximations'
 /// errors (the halves sit at other `(Sf, Sb, l)` than the whole). Measured max per order
-/// 0.146 / 6.9e-3 / 2.2e-3 / 2.2e-3 / 2.2e-3 (printed); bound × 1.5.
-const POLY_SPLIT_F32_MAX: [f64; 5] = [0.22, 1.1e-2, 3.3e-3, 3.3e-3, 3.3e-3];
+/// 0.111 / 6.1e-3 / 7.4e-4 / 3.7e-4 / 3.7e-4 (printed); bound × 1.5.
+const POLY_SPLIT_F32_MAX: [f64; 5] = [0.17, 9.3e-3, 1.2e-3, 5.5e-4, 5.5e-4];
 
 #[test]
 fn poly_midpoint_composition() {

@@ -5,3 +5,6 @@ mod segment_exact;
 
 /// `poly0`…`poly4` (fits, the `ρ̄` and `1 − exp` tables) against `exact`; SPEC §1 invariants.
 mod tables_poly;
+
+/// Limited-precision tables: quantisation helpers, format ordering, coefficient normalisation.
+mod precision;
