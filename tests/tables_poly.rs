@@ -84,7 +84,9 @@ pub(crate) fn error(m: &impl SegmentMethod) -> Err {
             mx = mx.max(d.abs());
         }
         let da = g[3] - e.a;
-        sc += (0..3).map(|c| (g[c] - e.to_array()[c]).powi(2)).sum::<f64>();
+        sc += (0..3)
+            .map(|c| (g[c] - e.to_array()[c]).powi(2))
+            .sum::<f64>();
         sa += da * da;
         mxa = mxa.max(da.abs());
     }
@@ -233,7 +235,10 @@ fn lsq_not_worse_than_slice() {
     let g = |i| fits::tables::slices::grid_scalar(lo, hi, N_TEST, i);
     let mut fails = Vec::new();
     for order in 0..=4 {
-        let (fl, fs) = (&fits_cache()[&(order, Fit::Lsq)], &fits_cache()[&(order, Fit::Slice)]);
+        let (fl, fs) = (
+            &fits_cache()[&(order, Fit::Lsq)],
+            &fits_cache()[&(order, Fit::Slice)],
+        );
         let (mut el, mut es) = (0.0, 0.0);
         for j in (0..N_TEST).step_by(7) {
             for i in (0..N_TEST).step_by(5) {
@@ -255,7 +260,9 @@ fn lsq_not_worse_than_slice() {
             fails.push(format!("poly{order} at texels: lsq {el:e} > slice {es:e}"));
         }
         if off_l > off_s * (1.0 + LSQ_VS_SLICE_OFFGRID_REL) {
-            fails.push(format!("poly{order} off-grid: lsq {off_l:e} > slice {off_s:e}"));
+            fails.push(format!(
+                "poly{order} off-grid: lsq {off_l:e} > slice {off_s:e}"
+            ));
         }
     }
     assert!(fails.is_empty(), "{fails:?}");
@@ -268,10 +275,18 @@ fn error_decreases_with_order() {
         let e: Vec<f64> = (0..=4)
             .map(|n| error(&method(n, fit, Precision::F32, true)).rms)
             .collect();
-        eprintln!("{fit}: RMS by order {:?}", e.iter().map(|v| format!("{v:.4e}")).collect::<Vec<_>>());
+        eprintln!(
+            "{fit}: RMS by order {:?}",
+            e.iter().map(|v| format!("{v:.4e}")).collect::<Vec<_>>()
+        );
         for n in 1..=4 {
             if e[n] >= e[n - 1] {
-                fails.push(format!("{fit}: poly{n} {:e} >= poly{} {:e}", e[n], n - 1, e[n - 1]));
+                fails.push(format!(
+                    "{fit}: poly{n} {:e} >= poly{} {:e}",
+                    e[n],
+                    n - 1,
+                    e[n - 1]
+                ));
             }
         }
     }
@@ -285,16 +300,16 @@ const LSQ_NODES_CONVERGED: f64 = 1e-9;
 
 #[test]
 fn lsq_nodes_converged() {
-    let f = PolyFit::build_with_lsq_nodes(
-        smooth(),
-        4,
-        &spec(Fit::Lsq),
-        2 * fits::tables::LSQ_NODES,
-    )
-    .expect("builds");
+    let f =
+        PolyFit::build_with_lsq_nodes(smooth(), 4, &spec(Fit::Lsq), 2 * fits::tables::LSQ_NODES)
+            .expect("builds");
     let a = error(&method(4, Fit::Lsq, Precision::F32, true)).rms;
     let b = error(&PolyMethod::from_fit(&f, Precision::F32, true)).rms;
-    eprintln!("poly4-lsq RMS: {} nodes {a:.6e}, {} nodes {b:.6e}", fits::tables::LSQ_NODES, 2 * fits::tables::LSQ_NODES);
+    eprintln!(
+        "poly4-lsq RMS: {} nodes {a:.6e}, {} nodes {b:.6e}",
+        fits::tables::LSQ_NODES,
+        2 * fits::tables::LSQ_NODES
+    );
     assert!((a - b).abs() <= LSQ_NODES_CONVERGED, "{a:e} vs {b:e}");
 }
 
@@ -496,7 +511,10 @@ mod invariants {
                 (f64::INFINITY, f64::NEG_INFINITY, 0.5),
             ] {
                 let a = m.integrate(sf, sb, l);
-                assert!(a.is_finite() && (0.0..=1.0).contains(&a.a), "{name} ({sf}, {sb}, {l}): {a:?}");
+                assert!(
+                    a.is_finite() && (0.0..=1.0).contains(&a.a),
+                    "{name} ({sf}, {sb}, {l}): {a:?}"
+                );
             }
             assert_eq!(m.integrate(0.5, 0.5, 0.0), Rgba::ZERO, "{name}: l = 0");
         }
@@ -518,7 +536,9 @@ fn poly_midpoint_composition() {
         for &((sf, sb, l), _) in samples() {
             let sm = 0.5 * (sf + sb);
             let whole = m.integrate(sf, sb, l);
-            let pair = m.integrate(sf, sm, 0.5 * l).over(m.integrate(sm, sb, 0.5 * l));
+            let pair = m
+                .integrate(sf, sm, 0.5 * l)
+                .over(m.integrate(sm, sb, 0.5 * l));
             worst = worst.max(whole.max_abs_diff(pair));
         }
         eprintln!("poly{order}-slice midpoint split: max {worst:.3e}");
@@ -527,4 +547,34 @@ fn poly_midpoint_composition() {
         }
     }
     assert!(fails.is_empty(), "{fails:?}");
+}
+
+/// Error of the inlined f32 `1 − exp(−x)` against f64 (absolute, and relative below
+/// x = 0.34 where it is `−expm1(−x)` itself): measured 6.0e-8 absolute, 1.2e-7 relative;
+/// bounds 1.2e-7 and 3e-7 (one and five f32 ulps of 1 / of the value).
+const ONE_MINUS_EXP_F32_ABS: f64 = 1.2e-7;
+/// Relative companion of [`ONE_MINUS_EXP_F32_ABS`] for small `x`.
+const ONE_MINUS_EXP_F32_REL: f64 = 3e-7;
+
+#[test]
+fn one_minus_exp_f32_accuracy() {
+    let (mut abs, mut rel): (f64, f64) = (0.0, 0.0);
+    let mut prev = 0.0f32;
+    for k in 0..400_000 {
+        let x = 100.0 * (k as f64 / 400_000.0).powi(3);
+        let xf = x as f32;
+        let got = fits::tables::one_minus_exp_f32(xf) as f64;
+        let want = -(-(xf as f64)).exp_m1();
+        abs = abs.max((got - want).abs());
+        if xf > 0.0 && xf < 0.34 {
+            rel = rel.max((got - want).abs() / want);
+        }
+        assert!(got as f32 >= prev, "not monotone at {x}");
+        prev = got as f32;
+    }
+    eprintln!("one_minus_exp_f32: max abs {abs:.2e}, max rel (x < 0.34) {rel:.2e}");
+    assert!(abs <= ONE_MINUS_EXP_F32_ABS && rel <= ONE_MINUS_EXP_F32_REL, "{abs:e} {rel:e}");
+    assert_eq!(fits::tables::one_minus_exp_f32(0.0), 0.0);
+    assert_eq!(fits::tables::one_minus_exp_f32(f32::NAN), 0.0);
+    assert_eq!(fits::tables::one_minus_exp_f32(1e30), 1.0);
 }

@@ -15,7 +15,7 @@ mod spec;
 
 pub use poly::{LSQ_NODES, MAX_ORDER, PolyBuildReport, PolyFit, PolyMethod, chromaticity_limit};
 pub use preint3d::Preint3dMethod;
-pub use rhobar::{EXP_X_MAX, ExpTable, RhoBarTable};
+pub use rhobar::{EXP_X_MAX, ExpTable, RhoBarTable, one_minus_exp_f32};
 pub use slices::{BuildReport, Slices, build_slices};
 pub use spec::{Build, Fit, LAxis, Precision, TableSpec};
 

@@ -38,10 +38,11 @@
 //! formats store values as they are (their precision is relative, so a scale would buy
 //! nothing).
 //!
-//! **Opacity.** At `f32` the lookup computes `1 − exp(−x)` directly (`exp_m1`): measured
-//! more accurate than the table (table error ≤ 2.1e-6, `exp_m1` ≤ 1 ulp) and no slower
-//! (see the issue note); at every limited precision it reads the quantised 1D table as
-//! the paper's hardware did. [`PolyMethod::with_exp_table`] forces the table path.
+//! **Opacity.** At `f32` the lookup computes `1 − exp(−x)` directly
+//! ([`super::rhobar::one_minus_exp_f32`], inlined, error 4.4e-8 against 2.1e-6 for the
+//! table; glibc's `expm1f` was a library call that cost 40 % of the `poly2` lookup); at
+//! every limited precision it reads the quantised 1D table as the paper's hardware did.
+//! [`PolyMethod::with_exp_table`] forces the table path.
 
 use std::time::{Duration, Instant};
 
@@ -51,7 +52,9 @@ use super::fit::{Interpolator, WeightedLsq, cheb_nodes, gauss_legendre01, slice_
 use super::precision::{
     ScaleBias, channel_range, quantize_channel, quantize_with, range_scale_bias, unorm_levels,
 };
-use super::rhobar::{ExpTable, RhoBarTable, axis_map, bilinear_coords, precision_bytes};
+use super::rhobar::{
+    ExpTable, RhoBarTable, axis_map, bilinear_coords, one_minus_exp_f32, precision_bytes,
+};
 use super::slices::grid_scalar;
 use super::{BuildReport, Fit, Precision, TableError, TableSpec, build_slices};
 use crate::segment::{Rgba, Segment, SegmentMethod};
@@ -91,8 +94,8 @@ pub fn chromaticity_limit(tf: &TransferFunction, sf: f64, sb: f64) -> [f64; 3] {
         r += w * rm;
         for ch in 0..3 {
             let km = 0.5 * (p.kappa[0][ch] + p.kappa[1][ch]);
-            kr[ch] += w / 6.0
-                * (p.kappa[0][ch] * p.rho[0] + 4.0 * km * rm + p.kappa[1][ch] * p.rho[1]);
+            kr[ch] +=
+                w / 6.0 * (p.kappa[0][ch] * p.rho[0] + 4.0 * km * rm + p.kappa[1][ch] * p.rho[1]);
             k[ch] += w * km;
         }
         a = b;
@@ -210,37 +213,43 @@ impl PolyFit {
         let (s_lo, s_hi) = tf.domain();
         let mut coef = vec![[0.0; 3]; n * n * k1];
         let m_nodes = nodes_u.len();
-        coef.par_chunks_mut(n * k1).enumerate().for_each(|(j, row)| {
-            let sb = grid_scalar(s_lo, s_hi, n, j);
-            let mut g = vec![[0.0; 3]; m_nodes];
-            let mut w = vec![0.0; m_nodes];
-            for i in 0..n {
-                let sf = grid_scalar(s_lo, s_hi, n, i);
-                let g0 = chromaticity_limit(tf, sf, sb);
-                let mut slot = 0;
-                for m in 0..m_nodes {
-                    if nodes_u[m] > 0.0 {
-                        let e = slices.as_ref().expect("sliced nodes have slices").0.at(slot, i, j);
-                        slot += 1;
-                        g[m] = chroma(e, g0);
-                        w[m] = lsq_weights.as_ref().map_or(0.0, |gw| gw[m] * e.a * e.a);
-                    } else {
-                        g[m] = g0;
-                        w[m] = 0.0;
+        coef.par_chunks_mut(n * k1)
+            .enumerate()
+            .for_each(|(j, row)| {
+                let sb = grid_scalar(s_lo, s_hi, n, j);
+                let mut g = vec![[0.0; 3]; m_nodes];
+                let mut w = vec![0.0; m_nodes];
+                for i in 0..n {
+                    let sf = grid_scalar(s_lo, s_hi, n, i);
+                    let g0 = chromaticity_limit(tf, sf, sb);
+                    let mut slot = 0;
+                    for m in 0..m_nodes {
+                        if nodes_u[m] > 0.0 {
+                            let e = slices
+                                .as_ref()
+                                .expect("sliced nodes have slices")
+                                .0
+                                .at(slot, i, j);
+                            slot += 1;
+                            g[m] = chroma(e, g0);
+                            w[m] = lsq_weights.as_ref().map_or(0.0, |gw| gw[m] * e.a * e.a);
+                        } else {
+                            g[m] = g0;
+                            w[m] = 0.0;
+                        }
+                    }
+                    let out = &mut row[i * k1..(i + 1) * k1];
+                    if let Some(ip) = &interp {
+                        ip.coeffs(&g, out);
+                    } else if let Some(ls) = &lsq
+                        && !ls.solve(&w, &g, out)
+                    {
+                        // α ≡ 0 on this texel (ρ ≡ 0): C ≡ 0, any colour is exact.
+                        out.fill([0.0; 3]);
+                        out[0] = g0;
                     }
                 }
-                let out = &mut row[i * k1..(i + 1) * k1];
-                if let Some(ip) = &interp {
-                    ip.coeffs(&g, out);
-                } else if let Some(ls) = &lsq
-                    && !ls.solve(&w, &g, out)
-                {
-                    // α ≡ 0 on this texel (ρ ≡ 0): C ≡ 0, any colour is exact.
-                    out.fill([0.0; 3]);
-                    out[0] = g0;
-                }
-            }
-        });
+            });
         let fit_time = t_fit.elapsed();
         Ok(PolyFit {
             order,
@@ -514,7 +523,7 @@ impl PolyMethod {
         let alpha = if self.exp_table {
             self.exp.lookup(x)
         } else {
-            -(-x).exp_m1()
+            one_minus_exp_f32(x)
         };
         let u = l * self.inv_lmax;
         let mut p = [v[0][0], v[0][1], v[0][2]];

@@ -19,7 +19,7 @@
 //! `x = 0` where `|d²/dx² (1 − e^{−x})| = 1` is largest). That is below the half step of
 //! u16 storage (7.6e-6) and of every coarser format, so at every limited precision the
 //! quantisation, not the table's range, limits the opacity; at f32 the poly methods
-//! compute `1 − exp(−x)` directly instead (see [`super::PolyMethod`]).
+//! compute `1 − exp(−x)` directly instead ([`one_minus_exp_f32`], error 4.4e-8).
 
 use super::precision::{ScaleBias, quantize_channel, round_value};
 use super::slices::grid_scalar;
@@ -189,6 +189,35 @@ impl ExpTable {
     pub fn memory_bytes(&self) -> usize {
         self.data.len() * precision_bytes(self.precision)
     }
+}
+
+/// `1 − exp(−x)` in f32 without a library call, for the f32 lookup path: Cody–Waite
+/// reduction `−x = k·ln 2 + r`, `|r| ≤ ln 2 / 2`, the degree-7 Taylor polynomial of
+/// `expm1(r)` (truncation below 6e-9), then `(1 − 2ᵏ) − 2ᵏ·expm1(r)`, which for `k = 0`
+/// is `−expm1(−x)` itself and so keeps its relative accuracy as `x → 0`. Inlined and
+/// branch-free; glibc's `expm1f` cost 40 % of the `poly2` lookup (perf, issue note).
+/// Error against f64 measured 4.4e-8 absolute, 1.1e-7 relative for `x < 0.34`
+/// (`one_minus_exp_f32_accuracy` test);
+/// `x ≤ 0` and NaN give 0, `x ≥ 87` gives 1 − e⁻⁸⁷ = 1 in f32.
+#[inline(always)]
+pub fn one_minus_exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // ln 2 split so that k·LN2_HI is exact for |k| < 2^9.
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // 1.5·2^23: adding and subtracting rounds to the nearest integer (|v| < 2^22).
+    const MAGIC: f32 = 12_582_912.0;
+    let x = x.max(0.0).min(87.0);
+    let k = (-x * LOG2E + MAGIC) - MAGIC;
+    let r = (-x - k * LN2_HI) - k * LN2_LO;
+    let p = r
+        * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    let s = f32::from_bits((((k as i32) + 127) as u32) << 23);
+    (1.0 - s) - s * p
 }
 
 /// Bytes per channel of a texel at `p` (12-bit values live in 16-bit storage).
