@@ -175,8 +175,12 @@ fn precision_error_table_default_size() {
 }
 
 fn print_table(mut e: impl FnMut(usize, Fit, Precision, bool) -> Err, n: usize) {
-    eprintln!("smooth TF, {n}^2 tables, l_max = 1; errors against exact over 14^3 stratified segments");
-    eprintln!("| method | fit | precision | normalised | RGBA RMS | RGBA max | RGB RMS | alpha RMS |");
+    eprintln!(
+        "smooth TF, {n}^2 tables, l_max = 1; errors against exact over 14^3 stratified segments"
+    );
+    eprintln!(
+        "| method | fit | precision | normalised | RGBA RMS | RGBA max | RGB RMS | alpha RMS |"
+    );
     eprintln!("|---|---|---|---|---|---|---|---|");
     for order in 0..=4 {
         for &fit in Fit::ALL {

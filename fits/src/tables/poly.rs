@@ -512,12 +512,10 @@ impl PolyMethod {
         let b2 = (c.base + self.n) * k1;
         let r0 = &t[b0..b0 + 2 * k1];
         let r1 = &t[b2..b2 + 2 * k1];
-        let mut v = [[0.0f32; 4]; 5];
+        // Bilinear fetch of every block, all four lanes (one SIMD register each).
+        let mut v = [[0.0f32; 4]; MAX_ORDER + 1];
         for (b, vb) in v.iter_mut().enumerate().take(k1) {
-            let (a, bb, cc, d) = (r0[b], r0[k1 + b], r1[b], r1[k1 + b]);
-            for ch in 0..4 {
-                vb[ch] = c.w[0] * a[ch] + c.w[1] * bb[ch] + c.w[2] * cc[ch] + c.w[3] * d[ch];
-            }
+            *vb = bilerp4(r0[b], r0[k1 + b], r1[b], r1[k1 + b], c.w);
         }
         let x = l * v[0][3];
         let alpha = if self.exp_table {
@@ -525,19 +523,20 @@ impl PolyMethod {
         } else {
             one_minus_exp_f32(x)
         };
+        // Horner in u on all four lanes (lane 3 is unused).
         let u = l * self.inv_lmax;
-        let mut p = [v[0][0], v[0][1], v[0][2]];
+        let mut p = v[0];
         for vb in v.iter().take(k1).skip(1) {
-            for ch in 0..3 {
+            for ch in 0..4 {
                 p[ch] = p[ch] * u + vb[ch];
             }
         }
-        [
-            alpha * p[0].clamp(0.0, 1.0),
-            alpha * p[1].clamp(0.0, 1.0),
-            alpha * p[2].clamp(0.0, 1.0),
-            alpha,
-        ]
+        let mut o = [0.0f32; 4];
+        for ch in 0..4 {
+            o[ch] = alpha * p[ch].max(0.0).min(1.0);
+        }
+        o[3] = alpha;
+        o
     }
 
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
@@ -545,6 +544,16 @@ impl PolyMethod {
             *o = self.eval::<N>(s.sf, s.sb, s.l);
         }
     }
+}
+
+/// `w₀a + w₁b + w₂c + w₃d` per lane.
+#[inline(always)]
+fn bilerp4(a: [f32; 4], b: [f32; 4], c: [f32; 4], d: [f32; 4], w: [f32; 4]) -> [f32; 4] {
+    let mut o = [0.0f32; 4];
+    for ch in 0..4 {
+        o[ch] = w[0] * a[ch] + w[1] * b[ch] + w[2] * c[ch] + w[3] * d[ch];
+    }
+    o
 }
 
 impl SegmentMethod for PolyMethod {

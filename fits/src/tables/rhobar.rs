@@ -210,12 +210,13 @@ pub fn one_minus_exp_f32(x: f32) -> f32 {
     let x = x.max(0.0).min(87.0);
     let k = (-x * LOG2E + MAGIC) - MAGIC;
     let r = (-x - k * LN2_HI) - k * LN2_LO;
-    let p = r
-        * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0
-                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    // Estrin's scheme (shorter dependency chain than Horner, same terms).
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let a = 1.0 + 0.5 * r;
+    let b = 1.0 / 6.0 + (1.0 / 24.0) * r;
+    let c = 1.0 / 120.0 + (1.0 / 720.0) * r;
+    let p = r * ((a + r2 * b) + r4 * (c + (1.0 / 5040.0) * r2));
     let s = f32::from_bits((((k as i32) + 127) as u32) << 23);
     (1.0 - s) - s * p
 }
@@ -245,14 +246,24 @@ pub(crate) struct Bilinear {
     pub w: [f32; 4],
 }
 
+/// `⌊x⌋` (or `x − 1` at an exact integer `x ≥ 1`, which a bilinear fetch treats the same,
+/// with weight 1 on the upper texel) for `0 ≤ x < 2²²`, without the range checks of a
+/// saturating `as` cast: `x − ½ + 1.5·2²³` rounds to nearest and leaves the integer in
+/// the low mantissa bits. Texture sizes are far below 2²².
+#[inline(always)]
+fn floor_index(x: f32) -> usize {
+    const MAGIC: f32 = 12_582_912.0;
+    ((x - 0.5 + MAGIC).to_bits() & 0x003f_ffff) as usize
+}
+
 /// Texel coordinates of `(sf, sb)`, clamped to the grid (NaN clamps to texel 0).
 #[inline(always)]
 pub(crate) fn bilinear_coords(sf: f32, sb: f32, s0: f32, inv_ds: f32, n: usize) -> Bilinear {
     let top = (n - 1) as f32;
     let x = ((sf - s0) * inv_ds).max(0.0).min(top);
     let y = ((sb - s0) * inv_ds).max(0.0).min(top);
-    let i = (x as usize).min(n - 2);
-    let j = (y as usize).min(n - 2);
+    let i = floor_index(x).min(n - 2);
+    let j = floor_index(y).min(n - 2);
     let fx = x - i as f32;
     let fy = y - j as f32;
     let gx = 1.0 - fx;
