@@ -139,7 +139,7 @@ fn normalisation_helps_at_u8_and_u12() {
 /// Its assertions are in the tests above; this one checks that every row is finite.
 #[test]
 fn precision_error_table() {
-    print_table(|o, f, p, n| row(o, f, p, n), N_TEST);
+    print_table(row, N_TEST);
 }
 
 /// The same table at the default table size (256²); slow (about a minute on two cores):

@@ -48,10 +48,13 @@ pub(crate) fn spec(order_fit: Fit) -> TableSpec {
     }
 }
 
+/// One error sample: `(Sf, Sb, l)` and its exact RGBA.
+pub(crate) type Sample = ((f64, f64, f64), Rgba);
+
 /// Stratified jittered samples of `(Sf, Sb, l)` over the domain × `[0, l_max]`, with the
 /// exact RGBA of each.
-pub(crate) fn samples() -> &'static [((f64, f64, f64), Rgba)] {
-    static S: OnceLock<Vec<((f64, f64, f64), Rgba)>> = OnceLock::new();
+pub(crate) fn samples() -> &'static [Sample] {
+    static S: OnceLock<Vec<Sample>> = OnceLock::new();
     S.get_or_init(|| {
         let tf = smooth();
         let (lo, hi) = tf.domain();
@@ -530,7 +533,7 @@ const POLY_SPLIT_F32_MAX: [f64; 5] = [0.17, 9.3e-3, 1.2e-3, 5.5e-4, 5.5e-4];
 #[test]
 fn poly_midpoint_composition() {
     let mut fails = Vec::new();
-    for order in 0..=4 {
+    for (order, &bound) in POLY_SPLIT_F32_MAX.iter().enumerate() {
         let m = method(order, Fit::Slice, Precision::F32, true);
         let mut worst: f64 = 0.0;
         for &((sf, sb, l), _) in samples() {
@@ -542,7 +545,7 @@ fn poly_midpoint_composition() {
             worst = worst.max(whole.max_abs_diff(pair));
         }
         eprintln!("poly{order}-slice midpoint split: max {worst:.3e}");
-        if worst > POLY_SPLIT_F32_MAX[order] {
+        if worst > bound {
             fails.push(format!("poly{order}: {worst:e}"));
         }
     }
@@ -573,7 +576,10 @@ fn one_minus_exp_f32_accuracy() {
         prev = got as f32;
     }
     eprintln!("one_minus_exp_f32: max abs {abs:.2e}, max rel (x < 0.34) {rel:.2e}");
-    assert!(abs <= ONE_MINUS_EXP_F32_ABS && rel <= ONE_MINUS_EXP_F32_REL, "{abs:e} {rel:e}");
+    assert!(
+        abs <= ONE_MINUS_EXP_F32_ABS && rel <= ONE_MINUS_EXP_F32_REL,
+        "{abs:e} {rel:e}"
+    );
     assert_eq!(fits::tables::one_minus_exp_f32(0.0), 0.0);
     assert_eq!(fits::tables::one_minus_exp_f32(f32::NAN), 0.0);
     assert_eq!(fits::tables::one_minus_exp_f32(1e30), 1.0);

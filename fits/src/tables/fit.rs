@@ -155,7 +155,7 @@ impl WeightedLsq {
         debug_assert!(w.len() == self.nodes && g.len() == self.nodes && out.len() == k1);
         // Normalise the weights by their largest so tiny-α texels do not underflow.
         let wmax = w.iter().copied().fold(0.0, f64::max);
-        if !(wmax > 0.0) || !wmax.is_finite() {
+        if !wmax.is_finite() || wmax <= 0.0 {
             return false;
         }
         let mut gram = DMatrix::<f64>::zeros(k1, k1);

@@ -39,7 +39,7 @@
 //! nothing).
 //!
 //! **Opacity.** At `f32` the lookup computes `1 − exp(−x)` directly
-//! ([`super::rhobar::one_minus_exp_f32`], inlined, error 4.4e-8 against 2.1e-6 for the
+//! ([`super::rhobar::one_minus_exp_f32`], inlined, error 4.6e-8 against 2.1e-6 for the
 //! table; glibc's `expm1f` was a library call that cost 40 % of the `poly2` lookup); at
 //! every limited precision it reads the quantised 1D table as the paper's hardware did.
 //! [`PolyMethod::with_exp_table`] forces the table path.
@@ -503,6 +503,7 @@ impl PolyMethod {
     /// The lookup of `poly<N>` (`N == self.order`): bilinear fetch of the `N + 1` blocks,
     /// Horner in `u`, saturate, opacity.
     #[inline(always)]
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
     fn eval<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         let l = l.max(0.0); // NaN and negative lengths are empty segments
         let c = bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n);

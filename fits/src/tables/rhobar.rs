@@ -19,7 +19,7 @@
 //! `x = 0` where `|d²/dx² (1 − e^{−x})| = 1` is largest). That is below the half step of
 //! u16 storage (7.6e-6) and of every coarser format, so at every limited precision the
 //! quantisation, not the table's range, limits the opacity; at f32 the poly methods
-//! compute `1 − exp(−x)` directly instead ([`one_minus_exp_f32`], error 4.4e-8).
+//! compute `1 − exp(−x)` directly instead ([`one_minus_exp_f32`], error 4.6e-8).
 
 use super::precision::{ScaleBias, quantize_channel, round_value};
 use super::slices::grid_scalar;
@@ -196,10 +196,11 @@ impl ExpTable {
 /// `expm1(r)` (truncation below 6e-9), then `(1 − 2ᵏ) − 2ᵏ·expm1(r)`, which for `k = 0`
 /// is `−expm1(−x)` itself and so keeps its relative accuracy as `x → 0`. Inlined and
 /// branch-free; glibc's `expm1f` cost 40 % of the `poly2` lookup (perf, issue note).
-/// Error against f64 measured 4.4e-8 absolute, 1.1e-7 relative for `x < 0.34`
+/// Error against f64 measured 4.6e-8 absolute, 1.6e-7 relative for `x < 0.34`
 /// (`one_minus_exp_f32_accuracy` test);
 /// `x ≤ 0` and NaN give 0, `x ≥ 87` gives 1 − e⁻⁸⁷ = 1 in f32.
 #[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
 pub fn one_minus_exp_f32(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     // ln 2 split so that k·LN2_HI is exact for |k| < 2^9.
