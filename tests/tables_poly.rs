@@ -584,3 +584,111 @@ fn one_minus_exp_f32_accuracy() {
     assert_eq!(fits::tables::one_minus_exp_f32(f32::NAN), 0.0);
     assert_eq!(fits::tables::one_minus_exp_f32(1e30), 1.0);
 }
+
+#[test]
+fn fit_nodes_are_right() {
+    use fits::tables::fit::{cheb_nodes, gauss_legendre01, slice_nodes};
+    for m in 1..=32 {
+        let (x, w) = gauss_legendre01(m);
+        assert!(x.windows(2).all(|p| p[0] < p[1]) && x[0] > 0.0 && x[m - 1] < 1.0);
+        for k in 0..2 * m {
+            let q: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(k as i32)).sum();
+            assert!(
+                (q - 1.0 / (k + 1) as f64).abs() < 1e-14,
+                "GL m={m} x^{k}: {q}"
+            );
+        }
+    }
+    for n in 0..=4 {
+        let c = cheb_nodes(n);
+        assert_eq!(c.len(), n + 1);
+        assert!(c.windows(2).all(|p| p[0] < p[1]) && c[0] > 0.0 && c[n] < 1.0);
+        let s = slice_nodes(n);
+        assert_eq!(s.len(), n + 1);
+        assert_eq!(s[0], 0.0);
+        assert_eq!(*s.last().unwrap(), if n == 0 { 0.0 } else { 1.0 });
+    }
+}
+
+/// `C/α` of `exact` at `l = 1e-6` against the closed-form `l → 0` limit: they differ by
+/// `l·g'(0) = O(l·ρ)`, measured 2.0e-6 on `smooth`; bound 1e-5.
+const CHROMA_LIMIT_TOL: f64 = 1e-5;
+
+#[test]
+fn chromaticity_limit_matches_thin_segments() {
+    let tf = smooth();
+    let mut r = Pcg64::seed_from_u64(9);
+    let mut worst: f64 = 0.0;
+    for _ in 0..500 {
+        let (sf, sb) = (r.random::<f64>(), r.random::<f64>());
+        let e = fits::exact::integrate(tf, sf, sb, 1e-6);
+        let g0 = fits::tables::chromaticity_limit(tf, sf, sb);
+        for (c, g) in [e.r, e.g, e.b].into_iter().zip(g0) {
+            worst = worst.max((c / e.a - g).abs());
+        }
+    }
+    eprintln!("C/alpha at l = 1e-6 vs the l -> 0 limit: max {worst:.2e}");
+    assert!(worst <= CHROMA_LIMIT_TOL, "{worst:e}");
+}
+
+/// Zero extinction on `[0, 0.3]`, then a ramp: the `ρ̄ = 0` texels of the `α → 0` fallback.
+/// (Not the spiky TF: building its 32² tables asks `exact` for segments that take minutes,
+/// see [`invariant_methods`].)
+fn zero_region() -> TransferFunction {
+    TransferFunction::new(
+        "zero-region",
+        vec![(0.0, [0.0, 0.0, 1.0]), (1.0, [1.0, 0.5, 0.0])],
+        vec![(0.0, 0.0), (0.3, 0.0), (1.0, 3.0)],
+        &fits::tf::TfSource::Code,
+    )
+    .expect("valid TF")
+}
+
+#[test]
+fn zero_extinction_is_transparent() {
+    let tf = &zero_region();
+    for &fit in Fit::ALL {
+        let f = PolyFit::build(
+            tf,
+            3,
+            &TableSpec {
+                n_scalar: 32,
+                ..spec(fit)
+            },
+        )
+        .expect("builds");
+        for &p in Precision::ALL {
+            let m = PolyMethod::from_fit(&f, p, true);
+            for &(sf, sb) in &[(0.05, 0.1), (0.2, 0.0), (0.15, 0.15)] {
+                assert_eq!(
+                    m.integrate(sf, sb, 0.7),
+                    Rgba::ZERO,
+                    "{fit} {p} ({sf}, {sb})"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn build_report_counts_slices() {
+    for order in 0..=4 {
+        for &fit in Fit::ALL {
+            let r = fits_cache()[&(order, fit)].report();
+            let want = match fit {
+                Fit::Slice => order,
+                Fit::Cheb => order + 1,
+                Fit::Lsq => fits::tables::LSQ_NODES,
+            };
+            assert_eq!(r.slice_ls.len(), want, "poly{order}-{fit}");
+            assert_eq!(r.slices.is_some(), want > 0);
+            assert!(r.slice_ls.iter().all(|&l| l > 0.0 && l <= L_MAX));
+            let m = method(order, fit, Precision::U12, true);
+            assert!(m.build_report().total() >= r.total());
+            assert_eq!(
+                m.memory_bytes(),
+                (order + 1) * N_TEST * N_TEST * 4 * 2 + fits::tables::EXP_TABLE_SIZE * 2
+            );
+        }
+    }
+}
