@@ -116,8 +116,9 @@ impl Interpolator {
 /// Weighted least squares of degree `order` over fixed nodes `u_m` with per-texel weights
 /// `w_m`: minimises `Σ_m w_m (p(u_m) − g_m)²` per channel by the normal equations
 /// `(Φᵀ W Φ) d = Φᵀ W g` in the monomial basis, solved by Cholesky. For `order ≤ 4` on
-/// `[0, 1]` the Gram matrix's condition is below ~1e7 (a weighted Hilbert matrix), so f64
-/// keeps about 9 digits of the coefficients: far below every table precision.
+/// `[0, 1]` the Gram matrix is a weighted Hilbert-like matrix (the unweighted 5 × 5
+/// Hilbert matrix has condition 4.8e5), so f64 keeps some 10 digits of the coefficients,
+/// far more than any table stores; `lsq_not_worse_than_slice` checks the optimality.
 #[derive(Clone, Debug)]
 pub struct WeightedLsq {
     order: usize,
