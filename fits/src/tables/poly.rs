@@ -326,7 +326,7 @@ pub struct PolyMethod {
     normalize: bool,
     exp_table: bool,
     /// `n² × (order+1)` RGBA blocks, texel-major (see the module documentation).
-    texels: Vec<[f32; 4]>,
+    texels: Vec<Texel>,
     exp: ExpTable,
     /// Scale/bias of `d_k`'s RGB channels, index `k` (power of `u`).
     coef_sb: Vec<[ScaleBias; 3]>,
@@ -379,17 +379,17 @@ impl PolyMethod {
             }
         }
         let rho_q = fit.rho.requantized(precision);
-        let mut texels = vec![[0.0f32; 4]; n2 * k1];
+        let mut texels = vec![Texel([0.0f32; 4]); n2 * k1];
         for t in 0..n2 {
             for b in 0..k1 {
                 // Block b holds d_{order − b}; block 0 carries ρ̄ in A.
                 let k = fit.order - b;
-                texels[t * k1 + b] = [
+                texels[t * k1 + b] = Texel([
                     chans[k * 3][t],
                     chans[k * 3 + 1][t],
                     chans[k * 3 + 2][t],
                     if b == 0 { rho_q.stored()[t] } else { 0.0 },
-                ];
+                ]);
             }
         }
         let (s0, inv_ds) = axis_map(fit.rho.domain().0, fit.rho.domain().1, n);
@@ -472,7 +472,7 @@ impl PolyMethod {
     pub fn texture(&self, unit: usize) -> Vec<[f32; 4]> {
         let k1 = self.order + 1;
         (0..self.n * self.n)
-            .map(|t| self.texels[t * k1 + unit])
+            .map(|t| self.texels[t * k1 + unit].0)
             .collect()
     }
 
@@ -482,10 +482,10 @@ impl PolyMethod {
         let k1 = self.order + 1;
         let t = &self.texels;
         let n = self.n;
-        c.w[0] * t[c.base * k1][3]
-            + c.w[1] * t[(c.base + 1) * k1][3]
-            + c.w[2] * t[(c.base + n) * k1][3]
-            + c.w[3] * t[(c.base + n + 1) * k1][3]
+        c.w[0] * t[c.base * k1].0[3]
+            + c.w[1] * t[(c.base + 1) * k1].0[3]
+            + c.w[2] * t[(c.base + n) * k1].0[3]
+            + c.w[3] * t[(c.base + n + 1) * k1].0[3]
     }
 
     /// Bytes of texture memory at the stored precision: `order + 1` RGBA 2D textures and
@@ -516,7 +516,7 @@ impl PolyMethod {
         // Bilinear fetch of every block, all four lanes (one SIMD register each).
         let mut v = [[0.0f32; 4]; MAX_ORDER + 1];
         for (b, vb) in v.iter_mut().enumerate().take(k1) {
-            *vb = bilerp4(r0[b], r0[k1 + b], r1[b], r1[k1 + b], c.w);
+            *vb = bilerp4(r0[b].0, r0[k1 + b].0, r1[b].0, r1[k1 + b].0, c.w);
         }
         let x = l * v[0][3];
         let alpha = if self.exp_table {
@@ -546,6 +546,11 @@ impl PolyMethod {
         }
     }
 }
+
+/// One RGBA texel block, aligned like a SIMD register so a fetch is one aligned load.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(16))]
+struct Texel([f32; 4]);
 
 /// `w₀a + w₁b + w₂c + w₃d` per lane.
 #[inline(always)]
