@@ -23,3 +23,9 @@ mod tables_preint3d;
 
 /// Meshes: real-data loaders, validation, adjacency, generated presets, bad input.
 mod mesh;
+
+/// `poly0`…`poly4` (fits, the `ρ̄` and `1 − exp` tables) against `exact`; SPEC §1 invariants.
+mod tables_poly;
+
+/// Limited-precision tables: quantisation helpers, format ordering, coefficient normalisation.
+mod precision;
