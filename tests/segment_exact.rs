@@ -37,3 +37,45 @@ fn exact_matches_golden() {
         worst.0
     );
 }
+
+/// Composition of split segments agrees with the whole to this (SPEC §1: exact up to the
+/// quadrature tolerance and f64 rounding of the composition).
+const EXACT_SPLIT_ABS: f64 = 1e-12;
+
+/// A segment through a 200/unit spike with a deep tail once kept the adaptive quadrature
+/// from converging (rounding in `τ(x) − τ0` at large depth, minutes per segment). It must
+/// now be quick and still consistent under splitting.
+#[test]
+fn exact_converges_through_deep_spikes() {
+    use fits::tf::{TfSource, TransferFunction};
+    let tf = TransferFunction::new(
+        "spike",
+        vec![(0.0, [0.2, 0.3, 0.8]), (1.0, [0.9, 0.9, 0.9])],
+        vec![
+            (0.0, 0.0),
+            (0.3, 0.0),
+            (0.48, 0.5),
+            (0.5, 200.0),
+            (0.52, 0.5),
+            (1.0, 3.0),
+        ],
+        &TfSource::Code,
+    )
+    .unwrap();
+    for (sf, sb, l) in [
+        (1.0 / 3.0, 1.0, 0.7938926261462365),
+        (0.49, 0.51, 1e3),
+        (0.0, 1.0, 50.0),
+        (1.0, 0.0, 1e-9),
+    ] {
+        let whole = fits::exact::integrate(&tf, sf, sb, l);
+        let sm = 0.5 * (sf + sb);
+        let front = fits::exact::integrate(&tf, sf, sm, 0.5 * l);
+        let back = fits::exact::integrate(&tf, sm, sb, 0.5 * l);
+        let composed = front.over(back);
+        assert!(
+            whole.max_abs_diff(composed) <= EXACT_SPLIT_ABS,
+            "({sf}, {sb}, {l}): {whole:?} vs {composed:?}"
+        );
+    }
+}

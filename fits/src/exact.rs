@@ -29,7 +29,7 @@ pub const SUBPIECE_DEPTH: f64 = 1.0;
 pub const TAIL_DEPTH: f64 = 60.0;
 
 /// Deepest bisection of one sub-piece before the estimate is accepted as is.
-const MAX_DEPTH: u32 = 40;
+const MAX_DEPTH: u32 = 30;
 
 /// The reference integrator for one transfer function.
 #[derive(Clone, Debug)]
@@ -122,8 +122,15 @@ fn integrate_piece(dt: f64, rho: [f64; 2], kappa: [[f64; 3]; 2]) -> [f64; 3] {
         };
         if x1 > x0 {
             let tau0 = a * x0 * x0 + b * x0;
-            let r = adaptive(&f, x0, x1, tau0, 0);
+            let (k, g) = gk15(&f, x0, x1, x0);
+            // Absolute floor per channel: 1e-17 of what this sub-piece and the piece so far
+            // contribute (in this sub-piece's scale, i.e. divided by its start
+            // transmittance), so that a deep tail or a channel that is tiny here (κ ≈ 0) does
+            // not demand relative accuracy below rounding of the whole.
             let t0 = (-tau0).exp();
+            let floor: [f64; 3] =
+                std::array::from_fn(|ch| 1e-17 * (k[ch].abs() + out[ch] / t0.max(1e-300)) + 1e-300);
+            let r = adaptive(&f, x0, x1, x0, (k, g), floor, 0);
             for (acc, v) in out.iter_mut().zip(r.val) {
                 *acc += t0 * v;
             }
@@ -153,10 +160,12 @@ struct Integrand {
 }
 
 impl Integrand {
-    /// exp(−(τ(x) − τ0)) κ(x) ρ(x).
+    /// exp(−(τ(x) − τ(x0))) κ(x) ρ(x), with the exponent formed as
+    /// `(x − x0)·(a(x + x0) + b)`: no cancellation of large optical depths, whose rounding
+    /// (1e-12 relative at τ ~ 1e4) would otherwise keep the quadrature from converging.
     #[inline]
-    fn eval(&self, x: f64, tau0: f64) -> [f64; 3] {
-        let e = (-(self.a * x * x + self.b * x - tau0)).exp();
+    fn eval(&self, x: f64, x0: f64) -> [f64; 3] {
+        let e = (-((x - x0) * (self.a * (x + x0) + self.b))).exp();
         let r = self.rho[0] + (self.rho[1] - self.rho[0]) * x;
         let w = e * r;
         let k = &self.kappa;
@@ -172,13 +181,23 @@ struct GkResult {
     val: [f64; 3],
 }
 
-/// Recursive adaptive Gauss–Kronrod 7/15 on [x0, x1].
-fn adaptive(f: &Integrand, x0: f64, x1: f64, tau0: f64, depth: u32) -> GkResult {
-    let (k, g) = gk15(f, x0, x1, tau0);
+/// Recursive adaptive Gauss–Kronrod 7/15 on [x0, x1] (`origin`: where the exponent is
+/// zero; `est`: this interval's Kronrod and Gauss estimates; `floor`: absolute tolerance per
+/// channel, halved with each bisection).
+fn adaptive(
+    f: &Integrand,
+    x0: f64,
+    x1: f64,
+    origin: f64,
+    est: ([f64; 3], [f64; 3]),
+    floor: [f64; 3],
+    depth: u32,
+) -> GkResult {
+    let (k, g) = est;
     let mut ok = true;
     for ch in 0..3 {
         let err = (k[ch] - g[ch]).abs();
-        if err > EXACT_REL_TOL * k[ch].abs() + 1e-300 {
+        if err > EXACT_REL_TOL * k[ch].abs() + floor[ch] {
             ok = false;
         }
     }
@@ -186,8 +205,9 @@ fn adaptive(f: &Integrand, x0: f64, x1: f64, tau0: f64, depth: u32) -> GkResult 
         return GkResult { val: k };
     }
     let m = 0.5 * (x0 + x1);
-    let l = adaptive(f, x0, m, tau0, depth + 1);
-    let r = adaptive(f, m, x1, tau0, depth + 1);
+    let half = floor.map(|v| 0.5 * v);
+    let l = adaptive(f, x0, m, origin, gk15(f, x0, m, origin), half, depth + 1);
+    let r = adaptive(f, m, x1, origin, gk15(f, m, x1, origin), half, depth + 1);
     GkResult {
         val: [
             l.val[0] + r.val[0],
@@ -229,10 +249,10 @@ const WG: [f64; 4] = [
     0.417_959_183_673_469_387_755_102_040_816_327,
 ];
 
-fn gk15(f: &Integrand, x0: f64, x1: f64, tau0: f64) -> ([f64; 3], [f64; 3]) {
+fn gk15(f: &Integrand, x0: f64, x1: f64, origin: f64) -> ([f64; 3], [f64; 3]) {
     let c = 0.5 * (x0 + x1);
     let h = 0.5 * (x1 - x0);
-    let fc = f.eval(c, tau0);
+    let fc = f.eval(c, origin);
     let mut k = [0.0; 3];
     let mut g = [0.0; 3];
     for ch in 0..3 {
@@ -241,8 +261,8 @@ fn gk15(f: &Integrand, x0: f64, x1: f64, tau0: f64) -> ([f64; 3], [f64; 3]) {
     }
     for i in 0..7 {
         let d = h * XGK[i];
-        let fa = f.eval(c - d, tau0);
-        let fb = f.eval(c + d, tau0);
+        let fa = f.eval(c - d, origin);
+        let fb = f.eval(c + d, origin);
         for ch in 0..3 {
             let s = fa[ch] + fb[ch];
             k[ch] += WGK[i] * s;
