@@ -8,6 +8,7 @@
 pub mod camera_args;
 pub mod cli;
 pub mod compare;
+pub mod images;
 pub mod integrate;
 pub mod list;
 pub mod mesh_cmd;

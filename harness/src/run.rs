@@ -24,6 +24,12 @@ pub struct RunArgs {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Image size of the image sweep, `WxH`.
+    #[arg(long, default_value = "320x240", value_parser = crate::camera_args::parse_size)]
+    pub image_size: (u32, u32),
+    /// Skip the image sweep.
+    #[arg(long)]
+    pub no_images: bool,
 }
 
 /// Runs the main job.
@@ -80,6 +86,18 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             }
         }
     }
+    if !a.no_images {
+        match image_job(a, &prov) {
+            Ok(text) => {
+                use std::io::Write;
+                writeln!(summary, "\n{text}")?;
+            }
+            Err(e) => {
+                eprintln!("image sweep: {e:#}");
+                failed.push("images".into());
+            }
+        }
+    }
     std::fs::create_dir_all(&a.out_dir)?;
     let summary_path = a.out_dir.join("summary.md");
     std::fs::write(&summary_path, summary)?;
@@ -112,4 +130,109 @@ pub fn default_table_args() -> TableArgs {
         blend_steps: d.blend_steps,
         no_normalize: !d.normalize,
     }
+}
+
+/// The methods of the image sweep, in the order of the report.
+pub const IMAGE_METHODS: &[(&str, fits::Fit)] = &[
+    ("exact", Fit::Slice),
+    ("analytic", Fit::Slice),
+    ("vertex-linear", Fit::Slice),
+    ("stein", Fit::Slice),
+    ("poly0", Fit::Slice),
+    ("poly1", Fit::Slice),
+    ("poly2", Fit::Slice),
+    ("poly2", Fit::Lsq),
+    ("poly3", Fit::Slice),
+    ("poly4", Fit::Slice),
+    ("preint3d", Fit::Slice),
+    ("partial", Fit::Slice),
+];
+
+/// The image sweep of the main job: the generated `prototype` scene (convex, so the MPVO
+/// order is exact), TF `smooth`, reference by the ray caster, PT with every method.
+fn image_job(a: &RunArgs, prov: &crate::provenance::Provenance) -> anyhow::Result<String> {
+    let src = renderers::source::MeshSource::parse("prototype", None, None)?;
+    let mesh = renderers::source::load(&src, None, renderers::generate::DEFAULT_SEED)?;
+    let tf = fits::tf::builtin("smooth")?;
+    let b = mesh.bounds();
+    let cam = renderers::camera::Camera::framing(
+        b.min.into(),
+        b.max.into(),
+        a.image_size.0,
+        a.image_size.1,
+    )?;
+    let order = renderers::pt::mpvo_order(&mesh, &cam);
+    let spec = fits::TableSpec {
+        l_max: mesh.max_thickness(),
+        ..fits::TableSpec::default()
+    };
+    let cases: Vec<crate::images::ImageCase> = IMAGE_METHODS
+        .iter()
+        .map(|&(m, fit)| {
+            Ok(crate::images::ImageCase {
+                desc: fits::method_desc(m)?,
+                spec: fits::TableSpec {
+                    fit,
+                    ..spec.clone()
+                },
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let dir = a.out_dir.join("images").join("prototype");
+    let (_, sw) = crate::images::image_sweep(
+        "prototype",
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        "mpvo",
+        &cases,
+        Some(&dir),
+    )?;
+    let csv = crate::images::write_csv(
+        &dir.join("images.csv"),
+        &sw.rows,
+        prov,
+        &format!(
+            "scene=prototype tf=smooth size={}x{} sort=mpvo camera={}",
+            a.image_size.0,
+            a.image_size.1,
+            cam.describe()
+        ),
+    )?;
+    println!("wrote {} and the images beside it", csv.display());
+    for (l, e) in &sw.failures {
+        eprintln!("image sweep: {l} failed: {e:#}");
+    }
+    let mut t = format!(
+        "## Images: prototype, TF smooth, {}x{}, MPVO order, against the ray caster ({})\n\n```\n{:<22} {:>10} {:>10} {:>10} {:>8} {:>9}\n",
+        a.image_size.0,
+        a.image_size.1,
+        csv.display(),
+        "label",
+        "rmse",
+        "p99",
+        "max",
+        "psnr",
+        "frame ms"
+    );
+    for r in &sw.rows {
+        t.push_str(&format!(
+            "{:<22} {:>10.3e} {:>10.3e} {:>10.3e} {:>8.1} {:>9.1}\n",
+            r.label,
+            r.rmse,
+            r.p99_abs,
+            r.max_abs,
+            r.psnr,
+            r.frame_s * 1e3
+        ));
+    }
+    t.push_str("```\n");
+    print!("{t}");
+    anyhow::ensure!(
+        sw.failures.is_empty(),
+        "{} image case(s) failed",
+        sw.failures.len()
+    );
+    Ok(t)
 }
