@@ -20,6 +20,7 @@ pub mod exact;
 pub mod methods;
 pub mod partial;
 pub mod segment;
+pub mod special;
 pub mod stein;
 pub mod tables;
 pub mod tf;

@@ -1,0 +1,264 @@
+//! The closed-form weights of one linear piece (SPEC §2, `analytic` and `partial`).
+//!
+//! On a piece of length `l` where the extinction is linear, from `ρf` at the front to `ρb`
+//! at the back, write `p = ρf·l` and `q = ρb·l` (the front and back optical depths of
+//! Moreland & Angel 2004) and `x = t/l ∈ [0, 1]`. Then
+//!
+//! ```text
+//! τ(x) = p·x + a·x²,   a = (q − p)/2,   τ(1) = (p + q)/2,   ζ = exp(−τ(1))
+//! Ψ    = ∫₀¹ exp(−τ(x)) dx
+//! ```
+//!
+//! and, because `ρ e^{−τ} = −d(e^{−τ})/dt`, integrating `∫ κ ρ e^{−τ} dt` by parts with a
+//! linear `κ` gives the piece's premultiplied colour
+//!
+//! ```text
+//! C = κf·(1 − Ψ) + κb·(Ψ − ζ),    α = 1 − ζ,
+//! ```
+//!
+//! which is SPEC §2's formula (checked numerically against `exact` in the tests). With
+//! `s = √|a|`, completing the square gives
+//!
+//! ```text
+//! a > 0:  Ψ = (√π / 2s) · (erfcx(p/2s) − ζ·erfcx(q/2s))
+//! a < 0:  Ψ = (1 / s)   · (D(p/2s)     − ζ·D(q/2s))          (D: Dawson's integral)
+//! a = 0:  Ψ = (1 − ζ) / τ
+//! ```
+//!
+//! Every argument is ≥ 0, so neither form overflows; both are evaluated with the
+//! `errorfunctions` crate (a port of the MIT Faddeeva package, ~1e-15 relative).
+//!
+//! **Where the closed form cancels.** The two terms of either difference agree to about
+//! `1 − τ` when the piece is optically thin, so the relative error of `1 − Ψ` and `Ψ − ζ`
+//! grows like `ε/τ`. Below [`SERIES_DEPTH`] the weights come from a power series instead:
+//! with `u = x − x²/2 ≥ 0`, `w = x²/2 ≥ 0`, `τ(x) = p·u + q·w`, so
+//! `1 − Ψ = Σₙ (−1)ⁿ⁺¹/n! ∫ (p u + q w)ⁿ dx` is a sum of positive monomials in `p, q`
+//! within each order (no cancellation) and alternates with ratio below `τ/(n+1)`. The
+//! back weight is then `(1 − ζ) − (1 − Ψ)`, both of order `τ`, computed with `expm1`.
+//! When the slope term is negligible (`|a| ≤` [`LINEAR_SLOPE_REL`]`·τ`, including
+//! `Sb = Sf` exactly) the `a = 0` form is used, which is where the erfcx/Dawson form would
+//! divide by zero.
+
+use errorfunctions::RealErrorFunctions;
+
+/// Optical depth `τ = (p+q)/2` of a piece below which the weights come from the series.
+/// At this depth the closed form's cancellation costs a factor ≈ 3/τ ≈ 50 over rounding
+/// (≈ 1e-14 relative), and the series truncated after [`SERIES_ORDER`] terms is below
+/// 1e-17 relative (first omitted term ≤ 3·τ^N/(N+1)!).
+pub const SERIES_DEPTH: f64 = 1.0 / 16.0;
+
+/// Terms of the thin-piece series (see [`SERIES_DEPTH`]).
+pub const SERIES_ORDER: usize = 9;
+
+/// Relative slope `|a|/τ` below which a piece is treated as constant extinction. The
+/// neglected term changes `Ψ` by at most `2·|a|/τ` relative, here 2e-15.
+pub const LINEAR_SLOPE_REL: f64 = 1e-15;
+
+const SQRT_PI: f64 = 1.772_453_850_905_516_027_298_167_483_341_145_2;
+
+/// The weights of one linear piece: `C = κf·front + κb·back`, `α = front + back`, and the
+/// transmittance `ζ = 1 − α` (computed as `exp(−τ)` so it stays exact relatively when
+/// deep).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PieceWeights {
+    /// `1 − Ψ`: the weight of the front colour.
+    pub front: f64,
+    /// `Ψ − ζ`: the weight of the back colour.
+    pub back: f64,
+    /// `ζ = exp(−τ)`, the piece's transmittance.
+    pub transmittance: f64,
+}
+
+/// `Ψ(p, q) = ∫₀¹ exp(−p x − (q−p) x²/2) dx` for front and back optical depths `p, q ≥ 0`
+/// (closed form or series as in the module documentation). `Ψ ∈ [ζ, 1]`; `Ψ → 0` as
+/// either depth → ∞.
+pub fn psi(p: f64, q: f64) -> f64 {
+    let tau = 0.5 * (p + q);
+    if tau < SERIES_DEPTH {
+        1.0 - series_front(p, q)
+    } else {
+        psi_closed(p, q, tau, (-tau).exp())
+    }
+}
+
+/// The weights of a linear piece with front and back optical depths `p = ρf·l`,
+/// `q = ρb·l` (both ≥ 0 and finite).
+#[inline(always)]
+pub fn piece_weights(p: f64, q: f64) -> PieceWeights {
+    let tau = 0.5 * (p + q);
+    if tau < SERIES_DEPTH {
+        let alpha = -(-tau).exp_m1();
+        let front = series_front(p, q).clamp(0.0, alpha);
+        PieceWeights {
+            front,
+            back: alpha - front,
+            transmittance: 1.0 - alpha,
+        }
+    } else {
+        let zeta = (-tau).exp();
+        let psi = psi_closed(p, q, tau, zeta).clamp(zeta, 1.0);
+        PieceWeights {
+            front: 1.0 - psi,
+            back: psi - zeta,
+            transmittance: zeta,
+        }
+    }
+}
+
+/// The closed form of `Ψ` (module documentation), for `τ` not small; `zeta = exp(−τ)`.
+#[inline(always)]
+fn psi_closed(p: f64, q: f64, tau: f64, zeta: f64) -> f64 {
+    let a = 0.5 * (q - p);
+    if a.abs() <= LINEAR_SLOPE_REL * tau {
+        return -(-tau).exp_m1() / tau;
+    }
+    if a > 0.0 {
+        let h = 0.5 / a.sqrt();
+        SQRT_PI * h * ((p * h).erfcx() - zeta * (q * h).erfcx())
+    } else {
+        let h = 0.5 / (-a).sqrt();
+        2.0 * h * ((p * h).dawson() - zeta * (q * h).dawson())
+    }
+}
+
+/// `1 − Ψ` by the series of the module documentation (for `τ <` [`SERIES_DEPTH`]):
+/// Horner in `p` for every power of `q` at once (fixed trip counts, so the loops unroll and
+/// vectorise), then Horner in `q`.
+#[inline(always)]
+fn series_front(p: f64, q: f64) -> f64 {
+    const N: usize = SERIES_ORDER;
+    let mut acc = [0.0; N + 1];
+    for j in (0..=N).rev() {
+        for k in 0..=N {
+            acc[k] = acc[k] * p + SERIES_PQ[k][j];
+        }
+    }
+    let mut r = 0.0;
+    for k in (0..=N).rev() {
+        r = r * q + acc[k];
+    }
+    r
+}
+
+/// `SERIES_PQ[k][j]`: the coefficient of `p^j·q^k` in the series for `1 − Ψ`
+/// (`SERIES_W[j+k][k]`, zero outside `1 ≤ j + k ≤ N`).
+const SERIES_PQ: [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] = {
+    let mut c = [[0.0; SERIES_ORDER + 1]; SERIES_ORDER + 1];
+    let mut k = 0;
+    while k <= SERIES_ORDER {
+        let mut j = 0;
+        while j + k <= SERIES_ORDER {
+            c[k][j] = SERIES_W[j + k][k];
+            j += 1;
+        }
+        k += 1;
+    }
+    c
+};
+
+/// `W[n][k]`: the coefficient of `p^(n−k)·q^k` in the series for `1 − Ψ`:
+/// `(−1)^(n+1)/n! · C(n,k) · ∫₀¹ (x − x²/2)^(n−k) (x²/2)^k dx`, computed exactly in
+/// integers at compile time and rounded once.
+const SERIES_W: [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] = series_coefficients();
+
+const fn binom(n: usize, k: usize) -> i64 {
+    let mut r: i64 = 1;
+    let mut i = 0;
+    while i < k {
+        r = r * (n - i) as i64 / (i + 1) as i64;
+        i += 1;
+    }
+    r
+}
+
+const fn series_coefficients() -> [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] {
+    const N: usize = SERIES_ORDER;
+    // Common denominator of 1/(j + 2k + i + 1) ≤ 1/(2N + 1): lcm(1, …, 19).
+    const D: i64 = 232_792_560;
+    assert!(2 * N + 1 <= 19, "D must be divisible by every denominator");
+    let mut w = [[0.0; N + 1]; N + 1];
+    let mut fact: i64 = 1;
+    let mut n = 1;
+    while n <= N {
+        fact *= n as i64;
+        let mut k = 0;
+        while k <= n {
+            let j = n - k;
+            // ∫ (x − x²/2)^j (x²/2)^k dx = 2^(−n) ∫ x^(j+2k) (2 − x)^j dx
+            //   = 2^(−n) Σ_i C(j,i) 2^(j−i) (−1)^i / (j + 2k + i + 1).
+            let mut num: i64 = 0;
+            let mut i = 0;
+            while i <= j {
+                let t = binom(j, i) * (1i64 << (j - i)) * (D / (j + 2 * k + i + 1) as i64);
+                if i % 2 == 0 {
+                    num += t;
+                } else {
+                    num -= t;
+                }
+                i += 1;
+            }
+            let sign = if n % 2 == 1 { 1.0 } else { -1.0 };
+            // binom·num < 2^53, so the numerator is exact; the denominator rounds once.
+            w[n][k] =
+                sign * (binom(n, k) * num) as f64 / (D as f64 * (1i64 << n) as f64 * fact as f64);
+            k += 1;
+        }
+        n += 1;
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ψ by composite Simpson on 20001 points (smooth, moderate cases only).
+    fn psi_simpson(p: f64, q: f64) -> f64 {
+        let n = 20_000;
+        let a = 0.5 * (q - p);
+        let f = |x: f64| (-(p * x + a * x * x)).exp();
+        let h = 1.0 / n as f64;
+        let mut s = f(0.0) + f(1.0);
+        for i in 1..n {
+            s += f(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        s * h / 3.0
+    }
+
+    #[test]
+    fn first_series_coefficients() {
+        // 1 − Ψ ≈ ∫ τ(x) dx = p ∫u + q ∫w = p/3 + q/6.
+        assert!((SERIES_W[1][0] - 1.0 / 3.0).abs() < 1e-17);
+        assert!((SERIES_W[1][1] - 1.0 / 6.0).abs() < 1e-17);
+        // Order 2: −½ ∫ (p u + q w)² = −½ (p² ∫u² + 2pq ∫uw + q² ∫w²),
+        // ∫u² = 2/15, ∫uw = 3/40, ∫w² = 1/20.
+        assert!((SERIES_W[2][0] + 1.0 / 15.0).abs() < 1e-17);
+        assert!((SERIES_W[2][1] + 3.0 / 40.0).abs() < 1e-17);
+        assert!((SERIES_W[2][2] + 1.0 / 40.0).abs() < 1e-17);
+    }
+
+    #[test]
+    fn series_meets_closed_form_at_threshold() {
+        for &(p, q) in &[
+            (0.125, 0.0),
+            (0.0, 0.125),
+            (0.1, 0.025),
+            (0.0625, 0.0625),
+            (0.12, 0.005),
+        ] {
+            let tau = 0.5 * (p + q);
+            let closed = 1.0 - psi_closed(p, q, tau, (-tau).exp());
+            let series = series_front(p, q);
+            let rel = (closed - series).abs() / series;
+            assert!(rel < 1e-13, "p={p} q={q}: closed {closed} series {series}");
+        }
+    }
+
+    #[test]
+    fn psi_matches_simpson() {
+        for &(p, q) in &[(0.5, 2.0), (2.0, 0.5), (1e-3, 3e-3), (3.0, 3.0), (0.0, 4.0)] {
+            let r = psi_simpson(p, q);
+            assert!((psi(p, q) - r).abs() < 1e-12, "p={p} q={q}");
+        }
+    }
+}
