@@ -8,8 +8,9 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
 /// `analytic` vs `exact`, relative per channel (issue 2's bound). Measured worst here:
-/// 2.4e-13 (see `analytic_matches_exact_*`), set by the closed form's cancellation just above
-/// `SERIES_DEPTH` and by `exact`'s own 1e-14-per-sub-piece tolerance summed over pieces.
+/// 6.7e-14 (extreme set) and 5.4e-14 (random set), printed by `analytic_matches_exact_*`;
+/// set by the closed form's cancellation just above `SERIES_DEPTH` (≈ 1e-14/τ) and by
+/// `exact`'s own 1e-14-per-sub-piece tolerance.
 pub const ANALYTIC_VS_EXACT_REL: f64 = 1e-10;
 
 /// Below this magnitude a channel is compared absolutely: the error is divided by
@@ -17,8 +18,8 @@ pub const ANALYTIC_VS_EXACT_REL: f64 = 1e-10;
 pub const ANALYTIC_REL_FLOOR: f64 = 1e-12;
 
 /// `analytic` vs the golden values (mpmath, 30 digits), absolute per channel. The golden
-/// README gives 1.2e-15 between its two evaluations; measured worst here 1.1e-15 — 1e-13
-/// is `exact`'s own golden bound, kept so the two tests state the same contract.
+/// README gives 1.2e-15 between its two evaluations; measured worst here 1.1e-15. 1e-13
+/// is `exact`'s own golden bound, kept so that the two tests state the same contract.
 pub const ANALYTIC_VS_GOLDEN_ABS: f64 = 1e-13;
 
 /// Relative error of `got` against `want`, worst channel, with the absolute floor.
@@ -41,7 +42,7 @@ fn worst_vs_exact(tf: &TransferFunction, segs: &[(f64, f64, f64)]) -> (f64, (f64
             tf.name
         );
         let err = rel_err(ga, ge);
-        if !(err <= worst.0) {
+        if err > worst.0 || err.is_nan() {
             worst = (err, (sf, sb, l));
         }
     }
@@ -327,8 +328,8 @@ fn analytic_matches_golden() {
     let mut worst = (0.0_f64, 0usize);
     for (i, r) in rows.iter().enumerate() {
         let got = m.integrate(r.sf, r.sb, r.l).to_array();
-        for ch in 0..4 {
-            let e = (got[ch] - r.rgba[ch]).abs();
+        for (g, want) in got.iter().zip(r.rgba) {
+            let e = (g - want).abs();
             if e > worst.0 {
                 worst = (e, i);
             }

@@ -91,9 +91,12 @@ fn spec(n: usize, p: Precision) -> TableSpec {
     }
 }
 
+/// A TF, its sample segments and `exact`'s values on them.
+type Case = (TransferFunction, Vec<(f64, f64, f64)>, Vec<Rgba>);
+
 #[test]
 fn partial_vs_exact_per_table() {
-    let cases: Vec<(TransferFunction, Vec<(f64, f64, f64)>, Vec<Rgba>)> = tfs()
+    let cases: Vec<Case> = tfs()
         .into_iter()
         .enumerate()
         .map(|(i, t)| {

@@ -7,7 +7,7 @@ use proptest::prelude::*;
 
 /// Composition of the two halves against the whole for the methods that integrate exactly
 /// (`exact`, `analytic`), max channel difference (issue 2's bound). Measured worst here
-/// ≈ 1e-14: the two sides differ by `exact`'s 1e-14-relative quadrature and by rounding.
+/// (`midpoint_composition_worst_case`): exact 5.6e-16, analytic 2.6e-15, i.e. rounding.
 const COMPOSE_EXACT_ABS: f64 = 1e-12;
 
 /// Rounding slack of the range invariants (`0 ≤ C ≤ α ≤ 1`), relative to `α`: `C` and `α`
@@ -165,5 +165,39 @@ proptest! {
             let (a1, a2) = (m.integrate(sf, sb, l1).a, m.integrate(sf, sb, l).a);
             prop_assert!(a1 <= a2 + MONOTONE_ABS_SLACK, "{name}: alpha({l1}) = {a1} > alpha({l}) = {a2}");
         }
+    }
+}
+
+/// The measured figure behind [`COMPOSE_EXACT_ABS`]: the worst composition error of `exact`
+/// and `analytic` over a fixed sample, printed, under the same bound.
+#[test]
+fn midpoint_composition_worst_case() {
+    use rand::{Rng, SeedableRng};
+    let mut r = rand_pcg::Pcg64::seed_from_u64(99);
+    for fx in fixtures() {
+        let (lo, hi) = fx.tf.domain();
+        let w = hi - lo;
+        let mut worst = [0.0_f64; 2];
+        let mut n = 0;
+        while n < 1500 {
+            let sf = lo - 0.2 * w + 1.4 * w * r.random::<f64>();
+            let sb = lo - 0.2 * w + 1.4 * w * r.random::<f64>();
+            let l = 10f64.powf(r.random_range(-9.0..1.0));
+            if l * fx.tf.mean_extinction(sf, sb) > MAX_DEPTH {
+                continue;
+            }
+            n += 1;
+            let (sm, h) = (0.5 * (sf + sb), 0.5 * l);
+            for (k, (_, m)) in fx.methods.iter().take(2).enumerate() {
+                let whole = m.integrate(sf, sb, l);
+                let halves = m.integrate(sf, sm, h).over(m.integrate(sm, sb, h));
+                worst[k] = worst[k].max(whole.max_abs_diff(halves));
+            }
+        }
+        eprintln!(
+            "composition [{}]: exact {:.2e}, analytic {:.2e}",
+            fx.tf.name, worst[0], worst[1]
+        );
+        assert!(worst.iter().all(|&e| e <= COMPOSE_EXACT_ABS), "{worst:?}");
     }
 }

@@ -6,7 +6,8 @@
 //! integrator drops the former). On each piece `ρ` and `κ` are linear in `t`, and the piece's
 //! colour and opacity come from [`crate::special::piece_weights`]:
 //! `C = κf·(1 − Ψ) + κb·(Ψ − ζ)`, `α = 1 − ζ`, composed front to back
-//! (`C += T·C_piece`, `T *= ζ`). The segment's opacity is `−expm1(−Στ)`, exact for tiny depths.
+//! (`C += T·C_piece`, `T *= ζ`). The segment's opacity is `1 − e^{−Στ}` from
+//! [`crate::special::one_minus_exp_neg`] (exact for tiny depths) or, once `Στ ≥ ¼`, `1 − T`.
 //!
 //! The TF is preprocessed once into one linear *cell* per interval between consecutive knots
 //! (plus the two clamped outer regions), so a piece's end values cost two multiply-adds each;
@@ -15,7 +16,7 @@
 //! Everything is computed in f64; the f32 path widens its inputs and rounds the result.
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{PieceWeights, piece_weights};
+use crate::special::{EXPM1_SERIES_DEPTH, PieceWeights, one_minus_exp_neg, piece_weights};
 use crate::tf::TransferFunction;
 
 /// One interval between consecutive knots (or an outer clamped region): `ρ(s)` and `κ(s)`
@@ -151,7 +152,7 @@ impl Analytic {
         l: f64,
         weights: impl Fn(f64, f64) -> PieceWeights,
     ) -> Rgba {
-        if !(l > 0.0) || !sf.is_finite() || !sb.is_finite() {
+        if l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite() {
             return Rgba::ZERO;
         }
         let ds = sb - sf;
@@ -163,7 +164,7 @@ impl Analytic {
             let w = weights(tau, tau);
             let kap = cell.kappa(sf);
             let a = w.front + w.back;
-            return Rgba::new(a * kap[0], a * kap[1], a * kap[2], -(-tau).exp_m1());
+            return Rgba::new(a * kap[0], a * kap[1], a * kap[2], one_minus_exp_neg(tau));
         }
         let scale = l / ds;
         let mut trans = 1.0_f64;
@@ -171,7 +172,7 @@ impl Analytic {
         let mut c = [0.0_f64; 3];
         self.for_each_piece(sf, sb, |cell, s0, s1| {
             let dt = (s1 - s0) * scale;
-            if !(dt > 0.0) {
+            if dt.is_nan() || dt <= 0.0 {
                 return;
             }
             let (p, q) = (cell.rho(s0) * dt, cell.rho(s1) * dt);
@@ -183,9 +184,9 @@ impl Analytic {
             trans *= w.transmittance;
             tau += 0.5 * (p + q);
         });
-        // 1 − T is exact enough once T ≤ ½; below that depth expm1 keeps tiny α exact.
-        let alpha = if tau < 0.7 {
-            -(-tau).exp_m1()
+        // Thin: the series keeps tiny α exact; deeper, 1 − T loses < 2 bits.
+        let alpha = if tau < EXPM1_SERIES_DEPTH {
+            one_minus_exp_neg(tau)
         } else {
             1.0 - trans
         };

@@ -10,7 +10,7 @@
 //! [`crate::tables::precision::quantize_channel`], as an `n × n` one-channel texture (front
 //! depth fastest) would hold it.
 //!
-//! The piece's opacity `α = 1 − ζ = −expm1(−(p+q)/2)` is computed exactly, as Moreland &
+//! The piece's opacity `α = 1 − ζ = 1 − e^{−(p+q)/2}` is computed exactly, as Moreland &
 //! Angel do; the front weight `1 − Ψ` from the table is clamped to `[0, α]` (where the true
 //! value lies) and the back weight is `α − front` (`= Ψ − ζ`), so both stay non-negative and
 //! `0 ≤ C ≤ α` holds under table and quantisation error. The opacity is therefore exact;
@@ -19,7 +19,7 @@
 use crate::analytic::Analytic;
 use crate::methods::precision_bytes;
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{PieceWeights, psi};
+use crate::special::{PieceWeights, alpha_and_transmittance, psi};
 use crate::tables::precision::quantize_channel;
 use crate::tables::{Precision, TableError, TableSpec};
 use crate::tf::TransferFunction;
@@ -111,13 +111,12 @@ impl PsiTable {
     /// The piece weights with `Ψ` from the table (see the module documentation).
     #[inline(always)]
     pub fn weights(&self, p: f64, q: f64) -> PieceWeights {
-        let tau = 0.5 * (p + q);
-        let alpha = -(-tau).exp_m1();
+        let (alpha, zeta) = alpha_and_transmittance(0.5 * (p + q));
         let front = (1.0 - self.lookup(p, q)).clamp(0.0, alpha);
         PieceWeights {
             front,
             back: alpha - front,
-            transmittance: (-tau).exp(),
+            transmittance: zeta,
         }
     }
 }

@@ -56,6 +56,62 @@ pub const LINEAR_SLOPE_REL: f64 = 1e-15;
 
 const SQRT_PI: f64 = 1.772_453_850_905_516_027_298_167_483_341_145_2;
 
+/// Depth below which [`one_minus_exp_neg`] sums its Taylor series instead of calling `exp`:
+/// at 1/4, `1 − e^{−x}` computed from `exp` loses only a factor `e^{−x}/(1 − e^{−x}) ≈ 3.5`
+/// over rounding, and 13 Taylor terms truncate below 1e-17 relative.
+pub const EXPM1_SERIES_DEPTH: f64 = 0.25;
+
+/// Terms of the Taylor series of [`one_minus_exp_neg`].
+const EXPM1_TERMS: usize = 13;
+
+/// `1 − e^{−x}` for `x ≥ 0`, accurate relatively for tiny `x` (what `−expm1(−x)` gives, at
+/// a fraction of glibc `expm1`'s cost, which profiling showed to be 30 % of `partial`): the
+/// Taylor series in nested form below [`EXPM1_SERIES_DEPTH`], `1 − exp(−x)` above.
+#[inline(always)]
+pub fn one_minus_exp_neg(x: f64) -> f64 {
+    if x < EXPM1_SERIES_DEPTH {
+        taylor_one_minus_exp_neg(x)
+    } else {
+        1.0 - (-x).exp()
+    }
+}
+
+/// `(α, ζ) = (1 − e^{−τ}, e^{−τ})` with one transcendental: the series for thin depths
+/// (where `ζ = 1 − α` is exact enough, `ζ > 0.77`), `exp` otherwise.
+#[inline(always)]
+pub fn alpha_and_transmittance(tau: f64) -> (f64, f64) {
+    if tau < EXPM1_SERIES_DEPTH {
+        let a = taylor_one_minus_exp_neg(tau);
+        (a, 1.0 - a)
+    } else {
+        let z = (-tau).exp();
+        (1.0 - z, z)
+    }
+}
+
+/// `x·(1 − x/2·(1 − x/3·(1 − …)))`, [`EXPM1_TERMS`] terms.
+#[inline(always)]
+fn taylor_one_minus_exp_neg(x: f64) -> f64 {
+    let mut h = 1.0;
+    let mut n = EXPM1_TERMS;
+    while n > 1 {
+        h = 1.0 - x * INV_INT[n] * h;
+        n -= 1;
+    }
+    x * h
+}
+
+/// `1/n` for `n ≤` [`EXPM1_TERMS`].
+const INV_INT: [f64; EXPM1_TERMS + 1] = {
+    let mut v = [0.0; EXPM1_TERMS + 1];
+    let mut n = 1;
+    while n <= EXPM1_TERMS {
+        v[n] = 1.0 / n as f64;
+        n += 1;
+    }
+    v
+};
+
 /// The weights of one linear piece: `C = κf·front + κb·back`, `α = front + back`, and the
 /// transmittance `ζ = 1 − α` (computed as `exp(−τ)` so it stays exact relatively when
 /// deep).
@@ -87,7 +143,7 @@ pub fn psi(p: f64, q: f64) -> f64 {
 pub fn piece_weights(p: f64, q: f64) -> PieceWeights {
     let tau = 0.5 * (p + q);
     if tau < SERIES_DEPTH {
-        let alpha = -(-tau).exp_m1();
+        let alpha = taylor_one_minus_exp_neg(tau);
         let front = series_front(p, q).clamp(0.0, alpha);
         PieceWeights {
             front,
@@ -110,7 +166,7 @@ pub fn piece_weights(p: f64, q: f64) -> PieceWeights {
 fn psi_closed(p: f64, q: f64, tau: f64, zeta: f64) -> f64 {
     let a = 0.5 * (q - p);
     if a.abs() <= LINEAR_SLOPE_REL * tau {
-        return -(-tau).exp_m1() / tau;
+        return one_minus_exp_neg(tau) / tau;
     }
     if a > 0.0 {
         let h = 0.5 / a.sqrt();
@@ -161,6 +217,9 @@ const SERIES_PQ: [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] = {
 /// integers at compile time and rounded once.
 const SERIES_W: [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] = series_coefficients();
 
+// D below must be divisible by every denominator 1/(j + 2k + i + 1) ≤ 1/(2N + 1).
+const _: () = assert!(2 * SERIES_ORDER < 19);
+
 const fn binom(n: usize, k: usize) -> i64 {
     let mut r: i64 = 1;
     let mut i = 0;
@@ -175,7 +234,6 @@ const fn series_coefficients() -> [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] {
     const N: usize = SERIES_ORDER;
     // Common denominator of 1/(j + 2k + i + 1) ≤ 1/(2N + 1): lcm(1, …, 19).
     const D: i64 = 232_792_560;
-    assert!(2 * N + 1 <= 19, "D must be divisible by every denominator");
     let mut w = [[0.0; N + 1]; N + 1];
     let mut fact: i64 = 1;
     let mut n = 1;
@@ -223,6 +281,23 @@ mod tests {
             s += f(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
         }
         s * h / 3.0
+    }
+
+    #[test]
+    fn one_minus_exp_neg_matches_expm1() {
+        let mut x = 1e-300_f64;
+        while x < 50.0 {
+            let want = -(-x).exp_m1();
+            let got = one_minus_exp_neg(x);
+            assert!((got - want).abs() <= 4e-16 * want, "x={x}: {got} vs {want}");
+            let (a, z) = alpha_and_transmittance(x);
+            assert_eq!(a, got);
+            assert!(
+                (z - (-x).exp()).abs() <= 2e-16 * (-x).exp().max(0.7),
+                "x={x}"
+            );
+            x *= 1.0137;
+        }
     }
 
     #[test]
