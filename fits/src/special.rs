@@ -25,8 +25,11 @@
 //! a = 0:  Ψ = (1 − ζ) / τ
 //! ```
 //!
-//! Every argument is ≥ 0, so neither form overflows; both are evaluated with the
-//! `errorfunctions` crate (a port of the MIT Faddeeva package, ~1e-15 relative).
+//! Every argument is ≥ 0, so neither form overflows. Both functions are the `errorfunctions`
+//! crate's (a port of the MIT Faddeeva package, ~1e-15 relative) evaluated from its own
+//! coefficients held as a table ([`erfcx`], [`dawson`]; bitwise equal to the crate, a test
+//! checks): the crate's 100-arm `match` per call was, with its `floor` call, half of
+//! `analytic`'s time in the profile.
 //!
 //! **Where the closed form cancels.** The two terms of either difference agree to about
 //! `1 − τ` when the piece is optically thin, so the relative error of `1 − Ψ` and `Ψ − ζ`
@@ -39,7 +42,7 @@
 //! `Sb = Sf` exactly) the `a = 0` form is used, which is where the erfcx/Dawson form would
 //! divide by zero.
 
-use errorfunctions::RealErrorFunctions;
+mod faddeeva;
 
 /// Optical depth `τ = (p+q)/2` of a piece below which the weights come from the series.
 /// At this depth the closed form's cancellation costs a factor ≈ 3/τ ≈ 50 over rounding
@@ -170,11 +173,76 @@ fn psi_closed(p: f64, q: f64, tau: f64, zeta: f64) -> f64 {
     }
     if a > 0.0 {
         let h = 0.5 / a.sqrt();
-        SQRT_PI * h * ((p * h).erfcx() - zeta * (q * h).erfcx())
+        SQRT_PI * h * (erfcx(p * h) - zeta * erfcx(q * h))
     } else {
         let h = 0.5 / (-a).sqrt();
-        2.0 * h * ((p * h).dawson() - zeta * (q * h).dawson())
+        2.0 * h * (dawson(p * h) - zeta * dawson(q * h))
     }
+}
+
+/// `erfcx(x) = e^{x²} erfc(x)` for `x ≥ 0` (NaN for NaN): the `errorfunctions` crate's
+/// algorithm and coefficients (continued fraction above 50, Chebyshev in `y = 4/(4+x)` on 100
+/// sub-intervals below), evaluated from a table.
+#[inline(always)]
+pub fn erfcx(x: f64) -> f64 {
+    const ISPI: f64 = 0.564_189_583_547_756_286_948_079_451_56; // 1/√π
+    if x > 50.0 {
+        if x > 5.0e7 {
+            return ISPI / x;
+        }
+        let x2 = x * x;
+        return ISPI * (x2 * (x2 + 4.5) + 2.0) / (x * (x2 * (x2 + 5.0) + 3.75));
+    }
+    let y100 = 400.0 / (4.0 + x);
+    // y100 ∈ (7.4, 100]; truncation is floor for non-negative values.
+    let i = y100 as usize;
+    if i >= 100 {
+        return if x.is_nan() { f64::NAN } else { 1.0 };
+    }
+    let t = 2.0 * y100 - (2 * i + 1) as f64;
+    let c = &faddeeva::ERFCX[i];
+    c[0] + (c[1] + (c[2] + (c[3] + (c[4] + (c[5] + c[6] * t) * t) * t) * t) * t) * t
+}
+
+/// Dawson's integral `D(x) = e^{−x²} ∫₀ˣ e^{t²} dt` for `x ≥ 0`: `(√π/2)·w_im(x)` with the
+/// `errorfunctions` crate's algorithm and coefficients (continued fraction above 45,
+/// Chebyshev in `y = 1/(1+x)` on 97 sub-intervals, Taylor series below x ≈ 0.031), evaluated
+/// from a table.
+#[inline(always)]
+pub fn dawson(x: f64) -> f64 {
+    const SPI2: f64 = 0.886_226_925_452_758_013_649_083_741_670_572_6; // √π/2
+    SPI2 * w_im(x)
+}
+
+#[inline(always)]
+fn w_im(x: f64) -> f64 {
+    const ISPI: f64 = 0.564_189_583_547_756_286_948_079_451_56;
+    if x > 45.0 {
+        if x > 5e7 {
+            return ISPI / x;
+        }
+        let x2 = x * x;
+        return ISPI * (x2 * (x2 - 4.5) + 2.0) / (x * (x2 * (x2 - 5.0) + 3.75));
+    }
+    let y100 = 100.0 / (1.0 + x);
+    let i = y100 as usize;
+    if i >= 97 {
+        if x.is_nan() {
+            return f64::NAN;
+        }
+        let x2 = x * x;
+        return x
+            * (1.128_379_167_095_512_573_9
+                - x2 * (0.752_252_778_063_675_049_25
+                    - x2 * (0.300_901_111_225_470_019_70
+                        - x2 * (0.085_971_746_064_420_005_629
+                            - x2 * 0.016_931_216_931_216_931_217))));
+    }
+    let t = 2.0 * y100 - (2 * i + 1) as f64;
+    let c = &faddeeva::W_IM[i];
+    c[0] + (c[1]
+        + (c[2] + (c[3] + (c[4] + (c[5] + (c[6] + (c[7] + c[8] * t) * t) * t) * t) * t) * t) * t)
+        * t
 }
 
 /// `1 − Ψ` by the series of the module documentation (for `τ <` [`SERIES_DEPTH`]):
@@ -298,6 +366,26 @@ mod tests {
             );
             x *= 1.0137;
         }
+    }
+
+    /// The table evaluation reproduces the `errorfunctions` crate bit for bit.
+    #[test]
+    fn erfcx_and_dawson_equal_the_crate() {
+        use errorfunctions::RealErrorFunctions;
+        let mut x = 1e-20_f64;
+        let mut xs = vec![0.0, 50.0, 45.0, 5e7, 1e300, f64::INFINITY];
+        while x < 1e9 {
+            xs.push(x);
+            x *= 1.0007;
+        }
+        for i in 0..=20_000 {
+            xs.push(i as f64 * 0.0025);
+        }
+        for x in xs {
+            assert_eq!(erfcx(x).to_bits(), x.erfcx().to_bits(), "erfcx({x})");
+            assert_eq!(dawson(x).to_bits(), x.dawson().to_bits(), "dawson({x})");
+        }
+        assert!(erfcx(f64::NAN).is_nan() && dawson(f64::NAN).is_nan());
     }
 
     #[test]
