@@ -184,6 +184,7 @@ fn psi_closed(p: f64, q: f64, tau: f64, zeta: f64) -> f64 {
 /// algorithm and coefficients (continued fraction above 50, Chebyshev in `y = 4/(4+x)` on 100
 /// sub-intervals below), evaluated from a table.
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // the crate's literals, verbatim
 pub fn erfcx(x: f64) -> f64 {
     const ISPI: f64 = 0.564_189_583_547_756_286_948_079_451_56; // 1/√π
     if x > 50.0 {
@@ -215,6 +216,7 @@ pub fn dawson(x: f64) -> f64 {
 }
 
 #[inline(always)]
+#[allow(clippy::excessive_precision, clippy::approx_constant)] // the crate's literals, verbatim
 fn w_im(x: f64) -> f64 {
     const ISPI: f64 = 0.564_189_583_547_756_286_948_079_451_56;
     if x > 45.0 {
