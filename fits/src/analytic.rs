@@ -114,8 +114,8 @@ impl Analytic {
         let k = &self.knots[..];
         let c = &self.cells[..];
         if sf < sb {
-            let start = k.partition_point(|&x| x <= sf);
-            let end = k.partition_point(|&x| x < sb);
+            let start = count_le(k, sf);
+            let end = count_lt(k, sb);
             let mut s0 = sf;
             for i in start..end {
                 f(&c[i], s0, k[i]);
@@ -123,8 +123,8 @@ impl Analytic {
             }
             f(&c[end], s0, sb);
         } else {
-            let start = k.partition_point(|&x| x <= sb);
-            let end = k.partition_point(|&x| x < sf);
+            let start = count_le(k, sb);
+            let end = count_lt(k, sf);
             let mut s0 = sf;
             for i in (start..end).rev() {
                 f(&c[i + 1], s0, k[i]);
@@ -158,7 +158,7 @@ impl Analytic {
         let ds = sb - sf;
         if ds == 0.0 {
             // One piece of constant ρ and κ (the right-continuous values, as `exact`).
-            let i = self.knots.partition_point(|&x| x <= sf);
+            let i = count_le(&self.knots, sf);
             let cell = &self.cells[i];
             let tau = cell.rho(sf) * l;
             let w = weights(tau, tau);
@@ -191,6 +191,30 @@ impl Analytic {
             1.0 - trans
         };
         Rgba::new(c[0], c[1], c[2], alpha)
+    }
+}
+
+/// Knots below which a linear, branch-free count beats a binary search (whose branches a
+/// stream of unrelated segments mispredicts).
+const LINEAR_SCAN_KNOTS: usize = 16;
+
+/// Number of knots `≤ s` (sorted `k`): `partition_point(|x| x <= s)`.
+#[inline(always)]
+fn count_le(k: &[f64], s: f64) -> usize {
+    if k.len() <= LINEAR_SCAN_KNOTS {
+        k.iter().map(|&x| (x <= s) as usize).sum()
+    } else {
+        k.partition_point(|&x| x <= s)
+    }
+}
+
+/// Number of knots `< s` (sorted `k`): `partition_point(|x| x < s)`.
+#[inline(always)]
+fn count_lt(k: &[f64], s: f64) -> usize {
+    if k.len() <= LINEAR_SCAN_KNOTS {
+        k.iter().map(|&x| (x < s) as usize).sum()
+    } else {
+        k.partition_point(|&x| x < s)
     }
 }
 
@@ -244,9 +268,30 @@ mod tests {
 
     /// The pieces visited are exactly `exact::split_points`'s, with `TransferFunction::piece`'s
     /// values at their ends (to rounding).
+    /// 21 extinction knots: more than `LINEAR_SCAN_KNOTS`, so the binary-search path.
+    fn many_knots() -> TransferFunction {
+        TransferFunction::new(
+            "many",
+            vec![(0.0, [0.1, 0.5, 0.9]), (1.0, [0.9, 0.5, 0.1])],
+            (0..=20)
+                .map(|i| (i as f64 / 20.0, if i % 3 == 0 { 0.0 } else { i as f64 }))
+                .collect(),
+            &TfSource::Code,
+        )
+        .unwrap()
+    }
+
     #[test]
     fn pieces_match_split_points_and_piece_values() {
-        let tf = golden_like();
+        assert!(many_knots().knots().len() > LINEAR_SCAN_KNOTS);
+        assert!(golden_like().knots().len() <= LINEAR_SCAN_KNOTS);
+        for tf in [golden_like(), many_knots()] {
+            check_pieces(&tf);
+        }
+    }
+
+    fn check_pieces(tf: &TransferFunction) {
+        let tf = tf.clone();
         let m = Analytic::new(&tf);
         let mut pts = Vec::new();
         let mut seeds = 1u64;
