@@ -29,3 +29,12 @@ mod tables_poly;
 
 /// Limited-precision tables: quantisation helpers, format ordering, coefficient normalisation.
 mod precision;
+
+/// `analytic` against `exact` and the golden values; knot-splitting cases.
+mod segment_analytic;
+
+/// `partial` against `exact` per Ψ-table size and precision; the table itself.
+mod segment_partial;
+
+/// Property tests of SPEC §1's invariants for exact, analytic, partial and stein.
+mod segment_props;

@@ -22,6 +22,7 @@ pub mod methods;
 pub mod partial;
 pub mod segment;
 pub mod simd;
+pub mod special;
 pub mod stein;
 pub mod tables;
 pub mod tf;
