@@ -36,5 +36,7 @@ mod segment_analytic;
 /// `partial` against `exact` per Ψ-table size and precision; the table itself.
 mod segment_partial;
 
+/// Every method inside PT against the ray-cast reference; ordering vs the segment sweep.
+mod pt_methods;
 /// Property tests of SPEC §1's invariants for exact, analytic, partial and stein.
 mod segment_props;
