@@ -271,3 +271,45 @@ fn compare_reports_metrics_and_writes_diff() {
     let e = run(&["compare", "nope.exr", g.to_str().unwrap()]).unwrap_err();
     assert!(format!("{e:#}").contains("nope.exr"), "{e:#}");
 }
+
+#[test]
+fn sweep_reports_build_error_against_direct() {
+    let d = tmp("sweep-build");
+    let Command::Segments(a) = Cli::try_parse_from([
+        "ptbench",
+        "segments",
+        "--tf",
+        "smooth",
+        "--methods",
+        "poly2,preint3d",
+        "--build",
+        "doubling",
+        "--table-size",
+        "17",
+        "--l-slices",
+        "8",
+        "--samples",
+        "300",
+        "--timing-seconds",
+        "0.01",
+        "--quiet",
+        "--no-plots",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ])
+    .unwrap()
+    .command
+    else {
+        unreachable!()
+    };
+    let rows = harness::sweep::read_csv(&harness::sweep::run(&a).unwrap()).unwrap();
+    for label in ["poly2-slice-f32-doubling", "preint3d-f32-doubling"] {
+        let e = rows
+            .iter()
+            .find(|r| r.label == label && r.metric == "build_error_max_vs_direct")
+            .unwrap_or_else(|| panic!("{label}"));
+        // Doubling composes slices exactly where midpoints fall on the grid and interpolates
+        // elsewhere: a small but non-zero error (tests/tables_build.rs bounds it).
+        assert!(e.value > 0.0 && e.value < 0.05, "{label}: {}", e.value);
+    }
+}

@@ -83,7 +83,8 @@ pub struct Row {
     /// Samples measured.
     pub samples: usize,
     /// `rmse`, `mean_abs`, `p99_abs`, `max_abs`, `nonfinite`, `throughput_1core`,
-    /// `throughput_all`, `build_time`, `memory`.
+    /// `throughput_all`, `build_time`, `memory`, and for builds other than `direct`
+    /// `build_error_rms_vs_direct`, `build_error_max_vs_direct` (of the table entries).
     pub metric: String,
     /// `rgba` (all four channels pooled), `rgb`, `a`, or `-`.
     pub channel: String,
@@ -383,6 +384,39 @@ pub fn measure(
         m.memory_bytes() as f64,
         "bytes",
     ));
+    // Builds other than `direct`: the error of the built slices against `direct` on the same
+    // grid and thicknesses (the direct slices come from the in-memory cache when present).
+    if desc.uses_build() && case.spec.build != fits::Build::Direct {
+        let ls: Option<Vec<f64>> = match &m {
+            Method::Poly(p) => Some(p.build_report().slice_ls.clone()),
+            Method::Preint3d(p) => Some(p.thicknesses().to_vec()),
+            _ => None,
+        };
+        if let Some(ls) = ls.filter(|l| !l.is_empty()) {
+            let spec = &case.spec;
+            let (slices, _) =
+                fits::tables::build_slices(tf, spec.n_scalar, &ls, spec.build, spec.blend_steps)?;
+            let e = fits::tables::compare_to_direct(tf, &slices)?;
+            let rms = (e.rms.iter().map(|r| r * r).sum::<f64>() / 4.0).sqrt();
+            let max = e.max.iter().copied().fold(0.0, f64::max);
+            rows.push(row(
+                "build_error_rms_vs_direct",
+                "rgba",
+                "all".into(),
+                e.entries,
+                rms,
+                "abs",
+            ));
+            rows.push(row(
+                "build_error_max_vs_direct",
+                "rgba",
+                "all".into(),
+                e.entries,
+                max,
+                "abs",
+            ));
+        }
+    }
     Ok(rows)
 }
 
