@@ -212,3 +212,162 @@ fn slivers_and_degenerate_projections_give_no_nan_and_no_cracks() {
         assert!(img.data.iter().all(|p| p[3] <= 1.0 + 1e-6 && p[3] >= 0.0));
     }
 }
+
+fn scene(preset: &str, w: u32, h: u32) -> (Mesh, TransferFunction, Camera) {
+    let src = MeshSource::parse(preset, None, None).unwrap();
+    let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let b = mesh.bounds();
+    let cam = Camera::framing(DVec3::from(b.min), DVec3::from(b.max), w, h).unwrap();
+    (mesh, tf, cam)
+}
+
+/// Non-convex meshes: MPVO (with the farthest-first heuristic for cells whose order the
+/// faces do not fix) is not guaranteed exact when a view ray leaves and re-enters the mesh.
+/// Measured from the default view (480 and 553 re-entering rays): mean 1.2e-7 (L-shape) and
+/// 1.6e-7 (cavity) against the ray caster, the same floor as the convex case, and no pixel
+/// off by more than 1/255; the bounds allow 10× the mean and a few wrongly ordered pixels.
+const NONCONVEX_MEAN: f64 = 2e-6;
+/// See [`NONCONVEX_MEAN`]: pixels allowed a visible (> 1/255) error from the order.
+const NONCONVEX_WRONG_ORDER_PX: usize = 50;
+
+#[test]
+fn non_convex_mesh_with_mpvo_against_the_ray_caster() {
+    for preset in ["lshape:6000", "cavity:6000"] {
+        let (mesh, tf, cam) = scene(preset, 120, 90);
+        let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+        let reference = renderers::raycast::render(&mesh, &cam, &m);
+        let order = mpvo_order(&mesh, &cam);
+        let (img, _) = render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&m),
+            &PtOptions::default(),
+        );
+        let met = compare(&img, &reference.image, ("pt", "raycast"), None).unwrap();
+        let wrong = img
+            .data
+            .iter()
+            .zip(&reference.image.data)
+            .filter(|(p, q)| {
+                p.iter()
+                    .zip(q.iter())
+                    .any(|(a, b)| (a - b).abs() > 1.0 / 255.0)
+            })
+            .count();
+        eprintln!(
+            "{preset}: PT+MPVO vs ray caster {met:?}; {wrong} px off by > 1/255; mpvo cycles {}; re-entering rays {}",
+            order.cycles, reference.stats.reentered_rays
+        );
+        assert!(
+            reference.stats.reentered_rays > 0,
+            "{preset}: the view must make rays re-enter"
+        );
+        assert!(
+            met.mean_abs <= NONCONVEX_MEAN,
+            "{preset}: mean {}",
+            met.mean_abs
+        );
+        assert!(wrong <= NONCONVEX_WRONG_ORDER_PX, "{preset}: {wrong} px");
+    }
+}
+
+/// Perspective: with `--interp perspective` the fragment attributes are exact (planar entry
+/// and exit surfaces, `l` from the depths), so PT meets the ray caster at the same floor as
+/// the orthographic case (measured mean 1.3e-7); screen-linear interpolation, as the 2002
+/// hardware did, adds an error (measured mean 2.2e-4, max 2.8e-3 at fov 50°) that the test
+/// requires to be larger.
+const PERSPECTIVE_MEAN: f64 = 2e-6;
+
+#[test]
+fn perspective_interpolation_is_exact_and_screen_linear_is_not() {
+    let (mesh, tf, _) = scene("prototype", 120, 90);
+    let cam = Camera::orbit(
+        DVec3::ZERO,
+        -60.0,
+        25.0,
+        3.0,
+        Projection::Perspective { fov_deg: 50.0 },
+        120,
+        90,
+    )
+    .unwrap();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let reference = renderers::raycast::render(&mesh, &cam, &m).image;
+    let order = mpvo_order(&mesh, &cam);
+    let draw = |interp| {
+        render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&m),
+            &PtOptions {
+                interp,
+                ..PtOptions::default()
+            },
+        )
+        .0
+    };
+    let persp = compare(
+        &draw(renderers::pt::Interp::Perspective),
+        &reference,
+        ("p", "r"),
+        None,
+    )
+    .unwrap();
+    let screen = compare(
+        &draw(renderers::pt::Interp::Screen),
+        &reference,
+        ("s", "r"),
+        None,
+    )
+    .unwrap();
+    eprintln!("perspective camera: perspective-correct {persp:?}; screen-linear {screen:?}");
+    assert!(
+        persp.mean_abs <= PERSPECTIVE_MEAN,
+        "perspective-correct mean {}",
+        persp.mean_abs
+    );
+    assert!(
+        screen.mean_abs > 2.0 * persp.mean_abs,
+        "screen-linear interpolation should cost accuracy under perspective"
+    );
+}
+
+#[test]
+fn u8_framebuffer_rounds_every_blend() {
+    let (mesh, tf, cam) = scene("prototype", 96, 72);
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let order = mpvo_order(&mesh, &cam);
+    let f32_img = render(
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        &Shading::Segment(&m),
+        &PtOptions::default(),
+    )
+    .0;
+    let u8_opts = PtOptions {
+        framebuffer: renderers::pt::Framebuffer::U8,
+        ..PtOptions::default()
+    };
+    let u8_img = render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &u8_opts).0;
+    // Every stored value is a multiple of 1/255.
+    assert!(
+        u8_img
+            .data
+            .iter()
+            .flatten()
+            .all(|v| ((v * 255.0).round() - v * 255.0).abs() < 1e-3)
+    );
+    let e = compare(&u8_img, &f32_img, ("u8", "f32"), None).unwrap();
+    eprintln!("u8 framebuffer vs f32: {e:?}");
+    // Rounding after every blend drifts beyond one level (1/255) where many thin cells
+    // overlap (measured: max 0.0144 = 3.7 levels, mean 2.9e-3): the 8-bit framebuffer is
+    // measurably worse (claim 11), not just quantised once.
+    assert!(e.max_abs > 0.5 / 255.0, "u8 max error {}", e.max_abs);
+}
