@@ -359,6 +359,31 @@ fn non_convex_meshes_reenter_and_match_brute_force() {
     }
 }
 
+#[test]
+fn early_termination_is_counted_and_changes_nothing_visible() {
+    // The `opaque` TF (ρ 40–200 per unit on a mesh of size 2) saturates most rays.
+    let mesh = preset("prototype:1500");
+    let tf = fits::tf::builtin("opaque").unwrap();
+    let m = method("exact", &tf);
+    let cam = framing(&mesh, 32, 24);
+    let out = raycast::render(&mesh, &cam, &m);
+    assert_finite(&out);
+    assert!(
+        out.stats.terminated > 100,
+        "most rays saturate: {:?}",
+        out.stats
+    );
+    // What termination leaves out is below TERMINATION_TRANSMITTANCE (1e-9), far below the
+    // f32 rounding that the comparison already allows.
+    let bf = brute_force(&mesh, &cam, &m);
+    let d = max_abs(&out.image, &bf);
+    eprintln!(
+        "opaque: max {d:.3e} against the unterminated brute force, {:?}",
+        out.stats
+    );
+    assert!(d <= BRUTE_FORCE_MAX_TOL, "{d}");
+}
+
 fn bluntfin() -> Option<Mesh> {
     let xyz = shared_path("data/bluntfin/bluntfinxyz.bin")?;
     let q = shared_path("data/bluntfin/bluntfinq.bin")?;

@@ -315,12 +315,21 @@ struct Hit {
     entry: bool,
 }
 
+/// One tetrahedron as the walk reads it, in one half cache line: its points, and across
+/// each face `k` the neighbour `n << 2 | face of n that faces back` (or [`BOUNDARY`]; a
+/// [`Mesh`] has fewer than 2³⁰ tetrahedra, so no neighbour encodes to it).
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+struct Topo {
+    v: [u32; 4],
+    n: [u32; 4],
+}
+
 /// Everything the rays share.
 struct Shared<'a, M> {
     cam: &'a Camera,
     pts: Vec<Pt>,
-    tets: &'a [[u32; 4]],
-    nbrs: &'a [[u32; 4]],
+    topo: Vec<Topo>,
     faces: Vec<BFace>,
     tile_start: Vec<u32>,
     tile_faces: Vec<u32>,
@@ -417,11 +426,28 @@ fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> Ray
     }
     let binned_faces = ranges.len();
     let global_faces = global.len();
+    let nbrs = mesh.neighbors();
+    let topo: Vec<Topo> = mesh
+        .tets()
+        .par_iter()
+        .zip(nbrs.par_iter())
+        .enumerate()
+        .map(|(t, (&v, nb))| Topo {
+            v,
+            n: nb.map(|x| {
+                if x == BOUNDARY {
+                    BOUNDARY
+                } else {
+                    let back = nbrs[x as usize].iter().position(|&y| y as usize == t);
+                    x << 2 | back.unwrap_or(0) as u32
+                }
+            }),
+        })
+        .collect();
     let scene = Shared {
         cam,
         pts,
-        tets: mesh.tets(),
-        nbrs: mesh.neighbors(),
+        topo,
         faces,
         tile_start,
         tile_faces,
@@ -511,7 +537,8 @@ fn test_face<F: Frame, M>(sc: &Shared<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec
 fn bary(l: [f64; 3], p: [&Pt; 3]) -> ([f64; 3], f64) {
     let sum = l[0] + l[1] + l[2];
     let l = if sum > 0.0 {
-        [l[0] / sum, l[1] / sum, l[2] / sum]
+        let inv = 1.0 / sum;
+        [l[0] * inv, l[1] * inv, l[2] * inv]
     } else {
         [1.0 / 3.0; 3]
     };
@@ -612,13 +639,12 @@ fn trace<M: SegmentMethod, F: Frame>(
                     }
                 }
             }
-            let nb = sc.nbrs[tet as usize][g];
+            let nb = sc.topo[tet as usize].n[g];
             if nb == BOUNDARY {
                 break t_out;
             }
-            let back = &sc.nbrs[nb as usize];
-            f_in = (0..4).find(|&k| back[k] == tet).unwrap_or(0);
-            tet = nb;
+            f_in = (nb & 3) as usize;
+            tet = nb >> 2;
             t_in = t_out;
             s_in = s_out;
             steps += 1;
@@ -681,53 +707,82 @@ fn exit<F: Frame, M>(
     t_in: f64,
     s_in: f64,
 ) -> (usize, f64, f64, bool) {
-    let tv = sc.tets[tet];
+    let tv = sc.topo[tet].v;
     let p: [&Pt; 4] = [
         &sc.pts[tv[0] as usize],
         &sc.pts[tv[1] as usize],
         &sc.pts[tv[2] as usize],
         &sc.pts[tv[3] as usize],
     ];
-    let mut e = [(0.0, false, false); 6];
+    // Directed edge values and pass flags: index 2k is EDGE_SLOTS[k] forward, 2k+1 reversed.
+    let mut val = [0.0f64; 12];
+    let mut pass = [false; 12];
     for (k, [a, b]) in EDGE_SLOTS.iter().enumerate() {
-        e[k] = F::edge(r, p[*a], p[*b]);
+        let (s, pf, pr) = F::edge(r, p[*a], p[*b]);
+        val[2 * k] = s;
+        val[2 * k + 1] = -s;
+        pass[2 * k] = pf;
+        pass[2 * k + 1] = pr;
     }
-    let oriented = |f: usize, k: usize| -> (f64, bool) {
-        let (idx, rev) = FACE_EDGES[f][k];
-        let (s, pf, pr) = e[idx];
-        if rev { (-s, pr) } else { (s, pf) }
+    let mut mask = 0u32;
+    for (c, &g) in CANDIDATES[f_in].iter().enumerate() {
+        let d = DIRECTED[g];
+        mask |= ((pass[d[0]] & pass[d[1]] & pass[d[2]]) as u32) << c;
+    }
+    let ok = mask.count_ones() == 1;
+    let g = if ok {
+        CANDIDATES[f_in][mask.trailing_zeros() as usize]
+    } else {
+        best_face(&val, f_in)
     };
-    let mut pass_face = usize::MAX;
-    let mut passes = 0;
-    let mut best = (f64::NEG_INFINITY, usize::MAX);
-    for g in 0..4 {
-        if g == f_in {
-            continue;
-        }
-        let o = [oriented(g, 0), oriented(g, 1), oriented(g, 2)];
-        if o[0].1 && o[1].1 && o[2].1 {
-            passes += 1;
-            pass_face = g;
-        }
-        let score = o[0].0.min(o[1].0).min(o[2].0);
-        if score > best.0 || best.1 == usize::MAX {
-            best = (score, g);
-        }
-    }
-    let ok = passes == 1;
-    let g = if ok { pass_face } else { best.1 };
-    let fv = FACES[g];
-    let q = [p[fv[0]], p[fv[1]], p[fv[2]]];
-    let o = [oriented(g, 0).0, oriented(g, 1).0, oriented(g, 2).0];
-    let l = [o[1].max(0.0), o[2].max(0.0), o[0].max(0.0)];
-    if l[0] + l[1] + l[2] > 0.0 {
+    let d = DIRECTED[g];
+    // Weight of the vertex opposite each directed edge of the face.
+    let l = [val[d[1]].max(0.0), val[d[2]].max(0.0), val[d[0]].max(0.0)];
+    let sum = l[0] + l[1] + l[2];
+    if sum > 0.0 {
+        let fv = FACES[g];
+        let q = [p[fv[0]], p[fv[1]], p[fv[2]]];
         let (x, s) = bary(l, q);
         let t = F::depth(r, x);
-        if t >= t_in {
-            return (g, t, s, ok);
-        }
-        (g, t_in, s, ok)
+        (g, t.max(t_in), s, ok)
     } else {
         (g, t_in, s_in, ok)
     }
+}
+
+/// The three faces other than `f`.
+const CANDIDATES: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
+
+/// For each face, its directed edges `x0→x1, x1→x2, x2→x0` as indices into the 12 directed
+/// edge values of [`exit`].
+const DIRECTED: [[usize; 3]; 4] = directed();
+
+const fn directed() -> [[usize; 3]; 4] {
+    let mut out = [[0; 3]; 4];
+    let mut f = 0;
+    while f < 4 {
+        let mut k = 0;
+        while k < 3 {
+            let (idx, rev) = FACE_EDGES[f][k];
+            out[f][k] = 2 * idx + rev as usize;
+            k += 1;
+        }
+        f += 1;
+    }
+    out
+}
+
+/// Where rounding leaves no single exit face: the candidate whose smallest directed edge
+/// value is largest (the face the ray passes closest to passing).
+#[cold]
+fn best_face(val: &[f64; 12], f_in: usize) -> usize {
+    let mut best = (f64::NEG_INFINITY, CANDIDATES[f_in][0]);
+    for &g in &CANDIDATES[f_in] {
+        let d = DIRECTED[g];
+        let score = val[d[0]].min(val[d[1]]).min(val[d[2]]);
+        if score > best.0 {
+            best = (score, g);
+        }
+    }
+    best.1
 }
