@@ -384,6 +384,33 @@ fn early_termination_is_counted_and_changes_nothing_visible() {
     assert!(d <= BRUTE_FORCE_MAX_TOL, "{d}");
 }
 
+#[test]
+fn stuck_walks_are_counted_and_resume_at_the_next_entry() {
+    // A cap of 2 cells per walk makes every ray that crosses more cells stuck: each must be
+    // counted once, stay finite, and resume at the next entry face beyond its depth.
+    let mesh = preset("lshape:3000");
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = method("exact", &tf);
+    let cam = framing(&mesh, 40, 30);
+    let opts = raycast::RaycastOptions {
+        max_walk_steps: 2,
+        ..Default::default()
+    };
+    let capped = raycast::render_opts(&mesh, &cam, &m, &opts);
+    let full = raycast::render(&mesh, &cam, &m);
+    assert_finite(&capped);
+    eprintln!("capped: {:?}", capped.stats);
+    assert!(capped.stats.stuck > 100, "{:?}", capped.stats);
+    assert!(capped.stats.stuck <= capped.stats.covered);
+    assert_eq!(full.stats.stuck, 0);
+    // Capped rays integrate less of the mesh, never more.
+    let cov = full.image.coverage.as_ref().unwrap();
+    for (k, (a, b)) in capped.image.data.iter().zip(&full.image.data).enumerate() {
+        assert!(a[3] <= b[3] + 1e-7, "pixel {k}: {} > {}", a[3], b[3]);
+        assert_eq!(capped.image.coverage.as_ref().unwrap()[k], cov[k]);
+    }
+}
+
 fn bluntfin() -> Option<Mesh> {
     let xyz = shared_path("data/bluntfin/bluntfinxyz.bin")?;
     let q = shared_path("data/bluntfin/bluntfinq.bin")?;

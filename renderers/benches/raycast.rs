@@ -45,7 +45,7 @@ fn bench_mesh(c: &mut Criterion, name: &str, mesh: &Mesh, tf_name: &str, sizes: 
                 |bch, cam| {
                     bch.iter(|| match &m {
                         Some(m) => raycast::render(mesh, cam, m),
-                        None => raycast::render_with(mesh, cam, &Constant),
+                        None => raycast::render_with(mesh, cam, &Constant, &Default::default()),
                     })
                 },
             );

@@ -131,24 +131,58 @@ pub struct RaycastOutput {
     pub global_faces: usize,
 }
 
+/// The limits of a render; [`Default`] gives the reference's: [`MAX_WALK_STEPS`] and
+/// [`TERMINATION_TRANSMITTANCE`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RaycastOptions {
+    /// Most cells one walk may cross before the ray counts as stuck.
+    pub max_walk_steps: u32,
+    /// A ray stops once its transmittance is below this.
+    pub termination: f64,
+}
+
+impl Default for RaycastOptions {
+    fn default() -> Self {
+        RaycastOptions {
+            max_walk_steps: MAX_WALK_STEPS,
+            termination: TERMINATION_TRANSMITTANCE,
+        }
+    }
+}
+
 /// Ray-casts `mesh` (its active scalar, mapped by the method's TF) with `camera`,
 /// integrating every segment with `method` (the reference uses `analytic` or `exact`).
 pub fn render(mesh: &Mesh, camera: &Camera, method: &Method) -> RaycastOutput {
-    struct V<'a>(&'a Mesh, &'a Camera);
+    render_opts(mesh, camera, method, &RaycastOptions::default())
+}
+
+/// [`render`] with other limits (tests use a tiny step cap to exercise stuck rays).
+pub fn render_opts(
+    mesh: &Mesh,
+    camera: &Camera,
+    method: &Method,
+    opts: &RaycastOptions,
+) -> RaycastOutput {
+    struct V<'a>(&'a Mesh, &'a Camera, &'a RaycastOptions);
     impl MethodVisitor for V<'_> {
         type Output = RaycastOutput;
         fn visit<M: SegmentMethod>(self, m: &M) -> RaycastOutput {
-            render_with(self.0, self.1, m)
+            render_with(self.0, self.1, m, self.2)
         }
     }
-    method.visit(V(mesh, camera))
+    method.visit(V(mesh, camera, opts))
 }
 
-/// [`render`] for a concrete segment method (monomorphised inner loop).
-pub fn render_with<M: SegmentMethod>(mesh: &Mesh, camera: &Camera, method: &M) -> RaycastOutput {
+/// [`render_opts`] for a concrete segment method (monomorphised inner loop).
+pub fn render_with<M: SegmentMethod>(
+    mesh: &Mesh,
+    camera: &Camera,
+    method: &M,
+    opts: &RaycastOptions,
+) -> RaycastOutput {
     match camera.projection {
-        Projection::Orthographic { .. } => run::<M, Ortho>(mesh, camera, method),
-        Projection::Perspective { .. } => run::<M, Persp>(mesh, camera, method),
+        Projection::Orthographic { .. } => run::<M, Ortho>(mesh, camera, method, opts),
+        Projection::Perspective { .. } => run::<M, Persp>(mesh, camera, method, opts),
     }
 }
 
@@ -336,10 +370,17 @@ struct Shared<'a, M> {
     global: Vec<u32>,
     tiles_x: usize,
     reentry_tol: f64,
+    max_steps: u32,
+    termination: f64,
     method: &'a M,
 }
 
-fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> RaycastOutput {
+fn run<M: SegmentMethod, F: Frame>(
+    mesh: &Mesh,
+    cam: &Camera,
+    method: &M,
+    opts: &RaycastOptions,
+) -> RaycastOutput {
     let t0 = Instant::now();
     let (w, h) = (cam.width as usize, cam.height as usize);
     let scal = mesh.scalar();
@@ -454,6 +495,8 @@ fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> Ray
         global,
         tiles_x,
         reentry_tol: REENTRY_TOL_REL * mesh.bounds().diagonal().max(f64::MIN_POSITIVE),
+        max_steps: opts.max_walk_steps.max(1),
+        termination: opts.termination,
         method,
     };
     let setup = t0.elapsed();
@@ -633,7 +676,7 @@ fn trace<M: SegmentMethod, F: Frame>(
                     } else {
                         st.non_finite += 1;
                     }
-                    if acc.trans < TERMINATION_TRANSMITTANCE {
+                    if acc.trans < sc.termination {
                         terminated = true;
                         break 'runs;
                     }
@@ -648,7 +691,7 @@ fn trace<M: SegmentMethod, F: Frame>(
             t_in = t_out;
             s_in = s_out;
             steps += 1;
-            if steps >= MAX_WALK_STEPS {
+            if steps >= sc.max_steps {
                 stuck = true;
                 break t_out;
             }
