@@ -31,7 +31,7 @@ pub struct CameraArgs {
     #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_negative_numbers = true,
           conflicts_with_all = ["azimuth", "elevation", "distance"])]
     pub eye: Option<DVec3>,
-    /// Point the camera looks at (default: the mesh centre).
+    /// Point the camera looks at, also the centre of an orbit (default: the mesh centre).
     #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_negative_numbers = true)]
     pub look: Option<DVec3>,
     /// Up vector (default: +z).
