@@ -131,24 +131,58 @@ pub struct RaycastOutput {
     pub global_faces: usize,
 }
 
+/// The limits of a render; [`Default`] gives the reference's: [`MAX_WALK_STEPS`] and
+/// [`TERMINATION_TRANSMITTANCE`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RaycastOptions {
+    /// Most cells one walk may cross before the ray counts as stuck.
+    pub max_walk_steps: u32,
+    /// A ray stops once its transmittance is below this.
+    pub termination: f64,
+}
+
+impl Default for RaycastOptions {
+    fn default() -> Self {
+        RaycastOptions {
+            max_walk_steps: MAX_WALK_STEPS,
+            termination: TERMINATION_TRANSMITTANCE,
+        }
+    }
+}
+
 /// Ray-casts `mesh` (its active scalar, mapped by the method's TF) with `camera`,
 /// integrating every segment with `method` (the reference uses `analytic` or `exact`).
 pub fn render(mesh: &Mesh, camera: &Camera, method: &Method) -> RaycastOutput {
-    struct V<'a>(&'a Mesh, &'a Camera);
+    render_opts(mesh, camera, method, &RaycastOptions::default())
+}
+
+/// [`render`] with other limits (tests use a tiny step cap to exercise stuck rays).
+pub fn render_opts(
+    mesh: &Mesh,
+    camera: &Camera,
+    method: &Method,
+    opts: &RaycastOptions,
+) -> RaycastOutput {
+    struct V<'a>(&'a Mesh, &'a Camera, &'a RaycastOptions);
     impl MethodVisitor for V<'_> {
         type Output = RaycastOutput;
         fn visit<M: SegmentMethod>(self, m: &M) -> RaycastOutput {
-            render_with(self.0, self.1, m)
+            render_with(self.0, self.1, m, self.2)
         }
     }
-    method.visit(V(mesh, camera))
+    method.visit(V(mesh, camera, opts))
 }
 
-/// [`render`] for a concrete segment method (monomorphised inner loop).
-pub fn render_with<M: SegmentMethod>(mesh: &Mesh, camera: &Camera, method: &M) -> RaycastOutput {
+/// [`render_opts`] for a concrete segment method (monomorphised inner loop).
+pub fn render_with<M: SegmentMethod>(
+    mesh: &Mesh,
+    camera: &Camera,
+    method: &M,
+    opts: &RaycastOptions,
+) -> RaycastOutput {
     match camera.projection {
-        Projection::Orthographic { .. } => run::<M, Ortho>(mesh, camera, method),
-        Projection::Perspective { .. } => run::<M, Persp>(mesh, camera, method),
+        Projection::Orthographic { .. } => run::<M, Ortho>(mesh, camera, method, opts),
+        Projection::Perspective { .. } => run::<M, Persp>(mesh, camera, method, opts),
     }
 }
 
@@ -315,22 +349,38 @@ struct Hit {
     entry: bool,
 }
 
+/// One tetrahedron as the walk reads it, in one half cache line: its points, and across
+/// each face `k` the neighbour `n << 2 | face of n that faces back` (or [`BOUNDARY`]; a
+/// [`Mesh`] has fewer than 2³⁰ tetrahedra, so no neighbour encodes to it).
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+struct Topo {
+    v: [u32; 4],
+    n: [u32; 4],
+}
+
 /// Everything the rays share.
 struct Shared<'a, M> {
     cam: &'a Camera,
     pts: Vec<Pt>,
-    tets: &'a [[u32; 4]],
-    nbrs: &'a [[u32; 4]],
+    topo: Vec<Topo>,
     faces: Vec<BFace>,
     tile_start: Vec<u32>,
     tile_faces: Vec<u32>,
     global: Vec<u32>,
     tiles_x: usize,
     reentry_tol: f64,
+    max_steps: u32,
+    termination: f64,
     method: &'a M,
 }
 
-fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> RaycastOutput {
+fn run<M: SegmentMethod, F: Frame>(
+    mesh: &Mesh,
+    cam: &Camera,
+    method: &M,
+    opts: &RaycastOptions,
+) -> RaycastOutput {
     let t0 = Instant::now();
     let (w, h) = (cam.width as usize, cam.height as usize);
     let scal = mesh.scalar();
@@ -417,17 +467,36 @@ fn run<M: SegmentMethod, F: Frame>(mesh: &Mesh, cam: &Camera, method: &M) -> Ray
     }
     let binned_faces = ranges.len();
     let global_faces = global.len();
+    let nbrs = mesh.neighbors();
+    let topo: Vec<Topo> = mesh
+        .tets()
+        .par_iter()
+        .zip(nbrs.par_iter())
+        .enumerate()
+        .map(|(t, (&v, nb))| Topo {
+            v,
+            n: nb.map(|x| {
+                if x == BOUNDARY {
+                    BOUNDARY
+                } else {
+                    let back = nbrs[x as usize].iter().position(|&y| y as usize == t);
+                    x << 2 | back.unwrap_or(0) as u32
+                }
+            }),
+        })
+        .collect();
     let scene = Shared {
         cam,
         pts,
-        tets: mesh.tets(),
-        nbrs: mesh.neighbors(),
+        topo,
         faces,
         tile_start,
         tile_faces,
         global,
         tiles_x,
         reentry_tol: REENTRY_TOL_REL * mesh.bounds().diagonal().max(f64::MIN_POSITIVE),
+        max_steps: opts.max_walk_steps.max(1),
+        termination: opts.termination,
         method,
     };
     let setup = t0.elapsed();
@@ -511,7 +580,8 @@ fn test_face<F: Frame, M>(sc: &Shared<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec
 fn bary(l: [f64; 3], p: [&Pt; 3]) -> ([f64; 3], f64) {
     let sum = l[0] + l[1] + l[2];
     let l = if sum > 0.0 {
-        [l[0] / sum, l[1] / sum, l[2] / sum]
+        let inv = 1.0 / sum;
+        [l[0] * inv, l[1] * inv, l[2] * inv]
     } else {
         [1.0 / 3.0; 3]
     };
@@ -606,23 +676,22 @@ fn trace<M: SegmentMethod, F: Frame>(
                     } else {
                         st.non_finite += 1;
                     }
-                    if acc.trans < TERMINATION_TRANSMITTANCE {
+                    if acc.trans < sc.termination {
                         terminated = true;
                         break 'runs;
                     }
                 }
             }
-            let nb = sc.nbrs[tet as usize][g];
+            let nb = sc.topo[tet as usize].n[g];
             if nb == BOUNDARY {
                 break t_out;
             }
-            let back = &sc.nbrs[nb as usize];
-            f_in = (0..4).find(|&k| back[k] == tet).unwrap_or(0);
-            tet = nb;
+            f_in = (nb & 3) as usize;
+            tet = nb >> 2;
             t_in = t_out;
             s_in = s_out;
             steps += 1;
-            if steps >= MAX_WALK_STEPS {
+            if steps >= sc.max_steps {
                 stuck = true;
                 break t_out;
             }
@@ -681,53 +750,82 @@ fn exit<F: Frame, M>(
     t_in: f64,
     s_in: f64,
 ) -> (usize, f64, f64, bool) {
-    let tv = sc.tets[tet];
+    let tv = sc.topo[tet].v;
     let p: [&Pt; 4] = [
         &sc.pts[tv[0] as usize],
         &sc.pts[tv[1] as usize],
         &sc.pts[tv[2] as usize],
         &sc.pts[tv[3] as usize],
     ];
-    let mut e = [(0.0, false, false); 6];
+    // Directed edge values and pass flags: index 2k is EDGE_SLOTS[k] forward, 2k+1 reversed.
+    let mut val = [0.0f64; 12];
+    let mut pass = [false; 12];
     for (k, [a, b]) in EDGE_SLOTS.iter().enumerate() {
-        e[k] = F::edge(r, p[*a], p[*b]);
+        let (s, pf, pr) = F::edge(r, p[*a], p[*b]);
+        val[2 * k] = s;
+        val[2 * k + 1] = -s;
+        pass[2 * k] = pf;
+        pass[2 * k + 1] = pr;
     }
-    let oriented = |f: usize, k: usize| -> (f64, bool) {
-        let (idx, rev) = FACE_EDGES[f][k];
-        let (s, pf, pr) = e[idx];
-        if rev { (-s, pr) } else { (s, pf) }
+    let mut mask = 0u32;
+    for (c, &g) in CANDIDATES[f_in].iter().enumerate() {
+        let d = DIRECTED[g];
+        mask |= ((pass[d[0]] & pass[d[1]] & pass[d[2]]) as u32) << c;
+    }
+    let ok = mask.count_ones() == 1;
+    let g = if ok {
+        CANDIDATES[f_in][mask.trailing_zeros() as usize]
+    } else {
+        best_face(&val, f_in)
     };
-    let mut pass_face = usize::MAX;
-    let mut passes = 0;
-    let mut best = (f64::NEG_INFINITY, usize::MAX);
-    for g in 0..4 {
-        if g == f_in {
-            continue;
-        }
-        let o = [oriented(g, 0), oriented(g, 1), oriented(g, 2)];
-        if o[0].1 && o[1].1 && o[2].1 {
-            passes += 1;
-            pass_face = g;
-        }
-        let score = o[0].0.min(o[1].0).min(o[2].0);
-        if score > best.0 || best.1 == usize::MAX {
-            best = (score, g);
-        }
-    }
-    let ok = passes == 1;
-    let g = if ok { pass_face } else { best.1 };
-    let fv = FACES[g];
-    let q = [p[fv[0]], p[fv[1]], p[fv[2]]];
-    let o = [oriented(g, 0).0, oriented(g, 1).0, oriented(g, 2).0];
-    let l = [o[1].max(0.0), o[2].max(0.0), o[0].max(0.0)];
-    if l[0] + l[1] + l[2] > 0.0 {
+    let d = DIRECTED[g];
+    // Weight of the vertex opposite each directed edge of the face.
+    let l = [val[d[1]].max(0.0), val[d[2]].max(0.0), val[d[0]].max(0.0)];
+    let sum = l[0] + l[1] + l[2];
+    if sum > 0.0 {
+        let fv = FACES[g];
+        let q = [p[fv[0]], p[fv[1]], p[fv[2]]];
         let (x, s) = bary(l, q);
         let t = F::depth(r, x);
-        if t >= t_in {
-            return (g, t, s, ok);
-        }
-        (g, t_in, s, ok)
+        (g, t.max(t_in), s, ok)
     } else {
         (g, t_in, s_in, ok)
     }
+}
+
+/// The three faces other than `f`.
+const CANDIDATES: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
+
+/// For each face, its directed edges `x0→x1, x1→x2, x2→x0` as indices into the 12 directed
+/// edge values of [`exit`].
+const DIRECTED: [[usize; 3]; 4] = directed();
+
+const fn directed() -> [[usize; 3]; 4] {
+    let mut out = [[0; 3]; 4];
+    let mut f = 0;
+    while f < 4 {
+        let mut k = 0;
+        while k < 3 {
+            let (idx, rev) = FACE_EDGES[f][k];
+            out[f][k] = 2 * idx + rev as usize;
+            k += 1;
+        }
+        f += 1;
+    }
+    out
+}
+
+/// Where rounding leaves no single exit face: the candidate whose smallest directed edge
+/// value is largest (the face the ray passes closest to passing).
+#[cold]
+fn best_face(val: &[f64; 12], f_in: usize) -> usize {
+    let mut best = (f64::NEG_INFINITY, CANDIDATES[f_in][0]);
+    for &g in &CANDIDATES[f_in] {
+        let d = DIRECTED[g];
+        let score = val[d[0]].min(val[d[1]]).min(val[d[2]]);
+        if score > best.0 {
+            best = (score, g);
+        }
+    }
+    best.1
 }
