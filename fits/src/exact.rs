@@ -53,6 +53,15 @@ impl SegmentMethod for Exact {
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
         integrate(&self.tf, sf, sb, l)
     }
+
+    /// A plain loop: this code calls libm's `exp`, which must not run inside the AVX2 batch
+    /// of [`crate::simd`] (measured 13× slower there, from AVX–SSE transitions).
+    fn integrate_batch(&self, segs: &[crate::segment::Segment], out: &mut [[f32; 4]]) {
+        assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+        for (s, o) in segs.iter().zip(out.iter_mut()) {
+            *o = integrate(&self.tf, s.sf as f64, s.sb as f64, s.l as f64).to_f32();
+        }
+    }
 }
 
 /// The scalar positions along the segment where a piece ends, in ray order, starting with

@@ -1,6 +1,11 @@
 //! Batch evaluation compiled twice: once for the baseline target, once with AVX2 + FMA
 //! (chosen at run time), so that a method's `integrate_f32`, inlined into the batch loop,
 //! is vectorised with gathers and fused multiply-adds where the CPU has them.
+//!
+//! Only for methods whose per-segment code is plain arithmetic: code that calls into libm
+//! (`exp`, `erfc`) runs an order of magnitude slower inside the AVX2 version (AVX–SSE
+//! transitions, measured 13× on `exact`), so such methods override `integrate_batch` with a
+//! plain loop.
 
 use crate::segment::{Segment, SegmentMethod};
 
@@ -27,7 +32,11 @@ pub fn batch<M: SegmentMethod + ?Sized>(m: &M, segs: &[Segment], out: &mut [[f32
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn batch_avx2<M: SegmentMethod + ?Sized>(m: &M, segs: &[Segment], out: &mut [[f32; 4]]) {
-    batch_generic(m, segs, out)
+    batch_generic(m, segs, out);
+    // Leave the upper halves of the vector registers clean: measured here, returning with
+    // them dirty made all later SSE code (libm's exp, the f64 integrators) 13× slower
+    // until the next clear (the AVX–SSE transition penalty).
+    std::arch::x86_64::_mm256_zeroupper();
 }
 
 #[inline(always)]

@@ -241,12 +241,14 @@ fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
         }
         n as f64 / t0.elapsed().as_secs_f64()
     };
+    // Enough chunks to balance the threads, big enough to amortise the scheduling.
+    let chunk = (segs.len() / (8 * rayon::current_num_threads())).clamp(1024, 16384);
     let all = {
         let t0 = Instant::now();
         let mut n = 0usize;
         while t0.elapsed() < min_time || n == 0 {
-            out.par_chunks_mut(16384)
-                .zip(segs.par_chunks(16384))
+            out.par_chunks_mut(chunk)
+                .zip(segs.par_chunks(chunk))
                 .for_each(|(o, s)| m.integrate_batch(std::hint::black_box(s), o));
             n += segs.len();
         }
