@@ -72,26 +72,7 @@ fn tf(name: &str, color: &[(f64, [f64; 3])], ext: &[(f64, f64)]) -> TransferFunc
 
 /// The golden TF's knots, built in code so the step cases run without `shared/`.
 fn steps_tf() -> TransferFunction {
-    tf(
-        "steps",
-        &[
-            (0.0, [1.0, 0.2, 0.1]),
-            (0.25, [0.9, 0.9, 0.1]),
-            (0.5, [0.1, 0.9, 0.3]),
-            (0.5, [0.2, 0.3, 1.0]),
-            (1.0, [0.8, 0.8, 0.8]),
-        ],
-        &[
-            (0.0, 0.5),
-            (0.3, 0.5),
-            (0.35, 25.0),
-            (0.4, 0.5),
-            (0.7, 3.0),
-            (0.7, 0.0),
-            (0.85, 0.0),
-            (1.0, 12.0),
-        ],
-    )
+    ptbench_tests::golden_knots_tf("steps")
 }
 
 /// Zero extinction over most of the domain and one narrow, very high spike.

@@ -2,7 +2,6 @@
 
 use fits::exact::Exact;
 use fits::partial::{Partial, PsiTable};
-use fits::tf::TfSource;
 use fits::{Precision, Rgba, SegmentMethod, TableSpec, TransferFunction};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -32,35 +31,12 @@ const PARTIAL_TOL: &[(usize, Precision, f64)] = &[
 /// `exact`'s `α` (the same `−expm1(−Στ)` over the same pieces) to rounding; measured 2.2e-16.
 const PARTIAL_ALPHA_ABS: f64 = 1e-14;
 
-fn tf(name: &str, color: &[(f64, [f64; 3])], ext: &[(f64, f64)]) -> TransferFunction {
-    TransferFunction::new(name, color.to_vec(), ext.to_vec(), &TfSource::Code).unwrap()
-}
-
 /// The TFs of the comparison: the built-in `smooth` and a TF with steps and a spike (the
 /// golden TF's knots).
 fn tfs() -> Vec<TransferFunction> {
     vec![
         fits::tf::builtin("smooth").unwrap(),
-        tf(
-            "steps",
-            &[
-                (0.0, [1.0, 0.2, 0.1]),
-                (0.25, [0.9, 0.9, 0.1]),
-                (0.5, [0.1, 0.9, 0.3]),
-                (0.5, [0.2, 0.3, 1.0]),
-                (1.0, [0.8, 0.8, 0.8]),
-            ],
-            &[
-                (0.0, 0.5),
-                (0.3, 0.5),
-                (0.35, 25.0),
-                (0.4, 0.5),
-                (0.7, 3.0),
-                (0.7, 0.0),
-                (0.85, 0.0),
-                (1.0, 12.0),
-            ],
-        ),
+        ptbench_tests::golden_knots_tf("steps"),
     ]
 }
 

@@ -2,7 +2,7 @@
 //! `α ∈ [0, 1]`, colour in `[0, α]` per channel (every test TF has `κ ≤ 1`), no NaN/inf,
 //! split-at-midpoint composition, and `α` monotone in `l`.
 
-use fits::{Method, Rgba, SegmentMethod, TableSpec, TransferFunction, tf::TfSource};
+use fits::{Method, Rgba, SegmentMethod, TableSpec, TransferFunction};
 use proptest::prelude::*;
 
 /// Composition of the two halves against the whole for the methods that integrate exactly
@@ -29,30 +29,7 @@ fn tfs() -> Vec<TransferFunction> {
         .iter()
         .map(|b| fits::tf::builtin(b.name).unwrap())
         .collect();
-    v.push(
-        TransferFunction::new(
-            "steps-spike",
-            vec![
-                (0.0, [1.0, 0.2, 0.1]),
-                (0.25, [0.9, 0.9, 0.1]),
-                (0.5, [0.1, 0.9, 0.3]),
-                (0.5, [0.2, 0.3, 1.0]),
-                (1.0, [0.8, 0.8, 0.8]),
-            ],
-            vec![
-                (0.0, 0.5),
-                (0.3, 0.5),
-                (0.35, 25.0),
-                (0.4, 0.5),
-                (0.7, 3.0),
-                (0.7, 0.0),
-                (0.85, 0.0),
-                (1.0, 12.0),
-            ],
-            &TfSource::Code,
-        )
-        .unwrap(),
-    );
+    v.push(ptbench_tests::golden_knots_tf("steps-spike"));
     v
 }
 

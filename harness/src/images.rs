@@ -150,16 +150,6 @@ pub fn write_csv(
     prov: &Provenance,
     options: &str,
 ) -> anyhow::Result<PathBuf> {
-    if let Some(d) = path.parent() {
-        std::fs::create_dir_all(d)?;
-    }
-    let mut f = std::fs::File::create(path)
-        .with_context(|| format!("{}: cannot create", path.display()))?;
-    prov.write_header(&mut f, options)?;
-    let mut w = csv::Writer::from_writer(f);
-    for r in rows {
-        w.serialize(r)?;
-    }
-    w.flush()?;
+    crate::sweep::write_csv(path, rows, prov, options)?;
     Ok(path.to_path_buf())
 }

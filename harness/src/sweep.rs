@@ -453,10 +453,10 @@ pub fn sweep(
     SweepReport { rows, failures }
 }
 
-/// Writes rows as CSV with the provenance header.
-pub fn write_csv(
+/// Writes rows (any serialisable record) as CSV with the provenance header.
+pub fn write_csv<T: serde::Serialize>(
     path: &Path,
-    rows: &[Row],
+    rows: &[T],
     prov: &Provenance,
     options: &str,
 ) -> anyhow::Result<()> {

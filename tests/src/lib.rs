@@ -60,3 +60,31 @@ pub fn golden() -> Option<(fits::TransferFunction, Vec<GoldenRow>)> {
         .collect();
     Some((tf, rows))
 }
+
+/// The golden TF's knots (`shared/golden/tf_golden.json`: steps in colour and extinction, a
+/// narrow extinction peak, a zero-extinction gap), built in code so the step cases run
+/// without `shared/`.
+pub fn golden_knots_tf(name: &str) -> fits::TransferFunction {
+    fits::TransferFunction::new(
+        name,
+        vec![
+            (0.0, [1.0, 0.2, 0.1]),
+            (0.25, [0.9, 0.9, 0.1]),
+            (0.5, [0.1, 0.9, 0.3]),
+            (0.5, [0.2, 0.3, 1.0]),
+            (1.0, [0.8, 0.8, 0.8]),
+        ],
+        vec![
+            (0.0, 0.5),
+            (0.3, 0.5),
+            (0.35, 25.0),
+            (0.4, 0.5),
+            (0.7, 3.0),
+            (0.7, 0.0),
+            (0.85, 0.0),
+            (1.0, 12.0),
+        ],
+        &fits::tf::TfSource::Code,
+    )
+    .expect("valid knots")
+}
