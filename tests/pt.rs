@@ -210,8 +210,64 @@ fn slivers_and_degenerate_projections_give_no_nan_and_no_cracks() {
             .count();
         assert_eq!(holes, 0, "cracks in the central window from {eye}: {st:?}");
         assert!(img.data.iter().all(|p| p[3] <= 1.0 + 1e-6 && p[3] >= 0.0));
+        // With a uniform TF (constant κ and ρ) the opacity of a pixel depends only on the
+        // length of the ray inside the mesh: a crack or a doubly covered pixel changes it.
+        // PT must cover exactly the pixels the ray caster covers and match its α.
+        let uniform = TransferFunction::new(
+            "uniform",
+            vec![(0.0, [0.5; 3])],
+            vec![(0.0, 2.0)],
+            &fits::tf::TfSource::Code,
+        )
+        .unwrap();
+        let a = Method::build("analytic", &uniform, &TableSpec::default()).unwrap();
+        let (pt, _) = render(
+            &mesh,
+            &uniform,
+            &cam,
+            &mpvo_order(&mesh, &cam),
+            &Shading::Segment(&a),
+            &PtOptions::default(),
+        );
+        let rc = renderers::raycast::render(&mesh, &cam, &a).image;
+        let (pc, rcov) = (pt.coverage.as_ref().unwrap(), rc.coverage.as_ref().unwrap());
+        let cov_diff = pc
+            .iter()
+            .zip(rcov)
+            .filter(|(x, y)| (**x > 0.0) != (**y > 0.0))
+            .count();
+        let worst_alpha = pt
+            .data
+            .iter()
+            .zip(&rc.data)
+            .map(|(p, q)| (p[3] - q[3]).abs())
+            .fold(0.0f32, f32::max);
+        eprintln!(
+            "slivers from {eye}: coverage differs at {cov_diff} px, worst α difference {worst_alpha:e}"
+        );
+        assert!(
+            cov_diff <= SLIVER_COVERAGE_DIFF,
+            "coverage differs from the ray caster at {cov_diff} px ({eye})"
+        );
+        assert!(
+            worst_alpha <= UNIFORM_ALPHA_TOL,
+            "α differs by {worst_alpha} ({eye}): a crack or double coverage"
+        );
     }
 }
+
+/// Pixels whose coverage may differ from the ray caster's on the sliver mesh viewed along
+/// its grid axes: centres exactly on a silhouette edge, decided by the 1/256-pixel snapping
+/// of the coverage test on one side and exact geometry on the other. Measured: 0 in all
+/// three views; the slack allows for rounding differences between CPUs.
+const SLIVER_COVERAGE_DIFF: usize = 4;
+
+/// α of PT against the ray caster under a uniform TF (ρ = 2). Measured worst: 4.5e-4, at
+/// pixels whose centres lie on projected edges. A crack through a regular cell of this mesh
+/// (edges ~0.1 units) would lose about 1 − e^(−0.2) ≈ 0.18 of opacity, double coverage add
+/// as much; cracks through the ultra-thin layers are below this bound and are caught by the
+/// coverage comparison instead.
+const UNIFORM_ALPHA_TOL: f32 = 1e-3;
 
 fn scene(preset: &str, w: u32, h: u32) -> (Mesh, TransferFunction, Camera) {
     let src = MeshSource::parse(preset, None, None).unwrap();
