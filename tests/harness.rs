@@ -313,3 +313,79 @@ fn sweep_reports_build_error_against_direct() {
         assert!(e.value > 0.0 && e.value < 0.05, "{label}: {}", e.value);
     }
 }
+
+#[test]
+fn render_command_writes_image_stats_and_compares() {
+    let d = tmp("render");
+    let r = d.join("ref.exr");
+    let o = d.join("pt.exr");
+    let common = ["--mesh", "prototype", "--tf", "smooth", "--size", "64x48"];
+    let mut args = vec!["reference"];
+    args.extend(common);
+    args.extend(["--out", r.to_str().unwrap(), "--no-cache"]);
+    run(&args).unwrap();
+    let mut args = vec!["render"];
+    args.extend(common);
+    args.extend([
+        "--method",
+        "poly2",
+        "--sort",
+        "mpvo",
+        "--out",
+        o.to_str().unwrap(),
+        "--against",
+        r.to_str().unwrap(),
+    ]);
+    let png = d.join("pt.png");
+    args.extend([
+        "--csv",
+        "--compare-sorts",
+        "--timing",
+        "1",
+        "--png",
+        png.to_str().unwrap(),
+    ]);
+    run(&args).unwrap();
+    let img = renderers::image::Image::read_exr(&o).unwrap();
+    assert_eq!((img.width, img.height), (64, 48));
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("pt.json")).unwrap()).unwrap();
+    for key in [
+        "skipped_invisible",
+        "skipped_offscreen",
+        "fragments",
+        "sort_ms",
+        "raster_integration_ms",
+        "camera",
+        "commit",
+    ] {
+        assert!(
+            stats.get(key).is_some(),
+            "{key} missing from the render record"
+        );
+    }
+    assert!(stats["fragments"].as_u64().unwrap() > 0);
+    assert!(d.join("pt.diff.png").exists() && d.join("pt.png").exists());
+    let e = run(&[
+        "render",
+        "--mesh",
+        "prototype",
+        "--method",
+        "nosuch",
+        "--out",
+        o.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("nosuch"), "{e:#}");
+    let e = run(&[
+        "render",
+        "--mesh",
+        "prototype",
+        "--size",
+        "0x10",
+        "--out",
+        o.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("0x10"), "{e:#}");
+}

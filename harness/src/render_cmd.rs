@@ -238,6 +238,25 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     );
     img.write_exr(&a.out, &comment)?;
     println!("wrote {}", a.out.display());
+    // What the render did, skipped and cost, beside the image.
+    let prov = crate::provenance::Provenance::capture();
+    let record = serde_json::json!({
+        "command": prov.command, "commit": prov.commit, "machine": prov.machine, "date": prov.date,
+        "mesh": mesh.source(), "scalar": mesh.scalar_name(), "tf": tf.name, "method": label,
+        "sort": format!("{:?}", a.sort), "interp": format!("{:?}", a.interp),
+        "framebuffer": format!("{:?}", a.framebuffer), "camera": cam.describe(),
+        "l_max": spec.l_max, "table_build_s": build.as_secs_f64(), "table_bytes": method.memory_bytes(),
+        "tets": st.tets, "drawn_class1": st.class1, "drawn_class2": st.class2,
+        "skipped_invisible": st.culled_invisible, "skipped_offscreen": st.culled_offscreen,
+        "skipped_degenerate": st.degenerate, "triangles": st.triangles, "fragments": st.fragments,
+        "sort_ms": order.time.as_secs_f64() * 1e3, "mpvo_cycles": order.cycles,
+        "projection_ms": st.project.as_secs_f64() * 1e3, "binning_ms": st.bin.as_secs_f64() * 1e3,
+        "raster_integration_ms": st.raster.as_secs_f64() * 1e3,
+    });
+    let side = a.out.with_extension("json");
+    std::fs::write(&side, serde_json::to_string_pretty(&record)?)
+        .with_context(|| format!("{}: cannot write", side.display()))?;
+    println!("wrote {}", side.display());
     if let Some(p) = &a.png {
         img.write_png(p, a.background)?;
         println!("wrote {}", p.display());
