@@ -562,6 +562,49 @@ impl Shader for ConstantMethod {
     }
 }
 
+/// Fragments gathered before they are shaded and blended.
+const FLUSH_FRAGMENTS: usize = 2048;
+
+type Scratch = (Vec<Segment>, Vec<u32>, Vec<[f32; 4]>);
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = const { std::cell::RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
+}
+
+/// Shades the gathered fragments (unless they carry RGBA already) and blends them into the
+/// tile in the order they were gathered; returns their count.
+fn flush<S: Shader>(
+    ctx: &RasterCtx,
+    shader: &S,
+    segs: &[Segment],
+    idx: &[u32],
+    rgba: &mut Vec<[f32; 4]>,
+    px: &mut [[f32; 4]],
+    cov: &mut [f32],
+) -> u64 {
+    if idx.is_empty() {
+        return 0;
+    }
+    if !S::RGBA {
+        rgba.resize(segs.len(), [0.0; 4]);
+        shader.shade(segs, rgba);
+    }
+    for (&p, src) in idx.iter().zip(rgba.iter()) {
+        let d = &mut px[p as usize];
+        let t = 1.0 - src[3];
+        for c in 0..4 {
+            d[c] = src[c] + t * d[c];
+        }
+        if ctx.fb == Framebuffer::U8 {
+            for v in d.iter_mut() {
+                *v = round_u8(*v);
+            }
+        }
+        cov[p as usize] = 1.0;
+    }
+    idx.len() as u64
+}
+
 #[inline(always)]
 fn prefetch<T>(p: &T) {
     #[cfg(target_arch = "x86_64")]
@@ -601,9 +644,14 @@ fn raster_tile<S: Shader>(
         (ox + TILE).min(ctx.w) as i32 - 1,
         (oy + TILE).min(ctx.h) as i32 - 1,
     );
-    let mut segs: Vec<Segment> = Vec::with_capacity(TILE * TILE);
-    let mut idx: Vec<u32> = Vec::with_capacity(TILE * TILE);
-    let mut rgba: Vec<[f32; 4]> = Vec::with_capacity(TILE * TILE);
+    // Per-thread scratch buffers, reused across tiles and chunks (no allocation per call).
+    let (mut segs, mut idx, mut rgba) = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    segs.clear();
+    idx.clear();
+    rgba.clear();
+    segs.reserve(FLUSH_FRAGMENTS + TILE * TILE);
+    idx.reserve(FLUSH_FRAGMENTS + TILE * TILE);
+    rgba.reserve(FLUSH_FRAGMENTS + TILE * TILE);
     let mut fragments = 0u64;
     for (n, &k) in list.iter().enumerate() {
         // The list is in visibility order, not screen order: fetch ahead to hide the
@@ -619,9 +667,6 @@ fn raster_tile<S: Shader>(
         if x0 > x1 || y0 > y1 {
             continue;
         }
-        segs.clear();
-        idx.clear();
-        rgba.clear();
         // Edge e runs from vertex e+1 to e+2 (opposite vertex e): E(p) = dx·(py − ay) −
         // dy·(px − ax), ≥ 0 inside for positive orientation with y down. Top edges have
         // dy = 0 and dx > 0, left edges dy < 0; the others exclude their own points (bias −1).
@@ -699,27 +744,16 @@ fn raster_tile<S: Shader>(
                 }
             }
         }
-        if idx.is_empty() {
-            continue;
-        }
-        if !S::RGBA {
-            rgba.resize(segs.len(), [0.0; 4]);
-            shader.shade(&segs, &mut rgba);
-        }
-        fragments += idx.len() as u64;
-        for (&p, src) in idx.iter().zip(&rgba) {
-            let d = &mut px[p as usize];
-            let t = 1.0 - src[3];
-            for c in 0..4 {
-                d[c] = src[c] + t * d[c];
-            }
-            if ctx.fb == Framebuffer::U8 {
-                for v in d.iter_mut() {
-                    *v = round_u8(*v);
-                }
-            }
-            cov[p as usize] = 1.0;
+        // Fragments of several triangles are shaded together (shading does not read the
+        // framebuffer) and blended in order, which keeps batches long for small triangles.
+        if idx.len() >= FLUSH_FRAGMENTS {
+            fragments += flush(ctx, shader, &segs, &idx, &mut rgba, px, cov);
+            segs.clear();
+            idx.clear();
+            rgba.clear();
         }
     }
+    fragments += flush(ctx, shader, &segs, &idx, &mut rgba, px, cov);
+    SCRATCH.with(|s| *s.borrow_mut() = (segs, idx, rgba));
     fragments
 }
