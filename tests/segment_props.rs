@@ -19,10 +19,10 @@ const RANGE_REL_SLACK: f64 = 1e-13;
 /// is rounded independently for each length.
 const MONOTONE_ABS_SLACK: f64 = 1e-15;
 
-/// Largest total optical depth sampled. `exact` needs ~0.1 s per segment beyond a piece
-/// depth of 60 (its tail sub-piece bisects deep), so the property runs stay below it; the
-/// deep cases are in `segment_analytic`.
-const MAX_DEPTH: f64 = 60.0;
+/// Largest total optical depth sampled: the τ range (up to 1e4). (An earlier
+/// `exact` needed ~0.1 s per segment past a piece depth of 60 and the runs were capped
+/// there; its quadrature now converges through deep tails.)
+const MAX_DEPTH: f64 = 1e4;
 
 fn tfs() -> Vec<TransferFunction> {
     let mut v: Vec<TransferFunction> = fits::tf::BUILTINS
