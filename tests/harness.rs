@@ -16,6 +16,15 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// `ptbench segments ARGS` parsed into its options.
+fn segments_args(args: &[&str]) -> harness::sweep::SegmentsArgs {
+    let cli = Cli::try_parse_from(["ptbench", "segments"].iter().chain(args).copied()).unwrap();
+    match cli.command {
+        Command::Segments(a) => a,
+        other => panic!("parsed as {other:?}"),
+    }
+}
+
 fn run(args: &[&str]) -> anyhow::Result<()> {
     let cli = Cli::try_parse_from(std::iter::once("ptbench").chain(args.iter().copied()))?;
     harness::cli::run(cli).map(|_| ())
@@ -165,9 +174,7 @@ fn absurd_options_are_refused() {
 #[test]
 fn segment_sweep_writes_csv_and_plots() {
     let d = tmp("sweep");
-    let Command::Segments(a) = Cli::try_parse_from([
-        "ptbench",
-        "segments",
+    let a = segments_args(&[
         "--tf",
         "spiky",
         "--methods",
@@ -179,12 +186,7 @@ fn segment_sweep_writes_csv_and_plots() {
         "--quiet",
         "--out-dir",
         d.to_str().unwrap(),
-    ])
-    .unwrap()
-    .command
-    else {
-        unreachable!()
-    };
+    ]);
     let csv = harness::sweep::run(&a).unwrap();
     let text = std::fs::read_to_string(&csv).unwrap();
     for key in [
@@ -275,9 +277,7 @@ fn compare_reports_metrics_and_writes_diff() {
 #[test]
 fn sweep_reports_build_error_against_direct() {
     let d = tmp("sweep-build");
-    let Command::Segments(a) = Cli::try_parse_from([
-        "ptbench",
-        "segments",
+    let a = segments_args(&[
         "--tf",
         "smooth",
         "--methods",
@@ -296,12 +296,7 @@ fn sweep_reports_build_error_against_direct() {
         "--no-plots",
         "--out-dir",
         d.to_str().unwrap(),
-    ])
-    .unwrap()
-    .command
-    else {
-        unreachable!()
-    };
+    ]);
     let rows = harness::sweep::read_csv(&harness::sweep::run(&a).unwrap()).unwrap();
     for label in ["poly2-slice-f32-doubling", "preint3d-f32-doubling"] {
         let e = rows

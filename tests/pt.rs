@@ -5,7 +5,7 @@
 use fits::{Method, TableSpec, TransferFunction};
 use glam::DVec3;
 use renderers::camera::{Camera, Projection};
-use renderers::image::{Image, compare};
+use renderers::image::{Image, compare, coverage_mismatch, pixels_differing};
 use renderers::mesh::Mesh;
 use renderers::pt::{PtOptions, Shading, centroid_order, mpvo_order, render};
 use renderers::source::{MeshSource, load};
@@ -62,19 +62,8 @@ fn pt_exact_matches_golden_ray_cast() {
         &PtOptions::default(),
     );
     let met = compare(&img, &gold, ("pt", "golden"), None).unwrap();
-    let cov_a = img.coverage.as_ref().unwrap();
-    let cov_b = gold.coverage.as_ref().unwrap();
-    let cov_diff = cov_a
-        .iter()
-        .zip(cov_b)
-        .filter(|(a, b)| (**a > 0.0) != (**b > 0.0))
-        .count();
-    let outliers = img
-        .data
-        .iter()
-        .zip(&gold.data)
-        .filter(|(p, q)| p.iter().zip(q.iter()).any(|(a, b)| (a - b).abs() > 1e-5))
-        .count();
+    let cov_diff = coverage_mismatch(&img, &gold);
+    let outliers = pixels_differing(&img, &gold, 1e-5);
     eprintln!(
         "PT exact vs golden: {met:?}, coverage differs at {cov_diff} px, {outliers} px above 1e-5; {st:?}"
     );
@@ -114,16 +103,7 @@ fn centroid_sort_error_is_reported_not_hidden() {
         &PtOptions::default(),
     )
     .0;
-    let changed = a
-        .data
-        .iter()
-        .zip(&b.data)
-        .filter(|(p, q)| {
-            p.iter()
-                .zip(q.iter())
-                .any(|(x, y)| (x - y).abs() > 1.0 / 255.0)
-        })
-        .count();
+    let changed = pixels_differing(&a, &b, 1.0 / 255.0);
     let covered = gold.coverage.unwrap().iter().filter(|&&c| c > 0.0).count();
     eprintln!("centroid vs mpvo: {changed} of {covered} covered pixels differ by more than 1/255");
     assert!(
@@ -230,12 +210,7 @@ fn slivers_and_degenerate_projections_give_no_nan_and_no_cracks() {
             &PtOptions::default(),
         );
         let rc = renderers::raycast::render(&mesh, &cam, &a).image;
-        let (pc, rcov) = (pt.coverage.as_ref().unwrap(), rc.coverage.as_ref().unwrap());
-        let cov_diff = pc
-            .iter()
-            .zip(rcov)
-            .filter(|(x, y)| (**x > 0.0) != (**y > 0.0))
-            .count();
+        let cov_diff = coverage_mismatch(&pt, &rc);
         let worst_alpha = pt
             .data
             .iter()
@@ -303,16 +278,7 @@ fn non_convex_mesh_with_mpvo_against_the_ray_caster() {
             &PtOptions::default(),
         );
         let met = compare(&img, &reference.image, ("pt", "raycast"), None).unwrap();
-        let wrong = img
-            .data
-            .iter()
-            .zip(&reference.image.data)
-            .filter(|(p, q)| {
-                p.iter()
-                    .zip(q.iter())
-                    .any(|(a, b)| (a - b).abs() > 1.0 / 255.0)
-            })
-            .count();
+        let wrong = pixels_differing(&img, &reference.image, 1.0 / 255.0);
         eprintln!(
             "{preset}: PT+MPVO vs ray caster {met:?}; {wrong} px off by > 1/255; mpvo cycles {}; re-entering rays {}",
             order.cycles, reference.stats.reentered_rays

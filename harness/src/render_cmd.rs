@@ -205,16 +205,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             SortArg::Centroid
         });
         let (img2, _) = render(&mesh, &tf, &cam, &other, &shading, &opts);
-        let changed = img
-            .data
-            .iter()
-            .zip(&img2.data)
-            .filter(|(p, q)| {
-                p.iter()
-                    .zip(q.iter())
-                    .any(|(x, y)| (x - y).abs() > 1.0 / 255.0)
-            })
-            .count();
+        let changed = renderers::image::pixels_differing(&img, &img2, 1.0 / 255.0);
         println!(
             "centroid vs mpvo: {changed} pixels differ by more than 1/255 (mpvo cycles: {})",
             if a.sort == SortArg::Mpvo {

@@ -322,3 +322,24 @@ fn ramp(t: f32) -> [u8; 3] {
     let c = |k: usize| to_u8(stops[i][k] + (stops[i + 1][k] - stops[i][k]) * f);
     [c(0), c(1), c(2)]
 }
+
+/// Pixels where `a` and `b` differ by more than `threshold` in any channel (e.g. 1/255: a
+/// visible change between two visibility orders).
+pub fn pixels_differing(a: &Image, b: &Image, threshold: f32) -> usize {
+    a.data
+        .iter()
+        .zip(&b.data)
+        .filter(|(p, q)| {
+            p.iter()
+                .zip(q.iter())
+                .any(|(x, y)| (x - y).abs() > threshold)
+        })
+        .count()
+}
+
+/// Pixels covered in one image and not in the other (coverage channel, or α > 0).
+pub fn coverage_mismatch(a: &Image, b: &Image) -> usize {
+    (0..a.data.len().min(b.data.len()))
+        .filter(|&k| covered(a, k) != covered(b, k))
+        .count()
+}
