@@ -7,7 +7,12 @@ use clap::{Parser, Subcommand};
 /// ptbench — measure the approximations of the volume-rendering ray integral used by
 /// projected-tetrahedra renderers: how wrong each one is, where it breaks, what it costs.
 #[derive(Parser, Debug)]
-#[command(name = "ptbench", version, about, long_about = None, propagate_version = true)]
+#[command(
+    name = "ptbench",
+    version,
+    about = "ptbench: how wrong and how fast is each approximation of the volume-rendering ray integral used by projected-tetrahedra renderers",
+    propagate_version = true
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -17,7 +22,8 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// The main job: segment sweeps on the built-in TFs, results under results/.
+    /// The main job: segment sweeps on the built-in TFs and an image sweep on a generated
+    /// scene; CSV, plots, images and summary.md under results/.
     Run(crate::run::RunArgs),
     /// List methods, fits, precisions, builds and built-in TFs, one per line.
     List,
