@@ -27,8 +27,10 @@ use crate::mesh::Mesh;
 /// Sub-pixel resolution of the coverage test (8 bits, as graphics hardware uses).
 pub const SUBPIXEL: f64 = 256.0;
 
-/// Tile edge in pixels.
-pub const TILE: usize = 32;
+/// Tile edge in pixels. 64 measured fastest on the blunt fin at 1280×960 (poly2: 32 → 480 ms,
+/// 64 → 395–415 ms, 128 → 420–430 ms per frame on 2 cores): fewer tile visits per triangle,
+/// and still 300 tiles to balance the threads.
+pub const TILE: usize = 64;
 
 /// How fragment attributes are interpolated across a triangle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
