@@ -5,7 +5,7 @@
 //!
 //! `cargo bench -p renderers --bench pt`
 
-use std::path::Path;
+use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
@@ -14,8 +14,16 @@ use renderers::pt::{PtOptions, Shading, centroid_order, render};
 use renderers::source::{MeshSource, load};
 
 fn bench(c: &mut Criterion) {
-    let xyz = Path::new("../shared/data/bluntfin/bluntfinxyz.bin");
-    let q = Path::new("../shared/data/bluntfin/bluntfinq.bin");
+    // criterion runs benches from the package folder: resolve `shared/` from the manifest,
+    // or take `PTBENCH_DATA_DIR`.
+    let data = std::env::var_os("PTBENCH_DATA_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"));
+    let (xyz, q) = (
+        data.join("bluntfin/bluntfinxyz.bin"),
+        data.join("bluntfin/bluntfinq.bin"),
+    );
+    let q = q.as_path();
     let (mesh, tf) = if xyz.exists() && q.exists() {
         let src =
             MeshSource::parse(xyz.to_str().unwrap(), Some(q), None).expect("blunt fin source");
@@ -25,7 +33,8 @@ fn bench(c: &mut Criterion) {
         )
     } else {
         eprintln!(
-            "../shared/data/bluntfin absent: timing the generated bluntfin-size preset instead"
+            "{}/bluntfin absent: timing the generated bluntfin-size preset instead",
+            data.display()
         );
         let src = MeshSource::parse("bluntfin-size", None, None).unwrap();
         (
