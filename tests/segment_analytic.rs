@@ -306,16 +306,7 @@ fn analytic_matches_golden() {
         return;
     };
     let m = Analytic::new(&t);
-    let mut worst = (0.0_f64, 0usize);
-    for (i, r) in rows.iter().enumerate() {
-        let got = m.integrate(r.sf, r.sb, r.l).to_array();
-        for (g, want) in got.iter().zip(r.rgba) {
-            let e = (g - want).abs();
-            if e > worst.0 {
-                worst = (e, i);
-            }
-        }
-    }
+    let worst = ptbench_tests::worst_golden_error(&m, &rows);
     eprintln!(
         "analytic vs golden: worst abs error {:.3e} at row {} ({:?}) of {}",
         worst.0,

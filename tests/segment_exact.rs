@@ -1,6 +1,5 @@
 //! `exact` against `shared/golden/` (mpmath, 30 digits).
 
-use fits::SegmentMethod;
 use fits::exact::Exact;
 
 /// Agreement of `exact` with the golden values, absolute per channel. The golden README
@@ -14,16 +13,7 @@ fn exact_matches_golden() {
         return;
     };
     let m = Exact::new(&tf);
-    let mut worst = (0.0_f64, 0usize);
-    for (i, r) in rows.iter().enumerate() {
-        let got = m.integrate(r.sf, r.sb, r.l).to_array();
-        for (g, want) in got.iter().zip(r.rgba) {
-            let e = (g - want).abs();
-            if e > worst.0 {
-                worst = (e, i);
-            }
-        }
-    }
+    let worst = ptbench_tests::worst_golden_error(&m, &rows);
     let r = rows[worst.1];
     eprintln!(
         "exact vs golden: worst abs error {:.3e} at row {} ({:?})",

@@ -211,19 +211,6 @@ pub fn expand_cases(
     Ok(cases)
 }
 
-/// Error statistics of absolute errors.
-fn stats(mut e: Vec<f64>) -> [f64; 4] {
-    if e.is_empty() {
-        return [f64::NAN; 4];
-    }
-    let n = e.len() as f64;
-    let rmse = (e.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
-    let mean = e.iter().sum::<f64>() / n;
-    e.sort_by(f64::total_cmp);
-    let p99 = e[((e.len() as f64 * 0.99).ceil() as usize).clamp(1, e.len()) - 1];
-    [rmse, mean, p99, e[e.len() - 1]]
-}
-
 fn bin_name(i: usize) -> String {
     format!("[{},{})", TAU_EDGES[i], TAU_EDGES[i + 1])
 }
@@ -337,12 +324,12 @@ pub fn measure(
             if !all && cname == "rgb" {
                 continue;
             }
-            let e: Vec<f64> = idx
+            let mut e: Vec<f64> = idx
                 .iter()
                 .flat_map(|&i| chs.iter().map(move |&c| (i, c)))
                 .map(|(i, c)| err(i, c))
                 .collect();
-            let [rmse, mean, p99, max] = stats(e);
+            let [rmse, mean, p99, max] = renderers::image::error_stats(&mut e);
             for (name, v) in [
                 ("rmse", rmse),
                 ("mean_abs", mean),

@@ -226,6 +226,21 @@ fn covered(img: &Image, k: usize) -> bool {
     }
 }
 
+/// `[rmse, mean, p99, max]` of absolute errors (sorted in place; p99 is the smallest value
+/// with at least 99 % of the errors at or below it). NaN for an empty slice. Shared by the
+/// image metrics and the segment sweep, so both report the same statistics.
+pub fn error_stats(e: &mut [f64]) -> [f64; 4] {
+    if e.is_empty() {
+        return [f64::NAN; 4];
+    }
+    let n = e.len() as f64;
+    let rmse = (e.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    let mean = e.iter().sum::<f64>() / n;
+    e.sort_by(f64::total_cmp);
+    let p99 = e[((n * 0.99).ceil() as usize).clamp(1, e.len()) - 1];
+    [rmse, mean, p99, e[e.len() - 1]]
+}
+
 /// Compares `a` with the reference `b` over the pixels covered in either; `mask`, when
 /// given, excludes the pixels where it is false (e.g. pixel centres on projected edges).
 pub fn compare(
@@ -266,19 +281,15 @@ pub fn compare(
             covered_pixels: 0,
         });
     }
-    let m = e.len() as f64;
-    let mse = e.iter().map(|x| x * x).sum::<f64>() / m;
-    let mean_abs = e.iter().sum::<f64>() / m;
-    e.sort_by(f64::total_cmp);
-    let p99_abs = e[((m * 0.99).ceil() as usize).clamp(1, e.len()) - 1];
-    let max_abs = e[e.len() - 1];
+    let [rmse, mean_abs, p99_abs, max_abs] = error_stats(&mut e);
+    let mse = rmse * rmse;
     let psnr = if mse > 0.0 {
         -10.0 * mse.log10()
     } else {
         f64::INFINITY
     };
     Ok(ImageMetrics {
-        rmse: mse.sqrt(),
+        rmse,
         mean_abs,
         max_abs,
         p99_abs,

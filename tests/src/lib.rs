@@ -88,3 +88,19 @@ pub fn golden_knots_tf(name: &str) -> fits::TransferFunction {
     )
     .expect("valid knots")
 }
+
+/// The largest absolute channel error of `m` over the golden rows, and the row index where
+/// it occurs.
+pub fn worst_golden_error(m: &impl fits::SegmentMethod, rows: &[GoldenRow]) -> (f64, usize) {
+    let mut worst = (0.0_f64, 0usize);
+    for (i, r) in rows.iter().enumerate() {
+        let got = m.integrate(r.sf, r.sb, r.l).to_array();
+        for (g, want) in got.iter().zip(r.rgba) {
+            let e = (g - want).abs();
+            if e > worst.0 {
+                worst = (e, i);
+            }
+        }
+    }
+    worst
+}
