@@ -151,6 +151,14 @@ struct Tri {
     bbox: [i32; 4],
 }
 
+/// Smallest and largest of the values (`(inf, −inf)` for none).
+#[inline]
+fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    })
+}
+
 /// Coordinates beyond this many pixels off-image are not snapped (their triangles are
 /// culled as off-screen), which keeps the integer edge functions far from overflow.
 const MAX_COORD: f64 = 1e6;
@@ -173,12 +181,8 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], w: usize, h: usize) -> Opti
         yi.swap(1, 2);
     }
     // Pixels whose centre (i + ½) may be covered: i from floor(min − ½) to ceil(max − ½).
-    let (fx0, fx1) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
-        (a.0.min(p.x), a.1.max(p.x))
-    });
-    let (fy0, fy1) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
-        (a.0.min(p.y), a.1.max(p.y))
-    });
+    let (fx0, fx1) = min_max(v.iter().map(|p| p.x));
+    let (fy0, fy1) = min_max(v.iter().map(|p| p.y));
     let bx0 = ((fx0 - 0.5).floor() as i64).max(0);
     let by0 = ((fy0 - 0.5).floor() as i64).max(0);
     let bx1 = ((fx1 - 0.5).ceil() as i64).min(w as i64 - 1);
@@ -420,9 +424,7 @@ fn project_tet(
     let sc = mesh.scalar();
     let tet = mesh.tets()[t];
     let s = tet.map(|v| sc[v as usize]);
-    let (lo, hi) = s.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, &v| {
-        (a.0.min(v), a.1.max(v))
-    });
+    let (lo, hi) = min_max(s.iter().copied());
     if invisible(tf, lo, hi) {
         return 0;
     }
@@ -434,12 +436,8 @@ fn project_tet(
             _ => return 1,
         }
     }
-    let (x0, x1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
-        (a.0.min(v.0), a.1.max(v.0))
-    });
-    let (y0, y1) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
-        (a.0.min(v.1), a.1.max(v.1))
-    });
+    let (x0, x1) = min_max(sp.iter().map(|v| v.0));
+    let (y0, y1) = min_max(sp.iter().map(|v| v.1));
     if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
         return 1;
     }
