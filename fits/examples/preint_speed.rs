@@ -5,39 +5,9 @@
 
 use std::time::Instant;
 
-use fits::{Build, LAxis, Segment, SegmentMethod, TableSpec, tables::Preint3dMethod, tf};
+use fits::{Build, LAxis, SegmentMethod, TableSpec, streams, tables::Preint3dMethod, tf};
 
-const N: usize = 1 << 20;
-
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f32 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 40) as f32) / (1u64 << 24) as f32
-    }
-}
-
-/// The bench's `coherent` stream (same generator and steps).
-fn coherent(lo: f32, hi: f32, l_max: f32) -> Vec<Segment> {
-    let mut r = Lcg(11);
-    let span = hi - lo;
-    let (mut sf, mut sb, mut l) = (0.5f32, 0.5f32, 0.5f32);
-    (0..N)
-        .map(|_| {
-            sf = (sf + (r.next() - 0.5) * 0.01).clamp(0.0, 1.0);
-            sb = (sb + (r.next() - 0.5) * 0.01).clamp(0.0, 1.0);
-            l = (l + (r.next() - 0.5) * 0.01).clamp(0.0, 1.0);
-            Segment {
-                sf: lo + span * sf,
-                sb: lo + span * sb,
-                l: l_max * l,
-            }
-        })
-        .collect()
-}
+const N: usize = streams::STREAM_LEN;
 
 /// On-CPU time of this thread in seconds (Linux `/proc/thread-self/schedstat`), so that a
 /// loaded machine's preemption does not count; `None` elsewhere.
@@ -49,7 +19,7 @@ fn cpu_time() -> Option<f64> {
 fn main() {
     let tf = tf::builtin("smooth").expect("built-in");
     let (lo, hi) = tf.domain();
-    let segs = coherent(lo as f32, hi as f32, 1.0);
+    let segs = streams::coherent(N, lo as f32, hi as f32, 1.0);
     let mut out = vec![[0f32; 4]; N];
     for (n, nl, axis) in [
         (16, 8, LAxis::Linear),

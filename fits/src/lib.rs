@@ -24,6 +24,7 @@ pub mod segment;
 pub mod simd;
 pub mod special;
 pub mod stein;
+pub mod streams;
 pub mod tables;
 pub mod tf;
 

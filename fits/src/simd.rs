@@ -39,6 +39,42 @@ fn batch_avx2<M: SegmentMethod + ?Sized>(m: &M, segs: &[Segment], out: &mut [[f3
     std::arch::x86_64::_mm256_zeroupper();
 }
 
+/// A batch kernel whose [`run`](BatchKernel::run) is `#[inline(always)]`, so that
+/// [`dispatch`] compiles it into its AVX2 + FMA version: how the staged batch kernels of
+/// the table methods are multiversioned. Rust never contracts `a * b + c` into a fused
+/// multiply-add on its own, so both versions give the same bits.
+pub trait BatchKernel {
+    /// Integrates `segs` into `out` (equal lengths).
+    fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]);
+}
+
+/// Runs `k` with the best instruction set available.
+#[inline]
+pub fn dispatch<K: BatchKernel>(k: &K, segs: &[Segment], out: &mut [[f32; 4]]) {
+    assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            #[allow(unsafe_code)]
+            unsafe {
+                dispatch_avx2(k, segs, out)
+            };
+            return;
+        }
+    }
+    k.run(segs, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn dispatch_avx2<K: BatchKernel>(k: &K, segs: &[Segment], out: &mut [[f32; 4]]) {
+    k.run(segs, out);
+    // See `batch_avx2`.
+    std::arch::x86_64::_mm256_zeroupper();
+}
+
 #[inline(always)]
 fn batch_generic<M: SegmentMethod + ?Sized>(m: &M, segs: &[Segment], out: &mut [[f32; 4]]) {
     for (s, o) in segs.iter().zip(out.iter_mut()) {

@@ -47,6 +47,7 @@
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
+use wide::f32x4;
 
 use super::fit::{Interpolator, WeightedLsq, cheb_nodes, gauss_legendre01, slice_nodes};
 use super::precision::{
@@ -481,11 +482,11 @@ impl PolyMethod {
         let c = bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n);
         let k1 = self.order + 1;
         let t = &self.texels;
-        let n = self.n;
-        c.w[0] * t[c.base * k1].0[3]
-            + c.w[1] * t[(c.base + 1) * k1].0[3]
-            + c.w[2] * t[(c.base + n) * k1].0[3]
-            + c.w[3] * t[(c.base + n + 1) * k1].0[3]
+        let (n, base) = (self.n, c.base as usize);
+        c.w[0] * t[base * k1].0[3]
+            + c.w[1] * t[(base + 1) * k1].0[3]
+            + c.w[2] * t[(base + n) * k1].0[3]
+            + c.w[3] * t[(base + n + 1) * k1].0[3]
     }
 
     /// Bytes of texture memory at the stored precision: `order + 1` RGBA 2D textures and
@@ -500,67 +501,129 @@ impl PolyMethod {
         &self.report
     }
 
-    /// The lookup of `poly<N>` (`N == self.order`): bilinear fetch of the `N + 1` blocks,
-    /// Horner in `u`, saturate, opacity.
+    /// The lookup of `poly<N>` (`N == self.order`), one segment through the three stages
+    /// of [`PolyMethod::batch`].
     #[inline(always)]
-    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
     fn eval<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        let l = l.max(0.0); // NaN and negative lengths are empty segments
-        let c = bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n);
-        let k1 = N + 1;
-        let t = &self.texels;
-        let b0 = c.base * k1;
-        let b2 = (c.base + self.n) * k1;
-        let r0 = &t[b0..b0 + 2 * k1];
-        let r1 = &t[b2..b2 + 2 * k1];
-        // Bilinear fetch of every block, all four lanes (one SIMD register each).
-        let mut v = [[0.0f32; 4]; MAX_ORDER + 1];
-        for (b, vb) in v.iter_mut().enumerate().take(k1) {
-            *vb = bilerp4(r0[b].0, r0[k1 + b].0, r1[b].0, r1[k1 + b].0, c.w);
-        }
-        let x = l * v[0][3];
-        let alpha = if self.exp_table {
-            self.exp.lookup(x)
-        } else {
-            one_minus_exp_f32(x)
-        };
-        // Horner in u on all four lanes (lane 3 is unused).
-        let u = l * self.inv_lmax;
-        let mut p = v[0];
-        for vb in v.iter().take(k1).skip(1) {
-            for ch in 0..4 {
-                p[ch] = p[ch] * u + vb[ch];
-            }
-        }
-        let mut o = [0.0f32; 4];
-        for ch in 0..4 {
-            o[ch] = alpha * p[ch].max(0.0).min(1.0);
-        }
-        o[3] = alpha;
-        o
+        let (c, l) = self.coords(sf, sb, l);
+        let (p, tau) = self.blend::<N>(c.base, c.w, l);
+        self.finish(p, tau)
     }
 
+    /// Stage 1: texel coordinates and bilinear weights; the length made non-negative (NaN
+    /// and negative lengths are empty segments).
+    #[inline(always)]
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
+    fn coords(&self, sf: f32, sb: f32, l: f32) -> (super::rhobar::Bilinear, f32) {
+        (
+            bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n),
+            l.max(0.0),
+        )
+    }
+
+    /// Stage 2: bilinear fetch of the `N + 1` blocks (one 4-lane register each), Horner in
+    /// `u = l / l_max`, saturate. Returns the chromaticity (lane 3 unused) and `τ = l·ρ̄`.
+    #[inline(always)]
+    fn blend<const N: usize>(&self, base: u32, w: [f32; 4], l: f32) -> ([f32; 4], f32) {
+        let k1 = N + 1;
+        let t = &self.texels;
+        let b0 = base as usize * k1;
+        let b2 = b0 + self.n * k1;
+        let r0 = &t[b0..b0 + 2 * k1];
+        let r1 = &t[b2..b2 + 2 * k1];
+        let [w0, w1, w2, w3] = w.map(f32x4::splat);
+        let fetch = |b: usize| {
+            w0 * f32x4::from(r0[b].0)
+                + w1 * f32x4::from(r0[k1 + b].0)
+                + w2 * f32x4::from(r1[b].0)
+                + w3 * f32x4::from(r1[k1 + b].0)
+        };
+        let v0 = fetch(0);
+        let tau = l * v0.to_array()[3];
+        let u = f32x4::splat(l * self.inv_lmax);
+        let mut p = v0;
+        for b in 1..k1 {
+            p = p * u + fetch(b);
+        }
+        // fast_max/fast_min are maxps/minps: a NaN lane gives the second operand, as
+        // f32::max(NaN, 0) does.
+        let p = p.fast_max(f32x4::ZERO).fast_min(f32x4::ONE);
+        (p.to_array(), tau)
+    }
+
+    /// Stage 3: opacity `1 − exp(−τ)` (computed, or read from the `1 − exp` table at limited
+    /// precision) and the premultiplied colour.
+    #[inline(always)]
+    fn finish(&self, p: [f32; 4], tau: f32) -> [f32; 4] {
+        premultiply(p, self.opacity(tau))
+    }
+
+    /// `1 − exp(−τ)`, computed, or read from the `1 − exp` table at limited precision.
+    #[inline(always)]
+    fn opacity(&self, tau: f32) -> f32 {
+        if self.exp_table {
+            self.exp.lookup(tau)
+        } else {
+            one_minus_exp_f32(tau)
+        }
+    }
+
+    /// The batch lookup of `poly<N>`: the stages of [`PolyMethod::eval`], each a tight loop
+    /// over a block of [`CHUNK`] segments, so that stages 1 and 3 vectorise across
+    /// segments and stage 2 runs on four lanes per segment. Same operations in the same
+    /// order as `eval`, hence the same bits (the `batch_matches_single` test).
+    #[inline(always)]
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        for (s, o) in segs.iter().zip(out.iter_mut()) {
-            *o = self.eval::<N>(s.sf, s.sb, s.l);
+        let mut base = [0u32; CHUNK];
+        let mut w = [[0f32; 4]; CHUNK];
+        let mut len = [0f32; CHUNK];
+        let mut tau = [0f32; CHUNK];
+        for (sc, oc) in segs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
+            let m = sc.len();
+            for (k, s) in sc.iter().enumerate() {
+                let (c, l) = self.coords(s.sf, s.sb, s.l);
+                (base[k], w[k], len[k]) = (c.base, c.w, l);
+            }
+            for k in 0..m {
+                (oc[k], tau[k]) = self.blend::<N>(base[k], w[k], len[k]);
+            }
+            // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out).
+            let tau = &mut tau[..m];
+            if self.exp_table {
+                tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
+            } else {
+                tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
+            }
+            for (o, &a) in oc.iter_mut().zip(tau.iter()) {
+                *o = premultiply(*o, a);
+            }
         }
     }
 }
+
+/// `[α·r, α·g, α·b, α]` from a chromaticity and an opacity.
+#[inline(always)]
+fn premultiply(p: [f32; 4], alpha: f32) -> [f32; 4] {
+    [alpha * p[0], alpha * p[1], alpha * p[2], alpha]
+}
+
+/// `poly<N>`'s batch kernel, for [`crate::simd::dispatch`].
+struct PolyKernel<'a, const N: usize>(&'a PolyMethod);
+
+impl<const N: usize> crate::simd::BatchKernel for PolyKernel<'_, N> {
+    #[inline(always)]
+    fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        self.0.batch::<N>(segs, out)
+    }
+}
+
+/// Segments per block of a staged batch kernel: its scratch (about 2 KiB) stays in L1.
+const CHUNK: usize = 64;
 
 /// One RGBA texel block, aligned like a SIMD register so a fetch is one aligned load.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(16))]
 struct Texel([f32; 4]);
-
-/// `w₀a + w₁b + w₂c + w₃d` per lane.
-#[inline(always)]
-fn bilerp4(a: [f32; 4], b: [f32; 4], c: [f32; 4], d: [f32; 4], w: [f32; 4]) -> [f32; 4] {
-    let mut o = [0.0f32; 4];
-    for ch in 0..4 {
-        o[ch] = w[0] * a[ch] + w[1] * b[ch] + w[2] * c[ch] + w[3] * d[ch];
-    }
-    o
-}
 
 impl SegmentMethod for PolyMethod {
     /// The f32 lookup, widened.
@@ -580,13 +643,13 @@ impl SegmentMethod for PolyMethod {
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+        use crate::simd::dispatch;
         match self.order {
-            0 => self.batch::<0>(segs, out),
-            1 => self.batch::<1>(segs, out),
-            2 => self.batch::<2>(segs, out),
-            3 => self.batch::<3>(segs, out),
-            _ => self.batch::<4>(segs, out),
+            0 => dispatch(&PolyKernel::<0>(self), segs, out),
+            1 => dispatch(&PolyKernel::<1>(self), segs, out),
+            2 => dispatch(&PolyKernel::<2>(self), segs, out),
+            3 => dispatch(&PolyKernel::<3>(self), segs, out),
+            _ => dispatch(&PolyKernel::<4>(self), segs, out),
         }
     }
 }

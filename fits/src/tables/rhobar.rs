@@ -130,10 +130,11 @@ impl RhoBarTable {
     pub fn lookup(&self, sf: f32, sb: f32) -> f32 {
         let c = bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n);
         let t = &self.stored;
-        c.w[0] * t[c.base]
-            + c.w[1] * t[c.base + 1]
-            + c.w[2] * t[c.base + self.n]
-            + c.w[3] * t[c.base + self.n + 1]
+        let base = c.base as usize;
+        c.w[0] * t[base]
+            + c.w[1] * t[base + 1]
+            + c.w[2] * t[base + self.n]
+            + c.w[3] * t[base + self.n + 1]
     }
 
     /// Bytes of texture memory at the stored precision.
@@ -209,7 +210,8 @@ pub fn one_minus_exp_f32(x: f32) -> f32 {
     // 1.5·2^23: adding and subtracting rounds to the nearest integer (|v| < 2^22).
     const MAGIC: f32 = 12_582_912.0;
     let x = x.max(0.0).min(87.0);
-    let k = (-x * LOG2E + MAGIC) - MAGIC;
+    let km = -x * LOG2E + MAGIC; // k + 1.5·2²³: its low mantissa bits hold k + 2²²
+    let k = km - MAGIC;
     let r = (-x - k * LN2_HI) - k * LN2_LO;
     // Estrin's scheme (shorter dependency chain than Horner, same terms).
     let r2 = r * r;
@@ -218,7 +220,10 @@ pub fn one_minus_exp_f32(x: f32) -> f32 {
     let b = 1.0 / 6.0 + (1.0 / 24.0) * r;
     let c = 1.0 / 120.0 + (1.0 / 720.0) * r;
     let p = r * ((a + r2 * b) + r4 * (c + (1.0 / 5040.0) * r2));
-    let s = f32::from_bits((((k as i32) + 127) as u32) << 23);
+    // 2^k from the bits of km (k ∈ [−126, 0]): the same value as `(k as i32 + 127) << 23`
+    // without a saturating float-to-int conversion, so the loop vectorises.
+    let kb = (km.to_bits() & 0x007f_ffff).wrapping_sub(1 << 22);
+    let s = f32::from_bits(kb.wrapping_add(127) << 23);
     (1.0 - s) - s * p
 }
 
@@ -241,8 +246,9 @@ pub(crate) fn axis_map(lo: f64, hi: f64, n: usize) -> (f32, f32) {
 /// The four texels and weights of a bilinear fetch on an `n × n` grid.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Bilinear {
-    /// Index `j·n + i` of the lower-left texel.
-    pub base: usize,
+    /// Index `j·n + i` of the lower-left texel (u32, so that the coordinate stage of a
+    /// batch vectorises 8 wide).
+    pub base: u32,
     /// Weights of `(i, j)`, `(i+1, j)`, `(i, j+1)`, `(i+1, j+1)`.
     pub w: [f32; 4],
 }
@@ -252,9 +258,9 @@ pub(crate) struct Bilinear {
 /// saturating `as` cast: `x − ½ + 1.5·2²³` rounds to nearest and leaves the integer in
 /// the low mantissa bits. Texture sizes are far below 2²².
 #[inline(always)]
-fn floor_index(x: f32) -> usize {
+fn floor_index(x: f32) -> u32 {
     const MAGIC: f32 = 12_582_912.0;
-    ((x - 0.5 + MAGIC).to_bits() & 0x003f_ffff) as usize
+    (x - 0.5 + MAGIC).to_bits() & 0x003f_ffff
 }
 
 /// Texel coordinates of `(sf, sb)`, clamped to the grid (NaN clamps to texel 0).
@@ -263,14 +269,16 @@ pub(crate) fn bilinear_coords(sf: f32, sb: f32, s0: f32, inv_ds: f32, n: usize) 
     let top = (n - 1) as f32;
     let x = ((sf - s0) * inv_ds).max(0.0).min(top);
     let y = ((sb - s0) * inv_ds).max(0.0).min(top);
-    let i = floor_index(x).min(n - 2);
-    let j = floor_index(y).min(n - 2);
-    let fx = x - i as f32;
-    let fy = y - j as f32;
+    let last = n as u32 - 2;
+    let i = floor_index(x).min(last);
+    let j = floor_index(y).min(last);
+    // Through i32: exact (indices < 2²²) and one instruction, where u32 → f32 is several.
+    let fx = x - i as i32 as f32;
+    let fy = y - j as i32 as f32;
     let gx = 1.0 - fx;
     let gy = 1.0 - fy;
     Bilinear {
-        base: j * n + i,
+        base: j * n as u32 + i,
         w: [gx * gy, fx * gy, gx * fy, fx * fy],
     }
 }

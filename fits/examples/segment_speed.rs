@@ -1,0 +1,73 @@
+//! Quick single-core throughput of the segment methods on the bench streams, for profiling
+//! and iterating (`cargo run --release -p fits --example segment_speed -- [METHOD...]`).
+//! The criterion bench (`cargo bench -p fits --bench segments`) gives the reported figures;
+//! this prints the best of 9 runs (wall clock) and a
+//! speed-of-light row: a kernel that only reads each segment and writes four floats.
+//! `N_SCALAR=64` changes the 2D/3D tables' size (to tell memory from arithmetic cost).
+
+use std::time::Instant;
+
+use fits::{METHODS, Method, Segment, SegmentMethod, TableSpec, streams, tf};
+
+const N: usize = streams::STREAM_LEN;
+
+/// Seconds since the first call (wall clock: this VM's scheduler statistics tick too
+/// coarsely for 10 ms runs; the best of 9 discards preempted runs).
+fn now() -> f64 {
+    thread_local!(static T0: Instant = Instant::now());
+    T0.with(|t| t.elapsed().as_secs_f64())
+}
+
+fn best_rate(mut f: impl FnMut()) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..9 {
+        let t0 = now();
+        f();
+        best = best.min(now() - t0);
+    }
+    N as f64 / best / 1e6
+}
+
+fn main() {
+    let want: Vec<String> = std::env::args().skip(1).collect();
+    let tf = tf::builtin("smooth").expect("built-in");
+    let (lo, hi) = tf.domain();
+    let mut spec = TableSpec::default();
+    if let Ok(n) = std::env::var("N_SCALAR") {
+        spec.n_scalar = n.parse().expect("N_SCALAR: a texel count");
+    }
+    let l_max = spec.l_max as f32;
+    let streams = [
+        (
+            "stratified",
+            streams::stratified(N, lo as f32, hi as f32, l_max),
+        ),
+        (
+            "coherent",
+            streams::coherent(N, lo as f32, hi as f32, l_max),
+        ),
+    ];
+    let mut out = vec![[0f32; 4]; N];
+    for (sname, segs) in &streams {
+        let r = best_rate(|| {
+            let segs = std::hint::black_box(segs.as_slice());
+            for (s, o) in segs.iter().zip(out.iter_mut()) {
+                *o = [s.sf, s.sb, s.l, 1.0];
+            }
+            std::hint::black_box(out.as_mut_slice());
+        });
+        println!("{:<12} {sname:<10} {r:7.1} M/s", "copy");
+    }
+    for desc in METHODS.iter().filter(|d| {
+        d.is_segment_method()
+            && d.name != "exact"
+            && (want.is_empty() || want.iter().any(|w| w == d.name))
+    }) {
+        let m = Method::build(desc.name, &tf, &spec).expect("builds");
+        for (sname, segs) in &streams {
+            let segs: &[Segment] = segs;
+            let r = best_rate(|| m.integrate_batch(std::hint::black_box(segs), &mut out));
+            println!("{:<12} {sname:<10} {r:7.1} M/s", desc.name);
+        }
+    }
+}
