@@ -4,7 +4,10 @@
 //! The TF is sampled once into a 1D table of [`STEIN_SAMPLES`] texels (RGB + ρ, the layout of
 //! a 1D RGBA texture) so the per-segment cost is two linear lookups and one `exp`.
 
-use crate::segment::{Rgba, SegmentMethod};
+use wide::f32x4;
+
+use crate::fastmath::one_minus_exp_f32;
+use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::tf::TransferFunction;
 
 /// Texels of Stein's 1D lookup table (a power of two, so a masked index needs no bounds
@@ -13,16 +16,19 @@ use crate::tf::TransferFunction;
 /// (1/4095 of the domain) of a knot.
 pub const STEIN_SAMPLES: usize = 4096;
 
-/// Values and slopes per texel of one channel: `v[i] + f·d[i]` for `x = i + f`.
-type Lut = Box<[f32; STEIN_SAMPLES]>;
+/// One texel of the 1D table: the values of r, g, b, ρ and their differences to the next
+/// texel (0 at the last), so a linear lookup is one 32-byte read.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct Texel {
+    v: [f32; 4],
+    d: [f32; 4],
+}
 
 /// Stein's average-extinction method, tabulated.
 #[derive(Clone, Debug)]
 pub struct Stein {
-    /// Values of r, g, b, ρ at the texels.
-    v: [Lut; 4],
-    /// Differences to the next texel (0 at the last).
-    d: [Lut; 4],
+    lut: Box<[Texel; STEIN_SAMPLES]>,
     tf: TransferFunction,
     s0: f32,
     inv_ds: f32,
@@ -44,45 +50,108 @@ impl Stein {
                 tf.extinction_at(s) as f32,
             ]
         };
-        let texels: Vec<[f32; 4]> = (0..n).map(sample).collect();
-        let lut = |f: &dyn Fn(usize) -> f32| -> Lut {
-            let v: Vec<f32> = (0..n).map(f).collect();
-            v.into_boxed_slice()
-                .try_into()
-                .expect("STEIN_SAMPLES entries")
-        };
-        let v = std::array::from_fn(|ch| lut(&|i| texels[i][ch]));
-        let d = std::array::from_fn(|ch| {
-            lut(&|i| {
-                if i + 1 < n {
-                    texels[i + 1][ch] - texels[i][ch]
+        let v: Vec<[f32; 4]> = (0..n).map(sample).collect();
+        let lut: Vec<Texel> = (0..n)
+            .map(|i| Texel {
+                v: v[i],
+                d: if i + 1 < n {
+                    std::array::from_fn(|ch| v[i + 1][ch] - v[i][ch])
                 } else {
-                    0.0
-                }
+                    [0.0; 4]
+                },
             })
-        });
+            .collect();
         Stein {
-            v,
-            d,
+            lut: lut
+                .into_boxed_slice()
+                .try_into()
+                .expect("STEIN_SAMPLES texels"),
             tf: tf.clone(),
             s0: lo as f32,
             inv_ds: ((n - 1) as f64 / span) as f32,
         }
     }
 
+    /// Texel index and fraction of scalar `s` (clamped to the table; NaN gives texel 0).
     #[inline(always)]
-    fn fetch(&self, s: f32) -> [f32; 4] {
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
+    fn coord(&self, s: f32) -> (u32, f32) {
+        // 1.5·2²³: adding it rounds to an integer held in the low mantissa bits.
+        const MAGIC: f32 = 12_582_912.0;
         let x = ((s - self.s0) * self.inv_ds)
             .max(0.0)
             .min((STEIN_SAMPLES - 1) as f32);
-        let i = (x as u32 as usize) & (STEIN_SAMPLES - 1);
-        let f = x - i as f32;
-        std::array::from_fn(|ch| self.v[ch][i] + f * self.d[ch][i])
+        // ⌊x⌋ (or ⌊x⌋ − 1 with fraction 1 at an exact integer: the same value) without a
+        // saturating float-to-int conversion, so the coordinate loop vectorises.
+        let i = (x - 0.5 + MAGIC).to_bits() & (STEIN_SAMPLES as u32 - 1);
+        (i, x - i as i32 as f32)
+    }
+
+    /// r, g, b, ρ at texel `i` plus fraction `f`, on four lanes.
+    #[inline(always)]
+    fn fetch(lut: &[Texel; STEIN_SAMPLES], i: u32, f: f32) -> f32x4 {
+        let t = &lut[i as usize & (STEIN_SAMPLES - 1)];
+        f32x4::from(t.v) + f32x4::splat(f) * f32x4::from(t.d)
+    }
+
+    /// Stage 2: the sum of the end values (lane 3: `ρ(Sf) + ρ(Sb)`) and `τ = l·ρ̄`.
+    #[inline(always)]
+    fn ends(lut: &[Texel; STEIN_SAMPLES], cf: (u32, f32), cb: (u32, f32), l: f32) -> (f32x4, f32) {
+        let sum = Self::fetch(lut, cf.0, cf.1) + Self::fetch(lut, cb.0, cb.1);
+        (sum, l * 0.5 * sum.to_array()[3])
     }
 
     /// Bytes of table memory.
     pub fn memory_bytes(&self) -> usize {
-        STEIN_SAMPLES * 8 * 4
+        std::mem::size_of::<[Texel; STEIN_SAMPLES]>()
+    }
+
+    /// The batch: texel coordinates 8 wide, the end values on four lanes per segment, the
+    /// opacity 8 wide; the operations of [`SegmentMethod::integrate_f32`] in its order,
+    /// hence its bits.
+    #[inline(always)]
+    fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        const CHUNK: usize = 64;
+        // Hoisted: the compiler reloaded the table pointer for every segment.
+        let lut: &[Texel; STEIN_SAMPLES] = &self.lut;
+        let (mut i_f, mut i_b) = ([0u32; CHUNK], [0u32; CHUNK]);
+        let (mut f_f, mut f_b) = ([0f32; CHUNK], [0f32; CHUNK]);
+        let mut tau = [0f32; CHUNK];
+        let mut sum = [f32x4::ZERO; CHUNK];
+        for (sc, oc) in segs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
+            let m = sc.len();
+            for (k, s) in sc.iter().enumerate() {
+                (i_f[k], f_f[k]) = self.coord(s.sf);
+                (i_b[k], f_b[k]) = self.coord(s.sb);
+            }
+            for (k, s) in sc.iter().enumerate() {
+                (sum[k], tau[k]) = Self::ends(lut, (i_f[k], f_f[k]), (i_b[k], f_b[k]), s.l);
+            }
+            let tau = &mut tau[..m];
+            tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
+            for ((o, &a), &s) in oc.iter_mut().zip(tau.iter()).zip(&sum) {
+                *o = finish(s, a);
+            }
+        }
+    }
+}
+
+/// `[α·(r_f + r_b)/2, …, α]` from the end sums and the opacity.
+#[inline(always)]
+fn finish(sum: f32x4, a: f32) -> [f32; 4] {
+    let lane3 = f32x4::from([0.0, 0.0, 0.0, f32::from_bits(!0)]);
+    lane3
+        .blend(f32x4::splat(a), sum * f32x4::splat(0.5 * a))
+        .to_array()
+}
+
+/// [`Stein::batch`] for [`crate::simd::dispatch`].
+struct SteinKernel<'a>(&'a Stein);
+
+impl crate::simd::BatchKernel for SteinKernel<'_> {
+    #[inline(always)]
+    fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        self.0.batch(segs, out)
     }
 }
 
@@ -103,10 +172,11 @@ impl SegmentMethod for Stein {
 
     #[inline(always)]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        let f = self.fetch(sf);
-        let b = self.fetch(sb);
-        let a = crate::fastmath::one_minus_exp_neg(l * 0.5 * (f[3] + b[3]));
-        let h = 0.5 * a;
-        [h * (f[0] + b[0]), h * (f[1] + b[1]), h * (f[2] + b[2]), a]
+        let (sum, tau) = Self::ends(&self.lut, self.coord(sf), self.coord(sb), l);
+        finish(sum, one_minus_exp_f32(tau))
+    }
+
+    fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        crate::simd::dispatch(&SteinKernel(self), segs, out)
     }
 }

@@ -192,40 +192,7 @@ impl ExpTable {
     }
 }
 
-/// `1 − exp(−x)` in f32 without a library call, for the f32 lookup path: Cody–Waite
-/// reduction `−x = k·ln 2 + r`, `|r| ≤ ln 2 / 2`, the degree-7 Taylor polynomial of
-/// `expm1(r)` (truncation below 6e-9), then `(1 − 2ᵏ) − 2ᵏ·expm1(r)`, which for `k = 0`
-/// is `−expm1(−x)` itself and so keeps its relative accuracy as `x → 0`. Inlined and
-/// branch-free; glibc's `expm1f` cost 40 % of the `poly2` lookup (perf, issue note).
-/// Error against f64 measured 4.6e-8 absolute, 1.6e-7 relative for `x < 0.34`
-/// (`one_minus_exp_f32_accuracy` test);
-/// `x ≤ 0` and NaN give 0, `x ≥ 87` gives 1 − e⁻⁸⁷ = 1 in f32.
-#[inline(always)]
-#[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
-pub fn one_minus_exp_f32(x: f32) -> f32 {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    // ln 2 split so that k·LN2_HI is exact for |k| < 2^9.
-    const LN2_HI: f32 = 0.693_145_75;
-    const LN2_LO: f32 = 1.428_606_8e-6;
-    // 1.5·2^23: adding and subtracting rounds to the nearest integer (|v| < 2^22).
-    const MAGIC: f32 = 12_582_912.0;
-    let x = x.max(0.0).min(87.0);
-    let km = -x * LOG2E + MAGIC; // k + 1.5·2²³: its low mantissa bits hold k + 2²²
-    let k = km - MAGIC;
-    let r = (-x - k * LN2_HI) - k * LN2_LO;
-    // Estrin's scheme (shorter dependency chain than Horner, same terms).
-    let r2 = r * r;
-    let r4 = r2 * r2;
-    let a = 1.0 + 0.5 * r;
-    let b = 1.0 / 6.0 + (1.0 / 24.0) * r;
-    let c = 1.0 / 120.0 + (1.0 / 720.0) * r;
-    let p = r * ((a + r2 * b) + r4 * (c + (1.0 / 5040.0) * r2));
-    // 2^k from the bits of km (k ∈ [−126, 0]): the same value as `(k as i32 + 127) << 23`
-    // without a saturating float-to-int conversion, so the loop vectorises.
-    let kb = (km.to_bits() & 0x007f_ffff).wrapping_sub(1 << 22);
-    let s = f32::from_bits(kb.wrapping_add(127) << 23);
-    (1.0 - s) - s * p
-}
+pub use crate::fastmath::one_minus_exp_f32;
 
 /// Bytes per channel of a texel at `p` (12-bit values live in 16-bit storage).
 pub(crate) const fn precision_bytes(p: Precision) -> usize {
