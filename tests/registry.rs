@@ -110,39 +110,56 @@ fn invariants_hold_for_every_method_and_tf() {
 
 #[test]
 fn batch_equals_the_per_segment_f32_path_bit_for_bit() {
-    // The batch paths (AVX2 gathers, multiversioned loops, plain loops) must compute what
-    // `integrate_f32` computes, segment by segment, including a tail shorter than a vector.
-    let spec = small_spec();
-    for tf_name in ["smooth", "spiky"] {
-        let tf = fits::tf::builtin(tf_name).unwrap();
-        let (lo, hi) = tf.domain();
-        let segs: Vec<fits::Segment> = (0..1003)
-            .map(|i| {
-                let u = (i as f64 * 0.618_033_988_75).fract();
-                let v = (i as f64 * 0.414_213_562_37).fract();
-                fits::Segment {
-                    sf: (lo - 0.1 + (hi - lo + 0.2) * u) as f32,
-                    sb: (lo - 0.1 + (hi - lo + 0.2) * v) as f32,
-                    l: (spec.l_max * 1.2 * ((i % 97) as f64 / 96.0)) as f32,
+    // The batch paths (staged kernels, multiversioned loops, plain loops) must compute what
+    // `integrate_f32` computes, segment by segment, including a tail shorter than a block,
+    // degenerate lengths and scalars, the log thickness axis and limited precision (the
+    // `1 − exp` table path of `poly*`).
+    let log_u8 = TableSpec {
+        l_axis: fits::LAxis::Log,
+        precision: fits::Precision::U8,
+        ..small_spec()
+    };
+    for spec in [small_spec(), log_u8] {
+        for tf_name in ["smooth", "spiky"] {
+            let tf = fits::tf::builtin(tf_name).unwrap();
+            let (lo, hi) = tf.domain();
+            let mut segs: Vec<fits::Segment> = (0..1003)
+                .map(|i| {
+                    let u = (i as f64 * 0.618_033_988_75).fract();
+                    let v = (i as f64 * 0.414_213_562_37).fract();
+                    fits::Segment {
+                        sf: (lo - 0.1 + (hi - lo + 0.2) * u) as f32,
+                        sb: (lo - 0.1 + (hi - lo + 0.2) * v) as f32,
+                        l: (spec.l_max * 1.2 * ((i % 97) as f64 / 96.0)) as f32,
+                    }
+                })
+                .collect();
+            for (k, l) in [f32::NAN, -1.0, f32::INFINITY, 0.0, 1e-30, 50.0]
+                .into_iter()
+                .enumerate()
+            {
+                segs[7 * k + 3].l = l;
+                segs[7 * k + 5].sf = f32::NAN;
+            }
+            for desc in METHODS
+                .iter()
+                .filter(|d| d.is_segment_method() && d.name != "exact")
+            {
+                let m = Method::build(desc.name, &tf, &spec).unwrap();
+                let mut out = vec![[0f32; 4]; segs.len()];
+                m.integrate_batch(&segs, &mut out);
+                for (s, o) in segs.iter().zip(&out) {
+                    let want = m.integrate_f32(s.sf, s.sb, s.l);
+                    assert!(
+                        o.iter()
+                            .zip(want.iter())
+                            .all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "{} on {tf_name} ({:?}, {}) at {s:?}: batch {o:?} vs {want:?}",
+                        desc.name,
+                        spec.l_axis,
+                        spec.precision
+                    );
                 }
-            })
-            .collect();
-        for desc in METHODS
-            .iter()
-            .filter(|d| d.is_segment_method() && d.name != "exact")
-        {
-            let m = Method::build(desc.name, &tf, &spec).unwrap();
-            let mut out = vec![[0f32; 4]; segs.len()];
-            m.integrate_batch(&segs, &mut out);
-            for (s, o) in segs.iter().zip(&out) {
-                let want = m.integrate_f32(s.sf, s.sb, s.l);
-                assert!(
-                    o.iter()
-                        .zip(want.iter())
-                        .all(|(a, b)| a.to_bits() == b.to_bits()),
-                    "{} on {tf_name} at {s:?}: batch {o:?} vs {want:?}",
-                    desc.name
-                );
             }
         }
     }

@@ -34,10 +34,12 @@
 //! padded layouts were tried and measured no faster; 2 MiB pages gave ≈ 10 %.
 
 use super::precision::{ScaleBias, quantize_channel};
+use super::rhobar::floor_index;
 use super::slices::{BuildReport, build_slices};
 use super::{LAxis, Precision, TableError, TableSpec};
-use crate::segment::{Rgba, SegmentMethod};
+use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::tf::TransferFunction;
+use wide::f32x4;
 
 /// Knee of the logarithmic thickness axis as a fraction of `l_max` (`c` in the module
 /// documentation). `1/32` puts the first non-zero slice of a 64-slice table at
@@ -202,7 +204,7 @@ impl Preint3dMethod {
     }
 
     /// The texture coordinate along the thickness axis, in slices (unclamped).
-    #[inline]
+    #[inline(always)]
     fn z_of(&self, l: f32) -> f32 {
         match self.axis {
             LAxis::Linear => l * self.z_scale,
@@ -211,36 +213,80 @@ impl Preint3dMethod {
     }
 
     /// Trilinear lookup for `0 < l ≤ l_max`: scalars clamped to the domain.
-    #[inline]
+    #[inline(always)]
     fn lookup(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        let n = self.n;
+        let (base, f) = self.coords(sf, sb, l);
+        self.blend(base, f)
+    }
+
+    /// Stage 1 of a lookup: index of the texel at the lower corner, and the fractions
+    /// along `Sf`, `Sb`, `l` (clamp-to-edge; NaN maps to the lower edge).
+    #[inline(always)]
+    #[allow(clippy::manual_clamp)] // max/min (not clamp) so that NaN maps to the edge
+    fn coords(&self, sf: f32, sb: f32, l: f32) -> (u32, [f32; 3]) {
+        let n = self.n as u32;
         let top = (n - 1) as f32;
-        // max/min (not clamp) so that NaN maps to the edge instead of propagating.
         let x = ((sf - self.s_lo) * self.inv_ds).max(0.0).min(top);
         let y = ((sb - self.s_lo) * self.inv_ds).max(0.0).min(top);
         let z = self.z_of(l).max(0.0).min((self.nl - 1) as f32);
-        let i0 = (x as usize).min(n - 2);
-        let j0 = (y as usize).min(n - 2);
-        let k0 = (z as usize).min(self.nl - 2);
-        let (fx, fy, fz) = (x - i0 as f32, y - j0 as f32, z - k0 as f32);
+        let i0 = floor_index(x).min(n - 2);
+        let j0 = floor_index(y).min(n - 2);
+        let k0 = floor_index(z).min(self.nl as u32 - 2);
+        let f = [
+            x - i0 as i32 as f32,
+            y - j0 as i32 as f32,
+            z - k0 as i32 as f32,
+        ];
+        ((k0 * n + j0) * n + i0, f)
+    }
+
+    /// Stage 2: the trilinear blend of the 8 texels around `base` on four lanes.
+    #[inline(always)]
+    fn blend(&self, base: u32, [fx, fy, fz]: [f32; 3]) -> [f32; 4] {
+        let n = self.n;
         let n2 = n * n;
-        let base = (k0 * n + j0) * n + i0;
+        let base = base as usize;
         let t = &self.texels[base..base + n2 + n + 2];
-        let lerp4 = |a: [f32; 4], b: [f32; 4], w: f32| {
-            [
-                a[0] + (b[0] - a[0]) * w,
-                a[1] + (b[1] - a[1]) * w,
-                a[2] + (b[2] - a[2]) * w,
-                a[3] + (b[3] - a[3]) * w,
-            ]
-        };
-        let c00 = lerp4(t[0], t[1], fx);
-        let c10 = lerp4(t[n], t[n + 1], fx);
-        let c01 = lerp4(t[n2], t[n2 + 1], fx);
-        let c11 = lerp4(t[n2 + n], t[n2 + n + 1], fx);
-        let c0 = lerp4(c00, c10, fy);
-        let c1 = lerp4(c01, c11, fy);
-        lerp4(c0, c1, fz)
+        let v = |i: usize| f32x4::from(t[i]);
+        let lerp = |a: f32x4, b: f32x4, w: f32| a + (b - a) * f32x4::splat(w);
+        let c00 = lerp(v(0), v(1), fx);
+        let c10 = lerp(v(n), v(n + 1), fx);
+        let c01 = lerp(v(n2), v(n2 + 1), fx);
+        let c11 = lerp(v(n2 + n), v(n2 + n + 1), fx);
+        let c0 = lerp(c00, c10, fy);
+        let c1 = lerp(c01, c11, fy);
+        lerp(c0, c1, fz).to_array()
+    }
+
+    /// The batch: coordinates 8 wide over a block of segments, then the blends on four
+    /// lanes each, with every address known before the first fetch (so many fetches are in
+    /// flight at once); segments outside `0 < l ≤ l_max` (composed, empty or NaN) then
+    /// take the per-segment path. Same operations as `integrate_f32`, hence its bits.
+    #[inline(always)]
+    fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        const CHUNK: usize = 64;
+        let mut base = [0u32; CHUNK];
+        let mut frac = [[0f32; 3]; CHUNK];
+        let mut other = [false; CHUNK];
+        for (sc, oc) in segs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
+            for (k, s) in sc.iter().enumerate() {
+                (base[k], frac[k]) = self.coords(s.sf, s.sb, s.l);
+                other[k] = !(s.l > 0.0 && s.l <= self.l_max);
+            }
+            for (k, o) in oc.iter_mut().enumerate() {
+                *o = self.blend(base[k], frac[k]);
+            }
+            if other[..sc.len()].iter().any(|&x| x) {
+                for ((s, o), _) in sc
+                    .iter()
+                    .zip(oc.iter_mut())
+                    .zip(&other)
+                    .filter(|(_, x)| **x)
+                {
+                    *o = self.integrate_f32(s.sf, s.sb, s.l);
+                }
+            }
+        }
     }
 
     /// `l > l_max`: the segment cut into equal parts ≤ `l_max`, composed front to back.
@@ -267,7 +313,7 @@ impl Preint3dMethod {
 /// `f32::ln_1p` made the log-axis lookup 1.7× slower). `x = 2^e·m` with
 /// `m ∈ [√½, √2)`, `ln m = 2·atanh(u)`, `u = (m − 1)/(m + 1)`, `|u| ≤ 0.172`, by its series
 /// to `u⁷`: truncation below `2u⁹/9 ≈ 3e-8`, about f32 rounding.
-#[inline]
+#[inline(always)]
 pub fn fast_ln(x: f32) -> f32 {
     const SQRT_HALF_BITS: u32 = 0x3f35_04f3;
     let bits = x.to_bits();
@@ -300,5 +346,19 @@ impl SegmentMethod for Preint3dMethod {
         } else {
             [0.0; 4] // NaN
         }
+    }
+
+    fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        crate::simd::dispatch(&Preint3dKernel(self), segs, out)
+    }
+}
+
+/// [`Preint3dMethod::batch`] for [`crate::simd::dispatch`].
+struct Preint3dKernel<'a>(&'a Preint3dMethod);
+
+impl crate::simd::BatchKernel for Preint3dKernel<'_> {
+    #[inline(always)]
+    fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        self.0.batch(segs, out)
     }
 }

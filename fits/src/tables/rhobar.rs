@@ -225,7 +225,7 @@ pub(crate) struct Bilinear {
 /// saturating `as` cast: `x − ½ + 1.5·2²³` rounds to nearest and leaves the integer in
 /// the low mantissa bits. Texture sizes are far below 2²².
 #[inline(always)]
-fn floor_index(x: f32) -> u32 {
+pub(crate) fn floor_index(x: f32) -> u32 {
     const MAGIC: f32 = 12_582_912.0;
     (x - 0.5 + MAGIC).to_bits() & 0x003f_ffff
 }
