@@ -138,7 +138,7 @@ impl Analytic {
     /// (or NaN) give [`Rgba::ZERO`], as `exact` does.
     #[inline]
     pub fn eval(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        self.eval_with(sf, sb, l, piece_weights)
+        self.eval_with(sf, sb, l, |p, q| piece_weights(p, q))
     }
 
     /// The segment's RGBA with the per-piece weights from `weights(p, q)` (front and back
