@@ -43,6 +43,14 @@
 //! table; glibc's `expm1f` was a library call that cost 40 % of the `poly2` lookup); at
 //! every limited precision it reads the quantised 1D table as the paper's hardware did.
 //! [`PolyMethod::with_exp_table`] forces the table path.
+//!
+//! **Speed.** The batch is staged per block of 64 segments (coordinates and opacity 8
+//! wide, the fetch + Horner on four lanes per segment, see `crate::simd::dispatch`). One
+//! core does ≈ 120 M `poly2` lookups/s on the bench's `coherent` stream at 256²; on the
+//! `stratified` stream ≈ 60 M/s, bound by L3 bandwidth: every 4096 segments sweep half
+//! of the 3 MiB table (more than the 2 MiB L2), ≈ 250 B per segment; at 128² (768 KiB,
+//! in L2) the same stream runs at ≈ 110 M/s (`N_SCALAR=128 cargo run --release -p fits
+//! --example segment_speed -- poly2`).
 
 use std::time::{Duration, Instant};
 
@@ -571,7 +579,7 @@ impl PolyMethod {
     /// The batch lookup of `poly<N>`: the stages of [`PolyMethod::eval`], each a tight loop
     /// over a block of [`CHUNK`] segments, so that stages 1 and 3 vectorise across
     /// segments and stage 2 runs on four lanes per segment. Same operations in the same
-    /// order as `eval`, hence the same bits (the `batch_matches_single` test).
+    /// order as `eval`, hence the same bits (test `batch_equals_the_per_segment_f32_path_bit_for_bit`).
     #[inline(always)]
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         let mut base = [0u32; CHUNK];

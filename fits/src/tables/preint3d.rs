@@ -26,12 +26,14 @@
 //! dequantised as f32, so the lookup is the same for every precision.
 //!
 //! # Speed
-//! The lookup is memory-bound at the default size: on the bench's `coherent` stream one
-//! core does ≈ 90 M lookups/s on a table that fits in L1/L2 (16²×8, 64²×16), ≈ 57 M/s at
-//! 128²×64 (16 MiB) and ≈ 35–43 M/s at 256²×64 (64 MiB of f32 RGBA): a random walk in
-//! three dimensions keeps reaching cache lines it has not touched recently (measured with
-//! `cargo run --release -p fits --example preint_speed`, on-CPU time). Bricked (4³) and
-//! padded layouts were tried and measured no faster; 2 MiB pages gave ≈ 10 %.
+//! The batch ([`SegmentMethod::integrate_batch`]) is staged: coordinates of a block of
+//! segments 8 wide, then the trilinear blends (8 RGBA fetches each, four lanes per
+//! segment), so every address is known before the first fetch and many fetches are in
+//! flight at once. At the default 256²×64 (64 MiB of f32 RGBA) one core does ≈ 60 M
+//! lookups/s on the bench's `coherent` stream and ≈ 52 M/s `stratified`; before the staging
+//! 35–43 M/s (`cargo run --release -p fits --example segment_speed -- preint3d`; the
+//! criterion bench gives the reported figures). Bricked (4³) and padded layouts were tried
+//! earlier and measured no faster; 2 MiB pages gave ≈ 10 %.
 
 use super::precision::{ScaleBias, quantize_channel};
 use super::rhobar::floor_index;
