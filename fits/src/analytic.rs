@@ -138,10 +138,7 @@ impl Analytic {
     /// (or NaN) give [`Rgba::ZERO`], as `exact` does.
     #[inline]
     pub fn eval(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        // A closure, not the fn item: the fn item's `Fn::call` shim was not inlined (perf),
-        // the closure is, which measured 5 % faster.
-        #[allow(clippy::redundant_closure)]
-        self.eval_with(sf, sb, l, |p, q| piece_weights(p, q))
+        self.eval_with(sf, sb, l, piece_weights)
     }
 
     /// The segment's RGBA with the per-piece weights from `weights(p, q)` (front and back
