@@ -94,11 +94,12 @@ impl Stein {
         f32x4::from(t.v) + f32x4::splat(f) * f32x4::from(t.d)
     }
 
-    /// Stage 2: the sum of the end values (lane 3: `ρ(Sf) + ρ(Sb)`) and `τ = l·ρ̄`.
+    /// Stage 2: the sum of the end values (lane 3: `ρ(Sf) + ρ(Sb)`) and `τ = l·ρ̄`, given
+    /// `hl = l/2`.
     #[inline(always)]
-    fn ends(lut: &[Texel; STEIN_SAMPLES], cf: (u32, f32), cb: (u32, f32), l: f32) -> (f32x4, f32) {
+    fn ends(lut: &[Texel; STEIN_SAMPLES], cf: (u32, f32), cb: (u32, f32), hl: f32) -> (f32x4, f32) {
         let sum = Self::fetch(lut, cf.0, cf.1) + Self::fetch(lut, cb.0, cb.1);
-        (sum, l * 0.5 * sum.to_array()[3])
+        (sum, hl * sum.to_array()[3])
     }
 
     /// Bytes of table memory.
@@ -111,30 +112,63 @@ impl Stein {
     /// hence its bits.
     #[inline(always)]
     fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        const CHUNK: usize = 64;
+        let mut scratch = Scratch {
+            i_f: [0; CHUNK],
+            i_b: [0; CHUNK],
+            f_f: [0.0; CHUNK],
+            f_b: [0.0; CHUNK],
+            tau: [0.0; CHUNK],
+            sum: [f32x4::ZERO; CHUNK],
+        };
+        let mut sc = segs.chunks_exact(CHUNK);
+        let mut oc = out.chunks_exact_mut(CHUNK);
+        for (s, o) in (&mut sc).zip(&mut oc) {
+            let (s, o) = (s.try_into().expect("CHUNK"), o.try_into().expect("CHUNK"));
+            self.block(s, o, &mut scratch);
+        }
+        for (s, o) in sc.remainder().iter().zip(oc.into_remainder()) {
+            *o = self.integrate_f32(s.sf, s.sb, s.l);
+        }
+    }
+
+    /// One block of [`CHUNK`] segments through the stages (fixed trip counts, so the
+    /// loops carry no per-segment iterator bookkeeping).
+    #[inline(always)]
+    fn block(&self, sc: &[Segment; CHUNK], oc: &mut [[f32; 4]; CHUNK], w: &mut Scratch) {
         // Hoisted: the compiler reloaded the table pointer for every segment.
         let lut: &[Texel; STEIN_SAMPLES] = &self.lut;
-        let (mut i_f, mut i_b) = ([0u32; CHUNK], [0u32; CHUNK]);
-        let (mut f_f, mut f_b) = ([0f32; CHUNK], [0f32; CHUNK]);
-        let mut tau = [0f32; CHUNK];
-        let mut sum = [f32x4::ZERO; CHUNK];
-        for (sc, oc) in segs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
-            let m = sc.len();
-            for (k, s) in sc.iter().enumerate() {
-                (i_f[k], f_f[k]) = self.coord(s.sf);
-                (i_b[k], f_b[k]) = self.coord(s.sb);
-            }
-            for (k, s) in sc.iter().enumerate() {
-                (sum[k], tau[k]) = Self::ends(lut, (i_f[k], f_f[k]), (i_b[k], f_b[k]), s.l);
-            }
-            let tau = &mut tau[..m];
-            tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
-            for ((o, &a), &s) in oc.iter_mut().zip(tau.iter()).zip(&sum) {
-                *o = finish(s, a);
-            }
+        for k in 0..CHUNK {
+            (w.i_f[k], w.f_f[k]) = self.coord(sc[k].sf);
+            (w.i_b[k], w.f_b[k]) = self.coord(sc[k].sb);
+            // Reading every field of the segment lets the loop vectorise without a scalar
+            // epilogue (an interleaved group with a gap needs one).
+            w.tau[k] = sc[k].l * 0.5;
+        }
+        for k in 0..CHUNK {
+            let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
+            (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
+        }
+        for t in &mut w.tau {
+            *t = one_minus_exp_f32(*t);
+        }
+        for k in 0..CHUNK {
+            oc[k] = finish(w.sum[k], w.tau[k]);
         }
     }
 }
+
+/// Per-block intermediate values of [`Stein::batch`] (about 2.5 KiB, in L1).
+struct Scratch {
+    i_f: [u32; CHUNK],
+    i_b: [u32; CHUNK],
+    f_f: [f32; CHUNK],
+    f_b: [f32; CHUNK],
+    tau: [f32; CHUNK],
+    sum: [f32x4; CHUNK],
+}
+
+/// Segments per block of the staged batch.
+const CHUNK: usize = 64;
 
 /// `[α·(r_f + r_b)/2, …, α]` from the end sums and the opacity.
 #[inline(always)]
@@ -172,7 +206,7 @@ impl SegmentMethod for Stein {
 
     #[inline(always)]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        let (sum, tau) = Self::ends(&self.lut, self.coord(sf), self.coord(sb), l);
+        let (sum, tau) = Self::ends(&self.lut, self.coord(sf), self.coord(sb), l * 0.5);
         finish(sum, one_minus_exp_f32(tau))
     }
 

@@ -539,7 +539,8 @@ impl PolyMethod {
         let b2 = b0 + self.n * k1;
         let r0 = &t[b0..b0 + 2 * k1];
         let r1 = &t[b2..b2 + 2 * k1];
-        let [w0, w1, w2, w3] = w.map(f32x4::splat);
+        let (w0, w1) = (f32x4::splat(w[0]), f32x4::splat(w[1]));
+        let (w2, w3) = (f32x4::splat(w[2]), f32x4::splat(w[3]));
         let fetch = |b: usize| {
             w0 * f32x4::from(r0[b].0)
                 + w1 * f32x4::from(r0[k1 + b].0)
@@ -582,37 +583,72 @@ impl PolyMethod {
     /// order as `eval`, hence the same bits (test `batch_equals_the_per_segment_f32_path_bit_for_bit`).
     #[inline(always)]
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        let mut base = [0u32; CHUNK];
-        let mut w = [[0f32; 4]; CHUNK];
-        let mut len = [0f32; CHUNK];
-        let mut tau = [0f32; CHUNK];
-        for (sc, oc) in segs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
-            let m = sc.len();
-            for (k, s) in sc.iter().enumerate() {
-                let (c, l) = self.coords(s.sf, s.sb, s.l);
-                (base[k], w[k], len[k]) = (c.base, c.w, l);
-            }
-            for k in 0..m {
-                (oc[k], tau[k]) = self.blend::<N>(base[k], w[k], len[k]);
-            }
-            // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out).
-            let tau = &mut tau[..m];
-            if self.exp_table {
-                tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
-            } else {
-                tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
-            }
-            for (o, &a) in oc.iter_mut().zip(tau.iter()) {
-                *o = premultiply(*o, a);
-            }
+        let mut w = Scratch {
+            base: [0; CHUNK],
+            w: [[0.0; CHUNK]; 4],
+            len: [0.0; CHUNK],
+            tau: [0.0; CHUNK],
+        };
+        let mut sc = segs.chunks_exact(CHUNK);
+        let mut oc = out.chunks_exact_mut(CHUNK);
+        for (s, o) in (&mut sc).zip(&mut oc) {
+            let (s, o) = (s.try_into().expect("CHUNK"), o.try_into().expect("CHUNK"));
+            self.block::<N>(s, o, &mut w);
+        }
+        for (s, o) in sc.remainder().iter().zip(oc.into_remainder()) {
+            *o = self.eval::<N>(s.sf, s.sb, s.l);
         }
     }
+
+    /// One block of [`CHUNK`] segments through the stages (fixed trip counts: no
+    /// per-segment iterator bookkeeping, no scalar epilogue).
+    #[inline(always)]
+    fn block<const N: usize>(
+        &self,
+        sc: &[Segment; CHUNK],
+        oc: &mut [[f32; 4]; CHUNK],
+        w: &mut Scratch,
+    ) {
+        for k in 0..CHUNK {
+            let (c, l) = self.coords(sc[k].sf, sc[k].sb, sc[k].l);
+            (w.base[k], w.len[k]) = (c.base, l);
+            for (wq, cw) in w.w.iter_mut().zip(c.w) {
+                wq[k] = cw;
+            }
+        }
+        for k in 0..CHUNK {
+            let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
+            (oc[k], w.tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
+        }
+        // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out).
+        if self.exp_table {
+            w.tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
+        } else {
+            w.tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
+        }
+        for k in 0..CHUNK {
+            oc[k] = premultiply(oc[k], w.tau[k]);
+        }
+    }
+}
+
+/// Per-block intermediate values of [`PolyMethod::batch`] (about 1.5 KiB, in L1).
+struct Scratch {
+    base: [u32; CHUNK],
+    /// Bilinear weights, one array per corner (SoA: stage 1 stores them 8 wide).
+    w: [[f32; CHUNK]; 4],
+    len: [f32; CHUNK],
+    tau: [f32; CHUNK],
 }
 
 /// `[α·r, α·g, α·b, α]` from a chromaticity and an opacity.
 #[inline(always)]
 fn premultiply(p: [f32; 4], alpha: f32) -> [f32; 4] {
-    [alpha * p[0], alpha * p[1], alpha * p[2], alpha]
+    // One multiply and a blend on four lanes: [α·p₀, α·p₁, α·p₂, α].
+    let lane3 = f32x4::from([0.0, 0.0, 0.0, f32::from_bits(!0)]);
+    lane3
+        .blend(f32x4::splat(alpha), f32x4::from(p) * f32x4::splat(alpha))
+        .to_array()
 }
 
 /// `poly<N>`'s batch kernel, for [`crate::simd::dispatch`].
@@ -625,7 +661,7 @@ impl<const N: usize> crate::simd::BatchKernel for PolyKernel<'_, N> {
     }
 }
 
-/// Segments per block of a staged batch kernel: its scratch (about 2 KiB) stays in L1.
+/// Segments per block of the staged batch kernel.
 const CHUNK: usize = 64;
 
 /// One RGBA texel block, aligned like a SIMD register so a fetch is one aligned load.

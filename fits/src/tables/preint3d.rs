@@ -266,26 +266,42 @@ impl Preint3dMethod {
     /// take the per-segment path. Same operations as `integrate_f32`, hence its bits.
     #[inline(always)]
     fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        const CHUNK: usize = 64;
-        let mut base = [0u32; CHUNK];
-        let mut frac = [[0f32; 3]; CHUNK];
-        let mut other = [false; CHUNK];
-        for (sc, oc) in segs.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
-            for (k, s) in sc.iter().enumerate() {
-                (base[k], frac[k]) = self.coords(s.sf, s.sb, s.l);
-                other[k] = !(s.l > 0.0 && s.l <= self.l_max);
+        let mut w = Scratch {
+            base: [0; CHUNK],
+            frac: [[0.0; CHUNK]; 3],
+            other: [0; CHUNK],
+        };
+        let mut sc = segs.chunks_exact(CHUNK);
+        let mut oc = out.chunks_exact_mut(CHUNK);
+        for (s, o) in (&mut sc).zip(&mut oc) {
+            let (s, o) = (s.try_into().expect("CHUNK"), o.try_into().expect("CHUNK"));
+            self.block(s, o, &mut w);
+        }
+        for (s, o) in sc.remainder().iter().zip(oc.into_remainder()) {
+            *o = self.integrate_f32(s.sf, s.sb, s.l);
+        }
+    }
+
+    /// One block of [`CHUNK`] segments through the stages (fixed trip counts).
+    #[inline(always)]
+    fn block(&self, sc: &[Segment; CHUNK], oc: &mut [[f32; 4]; CHUNK], w: &mut Scratch) {
+        for k in 0..CHUNK {
+            let s = sc[k];
+            let (base, f) = self.coords(s.sf, s.sb, s.l);
+            w.base[k] = base;
+            for (wq, fq) in w.frac.iter_mut().zip(f) {
+                wq[k] = fq;
             }
-            for (k, o) in oc.iter_mut().enumerate() {
-                *o = self.blend(base[k], frac[k]);
-            }
-            if other[..sc.len()].iter().any(|&x| x) {
-                for ((s, o), _) in sc
-                    .iter()
-                    .zip(oc.iter_mut())
-                    .zip(&other)
-                    .filter(|(_, x)| **x)
-                {
-                    *o = self.integrate_f32(s.sf, s.sb, s.l);
+            w.other[k] = u8::from(!(s.l > 0.0 && s.l <= self.l_max));
+        }
+        for k in 0..CHUNK {
+            let f = [w.frac[0][k], w.frac[1][k], w.frac[2][k]];
+            oc[k] = self.blend(w.base[k], f);
+        }
+        if w.other.iter().any(|&x| x != 0) {
+            for k in 0..CHUNK {
+                if w.other[k] != 0 {
+                    oc[k] = self.integrate_f32(sc[k].sf, sc[k].sb, sc[k].l);
                 }
             }
         }
@@ -353,6 +369,18 @@ impl SegmentMethod for Preint3dMethod {
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         crate::simd::dispatch(&Preint3dKernel(self), segs, out)
     }
+}
+
+/// Segments per block of the staged batch.
+const CHUNK: usize = 64;
+
+/// Per-block intermediate values of [`Preint3dMethod::batch`] (about 1.1 KiB, in L1).
+struct Scratch {
+    base: [u32; CHUNK],
+    /// Fractions along `Sf`, `Sb`, `l`, one array each (SoA: stage 1 stores them 8 wide).
+    frac: [[f32; CHUNK]; 3],
+    /// 1 where the segment takes the per-segment path (`l` outside `(0, l_max]`, or NaN).
+    other: [u8; CHUNK],
 }
 
 /// [`Preint3dMethod::batch`] for [`crate::simd::dispatch`].
