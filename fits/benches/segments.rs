@@ -3,7 +3,8 @@
 //! `cargo bench -p fits --bench segments -- <method>`. Two streams of 1M segments on the
 //! built-in `smooth` TF with `l_max = 1`: `stratified` (independent stratified samples of
 //! `(Sf, Sb, l)`, cache-hostile for big tables) and `coherent` (a render-like stream: the
-//! scalars of neighbouring fragments differ little, as along a scanline).
+//! scalars of neighbouring fragments differ little, as along a scanline). `speed-of-light`
+//! only reads each segment and writes four floats: the memory floor of the streams.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use fits::{METHODS, Method, SegmentMethod, TableSpec, streams, tf};
@@ -28,6 +29,17 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("segments");
     g.throughput(Throughput::Elements(N as u64));
     g.sample_size(10);
+    // Speed of light of the stream: read each segment, write four floats (no method).
+    for (sname, segs) in &streams {
+        g.bench_function(BenchmarkId::new("speed-of-light", sname), |b| {
+            b.iter(|| {
+                for (s, o) in std::hint::black_box(segs.as_slice()).iter().zip(&mut out) {
+                    *o = [s.sf, s.sb, s.l, 1.0];
+                }
+                std::hint::black_box(out.as_mut_slice());
+            })
+        });
+    }
     for desc in METHODS
         .iter()
         .filter(|d| d.is_segment_method() && d.name != "exact")
