@@ -16,7 +16,11 @@
 //! Everything is computed in f64; the f32 path widens its inputs and rounds the result.
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{EXPM1_SERIES_DEPTH, PieceWeights, one_minus_exp_neg, piece_weights};
+use crate::special::{
+    EXPM1_SERIES_DEPTH, PieceWeights, SERIES_DEPTH, cheb_coord, cheb_eval, closed_psi,
+    closed_setup, closed_weights, exp_neg, one_minus_exp_neg, piece_weights, psi_closed,
+    series_weights,
+};
 use crate::tf::TransferFunction;
 
 /// One interval between consecutive knots (or an outer clamped region): `ρ(s)` and `κ(s)`
@@ -107,30 +111,29 @@ impl Analytic {
         &self.tf
     }
 
-    /// Calls `f(cell, s0, s1)` for every piece of the segment in ray order, with the same
-    /// split points as [`crate::exact::split_points`]. `sf != sb`.
+    /// Calls `f(cell index, s0, s1)` for every piece of the segment in ray order, with the
+    /// same split points as [`crate::exact::split_points`]. `sf != sb`.
     #[inline(always)]
-    fn for_each_piece(&self, sf: f64, sb: f64, mut f: impl FnMut(&Cell, f64, f64)) {
+    fn for_each_piece(&self, sf: f64, sb: f64, mut f: impl FnMut(usize, f64, f64)) {
         let k = &self.knots[..];
-        let c = &self.cells[..];
         if sf < sb {
             let start = count_le(k, sf);
             let end = count_lt(k, sb);
             let mut s0 = sf;
-            for i in start..end {
-                f(&c[i], s0, k[i]);
-                s0 = k[i];
+            for (i, &ki) in k.iter().enumerate().take(end).skip(start) {
+                f(i, s0, ki);
+                s0 = ki;
             }
-            f(&c[end], s0, sb);
+            f(end, s0, sb);
         } else {
             let start = count_le(k, sb);
             let end = count_lt(k, sf);
             let mut s0 = sf;
             for i in (start..end).rev() {
-                f(&c[i + 1], s0, k[i]);
+                f(i + 1, s0, k[i]);
                 s0 = k[i];
             }
-            f(&c[start], s0, sb);
+            f(start, s0, sb);
         }
     }
 
@@ -143,7 +146,8 @@ impl Analytic {
 
     /// The segment's RGBA with the per-piece weights from `weights(p, q)` (front and back
     /// optical depths of a piece): [`piece_weights`] for `analytic`, a table lookup for
-    /// [`crate::partial`]. Splitting, cells and composition are shared.
+    /// [`crate::partial`]. Splitting, cells and composition are shared, with the batch
+    /// kernel too ([`Analytic::split`], [`Analytic::compose`]).
     #[inline(always)]
     pub(crate) fn eval_with(
         &self,
@@ -152,45 +156,114 @@ impl Analytic {
         l: f64,
         weights: impl Fn(f64, f64) -> PieceWeights,
     ) -> Rgba {
+        let mut acc = Acc::new();
+        let mut last = (PieceWeights::default(), 0, 0.0, 0.0);
+        match self.split(sf, sb, l, |cell, s0, s1, p, q| {
+            let w = weights(p, q);
+            acc.add(&self.cells[cell], s0, s1, 0.5 * (p + q), w);
+            last = (w, cell, s0, p);
+        }) {
+            Kind::Zero => Rgba::ZERO,
+            Kind::Constant => constant_rgba(last.0, &self.cells[last.1], last.2, last.3),
+            Kind::Pieces => acc.finish(),
+        }
+    }
+
+    /// Stage 1 for one segment: validity, the `Sb = Sf` case, the split into pieces.
+    /// Calls `piece(cell, s0, s1, p, q)` for each piece (in ray order) with its depths
+    /// `p = ρ(s0)·dt`, `q = ρ(s1)·dt`; empty pieces (`dt ≤ 0` or NaN) are dropped. For
+    /// [`Kind::Constant`], the one piece has `s0 = s1 = Sf` and `p = q = τ`.
+    #[inline(always)]
+    fn split(
+        &self,
+        sf: f64,
+        sb: f64,
+        l: f64,
+        mut piece: impl FnMut(usize, f64, f64, f64, f64),
+    ) -> Kind {
         if l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite() {
-            return Rgba::ZERO;
+            return Kind::Zero;
         }
         let ds = sb - sf;
         if ds == 0.0 {
             // One piece of constant ρ and κ (the right-continuous values, as `exact`).
             let i = count_le(&self.knots, sf);
-            let cell = &self.cells[i];
-            let tau = cell.rho(sf) * l;
-            let w = weights(tau, tau);
-            let kap = cell.kappa(sf);
-            let a = w.front + w.back;
-            return Rgba::new(a * kap[0], a * kap[1], a * kap[2], one_minus_exp_neg(tau));
+            let tau = self.cells[i].rho(sf) * l;
+            piece(i, sf, sf, tau, tau);
+            return Kind::Constant;
         }
         let scale = l / ds;
-        let mut trans = 1.0_f64;
-        let mut tau = 0.0_f64;
-        let mut c = [0.0_f64; 3];
-        self.for_each_piece(sf, sb, |cell, s0, s1| {
+        self.for_each_piece(sf, sb, |i, s0, s1| {
             let dt = (s1 - s0) * scale;
             if dt.is_nan() || dt <= 0.0 {
                 return;
             }
-            let (p, q) = (cell.rho(s0) * dt, cell.rho(s1) * dt);
-            let w = weights(p, q);
-            let (kf, kb) = (cell.kappa(s0), cell.kappa(s1));
-            for ch in 0..3 {
-                c[ch] += trans * (kf[ch] * w.front + kb[ch] * w.back);
-            }
-            trans *= w.transmittance;
-            tau += 0.5 * (p + q);
+            let cell = &self.cells[i];
+            piece(i, s0, s1, cell.rho(s0) * dt, cell.rho(s1) * dt);
         });
+        Kind::Pieces
+    }
+}
+
+/// What [`Analytic::split`] made of a segment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    /// Non-finite scalars or `l ≤ 0` (or NaN): [`Rgba::ZERO`].
+    Zero,
+    /// `Sb = Sf`: one piece of constant `ρ` and `κ`.
+    Constant,
+    /// The general case: zero or more pieces.
+    Pieces,
+}
+
+/// The RGBA of a [`Kind::Constant`] segment from its one piece (weights `w`, scalar `s`
+/// in `cell`, depth `tau`).
+#[inline(always)]
+fn constant_rgba(w: PieceWeights, cell: &Cell, s: f64, tau: f64) -> Rgba {
+    let kap = cell.kappa(s);
+    let a = w.front + w.back;
+    Rgba::new(a * kap[0], a * kap[1], a * kap[2], one_minus_exp_neg(tau))
+}
+
+/// Stage 3: front-to-back composition of a segment's pieces (`C += T·C_piece`,
+/// `T *= ζ`, `Στ`), the one sequence of operations of every path.
+struct Acc {
+    trans: f64,
+    tau: f64,
+    c: [f64; 3],
+}
+
+impl Acc {
+    #[inline(always)]
+    fn new() -> Self {
+        Acc {
+            trans: 1.0,
+            tau: 0.0,
+            c: [0.0; 3],
+        }
+    }
+
+    /// Adds the piece `s0 → s1` of `cell` with depth `tau = (p+q)/2` and weights `w`.
+    #[inline(always)]
+    fn add(&mut self, cell: &Cell, s0: f64, s1: f64, tau: f64, w: PieceWeights) {
+        let (kf, kb) = (cell.kappa(s0), cell.kappa(s1));
+        for ch in 0..3 {
+            self.c[ch] += self.trans * (kf[ch] * w.front + kb[ch] * w.back);
+        }
+        self.trans *= w.transmittance;
+        self.tau += tau;
+    }
+
+    /// The RGBA of a [`Kind::Pieces`] segment.
+    #[inline(always)]
+    fn finish(&self) -> Rgba {
         // Thin: the series keeps tiny α exact; deeper, 1 − T loses < 2 bits.
-        let alpha = if tau < EXPM1_SERIES_DEPTH {
-            one_minus_exp_neg(tau)
+        let alpha = if self.tau < EXPM1_SERIES_DEPTH {
+            one_minus_exp_neg(self.tau)
         } else {
-            1.0 - trans
+            1.0 - self.trans
         };
-        Rgba::new(c[0], c[1], c[2], alpha)
+        Rgba::new(self.c[0], self.c[1], self.c[2], alpha)
     }
 }
 
@@ -229,10 +302,199 @@ impl SegmentMethod for Analytic {
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
-        for (s, o) in segs.iter().zip(out.iter_mut()) {
-            *o = self.eval(s.sf as f64, s.sb as f64, s.l as f64).to_f32();
+        if self.knots.len() < PIECES {
+            crate::simd::dispatch(&AnalyticKernel(self), segs, out)
+        } else {
+            // A segment's pieces might not fit one block.
+            assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+            for (s, o) in segs.iter().zip(out.iter_mut()) {
+                *o = self.integrate_f32(s.sf, s.sb, s.l);
+            }
         }
+    }
+}
+
+/// Segments per block of the batch kernel.
+const BLOCK: usize = 64;
+
+/// Pieces per block of the batch kernel: a block ends early when the next segment's pieces
+/// (at most one more than the knots) might not fit. About 25 KiB of scratch, in L1.
+const PIECES: usize = 160;
+
+/// The batch kernel's scratch for one block, structure of arrays.
+struct Scratch {
+    // Stage 1: per segment.
+    kind: [Kind; BLOCK],
+    end: [u32; BLOCK],
+    // Stage 1: per piece.
+    cell: [u32; PIECES],
+    s0: [f64; PIECES],
+    s1: [f64; PIECES],
+    p: [f64; PIECES],
+    q: [f64; PIECES],
+    // Stage 2.
+    tau: [f64; PIECES],
+    zeta: [f64; PIECES],
+    gh: [f64; PIECES],
+    m: [f64; PIECES],
+    rp: [u32; PIECES],
+    rq: [u32; PIECES],
+    tp: [f64; PIECES],
+    tq: [f64; PIECES],
+    fast: [bool; PIECES],
+    fp: [f64; PIECES],
+    fq: [f64; PIECES],
+    w: [PieceWeights; PIECES],
+    series: [u32; PIECES],
+    other: [u32; PIECES],
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Scratch {
+            kind: [Kind::Zero; BLOCK],
+            end: [0; BLOCK],
+            cell: [0; PIECES],
+            s0: [0.0; PIECES],
+            s1: [0.0; PIECES],
+            p: [0.0; PIECES],
+            q: [0.0; PIECES],
+            tau: [0.0; PIECES],
+            zeta: [0.0; PIECES],
+            gh: [0.0; PIECES],
+            m: [0.0; PIECES],
+            rp: [0; PIECES],
+            rq: [0; PIECES],
+            tp: [0.0; PIECES],
+            tq: [0.0; PIECES],
+            fast: [false; PIECES],
+            fp: [0.0; PIECES],
+            fq: [0.0; PIECES],
+            w: [PieceWeights::default(); PIECES],
+            series: [0; PIECES],
+            other: [0; PIECES],
+        }
+    }
+}
+
+impl Analytic {
+    /// The staged batch (for [`crate::simd::dispatch`]): per block of segments, stage 1
+    /// splits them into pieces ([`Analytic::split`]); stage 2 computes every piece's
+    /// weights in loops over all pieces of the block, each one elementwise step of
+    /// [`piece_weights`] (the closed form's set-up and `e^{−τ}`, the Chebyshev sums, `Ψ`),
+    /// then the thin pieces (series) and the few that the tables do not cover (constant
+    /// slope, continued fractions, Dawson's Taylor branch, NaN) from lists, each by the
+    /// same function as the per-segment path; stage 3 composes each segment ([`Acc`]). The
+    /// operations per piece and per segment are those of [`Analytic::eval`], hence its bits.
+    #[inline(always)]
+    fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        let max_pieces = self.knots.len() + 1;
+        let mut sc = Box::new(Scratch::new());
+        let mut done = 0;
+        while done < segs.len() {
+            // Stage 1.
+            let mut n = 0usize;
+            let mut nseg = 0;
+            for s in &segs[done..segs.len().min(done + BLOCK)] {
+                if n + max_pieces > PIECES {
+                    break;
+                }
+                let sc = &mut *sc;
+                sc.kind[nseg] =
+                    self.split(s.sf as f64, s.sb as f64, s.l as f64, |c, s0, s1, p, q| {
+                        sc.cell[n] = c as u32;
+                        sc.s0[n] = s0;
+                        sc.s1[n] = s1;
+                        sc.p[n] = p;
+                        sc.q[n] = q;
+                        n += 1;
+                    });
+                sc.end[nseg] = n as u32;
+                nseg += 1;
+            }
+            stage2(&mut sc, n);
+            // Stage 3.
+            let mut i = 0usize;
+            for (j, o) in out[done..done + nseg].iter_mut().enumerate() {
+                let end = sc.end[j] as usize;
+                *o = match sc.kind[j] {
+                    Kind::Zero => Rgba::ZERO,
+                    Kind::Constant => {
+                        constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i], sc.p[i])
+                    }
+                    Kind::Pieces => {
+                        let mut acc = Acc::new();
+                        for k in i..end {
+                            acc.add(
+                                &self.cells[sc.cell[k] as usize],
+                                sc.s0[k],
+                                sc.s1[k],
+                                sc.tau[k],
+                                sc.w[k],
+                            );
+                        }
+                        acc.finish()
+                    }
+                }
+                .to_f32();
+                i = end;
+            }
+            done += nseg;
+        }
+    }
+}
+
+/// Stage 2 of [`Analytic::batch`] on the first `n` pieces of `sc`: the weights `sc.w`.
+#[inline(always)]
+fn stage2(sc: &mut Scratch, n: usize) {
+    for i in 0..n {
+        let (p, q) = (sc.p[i], sc.q[i]);
+        let tau = 0.5 * (p + q);
+        let c = closed_setup(p, q, tau);
+        let (rp, tp, okp) = cheb_coord(c.xp, c.neg);
+        let (rq, tq, okq) = cheb_coord(c.xq, c.neg);
+        sc.tau[i] = tau;
+        sc.zeta[i] = exp_neg(tau);
+        sc.gh[i] = c.gh;
+        sc.m[i] = c.m;
+        (sc.rp[i], sc.tp[i]) = (rp, tp);
+        (sc.rq[i], sc.tq[i]) = (rq, tq);
+        sc.fast[i] = c.fast & okp & okq;
+    }
+    for i in 0..n {
+        sc.fp[i] = cheb_eval(sc.rp[i], sc.tp[i]);
+        sc.fq[i] = cheb_eval(sc.rq[i], sc.tq[i]);
+    }
+    for i in 0..n {
+        let psi = closed_psi(sc.gh[i], sc.m[i], sc.zeta[i], sc.fp[i], sc.fq[i]);
+        sc.w[i] = closed_weights(psi, sc.zeta[i]);
+    }
+    let (mut ns, mut no) = (0, 0);
+    for i in 0..n {
+        let thin = sc.tau[i] < SERIES_DEPTH;
+        sc.series[ns] = i as u32;
+        sc.other[no] = i as u32;
+        ns += thin as usize;
+        no += (!thin & !sc.fast[i]) as usize;
+    }
+    for &i in &sc.series[..ns] {
+        let i = i as usize;
+        sc.w[i] = series_weights(sc.p[i], sc.q[i], sc.tau[i]);
+    }
+    for &i in &sc.other[..no] {
+        let i = i as usize;
+        let (p, q, tau, zeta) = (sc.p[i], sc.q[i], sc.tau[i], sc.zeta[i]);
+        sc.w[i] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
+    }
+}
+
+/// [`Analytic::batch`] for [`crate::simd::dispatch`].
+struct AnalyticKernel<'a>(&'a Analytic);
+
+impl crate::simd::BatchKernel for AnalyticKernel<'_> {
+    #[inline(always)]
+    fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        self.0.batch(segs, out)
     }
 }
 
@@ -318,7 +580,8 @@ mod tests {
             }
             crate::exact::split_points(&tf, sf, sb, &mut pts);
             let mut mine = vec![sf];
-            m.for_each_piece(sf, sb, |cell, s0, s1| {
+            m.for_each_piece(sf, sb, |i, s0, s1| {
+                let cell = &m.cells[i];
                 let p = tf.piece(s0, s1);
                 assert!((cell.rho(s0) - p.rho[0]).abs() <= 1e-13 * (1.0 + p.rho[0]));
                 assert!((cell.rho(s1) - p.rho[1]).abs() <= 1e-13 * (1.0 + p.rho[1]));
