@@ -121,7 +121,7 @@ const INV_INT: [f64; EXPM1_TERMS + 1] = {
 /// (truncation below 6e-18 relative) with `1 + r` and the reduction's rounding error summed
 /// exactly (Fast2Sum), then `2ᵏ`
 /// applied as two exact powers of two, so results in the subnormal range round once.
-/// Measured within 0.65 ulp of `e^{−x}` (200 000 points against mpmath; libm: 0.50) and 1 ulp
+/// Measured within 0.69 ulp of `e^{−x}` (200 000 points against mpmath; libm: 0.50) and 1 ulp
 /// of `f64::exp` (the unit test `exp_neg_matches_std`). NaN gives
 /// NaN; `x > 746` (where `e^{−x}` rounds to 0) gives 0, `x = ∞` too.
 #[inline(always)]
@@ -143,12 +143,15 @@ pub fn exp_neg(x: f64) -> f64 {
     let r = rh - rl;
     let c = (rh - r) - rl;
     // e^{r+c} = 1 + r + c + r·c + r²·P(r) to well below an ulp, P(r) = Σ_{n≥2} r^{n−2}/n!.
-    let mut poly = INV_FACT[13];
-    let mut n = 12;
-    while n >= 2 {
-        poly = poly * r + INV_FACT[n];
-        n -= 1;
-    }
+    // Estrin's scheme: a quarter of Horner's dependency chain, which bounded scalar callers.
+    let f = &INV_FACT;
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let q0 = (f[2] + f[3] * r) + (f[4] + f[5] * r) * r2;
+    let q1 = (f[6] + f[7] * r) + (f[8] + f[9] * r) * r2;
+    let q2 = (f[10] + f[11] * r) + (f[12] + f[13] * r) * r2;
+    let poly = (q0 + q1 * r4) + q2 * r8;
     let hi = 1.0 + r;
     let lo = (1.0 - hi) + r; // exact: the rounding error of 1 + r (|r| < 1)
     let e = hi + (lo + (c + r * (c + r * poly)));
@@ -315,8 +318,14 @@ pub fn cheb_coord(x: f64, neg: bool) -> (u32, f64, bool) {
     };
     let y100 = num / (den + x);
     let ok = x <= lim && y100 < rows;
-    let i = y100.max(0.0).min(99.0) as u32;
-    let t = 2.0 * y100 - (2 * i + 1) as f64;
+    // ⌊y⌋ without a saturating float-to-int conversion (which does not vectorise): the
+    // nearest integer (adding 1.5·2^52 rounds to one), less one where that rounded up.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let y = y100.max(0.0).min(99.0);
+    let r = (y + MAGIC) - MAGIC;
+    let fl = if r > y { r - 1.0 } else { r };
+    let i = (fl + MAGIC).to_bits() as u32; // the low mantissa bits hold ⌊y⌋
+    let t = 2.0 * y100 - (2.0 * fl + 1.0); // (2i + 1) exactly
     (i + base, t, ok)
 }
 
@@ -626,6 +635,56 @@ mod tests {
             assert_eq!(dawson(x).to_bits(), x.dawson().to_bits(), "dawson({x})");
         }
         assert!(erfcx(f64::NAN).is_nan() && dawson(f64::NAN).is_nan());
+    }
+
+    /// The branch-free table path reproduces `erfcx` and `w_im` bit for bit wherever it
+    /// says it covers the argument, and covers exactly their Chebyshev ranges.
+    #[test]
+    fn cheb_path_equals_erfcx_and_w_im() {
+        let mut xs = vec![
+            0.0,
+            50.0,
+            45.0,
+            1.0,
+            3.0,
+            0.5,
+            99.0,
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        let mut x = 1e-20_f64;
+        while x < 1e3 {
+            xs.push(x);
+            x *= 1.0007;
+        }
+        for i in 0..=40_000 {
+            xs.push(i as f64 * 0.00125);
+        }
+        // Exact bin edges of both tables, and their neighbours.
+        for i in 1..=100 {
+            for (num, den) in [(400.0, 4.0), (100.0, 1.0)] {
+                let e: f64 = num / i as f64 - den;
+                xs.extend([e, e.next_up(), e.next_down()]);
+            }
+        }
+        for x in xs {
+            let (row, t, ok) = cheb_coord(x, false);
+            let covered = x > 0.0 && x <= 50.0 && 400.0 / (4.0 + x) < 100.0;
+            assert_eq!(ok, covered, "erfcx coverage at {x}");
+            if ok {
+                assert_eq!(
+                    cheb_eval(row, t).to_bits(),
+                    erfcx(x).to_bits(),
+                    "erfcx({x})"
+                );
+            }
+            let (row, t, ok) = cheb_coord(x, true);
+            let covered = x <= 45.0 && 100.0 / (1.0 + x) < 97.0;
+            assert_eq!(ok, covered, "w_im coverage at {x}");
+            if ok {
+                assert_eq!(cheb_eval(row, t).to_bits(), w_im(x).to_bits(), "w_im({x})");
+            }
+        }
     }
 
     #[test]
