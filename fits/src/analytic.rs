@@ -346,6 +346,10 @@ struct Scratch {
     fq: [f64; PIECES],
     w: [PieceWeights; PIECES],
     series: [u32; PIECES],
+    sp: [f64; PIECES],
+    sq: [f64; PIECES],
+    st: [f64; PIECES],
+    sw: [PieceWeights; PIECES],
     other: [u32; PIECES],
 }
 
@@ -372,6 +376,10 @@ impl Scratch {
             fq: [0.0; PIECES],
             w: [PieceWeights::default(); PIECES],
             series: [0; PIECES],
+            sp: [0.0; PIECES],
+            sq: [0.0; PIECES],
+            st: [0.0; PIECES],
+            sw: [PieceWeights::default(); PIECES],
             other: [0; PIECES],
         }
     }
@@ -469,17 +477,22 @@ fn stage2(sc: &mut Scratch, n: usize) {
         let psi = closed_psi(sc.gh[i], sc.m[i], sc.zeta[i], sc.fp[i], sc.fq[i]);
         sc.w[i] = closed_weights(psi, sc.zeta[i]);
     }
+    // Lists of the thin pieces (packed with their depths, so the series loop runs over
+    // contiguous arrays and vectorises) and of those the tables do not cover.
     let (mut ns, mut no) = (0, 0);
     for i in 0..n {
         let thin = sc.tau[i] < SERIES_DEPTH;
         sc.series[ns] = i as u32;
+        (sc.sp[ns], sc.sq[ns], sc.st[ns]) = (sc.p[i], sc.q[i], sc.tau[i]);
         sc.other[no] = i as u32;
         ns += thin as usize;
         no += (!thin & !sc.fast[i]) as usize;
     }
-    for &i in &sc.series[..ns] {
-        let i = i as usize;
-        sc.w[i] = series_weights(sc.p[i], sc.q[i], sc.tau[i]);
+    for k in 0..ns {
+        sc.sw[k] = series_weights(sc.sp[k], sc.sq[k], sc.st[k]);
+    }
+    for k in 0..ns {
+        sc.w[sc.series[k] as usize] = sc.sw[k];
     }
     for &i in &sc.other[..no] {
         let i = i as usize;

@@ -456,21 +456,22 @@ fn w_im(x: f64) -> f64 {
         * t
 }
 
-/// `1 − Ψ` by the series of the module documentation (for `τ <` [`SERIES_DEPTH`]):
-/// Horner in `p` for every power of `q` at once (fixed trip counts, so the loops unroll and
-/// vectorise), then Horner in `q`.
+/// `1 − Ψ` by the series of the module documentation (for `τ <` [`SERIES_DEPTH`]): for
+/// each power `q^k` Horner in `p` over its `N − k + 1` non-zero coefficients, then Horner in
+/// `q`. (Horner over the zero-padded square of coefficients gives the same bits: the
+/// padding only ever adds `0·p + 0`; the unit test `triangular_series_equals_padded`.)
+/// Fixed trip counts, so the loops unroll, and a loop of it over pieces vectorises.
 #[inline(always)]
 fn series_front(p: f64, q: f64) -> f64 {
     const N: usize = SERIES_ORDER;
-    let mut acc = [0.0; N + 1];
-    for j in (0..=N).rev() {
-        for k in 0..=N {
-            acc[k] = acc[k] * p + SERIES_PQ[k][j];
-        }
-    }
     let mut r = 0.0;
     for k in (0..=N).rev() {
-        r = r * q + acc[k];
+        let c = &SERIES_PQ[k];
+        let mut acc = c[N - k];
+        for j in (0..N - k).rev() {
+            acc = acc * p + c[j];
+        }
+        r = r * q + acc;
     }
     r
 }
@@ -684,6 +685,46 @@ mod tests {
             if ok {
                 assert_eq!(cheb_eval(row, t).to_bits(), w_im(x).to_bits(), "w_im({x})");
             }
+        }
+    }
+
+    #[test]
+    fn triangular_series_equals_padded() {
+        // The former evaluation: Horner in p over the zero-padded square, every row at once.
+        fn padded(p: f64, q: f64) -> f64 {
+            const N: usize = SERIES_ORDER;
+            let mut acc = [0.0; N + 1];
+            for j in (0..=N).rev() {
+                for k in 0..=N {
+                    acc[k] = acc[k] * p + SERIES_PQ[k][j];
+                }
+            }
+            let mut r = 0.0;
+            for k in (0..=N).rev() {
+                r = r * q + acc[k];
+            }
+            r
+        }
+        let mut s = 5u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for i in 0..100_000 {
+            let (u, v) = (rnd(), rnd());
+            let (p, q) = match i % 4 {
+                0 => (0.125 * u, 0.125 * v),
+                1 => (0.0, 0.125 * v),
+                2 => (0.125 * u, 0.0),
+                _ => (1e-12 * u, 1e-300 * v),
+            };
+            assert_eq!(
+                series_front(p, q).to_bits(),
+                padded(p, q).to_bits(),
+                "{p} {q}"
+            );
         }
     }
 
