@@ -14,6 +14,24 @@
 //! the values equal [`TransferFunction::piece`]'s to rounding.
 //!
 //! Everything is computed in f64; the f32 path widens its inputs and rounds the result.
+//!
+//! **Structure: three stages, shared by every path.** (1) `Analytic::split`: validity, the
+//! `Sb = Sf` case, the pieces with their depths `p = ρ(s0)·dt`, `q = ρ(s1)·dt`. (2) The
+//! weights of each piece, [`crate::special::piece_weights`]. (3) Composition, `Acc` (and
+//! `constant_rgba` for `Sb = Sf`). [`Analytic::eval`] (the f64 and f32 paths, and `partial`
+//! with its table weights) streams each piece through the three in turn. The batch
+//! (`integrate_batch`) runs them per block of up to 64 segments over a structure of arrays,
+//! stage 2 as loops over all the block's pieces, one per elementwise step of
+//! `piece_weights` (the closed form's set-up with `e^{−τ}` and the Chebyshev coordinates;
+//! the Chebyshev sums; `Ψ` and the weights), then the thin pieces' series packed into
+//! contiguous arrays, then the rare pieces the tables do not cover, from a list; these
+//! loops are branch-free, so LLVM vectorises them four f64 wide in the AVX2 + FMA version
+//! that [`crate::simd::dispatch`] selects at run time. Nothing in stage 2 calls libm
+//! (`e^{−x}` is [`crate::special::exp_neg`], inlined), and no path fuses a multiply-add, so
+//! the batch gives `integrate_f32`'s bits (the `registry` test) and stage 2 needed no
+//! change of the maths: it computes `piece_weights` piece by piece, only in another order.
+//! Speed on one core (`segment_speed analytic`, this project's 2-core Xeon VM): 14.8 M
+//! segments/s with the per-segment loop, 26 M/s staged, on both bench streams.
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{
@@ -147,7 +165,7 @@ impl Analytic {
     /// The segment's RGBA with the per-piece weights from `weights(p, q)` (front and back
     /// optical depths of a piece): [`piece_weights`] for `analytic`, a table lookup for
     /// [`crate::partial`]. Splitting, cells and composition are shared, with the batch
-    /// kernel too ([`Analytic::split`], [`Analytic::compose`]).
+    /// kernel too (`Analytic::split`, `Acc`).
     #[inline(always)]
     pub(crate) fn eval_with(
         &self,

@@ -5,7 +5,7 @@
 //! Only for methods whose per-segment code is plain arithmetic: code that calls into libm
 //! (`exp`, `erfc`) runs an order of magnitude slower inside the AVX2 version (AVX–SSE
 //! transitions, measured 13× on `exact`), so such methods override `integrate_batch` with a
-//! plain loop.
+//! plain loop, or avoid libm (`analytic` uses the inlined [`crate::special::exp_neg`]).
 
 use crate::segment::{Segment, SegmentMethod};
 

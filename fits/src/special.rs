@@ -41,6 +41,18 @@
 //! When the slope term is negligible (`|a| ≤` [`LINEAR_SLOPE_REL`]`·τ`, including
 //! `Sb = Sf` exactly) the `a = 0` form is used, which is where the erfcx/Dawson form would
 //! divide by zero.
+//!
+//! **Evaluation for the batch kernel.** [`piece_weights`] is a sequence of branch-free steps
+//! that `analytic`'s batch runs as loops over many pieces: [`closed_setup`] (`a`, `h`, the
+//! arguments), [`exp_neg`] (an inlined `e^{−x}`: libm calls must not appear in the AVX2
+//! kernels), [`cheb_coord`] and [`cheb_eval`] (the Chebyshev tables of `erfcx` and `w_im`
+//! merged into one, `CHEB`, so both slope signs read one table with per-lane rows),
+//! [`closed_psi`] and [`closed_weights`]; the thin pieces take [`series_weights`]. Where the
+//! tables do not cover an argument (continued fractions above 50 / 45, Dawson's Taylor
+//! branch below 0.031, `x = 0`, NaN) or the slope is negligible, [`psi_closed`], the
+//! general form with every special case, is used instead. On the pieces both cover, the
+//! table steps and [`erfcx`] / [`dawson`] do the same operations, so the split changes no
+//! bit (unit test `cheb_path_equals_erfcx_and_w_im`).
 
 mod faddeeva;
 
@@ -303,7 +315,7 @@ pub fn closed_setup(p: f64, q: f64, tau: f64) -> ClosedSetup {
     }
 }
 
-/// Row of [`CHEB`] and Chebyshev variable `t ∈ [−1, 1]` of `erfcx(x)` (`neg` false) or
+/// Row of `CHEB` and Chebyshev variable `t ∈ [−1, 1]` of `erfcx(x)` (`neg` false) or
 /// `w_im(x)` (`neg` true), and whether that table covers `x` (`erfcx`: `0 < x ≤ 50`;
 /// `w_im`: `0.0309 < x ≤ 45`; false for NaN). Branch-free (the row is clamped into the
 /// table when not covered), so a loop of it vectorises.
@@ -329,7 +341,7 @@ pub fn cheb_coord(x: f64, neg: bool) -> (u32, f64, bool) {
     (i + base, t, ok)
 }
 
-/// `c0 + (c1 + (c2 + …)·t)·t` of row `row` of [`CHEB`]: `erfcx` or `w_im` as the crate
+/// `c0 + (c1 + (c2 + …)·t)·t` of row `row` of `CHEB`: `erfcx` or `w_im` as the crate
 /// evaluates them (its rows are padded with zeros at the top, which changes no rounding).
 #[inline(always)]
 pub fn cheb_eval(row: u32, t: f64) -> f64 {
@@ -346,7 +358,7 @@ pub fn closed_psi(gh: f64, m: f64, zeta: f64, fp: f64, fq: f64) -> f64 {
     gh * (m * fp - zeta * (m * fq))
 }
 
-/// Rows of [`CHEB`] (a power of two, so a masked row needs no bounds check).
+/// Rows of `CHEB` (a power of two, so a masked row needs no bounds check).
 const CHEB_ROWS: usize = 256;
 
 /// The `erfcx` rows (0–99) and the `w_im` rows (100–196) of [`faddeeva`] in one table of
