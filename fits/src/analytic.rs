@@ -574,6 +574,64 @@ mod tests {
         .unwrap()
     }
 
+    /// The batch gives `integrate_f32`'s bits on TFs beyond the registry test's: zero
+    /// extinction (table arguments 0: the fallback list), many knots (binary search, blocks
+    /// that end early), more knots than a block holds (the per-segment loop), with thin,
+    /// deep, infinite, NaN and zero lengths and equal ends.
+    #[test]
+    fn batch_equals_per_segment_bits_on_more_tfs() {
+        let huge = TransferFunction::new(
+            "huge",
+            vec![(0.0, [0.1, 0.5, 0.9]), (1.0, [0.9, 0.5, 0.1])],
+            (0..=PIECES + 5)
+                .map(|i| (i as f64 / (PIECES + 5) as f64, (i % 7) as f64))
+                .collect(),
+            &TfSource::Code,
+        )
+        .unwrap();
+        let mut tfs = vec![golden_like(), many_knots(), huge];
+        for name in ["bluntfin", "opaque", "spiky", "smooth"] {
+            tfs.push(crate::tf::builtin(name).unwrap());
+        }
+        for tf in tfs {
+            let m = Analytic::new(&tf);
+            let (lo, hi) = tf.domain();
+            let w = hi - lo;
+            let mut segs: Vec<Segment> = (0..3001)
+                .map(|i| {
+                    let u = (i as f64 * 0.618_033_988_75).fract();
+                    let v = (i as f64 * 0.414_213_562_37).fract();
+                    let l = 10f64.powf(-9.0 + 12.0 * (i as f64 * 0.302_775_637_73).fract());
+                    Segment {
+                        sf: (lo - 0.1 * w + 1.2 * w * u) as f32,
+                        sb: (lo - 0.1 * w + 1.2 * w * v) as f32,
+                        l: l as f32,
+                    }
+                })
+                .collect();
+            for (k, l) in [f32::NAN, -1.0, f32::INFINITY, 0.0, 1e-30, 1e30, 1e3]
+                .into_iter()
+                .enumerate()
+            {
+                segs[11 * k + 3].l = l;
+                segs[11 * k + 5].sf = f32::NAN;
+                segs[11 * k + 7].sb = segs[11 * k + 7].sf;
+                segs[11 * k + 7].l = l;
+            }
+            let mut out = vec![[0f32; 4]; segs.len()];
+            m.integrate_batch(&segs, &mut out);
+            for (s, o) in segs.iter().zip(&out) {
+                let want = m.integrate_f32(s.sf, s.sb, s.l);
+                assert_eq!(
+                    o.map(f32::to_bits),
+                    want.map(f32::to_bits),
+                    "{} at {s:?}: {o:?} vs {want:?}",
+                    tf.name
+                );
+            }
+        }
+    }
+
     #[test]
     fn pieces_match_split_points_and_piece_values() {
         assert!(many_knots().knots().len() > LINEAR_SCAN_KNOTS);
