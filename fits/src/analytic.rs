@@ -620,6 +620,24 @@ mod tests {
             }
             let mut out = vec![[0f32; 4]; segs.len()];
             m.integrate_batch(&segs, &mut out);
+            // The kernel as compiled for the baseline target too (what CPUs without AVX2
+            // run), for the TFs whose segments fit a block.
+            let mut base = vec![[0f32; 4]; segs.len()];
+            if tf.knots().len() < PIECES {
+                m.batch(&segs, &mut base);
+                assert_eq!(
+                    base.iter()
+                        .flatten()
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>(),
+                    out.iter()
+                        .flatten()
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>(),
+                    "{}: baseline kernel vs dispatched",
+                    tf.name
+                );
+            }
             for (s, o) in segs.iter().zip(&out) {
                 let want = m.integrate_f32(s.sf, s.sb, s.l);
                 assert_eq!(
