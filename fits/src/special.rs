@@ -130,12 +130,12 @@ const INV_INT: [f64; EXPM1_TERMS + 1] = {
 /// `e^{−x}` for `x ≥ 0` without a library call (inlined, branch-free, so that loops of it
 /// vectorise and the AVX2 kernels never call into libm): Cody–Waite reduction
 /// `−x = k·ln 2 + r`, `|r| ≤ ln 2 / 2`, the Taylor polynomial of `e^r` to degree 13
-/// (truncation below 6e-18 relative) with `1 + r` and the reduction's rounding error summed
-/// exactly (Fast2Sum), then `2ᵏ`
-/// applied as two exact powers of two, so results in the subnormal range round once.
-/// Measured within 0.69 ulp of `e^{−x}` (200 000 points against mpmath; libm: 0.50) and 1 ulp
-/// of `f64::exp` (the unit test `exp_neg_matches_std`). NaN gives
-/// NaN; `x > 746` (where `e^{−x}` rounds to 0) gives 0, `x = ∞` too.
+/// (truncation below 6e-18 relative; Estrin's scheme) with `1 + r` and the reduction's
+/// rounding error summed exactly (Fast2Sum), then `2ᵏ` applied as two exact powers of two,
+/// so results in the subnormal range round once. Measured within 0.69 ulp of `e^{−x}`
+/// (200 000 points against mpmath; glibc's `exp`: 0.50) and within 1 ulp of `f64::exp`
+/// (the unit test `exp_neg_matches_std`). NaN gives NaN; `x > 746` (where `e^{−x}` rounds
+/// to 0) gives 0, `x = ∞` too.
 #[inline(always)]
 pub fn exp_neg(x: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
