@@ -604,8 +604,9 @@ mod tests {
             "exp_neg vs f64::exp: worst {:.3} ulp at x = {}",
             worst.0, worst.1
         );
-        // libm's exp is within about 0.5 ulp of e^{−x} and exp_neg (see its documentation)
-        // within about 0.6, so they can differ by one unit, no more.
+        // glibc's exp is within 0.51 ulp of e^{−x} and exp_neg within 0.69 (both measured
+        // against mpmath, see its documentation): two floats less than 1.2 ulp apart differ
+        // by one unit at most. (Measured here: 1.0.)
         assert!(worst.0 <= 1.0, "{worst:?}");
         assert_eq!(exp_neg(0.0), 1.0);
         assert_eq!(exp_neg(746.5), 0.0);
