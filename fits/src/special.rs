@@ -41,6 +41,18 @@
 //! When the slope term is negligible (`|a| ≤` [`LINEAR_SLOPE_REL`]`·τ`, including
 //! `Sb = Sf` exactly) the `a = 0` form is used, which is where the erfcx/Dawson form would
 //! divide by zero.
+//!
+//! **Evaluation for the batch kernel.** [`piece_weights`] is a sequence of branch-free steps
+//! that `analytic`'s batch runs as loops over many pieces: [`closed_setup`] (`a`, `h`, the
+//! arguments), [`exp_neg`] (an inlined `e^{−x}`: libm calls must not appear in the AVX2
+//! kernels), [`cheb_coord`] and [`cheb_eval`] (the Chebyshev tables of `erfcx` and `w_im`
+//! merged into one, `CHEB`, so both slope signs read one table with per-lane rows),
+//! [`closed_psi`] and [`closed_weights`]; the thin pieces take [`series_weights`]. Where the
+//! tables do not cover an argument (continued fractions above 50 / 45, Dawson's Taylor
+//! branch below 0.031, `x = 0`, NaN) or the slope is negligible, [`psi_closed`], the
+//! general form with every special case, is used instead. On the pieces both cover, the
+//! table steps and [`erfcx`] / [`dawson`] do the same operations, so the split changes no
+//! bit (unit test `cheb_path_equals_erfcx_and_w_im`).
 
 mod faddeeva;
 
@@ -75,7 +87,7 @@ pub fn one_minus_exp_neg(x: f64) -> f64 {
     if x < EXPM1_SERIES_DEPTH {
         taylor_one_minus_exp_neg(x)
     } else {
-        1.0 - (-x).exp()
+        1.0 - exp_neg(x)
     }
 }
 
@@ -87,7 +99,7 @@ pub fn alpha_and_transmittance(tau: f64) -> (f64, f64) {
         let a = taylor_one_minus_exp_neg(tau);
         (a, 1.0 - a)
     } else {
-        let z = (-tau).exp();
+        let z = exp_neg(tau);
         (1.0 - z, z)
     }
 }
@@ -115,10 +127,72 @@ const INV_INT: [f64; EXPM1_TERMS + 1] = {
     v
 };
 
+/// `e^{−x}` for `x ≥ 0` without a library call (inlined, branch-free, so that loops of it
+/// vectorise and the AVX2 kernels never call into libm): Cody–Waite reduction
+/// `−x = k·ln 2 + r`, `|r| ≤ ln 2 / 2`, the Taylor polynomial of `e^r` to degree 13
+/// (truncation below 6e-18 relative; Estrin's scheme) with `1 + r` and the reduction's
+/// rounding error summed exactly (Fast2Sum), then `2ᵏ` applied as two exact powers of two,
+/// so results in the subnormal range round once. Measured within 0.69 ulp of `e^{−x}`
+/// (200 000 points against mpmath; glibc's `exp`: 0.50) and within 1 ulp of `f64::exp`
+/// (the unit test `exp_neg_matches_std`). NaN gives NaN; `x > 746` (where `e^{−x}` rounds
+/// to 0) gives 0, `x = ∞` too.
+#[inline(always)]
+pub fn exp_neg(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    // ln 2 = LN2_HI + LN2_LO, LN2_HI with 32 significant bits so that k·LN2_HI is exact
+    // (fdlibm's split).
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    // Not `min`, which would turn NaN into 746.
+    let x = if x > 746.0 { 746.0 } else { x };
+    let k = (-x * LOG2E + MAGIC) - MAGIC; // round(−x·log₂e) ∈ [−1077, 0]
+    // r = −x − k·ln 2 as r + c: the first difference is exact (Sterbenz), `c` is the
+    // rounding error of the second (Fast2Sum); dropping it cost 0.35 ulp.
+    let rh = -x - k * LN2_HI;
+    let rl = k * LN2_LO;
+    let r = rh - rl;
+    let c = (rh - r) - rl;
+    // e^{r+c} = 1 + r + c + r·c + r²·P(r) to well below an ulp, P(r) = Σ_{n≥2} r^{n−2}/n!.
+    // Estrin's scheme: a quarter of Horner's dependency chain, which bounded scalar callers.
+    let f = &INV_FACT;
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let q0 = (f[2] + f[3] * r) + (f[4] + f[5] * r) * r2;
+    let q1 = (f[6] + f[7] * r) + (f[8] + f[9] * r) * r2;
+    let q2 = (f[10] + f[11] * r) + (f[12] + f[13] * r) * r2;
+    let poly = (q0 + q1 * r4) + q2 * r8;
+    let hi = 1.0 + r;
+    let lo = (1.0 - hi) + r; // exact: the rounding error of 1 + r (|r| < 1)
+    let e = hi + (lo + (c + r * (c + r * poly)));
+    // 2^k = 2^k1·2^k2 with k1 = round(k/2), both ≥ −539 (normal); the biased exponent
+    // k1 + 1023 lands in the low mantissa bits of MAGIC + k1 + 1023, shifted into place.
+    let k1 = (0.5 * k + MAGIC) - MAGIC;
+    let k2 = k - k1;
+    let s1 = f64::from_bits((k1 + (MAGIC + 1023.0)).to_bits() << 52);
+    let s2 = f64::from_bits((k2 + (MAGIC + 1023.0)).to_bits() << 52);
+    e * s1 * s2
+}
+
+/// `1/n!` for `n ≤ 13`.
+const INV_FACT: [f64; 14] = {
+    let mut v = [1.0; 14];
+    let mut f: u64 = 1;
+    let mut n = 1;
+    while n < 14 {
+        f *= n as u64;
+        v[n] = 1.0 / f as f64;
+        n += 1;
+    }
+    v
+};
+
 /// The weights of one linear piece: `C = κf·front + κb·back`, `α = front + back`, and the
 /// transmittance `ζ = 1 − α` (computed as `exp(−τ)` so it stays exact relatively when
 /// deep).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PieceWeights {
     /// `1 − Ψ`: the weight of the front colour.
     pub front: f64,
@@ -136,37 +210,184 @@ pub fn psi(p: f64, q: f64) -> f64 {
     if tau < SERIES_DEPTH {
         1.0 - series_front(p, q)
     } else {
-        psi_closed(p, q, tau, (-tau).exp())
+        psi_closed(p, q, tau, exp_neg(tau))
     }
 }
 
 /// The weights of a linear piece with front and back optical depths `p = ρf·l`,
 /// `q = ρb·l` (both ≥ 0 and finite).
+///
+/// The sequence of the batch kernel's stages for one piece (`crate::analytic`): the series
+/// below [`SERIES_DEPTH`]; otherwise the closed form through [`closed_setup`],
+/// [`cheb_coord`], [`cheb_eval`] and [`closed_psi`] where those cover the piece
+/// ([`ClosedSetup::fast`]), else [`psi_closed`] (constant slope, continued fractions,
+/// Dawson's Taylor branch, NaN), which gives the same value wherever both apply.
 #[inline(always)]
 pub fn piece_weights(p: f64, q: f64) -> PieceWeights {
     let tau = 0.5 * (p + q);
     if tau < SERIES_DEPTH {
-        let alpha = taylor_one_minus_exp_neg(tau);
-        let front = series_front(p, q).clamp(0.0, alpha);
-        PieceWeights {
-            front,
-            back: alpha - front,
-            transmittance: 1.0 - alpha,
-        }
+        series_weights(p, q, tau)
     } else {
-        let zeta = (-tau).exp();
-        let psi = psi_closed(p, q, tau, zeta).clamp(zeta, 1.0);
-        PieceWeights {
-            front: 1.0 - psi,
-            back: psi - zeta,
-            transmittance: zeta,
-        }
+        let zeta = exp_neg(tau);
+        let c = closed_setup(p, q, tau);
+        let (rp, tp, okp) = cheb_coord(c.xp, c.neg);
+        let (rq, tq, okq) = cheb_coord(c.xq, c.neg);
+        let psi = if c.fast && okp && okq {
+            closed_psi(c.gh, c.m, zeta, cheb_eval(rp, tp), cheb_eval(rq, tq))
+        } else {
+            psi_closed(p, q, tau, zeta)
+        };
+        closed_weights(psi, zeta)
     }
 }
 
-/// The closed form of `Ψ` (module documentation), for `τ` not small; `zeta = exp(−τ)`.
+/// The thin-piece weights (`τ = (p+q)/2 <` [`SERIES_DEPTH`]): front weight from the
+/// series, clamped to `[0, α]`, `α` from the Taylor series of `1 − e^{−τ}`.
 #[inline(always)]
-fn psi_closed(p: f64, q: f64, tau: f64, zeta: f64) -> f64 {
+pub fn series_weights(p: f64, q: f64, tau: f64) -> PieceWeights {
+    let alpha = taylor_one_minus_exp_neg(tau);
+    let front = clamp_keep_nan(series_front(p, q), 0.0, alpha);
+    PieceWeights {
+        front,
+        back: alpha - front,
+        transmittance: 1.0 - alpha,
+    }
+}
+
+/// The weights from `Ψ` and `ζ = e^{−τ}` for a piece that is not thin: `Ψ` clamped to
+/// `[ζ, 1]`, where it lies.
+#[inline(always)]
+pub fn closed_weights(psi: f64, zeta: f64) -> PieceWeights {
+    let psi = clamp_keep_nan(psi, zeta, 1.0);
+    PieceWeights {
+        front: 1.0 - psi,
+        back: psi - zeta,
+        transmittance: zeta,
+    }
+}
+
+/// `x` clamped to `[lo, hi]` as [`f64::clamp`] does, but without its panic when a bound is
+/// NaN (a NaN `x` stays NaN; a NaN bound is ignored). Infinite or NaN depths (`l = ∞`
+/// through a region of `ρ = 0`) panicked in `clamp` before.
+#[inline(always)]
+fn clamp_keep_nan(x: f64, lo: f64, hi: f64) -> f64 {
+    let x = if x < lo { lo } else { x };
+    if x > hi { hi } else { x }
+}
+
+/// What the closed form of a piece needs before its two special-function values, computed
+/// branch-free (see [`closed_setup`]).
+#[derive(Clone, Copy, Debug)]
+pub struct ClosedSetup {
+    /// The slope is negative: Dawson's integral (else `erfcx`).
+    pub neg: bool,
+    /// `g·h`: `√π·h` (erfcx) or `2·h` (Dawson), `h = 1/(2√|a|)`.
+    pub gh: f64,
+    /// `1` (erfcx) or `√π/2` (Dawson `= (√π/2)·w_im`).
+    pub m: f64,
+    /// The front argument `p·h`.
+    pub xp: f64,
+    /// The back argument `q·h`.
+    pub xq: f64,
+    /// The slope is not negligible (`|a| >` [`LINEAR_SLOPE_REL`]`·τ`; false for NaN), so
+    /// the erfcx/Dawson form applies (if [`cheb_coord`] also covers both arguments).
+    pub fast: bool,
+}
+
+/// The set-up of the closed form of `Ψ` (module documentation) for depths `p, q` with
+/// `τ = (p+q)/2`: `a = (q−p)/2`, `h = 1/(2√|a|)`, the arguments `p·h`, `q·h`.
+#[inline(always)]
+pub fn closed_setup(p: f64, q: f64, tau: f64) -> ClosedSetup {
+    const SPI2: f64 = 0.5 * SQRT_PI;
+    let a = 0.5 * (q - p);
+    let neg = a < 0.0;
+    let sa = a.abs();
+    let h = 0.5 / sa.sqrt();
+    // As `psi_closed`: `√π·h·(…)` and `2·h·(…)`, with the Dawson scale `√π/2` on each value.
+    let (g, m) = if neg { (2.0, SPI2) } else { (SQRT_PI, 1.0) };
+    ClosedSetup {
+        neg,
+        gh: g * h,
+        m,
+        xp: p * h,
+        xq: q * h,
+        fast: sa > LINEAR_SLOPE_REL * tau,
+    }
+}
+
+/// Row of `CHEB` and Chebyshev variable `t ∈ [−1, 1]` of `erfcx(x)` (`neg` false) or
+/// `w_im(x)` (`neg` true), and whether that table covers `x` (`erfcx`: `0 < x ≤ 50`;
+/// `w_im`: `0.0309 < x ≤ 45`; false for NaN). Branch-free (the row is clamped into the
+/// table when not covered), so a loop of it vectorises.
+#[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
+pub fn cheb_coord(x: f64, neg: bool) -> (u32, f64, bool) {
+    // erfcx: y100 = 400/(4+x) on 100 rows; w_im: y100 = 100/(1+x) on 97 rows, from 100.
+    let (num, den, lim, rows, base) = if neg {
+        (100.0, 1.0, 45.0, 97.0, 100)
+    } else {
+        (400.0, 4.0, 50.0, 100.0, 0)
+    };
+    let y100 = num / (den + x);
+    let ok = x <= lim && y100 < rows;
+    // ⌊y⌋ without a saturating float-to-int conversion (which does not vectorise): the
+    // nearest integer (adding 1.5·2^52 rounds to one), less one where that rounded up.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let y = y100.max(0.0).min(99.0);
+    let r = (y + MAGIC) - MAGIC;
+    let fl = if r > y { r - 1.0 } else { r };
+    let i = (fl + MAGIC).to_bits() as u32; // the low mantissa bits hold ⌊y⌋
+    let t = 2.0 * y100 - (2.0 * fl + 1.0); // (2i + 1) exactly
+    (i + base, t, ok)
+}
+
+/// `c0 + (c1 + (c2 + …)·t)·t` of row `row` of `CHEB`: `erfcx` or `w_im` as the crate
+/// evaluates them (its rows are padded with zeros at the top, which changes no rounding).
+#[inline(always)]
+pub fn cheb_eval(row: u32, t: f64) -> f64 {
+    let c = &CHEB[row as usize & (CHEB_ROWS - 1)];
+    c[0] + (c[1]
+        + (c[2] + (c[3] + (c[4] + (c[5] + (c[6] + (c[7] + c[8] * t) * t) * t) * t) * t) * t) * t)
+        * t
+}
+
+/// `Ψ` from the set-up's `gh` and `m` and the two function values (`erfcx` or `w_im` of
+/// `p·h` and `q·h`): the operations of [`psi_closed`]'s two branches, hence its bits.
+#[inline(always)]
+pub fn closed_psi(gh: f64, m: f64, zeta: f64, fp: f64, fq: f64) -> f64 {
+    gh * (m * fp - zeta * (m * fq))
+}
+
+/// Rows of `CHEB` (a power of two, so a masked row needs no bounds check).
+const CHEB_ROWS: usize = 256;
+
+/// The `erfcx` rows (0–99) and the `w_im` rows (100–196) of [`faddeeva`] in one table of
+/// nine coefficients per row (`erfcx`'s seven padded with zeros), so that a piece of
+/// either slope sign reads the same table.
+static CHEB: [[f64; 9]; CHEB_ROWS] = {
+    let mut t = [[0.0; 9]; CHEB_ROWS];
+    let mut i = 0;
+    while i < 100 {
+        let mut j = 0;
+        while j < 7 {
+            t[i][j] = faddeeva::ERFCX[i][j];
+            j += 1;
+        }
+        i += 1;
+    }
+    let mut i = 0;
+    while i < 97 {
+        t[100 + i] = faddeeva::W_IM[i];
+        i += 1;
+    }
+    t
+};
+
+/// The closed form of `Ψ` (module documentation) with every special case (constant slope,
+/// the functions' continued fractions and Taylor branch), for `τ` not small;
+/// `zeta = exp(−τ)`.
+#[inline(always)]
+pub fn psi_closed(p: f64, q: f64, tau: f64, zeta: f64) -> f64 {
     let a = 0.5 * (q - p);
     if a.abs() <= LINEAR_SLOPE_REL * tau {
         return one_minus_exp_neg(tau) / tau;
@@ -247,21 +468,22 @@ fn w_im(x: f64) -> f64 {
         * t
 }
 
-/// `1 − Ψ` by the series of the module documentation (for `τ <` [`SERIES_DEPTH`]):
-/// Horner in `p` for every power of `q` at once (fixed trip counts, so the loops unroll and
-/// vectorise), then Horner in `q`.
+/// `1 − Ψ` by the series of the module documentation (for `τ <` [`SERIES_DEPTH`]): for
+/// each power `q^k` Horner in `p` over its `N − k + 1` non-zero coefficients, then Horner in
+/// `q`. (Horner over the zero-padded square of coefficients gives the same bits: the
+/// padding only ever adds `0·p + 0`; the unit test `triangular_series_equals_padded`.)
+/// Fixed trip counts, so the loops unroll, and a loop of it over pieces vectorises.
 #[inline(always)]
 fn series_front(p: f64, q: f64) -> f64 {
     const N: usize = SERIES_ORDER;
-    let mut acc = [0.0; N + 1];
-    for j in (0..=N).rev() {
-        for k in 0..=N {
-            acc[k] = acc[k] * p + SERIES_PQ[k][j];
-        }
-    }
     let mut r = 0.0;
     for k in (0..=N).rev() {
-        r = r * q + acc[k];
+        let c = &SERIES_PQ[k];
+        let mut acc = c[N - k];
+        for j in (0..N - k).rev() {
+            acc = acc * p + c[j];
+        }
+        r = r * q + acc;
     }
     r
 }
@@ -353,6 +575,45 @@ mod tests {
         s * h / 3.0
     }
 
+    /// Distance of `got` from `want` in units of `want`'s last place (subnormal spacing
+    /// below the normal range).
+    fn ulps(got: f64, want: f64) -> f64 {
+        let w = want.abs();
+        (got - want).abs() / (f64::from_bits(w.to_bits() + 1) - w)
+    }
+
+    #[test]
+    fn exp_neg_matches_std() {
+        let mut xs = vec![0.0, 745.0, 745.1, 745.13, 708.0, 708.4, 709.0, 746.0];
+        let mut x = 1e-300_f64;
+        while x < 1.0 {
+            xs.push(x);
+            x *= 1.01;
+        }
+        for i in 0..2_000_000 {
+            xs.push(i as f64 * 3.73e-4); // [0, 746], every reduction interval many times
+        }
+        let mut worst = (0.0, 0.0);
+        for x in xs {
+            let u = ulps(exp_neg(x), (-x).exp());
+            if u > worst.0 {
+                worst = (u, x);
+            }
+        }
+        eprintln!(
+            "exp_neg vs f64::exp: worst {:.3} ulp at x = {}",
+            worst.0, worst.1
+        );
+        // glibc's exp is within 0.51 ulp of e^{−x} and exp_neg within 0.69 (both measured
+        // against mpmath, see its documentation): two floats less than 1.2 ulp apart differ
+        // by one unit at most. (Measured here: 1.0.)
+        assert!(worst.0 <= 1.0, "{worst:?}");
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(746.5), 0.0);
+        assert_eq!(exp_neg(f64::INFINITY), 0.0);
+        assert!(exp_neg(f64::NAN).is_nan());
+    }
+
     #[test]
     fn one_minus_exp_neg_matches_expm1() {
         let mut x = 1e-300_f64;
@@ -388,6 +649,96 @@ mod tests {
             assert_eq!(dawson(x).to_bits(), x.dawson().to_bits(), "dawson({x})");
         }
         assert!(erfcx(f64::NAN).is_nan() && dawson(f64::NAN).is_nan());
+    }
+
+    /// The branch-free table path reproduces `erfcx` and `w_im` bit for bit wherever it
+    /// says it covers the argument, and covers exactly their Chebyshev ranges.
+    #[test]
+    fn cheb_path_equals_erfcx_and_w_im() {
+        let mut xs = vec![
+            0.0,
+            50.0,
+            45.0,
+            1.0,
+            3.0,
+            0.5,
+            99.0,
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        let mut x = 1e-20_f64;
+        while x < 1e3 {
+            xs.push(x);
+            x *= 1.0007;
+        }
+        for i in 0..=40_000 {
+            xs.push(i as f64 * 0.00125);
+        }
+        // Exact bin edges of both tables, and their neighbours.
+        for i in 1..=100 {
+            for (num, den) in [(400.0, 4.0), (100.0, 1.0)] {
+                let e: f64 = num / i as f64 - den;
+                xs.extend([e, e.next_up(), e.next_down()]);
+            }
+        }
+        for x in xs {
+            let (row, t, ok) = cheb_coord(x, false);
+            let covered = x > 0.0 && x <= 50.0 && 400.0 / (4.0 + x) < 100.0;
+            assert_eq!(ok, covered, "erfcx coverage at {x}");
+            if ok {
+                assert_eq!(
+                    cheb_eval(row, t).to_bits(),
+                    erfcx(x).to_bits(),
+                    "erfcx({x})"
+                );
+            }
+            let (row, t, ok) = cheb_coord(x, true);
+            let covered = x <= 45.0 && 100.0 / (1.0 + x) < 97.0;
+            assert_eq!(ok, covered, "w_im coverage at {x}");
+            if ok {
+                assert_eq!(cheb_eval(row, t).to_bits(), w_im(x).to_bits(), "w_im({x})");
+            }
+        }
+    }
+
+    #[test]
+    fn triangular_series_equals_padded() {
+        // The former evaluation: Horner in p over the zero-padded square, every row at once.
+        fn padded(p: f64, q: f64) -> f64 {
+            const N: usize = SERIES_ORDER;
+            let mut acc = [0.0; N + 1];
+            for j in (0..=N).rev() {
+                for k in 0..=N {
+                    acc[k] = acc[k] * p + SERIES_PQ[k][j];
+                }
+            }
+            let mut r = 0.0;
+            for k in (0..=N).rev() {
+                r = r * q + acc[k];
+            }
+            r
+        }
+        let mut s = 5u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for i in 0..100_000 {
+            let (u, v) = (rnd(), rnd());
+            let (p, q) = match i % 4 {
+                0 => (0.125 * u, 0.125 * v),
+                1 => (0.0, 0.125 * v),
+                2 => (0.125 * u, 0.0),
+                _ => (1e-12 * u, 1e-300 * v),
+            };
+            assert_eq!(
+                series_front(p, q).to_bits(),
+                padded(p, q).to_bits(),
+                "{p} {q}"
+            );
+        }
     }
 
     #[test]
