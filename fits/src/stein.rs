@@ -118,6 +118,7 @@ impl Stein {
             f_f: [0.0; CHUNK],
             f_b: [0.0; CHUNK],
             tau: [0.0; CHUNK],
+            half: [0.0; CHUNK],
             sum: [f32x4::ZERO; CHUNK],
         };
         let mut sc = segs.chunks_exact(CHUNK);
@@ -144,15 +145,22 @@ impl Stein {
             // epilogue (an interleaved group with a gap needs one).
             w.tau[k] = sc[k].l * 0.5;
         }
-        for k in 0..CHUNK {
-            let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
-            (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
+        // Stages 2 and 4 unrolled by two: their bodies are short enough that the loop
+        // counter was a tenth of the instructions.
+        for k in (0..CHUNK).step_by(2) {
+            for k in [k, k + 1] {
+                let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
+                (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
+            }
         }
-        for t in &mut w.tau {
+        for (t, h) in w.tau.iter_mut().zip(&mut w.half) {
             *t = one_minus_exp_f32(*t);
+            *h = 0.5 * *t;
         }
-        for k in 0..CHUNK {
-            oc[k] = finish(w.sum[k], w.tau[k]);
+        for k in (0..CHUNK).step_by(2) {
+            for k in [k, k + 1] {
+                oc[k] = finish_half(w.sum[k], w.tau[k], w.half[k]);
+            }
         }
     }
 }
@@ -164,6 +172,7 @@ struct Scratch {
     f_f: [f32; CHUNK],
     f_b: [f32; CHUNK],
     tau: [f32; CHUNK],
+    half: [f32; CHUNK],
     sum: [f32x4; CHUNK],
 }
 
@@ -173,9 +182,15 @@ const CHUNK: usize = 64;
 /// `[α·(r_f + r_b)/2, …, α]` from the end sums and the opacity.
 #[inline(always)]
 fn finish(sum: f32x4, a: f32) -> [f32; 4] {
+    finish_half(sum, a, 0.5 * a)
+}
+
+/// [`finish`] given `h = α/2` (computed 8 wide by the batch).
+#[inline(always)]
+fn finish_half(sum: f32x4, a: f32, h: f32) -> [f32; 4] {
     let lane3 = f32x4::from([0.0, 0.0, 0.0, f32::from_bits(!0)]);
     lane3
-        .blend(f32x4::splat(a), sum * f32x4::splat(0.5 * a))
+        .blend(f32x4::splat(a), sum * f32x4::splat(h))
         .to_array()
 }
 
