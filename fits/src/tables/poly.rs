@@ -46,11 +46,13 @@
 //!
 //! **Speed.** The batch is staged per block of 64 segments (coordinates and opacity 8
 //! wide, the fetch + Horner on four lanes per segment, see `crate::simd::dispatch`). One
-//! core does ≈ 120 M `poly2` lookups/s on the bench's `coherent` stream at 256²; on the
-//! `stratified` stream ≈ 60 M/s, bound by L3 bandwidth: every 4096 segments sweep half
-//! of the 3 MiB table (more than the 2 MiB L2), ≈ 250 B per segment; at 128² (768 KiB,
-//! in L2) the same stream runs at ≈ 110 M/s (`N_SCALAR=128 cargo run --release -p fits
-//! --example segment_speed -- poly2`).
+//! core does ≈ 154 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 68 M/s
+//! on the `stratified` one (criterion medians). The stratified stream is bound by the L2's
+//! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each block
+//! of 64 stratified segments reads most of two full texel rows; by table size the same
+//! stream runs at 168 (128²), 138 (160²), 101 (192²), 79 (224²) and 76 M/s (256²)
+//! (`N_SCALAR=192 cargo run --release -p fits --example segment_speed -- poly2`). A
+//! software prefetch one stage ahead measured slower and was dropped.
 
 use std::time::{Duration, Instant};
 
