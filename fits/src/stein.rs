@@ -134,6 +134,8 @@ impl Stein {
 
     /// One block of [`CHUNK`] segments through the stages (fixed trip counts, so the
     /// loops carry no per-segment iterator bookkeeping).
+    // Indexed loops on purpose: several arrays per segment index, constant trip counts.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn block(&self, sc: &[Segment; CHUNK], oc: &mut [[f32; 4]; CHUNK], w: &mut Scratch) {
         // Hoisted: the compiler reloaded the table pointer for every segment.

@@ -604,6 +604,8 @@ impl PolyMethod {
 
     /// One block of [`CHUNK`] segments through the stages (fixed trip counts: no
     /// per-segment iterator bookkeeping, no scalar epilogue).
+    // Indexed loops on purpose: several arrays per segment index, constant trip counts.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn block<const N: usize>(
         &self,

@@ -284,6 +284,8 @@ impl Preint3dMethod {
     }
 
     /// One block of [`CHUNK`] segments through the stages (fixed trip counts).
+    // Indexed loops on purpose: several arrays per segment index, constant trip counts.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn block(&self, sc: &[Segment; CHUNK], oc: &mut [[f32; 4]; CHUNK], w: &mut Scratch) {
         for k in 0..CHUNK {
