@@ -92,13 +92,7 @@ fn main() {
     }
     // preint3d against exact on random segments over [0, l_max] and on thin ones.
     let (lo, hi) = tf.domain();
-    let mut seed = 12345u64;
-    let mut rnd = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rnd = fits::streams::uniform01(12345);
     let segs: Vec<(f64, f64, f64)> = (0..20000)
         .map(|_| (lo + (hi - lo) * rnd(), lo + (hi - lo) * rnd(), rnd()))
         .collect();

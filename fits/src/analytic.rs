@@ -663,13 +663,7 @@ mod tests {
         let tf = tf.clone();
         let m = Analytic::new(&tf);
         let mut pts = Vec::new();
-        let mut seeds = 1u64;
-        let mut rnd = || {
-            seeds = seeds
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seeds >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::streams::uniform01(1);
         let mut cases: Vec<(f64, f64)> = (0..2000)
             .map(|_| (rnd() * 1.4 - 0.2, rnd() * 1.4 - 0.2))
             .collect();

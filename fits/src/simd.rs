@@ -12,31 +12,19 @@ use crate::segment::{Segment, SegmentMethod};
 /// Runs `m.integrate_f32` over `segs` into `out`, with the best instruction set available.
 #[inline]
 pub fn batch<M: SegmentMethod + ?Sized>(m: &M, segs: &[Segment], out: &mut [[f32; 4]]) {
-    assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above), which is the only
-            // requirement of calling a `#[target_feature(enable = "avx2,fma")]` function.
-            #[allow(unsafe_code)]
-            unsafe {
-                batch_avx2(m, segs, out)
-            };
-            return;
-        }
-    }
-    batch_generic(m, segs, out)
+    dispatch(&PerSegment(m), segs, out)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn batch_avx2<M: SegmentMethod + ?Sized>(m: &M, segs: &[Segment], out: &mut [[f32; 4]]) {
-    batch_generic(m, segs, out);
-    // Leave the upper halves of the vector registers clean: measured here, returning with
-    // them dirty made all later SSE code (libm's exp, the f64 integrators) 13× slower
-    // until the next clear (the AVX–SSE transition penalty).
-    std::arch::x86_64::_mm256_zeroupper();
+/// The plain per-segment loop as a [`BatchKernel`].
+struct PerSegment<'a, M: ?Sized>(&'a M);
+
+impl<M: SegmentMethod + ?Sized> BatchKernel for PerSegment<'_, M> {
+    #[inline(always)]
+    fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        for (s, o) in segs.iter().zip(out.iter_mut()) {
+            *o = self.0.integrate_f32(s.sf, s.sb, s.l);
+        }
+    }
 }
 
 /// A batch kernel whose [`run`](BatchKernel::run) is `#[inline(always)]`, so that
@@ -71,13 +59,31 @@ pub fn dispatch<K: BatchKernel>(k: &K, segs: &[Segment], out: &mut [[f32; 4]]) {
 #[target_feature(enable = "avx2,fma")]
 fn dispatch_avx2<K: BatchKernel>(k: &K, segs: &[Segment], out: &mut [[f32; 4]]) {
     k.run(segs, out);
-    // See `batch_avx2`.
+    // Leave the upper halves of the vector registers clean: measured here, returning with
+    // them dirty made all later SSE code (libm's exp, the f64 integrators) 13× slower
+    // until the next clear (the AVX–SSE transition penalty).
     std::arch::x86_64::_mm256_zeroupper();
 }
 
+/// Drives a staged kernel: `block` on every full block of `B` segments (fixed-size arrays,
+/// so the stage loops have constant trip counts), `single` on the tail. Both must compute
+/// the same values (the kernels' `integrate_f32` runs the same stages on one segment).
 #[inline(always)]
-fn batch_generic<M: SegmentMethod + ?Sized>(m: &M, segs: &[Segment], out: &mut [[f32; 4]]) {
-    for (s, o) in segs.iter().zip(out.iter_mut()) {
-        *o = m.integrate_f32(s.sf, s.sb, s.l);
+pub fn for_blocks<const B: usize>(
+    segs: &[Segment],
+    out: &mut [[f32; 4]],
+    mut block: impl FnMut(&[Segment; B], &mut [[f32; 4]; B]),
+    mut single: impl FnMut(&Segment) -> [f32; 4],
+) {
+    let mut sc = segs.chunks_exact(B);
+    let mut oc = out.chunks_exact_mut(B);
+    for (s, o) in (&mut sc).zip(&mut oc) {
+        block(
+            s.try_into().expect("chunks_exact gives B"),
+            o.try_into().expect("chunks_exact gives B"),
+        );
+    }
+    for (s, o) in sc.remainder().iter().zip(oc.into_remainder()) {
+        *o = single(s);
     }
 }

@@ -718,13 +718,7 @@ mod tests {
             }
             r
         }
-        let mut s = 5u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::streams::uniform01(5);
         for i in 0..100_000 {
             let (u, v) = (rnd(), rnd());
             let (p, q) = match i % 4 {

@@ -121,15 +121,14 @@ impl Stein {
             half: [0.0; CHUNK],
             sum: [f32x4::ZERO; CHUNK],
         };
-        let mut sc = segs.chunks_exact(CHUNK);
-        let mut oc = out.chunks_exact_mut(CHUNK);
-        for (s, o) in (&mut sc).zip(&mut oc) {
-            let (s, o) = (s.try_into().expect("CHUNK"), o.try_into().expect("CHUNK"));
-            self.block(s, o, &mut scratch);
-        }
-        for (s, o) in sc.remainder().iter().zip(oc.into_remainder()) {
-            *o = self.integrate_f32(s.sf, s.sb, s.l);
-        }
+        crate::simd::for_blocks(
+            segs,
+            out,
+            #[inline(always)]
+            |s, o| self.block(s, o, &mut scratch),
+            #[inline(always)]
+            |s| self.integrate_f32(s.sf, s.sb, s.l),
+        );
     }
 
     /// One block of [`CHUNK`] segments through the stages (fixed trip counts, so the

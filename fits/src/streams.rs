@@ -23,6 +23,18 @@ impl Lcg {
     }
 }
 
+/// A reproducible stream of uniform f64 in `[0, 1)` (53 random bits per value) from
+/// `seed`: the same generator as the segment streams, for tests and examples.
+pub fn uniform01(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// `n` stratified segments over scalars `[lo, hi]` and lengths `[0, l_max]`.
 pub fn stratified(n: usize, lo: f32, hi: f32, l_max: f32) -> Vec<Segment> {
     let mut r = Lcg(7);
