@@ -228,16 +228,26 @@ fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
         }
         n as f64 / t0.elapsed().as_secs_f64()
     };
-    // Enough chunks to balance the threads, big enough to amortise the scheduling.
-    let chunk = (segs.len() / (8 * rayon::current_num_threads())).clamp(1024, 16384);
+    // Enough chunks to balance the threads, big enough to amortise the scheduling; each task
+    // repeats its chunk `reps` times so that one parallel call lasts about 20 ms: a pass
+    // over the samples takes well under a millisecond for the table methods, and waking and
+    // joining the threads for every pass had made "all cores" slower than one core.
+    let threads = rayon::current_num_threads();
+    let chunk = (segs.len() / (8 * threads)).clamp(1024, 16384);
+    let pass = segs.len() as f64 / one.max(1.0) / threads as f64;
+    let reps = ((0.02 / pass.max(1e-9)).ceil() as usize).clamp(1, 10_000);
     let all = {
         let t0 = Instant::now();
         let mut n = 0usize;
         while t0.elapsed() < min_time || n == 0 {
             out.par_chunks_mut(chunk)
                 .zip(segs.par_chunks(chunk))
-                .for_each(|(o, s)| m.integrate_batch(std::hint::black_box(s), o));
-            n += segs.len();
+                .for_each(|(o, s)| {
+                    for _ in 0..reps {
+                        m.integrate_batch(std::hint::black_box(s), o);
+                    }
+                });
+            n += segs.len() * reps;
         }
         n as f64 / t0.elapsed().as_secs_f64()
     };
