@@ -77,64 +77,32 @@ pub fn segment_plots(rows: &[Row], dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             Some((m, l.clone(), 1e9 / t, e.max(FLOOR)))
         })
         .collect();
-    let path = dir.join("pareto.png");
-    {
-        let root = BitMapBackend::new(&path, (1100, 750)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let (x0, x1) = log_range(pts.iter().map(|p| p.2));
-        let (y0, y1) = log_range(pts.iter().map(|p| p.3));
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("error vs cost, TF '{tf}' (RMSE of premultiplied RGBA vs exact)"),
-                ("sans-serif", 22),
-            )
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
-        chart
-            .configure_mesh()
-            .x_desc("ns per segment, one core (f32 path)")
-            .y_desc("RMSE")
-            .y_label_formatter(&|v| format!("{v:.0e}"))
-            .draw()?;
-        for (i, m) in methods.iter().enumerate() {
-            let color = Palette99::pick(i).to_rgba();
+    let series: Vec<Series> = methods
+        .iter()
+        .map(|m| {
             let mut mp: Vec<(f64, f64, String)> = pts
                 .iter()
                 .filter(|p| &p.0 == m)
                 .map(|p| (p.2, p.3, p.1.clone()))
                 .collect();
             mp.sort_by(|a, b| a.0.total_cmp(&b.0));
-            chart
-                .draw_series(LineSeries::new(
-                    mp.iter().map(|p| (p.0, p.1)),
-                    color.stroke_width(2),
-                ))?
-                .label(m.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-                });
-            chart.draw_series(
-                mp.iter()
-                    .map(|p| Circle::new((p.0, p.1), 4, color.filled())),
-            )?;
-            chart.draw_series(mp.iter().map(|p| {
-                Text::new(
-                    p.2.clone(),
-                    (p.0, p.1),
-                    ("sans-serif", 12).into_font().color(&BLACK),
-                )
-            }))?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
-        root.present()?;
-    }
+            Series {
+                name: m.clone(),
+                pts: mp.iter().map(|p| (p.0, p.1)).collect(),
+                point_labels: mp.into_iter().map(|p| p.2).collect(),
+                radius: 4,
+            }
+        })
+        .collect();
+    let path = dir.join("pareto.png");
+    log_log_plot(
+        &path,
+        &format!("error vs cost, TF '{tf}' (RMSE of premultiplied RGBA vs exact)"),
+        ("ns per segment, one core (f32 path)", false),
+        "RMSE",
+        &series,
+        SeriesLabelPosition::UpperRight,
+    )?;
     written.push(path);
 
     // Error vs optical depth.
@@ -148,58 +116,96 @@ pub fn segment_plots(rows: &[Row], dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             (lo * hi).sqrt()
         }
     };
-    let series: Vec<(String, Vec<(f64, f64)>)> = labels
+    let series: Vec<Series> = labels
         .iter()
-        .map(|l| {
-            let v = (0..TAU_EDGES.len() - 1)
+        .map(|l| Series {
+            name: l.clone(),
+            pts: (0..TAU_EDGES.len() - 1)
                 .filter_map(|b| {
                     let name = format!("[{},{})", TAU_EDGES[b], TAU_EDGES[b + 1]);
                     value(rows, l, "rmse", "rgba", &name).map(|e| (centre(b), e.max(FLOOR)))
                 })
-                .collect();
-            (l.clone(), v)
+                .collect(),
+            point_labels: Vec::new(),
+            radius: 3,
         })
         .collect();
     let path = dir.join("error_vs_tau.png");
-    {
-        let root = BitMapBackend::new(&path, (1100, 750)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let (x0, x1) = log_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
-        let (y0, y1) = log_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("error vs optical depth, TF '{tf}'"),
-                ("sans-serif", 22),
-            )
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
-        chart
-            .configure_mesh()
-            .x_desc("optical depth tau = l * mean extinction (bin centre)")
-            .y_desc("RMSE of RGBA in bin")
-            .x_label_formatter(&|v| format!("{v:.0e}"))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
-            .draw()?;
-        for (i, (l, pts)) in series.iter().enumerate() {
-            let color = Palette99::pick(i).to_rgba();
-            chart
-                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
-                .label(l.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-                });
-            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()?;
-        root.present()?;
-    }
+    log_log_plot(
+        &path,
+        &format!("error vs optical depth, TF '{tf}'"),
+        ("optical depth tau = l * mean extinction (bin centre)", true),
+        "RMSE of RGBA in bin",
+        &series,
+        SeriesLabelPosition::LowerRight,
+    )?;
     written.push(path);
     Ok(written)
+}
+
+/// One line of a plot: points, optional text at each point, marker radius.
+struct Series {
+    name: String,
+    pts: Vec<(f64, f64)>,
+    /// Empty, or one label per point.
+    point_labels: Vec<String>,
+    radius: i32,
+}
+
+/// A 1100×750 log–log chart of `series` (line, markers, optional point labels, legend):
+/// the frame both segment plots share. `x` is the axis description and whether its tick
+/// labels are written in scientific notation.
+fn log_log_plot(
+    path: &Path,
+    caption: &str,
+    x: (&str, bool),
+    y_desc: &str,
+    series: &[Series],
+    legend: SeriesLabelPosition,
+) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (1100, 750)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (x0, x1) = log_range(series.iter().flat_map(|s| s.pts.iter().map(|p| p.0)));
+    let (y0, y1) = log_range(series.iter().flat_map(|s| s.pts.iter().map(|p| p.1)));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+    let sci = |v: &f64| format!("{v:.0e}");
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x.0).y_desc(y_desc).y_label_formatter(&sci);
+    if x.1 {
+        mesh.x_label_formatter(&sci);
+    }
+    mesh.draw()?;
+    for (i, s) in series.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                s.pts.iter().copied(),
+                color.stroke_width(2),
+            ))?
+            .label(s.name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+            });
+        chart.draw_series(
+            s.pts
+                .iter()
+                .map(|&p| Circle::new(p, s.radius, color.filled())),
+        )?;
+        chart.draw_series(s.point_labels.iter().zip(&s.pts).map(|(t, &p)| {
+            Text::new(t.clone(), p, ("sans-serif", 12).into_font().color(&BLACK))
+        }))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(legend)
+        .draw()?;
+    root.present()?;
+    Ok(())
 }
