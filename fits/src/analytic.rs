@@ -320,15 +320,9 @@ impl SegmentMethod for Analytic {
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        if self.knots.len() < PIECES {
-            crate::simd::dispatch(&AnalyticKernel(self), segs, out)
-        } else {
-            // A segment's pieces might not fit one block.
-            assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
-            for (s, o) in segs.iter().zip(out.iter_mut()) {
-                *o = self.integrate_f32(s.sf, s.sb, s.l);
-            }
-        }
+        self.staged_batch(&AnalyticKernel(self), segs, out, |s| {
+            self.integrate_f32(s.sf, s.sb, s.l)
+        })
     }
 }
 
@@ -337,10 +331,12 @@ const BLOCK: usize = 64;
 
 /// Pieces per block of the batch kernel: a block ends early when the next segment's pieces
 /// (at most one more than the knots) might not fit. About 25 KiB of scratch, in L1.
-const PIECES: usize = 160;
+pub(crate) const PIECES: usize = 160;
 
-/// The batch kernel's scratch for one block, structure of arrays.
-struct Scratch {
+/// The pieces of one block of segments, structure of arrays: what stage 1
+/// ([`Analytic::split`]) writes, stage 2 (a method's weights) reads and completes, and
+/// stage 3 (composition, [`Acc`]) reads. Shared by `analytic` and [`crate::partial`].
+pub(crate) struct Pieces {
     // Stage 1: per segment.
     kind: [Kind; BLOCK],
     end: [u32; BLOCK],
@@ -348,10 +344,36 @@ struct Scratch {
     cell: [u32; PIECES],
     s0: [f64; PIECES],
     s1: [f64; PIECES],
-    p: [f64; PIECES],
-    q: [f64; PIECES],
-    // Stage 2.
-    tau: [f64; PIECES],
+    /// Front optical depth `p = ρ(s0)·dt` of each piece.
+    pub(crate) p: [f64; PIECES],
+    /// Back optical depth `q = ρ(s1)·dt` of each piece.
+    pub(crate) q: [f64; PIECES],
+    // Stage 2 writes these.
+    /// `τ = (p + q)/2`.
+    pub(crate) tau: [f64; PIECES],
+    /// The piece's weights.
+    pub(crate) w: [PieceWeights; PIECES],
+}
+
+impl Pieces {
+    /// Zeroed, on the heap (about 11 KiB).
+    pub(crate) fn boxed() -> Box<Self> {
+        Box::new(Pieces {
+            kind: [Kind::Zero; BLOCK],
+            end: [0; BLOCK],
+            cell: [0; PIECES],
+            s0: [0.0; PIECES],
+            s1: [0.0; PIECES],
+            p: [0.0; PIECES],
+            q: [0.0; PIECES],
+            tau: [0.0; PIECES],
+            w: [PieceWeights::default(); PIECES],
+        })
+    }
+}
+
+/// Stage 2 scratch of `analytic`'s batch: the closed form's intermediate values per piece.
+struct Scratch {
     zeta: [f64; PIECES],
     gh: [f64; PIECES],
     m: [f64; PIECES],
@@ -362,7 +384,6 @@ struct Scratch {
     fast: [bool; PIECES],
     fp: [f64; PIECES],
     fq: [f64; PIECES],
-    w: [PieceWeights; PIECES],
     series: [u32; PIECES],
     sp: [f64; PIECES],
     sq: [f64; PIECES],
@@ -372,16 +393,8 @@ struct Scratch {
 }
 
 impl Scratch {
-    fn new() -> Self {
-        Scratch {
-            kind: [Kind::Zero; BLOCK],
-            end: [0; BLOCK],
-            cell: [0; PIECES],
-            s0: [0.0; PIECES],
-            s1: [0.0; PIECES],
-            p: [0.0; PIECES],
-            q: [0.0; PIECES],
-            tau: [0.0; PIECES],
+    fn boxed() -> Box<Self> {
+        Box::new(Scratch {
             zeta: [0.0; PIECES],
             gh: [0.0; PIECES],
             m: [0.0; PIECES],
@@ -392,30 +405,56 @@ impl Scratch {
             fast: [false; PIECES],
             fp: [0.0; PIECES],
             fq: [0.0; PIECES],
-            w: [PieceWeights::default(); PIECES],
             series: [0; PIECES],
             sp: [0.0; PIECES],
             sq: [0.0; PIECES],
             st: [0.0; PIECES],
             sw: [PieceWeights::default(); PIECES],
             other: [0; PIECES],
-        }
+        })
     }
 }
 
 impl Analytic {
+    /// `integrate_batch` of a staged method on this TF's pieces: `kernel` (whose `run`
+    /// calls [`Analytic::batch_with`]) through [`crate::simd::dispatch`], or, for a TF
+    /// with more knots than a block has pieces, the method's `integrate_f32`, `single`,
+    /// per segment.
+    #[inline]
+    pub(crate) fn staged_batch<K: crate::simd::BatchKernel>(
+        &self,
+        kernel: &K,
+        segs: &[Segment],
+        out: &mut [[f32; 4]],
+        single: impl Fn(&Segment) -> [f32; 4],
+    ) {
+        if self.knots.len() < PIECES {
+            crate::simd::dispatch(kernel, segs, out)
+        } else {
+            // A segment's pieces might not fit one block.
+            assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+            for (s, o) in segs.iter().zip(out.iter_mut()) {
+                *o = single(s);
+            }
+        }
+    }
+
     /// The staged batch (for [`crate::simd::dispatch`]): per block of segments, stage 1
-    /// splits them into pieces ([`Analytic::split`]); stage 2 computes every piece's
-    /// weights in loops over all pieces of the block, each one elementwise step of
-    /// [`piece_weights`] (the closed form's set-up and `e^{−τ}`, the Chebyshev sums, `Ψ`),
-    /// then the thin pieces (series) and the few that the tables do not cover (constant
-    /// slope, continued fractions, Dawson's Taylor branch, NaN) from lists, each by the
-    /// same function as the per-segment path; stage 3 composes each segment ([`Acc`]). The
-    /// operations per piece and per segment are those of [`Analytic::eval`], hence its bits.
+    /// splits them into pieces ([`Analytic::split`]); `stage2(pieces, n)` computes the
+    /// first `n` pieces' `tau` and weights `w` (for `analytic`, [`stage2`]: loops over all
+    /// pieces of the block, each one elementwise step of [`piece_weights`]; for
+    /// [`crate::partial`], the table lookup); stage 3 composes each segment ([`Acc`]). The
+    /// operations per piece and per segment are those of [`Analytic::eval_with`] with the
+    /// same weights, hence its bits. Needs `knots.len() < PIECES`.
     #[inline(always)]
-    fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+    pub(crate) fn batch_with(
+        &self,
+        segs: &[Segment],
+        out: &mut [[f32; 4]],
+        mut stage2: impl FnMut(&mut Pieces, usize),
+    ) {
         let max_pieces = self.knots.len() + 1;
-        let mut sc = Box::new(Scratch::new());
+        let mut sc = Pieces::boxed();
         let mut done = 0;
         while done < segs.len() {
             // Stage 1.
@@ -426,15 +465,20 @@ impl Analytic {
                     break;
                 }
                 let sc = &mut *sc;
-                sc.kind[nseg] =
-                    self.split(s.sf as f64, s.sb as f64, s.l as f64, |c, s0, s1, p, q| {
+                sc.kind[nseg] = self.split(
+                    s.sf as f64,
+                    s.sb as f64,
+                    s.l as f64,
+                    #[inline(always)]
+                    |c, s0, s1, p, q| {
                         sc.cell[n] = c as u32;
                         sc.s0[n] = s0;
                         sc.s1[n] = s1;
                         sc.p[n] = p;
                         sc.q[n] = q;
                         n += 1;
-                    });
+                    },
+                );
                 sc.end[nseg] = n as u32;
                 nseg += 1;
             }
@@ -468,18 +512,35 @@ impl Analytic {
             done += nseg;
         }
     }
+
+    /// `analytic`'s staged batch: [`Analytic::batch_with`] with [`stage2`].
+    #[inline(always)]
+    fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        let mut sc = Scratch::boxed();
+        self.batch_with(
+            segs,
+            out,
+            #[inline(always)]
+            |pc, n| stage2(pc, &mut sc, n),
+        )
+    }
 }
 
-/// Stage 2 of [`Analytic::batch`] on the first `n` pieces of `sc`: the weights `sc.w`.
+/// Stage 2 of `analytic`'s batch on the first `n` pieces of `pc`: `tau` and the weights
+/// `w`, each loop one elementwise step of [`piece_weights`] (the closed form's set-up with
+/// `e^{−τ}` and the Chebyshev coordinates; the Chebyshev sums; `Ψ` and the weights), then
+/// the thin pieces' series packed into contiguous arrays, then the rare pieces the tables
+/// do not cover (constant slope, continued fractions, Dawson's Taylor branch, NaN) from a
+/// list, each by the same function as the per-segment path.
 #[inline(always)]
-fn stage2(sc: &mut Scratch, n: usize) {
+fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     for i in 0..n {
-        let (p, q) = (sc.p[i], sc.q[i]);
+        let (p, q) = (pc.p[i], pc.q[i]);
         let tau = 0.5 * (p + q);
         let c = closed_setup(p, q, tau);
         let (rp, tp, okp) = cheb_coord(c.xp, c.neg);
         let (rq, tq, okq) = cheb_coord(c.xq, c.neg);
-        sc.tau[i] = tau;
+        pc.tau[i] = tau;
         sc.zeta[i] = exp_neg(tau);
         sc.gh[i] = c.gh;
         sc.m[i] = c.m;
@@ -493,15 +554,15 @@ fn stage2(sc: &mut Scratch, n: usize) {
     }
     for i in 0..n {
         let psi = closed_psi(sc.gh[i], sc.m[i], sc.zeta[i], sc.fp[i], sc.fq[i]);
-        sc.w[i] = closed_weights(psi, sc.zeta[i]);
+        pc.w[i] = closed_weights(psi, sc.zeta[i]);
     }
     // Lists of the thin pieces (packed with their depths, so the series loop runs over
     // contiguous arrays and vectorises) and of those the tables do not cover.
     let (mut ns, mut no) = (0, 0);
     for i in 0..n {
-        let thin = sc.tau[i] < SERIES_DEPTH;
+        let thin = pc.tau[i] < SERIES_DEPTH;
         sc.series[ns] = i as u32;
-        (sc.sp[ns], sc.sq[ns], sc.st[ns]) = (sc.p[i], sc.q[i], sc.tau[i]);
+        (sc.sp[ns], sc.sq[ns], sc.st[ns]) = (pc.p[i], pc.q[i], pc.tau[i]);
         sc.other[no] = i as u32;
         ns += thin as usize;
         no += (!thin & !sc.fast[i]) as usize;
@@ -510,12 +571,12 @@ fn stage2(sc: &mut Scratch, n: usize) {
         sc.sw[k] = series_weights(sc.sp[k], sc.sq[k], sc.st[k]);
     }
     for k in 0..ns {
-        sc.w[sc.series[k] as usize] = sc.sw[k];
+        pc.w[sc.series[k] as usize] = sc.sw[k];
     }
     for &i in &sc.other[..no] {
         let i = i as usize;
-        let (p, q, tau, zeta) = (sc.p[i], sc.q[i], sc.tau[i], sc.zeta[i]);
-        sc.w[i] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
+        let (p, q, tau, zeta) = (pc.p[i], pc.q[i], pc.tau[i], sc.zeta[i]);
+        pc.w[i] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
     }
 }
 
@@ -530,7 +591,7 @@ impl crate::simd::BatchKernel for AnalyticKernel<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::tf::TfSource;
 
@@ -574,12 +635,10 @@ mod tests {
         .unwrap()
     }
 
-    /// The batch gives `integrate_f32`'s bits on TFs beyond the registry test's: zero
-    /// extinction (table arguments 0: the fallback list), many knots (binary search, blocks
-    /// that end early), more knots than a block holds (the per-segment loop), with thin,
-    /// deep, infinite, NaN and zero lengths and equal ends.
-    #[test]
-    fn batch_equals_per_segment_bits_on_more_tfs() {
+    /// The TFs of the batch bit tests beyond the registry test's: zero extinction (table
+    /// arguments 0: the fallback list), many knots (binary search, blocks that end early),
+    /// more knots than a block holds (the per-segment loop), and four built-ins.
+    pub(crate) fn bit_test_tfs() -> Vec<TransferFunction> {
         let huge = TransferFunction::new(
             "huge",
             vec![(0.0, [0.1, 0.5, 0.9]), (1.0, [0.9, 0.5, 0.1])],
@@ -593,60 +652,82 @@ mod tests {
         for name in ["bluntfin", "opaque", "spiky", "smooth"] {
             tfs.push(crate::tf::builtin(name).unwrap());
         }
-        for tf in tfs {
+        tfs
+    }
+
+    /// Asserts that `batch` gives `single`'s bits per segment on `tf`, for segments with
+    /// thin, deep, infinite, NaN and zero lengths and equal ends; and, where `tf`'s
+    /// segments fit a block, that `base` (the kernel as compiled for the baseline target,
+    /// what CPUs without AVX2 run) gives the same bits as `batch`.
+    pub(crate) fn assert_batch_bits(
+        tf: &TransferFunction,
+        batch: impl Fn(&[Segment], &mut [[f32; 4]]),
+        base: impl Fn(&[Segment], &mut [[f32; 4]]),
+        single: impl Fn(&Segment) -> [f32; 4],
+    ) {
+        let (lo, hi) = tf.domain();
+        let w = hi - lo;
+        let mut segs: Vec<Segment> = (0..3001)
+            .map(|i| {
+                let u = (i as f64 * 0.618_033_988_75).fract();
+                let v = (i as f64 * 0.414_213_562_37).fract();
+                let l = 10f64.powf(-9.0 + 12.0 * (i as f64 * 0.302_775_637_73).fract());
+                Segment {
+                    sf: (lo - 0.1 * w + 1.2 * w * u) as f32,
+                    sb: (lo - 0.1 * w + 1.2 * w * v) as f32,
+                    l: l as f32,
+                }
+            })
+            .collect();
+        for (k, l) in [f32::NAN, -1.0, f32::INFINITY, 0.0, 1e-30, 1e30, 1e3]
+            .into_iter()
+            .enumerate()
+        {
+            segs[11 * k + 3].l = l;
+            segs[11 * k + 5].sf = f32::NAN;
+            segs[11 * k + 7].sb = segs[11 * k + 7].sf;
+            segs[11 * k + 7].l = l;
+        }
+        let mut out = vec![[0f32; 4]; segs.len()];
+        batch(&segs, &mut out);
+        let mut want = vec![[0f32; 4]; segs.len()];
+        if tf.knots().len() < PIECES {
+            base(&segs, &mut want);
+            assert_eq!(
+                want.iter()
+                    .flatten()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>(),
+                out.iter()
+                    .flatten()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>(),
+                "{}: baseline kernel vs dispatched",
+                tf.name
+            );
+        }
+        for (s, o) in segs.iter().zip(&out) {
+            let want = single(s);
+            assert_eq!(
+                o.map(f32::to_bits),
+                want.map(f32::to_bits),
+                "{} at {s:?}: {o:?} vs {want:?}",
+                tf.name
+            );
+        }
+    }
+
+    /// The batch gives `integrate_f32`'s bits on [`bit_test_tfs`].
+    #[test]
+    fn batch_equals_per_segment_bits_on_more_tfs() {
+        for tf in bit_test_tfs() {
             let m = Analytic::new(&tf);
-            let (lo, hi) = tf.domain();
-            let w = hi - lo;
-            let mut segs: Vec<Segment> = (0..3001)
-                .map(|i| {
-                    let u = (i as f64 * 0.618_033_988_75).fract();
-                    let v = (i as f64 * 0.414_213_562_37).fract();
-                    let l = 10f64.powf(-9.0 + 12.0 * (i as f64 * 0.302_775_637_73).fract());
-                    Segment {
-                        sf: (lo - 0.1 * w + 1.2 * w * u) as f32,
-                        sb: (lo - 0.1 * w + 1.2 * w * v) as f32,
-                        l: l as f32,
-                    }
-                })
-                .collect();
-            for (k, l) in [f32::NAN, -1.0, f32::INFINITY, 0.0, 1e-30, 1e30, 1e3]
-                .into_iter()
-                .enumerate()
-            {
-                segs[11 * k + 3].l = l;
-                segs[11 * k + 5].sf = f32::NAN;
-                segs[11 * k + 7].sb = segs[11 * k + 7].sf;
-                segs[11 * k + 7].l = l;
-            }
-            let mut out = vec![[0f32; 4]; segs.len()];
-            m.integrate_batch(&segs, &mut out);
-            // The kernel as compiled for the baseline target too (what CPUs without AVX2
-            // run), for the TFs whose segments fit a block.
-            let mut base = vec![[0f32; 4]; segs.len()];
-            if tf.knots().len() < PIECES {
-                m.batch(&segs, &mut base);
-                assert_eq!(
-                    base.iter()
-                        .flatten()
-                        .map(|v| v.to_bits())
-                        .collect::<Vec<_>>(),
-                    out.iter()
-                        .flatten()
-                        .map(|v| v.to_bits())
-                        .collect::<Vec<_>>(),
-                    "{}: baseline kernel vs dispatched",
-                    tf.name
-                );
-            }
-            for (s, o) in segs.iter().zip(&out) {
-                let want = m.integrate_f32(s.sf, s.sb, s.l);
-                assert_eq!(
-                    o.map(f32::to_bits),
-                    want.map(f32::to_bits),
-                    "{} at {s:?}: {o:?} vs {want:?}",
-                    tf.name
-                );
-            }
+            assert_batch_bits(
+                &tf,
+                |s, o| m.integrate_batch(s, o),
+                |s, o| m.batch(s, o),
+                |s| m.integrate_f32(s.sf, s.sb, s.l),
+            );
         }
     }
 

@@ -16,7 +16,7 @@
 //! `0 ≤ C ≤ α` holds under table and quantisation error. The opacity is therefore exact;
 //! all of the method's error is in the colour.
 
-use crate::analytic::Analytic;
+use crate::analytic::{Analytic, PIECES, Pieces};
 use crate::methods::precision_bytes;
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{PieceWeights, alpha_and_transmittance, psi};
@@ -89,17 +89,45 @@ impl PsiTable {
         self.n * self.n * precision_bytes(self.precision)
     }
 
-    /// Bilinear lookup of `Ψ(p, q)` for depths `p, q ≥ 0`.
+    /// Bilinear lookup of `Ψ(p, q)` for depths `p, q ≥ 0` (NaN for an infinite or NaN
+    /// depth): [`PsiTable::fetch`] at [`PsiTable::coord`].
     #[inline(always)]
     pub fn lookup(&self, p: f64, q: f64) -> f64 {
+        let (r0, fx, fy) = self.coord(p, q);
+        self.fetch(r0, fx, fy)
+    }
+
+    /// The texel coordinates of depths `p, q ≥ 0`: the index of the lower-left texel of
+    /// the cell, and the fractions within the cell along the front and back depth axes.
+    ///
+    /// Branch-free, so that the batch's loop over pieces vectorises: `⌊x⌋` is taken with
+    /// the 1.5·2^52 rounding trick rather than a saturating float-to-int conversion, and
+    /// the index comes from the low mantissa bits. An infinite or NaN depth gives a NaN
+    /// coordinate, which selects the last cell (so the index stays in range) and keeps
+    /// the NaN in its fraction.
+    #[inline(always)]
+    pub fn coord(&self, p: f64, q: f64) -> (usize, f64, f64) {
+        // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+        const MAGIC: f64 = 6_755_399_441_055_744.0;
         let x = p / (1.0 + p) * self.scale;
         let y = q / (1.0 + q) * self.scale;
-        let last = self.n - 2;
-        let i = (x as usize).min(last);
-        let j = (y as usize).min(last);
-        let (fx, fy) = (x - i as f64, y - j as f64);
-        let t = &self.texels;
-        let r0 = j * self.n + i;
+        // ⌊x⌋ (x ≥ 0), clamped to the last cell, `n − 2`.
+        let last = self.scale - 1.0;
+        let cell = |x: f64| {
+            let r = (x + MAGIC) - MAGIC;
+            let fl = if r > x { r - 1.0 } else { r };
+            if fl < last { fl } else { last }
+        };
+        let (i, j) = (cell(x), cell(y));
+        let r0 = (j * (self.scale + 1.0) + i + MAGIC).to_bits() - MAGIC.to_bits();
+        (r0 as usize, x - i, y - j)
+    }
+
+    /// The bilinear interpolation in the cell whose lower-left texel is `r0`, at fractions
+    /// `fx`, `fy` (from [`PsiTable::coord`]).
+    #[inline(always)]
+    pub fn fetch(&self, r0: usize, fx: f64, fy: f64) -> f64 {
+        let t = &self.texels[..];
         let r1 = r0 + self.n;
         let (a, b) = (t[r0] as f64, t[r0 + 1] as f64);
         let (c, d) = (t[r1] as f64, t[r1 + 1] as f64);
@@ -108,16 +136,28 @@ impl PsiTable {
         lo + (hi - lo) * fy
     }
 
-    /// The piece weights with `Ψ` from the table (see the module documentation).
+    /// The piece weights with `Ψ` from the table (see the module documentation), the
+    /// per-segment path's stage 2: [`alpha_and_transmittance`], [`PsiTable::lookup`],
+    /// [`finish_weights`], as the batch runs them in its loops.
     #[inline(always)]
     pub fn weights(&self, p: f64, q: f64) -> PieceWeights {
         let (alpha, zeta) = alpha_and_transmittance(0.5 * (p + q));
-        let front = (1.0 - self.lookup(p, q)).clamp(0.0, alpha);
-        PieceWeights {
-            front,
-            back: alpha - front,
-            transmittance: zeta,
-        }
+        finish_weights(self.lookup(p, q), alpha, zeta)
+    }
+}
+
+/// The weights from the looked-up `Ψ` and the exact `α`, `ζ`: the front weight `1 − Ψ`
+/// clamped to `[0, α]` (with `f64::clamp`'s operations, but no panic on a NaN `α` from
+/// NaN depths), the back weight `α − front`.
+#[inline(always)]
+pub fn finish_weights(psi: f64, alpha: f64, zeta: f64) -> PieceWeights {
+    let front = 1.0 - psi;
+    let front = if front < 0.0 { 0.0 } else { front };
+    let front = if front > alpha { alpha } else { front };
+    PieceWeights {
+        front,
+        back: alpha - front,
+        transmittance: zeta,
     }
 }
 
@@ -167,9 +207,130 @@ impl SegmentMethod for Partial {
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
-        for (s, o) in segs.iter().zip(out.iter_mut()) {
-            *o = self.eval(s.sf as f64, s.sb as f64, s.l as f64).to_f32();
+        self.pieces
+            .staged_batch(&PartialKernel(self), segs, out, |s| {
+                self.integrate_f32(s.sf, s.sb, s.l)
+            })
+    }
+}
+
+/// `partial`'s staged batch for [`crate::simd::dispatch`]: `analytic`'s split and
+/// composition ([`Analytic::batch_with`]) with [`stage2`].
+struct PartialKernel<'a>(&'a Partial);
+
+impl crate::simd::BatchKernel for PartialKernel<'_> {
+    #[inline(always)]
+    fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        let table = &self.0.table;
+        let mut sc = Scratch::boxed();
+        self.0.pieces.batch_with(
+            segs,
+            out,
+            #[inline(always)]
+            |pc, n| stage2(table, pc, &mut sc, n),
+        )
+    }
+}
+
+/// Stage 2 scratch of the batch, per piece.
+struct Scratch {
+    alpha: [f64; PIECES],
+    zeta: [f64; PIECES],
+    r0: [usize; PIECES],
+    fx: [f64; PIECES],
+    fy: [f64; PIECES],
+    psi: [f64; PIECES],
+}
+
+impl Scratch {
+    fn boxed() -> Box<Self> {
+        Box::new(Scratch {
+            alpha: [0.0; PIECES],
+            zeta: [0.0; PIECES],
+            r0: [0; PIECES],
+            fx: [0.0; PIECES],
+            fy: [0.0; PIECES],
+            psi: [0.0; PIECES],
+        })
+    }
+}
+
+/// Stage 2 of the batch on the first `n` pieces of `pc`: `τ` and [`PsiTable::weights`]'s
+/// steps, each in its own loop over the block's pieces: `τ`, `α`, `ζ` and the texel
+/// coordinates (branch-free, vectorised four wide under AVX2); the texel reads and
+/// bilinear interpolation (scalar: LLVM's cost model rejects gathers here); the weights
+/// (vectorised).
+#[inline(always)]
+fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize) {
+    for i in 0..n {
+        let (p, q) = (pc.p[i], pc.q[i]);
+        let tau = 0.5 * (p + q);
+        pc.tau[i] = tau;
+        (sc.alpha[i], sc.zeta[i]) = alpha_and_transmittance(tau);
+        (sc.r0[i], sc.fx[i], sc.fy[i]) = table.coord(p, q);
+    }
+    for i in 0..n {
+        sc.psi[i] = table.fetch(sc.r0[i], sc.fx[i], sc.fy[i]);
+    }
+    for i in 0..n {
+        pc.w[i] = finish_weights(sc.psi[i], sc.alpha[i], sc.zeta[i]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analytic::tests::{assert_batch_bits, bit_test_tfs};
+    use crate::simd::BatchKernel;
+
+    /// The batch gives `integrate_f32`'s bits on `analytic`'s test TFs and segments, for
+    /// tables of the smallest and the default size and of limited precision.
+    #[test]
+    fn batch_equals_per_segment_bits_on_more_tfs() {
+        let tables = [
+            (256, Precision::F32),
+            (2, Precision::F32),
+            (3, Precision::U8),
+            (64, Precision::F16),
+            (256, Precision::U12),
+        ];
+        for tf in bit_test_tfs() {
+            for (n, precision) in tables {
+                let spec = TableSpec {
+                    n_scalar: n,
+                    precision,
+                    ..TableSpec::default()
+                };
+                let m = Partial::new(&tf, &spec).unwrap();
+                assert_batch_bits(
+                    &tf,
+                    |s, o| m.integrate_batch(s, o),
+                    |s, o| PartialKernel(&m).run(s, o),
+                    |s| m.integrate_f32(s.sf, s.sb, s.l),
+                );
+            }
+        }
+    }
+
+    /// An infinite length through a region of zero extinction (NaN depths `0·∞`) gives
+    /// what `analytic` gives (NaN colour); `f64::clamp` with the NaN `α` as its bound
+    /// panicked here before.
+    #[test]
+    fn infinite_length_through_zero_extinction() {
+        let tf = bit_test_tfs().remove(0); // zero extinction on [0.7, 0.85]
+        let m = Partial::new(&tf, &TableSpec::default()).unwrap();
+        let a = Analytic::new(&tf);
+        for (sf, sb) in [(0.6, 0.9), (0.75, 0.8), (0.75, 0.75), (0.2, 0.1)] {
+            let (mine, want) = (
+                m.integrate(sf, sb, f64::INFINITY),
+                a.integrate(sf, sb, f64::INFINITY),
+            );
+            for (x, y) in mine.to_array().into_iter().zip(want.to_array()) {
+                assert!(
+                    x == y || (x.is_nan() && y.is_nan()),
+                    "{sf} {sb}: {mine:?} vs {want:?}"
+                );
+            }
         }
     }
 }
