@@ -20,8 +20,9 @@
 //! weights of each piece, [`crate::special::piece_weights`]. (3) Composition, `Acc` (and
 //! `constant_rgba` for `Sb = Sf`). [`Analytic::eval`] (the f64 and f32 paths, and `partial`
 //! with its table weights) streams each piece through the three in turn. The batch
-//! (`integrate_batch`) runs them per block of up to 64 segments over a structure of arrays,
-//! stage 2 as loops over all the block's pieces, one per elementwise step of
+//! (`integrate_batch`) runs them per block of up to 64 segments over a structure of arrays
+//! of pieces (`Pieces`, written by stage 1 and read by stage 3 in `Analytic::batch_with`,
+//! which `partial` shares with its own stage 2), stage 2 as loops over all the block's pieces, one per elementwise step of
 //! `piece_weights` (the closed form's set-up with `e^{−τ}` and the Chebyshev coordinates;
 //! the Chebyshev sums; `Ψ` and the weights), then the thin pieces' series packed into
 //! contiguous arrays, then the rare pieces the tables do not cover, from a list; these

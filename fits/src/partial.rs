@@ -15,6 +15,22 @@
 //! value lies) and the back weight is `α − front` (`= Ψ − ζ`), so both stay non-negative and
 //! `0 ≤ C ≤ α` holds under table and quantisation error. The opacity is therefore exact;
 //! all of the method's error is in the colour.
+//!
+//! **Structure.** `analytic`'s three stages with another stage 2: the split into pieces
+//! and the composition are [`Analytic`]'s (`Analytic::eval_with` per segment,
+//! `Analytic::batch_with` per block of the batch, over `analytic`'s structure of arrays
+//! of pieces); stage 2 is [`PsiTable::weights`]: `α, ζ` from
+//! [`crate::special::alpha_and_transmittance`], the texel coordinates
+//! ([`PsiTable::coord`]), the bilinear fetch ([`PsiTable::fetch`]) and
+//! [`finish_weights`]. The batch runs these steps as three loops over all pieces of a
+//! block: `τ`, `α`, `ζ` and the coordinates, branch-free (⌊x⌋ by the 1.5·2^52 trick, the
+//! index from the mantissa bits, no libm), vectorised four wide in the AVX2 + FMA
+//! version that [`crate::simd::dispatch`] selects; the fetch, scalar (LLVM's cost model
+//! rejects gathers there); the clamp and weights, vectorised. The same functions in the
+//! same order per piece, and no fused multiply-add, so the batch gives `integrate_f32`'s
+//! bits. Speed on one core (`segment_speed partial`, this project's 2-core Xeon VM):
+//! 20.9 M segments/s with the per-segment loop, about 39 M/s staged, on both bench
+//! streams (`analytic`: 24.6 M/s).
 
 use crate::analytic::{Analytic, PIECES, Pieces};
 use crate::methods::precision_bytes;
