@@ -29,7 +29,7 @@
 //! rejects gathers there); the clamp and weights, vectorised. The same functions in the
 //! same order per piece, and no fused multiply-add, so the batch gives `integrate_f32`'s
 //! bits. Speed on one core (`segment_speed partial`, this project's 2-core Xeon VM):
-//! 20.9 M segments/s with the per-segment loop, about 39 M/s staged, on both bench
+//! 20.8 M segments/s with the per-segment loop, 40 M/s staged, on both bench
 //! streams (`analytic`: 24.6 M/s).
 
 use crate::analytic::{Analytic, PIECES, Pieces};
