@@ -216,7 +216,7 @@ fn bin_name(i: usize) -> String {
 }
 
 /// Measures throughput (segments per second) of `m` on `segs`: repeated batches for at least
-/// `min_time`, on one core, then on all cores (rayon chunks).
+/// `min_time`, on one core, then on all cores (every thread making full passes).
 fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
     let mut out = vec![[0f32; 4]; segs.len()];
     let one = {
@@ -228,26 +228,25 @@ fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
         }
         n as f64 / t0.elapsed().as_secs_f64()
     };
-    // Enough chunks to balance the threads, big enough to amortise the scheduling; each task
-    // repeats its chunk `reps` times so that one parallel call lasts about 20 ms: a pass
-    // over the samples takes well under a millisecond for the table methods, and waking and
-    // joining the threads for every pass had made "all cores" slower than one core.
+    // Every thread makes `reps` full passes over the samples into its own output, in one
+    // parallel call of about 20 ms: the access pattern of each thread is the one-core one
+    // (so a table's cache behaviour is the same), and waking and joining the threads once
+    // per call is amortised (per pass, it had made "all cores" slower than one core for
+    // the fast table methods).
     let threads = rayon::current_num_threads();
-    let chunk = (segs.len() / (8 * threads)).clamp(1024, 16384);
-    let pass = segs.len() as f64 / one.max(1.0) / threads as f64;
+    let pass = segs.len() as f64 / one.max(1.0);
     let reps = ((0.02 / pass.max(1e-9)).ceil() as usize).clamp(1, 10_000);
+    let mut outs = vec![vec![[0f32; 4]; segs.len()]; threads];
     let all = {
         let t0 = Instant::now();
         let mut n = 0usize;
         while t0.elapsed() < min_time || n == 0 {
-            out.par_chunks_mut(chunk)
-                .zip(segs.par_chunks(chunk))
-                .for_each(|(o, s)| {
-                    for _ in 0..reps {
-                        m.integrate_batch(std::hint::black_box(s), o);
-                    }
-                });
-            n += segs.len() * reps;
+            outs.par_iter_mut().for_each(|o| {
+                for _ in 0..reps {
+                    m.integrate_batch(std::hint::black_box(segs), o);
+                }
+            });
+            n += segs.len() * reps * threads;
         }
         n as f64 / t0.elapsed().as_secs_f64()
     };

@@ -46,7 +46,7 @@
 //!
 //! **Speed.** The batch is staged per block of 64 segments (coordinates and opacity 8
 //! wide, the fetch + Horner on four lanes per segment, see `crate::simd::dispatch`). One
-//! core does ≈ 154 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 68 M/s
+//! core does ≈ 150 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 70 M/s
 //! on the `stratified` one (criterion medians). The stratified stream is bound by the L2's
 //! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each block
 //! of 64 stratified segments reads most of two full texel rows; by table size the same

@@ -29,8 +29,8 @@
 //! The batch ([`SegmentMethod::integrate_batch`]) is staged: coordinates of a block of
 //! segments 8 wide, then the trilinear blends (8 RGBA fetches each, four lanes per
 //! segment), so every address is known before the first fetch and many fetches are in
-//! flight at once. At the default 256²×64 (64 MiB of f32 RGBA) one core does ≈ 58 M
-//! lookups/s on the bench's `coherent` stream and ≈ 49 M/s `stratified` (criterion
+//! flight at once. At the default 256²×64 (64 MiB of f32 RGBA) one core does ≈ 60 M
+//! lookups/s on the bench's `coherent` stream and ≈ 50 M/s `stratified` (criterion
 //! medians); before the staging 38 and 35 M/s (`cargo bench -p fits --bench segments --
 //! preint3d`; `cargo run --release -p fits --example segment_speed -- preint3d` for quick
 //! runs). Bricked (4³) and padded layouts were tried
