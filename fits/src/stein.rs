@@ -172,7 +172,9 @@ struct Scratch {
     i_b: [u32; CHUNK],
     f_f: [f32; CHUNK],
     f_b: [f32; CHUNK],
+    /// `l/2` after stage 1, `τ` after stage 2, `α` after stage 3.
     tau: [f32; CHUNK],
+    /// `α/2`.
     half: [f32; CHUNK],
     sum: [f32x4; CHUNK],
 }
