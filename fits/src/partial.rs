@@ -35,7 +35,7 @@
 use crate::analytic::{Analytic, PIECES, Pieces};
 use crate::methods::precision_bytes;
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{PieceWeights, alpha_and_transmittance, psi};
+use crate::special::{PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi};
 use crate::tables::precision::quantize_channel;
 use crate::tables::{Precision, TableError, TableSpec};
 use crate::tf::TransferFunction;
@@ -123,19 +123,16 @@ impl PsiTable {
     /// the NaN in its fraction.
     #[inline(always)]
     pub fn coord(&self, p: f64, q: f64) -> (usize, f64, f64) {
-        // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
-        const MAGIC: f64 = 6_755_399_441_055_744.0;
         let x = p / (1.0 + p) * self.scale;
         let y = q / (1.0 + q) * self.scale;
         // ⌊x⌋ (x ≥ 0), clamped to the last cell, `n − 2`.
         let last = self.scale - 1.0;
         let cell = |x: f64| {
-            let r = (x + MAGIC) - MAGIC;
-            let fl = if r > x { r - 1.0 } else { r };
+            let fl = floor_small(x);
             if fl < last { fl } else { last }
         };
         let (i, j) = (cell(x), cell(y));
-        let r0 = (j * (self.scale + 1.0) + i + MAGIC).to_bits() - MAGIC.to_bits();
+        let r0 = (j * (self.scale + 1.0) + i + ROUND_MAGIC).to_bits() - ROUND_MAGIC.to_bits();
         (r0 as usize, x - i, y - j)
     }
 

@@ -87,3 +87,12 @@ pub fn for_blocks<const B: usize>(
         *o = single(s);
     }
 }
+
+/// `[c₀·k, c₁·k, c₂·k, a]`: colour lanes scaled by `k`, lane 3 replaced by the opacity `a`
+/// (one multiply and one blend); the last step of the table kernels.
+#[inline(always)]
+pub fn scale_rgb_with_alpha(c: wide::f32x4, k: f32, a: f32) -> [f32; 4] {
+    use wide::f32x4;
+    let lane3 = f32x4::from([0.0, 0.0, 0.0, f32::from_bits(!0)]);
+    lane3.blend(f32x4::splat(a), c * f32x4::splat(k)).to_array()
+}

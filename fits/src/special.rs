@@ -127,6 +127,18 @@ const INV_INT: [f64; EXPM1_TERMS + 1] = {
     v
 };
 
+/// 1.5·2^52: adding it to an f64 of magnitude below 2^51 rounds to an integer held in the
+/// low mantissa bits (the vectorisable replacement of a saturating float-to-int cast).
+pub(crate) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// `⌊x⌋` for `|x| < 2^51` without a saturating float-to-int conversion (which does not
+/// vectorise): the nearest integer, less one where that rounded up. NaN stays NaN.
+#[inline(always)]
+pub(crate) fn floor_small(x: f64) -> f64 {
+    let r = (x + ROUND_MAGIC) - ROUND_MAGIC;
+    if r > x { r - 1.0 } else { r }
+}
+
 /// `e^{−x}` for `x ≥ 0` without a library call (inlined, branch-free, so that loops of it
 /// vectorise and the AVX2 kernels never call into libm): Cody–Waite reduction
 /// `−x = k·ln 2 + r`, `|r| ≤ ln 2 / 2`, the Taylor polynomial of `e^r` to degree 13
@@ -143,8 +155,7 @@ pub fn exp_neg(x: f64) -> f64 {
     // (fdlibm's split).
     const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
     const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    const MAGIC: f64 = ROUND_MAGIC;
     // Not `min`, which would turn NaN into 746.
     let x = if x > 746.0 { 746.0 } else { x };
     let k = (-x * LOG2E + MAGIC) - MAGIC; // round(−x·log₂e) ∈ [−1077, 0]
@@ -330,13 +341,9 @@ pub fn cheb_coord(x: f64, neg: bool) -> (u32, f64, bool) {
     };
     let y100 = num / (den + x);
     let ok = x <= lim && y100 < rows;
-    // ⌊y⌋ without a saturating float-to-int conversion (which does not vectorise): the
-    // nearest integer (adding 1.5·2^52 rounds to one), less one where that rounded up.
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
     let y = y100.max(0.0).min(99.0);
-    let r = (y + MAGIC) - MAGIC;
-    let fl = if r > y { r - 1.0 } else { r };
-    let i = (fl + MAGIC).to_bits() as u32; // the low mantissa bits hold ⌊y⌋
+    let fl = floor_small(y);
+    let i = (fl + ROUND_MAGIC).to_bits() as u32; // the low mantissa bits hold ⌊y⌋
     let t = 2.0 * y100 - (2.0 * fl + 1.0); // (2i + 1) exactly
     (i + base, t, ok)
 }

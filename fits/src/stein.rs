@@ -8,6 +8,7 @@ use wide::f32x4;
 
 use crate::fastmath::one_minus_exp_f32;
 use crate::segment::{Rgba, Segment, SegmentMethod};
+use crate::tables::rhobar::floor_index;
 use crate::tf::TransferFunction;
 
 /// Texels of Stein's 1D lookup table (a power of two, so a masked index needs no bounds
@@ -76,14 +77,12 @@ impl Stein {
     #[inline(always)]
     #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
     fn coord(&self, s: f32) -> (u32, f32) {
-        // 1.5·2²³: adding it rounds to an integer held in the low mantissa bits.
-        const MAGIC: f32 = 12_582_912.0;
         let x = ((s - self.s0) * self.inv_ds)
             .max(0.0)
             .min((STEIN_SAMPLES - 1) as f32);
         // ⌊x⌋ (or ⌊x⌋ − 1 with fraction 1 at an exact integer: the same value) without a
         // saturating float-to-int conversion, so the coordinate loop vectorises.
-        let i = (x - 0.5 + MAGIC).to_bits() & (STEIN_SAMPLES as u32 - 1);
+        let i = floor_index(x) & (STEIN_SAMPLES as u32 - 1);
         (i, x - i as i32 as f32)
     }
 
@@ -191,10 +190,7 @@ fn finish(sum: f32x4, a: f32) -> [f32; 4] {
 /// [`finish`] given `h = α/2` (computed 8 wide by the batch).
 #[inline(always)]
 fn finish_half(sum: f32x4, a: f32, h: f32) -> [f32; 4] {
-    let lane3 = f32x4::from([0.0, 0.0, 0.0, f32::from_bits(!0)]);
-    lane3
-        .blend(f32x4::splat(a), sum * f32x4::splat(h))
-        .to_array()
+    crate::simd::scale_rgb_with_alpha(sum, h, a)
 }
 
 /// [`Stein::batch`] for [`crate::simd::dispatch`].

@@ -647,11 +647,7 @@ struct Scratch {
 /// `[α·r, α·g, α·b, α]` from a chromaticity and an opacity.
 #[inline(always)]
 fn premultiply(p: [f32; 4], alpha: f32) -> [f32; 4] {
-    // One multiply and a blend on four lanes: [α·p₀, α·p₁, α·p₂, α].
-    let lane3 = f32x4::from([0.0, 0.0, 0.0, f32::from_bits(!0)]);
-    lane3
-        .blend(f32x4::splat(alpha), f32x4::from(p) * f32x4::splat(alpha))
-        .to_array()
+    crate::simd::scale_rgb_with_alpha(f32x4::from(p), alpha, alpha)
 }
 
 /// `poly<N>`'s batch kernel, for [`crate::simd::dispatch`].
