@@ -31,6 +31,11 @@ pub enum Command {
     Integrate(crate::integrate::IntegrateArgs),
     /// The segment-level sweep: error vs exact, by optical depth, and throughput.
     Segments(crate::sweep::SegmentsArgs),
+    /// The image-level sweep of a TOML file (or --preset): every case rendered, compared
+    /// with the cached ray-cast reference, timed per phase; one CSV row per case; plots.
+    Sweep(Box<crate::sweep_run::SweepArgs>),
+    /// Joins the CSVs of a sharded sweep (`--shard K/N`) into what one run gives.
+    Merge(crate::sweep_run::MergeArgs),
     /// Error of image A against reference B (EXR): RMSE, mean, max, p99, PSNR; diff PNG.
     Compare(crate::compare::CompareArgs),
     /// Counts, bounds, scalar range, thickness statistics and validation report of a mesh.
@@ -55,6 +60,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export(a) => crate::mesh_cmd::run_export(&a)?,
         Command::Reference(a) => crate::reference_cmd::run(&a)?,
         Command::Render(a) => crate::render_cmd::run(&a)?,
+        Command::Sweep(a) => crate::sweep_run::run(&a)?,
+        Command::Merge(a) => crate::sweep_run::run_merge(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;
         }

@@ -8,6 +8,7 @@
 pub mod camera_args;
 pub mod cli;
 pub mod compare;
+pub mod figures;
 pub mod images;
 pub mod integrate;
 pub mod list;
@@ -20,3 +21,6 @@ pub mod reference_cmd;
 pub mod render_cmd;
 pub mod run;
 pub mod sweep;
+pub mod sweep_presets;
+pub mod sweep_run;
+pub mod sweep_spec;

@@ -102,7 +102,8 @@ pub fn fnv1a64(s: &str) -> u64 {
     h
 }
 
-fn file_key(p: &Path) -> String {
+/// Names a file by its canonical path, length and modification time.
+pub fn file_key(p: &Path) -> String {
     let canon = p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
     let meta = std::fs::metadata(p).ok();
     let len = meta.as_ref().map(|m| m.len()).unwrap_or(0);

@@ -83,7 +83,9 @@ pub struct Row {
     /// Samples measured.
     pub samples: usize,
     /// `rmse`, `mean_abs`, `p99_abs`, `max_abs`, `nonfinite`, `throughput_1core`,
-    /// `throughput_all`, `build_time`, `memory`, and for builds other than `direct`
+    /// `throughput_all`, `build_time` (cold: the slice cache bypassed), `build_time_warm`
+    /// (the same build with its slices cached), `build_cache_hits` (slice-cache hits during
+    /// the cold build: 0), `memory`, and for builds other than `direct`
     /// `build_error_rms_vs_direct`, `build_error_max_vs_direct` (of the table entries).
     pub metric: String,
     /// `rgba` (all four channels pooled), `rgb`, `a`, or `-`.
@@ -260,10 +262,17 @@ pub fn measure(
     s: &Samples,
     min_time: Duration,
 ) -> anyhow::Result<Vec<Row>> {
-    let t0 = Instant::now();
-    let m = Method::build(case.desc.name, tf, &case.spec)
-        .with_context(|| format!("building {}", case.label()))?;
-    let build_time = t0.elapsed().as_secs_f64();
+    // The build is timed cold (the slice cache bypassed, as a TF change would cost it),
+    // then again warm (the slices it just stored reused), so that cases sharing slices do
+    // not hide the cost in whichever ran first.
+    let (built, cold_counts) = fits::tables::cold(|| {
+        let t0 = Instant::now();
+        Method::build(case.desc.name, tf, &case.spec).map(|m| (m, t0.elapsed().as_secs_f64()))
+    });
+    let (m, build_time) = built.with_context(|| format!("building {}", case.label()))?;
+    let t1 = Instant::now();
+    drop(Method::build(case.desc.name, tf, &case.spec)?);
+    let build_time_warm = t1.elapsed().as_secs_f64();
     let mut out = vec![[0f32; 4]; s.segs.len()];
     m.integrate_batch(&s.segs, &mut out);
     let desc = case.desc;
@@ -373,6 +382,22 @@ pub fn measure(
         s.segs.len(),
         build_time,
         "s",
+    ));
+    rows.push(row(
+        "build_time_warm",
+        "-",
+        "all".into(),
+        s.segs.len(),
+        build_time_warm,
+        "s",
+    ));
+    rows.push(row(
+        "build_cache_hits",
+        "-",
+        "all".into(),
+        s.segs.len(),
+        cold_counts.hits as f64,
+        "lookups",
     ));
     rows.push(row(
         "memory",

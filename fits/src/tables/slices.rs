@@ -183,10 +183,12 @@ pub fn build_slices(
     blend_steps: usize,
 ) -> Result<(Slices, BuildReport), TableError> {
     let key = cache_key(tf, n, ls, build, blend_steps);
-    {
+    let cold = COLD.with(|c| c.get());
+    if !cold {
         let cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((_, hit)) = cache.iter().find(|(k, _)| *k == key) {
             let (s, r) = &**hit;
+            COUNTERS.with(|c| c.set(c.get().hit()));
             return Ok((
                 s.clone(),
                 BuildReport {
@@ -196,6 +198,7 @@ pub fn build_slices(
             ));
         }
     }
+    COUNTERS.with(|c| c.set(c.get().miss(cold)));
     let (s, r) = build_slices_uncached(tf, n, ls, build, blend_steps)?;
     let bytes = s.data.len() * std::mem::size_of::<Rgba>();
     if bytes <= CACHE_BYTES {
@@ -222,6 +225,70 @@ static CACHE: std::sync::Mutex<Vec<CacheEntry>> = std::sync::Mutex::new(Vec::new
 /// Empties the slice cache (for timing a build from scratch).
 pub fn clear_slice_cache() {
     CACHE.lock().unwrap_or_else(|e| e.into_inner()).clear();
+}
+
+/// What the slice cache did for the calling thread: lookups answered from the cache, slices
+/// computed, and of those how many inside [`cold`] (the cache was not consulted).
+///
+/// The counters are per thread, so that a build timed on one thread is checked by its own
+/// counts while other threads (parallel tests, other sweeps) use the cache.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SliceCacheCounters {
+    /// `build_slices` calls answered from the cache.
+    pub hits: u64,
+    /// `build_slices` calls that computed their slices.
+    pub misses: u64,
+    /// Of the misses, those made inside [`cold`].
+    pub cold_misses: u64,
+}
+
+impl SliceCacheCounters {
+    fn hit(self) -> Self {
+        SliceCacheCounters {
+            hits: self.hits + 1,
+            ..self
+        }
+    }
+
+    fn miss(self, cold: bool) -> Self {
+        SliceCacheCounters {
+            misses: self.misses + 1,
+            cold_misses: self.cold_misses + u64::from(cold),
+            ..self
+        }
+    }
+
+    /// The counts since `earlier` (a value read before).
+    pub fn since(self, earlier: SliceCacheCounters) -> SliceCacheCounters {
+        SliceCacheCounters {
+            hits: self.hits - earlier.hits,
+            misses: self.misses - earlier.misses,
+            cold_misses: self.cold_misses - earlier.cold_misses,
+        }
+    }
+}
+
+thread_local! {
+    static COLD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static COUNTERS: std::cell::Cell<SliceCacheCounters> =
+        const { std::cell::Cell::new(SliceCacheCounters { hits: 0, misses: 0, cold_misses: 0 }) };
+}
+
+/// The calling thread's slice-cache counters.
+pub fn slice_cache_counters() -> SliceCacheCounters {
+    COUNTERS.with(|c| c.get())
+}
+
+/// Runs `f` with the slice cache bypassed on this thread: every [`build_slices`] inside
+/// computes its slices (they are still stored, so a later warm build finds them). This is
+/// how a build is timed **cold**, as a TF change would cost it, without emptying the cache
+/// under other threads. Returns `f`'s value and the counters of the calls made inside.
+pub fn cold<T>(f: impl FnOnce() -> T) -> (T, SliceCacheCounters) {
+    let before = slice_cache_counters();
+    let was = COLD.with(|c| c.replace(true));
+    let v = f();
+    COLD.with(|c| c.set(was));
+    (v, slice_cache_counters().since(before))
 }
 
 fn cache_key(tf: &TransferFunction, n: usize, ls: &[f64], build: Build, blend_steps: usize) -> u64 {
