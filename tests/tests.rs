@@ -40,3 +40,6 @@ mod segment_partial;
 mod pt_methods;
 /// Property tests of SPEC §1's invariants for exact, analytic, partial and stein.
 mod segment_props;
+
+/// Image sweeps (`ptbench sweep`, `merge`), cold table builds, the claims report's verdicts.
+mod sweeps;

@@ -6,6 +6,7 @@
 //! from the CSV afterwards ([`plot`]).
 
 pub mod camera_args;
+pub mod claims;
 pub mod cli;
 pub mod compare;
 pub mod figures;

@@ -1,7 +1,18 @@
-//! `ptbench run`: the main job. For now: the segment-level sweep on every built-in TF,
-//! written under `results/`. Later issues add images.
+//! `ptbench run`: the main job. In order, each step writing CSV first and drawing its plots
+//! from the CSV afterwards:
+//!
+//! 1. the segment sweep on every built-in TF (`results/segments/<tf>/`),
+//! 2. the claims' targeted measurements (`results/claims/measurements.csv` and plots),
+//! 3. the image sweep `default` (`results/sweeps/default.csv`: every method on the generated
+//!    Prototype scene, orthographic and perspective with the error budget, and the real blunt
+//!    fin when the data folder has it), with image panels and Pareto plots,
+//! 4. the timing sweep over the paper's five mesh sizes at 1280×960 (`paper-sizes.csv`),
+//! 5. `results/SUMMARY.md` and `results/CLAIMS.md` (and, with `--curate`, their copies with
+//!    the plots they link under `results/curated/`).
 
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use clap::Args;
 use fits::{Fit, Precision};
@@ -18,7 +29,7 @@ pub struct RunArgs {
     /// Samples per TF of the segment sweep.
     #[arg(long, default_value_t = 50_000)]
     pub samples: usize,
-    /// Built-in TFs to sweep, comma-separated (default: all).
+    /// Built-in TFs of the segment sweep, comma-separated (default: all).
     #[arg(long, value_delimiter = ',')]
     pub tfs: Vec<String>,
     /// No progress bars.
@@ -27,13 +38,33 @@ pub struct RunArgs {
     /// Image size of the image sweep, `WxH`.
     #[arg(long, default_value = "320x240", value_parser = crate::camera_args::parse_size)]
     pub image_size: (u32, u32),
-    /// Skip the image sweep.
+    /// Skip the image sweeps (segments and claims measurements only).
     #[arg(long)]
     pub no_images: bool,
+    /// Skip the timing sweep over the paper's five mesh sizes.
+    #[arg(long)]
+    pub no_sizes: bool,
+    /// Folder of the real data sets (default $PTBENCH_DATA_DIR, else ../shared/data).
+    #[arg(long, value_name = "DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// Smaller measurements (seconds instead of minutes), for tests and quick looks.
+    #[arg(long)]
+    pub quick: bool,
+    /// Also copy SUMMARY.md, CLAIMS.md and the plots they link into `<out-dir>/curated/`.
+    #[arg(long)]
+    pub curate: bool,
 }
 
 /// Runs the main job.
 pub fn run(a: &RunArgs) -> anyhow::Result<()> {
+    let t_start = Instant::now();
+    if let Some(d) = &a.data_dir {
+        anyhow::ensure!(
+            d.is_dir(),
+            "--data-dir {}: no such folder; give the folder that holds bluntfin/ (the project's ../shared/data)",
+            d.display()
+        );
+    }
     let tfs: Vec<String> = if a.tfs.is_empty() {
         fits::tf::builtin_names()
             .into_iter()
@@ -42,13 +73,21 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     } else {
         a.tfs.clone()
     };
-    let mut written = Vec::new();
     let mut failed = Vec::new();
     let prov = crate::provenance::Provenance::capture();
     let mut summary = Vec::new();
-    prov.write_header(
-        &mut summary,
-        &format!("samples={} tfs={:?}", a.samples, tfs),
+    writeln!(
+        summary,
+        "# ptbench run: summary\n\nCommand `{}`, commit {}, machine {}, date {}.\n",
+        prov.command, prov.commit, prov.machine, prov.date
+    )?;
+    // 1. Segments.
+    let mut seg_rows = Vec::new();
+    let mut seg_csvs = Vec::new();
+    writeln!(
+        summary,
+        "## Segments: error against exact and throughput\n\nRGBA RMSE, p99 and max over stratified (Sf, Sb, l) samples, α max error; \
+         throughput on one core and on all; cold build (slice cache bypassed) and table memory.\n"
     )?;
     for name in &tfs {
         let tf = fits::tf::builtin(name)?;
@@ -60,10 +99,18 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             methods: Vec::new(),
             fits: vec![Fit::Slice, Fit::Lsq],
             precisions: vec![Precision::F32, Precision::U8],
-            table: default_table_args(),
-            samples: a.samples,
+            table: if a.quick {
+                TableArgs {
+                    table_size: 32,
+                    l_slices: 16,
+                    ..default_table_args()
+                }
+            } else {
+                default_table_args()
+            },
+            samples: if a.quick { 2_000 } else { a.samples },
             seed: 1,
-            timing_seconds: 0.2,
+            timing_seconds: if a.quick { 0.01 } else { 0.2 },
             out_dir: a.out_dir.join("segments"),
             no_plots: false,
             quiet: a.quiet,
@@ -71,50 +118,245 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         match crate::sweep::run_for_tf(&args, &tf) {
             Ok(p) => {
                 let rows = crate::sweep::read_csv(&p)?;
-                use std::io::Write;
                 writeln!(
                     summary,
-                    "\n## TF {name} ({})\n\n```\n{}```",
-                    p.display(),
+                    "### TF {name} ([csv]({}))\n\n```\n{}```\n",
+                    rel(&p, &a.out_dir),
                     crate::sweep::summary(&rows)
                 )?;
-                written.push(p);
+                seg_rows.extend(rows);
+                seg_csvs.push(p);
             }
             Err(e) => {
-                eprintln!("{name}: {e:#}");
-                failed.push(name.clone());
+                eprintln!("segments {name}: {e:#}");
+                failed.push(format!("segments {name}"));
             }
         }
     }
-    if !a.no_images {
-        match image_job(a, &prov) {
-            Ok(text) => {
-                use std::io::Write;
-                writeln!(summary, "\n{text}")?;
-            }
-            Err(e) => {
-                eprintln!("image sweep: {e:#}");
-                failed.push("images".into());
-            }
-        }
-    }
-    std::fs::create_dir_all(&a.out_dir)?;
-    let summary_path = a.out_dir.join("summary.md");
-    std::fs::write(&summary_path, summary)?;
-    println!(
-        "ptbench run: wrote {} sweep(s) under {}; summary table in {}",
-        written.len(),
-        a.out_dir.display(),
-        summary_path.display()
+    // 2. Claims measurements.
+    let claims_dir = a.out_dir.join("claims");
+    let mcsv = claims_dir.join("measurements.csv");
+    let opts = if a.quick {
+        crate::claims::MeasureOptions::QUICK
+    } else {
+        crate::claims::MeasureOptions::FULL
+    };
+    let t0 = Instant::now();
+    let measurements = crate::claims::measure(&opts, a.quiet)?;
+    crate::claims::write_measurements(&measurements, &mcsv, &format!("{opts:?}"))?;
+    eprintln!(
+        "claims measurements: {} rows in {:.1} s -> {}",
+        measurements.len(),
+        t0.elapsed().as_secs_f64(),
+        mcsv.display()
     );
-    for p in &written {
-        println!("  {}", p.display());
+    let measurements = crate::claims::read_measurements(&mcsv)?;
+    let claim_plots = crate::claims::plots(&measurements, &claims_dir, &mcsv)?;
+    // 3–4. Image sweeps.
+    let mut image_rows = Vec::new();
+    let mut size_rows = Vec::new();
+    let mut sweep_plots: Vec<PathBuf> = Vec::new();
+    let mut sweep_csvs = Vec::new();
+    if !a.no_images {
+        let mut jobs = vec!["default"];
+        if !a.no_sizes {
+            jobs.push("paper-sizes");
+        }
+        for job in jobs {
+            let mut file = crate::sweep_presets::preset(job, None)?;
+            if job == "default" {
+                file.axes.sizes = vec![format!("{}x{}", a.image_size.0, a.image_size.1)];
+            }
+            if a.quick {
+                shrink_for_quick(&mut file, job);
+            }
+            let (mut args, file) = crate::sweep_run::SweepArgs::for_file(file);
+            args.out = Some(a.out_dir.join("sweeps").join(format!("{job}.csv")));
+            args.cache_dir = a.out_dir.join("cache");
+            args.data_dir = a.data_dir.clone();
+            args.quiet = a.quiet;
+            args.no_images = job != "default";
+            match crate::sweep_run::run_sweep(&args, Some(file)) {
+                Ok(out) => {
+                    let dir = out.csv.with_extension("");
+                    sweep_plots.extend(crate::figures::sweep_plots(&out.csv, &out.rows, &dir)?);
+                    writeln!(
+                        summary,
+                        "## Image sweep `{job}` ([csv]({}))\n{}",
+                        rel(&out.csv, &a.out_dir),
+                        crate::sweep_run::summary_text(&out.rows, &out.reuse)
+                    )?;
+                    for (c, e) in &out.reuse.failed {
+                        failed.push(format!("{job}: {c}: {e}"));
+                    }
+                    sweep_csvs.push(out.csv.clone());
+                    if job == "default" {
+                        image_rows = out.rows;
+                    } else {
+                        size_rows = out.rows;
+                    }
+                }
+                Err(e) => {
+                    eprintln!("sweep {job}: {e:#}");
+                    failed.push(format!("sweep {job}: {e:#}"));
+                }
+            }
+        }
+    }
+    // 5. Reports.
+    let mut plots: Vec<(String, String)> = Vec::new();
+    for (name, p) in &claim_plots {
+        plots.push((name.clone(), rel(p, &a.out_dir)));
+    }
+    for p in &sweep_plots {
+        let f = p
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let name = if f.starts_with("pareto") {
+            "pareto"
+        } else if f.starts_with("fps") || f.starts_with("phases") {
+            "fps"
+        } else {
+            "sweep"
+        };
+        plots.push((name.into(), rel(p, &a.out_dir)));
+    }
+    for c in &seg_csvs {
+        if let Some(d) = c.parent() {
+            plots.push(("segments".into(), rel(&d.join("pareto.png"), &a.out_dir)));
+        }
+    }
+    let inputs = crate::claims::Inputs {
+        segments: seg_rows,
+        images: image_rows,
+        sizes: size_rows,
+        measurements,
+        plots,
+    };
+    let verdicts = crate::claims::evaluate(&inputs, &crate::claims::Thresholds::default());
+    let mut sources: Vec<String> = seg_csvs.iter().map(|p| rel(p, &a.out_dir)).collect();
+    sources.push(rel(&mcsv, &a.out_dir));
+    sources.extend(sweep_csvs.iter().map(|p| rel(p, &a.out_dir)));
+    let claims_md = crate::claims::markdown(
+        &verdicts,
+        &crate::claims::Thresholds::default(),
+        &prov,
+        &sources,
+    );
+    let claims_path = a.out_dir.join("CLAIMS.md");
+    std::fs::write(&claims_path, &claims_md)?;
+    writeln!(summary, "## Claims\n\nSee [CLAIMS.md](CLAIMS.md):\n")?;
+    for v in &verdicts {
+        writeln!(
+            summary,
+            "- {}. {} — **{}**",
+            v.claim,
+            v.text,
+            v.verdict.text()
+        )?;
+    }
+    writeln!(
+        summary,
+        "\nThe whole job took {:.0} s.",
+        t_start.elapsed().as_secs_f64()
+    )?;
+    if !failed.is_empty() {
+        writeln!(summary, "\n## Failures\n")?;
+        for f in &failed {
+            writeln!(summary, "- {f}")?;
+        }
+    }
+    let summary_path = a.out_dir.join("SUMMARY.md");
+    std::fs::write(&summary_path, &summary)?;
+    println!(
+        "ptbench run: {} and {} written in {:.0} s",
+        summary_path.display(),
+        claims_path.display(),
+        t_start.elapsed().as_secs_f64()
+    );
+    for v in &verdicts {
+        println!(
+            "  claim {:>2}: {:<22} {}",
+            v.claim,
+            v.verdict.text(),
+            v.text
+        );
+    }
+    if a.curate {
+        curate(&a.out_dir, &[&summary_path, &claims_path])?;
     }
     anyhow::ensure!(
         failed.is_empty(),
-        "the sweeps of {} failed",
-        failed.join(", ")
+        "{} part(s) failed: {}",
+        failed.len(),
+        failed.join("; ")
     );
+    Ok(())
+}
+
+/// The quick variant of a built-in sweep (tests): a small mesh, two or three methods.
+fn shrink_for_quick(file: &mut crate::sweep_spec::SweepFile, job: &str) {
+    file.runs = Some(1);
+    if job == "default" {
+        file.scenes
+            .retain(|s| s.name.as_deref() == Some("prototype"));
+        for s in &mut file.scenes {
+            s.mesh = "prototype:1500".into();
+        }
+        file.axes.methods = ["vertex-linear", "stein", "poly2", "preint3d"]
+            .map(String::from)
+            .to_vec();
+        file.axes.sizes = vec!["48x36".into()];
+    } else {
+        for s in &mut file.scenes {
+            s.mesh = format!("{}:800", s.mesh);
+        }
+        file.scenes.truncate(2);
+        file.axes.sizes = vec!["64x48".into()];
+    }
+}
+
+/// `p` relative to `base` (for links in the reports), with `/` separators.
+pub fn rel(p: &Path, base: &Path) -> String {
+    p.strip_prefix(base)
+        .unwrap_or(p)
+        .to_string_lossy()
+        .replace('\\', "/")
+}
+
+/// Copies the reports and every local file they link (relative links, so they resolve in
+/// the repository) into `<out_dir>/curated/`.
+pub fn curate(out_dir: &Path, reports: &[&Path]) -> anyhow::Result<()> {
+    let dst = out_dir.join("curated");
+    std::fs::create_dir_all(&dst)?;
+    for r in reports {
+        let text = std::fs::read_to_string(r)?;
+        for link in text.split("](").skip(1).filter_map(|s| s.split(')').next()) {
+            if link.contains("://") || link.starts_with('#') {
+                continue;
+            }
+            let src = out_dir.join(link);
+            if src.is_file() {
+                let to = dst.join(link);
+                if let Some(d) = to.parent() {
+                    std::fs::create_dir_all(d)?;
+                }
+                std::fs::copy(&src, &to)?;
+                let mut cap = src.as_os_str().to_owned();
+                cap.push(".txt");
+                let cap = PathBuf::from(cap);
+                if cap.is_file() {
+                    let mut to_cap = to.as_os_str().to_owned();
+                    to_cap.push(".txt");
+                    std::fs::copy(&cap, PathBuf::from(to_cap))?;
+                }
+            }
+        }
+        let name = r.file_name().expect("report file name");
+        std::fs::copy(r, dst.join(name))?;
+    }
+    println!("curated copies in {}", dst.display());
     Ok(())
 }
 
@@ -130,109 +372,4 @@ pub fn default_table_args() -> TableArgs {
         blend_steps: d.blend_steps,
         no_normalize: !d.normalize,
     }
-}
-
-/// The methods of the image sweep, in the order of the report.
-pub const IMAGE_METHODS: &[(&str, fits::Fit)] = &[
-    ("exact", Fit::Slice),
-    ("analytic", Fit::Slice),
-    ("vertex-linear", Fit::Slice),
-    ("stein", Fit::Slice),
-    ("poly0", Fit::Slice),
-    ("poly1", Fit::Slice),
-    ("poly2", Fit::Slice),
-    ("poly2", Fit::Lsq),
-    ("poly3", Fit::Slice),
-    ("poly4", Fit::Slice),
-    ("preint3d", Fit::Slice),
-    ("partial", Fit::Slice),
-];
-
-/// The image sweep of the main job: the generated `prototype` scene (convex, so the MPVO
-/// order is exact), TF `smooth`, reference by the ray caster, PT with every method.
-fn image_job(a: &RunArgs, prov: &crate::provenance::Provenance) -> anyhow::Result<String> {
-    let src = renderers::source::MeshSource::parse("prototype", None, None)?;
-    let mesh = renderers::source::load(&src, None, renderers::generate::DEFAULT_SEED)?;
-    let tf = fits::tf::builtin("smooth")?;
-    let b = mesh.bounds();
-    let cam = renderers::camera::Camera::framing(
-        b.min.into(),
-        b.max.into(),
-        a.image_size.0,
-        a.image_size.1,
-    )?;
-    let order = renderers::pt::mpvo_order(&mesh, &cam);
-    let spec = fits::TableSpec {
-        l_max: mesh.max_thickness(),
-        ..fits::TableSpec::default()
-    };
-    let cases: Vec<crate::images::ImageCase> = IMAGE_METHODS
-        .iter()
-        .map(|&(m, fit)| {
-            Ok(crate::images::ImageCase {
-                desc: fits::method_desc(m)?,
-                spec: fits::TableSpec {
-                    fit,
-                    ..spec.clone()
-                },
-            })
-        })
-        .collect::<anyhow::Result<_>>()?;
-    let dir = a.out_dir.join("images").join("prototype");
-    let (_, sw) = crate::images::image_sweep(
-        "prototype",
-        &mesh,
-        &tf,
-        &cam,
-        &order,
-        "mpvo",
-        &cases,
-        Some(&dir),
-    )?;
-    let csv = crate::images::write_csv(
-        &dir.join("images.csv"),
-        &sw.rows,
-        prov,
-        &format!(
-            "scene=prototype tf=smooth size={}x{} sort=mpvo camera={}",
-            a.image_size.0,
-            a.image_size.1,
-            cam.describe()
-        ),
-    )?;
-    println!("wrote {} and the images beside it", csv.display());
-    for (l, e) in &sw.failures {
-        eprintln!("image sweep: {l} failed: {e:#}");
-    }
-    let mut t = format!(
-        "## Images: prototype, TF smooth, {}x{}, MPVO order, against the ray caster ({})\n\n```\n{:<22} {:>10} {:>10} {:>10} {:>8} {:>9}\n",
-        a.image_size.0,
-        a.image_size.1,
-        csv.display(),
-        "label",
-        "rmse",
-        "p99",
-        "max",
-        "psnr",
-        "frame ms"
-    );
-    for r in &sw.rows {
-        t.push_str(&format!(
-            "{:<22} {:>10.3e} {:>10.3e} {:>10.3e} {:>8.1} {:>9.1}\n",
-            r.label,
-            r.rmse,
-            r.p99_abs,
-            r.max_abs,
-            r.psnr,
-            r.frame_s * 1e3
-        ));
-    }
-    t.push_str("```\n");
-    print!("{t}");
-    anyhow::ensure!(
-        sw.failures.is_empty(),
-        "{} image case(s) failed",
-        sw.failures.len()
-    );
-    Ok(t)
 }

@@ -510,9 +510,14 @@ fn check_rule_keys(rule: &BTreeMap<String, toml::Value>, what: &str) -> anyhow::
     Ok(())
 }
 
-fn matches(case: &CaseSpec, rule: &BTreeMap<String, toml::Value>) -> bool {
-    rule.iter()
-        .all(|(k, v)| rule_values(v).contains(&case.axis(k)))
+/// True when `case` has one of the listed values on every axis of `rule`. With
+/// `unused_matches`, an option the case's method does not use (`-`) matches any value: an
+/// `only` rule's `then` constrains only what a method reads.
+fn matches(case: &CaseSpec, rule: &BTreeMap<String, toml::Value>, unused_matches: bool) -> bool {
+    rule.iter().all(|(k, v)| {
+        let x = case.axis(k);
+        (unused_matches && x == "-") || rule_values(v).contains(&x)
+    })
 }
 
 impl SweepFile {
@@ -591,6 +596,7 @@ impl SweepFile {
             check_rule_keys(&r.then, &format!("only rule {} (then)", i + 1))?;
         }
         let mut out: Vec<CaseSpec> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         for (si, scene) in self.scenes.iter().enumerate() {
             let cams = expand_cameras(&scene.cameras, &scene.label())?;
             for cam in &cams {
@@ -666,7 +672,10 @@ impl SweepFile {
                                                                         device: dev.clone(),
                                                                     };
                                                                     if self.keeps(&c)
-                                                                        && !out.contains(&c)
+                                                                        && seen.insert((
+                                                                            c.scene_index,
+                                                                            c.options_text(),
+                                                                        ))
                                                                     {
                                                                         out.push(c);
                                                                     }
@@ -694,11 +703,11 @@ impl SweepFile {
 
     /// True when no `exclude` rule matches and every applicable `only` rule holds.
     pub fn keeps(&self, c: &CaseSpec) -> bool {
-        !self.exclude.iter().any(|r| matches(c, r))
+        !self.exclude.iter().any(|r| matches(c, r, false))
             && self
                 .only
                 .iter()
-                .all(|r| !matches(c, &r.when) || matches(c, &r.then))
+                .all(|r| !matches(c, &r.when, false) || matches(c, &r.then, true))
     }
 }
 

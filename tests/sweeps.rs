@@ -1,0 +1,375 @@
+//! Image sweeps (`ptbench sweep`, `ptbench merge`), cold table builds, and the claims
+//! report's verdicts.
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use harness::cli::Cli;
+use harness::sweep_run::{SweepRow, csv_header, read_rows};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ptbench-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> anyhow::Result<()> {
+    let cli = Cli::try_parse_from(std::iter::once("ptbench").chain(args.iter().copied()))?;
+    harness::cli::run(cli).map(|_| ())
+}
+
+/// Two methods on a 1,960-tet scene at 64×48, both sorts: four cases.
+const TINY: &str = r#"
+name = "tiny-test"
+runs = 1
+[[scenes]]
+mesh = "prototype:2000"
+[axes]
+methods = ["stein", "poly2"]
+sizes = ["64x48"]
+sorts = ["centroid", "mpvo"]
+"#;
+
+fn sweep(dir: &Path, extra: &[&str]) -> anyhow::Result<Vec<SweepRow>> {
+    let file = dir.join("tiny.toml");
+    std::fs::write(&file, TINY).unwrap();
+    let out = extra
+        .iter()
+        .position(|a| *a == "--out")
+        .map(|i| PathBuf::from(extra[i + 1]))
+        .unwrap_or_else(|| dir.join("tiny.csv"));
+    let cache = dir.join("cache");
+    let mut args = vec![
+        "sweep",
+        file.to_str().unwrap(),
+        "--cache-dir",
+        cache.to_str().unwrap(),
+        "--quiet",
+        "--no-images",
+        "--no-plots",
+    ];
+    let out_s = out.to_str().unwrap().to_string();
+    if !extra.contains(&"--out") {
+        args.extend(["--out", &out_s]);
+    }
+    args.extend_from_slice(extra);
+    run(&args)?;
+    read_rows(&out)
+}
+
+/// The options and the deterministic measurements of a row (errors and counts; not the
+/// timings, provenance or cache flags, which differ between runs).
+fn deterministic(r: &SweepRow) -> String {
+    format!(
+        "{} {} {} {} {} {} {} {} {:e} {:e} {:e} {:e} {} {} {} {}",
+        r.key,
+        r.case_index,
+        r.scene,
+        r.camera,
+        r.size,
+        r.label,
+        r.sort,
+        r.interp,
+        r.rmse,
+        r.mean_abs,
+        r.p99_abs,
+        r.max_abs,
+        r.covered_pixels,
+        r.fragments,
+        r.tets_drawn,
+        r.skipped_invisible
+    )
+}
+
+#[test]
+fn tiny_sweep_writes_one_row_per_case_and_resumes() {
+    let d = tmp("sweep-tiny");
+    let rows = sweep(&d, &[]).unwrap();
+    assert_eq!(rows.len(), 4, "stein and poly2 × centroid and mpvo");
+    // The header is exactly the documented columns.
+    let text = std::fs::read_to_string(d.join("tiny.csv")).unwrap();
+    let header = text.lines().find(|l| !l.starts_with('#')).unwrap();
+    assert_eq!(header, csv_header().join(","));
+    assert!(text.starts_with("# ptbench"), "provenance header first");
+    for r in &rows {
+        assert_eq!(r.status, "ok", "{}: {}", r.label, r.error);
+        assert!(r.rmse.is_finite() && r.rmse >= 0.0 && r.covered_pixels > 0);
+        assert!(r.frame_ms > 0.0 && r.frame_min_ms <= r.frame_ms && r.frame_ms <= r.frame_max_ms);
+        assert!(r.speed_of_light_ms > 0.0 && r.fragments > 0 && r.tets_drawn > 0);
+        assert_eq!(r.build_cache_hits, 0, "builds are timed cold");
+        assert!(!r.commit.is_empty() && !r.machine.is_empty() && !r.date.is_empty());
+    }
+    // MPVO is exact on this convex mesh: poly2 with it is closer to the reference.
+    let get = |label: &str, sort: &str| {
+        rows.iter()
+            .find(|r| r.label == label && r.sort == sort)
+            .unwrap()
+            .rmse
+    };
+    assert!(get("poly2-slice-f32", "mpvo") < get("poly2-slice-f32", "centroid"));
+    // A second run finds every case done and adds nothing.
+    let again = sweep(&d, &[]).unwrap();
+    assert_eq!(again.len(), 4);
+    assert_eq!(
+        again.iter().map(deterministic).collect::<Vec<_>>(),
+        rows.iter().map(deterministic).collect::<Vec<_>>()
+    );
+    // The reference was cached on disk by the first run.
+    assert!(std::fs::read_dir(d.join("cache")).unwrap().count() >= 2);
+}
+
+#[test]
+fn interrupted_sweep_resumes_only_the_missing_cases() {
+    let d = tmp("sweep-resume");
+    let full = sweep(&d, &[]).unwrap();
+    // Keep the header and the first two rows, as if the run had been killed.
+    let path = d.join("tiny.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut kept: Vec<&str> = Vec::new();
+    let mut data = 0;
+    for l in text.lines() {
+        if l.starts_with('#') || l.starts_with("key,") {
+            kept.push(l);
+        } else if data < 2 {
+            kept.push(l);
+            data += 1;
+        }
+    }
+    std::fs::write(&path, kept.join("\n") + "\n").unwrap();
+    let before = std::fs::read_to_string(&path).unwrap();
+    let resumed = sweep(&d, &[]).unwrap();
+    assert_eq!(resumed.len(), 4);
+    let after = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        after.starts_with(&before),
+        "finished rows are kept as they were"
+    );
+    assert!(after.contains("# resumed:"));
+    let mut a: Vec<String> = resumed.iter().map(deterministic).collect();
+    let mut b: Vec<String> = full.iter().map(deterministic).collect();
+    a.sort();
+    b.sort();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn shards_merged_give_the_rows_of_one_run() {
+    let d = tmp("sweep-shards");
+    let one = sweep(&d, &[]).unwrap();
+    let s1 = d.join("s1.csv");
+    let s2 = d.join("s2.csv");
+    let r1 = sweep(&d, &["--shard", "1/2", "--out", s1.to_str().unwrap()]).unwrap();
+    let r2 = sweep(&d, &["--shard", "2/2", "--out", s2.to_str().unwrap()]).unwrap();
+    assert_eq!(r1.len() + r2.len(), one.len());
+    assert!(!r1.is_empty() && !r2.is_empty());
+    let merged = d.join("merged.csv");
+    // Merge in the "wrong" order: the result is in case order all the same.
+    run(&[
+        "merge",
+        s2.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ])
+    .unwrap();
+    let m = read_rows(&merged).unwrap();
+    assert_eq!(
+        m.iter().map(deterministic).collect::<Vec<_>>(),
+        one.iter().map(deterministic).collect::<Vec<_>>()
+    );
+    // Merging a file into itself is refused.
+    assert!(run(&["merge", s1.to_str().unwrap(), "--out", s1.to_str().unwrap()]).is_err());
+}
+
+#[test]
+fn a_failing_case_is_recorded_and_the_sweep_goes_on() {
+    let d = tmp("sweep-fail");
+    let file = d.join("f.toml");
+    std::fs::write(
+        &file,
+        r#"
+        runs = 1
+        [[scenes]]
+        mesh = "prototype:800"
+        [axes]
+        methods = ["stein"]
+        sizes = ["32x24"]
+        devices = ["gpu", "cpu"]
+        "#,
+    )
+    .unwrap();
+    let out = d.join("f.csv");
+    let r = run(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--cache-dir",
+        d.join("cache").to_str().unwrap(),
+        "--quiet",
+        "--no-plots",
+    ]);
+    let e = r.unwrap_err().to_string();
+    assert!(e.contains("1 case(s) failed"), "{e}");
+    let rows = read_rows(&out).unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.iter().filter(|r| r.status == "ok").count(), 1);
+    let failed = rows.iter().find(|r| r.status == "failed").unwrap();
+    assert!(failed.error.contains("device 'gpu'"), "{}", failed.error);
+}
+
+#[test]
+fn bad_sweep_files_are_refused_with_the_reason() {
+    let d = tmp("sweep-bad");
+    for (text, want) in [
+        (
+            "[[scenes]]\nmesh = \"prototype\"\n[axes]\nmethod = [\"stein\"]\n",
+            "unknown field `method`",
+        ),
+        ("[[scenes]]\nmesh = \"no-such-mesh\"\n", "no-such-mesh"),
+        (
+            "[[scenes]]\nmesh = \"prototype\"\n[axes]\nmethods = [\"nope\"]\n",
+            "nope",
+        ),
+        (
+            "[[scenes]]\nmesh = \"prototype\"\n[axes]\nsorts = [\"random\"]\n",
+            "'random' is not one of",
+        ),
+        (
+            "[[scenes]]\nmesh = \"prototype\"\n[[exclude]]\nmethod = \"poly2\"\n",
+            "exclude every case",
+        ),
+        ("runs = 0\n[[scenes]]\nmesh = \"prototype\"\n", "runs = 0"),
+    ] {
+        let f = d.join("bad.toml");
+        std::fs::write(&f, text).unwrap();
+        let e = run(&[
+            "sweep",
+            f.to_str().unwrap(),
+            "--out",
+            d.join("x.csv").to_str().unwrap(),
+        ])
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains(want), "{text:?}: {msg}");
+    }
+}
+
+#[test]
+fn timed_builds_start_from_an_empty_slice_cache() {
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let spec = fits::TableSpec {
+        n_scalar: 24,
+        ..fits::TableSpec::default()
+    };
+    // Warm the cache, then build the same table cold: the cache's own counters show no hit.
+    let before = fits::tables::slice_cache_counters();
+    let _ = fits::Method::build("poly2", &tf, &spec).unwrap();
+    let (m, cold) = fits::tables::cold(|| fits::Method::build("poly2", &tf, &spec));
+    m.unwrap();
+    assert_eq!(cold.hits, 0);
+    assert!(cold.misses >= 1 && cold.cold_misses == cold.misses);
+    let _ = fits::Method::build("poly2", &tf, &spec).unwrap();
+    let all = fits::tables::slice_cache_counters().since(before);
+    assert!(all.hits >= 1, "outside `cold` the cache is used: {all:?}");
+    // The segment sweep reports the counts of its cold builds: poly2 at f32 and at u8 share
+    // their slices, yet neither build hit the cache.
+    let d = tmp("cold-builds");
+    let a = {
+        let cli = Cli::try_parse_from([
+            "ptbench",
+            "segments",
+            "--tf",
+            "smooth",
+            "--methods",
+            "poly2,preint3d",
+            "--precision",
+            "f32,u8",
+            "--table-size",
+            "24",
+            "--l-slices",
+            "8",
+            "--samples",
+            "500",
+            "--timing-seconds",
+            "0.001",
+            "--no-plots",
+            "--quiet",
+            "--out-dir",
+            d.to_str().unwrap(),
+        ])
+        .unwrap();
+        match cli.command {
+            harness::cli::Command::Segments(a) => a,
+            _ => unreachable!(),
+        }
+    };
+    let csv = harness::sweep::run(&a).unwrap();
+    let rows = harness::sweep::read_csv(&csv).unwrap();
+    let hits: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.metric == "build_cache_hits")
+        .map(|r| r.value)
+        .collect();
+    assert_eq!(hits.len(), 4);
+    assert!(hits.iter().all(|&h| h == 0.0), "{hits:?}");
+    assert_eq!(
+        rows.iter()
+            .filter(|r| r.metric == "build_time_warm")
+            .count(),
+        4
+    );
+}
+
+#[test]
+fn claims_verdicts_follow_the_numbers_and_thresholds() {
+    use harness::claims::{Inputs, MeasureOptions, Thresholds, Verdict, evaluate, measure};
+    let measurements = measure(&MeasureOptions::QUICK, true).unwrap();
+    let inputs = Inputs {
+        measurements,
+        ..Inputs::default()
+    };
+    let t = Thresholds::default();
+    let v = evaluate(&inputs, &t);
+    assert_eq!(v.len(), 11);
+    let c8 = |v: &[harness::claims::ClaimVerdict]| v.iter().find(|x| x.claim == 8).unwrap().verdict;
+    // Without segment or image sweeps, the claims that need them say so.
+    assert_eq!(
+        v.iter().find(|x| x.claim == 7).unwrap().verdict,
+        Verdict::NotMeasured
+    );
+    // Claim 8 from the measurements: the f32 blending build is accurate, hw-u8 is not.
+    let base = c8(&v);
+    assert_eq!(
+        base,
+        Verdict::Holds,
+        "{:?}",
+        v.iter().find(|x| x.claim == 8)
+    );
+    // Demanding an f32 build error of zero turns one part false: a caveat, computed.
+    let strict = Thresholds {
+        c8_max_float_error: 0.0,
+        ..t.clone()
+    };
+    assert_eq!(c8(&evaluate(&inputs, &strict)), Verdict::Caveat);
+    // And every part false: does not hold.
+    let none = Thresholds {
+        c8_max_float_error: 0.0,
+        c8_min_u8_error: 1.0,
+        c8_min_few_blend_factor: 1e9,
+        ..t
+    };
+    assert_eq!(c8(&evaluate(&inputs, &none)), Verdict::DoesNotHold);
+    let md = harness::claims::markdown(
+        &v,
+        &Thresholds::default(),
+        &harness::provenance::Provenance::capture(),
+        &[],
+    );
+    assert_eq!(
+        md.matches("\n| ").count(),
+        12,
+        "header + 11 claim rows:\n{md}"
+    );
+}
