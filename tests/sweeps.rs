@@ -373,3 +373,75 @@ fn claims_verdicts_follow_the_numbers_and_thresholds() {
         "header + 11 claim rows:\n{md}"
     );
 }
+
+#[test]
+fn advise_answers_from_the_pareto_front_of_its_csv() {
+    let d = tmp("advise");
+    run(&[
+        "advise",
+        "--tf",
+        "smooth",
+        "--quick",
+        "--max-error",
+        "1e-3",
+        "--samples",
+        "1000",
+        "--out-dir",
+        d.to_str().unwrap(),
+        "--quiet",
+    ])
+    .unwrap();
+    let rows = harness::sweep::read_csv(&d.join("smooth.csv")).unwrap();
+    let cands = harness::advise::candidates(&rows);
+    assert!(
+        cands.len() >= 20,
+        "table sizes, fits, precisions, axes: {}",
+        cands.len()
+    );
+    assert!(
+        cands.iter().any(|c| c.label.ends_with("-log")),
+        "log l axis considered"
+    );
+    let pts: Vec<(f64, f64)> = cands.iter().map(|c| (1.0 / c.throughput, c.rmse)).collect();
+    let front: Vec<&str> = harness::figures::pareto_front(&pts)
+        .into_iter()
+        .map(|i| cands[i].label.as_str())
+        .collect();
+    for e in [1e-2, 1e-3, 1e-4, 1e-5] {
+        let best = harness::advise::choose(&cands, Some(e), None);
+        let Some(b) = best.first() else { continue };
+        assert!(
+            front.contains(&b.label.as_str()),
+            "{} not on the front {front:?}",
+            b.label
+        );
+        // The cheapest front point within the bound.
+        let want = front
+            .iter()
+            .map(|l| cands.iter().find(|c| c.label == *l).unwrap())
+            .filter(|c| c.rmse <= e)
+            .max_by(|a, b| a.throughput.total_cmp(&b.throughput))
+            .unwrap();
+        assert_eq!(b.label, want.label);
+        assert!(b.options.contains("--method") && b.options.contains("--l-max"));
+    }
+    for s in [1e6, 3e7, 1e8] {
+        if let Some(b) = harness::advise::choose(&cands, None, Some(s)).first() {
+            assert!(
+                front.contains(&b.label.as_str()),
+                "{} not on the front",
+                b.label
+            );
+        }
+    }
+    // An unreachable bound is an error naming the closest configuration.
+    let e = run(&[
+        "advise",
+        "--from",
+        d.join("smooth.csv").to_str().unwrap(),
+        "--max-error",
+        "1e-30",
+    ])
+    .unwrap_err();
+    assert!(e.to_string().contains("the most accurate is"), "{e}");
+}

@@ -34,6 +34,9 @@ pub enum Command {
     /// The image-level sweep of a TOML file (or --preset): every case rendered, compared
     /// with the cached ray-cast reference, timed per phase; one CSV row per case; plots.
     Sweep(Box<crate::sweep_run::SweepArgs>),
+    /// Which configuration to use: the fastest within an error bound, or the most accurate
+    /// above a speed, from a quick segment sweep (or --from CSV), with the options to paste.
+    Advise(Box<crate::advise::AdviseArgs>),
     /// Joins the CSVs of a sharded sweep (`--shard K/N`) into what one run gives.
     Merge(crate::sweep_run::MergeArgs),
     /// Error of image A against reference B (EXR): RMSE, mean, max, p99, PSNR; diff PNG.
@@ -61,6 +64,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Reference(a) => crate::reference_cmd::run(&a)?,
         Command::Render(a) => crate::render_cmd::run(&a)?,
         Command::Sweep(a) => crate::sweep_run::run(&a)?,
+        Command::Advise(a) => crate::advise::run(&a)?,
         Command::Merge(a) => crate::sweep_run::run_merge(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;

@@ -5,6 +5,7 @@
 //! ([`sweep::Row`]) with a provenance header ([`provenance::Provenance`]); plots are drawn
 //! from the CSV afterwards ([`plot`]).
 
+pub mod advise;
 pub mod camera_args;
 pub mod claims;
 pub mod cli;

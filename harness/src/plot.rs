@@ -94,6 +94,19 @@ pub fn segment_plots(rows: &[Row], dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             }
         })
         .collect();
+    // The Pareto front over every configuration: drawn, and its points labelled.
+    let all: Vec<(f64, f64)> = pts.iter().map(|p| (p.2, p.3)).collect();
+    let front = crate::figures::pareto_front(&all);
+    let mut series = series;
+    for s in &mut series {
+        s.point_labels.clear();
+    }
+    series.push(Series {
+        name: "Pareto front".into(),
+        pts: front.iter().map(|&i| all[i]).collect(),
+        point_labels: front.iter().map(|&i| pts[i].1.clone()).collect(),
+        radius: 2,
+    });
     let path = dir.join("pareto.png");
     log_log_plot(
         &path,
