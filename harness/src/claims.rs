@@ -1430,3 +1430,157 @@ fn line_plot(
     root.present()?;
     Ok(())
 }
+
+impl Thresholds {
+    /// Sets the threshold `name` (a field name of [`Thresholds`]) to `value`.
+    pub fn set(&mut self, name: &str, value: f64) -> anyhow::Result<()> {
+        let f = match name {
+            "c1_max_ratio_to_vertex_linear" => &mut self.c1_max_ratio_to_vertex_linear,
+            "c2_min_build_ratio" => &mut self.c2_min_build_ratio,
+            "c2_min_memory_ratio" => &mut self.c2_min_memory_ratio,
+            "c2_min_thick_to_thin" => &mut self.c2_min_thick_to_thin,
+            "c3_min_update_speedup" => &mut self.c3_min_update_speedup,
+            "c3_max_error_ratio" => &mut self.c3_max_error_ratio,
+            "c4_max_slice_over_lsq" => &mut self.c4_max_slice_over_lsq,
+            "c5_min_gain" => &mut self.c5_min_gain,
+            "c6_max_lsq_over_slice" => &mut self.c6_max_lsq_over_slice,
+            "c7_max_alpha_error" => &mut self.c7_max_alpha_error,
+            "c8_min_few_blend_factor" => &mut self.c8_min_few_blend_factor,
+            "c8_min_u8_error" => &mut self.c8_min_u8_error,
+            "c8_max_float_error" => &mut self.c8_max_float_error,
+            "c9_min_speedup" => &mut self.c9_min_speedup,
+            "c10_min_speedup" => &mut self.c10_min_speedup,
+            "c10_max_error" => &mut self.c10_max_error,
+            "c11_min_fb_ratio" => &mut self.c11_min_fb_ratio,
+            _ => anyhow::bail!(
+                "--set {name}: no such threshold; the thresholds are the fields of `Thresholds` \
+                 printed at the end of CLAIMS.md (e.g. c7_max_alpha_error)"
+            ),
+        };
+        anyhow::ensure!(value.is_finite(), "--set {name}={value}: give a finite number");
+        *f = value;
+        Ok(())
+    }
+}
+
+/// Reads the inputs of the report from a results folder laid out by `ptbench run`
+/// (`segments/*/segments.csv`, `claims/measurements.csv`, `sweeps/default.csv`,
+/// `sweeps/paper-sizes.csv` and the plots beside them); returns them and the files read.
+pub fn inputs_from_dir(dir: &Path) -> anyhow::Result<(Inputs, Vec<String>)> {
+    let rel = |p: &Path| crate::run::rel(p, dir);
+    let mut i = Inputs::default();
+    let mut sources = Vec::new();
+    let seg_dir = dir.join("segments");
+    if seg_dir.is_dir() {
+        let mut tfs: Vec<PathBuf> = std::fs::read_dir(&seg_dir)?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join("segments.csv").is_file())
+            .collect();
+        tfs.sort();
+        for t in tfs {
+            let csv = t.join("segments.csv");
+            i.segments.extend(crate::sweep::read_csv(&csv)?);
+            sources.push(rel(&csv));
+            if t.join("pareto.png").is_file() {
+                i.plots.push(("segments".into(), rel(&t.join("pareto.png"))));
+            }
+        }
+    }
+    let m = dir.join("claims").join("measurements.csv");
+    if m.is_file() {
+        i.measurements = read_measurements(&m)?;
+        sources.push(rel(&m));
+    }
+    for (name, target) in [("default", 0), ("paper-sizes", 1)] {
+        let csv = dir.join("sweeps").join(format!("{name}.csv"));
+        if csv.is_file() {
+            let rows = crate::sweep_run::read_rows(&csv)?;
+            if target == 0 {
+                i.images = rows;
+            } else {
+                i.sizes = rows;
+            }
+            sources.push(rel(&csv));
+        }
+    }
+    let mut pngs: Vec<PathBuf> = Vec::new();
+    for d in [dir.join("claims"), dir.join("sweeps/default"), dir.join("sweeps/paper-sizes")] {
+        if d.is_dir() {
+            pngs.extend(
+                std::fs::read_dir(&d)?
+                    .filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|p| p.extension().is_some_and(|x| x == "png")),
+            );
+        }
+    }
+    pngs.sort();
+    for p in pngs {
+        let f = p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = if f.starts_with("claim2") {
+            "claim2"
+        } else if f.starts_with("claim5") {
+            "claim5"
+        } else if f.starts_with("claim8") {
+            "claim8"
+        } else if f.starts_with("pareto") {
+            "pareto"
+        } else if f.starts_with("fps") || f.starts_with("phases") {
+            "fps"
+        } else {
+            "sweep"
+        };
+        i.plots.push((name.into(), rel(&p)));
+    }
+    Ok((i, sources))
+}
+
+/// Options of `ptbench claims`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ClaimsArgs {
+    /// The results folder of `ptbench run`.
+    #[arg(long, default_value = "results")]
+    pub results: PathBuf,
+    /// Change a threshold, `NAME=VALUE` (repeatable), e.g. `--set c7_max_alpha_error=1e-2`.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Where to write the report (default `<results>/CLAIMS.md`).
+    #[arg(long, value_name = "FILE.md")]
+    pub out: Option<PathBuf>,
+}
+
+/// Writes the report of `dir` with `t`; returns the verdicts and the path.
+pub fn write_report(dir: &Path, t: &Thresholds, out: &Path) -> anyhow::Result<Vec<ClaimVerdict>> {
+    let (inputs, sources) = inputs_from_dir(dir)?;
+    let v = evaluate(&inputs, t);
+    std::fs::write(out, markdown(&v, t, &Provenance::capture(), &sources))
+        .with_context(|| format!("{}: cannot write", out.display()))?;
+    Ok(v)
+}
+
+/// Runs `ptbench claims`: the report again from the CSVs of a results folder, with the
+/// thresholds given.
+pub fn run(a: &ClaimsArgs) -> anyhow::Result<()> {
+    let mut t = Thresholds::default();
+    for s in &a.set {
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| anyhow::anyhow!("--set {s}: write NAME=VALUE"))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--set {s}: '{v}' is not a number"))?;
+        t.set(k.trim(), v)?;
+    }
+    anyhow::ensure!(
+        a.results.is_dir(),
+        "{}: no such folder; run `ptbench run` first (or give --results)",
+        a.results.display()
+    );
+    let out = a.out.clone().unwrap_or_else(|| a.results.join("CLAIMS.md"));
+    let v = write_report(&a.results, &t, &out)?;
+    for c in &v {
+        println!("claim {:>2}: {:<22} {}", c.claim, c.verdict.text(), c.text);
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}

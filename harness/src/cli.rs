@@ -37,6 +37,9 @@ pub enum Command {
     /// Which configuration to use: the fastest within an error bound, or the most accurate
     /// above a speed, from a quick segment sweep (or --from CSV), with the options to paste.
     Advise(Box<crate::advise::AdviseArgs>),
+    /// The claims report again from the CSVs of a results folder, with thresholds changed
+    /// by --set NAME=VALUE.
+    Claims(crate::claims::ClaimsArgs),
     /// Joins the CSVs of a sharded sweep (`--shard K/N`) into what one run gives.
     Merge(crate::sweep_run::MergeArgs),
     /// Error of image A against reference B (EXR): RMSE, mean, max, p99, PSNR; diff PNG.
@@ -65,6 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Render(a) => crate::render_cmd::run(&a)?,
         Command::Sweep(a) => crate::sweep_run::run(&a)?,
         Command::Advise(a) => crate::advise::run(&a)?,
+        Command::Claims(a) => crate::claims::run(&a)?,
         Command::Merge(a) => crate::sweep_run::run_merge(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;

@@ -157,6 +157,8 @@ pub fn sweep_plots(csv: &Path, rows: &[SweepRow], dir: &Path) -> anyhow::Result<
     for (axis, file) in [
         ("table_size", "error_vs_table_size.png"),
         ("precision", "error_vs_precision.png"),
+        ("fit", "error_vs_fit.png"),
+        ("l_axis", "error_vs_l_axis.png"),
     ] {
         if let Some(p) = option_plot(&ok, axis, &dir.join(file))? {
             write_caption(
@@ -427,10 +429,13 @@ fn option_plot(ok: &[&SweepRow], axis: &str, path: &Path) -> anyhow::Result<Opti
     let get = |r: &SweepRow| -> String {
         match axis {
             "table_size" => r.table_size.clone(),
+            "fit" => r.fit.clone(),
+            "l_axis" => r.l_axis.clone(),
             _ => r.precision.clone(),
         }
     };
-    let order = ["u8", "u12", "u16", "f16", "f32"];
+    // Categories in a meaningful order (numbers by value).
+    let order = ["u8", "u12", "u16", "f16", "f32", "slice", "cheb", "lsq", "linear", "log"];
     let mut values: Vec<String> = ok
         .iter()
         .filter(|r| r.rmse.is_finite())
@@ -456,8 +461,15 @@ fn option_plot(ok: &[&SweepRow], axis: &str, path: &Path) -> anyhow::Result<Opti
     let Some(v0) = first else { return Ok(None) };
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     let mut keys: Vec<String> = Vec::new();
+    let key = |r: &SweepRow| -> String {
+        if axis == "fit" {
+            format!("{} {}", r.method, r.precision)
+        } else {
+            format!("{} {}", r.method, r.fit)
+        }
+    };
     for r in ok {
-        let k = format!("{} {}", r.method, r.fit);
+        let k = key(r);
         if get(r) != "-" && !keys.contains(&k) {
             keys.push(k);
         }
@@ -469,7 +481,7 @@ fn option_plot(ok: &[&SweepRow], axis: &str, path: &Path) -> anyhow::Result<Opti
             .filter_map(|(i, v)| {
                 ok.iter()
                     .find(|r| {
-                        format!("{} {}", r.method, r.fit) == k
+                        key(r) == k
                             && get(r) == *v
                             && (&r.scene, &r.camera, &r.size, &r.tf) == (&v0.0, &v0.1, &v0.2, &v0.3)
                     })

@@ -151,10 +151,8 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         mcsv.display()
     );
     let measurements = crate::claims::read_measurements(&mcsv)?;
-    let claim_plots = crate::claims::plots(&measurements, &claims_dir, &mcsv)?;
+    crate::claims::plots(&measurements, &claims_dir, &mcsv)?;
     // 3–4. Image sweeps.
-    let mut image_rows = Vec::new();
-    let mut size_rows = Vec::new();
     let mut sweep_plots: Vec<PathBuf> = Vec::new();
     let mut sweep_csvs = Vec::new();
     if !a.no_images {
@@ -190,11 +188,6 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
                         failed.push(format!("{job}: {c}: {e}"));
                     }
                     sweep_csvs.push(out.csv.clone());
-                    if job == "default" {
-                        image_rows = out.rows;
-                    } else {
-                        size_rows = out.rows;
-                    }
                 }
                 Err(e) => {
                     eprintln!("sweep {job}: {e:#}");
@@ -203,49 +196,13 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             }
         }
     }
-    // 5. Reports.
-    let mut plots: Vec<(String, String)> = Vec::new();
-    for (name, p) in &claim_plots {
-        plots.push((name.clone(), rel(p, &a.out_dir)));
-    }
-    for p in &sweep_plots {
-        let f = p
-            .file_name()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let name = if f.starts_with("pareto") {
-            "pareto"
-        } else if f.starts_with("fps") || f.starts_with("phases") {
-            "fps"
-        } else {
-            "sweep"
-        };
-        plots.push((name.into(), rel(p, &a.out_dir)));
-    }
-    for c in &seg_csvs {
-        if let Some(d) = c.parent() {
-            plots.push(("segments".into(), rel(&d.join("pareto.png"), &a.out_dir)));
-        }
-    }
-    let inputs = crate::claims::Inputs {
-        segments: seg_rows,
-        images: image_rows,
-        sizes: size_rows,
-        measurements,
-        plots,
-    };
-    let verdicts = crate::claims::evaluate(&inputs, &crate::claims::Thresholds::default());
-    let mut sources: Vec<String> = seg_csvs.iter().map(|p| rel(p, &a.out_dir)).collect();
-    sources.push(rel(&mcsv, &a.out_dir));
-    sources.extend(sweep_csvs.iter().map(|p| rel(p, &a.out_dir)));
-    let claims_md = crate::claims::markdown(
-        &verdicts,
-        &crate::claims::Thresholds::default(),
-        &prov,
-        &sources,
-    );
+    // 5. Reports, from the files just written.
     let claims_path = a.out_dir.join("CLAIMS.md");
-    std::fs::write(&claims_path, &claims_md)?;
+    let verdicts = crate::claims::write_report(
+        &a.out_dir,
+        &crate::claims::Thresholds::default(),
+        &claims_path,
+    )?;
     writeln!(summary, "## Claims\n\nSee [CLAIMS.md](CLAIMS.md):\n")?;
     for v in &verdicts {
         writeln!(

@@ -601,6 +601,15 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<Pat
     if !a.no_plots {
         let rows = read_csv(&csv_path)?;
         for p in crate::plot::segment_plots(&rows, &dir)? {
+            let what = if p.ends_with("pareto.png") {
+                "Segment RMSE (premultiplied RGBA against exact, stratified samples) vs ns per \
+                 segment on one core (the f32 batch path), one line per method through its \
+                 configurations; the Pareto front drawn and its points labelled."
+            } else {
+                "Segment RMSE per optical-depth bin tau = l * mean extinction, one line per \
+                 configuration."
+            };
+            crate::figures::write_caption(&p, what, &csv_path)?;
             println!("wrote {}", p.display());
         }
     }
