@@ -15,6 +15,7 @@
 //! assert!(rgba.a > 0.0 && rgba.a < 1.0);
 //! ```
 
+pub mod adaptive;
 pub mod analytic;
 pub mod exact;
 pub mod fastmath;

@@ -3,6 +3,7 @@
 //! `PatternMatcher`). `ptbench list`, the sweep, the renderers and the tests all read
 //! [`METHODS`], so a method added here is added everywhere.
 
+use crate::adaptive::Adaptive;
 use crate::analytic::Analytic;
 use crate::exact::Exact;
 use crate::partial::Partial;
@@ -28,6 +29,9 @@ pub enum MethodKind {
     Partial,
     /// Shirley–Tuchman: exact RGBA at the thick vertex, interpolated (PT only).
     VertexLinear,
+    /// Per segment the cheapest path with a bounded error: skip, `stein` when thin,
+    /// `partial` otherwise.
+    Adaptive,
 }
 
 /// One entry of the registry.
@@ -58,7 +62,7 @@ impl MethodDesc {
     pub const fn uses_tables(&self) -> bool {
         matches!(
             self.kind,
-            MethodKind::Poly(_) | MethodKind::Preint3d | MethodKind::Partial
+            MethodKind::Poly(_) | MethodKind::Preint3d | MethodKind::Partial | MethodKind::Adaptive
         )
     }
 
@@ -81,6 +85,7 @@ impl MethodDesc {
             }
             MethodKind::Preint3d => n2 * spec.n_thickness * 4 * texel,
             MethodKind::Partial => n2 * texel,
+            MethodKind::Adaptive => crate::stein::STEIN_SAMPLES * 32 + n2 * texel,
         }
     }
 }
@@ -162,6 +167,12 @@ pub const METHODS: &[MethodDesc] = &[
         source: "Moreland & Angel 2004",
         kind: MethodKind::Partial,
     },
+    MethodDesc {
+        name: "adaptive",
+        about: "per segment the cheapest bounded path: zero extinction skipped, stein where l*max(rho) <= 1e-4 (error <= 1e-4, proven), partial elsewhere",
+        source: "ptbench (skip what a scene does not need)",
+        kind: MethodKind::Adaptive,
+    },
 ];
 
 /// The registry entry of `name`, or an error listing the names.
@@ -216,6 +227,8 @@ pub enum Method {
     Preint3d(Preint3dMethod),
     /// `partial`.
     Partial(Partial),
+    /// `adaptive`.
+    Adaptive(Box<Adaptive>),
 }
 
 /// Code that is generic over a segment method: [`Method::visit`] calls it once with the
@@ -243,6 +256,7 @@ impl Method {
             MethodKind::Poly(n) => Method::Poly(PolyMethod::build(tf, n as usize, spec)?),
             MethodKind::Preint3d => Method::Preint3d(Preint3dMethod::build(tf, spec)?),
             MethodKind::Partial => Method::Partial(Partial::new(tf, spec)?),
+            MethodKind::Adaptive => Method::Adaptive(Box::new(Adaptive::new(tf, spec)?)),
             MethodKind::VertexLinear => return Err(MethodError::NotSegmentMethod(desc.name)),
         })
     }
@@ -256,6 +270,7 @@ impl Method {
             Method::Poly(m) => v.visit(m),
             Method::Preint3d(m) => v.visit(m),
             Method::Partial(m) => v.visit(m),
+            Method::Adaptive(m) => v.visit(&**m),
         }
     }
 
@@ -267,6 +282,7 @@ impl Method {
             Method::Poly(m) => m.memory_bytes(),
             Method::Preint3d(m) => m.memory_bytes(),
             Method::Partial(m) => m.memory_bytes(),
+            Method::Adaptive(m) => m.memory_bytes(),
         }
     }
 }

@@ -116,7 +116,7 @@ fn options_of(r: &Row, label: &str) -> String {
     if r.build != "-" && r.build != "direct" {
         s.push_str(&format!(" --build {}", r.build));
     }
-    if r.table_size > 0 && r.method != "partial" {
+    if r.table_size > 0 && r.method != "partial" && r.method != "adaptive" {
         s.push_str(&format!(" --table-size {}", r.table_size));
     }
     if label.ends_with("-log") {

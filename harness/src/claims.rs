@@ -1457,7 +1457,10 @@ impl Thresholds {
                  printed at the end of CLAIMS.md (e.g. c7_max_alpha_error)"
             ),
         };
-        anyhow::ensure!(value.is_finite(), "--set {name}={value}: give a finite number");
+        anyhow::ensure!(
+            value.is_finite(),
+            "--set {name}={value}: give a finite number"
+        );
         *f = value;
         Ok(())
     }
@@ -1482,7 +1485,8 @@ pub fn inputs_from_dir(dir: &Path) -> anyhow::Result<(Inputs, Vec<String>)> {
             i.segments.extend(crate::sweep::read_csv(&csv)?);
             sources.push(rel(&csv));
             if t.join("pareto.png").is_file() {
-                i.plots.push(("segments".into(), rel(&t.join("pareto.png"))));
+                i.plots
+                    .push(("segments".into(), rel(&t.join("pareto.png"))));
             }
         }
     }
@@ -1504,7 +1508,11 @@ pub fn inputs_from_dir(dir: &Path) -> anyhow::Result<(Inputs, Vec<String>)> {
         }
     }
     let mut pngs: Vec<PathBuf> = Vec::new();
-    for d in [dir.join("claims"), dir.join("sweeps/default"), dir.join("sweeps/paper-sizes")] {
+    for d in [
+        dir.join("claims"),
+        dir.join("sweeps/default"),
+        dir.join("sweeps/paper-sizes"),
+    ] {
         if d.is_dir() {
             pngs.extend(
                 std::fs::read_dir(&d)?
@@ -1515,7 +1523,10 @@ pub fn inputs_from_dir(dir: &Path) -> anyhow::Result<(Inputs, Vec<String>)> {
     }
     pngs.sort();
     for p in pngs {
-        let f = p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let f = p
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let name = if f.starts_with("claim2") {
             "claim2"
         } else if f.starts_with("claim5") {

@@ -435,7 +435,9 @@ fn option_plot(ok: &[&SweepRow], axis: &str, path: &Path) -> anyhow::Result<Opti
         }
     };
     // Categories in a meaningful order (numbers by value).
-    let order = ["u8", "u12", "u16", "f16", "f32", "slice", "cheb", "lsq", "linear", "log"];
+    let order = [
+        "u8", "u12", "u16", "f16", "f32", "slice", "cheb", "lsq", "linear", "log",
+    ];
     let mut values: Vec<String> = ok
         .iter()
         .filter(|r| r.rmse.is_finite())

@@ -620,13 +620,12 @@ impl SweepFile {
                             } else {
                                 vec![None]
                             };
-                            // partial's Ψ table is TF-independent at a fixed size.
-                            let n_ax: Vec<Option<usize>> =
-                                if tables && !matches!(desc.kind, MethodKind::Partial) {
-                                    sizes_t.iter().map(|&n| Some(n)).collect()
-                                } else {
-                                    vec![None]
-                                };
+                            // partial's Ψ table is TF-independent, but its size sets its error.
+                            let n_ax: Vec<Option<usize>> = if tables {
+                                sizes_t.iter().map(|&n| Some(n)).collect()
+                            } else {
+                                vec![None]
+                            };
                             let ls_ax: Vec<Option<usize>> = if is_3d {
                                 l_slices.iter().map(|&n| Some(n)).collect()
                             } else {
