@@ -1,5 +1,7 @@
 //! ptbench integration tests: one binary, one module per area.
 
+/// The wgpu renderer against its CPU twin (skips, saying why, where no adapter exists).
+mod gpu;
 /// The `ptbench` command's library: integrate, sweep CSV and plots, list, option errors.
 mod harness;
 /// Cameras and images: conventions, EXR/PNG I/O, error metrics.

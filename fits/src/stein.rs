@@ -101,6 +101,18 @@ impl Stein {
         (sum, hl * sum.to_array()[3])
     }
 
+    /// The 1D table's values `[r, g, b, ρ]` per texel, texel `i` at scalar
+    /// `s0 + i/inv_ds` (see [`Stein::axis`]): what a GPU uploads as a 1D texture (the
+    /// lookup is `v_i + f·(v_{i+1} − v_i)`, the CPU's stored difference).
+    pub fn texels(&self) -> Vec<[f32; 4]> {
+        self.lut.iter().map(|t| t.v).collect()
+    }
+
+    /// `(s0, inv_ds)`: texel coordinate `x = (s − s0)·inv_ds`, clamped to `[0, n − 1]`.
+    pub fn axis(&self) -> (f32, f32) {
+        (self.s0, self.inv_ds)
+    }
+
     /// Bytes of table memory.
     pub fn memory_bytes(&self) -> usize {
         std::mem::size_of::<[Texel; STEIN_SAMPLES]>()

@@ -4,7 +4,8 @@
 //! point scalars), loaders for legacy VTK, PLOT3D and Exodus II ([`io`]), generated
 //! meshes at the paper's sizes ([`generate`]), how commands name a mesh ([`source`]), and
 //! scenes ([`scene`]); cameras ([`camera`]) and images ([`image`]: EXR/PNG I/O and error
-//! metrics); the reference ray caster ([`raycast`]).
+//! metrics); the reference ray caster ([`raycast`]); with the default feature `gpu`, the
+//! wgpu projected-tetrahedra renderer (`gpu`).
 //!
 //! # Brief overview
 //!
@@ -18,6 +19,8 @@
 
 pub mod camera;
 pub mod generate;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod image;
 pub mod io;
 pub mod mesh;

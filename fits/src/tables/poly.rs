@@ -487,6 +487,17 @@ impl PolyMethod {
             .collect()
     }
 
+    /// `(s0, inv_ds, 1/l_max)` of the lookup: texel coordinate `x = (s − s0)·inv_ds`
+    /// clamped to `[0, n − 1]`, and `u = l·(1/l_max)` (what a GPU lookup needs).
+    pub fn axis(&self) -> (f32, f32, f32) {
+        (self.s0, self.inv_ds, self.inv_lmax)
+    }
+
+    /// The 1D `1 − exp` table used at limited precision.
+    pub fn exp_table(&self) -> &ExpTable {
+        &self.exp
+    }
+
     /// The stored `ρ̄` by bilinear lookup.
     pub fn rho_bar(&self, sf: f32, sb: f32) -> f32 {
         let c = bilinear_coords(sf, sb, self.s0, self.inv_ds, self.n);

@@ -74,6 +74,25 @@ pub struct Preint3dMethod {
     report: BuildReport,
 }
 
+/// The coordinate mapping of a [`Preint3dMethod`] lookup: `x = (s − s_lo)·inv_ds` per
+/// scalar axis, `z = l·z_scale` (linear) or `z = ln(1 + l·inv_knee)·z_scale` (log), each
+/// clamped to the grid; `l > l_max` is composed from equal parts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Preint3dParams {
+    /// Lower end of the scalar domain.
+    pub s_lo: f32,
+    /// `(n − 1)/(hi − lo)`, 0 for a one-point domain.
+    pub inv_ds: f32,
+    /// Thickest slice.
+    pub l_max: f32,
+    /// Thickness axis.
+    pub axis: LAxis,
+    /// Linear: `(n_l − 1)/l_max`; log: `(n_l − 1)/ln(1 + l_max/c)`.
+    pub z_scale: f32,
+    /// `1/c` of the log axis.
+    pub inv_knee: f32,
+}
+
 /// The thickness of slice `k` of `nl` on `axis` over `[0, l_max]`.
 pub fn slice_thickness(axis: LAxis, k: usize, nl: usize, l_max: f64) -> f64 {
     if k + 1 >= nl {
@@ -204,6 +223,23 @@ impl Preint3dMethod {
     /// what a GPU backend uploads as a 3D texture.
     pub fn texels(&self) -> &[[f32; 4]] {
         &self.texels
+    }
+
+    /// The lookup's coordinate mapping, for a GPU twin of it.
+    pub fn lookup_params(&self) -> Preint3dParams {
+        Preint3dParams {
+            s_lo: self.s_lo,
+            inv_ds: self.inv_ds,
+            l_max: self.l_max,
+            axis: self.axis,
+            z_scale: self.z_scale,
+            inv_knee: self.inv_knee,
+        }
+    }
+
+    /// Storage precision of the texels.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// The texture coordinate along the thickness axis, in slices (unclamped).

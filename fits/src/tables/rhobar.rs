@@ -186,6 +186,16 @@ impl ExpTable {
         self.precision
     }
 
+    /// The stored entries (dequantised), entry `k` at `x = k / inv_dx`.
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// `1/Δx` of the entries.
+    pub fn inv_dx(&self) -> f32 {
+        self.inv_dx
+    }
+
     /// Bytes of texture memory at the stored precision.
     pub fn memory_bytes(&self) -> usize {
         self.data.len() * precision_bytes(self.precision)

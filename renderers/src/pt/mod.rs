@@ -163,7 +163,10 @@ fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
 /// culled as off-screen), which keeps the integer edge functions far from overflow.
 const MAX_COORD: f64 = 1e6;
 
-fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], w: usize, h: usize) -> Option<Tri> {
+/// The snapped vertices (positive orientation) and pixel bounding box of a fan triangle, or
+/// `None` where it draws nothing: a coordinate beyond [`MAX_COORD`], zero snapped area, or
+/// a bounding box off the image. The GPU renderer draws exactly the triangles this accepts.
+pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<SnappedTri> {
     if v.iter()
         .any(|p| !(p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD))
     {
@@ -190,6 +193,26 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], w: usize, h: usize) -> Opti
     if bx0 > bx1 || by0 > by1 {
         return None;
     }
+    Some(SnappedTri {
+        xi,
+        yi,
+        bbox: [bx0, by0, bx1, by1],
+    })
+}
+
+/// What [`snap_tri`] gives.
+pub(crate) struct SnappedTri {
+    xi: [i64; 3],
+    yi: [i64; 3],
+    bbox: [i64; 4],
+}
+
+fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], w: usize, h: usize) -> Option<Tri> {
+    let SnappedTri {
+        xi,
+        yi,
+        bbox: [bx0, by0, bx1, by1],
+    } = snap_tri(v, w, h)?;
     // Plane equations from the unsnapped positions (orientation does not matter here).
     let (x0, y0) = (v[0].x, v[0].y);
     let (e1x, e1y, e2x, e2y) = (v[1].x - x0, v[1].y - y0, v[2].x - x0, v[2].y - y0);
@@ -420,28 +443,10 @@ fn project_tet(
     h: usize,
     out: &mut Vec<Tri>,
 ) -> u8 {
-    let pos = mesh.positions();
-    let sc = mesh.scalar();
-    let tet = mesh.tets()[t];
-    let s = tet.map(|v| sc[v as usize]);
-    let (lo, hi) = min_max(s.iter().copied());
-    if invisible(tf, lo, hi) {
-        return 0;
-    }
-    let p = tet.map(|v| DVec3::from(pos[v as usize]));
-    let mut sp = [(0.0, 0.0, 0.0); 4];
-    for k in 0..4 {
-        match cam.project(p[k]) {
-            Some(v) if v.2 > 0.0 || !perspective => sp[k] = v,
-            _ => return 1,
-        }
-    }
-    let (x0, x1) = min_max(sp.iter().map(|v| v.0));
-    let (y0, y1) = min_max(sp.iter().map(|v| v.1));
-    if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
-        return 1;
-    }
-    let fan = classify(cam, p, s, sp);
+    let fan = match cull_and_classify(mesh, tf, cam, t, perspective, w, h) {
+        Ok(fan) => fan,
+        Err(code) => return code,
+    };
     for tri in &fan.tris[..fan.count] {
         let attr = tri.map(|v| match (mode, shading) {
             (AttrMode::Rgba, Shading::VertexLinear(m)) => {
@@ -462,6 +467,42 @@ fn project_tet(
         Class::Two => 3,
         Class::Degenerate => 4,
     }
+}
+
+/// Culls tetrahedron `t` (code 0: invisible under the TF, 1: off-screen or, in
+/// perspective, reaching behind the eye) or projects and classifies it (SPEC §3): the rules
+/// that the CPU and the GPU renderer share.
+pub(crate) fn cull_and_classify(
+    mesh: &Mesh,
+    tf: &TransferFunction,
+    cam: &Camera,
+    t: usize,
+    perspective: bool,
+    w: usize,
+    h: usize,
+) -> Result<Fan, u8> {
+    let pos = mesh.positions();
+    let sc = mesh.scalar();
+    let tet = mesh.tets()[t];
+    let s = tet.map(|v| sc[v as usize]);
+    let (lo, hi) = min_max(s.iter().copied());
+    if invisible(tf, lo, hi) {
+        return Err(0);
+    }
+    let p = tet.map(|v| DVec3::from(pos[v as usize]));
+    let mut sp = [(0.0, 0.0, 0.0); 4];
+    for k in 0..4 {
+        match cam.project(p[k]) {
+            Some(v) if v.2 > 0.0 || !perspective => sp[k] = v,
+            _ => return Err(1),
+        }
+    }
+    let (x0, x1) = min_max(sp.iter().map(|v| v.0));
+    let (y0, y1) = min_max(sp.iter().map(|v| v.1));
+    if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
+        return Err(1);
+    }
+    Ok(classify(cam, p, s, sp))
 }
 
 /// Collects `(Vec<u8>, Vec<T>)` pairs of ordered chunks into one flat code list and the

@@ -1,0 +1,783 @@
+//! Projected tetrahedra on a real graphics API (wgpu, WGSL; issue 11), beside the CPU
+//! renderer [`crate::pt`] and in lockstep with it: the same visibility order ([`Order`]),
+//! the same culling and classification, the same triangles ([`fans`]), the same tables in
+//! their own texel layout ([`tables`]) looked up with the CPU's coordinates and weights,
+//! and fixed-function rasterisation with premultiplied "over" blending back to front.
+//!
+//! ```no_run
+//! # use renderers::{camera::Camera, gpu::GpuRenderer, pt::{PtOptions, Shading, centroid_order}};
+//! # fn demo(mesh: &renderers::mesh::Mesh, tf: &fits::TransferFunction, m: &fits::Method) -> Result<(), renderers::gpu::GpuError> {
+//! let b = mesh.bounds();
+//! let cam = Camera::framing(b.min.into(), b.max.into(), 128, 96).unwrap();
+//! let order = centroid_order(mesh, &cam);
+//! let mut gpu = GpuRenderer::new()?; // a clear error where no Vulkan adapter exists
+//! let (img, stats) = gpu.render(mesh, tf, &cam, &order, &Shading::Segment(m), &PtOptions::default())?;
+//! # let _ = (img, stats); Ok(()) }
+//! ```
+//!
+//! Per frame: the fans are written on the CPU (a compute-shader twin of [`fans`] is not
+//! written yet), uploaded as one vertex buffer in visibility order, drawn in one render
+//! pass into an RGBA target of the framebuffer's format (Rgba32Float, or Rgba8Unorm for
+//! `--framebuffer u8`, which rounds after every blend in the blending hardware) plus an
+//! R8Unorm coverage target, with GPU timestamps around the pass where the adapter has
+//! them and an occlusion query counting the fragments, then read back.
+//!
+//! Every wgpu call runs inside error scopes ([`device::Gpu::scoped`]), so a validation or
+//! out-of-memory error is a [`GpuError`], never a panic.
+
+pub mod device;
+pub mod fans;
+pub mod tables;
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use bytemuck::{Pod, Zeroable};
+use fits::{Method, TransferFunction};
+
+use crate::camera::{Camera, Projection};
+use crate::image::Image;
+use crate::mesh::Mesh;
+use crate::pt::{Framebuffer, Interp, Order, PtOptions, PtStats, Shading};
+use device::Gpu;
+use fans::{AttrKind, GpuVertex, write_fans};
+use tables::{GpuTables, ShaderKind};
+
+/// Why the GPU renderer could not run.
+#[derive(thiserror::Error, Debug)]
+#[non_exhaustive]
+pub enum GpuError {
+    /// No Vulkan adapter.
+    #[error("no GPU adapter: {0}; {hint}", hint = device::INSTALL_HINT)]
+    NoAdapter(String),
+    /// The adapter lacks a feature the renderer needs.
+    #[error("GPU adapter '{adapter}' lacks {feature}, needed because {why}")]
+    MissingFeature {
+        /// Adapter name.
+        adapter: String,
+        /// The wgpu feature.
+        feature: &'static str,
+        /// What needs it.
+        why: &'static str,
+    },
+    /// The device could not be opened.
+    #[error("cannot open a device on GPU adapter '{adapter}': {reason}")]
+    Device {
+        /// Adapter name.
+        adapter: String,
+        /// wgpu's reason.
+        reason: String,
+    },
+    /// A resource beyond the device's limits.
+    #[error(
+        "{what}: {got} exceeds the device limit {limit} = {max}; use smaller tables (--n-scalar, --n-thickness) or a smaller image"
+    )]
+    TooLarge {
+        /// The resource.
+        what: String,
+        /// The wgpu limit's name.
+        limit: &'static str,
+        /// Its value.
+        max: u64,
+        /// What was asked for.
+        got: u64,
+    },
+    /// A method the GPU renderer has no shader for.
+    #[error(
+        "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, vertex-linear (use --device cpu for it)"
+    )]
+    Unsupported(String),
+    /// wgpu reported an error (validation, out of memory, internal) inside an operation.
+    #[error("GPU error during {what}: {message}")]
+    Api {
+        /// The operation.
+        what: String,
+        /// wgpu's message.
+        message: String,
+    },
+    /// Reading results back failed.
+    #[error("GPU readback failed: {0}")]
+    Readback(String),
+    /// An inconsistency inside the renderer (a bug).
+    #[error("GPU renderer internal error: {0}")]
+    Internal(String),
+}
+
+/// How the GPU pass times were measured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GpuTimer {
+    /// GPU timestamp queries around the pass.
+    Timestamps,
+    /// Wall clock around submit and wait (the adapter has no timestamp queries).
+    WallClock,
+}
+
+/// What a GPU render did and what each part took.
+#[derive(Clone, Debug)]
+pub struct GpuStats {
+    /// The counts of the CPU renderer (`project` = writing the fans on the CPU, `bin` =
+    /// uploading them, `raster` = the draw pass by [`GpuStats::timer`]; `fragments` from an
+    /// occlusion query).
+    pub pt: PtStats,
+    /// The draw pass (rasterisation, shading, blending) by [`GpuStats::timer`].
+    pub draw: Duration,
+    /// Submit to results read back, wall clock (the draw, the copies, the wait).
+    pub submit_wall: Duration,
+    /// Uploading the method's tables, when this render did (`None`: cached from an earlier
+    /// render with the same tables).
+    pub table_upload: Option<Duration>,
+    /// Bytes of the method's textures on the device.
+    pub table_bytes: u64,
+    /// How [`GpuStats::draw`] was measured.
+    pub timer: GpuTimer,
+    /// True on a CPU-emulated adapter (lavapipe): its times are not GPU figures.
+    pub emulated: bool,
+    /// The adapter, for reports.
+    pub adapter: String,
+}
+
+/// Uniforms of `pt.wgsl`. Must be kept in sync with `Frame` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+struct FrameParams {
+    width: f32,
+    height: f32,
+    half_tan: f32,
+    aspect: f32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct PipelineKey {
+    kind: ShaderKind,
+    attr: AttrKind,
+    format: wgpu::TextureFormat,
+}
+
+/// Render targets and readback buffers of one size and format.
+struct Targets {
+    size: (u32, u32),
+    format: wgpu::TextureFormat,
+    color: wgpu::Texture,
+    cover: wgpu::Texture,
+    color_read: wgpu::Buffer,
+    cover_read: wgpu::Buffer,
+    color_row: u32,
+    cover_row: u32,
+}
+
+/// Identity of a method's tables, so that repeated renders with the same method do not
+/// re-upload them: the method's address, its kind and sizes, and a sample of its texels.
+#[derive(Clone, Debug, PartialEq)]
+struct TableKey {
+    addr: usize,
+    kind: ShaderKind,
+    fingerprint: Vec<u32>,
+    color: [u32; 4],
+}
+
+/// The wgpu projected-tetrahedra renderer: a device and the state reused between frames
+/// (pipelines, targets, the vertex buffer, the last method's tables).
+pub struct GpuRenderer {
+    gpu: Gpu,
+    frame_layout: wgpu::BindGroupLayout,
+    method_layouts: HashMap<ShaderKind, wgpu::BindGroupLayout>,
+    pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+    targets: Option<Targets>,
+    tables: Option<(TableKey, GpuTables)>,
+    vertex_buf: Option<wgpu::Buffer>,
+    frame_buf: wgpu::Buffer,
+    timestamps: Option<wgpu::QuerySet>,
+    occlusion: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    resolve_read: wgpu::Buffer,
+    verts: Vec<GpuVertex>,
+}
+
+/// Offset of the occlusion result in the resolve buffer (query resolves need 256-byte
+/// aligned offsets).
+const OCCLUSION_OFFSET: u64 = 256;
+
+impl GpuRenderer {
+    /// Opens the first Vulkan adapter (see [`device::Gpu::open`]).
+    pub fn new() -> Result<GpuRenderer, GpuError> {
+        let gpu = Gpu::open()?;
+        gpu.scoped("creating the renderer", || {
+            let d = &gpu.device;
+            let frame_layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("ptbench frame"),
+                entries: &[wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                }],
+            });
+            let frame_buf = d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ptbench frame params"),
+                size: std::mem::size_of::<FrameParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let timestamps = gpu.has_timestamps().then(|| {
+                d.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("ptbench timestamps"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: 2,
+                })
+            });
+            let occlusion = d.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("ptbench fragments"),
+                ty: wgpu::QueryType::Occlusion,
+                count: 1,
+            });
+            let resolve = d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ptbench query resolve"),
+                size: OCCLUSION_OFFSET + 8,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let resolve_read = d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ptbench query readback"),
+                size: OCCLUSION_OFFSET + 8,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            Ok((
+                frame_layout,
+                frame_buf,
+                timestamps,
+                occlusion,
+                resolve,
+                resolve_read,
+            ))
+        })
+        .map(
+            |(frame_layout, frame_buf, timestamps, occlusion, resolve, resolve_read)| GpuRenderer {
+                gpu,
+                frame_layout,
+                method_layouts: HashMap::new(),
+                pipelines: HashMap::new(),
+                targets: None,
+                tables: None,
+                vertex_buf: None,
+                frame_buf,
+                timestamps,
+                occlusion,
+                resolve,
+                resolve_read,
+                verts: Vec::new(),
+            },
+        )
+    }
+
+    /// The adapter, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Cpu, llvmpipe Mesa 22.3.6)`.
+    pub fn adapter(&self) -> String {
+        self.gpu.describe()
+    }
+
+    /// True on a CPU-emulated adapter (lavapipe): its frame times are not GPU figures.
+    pub fn is_emulated(&self) -> bool {
+        self.gpu.is_emulated()
+    }
+
+    /// Renders as [`crate::pt::render`] does: `mesh` with scalars `mesh.scalar()` through
+    /// `cam`, the tetrahedra of `order` back to front, shaded by `shading` (`tf` for
+    /// culling). Methods without a GPU shader (`exact`, `analytic`, `partial`) give
+    /// [`GpuError::Unsupported`].
+    pub fn render(
+        &mut self,
+        mesh: &Mesh,
+        tf: &TransferFunction,
+        cam: &Camera,
+        order: &Order,
+        shading: &Shading,
+        opts: &PtOptions,
+    ) -> Result<(Image, GpuStats), GpuError> {
+        let (kind, method, color) = match shading {
+            Shading::Segment(m) => (shader_of(m)?, Some(*m), [0.0; 4]),
+            Shading::VertexLinear(_) => (ShaderKind::Constant, None, [0.0; 4]),
+            Shading::Constant(c) => (ShaderKind::Constant, None, *c),
+        };
+        let perspective = matches!(cam.projection, Projection::Perspective { .. });
+        let attr = match shading {
+            Shading::VertexLinear(_) => AttrKind::Rgba,
+            _ if perspective && opts.interp == Interp::Perspective => AttrKind::Perspective,
+            _ => AttrKind::Screen,
+        };
+        let format = match opts.framebuffer {
+            Framebuffer::F32 => wgpu::TextureFormat::Rgba32Float,
+            Framebuffer::U8 => wgpu::TextureFormat::Rgba8Unorm,
+        };
+        let (w, h) = (cam.width, cam.height);
+        for (what, v) in [("image width", w), ("image height", h)] {
+            if v > self.gpu.limits.max_texture_dimension_2d {
+                return Err(GpuError::TooLarge {
+                    what: what.into(),
+                    limit: "max_texture_dimension_2d",
+                    max: self.gpu.limits.max_texture_dimension_2d as u64,
+                    got: v as u64,
+                });
+            }
+        }
+
+        let mut pt = PtStats {
+            tets: mesh.tets().len(),
+            ..PtStats::default()
+        };
+        let t0 = Instant::now();
+        let mut verts = std::mem::take(&mut self.verts);
+        write_fans(
+            mesh,
+            tf,
+            cam,
+            &order.tets,
+            attr,
+            shading,
+            &mut pt,
+            &mut verts,
+        );
+        pt.project = t0.elapsed();
+        let vbytes = std::mem::size_of_val(verts.as_slice()) as u64;
+        self.gpu.check_buffer("vertex buffer of the fans", vbytes)?;
+
+        let result = self.frame(kind, attr, format, method, color, cam, &verts, vbytes, pt);
+        self.verts = verts;
+        result
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn frame(
+        &mut self,
+        kind: ShaderKind,
+        attr: AttrKind,
+        format: wgpu::TextureFormat,
+        method: Option<&Method>,
+        color: [f32; 4],
+        cam: &Camera,
+        verts: &[GpuVertex],
+        vbytes: u64,
+        mut pt: PtStats,
+    ) -> Result<(Image, GpuStats), GpuError> {
+        // Resources that persist between frames, each created inside its own scope.
+        if !self.method_layouts.contains_key(&kind) {
+            let l = self.gpu.scoped("creating a bind group layout", || {
+                Ok(kind.layout(&self.gpu.device))
+            })?;
+            self.method_layouts.insert(kind, l);
+        }
+        let key = PipelineKey { kind, attr, format };
+        if !self.pipelines.contains_key(&key) {
+            let p = self
+                .gpu
+                .scoped("compiling the shaders", || Ok(self.make_pipeline(key)))?;
+            self.pipelines.insert(key, p);
+        }
+        let tkey = table_key(kind, method, color);
+        let mut table_upload = None;
+        if self.tables.as_ref().map(|t| &t.0) != Some(&tkey) {
+            self.tables = None;
+            let t0 = Instant::now();
+            let layout = &self.method_layouts[&kind];
+            let t = self.gpu.scoped("uploading the tables", || {
+                tables::upload(&self.gpu, layout, kind, method, color)
+            })?;
+            table_upload = Some(t0.elapsed());
+            self.tables = Some((tkey, t));
+        }
+        let (w, h) = (cam.width, cam.height);
+        if self
+            .targets
+            .as_ref()
+            .is_none_or(|t| t.size != (w, h) || t.format != format)
+        {
+            self.targets = None;
+            let t = self.gpu.scoped("creating the render targets", || {
+                Ok(self.make_targets(w, h, format))
+            })?;
+            self.targets = Some(t);
+        }
+        let t_up = Instant::now();
+        if self.vertex_buf.as_ref().is_none_or(|b| b.size() < vbytes) {
+            self.vertex_buf = None;
+            let size = vbytes.max(1 << 16).next_power_of_two();
+            self.gpu.check_buffer("vertex buffer of the fans", size)?;
+            let b = self.gpu.scoped("allocating the vertex buffer", || {
+                Ok(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("ptbench fans"),
+                    size,
+                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }))
+            })?;
+            self.vertex_buf = Some(b);
+        }
+        let frame = FrameParams {
+            width: w as f32,
+            height: h as f32,
+            half_tan: match cam.projection {
+                Projection::Perspective { fov_deg } => (0.5 * fov_deg.to_radians()).tan() as f32,
+                Projection::Orthographic { .. } => 0.0,
+            },
+            aspect: w as f32 / h as f32,
+        };
+        let vb = self.vertex_buf.as_ref().expect("allocated above");
+        self.gpu.scoped("uploading the fans", || {
+            if vbytes > 0 {
+                self.gpu
+                    .queue
+                    .write_buffer(vb, 0, bytemuck::cast_slice(verts));
+            }
+            self.gpu
+                .queue
+                .write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&frame));
+            Ok(())
+        })?;
+        pt.bin = t_up.elapsed();
+
+        let t_sub = Instant::now();
+        let (img, fragments, gpu_ns) = self
+            .gpu
+            .scoped("drawing", || self.draw(key, verts.len() as u32))?;
+        let submit_wall = t_sub.elapsed();
+        pt.fragments = fragments;
+        let (draw, timer) = match gpu_ns {
+            Some(ns) => (Duration::from_nanos(ns), GpuTimer::Timestamps),
+            None => (submit_wall, GpuTimer::WallClock),
+        };
+        pt.raster = draw;
+        Ok((
+            img,
+            GpuStats {
+                pt,
+                draw,
+                submit_wall,
+                table_upload,
+                table_bytes: self.tables.as_ref().map_or(0, |t| t.1.bytes),
+                timer,
+                emulated: self.gpu.is_emulated(),
+                adapter: self.gpu.describe(),
+            },
+        ))
+    }
+
+    fn make_pipeline(&self, key: PipelineKey) -> wgpu::RenderPipeline {
+        let d = &self.gpu.device;
+        let attr_code = match key.attr {
+            AttrKind::Screen => 0,
+            AttrKind::Perspective => 1,
+            AttrKind::Rgba => 2,
+        };
+        let src = format!(
+            "const ATTR: u32 = {attr_code}u;\n{}\n{}\n{}",
+            include_str!("shaders/common.wgsl"),
+            key.kind.source(),
+            include_str!("shaders/pt.wgsl")
+        );
+        let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("ptbench pt"),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        });
+        let layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("ptbench pt"),
+            bind_group_layouts: &[
+                Some(&self.frame_layout),
+                Some(&self.method_layouts[&key.kind]),
+            ],
+            immediate_size: 0,
+        });
+        let over = wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+            operation: wgpu::BlendOperation::Add,
+        };
+        let attrs = wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x4];
+        d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("ptbench pt"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<GpuVertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &attrs,
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: None,
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[
+                    Some(wgpu::ColorTargetState {
+                        format: key.format,
+                        blend: Some(wgpu::BlendState {
+                            color: over,
+                            alpha: over,
+                        }),
+                        write_mask: wgpu::ColorWrites::ALL,
+                    }),
+                    Some(wgpu::ColorTargetState {
+                        format: wgpu::TextureFormat::R8Unorm,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    }),
+                ],
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+    }
+
+    fn make_targets(&self, w: u32, h: u32, format: wgpu::TextureFormat) -> Targets {
+        let d = &self.gpu.device;
+        let tex = |label, format| {
+            d.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        };
+        let px = format.block_copy_size(None).unwrap_or(16);
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let color_row = (w * px).div_ceil(align) * align;
+        let cover_row = w.div_ceil(align) * align;
+        let buf = |label, size| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        Targets {
+            size: (w, h),
+            format,
+            color: tex("ptbench image", format),
+            cover: tex("ptbench coverage", wgpu::TextureFormat::R8Unorm),
+            color_read: buf("ptbench image readback", (color_row * h) as u64),
+            cover_read: buf("ptbench coverage readback", (cover_row * h) as u64),
+            color_row,
+            cover_row,
+        }
+    }
+
+    /// Encodes the pass, submits it, waits and reads the image, the fragment count and the
+    /// pass time back.
+    fn draw(&self, key: PipelineKey, n_verts: u32) -> Result<(Image, u64, Option<u64>), GpuError> {
+        let d = &self.gpu.device;
+        let t = self.targets.as_ref().expect("targets created");
+        let tables = &self.tables.as_ref().expect("tables uploaded").1;
+        let frame_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ptbench frame"),
+            layout: &self.frame_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: self.frame_buf.as_entire_binding(),
+            }],
+        });
+        let cview = t.color.create_view(&Default::default());
+        let vview = t.cover.create_view(&Default::default());
+        let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("ptbench frame"),
+        });
+        {
+            let clear = wgpu::Operations {
+                load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                store: wgpu::StoreOp::Store,
+            };
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("ptbench draw"),
+                color_attachments: &[
+                    Some(wgpu::RenderPassColorAttachment {
+                        view: &cview,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: clear,
+                    }),
+                    Some(wgpu::RenderPassColorAttachment {
+                        view: &vview,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: clear,
+                    }),
+                ],
+                depth_stencil_attachment: None,
+                timestamp_writes: self.timestamps.as_ref().map(|q| {
+                    wgpu::RenderPassTimestampWrites {
+                        query_set: q,
+                        beginning_of_pass_write_index: Some(0),
+                        end_of_pass_write_index: Some(1),
+                    }
+                }),
+                occlusion_query_set: Some(&self.occlusion),
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipelines[&key]);
+            pass.set_bind_group(0, &frame_bg, &[]);
+            pass.set_bind_group(1, &tables.bind_group, &[]);
+            pass.set_vertex_buffer(0, self.vertex_buf.as_ref().expect("allocated").slice(..));
+            pass.begin_occlusion_query(0);
+            if n_verts > 0 {
+                pass.draw(0..n_verts, 0..1);
+            }
+            pass.end_occlusion_query();
+        }
+        if let Some(q) = &self.timestamps {
+            enc.resolve_query_set(q, 0..2, &self.resolve, 0);
+        }
+        enc.resolve_query_set(&self.occlusion, 0..1, &self.resolve, OCCLUSION_OFFSET);
+        enc.copy_buffer_to_buffer(
+            &self.resolve,
+            0,
+            &self.resolve_read,
+            0,
+            OCCLUSION_OFFSET + 8,
+        );
+        let (w, h) = t.size;
+        let extent = wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        };
+        for (tex, buf, row) in [
+            (&t.color, &t.color_read, t.color_row),
+            (&t.cover, &t.cover_read, t.cover_row),
+        ] {
+            enc.copy_texture_to_buffer(
+                tex.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: buf,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(row),
+                        rows_per_image: Some(h),
+                    },
+                },
+                extent,
+            );
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        let color = read_buffer(d, &t.color_read)?;
+        let cover = read_buffer(d, &t.cover_read)?;
+        let queries = read_buffer(d, &self.resolve_read)?;
+        let (w, h) = (w as usize, h as usize);
+        let mut img = Image::new(w, h);
+        for y in 0..h {
+            let row = &color[y * t.color_row as usize..];
+            for x in 0..w {
+                img.data[y * w + x] = match t.format {
+                    wgpu::TextureFormat::Rgba8Unorm => {
+                        let p = &row[x * 4..x * 4 + 4];
+                        [p[0], p[1], p[2], p[3]].map(|v| v as f32 / 255.0)
+                    }
+                    _ => {
+                        let p: &[f32] = bytemuck::cast_slice(&row[x * 16..x * 16 + 16]);
+                        [p[0], p[1], p[2], p[3]]
+                    }
+                };
+            }
+        }
+        let cov: Vec<f32> = (0..w * h)
+            .map(|k| {
+                let (y, x) = (k / w, k % w);
+                if cover[y * t.cover_row as usize + x] > 0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        img.coverage = Some(cov);
+        let q: &[u64] = bytemuck::cast_slice(&queries);
+        let fragments = q[OCCLUSION_OFFSET as usize / 8];
+        let ns = self.timestamps.as_ref().map(|_| {
+            let period = self.gpu.queue.get_timestamp_period() as f64;
+            (q[1].saturating_sub(q[0]) as f64 * period) as u64
+        });
+        Ok((img, fragments, ns))
+    }
+}
+
+/// Maps `buf` for reading, waits, and copies its contents out.
+fn read_buffer(device: &wgpu::Device, buf: &wgpu::Buffer) -> Result<Vec<u8>, GpuError> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    buf.map_async(wgpu::MapMode::Read, .., move |r| {
+        let _ = tx.send(r);
+    });
+    device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    let out = buf
+        .get_mapped_range(..)
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .to_vec();
+    buf.unmap();
+    Ok(out)
+}
+
+fn shader_of(m: &Method) -> Result<ShaderKind, GpuError> {
+    Ok(match m {
+        Method::Stein(_) => ShaderKind::Stein,
+        Method::Poly(_) => ShaderKind::Poly,
+        Method::Preint3d(_) => ShaderKind::Preint3d,
+        Method::Exact(_) => return Err(GpuError::Unsupported("exact".into())),
+        Method::Analytic(_) => return Err(GpuError::Unsupported("analytic".into())),
+        Method::Partial(_) => return Err(GpuError::Unsupported("partial".into())),
+    })
+}
+
+/// A sample of the method's tables (every 4099th texel value, and the sizes), enough to
+/// tell two builds apart in practice without hashing a 64 MiB table each frame.
+fn table_key(kind: ShaderKind, method: Option<&Method>, color: [f32; 4]) -> TableKey {
+    let sample = |v: &[f32]| -> Vec<u32> {
+        let mut out = vec![v.len() as u32];
+        out.extend(v.iter().step_by(4099).map(|x| x.to_bits()));
+        out
+    };
+    let fingerprint = match method {
+        Some(Method::Stein(m)) => sample(bytemuck::cast_slice(&m.texels())),
+        Some(Method::Poly(m)) => {
+            let mut f = vec![m.order() as u32, m.precision() as u32];
+            for u in 0..=m.order() {
+                f.extend(sample(bytemuck::cast_slice(&m.texture(u))));
+            }
+            f
+        }
+        Some(Method::Preint3d(m)) => {
+            let mut f = vec![m.precision() as u32];
+            f.extend(sample(bytemuck::cast_slice(m.texels())));
+            f
+        }
+        _ => Vec::new(),
+    };
+    TableKey {
+        addr: method.map_or(0, |m| m as *const Method as usize),
+        kind,
+        fingerprint,
+        color: color.map(f32::to_bits),
+    }
+}

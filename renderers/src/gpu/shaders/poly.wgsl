@@ -1,0 +1,89 @@
+// `poly0`…`poly4` (CPU twin: fits::tables::PolyMethod::integrate_f32): bilinear fetch of
+// the n+1 coefficient units (texture layer b holds d_{order−b}, layer 0 has ρ̄ in A) with
+// the CPU's weights, Horner in u = l/l_max, saturate, α = 1 − exp(−l·ρ̄) (computed at f32,
+// the quantised 1D table at limited precision, as on the CPU).
+
+// Must be kept in sync with `PolyParams` in `renderers/src/gpu/tables.rs`.
+struct PolyParams {
+    s0: f32,
+    inv_ds: f32,
+    inv_lmax: f32,
+    // n − 1.
+    top: f32,
+    n: u32,
+    order: u32,
+    exp_table: u32,
+    decode12: u32,
+    exp_inv_dx: f32,
+    exp_last: f32,
+    exp_len: u32,
+    exp_decode12: u32,
+    // Per texture unit b: the scale and bias of its channels (identity for float formats).
+    scale: array<vec4<f32>, 5>,
+    bias: array<vec4<f32>, 5>,
+};
+
+@group(1) @binding(0) var<uniform> P: PolyParams;
+@group(1) @binding(1) var coef: texture_2d_array<f32>;
+@group(1) @binding(2) var exp_lut: texture_1d<f32>;
+
+fn texel(i: u32, j: u32, b: u32) -> vec4<f32> {
+    let raw = textureLoad(coef, vec2<i32>(i32(i), i32(j)), i32(b), 0);
+    return decode(raw, P.decode12, P.scale[b], P.bias[b]);
+}
+
+fn exp_entry(k: u32) -> f32 {
+    let raw = textureLoad(exp_lut, i32(k), 0).x;
+    if P.exp_decode12 != 0u {
+        return round(raw * (65535.0 / 16.0)) / 4095.0;
+    }
+    return raw;
+}
+
+// fits::tables::ExpTable::lookup.
+fn exp_lookup(x: f32) -> f32 {
+    let t = min(max(x * P.exp_inv_dx, 0.0), P.exp_last);
+    let k = min(u32(t), P.exp_len - 2u);
+    let f = t - f32(k);
+    let a = exp_entry(k);
+    let b = exp_entry(k + 1u);
+    return a + (b - a) * f;
+}
+
+fn integrate(sf: f32, sb: f32, l_in: f32) -> vec4<f32> {
+    // fits::tables::rhobar::bilinear_coords.
+    let x = min(max((sf - P.s0) * P.inv_ds, 0.0), P.top);
+    let y = min(max((sb - P.s0) * P.inv_ds, 0.0), P.top);
+    let last = P.n - 2u;
+    let i = min(floor_index(x), last);
+    let j = min(floor_index(y), last);
+    let fx = x - f32(i32(i));
+    let fy = y - f32(i32(j));
+    let gx = 1.0 - fx;
+    let gy = 1.0 - fy;
+    let w0 = gx * gy;
+    let w1 = fx * gy;
+    let w2 = gx * fy;
+    let w3 = fx * fy;
+    let l = max(l_in, 0.0);
+    var v0 = w0 * texel(i, j, 0u) + w1 * texel(i + 1u, j, 0u);
+    v0 = v0 + w2 * texel(i, j + 1u, 0u);
+    v0 = v0 + w3 * texel(i + 1u, j + 1u, 0u);
+    let tau = l * v0.w;
+    let u = l * P.inv_lmax;
+    var p = v0;
+    for (var b = 1u; b <= P.order; b = b + 1u) {
+        var v = w0 * texel(i, j, b) + w1 * texel(i + 1u, j, b);
+        v = v + w2 * texel(i, j + 1u, b);
+        v = v + w3 * texel(i + 1u, j + 1u, b);
+        p = p * u + v;
+    }
+    p = min(max(p, vec4<f32>(0.0)), vec4<f32>(1.0));
+    var a: f32;
+    if P.exp_table != 0u {
+        a = exp_lookup(tau);
+    } else {
+        a = one_minus_exp_f32(tau);
+    }
+    return vec4<f32>(p.xyz * a, a);
+}

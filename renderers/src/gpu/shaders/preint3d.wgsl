@@ -1,0 +1,84 @@
+// `preint3d` (CPU twin: fits::tables::Preint3dMethod::integrate_f32): trilinear lookup of
+// the RGBA 3D table with the CPU's coordinates (clamp to edge; linear or log l axis);
+// l > l_max composed from equal parts front to back.
+
+// Must be kept in sync with `Preint3dParams` in `renderers/src/gpu/tables.rs`.
+struct PreParams {
+    s_lo: f32,
+    inv_ds: f32,
+    l_max: f32,
+    z_scale: f32,
+    inv_knee: f32,
+    // n − 1 and n_l − 1.
+    top_s: f32,
+    top_z: f32,
+    log_axis: u32,
+    n: u32,
+    nl: u32,
+    decode12: u32,
+    max_parts: u32,
+    scale: vec4<f32>,
+    bias: vec4<f32>,
+};
+
+@group(1) @binding(0) var<uniform> P: PreParams;
+@group(1) @binding(1) var table: texture_3d<f32>;
+
+fn tex3(i: u32, j: u32, k: u32) -> vec4<f32> {
+    let raw = textureLoad(table, vec3<i32>(i32(i), i32(j), i32(k)), 0);
+    return decode(raw, P.decode12, P.scale, P.bias);
+}
+
+fn lerp4(a: vec4<f32>, b: vec4<f32>, w: f32) -> vec4<f32> {
+    return a + (b - a) * w;
+}
+
+fn lookup(sf: f32, sb: f32, l: f32) -> vec4<f32> {
+    let x = min(max((sf - P.s_lo) * P.inv_ds, 0.0), P.top_s);
+    let y = min(max((sb - P.s_lo) * P.inv_ds, 0.0), P.top_s);
+    var zl: f32;
+    if P.log_axis != 0u {
+        zl = fast_ln(1.0 + l * P.inv_knee) * P.z_scale;
+    } else {
+        zl = l * P.z_scale;
+    }
+    let z = min(max(zl, 0.0), P.top_z);
+    let i = min(floor_index(x), P.n - 2u);
+    let j = min(floor_index(y), P.n - 2u);
+    let k = min(floor_index(z), P.nl - 2u);
+    let fx = x - f32(i32(i));
+    let fy = y - f32(i32(j));
+    let fz = z - f32(i32(k));
+    let c00 = lerp4(tex3(i, j, k), tex3(i + 1u, j, k), fx);
+    let c10 = lerp4(tex3(i, j + 1u, k), tex3(i + 1u, j + 1u, k), fx);
+    let c01 = lerp4(tex3(i, j, k + 1u), tex3(i + 1u, j, k + 1u), fx);
+    let c11 = lerp4(tex3(i, j + 1u, k + 1u), tex3(i + 1u, j + 1u, k + 1u), fx);
+    let c0 = lerp4(c00, c10, fy);
+    let c1 = lerp4(c01, c11, fy);
+    return lerp4(c0, c1, fz);
+}
+
+fn integrate(sf: f32, sb: f32, l: f32) -> vec4<f32> {
+    if l <= P.l_max {
+        if l > 0.0 {
+            return lookup(sf, sb, l);
+        }
+        return vec4<f32>(0.0);
+    }
+    // Thicker than the table: equal parts, composed front to back.
+    let parts = u32(clamp(ceil(l / P.l_max), 2.0, f32(P.max_parts)));
+    let lp = min(l / f32(parts), P.l_max);
+    let ds = (sb - sf) / f32(parts);
+    var acc = vec4<f32>(0.0);
+    for (var p = 0u; p < parts; p = p + 1u) {
+        let a = sf + ds * f32(p);
+        var b = a + ds;
+        if p + 1u == parts {
+            b = sb;
+        }
+        let e = lookup(a, b, lp);
+        let t = 1.0 - acc.w;
+        acc = acc + t * e;
+    }
+    return acc;
+}

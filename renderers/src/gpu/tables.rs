@@ -1,0 +1,465 @@
+//! The methods' tables as textures of the `--precision` format (f32 → Rgba32Float, f16 →
+//! Rgba16Float, u16 → Rgba16Unorm, u12 → Rgba16Unorm holding `q·16` for the 12-bit value
+//! `q`, u8 → Rgba8Unorm), in the CPU tables' own texel layout, with the uniform parameters
+//! each method shader reads. The shaders fetch texels with `textureLoad` and filter with
+//! the CPU's own coordinates and weights (`shaders/*.wgsl`), so at every format the GPU
+//! lookup is the CPU lookup, up to f32 rounding order.
+
+use bytemuck::{Pod, Zeroable};
+use fits::tables::precision::{ScaleBias, unorm_levels};
+use fits::{LAxis, Method, Precision};
+use wgpu::util::DeviceExt;
+
+use super::GpuError;
+use super::device::Gpu;
+
+/// Which method shader a pipeline uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ShaderKind {
+    /// `stein.wgsl`.
+    Stein,
+    /// `poly.wgsl` (any order).
+    Poly,
+    /// `preint3d.wgsl`.
+    Preint3d,
+    /// `constant.wgsl` (the speed of light; also bound by vertex-linear).
+    Constant,
+}
+
+impl ShaderKind {
+    /// The method's WGSL.
+    pub fn source(self) -> &'static str {
+        match self {
+            ShaderKind::Stein => include_str!("shaders/stein.wgsl"),
+            ShaderKind::Poly => include_str!("shaders/poly.wgsl"),
+            ShaderKind::Preint3d => include_str!("shaders/preint3d.wgsl"),
+            ShaderKind::Constant => include_str!("shaders/constant.wgsl"),
+        }
+    }
+
+    /// Texture bindings after the uniform at binding 0.
+    fn textures(self) -> &'static [wgpu::TextureViewDimension] {
+        use wgpu::TextureViewDimension as D;
+        match self {
+            ShaderKind::Stein => &[D::D1],
+            ShaderKind::Poly => &[D::D2Array, D::D1],
+            ShaderKind::Preint3d => &[D::D3],
+            ShaderKind::Constant => &[],
+        }
+    }
+
+    /// The bind group layout of group 1.
+    pub fn layout(self, device: &wgpu::Device) -> wgpu::BindGroupLayout {
+        let mut entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }];
+        for (k, &dim) in self.textures().iter().enumerate() {
+            entries.push(wgpu::BindGroupLayoutEntry {
+                binding: k as u32 + 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: dim,
+                    multisampled: false,
+                },
+                count: None,
+            });
+        }
+        device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ptbench method"),
+            entries: &entries,
+        })
+    }
+}
+
+/// Uniforms of `stein.wgsl`. Must be kept in sync with `SteinParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct SteinParams {
+    s0: f32,
+    inv_ds: f32,
+    top: f32,
+    n: u32,
+}
+
+/// Uniforms of `poly.wgsl`. Must be kept in sync with `PolyParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct PolyParams {
+    s0: f32,
+    inv_ds: f32,
+    inv_lmax: f32,
+    top: f32,
+    n: u32,
+    order: u32,
+    exp_table: u32,
+    decode12: u32,
+    exp_inv_dx: f32,
+    exp_last: f32,
+    exp_len: u32,
+    exp_decode12: u32,
+    scale: [[f32; 4]; 5],
+    bias: [[f32; 4]; 5],
+}
+
+/// Uniforms of `preint3d.wgsl`. Must be kept in sync with `PreParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct Preint3dParams {
+    s_lo: f32,
+    inv_ds: f32,
+    l_max: f32,
+    z_scale: f32,
+    inv_knee: f32,
+    top_s: f32,
+    top_z: f32,
+    log_axis: u32,
+    n: u32,
+    nl: u32,
+    decode12: u32,
+    max_parts: u32,
+    scale: [f32; 4],
+    bias: [f32; 4],
+}
+
+/// Uniforms of `constant.wgsl`. Must be kept in sync with `ConstParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct ConstParams {
+    /// The constant premultiplied RGBA.
+    pub color: [f32; 4],
+}
+
+/// A method's resources on the device.
+pub struct GpuTables {
+    /// Its shader.
+    pub kind: ShaderKind,
+    /// Group 1.
+    pub bind_group: wgpu::BindGroup,
+    /// Bytes of texture memory uploaded.
+    pub bytes: u64,
+    _textures: Vec<wgpu::Texture>,
+    _uniform: wgpu::Buffer,
+}
+
+/// The texture format of `p`'s RGBA tables, and whether it needs the 16-bit-norm feature.
+pub fn rgba_format(p: Precision) -> wgpu::TextureFormat {
+    match p {
+        Precision::F32 => wgpu::TextureFormat::Rgba32Float,
+        Precision::F16 => wgpu::TextureFormat::Rgba16Float,
+        Precision::U16 | Precision::U12 => wgpu::TextureFormat::Rgba16Unorm,
+        Precision::U8 => wgpu::TextureFormat::Rgba8Unorm,
+    }
+}
+
+fn r_format(p: Precision) -> wgpu::TextureFormat {
+    match p {
+        Precision::F32 => wgpu::TextureFormat::R32Float,
+        Precision::F16 => wgpu::TextureFormat::R16Float,
+        Precision::U16 | Precision::U12 => wgpu::TextureFormat::R16Unorm,
+        Precision::U8 => wgpu::TextureFormat::R8Unorm,
+    }
+}
+
+/// Encodes dequantised values (each `bias + scale·q` of a representable `q`) as the bytes
+/// of a texture of precision `p`: the float formats store the value, the unorm formats the
+/// level `round((v − bias)/scale · levels)` (times 16 for u12 in 16-bit storage).
+fn encode(values: &[f32], sb: &[ScaleBias], p: Precision, out: &mut Vec<u8>) {
+    let c = sb.len();
+    match p {
+        Precision::F32 => out.extend_from_slice(bytemuck::cast_slice(values)),
+        Precision::F16 => {
+            for &v in values {
+                out.extend_from_slice(&half::f16::from_f32(v).to_bits().to_le_bytes());
+            }
+        }
+        _ => {
+            let levels = unorm_levels(p).expect("unorm precision");
+            for (k, &v) in values.iter().enumerate() {
+                let s = sb[k % c];
+                let q = (((v - s.bias) / s.scale).clamp(0.0, 1.0) * levels).round() as u32;
+                match p {
+                    Precision::U8 => out.push(q as u8),
+                    Precision::U12 => out.extend_from_slice(&((q * 16) as u16).to_le_bytes()),
+                    _ => out.extend_from_slice(&(q as u16).to_le_bytes()),
+                }
+            }
+        }
+    }
+}
+
+fn bytes_per_channel(p: Precision) -> u32 {
+    fits::methods::precision_bytes(p) as u32
+}
+
+/// What [`upload_texture`] needs.
+struct TexDesc<'a> {
+    what: &'a str,
+    dim: wgpu::TextureDimension,
+    size: [u32; 3],
+    format: wgpu::TextureFormat,
+    channels: u32,
+    precision: Precision,
+    data: &'a [u8],
+}
+
+fn upload_texture(gpu: &Gpu, d: TexDesc) -> Result<wgpu::Texture, GpuError> {
+    gpu.check_texture(d.what, d.dim, d.size)?;
+    if matches!(d.precision, Precision::U16 | Precision::U12)
+        && !gpu
+            .features
+            .contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM)
+    {
+        return Err(GpuError::MissingFeature {
+            adapter: gpu.info.name.clone(),
+            feature: "TEXTURE_FORMAT_16BIT_NORM",
+            why: "u16 and u12 tables live in 16-bit unorm textures",
+        });
+    }
+    let size = wgpu::Extent3d {
+        width: d.size[0],
+        height: d.size[1],
+        depth_or_array_layers: d.size[2],
+    };
+    let tex = gpu.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(d.what),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: d.dim,
+        format: d.format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let row = d.size[0] * d.channels * bytes_per_channel(d.precision);
+    gpu.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &tex,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        d.data,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(row),
+            rows_per_image: Some(d.size[1]),
+        },
+        size,
+    );
+    Ok(tex)
+}
+
+const IDENTITY4: [ScaleBias; 4] = [ScaleBias::IDENTITY; 4];
+
+fn sb_arrays(sb: &[ScaleBias; 4]) -> ([f32; 4], [f32; 4]) {
+    (sb.map(|s| s.scale), sb.map(|s| s.bias))
+}
+
+/// Uploads the tables of `method` (`None`: the constant/vertex-linear shader with `color`).
+pub fn upload(
+    gpu: &Gpu,
+    layout: &wgpu::BindGroupLayout,
+    kind: ShaderKind,
+    method: Option<&Method>,
+    color: [f32; 4],
+) -> Result<GpuTables, GpuError> {
+    let mut textures = Vec::new();
+    let mut bytes = 0u64;
+    let uniform: Vec<u8> = match (kind, method) {
+        (ShaderKind::Stein, Some(Method::Stein(m))) => {
+            let texels = m.texels();
+            let n = texels.len() as u32;
+            let data: &[u8] = bytemuck::cast_slice(&texels);
+            bytes += data.len() as u64;
+            textures.push(upload_texture(
+                gpu,
+                TexDesc {
+                    what: "stein 1D table",
+                    dim: wgpu::TextureDimension::D1,
+                    size: [n, 1, 1],
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    channels: 4,
+                    precision: Precision::F32,
+                    data,
+                },
+            )?);
+            let (s0, inv_ds) = m.axis();
+            bytemuck::bytes_of(&SteinParams {
+                s0,
+                inv_ds,
+                top: (n - 1) as f32,
+                n,
+            })
+            .to_vec()
+        }
+        (ShaderKind::Poly, Some(Method::Poly(m))) => {
+            let p = m.precision();
+            let (n, order) = (m.n_scalar() as u32, m.order());
+            let mut scale = [[1.0f32; 4]; 5];
+            let mut bias = [[0.0f32; 4]; 5];
+            let mut data = Vec::new();
+            let unorm = unorm_levels(p).is_some();
+            for unit in 0..=order {
+                let c = m.coefficient_scale_bias(order - unit);
+                let a = if unit == 0 {
+                    m.rho_scale_bias()
+                } else {
+                    ScaleBias::IDENTITY
+                };
+                let sb = [c[0], c[1], c[2], a];
+                if unorm {
+                    (scale[unit], bias[unit]) = sb_arrays(&sb);
+                }
+                let flat: Vec<f32> = m.texture(unit).into_iter().flatten().collect();
+                encode(&flat, if unorm { &sb } else { &IDENTITY4 }, p, &mut data);
+            }
+            bytes += data.len() as u64;
+            textures.push(upload_texture(
+                gpu,
+                TexDesc {
+                    what: "poly coefficient tables (2D array, one layer per unit)",
+                    dim: wgpu::TextureDimension::D2,
+                    size: [n, n, order as u32 + 1],
+                    format: rgba_format(p),
+                    channels: 4,
+                    precision: p,
+                    data: &data,
+                },
+            )?);
+            let e = m.exp_table();
+            let mut edata = Vec::new();
+            encode(e.data(), &[ScaleBias::IDENTITY], p, &mut edata);
+            bytes += edata.len() as u64;
+            let elen = e.data().len() as u32;
+            textures.push(upload_texture(
+                gpu,
+                TexDesc {
+                    what: "poly 1 - exp table",
+                    dim: wgpu::TextureDimension::D1,
+                    size: [elen, 1, 1],
+                    format: r_format(p),
+                    channels: 1,
+                    precision: p,
+                    data: &edata,
+                },
+            )?);
+            let (s0, inv_ds, inv_lmax) = m.axis();
+            let d12 = u32::from(p == Precision::U12);
+            bytemuck::bytes_of(&PolyParams {
+                s0,
+                inv_ds,
+                inv_lmax,
+                top: (n - 1) as f32,
+                n,
+                order: order as u32,
+                exp_table: u32::from(m.uses_exp_table()),
+                decode12: d12,
+                exp_inv_dx: e.inv_dx(),
+                exp_last: (elen - 1) as f32,
+                exp_len: elen,
+                exp_decode12: d12,
+                scale,
+                bias,
+            })
+            .to_vec()
+        }
+        (ShaderKind::Preint3d, Some(Method::Preint3d(m))) => {
+            let p = m.precision();
+            let (n, nl) = m.dims();
+            let sb = m.scale_bias();
+            let unorm = unorm_levels(p).is_some();
+            let flat: &[f32] = bytemuck::cast_slice(m.texels());
+            let mut data = Vec::new();
+            encode(flat, if unorm { &sb } else { &IDENTITY4 }, p, &mut data);
+            bytes += data.len() as u64;
+            textures.push(upload_texture(
+                gpu,
+                TexDesc {
+                    what: "preint3d 3D table",
+                    dim: wgpu::TextureDimension::D3,
+                    size: [n as u32, n as u32, nl as u32],
+                    format: rgba_format(p),
+                    channels: 4,
+                    precision: p,
+                    data: &data,
+                },
+            )?);
+            let q = m.lookup_params();
+            let (scale, bias) = if unorm {
+                sb_arrays(&sb)
+            } else {
+                ([1.0; 4], [0.0; 4])
+            };
+            bytemuck::bytes_of(&Preint3dParams {
+                s_lo: q.s_lo,
+                inv_ds: q.inv_ds,
+                l_max: q.l_max,
+                z_scale: q.z_scale,
+                inv_knee: q.inv_knee,
+                top_s: (n - 1) as f32,
+                top_z: (nl - 1) as f32,
+                log_axis: u32::from(q.axis == LAxis::Log),
+                n: n as u32,
+                nl: nl as u32,
+                decode12: u32::from(p == Precision::U12),
+                max_parts: fits::tables::preint3d::MAX_COMPOSE_PARTS as u32,
+                scale,
+                bias,
+            })
+            .to_vec()
+        }
+        (ShaderKind::Constant, _) => bytemuck::bytes_of(&ConstParams { color }).to_vec(),
+        _ => {
+            return Err(GpuError::Internal(format!(
+                "shader {kind:?} does not match the method's tables"
+            )));
+        }
+    };
+    let ubuf = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("ptbench method params"),
+            contents: &uniform,
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+    let views: Vec<wgpu::TextureView> = textures
+        .iter()
+        .zip(kind.textures())
+        .map(|(t, &dim)| {
+            t.create_view(&wgpu::TextureViewDescriptor {
+                dimension: Some(dim),
+                ..Default::default()
+            })
+        })
+        .collect();
+    let mut entries = vec![wgpu::BindGroupEntry {
+        binding: 0,
+        resource: ubuf.as_entire_binding(),
+    }];
+    for (k, v) in views.iter().enumerate() {
+        entries.push(wgpu::BindGroupEntry {
+            binding: k as u32 + 1,
+            resource: wgpu::BindingResource::TextureView(v),
+        });
+    }
+    let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("ptbench method"),
+        layout,
+        entries: &entries,
+    });
+    Ok(GpuTables {
+        kind,
+        bind_group,
+        bytes,
+        _textures: textures,
+        _uniform: ubuf,
+    })
+}
