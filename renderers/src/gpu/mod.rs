@@ -29,6 +29,9 @@ pub mod device;
 pub mod fans;
 pub mod tables;
 
+/// The wgpu version this renderer is built against (for callers that inspect limits).
+pub use wgpu;
+
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 

@@ -48,7 +48,8 @@ pub enum Interp {
 pub enum Framebuffer {
     /// f32 per channel.
     F32,
-    /// 8 bits per channel, rounded after every blend.
+    /// 8 bits per channel: the fragment's colour and every blend result rounded to 8 bits,
+    /// as a blender on an 8-bit target does.
     U8,
 }
 
@@ -632,6 +633,15 @@ fn flush<S: Shader>(
     }
     for (&p, src) in idx.iter().zip(rgba.iter()) {
         let d = &mut px[p as usize];
+        // An 8-bit target's blender sees the fragment's colour at the target's precision:
+        // round the source too, then the blend result (with the source unrounded the
+        // emulation differed from lavapipe's Rgba8Unorm blending by 4e-3 mean, 10 levels
+        // max; rounded: 2.4e-5 mean, 1 level max; test `gpu_u8_framebuffer_*`).
+        let src = if ctx.fb == Framebuffer::U8 {
+            src.map(round_u8)
+        } else {
+            *src
+        };
         let t = 1.0 - src[3];
         for c in 0..4 {
             d[c] = src[c] + t * d[c];
