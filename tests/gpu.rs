@@ -113,9 +113,16 @@ fn run_case(
     c
 }
 
-/// Checks a case against mean/p99 bounds; the coverage, the fragment count (the GPU's from
-/// an occlusion query) and the triangle count must be identical: both renderers draw the
-/// same triangles with the same fill rule at 1/256-pixel snapping.
+/// Fragments (and covered pixels) the two renderers may disagree on: both draw the same
+/// triangles with the top-left rule at 1/256-pixel snapping, but the GPU snaps f32 clip
+/// coordinates and the CPU f64 pixel positions, so a vertex within rounding of a snapping
+/// boundary can move one sample across an edge. Measured: 0 of 125,231 fragments at
+/// 128×96 (every case here), 1 of 12.5 M at 1280×960 (`ptbench render --mesh prototype`).
+const FILL_RULE_OUTLIERS: u64 = 2;
+
+/// Checks a case against mean/p99 bounds; the triangle count must be identical (the GPU
+/// draws exactly the CPU's triangles), the fragment count (the GPU's from an occlusion
+/// query) and the coverage within [`FILL_RULE_OUTLIERS`].
 fn check(c: &Case, mean: f64, p99: f64, fails: &mut Vec<String>) {
     if c.mean > mean || c.p99 > p99 {
         fails.push(format!(
@@ -123,7 +130,10 @@ fn check(c: &Case, mean: f64, p99: f64, fails: &mut Vec<String>) {
             c.label, c.mean, c.p99
         ));
     }
-    if c.coverage != 0 || c.fragments.0 != c.fragments.1 || c.triangles.0 != c.triangles.1 {
+    if c.coverage as u64 > FILL_RULE_OUTLIERS
+        || c.fragments.0.abs_diff(c.fragments.1) > FILL_RULE_OUTLIERS
+        || c.triangles.0 != c.triangles.1
+    {
         fails.push(format!(
             "{}: coverage mismatch {}, fragments {:?}, triangles {:?}",
             c.label, c.coverage, c.fragments, c.triangles
@@ -330,8 +340,7 @@ fn gpu_errors_are_results() {
             &Shading::Segment(&m),
             &PtOptions::default(),
         )
-        .err()
-        .expect("exact has no GPU shader");
+        .expect_err("exact has no GPU shader");
     assert!(matches!(e, GpuError::Unsupported(_)), "{e}");
     assert!(e.to_string().contains("exact"), "{e}");
     // An image beyond the 2D texture limit: refused naming the limit.
@@ -346,8 +355,7 @@ fn gpu_errors_are_results() {
             &Shading::Constant([0.1; 4]),
             &PtOptions::default(),
         )
-        .err()
-        .expect("a 2^20-pixel-wide image exceeds every device's limit");
+        .expect_err("a 2^20-pixel-wide image exceeds every device's limit");
     assert!(e.to_string().contains("max_texture_dimension_2d"), "{e}");
     // A table beyond the 3D texture limit, through the same check the upload uses.
     let dev = renderers::gpu::device::Gpu::open().unwrap();
@@ -358,8 +366,7 @@ fn gpu_errors_are_results() {
             renderers::gpu::wgpu::TextureDimension::D3,
             [n, n, 2],
         )
-        .err()
-        .expect("one texel beyond the limit");
+        .expect_err("one texel beyond the limit");
     assert!(e.to_string().contains("max_texture_dimension_3d"), "{e}");
     // The renderer still works after the errors.
     let (img, _) = gpu

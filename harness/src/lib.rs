@@ -18,5 +18,6 @@ pub mod progress;
 pub mod provenance;
 pub mod reference_cmd;
 pub mod render_cmd;
+pub mod render_device;
 pub mod run;
 pub mod sweep;

@@ -9,12 +9,13 @@ use anyhow::Context;
 use clap::{Args, ValueEnum};
 use fits::{Fit, Method, MethodKind, Precision, method_desc};
 use renderers::pt::{
-    Framebuffer, Interp, Order, PtOptions, PtStats, Shading, centroid_order, mpvo_order, render,
+    Framebuffer, Interp, Order, PtOptions, PtStats, Shading, centroid_order, mpvo_order,
 };
 
 use crate::camera_args::CameraArgs;
 use crate::mesh_cmd::MeshArgs;
 use crate::options::{TableArgs, TfArgs, parse_enum};
+use crate::render_device::{Device, DeviceArg};
 
 /// Visibility sort.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -39,7 +40,7 @@ pub enum InterpArg {
 pub enum FramebufferArg {
     /// f32 per channel.
     F32,
-    /// 8 bits per channel, rounded after every blend.
+    /// 8 bits per channel: the fragment's colour and every blend result rounded.
     U8,
 }
 
@@ -99,6 +100,10 @@ pub struct RenderArgs {
     /// Also render with the other sort and count the pixels that change by more than 1/255.
     #[arg(long)]
     pub compare_sorts: bool,
+    /// Renderer: the CPU rasteriser, or the wgpu renderer on the first Vulkan adapter (on
+    /// lavapipe its times are CPU-emulated, not GPU figures; --timing says so).
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub device: DeviceArg,
 }
 
 fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
@@ -169,27 +174,28 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         SortArg::Mpvo => mpvo_order(&mesh, &cam),
     };
     let order = sort(a.sort);
+    let mut dev = Device::open(a.device)?;
     let t1 = Instant::now();
-    let (img, st) = render(&mesh, &tf, &cam, &order, &shading, &opts);
+    let (img, st) = dev.render(&mesh, &tf, &cam, &order, &shading, &opts)?;
     print_stats(&st, &order, t1.elapsed());
     if let Some(n) = a.timing {
         anyhow::ensure!(
             (1..=1000).contains(&n),
             "--timing {n}: give 1..=1000 frames"
         );
-        let median = |sh: &Shading| {
-            let mut ts: Vec<f64> = (0..n)
-                .map(|_| {
-                    let t = Instant::now();
-                    let _ = render(&mesh, &tf, &cam, &order, sh, &opts);
-                    t.elapsed().as_secs_f64()
-                })
-                .collect();
+        let median = |dev: &mut Device, sh: &Shading| -> anyhow::Result<f64> {
+            let mut ts = Vec::with_capacity(n);
+            for _ in 0..n {
+                let t = Instant::now();
+                dev.render(&mesh, &tf, &cam, &order, sh, &opts)?;
+                ts.push(t.elapsed().as_secs_f64());
+            }
             ts.sort_by(f64::total_cmp);
-            ts[n / 2]
+            Ok(ts[n / 2])
         };
-        let m = median(&shading);
-        let sol = median(&Shading::Constant([0.01, 0.01, 0.01, 0.02]));
+        let m = median(&mut dev, &shading)?;
+        let note = dev.timing_note();
+        let sol = median(&mut dev, &Shading::Constant([0.01, 0.01, 0.01, 0.02]))?;
         println!(
             "timing over {n} frames (median): {label} {:.1} ms ({:.1} M fragments/s); speed of light (constant integrand) {:.1} ms; integration share {:.0} %",
             m * 1e3,
@@ -197,6 +203,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             sol * 1e3,
             100.0 * (1.0 - sol / m).max(0.0)
         );
+        if let Some(note) = note {
+            println!("{note}");
+        }
     }
     if a.compare_sorts {
         let other = sort(if a.sort == SortArg::Centroid {
@@ -204,7 +213,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         } else {
             SortArg::Centroid
         });
-        let (img2, _) = render(&mesh, &tf, &cam, &other, &shading, &opts);
+        let (img2, _) = dev.render(&mesh, &tf, &cam, &other, &shading, &opts)?;
         let changed = renderers::image::pixels_differing(&img, &img2, 1.0 / 255.0);
         println!(
             "centroid vs mpvo: {changed} pixels differ by more than 1/255 (mpvo cycles: {})",
@@ -235,7 +244,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         "command": prov.command, "commit": prov.commit, "machine": prov.machine, "date": prov.date,
         "mesh": mesh.source(), "scalar": mesh.scalar_name(), "tf": tf.name, "method": label,
         "sort": format!("{:?}", a.sort), "interp": format!("{:?}", a.interp),
-        "framebuffer": format!("{:?}", a.framebuffer), "camera": cam.describe(),
+        "framebuffer": format!("{:?}", a.framebuffer), "camera": cam.describe(), "device": dev.describe(),
         "l_max": spec.l_max, "table_build_s": build.as_secs_f64(), "table_bytes": method.memory_bytes(),
         "tets": st.tets, "drawn_class1": st.class1, "drawn_class2": st.class2,
         "skipped_invisible": st.culled_invisible, "skipped_offscreen": st.culled_offscreen,

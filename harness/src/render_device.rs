@@ -1,0 +1,118 @@
+//! `ptbench render --device cpu|gpu`: one interface over the CPU renderer
+//! ([`renderers::pt::render`]) and the wgpu one (`renderers::gpu`, cargo feature `gpu`), so
+//! the command's outputs (image, side-car JSON, metrics, timing) are the same for both.
+
+use clap::ValueEnum;
+use renderers::camera::Camera;
+use renderers::image::Image;
+use renderers::mesh::Mesh;
+use renderers::pt::{Order, PtOptions, PtStats, Shading};
+
+use fits::TransferFunction;
+
+/// Which renderer draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DeviceArg {
+    /// The CPU rasteriser (renderers::pt).
+    Cpu,
+    /// The wgpu renderer on the first Vulkan adapter (a GPU, or lavapipe's CPU emulation).
+    Gpu,
+}
+
+/// A renderer chosen by `--device`.
+pub enum Device {
+    /// The CPU renderer.
+    Cpu,
+    /// The wgpu renderer and the stats of its last frame.
+    #[cfg(feature = "gpu")]
+    Gpu(Box<GpuDevice>),
+}
+
+/// The wgpu renderer and the stats of its last frame.
+#[cfg(feature = "gpu")]
+pub struct GpuDevice {
+    renderer: renderers::gpu::GpuRenderer,
+    last: Option<renderers::gpu::GpuStats>,
+}
+
+impl Device {
+    /// Opens the renderer `d` names (for `gpu`: a clear error where no adapter exists or
+    /// the build lacks the `gpu` feature).
+    pub fn open(d: DeviceArg) -> anyhow::Result<Device> {
+        match d {
+            DeviceArg::Cpu => Ok(Device::Cpu),
+            #[cfg(feature = "gpu")]
+            DeviceArg::Gpu => Ok(Device::Gpu(Box::new(GpuDevice {
+                renderer: renderers::gpu::GpuRenderer::new()?,
+                last: None,
+            }))),
+            #[cfg(not(feature = "gpu"))]
+            DeviceArg::Gpu => anyhow::bail!(
+                "--device gpu: this ptbench was built without the `gpu` cargo feature; rebuild with default features"
+            ),
+        }
+    }
+
+    /// One render, as [`renderers::pt::render`].
+    pub fn render(
+        &mut self,
+        mesh: &Mesh,
+        tf: &TransferFunction,
+        cam: &Camera,
+        order: &Order,
+        shading: &Shading,
+        opts: &PtOptions,
+    ) -> anyhow::Result<(Image, PtStats)> {
+        match self {
+            Device::Cpu => Ok(renderers::pt::render(mesh, tf, cam, order, shading, opts)),
+            #[cfg(feature = "gpu")]
+            Device::Gpu(g) => {
+                let (img, st) = g.renderer.render(mesh, tf, cam, order, shading, opts)?;
+                let pt = st.pt.clone();
+                g.last = Some(st);
+                Ok((img, pt))
+            }
+        }
+    }
+
+    /// `cpu`, or the adapter's description.
+    pub fn describe(&self) -> String {
+        match self {
+            Device::Cpu => "cpu".into(),
+            #[cfg(feature = "gpu")]
+            Device::Gpu(g) => format!("gpu: {}", g.renderer.adapter()),
+        }
+    }
+
+    /// For `--timing` on the GPU: where the last frame's time went, and whether the figure
+    /// is a GPU's at all.
+    pub fn timing_note(&self) -> Option<String> {
+        match self {
+            Device::Cpu => None,
+            #[cfg(feature = "gpu")]
+            Device::Gpu(g) => g.last.as_ref().map(|s| {
+                let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+                format!(
+                    "gpu pass times (last frame, {}): fans written on the CPU {:.1} ms, upload {:.1} ms, draw pass {:.2} ms ({}), submit to readback {:.1} ms{}{}",
+                    g.renderer.adapter(),
+                    ms(s.pt.project),
+                    ms(s.pt.bin),
+                    ms(s.draw),
+                    match s.timer {
+                        renderers::gpu::GpuTimer::Timestamps => "GPU timestamps",
+                        renderers::gpu::GpuTimer::WallClock => "wall clock: no timestamp queries",
+                    },
+                    ms(s.submit_wall),
+                    s.table_upload
+                        .map(|d| format!(", table upload {:.1} ms ({} bytes)", ms(d), s.table_bytes))
+                        .unwrap_or_default(),
+                    if s.emulated {
+                        "\nnote: this adapter is a CPU emulation (lavapipe/llvmpipe): its times are CPU-emulated, not a GPU figure"
+                    } else {
+                        ""
+                    }
+                )
+            }),
+        }
+    }
+}
