@@ -147,7 +147,8 @@ fn check(c: &Case, mean: f64, p99: f64, fails: &mut Vec<String>) {
 /// same f32 operations; they differ in the fragment attributes: the rasteriser
 /// interpolates `(Sf, Sb, l)` in f32 from the snapped vertex positions, the CPU from f64
 /// plane equations of the unsnapped ones. Measured on lavapipe (llvmpipe, Mesa 22.3.6):
-/// 1.81e-7 … 2.19e-7 (every method at f32; poly2 and preint3d at f16/u16/u12/u8), so
+/// 1.81e-7 … 2.19e-7 (every method at f32, `analytic` in f32 against the CPU's f64; poly2
+/// and preint3d at f16/u16/u12/u8), so
 /// 5e-7 is that with a 2.3× margin.
 const PARITY_MEAN: f64 = 5e-7;
 /// 99th percentile of the difference, see [`PARITY_MEAN`]. Measured 1.03e-6 … 1.07e-6;
@@ -205,6 +206,7 @@ fn gpu_matches_cpu_per_method_at_f32() {
         ("preint3d", "preint3d", &base),
         ("preint3d-log", "preint3d", &log),
         ("vertex-linear", "vertex-linear", &base),
+        ("analytic-f32", "analytic", &base),
     ];
     for &(label, name, sp) in cases {
         let c = run_case(&mut gpu, label, &mesh, &tf, &cam, &order, name, sp, &opts);
@@ -380,4 +382,105 @@ fn gpu_errors_are_results() {
         )
         .unwrap();
     assert!(img.data.iter().any(|p| p[3] > 0.0));
+}
+
+/// Largest absolute error of the f32 `analytic` twin (premultiplied RGBA, any channel)
+/// against the f64 `analytic` at the same f32 inputs, over a grid of segments of every
+/// built-in TF (scalars 5 % beyond the domain on both sides, `l` from 1e-6 to 4.9).
+/// Measured 1.7e-7 … 9.7e-7 (the largest on `spiky`); bound with a 2× margin. (The special
+/// functions alone: `erfcx_f32` 3.8e-7, `dawson_f32` 6.6e-7 relative.)
+const ANALYTIC_F32_MAX: f64 = 2e-6;
+
+#[test]
+fn analytic_f32_twin_against_f64() {
+    use renderers::gpu::analytic::{AnalyticF32, dawson_f32, erfcx_f32};
+    // The special functions against fits' f64 ones (relative).
+    let mut worst = [0.0f64; 2];
+    for k in 0..4000 {
+        let x = 1e-3 * 1.004f64.powi(k) - 1e-3;
+        let e =
+            (erfcx_f32(x as f32) as f64 - fits::special::erfcx(x)).abs() / fits::special::erfcx(x);
+        let d = if x > 0.0 {
+            (dawson_f32(x as f32) as f64 - fits::special::dawson(x)).abs()
+                / fits::special::dawson(x)
+        } else {
+            0.0
+        };
+        worst = [worst[0].max(e), worst[1].max(d)];
+    }
+    eprintln!(
+        "erfcx_f32 worst relative error {:.3e}, dawson_f32 {:.3e}",
+        worst[0], worst[1]
+    );
+    let mut worst_all = 0.0f64;
+    for name in fits::tf::builtin_names() {
+        let tf = fits::tf::builtin(name).unwrap();
+        let twin = AnalyticF32::new(&tf);
+        let exact = fits::analytic::Analytic::new(&tf);
+        let (lo, hi) = tf.domain();
+        let mut worst = 0.0f64;
+        for i in 0..=24 {
+            for j in 0..=24 {
+                for k in 0..=24 {
+                    let sf = (lo + (hi - lo) * (i as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                    let sb = (lo + (hi - lo) * (j as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                    let l = (1e-6 * 1.9f64.powi(k)) as f32;
+                    let got = twin.integrate(sf, sb, l);
+                    let want = exact.eval(sf as f64, sb as f64, l as f64).to_array();
+                    for c in 0..4 {
+                        worst = worst.max((got[c] as f64 - want[c]).abs());
+                    }
+                }
+            }
+        }
+        eprintln!("analytic f32 twin vs f64 on '{name}': max abs error {worst:.3e}");
+        worst_all = worst_all.max(worst);
+    }
+    assert!(worst_all <= ANALYTIC_F32_MAX, "{worst_all:e}");
+}
+
+/// The GPU's f32 `analytic` on a convex mesh (the prototype box, MPVO: an exact order)
+/// against the ray-cast reference (f64 `analytic`, front-to-back f64 compositing): f32
+/// integration, f32 attributes and the f32 framebuffer together. Measured on lavapipe:
+/// mean 4.2e-7, p99 1.5e-6 (the CPU renderer with f64 `analytic`: 2.7e-7, 4.2e-7; the max,
+/// 2.9e-4 for both, is a pixel centre on a projected edge); bounds with a 2.4× margin, an
+/// order of magnitude inside issue 4's PT-vs-reference bounds (1e-6, 1e-5).
+const GPU_ANALYTIC_MEAN: f64 = 1e-6;
+/// See [`GPU_ANALYTIC_MEAN`].
+const GPU_ANALYTIC_P99: f64 = 4e-6;
+
+#[test]
+fn gpu_analytic_against_the_ray_cast_reference() {
+    let Some(mut gpu) = gpu_or_skip("gpu_analytic_against_the_ray_cast_reference") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let reference = renderers::raycast::render(&mesh, &cam, &m).image;
+    let (img, _) = gpu
+        .render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&m),
+            &PtOptions::default(),
+        )
+        .unwrap();
+    let g = compare(&img, &reference, ("gpu", "reference"), None).unwrap();
+    let (cpu, _) = render(
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        &Shading::Segment(&m),
+        &PtOptions::default(),
+    );
+    let c = compare(&cpu, &reference, ("cpu", "reference"), None).unwrap();
+    eprintln!(
+        "analytic vs ray-cast reference: GPU f32 mean {:.3e} p99 {:.3e} max {:.3e}; CPU f64 mean {:.3e} p99 {:.3e} max {:.3e}",
+        g.mean_abs, g.p99_abs, g.max_abs, c.mean_abs, c.p99_abs, c.max_abs
+    );
+    assert!(g.mean_abs <= GPU_ANALYTIC_MEAN, "mean {:e}", g.mean_abs);
+    assert!(g.p99_abs <= GPU_ANALYTIC_P99, "p99 {:e}", g.p99_abs);
 }

@@ -25,6 +25,7 @@
 //! Every wgpu call runs inside error scopes ([`device::Gpu::scoped`]), so a validation or
 //! out-of-memory error is a [`GpuError`], never a panic.
 
+pub mod analytic;
 pub mod device;
 pub mod fans;
 pub mod tables;
@@ -87,7 +88,7 @@ pub enum GpuError {
     },
     /// A method the GPU renderer has no shader for.
     #[error(
-        "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, vertex-linear (use --device cpu for it)"
+        "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, analytic (f32), vertex-linear (use --device cpu for it)"
     )]
     Unsupported(String),
     /// wgpu reported an error (validation, out of memory, internal) inside an operation.
@@ -475,8 +476,9 @@ impl GpuRenderer {
             AttrKind::Rgba => 2,
         };
         let src = format!(
-            "const ATTR: u32 = {attr_code}u;\n{}\n{}\n{}",
+            "const ATTR: u32 = {attr_code}u;\n{}\n{}\n{}\n{}",
             include_str!("shaders/common.wgsl"),
+            key.kind.prelude(),
             key.kind.source(),
             include_str!("shaders/pt.wgsl")
         );
@@ -748,7 +750,7 @@ fn shader_of(m: &Method) -> Result<ShaderKind, GpuError> {
         Method::Poly(_) => ShaderKind::Poly,
         Method::Preint3d(_) => ShaderKind::Preint3d,
         Method::Exact(_) => return Err(GpuError::Unsupported("exact".into())),
-        Method::Analytic(_) => return Err(GpuError::Unsupported("analytic".into())),
+        Method::Analytic(_) => ShaderKind::Analytic,
         Method::Partial(_) => return Err(GpuError::Unsupported("partial".into())),
     })
 }
@@ -773,6 +775,12 @@ fn table_key(kind: ShaderKind, method: Option<&Method>, color: [f32; 4]) -> Tabl
         Some(Method::Preint3d(m)) => {
             let mut f = vec![m.precision() as u32];
             f.extend(sample(bytemuck::cast_slice(m.texels())));
+            f
+        }
+        Some(Method::Analytic(m)) => {
+            let a = analytic::AnalyticF32::new(m.tf());
+            let mut f: Vec<u32> = bytemuck::cast_slice(&a.knots).to_vec();
+            f.extend_from_slice(bytemuck::cast_slice(&a.cells));
             f
         }
         _ => Vec::new(),

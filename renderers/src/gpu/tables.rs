@@ -24,6 +24,8 @@ pub enum ShaderKind {
     Preint3d,
     /// `constant.wgsl` (the speed of light; also bound by vertex-linear).
     Constant,
+    /// `analytic.wgsl` (f32 closed form / quadrature, the TF's cells in storage buffers).
+    Analytic,
 }
 
 impl ShaderKind {
@@ -34,6 +36,39 @@ impl ShaderKind {
             ShaderKind::Poly => include_str!("shaders/poly.wgsl"),
             ShaderKind::Preint3d => include_str!("shaders/preint3d.wgsl"),
             ShaderKind::Constant => include_str!("shaders/constant.wgsl"),
+            ShaderKind::Analytic => include_str!("shaders/analytic.wgsl"),
+        }
+    }
+
+    /// Constants the method's WGSL expects to be prepended (the analytic quadrature rule,
+    /// from its CPU twin).
+    pub fn prelude(self) -> String {
+        match self {
+            ShaderKind::Analytic => {
+                let (u, w) = fits::tables::fit::gauss_legendre01(super::analytic::GL_NODES);
+                let list = |v: &[f64]| {
+                    v.iter()
+                        .map(|&x| format!("{:e}", x as f32))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                format!(
+                    "const QUADRATURE_DEPTH: f32 = {:e};\nconst GL_U = array<f32, {n}>({});\nconst GL_W = array<f32, {n}>({});\n",
+                    super::analytic::QUADRATURE_DEPTH,
+                    list(&u),
+                    list(&w),
+                    n = super::analytic::GL_NODES,
+                )
+            }
+            _ => String::new(),
+        }
+    }
+
+    /// Storage buffers after the uniform at binding 0 (before any texture).
+    fn storage_buffers(self) -> u32 {
+        match self {
+            ShaderKind::Analytic => 2,
+            _ => 0,
         }
     }
 
@@ -44,7 +79,7 @@ impl ShaderKind {
             ShaderKind::Stein => &[D::D1],
             ShaderKind::Poly => &[D::D2Array, D::D1],
             ShaderKind::Preint3d => &[D::D3],
-            ShaderKind::Constant => &[],
+            ShaderKind::Constant | ShaderKind::Analytic => &[],
         }
     }
 
@@ -60,6 +95,18 @@ impl ShaderKind {
             },
             count: None,
         }];
+        for k in 0..self.storage_buffers() {
+            entries.push(wgpu::BindGroupLayoutEntry {
+                binding: k + 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: true },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            });
+        }
         for (k, &dim) in self.textures().iter().enumerate() {
             entries.push(wgpu::BindGroupLayoutEntry {
                 binding: k as u32 + 1,
@@ -137,6 +184,14 @@ pub struct ConstParams {
     pub color: [f32; 4],
 }
 
+/// Uniforms of `analytic.wgsl`. Must be kept in sync with `AnalyticParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct AnalyticParams {
+    n_knots: u32,
+    pad: [u32; 3],
+}
+
 /// A method's resources on the device.
 pub struct GpuTables {
     /// Its shader.
@@ -146,6 +201,7 @@ pub struct GpuTables {
     /// Bytes of texture memory uploaded.
     pub bytes: u64,
     _textures: Vec<wgpu::Texture>,
+    _buffers: Vec<wgpu::Buffer>,
     _uniform: wgpu::Buffer,
 }
 
@@ -272,6 +328,7 @@ pub fn upload(
     color: [f32; 4],
 ) -> Result<GpuTables, GpuError> {
     let mut textures = Vec::new();
+    let mut buffers = Vec::new();
     let mut bytes = 0u64;
     let uniform: Vec<u8> = match (kind, method) {
         (ShaderKind::Stein, Some(Method::Stein(m))) => {
@@ -417,6 +474,32 @@ pub fn upload(
             .to_vec()
         }
         (ShaderKind::Constant, _) => bytemuck::bytes_of(&ConstParams { color }).to_vec(),
+        (ShaderKind::Analytic, Some(Method::Analytic(m))) => {
+            let a = super::analytic::AnalyticF32::new(m.tf());
+            let storage = |label, contents: &[u8]| {
+                gpu.device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some(label),
+                        contents,
+                        usage: wgpu::BufferUsages::STORAGE,
+                    })
+            };
+            // Storage buffers may not be empty; a TF has at least one knot.
+            buffers.push(storage(
+                "ptbench analytic knots",
+                bytemuck::cast_slice(&a.knots),
+            ));
+            buffers.push(storage(
+                "ptbench analytic cells",
+                bytemuck::cast_slice(&a.cells),
+            ));
+            bytes += buffers.iter().map(|b| b.size()).sum::<u64>();
+            bytemuck::bytes_of(&AnalyticParams {
+                n_knots: a.knots.len() as u32,
+                pad: [0; 3],
+            })
+            .to_vec()
+        }
         _ => {
             return Err(GpuError::Internal(format!(
                 "shader {kind:?} does not match the method's tables"
@@ -444,9 +527,15 @@ pub fn upload(
         binding: 0,
         resource: ubuf.as_entire_binding(),
     }];
-    for (k, v) in views.iter().enumerate() {
+    for (k, b) in buffers.iter().enumerate() {
         entries.push(wgpu::BindGroupEntry {
             binding: k as u32 + 1,
+            resource: b.as_entire_binding(),
+        });
+    }
+    for (k, v) in views.iter().enumerate() {
+        entries.push(wgpu::BindGroupEntry {
+            binding: (buffers.len() + k) as u32 + 1,
             resource: wgpu::BindingResource::TextureView(v),
         });
     }
@@ -460,6 +549,7 @@ pub fn upload(
         bind_group,
         bytes,
         _textures: textures,
+        _buffers: buffers,
         _uniform: ubuf,
     })
 }
