@@ -5,7 +5,7 @@
 
 use fits::{Fit, Method, Precision, TableSpec, TransferFunction};
 use renderers::camera::{Camera, Projection};
-use renderers::gpu::{GpuError, GpuRenderer};
+use renderers::gpu::{FanPath, GpuError, GpuRenderer};
 use renderers::image::{Image, compare, coverage_mismatch};
 use renderers::mesh::Mesh;
 use renderers::pt::{Framebuffer, Interp, Order, PtOptions, Shading, mpvo_order, render};
@@ -63,6 +63,7 @@ struct Case {
     coverage: usize,
     fragments: (u64, u64),
     triangles: (usize, usize),
+    fans: FanPath,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -97,10 +98,12 @@ fn run_case(
         coverage,
         fragments: (gs.pt.fragments, cs.fragments),
         triangles: (gs.pt.triangles, cs.triangles),
+        fans: gs.fans,
     };
     eprintln!(
-        "{:<22} GPU vs CPU: mean {:.3e} p99 {:.3e} max {:.3e}; coverage mismatch {}; fragments {} / {}; triangles {} / {}",
+        "{:<22} GPU ({:?} fans) vs CPU: mean {:.3e} p99 {:.3e} max {:.3e}; coverage mismatch {}; fragments {} / {}; triangles {} / {}",
         c.label,
+        c.fans,
         c.mean,
         c.p99,
         c.max,
@@ -144,15 +147,16 @@ fn check(c: &Case, mean: f64, p99: f64, fails: &mut Vec<String>) {
 /// Mean GPU−CPU difference (premultiplied RGBA, pooled channels, covered pixels) of the
 /// table methods under an orthographic camera, at every table precision. Both renderers
 /// fetch the same texels (the GPU decodes the same quantised levels) and filter with the
-/// same f32 operations; they differ in the fragment attributes: the rasteriser
+/// same f32 operations; they differ in the fragment attributes: the GPU classifies in f32
+/// (the compute pass; the CPU-written fans are f64 rounded to f32) and its rasteriser
 /// interpolates `(Sf, Sb, l)` in f32 from the snapped vertex positions, the CPU from f64
-/// plane equations of the unsnapped ones. Measured on lavapipe (llvmpipe, Mesa 22.3.6):
-/// 1.81e-7 … 2.19e-7 (every method at f32, `analytic` in f32 against the CPU's f64; poly2
-/// and preint3d at f16/u16/u12/u8), so
-/// 5e-7 is that with a 2.3× margin.
+/// plane equations of the unsnapped ones. Measured on lavapipe (llvmpipe, Mesa 22.3.6),
+/// every method at f32 (`analytic` in f32 against the CPU's f64) and poly2 / preint3d at
+/// f16/u16/u12/u8: compute-pass fans 2.12e-7 … 2.73e-7, CPU-written fans 1.81e-7 …
+/// 2.19e-7, so 5e-7 is the largest with a 1.8× margin.
 const PARITY_MEAN: f64 = 5e-7;
-/// 99th percentile of the difference, see [`PARITY_MEAN`]. Measured 1.03e-6 … 1.07e-6;
-/// bound with a 2.8× margin.
+/// 99th percentile of the difference, see [`PARITY_MEAN`]. Measured 1.13e-6 … 1.25e-6
+/// (compute pass), 1.03e-6 … 1.07e-6 (CPU fans); bound with a 2.4× margin.
 const PARITY_P99: f64 = 3e-6;
 /// `vertex-linear` interpolates RGBA, whose gradients are steeper than those of
 /// `(Sf, Sb, l)`'s lookups, so the same attribute difference weighs more. Measured mean
@@ -161,17 +165,18 @@ const VERTEX_LINEAR_MEAN: f64 = 1e-6;
 /// See [`VERTEX_LINEAR_MEAN`].
 const VERTEX_LINEAR_P99: f64 = 5e-6;
 /// A perspective camera (the prototype from 20° field of view): the attribute difference
-/// grows with the depth range across a triangle. Measured `poly2` screen-linear mean 2.2e-7,
-/// p99 1.9e-6; perspective-correct (the fragment divides by the interpolated 1/z, in f32 on
-/// the GPU, f64 on the CPU) mean 4.1e-7, p99 2.3e-6; bounds with a 2.4× margin.
+/// grows with the depth range across a triangle. Measured `poly2` screen-linear mean 3.4e-7,
+/// p99 2.1e-6; perspective-correct (the fragment divides by the interpolated 1/z, in f32 on
+/// the GPU, f64 on the CPU) mean 4.8e-7, p99 2.7e-6 (compute-pass fans; CPU fans 2.2e-7 /
+/// 1.9e-6 and 4.1e-7 / 2.3e-6); bounds with a 2× margin.
 const PERSPECTIVE_MEAN: f64 = 1e-6;
 /// See [`PERSPECTIVE_MEAN`].
 const PERSPECTIVE_P99: f64 = 6e-6;
 /// The GPU's real Rgba8Unorm blending against the CPU's 8-bit emulation (source and every
-/// blend result rounded to 8 bits). Measured on lavapipe: mean 2.4e-5 (`poly2`), 2.5e-5
+/// blend result rounded to 8 bits). Measured on lavapipe: mean 2.8e-5 (`poly2`), 2.7e-5
 /// (`stein`), p99 0, max one level (1/255); with the source left unrounded the emulation
 /// was 170× worse (mean 4.2e-3, max 10 levels), which is how the rounding of the source was
-/// found. Bound: 4× the measured mean.
+/// found. Bound: 3.5× the measured mean.
 const FB_U8_MEAN: f64 = 1e-4;
 /// At least 99 % of the channel values identical (p99 below half a level).
 const FB_U8_P99: f64 = 0.5 / 255.0;
@@ -210,6 +215,18 @@ fn gpu_matches_cpu_per_method_at_f32() {
     ];
     for &(label, name, sp) in cases {
         let c = run_case(&mut gpu, label, &mesh, &tf, &cam, &order, name, sp, &opts);
+        if name == "vertex-linear" {
+            check(&c, VERTEX_LINEAR_MEAN, VERTEX_LINEAR_P99, &mut fails);
+        } else {
+            check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
+        }
+    }
+    // The CPU-written fans (f64 classification), the fallback path.
+    gpu.set_fan_path(FanPath::Cpu);
+    for &(label, name, sp) in cases.iter().filter(|c| c.0 == "poly2" || c.0 == "preint3d") {
+        let label = format!("{label}-cpu-fans");
+        let c = run_case(&mut gpu, &label, &mesh, &tf, &cam, &order, name, sp, &opts);
+        assert_eq!(c.fans, FanPath::Cpu);
         if name == "vertex-linear" {
             check(&c, VERTEX_LINEAR_MEAN, VERTEX_LINEAR_P99, &mut fails);
         } else {
@@ -442,8 +459,8 @@ fn analytic_f32_twin_against_f64() {
 /// The GPU's f32 `analytic` on a convex mesh (the prototype box, MPVO: an exact order)
 /// against the ray-cast reference (f64 `analytic`, front-to-back f64 compositing): f32
 /// integration, f32 attributes and the f32 framebuffer together. Measured on lavapipe:
-/// mean 4.2e-7, p99 1.5e-6 (the CPU renderer with f64 `analytic`: 2.7e-7, 4.2e-7; the max,
-/// 2.9e-4 for both, is a pixel centre on a projected edge); bounds with a 2.4× margin, an
+/// mean 4.5e-7, p99 1.6e-6 (the CPU renderer with f64 `analytic`: 2.7e-7, 4.2e-7; the max,
+/// 2.9e-4 for both, is a pixel centre on a projected edge); bounds with a 2.2× margin, an
 /// order of magnitude inside issue 4's PT-vs-reference bounds (1e-6, 1e-5).
 const GPU_ANALYTIC_MEAN: f64 = 1e-6;
 /// See [`GPU_ANALYTIC_MEAN`].
@@ -483,4 +500,64 @@ fn gpu_analytic_against_the_ray_cast_reference() {
     );
     assert!(g.mean_abs <= GPU_ANALYTIC_MEAN, "mean {:e}", g.mean_abs);
     assert!(g.p99_abs <= GPU_ANALYTIC_P99, "p99 {:e}", g.p99_abs);
+}
+
+/// Culling and classification of the compute pass against the CPU's: a TF with
+/// zero-extinction gaps and steps (`steps`), and a camera zoomed in so that part of the mesh
+/// is off-screen. The counts are decided by exact comparisons of the scalars with the
+/// knots (identical in f32 here) and by the screen bounding box (a tetrahedron within f32
+/// rounding of the image border could move), so they must agree exactly on this scene.
+#[test]
+fn gpu_culls_and_classifies_as_the_cpu() {
+    let Some(mut gpu) = gpu_or_skip("gpu_culls_and_classifies_as_the_cpu") else {
+        return;
+    };
+    let (mesh, _, _, _) = scene();
+    let tf = fits::tf::builtin("steps").unwrap();
+    let b = mesh.bounds();
+    let (lo, hi) = (glam::DVec3::from(b.min), glam::DVec3::from(b.max));
+    let c = 0.5 * (lo + hi);
+    let cam = Camera::look_at(
+        c + glam::DVec3::new(0.0, -3.0, 0.4) * (hi - lo).length(),
+        c + 0.2 * (hi - lo),
+        glam::DVec3::Z,
+        Projection::Orthographic {
+            height: 0.5 * (hi - lo).length(),
+        },
+        128,
+        96,
+    )
+    .unwrap();
+    let order = mpvo_order(&mesh, &cam);
+    let m = Method::build("poly2", &tf, &spec(&mesh, Precision::F32)).unwrap();
+    let sh = Shading::Segment(&m);
+    let opts = PtOptions::default();
+    let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+    let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
+    let g = &gs.pt;
+    eprintln!("cpu {cs:?}\ngpu {g:?}");
+    assert_eq!(gs.fans, FanPath::Compute);
+    assert!(cs.culled_invisible > 0 && cs.culled_offscreen > 0, "{cs:?}");
+    assert_eq!(
+        (
+            g.culled_invisible,
+            g.culled_offscreen,
+            g.class1,
+            g.class2,
+            g.degenerate
+        ),
+        (
+            cs.culled_invisible,
+            cs.culled_offscreen,
+            cs.class1,
+            cs.class2,
+            cs.degenerate
+        )
+    );
+    let (mean, p99, _, cov) = diff(&img, &cpu);
+    eprintln!("steps, zoomed: mean {mean:.3e} p99 {p99:.3e}, coverage mismatch {cov}");
+    assert!(
+        mean <= PARITY_MEAN && p99 <= PARITY_P99,
+        "mean {mean:e} p99 {p99:e}"
+    );
 }

@@ -92,10 +92,17 @@ impl Device {
             #[cfg(feature = "gpu")]
             Device::Gpu(g) => g.last.as_ref().map(|s| {
                 let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+                let fans = match s.fans {
+                    renderers::gpu::FanPath::Compute => {
+                        format!("fans by the compute pass {:.2} ms", ms(s.pt.project))
+                    }
+                    renderers::gpu::FanPath::Cpu => {
+                        format!("fans written on the CPU {:.1} ms", ms(s.pt.project))
+                    }
+                };
                 format!(
-                    "gpu pass times (last frame, {}): fans written on the CPU {:.1} ms, upload {:.1} ms, draw pass {:.2} ms ({}), submit to readback {:.1} ms{}{}",
+                    "gpu pass times (last frame, {}): {fans}, upload {:.1} ms, draw pass {:.2} ms ({}), submit to readback {:.1} ms{}{}",
                     g.renderer.adapter(),
-                    ms(s.pt.project),
                     ms(s.pt.bin),
                     ms(s.draw),
                     match s.timer {

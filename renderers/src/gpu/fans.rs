@@ -1,10 +1,12 @@
 //! The triangle fans of the visible tetrahedra, in visibility order, as the GPU's vertex
-//! buffer: culling and classification are the CPU renderer's own
-//! ([`crate::pt::cull_and_classify`], SPEC §3) and the triangles are exactly those the CPU
-//! rasterises ([`crate::pt::snap_tri`]), so both renderers draw the same set.
-//!
-//! This runs on the CPU (in parallel chunks, like the CPU renderer's projection); a compute
-//! shader doing the same is the next step of issue 11 and this module is its twin.
+//! buffer, two ways:
+//! - [`Projector`]: the compute pass `shaders/project.wgsl` (the default): projection,
+//!   culling and classification in f32 on the device, four triangle slots per tetrahedron.
+//! - [`write_fans`], its CPU twin (in parallel chunks, like the CPU renderer's projection):
+//!   culling and classification are the CPU renderer's own ([`crate::pt::cull_and_classify`],
+//!   SPEC §3, in f64) and the triangles exactly those the CPU rasterises
+//!   ([`crate::pt::snap_tri`]). Used for `vertex-linear` (its vertex colours come from the
+//!   f64 `analytic`) and where the compute pass's buffer would exceed the device's limits.
 
 use bytemuck::{Pod, Zeroable};
 use rayon::prelude::*;
@@ -110,5 +112,234 @@ fn vertex(v: &FanVertex, kind: AttrKind, shading: &Shading, w: usize, h: usize) 
             (1.0 - 2.0 * v.y / h as f64) as f32,
         ],
         attr: attr.map(|a| a as f32),
+    }
+}
+
+/// Uniforms of `shaders/project.wgsl`. Must be kept in sync with `Params` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+struct ProjectParams {
+    forward: [f32; 4],
+    right: [f32; 4],
+    up: [f32; 4],
+    width: f32,
+    height: f32,
+    half: f32,
+    perspective: u32,
+    n: u32,
+    n_knots: u32,
+    attr_mode: u32,
+    pad: u32,
+}
+
+/// Vertices the compute shader writes per tetrahedron (four triangle slots).
+pub const VERTS_PER_TET: u64 = 12;
+
+/// Invocations per workgroup of `project.wgsl`.
+const WORKGROUP: u32 = 64;
+
+/// The compute-shader path of the fans (`shaders/project.wgsl`, the GPU twin of
+/// [`write_fans`]): projection, culling and classification in f32 on the device, writing
+/// the vertex buffer in visibility order.
+pub struct Projector {
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    /// The six counters (invisible, off-screen, class 1, class 2, degenerate, triangles).
+    pub counts: wgpu::Buffer,
+    /// Their readback copy.
+    pub counts_read: wgpu::Buffer,
+}
+
+/// One frame's projection: its bind group and dispatch size.
+pub struct ProjectJob {
+    /// Group 0 of `project.wgsl`.
+    pub bind_group: wgpu::BindGroup,
+    /// Workgroups in x and y.
+    pub workgroups: (u32, u32),
+    _buffers: Vec<wgpu::Buffer>,
+}
+
+impl Projector {
+    /// Compiles `project.wgsl`.
+    pub fn new(device: &wgpu::Device) -> Projector {
+        let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let mut entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }];
+        for b in 1..=5 {
+            entries.push(storage(b, true));
+        }
+        entries.push(storage(6, false));
+        entries.push(storage(7, false));
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ptbench project"),
+            entries: &entries,
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("ptbench project"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("shaders/project.wgsl").into()),
+        });
+        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("ptbench project"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("ptbench project"),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some("cs_main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let buf = |label, usage| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 32,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        Projector {
+            pipeline,
+            layout,
+            counts: buf(
+                "ptbench project counts",
+                wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            ),
+            counts_read: buf(
+                "ptbench project counts readback",
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
+        }
+    }
+
+    /// The pipeline.
+    pub fn pipeline(&self) -> &wgpu::ComputePipeline {
+        &self.pipeline
+    }
+
+    /// Uploads the inputs of one frame (points relative to the eye in f32, tetrahedra,
+    /// order, the TF's cells for culling) and binds them with the vertex buffer `verts`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn job(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        mesh: &Mesh,
+        tf: &TransferFunction,
+        cam: &Camera,
+        order: &[u32],
+        kind: AttrKind,
+        verts: &wgpu::Buffer,
+    ) -> ProjectJob {
+        use wgpu::util::DeviceExt;
+        let sc = mesh.scalar();
+        let points: Vec<[f32; 4]> = mesh
+            .positions()
+            .iter()
+            .zip(sc)
+            .map(|(p, &s)| {
+                [
+                    (p[0] - cam.eye.x) as f32,
+                    (p[1] - cam.eye.y) as f32,
+                    (p[2] - cam.eye.z) as f32,
+                    s as f32,
+                ]
+            })
+            .collect();
+        let tets: &[[u32; 4]] = mesh.tets();
+        let cells = super::analytic::AnalyticF32::new(tf);
+        let (perspective, half) = match cam.projection {
+            Projection::Orthographic { height } => (0, height as f32),
+            Projection::Perspective { fov_deg } => (1, (0.5 * fov_deg.to_radians()).tan() as f32),
+        };
+        let v4 = |v: glam::DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+        let params = ProjectParams {
+            forward: v4(cam.forward),
+            right: v4(cam.right),
+            up: v4(cam.up),
+            width: cam.width as f32,
+            height: cam.height as f32,
+            half,
+            perspective,
+            n: order.len() as u32,
+            n_knots: cells.knots.len() as u32,
+            attr_mode: u32::from(kind == AttrKind::Perspective),
+            pad: 0,
+        };
+        let init = |label, contents: &[u8], usage| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage,
+            })
+        };
+        let st = wgpu::BufferUsages::STORAGE;
+        // Storage buffers may not be empty: pad an empty order with one entry (n = 0
+        // keeps every invocation idle).
+        let order_bytes: &[u8] = if order.is_empty() {
+            bytemuck::bytes_of(&0u32)
+        } else {
+            bytemuck::cast_slice(order)
+        };
+        let buffers = vec![
+            init(
+                "ptbench project params",
+                bytemuck::bytes_of(&params),
+                wgpu::BufferUsages::UNIFORM,
+            ),
+            init("ptbench points", bytemuck::cast_slice(&points), st),
+            init("ptbench tets", bytemuck::cast_slice(tets), st),
+            init("ptbench order", order_bytes, st),
+            init("ptbench tf knots", bytemuck::cast_slice(&cells.knots), st),
+            init("ptbench tf cells", bytemuck::cast_slice(&cells.cells), st),
+        ];
+        queue.write_buffer(&self.counts, 0, &[0u8; 32]);
+        let mut entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(k, b)| wgpu::BindGroupEntry {
+                binding: k as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        entries.push(wgpu::BindGroupEntry {
+            binding: 6,
+            resource: verts.as_entire_binding(),
+        });
+        entries.push(wgpu::BindGroupEntry {
+            binding: 7,
+            resource: self.counts.as_entire_binding(),
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ptbench project"),
+            layout: &self.layout,
+            entries: &entries,
+        });
+        let groups = (order.len() as u32).div_ceil(WORKGROUP);
+        ProjectJob {
+            bind_group,
+            workgroups: (groups.min(65535), groups.div_ceil(65535).max(1)),
+            _buffers: buffers,
+        }
     }
 }

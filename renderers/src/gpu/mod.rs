@@ -15,8 +15,8 @@
 //! # let _ = (img, stats); Ok(()) }
 //! ```
 //!
-//! Per frame: the fans are written on the CPU (a compute-shader twin of [`fans`] is not
-//! written yet), uploaded as one vertex buffer in visibility order, drawn in one render
+//! Per frame: the fans are written into one vertex buffer in visibility order by a compute
+//! pass (`shaders/project.wgsl`, twin of [`fans::write_fans`], which is the fallback), drawn in one render
 //! pass into an RGBA target of the framebuffer's format (Rgba32Float, or Rgba8Unorm for
 //! `--framebuffer u8`, which rounds after every blend in the blending hardware) plus an
 //! R8Unorm coverage target, with GPU timestamps around the pass where the adapter has
@@ -44,7 +44,7 @@ use crate::image::Image;
 use crate::mesh::Mesh;
 use crate::pt::{Framebuffer, Interp, Order, PtOptions, PtStats, Shading};
 use device::Gpu;
-use fans::{AttrKind, GpuVertex, write_fans};
+use fans::{AttrKind, GpuVertex, ProjectJob, Projector, VERTS_PER_TET, write_fans};
 use tables::{GpuTables, ShaderKind};
 
 /// Why the GPU renderer could not run.
@@ -116,13 +116,26 @@ pub enum GpuTimer {
     WallClock,
 }
 
+/// Where the fans (the vertex buffer) are written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FanPath {
+    /// By the compute shader `project.wgsl` (f32), the default; `vertex-linear` and meshes
+    /// whose vertex buffer exceeds `max_storage_buffer_binding_size` use [`FanPath::Cpu`].
+    Compute,
+    /// By the CPU ([`fans::write_fans`], f64 classification, then uploaded).
+    Cpu,
+}
+
 /// What a GPU render did and what each part took.
 #[derive(Clone, Debug)]
 pub struct GpuStats {
-    /// The counts of the CPU renderer (`project` = writing the fans on the CPU, `bin` =
-    /// uploading them, `raster` = the draw pass by [`GpuStats::timer`]; `fragments` from an
+    /// The counts of the CPU renderer (`project` = writing the fans: the compute pass by
+    /// [`GpuStats::timer`], or the CPU's time; `bin` = uploading the fans or the compute
+    /// pass's inputs; `raster` = the draw pass by [`GpuStats::timer`]; `fragments` from an
     /// occlusion query).
     pub pt: PtStats,
+    /// Where the fans were written.
+    pub fans: FanPath,
     /// The draw pass (rasterisation, shading, blending) by [`GpuStats::timer`].
     pub draw: Duration,
     /// Submit to results read back, wall clock (the draw, the copies, the wait).
@@ -195,6 +208,8 @@ pub struct GpuRenderer {
     resolve: wgpu::Buffer,
     resolve_read: wgpu::Buffer,
     verts: Vec<GpuVertex>,
+    projector: Option<Projector>,
+    fan_path: FanPath,
 }
 
 /// Offset of the occlusion result in the resolve buffer (query resolves need 256-byte
@@ -230,7 +245,7 @@ impl GpuRenderer {
                 d.create_query_set(&wgpu::QuerySetDescriptor {
                     label: Some("ptbench timestamps"),
                     ty: wgpu::QueryType::Timestamp,
-                    count: 2,
+                    count: 4,
                 })
             });
             let occlusion = d.create_query_set(&wgpu::QuerySetDescriptor {
@@ -274,6 +289,8 @@ impl GpuRenderer {
                 resolve,
                 resolve_read,
                 verts: Vec::new(),
+                projector: None,
+                fan_path: FanPath::Compute,
             },
         )
     }
@@ -288,9 +305,14 @@ impl GpuRenderer {
         self.gpu.is_emulated()
     }
 
+    /// Chooses where the fans are written ([`FanPath::Compute`] by default).
+    pub fn set_fan_path(&mut self, path: FanPath) {
+        self.fan_path = path;
+    }
+
     /// Renders as [`crate::pt::render`] does: `mesh` with scalars `mesh.scalar()` through
     /// `cam`, the tetrahedra of `order` back to front, shaded by `shading` (`tf` for
-    /// culling). Methods without a GPU shader (`exact`, `analytic`, `partial`) give
+    /// culling). Methods without a GPU shader (`exact`, `partial`) give
     /// [`GpuError::Unsupported`].
     pub fn render(
         &mut self,
@@ -332,23 +354,37 @@ impl GpuRenderer {
             tets: mesh.tets().len(),
             ..PtStats::default()
         };
-        let t0 = Instant::now();
+        let n_tets = order.tets.len() as u64;
+        let compute_bytes = n_tets * VERTS_PER_TET * std::mem::size_of::<GpuVertex>() as u64;
+        let compute = self.fan_path == FanPath::Compute
+            && attr != AttrKind::Rgba
+            && compute_bytes <= self.gpu.limits.max_storage_buffer_binding_size
+            && n_tets.div_ceil(64).div_ceil(65535)
+                <= self.gpu.limits.max_compute_workgroups_per_dimension as u64;
         let mut verts = std::mem::take(&mut self.verts);
-        write_fans(
-            mesh,
-            tf,
-            cam,
-            &order.tets,
-            attr,
-            shading,
-            &mut pt,
-            &mut verts,
-        );
-        pt.project = t0.elapsed();
-        let vbytes = std::mem::size_of_val(verts.as_slice()) as u64;
-        self.gpu.check_buffer("vertex buffer of the fans", vbytes)?;
-
-        let result = self.frame(kind, attr, format, method, color, cam, &verts, vbytes, pt);
+        let input = if compute {
+            FanInput::Compute {
+                mesh,
+                tf,
+                order: &order.tets,
+                n_verts: (n_tets * VERTS_PER_TET) as u32,
+            }
+        } else {
+            let t0 = Instant::now();
+            write_fans(
+                mesh,
+                tf,
+                cam,
+                &order.tets,
+                attr,
+                shading,
+                &mut pt,
+                &mut verts,
+            );
+            pt.project = t0.elapsed();
+            FanInput::Cpu(&verts)
+        };
+        let result = self.frame(kind, attr, format, method, color, cam, input, pt);
         self.verts = verts;
         result
     }
@@ -362,10 +398,22 @@ impl GpuRenderer {
         method: Option<&Method>,
         color: [f32; 4],
         cam: &Camera,
-        verts: &[GpuVertex],
-        vbytes: u64,
+        input: FanInput,
         mut pt: PtStats,
     ) -> Result<(Image, GpuStats), GpuError> {
+        let vbytes = match input {
+            FanInput::Cpu(v) => std::mem::size_of_val(v) as u64,
+            FanInput::Compute { n_verts, .. } => {
+                n_verts as u64 * std::mem::size_of::<GpuVertex>() as u64
+            }
+        };
+        self.gpu.check_buffer("vertex buffer of the fans", vbytes)?;
+        if matches!(input, FanInput::Compute { .. }) && self.projector.is_none() {
+            let p = self.gpu.scoped("compiling the projection shader", || {
+                Ok(Projector::new(&self.gpu.device))
+            })?;
+            self.projector = Some(p);
+        }
         // Resources that persist between frames, each created inside its own scope.
         if !self.method_layouts.contains_key(&kind) {
             let l = self.gpu.scoped("creating a bind group layout", || {
@@ -413,7 +461,9 @@ impl GpuRenderer {
                 Ok(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some("ptbench fans"),
                     size,
-                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                    usage: wgpu::BufferUsages::VERTEX
+                        | wgpu::BufferUsages::STORAGE
+                        | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 }))
             })?;
@@ -429,34 +479,70 @@ impl GpuRenderer {
             aspect: w as f32 / h as f32,
         };
         let vb = self.vertex_buf.as_ref().expect("allocated above");
-        self.gpu.scoped("uploading the fans", || {
-            if vbytes > 0 {
-                self.gpu
-                    .queue
-                    .write_buffer(vb, 0, bytemuck::cast_slice(verts));
-            }
+        let (job, n_verts) = self.gpu.scoped("uploading the fans", || {
             self.gpu
                 .queue
                 .write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&frame));
-            Ok(())
+            Ok(match input {
+                FanInput::Cpu(verts) => {
+                    if vbytes > 0 {
+                        self.gpu
+                            .queue
+                            .write_buffer(vb, 0, bytemuck::cast_slice(verts));
+                    }
+                    (None, verts.len() as u32)
+                }
+                FanInput::Compute {
+                    mesh,
+                    tf,
+                    order,
+                    n_verts,
+                } => {
+                    let p = self.projector.as_ref().expect("compiled above");
+                    let job = p.job(
+                        &self.gpu.device,
+                        &self.gpu.queue,
+                        mesh,
+                        tf,
+                        cam,
+                        order,
+                        attr,
+                        vb,
+                    );
+                    (Some(job), n_verts)
+                }
+            })
         })?;
         pt.bin = t_up.elapsed();
 
         let t_sub = Instant::now();
-        let (img, fragments, gpu_ns) = self
+        let (img, fragments, gpu_ns, counts) = self
             .gpu
-            .scoped("drawing", || self.draw(key, verts.len() as u32))?;
+            .scoped("drawing", || self.draw(key, n_verts, job.as_ref()))?;
         let submit_wall = t_sub.elapsed();
         pt.fragments = fragments;
         let (draw, timer) = match gpu_ns {
-            Some(ns) => (Duration::from_nanos(ns), GpuTimer::Timestamps),
+            Some((ns, _)) => (Duration::from_nanos(ns), GpuTimer::Timestamps),
             None => (submit_wall, GpuTimer::WallClock),
         };
         pt.raster = draw;
+        let fans = if let Some(c) = counts {
+            pt.culled_invisible = c[0] as usize;
+            pt.culled_offscreen = c[1] as usize;
+            pt.class1 = c[2] as usize;
+            pt.class2 = c[3] as usize;
+            pt.degenerate = c[4] as usize;
+            pt.triangles = c[5] as usize;
+            pt.project = gpu_ns.map_or(Duration::ZERO, |(_, p)| Duration::from_nanos(p));
+            FanPath::Compute
+        } else {
+            FanPath::Cpu
+        };
         Ok((
             img,
             GpuStats {
                 pt,
+                fans,
                 draw,
                 submit_wall,
                 table_upload,
@@ -589,7 +675,12 @@ impl GpuRenderer {
 
     /// Encodes the pass, submits it, waits and reads the image, the fragment count and the
     /// pass time back.
-    fn draw(&self, key: PipelineKey, n_verts: u32) -> Result<(Image, u64, Option<u64>), GpuError> {
+    fn draw(
+        &self,
+        key: PipelineKey,
+        n_verts: u32,
+        job: Option<&ProjectJob>,
+    ) -> Result<Draw, GpuError> {
         let d = &self.gpu.device;
         let t = self.targets.as_ref().expect("targets created");
         let tables = &self.tables.as_ref().expect("tables uploaded").1;
@@ -606,6 +697,22 @@ impl GpuRenderer {
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("ptbench frame"),
         });
+        let projector = self.projector.as_ref();
+        if let (Some(job), Some(p)) = (job, projector) {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("ptbench project"),
+                timestamp_writes: self.timestamps.as_ref().map(|q| {
+                    wgpu::ComputePassTimestampWrites {
+                        query_set: q,
+                        beginning_of_pass_write_index: Some(2),
+                        end_of_pass_write_index: Some(3),
+                    }
+                }),
+            });
+            pass.set_pipeline(p.pipeline());
+            pass.set_bind_group(0, &job.bind_group, &[]);
+            pass.dispatch_workgroups(job.workgroups.0, job.workgroups.1, 1);
+        }
         {
             let clear = wgpu::Operations {
                 load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
@@ -649,7 +756,11 @@ impl GpuRenderer {
             pass.end_occlusion_query();
         }
         if let Some(q) = &self.timestamps {
-            enc.resolve_query_set(q, 0..2, &self.resolve, 0);
+            let n = if job.is_some() { 4 } else { 2 };
+            enc.resolve_query_set(q, 0..n, &self.resolve, 0);
+        }
+        if let (Some(_), Some(p)) = (job, projector) {
+            enc.copy_buffer_to_buffer(&p.counts, 0, &p.counts_read, 0, 32);
         }
         enc.resolve_query_set(&self.occlusion, 0..1, &self.resolve, OCCLUSION_OFFSET);
         enc.copy_buffer_to_buffer(
@@ -686,6 +797,14 @@ impl GpuRenderer {
         let color = read_buffer(d, &t.color_read)?;
         let cover = read_buffer(d, &t.cover_read)?;
         let queries = read_buffer(d, &self.resolve_read)?;
+        let counts = match (job, projector) {
+            (Some(_), Some(p)) => {
+                let c = read_buffer(d, &p.counts_read)?;
+                let c: &[u32] = bytemuck::cast_slice(&c);
+                Some([c[0], c[1], c[2], c[3], c[4], c[5]])
+            }
+            _ => None,
+        };
         let (w, h) = (w as usize, h as usize);
         let mut img = Image::new(w, h);
         for y in 0..h {
@@ -718,10 +837,29 @@ impl GpuRenderer {
         let fragments = q[OCCLUSION_OFFSET as usize / 8];
         let ns = self.timestamps.as_ref().map(|_| {
             let period = self.gpu.queue.get_timestamp_period() as f64;
-            (q[1].saturating_sub(q[0]) as f64 * period) as u64
+            let span = |a: usize, b: usize| (q[b].saturating_sub(q[a]) as f64 * period) as u64;
+            (span(0, 1), if job.is_some() { span(2, 3) } else { 0 })
         });
-        Ok((img, fragments, ns))
+        Ok((img, fragments, ns, counts))
     }
+}
+
+/// What [`GpuRenderer::draw`] reads back: the image, the fragment count, the draw and
+/// projection pass times in ns (with timestamps), the projection's counts.
+type Draw = (Image, u64, Option<(u64, u64)>, Option<[u32; 6]>);
+
+/// Where a frame's fans come from.
+#[derive(Clone, Copy)]
+enum FanInput<'a> {
+    /// Written by the CPU.
+    Cpu(&'a [GpuVertex]),
+    /// To be written by the compute shader.
+    Compute {
+        mesh: &'a Mesh,
+        tf: &'a TransferFunction,
+        order: &'a [u32],
+        n_verts: u32,
+    },
 }
 
 /// Maps `buf` for reading, waits, and copies its contents out.
