@@ -561,3 +561,32 @@ fn gpu_culls_and_classifies_as_the_cpu() {
         "mean {mean:e} p99 {p99:e}"
     );
 }
+
+#[test]
+fn gpu_reuses_uploaded_tables_until_they_change() {
+    let Some(mut gpu) = gpu_or_skip("gpu_reuses_uploaded_tables_until_they_change") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let opts = PtOptions::default();
+    let sp = spec(&mesh, Precision::F32);
+    let a = Method::build("poly2", &tf, &sp).unwrap();
+    let (img_a, s1) = gpu
+        .render(&mesh, &tf, &cam, &order, &Shading::Segment(&a), &opts)
+        .unwrap();
+    let (_, s2) = gpu
+        .render(&mesh, &tf, &cam, &order, &Shading::Segment(&a), &opts)
+        .unwrap();
+    assert!(
+        s1.table_upload.is_some() && s2.table_upload.is_none(),
+        "{s1:?} {s2:?}"
+    );
+    // Another TF: new tables, uploaded again, and a different image.
+    let tf2 = fits::tf::builtin("steps").unwrap();
+    let b = Method::build("poly2", &tf2, &sp).unwrap();
+    let (img_b, s3) = gpu
+        .render(&mesh, &tf2, &cam, &order, &Shading::Segment(&b), &opts)
+        .unwrap();
+    assert!(s3.table_upload.is_some());
+    assert!(renderers::image::pixels_differing(&img_a, &img_b, 1e-3) > 0);
+}

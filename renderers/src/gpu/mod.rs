@@ -384,7 +384,7 @@ impl GpuRenderer {
             pt.project = t0.elapsed();
             FanInput::Cpu(&verts)
         };
-        let result = self.frame(kind, attr, format, method, color, cam, input, pt);
+        let result = self.frame(kind, attr, format, method, color, tf, cam, input, pt);
         self.verts = verts;
         result
     }
@@ -397,6 +397,7 @@ impl GpuRenderer {
         format: wgpu::TextureFormat,
         method: Option<&Method>,
         color: [f32; 4],
+        tf: &TransferFunction,
         cam: &Camera,
         input: FanInput,
         mut pt: PtStats,
@@ -428,7 +429,7 @@ impl GpuRenderer {
                 .scoped("compiling the shaders", || Ok(self.make_pipeline(key)))?;
             self.pipelines.insert(key, p);
         }
-        let tkey = table_key(kind, method, color);
+        let tkey = table_key(kind, method, color, tf);
         let mut table_upload = None;
         if self.tables.as_ref().map(|t| &t.0) != Some(&tkey) {
             self.tables = None;
@@ -893,36 +894,33 @@ fn shader_of(m: &Method) -> Result<ShaderKind, GpuError> {
     })
 }
 
-/// A sample of the method's tables (every 4099th texel value, and the sizes), enough to
-/// tell two builds apart in practice without hashing a 64 MiB table each frame.
-fn table_key(kind: ShaderKind, method: Option<&Method>, color: [f32; 4]) -> TableKey {
-    let sample = |v: &[f32]| -> Vec<u32> {
-        let mut out = vec![v.len() as u32];
-        out.extend(v.iter().step_by(4099).map(|x| x.to_bits()));
-        out
-    };
-    let fingerprint = match method {
-        Some(Method::Stein(m)) => sample(bytemuck::cast_slice(&m.texels())),
-        Some(Method::Poly(m)) => {
-            let mut f = vec![m.order() as u32, m.precision() as u32];
-            for u in 0..=m.order() {
-                f.extend(sample(bytemuck::cast_slice(&m.texture(u))));
-            }
-            f
+/// A fingerprint of the method's tables: its outputs on a fixed set of segments across its
+/// domain (cheap, allocation-free, and any rebuild with other tables or another TF changes
+/// it in practice), so repeated renders with the same method reuse the uploaded textures.
+fn table_key(
+    kind: ShaderKind,
+    method: Option<&Method>,
+    color: [f32; 4],
+    tf: &TransferFunction,
+) -> TableKey {
+    use fits::SegmentMethod;
+    let mut fingerprint = Vec::new();
+    if let Some(m) = method {
+        let (lo, hi) = tf.domain();
+        for k in 0..24u32 {
+            let f = |x: u32| lo + (hi - lo) * (x % 7) as f64 / 6.0;
+            let l = 1e-3 * 2f64.powi(k as i32 % 12);
+            let v = m.integrate_f32(f(k) as f32, f(k * 3 + 1) as f32, l as f32);
+            fingerprint.extend(v.map(f32::to_bits));
         }
-        Some(Method::Preint3d(m)) => {
-            let mut f = vec![m.precision() as u32];
-            f.extend(sample(bytemuck::cast_slice(m.texels())));
-            f
+        if let Method::Poly(p) = m {
+            fingerprint.extend([p.order() as u32, p.n_scalar() as u32, p.precision() as u32]);
         }
-        Some(Method::Analytic(m)) => {
-            let a = analytic::AnalyticF32::new(m.tf());
-            let mut f: Vec<u32> = bytemuck::cast_slice(&a.knots).to_vec();
-            f.extend_from_slice(bytemuck::cast_slice(&a.cells));
-            f
+        if let Method::Preint3d(p) = m {
+            let (n, nl) = p.dims();
+            fingerprint.extend([n as u32, nl as u32, p.precision() as u32]);
         }
-        _ => Vec::new(),
-    };
+    }
     TableKey {
         addr: method.map_or(0, |m| m as *const Method as usize),
         kind,
