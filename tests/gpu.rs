@@ -590,3 +590,68 @@ fn gpu_reuses_uploaded_tables_until_they_change() {
     assert!(s3.table_upload.is_some());
     assert!(renderers::image::pixels_differing(&img_a, &img_b, 1e-3) > 0);
 }
+
+/// The GPU's real Rgba16Float blending against the CPU's f16 emulation (source and every
+/// blend result rounded to the nearest half). Measured on lavapipe: mean 1.27e-3, p99
+/// 4.9e-3, the same as the GPU's f16 image against the f32 one: lavapipe converts blend
+/// results to half by rounding toward zero, so its error drifts one way where the CPU's
+/// round-to-nearest errors cancel. (An experiment with round-toward-zero in the CPU
+/// emulation gave mean 6.2e-5, p99 4.9e-4, one half ulp below 1.) The CPU keeps
+/// round-to-nearest, IEEE's default; bounds: the lavapipe figures with a 2× margin.
+const FB_F16_MEAN: f64 = 2.5e-3;
+/// See [`FB_F16_MEAN`].
+const FB_F16_P99: f64 = 1e-2;
+
+#[test]
+fn gpu_f16_framebuffer_matches_the_cpu_emulation() {
+    let Some(mut gpu) = gpu_or_skip("gpu_f16_framebuffer_matches_the_cpu_emulation") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let opts = PtOptions {
+        framebuffer: Framebuffer::F16,
+        ..PtOptions::default()
+    };
+    let mut fails = Vec::new();
+    let c = run_case(
+        &mut gpu,
+        "poly2-fb-f16",
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        "poly2",
+        &spec(&mesh, Precision::F32),
+        &opts,
+    );
+    check(&c, FB_F16_MEAN, FB_F16_P99, &mut fails);
+    // Against the f32 framebuffer: what the half-float target costs.
+    let m = Method::build("poly2", &tf, &spec(&mesh, Precision::F32)).unwrap();
+    let (f32_img, _) = render(
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        &Shading::Segment(&m),
+        &PtOptions::default(),
+    );
+    let (f16_img, _) = gpu
+        .render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &opts)
+        .unwrap();
+    let e = compare(&f16_img, &f32_img, ("f16", "f32"), None).unwrap();
+    eprintln!(
+        "f16 framebuffer vs f32: mean {:.3e} p99 {:.3e} max {:.3e}",
+        e.mean_abs, e.p99_abs, e.max_abs
+    );
+    // Both images hold half-float values only, and the CPU's differs from its f32 image.
+    let (cpu16, _) = render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &opts);
+    let is_half = |img: &Image| {
+        img.data
+            .iter()
+            .flatten()
+            .all(|&v| half::f16::from_f32(v).to_f32() == v)
+    };
+    assert!(is_half(&cpu16) && is_half(&f16_img));
+    assert!(renderers::image::pixels_differing(&cpu16, &f32_img, 0.0) > 0);
+    assert!(fails.is_empty(), "{fails:#?}");
+}

@@ -40,6 +40,8 @@ pub enum InterpArg {
 pub enum FramebufferArg {
     /// f32 per channel.
     F32,
+    /// 16-bit float per channel: the fragment's colour and every blend result rounded.
+    F16,
     /// 8 bits per channel: the fragment's colour and every blend result rounded.
     U8,
 }
@@ -166,6 +168,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         },
         framebuffer: match a.framebuffer {
             FramebufferArg::F32 => Framebuffer::F32,
+            FramebufferArg::F16 => Framebuffer::F16,
             FramebufferArg::U8 => Framebuffer::U8,
         },
     };

@@ -17,8 +17,8 @@
 //!
 //! Per frame: the fans are written into one vertex buffer in visibility order by a compute
 //! pass (`shaders/project.wgsl`, twin of [`fans::write_fans`], which is the fallback), drawn in one render
-//! pass into an RGBA target of the framebuffer's format (Rgba32Float, or Rgba8Unorm for
-//! `--framebuffer u8`, which rounds after every blend in the blending hardware) plus an
+//! pass into an RGBA target of the framebuffer's format (Rgba32Float, Rgba16Float for
+//! `--framebuffer f16`, Rgba8Unorm for `u8`: rounded by the blending hardware) plus an
 //! R8Unorm coverage target, with GPU timestamps around the pass where the adapter has
 //! them and an occlusion query counting the fragments, then read back.
 //!
@@ -336,6 +336,7 @@ impl GpuRenderer {
         };
         let format = match opts.framebuffer {
             Framebuffer::F32 => wgpu::TextureFormat::Rgba32Float,
+            Framebuffer::F16 => wgpu::TextureFormat::Rgba16Float,
             Framebuffer::U8 => wgpu::TextureFormat::Rgba8Unorm,
         };
         let (w, h) = (cam.width, cam.height);
@@ -815,6 +816,10 @@ impl GpuRenderer {
                     wgpu::TextureFormat::Rgba8Unorm => {
                         let p = &row[x * 4..x * 4 + 4];
                         [p[0], p[1], p[2], p[3]].map(|v| v as f32 / 255.0)
+                    }
+                    wgpu::TextureFormat::Rgba16Float => {
+                        let p: &[u16] = bytemuck::cast_slice(&row[x * 8..x * 8 + 8]);
+                        [p[0], p[1], p[2], p[3]].map(|v| half::f16::from_bits(v).to_f32())
                     }
                     _ => {
                         let p: &[f32] = bytemuck::cast_slice(&row[x * 16..x * 16 + 16]);

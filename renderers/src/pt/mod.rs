@@ -48,9 +48,24 @@ pub enum Interp {
 pub enum Framebuffer {
     /// f32 per channel.
     F32,
+    /// 16-bit float per channel (IEEE half): the fragment's colour and every blend result
+    /// rounded to half, as a blender on an f16 target does.
+    F16,
     /// 8 bits per channel: the fragment's colour and every blend result rounded to 8 bits,
     /// as a blender on an 8-bit target does.
     U8,
+}
+
+impl Framebuffer {
+    /// A value as this framebuffer stores it.
+    #[inline]
+    fn round(self, v: f32) -> f32 {
+        match self {
+            Framebuffer::F32 => v,
+            Framebuffer::F16 => half::f16::from_f32(v).to_f32(),
+            Framebuffer::U8 => round_u8(v),
+        }
+    }
 }
 
 /// What the fragments compute.
@@ -637,18 +652,20 @@ fn flush<S: Shader>(
         // round the source too, then the blend result (with the source unrounded the
         // emulation differed from lavapipe's Rgba8Unorm blending by 4e-3 mean, 10 levels
         // max; rounded: 2.4e-5 mean, 1 level max; test `gpu_u8_framebuffer_*`).
-        let src = if ctx.fb == Framebuffer::U8 {
-            src.map(round_u8)
-        } else {
+        // (The same for f16, rounded to nearest; lavapipe's Rgba16Float blender rounds
+        // toward zero instead: test `gpu_f16_framebuffer_*`.)
+        let src = if ctx.fb == Framebuffer::F32 {
             *src
+        } else {
+            src.map(|v| ctx.fb.round(v))
         };
         let t = 1.0 - src[3];
         for c in 0..4 {
             d[c] = src[c] + t * d[c];
         }
-        if ctx.fb == Framebuffer::U8 {
+        if ctx.fb != Framebuffer::F32 {
             for v in d.iter_mut() {
-                *v = round_u8(*v);
+                *v = ctx.fb.round(*v);
             }
         }
         cov[p as usize] = 1.0;
