@@ -655,3 +655,47 @@ fn gpu_f16_framebuffer_matches_the_cpu_emulation() {
     assert!(renderers::image::pixels_differing(&cpu16, &f32_img, 0.0) > 0);
     assert!(fails.is_empty(), "{fails:#?}");
 }
+
+/// `poly*` at u8 tables with the sampler's hardware linear filtering against the CPU lookup
+/// (f32 bilinear weights). Measured on lavapipe: mean 2.34e-4, p99 1.14e-3, max 2.5e-3 for
+/// poly2 and poly4 alike, a thousand times the shader-filtered path's difference; with
+/// Rgba32Float tables the sampler matched the CPU as closely as the shader does (mean
+/// 2.13e-7, so [`PARITY_MEAN`] bounds it). Consistent with llvmpipe filtering unorm8
+/// textures in 8-bit fixed point (weights and/or the filtered value; this test does not
+/// separate the two); a CPU emulation of it is not written. Bounds: the measured values
+/// with a 2.1× margin.
+const HW_FILTER_U8_MEAN: f64 = 5e-4;
+/// See [`HW_FILTER_U8_MEAN`].
+const HW_FILTER_U8_P99: f64 = 2.5e-3;
+
+#[test]
+fn gpu_hardware_filtering_against_the_cpu_lookup() {
+    let Some(mut gpu) = gpu_or_skip("gpu_hardware_filtering_against_the_cpu_lookup") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    gpu.set_filter(renderers::gpu::Filter::Hardware);
+    let mut fails = Vec::new();
+    for p in [Precision::F32, Precision::U8] {
+        for name in ["poly2", "poly4"] {
+            let label = format!("{name}-{p}-hw-filter");
+            let c = run_case(
+                &mut gpu,
+                &label,
+                &mesh,
+                &tf,
+                &cam,
+                &order,
+                name,
+                &spec(&mesh, p),
+                &PtOptions::default(),
+            );
+            if p == Precision::F32 {
+                check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
+            } else {
+                check(&c, HW_FILTER_U8_MEAN, HW_FILTER_U8_P99, &mut fails);
+            }
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}

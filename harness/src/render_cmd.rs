@@ -15,7 +15,7 @@ use renderers::pt::{
 use crate::camera_args::CameraArgs;
 use crate::mesh_cmd::MeshArgs;
 use crate::options::{TableArgs, TfArgs, parse_enum};
-use crate::render_device::{Device, DeviceArg};
+use crate::render_device::{Device, DeviceArg, GpuFilterArg};
 
 /// Visibility sort.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -106,6 +106,10 @@ pub struct RenderArgs {
     /// lavapipe its times are CPU-emulated, not GPU figures; --timing says so).
     #[arg(long, value_enum, default_value = "cpu")]
     pub device: DeviceArg,
+    /// With --device gpu: filter poly* tables in the shader with the CPU's weights, or by
+    /// the sampler's hardware linear filtering.
+    #[arg(long, value_enum, default_value = "shader")]
+    pub gpu_filter: GpuFilterArg,
 }
 
 fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
@@ -177,7 +181,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         SortArg::Mpvo => mpvo_order(&mesh, &cam),
     };
     let order = sort(a.sort);
-    let mut dev = Device::open(a.device)?;
+    let mut dev = Device::open(a.device, a.gpu_filter)?;
     let t1 = Instant::now();
     let (img, st) = dev.render(&mesh, &tf, &cam, &order, &shading, &opts)?;
     print_stats(&st, &order, t1.elapsed());

@@ -19,6 +19,15 @@ pub enum DeviceArg {
     Gpu,
 }
 
+/// How the GPU filters `poly*` tables (`--gpu-filter`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum GpuFilterArg {
+    /// In the shader, with the CPU's weights (the CPU lookup itself).
+    Shader,
+    /// The sampler's hardware linear filtering.
+    Hardware,
+}
+
 /// A renderer chosen by `--device`.
 pub enum Device {
     /// The CPU renderer.
@@ -38,18 +47,28 @@ pub struct GpuDevice {
 impl Device {
     /// Opens the renderer `d` names (for `gpu`: a clear error where no adapter exists or
     /// the build lacks the `gpu` feature).
-    pub fn open(d: DeviceArg) -> anyhow::Result<Device> {
+    pub fn open(d: DeviceArg, filter: GpuFilterArg) -> anyhow::Result<Device> {
         match d {
             DeviceArg::Cpu => Ok(Device::Cpu),
             #[cfg(feature = "gpu")]
-            DeviceArg::Gpu => Ok(Device::Gpu(Box::new(GpuDevice {
-                renderer: renderers::gpu::GpuRenderer::new()?,
-                last: None,
-            }))),
+            DeviceArg::Gpu => {
+                let mut renderer = renderers::gpu::GpuRenderer::new()?;
+                renderer.set_filter(match filter {
+                    GpuFilterArg::Shader => renderers::gpu::Filter::Shader,
+                    GpuFilterArg::Hardware => renderers::gpu::Filter::Hardware,
+                });
+                Ok(Device::Gpu(Box::new(GpuDevice {
+                    renderer,
+                    last: None,
+                })))
+            }
             #[cfg(not(feature = "gpu"))]
-            DeviceArg::Gpu => anyhow::bail!(
-                "--device gpu: this ptbench was built without the `gpu` cargo feature; rebuild with default features"
-            ),
+            DeviceArg::Gpu => {
+                let _ = filter;
+                anyhow::bail!(
+                    "--device gpu: this ptbench was built without the `gpu` cargo feature; rebuild with default features"
+                )
+            }
         }
     }
 

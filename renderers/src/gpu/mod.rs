@@ -126,6 +126,17 @@ pub enum FanPath {
     Cpu,
 }
 
+/// How the table methods filter their textures (`poly*`; the other methods always filter
+/// in the shader).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Filter {
+    /// `textureLoad` and the CPU's weights in the shader: the CPU lookup itself (default).
+    Shader,
+    /// The sampler's hardware linear filtering (its weights' precision is the hardware's:
+    /// measured against the CPU in `tests/gpu.rs`).
+    Hardware,
+}
+
 /// What a GPU render did and what each part took.
 #[derive(Clone, Debug)]
 pub struct GpuStats {
@@ -210,6 +221,7 @@ pub struct GpuRenderer {
     verts: Vec<GpuVertex>,
     projector: Option<Projector>,
     fan_path: FanPath,
+    filter: Filter,
 }
 
 /// Offset of the occlusion result in the resolve buffer (query resolves need 256-byte
@@ -291,6 +303,7 @@ impl GpuRenderer {
                 verts: Vec::new(),
                 projector: None,
                 fan_path: FanPath::Compute,
+                filter: Filter::Shader,
             },
         )
     }
@@ -303,6 +316,11 @@ impl GpuRenderer {
     /// True on a CPU-emulated adapter (lavapipe): its frame times are not GPU figures.
     pub fn is_emulated(&self) -> bool {
         self.gpu.is_emulated()
+    }
+
+    /// Chooses how `poly*` tables are filtered ([`Filter::Shader`] by default).
+    pub fn set_filter(&mut self, filter: Filter) {
+        self.filter = filter;
     }
 
     /// Chooses where the fans are written ([`FanPath::Compute`] by default).
@@ -324,7 +342,7 @@ impl GpuRenderer {
         opts: &PtOptions,
     ) -> Result<(Image, GpuStats), GpuError> {
         let (kind, method, color) = match shading {
-            Shading::Segment(m) => (shader_of(m)?, Some(*m), [0.0; 4]),
+            Shading::Segment(m) => (shader_of(m, self.filter)?, Some(*m), [0.0; 4]),
             Shading::VertexLinear(_) => (ShaderKind::Constant, None, [0.0; 4]),
             Shading::Constant(c) => (ShaderKind::Constant, None, *c),
         };
@@ -888,9 +906,10 @@ fn read_buffer(device: &wgpu::Device, buf: &wgpu::Buffer) -> Result<Vec<u8>, Gpu
     Ok(out)
 }
 
-fn shader_of(m: &Method) -> Result<ShaderKind, GpuError> {
+fn shader_of(m: &Method, filter: Filter) -> Result<ShaderKind, GpuError> {
     Ok(match m {
         Method::Stein(_) => ShaderKind::Stein,
+        Method::Poly(_) if filter == Filter::Hardware => ShaderKind::PolyHw,
         Method::Poly(_) => ShaderKind::Poly,
         Method::Preint3d(_) => ShaderKind::Preint3d,
         Method::Exact(_) => return Err(GpuError::Unsupported("exact".into())),

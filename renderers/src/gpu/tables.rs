@@ -18,8 +18,10 @@ use super::device::Gpu;
 pub enum ShaderKind {
     /// `stein.wgsl`.
     Stein,
-    /// `poly.wgsl` (any order).
+    /// `poly.wgsl` (any order), filtered in the shader with the CPU's weights.
     Poly,
+    /// `poly.wgsl` filtered by the sampler (hardware linear filtering).
+    PolyHw,
     /// `preint3d.wgsl`.
     Preint3d,
     /// `constant.wgsl` (the speed of light; also bound by vertex-linear).
@@ -33,7 +35,7 @@ impl ShaderKind {
     pub fn source(self) -> &'static str {
         match self {
             ShaderKind::Stein => include_str!("shaders/stein.wgsl"),
-            ShaderKind::Poly => include_str!("shaders/poly.wgsl"),
+            ShaderKind::Poly | ShaderKind::PolyHw => include_str!("shaders/poly.wgsl"),
             ShaderKind::Preint3d => include_str!("shaders/preint3d.wgsl"),
             ShaderKind::Constant => include_str!("shaders/constant.wgsl"),
             ShaderKind::Analytic => include_str!("shaders/analytic.wgsl"),
@@ -60,6 +62,8 @@ impl ShaderKind {
                     n = super::analytic::GL_NODES,
                 )
             }
+            ShaderKind::Poly => include_str!("shaders/poly_fetch_shader.wgsl").into(),
+            ShaderKind::PolyHw => include_str!("shaders/poly_fetch_hardware.wgsl").into(),
             _ => String::new(),
         }
     }
@@ -77,7 +81,7 @@ impl ShaderKind {
         use wgpu::TextureViewDimension as D;
         match self {
             ShaderKind::Stein => &[D::D1],
-            ShaderKind::Poly => &[D::D2Array, D::D1],
+            ShaderKind::Poly | ShaderKind::PolyHw => &[D::D2Array, D::D1],
             ShaderKind::Preint3d => &[D::D3],
             ShaderKind::Constant | ShaderKind::Analytic => &[],
         }
@@ -112,10 +116,20 @@ impl ShaderKind {
                 binding: k as u32 + 1,
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    sample_type: wgpu::TextureSampleType::Float {
+                        filterable: self == ShaderKind::PolyHw && k == 0,
+                    },
                     view_dimension: dim,
                     multisampled: false,
                 },
+                count: None,
+            });
+        }
+        if self == ShaderKind::PolyHw {
+            entries.push(wgpu::BindGroupLayoutEntry {
+                binding: 3,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                 count: None,
             });
         }
@@ -357,8 +371,18 @@ pub fn upload(
             })
             .to_vec()
         }
-        (ShaderKind::Poly, Some(Method::Poly(m))) => {
+        (ShaderKind::Poly | ShaderKind::PolyHw, Some(Method::Poly(m))) => {
             let p = m.precision();
+            if kind == ShaderKind::PolyHw
+                && p == Precision::F32
+                && !gpu.features.contains(wgpu::Features::FLOAT32_FILTERABLE)
+            {
+                return Err(GpuError::MissingFeature {
+                    adapter: gpu.info.name.clone(),
+                    feature: "FLOAT32_FILTERABLE",
+                    why: "hardware filtering of f32 tables samples Rgba32Float textures",
+                });
+            }
             let (n, order) = (m.n_scalar() as u32, m.order());
             let mut scale = [[1.0f32; 4]; 5];
             let mut bias = [[0.0f32; 4]; 5];
@@ -537,6 +561,23 @@ pub fn upload(
         entries.push(wgpu::BindGroupEntry {
             binding: (buffers.len() + k) as u32 + 1,
             resource: wgpu::BindingResource::TextureView(v),
+        });
+    }
+    let sampler = (kind == ShaderKind::PolyHw).then(|| {
+        gpu.device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("ptbench table sampler"),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        })
+    });
+    if let Some(s) = &sampler {
+        entries.push(wgpu::BindGroupEntry {
+            binding: 3,
+            resource: wgpu::BindingResource::Sampler(s),
         });
     }
     let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {

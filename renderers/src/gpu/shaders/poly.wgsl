@@ -32,6 +32,19 @@ fn texel(i: u32, j: u32, b: u32) -> vec4<f32> {
     return decode(raw, P.decode12, P.scale[b], P.bias[b]);
 }
 
+// Where a unit is fetched: the lower-left texel, the CPU's four bilinear weights, and the
+// texture coordinate of the same point for the sampler path.
+struct Coord {
+    i: u32,
+    j: u32,
+    w: vec4<f32>,
+    uv: vec2<f32>,
+};
+
+// `unit(b, c)`, the bilinearly filtered unit b, is prepended: `poly_fetch_shader.wgsl`
+// (textureLoad and the CPU's weights: the CPU lookup's operations) or
+// `poly_fetch_hardware.wgsl` (the sampler's linear filtering).
+
 fn exp_entry(k: u32) -> f32 {
     let raw = textureLoad(exp_lut, i32(k), 0).x;
     if P.exp_decode12 != 0u {
@@ -66,17 +79,13 @@ fn integrate(sf: f32, sb: f32, l_in: f32) -> vec4<f32> {
     let w2 = gx * fy;
     let w3 = fx * fy;
     let l = max(l_in, 0.0);
-    var v0 = w0 * texel(i, j, 0u) + w1 * texel(i + 1u, j, 0u);
-    v0 = v0 + w2 * texel(i, j + 1u, 0u);
-    v0 = v0 + w3 * texel(i + 1u, j + 1u, 0u);
+    let c = Coord(i, j, vec4<f32>(w0, w1, w2, w3), (vec2<f32>(x, y) + 0.5) / f32(P.n));
+    let v0 = unit(0u, c);
     let tau = l * v0.w;
     let u = l * P.inv_lmax;
     var p = v0;
     for (var b = 1u; b <= P.order; b = b + 1u) {
-        var v = w0 * texel(i, j, b) + w1 * texel(i + 1u, j, b);
-        v = v + w2 * texel(i, j + 1u, b);
-        v = v + w3 * texel(i + 1u, j + 1u, b);
-        p = p * u + v;
+        p = p * u + unit(b, c);
     }
     p = min(max(p, vec4<f32>(0.0)), vec4<f32>(1.0));
     var a: f32;
