@@ -1,7 +1,10 @@
-//! The wgpu renderer against its CPU twin: per method on a small generated scene (mean and
-//! p99 of the difference), the u8 framebuffer against the CPU's emulation, and errors.
-//! Where no adapter exists each test prints one line saying it skipped and why (CI installs
-//! lavapipe, so they run there).
+//! The wgpu renderer against its CPU twin: per method, table precision, interpolation and
+//! fan path on a small generated scene (mean and p99 of the difference; counts of culled,
+//! classified and drawn cells, fragments), the u8 and f16 framebuffers against the CPU's
+//! emulation, hardware filtering, the f32 `analytic` (twin against the f64 method; GPU
+//! against the ray-cast reference), table reuse, and errors as results. Where no adapter
+//! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
+//! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
 
 use fits::{Fit, Method, Precision, TableSpec, TransferFunction};
 use renderers::camera::{Camera, Projection};
