@@ -702,3 +702,13 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
     }
     assert!(fails.is_empty(), "{fails:#?}");
 }
+
+#[test]
+fn no_adapter_error_names_what_to_install() {
+    // Runs everywhere (no device needed): the message a machine without Vulkan gets.
+    let e = GpuError::NoAdapter("No suitable graphics adapter found".into()).to_string();
+    assert!(
+        e.contains("mesa-vulkan-drivers") && e.contains("libvulkan1"),
+        "{e}"
+    );
+}
