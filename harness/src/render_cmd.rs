@@ -143,6 +143,8 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mesh = a.mesh.load()?;
     let tf = a.tf.load()?;
     let cam = a.camera.camera(mesh.bounds())?;
+    // Open the device first, so that a machine without one learns it before any table build.
+    let mut dev = Device::open(a.device, a.gpu_filter)?;
     let desc = method_desc(&a.method)?;
     let mut spec = a.table.spec(a.fit, a.precision)?;
     if a.table.l_max == fits::TableSpec::default().l_max {
@@ -181,7 +183,6 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         SortArg::Mpvo => mpvo_order(&mesh, &cam),
     };
     let order = sort(a.sort);
-    let mut dev = Device::open(a.device, a.gpu_filter)?;
     let t1 = Instant::now();
     let (img, st) = dev.render(&mesh, &tf, &cam, &order, &shading, &opts)?;
     print_stats(&st, &order, t1.elapsed());
