@@ -1,0 +1,714 @@
+//! The wgpu renderer against its CPU twin: per method, table precision, interpolation and
+//! fan path on a small generated scene (mean and p99 of the difference; counts of culled,
+//! classified and drawn cells, fragments), the u8 and f16 framebuffers against the CPU's
+//! emulation, hardware filtering, the f32 `analytic` (twin against the f64 method; GPU
+//! against the ray-cast reference), table reuse, and errors as results. Where no adapter
+//! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
+//! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
+
+use fits::{Fit, Method, Precision, TableSpec, TransferFunction};
+use renderers::camera::{Camera, Projection};
+use renderers::gpu::{FanPath, GpuError, GpuRenderer};
+use renderers::image::{Image, compare, coverage_mismatch};
+use renderers::mesh::Mesh;
+use renderers::pt::{Framebuffer, Interp, Order, PtOptions, Shading, mpvo_order, render};
+use renderers::source::{MeshSource, load};
+
+/// A GPU renderer, or `None` after printing why the test is skipped.
+fn gpu_or_skip(test: &str) -> Option<GpuRenderer> {
+    match GpuRenderer::new() {
+        Ok(g) => Some(g),
+        Err(e @ GpuError::NoAdapter(_)) => {
+            eprintln!("SKIPPED {test}: {e}");
+            None
+        }
+        Err(e) => panic!("{test}: a GPU adapter exists but the renderer failed: {e}"),
+    }
+}
+
+/// The prototype scene at 128×96 (orthographic framing), TF `smooth`, MPVO order.
+fn scene() -> (Mesh, TransferFunction, Camera, Order) {
+    let src = MeshSource::parse("prototype", None, None).unwrap();
+    let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let b = mesh.bounds();
+    let cam = Camera::framing(b.min.into(), b.max.into(), 128, 96).unwrap();
+    let order = mpvo_order(&mesh, &cam);
+    (mesh, tf, cam, order)
+}
+
+fn spec(mesh: &Mesh, precision: Precision) -> TableSpec {
+    TableSpec {
+        l_max: mesh.max_thickness(),
+        precision,
+        fit: Fit::Slice,
+        ..TableSpec::default()
+    }
+}
+
+/// `(mean, p99, max, coverage mismatches)` of GPU against CPU.
+fn diff(gpu: &Image, cpu: &Image) -> (f64, f64, f64, usize) {
+    let m = compare(gpu, cpu, ("gpu", "cpu"), None).unwrap();
+    (
+        m.mean_abs,
+        m.p99_abs,
+        m.max_abs,
+        coverage_mismatch(gpu, cpu),
+    )
+}
+
+/// One render of a configuration by both renderers.
+struct Case {
+    label: String,
+    mean: f64,
+    p99: f64,
+    max: f64,
+    coverage: usize,
+    fragments: (u64, u64),
+    triangles: (usize, usize),
+    fans: FanPath,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_case(
+    gpu: &mut GpuRenderer,
+    label: &str,
+    mesh: &Mesh,
+    tf: &TransferFunction,
+    cam: &Camera,
+    order: &Order,
+    name: &str,
+    sp: &TableSpec,
+    opts: &PtOptions,
+) -> Case {
+    let vl = name == "vertex-linear";
+    let m = Method::build(if vl { "analytic" } else { name }, tf, sp).unwrap();
+    let shading = if vl {
+        Shading::VertexLinear(&m)
+    } else {
+        Shading::Segment(&m)
+    };
+    let (cpu, cs) = render(mesh, tf, cam, order, &shading, opts);
+    let (img, gs) = gpu
+        .render(mesh, tf, cam, order, &shading, opts)
+        .unwrap_or_else(|e| panic!("{label}: {e}"));
+    let (mean, p99, max, coverage) = diff(&img, &cpu);
+    let c = Case {
+        label: label.to_string(),
+        mean,
+        p99,
+        max,
+        coverage,
+        fragments: (gs.pt.fragments, cs.fragments),
+        triangles: (gs.pt.triangles, cs.triangles),
+        fans: gs.fans,
+    };
+    eprintln!(
+        "{:<22} GPU ({:?} fans) vs CPU: mean {:.3e} p99 {:.3e} max {:.3e}; coverage mismatch {}; fragments {} / {}; triangles {} / {}",
+        c.label,
+        c.fans,
+        c.mean,
+        c.p99,
+        c.max,
+        c.coverage,
+        c.fragments.0,
+        c.fragments.1,
+        c.triangles.0,
+        c.triangles.1
+    );
+    c
+}
+
+/// Fragments (and covered pixels) the two renderers may disagree on: both draw the same
+/// triangles with the top-left rule at 1/256-pixel snapping, but the GPU snaps f32 clip
+/// coordinates and the CPU f64 pixel positions, so a vertex within rounding of a snapping
+/// boundary can move one sample across an edge. Measured: 0 of 125,231 fragments at
+/// 128×96 (every case here), 1 of 12.5 M at 1280×960 (`ptbench render --mesh prototype`).
+const FILL_RULE_OUTLIERS: u64 = 2;
+
+/// Checks a case against mean/p99 bounds; the triangle count must be identical (the GPU
+/// draws exactly the CPU's triangles), the fragment count (the GPU's from an occlusion
+/// query) and the coverage within [`FILL_RULE_OUTLIERS`].
+fn check(c: &Case, mean: f64, p99: f64, fails: &mut Vec<String>) {
+    if c.mean > mean || c.p99 > p99 {
+        fails.push(format!(
+            "{}: mean {:e} (bound {mean:e}), p99 {:e} (bound {p99:e})",
+            c.label, c.mean, c.p99
+        ));
+    }
+    if c.coverage as u64 > FILL_RULE_OUTLIERS
+        || c.fragments.0.abs_diff(c.fragments.1) > FILL_RULE_OUTLIERS
+        || c.triangles.0 != c.triangles.1
+    {
+        fails.push(format!(
+            "{}: coverage mismatch {}, fragments {:?}, triangles {:?}",
+            c.label, c.coverage, c.fragments, c.triangles
+        ));
+    }
+}
+
+/// Mean GPU−CPU difference (premultiplied RGBA, pooled channels, covered pixels) of the
+/// table methods under an orthographic camera, at every table precision. Both renderers
+/// fetch the same texels (the GPU decodes the same quantised levels) and filter with the
+/// same f32 operations; they differ in the fragment attributes: the GPU classifies in f32
+/// (the compute pass; the CPU-written fans are f64 rounded to f32) and its rasteriser
+/// interpolates `(Sf, Sb, l)` in f32 from the snapped vertex positions, the CPU from f64
+/// plane equations of the unsnapped ones. Measured on lavapipe (llvmpipe, Mesa 22.3.6),
+/// every method at f32 (`analytic` in f32 against the CPU's f64) and poly2 / preint3d at
+/// f16/u16/u12/u8: compute-pass fans 2.12e-7 … 2.73e-7, CPU-written fans 1.81e-7 …
+/// 2.19e-7, so 5e-7 is the largest with a 1.8× margin.
+const PARITY_MEAN: f64 = 5e-7;
+/// 99th percentile of the difference, see [`PARITY_MEAN`]. Measured 1.13e-6 … 1.25e-6
+/// (compute pass), 1.03e-6 … 1.07e-6 (CPU fans); bound with a 2.4× margin.
+const PARITY_P99: f64 = 3e-6;
+/// `vertex-linear` interpolates RGBA, whose gradients are steeper than those of
+/// `(Sf, Sb, l)`'s lookups, so the same attribute difference weighs more. Measured mean
+/// 4.4e-7, p99 2.1e-6; bounds with a 2.3× margin.
+const VERTEX_LINEAR_MEAN: f64 = 1e-6;
+/// See [`VERTEX_LINEAR_MEAN`].
+const VERTEX_LINEAR_P99: f64 = 5e-6;
+/// A perspective camera (the prototype from 20° field of view): the attribute difference
+/// grows with the depth range across a triangle. Measured `poly2` screen-linear mean 3.4e-7,
+/// p99 2.1e-6; perspective-correct (the fragment divides by the interpolated 1/z, in f32 on
+/// the GPU, f64 on the CPU) mean 4.8e-7, p99 2.7e-6 (compute-pass fans; CPU fans 2.2e-7 /
+/// 1.9e-6 and 4.1e-7 / 2.3e-6); bounds with a 2× margin.
+const PERSPECTIVE_MEAN: f64 = 1e-6;
+/// See [`PERSPECTIVE_MEAN`].
+const PERSPECTIVE_P99: f64 = 6e-6;
+/// The GPU's real Rgba8Unorm blending against the CPU's 8-bit emulation (source and every
+/// blend result rounded to 8 bits). Measured on lavapipe: mean 2.8e-5 (`poly2`), 2.7e-5
+/// (`stein`), p99 0, max one level (1/255); with the source left unrounded the emulation
+/// was 170× worse (mean 4.2e-3, max 10 levels), which is how the rounding of the source was
+/// found. Bound: 3.5× the measured mean.
+const FB_U8_MEAN: f64 = 1e-4;
+/// At least 99 % of the channel values identical (p99 below half a level).
+const FB_U8_P99: f64 = 0.5 / 255.0;
+/// No value more than two levels apart (measured: one).
+const FB_U8_MAX: f64 = 2.0 / 255.0 + 1e-6;
+
+#[test]
+fn gpu_matches_cpu_per_method_at_f32() {
+    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_per_method_at_f32") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let opts = PtOptions::default();
+    let mut fails = Vec::new();
+    let base = spec(&mesh, Precision::F32);
+    let log = TableSpec {
+        l_axis: fits::LAxis::Log,
+        ..base.clone()
+    };
+    let lsq = TableSpec {
+        fit: Fit::Lsq,
+        ..base.clone()
+    };
+    let cases: &[(&str, &str, &TableSpec)] = &[
+        ("stein", "stein", &base),
+        ("poly0", "poly0", &base),
+        ("poly1", "poly1", &base),
+        ("poly2", "poly2", &base),
+        ("poly2-lsq", "poly2", &lsq),
+        ("poly3", "poly3", &base),
+        ("poly4", "poly4", &base),
+        ("preint3d", "preint3d", &base),
+        ("preint3d-log", "preint3d", &log),
+        ("vertex-linear", "vertex-linear", &base),
+        ("analytic-f32", "analytic", &base),
+    ];
+    for &(label, name, sp) in cases {
+        let c = run_case(&mut gpu, label, &mesh, &tf, &cam, &order, name, sp, &opts);
+        if name == "vertex-linear" {
+            check(&c, VERTEX_LINEAR_MEAN, VERTEX_LINEAR_P99, &mut fails);
+        } else {
+            check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
+        }
+    }
+    // The CPU-written fans (f64 classification), the fallback path.
+    gpu.set_fan_path(FanPath::Cpu);
+    for &(label, name, sp) in cases.iter().filter(|c| c.0 == "poly2" || c.0 == "preint3d") {
+        let label = format!("{label}-cpu-fans");
+        let c = run_case(&mut gpu, &label, &mesh, &tf, &cam, &order, name, sp, &opts);
+        assert_eq!(c.fans, FanPath::Cpu);
+        if name == "vertex-linear" {
+            check(&c, VERTEX_LINEAR_MEAN, VERTEX_LINEAR_P99, &mut fails);
+        } else {
+            check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+#[test]
+fn gpu_matches_cpu_at_limited_precision() {
+    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_at_limited_precision") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let opts = PtOptions::default();
+    let mut fails = Vec::new();
+    for p in [
+        Precision::F16,
+        Precision::U16,
+        Precision::U12,
+        Precision::U8,
+    ] {
+        for name in ["poly2", "preint3d"] {
+            let label = format!("{name}-{p}");
+            let c = run_case(
+                &mut gpu,
+                &label,
+                &mesh,
+                &tf,
+                &cam,
+                &order,
+                name,
+                &spec(&mesh, p),
+                &opts,
+            );
+            check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+#[test]
+fn gpu_matches_cpu_in_perspective() {
+    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_in_perspective") else {
+        return;
+    };
+    let (mesh, tf, _, _) = scene();
+    let b = mesh.bounds();
+    let (lo, hi) = (glam::DVec3::from(b.min), glam::DVec3::from(b.max));
+    let c = 0.5 * (lo + hi);
+    let cam = Camera::look_at(
+        c + glam::DVec3::new(0.3, -2.2, 1.1) * (hi - lo).length(),
+        c,
+        glam::DVec3::Z,
+        Projection::Perspective { fov_deg: 20.0 },
+        128,
+        96,
+    )
+    .unwrap();
+    let order = mpvo_order(&mesh, &cam);
+    let mut fails = Vec::new();
+    for interp in [Interp::Screen, Interp::Perspective] {
+        let opts = PtOptions {
+            interp,
+            ..PtOptions::default()
+        };
+        let label = format!("poly2-{interp:?}");
+        let c = run_case(
+            &mut gpu,
+            &label,
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            "poly2",
+            &spec(&mesh, Precision::F32),
+            &opts,
+        );
+        check(&c, PERSPECTIVE_MEAN, PERSPECTIVE_P99, &mut fails);
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+#[test]
+fn gpu_u8_framebuffer_matches_the_cpu_emulation() {
+    let Some(mut gpu) = gpu_or_skip("gpu_u8_framebuffer_matches_the_cpu_emulation") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let opts = PtOptions {
+        framebuffer: Framebuffer::U8,
+        ..PtOptions::default()
+    };
+    let mut fails = Vec::new();
+    for name in ["poly2", "stein"] {
+        let c = run_case(
+            &mut gpu,
+            &format!("{name}-fb-u8"),
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            name,
+            &spec(&mesh, Precision::F32),
+            &opts,
+        );
+        check(&c, FB_U8_MEAN, FB_U8_P99, &mut fails);
+        if c.max > FB_U8_MAX {
+            fails.push(format!("{}: max {:e} above {FB_U8_MAX:e}", c.label, c.max));
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+#[test]
+fn gpu_errors_are_results() {
+    let Some(mut gpu) = gpu_or_skip("gpu_errors_are_results") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    // A method without a GPU shader: a clear error naming it, no panic.
+    let m = Method::build("exact", &tf, &TableSpec::default()).unwrap();
+    let e = gpu
+        .render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&m),
+            &PtOptions::default(),
+        )
+        .expect_err("exact has no GPU shader");
+    assert!(matches!(e, GpuError::Unsupported(_)), "{e}");
+    assert!(e.to_string().contains("exact"), "{e}");
+    // An image beyond the 2D texture limit: refused naming the limit.
+    let mut big = cam;
+    big.width = 1 << 20;
+    let e = gpu
+        .render(
+            &mesh,
+            &tf,
+            &big,
+            &order,
+            &Shading::Constant([0.1; 4]),
+            &PtOptions::default(),
+        )
+        .expect_err("a 2^20-pixel-wide image exceeds every device's limit");
+    assert!(e.to_string().contains("max_texture_dimension_2d"), "{e}");
+    // A table beyond the 3D texture limit, through the same check the upload uses.
+    let dev = renderers::gpu::device::Gpu::open().unwrap();
+    let n = dev.limits.max_texture_dimension_3d + 1;
+    let e = dev
+        .check_texture(
+            "preint3d 3D table",
+            renderers::gpu::wgpu::TextureDimension::D3,
+            [n, n, 2],
+        )
+        .expect_err("one texel beyond the limit");
+    assert!(e.to_string().contains("max_texture_dimension_3d"), "{e}");
+    // The renderer still works after the errors.
+    let (img, _) = gpu
+        .render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Constant([0.1; 4]),
+            &PtOptions::default(),
+        )
+        .unwrap();
+    assert!(img.data.iter().any(|p| p[3] > 0.0));
+}
+
+/// Largest absolute error of the f32 `analytic` twin (premultiplied RGBA, any channel)
+/// against the f64 `analytic` at the same f32 inputs, over a grid of segments of every
+/// built-in TF (scalars 5 % beyond the domain on both sides, `l` from 1e-6 to 4.9).
+/// Measured 1.7e-7 … 9.7e-7 (the largest on `spiky`); bound with a 2× margin. (The special
+/// functions alone: `erfcx_f32` 3.8e-7, `dawson_f32` 6.6e-7 relative.)
+const ANALYTIC_F32_MAX: f64 = 2e-6;
+
+#[test]
+fn analytic_f32_twin_against_f64() {
+    use renderers::gpu::analytic::{AnalyticF32, dawson_f32, erfcx_f32};
+    // The special functions against fits' f64 ones (relative).
+    let mut worst = [0.0f64; 2];
+    for k in 0..4000 {
+        let x = 1e-3 * 1.004f64.powi(k) - 1e-3;
+        let e =
+            (erfcx_f32(x as f32) as f64 - fits::special::erfcx(x)).abs() / fits::special::erfcx(x);
+        let d = if x > 0.0 {
+            (dawson_f32(x as f32) as f64 - fits::special::dawson(x)).abs()
+                / fits::special::dawson(x)
+        } else {
+            0.0
+        };
+        worst = [worst[0].max(e), worst[1].max(d)];
+    }
+    eprintln!(
+        "erfcx_f32 worst relative error {:.3e}, dawson_f32 {:.3e}",
+        worst[0], worst[1]
+    );
+    let mut worst_all = 0.0f64;
+    for name in fits::tf::builtin_names() {
+        let tf = fits::tf::builtin(name).unwrap();
+        let twin = AnalyticF32::new(&tf);
+        let exact = fits::analytic::Analytic::new(&tf);
+        let (lo, hi) = tf.domain();
+        let mut worst = 0.0f64;
+        for i in 0..=24 {
+            for j in 0..=24 {
+                for k in 0..=24 {
+                    let sf = (lo + (hi - lo) * (i as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                    let sb = (lo + (hi - lo) * (j as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                    let l = (1e-6 * 1.9f64.powi(k)) as f32;
+                    let got = twin.integrate(sf, sb, l);
+                    let want = exact.eval(sf as f64, sb as f64, l as f64).to_array();
+                    for c in 0..4 {
+                        worst = worst.max((got[c] as f64 - want[c]).abs());
+                    }
+                }
+            }
+        }
+        eprintln!("analytic f32 twin vs f64 on '{name}': max abs error {worst:.3e}");
+        worst_all = worst_all.max(worst);
+    }
+    assert!(worst_all <= ANALYTIC_F32_MAX, "{worst_all:e}");
+}
+
+/// The GPU's f32 `analytic` on a convex mesh (the prototype box, MPVO: an exact order)
+/// against the ray-cast reference (f64 `analytic`, front-to-back f64 compositing): f32
+/// integration, f32 attributes and the f32 framebuffer together. Measured on lavapipe:
+/// mean 4.5e-7, p99 1.6e-6 (the CPU renderer with f64 `analytic`: 2.7e-7, 4.2e-7; the max,
+/// 2.9e-4 for both, is a pixel centre on a projected edge); bounds with a 2.2× margin, an
+/// order of magnitude inside issue 4's PT-vs-reference bounds (1e-6, 1e-5).
+const GPU_ANALYTIC_MEAN: f64 = 1e-6;
+/// See [`GPU_ANALYTIC_MEAN`].
+const GPU_ANALYTIC_P99: f64 = 4e-6;
+
+#[test]
+fn gpu_analytic_against_the_ray_cast_reference() {
+    let Some(mut gpu) = gpu_or_skip("gpu_analytic_against_the_ray_cast_reference") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let reference = renderers::raycast::render(&mesh, &cam, &m).image;
+    let (img, _) = gpu
+        .render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&m),
+            &PtOptions::default(),
+        )
+        .unwrap();
+    let g = compare(&img, &reference, ("gpu", "reference"), None).unwrap();
+    let (cpu, _) = render(
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        &Shading::Segment(&m),
+        &PtOptions::default(),
+    );
+    let c = compare(&cpu, &reference, ("cpu", "reference"), None).unwrap();
+    eprintln!(
+        "analytic vs ray-cast reference: GPU f32 mean {:.3e} p99 {:.3e} max {:.3e}; CPU f64 mean {:.3e} p99 {:.3e} max {:.3e}",
+        g.mean_abs, g.p99_abs, g.max_abs, c.mean_abs, c.p99_abs, c.max_abs
+    );
+    assert!(g.mean_abs <= GPU_ANALYTIC_MEAN, "mean {:e}", g.mean_abs);
+    assert!(g.p99_abs <= GPU_ANALYTIC_P99, "p99 {:e}", g.p99_abs);
+}
+
+/// Culling and classification of the compute pass against the CPU's: a TF with
+/// zero-extinction gaps and steps (`steps`), and a camera zoomed in so that part of the mesh
+/// is off-screen. The counts are decided by exact comparisons of the scalars with the
+/// knots (identical in f32 here) and by the screen bounding box (a tetrahedron within f32
+/// rounding of the image border could move), so they must agree exactly on this scene.
+#[test]
+fn gpu_culls_and_classifies_as_the_cpu() {
+    let Some(mut gpu) = gpu_or_skip("gpu_culls_and_classifies_as_the_cpu") else {
+        return;
+    };
+    let (mesh, _, _, _) = scene();
+    let tf = fits::tf::builtin("steps").unwrap();
+    let b = mesh.bounds();
+    let (lo, hi) = (glam::DVec3::from(b.min), glam::DVec3::from(b.max));
+    let c = 0.5 * (lo + hi);
+    let cam = Camera::look_at(
+        c + glam::DVec3::new(0.0, -3.0, 0.4) * (hi - lo).length(),
+        c + 0.2 * (hi - lo),
+        glam::DVec3::Z,
+        Projection::Orthographic {
+            height: 0.5 * (hi - lo).length(),
+        },
+        128,
+        96,
+    )
+    .unwrap();
+    let order = mpvo_order(&mesh, &cam);
+    let m = Method::build("poly2", &tf, &spec(&mesh, Precision::F32)).unwrap();
+    let sh = Shading::Segment(&m);
+    let opts = PtOptions::default();
+    let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+    let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
+    let g = &gs.pt;
+    eprintln!("cpu {cs:?}\ngpu {g:?}");
+    assert_eq!(gs.fans, FanPath::Compute);
+    assert!(cs.culled_invisible > 0 && cs.culled_offscreen > 0, "{cs:?}");
+    assert_eq!(
+        (
+            g.culled_invisible,
+            g.culled_offscreen,
+            g.class1,
+            g.class2,
+            g.degenerate
+        ),
+        (
+            cs.culled_invisible,
+            cs.culled_offscreen,
+            cs.class1,
+            cs.class2,
+            cs.degenerate
+        )
+    );
+    let (mean, p99, _, cov) = diff(&img, &cpu);
+    eprintln!("steps, zoomed: mean {mean:.3e} p99 {p99:.3e}, coverage mismatch {cov}");
+    assert!(
+        mean <= PARITY_MEAN && p99 <= PARITY_P99,
+        "mean {mean:e} p99 {p99:e}"
+    );
+}
+
+#[test]
+fn gpu_reuses_uploaded_tables_until_they_change() {
+    let Some(mut gpu) = gpu_or_skip("gpu_reuses_uploaded_tables_until_they_change") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let opts = PtOptions::default();
+    let sp = spec(&mesh, Precision::F32);
+    let a = Method::build("poly2", &tf, &sp).unwrap();
+    let (img_a, s1) = gpu
+        .render(&mesh, &tf, &cam, &order, &Shading::Segment(&a), &opts)
+        .unwrap();
+    let (_, s2) = gpu
+        .render(&mesh, &tf, &cam, &order, &Shading::Segment(&a), &opts)
+        .unwrap();
+    assert!(
+        s1.table_upload.is_some() && s2.table_upload.is_none(),
+        "{s1:?} {s2:?}"
+    );
+    // Another TF: new tables, uploaded again, and a different image.
+    let tf2 = fits::tf::builtin("steps").unwrap();
+    let b = Method::build("poly2", &tf2, &sp).unwrap();
+    let (img_b, s3) = gpu
+        .render(&mesh, &tf2, &cam, &order, &Shading::Segment(&b), &opts)
+        .unwrap();
+    assert!(s3.table_upload.is_some());
+    assert!(renderers::image::pixels_differing(&img_a, &img_b, 1e-3) > 0);
+}
+
+/// The GPU's real Rgba16Float blending against the CPU's f16 emulation (source and every
+/// blend result rounded to the nearest half). Measured on lavapipe: mean 1.27e-3, p99
+/// 4.9e-3, the same as the GPU's f16 image against the f32 one: lavapipe converts blend
+/// results to half by rounding toward zero, so its error drifts one way where the CPU's
+/// round-to-nearest errors cancel. (An experiment with round-toward-zero in the CPU
+/// emulation gave mean 6.2e-5, p99 4.9e-4, one half ulp below 1.) The CPU keeps
+/// round-to-nearest, IEEE's default; bounds: the lavapipe figures with a 2× margin.
+const FB_F16_MEAN: f64 = 2.5e-3;
+/// See [`FB_F16_MEAN`].
+const FB_F16_P99: f64 = 1e-2;
+
+#[test]
+fn gpu_f16_framebuffer_matches_the_cpu_emulation() {
+    let Some(mut gpu) = gpu_or_skip("gpu_f16_framebuffer_matches_the_cpu_emulation") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let opts = PtOptions {
+        framebuffer: Framebuffer::F16,
+        ..PtOptions::default()
+    };
+    let mut fails = Vec::new();
+    let c = run_case(
+        &mut gpu,
+        "poly2-fb-f16",
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        "poly2",
+        &spec(&mesh, Precision::F32),
+        &opts,
+    );
+    check(&c, FB_F16_MEAN, FB_F16_P99, &mut fails);
+    // Against the f32 framebuffer: what the half-float target costs.
+    let m = Method::build("poly2", &tf, &spec(&mesh, Precision::F32)).unwrap();
+    let (f32_img, _) = render(
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        &Shading::Segment(&m),
+        &PtOptions::default(),
+    );
+    let (f16_img, _) = gpu
+        .render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &opts)
+        .unwrap();
+    let e = compare(&f16_img, &f32_img, ("f16", "f32"), None).unwrap();
+    eprintln!(
+        "f16 framebuffer vs f32: mean {:.3e} p99 {:.3e} max {:.3e}",
+        e.mean_abs, e.p99_abs, e.max_abs
+    );
+    // Both images hold half-float values only, and the CPU's differs from its f32 image.
+    let (cpu16, _) = render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &opts);
+    let is_half = |img: &Image| {
+        img.data
+            .iter()
+            .flatten()
+            .all(|&v| half::f16::from_f32(v).to_f32() == v)
+    };
+    assert!(is_half(&cpu16) && is_half(&f16_img));
+    assert!(renderers::image::pixels_differing(&cpu16, &f32_img, 0.0) > 0);
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// `poly*` at u8 tables with the sampler's hardware linear filtering against the CPU lookup
+/// (f32 bilinear weights). Measured on lavapipe: mean 2.34e-4, p99 1.14e-3, max 2.5e-3 for
+/// poly2 and poly4 alike, a thousand times the shader-filtered path's difference; with
+/// Rgba32Float tables the sampler matched the CPU as closely as the shader does (mean
+/// 2.13e-7, so [`PARITY_MEAN`] bounds it). Consistent with llvmpipe filtering unorm8
+/// textures in 8-bit fixed point (weights and/or the filtered value; this test does not
+/// separate the two); a CPU emulation of it is not written. Bounds: the measured values
+/// with a 2.1× margin.
+const HW_FILTER_U8_MEAN: f64 = 5e-4;
+/// See [`HW_FILTER_U8_MEAN`].
+const HW_FILTER_U8_P99: f64 = 2.5e-3;
+
+#[test]
+fn gpu_hardware_filtering_against_the_cpu_lookup() {
+    let Some(mut gpu) = gpu_or_skip("gpu_hardware_filtering_against_the_cpu_lookup") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    gpu.set_filter(renderers::gpu::Filter::Hardware);
+    let mut fails = Vec::new();
+    for p in [Precision::F32, Precision::U8] {
+        for name in ["poly2", "poly4"] {
+            let label = format!("{name}-{p}-hw-filter");
+            let c = run_case(
+                &mut gpu,
+                &label,
+                &mesh,
+                &tf,
+                &cam,
+                &order,
+                name,
+                &spec(&mesh, p),
+                &PtOptions::default(),
+            );
+            if p == Precision::F32 {
+                check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
+            } else {
+                check(&c, HW_FILTER_U8_MEAN, HW_FILTER_U8_P99, &mut fails);
+            }
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+#[test]
+fn no_adapter_error_names_what_to_install() {
+    // Runs everywhere (no device needed): the message a machine without Vulkan gets.
+    let e = GpuError::NoAdapter("No suitable graphics adapter found".into()).to_string();
+    assert!(
+        e.contains("mesa-vulkan-drivers") && e.contains("libvulkan1"),
+        "{e}"
+    );
+}
