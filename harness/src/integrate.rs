@@ -92,6 +92,18 @@ pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
     Ok(rows)
 }
 
+/// Appends `,v`: the shortest string that round-trips exactly (`{}`), in exponent form
+/// (`{:e}`, which also round-trips) where `{}` would print more than a few zeros.
+pub fn push_num(out: &mut String, v: f64) {
+    use std::fmt::Write as _;
+    let a = v.abs();
+    if a == 0.0 || (1e-5..1e16).contains(&a) || !a.is_finite() {
+        let _ = write!(out, ",{v}");
+    } else {
+        let _ = write!(out, ",{v:e}");
+    }
+}
+
 /// Runs `ptbench integrate`.
 pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     let tf = a.tf.load()?;
@@ -117,7 +129,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     let f = std::fs::File::create(&a.out)
         .with_context(|| format!("{}: cannot create output", a.out.display()))?;
     let mut w = BufWriter::new(f);
-    write!(w, "sf,sb,l")?;
+    write!(w, "sf,sb,l").with_context(|| format!("{}: cannot write", a.out.display()))?;
     for (name, _) in &methods {
         if methods.len() == 1 {
             write!(w, ",r,g,b,a")?;
@@ -126,16 +138,53 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         }
     }
     writeln!(w)?;
-    for r in &rows {
-        // `{}` of an f64 is the shortest string that round-trips exactly.
-        write!(w, "{},{},{}", r[0], r[1], r[2])?;
-        for (_, m) in &methods {
-            let c = m.integrate(r[0], r[1], r[2]);
-            write!(w, ",{},{},{},{}", c.r, c.g, c.b, c.a)?;
+    // (data line, error estimate) of every row on which `exact` did not converge.
+    let mut unconverged: Vec<(usize, f64)> = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        let mut line = String::new();
+        for v in r {
+            push_num(&mut line, *v);
         }
-        writeln!(w)?;
+        for (_, m) in &methods {
+            let c = if let Method::Exact(e) = m {
+                let (c, conv) = e.integrate_checked(r[0], r[1], r[2]);
+                if !conv.converged() && unconverged.last().is_none_or(|u| u.0 != i) {
+                    unconverged.push((i, conv.max_error_estimate));
+                }
+                c
+            } else {
+                m.integrate(r[0], r[1], r[2])
+            };
+            for v in c.to_array() {
+                push_num(&mut line, v);
+            }
+        }
+        writeln!(w, "{}", &line[1..])
+            .with_context(|| format!("{}: cannot write", a.out.display()))?;
     }
-    w.flush()?;
+    w.flush()
+        .with_context(|| format!("{}: cannot write", a.out.display()))?;
+    if !unconverged.is_empty() {
+        eprintln!(
+            "warning: exact did not reach its tolerance on {} of {} rows (its estimate was \
+             kept; error estimate per row):",
+            unconverged.len(),
+            rows.len()
+        );
+        for (i, e) in unconverged.iter().take(20) {
+            let r = rows[*i];
+            eprintln!(
+                "  row {} (sf={}, sb={}, l={}): error estimate {e:e}",
+                i + 1,
+                r[0],
+                r[1],
+                r[2]
+            );
+        }
+        if unconverged.len() > 20 {
+            eprintln!("  … and {} more", unconverged.len() - 20);
+        }
+    }
     eprintln!(
         "wrote {} segments × {} method(s) to {}",
         rows.len(),
