@@ -2,6 +2,8 @@
 
 /// The `ptbench` command's library: integrate, sweep CSV and plots, list, option errors.
 mod harness;
+/// Issue 9's defects as tests: notes, camera line, output safety, `ptbench stress`.
+mod hostile;
 /// Cameras and images: conventions, EXR/PNG I/O, error metrics.
 mod images;
 /// Projected tetrahedra: golden image, coverage, degenerate cells, determinism.
@@ -17,6 +19,9 @@ mod tf;
 
 /// Table builds (`--build`) against `direct`; the emulated hardware build.
 mod tables_build;
+
+/// Scalars outside the TF's knots: every table method against `exact`.
+mod tables_outside;
 
 /// `preint3d`: the 3D table against `exact` (grid points, interpolation, axes, spiky TF).
 mod tables_preint3d;

@@ -12,7 +12,7 @@ pub struct TfArgs {
     #[arg(long, default_value = "smooth")]
     pub tf: String,
     /// For ParaView colour maps: extinction per world unit = K × opacity.
-    #[arg(long, value_name = "K")]
+    #[arg(long, allow_hyphen_values = true, value_name = "K")]
     pub extinction_scale: Option<f64>,
 }
 
@@ -23,17 +23,31 @@ impl TfArgs {
     }
 }
 
+/// A note for when the data's scalars `[lo, hi]` reach beyond the TF's knots: the TF is
+/// constant there (its end values), which every method now integrates as such, but the
+/// user may have meant another TF or scalar. `None` when the data lie within the knots.
+pub fn scalar_range_note(tf: &TransferFunction, what: &str, lo: f64, hi: f64) -> Option<String> {
+    let (tlo, thi) = tf.domain();
+    (lo < tlo || hi > thi).then(|| {
+        format!(
+            "note: {what} scalars span [{lo}, {hi}], beyond the TF '{}' knots [{tlo}, {thi}]; \
+             outside them the TF is constant at its end values",
+            tf.name
+        )
+    })
+}
+
 /// Options of the table methods (ignored by the methods that have no tables).
 #[derive(Args, Clone, Debug)]
 pub struct TableArgs {
     /// Largest thickness the tables cover, in world units.
-    #[arg(long, default_value_t = TableSpec::default().l_max, value_name = "L", allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().l_max, value_name = "L")]
     pub l_max: f64,
     /// Texels per scalar axis of the 2D tables and of the 3D table's scalar axes.
-    #[arg(long, default_value_t = TableSpec::default().n_scalar, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().n_scalar, value_name = "N")]
     pub table_size: usize,
     /// Thickness slices of the 3D pre-integration table.
-    #[arg(long, default_value_t = TableSpec::default().n_thickness, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().n_thickness, value_name = "N")]
     pub l_slices: usize,
     /// Thickness axis of the 3D table: linear | log.
     #[arg(long, default_value = "linear", value_parser = parse_enum::<LAxis>)]
@@ -42,7 +56,7 @@ pub struct TableArgs {
     #[arg(long, default_value = "direct", value_parser = parse_enum::<Build>)]
     pub build: Build,
     /// Blending operations per thickness slice in the hw-* builds.
-    #[arg(long, default_value_t = TableSpec::default().blend_steps, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().blend_steps, value_name = "N")]
     pub blend_steps: usize,
     /// Store polynomial coefficients without the per-order scale and bias (to measure what
     /// normalisation buys at limited precision).

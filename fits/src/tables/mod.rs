@@ -6,6 +6,7 @@
 //! backend can upload them unchanged.
 
 pub mod fit;
+pub mod outside;
 mod poly;
 pub mod precision;
 pub mod preint3d;

@@ -60,6 +60,7 @@ use rayon::prelude::*;
 use wide::f32x4;
 
 use super::fit::{Interpolator, WeightedLsq, cheb_nodes, gauss_legendre01, slice_nodes};
+use super::outside::Outside;
 use super::precision::{
     ScaleBias, channel_range, quantize_channel, quantize_with, range_scale_bias, unorm_levels,
 };
@@ -156,6 +157,8 @@ pub struct PolyFit {
     /// `coef[(j·n + i)·(order+1) + k]`: `d_k` (coefficient of `uᵏ`) at texel `(i, j)`.
     coef: Vec<[f64; 3]>,
     nodes_u: Vec<f64>,
+    /// The domain and the TF's values beyond it.
+    outside: Outside,
     report: PolyBuildReport,
 }
 
@@ -269,6 +272,7 @@ impl PolyFit {
             rho,
             coef,
             nodes_u,
+            outside: Outside::new(tf, s_lo, s_hi),
             report: PolyBuildReport {
                 slices: slices.map(|s| s.1),
                 slice_ls: ls,
@@ -342,6 +346,7 @@ pub struct PolyMethod {
     /// Scale/bias of `d_k`'s RGB channels, index `k` (power of `u`).
     coef_sb: Vec<[ScaleBias; 3]>,
     rho_sb: ScaleBias,
+    outside: Outside,
     report: PolyBuildReport,
 }
 
@@ -421,6 +426,7 @@ impl PolyMethod {
             exp: ExpTable::build(precision),
             coef_sb,
             rho_sb: rho_q.scale_bias(),
+            outside: fit.outside,
             report,
         }
     }
@@ -513,8 +519,20 @@ impl PolyMethod {
 
     /// The lookup of `poly<N>` (`N == self.order`), one segment through the three stages
     /// of [`PolyMethod::batch`].
+    /// Segments with an end outside the domain are cut there ([`Outside`]).
     #[inline(always)]
     fn eval<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        if self.outside.either_outside(sf, sb) {
+            return self
+                .outside
+                .integrate(sf, sb, l, |f, b, l| self.eval_inside::<N>(f, b, l));
+        }
+        self.eval_inside::<N>(sf, sb, l)
+    }
+
+    /// [`PolyMethod::eval`] for a segment inside the domain: the three stages.
+    #[inline(always)]
+    fn eval_inside<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         let (c, l) = self.coords(sf, sb, l);
         let (p, tau) = self.blend::<N>(c.base, c.w, l);
         self.finish(p, tau)
@@ -590,6 +608,7 @@ impl PolyMethod {
             w: [[0.0; CHUNK]; 4],
             len: [0.0; CHUNK],
             tau: [0.0; CHUNK],
+            outside: [0; CHUNK],
         };
         crate::simd::for_blocks(
             segs,
@@ -618,6 +637,7 @@ impl PolyMethod {
             for (wq, cw) in w.w.iter_mut().zip(c.w) {
                 wq[k] = cw;
             }
+            w.outside[k] = u8::from(self.outside.either_outside(sc[k].sf, sc[k].sb));
         }
         for k in 0..CHUNK {
             let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
@@ -632,6 +652,14 @@ impl PolyMethod {
         for k in 0..CHUNK {
             oc[k] = premultiply(oc[k], w.tau[k]);
         }
+        // Segments with an end outside the domain, redone by the per-segment path.
+        if w.outside.iter().fold(0, |a, &x| a | x) != 0 {
+            for k in 0..CHUNK {
+                if w.outside[k] != 0 {
+                    oc[k] = self.eval::<N>(sc[k].sf, sc[k].sb, sc[k].l);
+                }
+            }
+        }
     }
 }
 
@@ -642,6 +670,8 @@ struct Scratch {
     w: [[f32; CHUNK]; 4],
     len: [f32; CHUNK],
     tau: [f32; CHUNK],
+    /// 1 where an end lies outside the table's domain.
+    outside: [u8; CHUNK],
 }
 
 /// `[α·r, α·g, α·b, α]` from a chromaticity and an opacity.

@@ -17,7 +17,8 @@
 //!   thick end `≈ 3.5×` wider (for the default knee and 64 slices).
 //!
 //! # Lookup (the f32 path, what a fragment program computes)
-//! Scalars are clamped to the TF domain (clamp-to-edge addressing), `l ≤ 0` (and NaN) gives
+//! A segment with an end outside the TF domain is cut at the domain's ends, the constant
+//! parts outside in closed form ([`super::outside`]); `l ≤ 0` (and NaN) gives
 //! zero. Thicknesses above `l_max` are *composed*, not clamped: the segment is cut into
 //! `m = ⌈l/l_max⌉` equal parts (at most [`MAX_COMPOSE_PARTS`]; beyond `l_max ·
 //! MAX_COMPOSE_PARTS` each part's thickness is clamped to `l_max`), each is looked up and
@@ -36,6 +37,7 @@
 //! runs). Bricked (4³) and padded layouts were tried
 //! earlier and measured no faster; 2 MiB pages gave ≈ 10 %.
 
+use super::outside::Outside;
 use super::precision::{ScaleBias, quantize_channel};
 use super::rhobar::floor_index;
 use super::slices::{BuildReport, build_slices};
@@ -71,6 +73,8 @@ pub struct Preint3dMethod {
     precision: Precision,
     scale_bias: [ScaleBias; 4],
     texels: Vec<[f32; 4]>,
+    /// The domain and the TF's values beyond it.
+    outside: Outside,
     report: BuildReport,
 }
 
@@ -158,6 +162,7 @@ impl Preint3dMethod {
             precision: spec.precision,
             scale_bias,
             texels,
+            outside: Outside::new(tf, lo, hi),
             report,
         })
     }
@@ -294,7 +299,9 @@ impl Preint3dMethod {
             for (wq, fq) in w.frac.iter_mut().zip(f) {
                 wq[k] = fq;
             }
-            w.other[k] = u8::from(!(s.l > 0.0 && s.l <= self.l_max));
+            w.other[k] = u8::from(
+                !(s.l > 0.0 && s.l <= self.l_max) | self.outside.either_outside(s.sf, s.sb),
+            );
         }
         for k in 0..CHUNK {
             let f = [w.frac[0][k], w.frac[1][k], w.frac[2][k]];
@@ -352,6 +359,24 @@ impl SegmentMethod for Preint3dMethod {
 
     #[inline]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        if self.outside.either_outside(sf, sb) {
+            return self
+                .outside
+                .integrate(sf, sb, l, |f, b, l| self.integrate_inside(f, b, l));
+        }
+        self.integrate_inside(sf, sb, l)
+    }
+
+    fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        crate::simd::dispatch(&Preint3dKernel(self), segs, out)
+    }
+}
+
+impl Preint3dMethod {
+    /// [`SegmentMethod::integrate_f32`] for a segment inside the domain: the lookup, or
+    /// the composition of parts for `l > l_max`.
+    #[inline(always)]
+    fn integrate_inside(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         if l <= self.l_max {
             if l > 0.0 {
                 self.lookup(sf, sb, l)
@@ -367,10 +392,6 @@ impl SegmentMethod for Preint3dMethod {
             [0.0; 4] // NaN
         }
     }
-
-    fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        crate::simd::dispatch(&Preint3dKernel(self), segs, out)
-    }
 }
 
 /// Segments per block of the staged batch.
@@ -381,7 +402,8 @@ struct Scratch {
     base: [u32; CHUNK],
     /// Fractions along `Sf`, `Sb`, `l`, one array each (SoA: stage 1 stores them 8 wide).
     frac: [[f32; CHUNK]; 3],
-    /// 1 where the segment takes the per-segment path (`l` outside `(0, l_max]`, or NaN).
+    /// 1 where the segment takes the per-segment path (`l` outside `(0, l_max]`, or NaN, or an
+    /// end outside the domain).
     other: [u8; CHUNK],
 }
 

@@ -1,0 +1,113 @@
+//! Segments whose scalars leave the table's domain (issue 9, defect 1).
+//!
+//! Tables span the TF's knot range `[lo, hi]`; outside it the TF is constant (its end
+//! values). A lookup that clamps `Sf` and `Sb` to the domain integrates a segment from 0
+//! to 4 under a TF on `[0, 1]` as if it went from 0 to 1 over the whole length: the wrong
+//! answer. Instead the segment is cut where its (linear) scalar crosses `lo` and `hi`;
+//! the parts outside have constant `ρ` and `κ` and are integrated in closed form,
+//! `α = 1 − exp(−ρ·l)`, `C = κ·α` (at f32, [`one_minus_exp_f32`]); the part inside is looked
+//! up with its own length; the parts are composed front to back (SPEC §1).
+//!
+//! Only segments with an end outside the domain take this path (a `#[cold]` per-segment
+//! function); the batch kernels flag them in their coordinate stage and redo the flagged
+//! ones after the block, so the in-range path only gains a few vector compares. NaN
+//! scalars are not "outside" (every comparison with NaN is false): they keep the table's
+//! own NaN handling.
+
+use super::rhobar::one_minus_exp_f32;
+use crate::tf::TransferFunction;
+
+/// The domain of a table and the TF's constant values beyond each end.
+#[derive(Clone, Copy, Debug)]
+pub struct Outside {
+    lo: f32,
+    hi: f32,
+    /// `[r, g, b, ρ]` below `lo`.
+    below: [f32; 4],
+    /// `[r, g, b, ρ]` above `hi`.
+    above: [f32; 4],
+}
+
+impl Outside {
+    /// The domain `[lo, hi]` (the TF's, as the table spans it) and `tf`'s values beyond.
+    pub fn new(tf: &TransferFunction, lo: f64, hi: f64) -> Self {
+        let end = |c: [f64; 3], r: f64| [c[0] as f32, c[1] as f32, c[2] as f32, r as f32];
+        let (cp, ep) = (tf.color_points(), tf.extinction_points());
+        let (c0, cn) = (cp[0].1, cp[cp.len() - 1].1);
+        let (e0, en) = (ep[0].1, ep[ep.len() - 1].1);
+        Outside {
+            lo: lo as f32,
+            hi: hi as f32,
+            below: end(c0, e0),
+            above: end(cn, en),
+        }
+    }
+
+    /// True when `s` lies outside the domain (false for NaN).
+    #[inline(always)]
+    pub fn is_outside(&self, s: f32) -> bool {
+        s < self.lo || s > self.hi
+    }
+
+    /// True when either end lies outside the domain.
+    #[inline(always)]
+    pub fn either_outside(&self, sf: f32, sb: f32) -> bool {
+        self.is_outside(sf) | self.is_outside(sb)
+    }
+
+    /// The segment cut at the domain's ends: the constant parts in closed form, the part
+    /// inside by `inside(sf, sb, l)` (called only with both ends in the domain and
+    /// `l > 0`), composed front to back.
+    #[cold]
+    #[inline(never)]
+    pub fn integrate(
+        &self,
+        sf: f32,
+        sb: f32,
+        l: f32,
+        inside: impl Fn(f32, f32, f32) -> [f32; 4],
+    ) -> [f32; 4] {
+        if l.is_nan() || l <= 0.0 {
+            return [0.0; 4]; // empty or NaN length, as the table paths treat it
+        }
+        let value = |s: f32| if s < self.lo { self.below } else { self.above };
+        let cf = sf.clamp(self.lo, self.hi);
+        let cb = sb.clamp(self.lo, self.hi);
+        // Fractions of the length in f64 (the f32 difference of scalars near ±f32::MAX
+        // overflows).
+        let (f, b) = (sf as f64, sb as f64);
+        let ds = (b - f).abs();
+        let same_side = (sf < self.lo && sb < self.lo) || (sf > self.hi && sb > self.hi);
+        let (lf, lm, lb) = if ds == 0.0 || same_side {
+            (l as f64, 0.0, 0.0) // wholly on one side outside: one constant part
+        } else {
+            let part = |x: f32, y: f32| l as f64 * ((y as f64 - x as f64).abs() / ds);
+            (part(sf, cf), part(cf, cb), part(cb, sb))
+        };
+        let mut acc = [0f32; 4];
+        let mut add = |e: [f32; 4]| {
+            let t = 1.0 - acc[3];
+            for (a, v) in acc.iter_mut().zip(e) {
+                *a += t * v;
+            }
+        };
+        if lf > 0.0 {
+            add(constant(value(sf), lf as f32));
+        }
+        if lm > 0.0 && (lm as f32) > 0.0 {
+            add(inside(cf, cb, lm as f32));
+        }
+        if lb > 0.0 {
+            add(constant(value(sb), lb as f32));
+        }
+        acc
+    }
+}
+
+/// A part of constant `[r, g, b, ρ]` over length `l`: `α = 1 − exp(−ρ·l)`, `C = κ·α`.
+#[inline]
+fn constant(v: [f32; 4], l: f32) -> [f32; 4] {
+    let tau = if v[3] == 0.0 { 0.0 } else { v[3] * l };
+    let a = one_minus_exp_f32(tau);
+    [v[0] * a, v[1] * a, v[2] * a, a]
+}

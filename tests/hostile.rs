@@ -1,0 +1,185 @@
+//! Issue 9: hostile input and the defects found by trying ptbench as a new user would;
+//! each defect is a test here (the segment-level ones are in `segment_exact` and
+//! `tables_outside`).
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use harness::cli::Cli;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ptbench-hostile-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> anyhow::Result<()> {
+    let cli = Cli::try_parse_from(std::iter::once("ptbench").chain(args.iter().copied()))?;
+    harness::cli::run(cli).map(|_| ())
+}
+
+#[test]
+fn data_beyond_the_tf_knots_gets_a_note() {
+    let tf = fits::tf::builtin("smooth").unwrap(); // knots on [0, 1]
+    let note = harness::options::scalar_range_note(&tf, "the mesh's", 0.0, 4.0)
+        .expect("scalars 0–4 exceed [0, 1]");
+    assert!(note.contains("[0, 4]") && note.contains("smooth"), "{note}");
+    assert!(harness::options::scalar_range_note(&tf, "x", -0.5, 0.5).is_some());
+    assert!(harness::options::scalar_range_note(&tf, "x", 0.0, 1.0).is_none());
+    assert!(harness::options::scalar_range_note(&tf, "x", 0.2, 0.7).is_none());
+}
+
+/// `ptbench render ARGS` parsed into its options.
+fn render_args(args: &[&str]) -> harness::render_cmd::RenderArgs {
+    let cli = Cli::try_parse_from(["ptbench", "render"].iter().chain(args).copied())
+        .unwrap_or_else(|e| panic!("{args:?}: {e}"));
+    match cli.command {
+        harness::cli::Command::Render(a) => *a,
+        other => panic!("parsed as {other:?}"),
+    }
+}
+
+#[test]
+fn every_numeric_option_takes_negative_values_with_a_space() {
+    let a = render_args(&[
+        "--eye",
+        "-13.5,-24,23",
+        "--look",
+        "-1,-2,-3",
+        "--up",
+        "-0.2,0,1",
+        "--fov",
+        "-3",
+    ]);
+    assert_eq!(a.camera.eye, Some(glam::DVec3::new(-13.5, -24.0, 23.0)));
+    assert_eq!(a.camera.look, Some(glam::DVec3::new(-1.0, -2.0, -3.0)));
+    assert_eq!(a.camera.up, Some(glam::DVec3::new(-0.2, 0.0, 1.0)));
+    assert_eq!(a.camera.fov, Some(-3.0));
+    let a = render_args(&[
+        "--ortho-height",
+        "-2",
+        "--extinction-scale",
+        "-1",
+        "--l-max",
+        "-1",
+    ]);
+    assert_eq!(a.camera.ortho_height, Some(-2.0));
+    assert_eq!(a.tf.extinction_scale, Some(-1.0));
+    assert_eq!(a.table.l_max, -1.0);
+    let a = render_args(&["--azimuth", "-60", "--elevation", "-5", "--distance", "-4"]);
+    assert_eq!(
+        (a.camera.azimuth, a.camera.elevation, a.camera.distance),
+        (Some(-60.0), Some(-5.0), Some(-4.0))
+    );
+    // Parsed, then refused with a message that names the option (not "unexpected '-1'").
+    let bounds = renderers::mesh::Aabb {
+        min: [0.0; 3],
+        max: [1.0; 3],
+    };
+    let e = render_args(&["--fov", "-3"])
+        .camera
+        .camera(bounds)
+        .unwrap_err();
+    assert!(format!("{e:#}").contains("--fov -3"), "{e:#}");
+    let e = render_args(&["--distance", "-4"])
+        .camera
+        .camera(bounds)
+        .unwrap_err();
+    assert!(format!("{e:#}").contains("-4"), "{e:#}");
+}
+
+#[test]
+fn the_printed_camera_line_pasted_back_gives_the_same_camera() {
+    let bounds = renderers::mesh::Aabb {
+        min: [-1.3, 0.2, -7.0],
+        max: [2.9, 4.1, 0.5],
+    };
+    let cases: &[&[&str]] = &[
+        &[],
+        &[
+            "--azimuth",
+            "-37.3",
+            "--elevation",
+            "61",
+            "--size",
+            "320x200",
+        ],
+        &["--azimuth", "12", "--elevation", "90", "--fov", "40"],
+        &[
+            "--eye",
+            "-13.5,-24,23",
+            "--up",
+            "-0.2,0.1,1",
+            "--fov",
+            "33.3",
+        ],
+        &[
+            "--eye",
+            "3,-4,5",
+            "--look",
+            "0.1,-0.2,0.3",
+            "--ortho-height",
+            "2.5",
+        ],
+        &["--look", "-1,-1,-1", "--distance", "7"],
+    ];
+    for args in cases {
+        let cam = render_args(args).camera.camera(bounds).unwrap();
+        let line = cam.describe();
+        let pasted: Vec<&str> = line.split_whitespace().collect();
+        let again = render_args(&pasted).camera.camera(bounds).unwrap();
+        assert_eq!(cam, again, "{args:?} → `{line}`");
+        // And the line names the point given, not eye + forward.
+        if let Some(i) = args.iter().position(|a| *a == "--look") {
+            assert!(line.contains(&format!("--look {}", args[i + 1])), "{line}");
+        }
+    }
+}
+
+/// The camera line that `render` prints, pasted, renders the same image bit for bit.
+#[test]
+fn the_pasted_camera_line_reproduces_the_image() {
+    let d = tmp("camera-line");
+    let (a, b) = (d.join("a.exr"), d.join("b.exr"));
+    let first = [
+        "render",
+        "--mesh",
+        "prototype:200",
+        "--method",
+        "stein",
+        "--size",
+        "40x30",
+        "--azimuth",
+        "-75",
+        "--elevation",
+        "-20",
+        "--fov",
+        "35",
+    ];
+    let mut args: Vec<&str> = first.to_vec();
+    let a_s = a.to_str().unwrap();
+    args.extend(["--out", a_s]);
+    run(&args).unwrap();
+    let parsed = render_args(&first[1..]);
+    let bounds = parsed.mesh.load().unwrap().bounds();
+    let cam = parsed.camera.camera(bounds).unwrap();
+    let line = cam.describe();
+    let mut args: Vec<&str> = vec!["render", "--mesh", "prototype:200", "--method", "stein"];
+    args.extend(line.split_whitespace());
+    let b_s = b.to_str().unwrap();
+    args.extend(["--out", b_s]);
+    run(&args).unwrap();
+    let (ia, ib) = (
+        renderers::image::Image::read_exr(&a).unwrap(),
+        renderers::image::Image::read_exr(&b).unwrap(),
+    );
+    assert_eq!((ia.width, ia.height), (ib.width, ib.height));
+    assert_eq!(ia.data.len(), ib.data.len());
+    let same = ia.data.iter().zip(&ib.data).all(|(p, q)| {
+        p.iter()
+            .zip(q.iter())
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    });
+    assert!(same, "`{line}` gives another image");
+}

@@ -1,0 +1,121 @@
+//! Scalars outside the TF's knot range (issue 9, defect 1): the TF is constant there, and
+//! every table method must give the answer of that constant extension, not of scalars
+//! clamped to the table (`cargo test -p ptbench-tests tables_outside -- --nocapture`).
+
+use fits::{Method, SegmentMethod, TableSpec, tf};
+
+/// The table methods and options tested, with their worst error against `exact` on the
+/// out-of-range segments below (`smooth`, 64² scalar texels, 32 thickness slices,
+/// `l ≤ l_max = 1`), absolute per channel. Each is the measured worst × 2 (measured with
+/// this test's `--nocapture` output). Before the fix the clamped lookup erred by 0.1–0.5
+/// (α 0.871 against 0.970 on the segment 0 → 4).
+const OUTSIDE_TOL: &[(&str, f64)] = &[
+    ("poly0", 2.0 * 1.30e-1),
+    ("poly1", 2.0 * 5.8e-3),
+    ("poly2", 2.0 * 7.0e-4),
+    ("poly3", 2.0 * 8.2e-5),
+    ("poly4", 2.0 * 1.5e-4),
+    ("preint3d", 2.0 * 8.0e-4),
+    ("partial", 2.0 * 8.7e-5),
+];
+
+/// The worst error outside the knots against the same method's worst on as many segments
+/// inside them (same lengths): the constant parts are exact, so cutting adds no error of
+/// its own. Measured ratios 0.20 (poly3) to 1.12 (poly2, partial); bound 2.
+const OUTSIDE_VS_INSIDE: f64 = 2.0;
+
+/// Segments with at least one end outside `[0, 1]`, crossing it, or wholly beyond one end.
+fn outside_segments() -> Vec<(f64, f64, f64)> {
+    let mut v = vec![
+        (0.0, 4.0, 1.0),
+        (-2.0, 0.5, 1.0),
+        (4.0, 5.0, 0.5),
+        (-3.0, 4.0, 0.9),
+        (4.0, -3.0, 0.9),
+        (-1.0, -1.0, 0.7),
+        (1.5, 1.5, 0.3),
+        (0.5, 1.0 + 1e-6, 0.8),
+    ];
+    for i in 0..400 {
+        let u = (i as f64 * 0.618_033_988_75).fract();
+        let w = (i as f64 * 0.414_213_562_37).fract();
+        let z = (i as f64 * 0.732_050_807_57).fract();
+        let (sf, sb) = (-3.0 + 7.0 * u, -3.0 + 7.0 * w);
+        if (0.0..=1.0).contains(&sf) && (0.0..=1.0).contains(&sb) {
+            continue;
+        }
+        v.push((sf, sb, z));
+    }
+    // Inputs as the f32 paths see them.
+    v.into_iter()
+        .map(|(a, b, l)| (a as f32 as f64, b as f32 as f64, l as f32 as f64))
+        .collect()
+}
+
+#[test]
+fn table_methods_integrate_the_constant_extension_outside_the_knots() {
+    let tf = tf::builtin("smooth").unwrap();
+    let spec = TableSpec {
+        n_scalar: 64,
+        n_thickness: 32,
+        ..TableSpec::default()
+    };
+    let segs = outside_segments();
+    for &(name, tol) in OUTSIDE_TOL {
+        let m = Method::build(name, &tf, &spec).unwrap();
+        let mut worst = (0.0_f64, (0.0, 0.0, 0.0));
+        for &(sf, sb, l) in &segs {
+            let want = fits::exact::integrate(&tf, sf, sb, l);
+            let got = fits::Rgba::from_f32(m.integrate_f32(sf as f32, sb as f32, l as f32));
+            let d = got.max_abs_diff(want);
+            if d > worst.0 {
+                worst = (d, (sf, sb, l));
+            }
+        }
+        eprintln!(
+            "{name:<9} outside the knots: worst {:.2e} at {:?} ({} segments)",
+            worst.0,
+            worst.1,
+            segs.len()
+        );
+        let mut inside = 0.0_f64;
+        for i in 0..400 {
+            let u = (i as f64 * 0.618_033_988_75).fract() as f32 as f64;
+            let w = (i as f64 * 0.414_213_562_37).fract() as f32 as f64;
+            let z = (i as f64 * 0.732_050_807_57).fract() as f32 as f64;
+            let want = fits::exact::integrate(&tf, u, w, z);
+            let got = fits::Rgba::from_f32(m.integrate_f32(u as f32, w as f32, z as f32));
+            inside = inside.max(got.max_abs_diff(want));
+        }
+        eprintln!("{name:<9} inside: worst {inside:.2e}");
+        assert!(
+            worst.0 <= OUTSIDE_VS_INSIDE * inside,
+            "{name}: worst outside {:.3e} > {OUTSIDE_VS_INSIDE} × worst inside {inside:.3e}",
+            worst.0
+        );
+        assert!(
+            worst.0 <= tol,
+            "{name}: worst {:.3e} > {tol:.3e} at {:?}",
+            worst.0,
+            worst.1
+        );
+    }
+}
+
+#[test]
+fn the_reported_defect_segment_is_right() {
+    // Issue 9: the segment 0 → 4 under `smooth` (domain [0, 1]), l = 1: exact α 0.970;
+    // the clamped lookup gave 0.871.
+    let tf = tf::builtin("smooth").unwrap();
+    let spec = TableSpec {
+        n_scalar: 64,
+        n_thickness: 32,
+        ..TableSpec::default()
+    };
+    let want = fits::exact::integrate(&tf, 0.0, 4.0, 1.0).a;
+    for name in ["poly0", "poly2", "poly4", "preint3d", "partial"] {
+        let m = Method::build(name, &tf, &spec).unwrap();
+        let a = m.integrate(0.0, 4.0, 1.0).a;
+        assert!((a - want).abs() < 1e-4, "{name}: α {a} vs exact {want}");
+    }
+}
