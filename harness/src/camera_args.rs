@@ -28,29 +28,34 @@ pub struct CameraArgs {
     #[arg(long, default_value = "1280x960", value_parser = parse_size, value_name = "WxH")]
     pub size: (u32, u32),
     /// Eye position (exact camera; with --look and --up).
-    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_negative_numbers = true,
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3, value_name = "X,Y,Z",
           conflicts_with_all = ["azimuth", "elevation", "distance"])]
     pub eye: Option<DVec3>,
     /// Point the camera looks at, also the centre of an orbit (default: the mesh centre).
-    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3, value_name = "X,Y,Z")]
     pub look: Option<DVec3>,
     /// Up vector (default: +z).
-    #[arg(long, value_parser = parse_vec3, value_name = "X,Y,Z", allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3, value_name = "X,Y,Z")]
     pub up: Option<DVec3>,
     /// Orthographic projection spanning this many world units vertically.
-    #[arg(long, value_name = "H", conflicts_with = "fov")]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_name = "H",
+        conflicts_with = "fov"
+    )]
     pub ortho_height: Option<f64>,
     /// Perspective projection with this vertical field of view, degrees.
-    #[arg(long, value_name = "DEG")]
+    #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
     pub fov: Option<f64>,
     /// Orbit: azimuth about +z from +x, degrees (default -60).
-    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, value_name = "A")]
     pub azimuth: Option<f64>,
     /// Orbit: elevation above the xy plane, degrees (default 25).
-    #[arg(long, value_name = "E", allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, value_name = "E")]
     pub elevation: Option<f64>,
     /// Orbit: distance from the mesh centre (default 3 × the bounding-sphere radius).
-    #[arg(long, value_name = "D")]
+    #[arg(long, allow_hyphen_values = true, value_name = "D")]
     pub distance: Option<f64>,
 }
 

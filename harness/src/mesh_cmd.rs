@@ -29,7 +29,7 @@ pub struct MeshOpts {
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
     /// Seed of generated meshes (jitter).
-    #[arg(long, default_value_t = DEFAULT_SEED)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = DEFAULT_SEED)]
     pub seed: u64,
 }
 

@@ -68,7 +68,7 @@ pub struct ReferenceArgs {
     #[arg(long, value_name = "IMG.png")]
     pub png: Option<PathBuf>,
     /// Background colour of the PNG, linear R,G,B in [0, 1].
-    #[arg(long, default_value = "0,0,0", value_parser = parse_rgb, value_name = "R,G,B")]
+    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0", value_parser = parse_rgb, value_name = "R,G,B")]
     pub background: [f32; 3],
     /// Compute even when a cached image exists (and do not write the cache).
     #[arg(long)]
@@ -77,7 +77,7 @@ pub struct ReferenceArgs {
     #[arg(long, default_value = DEFAULT_CACHE_DIR, value_name = "DIR")]
     pub cache_dir: PathBuf,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, value_name = "N")]
     pub threads: Option<usize>,
 }
 

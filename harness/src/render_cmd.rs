@@ -84,7 +84,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub png: Option<PathBuf>,
     /// Background of the PNG, `R,G,B` in [0, 1].
-    #[arg(long, default_value = "1,1,1", value_parser = crate::reference_cmd::parse_rgb)]
+    #[arg(long, allow_hyphen_values = true, default_value = "1,1,1", value_parser = crate::reference_cmd::parse_rgb)]
     pub background: [f32; 3],
     /// Reference image to compare with (e.g. from `ptbench reference`).
     #[arg(long)]
@@ -131,7 +131,12 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mesh = a.mesh.load()?;
     let tf = a.tf.load()?;
+    let (s_lo, s_hi) = mesh.scalar_range();
+    if let Some(n) = crate::options::scalar_range_note(&tf, "the mesh's", s_lo, s_hi) {
+        eprintln!("{n}");
+    }
     let cam = a.camera.camera(mesh.bounds())?;
+    println!("camera: {}", cam.describe());
     let desc = method_desc(&a.method)?;
     let mut spec = a.table.spec(a.fit, a.precision)?;
     if a.table.l_max == fits::TableSpec::default().l_max {

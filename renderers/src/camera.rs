@@ -38,6 +38,11 @@ pub struct Camera {
     pub right: DVec3,
     /// Unit up direction (orthogonal to forward and right).
     pub up: DVec3,
+    /// The point looked at, as given (`forward` is its normalised direction from `eye`).
+    pub look: DVec3,
+    /// The up vector as given (`up` is its orthonormalised form); with `eye` and `look`
+    /// it reproduces the camera bit for bit ([`Camera::describe`]).
+    pub up_given: DVec3,
     /// Projection.
     pub projection: Projection,
     /// Image width in pixels.
@@ -97,6 +102,7 @@ impl Camera {
             ));
         }
         let right = r.normalize();
+        let up_given = up;
         let up = right.cross(forward);
         if width == 0 || height == 0 || width > 32768 || height > 32768 {
             return Err(CameraError::BadOption(format!(
@@ -121,6 +127,8 @@ impl Camera {
             forward,
             right,
             up,
+            look,
+            up_given,
             projection,
             width,
             height,
@@ -238,18 +246,22 @@ impl Camera {
         Some(((u + 0.5) * w, (0.5 - v) * h, depth))
     }
 
-    /// One line for image metadata and `--help`: how to reproduce this camera exactly.
+    /// The options that rebuild this camera exactly (`--eye … --look … --up … --fov|--ortho-height … --size WxH`),
+    /// to paste after `ptbench render` or `ptbench reference`; the pixel convention is in
+    /// their `--help`.
     pub fn describe(&self) -> String {
+        // `{}` of an f64 is its shortest exact round-trip, so the flags, pasted, rebuild
+        // this camera through `look_at` bit for bit (the eye, look and up as given).
         let v = |p: DVec3| format!("{},{},{}", p.x, p.y, p.z);
         let proj = match self.projection {
             Projection::Orthographic { height } => format!("--ortho-height {height}"),
             Projection::Perspective { fov_deg } => format!("--fov {fov_deg}"),
         };
         format!(
-            "--eye {} --look {} --up {} {proj} --size {}x{} (pixel (i,j) centre at ((i+0.5)/W, (j+0.5)/H), row 0 at the top)",
+            "--eye {} --look {} --up {} {proj} --size {}x{}",
             v(self.eye),
-            v(self.eye + self.forward),
-            v(self.up),
+            v(self.look),
+            v(self.up_given),
             self.width,
             self.height
         )
