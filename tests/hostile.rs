@@ -183,3 +183,123 @@ fn the_pasted_camera_line_reproduces_the_image() {
     });
     assert!(same, "`{line}` gives another image");
 }
+
+#[test]
+fn a_failed_write_leaves_the_previous_file_and_no_temporary() {
+    let d = tmp("failed-write");
+    let p = d.join("out.csv");
+    std::fs::write(&p, "old").unwrap();
+    let e = renderers::output::write_file(&p, |w| {
+        use std::io::Write;
+        w.write_all(b"new, half written")?;
+        Err("simulated failure (a full disk)".into())
+    })
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("out.csv") && e.to_string().contains("simulated"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), "old");
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left.len(), 1, "temporary files left: {left:?}");
+    // A complete write replaces it.
+    renderers::output::write_bytes(&p, b"new").unwrap();
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
+    // A folder is refused by name.
+    let e = renderers::output::write_bytes(&d, b"x").unwrap_err();
+    assert!(e.to_string().contains("is a folder"), "{e}");
+}
+
+#[cfg(unix)]
+#[test]
+fn a_device_output_is_written_into_and_never_removed() {
+    use std::os::unix::fs::FileTypeExt;
+    let null = std::path::Path::new("/dev/null");
+    if !null.exists() {
+        eprintln!("skipped: no /dev/null");
+        return;
+    }
+    let _ = renderers::output::write_file(null, |_| Err("simulated failure".into()));
+    assert!(
+        std::fs::metadata(null)
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+    renderers::output::write_bytes(null, b"discarded").unwrap();
+    assert!(
+        std::fs::metadata(null)
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+}
+
+#[test]
+fn an_output_that_is_an_input_or_another_output_is_refused() {
+    let d = tmp("same-file");
+    let r = d.join("R.exr");
+    let rs = r.to_str().unwrap();
+    let base = [
+        "render",
+        "--mesh",
+        "prototype:200",
+        "--method",
+        "stein",
+        "--size",
+        "16x12",
+    ];
+    let with = |extra: &[&str]| {
+        let mut v: Vec<&str> = base.to_vec();
+        v.extend(extra);
+        run(&v)
+    };
+    with(&["--out", rs]).unwrap();
+    let before = std::fs::read(&r).unwrap();
+    // The reference itself, spelled two ways.
+    let dotted = format!("{}/./R.exr", d.display());
+    for against in [rs, dotted.as_str()] {
+        let e = with(&["--out", rs, "--against", against]).unwrap_err();
+        assert!(format!("{e:#}").contains("--against"), "{e:#}");
+    }
+    assert_eq!(
+        std::fs::read(&r).unwrap(),
+        before,
+        "the reference was rewritten"
+    );
+    // The sidecar record, the PNG and the extension.
+    let js = d.join("R.json");
+    let e = with(&["--out", js.to_str().unwrap()]).unwrap_err();
+    assert!(format!("{e:#}").contains("record"), "{e:#}");
+    let e = with(&["--out", rs, "--png", rs]).unwrap_err();
+    assert!(format!("{e:#}").contains("--png"), "{e:#}");
+    let png = d.join("x.png");
+    let e = with(&["--out", png.to_str().unwrap()]).unwrap_err();
+    assert!(format!("{e:#}").contains("--png X.png"), "{e:#}");
+    assert!(!png.exists());
+    // integrate: --out over --segments.
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let cs = csv.to_str().unwrap();
+    let e = run(&[
+        "integrate",
+        "--method",
+        "exact",
+        "--segments",
+        cs,
+        "--out",
+        cs,
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("--segments"), "{e:#}");
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap(),
+        "sf,sb,l\n0.1,0.2,0.3\n"
+    );
+    // compare: the diff image over an input.
+    let e = run(&["compare", rs, rs, "--diff", rs]).unwrap_err();
+    assert!(format!("{e:#}").contains("--diff"), "{e:#}");
+}

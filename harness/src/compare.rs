@@ -29,6 +29,11 @@ pub fn compare_files(
     b: &std::path::Path,
     diff: Option<&std::path::Path>,
 ) -> anyhow::Result<(ImageMetrics, PathBuf)> {
+    let diff_path = diff
+        .map(PathBuf::from)
+        .unwrap_or_else(|| a.with_extension("diff.png"));
+    crate::outputs::check_image_extension("--diff", &diff_path, "png", "the diff image is a PNG")?;
+    crate::outputs::check_distinct(&[("A", a), ("B", b)], &[("--diff", &diff_path)])?;
     let ia = Image::read_exr(a)?;
     let ib = Image::read_exr(b)?;
     let m = compare(
@@ -37,9 +42,6 @@ pub fn compare_files(
         (&a.display().to_string(), &b.display().to_string()),
         None,
     )?;
-    let diff_path = diff
-        .map(PathBuf::from)
-        .unwrap_or_else(|| a.with_extension("diff.png"));
     write_png_rgb(&diff_path, ia.width, ia.height, &diff_image(&ia, &ib))
         .context("writing the diff image")?;
     Ok((m, diff_path))

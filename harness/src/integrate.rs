@@ -1,6 +1,6 @@
 //! `ptbench integrate`: RGBA of given segments by one or more methods, CSV in, CSV out.
 
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail, ensure};
@@ -106,6 +106,11 @@ pub fn push_num(out: &mut String, v: f64) {
 
 /// Runs `ptbench integrate`.
 pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
+    let mut inputs = vec![("--segments", a.segments.as_path())];
+    if let Some(p) = crate::outputs::existing_file(&a.tf.tf) {
+        inputs.push(("--tf", p));
+    }
+    crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
     let tf = a.tf.load()?;
     let rows = read_segments(&a.segments)?;
     let mut methods = Vec::new();
@@ -126,44 +131,42 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));
     }
-    let f = std::fs::File::create(&a.out)
-        .with_context(|| format!("{}: cannot create output", a.out.display()))?;
-    let mut w = BufWriter::new(f);
-    write!(w, "sf,sb,l").with_context(|| format!("{}: cannot write", a.out.display()))?;
-    for (name, _) in &methods {
-        if methods.len() == 1 {
-            write!(w, ",r,g,b,a")?;
-        } else {
-            write!(w, ",{name}_r,{name}_g,{name}_b,{name}_a")?;
-        }
-    }
-    writeln!(w)?;
-    // (data line, error estimate) of every row on which `exact` did not converge.
+    // (data row, error estimate) of every row on which `exact` did not converge.
     let mut unconverged: Vec<(usize, f64)> = Vec::new();
-    for (i, r) in rows.iter().enumerate() {
-        let mut line = String::new();
-        for v in r {
-            push_num(&mut line, *v);
-        }
-        for (_, m) in &methods {
-            let c = if let Method::Exact(e) = m {
-                let (c, conv) = e.integrate_checked(r[0], r[1], r[2]);
-                if !conv.converged() && unconverged.last().is_none_or(|u| u.0 != i) {
-                    unconverged.push((i, conv.max_error_estimate));
-                }
-                c
+    renderers::output::write_file(&a.out, |w| {
+        write!(w, "sf,sb,l")?;
+        for (name, _) in &methods {
+            if methods.len() == 1 {
+                write!(w, ",r,g,b,a")?;
             } else {
-                m.integrate(r[0], r[1], r[2])
-            };
-            for v in c.to_array() {
-                push_num(&mut line, v);
+                write!(w, ",{name}_r,{name}_g,{name}_b,{name}_a")?;
             }
         }
-        writeln!(w, "{}", &line[1..])
-            .with_context(|| format!("{}: cannot write", a.out.display()))?;
-    }
-    w.flush()
-        .with_context(|| format!("{}: cannot write", a.out.display()))?;
+        writeln!(w)?;
+        let mut line = String::new();
+        for (i, r) in rows.iter().enumerate() {
+            line.clear();
+            for v in r {
+                push_num(&mut line, *v);
+            }
+            for (_, m) in &methods {
+                let c = if let Method::Exact(e) = m {
+                    let (c, conv) = e.integrate_checked(r[0], r[1], r[2]);
+                    if !conv.converged() && unconverged.last().is_none_or(|u| u.0 != i) {
+                        unconverged.push((i, conv.max_error_estimate));
+                    }
+                    c
+                } else {
+                    m.integrate(r[0], r[1], r[2])
+                };
+                for v in c.to_array() {
+                    push_num(&mut line, v);
+                }
+            }
+            writeln!(w, "{}", &line[1..])?;
+        }
+        Ok(())
+    })?;
     if !unconverged.is_empty() {
         eprintln!(
             "warning: exact did not reach its tolerance on {} of {} rows (its estimate was \

@@ -13,6 +13,7 @@ pub mod integrate;
 pub mod list;
 pub mod mesh_cmd;
 pub mod options;
+pub mod outputs;
 pub mod plot;
 pub mod progress;
 pub mod provenance;

@@ -199,6 +199,14 @@ pub fn run_mesh_info(args: &MeshInfoArgs) -> anyhow::Result<()> {
 
 /// Runs `ptbench export`.
 pub fn run_export(args: &ExportArgs) -> anyhow::Result<()> {
+    let mut inputs = Vec::new();
+    if let Some(p) = crate::outputs::existing_file(&args.mesh) {
+        inputs.push(("MESH", p));
+    }
+    if let Some(q) = &args.opts.q {
+        inputs.push(("--q", q.as_path()));
+    }
+    crate::outputs::check_distinct(&inputs, &[("--out", &args.out)])?;
     let (mesh, _) = args.opts.load(&args.mesh)?;
     let enc = if args.ascii {
         VtkEncoding::Ascii

@@ -225,10 +225,8 @@ fn read_cache(dir: &Path, key: &str) -> Option<(Image, RaycastStats, (f64, f64),
 /// Writes `img` to `path` through a temporary file and a rename (concurrent sweeps never see
 /// a half-written image).
 fn write_atomic(path: &Path, img: &Image, comment: &str) -> anyhow::Result<()> {
-    let tmp = path.with_extension(format!("tmp{}.exr", std::process::id()));
-    img.write_exr(&tmp, comment)?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    Ok(())
+    // Image::write_exr writes a temporary file beside `path` and renames it.
+    Ok(img.write_exr(path, comment)?)
 }
 
 /// The reference image of `mesh` (named by `mesh_key`, see [`mesh_key`]) under `tf` and
@@ -269,9 +267,9 @@ pub fn reference(
             "key": key, "stats": stats_json(&out.stats),
             "setup_s": seconds.0, "trace_s": seconds.1,
         });
-        std::fs::write(
-            dir.join(format!("{stem}.json")),
-            serde_json::to_string_pretty(&meta)?,
+        renderers::output::write_bytes(
+            &dir.join(format!("{stem}.json")),
+            serde_json::to_string_pretty(&meta)?.as_bytes(),
         )
         .context("writing the cache key")?;
         cache_path = Some(exr);
@@ -330,6 +328,7 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
 }
 
 fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
+    crate::outputs::check_reference(args)?;
     let t0 = Instant::now();
     let src = args.mesh.opts.source(&args.mesh.mesh)?;
     let (mesh, _) = args.mesh.opts.load(&args.mesh.mesh)?;

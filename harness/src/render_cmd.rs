@@ -129,6 +129,7 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
 
 /// Runs `ptbench render`.
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
+    crate::outputs::check_render(a)?;
     let mesh = a.mesh.load()?;
     let tf = a.tf.load()?;
     let (s_lo, s_hi) = mesh.scalar_range();
@@ -249,10 +250,11 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         "projection_ms": st.project.as_secs_f64() * 1e3, "binning_ms": st.bin.as_secs_f64() * 1e3,
         "raster_integration_ms": st.raster.as_secs_f64() * 1e3,
     });
-    let side = a.out.with_extension("json");
-    std::fs::write(&side, serde_json::to_string_pretty(&record)?)
-        .with_context(|| format!("{}: cannot write", side.display()))?;
-    println!("wrote {}", side.display());
+    if !renderers::output::is_special(&a.out) {
+        let side = a.out.with_extension("json");
+        renderers::output::write_bytes(&side, serde_json::to_string_pretty(&record)?.as_bytes())?;
+        println!("wrote {}", side.display());
+    }
     if let Some(p) = &a.png {
         img.write_png(p, a.background)?;
         println!("wrote {}", p.display());

@@ -93,13 +93,13 @@ impl Image {
             AnyChannels::sort(list),
         );
         layer.attributes.comments = Some(Text::new_or_panic(sanitize_text(comment)));
-        Image::from_layer(layer)
-            .write()
-            .to_file(path)
-            .map_err(|e| ImageError::Exr {
+        let image = Image::from_layer(layer);
+        crate::output::write_file(path, |w| Ok(image.write().to_buffered(w)?)).map_err(|e| {
+            ImageError::Exr {
                 path: path.to_path_buf(),
-                msg: e.to_string(),
-            })
+                msg: format!("cannot write OpenEXR: {}", e.msg),
+            }
+        })
     }
 
     /// Reads an OpenEXR file with channels R, G, B, A (and coverage, if present).
@@ -180,12 +180,16 @@ pub fn write_png_rgb(
         path: path.to_path_buf(),
         msg,
     };
-    let f = std::fs::File::create(path).map_err(|e| err(e.to_string()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), width as u32, height as u32);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| err(e.to_string()))?;
-    w.write_image_data(rgb).map_err(|e| err(e.to_string()))
+    crate::output::write_file(path, |f| {
+        let mut enc = png::Encoder::new(f, width as u32, height as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header()?;
+        w.write_image_data(rgb)?;
+        w.finish()?;
+        Ok(())
+    })
+    .map_err(|e| err(e.msg))
 }
 
 /// Error metrics of one image against a reference, on premultiplied RGBA in [0, 1], pooled

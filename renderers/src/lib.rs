@@ -21,6 +21,7 @@ pub mod generate;
 pub mod image;
 pub mod io;
 pub mod mesh;
+pub mod output;
 pub mod pt;
 pub mod raycast;
 pub mod scene;

@@ -46,13 +46,24 @@ impl Outside {
     /// True when `s` lies outside the domain (false for NaN).
     #[inline(always)]
     pub fn is_outside(&self, s: f32) -> bool {
-        s < self.lo || s > self.hi
+        (s < self.lo) | (s > self.hi)
     }
 
     /// True when either end lies outside the domain.
     #[inline(always)]
     pub fn either_outside(&self, sf: f32, sb: f32) -> bool {
         self.is_outside(sf) | self.is_outside(sb)
+    }
+
+    /// True when any segment of `segs` has an end outside the domain: a branch-free OR
+    /// reduction (vectorised), for the batch kernels' per-block test.
+    #[inline(always)]
+    pub fn any_outside(&self, segs: &[crate::segment::Segment]) -> bool {
+        let mut any = 0u32;
+        for s in segs {
+            any |= u32::from(self.is_outside(s.sf)) | u32::from(self.is_outside(s.sb));
+        }
+        any != 0
     }
 
     /// The segment cut at the domain's ends: the constant parts in closed form, the part

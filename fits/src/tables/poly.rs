@@ -608,7 +608,6 @@ impl PolyMethod {
             w: [[0.0; CHUNK]; 4],
             len: [0.0; CHUNK],
             tau: [0.0; CHUNK],
-            outside: [0; CHUNK],
         };
         crate::simd::for_blocks(
             segs,
@@ -637,7 +636,6 @@ impl PolyMethod {
             for (wq, cw) in w.w.iter_mut().zip(c.w) {
                 wq[k] = cw;
             }
-            w.outside[k] = u8::from(self.outside.either_outside(sc[k].sf, sc[k].sb));
         }
         for k in 0..CHUNK {
             let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
@@ -652,11 +650,12 @@ impl PolyMethod {
         for k in 0..CHUNK {
             oc[k] = premultiply(oc[k], w.tau[k]);
         }
-        // Segments with an end outside the domain, redone by the per-segment path.
-        if w.outside.iter().fold(0, |a, &x| a | x) != 0 {
-            for k in 0..CHUNK {
-                if w.outside[k] != 0 {
-                    oc[k] = self.eval::<N>(sc[k].sf, sc[k].sb, sc[k].l);
+        // Segments with an end outside the domain, redone by the per-segment path. The test
+        // is a separate OR reduction: inside stage 1 it kept that loop from vectorising.
+        if self.outside.any_outside(sc) {
+            for s in sc.iter().zip(oc.iter_mut()) {
+                if self.outside.either_outside(s.0.sf, s.0.sb) {
+                    *s.1 = self.eval::<N>(s.0.sf, s.0.sb, s.0.l);
                 }
             }
         }
@@ -670,8 +669,6 @@ struct Scratch {
     w: [[f32; CHUNK]; 4],
     len: [f32; CHUNK],
     tau: [f32; CHUNK],
-    /// 1 where an end lies outside the table's domain.
-    outside: [u8; CHUNK],
 }
 
 /// `[α·r, α·g, α·b, α]` from a chromaticity and an opacity.

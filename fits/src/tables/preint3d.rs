@@ -299,17 +299,18 @@ impl Preint3dMethod {
             for (wq, fq) in w.frac.iter_mut().zip(f) {
                 wq[k] = fq;
             }
-            w.other[k] = u8::from(
-                !(s.l > 0.0 && s.l <= self.l_max) | self.outside.either_outside(s.sf, s.sb),
-            );
+            w.other[k] = u8::from(!(s.l > 0.0 && s.l <= self.l_max));
         }
         for k in 0..CHUNK {
             let f = [w.frac[0][k], w.frac[1][k], w.frac[2][k]];
             oc[k] = self.blend(w.base[k], f);
         }
-        if w.other.iter().any(|&x| x != 0) {
+        // Ends outside the domain: a separate OR reduction (inside stage 1 it kept that
+        // loop from vectorising).
+        let outside = self.outside.any_outside(sc);
+        if outside || w.other.iter().any(|&x| x != 0) {
             for k in 0..CHUNK {
-                if w.other[k] != 0 {
+                if w.other[k] != 0 || (outside && self.outside.either_outside(sc[k].sf, sc[k].sb)) {
                     oc[k] = self.integrate_f32(sc[k].sf, sc[k].sb, sc[k].l);
                 }
             }

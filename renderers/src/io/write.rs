@@ -86,8 +86,8 @@ pub fn to_vtk_bytes(mesh: &Mesh, enc: VtkEncoding) -> Vec<u8> {
 
 /// Writes `mesh` to `path` (see [`to_vtk_bytes`]).
 pub fn write_vtk(mesh: &Mesh, path: &Path, enc: VtkEncoding) -> Result<(), MeshError> {
-    std::fs::write(path, to_vtk_bytes(mesh, enc)).map_err(|source| MeshError::Write {
+    crate::output::write_bytes(path, &to_vtk_bytes(mesh, enc)).map_err(|e| MeshError::Write {
         file: path.to_path_buf(),
-        source,
+        source: std::io::Error::other(e.msg),
     })
 }

@@ -1,0 +1,192 @@
+//! Checks on a command's files before it does any work (issue 9, defect 4): no output may
+//! be one of the inputs or another output (`render --out R.exr --against R.exr` once
+//! overwrote the reference and reported PSNR inf), and an output's extension must be the
+//! format written. Writing itself is safe by [`renderers::output::write_file`].
+
+use std::path::{Path, PathBuf};
+
+use anyhow::bail;
+
+/// Where a path points, for comparison: the canonical path (of the file, or of its folder
+/// joined with its name when it does not exist yet), and the file's identity where it
+/// exists (so hard links and different spellings compare equal).
+fn identity(p: &Path) -> (PathBuf, Option<(u64, u64)>) {
+    let canon = std::fs::canonicalize(p).ok().or_else(|| {
+        let name = p.file_name()?;
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        Some(std::fs::canonicalize(dir).ok()?.join(name))
+    });
+    let canon = canon.unwrap_or_else(|| std::path::absolute(p).unwrap_or_else(|_| p.into()));
+    (canon, file_id(p))
+}
+
+#[cfg(unix)]
+fn file_id(p: &Path) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    let m = std::fs::metadata(p).ok()?;
+    m.is_file().then(|| (m.dev(), m.ino()))
+}
+
+#[cfg(not(unix))]
+fn file_id(_: &Path) -> Option<(u64, u64)> {
+    None
+}
+
+use renderers::output::is_special;
+
+/// Refuses when an output (`(option, path)`) is one of the inputs or another output.
+pub fn check_distinct(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> anyhow::Result<()> {
+    let same = |a: &Path, b: &Path| {
+        let (ca, ia) = identity(a);
+        let (cb, ib) = identity(b);
+        ca == cb || (ia.is_some() && ia == ib)
+    };
+    for (k, (oname, o)) in outputs.iter().enumerate() {
+        if is_special(o) {
+            continue;
+        }
+        for (iname, i) in inputs {
+            if same(o, i) {
+                bail!(
+                    "{} is both the input {iname} and the output {oname}; writing it would \
+                     destroy the input: give {oname} another file",
+                    o.display()
+                );
+            }
+        }
+        for (pname, p) in &outputs[..k] {
+            if same(o, p) {
+                bail!(
+                    "{} is both the output {pname} and the output {oname}; one would \
+                     overwrite the other: give them different files",
+                    o.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Image extensions ptbench knows, with the format they mean.
+const IMAGE_EXTENSIONS: &[(&str, &str)] = &[
+    ("exr", "OpenEXR"),
+    ("png", "PNG"),
+    ("jpg", "JPEG"),
+    ("jpeg", "JPEG"),
+    ("tif", "TIFF"),
+    ("tiff", "TIFF"),
+    ("bmp", "BMP"),
+    ("ppm", "PPM"),
+    ("hdr", "Radiance HDR"),
+];
+
+/// Refuses an output `path` (of option `option`) whose extension names an image format
+/// other than `ext` (which this option writes); `hint` says where that format goes.
+pub fn check_image_extension(
+    option: &str,
+    path: &Path,
+    ext: &str,
+    hint: &str,
+) -> anyhow::Result<()> {
+    let Some(got) = path.extension().and_then(|e| e.to_str()) else {
+        return Ok(());
+    };
+    let got_l = got.to_ascii_lowercase();
+    if got_l == ext {
+        return Ok(());
+    }
+    if let Some((_, fmt)) = IMAGE_EXTENSIONS.iter().find(|(e, _)| *e == got_l) {
+        let want = IMAGE_EXTENSIONS
+            .iter()
+            .find(|(e, _)| *e == ext)
+            .map_or(ext, |(_, f)| f);
+        bail!(
+            "{option} {}: the name says {fmt}, but {option} writes {want} (.{ext}); {hint}",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// `path` as an input to list for [`check_distinct`] when it names an existing file (a
+/// mesh or TF argument may be a preset or built-in name instead).
+pub fn existing_file(path: &str) -> Option<&Path> {
+    let p = Path::new(path);
+    p.is_file().then_some(p)
+}
+
+/// The inputs a mesh and TF option name, where they are files.
+fn mesh_tf_inputs<'a>(
+    mesh: &'a crate::mesh_cmd::MeshArgs,
+    tf: &'a crate::options::TfArgs,
+) -> Vec<(&'static str, &'a Path)> {
+    let mut v = Vec::new();
+    if let Some(p) = existing_file(&mesh.mesh) {
+        v.push(("--mesh", p));
+    }
+    if let Some(q) = &mesh.opts.q {
+        v.push(("--q", q.as_path()));
+    }
+    if let Some(p) = existing_file(&tf.tf) {
+        v.push(("--tf", p));
+    }
+    v
+}
+
+/// `ptbench render`'s files, checked before rendering: `--out` is OpenEXR, `--png` PNG;
+/// none of `--out`, its `.json` record, `--png` and the diff image beside `--out` (with
+/// `--against`) is an input or another output; `--timing N` is in range.
+pub fn check_render(a: &crate::render_cmd::RenderArgs) -> anyhow::Result<()> {
+    check_image_extension(
+        "--out",
+        &a.out,
+        "exr",
+        "give --out X.exr and --png X.png for a PNG",
+    )?;
+    if let Some(p) = &a.png {
+        check_image_extension("--png", p, "png", "--out takes the OpenEXR image")?;
+    }
+    if let Some(n) = a.timing {
+        anyhow::ensure!(
+            (1..=1000).contains(&n),
+            "--timing {n}: give 1..=1000 frames"
+        );
+    }
+    let side = a.out.with_extension("json");
+    let diff = a.out.with_extension("diff.png");
+    let mut inputs = mesh_tf_inputs(&a.mesh, &a.tf);
+    if let Some(r) = &a.against {
+        inputs.push(("--against", r.as_path()));
+    }
+    let mut outputs: Vec<(&str, &Path)> =
+        vec![("--out", &a.out), ("the --out record (.json)", &side)];
+    if let Some(p) = &a.png {
+        outputs.push(("--png", p));
+    }
+    if a.against.is_some() {
+        outputs.push(("the diff image (--out with .diff.png)", &diff));
+    }
+    check_distinct(&inputs, &outputs)
+}
+
+/// `ptbench reference`'s files, checked before ray casting (as [`check_render`]).
+pub fn check_reference(a: &crate::reference_cmd::ReferenceArgs) -> anyhow::Result<()> {
+    check_image_extension(
+        "--out",
+        &a.out,
+        "exr",
+        "give --out X.exr and --png X.png for a PNG",
+    )?;
+    if let Some(p) = &a.png {
+        check_image_extension("--png", p, "png", "--out takes the OpenEXR image")?;
+    }
+    let inputs = mesh_tf_inputs(&a.mesh, &a.tf);
+    let mut outputs: Vec<(&str, &Path)> = vec![("--out", &a.out)];
+    if let Some(p) = &a.png {
+        outputs.push(("--png", p));
+    }
+    check_distinct(&inputs, &outputs)
+}
