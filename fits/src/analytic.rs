@@ -311,8 +311,13 @@ fn count_lt(k: &[f64], s: f64) -> usize {
 }
 
 impl SegmentMethod for Analytic {
+    /// The f64 closed form, with `C ≤ α` restored where rounding broke it by an ulp (the
+    /// clamp moves `C` only towards the true value).
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        self.eval(sf, sb, l)
+        let c = self.eval(sf, sb, l);
+        // (Not `f64::min`, which would turn a NaN into α.)
+        let clamp = |v: f64| if v > c.a { c.a } else { v };
+        Rgba::new(clamp(c.r), clamp(c.g), clamp(c.b), c.a)
     }
 
     #[inline]

@@ -183,7 +183,12 @@ fn integrate_with(
             conv.max_error_estimate = conv.max_error_estimate.max(trans * pc.max_error_estimate);
         }
     }
-    (Rgba::new(c[0], c[1], c[2], -(-tau).exp_m1()), conv)
+    let a = -(-tau).exp_m1();
+    // C ≤ α·max κ ≤ α holds exactly; rounding of the two separate computations can break
+    // it by an ulp, and clamping moves C only towards the true value.
+    // (Not `f64::min`, which would turn a NaN into α.)
+    let clamp = |v: f64| if v > a { a } else { v };
+    (Rgba::new(clamp(c[0]), clamp(c[1]), clamp(c[2]), a), conv)
 }
 
 /// Extinctions outside `[RHO_SCALE_LO, RHO_SCALE_HI]` are scaled by a power of two inside
@@ -196,7 +201,9 @@ const RHO_SCALE_HI: f64 = 1e100;
 
 /// `2^−e` with `2^e ≈ m` (an exact power of two), for `m > 0` finite.
 fn pow2_scale(m: f64) -> f64 {
-    2f64.powi(-(m.log2().round() as i32))
+    // Clamped so that the scale itself is a finite normal number (ρ near the subnormals
+    // would otherwise ask for 2^1074).
+    2f64.powi((-(m.log2().round() as i32)).clamp(-1022, 1022))
 }
 
 /// `∫₀^dt exp(−τ(u)) κ(u) ρ(u) du` for linear `ρ`, `κ` on one piece, with `τ(0) = 0`, and

@@ -117,7 +117,6 @@ impl Stein {
             f_f: [0.0; CHUNK],
             f_b: [0.0; CHUNK],
             tau: [0.0; CHUNK],
-            half: [0.0; CHUNK],
             sum: [f32x4::ZERO; CHUNK],
         };
         crate::simd::for_blocks(
@@ -153,13 +152,12 @@ impl Stein {
                 (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
             }
         }
-        for (t, h) in w.tau.iter_mut().zip(&mut w.half) {
+        for t in w.tau.iter_mut() {
             *t = one_minus_exp_f32(*t);
-            *h = 0.5 * *t;
         }
         for k in (0..CHUNK).step_by(2) {
             for k in [k, k + 1] {
-                oc[k] = finish_half(w.sum[k], w.tau[k], w.half[k]);
+                oc[k] = finish(w.sum[k], w.tau[k]);
             }
         }
     }
@@ -173,24 +171,18 @@ struct Scratch {
     f_b: [f32; CHUNK],
     /// `l/2` after stage 1, `τ` after stage 2, `α` after stage 3.
     tau: [f32; CHUNK],
-    /// `α/2`.
-    half: [f32; CHUNK],
     sum: [f32x4; CHUNK],
 }
 
 /// Segments per block of the staged batch.
 const CHUNK: usize = 64;
 
-/// `[α·(r_f + r_b)/2, …, α]` from the end sums and the opacity.
+/// `[α·(r_f + r_b)/2, …, α]` from the end sums and the opacity, as `((sum·½)·α)`: the
+/// mean colour is at most 1, so the product never exceeds `α` (`sum·(α/2)` did, by one
+/// subnormal ulp, where `α/2` rounded up).
 #[inline(always)]
 fn finish(sum: f32x4, a: f32) -> [f32; 4] {
-    finish_half(sum, a, 0.5 * a)
-}
-
-/// [`finish`] given `h = α/2` (computed 8 wide by the batch).
-#[inline(always)]
-fn finish_half(sum: f32x4, a: f32, h: f32) -> [f32; 4] {
-    crate::simd::scale_rgb_with_alpha(sum, h, a)
+    crate::simd::scale_rgb_with_alpha(sum * f32x4::splat(0.5), a, a)
 }
 
 /// [`Stein::batch`] for [`crate::simd::dispatch`].
@@ -209,11 +201,11 @@ impl SegmentMethod for Stein {
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
         let (cf, cb) = (self.tf.color_at(sf), self.tf.color_at(sb));
         let a = -(-(l * 0.5 * (self.tf.extinction_at(sf) + self.tf.extinction_at(sb)))).exp_m1();
-        let h = 0.5 * a;
+        // (mean colour)·α, never above α (see `finish`).
         Rgba::new(
-            h * (cf[0] + cb[0]),
-            h * (cf[1] + cb[1]),
-            h * (cf[2] + cb[2]),
+            (0.5 * (cf[0] + cb[0])) * a,
+            (0.5 * (cf[1] + cb[1])) * a,
+            (0.5 * (cf[2] + cb[2])) * a,
             a,
         )
     }

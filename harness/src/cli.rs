@@ -42,6 +42,10 @@ pub enum Command {
     /// Projected tetrahedra with any segment method (or vertex-linear): image, skipped
     /// counts, phase times, and the error against a reference with --against.
     Render(Box<crate::render_cmd::RenderArgs>),
+    /// Every method at every precision on segments from the hard corners (huge and tiny
+    /// depths and lengths, scalars outside the knots, steps, subnormals): counts of NaN,
+    /// inf, alpha and colour out of range, error vs analytic and exact; results/STRESS.md.
+    Stress(crate::stress::StressArgs),
 }
 
 /// Runs a parsed command line.
@@ -55,6 +59,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export(a) => crate::mesh_cmd::run_export(&a)?,
         Command::Reference(a) => crate::reference_cmd::run(&a)?,
         Command::Render(a) => crate::render_cmd::run(&a)?,
+        Command::Stress(a) => crate::stress::run(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;
         }

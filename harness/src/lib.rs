@@ -20,4 +20,5 @@ pub mod provenance;
 pub mod reference_cmd;
 pub mod render_cmd;
 pub mod run;
+pub mod stress;
 pub mod sweep;

@@ -263,7 +263,11 @@ impl Preint3dMethod {
         let c11 = lerp(v(n2 + n), v(n2 + n + 1), fx);
         let c0 = lerp(c00, c10, fy);
         let c1 = lerp(c01, c11, fy);
-        lerp(c0, c1, fz).to_array()
+        let v = lerp(c0, c1, fz).to_array();
+        // Texels quantised per channel can hold C above α (by up to a level: 5.9e-3 at u8,
+        // found by `ptbench stress`); SPEC §1's C ≤ α is restored as a shader's min would.
+        // (`minps(a, v)` keeps a NaN of `v`, so a broken texel still shows.)
+        f32x4::splat(v[3]).fast_min(f32x4::from(v)).to_array()
     }
 
     /// The batch: coordinates 8 wide over a block of segments, then the blends on four
