@@ -381,3 +381,40 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
     let rows_out = std::fs::read_to_string(&replay).unwrap().lines().count();
     assert!(rows_out > 1, "nothing replayed");
 }
+
+#[test]
+fn a_missing_data_dir_and_too_many_blend_steps_are_refused_by_name() {
+    let e = run(&[
+        "mesh-info",
+        "prototype:100",
+        "--data-dir",
+        "/nonexistent-ptbench",
+    ])
+    .unwrap_err();
+    assert!(
+        format!("{e:#}").contains("--data-dir /nonexistent-ptbench"),
+        "{e:#}"
+    );
+    // The CLI's limit is the builder's (it accepted 1e6 and the builder then refused).
+    let max = fits::tables::slices::MAX_BLEND_STEPS;
+    let over = (max + 1).to_string();
+    let d = tmp("blend");
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let out = d.join("o.csv");
+    let e = run(&[
+        "integrate",
+        "--method",
+        "poly2",
+        "--build",
+        "hw-u8",
+        "--blend-steps",
+        &over,
+        "--segments",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains(&format!("1..={max}")), "{e:#}");
+}

@@ -60,6 +60,13 @@ impl MeshOpts {
 
     /// Resolves `spec` to a file or preset.
     pub fn source(&self, spec: &str) -> anyhow::Result<MeshSource> {
+        if let Some(d) = &self.data_dir {
+            anyhow::ensure!(
+                d.is_dir(),
+                "--data-dir {}: no such folder; give the folder that holds the real data sets",
+                d.display()
+            );
+        }
         Ok(MeshSource::parse(
             spec,
             self.q.as_deref(),

@@ -82,9 +82,10 @@ impl TableArgs {
             "--l-slices {} is out of range; use 2..=4096 slices",
             self.l_slices
         );
+        let max = fits::tables::slices::MAX_BLEND_STEPS;
         anyhow::ensure!(
-            (1..=1_000_000).contains(&self.blend_steps),
-            "--blend-steps {} is out of range; use 1..=1000000",
+            (1..=max).contains(&self.blend_steps),
+            "--blend-steps {} is out of range; use 1..={max} (the table build's limit)",
             self.blend_steps
         );
         Ok(TableSpec {
