@@ -88,15 +88,28 @@ fn scaled(tf: &fits::TransferFunction, k: f64) -> fits::TransferFunction {
 /// Agreement of `exact` and `analytic` (two independent evaluations: quadrature and closed
 /// form) over the whole f64 range, absolute per channel: lengths 1e-300…1e3, extinctions
 /// scaled by 1e-300…1e300 (optical depths to ~1e303), `Sb = Sf` and `Sb − Sf` down to
-/// 1e-15, scalars outside the knots. Measured worst: 2.5e-15 (`cargo test -p
-/// ptbench-tests exact_agrees_with_analytic_over_the_f64_range -- --nocapture`); ×10.
-const EXACT_VS_ANALYTIC_F64_RANGE_ABS: f64 = 2.5e-14;
+/// 1e-15, scalars outside the knots and near ±f64::MAX, lengths to f64::MAX. Measured
+/// worst: 1.06e-14 (`opaque`, scalars near ±1e308, where both split from halved scalars;
+/// 2.5e-15 without those rows) by `cargo test -p ptbench-tests
+/// exact_agrees_with_analytic_over_the_f64_range -- --nocapture`; ×10.
+const EXACT_VS_ANALYTIC_F64_RANGE_ABS: f64 = 1.1e-13;
 
 /// Hard-corner segments: a deterministic grid over the f64 range.
 fn hard_corner_segments() -> Vec<(f64, f64, f64)> {
     let mut v = Vec::new();
     let ls = [
-        1e-300, 1e-200, 1e-100, 1e-30, 1e-8, 1e-3, 0.37, 1.0, 30.0, 1e3,
+        1e-300,
+        1e-200,
+        1e-100,
+        1e-30,
+        1e-8,
+        1e-3,
+        0.37,
+        1.0,
+        30.0,
+        1e3,
+        1e300,
+        f64::MAX,
     ];
     let pairs = [
         (0.1, 0.9),
@@ -110,6 +123,9 @@ fn hard_corner_segments() -> Vec<(f64, f64, f64)> {
         (4.0, 0.5),
         (-2.0, -1.0),
         (1.5, 1.5),
+        (-1e308, 1e308),
+        (1e308, 1.7e308),
+        (f64::MAX, -f64::MAX),
     ];
     for &l in &ls {
         for &(sf, sb) in &pairs {

@@ -212,6 +212,10 @@ impl Analytic {
             return Kind::Constant;
         }
         let scale = l / ds;
+        if !scale.is_finite() || scale == 0.0 {
+            self.split_extreme(sf, sb, l, piece);
+            return Kind::Pieces;
+        }
         self.for_each_piece(sf, sb, |i, s0, s1| {
             let dt = (s1 - s0) * scale;
             if dt.is_nan() || dt <= 0.0 {
@@ -223,6 +227,43 @@ impl Analytic {
         Kind::Pieces
     }
 }
+
+impl Analytic {
+    /// [`Analytic::split`] where `l / (Sb − Sf)` overflows or `Sb − Sf` does (scalars near
+    /// ±f64::MAX, lengths near f64::MAX): piece lengths as fractions of `l` from the halved
+    /// scalars, depths capped at [`EXTREME_DEPTH`] (beyond which every weight is already
+    /// its limit) so that no depth is ∞ or `0·∞`.
+    #[cold]
+    #[inline(never)]
+    fn split_extreme(
+        &self,
+        sf: f64,
+        sb: f64,
+        l: f64,
+        mut piece: impl FnMut(usize, f64, f64, f64, f64),
+    ) {
+        let dsh = sb * 0.5 - sf * 0.5;
+        let depth = |r: f64, dt: f64| {
+            if r == 0.0 {
+                0.0
+            } else {
+                (r * dt).min(EXTREME_DEPTH)
+            }
+        };
+        self.for_each_piece(sf, sb, |i, s0, s1| {
+            let dt = l * ((s1 * 0.5 - s0 * 0.5) / dsh);
+            if dt.is_nan() || dt <= 0.0 {
+                return;
+            }
+            let cell = &self.cells[i];
+            piece(i, s0, s1, depth(cell.rho(s0), dt), depth(cell.rho(s1), dt));
+        });
+    }
+}
+
+/// Largest optical depth [`Analytic::split_extreme`] passes on: `exp(−1e300)` is 0 and
+/// every weight its limit long before.
+const EXTREME_DEPTH: f64 = 1e300;
 
 /// What [`Analytic::split`] made of a segment.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
