@@ -4,11 +4,12 @@
 
 use fits::{METHODS, Method, SegmentMethod, TableSpec};
 
-/// How far a table method's colour may exceed α (or fall below 0) per channel: bilinear
-/// interpolation of fitted coefficients is not a convex combination of valid segments, and
-/// u8 quantisation adds half a level (1/510 ≈ 2e-3) of the coefficient range. Measured worst
-/// at f32 on these grids: see the test's printout; the bound leaves margin.
-const TABLE_BOUND_SLACK: f64 = 5e-3;
+/// How far a table method's colour may exceed α (or fall below 0) per channel. Measured: 0
+/// for every method and built-in TF (the test prints any excess): `poly*` saturate the
+/// chromaticity before multiplying by α, `preint3d` takes `min(C, α)` after its lookup and
+/// `stein` forms `(mean κ)·α`; so only f32 rounding is allowed, as for the methods without
+/// tables (issue 9: it was 5e-3).
+const TABLE_BOUND_SLACK: f64 = NO_TABLE_BOUND_SLACK;
 
 /// Methods with no table (exact, analytic, stein) keep the invariants to f64/f32 rounding.
 const NO_TABLE_BOUND_SLACK: f64 = 1e-6;

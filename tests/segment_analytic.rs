@@ -7,11 +7,12 @@ use fits::{Rgba, SegmentMethod, TransferFunction};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
-/// `analytic` vs `exact`, relative per channel (issue 2's bound). Measured worst here:
-/// 6.7e-14 (extreme set) and 5.4e-14 (random set), printed by `analytic_matches_exact_*`;
-/// set by the closed form's cancellation just above `SERIES_DEPTH` (≈ 1e-14/τ) and by
-/// `exact`'s own 1e-14-per-sub-piece tolerance.
-pub const ANALYTIC_VS_EXACT_REL: f64 = 1e-10;
+/// `analytic` vs `exact`, relative per channel. Measured worst here: 1.33e-13 (`bluntfin`,
+/// extreme set; 6.8e-14 on the other TFs) and 5.4e-14 (random set), printed by
+/// `analytic_matches_exact_* -- --nocapture`; set by the closed form's cancellation just
+/// above `SERIES_DEPTH` (≈ 1e-14/τ) and by `exact`'s own 1e-14-per-sub-piece tolerance.
+/// Bound: the measured worst × 10 (issue 9: it was 1e-10, 750× the measurement).
+pub const ANALYTIC_VS_EXACT_REL: f64 = 1.4e-12;
 
 /// Below this magnitude a channel is compared absolutely: the error is divided by
 /// `max(|exact|, ANALYTIC_REL_FLOOR)` (issue 2: "absolute where the value is below 1e-12").
