@@ -11,11 +11,11 @@ use renderers::pt::{PtOptions, Shading, centroid_order, mpvo_order, render};
 use renderers::source::{MeshSource, load};
 
 /// PT with `exact` per fragment and the MPVO order, orthographic, against the golden
-/// ray-cast image: issue 4's bounds, mean ≤ 1e-6 and p99 ≤ 1e-5 (pooled channels). Measured
-/// here: mean 1.6e-7, p99 1.2e-7 (f32 segment inputs and f32 framebuffer).
+/// ray-cast image: issue 4's bound on the mean, 1e-6 (pooled channels). Measured here: mean
+/// 1.8e-7, p99 1.19e-7 = one f32 ulp near 1 (f32 segment inputs and f32 framebuffer).
 const PT_EXACT_MEAN: f64 = 1e-6;
-/// See [`PT_EXACT_MEAN`].
-const PT_EXACT_P99: f64 = 1e-5;
+/// See [`PT_EXACT_MEAN`]: the measured p99 (1.19e-7) × 10 (issue 9: it was 1e-5).
+const PT_EXACT_P99: f64 = 1.2e-6;
 /// Pixels allowed an error above 1e-5: those whose centre lies (within the 1/256-pixel
 /// snapping of the coverage test) on a projected edge, where the fan triangle that covers
 /// them is evaluated at the edge of its attribute range. Measured here: 13 of 6,556.
@@ -257,10 +257,11 @@ fn scene(preset: &str, w: u32, h: u32) -> (Mesh, TransferFunction, Camera) {
 /// faces do not fix) is not guaranteed exact when a view ray leaves and re-enters the mesh.
 /// Measured from the default view (480 and 553 re-entering rays): mean 1.2e-7 (L-shape) and
 /// 1.6e-7 (cavity) against the ray caster, the same floor as the convex case, and no pixel
-/// off by more than 1/255; the bounds allow 10× the mean and a few wrongly ordered pixels.
+/// off by more than 1/255; the bound allows about 10× the mean.
 const NONCONVEX_MEAN: f64 = 2e-6;
-/// See [`NONCONVEX_MEAN`]: pixels allowed a visible (> 1/255) error from the order.
-const NONCONVEX_WRONG_ORDER_PX: usize = 50;
+/// See [`NONCONVEX_MEAN`]: pixels allowed a visible (> 1/255) error from the order. Measured
+/// 0 on both meshes, so 0 (issue 9: it was 50).
+const NONCONVEX_WRONG_ORDER_PX: usize = 0;
 
 #[test]
 fn non_convex_mesh_with_mpvo_against_the_ray_caster() {
@@ -292,7 +293,7 @@ fn non_convex_mesh_with_mpvo_against_the_ray_caster() {
             "{preset}: mean {}",
             met.mean_abs
         );
-        assert!(wrong <= NONCONVEX_WRONG_ORDER_PX, "{preset}: {wrong} px");
+        assert_eq!(wrong, NONCONVEX_WRONG_ORDER_PX, "{preset}: {wrong} px");
     }
 }
 
