@@ -537,6 +537,8 @@ pub fn run(a: &StressArgs) -> anyhow::Result<()> {
 
 /// Runs the stress test, writes its files, and returns one row per configuration.
 pub fn stress(a: &StressArgs) -> anyhow::Result<Vec<StressRow>> {
+    // Captured at the start: the commit and date the run began with.
+    let prov = crate::provenance::Provenance::capture();
     anyhow::ensure!(a.segments > 0, "--segments {}: give at least 1", a.segments);
     let names: Vec<String> = if a.methods.is_empty() {
         METHODS
@@ -584,7 +586,7 @@ pub fn stress(a: &StressArgs) -> anyhow::Result<Vec<StressRow>> {
         report.push((tf.name.clone(), tallies));
     }
     pb.finish_and_clear();
-    let md = summary(a, total, &report);
+    let md = summary(a, &prov, total, &report);
     if let Some(d) = a.summary.parent() {
         std::fs::create_dir_all(d).ok();
     }
@@ -663,8 +665,12 @@ fn write_worst(a: &StressArgs, tf: &TransferFunction, tallies: &Tallies) -> anyh
 }
 
 /// The Markdown summary: one row per configuration over all TFs, and the worst TF.
-fn summary(a: &StressArgs, total: u64, report: &[(String, Tallies)]) -> String {
-    let prov = crate::provenance::Provenance::capture();
+fn summary(
+    a: &StressArgs,
+    prov: &crate::provenance::Provenance,
+    total: u64,
+    report: &[(String, Tallies)],
+) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# ptbench stress\n");
     let _ = writeln!(
