@@ -418,3 +418,55 @@ fn a_missing_data_dir_and_too_many_blend_steps_are_refused_by_name() {
     .unwrap_err();
     assert!(format!("{e:#}").contains(&format!("1..={max}")), "{e:#}");
 }
+
+#[test]
+fn allocations_are_checked_against_the_memory_budget_first() {
+    use harness::memory::parse_bytes;
+    assert_eq!(parse_bytes("512M").unwrap(), 512 << 20);
+    assert_eq!(parse_bytes("8G").unwrap(), 8 << 30);
+    assert_eq!(parse_bytes("1.5e9").unwrap(), 1_500_000_000);
+    assert!(parse_bytes("-1").is_err() && parse_bytes("3Q").is_err());
+    let d = tmp("memory");
+    let out = d.join("big.exr");
+    // A 4096² image takes about 1 GiB here: refused under a 100 MiB budget, before rendering.
+    let e = run(&[
+        "render",
+        "--mesh",
+        "prototype:200",
+        "--size",
+        "4096x4096",
+        "--max-memory",
+        "100M",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(msg.contains("4096x4096") && msg.contains("bytes"), "{msg}");
+    assert!(!out.exists());
+    // The 1024² × 1024 3D table (64 GiB) that once aborted the process.
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let o = d.join("o.csv");
+    let e = run(&[
+        "integrate",
+        "--method",
+        "preint3d",
+        "--table-size",
+        "1024",
+        "--l-slices",
+        "1024",
+        "--max-memory",
+        "8G",
+        "--segments",
+        csv.to_str().unwrap(),
+        "--out",
+        o.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(
+        msg.contains("preint3d") && msg.contains("68719476736"),
+        "{msg}"
+    );
+}

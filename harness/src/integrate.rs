@@ -33,6 +33,9 @@ pub struct IntegrateArgs {
     /// Output CSV: `sf,sb,l,r,g,b,a`, or `sf,sb,l,<method>_r,...` for several methods.
     #[arg(long, value_name = "OUT.csv")]
     pub out: PathBuf,
+    #[command(flatten)]
+    /// Memory budget.
+    pub memory: crate::memory::MemoryArgs,
 }
 
 /// Reads `sf,sb,l` rows; every malformed row is an error naming the file and line.
@@ -127,6 +130,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
                 );
             }
         }
+        crate::memory::check_table(name, &spec, a.memory.budget()?)?;
         let m =
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));

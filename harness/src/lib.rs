@@ -11,6 +11,7 @@ pub mod compare;
 pub mod images;
 pub mod integrate;
 pub mod list;
+pub mod memory;
 pub mod mesh_cmd;
 pub mod options;
 pub mod outputs;

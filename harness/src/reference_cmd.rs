@@ -79,6 +79,9 @@ pub struct ReferenceArgs {
     /// Worker threads (default: all cores).
     #[arg(long, allow_hyphen_values = true, value_name = "N")]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    /// Memory budget.
+    pub memory: crate::memory::MemoryArgs,
 }
 
 /// Parses `R,G,B` in [0, 1].
@@ -335,6 +338,11 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     let load_s = t0.elapsed().as_secs_f64();
     let tf = args.tf.load()?;
     let cam = args.camera.camera(mesh.bounds())?;
+    crate::memory::check(
+        &format!("a {}x{} image", cam.width, cam.height),
+        crate::memory::image_bytes(cam.width, cam.height),
+        args.memory.budget()?,
+    )?;
     let mkey = mesh_key(&src, args.mesh.opts.seed, &mesh);
     let cache = (!args.no_cache).then_some(args.cache_dir.as_path());
     let r = reference(&mesh, &mkey, &tf, &cam, args.integrator, cache)?;

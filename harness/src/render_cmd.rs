@@ -99,6 +99,9 @@ pub struct RenderArgs {
     /// Also render with the other sort and count the pixels that change by more than 1/255.
     #[arg(long)]
     pub compare_sorts: bool,
+    #[command(flatten)]
+    /// Memory budget.
+    pub memory: crate::memory::MemoryArgs,
 }
 
 fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
@@ -142,6 +145,15 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mut spec = a.table.spec(a.fit, a.precision)?;
     if a.table.l_max == fits::TableSpec::default().l_max {
         spec.l_max = mesh.max_thickness();
+    }
+    let budget = a.memory.budget()?;
+    crate::memory::check(
+        &format!("a {}x{} image", cam.width, cam.height),
+        crate::memory::image_bytes(cam.width, cam.height),
+        budget,
+    )?;
+    if desc.uses_tables() {
+        crate::memory::check_table(&a.method, &spec, budget)?;
     }
     let t0 = Instant::now();
     let method = match desc.kind {

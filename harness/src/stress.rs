@@ -66,6 +66,9 @@ pub struct StressArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    /// Memory budget (for the tables of one TF at a time).
+    pub memory: crate::memory::MemoryArgs,
 }
 
 /// Inputs kept per kind of failure and configuration.
@@ -392,8 +395,22 @@ fn configs(
     names: &[String],
     precisions: &[Precision],
     table: &TableArgs,
+    budget: Option<u64>,
 ) -> anyhow::Result<Vec<Config>> {
     let mut v = Vec::new();
+    // Every configuration of one TF is held at once.
+    let mut total = 0u128;
+    for name in names {
+        let desc = fits::method_desc(name)?;
+        let n = if desc.uses_tables() {
+            precisions.len()
+        } else {
+            1
+        };
+        let spec = table.spec(table_fit(), Precision::F32)?;
+        total += crate::memory::table_bytes(desc, &spec) * n as u128;
+    }
+    crate::memory::check("the tables of one TF at every precision", total, budget)?;
     for name in names {
         let desc = fits::method_desc(name)?;
         let ps: &[Precision] = if desc.uses_tables() {
@@ -562,7 +579,7 @@ pub fn stress(a: &StressArgs) -> anyhow::Result<Vec<StressRow>> {
     let mut report: Vec<(String, Tallies)> = Vec::new();
     for (t, tf) in tfs.iter().enumerate() {
         pb.set_message(format!("{}: building tables", tf.name));
-        let cfgs = configs(tf, &names, &a.precision, &a.table)?;
+        let cfgs = configs(tf, &names, &a.precision, &a.table, a.memory.budget()?)?;
         let analytic = fits::analytic::Analytic::new(tf);
         pb.set_message(tf.name.clone());
         let chunks = per_tf.div_ceil(CHUNK as u64);
