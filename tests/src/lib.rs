@@ -2,23 +2,55 @@
 
 use std::path::PathBuf;
 
+/// Set (to anything but `0`) to make a missing `shared/` file fail the test instead of
+/// skipping it (`.ci/run` sets it).
+pub const REQUIRE_SHARED_ENV: &str = "PTBENCH_REQUIRE_SHARED";
+
+/// Skips so far in this test process.
+static SKIPS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Says that a test skips for want of `what`, on the real stderr (libtest hides what a
+/// passing test prints with `eprintln!`, so skips were invisible), with a running count;
+/// panics instead when [`REQUIRE_SHARED_ENV`] is set.
+pub fn skip(what: &str) {
+    if std::env::var_os(REQUIRE_SHARED_ENV).is_some_and(|v| v != "0") {
+        panic!("{what} is missing and ${REQUIRE_SHARED_ENV} is set: the test cannot skip");
+    }
+    let n = SKIPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+    let thread = std::thread::current();
+    let test = thread.name().unwrap_or("?");
+    use std::io::Write as _;
+    let _ = writeln!(
+        std::io::stderr(),
+        "ptbench-tests: SKIPPED {test}: {what} not found (set PTBENCH_SHARED to the shared \
+         folder; ${REQUIRE_SHARED_ENV}=1 makes this fail) [{n} skipped so far]"
+    );
+}
+
 /// The `shared/` folder beside the project (`../shared` from the repository root), or the
-/// folder named by `PTBENCH_SHARED`. `None` when absent: tests that need it skip, saying so.
+/// folder named by `PTBENCH_SHARED`. `None` when absent: tests that need it skip, saying so
+/// ([`skip`]).
 pub fn shared_dir() -> Option<PathBuf> {
     let p = std::env::var_os("PTBENCH_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
-    p.is_dir().then_some(p)
+    if p.is_dir() {
+        Some(p)
+    } else {
+        skip("the shared folder (../shared)");
+        None
+    }
 }
 
-/// A path under `shared/`, or `None` (after printing why the test skips).
+/// A path under `shared/`, or `None` (after [`skip`] says why the test skips).
 pub fn shared_path(rel: &str) -> Option<PathBuf> {
-    match shared_dir().map(|d| d.join(rel)) {
-        Some(p) if p.exists() => Some(p),
-        _ => {
-            eprintln!("SKIP: {rel} not found under ../shared (set PTBENCH_SHARED to its folder)");
-            None
-        }
+    let d = shared_dir()?;
+    let p = d.join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        skip(&format!("{rel} under {}", d.display()));
+        None
     }
 }
 
