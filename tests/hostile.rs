@@ -470,3 +470,47 @@ fn allocations_are_checked_against_the_memory_budget_first() {
         "{msg}"
     );
 }
+
+#[test]
+fn a_csv_with_a_byte_order_mark_and_a_wrong_size_reference_are_handled_up_front() {
+    let d = tmp("bom");
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "\u{feff}sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let rows = harness::integrate::read_segments(&csv).unwrap();
+    assert_eq!(rows, vec![[0.1, 0.2, 0.3]]);
+    // --against of another size, and a --png folder that does not exist: refused before
+    // rendering (no output written).
+    let r = d.join("R.exr");
+    let rs = r.to_str().unwrap();
+    let base = ["render", "--mesh", "prototype:200", "--method", "stein"];
+    let with = |extra: &[&str]| {
+        let mut v: Vec<&str> = base.to_vec();
+        v.extend(extra);
+        run(&v)
+    };
+    with(&["--size", "16x12", "--out", rs]).unwrap();
+    let o = d.join("O.exr");
+    let e = with(&[
+        "--size",
+        "20x10",
+        "--out",
+        o.to_str().unwrap(),
+        "--against",
+        rs,
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("--size 16x12"), "{e:#}");
+    assert!(!o.exists());
+    let png = d.join("no-such-folder/x.png");
+    let e = with(&[
+        "--size",
+        "16x12",
+        "--out",
+        o.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("does not exist"), "{e:#}");
+    assert!(!o.exists());
+}

@@ -47,7 +47,12 @@ pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
     for (i, line) in BufReader::new(f).lines().enumerate() {
         let n = i + 1;
         let line = line.with_context(|| format!("{}:{n}: cannot read line", path.display()))?;
-        let t = line.trim();
+        // A UTF-8 byte-order mark (spreadsheets write one) is not part of the header.
+        let t = if n == 1 {
+            line.trim_start_matches('\u{feff}').trim()
+        } else {
+            line.trim()
+        };
         if t.is_empty() || t.starts_with('#') {
             continue;
         }

@@ -138,7 +138,8 @@ fn mesh_tf_inputs<'a>(
 
 /// `ptbench render`'s files, checked before rendering: `--out` is OpenEXR, `--png` PNG;
 /// none of `--out`, its `.json` record, `--png` and the diff image beside `--out` (with
-/// `--against`) is an input or another output; `--timing N` is in range.
+/// `--against`) is an input or another output; `--timing N` is in range; `--against` has
+/// the render's size; `--png`'s folder exists.
 pub fn check_render(a: &crate::render_cmd::RenderArgs) -> anyhow::Result<()> {
     check_image_extension(
         "--out",
@@ -153,6 +154,31 @@ pub fn check_render(a: &crate::render_cmd::RenderArgs) -> anyhow::Result<()> {
         anyhow::ensure!(
             (1..=1000).contains(&n),
             "--timing {n}: give 1..=1000 frames"
+        );
+    }
+
+    if let Some(r) = &a.against {
+        // Before rendering, not after: the reference must exist and have this size.
+        let img = renderers::image::Image::read_exr(r)?;
+        let (w, h) = a.camera.size;
+        anyhow::ensure!(
+            (img.width, img.height) == (w as usize, h as usize),
+            "--against {} is {}x{}, this render {w}x{h}; render with --size {}x{}",
+            r.display(),
+            img.width,
+            img.height,
+            img.width,
+            img.height
+        );
+    }
+    if let Some(p) = &a.png
+        && let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty())
+    {
+        anyhow::ensure!(
+            d.is_dir(),
+            "--png {}: the folder {} does not exist",
+            p.display(),
+            d.display()
         );
     }
     let side = a.out.with_extension("json");
