@@ -1,3 +1,313 @@
+//! Issue 9: hostile input and the defects found by trying ptbench as a new user would;
+//! each defect is a test here (the segment-level ones are in `segment_exact` and
+//! `tables_outside`).
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use harness::cli::Cli;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ptbench-hostile-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> anyhow::Result<()> {
+    let cli = Cli::try_parse_from(std::iter::once("ptbench").chain(args.iter().copied()))?;
+    harness::cli::run(cli).map(|_| ())
+}
+
+#[test]
+fn data_beyond_the_tf_knots_gets_a_note() {
+    let tf = fits::tf::builtin("smooth").unwrap(); // knots on [0, 1]
+    let note = harness::options::scalar_range_note(&tf, "the mesh's", 0.0, 4.0)
+        .expect("scalars 0–4 exceed [0, 1]");
+    assert!(note.contains("[0, 4]") && note.contains("smooth"), "{note}");
+    assert!(harness::options::scalar_range_note(&tf, "x", -0.5, 0.5).is_some());
+    assert!(harness::options::scalar_range_note(&tf, "x", 0.0, 1.0).is_none());
+    assert!(harness::options::scalar_range_note(&tf, "x", 0.2, 0.7).is_none());
+}
+
+/// `ptbench render ARGS` parsed into its options.
+fn render_args(args: &[&str]) -> harness::render_cmd::RenderArgs {
+    let cli = Cli::try_parse_from(["ptbench", "render"].iter().chain(args).copied())
+        .unwrap_or_else(|e| panic!("{args:?}: {e}"));
+    match cli.command {
+        harness::cli::Command::Render(a) => *a,
+        other => panic!("parsed as {other:?}"),
+    }
+}
+
+#[test]
+fn every_numeric_option_takes_negative_values_with_a_space() {
+    let a = render_args(&[
+        "--eye",
+        "-13.5,-24,23",
+        "--look",
+        "-1,-2,-3",
+        "--up",
+        "-0.2,0,1",
+        "--fov",
+        "-3",
+    ]);
+    assert_eq!(a.camera.eye, Some(glam::DVec3::new(-13.5, -24.0, 23.0)));
+    assert_eq!(a.camera.look, Some(glam::DVec3::new(-1.0, -2.0, -3.0)));
+    assert_eq!(a.camera.up, Some(glam::DVec3::new(-0.2, 0.0, 1.0)));
+    assert_eq!(a.camera.fov, Some(-3.0));
+    let a = render_args(&[
+        "--ortho-height",
+        "-2",
+        "--extinction-scale",
+        "-1",
+        "--l-max",
+        "-1",
+    ]);
+    assert_eq!(a.camera.ortho_height, Some(-2.0));
+    assert_eq!(a.tf.extinction_scale, Some(-1.0));
+    assert_eq!(a.table.l_max, -1.0);
+    let a = render_args(&["--azimuth", "-60", "--elevation", "-5", "--distance", "-4"]);
+    assert_eq!(
+        (a.camera.azimuth, a.camera.elevation, a.camera.distance),
+        (Some(-60.0), Some(-5.0), Some(-4.0))
+    );
+    // Parsed, then refused with a message that names the option (not "unexpected '-1'").
+    let bounds = renderers::mesh::Aabb {
+        min: [0.0; 3],
+        max: [1.0; 3],
+    };
+    let e = render_args(&["--fov", "-3"])
+        .camera
+        .camera(bounds)
+        .unwrap_err();
+    assert!(format!("{e:#}").contains("--fov -3"), "{e:#}");
+    let e = render_args(&["--distance", "-4"])
+        .camera
+        .camera(bounds)
+        .unwrap_err();
+    assert!(format!("{e:#}").contains("-4"), "{e:#}");
+}
+
+#[test]
+fn the_printed_camera_line_pasted_back_gives_the_same_camera() {
+    let bounds = renderers::mesh::Aabb {
+        min: [-1.3, 0.2, -7.0],
+        max: [2.9, 4.1, 0.5],
+    };
+    let cases: &[&[&str]] = &[
+        &[],
+        &[
+            "--azimuth",
+            "-37.3",
+            "--elevation",
+            "61",
+            "--size",
+            "320x200",
+        ],
+        &["--azimuth", "12", "--elevation", "90", "--fov", "40"],
+        &[
+            "--eye",
+            "-13.5,-24,23",
+            "--up",
+            "-0.2,0.1,1",
+            "--fov",
+            "33.3",
+        ],
+        &[
+            "--eye",
+            "3,-4,5",
+            "--look",
+            "0.1,-0.2,0.3",
+            "--ortho-height",
+            "2.5",
+        ],
+        &["--look", "-1,-1,-1", "--distance", "7"],
+    ];
+    for args in cases {
+        let cam = render_args(args).camera.camera(bounds).unwrap();
+        let line = cam.describe();
+        let pasted: Vec<&str> = line.split_whitespace().collect();
+        let again = render_args(&pasted).camera.camera(bounds).unwrap();
+        assert_eq!(cam, again, "{args:?} → `{line}`");
+        // And the line names the point given, not eye + forward.
+        if let Some(i) = args.iter().position(|a| *a == "--look") {
+            assert!(line.contains(&format!("--look {}", args[i + 1])), "{line}");
+        }
+    }
+}
+
+/// The camera line that `render` prints, pasted, renders the same image bit for bit.
+#[test]
+fn the_pasted_camera_line_reproduces_the_image() {
+    let d = tmp("camera-line");
+    let (a, b) = (d.join("a.exr"), d.join("b.exr"));
+    let first = [
+        "render",
+        "--mesh",
+        "prototype:200",
+        "--method",
+        "stein",
+        "--size",
+        "40x30",
+        "--azimuth",
+        "-75",
+        "--elevation",
+        "-20",
+        "--fov",
+        "35",
+    ];
+    let mut args: Vec<&str> = first.to_vec();
+    let a_s = a.to_str().unwrap();
+    args.extend(["--out", a_s]);
+    run(&args).unwrap();
+    let parsed = render_args(&first[1..]);
+    let bounds = parsed.mesh.load().unwrap().bounds();
+    let cam = parsed.camera.camera(bounds).unwrap();
+    let line = cam.describe();
+    let mut args: Vec<&str> = vec!["render", "--mesh", "prototype:200", "--method", "stein"];
+    args.extend(line.split_whitespace());
+    let b_s = b.to_str().unwrap();
+    args.extend(["--out", b_s]);
+    run(&args).unwrap();
+    let (ia, ib) = (
+        renderers::image::Image::read_exr(&a).unwrap(),
+        renderers::image::Image::read_exr(&b).unwrap(),
+    );
+    assert_eq!((ia.width, ia.height), (ib.width, ib.height));
+    assert_eq!(ia.data.len(), ib.data.len());
+    let same = ia.data.iter().zip(&ib.data).all(|(p, q)| {
+        p.iter()
+            .zip(q.iter())
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    });
+    assert!(same, "`{line}` gives another image");
+}
+
+#[test]
+fn a_failed_write_leaves_the_previous_file_and_no_temporary() {
+    let d = tmp("failed-write");
+    let p = d.join("out.csv");
+    std::fs::write(&p, "old").unwrap();
+    let e = renderers::output::write_file(&p, |w| {
+        use std::io::Write;
+        w.write_all(b"new, half written")?;
+        Err("simulated failure (a full disk)".into())
+    })
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("out.csv") && e.to_string().contains("simulated"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), "old");
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left.len(), 1, "temporary files left: {left:?}");
+    // A complete write replaces it.
+    renderers::output::write_bytes(&p, b"new").unwrap();
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
+    // A folder is refused by name.
+    let e = renderers::output::write_bytes(&d, b"x").unwrap_err();
+    assert!(e.to_string().contains("is a folder"), "{e}");
+}
+
+#[cfg(unix)]
+#[test]
+fn a_device_output_is_written_into_and_never_removed() {
+    use std::os::unix::fs::FileTypeExt;
+    let null = std::path::Path::new("/dev/null");
+    if !null.exists() {
+        eprintln!("skipped: no /dev/null");
+        return;
+    }
+    let _ = renderers::output::write_file(null, |_| Err("simulated failure".into()));
+    assert!(
+        std::fs::metadata(null)
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+    renderers::output::write_bytes(null, b"discarded").unwrap();
+    assert!(
+        std::fs::metadata(null)
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+}
+
+#[test]
+fn an_output_that_is_an_input_or_another_output_is_refused() {
+    let d = tmp("same-file");
+    let r = d.join("R.exr");
+    let rs = r.to_str().unwrap();
+    let base = [
+        "render",
+        "--mesh",
+        "prototype:200",
+        "--method",
+        "stein",
+        "--size",
+        "16x12",
+    ];
+    let with = |extra: &[&str]| {
+        let mut v: Vec<&str> = base.to_vec();
+        v.extend(extra);
+        run(&v)
+    };
+    with(&["--out", rs]).unwrap();
+    let before = std::fs::read(&r).unwrap();
+    // The reference itself, spelled two ways.
+    let dotted = format!("{}/./R.exr", d.display());
+    for against in [rs, dotted.as_str()] {
+        let e = with(&["--out", rs, "--against", against]).unwrap_err();
+        assert!(format!("{e:#}").contains("--against"), "{e:#}");
+    }
+    assert_eq!(
+        std::fs::read(&r).unwrap(),
+        before,
+        "the reference was rewritten"
+    );
+    // The sidecar record, the PNG and the extension.
+    let js = d.join("R.json");
+    let e = with(&["--out", js.to_str().unwrap()]).unwrap_err();
+    assert!(format!("{e:#}").contains("record"), "{e:#}");
+    let e = with(&["--out", rs, "--png", rs]).unwrap_err();
+    assert!(format!("{e:#}").contains("--png"), "{e:#}");
+    let png = d.join("x.png");
+    let e = with(&["--out", png.to_str().unwrap()]).unwrap_err();
+    assert!(format!("{e:#}").contains("--png X.png"), "{e:#}");
+    assert!(!png.exists());
+    // integrate: --out over --segments.
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let cs = csv.to_str().unwrap();
+    let e = run(&[
+        "integrate",
+        "--method",
+        "exact",
+        "--segments",
+        cs,
+        "--out",
+        cs,
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("--segments"), "{e:#}");
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap(),
+        "sf,sb,l\n0.1,0.2,0.3\n"
+    );
+    // compare: the diff image over an input.
+    let e = run(&["compare", rs, rs, "--diff", rs]).unwrap_err();
+    assert!(format!("{e:#}").contains("--diff"), "{e:#}");
+}
+
+/// `analytic` against `exact` on the stress draw's f64 inputs (lengths to 1e-300 and
+/// subnormals, depths to 1e303, scalars far outside the knots), absolute per channel.
+/// Measured worst in this test: 5.6e-16 (30 000 segments, one in 20 to `exact`); ×100.
+const STRESS_ANALYTIC_VS_EXACT_F64: f64 = 5.6e-14;
 
 /// `ptbench stress` at a size for the test suite (seconds): every configuration on every
 /// TF, no NaN, no ∞, no α outside [0, 1], no colour above α; `analytic` and `exact`
@@ -34,17 +344,24 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
     // 2 f64 paths, analytic and stein once, 5 poly + preint3d + partial at 2 precisions.
     assert_eq!(rows.len(), 2 + 2 + 7 * 2, "{rows:#?}");
     for r in &rows {
-        assert_eq!(r.failures, [0; 4], "{}: NaN, inf, alpha, colour: {r:?}", r.label);
+        assert_eq!(
+            r.failures, [0; 4],
+            "{}: NaN, inf, alpha, colour: {r:?}",
+            r.label
+        );
         assert!(r.segments > 0, "{r:?}");
         assert_eq!(r.unconverged, 0, "{r:?}");
     }
-    let f64s: Vec<_> = rows.iter().filter(|r| r.label.ends_with("-f64")).collect();
-    for r in f64s {
+    for r in rows.iter().filter(|r| r.label.ends_with("-f64")) {
         let m = r.max_vs_analytic.max(r.max_vs_exact);
+        eprintln!("{}: analytic vs exact worst {m:.3e}", r.label);
         assert!(m <= STRESS_ANALYTIC_VS_EXACT_F64, "{}: {m:e}", r.label);
     }
     let md = std::fs::read_to_string(&summary).unwrap();
-    assert!(md.contains("| poly2-u8 |") && md.contains("| exact-f64 |"), "{md}");
+    assert!(
+        md.contains("| poly2-u8 |") && md.contains("| exact-f64 |"),
+        "{md}"
+    );
     // The worst inputs of a TF replay through `integrate`.
     let csv = out.join("worst-stress-huge.csv");
     let json = out.join("stress-huge.json");
@@ -65,7 +382,135 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
     assert!(rows_out > 1, "nothing replayed");
 }
 
-/// `analytic` against `exact` on the stress draw's f64 inputs (lengths to 1e-300 and
-/// subnormals, depths to 1e303, scalars far outside the knots), absolute per channel.
-/// Measured worst in this test: 6.7e-16 (30 000 segments, one in 20 to `exact`); ×100.
-const STRESS_ANALYTIC_VS_EXACT_F64: f64 = 1e-13;
+#[test]
+fn a_missing_data_dir_and_too_many_blend_steps_are_refused_by_name() {
+    let e = run(&[
+        "mesh-info",
+        "prototype:100",
+        "--data-dir",
+        "/nonexistent-ptbench",
+    ])
+    .unwrap_err();
+    assert!(
+        format!("{e:#}").contains("--data-dir /nonexistent-ptbench"),
+        "{e:#}"
+    );
+    // The CLI's limit is the builder's (it accepted 1e6 and the builder then refused).
+    let max = fits::tables::slices::MAX_BLEND_STEPS;
+    let over = (max + 1).to_string();
+    let d = tmp("blend");
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let out = d.join("o.csv");
+    let e = run(&[
+        "integrate",
+        "--method",
+        "poly2",
+        "--build",
+        "hw-u8",
+        "--blend-steps",
+        &over,
+        "--segments",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains(&format!("1..={max}")), "{e:#}");
+}
+
+#[test]
+fn allocations_are_checked_against_the_memory_budget_first() {
+    use harness::memory::parse_bytes;
+    assert_eq!(parse_bytes("512M").unwrap(), 512 << 20);
+    assert_eq!(parse_bytes("8G").unwrap(), 8 << 30);
+    assert_eq!(parse_bytes("1.5e9").unwrap(), 1_500_000_000);
+    assert!(parse_bytes("-1").is_err() && parse_bytes("3Q").is_err());
+    let d = tmp("memory");
+    let out = d.join("big.exr");
+    // A 4096² image takes about 1 GiB here: refused under a 100 MiB budget, before rendering.
+    let e = run(&[
+        "render",
+        "--mesh",
+        "prototype:200",
+        "--size",
+        "4096x4096",
+        "--max-memory",
+        "100M",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(msg.contains("4096x4096") && msg.contains("bytes"), "{msg}");
+    assert!(!out.exists());
+    // The 1024² × 1024 3D table (64 GiB) that once aborted the process.
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let o = d.join("o.csv");
+    let e = run(&[
+        "integrate",
+        "--method",
+        "preint3d",
+        "--table-size",
+        "1024",
+        "--l-slices",
+        "1024",
+        "--max-memory",
+        "8G",
+        "--segments",
+        csv.to_str().unwrap(),
+        "--out",
+        o.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(
+        msg.contains("preint3d") && msg.contains("68719476736"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_csv_with_a_byte_order_mark_and_a_wrong_size_reference_are_handled_up_front() {
+    let d = tmp("bom");
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "\u{feff}sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let rows = harness::integrate::read_segments(&csv).unwrap();
+    assert_eq!(rows, vec![[0.1, 0.2, 0.3]]);
+    // --against of another size, and a --png folder that does not exist: refused before
+    // rendering (no output written).
+    let r = d.join("R.exr");
+    let rs = r.to_str().unwrap();
+    let base = ["render", "--mesh", "prototype:200", "--method", "stein"];
+    let with = |extra: &[&str]| {
+        let mut v: Vec<&str> = base.to_vec();
+        v.extend(extra);
+        run(&v)
+    };
+    with(&["--size", "16x12", "--out", rs]).unwrap();
+    let o = d.join("O.exr");
+    let e = with(&[
+        "--size",
+        "20x10",
+        "--out",
+        o.to_str().unwrap(),
+        "--against",
+        rs,
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("--size 16x12"), "{e:#}");
+    assert!(!o.exists());
+    let png = d.join("no-such-folder/x.png");
+    let e = with(&[
+        "--size",
+        "16x12",
+        "--out",
+        o.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("does not exist"), "{e:#}");
+    assert!(!o.exists());
+}

@@ -4,6 +4,8 @@
 mod gpu;
 /// The `ptbench` command's library: integrate, sweep CSV and plots, list, option errors.
 mod harness;
+/// Issue 9's defects as tests: notes, camera line, output safety, `ptbench stress`.
+mod hostile;
 /// Cameras and images: conventions, EXR/PNG I/O, error metrics.
 mod images;
 /// Projected tetrahedra: golden image, coverage, degenerate cells, determinism.
@@ -19,6 +21,9 @@ mod tf;
 
 /// Table builds (`--build`) against `direct`; the emulated hardware build.
 mod tables_build;
+
+/// Scalars outside the TF's knots: every table method against `exact`.
+mod tables_outside;
 
 /// `preint3d`: the 3D table against `exact` (grid points, interpolation, axes, spiky TF).
 mod tables_preint3d;

@@ -53,6 +53,10 @@ pub enum Command {
     /// Projected tetrahedra with any segment method (or vertex-linear): image, skipped
     /// counts, phase times, and the error against a reference with --against.
     Render(Box<crate::render_cmd::RenderArgs>),
+    /// Every method at every precision on segments from the hard corners (huge and tiny
+    /// depths and lengths, scalars outside the knots, steps, subnormals): counts of NaN,
+    /// inf, alpha and colour out of range, error vs analytic and exact; results/STRESS.md.
+    Stress(crate::stress::StressArgs),
 }
 
 /// Runs a parsed command line.
@@ -70,6 +74,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Advise(a) => crate::advise::run(&a)?,
         Command::Claims(a) => crate::claims::run(&a)?,
         Command::Merge(a) => crate::sweep_run::run_merge(&a)?,
+        Command::Stress(a) => crate::stress::run(&a)?,
         Command::Segments(a) => {
             crate::sweep::run(&a)?;
         }

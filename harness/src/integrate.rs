@@ -1,6 +1,6 @@
 //! `ptbench integrate`: RGBA of given segments by one or more methods, CSV in, CSV out.
 
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail, ensure};
@@ -33,6 +33,9 @@ pub struct IntegrateArgs {
     /// Output CSV: `sf,sb,l,r,g,b,a`, or `sf,sb,l,<method>_r,...` for several methods.
     #[arg(long, value_name = "OUT.csv")]
     pub out: PathBuf,
+    #[command(flatten)]
+    /// Memory budget.
+    pub memory: crate::memory::MemoryArgs,
 }
 
 /// Reads `sf,sb,l` rows; every malformed row is an error naming the file and line.
@@ -44,7 +47,12 @@ pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
     for (i, line) in BufReader::new(f).lines().enumerate() {
         let n = i + 1;
         let line = line.with_context(|| format!("{}:{n}: cannot read line", path.display()))?;
-        let t = line.trim();
+        // A UTF-8 byte-order mark (spreadsheets write one) is not part of the header.
+        let t = if n == 1 {
+            line.trim_start_matches('\u{feff}').trim()
+        } else {
+            line.trim()
+        };
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
@@ -92,8 +100,25 @@ pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
     Ok(rows)
 }
 
+/// Appends `,v`: the shortest string that round-trips exactly (`{}`), in exponent form
+/// (`{:e}`, which also round-trips) where `{}` would print more than a few zeros.
+pub fn push_num(out: &mut String, v: f64) {
+    use std::fmt::Write as _;
+    let a = v.abs();
+    if a == 0.0 || (1e-5..1e16).contains(&a) || !a.is_finite() {
+        let _ = write!(out, ",{v}");
+    } else {
+        let _ = write!(out, ",{v:e}");
+    }
+}
+
 /// Runs `ptbench integrate`.
 pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
+    let mut inputs = vec![("--segments", a.segments.as_path())];
+    if let Some(p) = crate::outputs::existing_file(&a.tf.tf) {
+        inputs.push(("--tf", p));
+    }
+    crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
     let tf = a.tf.load()?;
     let rows = read_segments(&a.segments)?;
     let mut methods = Vec::new();
@@ -110,32 +135,68 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
                 );
             }
         }
+        crate::memory::check_table(name, &spec, a.memory.budget()?)?;
         let m =
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));
     }
-    let f = std::fs::File::create(&a.out)
-        .with_context(|| format!("{}: cannot create output", a.out.display()))?;
-    let mut w = BufWriter::new(f);
-    write!(w, "sf,sb,l")?;
-    for (name, _) in &methods {
-        if methods.len() == 1 {
-            write!(w, ",r,g,b,a")?;
-        } else {
-            write!(w, ",{name}_r,{name}_g,{name}_b,{name}_a")?;
-        }
-    }
-    writeln!(w)?;
-    for r in &rows {
-        // `{}` of an f64 is the shortest string that round-trips exactly.
-        write!(w, "{},{},{}", r[0], r[1], r[2])?;
-        for (_, m) in &methods {
-            let c = m.integrate(r[0], r[1], r[2]);
-            write!(w, ",{},{},{},{}", c.r, c.g, c.b, c.a)?;
+    // (data row, error estimate) of every row on which `exact` did not converge.
+    let mut unconverged: Vec<(usize, f64)> = Vec::new();
+    renderers::output::write_file(&a.out, |w| {
+        write!(w, "sf,sb,l")?;
+        for (name, _) in &methods {
+            if methods.len() == 1 {
+                write!(w, ",r,g,b,a")?;
+            } else {
+                write!(w, ",{name}_r,{name}_g,{name}_b,{name}_a")?;
+            }
         }
         writeln!(w)?;
+        let mut line = String::new();
+        for (i, r) in rows.iter().enumerate() {
+            line.clear();
+            for v in r {
+                push_num(&mut line, *v);
+            }
+            for (_, m) in &methods {
+                let c = if let Method::Exact(e) = m {
+                    let (c, conv) = e.integrate_checked(r[0], r[1], r[2]);
+                    if !conv.converged() && unconverged.last().is_none_or(|u| u.0 != i) {
+                        unconverged.push((i, conv.max_error_estimate));
+                    }
+                    c
+                } else {
+                    m.integrate(r[0], r[1], r[2])
+                };
+                for v in c.to_array() {
+                    push_num(&mut line, v);
+                }
+            }
+            writeln!(w, "{}", &line[1..])?;
+        }
+        Ok(())
+    })?;
+    if !unconverged.is_empty() {
+        eprintln!(
+            "warning: exact did not reach its tolerance on {} of {} rows (its estimate was \
+             kept; error estimate per row):",
+            unconverged.len(),
+            rows.len()
+        );
+        for (i, e) in unconverged.iter().take(20) {
+            let r = rows[*i];
+            eprintln!(
+                "  row {} (sf={}, sb={}, l={}): error estimate {e:e}",
+                i + 1,
+                r[0],
+                r[1],
+                r[2]
+            );
+        }
+        if unconverged.len() > 20 {
+            eprintln!("  … and {} more", unconverged.len() - 20);
+        }
     }
-    w.flush()?;
     eprintln!(
         "wrote {} segments × {} method(s) to {}",
         rows.len(),

@@ -29,7 +29,7 @@ pub struct MeshOpts {
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
     /// Seed of generated meshes (jitter).
-    #[arg(long, default_value_t = DEFAULT_SEED)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = DEFAULT_SEED)]
     pub seed: u64,
 }
 
@@ -60,6 +60,13 @@ impl MeshOpts {
 
     /// Resolves `spec` to a file or preset.
     pub fn source(&self, spec: &str) -> anyhow::Result<MeshSource> {
+        if let Some(d) = &self.data_dir {
+            anyhow::ensure!(
+                d.is_dir(),
+                "--data-dir {}: no such folder; give the folder that holds the real data sets",
+                d.display()
+            );
+        }
         Ok(MeshSource::parse(
             spec,
             self.q.as_deref(),
@@ -199,6 +206,14 @@ pub fn run_mesh_info(args: &MeshInfoArgs) -> anyhow::Result<()> {
 
 /// Runs `ptbench export`.
 pub fn run_export(args: &ExportArgs) -> anyhow::Result<()> {
+    let mut inputs = Vec::new();
+    if let Some(p) = crate::outputs::existing_file(&args.mesh) {
+        inputs.push(("MESH", p));
+    }
+    if let Some(q) = &args.opts.q {
+        inputs.push(("--q", q.as_path()));
+    }
+    crate::outputs::check_distinct(&inputs, &[("--out", &args.out)])?;
     let (mesh, _) = args.opts.load(&args.mesh)?;
     let enc = if args.ascii {
         VtkEncoding::Ascii

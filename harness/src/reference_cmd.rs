@@ -68,7 +68,7 @@ pub struct ReferenceArgs {
     #[arg(long, value_name = "IMG.png")]
     pub png: Option<PathBuf>,
     /// Background colour of the PNG, linear R,G,B in [0, 1].
-    #[arg(long, default_value = "0,0,0", value_parser = parse_rgb, value_name = "R,G,B")]
+    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0", value_parser = parse_rgb, value_name = "R,G,B")]
     pub background: [f32; 3],
     /// Compute even when a cached image exists (and do not write the cache).
     #[arg(long)]
@@ -77,8 +77,11 @@ pub struct ReferenceArgs {
     #[arg(long, default_value = DEFAULT_CACHE_DIR, value_name = "DIR")]
     pub cache_dir: PathBuf,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, value_name = "N")]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    /// Memory budget.
+    pub memory: crate::memory::MemoryArgs,
 }
 
 /// Parses `R,G,B` in [0, 1].
@@ -226,10 +229,8 @@ fn read_cache(dir: &Path, key: &str) -> Option<(Image, RaycastStats, (f64, f64),
 /// Writes `img` to `path` through a temporary file and a rename (concurrent sweeps never see
 /// a half-written image).
 fn write_atomic(path: &Path, img: &Image, comment: &str) -> anyhow::Result<()> {
-    let tmp = path.with_extension(format!("tmp{}.exr", std::process::id()));
-    img.write_exr(&tmp, comment)?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    Ok(())
+    // Image::write_exr writes a temporary file beside `path` and renames it.
+    Ok(img.write_exr(path, comment)?)
 }
 
 /// The reference image of `mesh` (named by `mesh_key`, see [`mesh_key`]) under `tf` and
@@ -270,9 +271,9 @@ pub fn reference(
             "key": key, "stats": stats_json(&out.stats),
             "setup_s": seconds.0, "trace_s": seconds.1,
         });
-        std::fs::write(
-            dir.join(format!("{stem}.json")),
-            serde_json::to_string_pretty(&meta)?,
+        renderers::output::write_bytes(
+            &dir.join(format!("{stem}.json")),
+            serde_json::to_string_pretty(&meta)?.as_bytes(),
         )
         .context("writing the cache key")?;
         cache_path = Some(exr);
@@ -331,12 +332,18 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
 }
 
 fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
+    crate::outputs::check_reference(args)?;
     let t0 = Instant::now();
     let src = args.mesh.opts.source(&args.mesh.mesh)?;
     let (mesh, _) = args.mesh.opts.load(&args.mesh.mesh)?;
     let load_s = t0.elapsed().as_secs_f64();
     let tf = args.tf.load()?;
     let cam = args.camera.camera(mesh.bounds())?;
+    crate::memory::check(
+        &format!("a {}x{} image", cam.width, cam.height),
+        crate::memory::image_bytes(cam.width, cam.height),
+        args.memory.budget()?,
+    )?;
     let mkey = mesh_key(&src, args.mesh.opts.seed, &mesh);
     let cache = (!args.no_cache).then_some(args.cache_dir.as_path());
     let r = reference(&mesh, &mkey, &tf, &cam, args.integrator, cache)?;

@@ -87,7 +87,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub png: Option<PathBuf>,
     /// Background of the PNG, `R,G,B` in [0, 1].
-    #[arg(long, default_value = "1,1,1", value_parser = crate::reference_cmd::parse_rgb)]
+    #[arg(long, allow_hyphen_values = true, default_value = "1,1,1", value_parser = crate::reference_cmd::parse_rgb)]
     pub background: [f32; 3],
     /// Reference image to compare with (e.g. from `ptbench reference`).
     #[arg(long)]
@@ -110,6 +110,9 @@ pub struct RenderArgs {
     /// the sampler's hardware linear filtering.
     #[arg(long, value_enum, default_value = "shader")]
     pub gpu_filter: GpuFilterArg,
+    #[command(flatten)]
+    /// Memory budget.
+    pub memory: crate::memory::MemoryArgs,
 }
 
 fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
@@ -140,15 +143,30 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
 
 /// Runs `ptbench render`.
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
+    crate::outputs::check_render(a)?;
     let mesh = a.mesh.load()?;
     let tf = a.tf.load()?;
+    let (s_lo, s_hi) = mesh.scalar_range();
+    if let Some(n) = crate::options::scalar_range_note(&tf, "the mesh's", s_lo, s_hi) {
+        eprintln!("{n}");
+    }
     let cam = a.camera.camera(mesh.bounds())?;
     // Open the device first, so that a machine without one learns it before any table build.
     let mut dev = Device::open(a.device, a.gpu_filter)?;
+    println!("camera: {}", cam.describe());
     let desc = method_desc(&a.method)?;
     let mut spec = a.table.spec(a.fit, a.precision)?;
     if a.table.l_max == fits::TableSpec::default().l_max {
         spec.l_max = mesh.max_thickness();
+    }
+    let budget = a.memory.budget()?;
+    crate::memory::check(
+        &format!("a {}x{} image", cam.width, cam.height),
+        crate::memory::image_bytes(cam.width, cam.height),
+        budget,
+    )?;
+    if desc.uses_tables() {
+        crate::memory::check_table(&a.method, &spec, budget)?;
     }
     let t0 = Instant::now();
     let method = match desc.kind {
@@ -261,10 +279,11 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         "projection_ms": st.project.as_secs_f64() * 1e3, "binning_ms": st.bin.as_secs_f64() * 1e3,
         "raster_integration_ms": st.raster.as_secs_f64() * 1e3,
     });
-    let side = a.out.with_extension("json");
-    std::fs::write(&side, serde_json::to_string_pretty(&record)?)
-        .with_context(|| format!("{}: cannot write", side.display()))?;
-    println!("wrote {}", side.display());
+    if !renderers::output::is_special(&a.out) {
+        let side = a.out.with_extension("json");
+        renderers::output::write_bytes(&side, serde_json::to_string_pretty(&record)?.as_bytes())?;
+        println!("wrote {}", side.display());
+    }
     if let Some(p) = &a.png {
         img.write_png(p, a.background)?;
         println!("wrote {}", p.display());

@@ -24,6 +24,7 @@ pub mod gpu;
 pub mod image;
 pub mod io;
 pub mod mesh;
+pub mod output;
 pub mod pt;
 pub mod raycast;
 pub mod scene;

@@ -60,6 +60,7 @@ use rayon::prelude::*;
 use wide::f32x4;
 
 use super::fit::{Interpolator, WeightedLsq, cheb_nodes, gauss_legendre01, slice_nodes};
+use super::outside::Outside;
 use super::precision::{
     ScaleBias, channel_range, quantize_channel, quantize_with, range_scale_bias, unorm_levels,
 };
@@ -156,6 +157,8 @@ pub struct PolyFit {
     /// `coef[(j·n + i)·(order+1) + k]`: `d_k` (coefficient of `uᵏ`) at texel `(i, j)`.
     coef: Vec<[f64; 3]>,
     nodes_u: Vec<f64>,
+    /// The domain and the TF's values beyond it.
+    outside: Outside,
     report: PolyBuildReport,
 }
 
@@ -269,6 +272,7 @@ impl PolyFit {
             rho,
             coef,
             nodes_u,
+            outside: Outside::new(tf, s_lo, s_hi),
             report: PolyBuildReport {
                 slices: slices.map(|s| s.1),
                 slice_ls: ls,
@@ -342,6 +346,7 @@ pub struct PolyMethod {
     /// Scale/bias of `d_k`'s RGB channels, index `k` (power of `u`).
     coef_sb: Vec<[ScaleBias; 3]>,
     rho_sb: ScaleBias,
+    outside: Outside,
     report: PolyBuildReport,
 }
 
@@ -421,6 +426,7 @@ impl PolyMethod {
             exp: ExpTable::build(precision),
             coef_sb,
             rho_sb: rho_q.scale_bias(),
+            outside: fit.outside,
             report,
         }
     }
@@ -524,8 +530,20 @@ impl PolyMethod {
 
     /// The lookup of `poly<N>` (`N == self.order`), one segment through the three stages
     /// of [`PolyMethod::batch`].
+    /// Segments with an end outside the domain are cut there ([`Outside`]).
     #[inline(always)]
     fn eval<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        if self.outside.either_outside(sf, sb) {
+            return self
+                .outside
+                .integrate(sf, sb, l, |f, b, l| self.eval_inside::<N>(f, b, l));
+        }
+        self.eval_inside::<N>(sf, sb, l)
+    }
+
+    /// [`PolyMethod::eval`] for a segment inside the domain: the three stages.
+    #[inline(always)]
+    fn eval_inside<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         let (c, l) = self.coords(sf, sb, l);
         let (p, tau) = self.blend::<N>(c.base, c.w, l);
         self.finish(p, tau)
@@ -642,6 +660,15 @@ impl PolyMethod {
         }
         for k in 0..CHUNK {
             oc[k] = premultiply(oc[k], w.tau[k]);
+        }
+        // Segments with an end outside the domain, redone by the per-segment path. The test
+        // is a separate OR reduction: inside stage 1 it kept that loop from vectorising.
+        if self.outside.any_outside(sc) {
+            for s in sc.iter().zip(oc.iter_mut()) {
+                if self.outside.either_outside(s.0.sf, s.0.sb) {
+                    *s.1 = self.eval::<N>(s.0.sf, s.0.sb, s.0.l);
+                }
+            }
         }
     }
 }

@@ -17,7 +17,8 @@
 //!   thick end `≈ 3.5×` wider (for the default knee and 64 slices).
 //!
 //! # Lookup (the f32 path, what a fragment program computes)
-//! Scalars are clamped to the TF domain (clamp-to-edge addressing), `l ≤ 0` (and NaN) gives
+//! A segment with an end outside the TF domain is cut at the domain's ends, the constant
+//! parts outside in closed form ([`super::outside`]); `l ≤ 0` (and NaN) gives
 //! zero. Thicknesses above `l_max` are *composed*, not clamped: the segment is cut into
 //! `m = ⌈l/l_max⌉` equal parts (at most [`MAX_COMPOSE_PARTS`]; beyond `l_max ·
 //! MAX_COMPOSE_PARTS` each part's thickness is clamped to `l_max`), each is looked up and
@@ -36,6 +37,7 @@
 //! runs). Bricked (4³) and padded layouts were tried
 //! earlier and measured no faster; 2 MiB pages gave ≈ 10 %.
 
+use super::outside::Outside;
 use super::precision::{ScaleBias, quantize_channel};
 use super::rhobar::floor_index;
 use super::slices::{BuildReport, build_slices};
@@ -71,6 +73,8 @@ pub struct Preint3dMethod {
     precision: Precision,
     scale_bias: [ScaleBias; 4],
     texels: Vec<[f32; 4]>,
+    /// The domain and the TF's values beyond it.
+    outside: Outside,
     report: BuildReport,
 }
 
@@ -177,6 +181,7 @@ impl Preint3dMethod {
             precision: spec.precision,
             scale_bias,
             texels,
+            outside: Outside::new(tf, lo, hi),
             report,
         })
     }
@@ -294,7 +299,11 @@ impl Preint3dMethod {
         let c11 = lerp(v(n2 + n), v(n2 + n + 1), fx);
         let c0 = lerp(c00, c10, fy);
         let c1 = lerp(c01, c11, fy);
-        lerp(c0, c1, fz).to_array()
+        let v = lerp(c0, c1, fz).to_array();
+        // Texels quantised per channel can hold C above α (by up to a level: 5.9e-3 at u8,
+        // found by `ptbench stress`); SPEC §1's C ≤ α is restored as a shader's min would.
+        // (`minps(a, v)` keeps a NaN of `v`, so a broken texel still shows.)
+        f32x4::splat(v[3]).fast_min(f32x4::from(v)).to_array()
     }
 
     /// The batch: coordinates 8 wide over a block of segments, then the blends on four
@@ -336,9 +345,12 @@ impl Preint3dMethod {
             let f = [w.frac[0][k], w.frac[1][k], w.frac[2][k]];
             oc[k] = self.blend(w.base[k], f);
         }
-        if w.other.iter().any(|&x| x != 0) {
+        // Ends outside the domain: a separate OR reduction (inside stage 1 it kept that
+        // loop from vectorising).
+        let outside = self.outside.any_outside(sc);
+        if outside || w.other.iter().any(|&x| x != 0) {
             for k in 0..CHUNK {
-                if w.other[k] != 0 {
+                if w.other[k] != 0 || (outside && self.outside.either_outside(sc[k].sf, sc[k].sb)) {
                     oc[k] = self.integrate_f32(sc[k].sf, sc[k].sb, sc[k].l);
                 }
             }
@@ -388,6 +400,24 @@ impl SegmentMethod for Preint3dMethod {
 
     #[inline]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        if self.outside.either_outside(sf, sb) {
+            return self
+                .outside
+                .integrate(sf, sb, l, |f, b, l| self.integrate_inside(f, b, l));
+        }
+        self.integrate_inside(sf, sb, l)
+    }
+
+    fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        crate::simd::dispatch(&Preint3dKernel(self), segs, out)
+    }
+}
+
+impl Preint3dMethod {
+    /// [`SegmentMethod::integrate_f32`] for a segment inside the domain: the lookup, or
+    /// the composition of parts for `l > l_max`.
+    #[inline(always)]
+    fn integrate_inside(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         if l <= self.l_max {
             if l > 0.0 {
                 self.lookup(sf, sb, l)
@@ -403,10 +433,6 @@ impl SegmentMethod for Preint3dMethod {
             [0.0; 4] // NaN
         }
     }
-
-    fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        crate::simd::dispatch(&Preint3dKernel(self), segs, out)
-    }
 }
 
 /// Segments per block of the staged batch.
@@ -417,7 +443,8 @@ struct Scratch {
     base: [u32; CHUNK],
     /// Fractions along `Sf`, `Sb`, `l`, one array each (SoA: stage 1 stores them 8 wide).
     frac: [[f32; CHUNK]; 3],
-    /// 1 where the segment takes the per-segment path (`l` outside `(0, l_max]`, or NaN).
+    /// 1 where the segment takes the per-segment path (`l` outside `(0, l_max]`, or NaN, or an
+    /// end outside the domain).
     other: [u8; CHUNK],
 }
 
