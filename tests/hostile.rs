@@ -341,8 +341,9 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
         panic!("parsed as another command")
     };
     let rows = harness::stress::stress(&a).unwrap();
-    // 2 f64 paths, analytic and stein once, 5 poly + preint3d + partial at 2 precisions.
-    assert_eq!(rows.len(), 2 + 2 + 7 * 2, "{rows:#?}");
+    // 2 f64 paths, analytic and stein once, 5 poly + preint3d + partial + adaptive at 2
+    // precisions.
+    assert_eq!(rows.len(), 2 + 2 + 8 * 2, "{rows:#?}");
     for r in &rows {
         assert_eq!(
             r.failures, [0; 4],

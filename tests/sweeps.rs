@@ -185,18 +185,26 @@ fn shards_merged_give_the_rows_of_one_run() {
 #[test]
 fn a_failing_case_is_recorded_and_the_sweep_goes_on() {
     let d = tmp("sweep-fail");
+    // The second scene's file exists when the sweep is planned but is no mesh: its case
+    // fails when it runs, is recorded with the reason, and the other case still runs.
+    let bad = d.join("broken.vtk");
+    std::fs::write(&bad, "# vtk DataFile Version 3.0\ntruncated\n").unwrap();
     let file = d.join("f.toml");
     std::fs::write(
         &file,
-        r#"
-        runs = 1
-        [[scenes]]
-        mesh = "prototype:800"
-        [axes]
-        methods = ["stein"]
-        sizes = ["32x24"]
-        devices = ["gpu", "cpu"]
-        "#,
+        format!(
+            r#"
+            runs = 1
+            [[scenes]]
+            mesh = "prototype:800"
+            [[scenes]]
+            mesh = "{}"
+            [axes]
+            methods = ["stein"]
+            sizes = ["32x24"]
+            "#,
+            bad.display()
+        ),
     )
     .unwrap();
     let out = d.join("f.csv");
@@ -216,7 +224,7 @@ fn a_failing_case_is_recorded_and_the_sweep_goes_on() {
     assert_eq!(rows.len(), 2);
     assert_eq!(rows.iter().filter(|r| r.status == "ok").count(), 1);
     let failed = rows.iter().find(|r| r.status == "failed").unwrap();
-    assert!(failed.error.contains("device 'gpu'"), "{}", failed.error);
+    assert!(failed.error.contains("broken"), "{}", failed.error);
 }
 
 #[test]
@@ -444,4 +452,59 @@ fn advise_answers_from_the_pareto_front_of_its_csv() {
     ])
     .unwrap_err();
     assert!(e.to_string().contains("the most accurate is"), "{e}");
+}
+
+/// How far the GPU case's image RMSE may sit from the CPU case's: the p99 of the per-pixel
+/// GPU–CPU difference that `tests/gpu.rs` bounds (3e-6, from 1.25e-6 measured on lavapipe).
+const GPU_SWEEP_RMSE_DIFF: f64 = 3e-6;
+
+#[test]
+fn the_device_axis_renders_on_the_gpu_or_says_why_not() {
+    let d = tmp("sweep-gpu");
+    let file = d.join("g.toml");
+    std::fs::write(
+        &file,
+        r#"
+        runs = 1
+        [[scenes]]
+        mesh = "prototype:800"
+        [axes]
+        methods = ["poly2"]
+        sizes = ["48x36"]
+        devices = ["cpu", "gpu"]
+        "#,
+    )
+    .unwrap();
+    let out = d.join("g.csv");
+    let _ = run(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--cache-dir",
+        d.join("cache").to_str().unwrap(),
+        "--quiet",
+        "--no-plots",
+        "--no-images",
+    ]);
+    let rows = read_rows(&out).unwrap();
+    assert_eq!(rows.len(), 2);
+    let cpu = rows.iter().find(|r| r.device == "cpu").unwrap();
+    let gpu = rows.iter().find(|r| r.device == "gpu").unwrap();
+    assert_eq!(cpu.status, "ok", "{}", cpu.error);
+    if gpu.status == "ok" {
+        assert!(
+            (gpu.rmse - cpu.rmse).abs() <= GPU_SWEEP_RMSE_DIFF,
+            "gpu {} vs cpu {}",
+            gpu.rmse,
+            cpu.rmse
+        );
+        assert_eq!(gpu.tets_drawn, cpu.tets_drawn);
+    } else {
+        eprintln!(
+            "ptbench-tests: no GPU adapter here; the gpu case says: {}",
+            gpu.error
+        );
+        assert!(gpu.error.contains("device gpu"), "{}", gpu.error);
+    }
 }

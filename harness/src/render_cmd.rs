@@ -204,6 +204,16 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let t1 = Instant::now();
     let (img, st) = dev.render(&mesh, &tf, &cam, &order, &shading, &opts)?;
     print_stats(&st, &order, t1.elapsed());
+    if let Method::Adaptive(m) = &method {
+        let c = m.path_counts();
+        let total = c.iter().sum::<u64>().max(1) as f64;
+        let parts: Vec<String> = fits::adaptive::PATHS
+            .iter()
+            .zip(c)
+            .map(|(p, n)| format!("{p} {n} ({:.1} %)", 100.0 * n as f64 / total))
+            .collect();
+        println!("adaptive: fragments by path: {}", parts.join(", "));
+    }
     if let Some(n) = a.timing {
         anyhow::ensure!(
             (1..=1000).contains(&n),

@@ -82,7 +82,8 @@ pub struct Row {
     pub table_size: usize,
     /// Samples measured.
     pub samples: usize,
-    /// `rmse`, `mean_abs`, `p99_abs`, `max_abs`, `nonfinite`, `throughput_1core`,
+    /// `rmse`, `mean_abs`, `p99_abs`, `max_abs`, `nonfinite`, `reference_unconverged`
+    /// (samples whose `exact` reference missed its tolerance), `throughput_1core`,
     /// `throughput_all`, `build_time` (cold: the slice cache bypassed), `build_time_warm`
     /// (the same build with its slices cached), `build_cache_hits` (slice-cache hits during
     /// the cold build: 0), `memory`, and for builds other than `direct`
@@ -108,6 +109,8 @@ pub struct Samples {
     pub reference: Vec<Rgba>,
     /// Optical depth `l·ρ̄(Sf, Sb)` of each sample.
     pub tau: Vec<f64>,
+    /// Samples whose reference did not meet `exact`'s tolerance (reported by every sweep).
+    pub unconverged: usize,
 }
 
 /// Latin-hypercube stratified samples over the TF domain × the TF domain × `[0, l_max]`.
@@ -141,10 +144,16 @@ impl Samples {
     /// Draws samples and computes the reference in parallel.
     pub fn new(tf: &TransferFunction, n: usize, l_max: f64, seed: u64) -> Self {
         let segs = stratified_samples(tf, n, l_max, seed);
-        let reference: Vec<Rgba> = segs
+        let checked: Vec<(Rgba, bool)> = segs
             .par_iter()
-            .map(|s| fits::exact::integrate(tf, s.sf as f64, s.sb as f64, s.l as f64))
+            .map(|s| {
+                let (v, c) =
+                    fits::exact::integrate_checked(tf, s.sf as f64, s.sb as f64, s.l as f64);
+                (v, c.converged())
+            })
             .collect();
+        let unconverged = checked.iter().filter(|c| !c.1).count();
+        let reference: Vec<Rgba> = checked.into_iter().map(|c| c.0).collect();
         let tau = segs
             .iter()
             .map(|s| s.l as f64 * tf.mean_extinction(s.sf as f64, s.sb as f64))
@@ -153,6 +162,7 @@ impl Samples {
             segs,
             reference,
             tau,
+            unconverged,
         }
     }
 }
@@ -313,6 +323,14 @@ pub fn measure(
         .iter()
         .filter(|o| o.iter().any(|x| !x.is_finite()))
         .count();
+    rows.push(row(
+        "reference_unconverged",
+        "-",
+        "all".into(),
+        s.segs.len(),
+        s.unconverged as f64,
+        "segments",
+    ));
     rows.push(row(
         "nonfinite",
         "rgba",
@@ -565,10 +583,18 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<Pat
     let t0 = Instant::now();
     let s = Samples::new(tf, a.samples, a.table.l_max, a.seed);
     eprintln!(
-        "{}: {} stratified samples, exact reference in {:.2} s",
+        "{}: {} stratified samples, exact reference in {:.2} s{}",
         tf.name,
         a.samples,
-        t0.elapsed().as_secs_f64()
+        t0.elapsed().as_secs_f64(),
+        if s.unconverged > 0 {
+            format!(
+                "; WARNING: {} reference values did not meet exact's tolerance (rows `reference_unconverged`)",
+                s.unconverged
+            )
+        } else {
+            "; every reference value converged".to_string()
+        }
     );
     let rep = sweep(
         tf,

@@ -726,6 +726,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     let mut orders: HashMap<String, std::sync::Arc<Order>> = HashMap::new();
     let mut tables: HashMap<String, std::sync::Arc<(Method, f64, f64, u64)>> = HashMap::new();
     let mut sols: HashMap<String, f64> = HashMap::new();
+    let mut gpu: Option<Result<crate::render_device::Device, String>> = None;
     for (i, c, key) in todo {
         pb.set_message(format!("{} {} {}", c.scene, c.method_label(), c.sort));
         if scene.as_ref().is_none_or(|(si, _)| *si != c.scene_index) {
@@ -754,8 +755,24 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         row.commit = prov.commit.clone();
         row.date = prov.date.clone();
         fill_options(&mut row, c);
-        let res = match sc {
-            Ok(sc) => run_case(
+        // The renderer: the CPU one, or the wgpu one opened once for the sweep.
+        let mut cpu = crate::render_device::Device::Cpu;
+        let dev: Result<&mut crate::render_device::Device, String> = if c.device == "gpu" {
+            let g = gpu.get_or_insert_with(|| {
+                crate::render_device::Device::open(
+                    crate::render_device::DeviceArg::Gpu,
+                    crate::render_device::GpuFilterArg::Shader,
+                )
+                .map_err(|e| format!("device gpu: {e:#}"))
+            });
+            g.as_mut().map_err(|e| e.clone())
+        } else {
+            Ok(&mut cpu)
+        };
+        let res = match (sc, dev) {
+            (Err(e), _) => Err(anyhow::anyhow!("{e:#}")),
+            (_, Err(e)) => Err(anyhow::anyhow!("{e}")),
+            (Ok(sc), Ok(dev)) => run_case(
                 c,
                 sc,
                 &tfs[&c.tf],
@@ -768,8 +785,8 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                 &mut sols,
                 &mut reuse,
                 (!args.no_images).then_some(images_dir.as_path()),
+                dev,
             ),
-            Err(e) => Err(anyhow::anyhow!("{e:#}")),
         };
         match res {
             Ok(()) => row.status = "ok".into(),
@@ -824,15 +841,11 @@ fn run_case(
     sols: &mut HashMap<String, f64>,
     reuse: &mut Reuse,
     images: Option<&Path>,
+    dev: &mut crate::render_device::Device,
 ) -> anyhow::Result<()> {
     let mesh = &sc.mesh;
     row.mesh = mesh.source().to_string();
     row.tets = mesh.tets().len();
-    anyhow::ensure!(
-        c.device == "cpu",
-        "device '{}' is not available in this build: the wgpu renderer is issue 11 (use device = cpu)",
-        c.device
-    );
     let cam: Camera = c.camera.camera(mesh.bounds(), c.size)?;
     row.camera_line = cam.describe();
     // Reference (disk cache across runs, memory within one).
@@ -936,7 +949,7 @@ fn run_case(
     let mut stats = None;
     for _ in 0..runs {
         let t = Instant::now();
-        let (img, st) = renderers::pt::render(mesh, tf, &cam, &order, &shading, &opts);
+        let (img, st) = dev.render(mesh, tf, &cam, &order, &shading, &opts)?;
         frames.push(t.elapsed().as_secs_f64() * 1e3);
         proj.push(st.project.as_secs_f64() * 1e3);
         bin.push(st.bin.as_secs_f64() * 1e3);
@@ -961,7 +974,10 @@ fn run_case(
     row.skipped_offscreen = st.culled_offscreen;
     row.skipped_degenerate = st.degenerate;
     // Speed of light: same order, geometry and options with a constant integrand.
-    let skey = format!("{okey}|{:?}|{:?}", opts.interp, opts.framebuffer);
+    let skey = format!(
+        "{okey}|{:?}|{:?}|{}",
+        opts.interp, opts.framebuffer, c.device
+    );
     row.speed_of_light_ms = match sols.get(&skey) {
         Some(&v) => {
             reuse.sol_reused += 1;
@@ -969,13 +985,12 @@ fn run_case(
         }
         None => {
             let sol = Shading::Constant([0.01, 0.01, 0.01, 0.02]);
-            let mut ts: Vec<f64> = (0..runs)
-                .map(|_| {
-                    let t = Instant::now();
-                    let _ = renderers::pt::render(mesh, tf, &cam, &order, &sol, &opts);
-                    t.elapsed().as_secs_f64() * 1e3
-                })
-                .collect();
+            let mut ts: Vec<f64> = Vec::with_capacity(runs);
+            for _ in 0..runs {
+                let t = Instant::now();
+                dev.render(mesh, tf, &cam, &order, &sol, &opts)?;
+                ts.push(t.elapsed().as_secs_f64() * 1e3);
+            }
             let v = median(&mut ts);
             sols.insert(skey, v);
             v

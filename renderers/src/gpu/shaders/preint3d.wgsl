@@ -55,7 +55,10 @@ fn lookup(sf: f32, sb: f32, l: f32) -> vec4<f32> {
     let c11 = lerp4(tex3(i, j + 1u, k + 1u), tex3(i + 1u, j + 1u, k + 1u), fx);
     let c0 = lerp4(c00, c10, fy);
     let c1 = lerp4(c01, c11, fy);
-    return lerp4(c0, c1, fz);
+    let v = lerp4(c0, c1, fz);
+    // Quantised texels can hold C above α; SPEC §1's C ≤ α restored as the CPU twin does
+    // (fits::tables::preint3d, `lookup`).
+    return vec4<f32>(min(v.rgb, vec3<f32>(v.a)), v.a);
 }
 
 fn integrate(sf: f32, sb: f32, l: f32) -> vec4<f32> {
