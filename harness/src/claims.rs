@@ -345,14 +345,7 @@ pub fn write_measurements(
 
 /// Reads `claims/measurements.csv`.
 pub fn read_measurements(path: &Path) -> anyhow::Result<Vec<ClaimRow>> {
-    let mut r = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .from_path(path)
-        .with_context(|| format!("{}: cannot open", path.display()))?;
-    r.deserialize()
-        .enumerate()
-        .map(|(i, x)| x.with_context(|| format!("{}: record {}", path.display(), i + 1)))
-        .collect()
+    crate::sweep::read_records(path)
 }
 
 /// The thresholds of the verdicts. Each is a plain number a reader can argue with; the
@@ -1403,22 +1396,7 @@ fn line_plot(
                 .y_desc(yd)
                 .y_label_formatter(&|v| format!("{v:.0e}"))
                 .draw()?;
-            for (i, (name, pts)) in series.iter().enumerate() {
-                let color = Palette99::pick(i).to_rgba();
-                chart
-                    .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
-                    .label(name.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-                    });
-                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()?;
+            crate::figures::draw_lines(&mut chart, series, SeriesLabelPosition::UpperRight)?;
         }};
     }
     if log_x {

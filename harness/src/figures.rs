@@ -83,6 +83,36 @@ fn log_bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
     (10f64.powf(l), 10f64.powf(h))
 }
 
+/// Draws named line series, each with markers and a legend entry, then the legend at
+/// `position`: what every line plot here shares.
+pub fn draw_lines<'a, X, Y>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    series: &[(String, Vec<(f64, f64)>)],
+    position: SeriesLabelPosition,
+) -> anyhow::Result<()>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
+            .label(name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+            });
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .draw()?;
+    Ok(())
+}
+
 /// Error floor on log axes (an error of 0 is drawn here).
 const FLOOR: f64 = 1e-9;
 
@@ -293,16 +323,6 @@ fn fps_plot(ok: &[&SweepRow], dir: &Path) -> anyhow::Result<Option<PathBuf>> {
         .y_desc("frames per second")
         .x_label_formatter(&|v| format!("{v:.0e}"))
         .draw()?;
-    for (i, (name, pts)) in series.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
-            .label(name.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-            });
-        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
-    }
     chart
         .draw_series(
             paper
@@ -317,12 +337,7 @@ fn fps_plot(ok: &[&SweepRow], dir: &Path) -> anyhow::Result<Option<PathBuf>> {
             + Rectangle::new([(-5, -5), (5, 5)], BLACK.filled())
             + Text::new(p.0.to_string(), (8, -6), ("sans-serif", 13).into_font())
     }))?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+    draw_lines(&mut chart, &series, SeriesLabelPosition::UpperRight)?;
     root.present()?;
     Ok(Some(dir.join("fps_vs_tets.png")))
 }
@@ -527,22 +542,7 @@ fn option_plot(ok: &[&SweepRow], axis: &str, path: &Path) -> anyhow::Result<Opti
         .y_desc("image RMSE vs reference")
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .draw()?;
-    for (i, (name, pts)) in series.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
-            .label(name.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-            });
-        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+    draw_lines(&mut chart, &series, SeriesLabelPosition::UpperRight)?;
     root.present()?;
     Ok(Some(path.to_path_buf()))
 }

@@ -82,8 +82,6 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         prov.command, prov.commit, prov.machine, prov.date
     )?;
     // 1. Segments.
-    let mut seg_rows = Vec::new();
-    let mut seg_csvs = Vec::new();
     writeln!(
         summary,
         "## Segments: error against exact and throughput\n\nRGBA RMSE, p99 and max over stratified (Sf, Sb, l) samples, α max error; \
@@ -124,8 +122,6 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
                     rel(&p, &a.out_dir),
                     crate::sweep::summary(&rows)
                 )?;
-                seg_rows.extend(rows);
-                seg_csvs.push(p);
             }
             Err(e) => {
                 eprintln!("segments {name}: {e:#}");
@@ -153,8 +149,6 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     let measurements = crate::claims::read_measurements(&mcsv)?;
     crate::claims::plots(&measurements, &claims_dir, &mcsv)?;
     // 3–4. Image sweeps.
-    let mut sweep_plots: Vec<PathBuf> = Vec::new();
-    let mut sweep_csvs = Vec::new();
     if !a.no_images {
         let mut jobs = vec!["default"];
         if !a.no_sizes {
@@ -177,7 +171,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             match crate::sweep_run::run_sweep(&args, Some(file)) {
                 Ok(out) => {
                     let dir = out.csv.with_extension("");
-                    sweep_plots.extend(crate::figures::sweep_plots(&out.csv, &out.rows, &dir)?);
+                    crate::figures::sweep_plots(&out.csv, &out.rows, &dir)?;
                     writeln!(
                         summary,
                         "## Image sweep `{job}` ([csv]({}))\n{}",
@@ -187,7 +181,6 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
                     for (c, e) in &out.reuse.failed {
                         failed.push(format!("{job}: {c}: {e}"));
                     }
-                    sweep_csvs.push(out.csv.clone());
                 }
                 Err(e) => {
                     eprintln!("sweep {job}: {e:#}");

@@ -516,6 +516,12 @@ pub fn write_csv<T: serde::Serialize>(
 
 /// Reads rows written by [`write_csv`].
 pub fn read_csv(path: &Path) -> anyhow::Result<Vec<Row>> {
+    read_records(path)
+}
+
+/// Reads the records of a CSV with a `#` provenance header, naming the file and record of
+/// any that does not parse.
+pub fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
     let mut r = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .from_path(path)
