@@ -22,8 +22,9 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// The main job: segment sweeps on the built-in TFs and an image sweep on a generated
-    /// scene; CSV, plots, images and summary.md under results/.
+    /// The main job: segment sweeps on every built-in TF, the claims measurements, the
+    /// default image sweep and the paper-size timing sweep; CSV, plots, image panels,
+    /// SUMMARY.md and CLAIMS.md under results/.
     Run(crate::run::RunArgs),
     /// List methods, fits, precisions, builds and built-in TFs, one per line.
     List,
