@@ -1,9 +1,9 @@
 //! `adaptive`: per segment, the cheapest path whose error is bounded — skip what a scene does
 //! not need.
 //!
-//! With `lo, hi` the segment's scalar range and `τmax = l · max ρ over [lo, hi]` (ρ is
-//! piecewise linear, so its maximum over the knot intervals the segment spans is known from a
-//! per-interval table):
+//! With `lo, hi` the segment's scalar range and `τmax = l · max ρ over [lo, hi]`, bounded
+//! from above in O(1) by a range-maximum table over a 1024-cell scalar grid (ρ is piecewise
+//! linear, so each cell's maximum is known exactly from the knot intervals it touches):
 //!
 //! 1. `τmax = 0` — no extinction anywhere on the segment: the exact result is (0, 0, 0, 0).
 //! 2. `τmax ≤ ε` ([`THIN_TAU`]) — optically thin: `stein`. Both the exact integral and
@@ -44,10 +44,19 @@ pub struct Adaptive {
     /// `interval_max[i]`: largest ρ on interval `i` (0: below the first knot, `i`: between
     /// knots `i−1` and `i`, last: above the last knot).
     interval_max: Vec<f64>,
+    /// Range-maximum table over a uniform grid of [`GRID`] scalar cells spanning the knots:
+    /// `sparse[k][i]` = largest ρ over cells `i .. i + 2^k` (an upper bound of ρ there).
+    sparse: Vec<Vec<f64>>,
+    /// Grid origin and cells per scalar unit.
+    grid: (f64, f64),
     stein: Stein,
     partial: Partial,
     counts: [AtomicU64; 3],
 }
+
+/// Cells of the range-maximum grid: the classifier's cost is two cell indices and two
+/// table reads, whatever the number of knots.
+const GRID: usize = 1024;
 
 impl Adaptive {
     /// Builds the paths for `tf` (`spec` sizes `partial`'s Ψ table).
@@ -67,17 +76,73 @@ impl Adaptive {
             let p = tf.piece(a, b);
             interval_max[i] = p.rho[0].max(p.rho[1]).max(0.0);
         }
+        // Upper bound of ρ per grid cell (over every knot interval the cell touches), then
+        // the sparse table of range maxima.
+        let (lo, hi) = (knots[0], knots[n - 1]);
+        let scale = if hi > lo {
+            GRID as f64 / (hi - lo)
+        } else {
+            0.0
+        };
+        let exact_max = |a: f64, b: f64| {
+            let ia = knots.partition_point(|&k| k < a);
+            let ib = knots.partition_point(|&k| k <= b);
+            interval_max[ia..=ib.min(n)]
+                .iter()
+                .copied()
+                .fold(0.0, f64::max)
+        };
+        let cells: Vec<f64> = (0..GRID)
+            .map(|i| {
+                if scale == 0.0 {
+                    return exact_max(lo, hi);
+                }
+                let a = lo + i as f64 / scale;
+                let b = lo + (i + 1) as f64 / scale;
+                // Cells at the ends also stand for everything beyond the knots.
+                let a = if i == 0 { f64::NEG_INFINITY } else { a };
+                let b = if i + 1 == GRID { f64::INFINITY } else { b };
+                exact_max(a, b)
+            })
+            .collect();
+        let mut sparse = vec![cells];
+        let mut w = 1;
+        while 2 * w <= GRID {
+            let prev = sparse.last().expect("level 0 exists");
+            let next: Vec<f64> = (0..=GRID - 2 * w)
+                .map(|i| prev[i].max(prev[i + w]))
+                .collect();
+            sparse.push(next);
+            w *= 2;
+        }
         Ok(Adaptive {
             knots,
             interval_max,
+            sparse,
+            grid: (lo, scale),
             stein: Stein::new(tf),
             partial: Partial::new(tf, spec)?,
             counts: Default::default(),
         })
     }
 
-    /// Largest extinction over `[lo, hi]`.
+    /// An upper bound of the extinction over `[lo, hi]` (finite `lo ≤ hi`): the maximum
+    /// over the grid cells the range touches, from the sparse table.
     #[inline]
+    fn rho_bound(&self, lo: f64, hi: f64) -> f64 {
+        let cell = |s: f64| {
+            let x = (s - self.grid.0) * self.grid.1;
+            // Saturating casts: below the grid → 0, beyond it → the last cell.
+            (x.max(0.0) as usize).min(GRID - 1)
+        };
+        let (a, b) = (cell(lo), cell(hi));
+        let k = (usize::BITS - 1 - (b - a + 1).leading_zeros()) as usize;
+        let row = &self.sparse[k];
+        row[a].max(row[b + 1 - (1 << k)])
+    }
+
+    /// Largest extinction over `[lo, hi]`, exactly (by the knot intervals; checks
+    /// [`Self::rho_bound`] in debug builds and tests).
     fn rho_max(&self, lo: f64, hi: f64) -> f64 {
         // Interval of a point: the number of knots at or below it (a point on a knot belongs
         // to both neighbours: take both sides).
@@ -97,7 +162,14 @@ impl Adaptive {
         if !(lo.is_finite() && hi.is_finite() && l.is_finite() && l >= 0.0) {
             return 2;
         }
-        let tau = l * self.rho_max(lo, hi);
+        // An upper bound of the optical depth: a segment it calls empty or thin is so (a
+        // thin one it misses only goes to `partial`, which is accurate too).
+        let bound = self.rho_bound(lo, hi);
+        debug_assert!(
+            bound >= self.rho_max(lo, hi),
+            "grid bound below the maximum"
+        );
+        let tau = l * bound;
         if tau == 0.0 {
             0
         } else if tau <= THIN_TAU {
@@ -193,11 +265,16 @@ mod tests {
         let tf = crate::tf::builtin("steps").unwrap();
         let a = Adaptive::new(&tf, &TableSpec::default()).unwrap();
         // Find a zero-extinction gap of `steps` and check the path there.
+        // A zero-extinction gap at least 0.01 wide (ρ is piecewise linear: zero at 11
+        // points 1e-3 apart with no knot between means zero on the whole stretch).
         let gap = (0..1000)
             .map(|i| i as f64 / 1000.0)
-            .find(|&s| tf.extinction_at(s) == 0.0 && tf.extinction_at(s + 1e-3) == 0.0)
+            .find(|&s| {
+                (0..=10).all(|k| tf.extinction_at(s + k as f64 * 1e-3) == 0.0)
+                    && !tf.knots().iter().any(|&k| k > s && k < s + 0.01)
+            })
             .expect("steps has zero-extinction gaps");
-        assert_eq!(a.path(gap + 1e-4, gap + 6e-4, 1.0), 0);
+        assert_eq!(a.path(gap + 4e-3, gap + 6e-3, 1.0), 0);
         assert_eq!(a.path(0.5, 0.6, 0.0), 0, "zero length");
         assert_eq!(a.path(0.1, 0.9, 1e-9), 1);
         assert_eq!(a.path(0.1, 0.9, 1.0), 2);
@@ -220,5 +297,18 @@ mod tests {
             assert_eq!(*o, a.integrate_f32(s.sf, s.sb, s.l));
         }
         assert_eq!(a.path_counts().iter().sum::<u64>(), 1000);
+        // The grid bound is never below the exact maximum (on every built-in TF, ranges
+        // inside, across and beyond the knots).
+        for name in crate::tf::builtin_names() {
+            let tf = crate::tf::builtin(name).unwrap();
+            let a = Adaptive::new(&tf, &TableSpec::default()).unwrap();
+            let (lo, hi) = tf.domain();
+            for i in 0..2000 {
+                let u = |k: u64| ((i as u64 * k) % 1009) as f64 / 1008.0;
+                let x = lo - 0.2 * (hi - lo) + 1.4 * (hi - lo) * u(37);
+                let y = x + (hi - lo) * 0.3 * u(53) * u(17);
+                assert!(a.rho_bound(x, y) >= a.rho_max(x, y), "{name}: [{x}, {y}]");
+            }
+        }
     }
 }
