@@ -61,25 +61,19 @@ pub const AXES: &[&str] = &[
 
 /// A sweep file.
 #[derive(Clone, Debug, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct SweepFile {
     /// Name of the sweep (the CSV is `<name>.csv`).
-    #[serde(default)]
     pub name: Option<String>,
     /// Timed frames per case.
-    #[serde(default)]
     pub runs: Option<usize>,
     /// The scenes.
-    #[serde(default)]
     pub scenes: Vec<SceneSpec>,
     /// The option axes.
-    #[serde(default)]
     pub axes: AxesSpec,
     /// Cases to drop.
-    #[serde(default)]
     pub exclude: Vec<BTreeMap<String, toml::Value>>,
     /// Conditional restrictions.
-    #[serde(default)]
     pub only: Vec<OnlyRule>,
 }
 
@@ -138,21 +132,26 @@ pub enum CameraSpec {
     /// `default` or `orbit:N`.
     Named(String),
     /// Exact camera.
-    Exact {
-        /// Eye position.
-        eye: [f64; 3],
-        /// Point looked at.
-        look: [f64; 3],
-        /// Up vector.
-        #[serde(default = "default_up")]
-        up: [f64; 3],
-        /// Perspective vertical field of view, degrees.
-        #[serde(default)]
-        fov: Option<f64>,
-        /// Orthographic height, world units.
-        #[serde(default)]
-        ortho_height: Option<f64>,
-    },
+    Exact(ExactCamera),
+}
+
+/// An exact camera of a sweep file (the options of `ptbench render --eye … --look … --up …
+/// --fov|--ortho-height`).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub struct ExactCamera {
+    /// Eye position.
+    pub eye: [f64; 3],
+    /// Point looked at.
+    pub look: [f64; 3],
+    /// Up vector.
+    #[serde(default = "default_up")]
+    pub up: [f64; 3],
+    /// Perspective vertical field of view, degrees.
+    #[serde(default)]
+    pub fov: Option<f64>,
+    /// Orthographic height, world units (neither: the framing height).
+    #[serde(default)]
+    pub ortho_height: Option<f64>,
 }
 
 fn default_up() -> [f64; 3] {
@@ -174,18 +173,7 @@ pub enum CameraView {
         fov: Option<f64>,
     },
     /// Exact camera (eye, look, up, fov or ortho height).
-    Exact {
-        /// Eye.
-        eye: [f64; 3],
-        /// Look-at point.
-        look: [f64; 3],
-        /// Up.
-        up: [f64; 3],
-        /// Field of view (perspective) or None.
-        fov: Option<f64>,
-        /// Orthographic height or None.
-        ortho_height: Option<f64>,
-    },
+    Exact(ExactCamera),
 }
 
 impl CameraView {
@@ -195,13 +183,13 @@ impl CameraView {
             CameraView::Default => "default".into(),
             CameraView::Orbit { k, n, fov: None } => format!("orbit:{k}/{n}"),
             CameraView::Orbit { k, n, fov: Some(f) } => format!("orbit:{k}/{n}:fov{f}"),
-            CameraView::Exact {
+            CameraView::Exact(ExactCamera {
                 eye,
                 look,
                 up,
                 fov,
                 ortho_height,
-            } => {
+            }) => {
                 let v = |p: &[f64; 3]| format!("{},{},{}", p[0], p[1], p[2]);
                 let proj = match (fov, ortho_height) {
                     (Some(f), _) => format!("fov={f}"),
@@ -230,13 +218,13 @@ impl CameraView {
                 a.elevation = Some(25.0);
                 a.fov = *fov;
             }
-            CameraView::Exact {
+            CameraView::Exact(ExactCamera {
                 eye,
                 look,
                 up,
                 fov,
                 ortho_height,
-            } => {
+            }) => {
                 a.eye = Some(glam::DVec3::from_array(*eye));
                 a.look = Some(glam::DVec3::from_array(*look));
                 a.up = Some(glam::DVec3::from_array(*up));
@@ -283,24 +271,12 @@ fn expand_cameras(specs: &[CameraSpec], scene: &str) -> anyhow::Result<Vec<Camer
                     .ok_or_else(bad)?;
                 out.extend((0..n).map(|k| CameraView::Orbit { k, n, fov }));
             }
-            CameraSpec::Exact {
-                eye,
-                look,
-                up,
-                fov,
-                ortho_height,
-            } => {
+            CameraSpec::Exact(e) => {
                 anyhow::ensure!(
-                    !(fov.is_some() && ortho_height.is_some()),
+                    !(e.fov.is_some() && e.ortho_height.is_some()),
                     "scene '{scene}': a camera has both fov and ortho_height; give one"
                 );
-                out.push(CameraView::Exact {
-                    eye: *eye,
-                    look: *look,
-                    up: *up,
-                    fov: *fov,
-                    ortho_height: *ortho_height,
-                });
+                out.push(CameraView::Exact(*e));
             }
         }
     }
@@ -309,46 +285,33 @@ fn expand_cameras(specs: &[CameraSpec], scene: &str) -> anyhow::Result<Vec<Camer
 
 /// The option axes (every one a list).
 #[derive(Clone, Debug, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct AxesSpec {
     /// TFs: built-in names or JSON files.
-    #[serde(default)]
     pub tfs: Vec<String>,
     /// Methods (registry names, `vertex-linear` included).
-    #[serde(default)]
     pub methods: Vec<String>,
     /// Fits of `poly*`.
-    #[serde(default)]
     pub fits: Vec<String>,
     /// Table precisions.
-    #[serde(default)]
     pub precisions: Vec<String>,
     /// Table builds.
-    #[serde(default)]
     pub builds: Vec<String>,
     /// Texels per scalar axis.
-    #[serde(default)]
     pub table_sizes: Vec<usize>,
     /// Thickness slices of `preint3d`.
-    #[serde(default)]
     pub l_slices: Vec<usize>,
     /// Thickness axes of `preint3d`.
-    #[serde(default)]
     pub l_axes: Vec<String>,
     /// Framebuffers (`f32`, `u8`).
-    #[serde(default)]
     pub framebuffers: Vec<String>,
     /// Sorts (`centroid`, `mpvo`).
-    #[serde(default)]
     pub sorts: Vec<String>,
     /// Interpolations (`screen`, `perspective`).
-    #[serde(default)]
     pub interps: Vec<String>,
     /// Image sizes `WxH`.
-    #[serde(default)]
     pub sizes: Vec<String>,
-    /// Devices (`cpu`; `gpu` once the wgpu renderer exists).
-    #[serde(default)]
+    /// Devices (`cpu`, `gpu`: the wgpu renderer).
     pub devices: Vec<String>,
 }
 
@@ -458,6 +421,28 @@ impl CaseSpec {
             .collect::<Vec<_>>()
             .join(" ")
     }
+}
+
+/// The values of an axis as set options.
+fn some<T: Copy>(v: &[T]) -> Vec<Option<T>> {
+    v.iter().copied().map(Some).collect()
+}
+
+/// Every case of `cases` once per value of an axis (`set` writes the value), in order.
+fn product<T: Clone>(
+    cases: Vec<CaseSpec>,
+    values: &[T],
+    set: impl Fn(&mut CaseSpec, T),
+) -> Vec<CaseSpec> {
+    let mut out = Vec::with_capacity(cases.len() * values.len());
+    for c in cases {
+        for v in values {
+            let mut c = c.clone();
+            set(&mut c, v.clone());
+            out.push(c);
+        }
+    }
+    out
 }
 
 /// Default axis values (what `ptbench render` does without options).
@@ -595,97 +580,64 @@ impl SweepFile {
             check_rule_keys(&r.when, &format!("only rule {} (if)", i + 1))?;
             check_rule_keys(&r.then, &format!("only rule {} (then)", i + 1))?;
         }
+        // The cross product, one axis at a time in the CSV's order (outer axes first); an
+        // axis a method does not read stays `None` / `-` and is not multiplied.
+        let (fit_ax, prec_ax, build_ax) = (some(&fits_), some(&precs), some(&builds));
+        let (size_ax, ls_ax, la_ax) = (some(&sizes_t), some(&l_slices), some(&l_axes));
         let mut out: Vec<CaseSpec> = Vec::new();
         let mut seen = std::collections::HashSet::new();
         for (si, scene) in self.scenes.iter().enumerate() {
-            let cams = expand_cameras(&scene.cameras, &scene.label())?;
-            for cam in &cams {
+            for cam in expand_cameras(&scene.cameras, &scene.label())? {
                 for &size in &sizes {
                     for tf in &tfs {
                         for &desc in &descs {
-                            let tables = desc.uses_tables();
                             let is_3d = matches!(desc.kind, MethodKind::Preint3d);
-                            let f_ax: Vec<Option<Fit>> = if desc.uses_fit() {
-                                fits_.iter().map(|&f| Some(f)).collect()
-                            } else {
-                                vec![None]
+                            let vertex_linear = matches!(desc.kind, MethodKind::VertexLinear);
+                            let base = CaseSpec {
+                                scene_index: si,
+                                scene: scene.label(),
+                                camera: cam.clone(),
+                                size,
+                                tf: tf.clone(),
+                                desc,
+                                fit: None,
+                                precision: None,
+                                build: None,
+                                table_size: None,
+                                l_slices: None,
+                                l_axis: None,
+                                framebuffer: String::new(),
+                                sort: String::new(),
+                                interp: "-".into(),
+                                device: String::new(),
                             };
-                            let p_ax: Vec<Option<Precision>> = if tables {
-                                precs.iter().map(|&p| Some(p)).collect()
-                            } else {
-                                vec![None]
-                            };
-                            let b_ax: Vec<Option<Build>> = if desc.uses_build() {
-                                builds.iter().map(|&b| Some(b)).collect()
-                            } else {
-                                vec![None]
-                            };
+                            let mut cs = vec![base];
+                            if desc.uses_fit() {
+                                cs = product(cs, &fit_ax, |c, v| c.fit = v);
+                            }
+                            if desc.uses_tables() {
+                                cs = product(cs, &prec_ax, |c, v| c.precision = v);
+                            }
+                            if desc.uses_build() {
+                                cs = product(cs, &build_ax, |c, v| c.build = v);
+                            }
                             // partial's Ψ table is TF-independent, but its size sets its error.
-                            let n_ax: Vec<Option<usize>> = if tables {
-                                sizes_t.iter().map(|&n| Some(n)).collect()
-                            } else {
-                                vec![None]
-                            };
-                            let ls_ax: Vec<Option<usize>> = if is_3d {
-                                l_slices.iter().map(|&n| Some(n)).collect()
-                            } else {
-                                vec![None]
-                            };
-                            let la_ax: Vec<Option<LAxis>> = if is_3d {
-                                l_axes.iter().map(|&x| Some(x)).collect()
-                            } else {
-                                vec![None]
-                            };
-                            let i_ax: Vec<String> = if matches!(desc.kind, MethodKind::VertexLinear)
-                            {
-                                vec!["-".into()]
-                            } else {
-                                interps.clone()
-                            };
-                            for &fit in &f_ax {
-                                for &precision in &p_ax {
-                                    for &build in &b_ax {
-                                        for &table_size in &n_ax {
-                                            for &ls in &ls_ax {
-                                                for &la in &la_ax {
-                                                    for fb in &fbs {
-                                                        for sort in &sorts {
-                                                            for interp in &i_ax {
-                                                                for dev in &devices {
-                                                                    let c = CaseSpec {
-                                                                        scene_index: si,
-                                                                        scene: scene.label(),
-                                                                        camera: cam.clone(),
-                                                                        size,
-                                                                        tf: tf.clone(),
-                                                                        desc,
-                                                                        fit,
-                                                                        precision,
-                                                                        build,
-                                                                        table_size,
-                                                                        l_slices: ls,
-                                                                        l_axis: la,
-                                                                        framebuffer: fb.clone(),
-                                                                        sort: sort.clone(),
-                                                                        interp: interp.clone(),
-                                                                        device: dev.clone(),
-                                                                    };
-                                                                    if self.keeps(&c)
-                                                                        && seen.insert((
-                                                                            c.scene_index,
-                                                                            c.options_text(),
-                                                                        ))
-                                                                    {
-                                                                        out.push(c);
-                                                                    }
-                                                                }
-                                                            }
-                                                        }
-                                                    }
-                                                }
-                                            }
-                                        }
-                                    }
+                            if desc.uses_tables() {
+                                cs = product(cs, &size_ax, |c, v| c.table_size = v);
+                            }
+                            if is_3d {
+                                cs = product(cs, &ls_ax, |c, v| c.l_slices = v);
+                                cs = product(cs, &la_ax, |c, v| c.l_axis = v);
+                            }
+                            cs = product(cs, &fbs, |c, v| c.framebuffer = v);
+                            cs = product(cs, &sorts, |c, v| c.sort = v);
+                            if !vertex_linear {
+                                cs = product(cs, &interps, |c, v| c.interp = v);
+                            }
+                            cs = product(cs, &devices, |c, v| c.device = v);
+                            for c in cs {
+                                if self.keeps(&c) && seen.insert((si, c.options_text())) {
+                                    out.push(c);
                                 }
                             }
                         }
