@@ -76,13 +76,7 @@ pub struct Candidate {
 
 /// The candidates of segment-sweep rows (one per label).
 pub fn candidates(rows: &[Row]) -> Vec<Candidate> {
-    let mut labels: Vec<&str> = Vec::new();
-    for r in rows {
-        if !labels.contains(&r.label.as_str()) {
-            labels.push(&r.label);
-        }
-    }
-    labels
+    crate::sweep::distinct(rows.iter().map(|r| r.label.as_str()))
         .into_iter()
         .filter_map(|l| {
             let get = |m: &str, ch: &str| {

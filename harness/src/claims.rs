@@ -514,7 +514,6 @@ impl Inputs {
 
     fn tfs(&self) -> Vec<String> {
         let mut v: Vec<String> = self.segments.iter().map(|r| r.tf.clone()).collect();
-        v.dedup();
         v.sort();
         v.dedup();
         v

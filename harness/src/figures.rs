@@ -123,23 +123,12 @@ pub fn sweep_plots(csv: &Path, rows: &[SweepRow], dir: &Path) -> anyhow::Result<
     let ok: Vec<&SweepRow> = rows.iter().filter(|r| r.status == "ok").collect();
     let mut written = Vec::new();
     // One Pareto plot per view with errors.
-    let mut views: Vec<(String, String, String, String)> = Vec::new();
-    for r in ok.iter().filter(|r| r.rmse.is_finite()) {
-        let v = (
-            r.scene.clone(),
-            r.camera.clone(),
-            r.size.clone(),
-            r.tf.clone(),
-        );
-        if !views.contains(&v) {
-            views.push(v);
-        }
-    }
+    let views = crate::sweep::distinct(ok.iter().filter(|r| r.rmse.is_finite()).map(|r| r.view()));
     for v in &views {
         let rs: Vec<&SweepRow> = ok
             .iter()
             .copied()
-            .filter(|r| r.scene == v.0 && r.camera == v.1 && r.size == v.2 && r.tf == v.3)
+            .filter(|r| r.view() == *v)
             .filter(|r| r.rmse.is_finite() && r.frame_ms.is_finite())
             .collect();
         if rs.len() < 2 {
@@ -224,12 +213,7 @@ fn pareto_plot(path: &Path, title: &str, rs: &[&SweepRow]) -> anyhow::Result<()>
         .y_desc("image RMSE vs reference")
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .draw()?;
-    let mut methods: Vec<&str> = Vec::new();
-    for r in rs {
-        if !methods.contains(&r.method.as_str()) {
-            methods.push(&r.method);
-        }
-    }
+    let methods = crate::sweep::distinct(rs.iter().map(|r| r.method.as_str()));
     for (mi, m) in methods.iter().enumerate() {
         let color = Palette99::pick(mi).to_rgba();
         chart
@@ -268,13 +252,7 @@ fn pareto_plot(path: &Path, title: &str, rs: &[&SweepRow]) -> anyhow::Result<()>
 
 fn fps_plot(ok: &[&SweepRow], dir: &Path) -> anyhow::Result<Option<PathBuf>> {
     // Configurations measured on at least two mesh sizes.
-    let mut configs: Vec<String> = Vec::new();
-    for r in ok {
-        let c = format!("{} {}", r.config(), r.size);
-        if !configs.contains(&c) {
-            configs.push(c);
-        }
-    }
+    let configs = crate::sweep::distinct(ok.iter().map(|r| format!("{} {}", r.config(), r.size)));
     let series: Vec<(String, Vec<(f64, f64)>)> = configs
         .into_iter()
         .filter_map(|c| {
@@ -467,17 +445,10 @@ fn option_plot(ok: &[&SweepRow], axis: &str, path: &Path) -> anyhow::Result<Opti
     if values.len() < 2 {
         return Ok(None);
     }
-    let first = ok.first().map(|r| {
-        (
-            r.scene.clone(),
-            r.camera.clone(),
-            r.size.clone(),
-            r.tf.clone(),
-        )
-    });
-    let Some(v0) = first else { return Ok(None) };
+    let Some(v0) = ok.first().map(|r| r.view()) else {
+        return Ok(None);
+    };
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    let mut keys: Vec<String> = Vec::new();
     let key = |r: &SweepRow| -> String {
         if axis == "fit" {
             format!("{} {}", r.method, r.precision)
@@ -485,23 +456,14 @@ fn option_plot(ok: &[&SweepRow], axis: &str, path: &Path) -> anyhow::Result<Opti
             format!("{} {}", r.method, r.fit)
         }
     };
-    for r in ok {
-        let k = key(r);
-        if get(r) != "-" && !keys.contains(&k) {
-            keys.push(k);
-        }
-    }
+    let keys = crate::sweep::distinct(ok.iter().filter(|r| get(r) != "-").map(|r| key(r)));
     for k in keys {
         let pts: Vec<(f64, f64)> = values
             .iter()
             .enumerate()
             .filter_map(|(i, v)| {
                 ok.iter()
-                    .find(|r| {
-                        key(r) == k
-                            && get(r) == *v
-                            && (&r.scene, &r.camera, &r.size, &r.tf) == (&v0.0, &v0.1, &v0.2, &v0.3)
-                    })
+                    .find(|r| key(r) == k && get(r) == *v && r.view() == v0)
                     .map(|r| (i as f64, r.rmse.max(FLOOR)))
             })
             .collect();

@@ -53,18 +53,8 @@ pub fn segment_plots(rows: &[Row], dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     ensure_font();
     std::fs::create_dir_all(dir)?;
     let tf = rows.first().map(|r| r.tf.clone()).unwrap_or_default();
-    let mut labels: Vec<String> = Vec::new();
-    for r in rows {
-        if !labels.contains(&r.label) {
-            labels.push(r.label.clone());
-        }
-    }
-    let mut methods: Vec<String> = Vec::new();
-    for r in rows {
-        if !methods.contains(&r.method) {
-            methods.push(r.method.clone());
-        }
-    }
+    let labels = crate::sweep::distinct(rows.iter().map(|r| r.label.clone()));
+    let methods = crate::sweep::distinct(rows.iter().map(|r| r.method.clone()));
     let mut written = Vec::new();
 
     // Pareto: x = ns/segment (1 core), y = RMSE of RGBA.

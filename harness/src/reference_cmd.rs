@@ -120,7 +120,19 @@ pub fn file_key(p: &Path) -> String {
 
 /// The part of the cache key that names the mesh and its scalar.
 pub fn mesh_key(src: &MeshSource, seed: u64, mesh: &Mesh) -> String {
-    let s = match src {
+    format!(
+        "{} scalar={} tets={} points={}",
+        source_key(src, seed),
+        mesh.scalar_name(),
+        mesh.tets().len(),
+        mesh.positions().len()
+    )
+}
+
+/// A mesh source before it is loaded: a file's path, size and modification time (with its
+/// PLOT3D solution's), or a preset, its cells and the seed.
+pub fn source_key(src: &MeshSource, seed: u64) -> String {
+    match src {
         MeshSource::File { mesh: path, q } => match q {
             Some(q) => format!("file={} q={}", file_key(path), file_key(q)),
             None => format!("file={}", file_key(path)),
@@ -128,13 +140,7 @@ pub fn mesh_key(src: &MeshSource, seed: u64, mesh: &Mesh) -> String {
         MeshSource::Preset(p) => {
             format!("preset={} cells={:?} seed={seed}", p.preset.name, p.cells)
         }
-    };
-    format!(
-        "{s} scalar={} tets={} points={}",
-        mesh.scalar_name(),
-        mesh.tets().len(),
-        mesh.positions().len()
-    )
+    }
 }
 
 /// The part of the cache key that names the TF: its name and the bits of every knot.

@@ -522,10 +522,29 @@ pub fn read_csv(path: &Path) -> anyhow::Result<Vec<Row>> {
 /// Reads the records of a CSV with a `#` provenance header, naming the file and record of
 /// any that does not parse.
 pub fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
+    read_records_with(path, None)
+}
+
+/// [`read_records`], refusing a file whose columns are not `columns` when given.
+pub fn read_records_with<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    columns: Option<&[String]>,
+) -> anyhow::Result<Vec<T>> {
     let mut r = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .from_path(path)
         .with_context(|| format!("{}: cannot open", path.display()))?;
+    if let Some(want) = columns {
+        let got = r
+            .headers()
+            .with_context(|| format!("{}: no header", path.display()))?;
+        anyhow::ensure!(
+            got.iter().eq(want.iter().map(String::as_str)),
+            "{}: its columns are not those this ptbench writes (written by another version?); \
+             give another --out or move the file away",
+            path.display()
+        );
+    }
     r.deserialize()
         .enumerate()
         .map(|(i, x)| x.with_context(|| format!("{}: record {}", path.display(), i + 1)))
@@ -654,6 +673,17 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<Pat
         rep.failures.len()
     );
     Ok(csv_path)
+}
+
+/// The distinct items, each once, in the order of their first occurrence.
+pub fn distinct<T: PartialEq>(items: impl IntoIterator<Item = T>) -> Vec<T> {
+    let mut out: Vec<T> = Vec::new();
+    for x in items {
+        if !out.contains(&x) {
+            out.push(x);
+        }
+    }
+    out
 }
 
 /// A TF name as a file-name component.

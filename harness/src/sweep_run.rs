@@ -245,6 +245,11 @@ pub struct SweepRow {
 }
 
 impl SweepRow {
+    /// The view it renders: scene, camera, image size and TF (its reference image).
+    pub fn view(&self) -> (&str, &str, &str, &str) {
+        (&self.scene, &self.camera, &self.size, &self.tf)
+    }
+
     /// Frames per second from the median frame.
     pub fn fps(&self) -> f64 {
         1e3 / self.frame_ms
@@ -267,29 +272,9 @@ impl SweepRow {
     }
 }
 
-/// Reads a sweep CSV (`#` lines skipped).
+/// Reads a sweep CSV (`#` lines skipped), refusing one whose columns are not [`SweepRow`]'s.
 pub fn read_rows(path: &Path) -> anyhow::Result<Vec<SweepRow>> {
-    let mut r = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .from_path(path)
-        .with_context(|| format!("{}: cannot open the sweep CSV", path.display()))?;
-    let want = csv_header();
-    let got: Vec<String> = r
-        .headers()
-        .with_context(|| format!("{}: no header", path.display()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    anyhow::ensure!(
-        got == want,
-        "{}: its columns are not those of this ptbench's sweep CSV (written by another version?); \
-         give another --out or move the file away",
-        path.display()
-    );
-    r.deserialize()
-        .enumerate()
-        .map(|(i, x)| x.with_context(|| format!("{}: record {}", path.display(), i + 1)))
-        .collect()
+    crate::sweep::read_records_with(path, Some(&csv_header()))
 }
 
 /// The column names of [`SweepRow`].
@@ -428,20 +413,11 @@ pub fn case_key(case: &CaseSpec, mesh_id: &str, tf: &TransferFunction) -> String
 /// The identity of a mesh source before loading it (file path, size and mtime; or preset,
 /// cells and seed) plus the scalar.
 pub fn source_id(src: &MeshSource, scalar: Option<&str>, seed: u64) -> String {
-    let s = match src {
-        MeshSource::File { mesh, q } => match q {
-            Some(q) => format!(
-                "file={} q={}",
-                crate::reference_cmd::file_key(mesh),
-                crate::reference_cmd::file_key(q)
-            ),
-            None => format!("file={}", crate::reference_cmd::file_key(mesh)),
-        },
-        MeshSource::Preset(p) => {
-            format!("preset={} cells={:?} seed={seed}", p.preset.name, p.cells)
-        }
-    };
-    format!("{s} scalar={}", scalar.unwrap_or("(natural)"))
+    format!(
+        "{} scalar={}",
+        crate::reference_cmd::source_key(src, seed),
+        scalar.unwrap_or("(natural)")
+    )
 }
 
 /// Peak resident set of this process since the last [`reset_peak_rss`], bytes (0 where
@@ -614,14 +590,11 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     } else {
         Vec::new()
     };
-    let data_dir = args
-        .data_dir
-        .clone()
-        .or_else(|| std::env::var_os(crate::mesh_cmd::DATA_DIR_ENV).map(PathBuf::from))
-        .or_else(|| {
-            let p = Path::new("../shared/data");
-            p.is_dir().then(|| p.to_path_buf())
-        });
+    let data_dir = crate::mesh_cmd::MeshOpts {
+        data_dir: args.data_dir.clone(),
+        ..Default::default()
+    }
+    .data_dir();
     // Scene sources and TFs first: keys need them, and bad names fail before any work.
     let mut sources: Vec<Option<MeshSource>> = Vec::new();
     for s in &f.scenes {
@@ -849,7 +822,7 @@ fn run_case(
     let cam: Camera = c.camera.camera(mesh.bounds(), c.size)?;
     row.camera_line = cam.describe();
     // Reference (disk cache across runs, memory within one).
-    let view = format!("{}|{}", cam.describe(), c.tf);
+    let view = format!("{}|{}", row.camera_line, c.tf);
     let reference = if sc.reference {
         let r = match refs.get(&view) {
             Some(r) => r.clone(),
@@ -878,7 +851,7 @@ fn run_case(
         None
     };
     // Visibility order.
-    let okey = format!("{}|{}", cam.describe(), c.sort);
+    let okey = format!("{}|{}", row.camera_line, c.sort);
     let order = match orders.get(&okey) {
         Some(o) => {
             reuse.orders_reused += 1;
@@ -1028,29 +1001,10 @@ fn run_case(
 pub fn summary_text(rows: &[SweepRow], reuse: &Reuse) -> String {
     use std::fmt::Write;
     let mut o = String::new();
-    let mut scenes: Vec<(&str, &str, &str, &str)> = Vec::new();
-    for r in rows.iter().filter(|r| r.status == "ok") {
-        let k = (
-            r.scene.as_str(),
-            r.camera.as_str(),
-            r.size.as_str(),
-            r.tf.as_str(),
-        );
-        if !scenes.contains(&k) {
-            scenes.push(k);
-        }
-    }
-    for (scene, cam, size, tf) in scenes {
-        let rs: Vec<&SweepRow> = rows
-            .iter()
-            .filter(|r| {
-                r.status == "ok"
-                    && r.scene == scene
-                    && r.camera == cam
-                    && r.size == size
-                    && r.tf == tf
-            })
-            .collect();
+    let ok = || rows.iter().filter(|r| r.status == "ok");
+    for view in crate::sweep::distinct(ok().map(SweepRow::view)) {
+        let (scene, cam, size, tf) = view;
+        let rs: Vec<&SweepRow> = ok().filter(|r| r.view() == view).collect();
         let _ = writeln!(
             o,
             "\n## {scene}, camera {cam}, {size}, TF {tf} ({} tets)\n\n```\n{:<36} {:>10} {:>10} {:>10} {:>8} {:>9} {:>8} {:>8} {:>9}",
@@ -1152,13 +1106,7 @@ pub struct Budget {
 /// The error budget of the rows of one view: for each label with the three cases
 /// (centroid+screen, mpvo+screen, mpvo+perspective; f32 framebuffer).
 pub fn error_budget(rows: &[&SweepRow]) -> Vec<Budget> {
-    let mut labels: Vec<&str> = Vec::new();
-    for r in rows {
-        if !labels.contains(&r.label.as_str()) {
-            labels.push(&r.label);
-        }
-    }
-    labels
+    crate::sweep::distinct(rows.iter().map(|r| r.label.as_str()))
         .into_iter()
         .filter_map(|l| {
             let get = |sort: &str, interp: &str| {
@@ -1218,39 +1166,46 @@ pub fn merge_rows(sets: Vec<Vec<SweepRow>>) -> anyhow::Result<Vec<SweepRow>> {
     Ok(rows)
 }
 
+/// Writes `rows` to `path` as one file (provenance header, the columns, the rows), through
+/// a temporary file and a rename.
+pub fn write_rows(
+    path: &Path,
+    rows: &[SweepRow],
+    prov: &Provenance,
+    options: &str,
+) -> anyhow::Result<()> {
+    let mut bytes = Vec::new();
+    prov.write_header(&mut bytes, options)?;
+    use std::io::Write;
+    writeln!(bytes, "{}", csv_header().join(","))?;
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(&mut bytes);
+    for r in rows {
+        w.serialize(r)?;
+    }
+    drop(w);
+    renderers::output::write_bytes(path, &bytes)?;
+    Ok(())
+}
+
 /// Runs `ptbench merge`.
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
-    let mut sets = Vec::new();
-    for p in &a.inputs {
-        anyhow::ensure!(
-            p.canonicalize().ok() != a.out.canonicalize().ok() || !a.out.exists(),
-            "{}: is both an input and --out; write the merged CSV elsewhere",
-            p.display()
-        );
-        sets.push(read_rows(p)?);
-    }
+    let inputs: Vec<(&str, &Path)> = a.inputs.iter().map(|p| ("CSV", p.as_path())).collect();
+    crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
+    let sets = a
+        .inputs
+        .iter()
+        .map(|p| read_rows(p))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let rows = merge_rows(sets)?;
-    let prov = Provenance::capture();
-    let tmp = a.out.with_extension("csv.tmp");
-    let _ = std::fs::remove_file(&tmp);
-    {
-        let mut w = RowWriter::open(
-            &tmp,
-            &prov,
-            &format!(
-                "merged from {}",
-                a.inputs
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            ),
-        )?;
-        for r in &rows {
-            w.push(r)?;
-        }
-    }
-    std::fs::rename(&tmp, &a.out).with_context(|| format!("{}: cannot write", a.out.display()))?;
+    let sources: Vec<String> = a.inputs.iter().map(|p| p.display().to_string()).collect();
+    write_rows(
+        &a.out,
+        &rows,
+        &Provenance::capture(),
+        &format!("merged from {}", sources.join(" ")),
+    )?;
     println!(
         "merged {} rows from {} file(s) into {}",
         rows.len(),
