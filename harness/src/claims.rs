@@ -88,12 +88,8 @@ fn rgba_sq_errors(m: &Method, s: &crate::sweep::Samples) -> Vec<f64> {
     out.iter()
         .zip(&s.reference)
         .map(|(o, r)| {
-            let r = r.to_array();
             (0..4)
-                .map(|c| {
-                    let e = o[c] as f64 - r[c];
-                    if e.is_finite() { e * e } else { 1.0 }
-                })
+                .map(|c| crate::sweep::channel_error(o, r, c).powi(2))
                 .sum::<f64>()
                 / 4.0
         })
@@ -217,8 +213,9 @@ pub fn measure(o: &MeasureOptions, quiet: bool) -> anyhow::Result<Vec<ClaimRow>>
         }
     }
     pb.inc(1);
-    // Claims 8 and 9: the hardware blending build (slices of poly2's thicknesses) by blend
-    // steps and precision, against direct; grouped blends.
+    // Claims 8 and 9: the hardware blending build of three slices (l_max/3, 2·l_max/3, l_max:
+    // poly3's sliced thicknesses) by blend steps and precision, against direct; grouped
+    // blends.
     let tf = fits::tf::builtin("smooth")?;
     let n = o.build_n;
     let ls = [l_max / 3.0, 2.0 * l_max / 3.0, l_max];
@@ -253,7 +250,7 @@ pub fn measure(o: &MeasureOptions, quiet: bool) -> anyhow::Result<Vec<ClaimRow>>
                 "smooth",
                 name,
                 steps as f64,
-                (e.rms.iter().map(|r| r * r).sum::<f64>() / 4.0).sqrt(),
+                e.rms_rgba(),
                 "abs",
             ));
         }
@@ -958,7 +955,7 @@ pub fn evaluate(i: &Inputs, t: &Thresholds) -> Vec<ClaimVerdict> {
         out.push(ClaimVerdict {
             claim: 8,
             text: "Hardware pre-integration by blending: high error with few blends, 8 bits too low, no problem in floating point",
-            measured: "largest error of the slices built by blending (poly2's three thicknesses, 64² grid) against direct, by blend steps 1–64, with every blend rounded to u8, u12 or f32".into(),
+            measured: "largest error of the slices built by blending (three thicknesses l_max/3, 2·l_max/3, l_max; 64² grid in `ptbench run`) against direct, by blend steps 1–64, with every blend rounded to u8, u12 or f32".into(),
             figures: figs,
             threshold: format!("hw-u12 error at 2 blends ≥ {}× its best; hw-u8 best ≥ {}; f32 best ≤ {}", t.c8_min_few_blend_factor, e(t.c8_min_u8_error), e(t.c8_max_float_error)),
             verdict: Verdict::of(&parts),
@@ -1185,35 +1182,16 @@ pub fn plots(
     crate::plot::ensure_font();
     std::fs::create_dir_all(dir)?;
     let mut out = Vec::new();
-    // Claim 2: RMSE by thickness, one line per config and TF.
-    let mut keys: Vec<(String, String)> = rows
-        .iter()
-        .filter(|r| r.claim == 2 && r.what == "rmse_by_l")
-        .map(|r| (r.tf.clone(), r.config.clone()))
-        .collect();
-    keys.dedup();
-    if !keys.is_empty() {
-        let series: Vec<(String, Vec<(f64, f64)>)> = keys
-            .iter()
-            .map(|(tf, c)| {
-                (
-                    format!("{c} {tf}"),
-                    rows.iter()
-                        .filter(|r| {
-                            r.claim == 2 && r.what == "rmse_by_l" && &r.tf == tf && &r.config == c
-                        })
-                        .map(|r| (r.x, r.value.max(1e-12)))
-                        .collect(),
-                )
-            })
-            .collect();
+    // Claim 2: RMSE by thickness, and vs table size, one line per config and TF.
+    let by_l = claim_series(rows, 2, "rmse_by_l", true);
+    if !by_l.is_empty() {
         let p = dir.join("claim2_error_vs_thickness.png");
         line_plot(
             &p,
             "claim 2: segment RMSE vs thickness l (preint3d and poly2, by table size)",
             "thickness l (bin centre, world units; l_max = 1)",
             "RMSE of RGBA vs exact",
-            &series,
+            &by_l,
             false,
         )?;
         crate::figures::write_caption(
@@ -1222,37 +1200,13 @@ pub fn plots(
             source,
         )?;
         out.push(("claim2".into(), p));
-        let mut tkeys: Vec<(String, String)> = rows
-            .iter()
-            .filter(|r| r.claim == 2 && r.what == "rmse_vs_table_size")
-            .map(|r| (r.tf.clone(), r.config.clone()))
-            .collect();
-        tkeys.sort();
-        tkeys.dedup();
-        let series: Vec<(String, Vec<(f64, f64)>)> = tkeys
-            .iter()
-            .map(|(tf, c)| {
-                (
-                    format!("{c} {tf}"),
-                    rows.iter()
-                        .filter(|r| {
-                            r.claim == 2
-                                && r.what == "rmse_vs_table_size"
-                                && &r.tf == tf
-                                && &r.config == c
-                        })
-                        .map(|r| (r.x, r.value.max(1e-12)))
-                        .collect(),
-                )
-            })
-            .collect();
         let p = dir.join("claim2_error_vs_table_size.png");
         line_plot(
             &p,
             "claim 2: segment RMSE vs table size",
             "texels per scalar axis",
             "RMSE of RGBA vs exact",
-            &series,
+            &claim_series(rows, 2, "rmse_vs_table_size", true),
             true,
         )?;
         crate::figures::write_caption(
@@ -1263,19 +1217,7 @@ pub fn plots(
         out.push(("claim2".into(), p));
     }
     // Claim 8: build error vs blend steps.
-    let series: Vec<(String, Vec<(f64, f64)>)> = ["hw-u8", "hw-u12", "hw-f32"]
-        .iter()
-        .map(|c| {
-            (
-                c.to_string(),
-                rows.iter()
-                    .filter(|r| r.claim == 8 && r.what == "build_error_max" && r.config == *c)
-                    .map(|r| (r.x, r.value.max(1e-12)))
-                    .collect::<Vec<_>>(),
-            )
-        })
-        .filter(|s| !s.1.is_empty())
-        .collect();
+    let series = claim_series(rows, 8, "build_error_max", false);
     if !series.is_empty() {
         let p = dir.join("claim8_build_error_vs_blends.png");
         line_plot(
@@ -1343,6 +1285,34 @@ pub fn plots(
         out.push(("claim5".into(), p));
     }
     Ok(out)
+}
+
+/// The measurements `what` of `claim` as one line per configuration (and TF, named in the
+/// legend when `with_tf`), in the order measured; values floored at 1e-12 for log axes.
+fn claim_series(
+    rows: &[ClaimRow],
+    claim: u32,
+    what: &str,
+    with_tf: bool,
+) -> Vec<(String, Vec<(f64, f64)>)> {
+    let of = |r: &&ClaimRow| r.claim == claim && r.what == what;
+    crate::sweep::distinct(rows.iter().filter(of).map(|r| (&r.tf, &r.config)))
+        .into_iter()
+        .map(|(tf, c)| {
+            let name = if with_tf {
+                format!("{c} {tf}")
+            } else {
+                c.clone()
+            };
+            let pts = rows
+                .iter()
+                .filter(of)
+                .filter(|r| &r.tf == tf && &r.config == c)
+                .map(|r| (r.x, r.value.max(1e-12)))
+                .collect();
+            (name, pts)
+        })
+        .collect()
 }
 
 fn line_plot(

@@ -265,6 +265,13 @@ fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
     (one, all)
 }
 
+/// Absolute error of channel `ch` of an f32 result against the reference; a non-finite
+/// output counts as an error of 1 (the range).
+pub fn channel_error(out: &[f32; 4], reference: &Rgba, ch: usize) -> f64 {
+    let e = (out[ch] as f64 - reference.to_array()[ch]).abs();
+    if e.is_finite() { e } else { 1.0 }
+}
+
 /// Measures one case: builds it, evaluates the samples, returns its rows.
 pub fn measure(
     tf: &TransferFunction,
@@ -339,11 +346,7 @@ pub fn measure(
         nonfinite as f64,
         "segments",
     ));
-    // Absolute errors per channel; a non-finite output counts as an error of 1 (the range).
-    let err = |i: usize, ch: usize| {
-        let e = (out[i][ch] as f64 - s.reference[i].to_array()[ch]).abs();
-        if e.is_finite() { e } else { 1.0 }
-    };
+    let err = |i: usize, ch: usize| channel_error(&out[i], &s.reference[i], ch);
     let channels: [(&str, &[usize]); 3] =
         [("rgba", &[0, 1, 2, 3]), ("rgb", &[0, 1, 2]), ("a", &[3])];
     for b in 0..=TAU_EDGES.len() - 1 {
@@ -438,7 +441,7 @@ pub fn measure(
             let (slices, _) =
                 fits::tables::build_slices(tf, spec.n_scalar, &ls, spec.build, spec.blend_steps)?;
             let e = fits::tables::compare_to_direct(tf, &slices)?;
-            let rms = (e.rms.iter().map(|r| r * r).sum::<f64>() / 4.0).sqrt();
+            let rms = e.rms_rgba();
             let max = e.max.iter().copied().fold(0.0, f64::max);
             rows.push(row(
                 "build_error_rms_vs_direct",

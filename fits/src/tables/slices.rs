@@ -119,6 +119,11 @@ pub struct SliceError {
 }
 
 impl SliceError {
+    /// RMS over all four channels together.
+    pub fn rms_rgba(&self) -> f64 {
+        (self.rms.iter().map(|r| r * r).sum::<f64>() / 4.0).sqrt()
+    }
+
     /// RMS over the three colour channels together.
     pub fn rms_color(&self) -> f64 {
         ((self.rms[0].powi(2) + self.rms[1].powi(2) + self.rms[2].powi(2)) / 3.0).sqrt()
