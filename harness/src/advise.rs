@@ -185,72 +185,51 @@ fn quick_sweep(
             l_max,
             ..TableSpec::default()
         };
-        let label = |spec: &TableSpec, suffix: &str| {
-            format!("{}{suffix}", crate::options::label(desc, spec))
+        // One case, labelled with its table size and axis where those vary.
+        let mut push = |spec: TableSpec, suffix: String| {
+            let label = format!("{}{suffix}", crate::options::label(desc, &spec));
+            cases.push((Case { desc, spec }, label));
         };
         match desc.kind {
-            MethodKind::Stein | MethodKind::Analytic => cases.push((
-                Case {
-                    desc,
-                    spec: base.clone(),
-                },
-                label(&base, ""),
-            )),
+            MethodKind::Stein | MethodKind::Analytic => push(base, String::new()),
             MethodKind::Partial => {
-                for &p in precs {
-                    let spec = TableSpec {
-                        precision: p,
-                        ..base.clone()
-                    };
-                    cases.push((
-                        Case {
-                            desc,
-                            spec: spec.clone(),
+                for &precision in precs {
+                    push(
+                        TableSpec {
+                            precision,
+                            ..base.clone()
                         },
-                        label(&spec, ""),
-                    ));
+                        String::new(),
+                    );
                 }
             }
             MethodKind::Poly(_) => {
                 for &n in sizes {
-                    for &f in fits_ {
-                        for &p in precs {
+                    for &fit in fits_ {
+                        for &precision in precs {
                             let spec = TableSpec {
                                 n_scalar: n,
-                                fit: f,
-                                precision: p,
+                                fit,
+                                precision,
                                 ..base.clone()
                             };
-                            cases.push((
-                                Case {
-                                    desc,
-                                    spec: spec.clone(),
-                                },
-                                label(&spec, &format!("-n{n}")),
-                            ));
+                            push(spec, format!("-n{n}"));
                         }
                     }
                 }
             }
             MethodKind::Preint3d => {
                 for &n in sizes.iter().filter(|&&n| n <= 256) {
-                    for ax in [LAxis::Linear, LAxis::Log] {
-                        for &p in precs {
+                    for l_axis in [LAxis::Linear, LAxis::Log] {
+                        for &precision in precs {
                             let spec = TableSpec {
                                 n_scalar: n,
-                                l_axis: ax,
-                                precision: p,
+                                l_axis,
+                                precision,
                                 ..base.clone()
                             };
-                            let suffix =
-                                format!("-n{n}{}", if ax == LAxis::Log { "-log" } else { "" });
-                            cases.push((
-                                Case {
-                                    desc,
-                                    spec: spec.clone(),
-                                },
-                                label(&spec, &suffix),
-                            ));
+                            let log = if l_axis == LAxis::Log { "-log" } else { "" };
+                            push(spec, format!("-n{n}{log}"));
                         }
                     }
                 }

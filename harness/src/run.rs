@@ -114,8 +114,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             quiet: a.quiet,
         };
         match crate::sweep::run_for_tf(&args, &tf) {
-            Ok(p) => {
-                let rows = crate::sweep::read_csv(&p)?;
+            Ok((p, rows)) => {
                 writeln!(
                     summary,
                     "### TF {name} ([csv]({}))\n\n```\n{}```\n",

@@ -591,11 +591,11 @@ pub fn summary(rows: &[Row]) -> String {
 /// Runs `ptbench segments` for one TF; returns the CSV path.
 pub fn run(a: &SegmentsArgs) -> anyhow::Result<PathBuf> {
     let tf = a.tf.load()?;
-    run_for_tf(a, &tf)
+    Ok(run_for_tf(a, &tf)?.0)
 }
 
-/// The sweep of `a` on `tf` (used by `segments` and by `run`).
-pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<PathBuf> {
+/// The sweep of `a` on `tf` (used by `segments` and by `run`): the CSV written and its rows.
+pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(PathBuf, Vec<Row>)> {
     anyhow::ensure!(
         (16..=100_000_000).contains(&a.samples),
         "--samples {} is out of range; use 16..=100000000",
@@ -675,7 +675,7 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<Pat
         "{} case(s) failed (see above); the rows of the others were written",
         rep.failures.len()
     );
-    Ok(csv_path)
+    Ok((csv_path, rep.rows))
 }
 
 /// The distinct items, each once, in the order of their first occurrence.
