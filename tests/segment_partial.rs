@@ -171,3 +171,50 @@ fn partial_memory_and_bad_size() {
     let err = Partial::new(&t, &spec(1, Precision::F32)).unwrap_err();
     assert!(err.to_string().contains("n_scalar = 1"), "{err}");
 }
+
+/// `adaptive` (256² f32 Ψ table) against `exact`, each segment its own primitive: its worst
+/// absolute channel error is bounded by the larger of its thin path's proven bound
+/// (`fits::adaptive::THIN_TAU`, 1e-4) and `partial`'s at the same table (2e-5 above), plus
+/// the f32 rounding of inputs and results on the batch path (the inputs are rounded before
+/// `exact` sees them). Measured: 1.2e-5 on `smooth`, 2.7e-5 on the step TF (thin segments,
+/// where `stein`'s error approaches its bound).
+const ADAPTIVE_TOL: f64 = fits::adaptive::THIN_TAU;
+
+#[test]
+fn adaptive_vs_exact_within_its_bound_on_every_path() {
+    for (i, t) in tfs().into_iter().enumerate() {
+        let e = Exact::new(&t);
+        let m = fits::Method::build("adaptive", &t, &spec(256, Precision::F32)).unwrap();
+        let fits::Method::Adaptive(a) = &m else {
+            panic!("adaptive builds as Method::Adaptive")
+        };
+        let segs: Vec<fits::Segment> = samples(&t, 70 + i as u64)
+            .into_iter()
+            .map(|(sf, sb, l)| fits::Segment {
+                sf: sf as f32,
+                sb: sb as f32,
+                l: l as f32,
+            })
+            .collect();
+        let mut out = vec![[0f32; 4]; segs.len()];
+        a.integrate_batch(&segs, &mut out);
+        let mut worst = 0.0_f64;
+        for (s, o) in segs.iter().zip(&out) {
+            let want = e.integrate(s.sf as f64, s.sb as f64, s.l as f64);
+            worst = worst.max(Rgba::from_f32(*o).max_abs_diff(want));
+            let f64_path = a.integrate(s.sf as f64, s.sb as f64, s.l as f64);
+            worst = worst.max(f64_path.max_abs_diff(want));
+        }
+        let paths = a.path_counts();
+        eprintln!(
+            "adaptive on {}: worst abs error {worst:.3e} (bound {ADAPTIVE_TOL:e}); segments per path {paths:?}",
+            t.name
+        );
+        assert!(worst <= ADAPTIVE_TOL, "{}: {worst:e}", t.name);
+        assert!(
+            paths[1] > 0 && paths[2] > 0 && paths[3] > 0,
+            "{}: the sample reaches the thin, linear and table paths: {paths:?}",
+            t.name
+        );
+    }
+}

@@ -45,7 +45,7 @@ use crate::tf::TransferFunction;
 /// One interval between consecutive knots (or an outer clamped region): `ρ(s)` and `κ(s)`
 /// as `v0 + dv·(s − s0)`.
 #[derive(Clone, Copy, Debug)]
-struct Cell {
+pub(crate) struct Cell {
     s0: f64,
     rho0: f64,
     drho: f64,
@@ -55,12 +55,12 @@ struct Cell {
 
 impl Cell {
     #[inline(always)]
-    fn rho(&self, s: f64) -> f64 {
+    pub(crate) fn rho(&self, s: f64) -> f64 {
         (self.rho0 + self.drho * (s - self.s0)).max(0.0)
     }
 
     #[inline(always)]
-    fn kappa(&self, s: f64) -> [f64; 3] {
+    pub(crate) fn kappa(&self, s: f64) -> [f64; 3] {
         let d = s - self.s0;
         [
             self.k0[0] + self.dk[0] * d,
@@ -123,6 +123,12 @@ impl Analytic {
             knots,
             cells,
         }
+    }
+
+    /// The linear cells: `cells()[count_le(knots, s)]` holds scalar `s` (`adaptive`'s
+    /// one-piece path reads them).
+    pub(crate) fn cells(&self) -> &[Cell] {
+        &self.cells
     }
 
     /// The transfer function.
@@ -333,7 +339,7 @@ const LINEAR_SCAN_KNOTS: usize = 16;
 
 /// Number of knots `≤ s` (sorted `k`): `partition_point(|x| x <= s)`.
 #[inline(always)]
-fn count_le(k: &[f64], s: f64) -> usize {
+pub(crate) fn count_le(k: &[f64], s: f64) -> usize {
     if k.len() <= LINEAR_SCAN_KNOTS {
         k.iter().map(|&x| (x <= s) as usize).sum()
     } else {

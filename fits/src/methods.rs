@@ -169,7 +169,7 @@ pub const METHODS: &[MethodDesc] = &[
     },
     MethodDesc {
         name: "adaptive",
-        about: "per segment the cheapest bounded path: zero extinction skipped, stein where l*max(rho) <= 1e-4 (error <= 1e-4, proven), partial elsewhere",
+        about: "per tetrahedron (in PT; per segment alone) the cheapest bounded path: zero extinction culled, stein where l*max(rho) <= 1e-4 (error <= 1e-4, proven), one piece without split where no knot is inside the scalar range, partial elsewhere",
         source: "ptbench (skip what a scene does not need)",
         kind: MethodKind::Adaptive,
     },

@@ -120,4 +120,25 @@ pub trait SegmentMethod: Sync + Send {
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         crate::simd::batch(self, segs, out)
     }
+
+    /// True for a method that chooses its path per primitive (`adaptive`): a renderer asks
+    /// [`primitive_tag`](SegmentMethod::primitive_tag) once per tetrahedron and passes each
+    /// fragment's tag to [`integrate_tagged`](SegmentMethod::integrate_tagged). A constant,
+    /// so the renderer's loops for every other method carry no tags at all.
+    const TAGGED: bool = false;
+
+    /// The path for every segment of a primitive whose scalars lie in `[lo, hi]` and whose
+    /// segments are at most `l_max` long (only read where [`Self::TAGGED`]).
+    #[inline]
+    fn primitive_tag(&self, _lo: f64, _hi: f64, _l_max: f64) -> u32 {
+        0
+    }
+
+    /// [`integrate_batch`](SegmentMethod::integrate_batch) with one tag per segment, each
+    /// from [`primitive_tag`](SegmentMethod::primitive_tag) of a range that holds the
+    /// segment; methods without tags ignore them.
+    fn integrate_tagged(&self, segs: &[Segment], tags: &[u32], out: &mut [[f32; 4]]) {
+        debug_assert!(tags.is_empty() || tags.len() == segs.len());
+        self.integrate_batch(segs, out)
+    }
 }

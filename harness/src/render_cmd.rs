@@ -205,14 +205,23 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let (img, st) = dev.render(&mesh, &tf, &cam, &order, &shading, &opts)?;
     print_stats(&st, &order, t1.elapsed());
     if let Method::Adaptive(m) = &method {
+        // Path counts of this one render (the method's counters also count any earlier use).
         let c = m.path_counts();
-        let total = c.iter().sum::<u64>().max(1) as f64;
+        let share = |n: u64, total: u64| 100.0 * n as f64 / total.max(1) as f64;
+        let tets = st.paths.map(|n| n as u64);
+        let (tt, ft) = (tets.iter().sum::<u64>(), c.iter().sum::<u64>());
         let parts: Vec<String> = fits::adaptive::PATHS
             .iter()
-            .zip(c)
-            .map(|(p, n)| format!("{p} {n} ({:.1} %)", 100.0 * n as f64 / total))
+            .zip(tets.iter().zip(c))
+            .map(|(p, (&t, f))| {
+                format!(
+                    "{p}: {t} tets ({:.1} %), {f} fragments ({:.1} %)",
+                    share(t, tt),
+                    share(f, ft)
+                )
+            })
             .collect();
-        println!("adaptive: fragments by path: {}", parts.join(", "));
+        println!("adaptive, by path: {}", parts.join("; "));
     }
     if let Some(n) = a.timing {
         anyhow::ensure!(

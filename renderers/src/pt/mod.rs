@@ -118,6 +118,9 @@ pub struct PtStats {
     pub triangles: usize,
     /// Fragments shaded.
     pub fragments: u64,
+    /// Tetrahedra drawn per path, for a method that picks its path per tetrahedron
+    /// (`adaptive`: the paths of `fits::adaptive::PATHS`); all zero for the others.
+    pub paths: [usize; 4],
     /// Time of projection and classification.
     pub project: Duration,
     /// Time of binning triangles to tiles.
@@ -165,6 +168,9 @@ struct Tri {
     lo: [f32; 4],
     hi: [f32; 4],
     bbox: [i32; 4],
+    /// The tetrahedron's path for a method that picks one per tetrahedron
+    /// (`SegmentMethod::primitive_tag`), else 0.
+    tag: u32,
 }
 
 /// Smallest and largest of the values (`(inf, −inf)` for none).
@@ -223,7 +229,7 @@ pub(crate) struct SnappedTri {
     bbox: [i64; 4],
 }
 
-fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], w: usize, h: usize) -> Option<Tri> {
+fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usize) -> Option<Tri> {
     let SnappedTri {
         xi,
         yi,
@@ -257,6 +263,7 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], w: usize, h: usize) -> Opti
         lo,
         hi,
         bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
+        tag,
     })
 }
 
@@ -320,7 +327,8 @@ pub fn render(
         _ => AttrMode::Screen,
     };
     // Project and classify, in visibility order. Code per tet: 0 culled by the TF,
-    // 1 off-screen, 2 class 1, 3 class 2, 4 degenerate.
+    // 1 off-screen, 2 class 1, 3 class 2, 4 degenerate; a drawn tet's path tag in the
+    // upper four bits.
     let t0 = Instant::now();
     let (codes, tris): (Vec<u8>, Vec<Vec<Tri>>) = order
         .tets
@@ -345,8 +353,11 @@ pub fn render(
             (codes, tris)
         })
         .unzip_into_flat();
-    for c in &codes {
-        match c {
+    for &c in &codes {
+        if c >= 2 {
+            stats.paths[(c >> 4) as usize & 3] += 1;
+        }
+        match c & 15 {
             0 => stats.culled_invisible += 1,
             1 => stats.culled_offscreen += 1,
             2 => stats.class1 += 1,
@@ -463,6 +474,21 @@ fn project_tet(
         Ok(fan) => fan,
         Err(code) => return code,
     };
+    // A method that picks its path per tetrahedron: from the range of its vertex scalars
+    // and a bound of every segment's length through it (its thickness, or a fan vertex's
+    // thick-vertex length where rounding puts that above).
+    let tag = match shading {
+        Shading::Segment(Method::Adaptive(m)) => {
+            let sc = mesh.scalar();
+            let (lo, hi) = min_max(mesh.tets()[t].iter().map(|&v| sc[v as usize]));
+            let l_fan = fan.tris[..fan.count]
+                .iter()
+                .flatten()
+                .fold(0.0f64, |a, v| a.max(v.l));
+            m.primitive_tag(lo, hi, mesh.thickness()[t].max(l_fan))
+        }
+        _ => 0,
+    };
     for tri in &fan.tris[..fan.count] {
         let attr = tri.map(|v| match (mode, shading) {
             (AttrMode::Rgba, Shading::VertexLinear(m)) => {
@@ -474,15 +500,17 @@ fn project_tet(
             }
             _ => mode.vertex(&v),
         });
-        if let Some(t) = make_tri(tri, attr, w, h) {
+        if let Some(t) = make_tri(tri, attr, tag, w, h) {
             out.push(t);
         }
     }
-    match fan.class {
+    let code = match fan.class {
         Class::One => 2,
         Class::Two => 3,
         Class::Degenerate => 4,
-    }
+    };
+    // The path (the tag's low two bits) beside the code.
+    code | (((tag & 3) as u8) << 4)
 }
 
 /// Culls tetrahedron `t` (code 0: invisible under the TF, 1: off-screen or, in
@@ -581,22 +609,29 @@ impl MethodVisitor for TileVisit<'_> {
 trait Shader {
     /// True when the attributes are RGBA already (no segment to integrate).
     const RGBA: bool;
-    fn shade(&self, segs: &[Segment], out: &mut [[f32; 4]]);
+    /// True when each fragment carries its triangle's tag (`SegmentMethod::TAGGED`).
+    const TAGGED: bool = false;
+    fn shade(&self, segs: &[Segment], tags: &[u32], out: &mut [[f32; 4]]);
 }
 
 struct AsShader<'a, M>(&'a M);
 impl<M: SegmentMethod> Shader for AsShader<'_, M> {
     const RGBA: bool = false;
+    const TAGGED: bool = M::TAGGED;
     #[inline]
-    fn shade(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        self.0.integrate_batch(segs, out)
+    fn shade(&self, segs: &[Segment], tags: &[u32], out: &mut [[f32; 4]]) {
+        if M::TAGGED {
+            self.0.integrate_tagged(segs, tags, out)
+        } else {
+            self.0.integrate_batch(segs, out)
+        }
     }
 }
 
 struct Interpolated;
 impl Shader for Interpolated {
     const RGBA: bool = true;
-    fn shade(&self, _: &[Segment], _: &mut [[f32; 4]]) {}
+    fn shade(&self, _: &[Segment], _: &[u32], _: &mut [[f32; 4]]) {}
 }
 
 /// The speed-of-light integrand.
@@ -614,7 +649,7 @@ impl SegmentMethod for ConstantMethod {
 }
 impl Shader for ConstantMethod {
     const RGBA: bool = false;
-    fn shade(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+    fn shade(&self, segs: &[Segment], _: &[u32], out: &mut [[f32; 4]]) {
         self.integrate_batch(segs, out)
     }
 }
@@ -622,10 +657,30 @@ impl Shader for ConstantMethod {
 /// Fragments gathered before they are shaded and blended.
 const FLUSH_FRAGMENTS: usize = 2048;
 
-type Scratch = (Vec<Segment>, Vec<u32>, Vec<[f32; 4]>);
+/// The fragments gathered before a flush (per-thread scratch, reused across tiles).
+#[derive(Default)]
+struct Frags {
+    /// Their segments (unless the shader's attributes are RGBA).
+    segs: Vec<Segment>,
+    /// Their tags (only for a `TAGGED` shader).
+    tags: Vec<u32>,
+    /// Their pixels in the tile.
+    idx: Vec<u32>,
+    /// Their colours.
+    rgba: Vec<[f32; 4]>,
+}
+
+impl Frags {
+    fn clear(&mut self) {
+        self.segs.clear();
+        self.tags.clear();
+        self.idx.clear();
+        self.rgba.clear();
+    }
+}
 
 thread_local! {
-    static SCRATCH: std::cell::RefCell<Scratch> = const { std::cell::RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
+    static SCRATCH: std::cell::RefCell<Frags> = std::cell::RefCell::new(Frags::default());
 }
 
 /// Shades the gathered fragments (unless they carry RGBA already) and blends them into the
@@ -633,20 +688,18 @@ thread_local! {
 fn flush<S: Shader>(
     ctx: &RasterCtx,
     shader: &S,
-    segs: &[Segment],
-    idx: &[u32],
-    rgba: &mut Vec<[f32; 4]>,
+    f: &mut Frags,
     px: &mut [[f32; 4]],
     cov: &mut [f32],
 ) -> u64 {
-    if idx.is_empty() {
+    if f.idx.is_empty() {
         return 0;
     }
     if !S::RGBA {
-        rgba.resize(segs.len(), [0.0; 4]);
-        shader.shade(segs, rgba);
+        f.rgba.resize(f.segs.len(), [0.0; 4]);
+        shader.shade(&f.segs, &f.tags, &mut f.rgba);
     }
-    for (&p, src) in idx.iter().zip(rgba.iter()) {
+    for (&p, src) in f.idx.iter().zip(f.rgba.iter()) {
         let d = &mut px[p as usize];
         // An 8-bit target's blender sees the fragment's colour at the target's precision:
         // round the source too, then the blend result (with the source unrounded the
@@ -670,7 +723,7 @@ fn flush<S: Shader>(
         }
         cov[p as usize] = 1.0;
     }
-    idx.len() as u64
+    f.idx.len() as u64
 }
 
 #[inline(always)]
@@ -713,13 +766,14 @@ fn raster_tile<S: Shader>(
         (oy + TILE).min(ctx.h) as i32 - 1,
     );
     // Per-thread scratch buffers, reused across tiles and chunks (no allocation per call).
-    let (mut segs, mut idx, mut rgba) = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
-    segs.clear();
-    idx.clear();
-    rgba.clear();
-    segs.reserve(FLUSH_FRAGMENTS + TILE * TILE);
-    idx.reserve(FLUSH_FRAGMENTS + TILE * TILE);
-    rgba.reserve(FLUSH_FRAGMENTS + TILE * TILE);
+    let mut f = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    f.clear();
+    f.segs.reserve(FLUSH_FRAGMENTS + TILE * TILE);
+    f.idx.reserve(FLUSH_FRAGMENTS + TILE * TILE);
+    f.rgba.reserve(FLUSH_FRAGMENTS + TILE * TILE);
+    if S::TAGGED {
+        f.tags.reserve(FLUSH_FRAGMENTS + TILE * TILE);
+    }
     let mut fragments = 0u64;
     for (n, &k) in list.iter().enumerate() {
         // The list is in visibility order, not screen order: fetch ahead to hide the
@@ -789,11 +843,14 @@ fn raster_tile<S: Shader>(
                     let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
                     a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
                 }
-                idx.push((base + (i as usize - ox)) as u32);
+                f.idx.push((base + (i as usize - ox)) as u32);
+                if S::TAGGED {
+                    f.tags.push(t.tag);
+                }
                 if S::RGBA {
-                    rgba.push(a);
+                    f.rgba.push(a);
                 } else {
-                    segs.push(match ctx.mode {
+                    f.segs.push(match ctx.mode {
                         AttrMode::Perspective => {
                             let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
                             let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
@@ -814,14 +871,12 @@ fn raster_tile<S: Shader>(
         }
         // Fragments of several triangles are shaded together (shading does not read the
         // framebuffer) and blended in order, which keeps batches long for small triangles.
-        if idx.len() >= FLUSH_FRAGMENTS {
-            fragments += flush(ctx, shader, &segs, &idx, &mut rgba, px, cov);
-            segs.clear();
-            idx.clear();
-            rgba.clear();
+        if f.idx.len() >= FLUSH_FRAGMENTS {
+            fragments += flush(ctx, shader, &mut f, px, cov);
+            f.clear();
         }
     }
-    fragments += flush(ctx, shader, &segs, &idx, &mut rgba, px, cov);
-    SCRATCH.with(|s| *s.borrow_mut() = (segs, idx, rgba));
+    fragments += flush(ctx, shader, &mut f, px, cov);
+    SCRATCH.with(|s| *s.borrow_mut() = f);
     fragments
 }
