@@ -520,8 +520,7 @@ fn reference_command_writes_and_reuses_the_cache() {
     // The library call sees the hit; a different camera misses.
     let mesh = preset("prototype:600");
     let tf = fits::tf::builtin("smooth").unwrap();
-    let src = MeshSource::parse("prototype:600", None, None).unwrap();
-    let key = harness::reference_cmd::mesh_key(&src, DEFAULT_SEED, &mesh);
+    let key = harness::reference_cmd::mesh_key(&mesh);
     let ca = harness::camera_args::CameraArgs {
         size: (24, 18),
         azimuth: Some(30.0),
@@ -592,4 +591,47 @@ fn camera_options_give_exact_cameras_and_clear_errors() {
         let e = run_cli(&a).unwrap_err().to_string();
         assert!(e.contains(want), "{arg:?}: {e}");
     }
+}
+
+/// The reference cache is keyed by the mesh's content: a byte-identical copy of a mesh file
+/// at another path (or the same file touched) has the same key, and one changed scalar
+/// value changes it.
+#[test]
+fn reference_cache_key_is_the_mesh_content() {
+    let dir = std::env::temp_dir().join(format!("ptbench-meshkey-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh = preset("prototype:600");
+    let (a, b) = (dir.join("a.vtk"), dir.join("sub-b.vtk"));
+    renderers::io::write_vtk(&mesh, &a, renderers::io::VtkEncoding::Binary).unwrap();
+    std::fs::copy(&a, &b).unwrap();
+    let read = |p: &std::path::Path| {
+        let src = MeshSource::parse(p.to_str().unwrap(), None, None).unwrap();
+        load(&src, None, DEFAULT_SEED).unwrap()
+    };
+    let (ma, mb) = (read(&a), read(&b));
+    let key = harness::reference_cmd::mesh_key;
+    assert_eq!(key(&ma), key(&mb), "a copy at another path");
+    assert_ne!(
+        harness::reference_cmd::source_key(
+            &MeshSource::parse(a.to_str().unwrap(), None, None).unwrap(),
+            DEFAULT_SEED
+        ),
+        harness::reference_cmd::source_key(
+            &MeshSource::parse(b.to_str().unwrap(), None, None).unwrap(),
+            DEFAULT_SEED
+        ),
+        "the source keys (the sweep's case keys) differ; the content key does not"
+    );
+    // One scalar changed in the file (the last value of an ASCII copy): another key.
+    let text = String::from_utf8(renderers::io::to_vtk_bytes(
+        &mesh,
+        renderers::io::VtkEncoding::Ascii,
+    ))
+    .unwrap();
+    let trimmed = text.trim_end();
+    let cut = trimmed.rfind(char::is_whitespace).unwrap() + 1;
+    let last: f64 = trimmed[cut..].parse().unwrap();
+    std::fs::write(&b, format!("{}{}\n", &trimmed[..cut], last + 0.125)).unwrap();
+    assert_ne!(key(&ma), key(&read(&b)), "one scalar value changed");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -410,6 +410,21 @@ fn advise_answers_from_the_pareto_front_of_its_csv() {
         cands.iter().any(|c| c.label.ends_with("-log")),
         "log l axis considered"
     );
+    // The options reproduce each configuration: the log axis from the row's own column,
+    // and `adaptive` is among the candidates.
+    for c in &cands {
+        assert_eq!(
+            c.options.contains("--l-axis log"),
+            c.label.ends_with("-log"),
+            "{}: {}",
+            c.label,
+            c.options
+        );
+    }
+    assert!(
+        cands.iter().any(|c| c.method == "adaptive"),
+        "adaptive considered"
+    );
     let pts: Vec<(f64, f64)> = cands.iter().map(|c| (1.0 / c.throughput, c.rmse)).collect();
     let front: Vec<&str> = harness::figures::pareto_front(&pts)
         .into_iter()
@@ -507,4 +522,33 @@ fn the_device_axis_renders_on_the_gpu_or_says_why_not() {
         );
         assert!(gpu.error.contains("device gpu"), "{}", gpu.error);
     }
+}
+
+/// The framebuffer axis renders into each target format: the rows of one view differ only
+/// in their framebuffer, and the error grows as the format narrows (f32 < f16 < u8: an
+/// 11-bit mantissa rounds each blend at about 5e-4 relative, 8 bits at 2e-3 absolute).
+#[test]
+fn the_framebuffer_axis_renders_each_format() {
+    let d = tmp("sweep-framebuffers");
+    let rows = sweep(
+        &d,
+        &[
+            "--methods",
+            "analytic",
+            "--sorts",
+            "mpvo",
+            "--framebuffers",
+            "f32,f16,u8",
+        ],
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    let get = |fb: &str| {
+        let r = rows.iter().find(|r| r.framebuffer == fb).unwrap();
+        assert_eq!(r.status, "ok", "{fb}: {}", r.error);
+        r.rmse
+    };
+    let (f32_, f16_, u8_) = (get("f32"), get("f16"), get("u8"));
+    eprintln!("analytic image RMSE: f32 {f32_:e}, f16 {f16_:e}, u8 {u8_:e}");
+    assert!(f32_ < f16_ && f16_ < u8_, "{f32_} {f16_} {u8_}");
 }

@@ -92,14 +92,14 @@ pub fn candidates(rows: &[Row]) -> Vec<Candidate> {
                 method: e.method.clone(),
                 rmse: e.value,
                 throughput: t.value,
-                options: options_of(e, l),
+                options: options_of(e),
             })
         })
         .collect()
 }
 
-/// `--method … --fit … --precision … --table-size … --l-max …` of a row.
-fn options_of(r: &Row, label: &str) -> String {
+/// `--method … --fit … --precision … --table-size … --l-axis … --l-max …` of a row.
+fn options_of(r: &Row) -> String {
     let mut s = format!("--method {}", r.method);
     if r.fit != "-" {
         s.push_str(&format!(" --fit {}", r.fit));
@@ -113,8 +113,8 @@ fn options_of(r: &Row, label: &str) -> String {
     if r.table_size > 0 && r.method != "partial" && r.method != "adaptive" {
         s.push_str(&format!(" --table-size {}", r.table_size));
     }
-    if label.ends_with("-log") {
-        s.push_str(" --l-axis log");
+    if r.l_axis != "-" && r.l_axis != LAxis::Linear.name() {
+        s.push_str(&format!(" --l-axis {}", r.l_axis));
     }
     s.push_str(&format!(" --l-max {}", r.l_max));
     s
@@ -178,7 +178,8 @@ fn quick_sweep(
     };
     let mut cases: Vec<(Case, String)> = Vec::new();
     for name in [
-        "stein", "poly0", "poly1", "poly2", "poly3", "poly4", "preint3d", "partial", "analytic",
+        "stein", "poly0", "poly1", "poly2", "poly3", "poly4", "preint3d", "partial", "adaptive",
+        "analytic",
     ] {
         let desc = method_desc(name)?;
         let base = TableSpec {
@@ -192,7 +193,7 @@ fn quick_sweep(
         };
         match desc.kind {
             MethodKind::Stein | MethodKind::Analytic => push(base, String::new()),
-            MethodKind::Partial => {
+            MethodKind::Partial | MethodKind::Adaptive => {
                 for &precision in precs {
                     push(
                         TableSpec {

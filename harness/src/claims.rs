@@ -1070,46 +1070,50 @@ pub fn evaluate(i: &Inputs, t: &Thresholds) -> Vec<ClaimVerdict> {
                 );
             }
         }
-        let fb: Vec<(&SweepRow, &SweepRow)> = i
+        // The same view and method with another framebuffer.
+        let twin = |u: &SweepRow, fb: &str| {
+            i.images.iter().find(|f| {
+                f.status == "ok"
+                    && f.framebuffer == fb
+                    && f.rmse.is_finite()
+                    && f.label == u.label
+                    && f.scene == u.scene
+                    && f.camera == u.camera
+                    && f.sort == u.sort
+                    && f.interp == u.interp
+                    && f.size == u.size
+                    && f.device == u.device
+            })
+        };
+        for u in i
             .images
             .iter()
             .filter(|r| r.status == "ok" && r.framebuffer == "u8" && r.rmse.is_finite())
-            .filter_map(|u| {
-                i.images
-                    .iter()
-                    .find(|f| {
-                        f.status == "ok"
-                            && f.framebuffer == "f32"
-                            && f.label == u.label
-                            && f.scene == u.scene
-                            && f.camera == u.camera
-                            && f.sort == u.sort
-                            && f.interp == u.interp
-                            && f.size == u.size
-                    })
-                    .map(|f| (u, f))
-            })
-            .collect();
-        for (u, f) in fb {
-            parts.push(u.rmse >= t.c11_min_fb_ratio * f.rmse);
-            let _ = write!(
-                figs,
-                "{} {} ({}): u8 framebuffer {} vs f32 {} (×{:.1}); ",
-                u.scene,
-                u.label,
-                u.camera,
-                e(u.rmse),
-                e(f.rmse),
-                u.rmse / f.rmse
-            );
+        {
+            // Float framebuffers, f32 and the f16 of 2002-era float hardware, each against
+            // the u8 one.
+            for fb in ["f32", "f16"] {
+                let Some(f) = twin(u, fb) else { continue };
+                parts.push(u.rmse >= t.c11_min_fb_ratio * f.rmse);
+                let _ = write!(
+                    figs,
+                    "{} {} ({}): u8 framebuffer {} vs {fb} {} (×{:.1}); ",
+                    u.scene,
+                    u.label,
+                    u.camera,
+                    e(u.rmse),
+                    e(f.rmse),
+                    u.rmse / f.rmse
+                );
+            }
         }
         figs.push_str("frame rates are this machine's CPU cores (ptbench PT, poly2) against the paper's 2002 GPUs: no GPU figure yet");
         out.push(ClaimVerdict {
             claim: 11,
             text: "The frame rates of §5; a floating-point framebuffer improves accuracy",
-            measured: "fps at 1280×960 with poly2 on generated meshes of the paper's five sizes (timing sweep); image RMSE with the u8 framebuffer (every blend rounded) vs f32".into(),
+            measured: "fps at 1280×960 with poly2 on generated meshes of the paper's five sizes (timing sweep); image RMSE with the u8 framebuffer (every blend rounded) vs the f32 and f16 ones".into(),
             figures: figs,
-            threshold: format!("fps ≥ the paper's at each size; u8 framebuffer RMSE ≥ {}× f32's", t.c11_min_fb_ratio),
+            threshold: format!("fps ≥ the paper's at each size; u8 framebuffer RMSE ≥ {}× the float one's (f32, f16)", t.c11_min_fb_ratio),
             verdict: Verdict::of(&parts),
             command: "ptbench sweep --preset paper-sizes; ptbench sweep --preset default",
             plots: i.plot("fps"),

@@ -118,15 +118,41 @@ pub fn file_key(p: &Path) -> String {
     format!("{}:{len}:{mtime}", canon.display())
 }
 
-/// The part of the cache key that names the mesh and its scalar.
-pub fn mesh_key(src: &MeshSource, seed: u64, mesh: &Mesh) -> String {
+/// The part of the cache key that names the mesh and its scalar: a hash of the loaded
+/// content (positions, cells, scalar values), so a reference is found again whatever the
+/// file's path or modification time, and a changed file is never served a stale image.
+pub fn mesh_key(mesh: &Mesh) -> String {
     format!(
-        "{} scalar={} tets={} points={}",
-        source_key(src, seed),
+        "mesh content={:016x} scalar={} tets={} points={}",
+        mesh_content_hash(mesh),
         mesh.scalar_name(),
         mesh.tets().len(),
-        mesh.positions().len()
+        mesh.positions().len(),
     )
+}
+
+/// 64-bit FNV-1a over the mesh's positions, tetrahedra and scalar values (their bits, in
+/// order), eight bytes a step: ≈ 20 ms for the 187,395-tet blunt fin.
+pub fn mesh_content_hash(mesh: &Mesh) -> u64 {
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |w: u64| {
+        h ^= w;
+        h = h.wrapping_mul(PRIME);
+    };
+    for p in mesh.positions() {
+        for c in p {
+            eat(c.to_bits());
+        }
+    }
+    for t in mesh.tets() {
+        eat(t[0] as u64 | (t[1] as u64) << 32);
+        eat(t[2] as u64 | (t[3] as u64) << 32);
+    }
+    for s in mesh.scalar() {
+        eat(s.to_bits());
+    }
+    h
 }
 
 /// A mesh source before it is loaded: a file's path, size and modification time (with its
@@ -340,7 +366,6 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
 fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     crate::outputs::check_reference(args)?;
     let t0 = Instant::now();
-    let src = args.mesh.opts.source(&args.mesh.mesh)?;
     let (mesh, _) = args.mesh.opts.load(&args.mesh.mesh)?;
     let load_s = t0.elapsed().as_secs_f64();
     let tf = args.tf.load()?;
@@ -350,7 +375,7 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
         crate::memory::image_bytes(cam.width, cam.height),
         args.memory.budget()?,
     )?;
-    let mkey = mesh_key(&src, args.mesh.opts.seed, &mesh);
+    let mkey = mesh_key(&mesh);
     let cache = (!args.no_cache).then_some(args.cache_dir.as_path());
     let r = reference(&mesh, &mkey, &tf, &cam, args.integrator, cache)?;
     println!(

@@ -80,6 +80,10 @@ pub struct Row {
     pub l_max: f64,
     /// Texels per scalar axis (0 where unused).
     pub table_size: usize,
+    /// Thickness axis of a 3D table (`linear`, `log`; `-` where unused). Absent from CSVs
+    /// written before it existed, read as `-`.
+    #[serde(default = "dash")]
+    pub l_axis: String,
     /// Samples measured.
     pub samples: usize,
     /// `rmse`, `mean_abs`, `p99_abs`, `max_abs`, `nonfinite`, `reference_unconverged`
@@ -99,6 +103,11 @@ pub struct Row {
     pub value: f64,
     /// Unit of the value.
     pub unit: String,
+}
+
+/// `-`: the value of an unused option.
+fn dash() -> String {
+    "-".into()
 }
 
 /// The samples and their reference values.
@@ -307,6 +316,10 @@ pub fn measure(
         } else {
             0
         },
+        l_axis: dash(
+            matches!(desc.kind, fits::MethodKind::Preint3d),
+            case.spec.l_axis.name(),
+        ),
         samples: s.segs.len(),
         metric: String::new(),
         channel: "-".into(),

@@ -463,10 +463,10 @@ fn pt_options(c: &CaseSpec) -> PtOptions {
         } else {
             Interp::Screen
         },
-        framebuffer: if c.framebuffer == "u8" {
-            Framebuffer::U8
-        } else {
-            Framebuffer::F32
+        framebuffer: match c.framebuffer.as_str() {
+            "u8" => Framebuffer::U8,
+            "f16" => Framebuffer::F16,
+            _ => Framebuffer::F32,
         },
     }
 }
@@ -712,8 +712,10 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
             let loaded = renderers::source::load(src, spec.scalar.as_deref(), seed)
                 .with_context(|| format!("loading scene '{}' ({})", spec.label(), spec.mesh))
                 .map(|mesh| Scene {
+                    // References are keyed by the loaded content (a copy or a touched file
+                    // finds its cached images); the cases by the source, known unloaded.
+                    id: crate::reference_cmd::mesh_key(&mesh),
                     mesh,
-                    id: ids[c.scene_index].clone().unwrap_or_default(),
                     reference: spec.reference.unwrap_or(true),
                 });
             scene = Some((c.scene_index, loaded));

@@ -560,7 +560,7 @@ impl SweepFile {
         }
         let l_axes: Vec<LAxis> = parse_all(&or_default(&a.l_axes, "linear".into()), "l_axes")?;
         let fbs = or_default(&a.framebuffers, "f32".into());
-        check_choice(&fbs, "framebuffers", &["f32", "u8"])?;
+        check_choice(&fbs, "framebuffers", &["f32", "f16", "u8"])?;
         let sorts = or_default(&a.sorts, "centroid".into());
         check_choice(&sorts, "sorts", &["centroid", "mpvo"])?;
         let interps = or_default(&a.interps, "screen".into());
