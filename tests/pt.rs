@@ -394,3 +394,80 @@ fn u8_framebuffer_rounds_every_blend() {
     // measurably worse (claim 11), not just quantised once.
     assert!(e.max_abs > 0.5 / 255.0, "u8 max error {}", e.max_abs);
 }
+
+/// PT with the eye inside the mesh (perspective) or its eye plane cutting the mesh
+/// (orthographic), against the ray caster, whose rays start at the eye plane: the cells cut
+/// by it are drawn by per-pixel intersection and the cells behind it are left out
+/// (perspective-correct interpolation elsewhere, so the rest is exact too). Measured: mean
+/// 2.7e-8 (perspective, 12 cells cut) and 3.4e-8 (orthographic, 439 cut), p99 1.2e-7 (one
+/// f32 ulp) on both; the bounds are about 10×. Before, the cells around a perspective eye
+/// were dropped as off-screen and an orthographic camera drew the cells behind it.
+const NEAR_PLANE_MEAN: f64 = 3e-7;
+/// See [`NEAR_PLANE_MEAN`]: the p99 of the per-pixel error.
+const NEAR_PLANE_P99: f64 = 1.2e-6;
+
+#[test]
+fn eye_inside_the_mesh_is_clipped_at_the_near_plane_as_the_reference() {
+    let src = MeshSource::parse("prototype:3000", None, None).unwrap();
+    let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let b = mesh.bounds();
+    let (lo, hi) = (DVec3::from(b.min), DVec3::from(b.max));
+    let centre = 0.5 * (lo + hi);
+    let cams = [
+        (
+            "perspective, eye at the centre",
+            Camera::look_at(
+                centre + DVec3::new(0.013, -0.007, 0.011) * (hi - lo),
+                centre + DVec3::new(1.0, 0.3, 0.2) * (hi - lo),
+                DVec3::Z,
+                Projection::Perspective { fov_deg: 70.0 },
+                96,
+                72,
+            ),
+        ),
+        (
+            "orthographic, eye plane through the centre",
+            Camera::look_at(
+                centre,
+                centre + DVec3::new(1.0, 0.4, 0.3),
+                DVec3::Z,
+                Projection::Orthographic {
+                    height: 1.2 * (hi - lo).length(),
+                },
+                96,
+                72,
+            ),
+        ),
+    ];
+    for (name, cam) in cams {
+        let cam = cam.unwrap();
+        let reference = renderers::raycast::render(&mesh, &cam, &m).image;
+        let order = mpvo_order(&mesh, &cam);
+        let (img, st) = render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&m),
+            &PtOptions {
+                interp: renderers::pt::Interp::Perspective,
+                ..PtOptions::default()
+            },
+        );
+        let met = compare(&img, &reference, ("pt", "raycast"), None).unwrap();
+        eprintln!(
+            "{name}: PT vs ray caster {met:?}; {} cut by the near plane, {} off-screen or behind",
+            st.near_clipped, st.culled_offscreen
+        );
+        assert!(st.near_clipped > 0, "{name}: the eye plane cuts cells");
+        assert!(
+            met.mean_abs <= NEAR_PLANE_MEAN,
+            "{name}: mean {}",
+            met.mean_abs
+        );
+        assert!(met.p99_abs <= NEAR_PLANE_P99, "{name}: p99 {}", met.p99_abs);
+        assert_eq!(coverage_mismatch(&img, &reference), 0, "{name}: coverage");
+    }
+}

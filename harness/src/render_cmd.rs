@@ -117,11 +117,12 @@ pub struct RenderArgs {
 
 fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
     println!(
-        "tets {}: drawn {} (class 1 {}, class 2 {}), skipped: {} invisible under the TF, {} off-screen, {} degenerate projections",
+        "tets {}: drawn {} (class 1 {}, class 2 {}, cut by the near plane {}), skipped: {} invisible under the TF, {} off-screen or behind the eye, {} degenerate projections",
         st.tets,
-        st.class1 + st.class2,
+        st.drawn(),
         st.class1,
         st.class2,
+        st.near_clipped,
         st.culled_invisible,
         st.culled_offscreen,
         st.degenerate
@@ -291,7 +292,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         "sort": format!("{:?}", a.sort), "interp": format!("{:?}", a.interp),
         "framebuffer": format!("{:?}", a.framebuffer), "camera": cam.describe(), "device": dev.describe(),
         "l_max": spec.l_max, "table_build_s": build.as_secs_f64(), "table_bytes": method.memory_bytes(),
-        "tets": st.tets, "drawn_class1": st.class1, "drawn_class2": st.class2,
+        "tets": st.tets, "drawn_class1": st.class1, "drawn_class2": st.class2, "drawn_near_clipped": st.near_clipped,
         "skipped_invisible": st.culled_invisible, "skipped_offscreen": st.culled_offscreen,
         "skipped_degenerate": st.degenerate, "triangles": st.triangles, "fragments": st.fragments,
         "sort_ms": order.time.as_secs_f64() * 1e3, "mpvo_cycles": order.cycles,

@@ -944,7 +944,7 @@ fn run_case(
     row.binning_ms = median(&mut bin);
     row.raster_ms = median(&mut ras);
     row.fragments = st.fragments;
-    row.tets_drawn = st.class1 + st.class2;
+    row.tets_drawn = st.drawn();
     row.skipped_invisible = st.culled_invisible;
     row.skipped_offscreen = st.culled_offscreen;
     row.skipped_degenerate = st.degenerate;

@@ -9,6 +9,7 @@
 //! barycentrics from the unsnapped f64 positions, clamped to the triangle.
 
 mod classify;
+mod near;
 mod sort;
 
 pub use classify::{Class, Fan, FanVertex, classify};
@@ -23,6 +24,7 @@ use rayon::prelude::*;
 use crate::camera::{Camera, Projection};
 use crate::image::Image;
 use crate::mesh::Mesh;
+use near::{Near, NearCell, near_cell};
 
 /// Sub-pixel resolution of the coverage test (8 bits, as graphics hardware uses).
 pub const SUBPIXEL: f64 = 256.0;
@@ -114,6 +116,9 @@ pub struct PtStats {
     pub class2: usize,
     /// Degenerate projections (zero area: nothing to draw).
     pub degenerate: usize,
+    /// Tetrahedra cut by the near plane (the eye plane, where the reference's rays start),
+    /// drawn by intersecting each pixel's ray with them ([`near`]).
+    pub near_clipped: usize,
     /// Triangles rasterised.
     pub triangles: usize,
     /// Fragments shaded.
@@ -127,6 +132,13 @@ pub struct PtStats {
     pub bin: Duration,
     /// Time of rasterisation, integration and blending.
     pub raster: Duration,
+}
+
+impl PtStats {
+    /// Tetrahedra drawn: classes 1 and 2 and the near-plane cells.
+    pub fn drawn(&self) -> usize {
+        self.class1 + self.class2 + self.near_clipped
+    }
 }
 
 /// Visibility order of the tetrahedra for one camera, back to front (far first).
@@ -171,6 +183,19 @@ struct Tri {
     /// The tetrahedron's path for a method that picks one per tetrahedron
     /// (`SegmentMethod::primitive_tag`), else 0.
     tag: u32,
+    /// For a tetrahedron cut by the near plane, its index in the chunk's [`Chunk::near`]
+    /// (drawn by per-pixel intersection; `bbox` is its box, the other fields unused), else
+    /// [`NOT_NEAR`].
+    near: u32,
+}
+
+/// [`Tri::near`] of a projected triangle.
+const NOT_NEAR: u32 = u32::MAX;
+
+/// The primitives of one chunk of the visibility order, in order.
+struct Chunk {
+    tris: Vec<Tri>,
+    near: Vec<NearCell>,
 }
 
 /// Smallest and largest of the values (`(inf, −inf)` for none).
@@ -264,6 +289,7 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usiz
         hi,
         bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
         tag,
+        near: NOT_NEAR,
     })
 }
 
@@ -327,15 +353,18 @@ pub fn render(
         _ => AttrMode::Screen,
     };
     // Project and classify, in visibility order. Code per tet: 0 culled by the TF,
-    // 1 off-screen, 2 class 1, 3 class 2, 4 degenerate; a drawn tet's path tag in the
-    // upper four bits.
+    // 1 off-screen or behind the eye, 2 class 1, 3 class 2, 4 degenerate, 5 cut by the
+    // near plane; a drawn tet's path tag in the upper four bits.
     let t0 = Instant::now();
-    let (codes, tris): (Vec<u8>, Vec<Vec<Tri>>) = order
+    let (codes, chunks): (Vec<u8>, Vec<Chunk>) = order
         .tets
         .par_chunks(4096)
         .map(|chunk| {
             let mut codes = Vec::with_capacity(chunk.len());
-            let mut tris = Vec::with_capacity(chunk.len() * 4);
+            let mut out = Chunk {
+                tris: Vec::with_capacity(chunk.len() * 4),
+                near: Vec::new(),
+            };
             for &t in chunk {
                 codes.push(project_tet(
                     mesh,
@@ -347,10 +376,10 @@ pub fn render(
                     shading,
                     w,
                     h,
-                    &mut tris,
+                    &mut out,
                 ));
             }
-            (codes, tris)
+            (codes, out)
         })
         .unzip_into_flat();
     for &c in &codes {
@@ -362,21 +391,22 @@ pub fn render(
             1 => stats.culled_offscreen += 1,
             2 => stats.class1 += 1,
             3 => stats.class2 += 1,
+            5 => stats.near_clipped += 1,
             _ => stats.degenerate += 1,
         }
     }
-    stats.triangles = tris.iter().map(Vec::len).sum();
+    stats.triangles = chunks.iter().map(|c| c.tris.len()).sum();
     stats.project = t0.elapsed();
 
     // Bin to tiles: each chunk of triangles (in order) into its own lists, in parallel; a
     // tile then walks the chunks' lists in chunk order.
     let t1 = Instant::now();
     let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    let bins: Vec<Vec<Vec<u32>>> = tris
+    let bins: Vec<Vec<Vec<u32>>> = chunks
         .par_iter()
         .map(|chunk| {
             let mut b: Vec<Vec<u32>> = vec![Vec::new(); tw * th];
-            for (k, t) in chunk.iter().enumerate() {
+            for (k, t) in chunk.tris.iter().enumerate() {
                 let [x0, y0, x1, y1] = t.bbox;
                 for ty in (y0 as usize / TILE)..=(y1 as usize / TILE) {
                     for tx in (x0 as usize / TILE)..=(x1 as usize / TILE) {
@@ -398,6 +428,10 @@ pub fn render(
     }
     let ctx = RasterCtx {
         cam,
+        exact: match shading {
+            Shading::VertexLinear(m) => Some(*m),
+            _ => None,
+        },
         mode,
         fb: opts.framebuffer,
         tw,
@@ -412,7 +446,7 @@ pub fn render(
                 cov: vec![0.0; TILE * TILE],
                 fragments: 0,
             };
-            for (chunk, b) in tris.iter().zip(&bins) {
+            for (chunk, b) in chunks.iter().zip(&bins) {
                 let list = &b[ti];
                 if list.is_empty() {
                     continue;
@@ -423,7 +457,7 @@ pub fn render(
                         ctx: &ctx,
                         ti,
                         list,
-                        tris: chunk,
+                        chunk,
                         px,
                         cov,
                     }),
@@ -468,8 +502,41 @@ fn project_tet(
     shading: &Shading,
     w: usize,
     h: usize,
-    out: &mut Vec<Tri>,
+    out: &mut Chunk,
 ) -> u8 {
+    let tag_of = |l_fan: f64| match shading {
+        Shading::Segment(Method::Adaptive(m)) => {
+            let sc = mesh.scalar();
+            let (lo, hi) = min_max(mesh.tets()[t].iter().map(|&v| sc[v as usize]));
+            m.primitive_tag(lo, hi, mesh.thickness()[t].max(l_fan))
+        }
+        _ => 0,
+    };
+    match near_cell(mesh, cam, t, perspective) {
+        Near::Front => {}
+        Near::Behind => return 1,
+        Near::Cut(cell, pixels) => {
+            let sc = mesh.scalar();
+            let (lo, hi) = min_max(mesh.tets()[t].iter().map(|&v| sc[v as usize]));
+            if invisible(tf, lo, hi) {
+                return 0;
+            }
+            let Some(bbox) = pixels else { return 1 };
+            let tag = tag_of(0.0);
+            out.tris.push(Tri {
+                xi: [0; 3],
+                yi: [0; 3],
+                plane: [[0.0; 3]; 4],
+                lo: [0.0; 4],
+                hi: [0.0; 4],
+                bbox,
+                tag,
+                near: out.near.len() as u32,
+            });
+            out.near.push(cell);
+            return 5 | (((tag & 3) as u8) << 4);
+        }
+    }
     let fan = match cull_and_classify(mesh, tf, cam, t, perspective, w, h) {
         Ok(fan) => fan,
         Err(code) => return code,
@@ -477,18 +544,12 @@ fn project_tet(
     // A method that picks its path per tetrahedron: from the range of its vertex scalars
     // and a bound of every segment's length through it (its thickness, or a fan vertex's
     // thick-vertex length where rounding puts that above).
-    let tag = match shading {
-        Shading::Segment(Method::Adaptive(m)) => {
-            let sc = mesh.scalar();
-            let (lo, hi) = min_max(mesh.tets()[t].iter().map(|&v| sc[v as usize]));
-            let l_fan = fan.tris[..fan.count]
-                .iter()
-                .flatten()
-                .fold(0.0f64, |a, v| a.max(v.l));
-            m.primitive_tag(lo, hi, mesh.thickness()[t].max(l_fan))
-        }
-        _ => 0,
-    };
+    let tag = tag_of(
+        fan.tris[..fan.count]
+            .iter()
+            .flatten()
+            .fold(0.0f64, |a, v| a.max(v.l)),
+    );
     for tri in &fan.tris[..fan.count] {
         let attr = tri.map(|v| match (mode, shading) {
             (AttrMode::Rgba, Shading::VertexLinear(m)) => {
@@ -501,7 +562,7 @@ fn project_tet(
             _ => mode.vertex(&v),
         });
         if let Some(t) = make_tri(tri, attr, tag, w, h) {
-            out.push(t);
+            out.tris.push(t);
         }
     }
     let code = match fan.class {
@@ -549,19 +610,19 @@ pub(crate) fn cull_and_classify(
     Ok(classify(cam, p, s, sp))
 }
 
-/// Collects `(Vec<u8>, Vec<T>)` pairs of ordered chunks into one flat code list and the
-/// per-chunk item lists (kept per chunk for the binning).
+/// Collects `(Vec<u8>, T)` pairs of ordered chunks into one flat code list and the
+/// per-chunk items (kept per chunk for the binning).
 trait UnzipFlat<T> {
-    fn unzip_into_flat(self) -> (Vec<u8>, Vec<Vec<T>>);
+    fn unzip_into_flat(self) -> (Vec<u8>, Vec<T>);
 }
 
 impl<I, T> UnzipFlat<T> for I
 where
-    I: IndexedParallelIterator<Item = (Vec<u8>, Vec<T>)>,
+    I: IndexedParallelIterator<Item = (Vec<u8>, T)>,
     T: Send,
 {
-    fn unzip_into_flat(self) -> (Vec<u8>, Vec<Vec<T>>) {
-        let parts: Vec<(Vec<u8>, Vec<T>)> = self.collect();
+    fn unzip_into_flat(self) -> (Vec<u8>, Vec<T>) {
+        let parts: Vec<(Vec<u8>, T)> = self.collect();
         let mut codes = Vec::new();
         let mut items = Vec::with_capacity(parts.len());
         for (c, t) in parts {
@@ -574,6 +635,8 @@ where
 
 struct RasterCtx<'a> {
     cam: &'a Camera,
+    /// `vertex-linear`'s exact method: the colour of a near-plane cell's fragments there.
+    exact: Option<&'a Method>,
     mode: AttrMode,
     fb: Framebuffer,
     tw: usize,
@@ -585,7 +648,7 @@ struct TileVisit<'a> {
     ctx: &'a RasterCtx<'a>,
     ti: usize,
     list: &'a [u32],
-    tris: &'a [Tri],
+    chunk: &'a Chunk,
     px: &'a mut [[f32; 4]],
     cov: &'a mut [f32],
 }
@@ -597,7 +660,7 @@ impl MethodVisitor for TileVisit<'_> {
             self.ctx,
             self.ti,
             self.list,
-            self.tris,
+            self.chunk,
             self.px,
             self.cov,
             &AsShader(m),
@@ -750,12 +813,51 @@ fn round_u8(v: f32) -> f32 {
     (v.clamp(0.0, 1.0) * 255.0).round() / 255.0
 }
 
-/// Rasterises the triangles `list` (indices into `tris`, back to front) into tile `ti`.
+/// The fragments of a near-plane cell in the pixel box `b` of tile `(ox, oy)`: each pixel's
+/// ray intersected with the cell (exact entry, exit and length, whatever the
+/// interpolation mode).
+#[inline(never)]
+fn near_fragments<S: Shader>(
+    ctx: &RasterCtx,
+    cell: &NearCell,
+    tag: u32,
+    b: [i32; 4],
+    (ox, oy): (usize, usize),
+    f: &mut Frags,
+) {
+    for j in b[1]..=b[3] {
+        for i in b[0]..=b[2] {
+            let r = ctx.cam.ray_at(i as f64 + 0.5, j as f64 + 0.5);
+            let Some(seg) = cell.segment(r.origin, r.dir) else {
+                continue;
+            };
+            f.idx
+                .push(((j as usize - oy) * TILE + (i as usize - ox)) as u32);
+            if S::TAGGED {
+                f.tags.push(tag);
+            }
+            if S::RGBA {
+                // `vertex-linear`: the exact colour (the cell has no thick vertex).
+                let m = ctx
+                    .exact
+                    .expect("RGBA attributes come with vertex-linear's method");
+                f.rgba.push(
+                    m.integrate(seg.sf as f64, seg.sb as f64, seg.l as f64)
+                        .to_f32(),
+                );
+            } else {
+                f.segs.push(seg);
+            }
+        }
+    }
+}
+
+/// Rasterises the triangles `list` (indices into the chunk's, back to front) into tile `ti`.
 fn raster_tile<S: Shader>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
-    tris: &[Tri],
+    chunk: &Chunk,
     px: &mut [[f32; 4]],
     cov: &mut [f32],
     shader: &S,
@@ -775,6 +877,7 @@ fn raster_tile<S: Shader>(
         f.tags.reserve(FLUSH_FRAGMENTS + TILE * TILE);
     }
     let mut fragments = 0u64;
+    let tris = &chunk.tris[..];
     for (n, &k) in list.iter().enumerate() {
         // The list is in visibility order, not screen order: fetch ahead to hide the
         // cache misses on triangle records (a third of the raster time without it).
@@ -787,6 +890,15 @@ fn raster_tile<S: Shader>(
         let x1 = t.bbox[2].min(ex);
         let y1 = t.bbox[3].min(ey);
         if x0 > x1 || y0 > y1 {
+            continue;
+        }
+        if t.near != NOT_NEAR {
+            let cell = &chunk.near[t.near as usize];
+            near_fragments::<S>(ctx, cell, t.tag, [x0, y0, x1, y1], (ox, oy), &mut f);
+            if f.idx.len() >= FLUSH_FRAGMENTS {
+                fragments += flush(ctx, shader, &mut f, px, cov);
+                f.clear();
+            }
             continue;
         }
         // Edge e runs from vertex e+1 to e+2 (opposite vertex e): E(p) = dx·(py − ay) −
