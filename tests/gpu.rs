@@ -712,3 +712,84 @@ fn no_adapter_error_names_what_to_install() {
         "{e}"
     );
 }
+
+/// `smooth`'s knots moved onto the middle 40 % of `[lo, hi]`: data whose scalars span
+/// `[lo, hi]` reach beyond the TF's domain on both sides.
+fn tf_on_subrange(lo: f64, hi: f64) -> TransferFunction {
+    let base = fits::tf::builtin("smooth").unwrap();
+    let (blo, bhi) = base.domain();
+    let map = |s: f64| lo + (hi - lo) * (0.3 + 0.4 * (s - blo) / (bhi - blo));
+    TransferFunction::new(
+        "smooth-on-a-subrange",
+        base.color_points()
+            .iter()
+            .map(|&(s, c)| (map(s), c))
+            .collect(),
+        base.extinction_points()
+            .iter()
+            .map(|&(s, r)| (map(s), r))
+            .collect(),
+        &fits::tf::TfSource::Code,
+    )
+    .unwrap()
+}
+
+/// GPU−CPU difference of the table methods on a scene whose scalars reach beyond the TF's
+/// knots on both sides (the prototype, `smooth` moved onto the middle 40 % of its scalar
+/// range), where both renderers cut each segment at the domain's ends
+/// (`fits::tables::outside`, `shaders/outside.wgsl`). The GPU computes the parts' lengths
+/// in f32 (the CPU in f64), on top of the attribute differences of [`PARITY_MEAN`].
+/// Measured on lavapipe (llvmpipe, Mesa 22.3.6) over poly0/poly2/poly4/preint3d (linear
+/// and log axis) at f32, poly2/preint3d at u8, stein and analytic (which need no cut):
+/// mean 1.40e-7 … 1.58e-7, p99 8.3e-7 … 1.04e-6 (2578 of 3211 vertices outside the knots);
+/// bounds with a 2.5× margin. With the shaders' cut removed (clamped lookups) the table
+/// methods differed by mean 2.9e-4 … 2.2e-3, p99 4.7e-3 … 1.2e-2, so this test fails
+/// without it.
+const OUTSIDE_MEAN: f64 = 4e-7;
+/// See [`OUTSIDE_MEAN`]; measured p99 up to 1.04e-6, bound with a 2.4× margin.
+const OUTSIDE_P99: f64 = 2.5e-6;
+
+#[test]
+fn gpu_matches_cpu_outside_the_tf_domain() {
+    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_outside_the_tf_domain") else {
+        return;
+    };
+    let (mesh, _, cam, order) = scene();
+    let (lo, hi) = mesh.scalar_range();
+    let tf = tf_on_subrange(lo, hi);
+    let (tlo, thi) = tf.domain();
+    let outside = mesh
+        .scalar()
+        .iter()
+        .filter(|&&s| s < tlo || s > thi)
+        .count();
+    eprintln!(
+        "scalars [{lo}, {hi}], TF knots [{tlo}, {thi}]: {outside} of {} vertices outside",
+        mesh.scalar().len()
+    );
+    assert!(outside > mesh.scalar().len() / 4, "{outside}");
+    let opts = PtOptions::default();
+    let base = spec(&mesh, Precision::F32);
+    let log = TableSpec {
+        l_axis: fits::LAxis::Log,
+        ..base.clone()
+    };
+    let u8s = spec(&mesh, Precision::U8);
+    let cases: &[(&str, &str, &TableSpec)] = &[
+        ("poly0-outside", "poly0", &base),
+        ("poly2-outside", "poly2", &base),
+        ("poly4-outside", "poly4", &base),
+        ("preint3d-outside", "preint3d", &base),
+        ("preint3d-log-outside", "preint3d", &log),
+        ("poly2-u8-outside", "poly2", &u8s),
+        ("preint3d-u8-outside", "preint3d", &u8s),
+        ("stein-outside", "stein", &base),
+        ("analytic-outside", "analytic", &base),
+    ];
+    let mut fails = Vec::new();
+    for &(label, name, sp) in cases {
+        let c = run_case(&mut gpu, label, &mesh, &tf, &cam, &order, name, sp, &opts);
+        check(&c, OUTSIDE_MEAN, OUTSIDE_P99, &mut fails);
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}

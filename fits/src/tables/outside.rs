@@ -43,6 +43,16 @@ impl Outside {
         }
     }
 
+    /// The domain `(lo, hi)` (f32, as the lookups compare with it).
+    pub fn domain(&self) -> (f32, f32) {
+        (self.lo, self.hi)
+    }
+
+    /// The TF's constant `[r, g, b, ρ]` below and above the domain (for a GPU twin).
+    pub fn ends(&self) -> ([f32; 4], [f32; 4]) {
+        (self.below, self.above)
+    }
+
     /// True when `s` lies outside the domain (false for NaN).
     #[inline(always)]
     pub fn is_outside(&self, s: f32) -> bool {

@@ -516,6 +516,11 @@ impl PolyMethod {
             + c.w[3] * t[(base + n + 1) * k1].0[3]
     }
 
+    /// The domain of the tables and the TF's values beyond it (for a GPU twin).
+    pub fn outside(&self) -> &Outside {
+        &self.outside
+    }
+
     /// Bytes of texture memory at the stored precision: `order + 1` RGBA 2D textures and
     /// the 1D `1 − exp` table (the GPU layout; the CPU copy holds the same texels as f32).
     pub fn memory_bytes(&self) -> usize {

@@ -242,6 +242,11 @@ impl Preint3dMethod {
         }
     }
 
+    /// The domain of the table and the TF's values beyond it (for a GPU twin).
+    pub fn outside(&self) -> &Outside {
+        &self.outside
+    }
+
     /// Storage precision of the texels.
     pub fn precision(&self) -> Precision {
         self.precision

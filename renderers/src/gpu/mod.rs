@@ -582,10 +582,11 @@ impl GpuRenderer {
             AttrKind::Rgba => 2,
         };
         let src = format!(
-            "const ATTR: u32 = {attr_code}u;\n{}\n{}\n{}\n{}",
+            "const ATTR: u32 = {attr_code}u;\n{}\n{}\n{}\n{}\n{}",
             include_str!("shaders/common.wgsl"),
             key.kind.prelude(),
             key.kind.source(),
+            key.kind.epilogue(),
             include_str!("shaders/pt.wgsl")
         );
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {

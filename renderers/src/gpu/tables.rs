@@ -42,6 +42,17 @@ impl ShaderKind {
         }
     }
 
+    /// WGSL appended after the method's: the cut at the domain's ends (`outside.wgsl`) for
+    /// the table methods, which name their lookup `integrate_inside`.
+    pub fn epilogue(self) -> &'static str {
+        match self {
+            ShaderKind::Poly | ShaderKind::PolyHw | ShaderKind::Preint3d => {
+                include_str!("shaders/outside.wgsl")
+            }
+            _ => "",
+        }
+    }
+
     /// Constants the method's WGSL expects to be prepended (the analytic quadrature rule,
     /// from its CPU twin).
     pub fn prelude(self) -> String {
@@ -168,6 +179,7 @@ pub struct PolyParams {
     exp_decode12: u32,
     scale: [[f32; 4]; 5],
     bias: [[f32; 4]; 5],
+    outside: OutsideParams,
 }
 
 /// Uniforms of `preint3d.wgsl`. Must be kept in sync with `PreParams` there.
@@ -188,6 +200,34 @@ pub struct Preint3dParams {
     max_parts: u32,
     scale: [f32; 4],
     bias: [f32; 4],
+    outside: OutsideParams,
+}
+
+/// The table's domain and the TF's constant values beyond it, for `outside.wgsl` (the
+/// last field of the `poly` and `preint3d` uniforms). Must be kept in sync with
+/// `OutsideParams` there; mirrors [`fits::tables::outside::Outside`].
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct OutsideParams {
+    lo: f32,
+    hi: f32,
+    pad: [f32; 2],
+    below: [f32; 4],
+    above: [f32; 4],
+}
+
+impl OutsideParams {
+    /// The parameters of `o`.
+    pub fn new(o: &fits::tables::outside::Outside) -> Self {
+        let ((lo, hi), (below, above)) = (o.domain(), o.ends());
+        OutsideParams {
+            lo,
+            hi,
+            pad: [0.0; 2],
+            below,
+            above,
+        }
+    }
 }
 
 /// Uniforms of `constant.wgsl`. Must be kept in sync with `ConstParams` there.
@@ -449,6 +489,7 @@ pub fn upload(
                 exp_decode12: d12,
                 scale,
                 bias,
+                outside: OutsideParams::new(m.outside()),
             })
             .to_vec()
         }
@@ -494,6 +535,7 @@ pub fn upload(
                 max_parts: fits::tables::preint3d::MAX_COMPOSE_PARTS as u32,
                 scale,
                 bias,
+                outside: OutsideParams::new(m.outside()),
             })
             .to_vec()
         }

@@ -1,7 +1,8 @@
 // `poly0`…`poly4` (CPU twin: fits::tables::PolyMethod::integrate_f32): bilinear fetch of
 // the n+1 coefficient units (texture layer b holds d_{order−b}, layer 0 has ρ̄ in A) with
 // the CPU's weights, Horner in u = l/l_max, saturate, α = 1 − exp(−l·ρ̄) (computed at f32,
-// the quantised 1D table at limited precision, as on the CPU).
+// the quantised 1D table at limited precision, as on the CPU). Segments with an end outside
+// the domain are cut there by `outside.wgsl`, which calls `integrate_inside`.
 
 // Must be kept in sync with `PolyParams` in `renderers/src/gpu/tables.rs`.
 struct PolyParams {
@@ -21,6 +22,8 @@ struct PolyParams {
     // Per texture unit b: the scale and bias of its channels (identity for float formats).
     scale: array<vec4<f32>, 5>,
     bias: array<vec4<f32>, 5>,
+    // The domain and the TF beyond it (`outside.wgsl`).
+    outside: OutsideParams,
 };
 
 @group(1) @binding(0) var<uniform> P: PolyParams;
@@ -63,7 +66,7 @@ fn exp_lookup(x: f32) -> f32 {
     return a + (b - a) * f;
 }
 
-fn integrate(sf: f32, sb: f32, l_in: f32) -> vec4<f32> {
+fn integrate_inside(sf: f32, sb: f32, l_in: f32) -> vec4<f32> {
     // fits::tables::rhobar::bilinear_coords.
     let x = min(max((sf - P.s0) * P.inv_ds, 0.0), P.top);
     let y = min(max((sb - P.s0) * P.inv_ds, 0.0), P.top);

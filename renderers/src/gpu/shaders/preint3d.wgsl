@@ -1,6 +1,7 @@
 // `preint3d` (CPU twin: fits::tables::Preint3dMethod::integrate_f32): trilinear lookup of
 // the RGBA 3D table with the CPU's coordinates (clamp to edge; linear or log l axis);
-// l > l_max composed from equal parts front to back.
+// l > l_max composed from equal parts front to back. Segments with an end outside the
+// domain are cut there by `outside.wgsl`, which calls `integrate_inside`.
 
 // Must be kept in sync with `Preint3dParams` in `renderers/src/gpu/tables.rs`.
 struct PreParams {
@@ -19,6 +20,8 @@ struct PreParams {
     max_parts: u32,
     scale: vec4<f32>,
     bias: vec4<f32>,
+    // The domain and the TF beyond it (`outside.wgsl`).
+    outside: OutsideParams,
 };
 
 @group(1) @binding(0) var<uniform> P: PreParams;
@@ -61,7 +64,7 @@ fn lookup(sf: f32, sb: f32, l: f32) -> vec4<f32> {
     return vec4<f32>(min(v.rgb, vec3<f32>(v.a)), v.a);
 }
 
-fn integrate(sf: f32, sb: f32, l: f32) -> vec4<f32> {
+fn integrate_inside(sf: f32, sb: f32, l: f32) -> vec4<f32> {
     if l <= P.l_max {
         if l > 0.0 {
             return lookup(sf, sb, l);
