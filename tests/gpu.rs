@@ -215,6 +215,7 @@ fn gpu_matches_cpu_per_method_at_f32() {
         ("preint3d-log", "preint3d", &log),
         ("vertex-linear", "vertex-linear", &base),
         ("analytic-f32", "analytic", &base),
+        ("partial-f32", "partial", &base),
     ];
     for &(label, name, sp) in cases {
         let c = run_case(&mut gpu, label, &mesh, &tf, &cam, &order, name, sp, &opts);
@@ -253,7 +254,7 @@ fn gpu_matches_cpu_at_limited_precision() {
         Precision::U12,
         Precision::U8,
     ] {
-        for name in ["poly2", "preint3d"] {
+        for name in ["poly2", "preint3d", "partial"] {
             let label = format!("{name}-{p}");
             let c = run_case(
                 &mut gpu,
@@ -457,6 +458,58 @@ fn analytic_f32_twin_against_f64() {
         worst_all = worst_all.max(worst);
     }
     assert!(worst_all <= ANALYTIC_F32_MAX, "{worst_all:e}");
+}
+
+/// Largest absolute error of the f32 `partial` twin (`PartialF32`, the arithmetic of
+/// `partial.wgsl`) against the f64 `partial` with the same Ψ table, over the grid of
+/// [`ANALYTIC_F32_MAX`] (every built-in TF, scalars 5 % beyond the domain, `l` from 1e-6
+/// to 4.9), at f32 and u8 tables. Measured on this machine: 1.5e-7 … 9.4e-7 at f32 tables,
+/// 6.2e-6 on `spiky` at u8 (the f32 rounding of the lookup's coordinates times the steep
+/// slope of the 8-bit table), so 1.25e-5 is the largest with a 2× margin. The method's own
+/// error on the same grid (f64 `partial` against f64 `analytic`) is 1.1e-5 … 2.6e-3 at a
+/// 256² f32 table and up to 2.6e-3 at u8, 10 to 10,000 times the twin's.
+const PARTIAL_F32_MAX: f64 = 1.25e-5;
+
+#[test]
+fn partial_f32_twin_against_f64() {
+    use renderers::gpu::partial::PartialF32;
+    let mut worst_all = 0.0f64;
+    for name in fits::tf::builtin_names() {
+        let tf = fits::tf::builtin(name).unwrap();
+        for precision in [Precision::F32, Precision::U8] {
+            let sp = TableSpec {
+                precision,
+                ..TableSpec::default()
+            };
+            let m = fits::partial::Partial::new(&tf, &sp).unwrap();
+            let twin = PartialF32::new(&m);
+            let exact = fits::analytic::Analytic::new(&tf);
+            let (lo, hi) = tf.domain();
+            let (mut worst, mut method) = (0.0f64, 0.0f64);
+            for i in 0..=24 {
+                for j in 0..=24 {
+                    for k in 0..=24 {
+                        let sf = (lo + (hi - lo) * (i as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                        let sb = (lo + (hi - lo) * (j as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                        let l = (1e-6 * 1.9f64.powi(k)) as f32;
+                        let got = twin.integrate(sf, sb, l);
+                        let (f, b, l) = (sf as f64, sb as f64, l as f64);
+                        let want = fits::SegmentMethod::integrate(&m, f, b, l).to_array();
+                        let truth = exact.eval(f, b, l).to_array();
+                        for c in 0..4 {
+                            worst = worst.max((got[c] as f64 - want[c]).abs());
+                            method = method.max((want[c] - truth[c]).abs());
+                        }
+                    }
+                }
+            }
+            eprintln!(
+                "partial f32 twin vs f64 partial on '{name}' at {precision}: max abs {worst:.3e} (f64 partial vs analytic: {method:.3e})"
+            );
+            worst_all = worst_all.max(worst);
+        }
+    }
+    assert!(worst_all <= PARTIAL_F32_MAX, "{worst_all:e}");
 }
 
 /// The GPU's f32 `analytic` on a convex mesh (the prototype box, MPVO: an exact order)
@@ -785,6 +838,7 @@ fn gpu_matches_cpu_outside_the_tf_domain() {
         ("preint3d-u8-outside", "preint3d", &u8s),
         ("stein-outside", "stein", &base),
         ("analytic-outside", "analytic", &base),
+        ("partial-outside", "partial", &base),
     ];
     let mut fails = Vec::new();
     for &(label, name, sp) in cases {

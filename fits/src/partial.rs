@@ -95,6 +95,11 @@ impl PsiTable {
         self.n
     }
 
+    /// The storage precision of the texels.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
     /// The stored texels, row-major with the front depth fastest.
     pub fn texels(&self) -> &[f32] {
         &self.texels
@@ -194,6 +199,11 @@ impl Partial {
     /// The Ψ table.
     pub fn table(&self) -> &PsiTable {
         &self.table
+    }
+
+    /// The transfer function.
+    pub fn tf(&self) -> &TransferFunction {
+        self.pieces.tf()
     }
 
     /// Bytes of table memory, as a texture of the table's precision (`n² ×` bytes per

@@ -150,6 +150,19 @@ impl AnalyticF32 {
     /// The segment's premultiplied RGBA in f32 (zero for `l ≤ 0`, NaN or non-finite
     /// scalars).
     pub fn integrate(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        self.integrate_with(sf, sb, l, |p, q| self.weights(p, q))
+    }
+
+    /// [`AnalyticF32::integrate`] with the per-piece weights `[w_f, w_b, ζ]` from
+    /// `weights(p, q)`: the split and composition of `shaders/pieces.wgsl`, shared with
+    /// `partial` ([`super::partial::PartialF32`]).
+    pub fn integrate_with(
+        &self,
+        sf: f32,
+        sb: f32,
+        l: f32,
+        weights: impl Fn(f32, f32) -> [f32; 3],
+    ) -> [f32; 4] {
         if l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite() {
             return [0.0; 4];
         }
@@ -157,7 +170,7 @@ impl AnalyticF32 {
         if sf == sb {
             let c = &self.cells[self.count_le(sf)];
             let tau = c.rho(sf) * l;
-            acc.add(self, c, sf, sf, tau, tau);
+            acc.add(c, sf, sf, tau, tau, weights(tau, tau));
             return acc.finish();
         }
         let scale = l / (sb - sf);
@@ -165,7 +178,8 @@ impl AnalyticF32 {
             let dt = (s1 - s0) * scale;
             if dt > 0.0 {
                 let c = &self.cells[i];
-                acc.add(self, c, s0, s1, c.rho(s0) * dt, c.rho(s1) * dt);
+                let (p, q) = (c.rho(s0) * dt, c.rho(s1) * dt);
+                acc.add(c, s0, s1, p, q, weights(p, q));
             }
         };
         if sf < sb {
@@ -199,12 +213,12 @@ struct Acc {
 }
 
 impl Acc {
-    fn add(&mut self, a: &AnalyticF32, cell: &Cell, s0: f32, s1: f32, p: f32, q: f32) {
+    fn add(&mut self, cell: &Cell, s0: f32, s1: f32, p: f32, q: f32, w: [f32; 3]) {
         if !self.started {
             self.t = 1.0;
             self.started = true;
         }
-        let [wf, wb, zeta] = a.weights(p, q);
+        let [wf, wb, zeta] = w;
         let (kf, kb) = (cell.kappa(s0), cell.kappa(s1));
         for ch in 0..3 {
             self.c[ch] += self.t * (kf[ch] * wf + kb[ch] * wb);

@@ -28,6 +28,7 @@
 pub mod analytic;
 pub mod device;
 pub mod fans;
+pub mod partial;
 pub mod tables;
 
 /// The wgpu version this renderer is built against (for callers that inspect limits).
@@ -88,7 +89,7 @@ pub enum GpuError {
     },
     /// A method the GPU renderer has no shader for.
     #[error(
-        "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, analytic (f32), vertex-linear (use --device cpu for it)"
+        "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, analytic (f32), partial (f32), vertex-linear (use --device cpu for it)"
     )]
     Unsupported(String),
     /// wgpu reported an error (validation, out of memory, internal) inside an operation.
@@ -330,7 +331,7 @@ impl GpuRenderer {
 
     /// Renders as [`crate::pt::render`] does: `mesh` with scalars `mesh.scalar()` through
     /// `cam`, the tetrahedra of `order` back to front, shaded by `shading` (`tf` for
-    /// culling). Methods without a GPU shader (`exact`, `partial`) give
+    /// culling). Methods without a GPU shader (`exact`, `adaptive`) give
     /// [`GpuError::Unsupported`].
     pub fn render(
         &mut self,
@@ -915,7 +916,7 @@ fn shader_of(m: &Method, filter: Filter) -> Result<ShaderKind, GpuError> {
         Method::Preint3d(_) => ShaderKind::Preint3d,
         Method::Exact(_) => return Err(GpuError::Unsupported("exact".into())),
         Method::Analytic(_) => ShaderKind::Analytic,
-        Method::Partial(_) => return Err(GpuError::Unsupported("partial".into())),
+        Method::Partial(_) => ShaderKind::Partial,
         Method::Adaptive(_) => return Err(GpuError::Unsupported("adaptive".into())),
     })
 }

@@ -28,6 +28,8 @@ pub enum ShaderKind {
     Constant,
     /// `analytic.wgsl` (f32 closed form / quadrature, the TF's cells in storage buffers).
     Analytic,
+    /// `partial.wgsl` (analytic's split, Ψ from the TF-independent table texture).
+    Partial,
 }
 
 impl ShaderKind {
@@ -39,16 +41,20 @@ impl ShaderKind {
             ShaderKind::Preint3d => include_str!("shaders/preint3d.wgsl"),
             ShaderKind::Constant => include_str!("shaders/constant.wgsl"),
             ShaderKind::Analytic => include_str!("shaders/analytic.wgsl"),
+            ShaderKind::Partial => include_str!("shaders/partial.wgsl"),
         }
     }
 
     /// WGSL appended after the method's: the cut at the domain's ends (`outside.wgsl`) for
-    /// the table methods, which name their lookup `integrate_inside`.
+    /// the table methods, which name their lookup `integrate_inside`; the split into pieces
+    /// and their composition (`pieces.wgsl`) for `analytic` and `partial`, which define the
+    /// per-piece weights.
     pub fn epilogue(self) -> &'static str {
         match self {
             ShaderKind::Poly | ShaderKind::PolyHw | ShaderKind::Preint3d => {
                 include_str!("shaders/outside.wgsl")
             }
+            ShaderKind::Analytic | ShaderKind::Partial => include_str!("shaders/pieces.wgsl"),
             _ => "",
         }
     }
@@ -82,7 +88,7 @@ impl ShaderKind {
     /// Storage buffers after the uniform at binding 0 (before any texture).
     fn storage_buffers(self) -> u32 {
         match self {
-            ShaderKind::Analytic => 2,
+            ShaderKind::Analytic | ShaderKind::Partial => 2,
             _ => 0,
         }
     }
@@ -94,6 +100,7 @@ impl ShaderKind {
             ShaderKind::Stein => &[D::D1],
             ShaderKind::Poly | ShaderKind::PolyHw => &[D::D2Array, D::D1],
             ShaderKind::Preint3d => &[D::D3],
+            ShaderKind::Partial => &[D::D2],
             ShaderKind::Constant | ShaderKind::Analytic => &[],
         }
     }
@@ -124,7 +131,7 @@ impl ShaderKind {
         }
         for (k, &dim) in self.textures().iter().enumerate() {
             entries.push(wgpu::BindGroupLayoutEntry {
-                binding: k as u32 + 1,
+                binding: self.storage_buffers() + k as u32 + 1,
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Float {
@@ -244,6 +251,16 @@ pub struct ConstParams {
 pub struct AnalyticParams {
     n_knots: u32,
     pad: [u32; 3],
+}
+
+/// Uniforms of `partial.wgsl`. Must be kept in sync with `PartialParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct PartialParams {
+    n_knots: u32,
+    n: u32,
+    scale: f32,
+    decode12: u32,
 }
 
 /// A method's resources on the device.
@@ -371,6 +388,43 @@ const IDENTITY4: [ScaleBias; 4] = [ScaleBias::IDENTITY; 4];
 
 fn sb_arrays(sb: &[ScaleBias; 4]) -> ([f32; 4], [f32; 4]) {
     (sb.map(|s| s.scale), sb.map(|s| s.bias))
+}
+
+/// The TF's knots and cells of `a` as the storage buffers of `pieces.wgsl` (bindings 1
+/// and 2); returns their bytes.
+fn cell_buffers(gpu: &Gpu, a: &super::analytic::AnalyticF32, out: &mut Vec<wgpu::Buffer>) -> u64 {
+    let storage = |label, contents: &[u8]| {
+        gpu.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+    };
+    // Storage buffers may not be empty; a TF has at least one knot.
+    let k = storage("ptbench TF knots", bytemuck::cast_slice(&a.knots));
+    let c = storage("ptbench TF cells", bytemuck::cast_slice(&a.cells));
+    let bytes = k.size() + c.size();
+    out.extend([k, c]);
+    bytes
+}
+
+/// The Ψ table is stored without scale and bias (its range is `[0, 1]`, which
+/// normalisation maps onto itself): checks that every unorm texel of the CPU's table is a
+/// level `q/levels` of the format, so that the texture holds exactly the CPU's values.
+fn check_levels(texels: &[f32], p: Precision) -> Result<(), GpuError> {
+    let Some(levels) = unorm_levels(p) else {
+        return Ok(());
+    };
+    match texels
+        .iter()
+        .find(|&&v| ((v * levels).round() / levels) != v)
+    {
+        Some(v) => Err(GpuError::Internal(format!(
+            "the Ψ table's texel {v} is not a {p} level; its quantisation used a scale and bias"
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Uploads the tables of `method` (`None`: the constant/vertex-linear shader with `color`).
@@ -542,27 +596,39 @@ pub fn upload(
         (ShaderKind::Constant, _) => bytemuck::bytes_of(&ConstParams { color }).to_vec(),
         (ShaderKind::Analytic, Some(Method::Analytic(m))) => {
             let a = super::analytic::AnalyticF32::new(m.tf());
-            let storage = |label, contents: &[u8]| {
-                gpu.device
-                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(label),
-                        contents,
-                        usage: wgpu::BufferUsages::STORAGE,
-                    })
-            };
-            // Storage buffers may not be empty; a TF has at least one knot.
-            buffers.push(storage(
-                "ptbench analytic knots",
-                bytemuck::cast_slice(&a.knots),
-            ));
-            buffers.push(storage(
-                "ptbench analytic cells",
-                bytemuck::cast_slice(&a.cells),
-            ));
-            bytes += buffers.iter().map(|b| b.size()).sum::<u64>();
+            bytes += cell_buffers(gpu, &a, &mut buffers);
             bytemuck::bytes_of(&AnalyticParams {
                 n_knots: a.knots.len() as u32,
                 pad: [0; 3],
+            })
+            .to_vec()
+        }
+        (ShaderKind::Partial, Some(Method::Partial(m))) => {
+            let a = super::analytic::AnalyticF32::new(m.tf());
+            bytes += cell_buffers(gpu, &a, &mut buffers);
+            let t = m.table();
+            let (n, p) = (t.size(), t.precision());
+            let mut data = Vec::new();
+            encode(t.texels(), &[ScaleBias::IDENTITY], p, &mut data);
+            check_levels(t.texels(), p)?;
+            bytes += data.len() as u64;
+            textures.push(upload_texture(
+                gpu,
+                TexDesc {
+                    what: "partial Ψ table",
+                    dim: wgpu::TextureDimension::D2,
+                    size: [n as u32, n as u32, 1],
+                    format: r_format(p),
+                    channels: 1,
+                    precision: p,
+                    data: &data,
+                },
+            )?);
+            bytemuck::bytes_of(&PartialParams {
+                n_knots: a.knots.len() as u32,
+                n: n as u32,
+                scale: (n - 1) as f32,
+                decode12: u32::from(p == Precision::U12),
             })
             .to_vec()
         }
