@@ -847,3 +847,118 @@ fn gpu_matches_cpu_outside_the_tf_domain() {
     }
     assert!(fails.is_empty(), "{fails:#?}");
 }
+
+/// Largest and RMS absolute difference of two tables' texels.
+fn texel_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> (f64, f64) {
+    let (mut max, mut sum) = (0.0f64, 0.0f64);
+    for (x, y) in a.iter().zip(b) {
+        for c in 0..4 {
+            let d = (x[c] as f64 - y[c] as f64).abs();
+            max = max.max(d);
+            sum += d * d;
+        }
+    }
+    (max, (sum / (4 * a.len()) as f64).sqrt())
+}
+
+/// GPU build (`--build gpu`) against the CPU `doubling` build of the same `preint3d`
+/// table (smooth, 64² × 16 slices, `l_max` 1, linear and log thickness axis) at each
+/// precision: `(precision, largest, RMS)` texel difference. Both run the same recurrence;
+/// they differ in the first slice (f32 `analytic` on the GPU, f64 quadrature on the CPU),
+/// in f32 arithmetic, and in the rounding of every intermediate result to the render
+/// target's format (the CPU composes in f64 and quantises once; u12 is composed at 16
+/// bits). Measured on lavapipe (largest of the two axes, max / RMS): f32 2.4e-7 / 3.1e-8,
+/// f16 1.95e-3 / 5.3e-4, u16 9.8e-4 / 4.5e-5, u12 1.13e-3 / 7.4e-5, u8 2.05e-1 / 2.06e-2
+/// (the log axis, whose thin-fraction passes and longer chains of 8-bit roundings cost
+/// most: the slides' "accuracy of 8 bits too low"); bounds: 2× each, f32 rounded up to
+/// 5e-7.
+const GPU_BUILD_MAX: &[(Precision, f64, f64)] = &[
+    (Precision::F32, 5e-7, 6.2e-8),
+    (Precision::F16, 3.9e-3, 1.1e-3),
+    (Precision::U16, 2e-3, 9e-5),
+    (Precision::U12, 2.3e-3, 1.5e-4),
+    (Precision::U8, 4.1e-1, 4.1e-2),
+];
+
+#[test]
+fn gpu_build_against_the_cpu_doubling_build() {
+    let Some(mut gpu) = gpu_or_skip("gpu_build_against_the_cpu_doubling_build") else {
+        return;
+    };
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let mut fails = Vec::new();
+    for &(precision, bound, rms_bound) in GPU_BUILD_MAX {
+        for axis in [fits::LAxis::Linear, fits::LAxis::Log] {
+            let sp = TableSpec {
+                n_scalar: 64,
+                n_thickness: 16,
+                precision,
+                l_axis: axis,
+                build: fits::Build::Gpu,
+                ..TableSpec::default()
+            };
+            let g = gpu.build_method("preint3d", &tf, &sp).unwrap();
+            let c = Method::build(
+                "preint3d",
+                &tf,
+                &TableSpec {
+                    build: fits::Build::Doubling,
+                    ..sp.clone()
+                },
+            )
+            .unwrap();
+            let (Method::Preint3d(g), Method::Preint3d(c)) = (&g, &c) else {
+                unreachable!("preint3d builds a Preint3dMethod")
+            };
+            let (max, rms) = texel_diff(g.texels(), c.texels());
+            let stats = gpu.last_build().unwrap();
+            eprintln!(
+                "preint3d {precision} {axis}: GPU build vs CPU doubling max {max:.3e} rms {rms:.3e} ({} passes, {:?})",
+                stats.passes, stats.format
+            );
+            if !(max <= bound && rms <= rms_bound) {
+                fails.push(format!(
+                    "{precision} {axis}: max {max:e} (bound {bound:e}), rms {rms:e} (bound {rms_bound:e})"
+                ));
+            }
+        }
+    }
+    // poly2 fitted to GPU-built slices, against the same fit to CPU doubling slices.
+    let sp = TableSpec {
+        n_scalar: 64,
+        build: fits::Build::Gpu,
+        ..TableSpec::default()
+    };
+    let g = gpu.build_method("poly2", &tf, &sp).unwrap();
+    let c = Method::build(
+        "poly2",
+        &tf,
+        &TableSpec {
+            build: fits::Build::Doubling,
+            ..sp.clone()
+        },
+    )
+    .unwrap();
+    let mut worst = 0.0f64;
+    for k in 0..400 {
+        let u = (k as f32 * 0.618_034).fract();
+        let w = (k as f32 * 0.414_213_56).fract();
+        let l = (k as f32 * 0.732_050_8).fract();
+        use fits::SegmentMethod;
+        let (a, b) = (g.integrate_f32(u, w, l), c.integrate_f32(u, w, l));
+        for ch in 0..4 {
+            worst = worst.max((a[ch] - b[ch]).abs() as f64);
+        }
+    }
+    eprintln!("poly2 f32 on GPU-built slices vs CPU doubling slices: max {worst:.3e}");
+    if !(worst <= GPU_BUILD_MAX[0].1) {
+        fails.push(format!("poly2: max {worst:e}"));
+    }
+    // Without a GPU, fits refuses the build, naming what to do.
+    let e = Method::build("preint3d", &tf, &sp).unwrap_err().to_string();
+    assert!(
+        e.contains("needs the GPU") && e.contains("--device gpu"),
+        "{e}"
+    );
+    assert!(fails.is_empty(), "{fails:#?}");
+}

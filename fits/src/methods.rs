@@ -261,6 +261,25 @@ impl Method {
         })
     }
 
+    /// [`Method::build`] with the thickness slices of the table methods (`poly*`,
+    /// `preint3d`) from `slices` instead of [`crate::tables::build_slices`]: how
+    /// `renderers::gpu` makes `--build gpu` tables (wgpu stays out of `fits`). The other
+    /// methods are built as by [`Method::build`].
+    pub fn build_with_slices(
+        name: &str,
+        tf: &TransferFunction,
+        spec: &TableSpec,
+        slices: &mut crate::tables::SliceSource,
+    ) -> Result<Method, MethodError> {
+        Ok(match method_desc(name)?.kind {
+            MethodKind::Poly(n) => {
+                Method::Poly(PolyMethod::build_with(tf, n as usize, spec, slices)?)
+            }
+            MethodKind::Preint3d => Method::Preint3d(Preint3dMethod::build_with(tf, spec, slices)?),
+            _ => Method::build(name, tf, spec)?,
+        })
+    }
+
     /// Calls `v` with the concrete method.
     pub fn visit<V: MethodVisitor>(&self, v: V) -> V::Output {
         match self {

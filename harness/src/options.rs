@@ -52,7 +52,8 @@ pub struct TableArgs {
     /// Thickness axis of the 3D table: linear | log.
     #[arg(long, default_value = "linear", value_parser = parse_enum::<LAxis>)]
     pub l_axis: LAxis,
-    /// How table entries are computed: direct | incremental | doubling | hw-u8 | hw-u12.
+    /// How table entries are computed: direct | incremental | doubling | hw-u8 | hw-u12 |
+    /// gpu (the doubling build on the GPU; `ptbench render --device gpu` only).
     #[arg(long, default_value = "direct", value_parser = parse_enum::<Build>)]
     pub build: Build,
     /// Blending operations per thickness slice in the hw-* builds.

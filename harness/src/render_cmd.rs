@@ -171,7 +171,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let method = match desc.kind {
         MethodKind::VertexLinear => Method::build("analytic", &tf, &spec)?,
-        _ => Method::build(&a.method, &tf, &spec)?,
+        _ => dev.build_method(&a.method, &tf, &spec)?,
     };
     let build = t0.elapsed();
     let label = crate::options::label(desc, &spec);
@@ -181,6 +181,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         method.memory_bytes(),
         spec.l_max
     );
+    if let Some(note) = dev.build_note() {
+        println!("{note}");
+    }
     let shading = match desc.kind {
         MethodKind::VertexLinear => Shading::VertexLinear(&method),
         _ => Shading::Segment(&method),

@@ -94,6 +94,53 @@ impl Device {
         }
     }
 
+    /// Builds method `name` as [`fits::Method::build`] does, but with `--build gpu` tables
+    /// made by the GPU (`renderers::gpu::build`) on the GPU device; on the CPU device a
+    /// `--build gpu` is refused by `fits` with a message naming `--device gpu`.
+    pub fn build_method(
+        &mut self,
+        name: &str,
+        tf: &TransferFunction,
+        spec: &fits::TableSpec,
+    ) -> anyhow::Result<fits::Method> {
+        match self {
+            #[cfg(feature = "gpu")]
+            Device::Gpu(g) if spec.build == fits::Build::Gpu => {
+                Ok(g.renderer.build_method(name, tf, spec)?)
+            }
+            _ => Ok(fits::Method::build(name, tf, spec)?),
+        }
+    }
+
+    /// After a `--build gpu` table build: its passes and times (GPU timestamps where the
+    /// adapter has them, wall clock always; labelled CPU-emulated on lavapipe).
+    pub fn build_note(&self) -> Option<String> {
+        match self {
+            Device::Cpu => None,
+            #[cfg(feature = "gpu")]
+            Device::Gpu(g) => g.renderer.last_build().map(|s| {
+                let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+                format!(
+                    "gpu table build (doubling by blending into {:?} targets): {} passes, {} entry compositions; {}, submit to readback {:.1} ms (wall), whole build {:.1} ms (wall){}",
+                    s.format,
+                    s.passes,
+                    s.blends,
+                    s.gpu.map_or("no timestamp queries".to_string(), |d| format!(
+                        "passes {:.2} ms (GPU timestamps)",
+                        ms(d)
+                    )),
+                    ms(s.wall),
+                    ms(s.total),
+                    if s.emulated {
+                        "; CPU-emulated adapter (lavapipe): not a GPU figure"
+                    } else {
+                        ""
+                    }
+                )
+            }),
+        }
+    }
+
     /// `cpu`, or the adapter's description.
     pub fn describe(&self) -> String {
         match self {

@@ -18,13 +18,21 @@ pub use poly::{LSQ_NODES, MAX_ORDER, PolyBuildReport, PolyFit, PolyMethod, chrom
 pub use preint3d::{LOG_AXIS_KNEE, Preint3dMethod, Preint3dParams, slice_thickness};
 pub use rhobar::{EXP_X_MAX, ExpTable, RhoBarTable, one_minus_exp_f32};
 pub use slices::{
-    BuildReport, SliceCacheCounters, SliceError, Slices, build_slices, cold, compare_to_direct,
-    slice_cache_counters,
+    BuildReport, GPU_BUILD_NEEDS_DEVICE, SliceCacheCounters, SliceError, Slices, build_slices,
+    cold, compare_to_direct, slice_cache_counters,
 };
 pub use spec::{Build, Fit, LAxis, Precision, TableSpec};
 
 /// Entries of the 1D `1 − exp(−x)` table.
 pub const EXP_TABLE_SIZE: usize = 4096;
+
+/// Where a table method gets its thickness slices: `(tf, n, ls)` ↦ the slices of
+/// thicknesses `ls` on the `n × n` scalar grid over the TF's domain (the layout of
+/// [`Slices`]) and their build report. [`build_slices`] with the spec's build by default;
+/// `renderers::gpu` passes its GPU build (`--build gpu`) through
+/// [`crate::Method::build_with_slices`].
+pub type SliceSource<'a> = dyn FnMut(&crate::TransferFunction, usize, &[f64]) -> Result<(Slices, BuildReport), TableError>
+    + 'a;
 
 /// Why a table could not be built.
 #[derive(thiserror::Error, Debug)]

@@ -181,6 +181,20 @@ impl PolyFit {
         spec: &TableSpec,
         lsq_nodes: usize,
     ) -> Result<Self, TableError> {
+        Self::build_with(tf, order, spec, lsq_nodes, &mut |tf, n, ls| {
+            build_slices(tf, n, ls, spec.build, spec.blend_steps)
+        })
+    }
+
+    /// [`PolyFit::build_with_lsq_nodes`] with the slices from `slices` (the GPU build).
+    pub fn build_with(
+        tf: &TransferFunction,
+        order: usize,
+        spec: &TableSpec,
+        lsq_nodes: usize,
+        slices: &mut super::SliceSource,
+    ) -> Result<Self, TableError> {
+        let source = slices;
         if order > MAX_ORDER {
             return Err(TableError::BadOption(format!(
                 "polynomial order {order} is above the highest supported, {MAX_ORDER}"
@@ -212,7 +226,7 @@ impl PolyFit {
         let slices = if ls.is_empty() {
             None
         } else {
-            Some(build_slices(tf, n, &ls, spec.build, spec.blend_steps)?)
+            Some(source(tf, n, &ls)?)
         };
 
         let t_fit = Instant::now();
@@ -358,6 +372,17 @@ impl PolyMethod {
         spec: &TableSpec,
     ) -> Result<Self, TableError> {
         let fit = PolyFit::build(tf, order, spec)?;
+        Ok(Self::from_fit(&fit, spec.precision, spec.normalize))
+    }
+
+    /// [`PolyMethod::build`] with the slices from `slices` (the GPU build).
+    pub fn build_with(
+        tf: &TransferFunction,
+        order: usize,
+        spec: &TableSpec,
+        slices: &mut super::SliceSource,
+    ) -> Result<Self, TableError> {
+        let fit = PolyFit::build_with(tf, order, spec, LSQ_NODES, slices)?;
         Ok(Self::from_fit(&fit, spec.precision, spec.normalize))
     }
 

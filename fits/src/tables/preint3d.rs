@@ -117,6 +117,18 @@ impl Preint3dMethod {
     /// `spec.l_axis`, `spec.build` (and `spec.blend_steps`), `spec.precision` and
     /// `spec.normalize`.
     pub fn build(tf: &TransferFunction, spec: &TableSpec) -> Result<Self, TableError> {
+        Self::build_with(tf, spec, &mut |tf, n, ls| {
+            build_slices(tf, n, ls, spec.build, spec.blend_steps)
+        })
+    }
+
+    /// [`Preint3dMethod::build`] with the slices from `slices` (the GPU build).
+    pub fn build_with(
+        tf: &TransferFunction,
+        spec: &TableSpec,
+        slices: &mut super::SliceSource,
+    ) -> Result<Self, TableError> {
+        let source = slices;
         if spec.n_thickness < 2 {
             return Err(TableError::BadOption(format!(
                 "n_thickness {} is too small; use at least 2 slices (l = 0 and l = l_max)",
@@ -141,7 +153,7 @@ impl Preint3dMethod {
         let ls: Vec<f64> = (0..nl)
             .map(|k| slice_thickness(spec.l_axis, k, nl, spec.l_max))
             .collect();
-        let (slices, report) = build_slices(tf, n, &ls, spec.build, spec.blend_steps)?;
+        let (slices, report) = source(tf, n, &ls)?;
         let mut texels: Vec<[f32; 4]> = slices.data.iter().map(|e| e.to_f32()).collect();
         drop(slices);
         let mut scale_bias = [ScaleBias::IDENTITY; 4];

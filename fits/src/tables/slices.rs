@@ -71,6 +71,12 @@ pub const MAX_BLEND_STEPS: usize = 1 << 16;
 /// `n` texels per axis; 48 bytes each): bounds their memory to about 400 MB.
 pub const MAX_HW_SAMPLES: usize = 1 << 23;
 
+/// Why [`build_slices`] refuses [`Build::Gpu`]: wgpu stays out of `fits`, so the GPU build
+/// is made by `renderers::gpu` and reaches the table methods through
+/// [`crate::Method::build_with_slices`].
+pub const GPU_BUILD_NEEDS_DEVICE: &str = "--build gpu needs the GPU: use --device gpu \
+     (ptbench render); elsewhere use a CPU build (direct, incremental, doubling, hw-u8, hw-u12)";
+
 /// Relative slack when deciding that a thickness is an integer multiple of the ladder step.
 const MULTIPLE_EPS: f64 = 1e-9;
 
@@ -353,6 +359,7 @@ fn build_slices_uncached(
         }
         Build::Incremental => incremental(tf, g, ls, &mut counts),
         Build::Doubling => doubling(tf, g, ls, &mut counts),
+        Build::Gpu => return Err(TableError::Unsupported(GPU_BUILD_NEEDS_DEVICE.to_string())),
         Build::HwU8 | Build::HwU12 => {
             let p = if build == Build::HwU8 {
                 Precision::U8
@@ -533,7 +540,7 @@ pub const MIN_LADDER_STEPS: usize = 16;
 /// The ladder's base step: the thinnest positive thickness in `ls`, halved until it is at
 /// most `max(ls)/MIN_LADDER_STEPS` (halving keeps every multiple of it a multiple), or
 /// `None` when all are zero.
-fn thinnest(ls: &[f64]) -> Option<f64> {
+pub fn thinnest(ls: &[f64]) -> Option<f64> {
     let thin = ls.iter().copied().filter(|&l| l > 0.0).reduce(f64::min)?;
     let top = ls.iter().copied().fold(0.0, f64::max);
     let mut d = thin;
@@ -545,7 +552,7 @@ fn thinnest(ls: &[f64]) -> Option<f64> {
 
 /// `l / δ` split into an integer part and a remainder in `[0, 1)`, treating values within
 /// [`MULTIPLE_EPS`] of an integer as that integer.
-fn split_multiple(l: f64, delta: f64) -> (u64, f64) {
+pub fn split_multiple(l: f64, delta: f64) -> (u64, f64) {
     let q = l / delta;
     let r = q.round();
     if (q - r).abs() <= MULTIPLE_EPS * q.max(1.0) {

@@ -74,6 +74,9 @@ named_enum! {
         HwU8 = "hw-u8": "the paper's blending build, slice by slice, every blend rounded to 8 bits",
         /// The paper's blending build with every blend rounded to 12 bits.
         HwU12 = "hw-u12": "the paper's blending build, every blend rounded to 12 bits (two 8-bit values)",
+        /// The doubling recurrence on the GPU, composed by blending into textures of the
+        /// table's precision (`renderers::gpu::build`); `fits` alone refuses it.
+        Gpu = "gpu": "the doubling build on the GPU: slices composed by blending into textures of the table's precision (--device gpu)",
     }
 }
 

@@ -12,11 +12,14 @@ pub const INSTALL_HINT: &str = "install a Vulkan driver; for the software one (l
 
 /// Features used when the adapter has them: `FLOAT32_BLENDABLE` is required (the f32
 /// framebuffer blends), the others are optional (timestamps give GPU pass times; 16-bit
-/// unorm textures hold the u16/u12 tables; float filtering for hardware-filtered lookups).
+/// unorm textures hold the u16/u12 tables; float filtering for hardware-filtered lookups;
+/// the adapter's own format capabilities, where Rgba16Unorm is a blendable render target for
+/// the u16/u12 GPU table build, which WebGPU's portable set does not make it).
 const WANTED: wgpu::Features = wgpu::Features::FLOAT32_BLENDABLE
     .union(wgpu::Features::FLOAT32_FILTERABLE)
     .union(wgpu::Features::TIMESTAMP_QUERY)
-    .union(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
+    .union(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM)
+    .union(wgpu::Features::TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES);
 
 /// An open device and what it can do.
 pub struct Gpu {

@@ -26,6 +26,7 @@
 //! out-of-memory error is a [`GpuError`], never a panic.
 
 pub mod analytic;
+pub mod build;
 pub mod device;
 pub mod fans;
 pub mod partial;
@@ -100,6 +101,10 @@ pub enum GpuError {
         /// wgpu's message.
         message: String,
     },
+    /// The GPU table build (`--build gpu`) refused its inputs, or the table method built
+    /// from its slices failed.
+    #[error("GPU table build: {0}")]
+    Table(String),
     /// Reading results back failed.
     #[error("GPU readback failed: {0}")]
     Readback(String),
@@ -223,6 +228,7 @@ pub struct GpuRenderer {
     projector: Option<Projector>,
     fan_path: FanPath,
     filter: Filter,
+    builder: Option<build::TableBuilder>,
 }
 
 /// Offset of the occlusion result in the resolve buffer (query resolves need 256-byte
@@ -305,6 +311,7 @@ impl GpuRenderer {
                 projector: None,
                 fan_path: FanPath::Compute,
                 filter: Filter::Shader,
+                builder: None,
             },
         )
     }
@@ -317,6 +324,46 @@ impl GpuRenderer {
     /// True on a CPU-emulated adapter (lavapipe): its frame times are not GPU figures.
     pub fn is_emulated(&self) -> bool {
         self.gpu.is_emulated()
+    }
+
+    /// Builds method `name` with `--build gpu` ([`build`]: the doubling build composed by
+    /// blending into textures of `spec.precision`'s format); methods without built slices
+    /// are built as by [`Method::build`].
+    pub fn build_method(
+        &mut self,
+        name: &str,
+        tf: &TransferFunction,
+        spec: &fits::TableSpec,
+    ) -> Result<Method, GpuError> {
+        self.ensure_builder()?;
+        let builder = self.builder.as_mut().expect("created above");
+        build::build_method(builder, &self.gpu, name, tf, spec)
+    }
+
+    /// Thickness slices `ls` on the `n × n` grid over `tf`'s domain by the GPU build at
+    /// `precision`'s format ([`build::TableBuilder::build_slices`]).
+    pub fn build_slices(
+        &mut self,
+        tf: &TransferFunction,
+        n: usize,
+        ls: &[f64],
+        precision: fits::Precision,
+    ) -> Result<(fits::tables::Slices, fits::tables::BuildReport), GpuError> {
+        self.ensure_builder()?;
+        let builder = self.builder.as_mut().expect("created above");
+        builder.build_slices(&self.gpu, tf, n, ls, precision)
+    }
+
+    /// What the last GPU table build did and took.
+    pub fn last_build(&self) -> Option<&build::GpuBuildStats> {
+        self.builder.as_ref().and_then(|b| b.last_stats())
+    }
+
+    fn ensure_builder(&mut self) -> Result<(), GpuError> {
+        if self.builder.is_none() {
+            self.builder = Some(build::TableBuilder::new(&self.gpu)?);
+        }
+        Ok(())
     }
 
     /// Chooses how `poly*` tables are filtered ([`Filter::Shader`] by default).
