@@ -962,3 +962,100 @@ fn gpu_build_against_the_cpu_doubling_build() {
     );
     assert!(fails.is_empty(), "{fails:#?}");
 }
+
+/// `smooth` with its colours rotated (r, g, b → b, r, g) and its extinction unchanged: a
+/// TF change that culls the same cells.
+fn recoloured_smooth() -> TransferFunction {
+    let base = fits::tf::builtin("smooth").unwrap();
+    TransferFunction::new(
+        "smooth-recoloured",
+        base.color_points()
+            .iter()
+            .map(|&(s, c)| (s, [c[2], c[0], c[1]]))
+            .collect(),
+        base.extinction_points().to_vec(),
+        &fits::tf::TfSource::Code,
+    )
+    .unwrap()
+}
+
+#[test]
+fn gpu_tf_change_uploads_only_what_changed() {
+    use renderers::gpu::fans::{PROJECT_ORDER, PROJECT_POINTS, PROJECT_TETS};
+    use renderers::gpu::{CPU_FANS, FRAME_PARAMS};
+    let Some(mut gpu) = gpu_or_skip("gpu_tf_change_uploads_only_what_changed") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let tf2 = recoloured_smooth();
+    let opts = PtOptions::default();
+    let sp = spec(&mesh, Precision::F32);
+    // Uploads that no TF change may repeat: the mesh, the order, the camera's uniforms and
+    // the TF-independent tables (`1 − exp`, Ψ).
+    let tf_independent = [
+        PROJECT_POINTS,
+        PROJECT_TETS,
+        PROJECT_ORDER,
+        FRAME_PARAMS,
+        "poly 1 - exp table",
+        "partial Ψ table",
+        CPU_FANS,
+    ];
+    for (name, table) in [
+        (
+            "poly2",
+            "poly coefficient tables (2D array, one layer per unit)",
+        ),
+        ("preint3d", "preint3d 3D table"),
+        ("partial", renderers::gpu::tables::TF_CELLS),
+    ] {
+        for fans in [FanPath::Compute, FanPath::Cpu] {
+            gpu.set_fan_path(fans);
+            let a = Method::build(name, &tf, &sp).unwrap();
+            let b = Method::build(name, &tf2, &sp).unwrap();
+            let mut render = |tf: &TransferFunction, m: &Method| {
+                let (img, st) = gpu
+                    .render(&mesh, tf, &cam, &order, &Shading::Segment(m), &opts)
+                    .unwrap();
+                (img, st.uploads)
+            };
+            let (img_a, first) = render(&tf, &a);
+            assert!(first.bytes > 0, "{name}: {first:?}");
+            let (_, again) = render(&tf, &a);
+            let (img_b, changed) = render(&tf2, &b);
+            eprintln!(
+                "{name} ({fans:?} fans): first render uploads {} bytes, the same render again {} bytes, after the TF change {} bytes: {:?}",
+                first.bytes, again.bytes, changed.bytes, changed.items
+            );
+            assert_eq!(again.bytes, 0, "{name}: {again:?}");
+            assert!(changed.uploaded(table), "{name}: {changed:?}");
+            for what in tf_independent {
+                assert!(
+                    !changed.uploaded(what),
+                    "{name}: {what} re-uploaded: {changed:?}"
+                );
+            }
+            assert_eq!(
+                changed.bytes,
+                changed.items.iter().map(|i| i.1).sum::<u64>(),
+                "{changed:?}"
+            );
+            // Only TF-dependent resources: the method's table and uniforms, the TF's knots
+            // and cells (the method's and the compute pass's culling input).
+            let tf_dependent = [
+                table,
+                renderers::gpu::tables::METHOD_PARAMS,
+                renderers::gpu::tables::TF_KNOTS,
+                renderers::gpu::tables::TF_CELLS,
+                renderers::gpu::fans::PROJECT_PARAMS,
+                renderers::gpu::fans::PROJECT_TF_KNOTS,
+                renderers::gpu::fans::PROJECT_TF_CELLS,
+            ];
+            for (what, _) in &changed.items {
+                assert!(tf_dependent.contains(what), "{name}: {what}: {changed:?}");
+            }
+            // And the new TF was used.
+            assert!(renderers::image::pixels_differing(&img_a, &img_b, 1e-3) > 0);
+        }
+    }
+}

@@ -167,9 +167,10 @@ impl Device {
                     }
                 };
                 format!(
-                    "gpu pass times (last frame, {}): {fans}, upload {:.1} ms, draw pass {:.2} ms ({}), submit to readback {:.1} ms{}{}",
+                    "gpu pass times (last frame, {}): {fans}, upload {:.1} ms ({} bytes uploaded: only what changed since the frame before), draw pass {:.2} ms ({}), submit to readback {:.1} ms{}{}",
                     g.renderer.adapter(),
                     ms(s.pt.bin),
+                    s.uploads.bytes,
                     ms(s.draw),
                     match s.timer {
                         renderers::gpu::GpuTimer::Timestamps => "GPU timestamps",

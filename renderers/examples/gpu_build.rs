@@ -80,7 +80,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     if gpu.is_emulated() {
-        println!("note: the GPU is lavapipe (llvmpipe), a CPU emulation: its times are CPU-emulated");
+        println!(
+            "note: the GPU is lavapipe (llvmpipe), a CPU emulation: its times are CPU-emulated"
+        );
     }
     Ok(())
 }

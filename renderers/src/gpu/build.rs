@@ -572,6 +572,8 @@ impl TableBuilder {
             ShaderKind::Analytic,
             Some(&analytic),
             [0.0; 4],
+            None,
+            &mut super::uploads::Uploads::default(),
         )?;
         let base_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("ptbench build base params"),

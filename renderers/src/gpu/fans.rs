@@ -16,6 +16,8 @@ use crate::mesh::Mesh;
 use crate::pt::{Class, FanVertex, PtStats, Shading, cull_and_classify, snap_tri};
 use fits::{SegmentMethod, TransferFunction};
 
+use super::uploads::{BufferSlot, Uploads, cached_buffer};
+
 /// One vertex of the vertex buffer. Must be kept in sync with `VertexIn` in
 /// `shaders/pt.wgsl`.
 #[repr(C)]
@@ -148,7 +150,23 @@ pub struct Projector {
     pub counts: wgpu::Buffer,
     /// Their readback copy.
     pub counts_read: wgpu::Buffer,
+    /// The inputs of the last frame (params, points, tetrahedra, order, TF knots, TF
+    /// cells), each re-uploaded only when its contents change ([`super::uploads`]).
+    inputs: [BufferSlot; 6],
 }
+
+/// Labels of the compute pass's inputs (as [`Uploads`] records them).
+pub const PROJECT_PARAMS: &str = "ptbench project params";
+/// See [`PROJECT_PARAMS`]: the points relative to the eye (camera-dependent).
+pub const PROJECT_POINTS: &str = "ptbench points";
+/// See [`PROJECT_PARAMS`]: the mesh's tetrahedra.
+pub const PROJECT_TETS: &str = "ptbench tets";
+/// See [`PROJECT_PARAMS`]: the visibility order.
+pub const PROJECT_ORDER: &str = "ptbench order";
+/// See [`PROJECT_PARAMS`]: the TF's knots (culling).
+pub const PROJECT_TF_KNOTS: &str = "ptbench tf knots (culling)";
+/// See [`PROJECT_PARAMS`]: the TF's cells (culling).
+pub const PROJECT_TF_CELLS: &str = "ptbench tf cells (culling)";
 
 /// One frame's projection: its bind group and dispatch size.
 pub struct ProjectJob {
@@ -229,6 +247,7 @@ impl Projector {
                 "ptbench project counts readback",
                 wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             ),
+            inputs: Default::default(),
         }
     }
 
@@ -238,10 +257,11 @@ impl Projector {
     }
 
     /// Uploads the inputs of one frame (points relative to the eye in f32, tetrahedra,
-    /// order, the TF's cells for culling) and binds them with the vertex buffer `verts`.
+    /// order, the TF's cells for culling), each only where it differs from the last
+    /// frame's (recorded in `up`), and binds them with the vertex buffer `verts`.
     #[allow(clippy::too_many_arguments)]
     pub fn job(
-        &self,
+        &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         mesh: &Mesh,
@@ -250,8 +270,8 @@ impl Projector {
         order: &[u32],
         kind: AttrKind,
         verts: &wgpu::Buffer,
+        up: &mut Uploads,
     ) -> ProjectJob {
-        use wgpu::util::DeviceExt;
         let sc = mesh.scalar();
         let points: Vec<[f32; 4]> = mesh
             .positions()
@@ -286,13 +306,6 @@ impl Projector {
             attr_mode: u32::from(kind == AttrKind::Perspective),
             pad: 0,
         };
-        let init = |label, contents: &[u8], usage| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage,
-            })
-        };
         let st = wgpu::BufferUsages::STORAGE;
         // Storage buffers may not be empty: pad an empty order with one entry (n = 0
         // keeps every invocation idle).
@@ -301,18 +314,26 @@ impl Projector {
         } else {
             bytemuck::cast_slice(order)
         };
-        let buffers = vec![
-            init(
-                "ptbench project params",
+        let contents: [(&'static str, &[u8], wgpu::BufferUsages); 6] = [
+            (
+                PROJECT_PARAMS,
                 bytemuck::bytes_of(&params),
                 wgpu::BufferUsages::UNIFORM,
             ),
-            init("ptbench points", bytemuck::cast_slice(&points), st),
-            init("ptbench tets", bytemuck::cast_slice(tets), st),
-            init("ptbench order", order_bytes, st),
-            init("ptbench tf knots", bytemuck::cast_slice(&cells.knots), st),
-            init("ptbench tf cells", bytemuck::cast_slice(&cells.cells), st),
+            (PROJECT_POINTS, bytemuck::cast_slice(&points), st),
+            (PROJECT_TETS, bytemuck::cast_slice(tets), st),
+            (PROJECT_ORDER, order_bytes, st),
+            (PROJECT_TF_KNOTS, bytemuck::cast_slice(&cells.knots), st),
+            (PROJECT_TF_CELLS, bytemuck::cast_slice(&cells.cells), st),
         ];
+        let buffers: Vec<wgpu::Buffer> = contents
+            .iter()
+            .zip(self.inputs.iter_mut())
+            .map(|(&(label, bytes, usage), slot)| {
+                cached_buffer(device, slot, label, bytes, usage, up)
+            })
+            .collect();
+        // Zeroing the counters is a device-side reset, not an input: not counted.
         queue.write_buffer(&self.counts, 0, &[0u8; 32]);
         let mut entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()

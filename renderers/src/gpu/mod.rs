@@ -31,6 +31,7 @@ pub mod device;
 pub mod fans;
 pub mod partial;
 pub mod tables;
+pub mod uploads;
 
 /// The wgpu version this renderer is built against (for callers that inspect limits).
 pub use wgpu;
@@ -48,6 +49,7 @@ use crate::pt::{Framebuffer, Interp, Order, PtOptions, PtStats, Shading};
 use device::Gpu;
 use fans::{AttrKind, GpuVertex, ProjectJob, Projector, VERTS_PER_TET, write_fans};
 use tables::{GpuTables, ShaderKind};
+use uploads::Uploads;
 
 /// Why the GPU renderer could not run.
 #[derive(thiserror::Error, Debug)]
@@ -162,6 +164,9 @@ pub struct GpuStats {
     pub table_upload: Option<Duration>,
     /// Bytes of the method's textures on the device.
     pub table_bytes: u64,
+    /// What this render uploaded from the CPU (fans or the compute pass's inputs, tables,
+    /// uniforms), only what changed since the last render ([`uploads`]).
+    pub uploads: Uploads,
     /// How [`GpuStats::draw`] was measured.
     pub timer: GpuTimer,
     /// True on a CPU-emulated adapter (lavapipe): its times are not GPU figures.
@@ -229,7 +234,17 @@ pub struct GpuRenderer {
     fan_path: FanPath,
     filter: Filter,
     builder: Option<build::TableBuilder>,
+    /// Hash of the frame uniforms on the device.
+    frame_hash: Option<u64>,
+    /// Hash of the CPU-written fans in the vertex buffer (`None` after the compute pass
+    /// wrote it or after it was reallocated).
+    vertex_hash: Option<u64>,
 }
+
+/// Label of the frame uniforms in [`Uploads`].
+pub const FRAME_PARAMS: &str = "ptbench frame params";
+/// Label of the CPU-written fans in [`Uploads`].
+pub const CPU_FANS: &str = "ptbench fans (written by the CPU)";
 
 /// Offset of the occlusion result in the resolve buffer (query resolves need 256-byte
 /// aligned offsets).
@@ -312,6 +327,8 @@ impl GpuRenderer {
                 fan_path: FanPath::Compute,
                 filter: Filter::Shader,
                 builder: None,
+                frame_hash: None,
+                vertex_hash: None,
             },
         )
     }
@@ -498,12 +515,22 @@ impl GpuRenderer {
         }
         let tkey = table_key(kind, method, color, tf);
         let mut table_upload = None;
+        let mut up = Uploads::default();
         if self.tables.as_ref().map(|t| &t.0) != Some(&tkey) {
-            self.tables = None;
+            // The previous tables lend the resources whose contents are unchanged.
+            let prev = self.tables.take().map(|t| t.1);
             let t0 = Instant::now();
             let layout = &self.method_layouts[&kind];
             let t = self.gpu.scoped("uploading the tables", || {
-                tables::upload(&self.gpu, layout, kind, method, color)
+                tables::upload(
+                    &self.gpu,
+                    layout,
+                    kind,
+                    method,
+                    color,
+                    prev.as_ref(),
+                    &mut up,
+                )
             })?;
             table_upload = Some(t0.elapsed());
             self.tables = Some((tkey, t));
@@ -536,6 +563,7 @@ impl GpuRenderer {
                 }))
             })?;
             self.vertex_buf = Some(b);
+            self.vertex_hash = None;
         }
         let frame = FrameParams {
             width: w as f32,
@@ -548,16 +576,24 @@ impl GpuRenderer {
         };
         let vb = self.vertex_buf.as_ref().expect("allocated above");
         let (job, n_verts) = self.gpu.scoped("uploading the fans", || {
-            self.gpu
-                .queue
-                .write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&frame));
+            let fp = bytemuck::bytes_of(&frame);
+            let fh = uploads::content_hash(fp);
+            if self.frame_hash != Some(fh) {
+                self.gpu.queue.write_buffer(&self.frame_buf, 0, fp);
+                up.add(FRAME_PARAMS, fp.len() as u64);
+                self.frame_hash = Some(fh);
+            }
             Ok(match input {
                 FanInput::Cpu(verts) => {
-                    if vbytes > 0 {
-                        self.gpu
-                            .queue
-                            .write_buffer(vb, 0, bytemuck::cast_slice(verts));
+                    // The same fans as the buffer holds (e.g. after a TF change that
+                    // culls the same cells) are not written again.
+                    let bytes: &[u8] = bytemuck::cast_slice(verts);
+                    let h = uploads::content_hash(bytes);
+                    if vbytes > 0 && self.vertex_hash != Some(h) {
+                        self.gpu.queue.write_buffer(vb, 0, bytes);
+                        up.add(CPU_FANS, vbytes);
                     }
+                    self.vertex_hash = Some(h);
                     (None, verts.len() as u32)
                 }
                 FanInput::Compute {
@@ -566,7 +602,9 @@ impl GpuRenderer {
                     order,
                     n_verts,
                 } => {
-                    let p = self.projector.as_ref().expect("compiled above");
+                    // The compute pass overwrites the vertex buffer.
+                    self.vertex_hash = None;
+                    let p = self.projector.as_mut().expect("compiled above");
                     let job = p.job(
                         &self.gpu.device,
                         &self.gpu.queue,
@@ -576,6 +614,7 @@ impl GpuRenderer {
                         order,
                         attr,
                         vb,
+                        &mut up,
                     );
                     (Some(job), n_verts)
                 }
@@ -615,6 +654,7 @@ impl GpuRenderer {
                 submit_wall,
                 table_upload,
                 table_bytes: self.tables.as_ref().map_or(0, |t| t.1.bytes),
+                uploads: up,
                 timer,
                 emulated: self.gpu.is_emulated(),
                 adapter: self.gpu.describe(),
@@ -993,6 +1033,10 @@ fn table_key(
         if let Method::Preint3d(p) = m {
             let (n, nl) = p.dims();
             fingerprint.extend([n as u32, nl as u32, p.precision() as u32]);
+        }
+        if let Method::Partial(p) = m {
+            let t = p.table();
+            fingerprint.extend([t.size() as u32, t.precision() as u32]);
         }
     }
     TableKey {

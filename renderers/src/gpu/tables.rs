@@ -8,10 +8,10 @@
 use bytemuck::{Pod, Zeroable};
 use fits::tables::precision::{ScaleBias, unorm_levels};
 use fits::{LAxis, Method, Precision};
-use wgpu::util::DeviceExt;
 
 use super::GpuError;
 use super::device::Gpu;
+use super::uploads::{Uploads, cached_buffer, content_hash};
 
 /// Which method shader a pipeline uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -263,17 +263,18 @@ pub struct PartialParams {
     decode12: u32,
 }
 
-/// A method's resources on the device.
+/// A method's resources on the device, each with the hash of the bytes it was made from
+/// (so that the next method's upload keeps what is unchanged: [`upload`]).
 pub struct GpuTables {
     /// Its shader.
     pub kind: ShaderKind,
     /// Group 1.
     pub bind_group: wgpu::BindGroup,
-    /// Bytes of texture memory uploaded.
+    /// Bytes of the method's textures and storage buffers on the device.
     pub bytes: u64,
-    _textures: Vec<wgpu::Texture>,
-    _buffers: Vec<wgpu::Buffer>,
-    _uniform: wgpu::Buffer,
+    textures: Vec<(u64, wgpu::Texture)>,
+    buffers: Vec<(u64, wgpu::Buffer)>,
+    uniform: (u64, wgpu::Buffer),
 }
 
 /// The texture format of `p`'s RGBA tables, and whether it needs the 16-bit-norm feature.
@@ -328,7 +329,7 @@ fn bytes_per_channel(p: Precision) -> u32 {
 
 /// What [`upload_texture`] needs.
 struct TexDesc<'a> {
-    what: &'a str,
+    what: &'static str,
     dim: wgpu::TextureDimension,
     size: [u32; 3],
     format: wgpu::TextureFormat,
@@ -337,7 +338,54 @@ struct TexDesc<'a> {
     data: &'a [u8],
 }
 
-fn upload_texture(gpu: &Gpu, d: TexDesc) -> Result<wgpu::Texture, GpuError> {
+/// The resources of a [`GpuTables`] being made, slot by slot: each is taken from the
+/// previous tables of the same shader where its contents are unchanged, else made and
+/// uploaded (recorded in `up`).
+struct Slots<'a> {
+    prev: Option<&'a GpuTables>,
+    up: &'a mut Uploads,
+    textures: Vec<(u64, wgpu::Texture)>,
+    buffers: Vec<(u64, wgpu::Buffer)>,
+}
+
+impl Slots<'_> {
+    /// The next texture slot.
+    fn texture(&mut self, gpu: &Gpu, d: TexDesc) -> Result<(), GpuError> {
+        let mut key = Vec::with_capacity(40);
+        key.extend_from_slice(d.what.as_bytes());
+        key.extend(d.size.iter().flat_map(|v| v.to_le_bytes()));
+        key.extend_from_slice(format!("{:?}{:?}", d.dim, d.format).as_bytes());
+        let h = content_hash(d.data) ^ content_hash(&key).rotate_left(17);
+        let k = self.textures.len();
+        if let Some((ph, t)) = self.prev.and_then(|p| p.textures.get(k))
+            && *ph == h
+        {
+            self.textures.push((h, t.clone()));
+            return Ok(());
+        }
+        let t = upload_texture(gpu, &d)?;
+        self.up.add(d.what, d.data.len() as u64);
+        self.textures.push((h, t));
+        Ok(())
+    }
+
+    /// The next storage buffer slot.
+    fn storage(&mut self, gpu: &Gpu, label: &'static str, contents: &[u8]) {
+        let k = self.buffers.len();
+        let mut slot = self.prev.and_then(|p| p.buffers.get(k)).cloned();
+        let b = cached_buffer(
+            &gpu.device,
+            &mut slot,
+            label,
+            contents,
+            wgpu::BufferUsages::STORAGE,
+            self.up,
+        );
+        self.buffers.push((slot.expect("filled").0, b));
+    }
+}
+
+fn upload_texture(gpu: &Gpu, d: &TexDesc) -> Result<wgpu::Texture, GpuError> {
     gpu.check_texture(d.what, d.dim, d.size)?;
     if matches!(d.precision, Precision::U16 | Precision::U12)
         && !gpu
@@ -392,22 +440,22 @@ fn sb_arrays(sb: &[ScaleBias; 4]) -> ([f32; 4], [f32; 4]) {
 
 /// The TF's knots and cells of `a` as the storage buffers of `pieces.wgsl` (bindings 1
 /// and 2); returns their bytes.
-fn cell_buffers(gpu: &Gpu, a: &super::analytic::AnalyticF32, out: &mut Vec<wgpu::Buffer>) -> u64 {
-    let storage = |label, contents: &[u8]| {
-        gpu.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage: wgpu::BufferUsages::STORAGE,
-            })
-    };
+fn cell_buffers(gpu: &Gpu, a: &super::analytic::AnalyticF32, sl: &mut Slots) -> u64 {
     // Storage buffers may not be empty; a TF has at least one knot.
-    let k = storage("ptbench TF knots", bytemuck::cast_slice(&a.knots));
-    let c = storage("ptbench TF cells", bytemuck::cast_slice(&a.cells));
-    let bytes = k.size() + c.size();
-    out.extend([k, c]);
-    bytes
+    let k: &[u8] = bytemuck::cast_slice(&a.knots);
+    let c: &[u8] = bytemuck::cast_slice(&a.cells);
+    sl.storage(gpu, TF_KNOTS, k);
+    sl.storage(gpu, TF_CELLS, c);
+    (k.len() + c.len()) as u64
 }
+
+/// Labels of the method resources (as [`Uploads`] records them): the TF's knots and cells
+/// of `analytic` and `partial`.
+pub const TF_KNOTS: &str = "ptbench TF knots";
+/// See [`TF_KNOTS`].
+pub const TF_CELLS: &str = "ptbench TF cells";
+/// See [`TF_KNOTS`]: the method's uniform parameters.
+pub const METHOD_PARAMS: &str = "ptbench method params";
 
 /// The Ψ table is stored without scale and bias (its range is `[0, 1]`, which
 /// normalisation maps onto itself): checks that every unorm texel of the CPU's table is a
@@ -427,16 +475,27 @@ fn check_levels(texels: &[f32], p: Precision) -> Result<(), GpuError> {
     }
 }
 
-/// Uploads the tables of `method` (`None`: the constant/vertex-linear shader with `color`).
+/// Uploads the tables of `method` (`None`: the constant/vertex-linear shader with `color`),
+/// keeping each resource of `prev` (the tables of the last render with the same shader)
+/// whose contents are unchanged: after a TF change only the TF-dependent textures, buffers
+/// and uniforms are uploaded (the `partial` Ψ table and the `poly*` `1 − exp` table are
+/// not). What is uploaded is recorded in `up`.
 pub fn upload(
     gpu: &Gpu,
     layout: &wgpu::BindGroupLayout,
     kind: ShaderKind,
     method: Option<&Method>,
     color: [f32; 4],
+    prev: Option<&GpuTables>,
+    up: &mut Uploads,
 ) -> Result<GpuTables, GpuError> {
-    let mut textures = Vec::new();
-    let mut buffers = Vec::new();
+    let prev = prev.filter(|p| p.kind == kind);
+    let mut sl = Slots {
+        prev,
+        up,
+        textures: Vec::new(),
+        buffers: Vec::new(),
+    };
     let mut bytes = 0u64;
     let uniform: Vec<u8> = match (kind, method) {
         (ShaderKind::Stein, Some(Method::Stein(m))) => {
@@ -444,7 +503,7 @@ pub fn upload(
             let n = texels.len() as u32;
             let data: &[u8] = bytemuck::cast_slice(&texels);
             bytes += data.len() as u64;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "stein 1D table",
@@ -455,7 +514,7 @@ pub fn upload(
                     precision: Precision::F32,
                     data,
                 },
-            )?);
+            )?;
             let (s0, inv_ds) = m.axis();
             bytemuck::bytes_of(&SteinParams {
                 s0,
@@ -497,7 +556,7 @@ pub fn upload(
                 encode(&flat, if unorm { &sb } else { &IDENTITY4 }, p, &mut data);
             }
             bytes += data.len() as u64;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "poly coefficient tables (2D array, one layer per unit)",
@@ -508,13 +567,13 @@ pub fn upload(
                     precision: p,
                     data: &data,
                 },
-            )?);
+            )?;
             let e = m.exp_table();
             let mut edata = Vec::new();
             encode(e.data(), &[ScaleBias::IDENTITY], p, &mut edata);
             bytes += edata.len() as u64;
             let elen = e.data().len() as u32;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "poly 1 - exp table",
@@ -525,7 +584,7 @@ pub fn upload(
                     precision: p,
                     data: &edata,
                 },
-            )?);
+            )?;
             let (s0, inv_ds, inv_lmax) = m.axis();
             let d12 = u32::from(p == Precision::U12);
             bytemuck::bytes_of(&PolyParams {
@@ -556,7 +615,7 @@ pub fn upload(
             let mut data = Vec::new();
             encode(flat, if unorm { &sb } else { &IDENTITY4 }, p, &mut data);
             bytes += data.len() as u64;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "preint3d 3D table",
@@ -567,7 +626,7 @@ pub fn upload(
                     precision: p,
                     data: &data,
                 },
-            )?);
+            )?;
             let q = m.lookup_params();
             let (scale, bias) = if unorm {
                 sb_arrays(&sb)
@@ -596,7 +655,7 @@ pub fn upload(
         (ShaderKind::Constant, _) => bytemuck::bytes_of(&ConstParams { color }).to_vec(),
         (ShaderKind::Analytic, Some(Method::Analytic(m))) => {
             let a = super::analytic::AnalyticF32::new(m.tf());
-            bytes += cell_buffers(gpu, &a, &mut buffers);
+            bytes += cell_buffers(gpu, &a, &mut sl);
             bytemuck::bytes_of(&AnalyticParams {
                 n_knots: a.knots.len() as u32,
                 pad: [0; 3],
@@ -605,14 +664,14 @@ pub fn upload(
         }
         (ShaderKind::Partial, Some(Method::Partial(m))) => {
             let a = super::analytic::AnalyticF32::new(m.tf());
-            bytes += cell_buffers(gpu, &a, &mut buffers);
+            bytes += cell_buffers(gpu, &a, &mut sl);
             let t = m.table();
             let (n, p) = (t.size(), t.precision());
             let mut data = Vec::new();
             encode(t.texels(), &[ScaleBias::IDENTITY], p, &mut data);
             check_levels(t.texels(), p)?;
             bytes += data.len() as u64;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "partial Ψ table",
@@ -623,7 +682,7 @@ pub fn upload(
                     precision: p,
                     data: &data,
                 },
-            )?);
+            )?;
             bytemuck::bytes_of(&PartialParams {
                 n_knots: a.knots.len() as u32,
                 n: n as u32,
@@ -638,15 +697,21 @@ pub fn upload(
             )));
         }
     };
-    let ubuf = gpu
-        .device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("ptbench method params"),
-            contents: &uniform,
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
+    let mut uslot = prev.map(|p| p.uniform.clone());
+    let ubuf = cached_buffer(
+        &gpu.device,
+        &mut uslot,
+        METHOD_PARAMS,
+        &uniform,
+        wgpu::BufferUsages::UNIFORM,
+        sl.up,
+    );
+    let Slots {
+        textures, buffers, ..
+    } = sl;
     let views: Vec<wgpu::TextureView> = textures
         .iter()
+        .map(|(_, t)| t)
         .zip(kind.textures())
         .map(|(t, &dim)| {
             t.create_view(&wgpu::TextureViewDescriptor {
@@ -659,7 +724,7 @@ pub fn upload(
         binding: 0,
         resource: ubuf.as_entire_binding(),
     }];
-    for (k, b) in buffers.iter().enumerate() {
+    for (k, (_, b)) in buffers.iter().enumerate() {
         entries.push(wgpu::BindGroupEntry {
             binding: k as u32 + 1,
             resource: b.as_entire_binding(),
@@ -697,8 +762,8 @@ pub fn upload(
         kind,
         bind_group,
         bytes,
-        _textures: textures,
-        _buffers: buffers,
-        _uniform: ubuf,
+        textures,
+        buffers,
+        uniform: (uslot.expect("filled").0, ubuf),
     })
 }
