@@ -1,8 +1,10 @@
 //! The wgpu renderer against its CPU twin: per method, table precision, interpolation and
 //! fan path on a small generated scene (mean and p99 of the difference; counts of culled,
-//! classified and drawn cells, fragments), the u8 and f16 framebuffers against the CPU's
-//! emulation, hardware filtering, the f32 `analytic` (twin against the f64 method; GPU
-//! against the ray-cast reference), table reuse, and errors as results. Where no adapter
+//! classified and drawn cells, fragments), scalars beyond the TF's knots, the u8 and f16
+//! framebuffers against the CPU's emulation, hardware filtering, the f32 `analytic` (twin
+//! against the f64 method; GPU against the ray-cast reference) and `partial` (twin against
+//! the f64 method), `--build gpu` against the CPU `doubling` build, table reuse and the
+//! uploads after a TF change, and errors as results. Where no adapter
 //! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
 //! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
 
@@ -951,7 +953,7 @@ fn gpu_build_against_the_cpu_doubling_build() {
         }
     }
     eprintln!("poly2 f32 on GPU-built slices vs CPU doubling slices: max {worst:.3e}");
-    if !(worst <= GPU_BUILD_MAX[0].1) {
+    if worst.is_nan() || worst > GPU_BUILD_MAX[0].1 {
         fails.push(format!("poly2: max {worst:e}"));
     }
     // Without a GPU, fits refuses the build, naming what to do.

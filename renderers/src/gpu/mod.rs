@@ -22,6 +22,11 @@
 //! R8Unorm coverage target, with GPU timestamps around the pass where the adapter has
 //! them and an occlusion query counting the fragments, then read back.
 //!
+//! Between frames only what changed is uploaded again ([`uploads`]: e.g. after a TF change
+//! the TF-dependent tables and cells, not the Ψ / `1 − exp` tables, the mesh or the
+//! order); [`GpuStats::uploads`] says what was. `--build gpu` tables are built on the
+//! device by blending ([`build`], [`GpuRenderer::build_method`]).
+//!
 //! Every wgpu call runs inside error scopes ([`device::Gpu::scoped`]), so a validation or
 //! out-of-memory error is a [`GpuError`], never a panic.
 
