@@ -1,8 +1,10 @@
 //! The wgpu renderer against its CPU twin: per method, table precision, interpolation and
 //! fan path on a small generated scene (mean and p99 of the difference; counts of culled,
-//! classified and drawn cells, fragments), the u8 and f16 framebuffers against the CPU's
-//! emulation, hardware filtering, the f32 `analytic` (twin against the f64 method; GPU
-//! against the ray-cast reference), table reuse, and errors as results. Where no adapter
+//! classified and drawn cells, fragments), scalars beyond the TF's knots, the u8 and f16
+//! framebuffers against the CPU's emulation, hardware filtering, the f32 `analytic` (twin
+//! against the f64 method; GPU against the ray-cast reference) and `partial` (twin against
+//! the f64 method), `--build gpu` against the CPU `doubling` build, table reuse and the
+//! uploads after a TF change, and errors as results. Where no adapter
 //! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
 //! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
 
@@ -215,6 +217,7 @@ fn gpu_matches_cpu_per_method_at_f32() {
         ("preint3d-log", "preint3d", &log),
         ("vertex-linear", "vertex-linear", &base),
         ("analytic-f32", "analytic", &base),
+        ("partial-f32", "partial", &base),
     ];
     for &(label, name, sp) in cases {
         let c = run_case(&mut gpu, label, &mesh, &tf, &cam, &order, name, sp, &opts);
@@ -253,7 +256,7 @@ fn gpu_matches_cpu_at_limited_precision() {
         Precision::U12,
         Precision::U8,
     ] {
-        for name in ["poly2", "preint3d"] {
+        for name in ["poly2", "preint3d", "partial"] {
             let label = format!("{name}-{p}");
             let c = run_case(
                 &mut gpu,
@@ -457,6 +460,58 @@ fn analytic_f32_twin_against_f64() {
         worst_all = worst_all.max(worst);
     }
     assert!(worst_all <= ANALYTIC_F32_MAX, "{worst_all:e}");
+}
+
+/// Largest absolute error of the f32 `partial` twin (`PartialF32`, the arithmetic of
+/// `partial.wgsl`) against the f64 `partial` with the same Ψ table, over the grid of
+/// [`ANALYTIC_F32_MAX`] (every built-in TF, scalars 5 % beyond the domain, `l` from 1e-6
+/// to 4.9), at f32 and u8 tables. Measured on this machine: 1.5e-7 … 9.4e-7 at f32 tables,
+/// 6.2e-6 on `spiky` at u8 (the f32 rounding of the lookup's coordinates times the steep
+/// slope of the 8-bit table), so 1.25e-5 is the largest with a 2× margin. The method's own
+/// error on the same grid (f64 `partial` against f64 `analytic`) is 1.1e-5 … 2.6e-3 at a
+/// 256² f32 table and up to 2.6e-3 at u8, 10 to 10,000 times the twin's.
+const PARTIAL_F32_MAX: f64 = 1.25e-5;
+
+#[test]
+fn partial_f32_twin_against_f64() {
+    use renderers::gpu::partial::PartialF32;
+    let mut worst_all = 0.0f64;
+    for name in fits::tf::builtin_names() {
+        let tf = fits::tf::builtin(name).unwrap();
+        for precision in [Precision::F32, Precision::U8] {
+            let sp = TableSpec {
+                precision,
+                ..TableSpec::default()
+            };
+            let m = fits::partial::Partial::new(&tf, &sp).unwrap();
+            let twin = PartialF32::new(&m);
+            let exact = fits::analytic::Analytic::new(&tf);
+            let (lo, hi) = tf.domain();
+            let (mut worst, mut method) = (0.0f64, 0.0f64);
+            for i in 0..=24 {
+                for j in 0..=24 {
+                    for k in 0..=24 {
+                        let sf = (lo + (hi - lo) * (i as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                        let sb = (lo + (hi - lo) * (j as f64 / 24.0 * 1.1 - 0.05)) as f32;
+                        let l = (1e-6 * 1.9f64.powi(k)) as f32;
+                        let got = twin.integrate(sf, sb, l);
+                        let (f, b, l) = (sf as f64, sb as f64, l as f64);
+                        let want = fits::SegmentMethod::integrate(&m, f, b, l).to_array();
+                        let truth = exact.eval(f, b, l).to_array();
+                        for c in 0..4 {
+                            worst = worst.max((got[c] as f64 - want[c]).abs());
+                            method = method.max((want[c] - truth[c]).abs());
+                        }
+                    }
+                }
+            }
+            eprintln!(
+                "partial f32 twin vs f64 partial on '{name}' at {precision}: max abs {worst:.3e} (f64 partial vs analytic: {method:.3e})"
+            );
+            worst_all = worst_all.max(worst);
+        }
+    }
+    assert!(worst_all <= PARTIAL_F32_MAX, "{worst_all:e}");
 }
 
 /// The GPU's f32 `analytic` on a convex mesh (the prototype box, MPVO: an exact order)
@@ -711,4 +766,298 @@ fn no_adapter_error_names_what_to_install() {
         e.contains("mesa-vulkan-drivers") && e.contains("libvulkan1"),
         "{e}"
     );
+}
+
+/// `smooth`'s knots moved onto the middle 40 % of `[lo, hi]`: data whose scalars span
+/// `[lo, hi]` reach beyond the TF's domain on both sides.
+fn tf_on_subrange(lo: f64, hi: f64) -> TransferFunction {
+    let base = fits::tf::builtin("smooth").unwrap();
+    let (blo, bhi) = base.domain();
+    let map = |s: f64| lo + (hi - lo) * (0.3 + 0.4 * (s - blo) / (bhi - blo));
+    TransferFunction::new(
+        "smooth-on-a-subrange",
+        base.color_points()
+            .iter()
+            .map(|&(s, c)| (map(s), c))
+            .collect(),
+        base.extinction_points()
+            .iter()
+            .map(|&(s, r)| (map(s), r))
+            .collect(),
+        &fits::tf::TfSource::Code,
+    )
+    .unwrap()
+}
+
+/// GPU−CPU difference of the table methods on a scene whose scalars reach beyond the TF's
+/// knots on both sides (the prototype, `smooth` moved onto the middle 40 % of its scalar
+/// range), where both renderers cut each segment at the domain's ends
+/// (`fits::tables::outside`, `shaders/outside.wgsl`). The GPU computes the parts' lengths
+/// in f32 (the CPU in f64), on top of the attribute differences of [`PARITY_MEAN`].
+/// Measured on lavapipe (llvmpipe, Mesa 22.3.6) over poly0/poly2/poly4/preint3d (linear
+/// and log axis) at f32, poly2/preint3d at u8, stein and analytic (which need no cut):
+/// mean 1.40e-7 … 1.58e-7, p99 8.3e-7 … 1.04e-6 (2578 of 3211 vertices outside the knots);
+/// bounds with a 2.5× margin. With the shaders' cut removed (clamped lookups) the table
+/// methods differed by mean 2.9e-4 … 2.2e-3, p99 4.7e-3 … 1.2e-2, so this test fails
+/// without it.
+const OUTSIDE_MEAN: f64 = 4e-7;
+/// See [`OUTSIDE_MEAN`]; measured p99 up to 1.04e-6, bound with a 2.4× margin.
+const OUTSIDE_P99: f64 = 2.5e-6;
+
+#[test]
+fn gpu_matches_cpu_outside_the_tf_domain() {
+    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_outside_the_tf_domain") else {
+        return;
+    };
+    let (mesh, _, cam, order) = scene();
+    let (lo, hi) = mesh.scalar_range();
+    let tf = tf_on_subrange(lo, hi);
+    let (tlo, thi) = tf.domain();
+    let outside = mesh
+        .scalar()
+        .iter()
+        .filter(|&&s| s < tlo || s > thi)
+        .count();
+    eprintln!(
+        "scalars [{lo}, {hi}], TF knots [{tlo}, {thi}]: {outside} of {} vertices outside",
+        mesh.scalar().len()
+    );
+    assert!(outside > mesh.scalar().len() / 4, "{outside}");
+    let opts = PtOptions::default();
+    let base = spec(&mesh, Precision::F32);
+    let log = TableSpec {
+        l_axis: fits::LAxis::Log,
+        ..base.clone()
+    };
+    let u8s = spec(&mesh, Precision::U8);
+    let cases: &[(&str, &str, &TableSpec)] = &[
+        ("poly0-outside", "poly0", &base),
+        ("poly2-outside", "poly2", &base),
+        ("poly4-outside", "poly4", &base),
+        ("preint3d-outside", "preint3d", &base),
+        ("preint3d-log-outside", "preint3d", &log),
+        ("poly2-u8-outside", "poly2", &u8s),
+        ("preint3d-u8-outside", "preint3d", &u8s),
+        ("stein-outside", "stein", &base),
+        ("analytic-outside", "analytic", &base),
+        ("partial-outside", "partial", &base),
+    ];
+    let mut fails = Vec::new();
+    for &(label, name, sp) in cases {
+        let c = run_case(&mut gpu, label, &mesh, &tf, &cam, &order, name, sp, &opts);
+        check(&c, OUTSIDE_MEAN, OUTSIDE_P99, &mut fails);
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// Largest and RMS absolute difference of two tables' texels.
+fn texel_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> (f64, f64) {
+    let (mut max, mut sum) = (0.0f64, 0.0f64);
+    for (x, y) in a.iter().zip(b) {
+        for c in 0..4 {
+            let d = (x[c] as f64 - y[c] as f64).abs();
+            max = max.max(d);
+            sum += d * d;
+        }
+    }
+    (max, (sum / (4 * a.len()) as f64).sqrt())
+}
+
+/// GPU build (`--build gpu`) against the CPU `doubling` build of the same `preint3d`
+/// table (smooth, 64² × 16 slices, `l_max` 1, linear and log thickness axis) at each
+/// precision: `(precision, largest, RMS)` texel difference. Both run the same recurrence;
+/// they differ in the first slice (f32 `analytic` on the GPU, f64 quadrature on the CPU),
+/// in f32 arithmetic, and in the rounding of every intermediate result to the render
+/// target's format (the CPU composes in f64 and quantises once; u12 is composed at 16
+/// bits). Measured on lavapipe (largest of the two axes, max / RMS): f32 2.4e-7 / 3.1e-8,
+/// f16 1.95e-3 / 5.3e-4, u16 9.8e-4 / 4.5e-5, u12 1.13e-3 / 7.4e-5, u8 2.05e-1 / 2.06e-2
+/// (the log axis, whose thin-fraction passes and longer chains of 8-bit roundings cost
+/// most: the slides' "accuracy of 8 bits too low"); bounds: 2× each, f32 rounded up to
+/// 5e-7.
+const GPU_BUILD_MAX: &[(Precision, f64, f64)] = &[
+    (Precision::F32, 5e-7, 6.2e-8),
+    (Precision::F16, 3.9e-3, 1.1e-3),
+    (Precision::U16, 2e-3, 9e-5),
+    (Precision::U12, 2.3e-3, 1.5e-4),
+    (Precision::U8, 4.1e-1, 4.1e-2),
+];
+
+#[test]
+fn gpu_build_against_the_cpu_doubling_build() {
+    let Some(mut gpu) = gpu_or_skip("gpu_build_against_the_cpu_doubling_build") else {
+        return;
+    };
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let mut fails = Vec::new();
+    for &(precision, bound, rms_bound) in GPU_BUILD_MAX {
+        for axis in [fits::LAxis::Linear, fits::LAxis::Log] {
+            let sp = TableSpec {
+                n_scalar: 64,
+                n_thickness: 16,
+                precision,
+                l_axis: axis,
+                build: fits::Build::Gpu,
+                ..TableSpec::default()
+            };
+            let g = gpu.build_method("preint3d", &tf, &sp).unwrap();
+            let c = Method::build(
+                "preint3d",
+                &tf,
+                &TableSpec {
+                    build: fits::Build::Doubling,
+                    ..sp.clone()
+                },
+            )
+            .unwrap();
+            let (Method::Preint3d(g), Method::Preint3d(c)) = (&g, &c) else {
+                unreachable!("preint3d builds a Preint3dMethod")
+            };
+            let (max, rms) = texel_diff(g.texels(), c.texels());
+            let stats = gpu.last_build().unwrap();
+            eprintln!(
+                "preint3d {precision} {axis}: GPU build vs CPU doubling max {max:.3e} rms {rms:.3e} ({} passes, {:?})",
+                stats.passes, stats.format
+            );
+            if !(max <= bound && rms <= rms_bound) {
+                fails.push(format!(
+                    "{precision} {axis}: max {max:e} (bound {bound:e}), rms {rms:e} (bound {rms_bound:e})"
+                ));
+            }
+        }
+    }
+    // poly2 fitted to GPU-built slices, against the same fit to CPU doubling slices.
+    let sp = TableSpec {
+        n_scalar: 64,
+        build: fits::Build::Gpu,
+        ..TableSpec::default()
+    };
+    let g = gpu.build_method("poly2", &tf, &sp).unwrap();
+    let c = Method::build(
+        "poly2",
+        &tf,
+        &TableSpec {
+            build: fits::Build::Doubling,
+            ..sp.clone()
+        },
+    )
+    .unwrap();
+    let mut worst = 0.0f64;
+    for k in 0..400 {
+        let u = (k as f32 * 0.618_034).fract();
+        let w = (k as f32 * 0.414_213_56).fract();
+        let l = (k as f32 * 0.732_050_8).fract();
+        use fits::SegmentMethod;
+        let (a, b) = (g.integrate_f32(u, w, l), c.integrate_f32(u, w, l));
+        for ch in 0..4 {
+            worst = worst.max((a[ch] - b[ch]).abs() as f64);
+        }
+    }
+    eprintln!("poly2 f32 on GPU-built slices vs CPU doubling slices: max {worst:.3e}");
+    if worst.is_nan() || worst > GPU_BUILD_MAX[0].1 {
+        fails.push(format!("poly2: max {worst:e}"));
+    }
+    // Without a GPU, fits refuses the build, naming what to do.
+    let e = Method::build("preint3d", &tf, &sp).unwrap_err().to_string();
+    assert!(
+        e.contains("needs the GPU") && e.contains("--device gpu"),
+        "{e}"
+    );
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// `smooth` with its colours rotated (r, g, b → b, r, g) and its extinction unchanged: a
+/// TF change that culls the same cells.
+fn recoloured_smooth() -> TransferFunction {
+    let base = fits::tf::builtin("smooth").unwrap();
+    TransferFunction::new(
+        "smooth-recoloured",
+        base.color_points()
+            .iter()
+            .map(|&(s, c)| (s, [c[2], c[0], c[1]]))
+            .collect(),
+        base.extinction_points().to_vec(),
+        &fits::tf::TfSource::Code,
+    )
+    .unwrap()
+}
+
+#[test]
+fn gpu_tf_change_uploads_only_what_changed() {
+    use renderers::gpu::fans::{PROJECT_ORDER, PROJECT_POINTS, PROJECT_TETS};
+    use renderers::gpu::{CPU_FANS, FRAME_PARAMS};
+    let Some(mut gpu) = gpu_or_skip("gpu_tf_change_uploads_only_what_changed") else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    let tf2 = recoloured_smooth();
+    let opts = PtOptions::default();
+    let sp = spec(&mesh, Precision::F32);
+    // Uploads that no TF change may repeat: the mesh, the order, the camera's uniforms and
+    // the TF-independent tables (`1 − exp`, Ψ).
+    let tf_independent = [
+        PROJECT_POINTS,
+        PROJECT_TETS,
+        PROJECT_ORDER,
+        FRAME_PARAMS,
+        "poly 1 - exp table",
+        "partial Ψ table",
+        CPU_FANS,
+    ];
+    for (name, table) in [
+        (
+            "poly2",
+            "poly coefficient tables (2D array, one layer per unit)",
+        ),
+        ("preint3d", "preint3d 3D table"),
+        ("partial", renderers::gpu::tables::TF_CELLS),
+    ] {
+        for fans in [FanPath::Compute, FanPath::Cpu] {
+            gpu.set_fan_path(fans);
+            let a = Method::build(name, &tf, &sp).unwrap();
+            let b = Method::build(name, &tf2, &sp).unwrap();
+            let mut render = |tf: &TransferFunction, m: &Method| {
+                let (img, st) = gpu
+                    .render(&mesh, tf, &cam, &order, &Shading::Segment(m), &opts)
+                    .unwrap();
+                (img, st.uploads)
+            };
+            let (img_a, first) = render(&tf, &a);
+            assert!(first.bytes > 0, "{name}: {first:?}");
+            let (_, again) = render(&tf, &a);
+            let (img_b, changed) = render(&tf2, &b);
+            eprintln!(
+                "{name} ({fans:?} fans): first render uploads {} bytes, the same render again {} bytes, after the TF change {} bytes: {:?}",
+                first.bytes, again.bytes, changed.bytes, changed.items
+            );
+            assert_eq!(again.bytes, 0, "{name}: {again:?}");
+            assert!(changed.uploaded(table), "{name}: {changed:?}");
+            for what in tf_independent {
+                assert!(
+                    !changed.uploaded(what),
+                    "{name}: {what} re-uploaded: {changed:?}"
+                );
+            }
+            assert_eq!(
+                changed.bytes,
+                changed.items.iter().map(|i| i.1).sum::<u64>(),
+                "{changed:?}"
+            );
+            // Only TF-dependent resources: the method's table and uniforms, the TF's knots
+            // and cells (the method's and the compute pass's culling input).
+            let tf_dependent = [
+                table,
+                renderers::gpu::tables::METHOD_PARAMS,
+                renderers::gpu::tables::TF_KNOTS,
+                renderers::gpu::tables::TF_CELLS,
+                renderers::gpu::fans::PROJECT_PARAMS,
+                renderers::gpu::fans::PROJECT_TF_KNOTS,
+                renderers::gpu::fans::PROJECT_TF_CELLS,
+            ];
+            for (what, _) in &changed.items {
+                assert!(tf_dependent.contains(what), "{name}: {what}: {changed:?}");
+            }
+            // And the new TF was used.
+            assert!(renderers::image::pixels_differing(&img_a, &img_b, 1e-3) > 0);
+        }
+    }
 }

@@ -22,13 +22,21 @@
 //! R8Unorm coverage target, with GPU timestamps around the pass where the adapter has
 //! them and an occlusion query counting the fragments, then read back.
 //!
+//! Between frames only what changed is uploaded again ([`uploads`]: e.g. after a TF change
+//! the TF-dependent tables and cells, not the Ψ / `1 − exp` tables, the mesh or the
+//! order); [`GpuStats::uploads`] says what was. `--build gpu` tables are built on the
+//! device by blending ([`build`], [`GpuRenderer::build_method`]).
+//!
 //! Every wgpu call runs inside error scopes ([`device::Gpu::scoped`]), so a validation or
 //! out-of-memory error is a [`GpuError`], never a panic.
 
 pub mod analytic;
+pub mod build;
 pub mod device;
 pub mod fans;
+pub mod partial;
 pub mod tables;
+pub mod uploads;
 
 /// The wgpu version this renderer is built against (for callers that inspect limits).
 pub use wgpu;
@@ -46,6 +54,7 @@ use crate::pt::{Framebuffer, Interp, Order, PtOptions, PtStats, Shading};
 use device::Gpu;
 use fans::{AttrKind, GpuVertex, ProjectJob, Projector, VERTS_PER_TET, write_fans};
 use tables::{GpuTables, ShaderKind};
+use uploads::Uploads;
 
 /// Why the GPU renderer could not run.
 #[derive(thiserror::Error, Debug)]
@@ -88,7 +97,7 @@ pub enum GpuError {
     },
     /// A method the GPU renderer has no shader for.
     #[error(
-        "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, analytic (f32), vertex-linear (use --device cpu for it)"
+        "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, analytic (f32), partial (f32), vertex-linear (use --device cpu for it)"
     )]
     Unsupported(String),
     /// wgpu reported an error (validation, out of memory, internal) inside an operation.
@@ -99,6 +108,10 @@ pub enum GpuError {
         /// wgpu's message.
         message: String,
     },
+    /// The GPU table build (`--build gpu`) refused its inputs, or the table method built
+    /// from its slices failed.
+    #[error("GPU table build: {0}")]
+    Table(String),
     /// Reading results back failed.
     #[error("GPU readback failed: {0}")]
     Readback(String),
@@ -156,6 +169,9 @@ pub struct GpuStats {
     pub table_upload: Option<Duration>,
     /// Bytes of the method's textures on the device.
     pub table_bytes: u64,
+    /// What this render uploaded from the CPU (fans or the compute pass's inputs, tables,
+    /// uniforms), only what changed since the last render ([`uploads`]).
+    pub uploads: Uploads,
     /// How [`GpuStats::draw`] was measured.
     pub timer: GpuTimer,
     /// True on a CPU-emulated adapter (lavapipe): its times are not GPU figures.
@@ -222,7 +238,18 @@ pub struct GpuRenderer {
     projector: Option<Projector>,
     fan_path: FanPath,
     filter: Filter,
+    builder: Option<build::TableBuilder>,
+    /// Hash of the frame uniforms on the device.
+    frame_hash: Option<u64>,
+    /// Hash of the CPU-written fans in the vertex buffer (`None` after the compute pass
+    /// wrote it or after it was reallocated).
+    vertex_hash: Option<u64>,
 }
+
+/// Label of the frame uniforms in [`Uploads`].
+pub const FRAME_PARAMS: &str = "ptbench frame params";
+/// Label of the CPU-written fans in [`Uploads`].
+pub const CPU_FANS: &str = "ptbench fans (written by the CPU)";
 
 /// Offset of the occlusion result in the resolve buffer (query resolves need 256-byte
 /// aligned offsets).
@@ -304,6 +331,9 @@ impl GpuRenderer {
                 projector: None,
                 fan_path: FanPath::Compute,
                 filter: Filter::Shader,
+                builder: None,
+                frame_hash: None,
+                vertex_hash: None,
             },
         )
     }
@@ -318,6 +348,46 @@ impl GpuRenderer {
         self.gpu.is_emulated()
     }
 
+    /// Builds method `name` with `--build gpu` ([`build`]: the doubling build composed by
+    /// blending into textures of `spec.precision`'s format); methods without built slices
+    /// are built as by [`Method::build`].
+    pub fn build_method(
+        &mut self,
+        name: &str,
+        tf: &TransferFunction,
+        spec: &fits::TableSpec,
+    ) -> Result<Method, GpuError> {
+        self.ensure_builder()?;
+        let builder = self.builder.as_mut().expect("created above");
+        build::build_method(builder, &self.gpu, name, tf, spec)
+    }
+
+    /// Thickness slices `ls` on the `n × n` grid over `tf`'s domain by the GPU build at
+    /// `precision`'s format ([`build::TableBuilder::build_slices`]).
+    pub fn build_slices(
+        &mut self,
+        tf: &TransferFunction,
+        n: usize,
+        ls: &[f64],
+        precision: fits::Precision,
+    ) -> Result<(fits::tables::Slices, fits::tables::BuildReport), GpuError> {
+        self.ensure_builder()?;
+        let builder = self.builder.as_mut().expect("created above");
+        builder.build_slices(&self.gpu, tf, n, ls, precision)
+    }
+
+    /// What the last GPU table build did and took.
+    pub fn last_build(&self) -> Option<&build::GpuBuildStats> {
+        self.builder.as_ref().and_then(|b| b.last_stats())
+    }
+
+    fn ensure_builder(&mut self) -> Result<(), GpuError> {
+        if self.builder.is_none() {
+            self.builder = Some(build::TableBuilder::new(&self.gpu)?);
+        }
+        Ok(())
+    }
+
     /// Chooses how `poly*` tables are filtered ([`Filter::Shader`] by default).
     pub fn set_filter(&mut self, filter: Filter) {
         self.filter = filter;
@@ -330,7 +400,7 @@ impl GpuRenderer {
 
     /// Renders as [`crate::pt::render`] does: `mesh` with scalars `mesh.scalar()` through
     /// `cam`, the tetrahedra of `order` back to front, shaded by `shading` (`tf` for
-    /// culling). Methods without a GPU shader (`exact`, `partial`) give
+    /// culling). Methods without a GPU shader (`exact`, `adaptive`) give
     /// [`GpuError::Unsupported`].
     pub fn render(
         &mut self,
@@ -450,12 +520,22 @@ impl GpuRenderer {
         }
         let tkey = table_key(kind, method, color, tf);
         let mut table_upload = None;
+        let mut up = Uploads::default();
         if self.tables.as_ref().map(|t| &t.0) != Some(&tkey) {
-            self.tables = None;
+            // The previous tables lend the resources whose contents are unchanged.
+            let prev = self.tables.take().map(|t| t.1);
             let t0 = Instant::now();
             let layout = &self.method_layouts[&kind];
             let t = self.gpu.scoped("uploading the tables", || {
-                tables::upload(&self.gpu, layout, kind, method, color)
+                tables::upload(
+                    &self.gpu,
+                    layout,
+                    kind,
+                    method,
+                    color,
+                    prev.as_ref(),
+                    &mut up,
+                )
             })?;
             table_upload = Some(t0.elapsed());
             self.tables = Some((tkey, t));
@@ -488,6 +568,7 @@ impl GpuRenderer {
                 }))
             })?;
             self.vertex_buf = Some(b);
+            self.vertex_hash = None;
         }
         let frame = FrameParams {
             width: w as f32,
@@ -500,16 +581,24 @@ impl GpuRenderer {
         };
         let vb = self.vertex_buf.as_ref().expect("allocated above");
         let (job, n_verts) = self.gpu.scoped("uploading the fans", || {
-            self.gpu
-                .queue
-                .write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&frame));
+            let fp = bytemuck::bytes_of(&frame);
+            let fh = uploads::content_hash(fp);
+            if self.frame_hash != Some(fh) {
+                self.gpu.queue.write_buffer(&self.frame_buf, 0, fp);
+                up.add(FRAME_PARAMS, fp.len() as u64);
+                self.frame_hash = Some(fh);
+            }
             Ok(match input {
                 FanInput::Cpu(verts) => {
-                    if vbytes > 0 {
-                        self.gpu
-                            .queue
-                            .write_buffer(vb, 0, bytemuck::cast_slice(verts));
+                    // The same fans as the buffer holds (e.g. after a TF change that
+                    // culls the same cells) are not written again.
+                    let bytes: &[u8] = bytemuck::cast_slice(verts);
+                    let h = uploads::content_hash(bytes);
+                    if vbytes > 0 && self.vertex_hash != Some(h) {
+                        self.gpu.queue.write_buffer(vb, 0, bytes);
+                        up.add(CPU_FANS, vbytes);
                     }
+                    self.vertex_hash = Some(h);
                     (None, verts.len() as u32)
                 }
                 FanInput::Compute {
@@ -518,7 +607,9 @@ impl GpuRenderer {
                     order,
                     n_verts,
                 } => {
-                    let p = self.projector.as_ref().expect("compiled above");
+                    // The compute pass overwrites the vertex buffer.
+                    self.vertex_hash = None;
+                    let p = self.projector.as_mut().expect("compiled above");
                     let job = p.job(
                         &self.gpu.device,
                         &self.gpu.queue,
@@ -528,6 +619,7 @@ impl GpuRenderer {
                         order,
                         attr,
                         vb,
+                        &mut up,
                     );
                     (Some(job), n_verts)
                 }
@@ -567,6 +659,7 @@ impl GpuRenderer {
                 submit_wall,
                 table_upload,
                 table_bytes: self.tables.as_ref().map_or(0, |t| t.1.bytes),
+                uploads: up,
                 timer,
                 emulated: self.gpu.is_emulated(),
                 adapter: self.gpu.describe(),
@@ -582,10 +675,11 @@ impl GpuRenderer {
             AttrKind::Rgba => 2,
         };
         let src = format!(
-            "const ATTR: u32 = {attr_code}u;\n{}\n{}\n{}\n{}",
+            "const ATTR: u32 = {attr_code}u;\n{}\n{}\n{}\n{}\n{}",
             include_str!("shaders/common.wgsl"),
             key.kind.prelude(),
             key.kind.source(),
+            key.kind.epilogue(),
             include_str!("shaders/pt.wgsl")
         );
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -914,7 +1008,7 @@ fn shader_of(m: &Method, filter: Filter) -> Result<ShaderKind, GpuError> {
         Method::Preint3d(_) => ShaderKind::Preint3d,
         Method::Exact(_) => return Err(GpuError::Unsupported("exact".into())),
         Method::Analytic(_) => ShaderKind::Analytic,
-        Method::Partial(_) => return Err(GpuError::Unsupported("partial".into())),
+        Method::Partial(_) => ShaderKind::Partial,
         Method::Adaptive(_) => return Err(GpuError::Unsupported("adaptive".into())),
     })
 }
@@ -944,6 +1038,10 @@ fn table_key(
         if let Method::Preint3d(p) = m {
             let (n, nl) = p.dims();
             fingerprint.extend([n as u32, nl as u32, p.precision() as u32]);
+        }
+        if let Method::Partial(p) = m {
+            let t = p.table();
+            fingerprint.extend([t.size() as u32, t.precision() as u32]);
         }
     }
     TableKey {

@@ -8,10 +8,10 @@
 use bytemuck::{Pod, Zeroable};
 use fits::tables::precision::{ScaleBias, unorm_levels};
 use fits::{LAxis, Method, Precision};
-use wgpu::util::DeviceExt;
 
 use super::GpuError;
 use super::device::Gpu;
+use super::uploads::{Uploads, cached_buffer, content_hash};
 
 /// Which method shader a pipeline uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -28,6 +28,8 @@ pub enum ShaderKind {
     Constant,
     /// `analytic.wgsl` (f32 closed form / quadrature, the TF's cells in storage buffers).
     Analytic,
+    /// `partial.wgsl` (analytic's split, Ψ from the TF-independent table texture).
+    Partial,
 }
 
 impl ShaderKind {
@@ -39,6 +41,21 @@ impl ShaderKind {
             ShaderKind::Preint3d => include_str!("shaders/preint3d.wgsl"),
             ShaderKind::Constant => include_str!("shaders/constant.wgsl"),
             ShaderKind::Analytic => include_str!("shaders/analytic.wgsl"),
+            ShaderKind::Partial => include_str!("shaders/partial.wgsl"),
+        }
+    }
+
+    /// WGSL appended after the method's: the cut at the domain's ends (`outside.wgsl`) for
+    /// the table methods, which name their lookup `integrate_inside`; the split into pieces
+    /// and their composition (`pieces.wgsl`) for `analytic` and `partial`, which define the
+    /// per-piece weights.
+    pub fn epilogue(self) -> &'static str {
+        match self {
+            ShaderKind::Poly | ShaderKind::PolyHw | ShaderKind::Preint3d => {
+                include_str!("shaders/outside.wgsl")
+            }
+            ShaderKind::Analytic | ShaderKind::Partial => include_str!("shaders/pieces.wgsl"),
+            _ => "",
         }
     }
 
@@ -71,7 +88,7 @@ impl ShaderKind {
     /// Storage buffers after the uniform at binding 0 (before any texture).
     fn storage_buffers(self) -> u32 {
         match self {
-            ShaderKind::Analytic => 2,
+            ShaderKind::Analytic | ShaderKind::Partial => 2,
             _ => 0,
         }
     }
@@ -83,6 +100,7 @@ impl ShaderKind {
             ShaderKind::Stein => &[D::D1],
             ShaderKind::Poly | ShaderKind::PolyHw => &[D::D2Array, D::D1],
             ShaderKind::Preint3d => &[D::D3],
+            ShaderKind::Partial => &[D::D2],
             ShaderKind::Constant | ShaderKind::Analytic => &[],
         }
     }
@@ -113,7 +131,7 @@ impl ShaderKind {
         }
         for (k, &dim) in self.textures().iter().enumerate() {
             entries.push(wgpu::BindGroupLayoutEntry {
-                binding: k as u32 + 1,
+                binding: self.storage_buffers() + k as u32 + 1,
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Float {
@@ -168,6 +186,7 @@ pub struct PolyParams {
     exp_decode12: u32,
     scale: [[f32; 4]; 5],
     bias: [[f32; 4]; 5],
+    outside: OutsideParams,
 }
 
 /// Uniforms of `preint3d.wgsl`. Must be kept in sync with `PreParams` there.
@@ -188,6 +207,34 @@ pub struct Preint3dParams {
     max_parts: u32,
     scale: [f32; 4],
     bias: [f32; 4],
+    outside: OutsideParams,
+}
+
+/// The table's domain and the TF's constant values beyond it, for `outside.wgsl` (the
+/// last field of the `poly` and `preint3d` uniforms). Must be kept in sync with
+/// `OutsideParams` there; mirrors [`fits::tables::outside::Outside`].
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct OutsideParams {
+    lo: f32,
+    hi: f32,
+    pad: [f32; 2],
+    below: [f32; 4],
+    above: [f32; 4],
+}
+
+impl OutsideParams {
+    /// The parameters of `o`.
+    pub fn new(o: &fits::tables::outside::Outside) -> Self {
+        let ((lo, hi), (below, above)) = (o.domain(), o.ends());
+        OutsideParams {
+            lo,
+            hi,
+            pad: [0.0; 2],
+            below,
+            above,
+        }
+    }
 }
 
 /// Uniforms of `constant.wgsl`. Must be kept in sync with `ConstParams` there.
@@ -206,17 +253,28 @@ pub struct AnalyticParams {
     pad: [u32; 3],
 }
 
-/// A method's resources on the device.
+/// Uniforms of `partial.wgsl`. Must be kept in sync with `PartialParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct PartialParams {
+    n_knots: u32,
+    n: u32,
+    scale: f32,
+    decode12: u32,
+}
+
+/// A method's resources on the device, each with the hash of the bytes it was made from
+/// (so that the next method's upload keeps what is unchanged: [`upload`]).
 pub struct GpuTables {
     /// Its shader.
     pub kind: ShaderKind,
     /// Group 1.
     pub bind_group: wgpu::BindGroup,
-    /// Bytes of texture memory uploaded.
+    /// Bytes of the method's textures and storage buffers on the device.
     pub bytes: u64,
-    _textures: Vec<wgpu::Texture>,
-    _buffers: Vec<wgpu::Buffer>,
-    _uniform: wgpu::Buffer,
+    textures: Vec<(u64, wgpu::Texture)>,
+    buffers: Vec<(u64, wgpu::Buffer)>,
+    uniform: (u64, wgpu::Buffer),
 }
 
 /// The texture format of `p`'s RGBA tables, and whether it needs the 16-bit-norm feature.
@@ -271,7 +329,7 @@ fn bytes_per_channel(p: Precision) -> u32 {
 
 /// What [`upload_texture`] needs.
 struct TexDesc<'a> {
-    what: &'a str,
+    what: &'static str,
     dim: wgpu::TextureDimension,
     size: [u32; 3],
     format: wgpu::TextureFormat,
@@ -280,7 +338,54 @@ struct TexDesc<'a> {
     data: &'a [u8],
 }
 
-fn upload_texture(gpu: &Gpu, d: TexDesc) -> Result<wgpu::Texture, GpuError> {
+/// The resources of a [`GpuTables`] being made, slot by slot: each is taken from the
+/// previous tables of the same shader where its contents are unchanged, else made and
+/// uploaded (recorded in `up`).
+struct Slots<'a> {
+    prev: Option<&'a GpuTables>,
+    up: &'a mut Uploads,
+    textures: Vec<(u64, wgpu::Texture)>,
+    buffers: Vec<(u64, wgpu::Buffer)>,
+}
+
+impl Slots<'_> {
+    /// The next texture slot.
+    fn texture(&mut self, gpu: &Gpu, d: TexDesc) -> Result<(), GpuError> {
+        let mut key = Vec::with_capacity(40);
+        key.extend_from_slice(d.what.as_bytes());
+        key.extend(d.size.iter().flat_map(|v| v.to_le_bytes()));
+        key.extend_from_slice(format!("{:?}{:?}", d.dim, d.format).as_bytes());
+        let h = content_hash(d.data) ^ content_hash(&key).rotate_left(17);
+        let k = self.textures.len();
+        if let Some((ph, t)) = self.prev.and_then(|p| p.textures.get(k))
+            && *ph == h
+        {
+            self.textures.push((h, t.clone()));
+            return Ok(());
+        }
+        let t = upload_texture(gpu, &d)?;
+        self.up.add(d.what, d.data.len() as u64);
+        self.textures.push((h, t));
+        Ok(())
+    }
+
+    /// The next storage buffer slot.
+    fn storage(&mut self, gpu: &Gpu, label: &'static str, contents: &[u8]) {
+        let k = self.buffers.len();
+        let mut slot = self.prev.and_then(|p| p.buffers.get(k)).cloned();
+        let b = cached_buffer(
+            &gpu.device,
+            &mut slot,
+            label,
+            contents,
+            wgpu::BufferUsages::STORAGE,
+            self.up,
+        );
+        self.buffers.push((slot.expect("filled").0, b));
+    }
+}
+
+fn upload_texture(gpu: &Gpu, d: &TexDesc) -> Result<wgpu::Texture, GpuError> {
     gpu.check_texture(d.what, d.dim, d.size)?;
     if matches!(d.precision, Precision::U16 | Precision::U12)
         && !gpu
@@ -333,16 +438,64 @@ fn sb_arrays(sb: &[ScaleBias; 4]) -> ([f32; 4], [f32; 4]) {
     (sb.map(|s| s.scale), sb.map(|s| s.bias))
 }
 
-/// Uploads the tables of `method` (`None`: the constant/vertex-linear shader with `color`).
+/// The TF's knots and cells of `a` as the storage buffers of `pieces.wgsl` (bindings 1
+/// and 2); returns their bytes.
+fn cell_buffers(gpu: &Gpu, a: &super::analytic::AnalyticF32, sl: &mut Slots) -> u64 {
+    // Storage buffers may not be empty; a TF has at least one knot.
+    let k: &[u8] = bytemuck::cast_slice(&a.knots);
+    let c: &[u8] = bytemuck::cast_slice(&a.cells);
+    sl.storage(gpu, TF_KNOTS, k);
+    sl.storage(gpu, TF_CELLS, c);
+    (k.len() + c.len()) as u64
+}
+
+/// Labels of the method resources (as [`Uploads`] records them): the TF's knots and cells
+/// of `analytic` and `partial`.
+pub const TF_KNOTS: &str = "ptbench TF knots";
+/// See [`TF_KNOTS`].
+pub const TF_CELLS: &str = "ptbench TF cells";
+/// See [`TF_KNOTS`]: the method's uniform parameters.
+pub const METHOD_PARAMS: &str = "ptbench method params";
+
+/// The Ψ table is stored without scale and bias (its range is `[0, 1]`, which
+/// normalisation maps onto itself): checks that every unorm texel of the CPU's table is a
+/// level `q/levels` of the format, so that the texture holds exactly the CPU's values.
+fn check_levels(texels: &[f32], p: Precision) -> Result<(), GpuError> {
+    let Some(levels) = unorm_levels(p) else {
+        return Ok(());
+    };
+    match texels
+        .iter()
+        .find(|&&v| ((v * levels).round() / levels) != v)
+    {
+        Some(v) => Err(GpuError::Internal(format!(
+            "the Ψ table's texel {v} is not a {p} level; its quantisation used a scale and bias"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Uploads the tables of `method` (`None`: the constant/vertex-linear shader with `color`),
+/// keeping each resource of `prev` (the tables of the last render with the same shader)
+/// whose contents are unchanged: after a TF change only the TF-dependent textures, buffers
+/// and uniforms are uploaded (the `partial` Ψ table and the `poly*` `1 − exp` table are
+/// not). What is uploaded is recorded in `up`.
 pub fn upload(
     gpu: &Gpu,
     layout: &wgpu::BindGroupLayout,
     kind: ShaderKind,
     method: Option<&Method>,
     color: [f32; 4],
+    prev: Option<&GpuTables>,
+    up: &mut Uploads,
 ) -> Result<GpuTables, GpuError> {
-    let mut textures = Vec::new();
-    let mut buffers = Vec::new();
+    let prev = prev.filter(|p| p.kind == kind);
+    let mut sl = Slots {
+        prev,
+        up,
+        textures: Vec::new(),
+        buffers: Vec::new(),
+    };
     let mut bytes = 0u64;
     let uniform: Vec<u8> = match (kind, method) {
         (ShaderKind::Stein, Some(Method::Stein(m))) => {
@@ -350,7 +503,7 @@ pub fn upload(
             let n = texels.len() as u32;
             let data: &[u8] = bytemuck::cast_slice(&texels);
             bytes += data.len() as u64;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "stein 1D table",
@@ -361,7 +514,7 @@ pub fn upload(
                     precision: Precision::F32,
                     data,
                 },
-            )?);
+            )?;
             let (s0, inv_ds) = m.axis();
             bytemuck::bytes_of(&SteinParams {
                 s0,
@@ -403,7 +556,7 @@ pub fn upload(
                 encode(&flat, if unorm { &sb } else { &IDENTITY4 }, p, &mut data);
             }
             bytes += data.len() as u64;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "poly coefficient tables (2D array, one layer per unit)",
@@ -414,13 +567,13 @@ pub fn upload(
                     precision: p,
                     data: &data,
                 },
-            )?);
+            )?;
             let e = m.exp_table();
             let mut edata = Vec::new();
             encode(e.data(), &[ScaleBias::IDENTITY], p, &mut edata);
             bytes += edata.len() as u64;
             let elen = e.data().len() as u32;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "poly 1 - exp table",
@@ -431,7 +584,7 @@ pub fn upload(
                     precision: p,
                     data: &edata,
                 },
-            )?);
+            )?;
             let (s0, inv_ds, inv_lmax) = m.axis();
             let d12 = u32::from(p == Precision::U12);
             bytemuck::bytes_of(&PolyParams {
@@ -449,6 +602,7 @@ pub fn upload(
                 exp_decode12: d12,
                 scale,
                 bias,
+                outside: OutsideParams::new(m.outside()),
             })
             .to_vec()
         }
@@ -461,7 +615,7 @@ pub fn upload(
             let mut data = Vec::new();
             encode(flat, if unorm { &sb } else { &IDENTITY4 }, p, &mut data);
             bytes += data.len() as u64;
-            textures.push(upload_texture(
+            sl.texture(
                 gpu,
                 TexDesc {
                     what: "preint3d 3D table",
@@ -472,7 +626,7 @@ pub fn upload(
                     precision: p,
                     data: &data,
                 },
-            )?);
+            )?;
             let q = m.lookup_params();
             let (scale, bias) = if unorm {
                 sb_arrays(&sb)
@@ -494,33 +648,46 @@ pub fn upload(
                 max_parts: fits::tables::preint3d::MAX_COMPOSE_PARTS as u32,
                 scale,
                 bias,
+                outside: OutsideParams::new(m.outside()),
             })
             .to_vec()
         }
         (ShaderKind::Constant, _) => bytemuck::bytes_of(&ConstParams { color }).to_vec(),
         (ShaderKind::Analytic, Some(Method::Analytic(m))) => {
             let a = super::analytic::AnalyticF32::new(m.tf());
-            let storage = |label, contents: &[u8]| {
-                gpu.device
-                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(label),
-                        contents,
-                        usage: wgpu::BufferUsages::STORAGE,
-                    })
-            };
-            // Storage buffers may not be empty; a TF has at least one knot.
-            buffers.push(storage(
-                "ptbench analytic knots",
-                bytemuck::cast_slice(&a.knots),
-            ));
-            buffers.push(storage(
-                "ptbench analytic cells",
-                bytemuck::cast_slice(&a.cells),
-            ));
-            bytes += buffers.iter().map(|b| b.size()).sum::<u64>();
+            bytes += cell_buffers(gpu, &a, &mut sl);
             bytemuck::bytes_of(&AnalyticParams {
                 n_knots: a.knots.len() as u32,
                 pad: [0; 3],
+            })
+            .to_vec()
+        }
+        (ShaderKind::Partial, Some(Method::Partial(m))) => {
+            let a = super::analytic::AnalyticF32::new(m.tf());
+            bytes += cell_buffers(gpu, &a, &mut sl);
+            let t = m.table();
+            let (n, p) = (t.size(), t.precision());
+            let mut data = Vec::new();
+            encode(t.texels(), &[ScaleBias::IDENTITY], p, &mut data);
+            check_levels(t.texels(), p)?;
+            bytes += data.len() as u64;
+            sl.texture(
+                gpu,
+                TexDesc {
+                    what: "partial Ψ table",
+                    dim: wgpu::TextureDimension::D2,
+                    size: [n as u32, n as u32, 1],
+                    format: r_format(p),
+                    channels: 1,
+                    precision: p,
+                    data: &data,
+                },
+            )?;
+            bytemuck::bytes_of(&PartialParams {
+                n_knots: a.knots.len() as u32,
+                n: n as u32,
+                scale: (n - 1) as f32,
+                decode12: u32::from(p == Precision::U12),
             })
             .to_vec()
         }
@@ -530,15 +697,21 @@ pub fn upload(
             )));
         }
     };
-    let ubuf = gpu
-        .device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("ptbench method params"),
-            contents: &uniform,
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
+    let mut uslot = prev.map(|p| p.uniform.clone());
+    let ubuf = cached_buffer(
+        &gpu.device,
+        &mut uslot,
+        METHOD_PARAMS,
+        &uniform,
+        wgpu::BufferUsages::UNIFORM,
+        sl.up,
+    );
+    let Slots {
+        textures, buffers, ..
+    } = sl;
     let views: Vec<wgpu::TextureView> = textures
         .iter()
+        .map(|(_, t)| t)
         .zip(kind.textures())
         .map(|(t, &dim)| {
             t.create_view(&wgpu::TextureViewDescriptor {
@@ -551,7 +724,7 @@ pub fn upload(
         binding: 0,
         resource: ubuf.as_entire_binding(),
     }];
-    for (k, b) in buffers.iter().enumerate() {
+    for (k, (_, b)) in buffers.iter().enumerate() {
         entries.push(wgpu::BindGroupEntry {
             binding: k as u32 + 1,
             resource: b.as_entire_binding(),
@@ -589,8 +762,8 @@ pub fn upload(
         kind,
         bind_group,
         bytes,
-        _textures: textures,
-        _buffers: buffers,
-        _uniform: ubuf,
+        textures,
+        buffers,
+        uniform: (uslot.expect("filled").0, ubuf),
     })
 }
