@@ -487,6 +487,10 @@ fn the_device_axis_renders_on_the_gpu_or_says_why_not() {
         methods = ["poly2"]
         sizes = ["48x36"]
         devices = ["cpu", "gpu"]
+        builds = ["doubling", "gpu"]
+        [[exclude]]
+        device = "cpu"
+        build = "gpu"
         "#,
     )
     .unwrap();
@@ -503,9 +507,30 @@ fn the_device_axis_renders_on_the_gpu_or_says_why_not() {
         "--no-images",
     ]);
     let rows = read_rows(&out).unwrap();
-    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.len(), 3, "cpu doubling, gpu doubling, gpu gpu-build");
     let cpu = rows.iter().find(|r| r.device == "cpu").unwrap();
-    let gpu = rows.iter().find(|r| r.device == "gpu").unwrap();
+    let gpu = rows
+        .iter()
+        .find(|r| r.device == "gpu" && r.build == "doubling")
+        .unwrap();
+    // The GPU's own table build (`build = gpu`): the same doubling recurrence blended into
+    // f32 targets, so the image is the CPU doubling build's within the same parity bound.
+    let gpu_built = rows.iter().find(|r| r.build == "gpu").unwrap();
+    if gpu_built.status == "ok" {
+        assert!(
+            (gpu_built.rmse - cpu.rmse).abs() <= GPU_SWEEP_RMSE_DIFF,
+            "gpu-built {} vs cpu doubling {}",
+            gpu_built.rmse,
+            cpu.rmse
+        );
+        assert!(gpu_built.build_cold_s > 0.0);
+    } else {
+        assert!(
+            gpu_built.error.contains("device gpu"),
+            "{}",
+            gpu_built.error
+        );
+    }
     assert_eq!(cpu.status, "ok", "{}", cpu.error);
     if gpu.status == "ok" {
         assert!(

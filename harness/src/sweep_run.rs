@@ -892,13 +892,15 @@ fn run_case(
             t.clone()
         }
         None => {
+            // Through the device: `build = gpu` is the GPU's own build (device = gpu).
             let (m, counters) = fits::tables::cold(|| {
                 let t0 = Instant::now();
-                Method::build(build_name, tf, &spec).map(|m| (m, t0.elapsed().as_secs_f64()))
+                dev.build_method(build_name, tf, &spec)
+                    .map(|m| (m, t0.elapsed().as_secs_f64()))
             });
             let (m, cold_s) = m.with_context(|| format!("building {}", row.label))?;
             let t1 = Instant::now();
-            drop(Method::build(build_name, tf, &spec)?);
+            drop(dev.build_method(build_name, tf, &spec)?);
             let warm_s = t1.elapsed().as_secs_f64();
             reuse.tables_built += 1;
             let t = std::sync::Arc::new((m, cold_s, warm_s, counters.hits));
