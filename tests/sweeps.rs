@@ -577,3 +577,51 @@ fn the_framebuffer_axis_renders_each_format() {
     eprintln!("analytic image RMSE: f32 {f32_:e}, f16 {f16_:e}, u8 {u8_:e}");
     assert!(f32_ < f16_ && f16_ < u8_, "{f32_} {f16_} {u8_}");
 }
+
+/// Two scenes with the same bounds (so the same default camera) in one sweep: each case is
+/// compared with its own scene's reference. (A reference cache keyed by the view alone gave
+/// the second scene the first one's image: RMSE 0.2 for every method.) Bound: `analytic`
+/// with MPVO, measured 5.1e-5 (prototype) and 3.6e-5 (buckyball) at 64×48, where a few
+/// pixel centres on projected edges dominate, × 2.
+const TWO_SCENES_RMSE: f64 = 1e-4;
+
+#[test]
+fn scenes_of_equal_bounds_each_get_their_own_reference() {
+    let d = tmp("sweep-two-scenes");
+    let file = d.join("two.toml");
+    std::fs::write(
+        &file,
+        r#"
+        runs = 1
+        [[scenes]]
+        mesh = "prototype:1500"
+        [[scenes]]
+        mesh = "buckyball:1500"
+        [axes]
+        methods = ["analytic"]
+        sorts = ["mpvo"]
+        sizes = ["64x48"]
+        "#,
+    )
+    .unwrap();
+    let out = d.join("two.csv");
+    run(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--cache-dir",
+        d.join("cache").to_str().unwrap(),
+        "--quiet",
+        "--no-plots",
+        "--no-images",
+    ])
+    .unwrap();
+    let rows = read_rows(&out).unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0].camera_line, rows[1].camera_line, "equal default cameras");
+    for r in &rows {
+        eprintln!("{}: analytic/mpvo RMSE {:e}", r.scene, r.rmse);
+        assert!(r.rmse <= TWO_SCENES_RMSE, "{}: RMSE {}", r.scene, r.rmse);
+    }
+}

@@ -823,8 +823,9 @@ fn run_case(
     row.tets = mesh.tets().len();
     let cam: Camera = c.camera.camera(mesh.bounds(), c.size)?;
     row.camera_line = cam.describe();
-    // Reference (disk cache across runs, memory within one).
-    let view = format!("{}|{}", row.camera_line, c.tf);
+    // Reference (disk cache across runs, memory within one; keyed by the mesh's content
+    // too: scenes of equal bounds have equal default cameras).
+    let view = format!("{}|{}|{}", sc.id, row.camera_line, c.tf);
     let reference = if sc.reference {
         let r = match refs.get(&view) {
             Some(r) => r.clone(),
