@@ -515,3 +515,72 @@ fn a_csv_with_a_byte_order_mark_and_a_wrong_size_reference_are_handled_up_front(
     assert!(format!("{e:#}").contains("does not exist"), "{e:#}");
     assert!(!o.exists());
 }
+
+/// Issue 9, smaller defects: a TF named `""` (or not named) is filed under its file's stem,
+/// never written into the output folder itself; numbers in messages take exponent form
+/// where `{}` would print hundreds of digits; table options a method does not use are named
+/// in a note, with the reason.
+#[test]
+fn blank_tf_names_tiny_numbers_and_unused_options_are_handled() {
+    let d = tmp("blank-name");
+    let tf = d.join("my-ramp.json");
+    std::fs::write(
+        &tf,
+        r#"{"name": "  ", "color_points": [[0, 1, 0, 0], [1, 0, 0, 1]], "extinction_points": [[0, 0.5], [1, 2]]}"#,
+    )
+    .unwrap();
+    let out = d.join("out");
+    run(&[
+        "segments",
+        "--tf",
+        tf.to_str().unwrap(),
+        "--methods",
+        "stein",
+        "--samples",
+        "200",
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--quiet",
+    ])
+    .unwrap();
+    assert!(
+        out.join("my-ramp").join("segments.csv").exists(),
+        "filed under the file's stem"
+    );
+    assert!(
+        !out.join("segments.csv").exists(),
+        "not in the folder itself"
+    );
+    assert_eq!(harness::sweep::sanitize(""), "unnamed");
+    // Numbers.
+    let num = harness::options::num;
+    assert_eq!(num(1e-300), "1e-300");
+    assert_eq!(num(0.25), "0.25");
+    assert_eq!(num(4.3893511058911334e-43), "4.3893511058911334e-43");
+    assert_eq!(num(0.0), "0");
+    let smooth = fits::tf::builtin("smooth").unwrap();
+    let note = harness::options::scalar_range_note(&smooth, "x", 4.4e-43, 1.001).unwrap();
+    assert!(note.len() < 200, "{note}");
+    // Unused options.
+    let spec = fits::TableSpec {
+        precision: fits::Precision::U8,
+        ..fits::TableSpec::default()
+    };
+    let stein = fits::method_desc("stein").unwrap();
+    let n = harness::options::unused_options_note(stein, &spec).expect("stein has no precision");
+    assert!(
+        n.contains("--precision u8") && n.contains("TF itself"),
+        "{n}"
+    );
+    let poly2 = fits::method_desc("poly2").unwrap();
+    assert!(harness::options::unused_options_note(poly2, &spec).is_none());
+    let n = harness::options::unused_options_note(
+        poly2,
+        &fits::TableSpec {
+            l_axis: fits::LAxis::Log,
+            ..fits::TableSpec::default()
+        },
+    )
+    .unwrap();
+    assert!(n.contains("--l-axis log"), "{n}");
+}

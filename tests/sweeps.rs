@@ -619,7 +619,10 @@ fn scenes_of_equal_bounds_each_get_their_own_reference() {
     .unwrap();
     let rows = read_rows(&out).unwrap();
     assert_eq!(rows.len(), 2);
-    assert_eq!(rows[0].camera_line, rows[1].camera_line, "equal default cameras");
+    assert_eq!(
+        rows[0].camera_line, rows[1].camera_line,
+        "equal default cameras"
+    );
     for r in &rows {
         eprintln!("{}: analytic/mpvo RMSE {:e}", r.scene, r.rmse);
         assert!(r.rmse <= TWO_SCENES_RMSE, "{}: RMSE {}", r.scene, r.rmse);

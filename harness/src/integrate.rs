@@ -125,6 +125,9 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     for name in &a.method {
         let desc = method_desc(name)?;
         let mut spec = a.table.spec(a.fit, a.precision)?;
+        if let Some(n) = crate::options::unused_options_note(desc, &spec) {
+            eprintln!("{n}");
+        }
         if desc.uses_tables() && a.table.l_max == fits::TableSpec::default().l_max {
             // Cover the input's thickest segment unless --l-max was chosen.
             let lmax = rows.iter().map(|r| r[2]).fold(0.0, f64::max);

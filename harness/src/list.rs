@@ -39,6 +39,14 @@ pub fn list_text() -> String {
         } else {
             format!(" [{}]", opts.join(" "))
         };
+        // Why a table-backed method takes no table options.
+        let opts = if m.kind == fits::MethodKind::Stein {
+            format!(
+                "{opts} [no --precision: its 1D table is the TF itself, 4096 f32 texels, not a table of the integral]"
+            )
+        } else {
+            opts
+        };
         let _ = writeln!(
             o,
             "  {:<14} {:>10}  {}{} ({})",

@@ -166,8 +166,10 @@ pub fn mesh_info_text(mesh: &Mesh, times: &LoadTimes) -> String {
     ));
     let (lo, hi) = mesh.scalar_range();
     s.push_str(&format!(
-        "scalar: {} in [{lo:.6}, {hi:.6}]\nscalars available: {}\n",
+        "scalar: {} in [{}, {}]\nscalars available: {}\n",
         mesh.scalar_name(),
+        crate::options::num(lo),
+        crate::options::num(hi),
         mesh.fields()
             .iter()
             .map(|f| f.name.as_str())

@@ -23,6 +23,17 @@ impl TfArgs {
     }
 }
 
+/// A number for a message: its shortest exact form where that is short (`0.25`, `1e-300` is
+/// not: `{}` of an f64 writes every digit, 301 of them for `1e-300`), else exponent form.
+pub fn num(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// A note for when the data's scalars `[lo, hi]` reach beyond the TF's knots: the TF is
 /// constant there (its end values), which every method now integrates as such, but the
 /// user may have meant another TF or scalar. `None` when the data lie within the knots.
@@ -30,11 +41,63 @@ pub fn scalar_range_note(tf: &TransferFunction, what: &str, lo: f64, hi: f64) ->
     let (tlo, thi) = tf.domain();
     (lo < tlo || hi > thi).then(|| {
         format!(
-            "note: {what} scalars span [{lo}, {hi}], beyond the TF '{}' knots [{tlo}, {thi}]; \
+            "note: {what} scalars span [{}, {}], beyond the TF '{}' knots [{}, {}]; \
              outside them the TF is constant at its end values",
-            tf.name
+            num(lo),
+            num(hi),
+            tf.name,
+            num(tlo),
+            num(thi)
         )
     })
+}
+
+/// A note naming the table options given (other than their defaults) that `desc` does not
+/// use, and why, so that `--precision u8` with `stein` is not silently a no-op. `None` when
+/// every option given applies.
+pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<String> {
+    let d = TableSpec::default();
+    let preint3d = matches!(desc.kind, fits::MethodKind::Preint3d);
+    let mut unused = Vec::new();
+    if spec.fit != d.fit && !desc.uses_fit() {
+        unused.push(format!("--fit {}", spec.fit.name()));
+    }
+    if spec.precision != d.precision && !desc.uses_tables() {
+        unused.push(format!("--precision {}", spec.precision.name()));
+    }
+    if spec.build != d.build && !desc.uses_build() {
+        unused.push(format!("--build {}", spec.build.name()));
+    }
+    if spec.n_scalar != d.n_scalar && !desc.uses_tables() {
+        unused.push(format!("--table-size {}", spec.n_scalar));
+    }
+    if !preint3d {
+        if spec.n_thickness != d.n_thickness {
+            unused.push(format!("--l-slices {}", spec.n_thickness));
+        }
+        if spec.l_axis != d.l_axis {
+            unused.push(format!("--l-axis {}", spec.l_axis.name()));
+        }
+    }
+    if unused.is_empty() {
+        return None;
+    }
+    let why = match desc.kind {
+        fits::MethodKind::Stein => {
+            ": its 1D table is the TF itself (4096 f32 texels, in error only within a texel \
+             of a knot), not a table of the integral to store at a precision"
+        }
+        fits::MethodKind::Partial | fits::MethodKind::Adaptive => {
+            ": its Ψ table is TF-independent and closed-form (no fit, build or thickness axis)"
+        }
+        fits::MethodKind::Poly(_) => ": it has 2D tables (no thickness axis)",
+        _ => ": it has no tables",
+    };
+    Some(format!(
+        "note: {} does not use {}{why}",
+        desc.name,
+        unused.join(", ")
+    ))
 }
 
 /// Options of the table methods (ignored by the methods that have no tables).

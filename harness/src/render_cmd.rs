@@ -157,6 +157,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     println!("camera: {}", cam.describe());
     let desc = method_desc(&a.method)?;
     let mut spec = a.table.spec(a.fit, a.precision)?;
+    if let Some(n) = crate::options::unused_options_note(desc, &spec) {
+        eprintln!("{n}");
+    }
     if a.table.l_max == fits::TableSpec::default().l_max {
         spec.l_max = mesh.max_thickness();
     }

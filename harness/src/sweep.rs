@@ -704,6 +704,10 @@ pub fn distinct<T: PartialEq>(items: impl IntoIterator<Item = T>) -> Vec<T> {
 
 /// A TF name as a file-name component.
 pub fn sanitize(s: &str) -> String {
+    if s.is_empty() {
+        // Never the parent folder itself.
+        return "unnamed".into();
+    }
     s.chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || c == '-' || c == '_' {

@@ -225,8 +225,8 @@ impl TransferFunction {
             }
         }
         let name = match obj.get("name") {
-            None => "unnamed".to_string(),
-            Some(serde_json::Value::String(n)) => n.clone(),
+            None => tf_name(None, source),
+            Some(serde_json::Value::String(n)) => tf_name(Some(n), source),
             Some(other) => return Err(perr(format!("\"name\" must be a string, found {other}"))),
         };
         let color = knot_rows(obj.get("color_points"), "color_points", 4, source)?
@@ -372,10 +372,22 @@ fn from_paraview(
         .chunks_exact(4)
         .map(|c| (c[0], [c[1], c[2], c[3]]))
         .collect();
-    let name = obj
-        .get("Name")
-        .and_then(|n| n.as_str())
-        .unwrap_or("paraview")
-        .to_string();
+    let name = tf_name(obj.get("Name").and_then(|n| n.as_str()), source);
     TransferFunction::new(name, color, ext, source)
+}
+
+/// The TF's name: the one given, or where it is missing or blank the file's stem (results
+/// are filed under the TF's name, and an empty one named the output folder itself).
+fn tf_name(given: Option<&str>, source: &TfSource) -> String {
+    if let Some(n) = given.filter(|n| !n.trim().is_empty()) {
+        return n.to_string();
+    }
+    match source {
+        TfSource::File(p) => p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .filter(|s| !s.trim().is_empty())
+            .unwrap_or_else(|| "unnamed".to_string()),
+        _ => "unnamed".to_string(),
+    }
 }
