@@ -584,3 +584,69 @@ fn blank_tf_names_tiny_numbers_and_unused_options_are_handled() {
     .unwrap();
     assert!(n.contains("--l-axis log"), "{n}");
 }
+
+/// Defect 5: `compare` and `render --against` check that both images are of the same mesh,
+/// scalar, TF and camera (their headers' identity): they warn, and refuse under `--strict`
+/// (`render` before it renders).
+#[test]
+fn comparisons_of_unlike_images_are_flagged_and_refused_under_strict() {
+    let d = tmp("unlike");
+    let (r, p1, p2) = (d.join("ref.exr"), d.join("a.exr"), d.join("b.exr"));
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let base = ["--mesh", "prototype:400", "--size", "40x30"];
+    let with = |cmd: &str, extra: &[&str]| {
+        let mut v = vec![cmd];
+        v.extend_from_slice(&base);
+        v.extend_from_slice(extra);
+        v.into_iter().map(String::from).collect::<Vec<String>>()
+    };
+    let go = |v: Vec<String>| run(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    go(with("reference", &["--out", &s(&r), "--no-cache"])).unwrap();
+    // The same scene: no objection, under --strict too.
+    go(with(
+        "render",
+        &["--out", &s(&p1), "--against", &s(&r), "--strict"],
+    ))
+    .unwrap();
+    go(vec!["compare".into(), s(&p1), s(&r), "--strict".into()]).unwrap();
+    // Another TF: a warning by default, refused under --strict, before rendering.
+    go(with(
+        "render",
+        &["--tf", "spiky", "--out", &s(&p2), "--against", &s(&r)],
+    ))
+    .unwrap();
+    let e = go(vec!["compare".into(), s(&p2), s(&r), "--strict".into()]).unwrap_err();
+    assert!(e.to_string().contains("tf differs"), "{e}");
+    let p3 = d.join("c.exr");
+    let e = go(with(
+        "render",
+        &[
+            "--tf",
+            "spiky",
+            "--out",
+            &s(&p3),
+            "--against",
+            &s(&r),
+            "--strict",
+        ],
+    ))
+    .unwrap_err();
+    assert!(e.to_string().contains("tf differs"), "{e}");
+    assert!(!p3.exists(), "refused before rendering");
+    // Another camera.
+    let p4 = d.join("e.exr");
+    go(with("render", &["--azimuth", "40", "--out", &s(&p4)])).unwrap();
+    let e = go(vec!["compare".into(), s(&p4), s(&r), "--strict".into()]).unwrap_err();
+    assert!(e.to_string().contains("camera differs"), "{e}");
+    // An image without an identity (another tool's) cannot be checked: said so.
+    let bad = harness::compare::identity_mismatches("x.exr", None, "y.exr", Some("identity: tf=a"));
+    assert!(bad[0].contains("x.exr carries no identity"), "{bad:?}");
+    let bad = harness::compare::identity_mismatches(
+        "x",
+        Some("identity: mesh=1 ; tf=a"),
+        "y",
+        Some("identity: mesh=2 ; tf=a"),
+    );
+    assert_eq!(bad.len(), 1, "{bad:?}");
+    assert!(bad[0].starts_with("mesh differs"), "{bad:?}");
+}

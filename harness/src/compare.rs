@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
+use renderers::camera::Camera;
 use renderers::image::{Image, ImageMetrics, compare, diff_image, write_png_rgb};
 
 /// Options of `ptbench compare`.
@@ -21,6 +22,93 @@ pub struct CompareArgs {
     /// Where to write the false-colour diff PNG (default: beside A, `<A>.diff.png`).
     #[arg(long)]
     pub diff: Option<PathBuf>,
+    /// Refuse images that differ in mesh, TF or camera (their headers say), instead of
+    /// warning.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+/// The start of the identity that `render` and `reference` write into an image's header:
+/// what a comparison of two images must share to mean something.
+pub const IDENTITY: &str = "identity:";
+
+/// The identity of an image of `mesh` under `tf` through `cam`: the mesh's content hash and
+/// scalar, the TF's name and a hash of its knots, the camera's options (size included).
+pub fn identity(mesh: &renderers::Mesh, tf: &fits::TransferFunction, cam: &Camera) -> String {
+    format!(
+        "{IDENTITY} mesh={:016x} ; scalar={} ; tf={}#{:016x} ; camera={}",
+        crate::reference_cmd::mesh_content_hash(mesh),
+        mesh.scalar_name(),
+        tf.name,
+        crate::reference_cmd::fnv1a64(&crate::reference_cmd::tf_key(tf)),
+        cam.describe()
+    )
+}
+
+/// The `key=value` fields of the identity in a header comment.
+fn identity_fields(comment: &str) -> Option<Vec<(String, String)>> {
+    let at = comment.find(IDENTITY)?;
+    Some(
+        comment[at + IDENTITY.len()..]
+            .split(" ; ")
+            .filter_map(|f| f.trim().split_once('='))
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect(),
+    )
+}
+
+/// What makes the comparison of image `a` (identity `ia`) with reference `b` (`ib`)
+/// meaningless: each field that differs, or that one of them carries no identity (written by
+/// another tool or an older ptbench). Empty when both agree.
+pub fn identity_mismatches(a: &str, ia: Option<&str>, b: &str, ib: Option<&str>) -> Vec<String> {
+    let (fa, fb) = (ia.and_then(identity_fields), ib.and_then(identity_fields));
+    let (fa, fb) = match (fa, fb) {
+        (Some(fa), Some(fb)) => (fa, fb),
+        (fa, fb) => {
+            let missing: Vec<&str> = [(a, fa.is_none()), (b, fb.is_none())]
+                .into_iter()
+                .filter(|x| x.1)
+                .map(|x| x.0)
+                .collect();
+            return vec![format!(
+                "{} carries no identity (mesh, TF, camera), so the comparison cannot be checked",
+                missing.join(" and ")
+            )];
+        }
+    };
+    fa.iter()
+        .filter_map(|(k, va)| {
+            let vb = &fb.iter().find(|(kb, _)| kb == k)?.1;
+            (va != vb).then(|| format!("{k} differs: {a} has {va}, {b} has {vb}"))
+        })
+        .collect()
+}
+
+/// Warns about (or under `strict` refuses) a comparison whose images differ in mesh, TF or
+/// camera; `ia`, `ib` are their identities (`None`: read from the files).
+pub fn check_identity(
+    a: &std::path::Path,
+    ia: Option<String>,
+    b: &std::path::Path,
+    strict: bool,
+) -> anyhow::Result<()> {
+    let ia = match ia {
+        Some(i) => Some(i),
+        None => Image::read_exr_comment(a)?,
+    };
+    let ib = Image::read_exr_comment(b)?;
+    let (la, lb) = (a.display().to_string(), b.display().to_string());
+    let bad = identity_mismatches(&la, ia.as_deref(), &lb, ib.as_deref());
+    if bad.is_empty() {
+        return Ok(());
+    }
+    let text = bad.join("; ");
+    anyhow::ensure!(
+        !strict,
+        "--strict: comparing {la} with {lb} is not meaningful: {text}"
+    );
+    eprintln!("warning: {text} (the metrics below compare unlike images; --strict refuses)");
+    Ok(())
 }
 
 /// Compares two EXR files, writes the diff image, returns the metrics.
@@ -49,6 +137,7 @@ pub fn compare_files(
 
 /// Runs `ptbench compare`.
 pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
+    check_identity(&a.a, None, &a.b, a.strict)?;
     let (m, diff) = compare_files(&a.a, &a.b, a.diff.as_deref())?;
     if a.csv {
         println!("{}", ImageMetrics::CSV_HEADER);

@@ -393,12 +393,13 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     print!("{}", summary(&r));
     let t1 = Instant::now();
     let comment = format!(
-        "ptbench reference | mesh {} | scalar {} | TF {} | integrator {} | camera {}",
+        "ptbench reference | mesh {} | scalar {} | TF {} | integrator {} | camera {} | {}",
         mesh.source(),
         mesh.scalar_name(),
         tf.name,
         args.integrator.name(),
-        cam.describe()
+        cam.describe(),
+        crate::compare::identity(&mesh, &tf, &cam)
     );
     r.image
         .write_exr(&args.out, &comment)

@@ -95,6 +95,10 @@ pub struct RenderArgs {
     /// With --against: print the metrics as a CSV header and row.
     #[arg(long)]
     pub csv: bool,
+    /// With --against: refuse a reference of another mesh, TF or camera (before rendering)
+    /// instead of warning.
+    #[arg(long)]
+    pub strict: bool,
     /// Time N frames (median) and the "speed of light" (same rasterisation, constant
     /// integrand).
     #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "3")]
@@ -152,6 +156,12 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         eprintln!("{n}");
     }
     let cam = a.camera.camera(mesh.bounds())?;
+    // What the image is of, in its header; an --against of something else is refused here
+    // under --strict (warned about after rendering otherwise).
+    let identity = crate::compare::identity(&mesh, &tf, &cam);
+    if let (Some(r), true) = (&a.against, a.strict) {
+        crate::compare::check_identity(&a.out, Some(identity.clone()), r, true)?;
+    }
     // Open the device first, so that a machine without one learns it before any table build.
     let mut dev = Device::open(a.device, a.gpu_filter)?;
     println!("camera: {}", cam.describe());
@@ -281,7 +291,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot create folder", d.display()))?;
     }
     let comment = format!(
-        "ptbench render: method {label}, tf {}, sort {:?}, interp {:?}, framebuffer {:?}; camera {}",
+        "ptbench render: method {label}, tf {}, sort {:?}, interp {:?}, framebuffer {:?}; camera {} | {identity}",
         tf.name,
         a.sort,
         a.interp,
@@ -315,6 +325,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         println!("wrote {}", p.display());
     }
     if let Some(r) = &a.against {
+        if !a.strict {
+            crate::compare::check_identity(&a.out, Some(identity.clone()), r, false)?;
+        }
         let (m, diff) = crate::compare::compare_files(&a.out, r, None)?;
         if a.csv {
             println!("{}", renderers::image::ImageMetrics::CSV_HEADER);

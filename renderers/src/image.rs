@@ -102,6 +102,21 @@ impl Image {
         })
     }
 
+    /// The header comment of an OpenEXR file (what [`Image::write_exr`] stored: how the
+    /// image was made), `None` where it has none.
+    pub fn read_exr_comment(path: &Path) -> Result<Option<String>, ImageError> {
+        let meta =
+            exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
+                path: path.to_path_buf(),
+                msg: format!("cannot read the OpenEXR header: {e}"),
+            })?;
+        Ok(meta
+            .headers
+            .first()
+            .and_then(|h| h.own_attributes.comments.as_ref())
+            .map(|t| t.to_string()))
+    }
+
     /// Reads an OpenEXR file with channels R, G, B, A (and coverage, if present).
     pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
         let err = |msg: String| ImageError::Exr {
