@@ -1,5 +1,7 @@
 //! ptbench integration tests: one binary, one module per area.
 
+/// Geometry stress: awkward single cells by PT and the ray caster (no NaN, no lost segment).
+mod geometry;
 /// The wgpu renderer against its CPU twin (skips, saying why, where no adapter exists).
 mod gpu;
 /// The `ptbench` command's library: integrate, sweep CSV and plots, list, option errors.
