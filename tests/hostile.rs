@@ -650,3 +650,72 @@ fn comparisons_of_unlike_images_are_flagged_and_refused_under_strict() {
     assert_eq!(bad.len(), 1, "{bad:?}");
     assert!(bad[0].starts_with("mesh differs"), "{bad:?}");
 }
+
+/// Issue 9, PLOT3D: a grid and solution written by Fortran sequential I/O (each record
+/// framed by its byte count) read as the plain files do, with a note; a header whose grid
+/// does not fit the file says so (it said "each ≥ 2" of dimensions that were).
+#[test]
+fn plot3d_fortran_records_are_read_and_oversized_headers_named() {
+    let d = tmp("plot3d");
+    let dims = [3i32, 2, 2];
+    let n = 12usize;
+    let be_i = |v: &[i32]| v.iter().flat_map(|x| x.to_be_bytes()).collect::<Vec<u8>>();
+    let be_f = |v: &[f32]| v.iter().flat_map(|x| x.to_be_bytes()).collect::<Vec<u8>>();
+    let coords: Vec<f32> = (0..3 * n)
+        .map(|k| {
+            let (axis, p) = (k / n, k % n);
+            let ijk = [p % 3, (p / 3) % 2, p / 6];
+            ijk[axis] as f32 + 0.01 * (p as f32)
+        })
+        .collect();
+    let q: Vec<f32> = (0..5 * n).map(|k| 1.0 + 0.1 * (k % 7) as f32).collect();
+    let frame = |payload: Vec<u8>| {
+        let len = (payload.len() as i32).to_be_bytes();
+        [len.to_vec(), payload, len.to_vec()].concat()
+    };
+    let plain_xyz = [be_i(&dims), be_f(&coords)].concat();
+    let plain_q = [be_i(&dims), be_f(&[0.5, 0.0, 1e6, 0.0]), be_f(&q)].concat();
+    let framed_xyz = [frame(be_i(&dims)), frame(be_f(&coords))].concat();
+    let framed_q = [
+        frame(be_i(&dims)),
+        frame(be_f(&[0.5, 0.0, 1e6, 0.0])),
+        frame(be_f(&q)),
+    ]
+    .concat();
+    let write = |name: &str, b: &[u8]| {
+        let p = d.join(name);
+        std::fs::write(&p, b).unwrap();
+        p
+    };
+    let (px, pq) = (write("g.xyz", &plain_xyz), write("g.q", &plain_q));
+    let (fx, fq) = (write("f.xyz", &framed_xyz), write("f.q", &framed_q));
+    let plain = renderers::io::read_path(&px, Some(&pq)).unwrap();
+    let framed = renderers::io::read_path(&fx, Some(&fq)).unwrap();
+    assert_eq!(plain.positions, framed.positions);
+    assert_eq!(plain.tets, framed.tets);
+    assert_eq!(plain.fields.len(), framed.fields.len());
+    for (a, b) in plain.fields.iter().zip(&framed.fields) {
+        assert_eq!(a.values, b.values, "{}", a.name);
+    }
+    assert!(
+        framed
+            .notes
+            .iter()
+            .any(|n| n.contains("Fortran record markers")),
+        "{:?}",
+        framed.notes
+    );
+    assert!(!plain.notes.iter().any(|n| n.contains("Fortran")));
+    // A header far larger than the file.
+    let big = write(
+        "big.xyz",
+        &[be_i(&[1000, 1000, 1000]), be_f(&coords)].concat(),
+    );
+    let e = renderers::io::read_path(&big, None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("1000×1000×1000") && e.contains("needs at least") && !e.contains("each ≥ 2"),
+        "{e}"
+    );
+}

@@ -1,8 +1,10 @@
-//! PLOT3D whole-grid files, binary big-endian float32 without Fortran record markers,
-//! single 3-D grid (VTK's `vtkMultiBlockPLOT3DReader` with BinaryFile on, MultiGrid off,
-//! HasByteCount off, ByteOrder BigEndian): the grid `.xyz` (`ni nj nk`, X, Y, Z, and an
-//! optional int32 IBLANK array, told apart by the file size) and the solution `.q`
-//! (`ni nj nk`, `mach alpha re time`, then ρ, ρu, ρv, ρw, e₀).
+//! PLOT3D whole-grid files, binary big-endian float32, single 3-D grid (VTK's
+//! `vtkMultiBlockPLOT3DReader` with BinaryFile on, MultiGrid off, ByteOrder BigEndian):
+//! the grid `.xyz` (`ni nj nk`, X, Y, Z, and an optional int32 IBLANK array, told apart by
+//! the file size) and the solution `.q` (`ni nj nk`, `mach alpha re time`, then ρ, ρu, ρv,
+//! ρw, e₀). Files written by Fortran `unformatted sequential` I/O (each record framed by
+//! its byte count before and after; VTK's HasByteCount on) are recognised by those frames
+//! and read without them ([`strip_fortran_records`]), with a note.
 //!
 //! Hexahedra become five tetrahedra with the parity split of [`five_split`]; a hexahedron
 //! with any blanked corner (IBLANK ≤ 0, VTK's rule) is dropped.
@@ -20,35 +22,95 @@ use crate::mesh::{MeshError, RawMesh, Records, ScalarField};
 pub const GAMMA: f64 = 1.4;
 
 const FIX_FLAVOUR: &str = "supported: single-grid whole 3-D PLOT3D, binary, big-endian, float32, \
-                           no Fortran record markers (VTK: MultiGrid off, HasByteCount off)";
+                           with or without Fortran record markers (VTK: MultiGrid off)";
+
+/// The payloads of a file of Fortran sequential records (`n`, `n` bytes, `n`, with `n` a
+/// big-endian int32), concatenated, when the whole file is such records (at least two, the
+/// first one a 12-byte header); `None` otherwise. A plain PLOT3D file's first int32 is its
+/// first dimension, so it reads as a record only if the frame after it matches too.
+pub(crate) fn strip_fortran_records(raw: &[u8]) -> Option<Vec<u8>> {
+    let be = |at: usize| -> Option<usize> {
+        let b = raw.get(at..at + 4)?;
+        usize::try_from(i32::from_be_bytes([b[0], b[1], b[2], b[3]])).ok()
+    };
+    if be(0)? != 12 {
+        return None;
+    }
+    let mut out = Vec::with_capacity(raw.len());
+    let (mut at, mut records) = (0usize, 0usize);
+    while at < raw.len() {
+        let n = be(at)?;
+        let end = at.checked_add(4)?.checked_add(n)?;
+        if be(end)? != n {
+            return None;
+        }
+        out.extend_from_slice(&raw[at + 4..end]);
+        at = end + 4;
+        records += 1;
+    }
+    (records >= 2).then_some(out)
+}
 
 fn dims(c: &mut Cursor, what: &str) -> Result<[usize; 3], MeshError> {
     let d = [c.be_i32(what)?, c.be_i32(what)?, c.be_i32(what)?];
-    let ok = d.iter().all(|&x| x >= 2)
-        && (d[0] as i128) * (d[1] as i128) * (d[2] as i128) < (u32::MAX as i128) / 5;
-    if !ok {
-        let le = d.map(|x| x.swap_bytes());
-        let hint = if le.iter().all(|&x| (2..100_000).contains(&x)) {
-            format!(
-                "; read little-endian they would be {le:?}: this file is little-endian, convert it to big-endian"
-            )
-        } else if d[0] == 12 || d[0] == 4 {
-            "; a leading 12 or 4 looks like a Fortran record marker or a grid count".to_string()
-        } else {
-            String::new()
-        };
-        return Err(c.syntax(
-            0,
-            format!("{what}: three big-endian int32 grid dimensions, each ≥ 2"),
-            &format!("{d:?}"),
-            &format!("{FIX_FLAVOUR}{hint}"),
-        ));
+    if d.iter().all(|&x| x >= 2) {
+        // Each dimension is fine; the grid must also fit the file (3 float32 per point).
+        let points = (d[0] as u128) * (d[1] as u128) * (d[2] as u128);
+        let need = 12 + 12 * points;
+        if points >= (u32::MAX as u128) / 5 || need > c.raw.len() as u128 {
+            return Err(MeshError::Inconsistent {
+                file: c.file.into(),
+                what: format!(
+                    "{what}: a grid of {}×{}×{} = {points} points needs at least {need} bytes, \
+                     the file has {}",
+                    d[0],
+                    d[1],
+                    d[2],
+                    c.raw.len()
+                ),
+                fix: format!(
+                    "the file was cut short, or its header is not a grid's; {FIX_FLAVOUR}"
+                ),
+            });
+        }
+        return Ok(d.map(|x| x as usize));
     }
-    Ok(d.map(|x| x as usize))
+    let le = d.map(|x| x.swap_bytes());
+    let hint = if le.iter().all(|&x| (2..100_000).contains(&x)) {
+        format!(
+            "; read little-endian they would be {le:?}: this file is little-endian, convert it to big-endian"
+        )
+    } else if d[0] == 12 {
+        "; a leading 12 looks like a Fortran record marker, but the records do not frame the \
+         whole file (truncated?)"
+            .to_string()
+    } else if d[0] == 4 {
+        "; a leading 4 looks like a grid count (multi-grid files are not supported)".to_string()
+    } else {
+        String::new()
+    };
+    Err(c.syntax(
+        0,
+        format!("{what}: three big-endian int32 grid dimensions, each ≥ 2"),
+        &format!("{d:?}"),
+        &format!("{FIX_FLAVOUR}{hint}"),
+    ))
 }
 
 /// Reads a grid and, optionally, its solution.
 pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawMesh, MeshError> {
+    // Fortran record frames, where present, are dropped first (a note says so).
+    let mut framed = Vec::new();
+    let xyz_plain = strip_fortran_records(xyz);
+    if xyz_plain.is_some() {
+        framed.push(xyz_name.to_string());
+    }
+    let xyz: &[u8] = xyz_plain.as_deref().unwrap_or(xyz);
+    let q_plain = q.and_then(|(qb, _)| strip_fortran_records(qb));
+    if let (Some(_), Some((_, qn))) = (&q_plain, q) {
+        framed.push(qn.to_string());
+    }
+    let q = q.map(|(qb, qn)| (q_plain.as_deref().unwrap_or(qb), qn));
     let mut c = Cursor::new(xyz, xyz_name);
     c.binary = true;
     let d = dims(&mut c, "grid header")?;
@@ -87,6 +149,12 @@ pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawM
         .map(|i| [x[i] as f64, y[i] as f64, z[i] as f64])
         .collect();
     let mut notes = Vec::new();
+    if !framed.is_empty() {
+        notes.push(format!(
+            "{}: Fortran record markers (byte counts around each record) found and skipped",
+            framed.join(", ")
+        ));
+    }
     if c.pos < size {
         notes.push(format!(
             "{xyz_name}: {} trailing bytes after the grid ignored",
