@@ -715,7 +715,9 @@ fn plot3d_fortran_records_are_read_and_oversized_headers_named() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("1000×1000×1000") && e.contains("needs at least") && !e.contains("each ≥ 2"),
+        e.contains("1000×1000×1000")
+            && e.contains("holds at most 12 points")
+            && !e.contains("each ≥ 2"),
         "{e}"
     );
 }

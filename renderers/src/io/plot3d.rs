@@ -53,28 +53,6 @@ pub(crate) fn strip_fortran_records(raw: &[u8]) -> Option<Vec<u8>> {
 
 fn dims(c: &mut Cursor, what: &str) -> Result<[usize; 3], MeshError> {
     let d = [c.be_i32(what)?, c.be_i32(what)?, c.be_i32(what)?];
-    if d.iter().all(|&x| x >= 2) {
-        // Each dimension is fine; the grid must also fit the file (3 float32 per point).
-        let points = (d[0] as u128) * (d[1] as u128) * (d[2] as u128);
-        let need = 12 + 12 * points;
-        if points >= (u32::MAX as u128) / 5 || need > c.raw.len() as u128 {
-            return Err(MeshError::Inconsistent {
-                file: c.file.into(),
-                what: format!(
-                    "{what}: a grid of {}×{}×{} = {points} points needs at least {need} bytes, \
-                     the file has {}",
-                    d[0],
-                    d[1],
-                    d[2],
-                    c.raw.len()
-                ),
-                fix: format!(
-                    "the file was cut short, or its header is not a grid's; {FIX_FLAVOUR}"
-                ),
-            });
-        }
-        return Ok(d.map(|x| x as usize));
-    }
     let le = d.map(|x| x.swap_bytes());
     let hint = if le.iter().all(|&x| (2..100_000).contains(&x)) {
         format!(
@@ -89,6 +67,30 @@ fn dims(c: &mut Cursor, what: &str) -> Result<[usize; 3], MeshError> {
     } else {
         String::new()
     };
+    if d.iter().all(|&x| x >= 2) {
+        // Each dimension is fine; a grid the file cannot hold is reported by the read of
+        // its coordinates (truncated), one beyond what ptbench indexes here.
+        let points = (d[0] as u128) * (d[1] as u128) * (d[2] as u128);
+        if points < (u32::MAX as u128) / 5 {
+            return Ok(d.map(|x| x as usize));
+        }
+        return Err(MeshError::Inconsistent {
+            file: c.file.into(),
+            what: format!(
+                "{what}: the big-endian int32 grid dimensions {}×{}×{} make {points} points, \
+                 more than ptbench indexes ({} at most); this {}-byte file holds at most {} points",
+                d[0],
+                d[1],
+                d[2],
+                u32::MAX / 5,
+                c.raw.len(),
+                c.raw.len().saturating_sub(12) / 12
+            ),
+            fix: format!(
+                "the header is not a grid's, or the file is cut short; {FIX_FLAVOUR}{hint}"
+            ),
+        });
+    }
     Err(c.syntax(
         0,
         format!("{what}: three big-endian int32 grid dimensions, each ≥ 2"),
