@@ -1,5 +1,7 @@
 //! ptbench integration tests: one binary, one module per area.
 
+/// The bad-input table of `docs/BAD_INPUT.md`, each row run as a test.
+mod bad_input;
 /// Geometry stress: awkward single cells by PT and the ray caster (no NaN, no lost segment).
 mod geometry;
 /// The wgpu renderer against its CPU twin (skips, saying why, where no adapter exists).

@@ -29,24 +29,25 @@ pub struct AdviseArgs {
     #[command(flatten)]
     pub mesh_opts: crate::mesh_cmd::MeshOpts,
     /// Largest segment length to serve (default: the mesh's largest thickness, else 1).
-    #[arg(long, value_name = "L")]
+    #[arg(long, allow_hyphen_values = true, value_name = "L")]
     pub l_max: Option<f64>,
     /// The fastest configuration with segment RMSE at most E.
     #[arg(
         long,
+        allow_hyphen_values = true,
         value_name = "E",
         conflicts_with = "min_throughput",
         required_unless_present = "min_throughput"
     )]
     pub max_error: Option<f64>,
     /// The most accurate configuration at S segments/s or more on one core.
-    #[arg(long, value_name = "S")]
+    #[arg(long, allow_hyphen_values = true, value_name = "S")]
     pub min_throughput: Option<f64>,
     /// Use the rows of this CSV (written by `advise` or `segments`) instead of measuring.
     #[arg(long, value_name = "CSV")]
     pub from: Option<PathBuf>,
     /// Samples of the quick sweep.
-    #[arg(long, default_value_t = 20_000)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 20_000)]
     pub samples: usize,
     /// Fewer configurations (table sizes 32 and 64, f32 and u8): seconds, for a first look.
     #[arg(long)]

@@ -35,7 +35,12 @@ use crate::options::TableArgs;
 #[derive(Args, Clone, Debug)]
 pub struct StressArgs {
     /// Segments in all (shared equally by the TFs).
-    #[arg(long, default_value_t = 100_000_000, value_name = "N")]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        default_value_t = 100_000_000,
+        value_name = "N"
+    )]
     pub segments: u64,
     /// Methods (default: every segment method but `exact`, which is the subsample's
     /// reference).
@@ -46,13 +51,23 @@ pub struct StressArgs {
           value_parser = crate::options::parse_enum::<Precision>)]
     pub precision: Vec<Precision>,
     /// One segment in K is also integrated by `exact`.
-    #[arg(long, default_value_t = 1000, value_name = "K")]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        default_value_t = 1000,
+        value_name = "K"
+    )]
     pub exact_every: u64,
     /// Seed of the draw.
-    #[arg(long, default_value_t = 9)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 9)]
     pub seed: u64,
     /// Worst inputs kept per method and precision.
-    #[arg(long, default_value_t = 5, value_name = "K")]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        default_value_t = 5,
+        value_name = "K"
+    )]
     pub worst: usize,
     #[command(flatten)]
     /// Table options.

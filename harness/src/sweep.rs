@@ -42,13 +42,13 @@ pub struct SegmentsArgs {
     /// Table options.
     pub table: TableArgs,
     /// Number of stratified samples.
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 100_000)]
     pub samples: usize,
     /// Seed of the sampler (results are deterministic for a seed).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1)]
     pub seed: u64,
     /// Least time spent per throughput measurement, seconds.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.3)]
     pub timing_seconds: f64,
     /// Folder for `segments.csv` and the plots (a subfolder per TF is made).
     #[arg(long, default_value = "results/segments")]

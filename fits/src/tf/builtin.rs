@@ -139,5 +139,15 @@ pub fn load(spec: &str, extinction_scale: Option<f64>) -> Result<TransferFunctio
             err: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
         });
     }
-    builtin(spec)
+    let tf = builtin(spec)?;
+    if extinction_scale.is_some() {
+        return Err(TfError::Parse {
+            source_name: TfSource::Builtin(spec.to_string()),
+            msg: format!(
+                "--extinction-scale applies only to ParaView colour maps; '{spec}' is a built-in \
+                 TF whose extinction is already per world unit: drop the option"
+            ),
+        });
+    }
+    Ok(tf)
 }

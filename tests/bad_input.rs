@@ -1,0 +1,164 @@
+//! The bad-input table of `docs/BAD_INPUT.md`, every row a test: the command fails without
+//! a panic, with a message containing the row's text.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use harness::cli::Cli;
+
+fn run(args: &[String]) -> Result<(), String> {
+    let cli =
+        Cli::try_parse_from(std::iter::once("ptbench".to_string()).chain(args.iter().cloned()))
+            .map_err(|e| e.to_string())?;
+    harness::cli::run(cli)
+        .map(|_| ())
+        .map_err(|e| format!("{e:#}"))
+}
+
+/// The hand-made files the rows name (`$D/…`).
+fn fixtures(d: &Path) {
+    let vtk_head = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\n";
+    let tet = |pts: &str, cell: &str, s: &str| {
+        format!(
+            "{vtk_head}POINTS 4 double\n{pts}CELLS 1 5\n{cell}\nCELL_TYPES 1\n10\nPOINT_DATA 4\n\
+             SCALARS s double 1\nLOOKUP_TABLE default\n{s}"
+        )
+    };
+    let unit = "0 0 0\n1 0 0\n0 1 0\n0 0 1\n";
+    let files: Vec<(&str, Vec<u8>)> = vec![
+        (
+            "trunc.vtk",
+            format!("{vtk_head}POINTS 4 double\n0 0 0\n1 0 0\n").into_bytes(),
+        ),
+        (
+            "nan.vtk",
+            tet(unit, "4 0 1 2 3", "0\nnan\n0.5\n1\n").into_bytes(),
+        ),
+        (
+            "flat.vtk",
+            tet("0 0 0\n1 0 0\n0 1 0\n2 2 0\n", "4 0 1 2 3", "0\n0.2\n0.5\n1\n").into_bytes(),
+        ),
+        (
+            "badindex.vtk",
+            tet(unit, "4 0 1 2 7", "0\n0.2\n0.5\n1\n").into_bytes(),
+        ),
+        ("empty.vtk", Vec::new()),
+        ("le.xyz", {
+            let mut b: Vec<u8> = [2i32, 2, 2].iter().flat_map(|x| x.to_le_bytes()).collect();
+            b.extend(vec![0u8; 96]);
+            b
+        }),
+        ("big.xyz", {
+            let mut b: Vec<u8> = [1000i32, 1000, 1000]
+                .iter()
+                .flat_map(|x| x.to_be_bytes())
+                .collect();
+            b.extend(vec![0u8; 96]);
+            b
+        }),
+        ("short.xyz", {
+            let mut b: Vec<u8> = [3i32, 3, 3].iter().flat_map(|x| x.to_be_bytes()).collect();
+            b.extend(vec![0u8; 50]);
+            b
+        }),
+        (
+            "empty_tf.json",
+            br#"{"name":"e","color_points":[],"extinction_points":[]}"#.to_vec(),
+        ),
+        (
+            "neg_tf.json",
+            br#"{"name":"e","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,-1],[1,1]]}"#.to_vec(),
+        ),
+        (
+            "unsorted_tf.json",
+            br#"{"name":"e","color_points":[[1,1,0,0],[0,0,0,1]],"extinction_points":[[0,1],[1,1]]}"#.to_vec(),
+        ),
+        ("trunc_tf.json", b"{\"name\":\"e\", \"color_points\": [[0,1,0\n".to_vec()),
+        (
+            "unknownkey_tf.json",
+            br#"{"name":"e","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,1],[1,1]],"extra":1}"#.to_vec(),
+        ),
+        (
+            "pv_tf.json",
+            br#"[{"Name":"pv","RGBPoints":[0,1,0,0,1,0,0,1],"Points":[0,0.5,0.5,0,1,0.5,0.5,0]}]"#.to_vec(),
+        ),
+        ("short.csv", b"sf,sb,l\n0.1,0.2\n".to_vec()),
+        ("nan.csv", b"sf,sb,l\n0.1,nan,0.5\n".to_vec()),
+        ("hdr.csv", b"a,b,c\n0.1,0.2,0.5\n".to_vec()),
+        ("noscenes.toml", b"name = \"x\"\n[axes]\nmethods = [\"stein\"]\n".to_vec()),
+        ("broken.toml", b"name = \"x\"\n[axes\n".to_vec()),
+        (
+            "badmethod.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n[axes]\nmethods = [\"nope\"]\n"
+                .to_vec(),
+        ),
+        ("x.q", vec![0u8; 64]),
+    ];
+    for (name, bytes) in files {
+        std::fs::write(d.join(name), bytes).unwrap();
+    }
+    let s = |p: PathBuf| p.to_str().unwrap().to_string();
+    let base = |tf: &str, out: PathBuf, cmd: &str| -> Vec<String> {
+        [
+            cmd,
+            "--mesh",
+            "prototype:400",
+            "--size",
+            "40x30",
+            "--tf",
+            tf,
+            "--out",
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .chain([s(out)])
+        .collect()
+    };
+    let mut r = base("smooth", d.join("ref.exr"), "reference");
+    r.push("--no-cache".into());
+    run(&r).unwrap();
+    run(&base("spiky", d.join("spiky.exr"), "render")).unwrap();
+}
+
+/// The rows of the table: (number, command, expected text).
+fn rows() -> Vec<(usize, String, String)> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/BAD_INPUT.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    text.lines()
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.split(" | ").map(str::trim).collect();
+            let n: usize = cells.first()?.trim_start_matches('|').trim().parse().ok()?;
+            let tick = |c: &str| c.trim_end_matches('|').trim().trim_matches('`').to_string();
+            Some((n, tick(cells.get(2)?), tick(cells.get(3)?)))
+        })
+        .collect()
+}
+
+#[test]
+fn every_row_of_the_bad_input_table_holds() {
+    let d = std::env::temp_dir().join(format!("ptbench-bad-input-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    fixtures(&d);
+    let rows = rows();
+    assert!(rows.len() >= 50, "the table has {} rows", rows.len());
+    let mut failed = Vec::new();
+    for (n, cmd, want) in &rows {
+        let args: Vec<String> = cmd
+            .split_whitespace()
+            .map(|a| a.replace("$D", d.to_str().unwrap()))
+            .collect();
+        // Rows that need the real data folder's layout still fail: the folder is $D's.
+        match catch_unwind(AssertUnwindSafe(|| run(&args))) {
+            Err(_) => failed.push(format!("row {n}: `{cmd}` panicked")),
+            Ok(Ok(())) => failed.push(format!("row {n}: `{cmd}` succeeded")),
+            Ok(Err(msg)) if !msg.contains(want.as_str()) => failed.push(format!(
+                "row {n}: `{cmd}` said\n    {msg}\n  expected it to contain\n    {want}"
+            )),
+            Ok(Err(_)) => {}
+        }
+    }
+    assert!(failed.is_empty(), "{}", failed.join("\n"));
+    let _ = std::fs::remove_dir_all(&d);
+}
