@@ -369,6 +369,56 @@ fn claims_verdicts_follow_the_numbers_and_thresholds() {
         ..t
     };
     assert_eq!(c8(&evaluate(&inputs, &none)), Verdict::DoesNotHold);
+    // Claim 10's GPU build, where a Vulkan adapter exists: on lavapipe it is reported as
+    // CPU-emulated and left out of the verdict; the same figures from a real GPU that is
+    // 1000× slower than `direct` turn a part of the verdict false.
+    let c10 =
+        |v: &[harness::claims::ClaimVerdict]| v.iter().find(|x| x.claim == 10).unwrap().clone();
+    let m = &inputs.measurements;
+    if m.iter().any(|r| r.claim == 10 && r.config == "gpu") {
+        let base = c10(&v);
+        assert!(base.figures.contains("GPU build"), "{}", base.figures);
+        let emulated = m.iter().any(|r| r.what == "gpu_emulated" && r.value == 1.0);
+        assert_eq!(
+            base.figures.contains("not a GPU figure"),
+            emulated,
+            "{}",
+            base.figures
+        );
+        let direct = m
+            .iter()
+            .find(|r| r.claim == 10 && r.what == "build_time" && r.config == "direct")
+            .unwrap()
+            .value;
+        let real_but_slow: Vec<_> = m
+            .iter()
+            .cloned()
+            .map(|mut r| {
+                if r.config == "gpu" && r.what == "gpu_emulated" {
+                    r.value = 0.0;
+                }
+                if r.config == "gpu" && r.what == "build_time" {
+                    r.value = 1e3 * direct;
+                }
+                r
+            })
+            .collect();
+        let slow = c10(&evaluate(
+            &Inputs {
+                measurements: real_but_slow,
+                ..Inputs::default()
+            },
+            &Thresholds::default(),
+        ));
+        assert!(
+            !slow.figures.contains("not a GPU figure"),
+            "{}",
+            slow.figures
+        );
+        assert_ne!(slow.verdict, Verdict::Holds, "a slow real GPU build counts");
+    } else {
+        eprintln!("ptbench-tests: no Vulkan adapter here: claim 10's GPU build not measured");
+    }
     let md = harness::claims::markdown(
         &v,
         &Thresholds::default(),

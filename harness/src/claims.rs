@@ -325,6 +325,49 @@ pub fn measure(o: &MeasureOptions, quiet: bool) -> anyhow::Result<Vec<ClaimRow>>
             "abs",
         ));
     }
+    // The GPU's own build of the same slices, where a Vulkan adapter exists: one warm-up
+    // call (pipelines compile on first use), then the timed one; flagged when the adapter
+    // is CPU-emulated (lavapipe), whose time is not a GPU figure.
+    if let Ok(mut dev) = crate::render_device::Device::open(
+        crate::render_device::DeviceArg::Gpu,
+        crate::render_device::GpuFilterArg::Shader,
+    ) {
+        let f32_ = Precision::F32;
+        let warm = dev.build_slices_gpu(&tf, n, &ls10, f32_);
+        if let (Some(Ok(_)), Some(Ok(g))) = (warm, dev.build_slices_gpu(&tf, n, &ls10, f32_)) {
+            let e = compare_to_direct(&tf, &g.slices)?;
+            rows.push(row(10, "build_time", "smooth", "gpu", 0.0, g.wall_s, "s"));
+            if let Some(t) = g.gpu_s {
+                rows.push(row(
+                    10,
+                    "build_time_gpu_passes",
+                    "smooth",
+                    "gpu",
+                    0.0,
+                    t,
+                    "s",
+                ));
+            }
+            rows.push(row(
+                10,
+                "build_error_max",
+                "smooth",
+                "gpu",
+                0.0,
+                e.max_any(),
+                "abs",
+            ));
+            rows.push(row(
+                10,
+                "gpu_emulated",
+                "smooth",
+                "gpu",
+                0.0,
+                if g.emulated { 1.0 } else { 0.0 },
+                "flag",
+            ));
+        }
+    }
     pb.inc(1);
     pb.finish_and_clear();
     Ok(rows)
@@ -1037,11 +1080,44 @@ pub fn evaluate(i: &Inputs, t: &Thresholds) -> Vec<ClaimVerdict> {
             }
             figs.push_str("; ");
         }
-        figs.push_str("CPU emulation of the hardware build (no GPU figure yet)");
+        // The GPU's own build: it decides the verdict only on a real GPU.
+        match (bt("gpu"), i.meas(10, "gpu_emulated", "smooth", "gpu", 0.0)) {
+            (Some(g), Some(emulated)) => {
+                let real = emulated == 0.0;
+                if let Some(direct) = bt("direct") {
+                    if real {
+                        parts.push(direct / g >= t.c10_min_speedup);
+                    }
+                    let _ = write!(
+                        figs,
+                        "GPU build (doubling by blending, f32 targets) {} (×{:.1} vs direct){}",
+                        secs(g),
+                        direct / g,
+                        if real {
+                            ""
+                        } else {
+                            " on lavapipe, CPU-emulated: not a GPU figure"
+                        }
+                    );
+                }
+                if let Some(err) = be("gpu") {
+                    if real {
+                        parts.push(err <= t.c10_max_error);
+                    }
+                    let _ = write!(figs, ", max error vs direct {}", e(err));
+                }
+                if !real {
+                    figs.push_str("; the verdict rests on the CPU emulation (no GPU figure)");
+                }
+            }
+            _ => figs.push_str(
+                "CPU emulation of the hardware build (no Vulkan adapter here: no GPU figure)",
+            ),
+        }
         out.push(ClaimVerdict {
             claim: 10,
             text: "Hardware vs software pre-integration: speedup of about 700 %, relatively low error",
-            measured: "cold build of a 64-slice table set (64² grid) by the emulated hw-u12 blending build vs the software builds direct, incremental, doubling; error vs direct".into(),
+            measured: "cold build of a 64-slice table set (64² grid) by the emulated hw-u12 blending build vs the software builds direct, incremental, doubling, and by the GPU's own blending build where an adapter exists; error vs direct".into(),
             figures: figs,
             threshold: format!("hw ≥ {}× faster than direct and than the fastest software build; hw-u12 max error ≤ {}", t.c10_min_speedup, e(t.c10_max_error)),
             verdict: Verdict::of(&parts),

@@ -28,6 +28,18 @@ pub enum GpuFilterArg {
     Hardware,
 }
 
+/// What [`Device::build_slices_gpu`] gives.
+pub struct GpuSlices {
+    /// The slices, read back.
+    pub slices: fits::tables::Slices,
+    /// The whole call, wall clock, s.
+    pub wall_s: f64,
+    /// The passes by GPU timestamps, s (`None` without timestamp queries).
+    pub gpu_s: Option<f64>,
+    /// True on a CPU-emulated adapter (lavapipe).
+    pub emulated: bool,
+}
+
 /// A renderer chosen by `--device`.
 pub enum Device {
     /// The CPU renderer.
@@ -109,6 +121,38 @@ impl Device {
                 Ok(g.renderer.build_method(name, tf, spec)?)
             }
             _ => Ok(fits::Method::build(name, tf, spec)?),
+        }
+    }
+
+    /// The GPU's own build (`--build gpu`) of thickness slices `ls` on the `n × n` grid at
+    /// `precision`'s render-target format: the slices, the whole call's wall time, the
+    /// passes' GPU time where timestamped, and whether the adapter is CPU-emulated
+    /// (lavapipe: not a GPU figure). `None` on the CPU device.
+    pub fn build_slices_gpu(
+        &mut self,
+        tf: &TransferFunction,
+        n: usize,
+        ls: &[f64],
+        precision: fits::Precision,
+    ) -> Option<anyhow::Result<GpuSlices>> {
+        match self {
+            Device::Cpu => {
+                let _ = (tf, n, ls, precision);
+                None
+            }
+            #[cfg(feature = "gpu")]
+            Device::Gpu(g) => Some((|| {
+                let t = std::time::Instant::now();
+                let (slices, _) = g.renderer.build_slices(tf, n, ls, precision)?;
+                let wall_s = t.elapsed().as_secs_f64();
+                let st = g.renderer.last_build();
+                Ok(GpuSlices {
+                    slices,
+                    wall_s,
+                    gpu_s: st.and_then(|s| s.gpu).map(|d| d.as_secs_f64()),
+                    emulated: st.is_some_and(|s| s.emulated),
+                })
+            })()),
         }
     }
 
