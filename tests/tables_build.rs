@@ -280,3 +280,188 @@ fn grouped_blends_round_less() {
         .rms_color()
     });
 }
+
+/// `direct` (the closed form, `analytic`) against the adaptive quadrature
+/// (`quadrature_slices`), largest error of any channel over every entry, on the smooth and
+/// the hard built-in TFs at 33² × 8 (and l up to 2, so thick spikes). Measured 3.7e-15
+/// (spiky, 128² × 256, l_max = 2), 3.1e-15 here; the quadrature's own stated accuracy is
+/// ~1e-14 relative (ARCHITECTURE.md), so 1e-13 is its accuracy with headroom.
+const DIRECT_VS_QUADRATURE_ABS: f64 = 1e-13;
+
+#[test]
+fn direct_is_the_quadrature_to_rounding_on_hard_tfs() {
+    use fits::tables::slices::quadrature_slices;
+    let ls: Vec<f64> = (0..8).map(|k| 2.0 * k as f64 / 7.0).collect();
+    for name in ["smooth", "spiky", "bluntfin", "steps"] {
+        let tf = tf::builtin(name).expect("built-in");
+        let (s, report) = fits::tables::cold(|| build_slices(&tf, N, &ls, Build::Direct, 0))
+            .0
+            .expect("direct");
+        let q = quadrature_slices(&tf, N, &ls);
+        let e = compare_slices(&s, &q).expect("same grid");
+        eprintln!("{name}: direct vs quadrature max {:.2e}", e.max_any());
+        assert!(!report.cached);
+        assert!(
+            e.max_any() <= DIRECT_VS_QUADRATURE_ABS,
+            "{name}: direct vs quadrature {:.3e}",
+            e.max_any()
+        );
+    }
+}
+
+/// Every build's slices on a hard TF against the quadrature, 33² × 8, `l ≤ 2`, spiky (the
+/// narrow spikes, a fraction of a grid step wide, are what the grid's interpolation gets
+/// wrong). Measured RMS over RGBA / largest error of any channel: incremental 9.84e-2 /
+/// 0.478, doubling 9.66e-2 / 0.510 (at 128² × 256: 3.6e-2 / 0.49 and 3.4e-2 / 0.51, the
+/// same before and after issue 10's rewrite of the builds, which keeps their bits).
+/// 1.25× margin.
+const SPIKY_BUILD_RMS: [(Build, f64, f64); 2] = [
+    (Build::Incremental, 0.123, 0.60),
+    (Build::Doubling, 0.121, 0.64),
+];
+
+#[test]
+fn composition_builds_on_a_spiky_tf() {
+    use fits::tables::slices::quadrature_slices;
+    let tf = tf::builtin("spiky").expect("built-in");
+    let ls: Vec<f64> = (0..8).map(|k| 2.0 * k as f64 / 7.0).collect();
+    let q = quadrature_slices(&tf, N, &ls);
+    let errors: Vec<_> = SPIKY_BUILD_RMS
+        .iter()
+        .map(|&(build, _, _)| {
+            let (s, _) = build_slices(&tf, N, &ls, build, 0).expect("builds");
+            let e = compare_slices(&s, &q).expect("same grid");
+            eprintln!(
+                "spiky {build}: rms rgba {:.3e}, max {:.3e}",
+                e.rms_rgba(),
+                e.max_any()
+            );
+            e
+        })
+        .collect();
+    for ((build, rms, max), e) in SPIKY_BUILD_RMS.into_iter().zip(errors) {
+        assert!(e.rms_rgba() <= rms, "{build}: rms {:.3e}", e.rms_rgba());
+        assert!(e.max_any() <= max, "{build}: max {:.3e}", e.max_any());
+    }
+}
+
+/// The composition builds are their recurrences exactly: `incremental`'s ladder
+/// `E_k = E_1 ⊕_{1/k} E_{k−1}` and `doubling`'s chains over the binary digits, written
+/// here plane by plane with the public `compose` and `thin_fraction`, give the builds'
+/// bits (the builds run them row by row and share the doubling chains' partial results).
+#[test]
+fn composition_builds_equal_their_recurrences_plane_by_plane() {
+    use fits::tables::slices::thin_fraction;
+    let tf = tf::builtin("steps").expect("built-in");
+    let n = 17;
+    let plane = |l: f64| {
+        build_slices(&tf, n, &[l], Build::Direct, 0)
+            .expect("direct")
+            .0
+            .data
+    };
+    // The ladder step: the thinnest slice halved to at most max(ls)/16.
+    let step = |thin: f64| {
+        let mut d = thin;
+        while d * 16.0 > 1.0 * (1.0 + 1e-9) {
+            d *= 0.5;
+        }
+        d
+    };
+    // Uniform axis: slices k/7 of l_max = 1 (ladder step 1/28: 1/7 halved twice).
+    let ls = ls();
+    let delta = step(1.0 / 7.0);
+    assert_eq!(delta, 1.0 / 28.0);
+    let base = plane(delta);
+    let mut ladder = vec![base.clone()];
+    for k in 2..=28 {
+        let mut out = vec![fits::Rgba::ZERO; n * n];
+        compose(&base, ladder.last().unwrap(), n, 1.0 / k as f64, &mut out);
+        ladder.push(out);
+    }
+    let (inc, _) = build_slices(&tf, n, &ls, Build::Incremental, 0).expect("builds");
+    for (k, _) in ls.iter().enumerate().skip(1) {
+        assert_eq!(
+            inc.plane(k),
+            &ladder[4 * k - 1][..],
+            "incremental slice {k}"
+        );
+    }
+    // Doubling on a non-uniform axis (fractional remainders): the chain per slice.
+    let ls = [0.0, 0.013, 0.04, 0.11, 0.3, 0.77, 1.0];
+    let d = step(0.013);
+    let mut powers = vec![plane(d)];
+    while powers.len() < 8 {
+        let mut out = vec![fits::Rgba::ZERO; n * n];
+        compose(
+            powers.last().unwrap(),
+            powers.last().unwrap(),
+            n,
+            0.5,
+            &mut out,
+        );
+        powers.push(out);
+    }
+    let (dbl, _) = build_slices(&tf, n, &ls, Build::Doubling, 0).expect("builds");
+    for (k, &l) in ls.iter().enumerate().skip(1) {
+        let x = l / d;
+        let (q, f) = if (x - x.round()).abs() <= 1e-9 * x.max(1.0) {
+            (x.round() as u64, 0.0)
+        } else {
+            (x.floor() as u64, x - x.floor())
+        };
+        let mut acc = (f > 0.0).then(|| (thin_fraction(&powers[0], f), f));
+        for (m, p) in powers.iter().enumerate() {
+            if q & (1 << m) == 0 {
+                continue;
+            }
+            let len = (1u64 << m) as f64;
+            acc = Some(match acc {
+                None => (p.clone(), len),
+                Some((back, blen)) => {
+                    let mut out = vec![fits::Rgba::ZERO; n * n];
+                    compose(p, &back, n, len / (len + blen), &mut out);
+                    (out, len + blen)
+                }
+            });
+        }
+        assert_eq!(
+            dbl.plane(k),
+            &acc.expect("l > 0").0[..],
+            "doubling slice {k}"
+        );
+    }
+}
+
+/// Every build gives the same bits on 1 and on 4 threads (each entry is computed by one
+/// thread with the same arithmetic), built cold inside each pool.
+#[test]
+fn builds_do_not_depend_on_the_thread_count() {
+    let tf = tf::builtin("spiky").expect("built-in");
+    let ls: Vec<f64> = (0..12).map(|k| 2.0 * k as f64 / 11.0).collect();
+    let build_on = |threads: usize, build: Build| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool")
+            .install(|| {
+                let (r, counts) = fits::tables::cold(|| build_slices(&tf, 40, &ls, build, 8));
+                assert_eq!(counts.hits, 0);
+                r.expect("builds").0.data
+            })
+    };
+    for build in [
+        Build::Direct,
+        Build::Incremental,
+        Build::Doubling,
+        Build::HwU12,
+    ] {
+        let (one, four) = (build_on(1, build), build_on(4, build));
+        assert!(
+            one.iter()
+                .zip(&four)
+                .all(|(a, b)| a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits)),
+            "{build}: 1 and 4 threads differ"
+        );
+    }
+}

@@ -3,7 +3,8 @@
 //! The criterion bench (`cargo bench -p fits --bench segments`) gives the reported figures;
 //! this prints the best of 9 runs (wall clock) and a
 //! speed-of-light row: a kernel that only reads each segment and writes four floats.
-//! `N_SCALAR=64` changes the 2D/3D tables' size (to tell memory from arithmetic cost).
+//! `N_SCALAR=64` changes the 2D/3D tables' size (to tell memory from arithmetic cost);
+//! `TF=spiky` (or `bluntfin`, `steps`) times a hard TF instead of `smooth`.
 
 use std::time::Instant;
 
@@ -30,7 +31,8 @@ fn best_rate(mut f: impl FnMut()) -> f64 {
 
 fn main() {
     let want: Vec<String> = std::env::args().skip(1).collect();
-    let tf = tf::builtin("smooth").expect("built-in");
+    let tf_name = std::env::var("TF").unwrap_or_else(|_| "smooth".to_string());
+    let tf = tf::builtin(&tf_name).expect("built-in");
     let (lo, hi) = tf.domain();
     let mut spec = TableSpec::default();
     if let Ok(n) = std::env::var("N_SCALAR") {

@@ -627,6 +627,125 @@ fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     }
 }
 
+/// Scratch of [`Analytic::integrate_series`]: the staged batch's arrays of pieces and of
+/// stage 2, plus one segment's pieces, allocated once per thread of a table build.
+pub struct SeriesScratch {
+    pc: Box<Pieces>,
+    sc: Box<Scratch>,
+    cell: Vec<u32>,
+    s0: Vec<f64>,
+    s1: Vec<f64>,
+    /// Thickness index of each segment of the current block.
+    k: [u32; BLOCK],
+}
+
+impl Default for SeriesScratch {
+    fn default() -> Self {
+        SeriesScratch {
+            pc: Pieces::boxed(),
+            sc: Scratch::boxed(),
+            cell: Vec::new(),
+            s0: Vec::new(),
+            s1: Vec::new(),
+            k: [0; BLOCK],
+        }
+    }
+}
+
+impl Analytic {
+    /// `out[k] = self.integrate(sf, sb, ls[k])` for every `k`, bit for bit, at a fraction of
+    /// the cost: the segment is split into pieces once for all thicknesses (the split
+    /// points do not depend on `l`), each thickness only scales the pieces' lengths
+    /// (`dt = (s1 − s0)·(l/(Sb − Sf))`, `integrate`'s operations) and the weights of all
+    /// pieces of up to 64 thicknesses run as the staged batch's stage 2 (its vectorised
+    /// loops), followed by the same composition. The direct table builds
+    /// ([`crate::tables::slices`]) call this once per texel `(Sf, Sb)`; run inside
+    /// [`crate::simd::dispatch_fn`] it is compiled for AVX2 + FMA where the CPU has them
+    /// (same bits: no fused multiply-add).
+    #[inline(always)]
+    pub fn integrate_series(
+        &self,
+        sf: f64,
+        sb: f64,
+        ls: &[f64],
+        out: &mut [Rgba],
+        sc: &mut SeriesScratch,
+    ) {
+        assert_eq!(ls.len(), out.len(), "integrate_series: length mismatch");
+        let ds = sb - sf;
+        let max_pieces = self.knots.len() + 1;
+        if ds == 0.0 || !sf.is_finite() || !sb.is_finite() || max_pieces > PIECES {
+            for (o, &l) in out.iter_mut().zip(ls) {
+                *o = self.integrate(sf, sb, l);
+            }
+            return;
+        }
+        // The pieces of the segment, once.
+        sc.cell.clear();
+        sc.s0.clear();
+        sc.s1.clear();
+        self.for_each_piece(sf, sb, |i, s0, s1| {
+            sc.cell.push(i as u32);
+            sc.s0.push(s0);
+            sc.s1.push(s1);
+        });
+        let mut k = 0;
+        while k < ls.len() {
+            // Stage 1: the pieces of as many thicknesses as fit a block.
+            let pc = &mut *sc.pc;
+            let (mut n, mut nseg) = (0usize, 0usize);
+            while k < ls.len() && nseg < BLOCK && n + max_pieces <= PIECES {
+                let l = ls[k];
+                let scale = l / ds;
+                if l.is_nan() || l <= 0.0 || !scale.is_finite() || scale == 0.0 {
+                    // Zero, or the extreme split: `integrate` itself.
+                    out[k] = self.integrate(sf, sb, l);
+                    k += 1;
+                    continue;
+                }
+                for ((&c, &s0), &s1) in sc.cell.iter().zip(&sc.s0).zip(&sc.s1) {
+                    let dt = (s1 - s0) * scale;
+                    if dt.is_nan() || dt <= 0.0 {
+                        continue;
+                    }
+                    let cell = &self.cells[c as usize];
+                    pc.cell[n] = c;
+                    pc.s0[n] = s0;
+                    pc.s1[n] = s1;
+                    pc.p[n] = cell.rho(s0) * dt;
+                    pc.q[n] = cell.rho(s1) * dt;
+                    n += 1;
+                }
+                pc.end[nseg] = n as u32;
+                sc.k[nseg] = k as u32;
+                nseg += 1;
+                k += 1;
+            }
+            // Stage 2.
+            stage2(pc, &mut sc.sc, n);
+            // Stage 3, with `integrate`'s clamp of C to α.
+            let mut i = 0usize;
+            for j in 0..nseg {
+                let end = pc.end[j] as usize;
+                let mut acc = Acc::new();
+                for p in i..end {
+                    acc.add(
+                        &self.cells[pc.cell[p] as usize],
+                        pc.s0[p],
+                        pc.s1[p],
+                        pc.tau[p],
+                        pc.w[p],
+                    );
+                }
+                let c = acc.finish();
+                let clamp = |v: f64| if v > c.a { c.a } else { v };
+                out[sc.k[j] as usize] = Rgba::new(clamp(c.r), clamp(c.g), clamp(c.b), c.a);
+                i = end;
+            }
+        }
+    }
+}
+
 /// [`Analytic::batch`] for [`crate::simd::dispatch`].
 struct AnalyticKernel<'a>(&'a Analytic);
 
@@ -775,6 +894,54 @@ pub(crate) mod tests {
                 |s, o| m.batch(s, o),
                 |s| m.integrate_f32(s.sf, s.sb, s.l),
             );
+        }
+    }
+
+    /// `integrate_series` gives `integrate`'s bits for every thickness, through the
+    /// dispatched (AVX2) and the baseline compilation, on the bit-test TFs, for scalars on
+    /// and off knots, equal ends, and thicknesses zero, negative, NaN, tiny, huge and
+    /// infinite (more than a block's worth, so several blocks per series).
+    #[test]
+    fn series_equals_integrate_bits() {
+        let mut ls: Vec<f64> = (0..150).map(|k| 2.0 * k as f64 / 149.0).collect();
+        ls.extend([f64::NAN, -1.0, 1e-300, 1e-9, 1e30, f64::INFINITY, f64::MAX]);
+        let mut sc = SeriesScratch::default();
+        let mut out = vec![Rgba::ZERO; ls.len()];
+        for tf in bit_test_tfs() {
+            let m = Analytic::new(&tf);
+            let (lo, hi) = tf.domain();
+            let mut pairs: Vec<(f64, f64)> = (0..40)
+                .map(|i| {
+                    let u = (i as f64 * 0.618_033_988_75).fract();
+                    let v = (i as f64 * 0.414_213_562_37).fract();
+                    (
+                        lo + (hi - lo) * (1.2 * u - 0.1),
+                        lo + (hi - lo) * (1.2 * v - 0.1),
+                    )
+                })
+                .collect();
+            pairs.extend([(lo, hi), (hi, lo), (0.5 * (lo + hi), 0.5 * (lo + hi))]);
+            pairs.extend(tf.knots().windows(2).map(|w| (w[0], w[1])));
+            for (sf, sb) in pairs {
+                for dispatched in [true, false] {
+                    if dispatched {
+                        crate::simd::dispatch_fn(|| {
+                            m.integrate_series(sf, sb, &ls, &mut out, &mut sc)
+                        });
+                    } else {
+                        m.integrate_series(sf, sb, &ls, &mut out, &mut sc);
+                    }
+                    for (o, &l) in out.iter().zip(&ls) {
+                        let want = m.integrate(sf, sb, l).to_array().map(f64::to_bits);
+                        assert_eq!(
+                            o.to_array().map(f64::to_bits),
+                            want,
+                            "{} {sf} {sb} {l}",
+                            tf.name
+                        );
+                    }
+                }
+            }
         }
     }
 

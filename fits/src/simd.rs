@@ -65,6 +65,34 @@ fn dispatch_avx2<K: BatchKernel>(k: &K, segs: &[Segment], out: &mut [[f32; 4]]) 
     std::arch::x86_64::_mm256_zeroupper();
 }
 
+/// Runs `f` compiled for AVX2 + FMA where the CPU has them (else as compiled for the
+/// baseline target): the multiversioning of [`dispatch`] for code that is not a batch of
+/// segments (the table builds' row loops). `f` and what it calls must be
+/// `#[inline(always)]` to be compiled into the AVX2 version. Rust never contracts
+/// `a * b + c` into a fused multiply-add on its own, so both versions give the same bits.
+#[inline]
+pub fn dispatch_fn<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            #[allow(unsafe_code)]
+            return unsafe { dispatch_fn_avx2(f) };
+        }
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn dispatch_fn_avx2<R>(f: impl FnOnce() -> R) -> R {
+    let r = f();
+    // See `dispatch_avx2`.
+    std::arch::x86_64::_mm256_zeroupper();
+    r
+}
+
 /// Drives a staged kernel: `block` on every full block of `B` segments (fixed-size arrays,
 /// so the stage loops have constant trip counts), `single` on the tail. Both must compute
 /// the same values (the kernels' `integrate_f32` runs the same stages on one segment).

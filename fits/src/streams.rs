@@ -51,6 +51,32 @@ pub fn stratified(n: usize, lo: f32, hi: f32, l_max: f32) -> Vec<Segment> {
         .collect()
 }
 
+/// The peer stream of issue 10: one jittered sample in each cell of an `m × m × m` grid over
+/// scalars `[lo, hi]`² and lengths `[0, l_max]` (`m = 46`: the 97,336 segments that VTK's
+/// integrators were timed on), in a random (reproducible) order, so that consecutive
+/// segments are unrelated, as in the comparison's shuffled CSV.
+pub fn peer(m: usize, lo: f32, hi: f32, l_max: f32) -> Vec<Segment> {
+    let mut r = Lcg(13);
+    let span = hi - lo;
+    let mf = m as f32;
+    let mut v: Vec<Segment> = (0..m * m * m)
+        .map(|k| {
+            let (a, b, c) = (k % m, (k / m) % m, k / (m * m));
+            Segment {
+                sf: lo + span * (a as f32 + r.next()) / mf,
+                sb: lo + span * (b as f32 + r.next()) / mf,
+                l: l_max * (c as f32 + r.next()) / mf,
+            }
+        })
+        .collect();
+    // Fisher–Yates with the same generator.
+    for i in (1..v.len()).rev() {
+        let j = ((r.next() as f64 * (i + 1) as f64) as usize).min(i);
+        v.swap(i, j);
+    }
+    v
+}
+
 /// `n` segments of a random walk (steps of ±0.5 % of each range) over scalars `[lo, hi]`
 /// and lengths `[0, l_max]`.
 pub fn coherent(n: usize, lo: f32, hi: f32, l_max: f32) -> Vec<Segment> {

@@ -44,6 +44,7 @@ use super::slices::{BuildReport, build_slices};
 use super::{LAxis, Precision, TableError, TableSpec};
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::tf::TransferFunction;
+use rayon::prelude::*;
 use wide::f32x4;
 
 /// Knee of the logarithmic thickness axis as a fraction of `l_max` (`c` in the module
@@ -142,8 +143,8 @@ impl Preint3dMethod {
             .map(|k| slice_thickness(spec.l_axis, k, nl, spec.l_max))
             .collect();
         let (slices, report) = build_slices(tf, n, &ls, spec.build, spec.blend_steps)?;
-        let mut texels: Vec<[f32; 4]> = slices.data.iter().map(|e| e.to_f32()).collect();
-        drop(slices);
+        let mut texels: Vec<[f32; 4]> = slices.data.par_iter().map(|e| e.to_f32()).collect();
+        super::slices::recycle(slices.data);
         let mut scale_bias = [ScaleBias::IDENTITY; 4];
         if spec.precision != Precision::F32 {
             let mut chan = vec![0f32; texels.len()];

@@ -56,6 +56,7 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use super::{Build, Precision, TableError, precision::round_value};
+use crate::analytic::{Analytic, SeriesScratch};
 use crate::segment::Rgba;
 use crate::tf::TransferFunction;
 
@@ -73,6 +74,55 @@ pub const MAX_HW_SAMPLES: usize = 1 << 23;
 
 /// Relative slack when deciding that a thickness is an integer multiple of the ladder step.
 const MULTIPLE_EPS: f64 = 1e-9;
+
+/// Buffers of finished tables kept for the next build ([`recycle`], [`table_vec`]).
+static POOL: std::sync::Mutex<Vec<Vec<Rgba>>> = std::sync::Mutex::new(Vec::new());
+
+/// Most buffers [`POOL`] keeps (each at most [`CACHE_BYTES`]).
+const POOL_BUFFERS: usize = 2;
+
+/// Smallest buffer worth keeping (bytes): below this, fresh pages cost little.
+const POOL_MIN_BYTES: usize = 1 << 20;
+
+/// A table of `len` entries for a build that writes every entry: a recycled buffer
+/// ([`recycle`]) of about that size where one is kept (its old contents stay until
+/// overwritten), else a fresh zeroed one. A 128² × 256 table is 134 MB, and the 33k page
+/// faults of fresh memory took longer than the composition builds' arithmetic (measured
+/// here: about 50 ms of a 72 ms `incremental` build on 2 cores; transparent huge pages
+/// are not available on these machines).
+pub(crate) fn table_vec(len: usize) -> Vec<Rgba> {
+    let reused = {
+        let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
+        pool.iter()
+            .position(|v| v.capacity() >= len && v.capacity() <= 2 * len)
+            .map(|k| pool.swap_remove(k))
+    };
+    match reused {
+        Some(mut v) => {
+            v.truncate(len);
+            v.resize(len, Rgba::ZERO);
+            v
+        }
+        None => vec![Rgba::ZERO; len],
+    }
+}
+
+/// Hands a table that is no longer needed (the slices a `preint3d` or `poly*` build has
+/// converted, or an evicted cache entry) back for reuse by the next build, so that a TF
+/// change rewrites warm memory instead of faulting in fresh pages. Keeps at most
+/// [`POOL_BUFFERS`] buffers (the oldest is freed); small ones are freed at once.
+pub fn recycle(data: Vec<Rgba>) {
+    let bytes = data.capacity() * std::mem::size_of::<Rgba>();
+    if !(POOL_MIN_BYTES..=CACHE_BYTES).contains(&bytes) {
+        return;
+    }
+    let old = {
+        let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
+        pool.push(data);
+        (pool.len() > POOL_BUFFERS).then(|| pool.remove(0))
+    };
+    drop(old);
+}
 
 /// Exact (or build-approximated) RGBA slices at given thicknesses.
 #[derive(Clone, Debug)]
@@ -207,6 +257,22 @@ pub fn build_slices(
     let (s, r) = build_slices_uncached(tf, n, ls, build, blend_steps)?;
     let bytes = s.data.len() * std::mem::size_of::<Rgba>();
     if bytes <= CACHE_BYTES {
+        // The copy is made in parallel and outside the lock: on a fresh 134 MB table
+        // (128² × 256) its page faults cost as much as the composition builds themselves.
+        let copy = Slices {
+            n: s.n,
+            s_lo: s.s_lo,
+            s_hi: s.s_hi,
+            ls: s.ls.clone(),
+            data: {
+                let mut d = table_vec(s.data.len());
+                d.par_chunks_mut(n)
+                    .zip(s.data.par_chunks(n))
+                    .for_each(|(a, b)| a.copy_from_slice(b));
+                d
+            },
+        };
+        let mut evicted = Vec::new();
         let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
         let mut total: usize = cache
             .iter()
@@ -215,8 +281,16 @@ pub fn build_slices(
         while total + bytes > CACHE_BYTES && !cache.is_empty() {
             let (_, old) = cache.remove(0);
             total -= old.0.data.len() * std::mem::size_of::<Rgba>();
+            evicted.push(old);
         }
-        cache.push((key, std::sync::Arc::new((s.clone(), r.clone()))));
+        cache.push((key, std::sync::Arc::new((copy, r.clone()))));
+        drop(cache);
+        for e in evicted {
+            // The cache held the only other reference unless a caller still clones it.
+            if let Ok((s, _)) = std::sync::Arc::try_unwrap(e) {
+                recycle(s.data);
+            }
+        }
     }
     Ok((s, r))
 }
@@ -447,8 +521,9 @@ struct Counts {
     blends: usize,
 }
 
-/// Every entry by the reference quadrature ([`crate::exact`]), in parallel over rows.
-fn direct(tf: &TransferFunction, g: Grid, ls: &[f64]) -> Vec<Rgba> {
+/// Every entry by the reference quadrature ([`crate::exact`]), in parallel over rows: what
+/// [`quadrature_slices`] returns, the reference of the builds' errors.
+fn quadrature(tf: &TransferFunction, g: Grid, ls: &[f64]) -> Vec<Rgba> {
     let n = g.n;
     let mut data = vec![Rgba::ZERO; n * n * ls.len()];
     data.par_chunks_mut(n).enumerate().for_each(|(row, out)| {
@@ -462,6 +537,66 @@ fn direct(tf: &TransferFunction, g: Grid, ls: &[f64]) -> Vec<Rgba> {
     data
 }
 
+/// Slices of thickness `ls` on an `n × n` grid over the TF domain with every entry by
+/// the adaptive quadrature of [`crate::exact::integrate`] (in parallel over rows, not
+/// cached): the reference that the builds' errors are measured against.
+pub fn quadrature_slices(tf: &TransferFunction, n: usize, ls: &[f64]) -> Slices {
+    let (lo, hi) = tf.domain();
+    Slices {
+        n,
+        s_lo: lo,
+        s_hi: hi,
+        ls: ls.to_vec(),
+        data: quadrature(tf, Grid { n, lo, hi }, ls),
+    }
+}
+
+/// The rows of `data` (`data.len() / n²` slices of `n × n`, layout of [`Slices::data`])
+/// grouped by `Sb`: `rows[j][k]` is row `j` (`Sb = s_j`) of slice `k`. The builds hand
+/// each group to one task, which computes that row of every slice: rows are independent
+/// in every build's recurrence, so no task waits for another, and each entry is computed
+/// by one thread with the same arithmetic whatever the thread count.
+fn rows_by_sb(data: &mut [Rgba], n: usize) -> Vec<Vec<&mut [Rgba]>> {
+    let mut rows: Vec<Vec<&mut [Rgba]>> = (0..n)
+        .map(|_| Vec::with_capacity(data.len() / (n * n)))
+        .collect();
+    for (r, row) in data.chunks_mut(n).enumerate() {
+        rows[r % n].push(row);
+    }
+    rows
+}
+
+/// [`Build::Direct`]: every entry by the closed form ([`Analytic`], which agrees with the
+/// quadrature to ~1e-14), in parallel over `Sb` rows. Per texel `(Sf, Sb)` the segment is
+/// split into pieces once for all thicknesses ([`Analytic::integrate_series`]: the
+/// entries are `Analytic::integrate`'s bits).
+fn direct(tf: &TransferFunction, g: Grid, ls: &[f64]) -> Vec<Rgba> {
+    let n = g.n;
+    let a = Analytic::new(tf);
+    let mut data = table_vec(n * n * ls.len());
+    rows_by_sb(&mut data, n)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(j, mut rows)| {
+            let sb = grid_scalar(g.lo, g.hi, n, j);
+            let mut sc = SeriesScratch::default();
+            let mut col = vec![Rgba::ZERO; ls.len()];
+            crate::simd::dispatch_fn(
+                #[inline(always)]
+                || {
+                    for i in 0..n {
+                        let sf = grid_scalar(g.lo, g.hi, n, i);
+                        a.integrate_series(sf, sb, ls, &mut col, &mut sc);
+                        for (row, v) in rows.iter_mut().zip(&col) {
+                            row[i] = *v;
+                        }
+                    }
+                },
+            )
+        });
+    data
+}
+
 /// One directly computed plane of thickness `l`.
 fn direct_plane(tf: &TransferFunction, g: Grid, l: f64, counts: &mut Counts) -> Vec<Rgba> {
     counts.exact_calls += g.n * g.n;
@@ -469,7 +604,7 @@ fn direct_plane(tf: &TransferFunction, g: Grid, l: f64, counts: &mut Counts) -> 
 }
 
 /// Linear interpolation of two entries.
-#[inline]
+#[inline(always)]
 fn lerp(a: Rgba, b: Rgba, t: f64) -> Rgba {
     Rgba::new(
         a.r + (b.r - a.r) * t,
@@ -479,6 +614,30 @@ fn lerp(a: Rgba, b: Rgba, t: f64) -> Rgba {
     )
 }
 
+/// `front ⊕ back` ([`Rgba::over`], inlined into the row loops).
+#[inline(always)]
+fn over(f: Rgba, b: Rgba) -> Rgba {
+    let t = 1.0 - f.a;
+    Rgba::new(f.r + t * b.r, f.g + t * b.g, f.b + t * b.b, f.a + t * b.a)
+}
+
+/// Row `j` of [`compose`]: `row[i]` from the plane `front` and row `j` of the back plane.
+/// The loop of every composition build; branch-free but for the bounds checks, each
+/// entry's four channels one f64 vector operation per step in the AVX2 version.
+#[inline(always)]
+fn compose_row(front: &[Rgba], back_row: &[Rgba], n: usize, frac: f64, j: usize, row: &mut [Rgba]) {
+    let (front, back_row, row) = (&front[..n * n], &back_row[..n], &mut row[..n]);
+    for (i, o) in row.iter_mut().enumerate() {
+        let m = i as f64 + frac * (j as f64 - i as f64);
+        // m ≥ 0, so the truncation is ⌊m⌋.
+        let m0 = (m as usize).min(n - 2);
+        let t = m - m0 as f64;
+        let f = lerp(front[m0 * n + i], front[(m0 + 1) * n + i], t);
+        let b = lerp(back_row[m0], back_row[m0 + 1], t);
+        *o = over(f, b);
+    }
+}
+
 /// The generalised composition rule on the grid: `out` (thickness `la + lb`) from `front`
 /// (thickness `la`) and `back` (thickness `lb`), with `frac = la / (la + lb)`.
 ///
@@ -486,7 +645,8 @@ fn lerp(a: Rgba, b: Rgba, t: f64) -> Rgba {
 /// part `front(s_i, s_m)` is interpolated linearly along `Sb` between the grid points either
 /// side of `m`, the back part `back(s_m, s_j)` along `Sf`, and the result is
 /// `front ⊕ back` (SPEC §1). Where `m` is a grid point (e.g. `frac = ½` and `i + j` even)
-/// no interpolation happens and the composition is exact.
+/// no interpolation happens and the composition is exact. Row `j` of the result needs
+/// row `j` of `back` and all of `front`.
 pub fn compose(front: &[Rgba], back: &[Rgba], n: usize, frac: f64, out: &mut [Rgba]) {
     assert!(
         n >= 2 && front.len() == n * n && back.len() == n * n && out.len() == n * n,
@@ -494,15 +654,23 @@ pub fn compose(front: &[Rgba], back: &[Rgba], n: usize, frac: f64, out: &mut [Rg
     );
     out.par_chunks_mut(n).enumerate().for_each(|(j, row)| {
         let back_row = &back[j * n..(j + 1) * n];
-        for (i, o) in row.iter_mut().enumerate() {
-            let m = i as f64 + frac * (j as f64 - i as f64);
-            let m0 = (m.floor().max(0.0) as usize).min(n - 2);
-            let t = m - m0 as f64;
-            let f = lerp(front[m0 * n + i], front[(m0 + 1) * n + i], t);
-            let b = lerp(back_row[m0], back_row[m0 + 1], t);
-            *o = f.over(b);
-        }
+        crate::simd::dispatch_fn(
+            #[inline(always)]
+            || compose_row(front, back_row, n, frac, j, row),
+        )
     });
+}
+
+/// One entry of [`thin_fraction`].
+#[inline(always)]
+fn thin_entry(e: Rgba, f: f64) -> Rgba {
+    let a = if e.a < 1.0 {
+        -((f * (-e.a).ln_1p()).exp_m1())
+    } else {
+        1.0
+    };
+    let s = if e.a > 0.0 { a / e.a } else { f };
+    Rgba::new(e.r * s, e.g * s, e.b * s, a)
 }
 
 /// A slice of thickness `f·δ` (`0 ≤ f ≤ 1`) from the slice `base` of thickness `δ`: the
@@ -511,17 +679,7 @@ pub fn compose(front: &[Rgba], back: &[Rgba], n: usize, frac: f64, out: &mut [Rg
 /// (exact to first order in the optical depth: the opacity-weighted colour of a thin
 /// segment does not depend on its length to that order).
 pub fn thin_fraction(base: &[Rgba], f: f64) -> Vec<Rgba> {
-    base.par_iter()
-        .map(|e| {
-            let a = if e.a < 1.0 {
-                -((f * (-e.a).ln_1p()).exp_m1())
-            } else {
-                1.0
-            };
-            let s = if e.a > 0.0 { a / e.a } else { f };
-            Rgba::new(e.r * s, e.g * s, e.b * s, a)
-        })
-        .collect()
+    base.par_iter().map(|&e| thin_entry(e, f)).collect()
 }
 
 /// Fewest ladder steps (incremental) or doubling levels' worth of base slices (doubling)
@@ -555,11 +713,13 @@ fn split_multiple(l: f64, delta: f64) -> (u64, f64) {
     }
 }
 
-/// [`Build::Incremental`]: see the module documentation.
+/// [`Build::Incremental`]: see the module documentation. Row `j` of ladder slice `k` needs
+/// only row `j` of slice `k − 1` and the whole base slice, so each task runs the ladder for
+/// one row ([`rows_by_sb`]), with no synchronisation between slices.
 fn incremental(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> Vec<Rgba> {
     let n = g.n;
     let n2 = n * n;
-    let mut data = vec![Rgba::ZERO; n2 * ls.len()];
+    let mut data = table_vec(n2 * ls.len());
     let Some(thin) = thinnest(ls) else {
         return data;
     };
@@ -571,53 +731,89 @@ fn incremental(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) 
         steps = INCREMENTAL_MAX_STEPS;
     }
     let base = direct_plane(tf, g, delta, counts);
-    // Requested slices in ascending order of their ladder position.
+    // Requested slices in ascending order of their ladder position, with the ladder slice
+    // each needs (its own multiple, or the one above it) and the fraction.
     let mut order: Vec<usize> = (0..ls.len()).filter(|&k| ls[k] > 0.0).collect();
     order.sort_by(|&a, &b| ls[a].total_cmp(&ls[b]));
-    // The ladder slice each request needs: its own multiple, or the one above it.
-    let need = |idx: usize| {
-        let (q, f) = split_multiple(ls[idx], delta);
-        (if f == 0.0 { q as usize } else { q as usize + 1 }, f)
-    };
-    let mut next = 0;
-    let mut prev = vec![Rgba::ZERO; n2]; // E_{k−1}
-    let mut cur = base.clone(); // E_k
-    let mut scratch = vec![Rgba::ZERO; n2];
-    for k in 1..=steps {
-        if next == order.len() {
-            break;
-        }
-        if k > 1 {
-            compose(&base, &cur, n, 1.0 / k as f64, &mut scratch);
-            counts.blends += n2;
-            std::mem::swap(&mut prev, &mut cur);
-            std::mem::swap(&mut cur, &mut scratch);
-        }
-        while next < order.len() && need(order[next]).0 <= k {
-            let idx = order[next];
-            let f = need(idx).1;
-            let out = &mut data[idx * n2..(idx + 1) * n2];
-            if f == 0.0 {
-                out.copy_from_slice(&cur);
-            } else if k == 1 {
-                out.copy_from_slice(&thin_fraction(&base, f));
-            } else {
-                // Linear in l between the ladder slices k − 1 and k.
-                for ((o, a), b) in out.iter_mut().zip(&prev).zip(&cur) {
-                    *o = lerp(*a, *b, f);
-                }
-            }
-            next += 1;
-        }
+    let plan: Vec<(usize, usize, f64)> = order
+        .iter()
+        .map(|&idx| {
+            let (q, f) = split_multiple(ls[idx], delta);
+            let k = if f == 0.0 { q as usize } else { q as usize + 1 };
+            (idx, k, f)
+        })
+        .filter(|&(_, k, _)| k <= steps)
+        .collect();
+    // The ladder runs up to the last slice a request needs.
+    let last = plan.iter().map(|p| p.1).max().unwrap_or(1);
+    counts.blends += n2 * (last.max(1) - 1);
+    let mut unwritten = vec![true; ls.len()];
+    for p in &plan {
+        unwritten[p.0] = false;
     }
+    let base = &base;
+    rows_by_sb(&mut data, n)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(j, mut rows)| {
+            // (A recycled buffer holds old values: every row is written or zeroed.)
+            for (row, _) in rows.iter_mut().zip(&unwritten).filter(|(_, u)| **u) {
+                row.fill(Rgba::ZERO);
+            }
+            let brow = &base[j * n..(j + 1) * n];
+            let mut prev = vec![Rgba::ZERO; n]; // E_{k−1}, row j
+            let mut cur = brow.to_vec(); // E_k, row j
+            let mut scratch = vec![Rgba::ZERO; n];
+            crate::simd::dispatch_fn(
+                #[inline(always)]
+                || {
+                    let mut next = 0;
+                    for k in 1..=last {
+                        if k > 1 {
+                            compose_row(base, &cur, n, 1.0 / k as f64, j, &mut scratch);
+                            std::mem::swap(&mut prev, &mut cur);
+                            std::mem::swap(&mut cur, &mut scratch);
+                        }
+                        while next < plan.len() && plan[next].1 <= k {
+                            let (idx, _, f) = plan[next];
+                            let out = &mut *rows[idx];
+                            if f == 0.0 {
+                                out.copy_from_slice(&cur);
+                            } else if k == 1 {
+                                for (o, e) in out.iter_mut().zip(brow) {
+                                    *o = thin_entry(*e, f);
+                                }
+                            } else {
+                                // Linear in l between the ladder slices k − 1 and k.
+                                for ((o, a), b) in out.iter_mut().zip(&prev).zip(&cur) {
+                                    *o = lerp(*a, *b, f);
+                                }
+                            }
+                            next += 1;
+                        }
+                    }
+                },
+            )
+        });
     data
 }
 
 /// [`Build::Doubling`]: see the module documentation.
+///
+/// The powers `P_m` are whole planes (each doubling reads all of the previous one), built
+/// level by level in parallel over rows. A requested slice `q·δ (+ f·δ)` is the chain
+/// `P_hi ⊕ (… ⊕ (P_lo ⊕ thin(f)))` over the binary digits of `q`, composed from the back;
+/// its row `j` needs only row `j` of the partial result behind it, so each task builds
+/// one row of every requested slice. The partial result after the digits of `q` below
+/// and at `m` depends only on `q mod 2^{m+1}` and `f`, and slices share them: each is
+/// composed once per row and reused (the same operations on the same values as composing
+/// each slice's chain on its own, so the same bits, at about one composition per slice
+/// instead of one per binary digit).
 fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> Vec<Rgba> {
+    use std::collections::HashMap;
     let n = g.n;
     let n2 = n * n;
-    let mut data = vec![Rgba::ZERO; n2 * ls.len()];
+    let mut data = table_vec(n2 * ls.len());
     let Some(delta) = thinnest(ls) else {
         return data;
     };
@@ -635,33 +831,78 @@ fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> 
         counts.blends += n2;
         powers.push(out);
     }
-    for (k, &l) in ls.iter().enumerate() {
-        if l <= 0.0 {
-            continue;
-        }
-        let (q, f) = split_multiple(l, delta);
-        // Accumulate from the back (remainder, then low bits) to the front (high bits).
-        let mut acc: Option<(Vec<Rgba>, f64)> =
-            (f > 0.0).then(|| (thin_fraction(&powers[0], f), f));
-        for (m, p) in powers.iter().enumerate() {
-            if q & (1u64 << m) == 0 {
-                continue;
+    let requests: Vec<(usize, u64, f64)> = ls
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| **l > 0.0)
+        .map(|(k, &l)| {
+            let (q, f) = split_multiple(l, delta);
+            (k, q, f)
+        })
+        .collect();
+    let powers = &powers;
+    let composed: usize = rows_by_sb(&mut data, n)
+        .into_par_iter()
+        .enumerate()
+        .map(|(j, mut rows)| {
+            // (A recycled buffer holds old values: every row is written or zeroed.)
+            for (row, _) in rows.iter_mut().zip(ls).filter(|(_, l)| **l <= 0.0) {
+                row.fill(Rgba::ZERO);
             }
-            let len = (1u64 << m) as f64;
-            acc = Some(match acc {
-                None => (p.clone(), len),
-                Some((back, blen)) => {
-                    let mut out = vec![Rgba::ZERO; n2];
-                    compose(p, &back, n, len / (len + blen), &mut out);
-                    counts.blends += n2;
-                    (out, len + blen)
-                }
-            });
-        }
-        if let Some((plane, _)) = acc {
-            data[k * n2..(k + 1) * n2].copy_from_slice(&plane);
-        }
-    }
+            // Partial results of this row, keyed by (q mod 2^{m+1}, f bits) (or (0, f) for
+            // the fractional remainder alone): the row and its length in δ.
+            let mut arena: Vec<(Vec<Rgba>, f64)> = Vec::new();
+            let mut memo: HashMap<(u64, u64), usize> = HashMap::new();
+            let mut composed = 0;
+            crate::simd::dispatch_fn(
+                #[inline(always)]
+                || {
+                    for &(k, q, f) in &requests {
+                        let fb = f.to_bits();
+                        // Accumulate from the back (remainder, then low bits) to the front
+                        // (high bits).
+                        let mut acc: Option<usize> = (f > 0.0).then(|| {
+                            *memo.entry((0, fb)).or_insert_with(|| {
+                                let p0 = &powers[0][j * n..(j + 1) * n];
+                                arena.push((p0.iter().map(|&e| thin_entry(e, f)).collect(), f));
+                                arena.len() - 1
+                            })
+                        });
+                        for (m, p) in powers.iter().enumerate() {
+                            if q & (1u64 << m) == 0 {
+                                continue;
+                            }
+                            let key = (q & (u64::MAX >> (63 - m)), fb);
+                            if let Some(&ix) = memo.get(&key) {
+                                acc = Some(ix);
+                                continue;
+                            }
+                            let len = (1u64 << m) as f64;
+                            let entry = match acc {
+                                None => (p[j * n..(j + 1) * n].to_vec(), len),
+                                Some(b) => {
+                                    let (back, blen) = (&arena[b].0, arena[b].1);
+                                    let mut out = vec![Rgba::ZERO; n];
+                                    compose_row(p, back, n, len / (len + blen), j, &mut out);
+                                    composed += 1;
+                                    (out, len + blen)
+                                }
+                            };
+                            arena.push(entry);
+                            memo.insert(key, arena.len() - 1);
+                            acc = Some(arena.len() - 1);
+                        }
+                        match acc {
+                            Some(ix) => rows[k].copy_from_slice(&arena[ix].0),
+                            None => rows[k].fill(Rgba::ZERO),
+                        }
+                    }
+                },
+            );
+            composed
+        })
+        .sum();
+    counts.blends += composed * n;
     data
 }
 
