@@ -108,10 +108,8 @@ pub fn alpha_and_transmittance(tau: f64) -> (f64, f64) {
 #[inline(always)]
 fn taylor_one_minus_exp_neg(x: f64) -> f64 {
     let mut h = 1.0;
-    let mut n = EXPM1_TERMS;
-    while n > 1 {
+    for n in (2..=EXPM1_TERMS).rev() {
         h = 1.0 - x * INV_INT[n] * h;
-        n -= 1;
     }
     x * h
 }
@@ -480,19 +478,39 @@ fn w_im(x: f64) -> f64 {
 /// `q`. (Horner over the zero-padded square of coefficients gives the same bits: the
 /// padding only ever adds `0·p + 0`; the unit test `triangular_series_equals_padded`.)
 /// Fixed trip counts, so the loops unroll, and a loop of it over pieces vectorises.
+///
+/// Written out power by power ([`series_row`] per power of `q`, each a loop of constant
+/// trip count that unrolls): as nested loops, LLVM kept them rolled, so the loop over
+/// pieces around it did not vectorise, and the series was 40 % of `analytic`'s
+/// instructions on the spiky TF (callgrind). The same operations in the same order.
 #[inline(always)]
 fn series_front(p: f64, q: f64) -> f64 {
-    const N: usize = SERIES_ORDER;
+    const _: () = assert!(SERIES_ORDER == 9, "series_front is written out for order 9");
     let mut r = 0.0;
-    for k in (0..=N).rev() {
-        let c = &SERIES_PQ[k];
-        let mut acc = c[N - k];
-        for j in (0..N - k).rev() {
-            acc = acc * p + c[j];
-        }
-        r = r * q + acc;
+    r = r * q + series_row::<9>(p);
+    r = r * q + series_row::<8>(p);
+    r = r * q + series_row::<7>(p);
+    r = r * q + series_row::<6>(p);
+    r = r * q + series_row::<5>(p);
+    r = r * q + series_row::<4>(p);
+    r = r * q + series_row::<3>(p);
+    r = r * q + series_row::<2>(p);
+    r = r * q + series_row::<1>(p);
+    r * q + series_row::<0>(p)
+}
+
+/// Horner in `p` over the non-zero coefficients of `q^K` in [`series_front`].
+#[inline(always)]
+fn series_row<const K: usize>(p: f64) -> f64 {
+    const N: usize = SERIES_ORDER;
+    let c = &SERIES_PQ[K];
+    let mut acc = c[N - K];
+    let mut j = N - K;
+    while j > 0 {
+        j -= 1;
+        acc = acc * p + c[j];
     }
-    r
+    acc
 }
 
 /// `SERIES_PQ[k][j]`: the coefficient of `p^j·q^k` in the series for `1 − Ψ`
