@@ -79,6 +79,9 @@ pub struct Analytic {
     /// `cells[i]` covers `(knots[i−1], knots[i])`; `cells[0]` and `cells[n]` the clamped
     /// outer regions.
     cells: Vec<Cell>,
+    /// `ends[i] = [cells[i].rho(knots[i−1]), cells[i].rho(knots[i])]`: `ρ` at the cell's
+    /// two knots (0 where the cell has no such knot).
+    ends: Vec<[f64; 2]>,
 }
 
 impl Analytic {
@@ -118,10 +121,20 @@ impl Analytic {
             };
             cells.push(cell);
         }
+        let ends = (0..=n)
+            .map(|i| {
+                let c = &cells[i];
+                [
+                    if i > 0 { c.rho(knots[i - 1]) } else { 0.0 },
+                    if i < n { c.rho(knots[i]) } else { 0.0 },
+                ]
+            })
+            .collect();
         Analytic {
             tf: tf.clone(),
             knots,
             cells,
+            ends,
         }
     }
 
@@ -216,15 +229,63 @@ impl Analytic {
             self.split_extreme(sf, sb, l, piece);
             return Kind::Pieces;
         }
-        self.for_each_piece(sf, sb, |i, s0, s1| {
+        self.split_pieces(sf, sb, scale, piece);
+        Kind::Pieces
+    }
+
+    /// The pieces of [`Analytic::split`]'s general case: [`Analytic::for_each_piece`]'s
+    /// pieces with `dt = (s1 − s0)·scale` and depths `ρ(s0)·dt`, `ρ(s1)·dt`, where `ρ` at a
+    /// knot comes from the table of the cells' end values ([`Analytic::ends`], the same
+    /// bits as `Cell::rho` there) and only the segment's own ends are evaluated: two
+    /// multiply-adds per segment instead of two per piece, and the loop over interior
+    /// pieces is loads, two multiplies and stores.
+    #[inline(always)]
+    fn split_pieces(
+        &self,
+        sf: f64,
+        sb: f64,
+        scale: f64,
+        mut piece: impl FnMut(usize, f64, f64, f64, f64),
+    ) {
+        let k = &self.knots[..];
+        let ends = &self.ends[..];
+        let mut emit = |i: usize, s0: f64, s1: f64, r0: f64, r1: f64| {
             let dt = (s1 - s0) * scale;
             if dt.is_nan() || dt <= 0.0 {
                 return;
             }
-            let cell = &self.cells[i];
-            piece(i, s0, s1, cell.rho(s0) * dt, cell.rho(s1) * dt);
-        });
-        Kind::Pieces
+            piece(i, s0, s1, r0 * dt, r1 * dt);
+        };
+        if sf < sb {
+            let start = count_le(k, sf);
+            let end = count_lt(k, sb);
+            let rf = self.cells[start].rho(sf);
+            let rb = self.cells[end].rho(sb);
+            if start == end {
+                emit(start, sf, sb, rf, rb);
+                return;
+            }
+            // Cell i covers (k[i−1], k[i]).
+            emit(start, sf, k[start], rf, ends[start][1]);
+            for i in start + 1..end {
+                emit(i, k[i - 1], k[i], ends[i][0], ends[i][1]);
+            }
+            emit(end, k[end - 1], sb, ends[end][0], rb);
+        } else {
+            let start = count_le(k, sb);
+            let end = count_lt(k, sf);
+            let rf = self.cells[end].rho(sf);
+            let rb = self.cells[start].rho(sb);
+            if start == end {
+                emit(start, sf, sb, rf, rb);
+                return;
+            }
+            emit(end, sf, k[end - 1], rf, ends[end][0]);
+            for i in (start + 1..end).rev() {
+                emit(i, k[i], k[i - 1], ends[i][1], ends[i][0]);
+            }
+            emit(start, k[start], sb, ends[start][1], rb);
+        }
     }
 }
 
