@@ -128,7 +128,7 @@ fn builds(n: usize, nl: usize) {
         "# {n}² × {nl}, l_max = {L_MAX}, {} threads",
         rayon::current_num_threads()
     );
-    println!("tf,build,time_s,slice_rms_rgba,slice_max,preint3d_rmse");
+    println!("tf,build,build_s,preint3d_build_s,slice_rms_rgba,slice_max,preint3d_rmse");
     for tf in tfs() {
         let ls: Vec<f64> = (0..nl)
             .map(|k| slice_thickness(LAxis::Linear, k, nl, L_MAX))
@@ -140,15 +140,24 @@ fn builds(n: usize, nl: usize) {
         let segs = streams::peer(46, lo as f32, hi as f32, L_MAX as f32);
         let reference = reference(&tf, &segs);
         let mut out = vec![[0f32; 4]; segs.len()];
-        println!("{},quadrature,{t_quad:.4},0,0,", tf.name);
+        println!("{},quadrature,{t_quad:.4},,0,0,", tf.name);
         for build in [Build::Direct, Build::Incremental, Build::Doubling] {
-            let mut slices = None;
-            let t = best_secs(3, || {
-                let (s, counts) = cold(|| build_slices(&tf, n, &ls, build, 0).expect("builds"));
+            // The build alone (`BuildReport::time`, cold, best of 5; its buffer recycled as
+            // `preint3d` recycles it), then the whole `preint3d` build as the sweep times
+            // it (cold: build, copy into the slice cache, f32 texels; best of 3).
+            let mut t = f64::INFINITY;
+            let mut err = None;
+            for _ in 0..5 {
+                let ((s, r), counts) =
+                    cold(|| build_slices(&tf, n, &ls, build, 0).expect("builds"));
                 assert_eq!(counts.hits, 0);
-                slices = Some(s.0);
-            });
-            let e = compare_slices(slices.as_ref().expect("built"), &exact).expect("same grid");
+                t = t.min(r.time.as_secs_f64());
+                if err.is_none() {
+                    err = Some(compare_slices(&s, &exact).expect("same grid"));
+                }
+                fits::tables::slices::recycle(s.data);
+            }
+            let e = err.expect("measured");
             let spec = TableSpec {
                 n_scalar: n,
                 n_thickness: nl,
@@ -156,10 +165,13 @@ fn builds(n: usize, nl: usize) {
                 build,
                 ..TableSpec::default()
             };
-            let m = Preint3dMethod::build(&tf, &spec).expect("builds");
-            m.integrate_batch(&segs, &mut out);
+            let mut m = None;
+            let t_all = best_secs(3, || {
+                m = Some(cold(|| Preint3dMethod::build(&tf, &spec).expect("builds")).0);
+            });
+            m.expect("built").integrate_batch(&segs, &mut out);
             println!(
-                "{},{build},{t:.4},{:.3e},{:.3e},{:.3e}",
+                "{},{build},{t:.4},{t_all:.4},{:.3e},{:.3e},{:.3e}",
                 tf.name,
                 e.rms_rgba(),
                 e.max_any(),
@@ -170,7 +182,7 @@ fn builds(n: usize, nl: usize) {
         let t = best_secs(3, || {
             std::hint::black_box(RhoBarTable::build(&tf, 256, Precision::F32).expect("builds"));
         });
-        println!("{},rhobar-256,{t:.4},,,", tf.name);
+        println!("{},rhobar-256,{t:.4},,,,", tf.name);
         for b in [Build::Direct, Build::Doubling] {
             let spec = TableSpec {
                 n_scalar: 256,
@@ -182,7 +194,7 @@ fn builds(n: usize, nl: usize) {
                 let (m, _) = cold(|| PolyMethod::build(&tf, 2, &spec).expect("builds"));
                 std::hint::black_box(m);
             });
-            println!("{},poly2-256-{b},{t:.4},,,", tf.name);
+            println!("{},poly2-256-{b},{t:.4},,,,", tf.name);
         }
     }
 }
