@@ -64,6 +64,56 @@ fn integrate_writes_round_trip_values() {
     }
 }
 
+/// `integrate --timing` times the integration alone: the CSV it writes is the one written
+/// without it, and `time_method` gives positive, finite throughputs on one and on all
+/// cores (no figure is asserted: speed is never a test).
+#[test]
+fn integrate_timing_reports_throughput_and_keeps_the_output() {
+    let d = tmp("integrate-timing");
+    let inp = d.join("in.csv");
+    let rows: String = (0..500)
+        .map(|i| {
+            let u = (i as f64 * 0.618_033_988_75).fract();
+            let v = (i as f64 * 0.414_213_562_37).fract();
+            format!("{u},{v},{}\n", 2.0 * (i as f64 * 0.302_775_637_73).fract())
+        })
+        .collect();
+    std::fs::write(&inp, format!("sf,sb,l\n{rows}")).unwrap();
+    let (plain, timed) = (d.join("plain.csv"), d.join("timed.csv"));
+    for (out, extra) in [(&plain, None), (&timed, Some("--timing"))] {
+        let mut args = vec![
+            "integrate",
+            "--tf",
+            "spiky",
+            "--method",
+            "stein,analytic",
+            "--segments",
+            inp.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        run(&args).unwrap();
+    }
+    assert_eq!(
+        std::fs::read_to_string(&plain).unwrap(),
+        std::fs::read_to_string(&timed).unwrap()
+    );
+    let tf = fits::tf::builtin("spiky").unwrap();
+    let m = fits::Method::build("analytic", &tf, &fits::TableSpec::default()).unwrap();
+    let segs: Vec<fits::Segment> = (0..300)
+        .map(|i| fits::Segment {
+            sf: (i as f32 * 0.618).fract(),
+            sb: (i as f32 * 0.414).fract(),
+            l: 0.01 * i as f32,
+        })
+        .collect();
+    let t = harness::integrate::time_method(&m, &segs);
+    assert!(t.one_core.is_finite() && t.one_core > 0.0, "{t:?}");
+    assert!(t.all_cores.is_finite() && t.all_cores > 0.0, "{t:?}");
+    assert!(t.runs >= 3 && t.threads >= 1, "{t:?}");
+}
+
 #[test]
 fn integrate_several_methods_names_columns() {
     let d = tmp("integrate-multi");

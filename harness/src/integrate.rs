@@ -33,9 +33,72 @@ pub struct IntegrateArgs {
     /// Output CSV: `sf,sb,l,r,g,b,a`, or `sf,sb,l,<method>_r,...` for several methods.
     #[arg(long, value_name = "OUT.csv")]
     pub out: PathBuf,
+    /// Also time the integration alone (not the CSV reading or writing) and print each
+    /// method's throughput, on one core and on all cores, to stderr: the render path
+    /// (`integrate_batch` on the segments rounded to f32), best of several runs.
+    #[arg(long)]
+    pub timing: bool,
     #[command(flatten)]
     /// Memory budget.
     pub memory: crate::memory::MemoryArgs,
+}
+
+/// Throughput of one method on the segments of `ptbench integrate --timing`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Throughput {
+    /// Segments per second on one thread.
+    pub one_core: f64,
+    /// Segments per second on every thread of the global pool.
+    pub all_cores: f64,
+    /// Threads of the all-core figure.
+    pub threads: usize,
+    /// Runs of each figure (the best is reported).
+    pub runs: usize,
+}
+
+/// Segments per task of the all-core timing: large enough that scheduling costs nothing,
+/// small enough to balance across cores.
+const TIMING_CHUNK: usize = 4096;
+
+/// Runs of each timing: at least [`TIMING_MIN_RUNS`], until [`TIMING_MIN_SECS`] have
+/// passed (at most [`TIMING_MAX_RUNS`]).
+const TIMING_MIN_RUNS: usize = 3;
+const TIMING_MAX_RUNS: usize = 50;
+const TIMING_MIN_SECS: f64 = 0.5;
+
+/// Times `m.integrate_batch` on `segs`: on the calling thread alone, then split into
+/// chunks over the global rayon pool; best of several runs each (wall clock).
+pub fn time_method(m: &Method, segs: &[fits::Segment]) -> Throughput {
+    use rayon::prelude::*;
+    let mut out = vec![[0f32; 4]; segs.len()];
+    let best = |f: &mut dyn FnMut()| {
+        let t_all = std::time::Instant::now();
+        let (mut best, mut runs) = (f64::INFINITY, 0);
+        while runs < TIMING_MIN_RUNS
+            || (runs < TIMING_MAX_RUNS && t_all.elapsed().as_secs_f64() < TIMING_MIN_SECS)
+        {
+            let t0 = std::time::Instant::now();
+            f();
+            best = best.min(t0.elapsed().as_secs_f64());
+            runs += 1;
+        }
+        (segs.len() as f64 / best.max(1e-9), runs)
+    };
+    let (one_core, runs) = best(&mut || {
+        m.integrate_batch(std::hint::black_box(segs), &mut out);
+    });
+    let (all_cores, _) = best(&mut || {
+        out.par_chunks_mut(TIMING_CHUNK)
+            .zip(segs.par_chunks(TIMING_CHUNK))
+            .for_each(|(o, s)| m.integrate_batch(std::hint::black_box(s), o));
+    });
+    std::hint::black_box(&out);
+    Throughput {
+        one_core,
+        all_cores,
+        threads: rayon::current_num_threads(),
+        runs,
+    }
 }
 
 /// Reads `sf,sb,l` rows; every malformed row is an error naming the file and line.
@@ -139,6 +202,29 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         let m =
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));
+    }
+    if a.timing {
+        let segs: Vec<fits::Segment> = rows
+            .iter()
+            .map(|r| fits::Segment {
+                sf: r[0] as f32,
+                sb: r[1] as f32,
+                l: r[2] as f32,
+            })
+            .collect();
+        for (name, m) in &methods {
+            let t = time_method(m, &segs);
+            eprintln!(
+                "timing: {name}: {:.2} M segments/s on 1 core, {:.2} M/s on {} threads \
+                 ({} segments, integrate_batch on f32 inputs, best of {} runs; CSV I/O not \
+                 included)",
+                t.one_core / 1e6,
+                t.all_cores / 1e6,
+                t.threads,
+                segs.len(),
+                t.runs
+            );
+        }
     }
     // (data row, error estimate) of every row on which `exact` did not converge.
     let mut unconverged: Vec<(usize, f64)> = Vec::new();
