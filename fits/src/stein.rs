@@ -17,8 +17,9 @@ use crate::tf::TransferFunction;
 /// (1/4095 of the domain) of a knot.
 pub const STEIN_SAMPLES: usize = 4096;
 
-/// One texel of the 1D table: the values of r, g, b, ρ and their differences to the next
-/// texel (0 at the last), so a linear lookup is one 32-byte read.
+/// One texel of the 1D table: half the values of r, g, b, ρ and half their differences to
+/// the next texel (0 at the last), so a linear lookup is one 32-byte read and the sum of
+/// two lookups is the ends' mean.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 struct Texel {
@@ -52,11 +53,15 @@ impl Stein {
             ]
         };
         let v: Vec<[f32; 4]> = (0..n).map(sample).collect();
+        // Stored halved (exactly: a power of two), so that the sum of the two ends' lookups
+        // is already their mean and `l·ρ̄` needs no `l/2`: one multiply less per segment,
+        // the same values (every intermediate is the former one halved, exactly, above
+        // the subnormal range).
         let lut: Vec<Texel> = (0..n)
             .map(|i| Texel {
-                v: v[i],
+                v: v[i].map(|x| 0.5 * x),
                 d: if i + 1 < n {
-                    std::array::from_fn(|ch| v[i + 1][ch] - v[i][ch])
+                    std::array::from_fn(|ch| 0.5 * (v[i + 1][ch] - v[i][ch]))
                 } else {
                     [0.0; 4]
                 },
@@ -93,19 +98,19 @@ impl Stein {
         f32x4::from(t.v) + f32x4::splat(f) * f32x4::from(t.d)
     }
 
-    /// Stage 2: the sum of the end values (lane 3: `ρ(Sf) + ρ(Sb)`) and `τ = l·ρ̄`, given
-    /// `hl = l/2`.
+    /// Stage 2: the mean of the end values (the sum of the halved texels; lane 3:
+    /// `ρ̄ = (ρ(Sf) + ρ(Sb))/2`) and `τ = l·ρ̄`.
     #[inline(always)]
-    fn ends(lut: &[Texel; STEIN_SAMPLES], cf: (u32, f32), cb: (u32, f32), hl: f32) -> (f32x4, f32) {
-        let sum = Self::fetch(lut, cf.0, cf.1) + Self::fetch(lut, cb.0, cb.1);
-        (sum, hl * sum.to_array()[3])
+    fn ends(lut: &[Texel; STEIN_SAMPLES], cf: (u32, f32), cb: (u32, f32), l: f32) -> (f32x4, f32) {
+        let mean = Self::fetch(lut, cf.0, cf.1) + Self::fetch(lut, cb.0, cb.1);
+        (mean, l * mean.to_array()[3])
     }
 
     /// The 1D table's values `[r, g, b, ρ]` per texel, texel `i` at scalar
     /// `s0 + i/inv_ds` (see [`Stein::axis`]): what a GPU uploads as a 1D texture (the
     /// lookup is `v_i + f·(v_{i+1} − v_i)`, the CPU's stored difference).
     pub fn texels(&self) -> Vec<[f32; 4]> {
-        self.lut.iter().map(|t| t.v).collect()
+        self.lut.iter().map(|t| t.v.map(|x| 2.0 * x)).collect()
     }
 
     /// `(s0, inv_ds)`: texel coordinate `x = (s − s0)·inv_ds`, clamped to `[0, n − 1]`.
@@ -154,12 +159,12 @@ impl Stein {
             (w.i_b[k], w.f_b[k]) = self.coord(sc[k].sb);
             // Reading every field of the segment lets the loop vectorise without a scalar
             // epilogue (an interleaved group with a gap needs one).
-            w.tau[k] = sc[k].l * 0.5;
+            w.tau[k] = sc[k].l;
         }
         // Stages 2 and 4 unrolled by two: their bodies are short enough that the loop
         // counter was a tenth of the instructions.
-        for k in (0..CHUNK).step_by(2) {
-            for k in [k, k + 1] {
+        for k in (0..CHUNK).step_by(4) {
+            for k in [k, k + 1, k + 2, k + 3] {
                 let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
                 (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
             }
@@ -167,8 +172,8 @@ impl Stein {
         for t in w.tau.iter_mut() {
             *t = one_minus_exp_f32(*t);
         }
-        for k in (0..CHUNK).step_by(2) {
-            for k in [k, k + 1] {
+        for k in (0..CHUNK).step_by(4) {
+            for k in [k, k + 1, k + 2, k + 3] {
                 oc[k] = finish(w.sum[k], w.tau[k]);
             }
         }
@@ -181,7 +186,7 @@ struct Scratch {
     i_b: [u32; CHUNK],
     f_f: [f32; CHUNK],
     f_b: [f32; CHUNK],
-    /// `l/2` after stage 1, `τ` after stage 2, `α` after stage 3.
+    /// `l` after stage 1, `τ` after stage 2, `α` after stage 3.
     tau: [f32; CHUNK],
     sum: [f32x4; CHUNK],
 }
@@ -189,12 +194,12 @@ struct Scratch {
 /// Segments per block of the staged batch.
 const CHUNK: usize = 64;
 
-/// `[α·(r_f + r_b)/2, …, α]` from the end sums and the opacity, as `((sum·½)·α)`: the
-/// mean colour is at most 1, so the product never exceeds `α` (`sum·(α/2)` did, by one
-/// subnormal ulp, where `α/2` rounded up).
+/// `[α·(r_f + r_b)/2, …, α]` from the end means and the opacity, as `mean·α` (the former
+/// `(sum·½)·α` to the bit): the mean colour is at most 1, so the product never exceeds `α`
+/// (`sum·(α/2)` did, by one subnormal ulp, where `α/2` rounded up).
 #[inline(always)]
 fn finish(sum: f32x4, a: f32) -> [f32; 4] {
-    crate::simd::scale_rgb_with_alpha(sum * f32x4::splat(0.5), a, a)
+    crate::simd::scale_rgb_with_alpha(sum, a, a)
 }
 
 /// [`Stein::batch`] for [`crate::simd::dispatch`].
@@ -224,7 +229,7 @@ impl SegmentMethod for Stein {
 
     #[inline(always)]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        let (sum, tau) = Self::ends(&self.lut, self.coord(sf), self.coord(sb), l * 0.5);
+        let (sum, tau) = Self::ends(&self.lut, self.coord(sf), self.coord(sb), l);
         finish(sum, one_minus_exp_f32(tau))
     }
 
