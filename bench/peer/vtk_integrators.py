@@ -144,15 +144,18 @@ def build_volume(vtk, tf, lo, hi, l_max):
     ctf = vtk.vtkColorTransferFunction()
     # Colour knots plus every extinction knot (VTK's linear/partial integrators split at
     # colour knots only).
-    knots = sorted({p[0] for p in color} | {p[0] for p in ext})
-    cpts = {p[0]: p for p in separate(color, eps)}
+    # (At the separated positions of both: an opacity step's left knot needs a colour knot
+    # too, or the linear integrator takes the step for a ramp across the whole interval.)
+    sep_color, sep_ext = separate(color, eps), separate(ext, eps)
+    knots = sorted({p[0] for p in sep_color} | {p[0] for p in sep_ext})
+    cpts = {p[0]: p for p in sep_color}
     for s in knots:
         if s not in cpts:
-            cpts[s] = (s,) + tuple(interp(color, s))
+            cpts[s] = (s,) + tuple(interp(sep_color, s))
     for s in sorted(cpts):
         ctf.AddRGBPoint(*cpts[s])
     otf = vtk.vtkPiecewiseFunction()
-    for s, r in separate(ext, eps):
+    for s, r in sep_ext:
         otf.AddPoint(s, r * unit)
     prop = vtk.vtkVolumeProperty()
     prop.SetColor(ctf)
