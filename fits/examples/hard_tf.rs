@@ -6,7 +6,8 @@
 //!   the peer stream ([`fits::streams::peer`]: 46³ stratified `(Sf, Sb, l)` over the TF's
 //!   range and `l ∈ [0, 2]`, random order, the 97,336 segments of the VTK table).
 //!   A CONFIG is a method name, optionally with table options:
-//!   `preint3d:128:256:f16` (n_scalar, n_thickness, precision), `poly2:128`.
+//!   `preint3d:128:256:f16` (n_scalar, n_thickness, precision), `poly2:128`, `poly0:128:lsq`
+//!   (a fit), `preint3d:64:64:doubling` (a build).
 //! - `cargo run --release -p fits --example hard_tf -- builds [N] [NL]`: every `--build`
 //!   of the `N² × NL` 3D table (default 128² × 256, `l_max = 2`), cold, best of 3 on all
 //!   threads, with its error against the quadrature's slices and the `preint3d` segment
@@ -76,6 +77,8 @@ fn spec_of(config: &str) -> (String, TableSpec) {
             spec.precision = pr;
         } else if let Ok(b) = p.parse::<Build>() {
             spec.build = b;
+        } else if let Ok(f) = p.parse::<fits::Fit>() {
+            spec.fit = f;
         } else if p == &"log" {
             spec.l_axis = LAxis::Log;
         } else {
@@ -183,18 +186,24 @@ fn builds(n: usize, nl: usize) {
             std::hint::black_box(RhoBarTable::build(&tf, 256, Precision::F32).expect("builds"));
         });
         println!("{},rhobar-256,{t:.4},,,,", tf.name);
-        for b in [Build::Direct, Build::Doubling] {
+        for (order, size, fit, b) in [
+            (2, 256, fits::Fit::Slice, Build::Direct),
+            (2, 256, fits::Fit::Slice, Build::Doubling),
+            (0, 128, fits::Fit::Lsq, Build::Direct),
+            (1, 64, fits::Fit::Slice, Build::Direct),
+        ] {
             let spec = TableSpec {
-                n_scalar: 256,
+                n_scalar: size,
                 l_max: L_MAX,
                 build: b,
+                fit,
                 ..TableSpec::default()
             };
-            let t = best_secs(3, || {
-                let (m, _) = cold(|| PolyMethod::build(&tf, 2, &spec).expect("builds"));
+            let t = best_secs(5, || {
+                let (m, _) = cold(|| PolyMethod::build(&tf, order, &spec).expect("builds"));
                 std::hint::black_box(m);
             });
-            println!("{},poly2-256-{b},{t:.4},,,,", tf.name);
+            println!("{},poly{order}-{size}-{fit}-{b},{t:.4},,,,", tf.name);
         }
     }
 }

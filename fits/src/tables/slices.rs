@@ -7,6 +7,17 @@
 //! `Sf = s_i`, `Sb = s_j`. Layout: `data[(k·n + j)·n + i]` for slice `k` — row-major with
 //! `Sf` fastest, the layout of a 2D (or, stacked, 3D) texture.
 //!
+//! # Parallelism and memory
+//!
+//! Every build computes row `j` (`Sb = s_j`) of every slice in one task
+//! (`rows_by_sb`): in each recurrence below, row `j` of a slice needs row `j` of the
+//! slice before and whole planes built earlier (the base slice, the doubling powers), so
+//! tasks never wait for each other, and each entry is computed by one thread with the
+//! same arithmetic whatever the thread count. The row loops run in the AVX2 version
+//! ([`crate::simd::dispatch_fn`]). Table buffers come from [`recycle`]d ones where
+//! possible (`table_vec`): a 128² × 256 table is 134 MB and the page faults of fresh
+//! memory cost more than the composition builds' arithmetic.
+//!
 //! # The builds and their recurrences
 //!
 //! Write `E(sf, sb, l)` for the exact RGBA of a segment and `A ⊕ B` for "A in front of B"
@@ -17,7 +28,12 @@
 //! that `sm` generally falls between grid points, where the two parts are *linearly
 //! interpolated* in the grid ([`compose`]), and what each build does for its first slice.
 //!
-//! - [`Build::Direct`]: every entry by [`crate::exact::integrate`]. The reference.
+//! - [`Build::Direct`]: every entry by the closed form ([`crate::analytic::Analytic`],
+//!   split once per texel for all thicknesses: [`Analytic::integrate_series`]), which
+//!   agrees with the quadrature of [`crate::exact::integrate`] to ~1e-15
+//!   ([`quadrature_slices`], the builds' reference in the tests; test
+//!   `direct_is_the_quadrature_to_rounding_on_hard_tfs`). Until issue 10 this was the
+//!   quadrature itself: 5–7 s at 128² × 256 on a hard TF, now about 0.35 s on 2 cores.
 //! - [`Build::Incremental`]: the running composition of Weiler et al. 2003, which VTK's
 //!   `vtkUnstructuredGridPreIntegration` uses as its "incremental pre-integration" (the
 //!   SPEC's "Engel et al. 2001 style": the table is built from sums over the TF along the
@@ -75,7 +91,7 @@ pub const MAX_HW_SAMPLES: usize = 1 << 23;
 /// Relative slack when deciding that a thickness is an integer multiple of the ladder step.
 const MULTIPLE_EPS: f64 = 1e-9;
 
-/// Buffers of finished tables kept for the next build ([`recycle`], [`table_vec`]).
+/// Buffers of finished tables kept for the next build ([`recycle`], `table_vec`).
 static POOL: std::sync::Mutex<Vec<Vec<Rgba>>> = std::sync::Mutex::new(Vec::new());
 
 /// Most buffers [`POOL`] keeps (each at most [`CACHE_BYTES`]).
@@ -110,7 +126,7 @@ pub(crate) fn table_vec(len: usize) -> Vec<Rgba> {
 /// Hands a table that is no longer needed (the slices a `preint3d` or `poly*` build has
 /// converted, or an evicted cache entry) back for reuse by the next build, so that a TF
 /// change rewrites warm memory instead of faulting in fresh pages. Keeps at most
-/// [`POOL_BUFFERS`] buffers (the oldest is freed); small ones are freed at once.
+/// `POOL_BUFFERS` buffers (the oldest is freed); small ones are freed at once.
 pub fn recycle(data: Vec<Rgba>) {
     let bytes = data.capacity() * std::mem::size_of::<Rgba>();
     if !(POOL_MIN_BYTES..=CACHE_BYTES).contains(&bytes) {
