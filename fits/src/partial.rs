@@ -47,6 +47,12 @@ pub struct PsiTable {
     /// `n − 1` as f64: the scale from `γ` to texel coordinates.
     scale: f64,
     texels: Vec<f32>,
+    /// Per cell (index of its lower-left texel), the bilinear fetch's operands in f64:
+    /// `[a, b − a, c, d − c]` of the texels `a, b` (row `j`) and `c, d` (row `j + 1`): one
+    /// 32-byte read per lookup instead of four f32 reads with their bounds checks and
+    /// conversions (the fetch was a fifth of `partial`'s instructions on `spiky`), with the
+    /// same values (the differences are the ones the fetch computed).
+    cells: Vec<[f64; 4]>,
     precision: Precision,
 }
 
@@ -82,10 +88,18 @@ impl PsiTable {
             }
         }
         quantize_channel(&mut texels, precision, normalize);
+        let cells = (0..n * n)
+            .map(|r0| {
+                let at = |k: usize| texels.get(k).map_or(0.0, |&v| v as f64);
+                let (a, b, c, d) = (at(r0), at(r0 + 1), at(r0 + n), at(r0 + n + 1));
+                [a, b - a, c, d - c]
+            })
+            .collect();
         Ok(PsiTable {
             n,
             scale: (n - 1) as f64,
             texels,
+            cells,
             precision,
         })
     }
@@ -140,12 +154,9 @@ impl PsiTable {
     /// `fx`, `fy` (from [`PsiTable::coord`]).
     #[inline(always)]
     pub fn fetch(&self, r0: usize, fx: f64, fy: f64) -> f64 {
-        let t = &self.texels[..];
-        let r1 = r0 + self.n;
-        let (a, b) = (t[r0] as f64, t[r0 + 1] as f64);
-        let (c, d) = (t[r1] as f64, t[r1 + 1] as f64);
-        let lo = a + (b - a) * fx;
-        let hi = c + (d - c) * fx;
+        let [a, ba, c, dc] = self.cells[r0];
+        let lo = a + ba * fx;
+        let hi = c + dc * fx;
         lo + (hi - lo) * fy
     }
 
