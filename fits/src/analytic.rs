@@ -82,6 +82,9 @@ pub struct Analytic {
     /// `ends[i] = [cells[i].rho(knots[i−1]), cells[i].rho(knots[i])]`: `ρ` at the cell's
     /// two knots (0 where the cell has no such knot).
     ends: Vec<[f64; 2]>,
+    /// The knots padded with `+∞` to [`LINEAR_SCAN_KNOTS`] (where they fit), for the
+    /// branch-free counts.
+    scan: [f64; LINEAR_SCAN_KNOTS],
 }
 
 impl Analytic {
@@ -130,11 +133,16 @@ impl Analytic {
                 ]
             })
             .collect();
+        let mut scan = [f64::INFINITY; LINEAR_SCAN_KNOTS];
+        if n <= LINEAR_SCAN_KNOTS {
+            scan[..n].copy_from_slice(&knots);
+        }
         Analytic {
             tf: tf.clone(),
             knots,
             cells,
             ends,
+            scan,
         }
     }
 
@@ -149,8 +157,8 @@ impl Analytic {
     fn for_each_piece(&self, sf: f64, sb: f64, mut f: impl FnMut(usize, f64, f64)) {
         let k = &self.knots[..];
         if sf < sb {
-            let start = count_le(k, sf);
-            let end = count_lt(k, sb);
+            let start = self.count_le(sf);
+            let end = self.count_lt(sb);
             let mut s0 = sf;
             for (i, &ki) in k.iter().enumerate().take(end).skip(start) {
                 f(i, s0, ki);
@@ -158,8 +166,8 @@ impl Analytic {
             }
             f(end, s0, sb);
         } else {
-            let start = count_le(k, sb);
-            let end = count_lt(k, sf);
+            let start = self.count_le(sb);
+            let end = self.count_lt(sf);
             let mut s0 = sf;
             for i in (start..end).rev() {
                 f(i + 1, s0, k[i]);
@@ -219,7 +227,7 @@ impl Analytic {
         let ds = sb - sf;
         if ds == 0.0 {
             // One piece of constant ρ and κ (the right-continuous values, as `exact`).
-            let i = count_le(&self.knots, sf);
+            let i = self.count_le(sf);
             let tau = self.cells[i].rho(sf) * l;
             piece(i, sf, sf, tau, tau);
             return Kind::Constant;
@@ -257,8 +265,8 @@ impl Analytic {
             piece(i, s0, s1, r0 * dt, r1 * dt);
         };
         if sf < sb {
-            let start = count_le(k, sf);
-            let end = count_lt(k, sb);
+            let start = self.count_le(sf);
+            let end = self.count_lt(sb);
             let rf = self.cells[start].rho(sf);
             let rb = self.cells[end].rho(sb);
             if start == end {
@@ -272,8 +280,8 @@ impl Analytic {
             }
             emit(end, k[end - 1], sb, ends[end][0], rb);
         } else {
-            let start = count_le(k, sb);
-            let end = count_lt(k, sf);
+            let start = self.count_le(sb);
+            let end = self.count_lt(sf);
             let rf = self.cells[end].rho(sf);
             let rb = self.cells[start].rho(sb);
             if start == end {
@@ -392,23 +400,28 @@ impl Acc {
 /// stream of unrelated segments mispredicts).
 const LINEAR_SCAN_KNOTS: usize = 16;
 
-/// Number of knots `≤ s` (sorted `k`): `partition_point(|x| x <= s)`.
-#[inline(always)]
-fn count_le(k: &[f64], s: f64) -> usize {
-    if k.len() <= LINEAR_SCAN_KNOTS {
-        k.iter().map(|&x| (x <= s) as usize).sum()
-    } else {
-        k.partition_point(|&x| x <= s)
+impl Analytic {
+    /// Number of knots `≤ s`: `partition_point(|x| x <= s)`; over the fixed-size padded
+    /// copy [`Analytic::scan`] (`+∞` beyond the knots, never `≤` a finite `s`) where the
+    /// knots fit it, so the count is a few vector compares (as a loop over the slice of
+    /// unknown length it stayed scalar: about 60 instructions per segment on `spiky`).
+    #[inline(always)]
+    fn count_le(&self, s: f64) -> usize {
+        if self.knots.len() <= LINEAR_SCAN_KNOTS {
+            self.scan.iter().map(|&x| (x <= s) as usize).sum()
+        } else {
+            self.knots.partition_point(|&x| x <= s)
+        }
     }
-}
 
-/// Number of knots `< s` (sorted `k`): `partition_point(|x| x < s)`.
-#[inline(always)]
-fn count_lt(k: &[f64], s: f64) -> usize {
-    if k.len() <= LINEAR_SCAN_KNOTS {
-        k.iter().map(|&x| (x < s) as usize).sum()
-    } else {
-        k.partition_point(|&x| x < s)
+    /// Number of knots `< s`: `partition_point(|x| x < s)` (as [`Analytic::count_le`]).
+    #[inline(always)]
+    fn count_lt(&self, s: f64) -> usize {
+        if self.knots.len() <= LINEAR_SCAN_KNOTS {
+            self.scan.iter().map(|&x| (x < s) as usize).sum()
+        } else {
+            self.knots.partition_point(|&x| x < s)
+        }
     }
 }
 
