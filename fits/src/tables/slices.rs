@@ -94,8 +94,13 @@ const MULTIPLE_EPS: f64 = 1e-9;
 /// Buffers of finished tables kept for the next build ([`recycle`], `table_vec`).
 static POOL: std::sync::Mutex<Vec<Vec<Rgba>>> = std::sync::Mutex::new(Vec::new());
 
-/// Most buffers [`POOL`] keeps (each at most [`CACHE_BYTES`]).
+/// Most buffers [`POOL`] keeps.
 const POOL_BUFFERS: usize = 2;
+
+/// Most bytes [`POOL`] keeps in all: two 128² × 256 tables (134 MB each), the largest
+/// build that gains from reuse here; the memory this costs is held whether or not
+/// another build comes.
+const POOL_MAX_BYTES: usize = 288 << 20;
 
 /// Smallest buffer worth keeping (bytes): below this, fresh pages cost little.
 const POOL_MIN_BYTES: usize = 1 << 20;
@@ -126,18 +131,22 @@ pub(crate) fn table_vec(len: usize) -> Vec<Rgba> {
 /// Hands a table that is no longer needed (the slices a `preint3d` or `poly*` build has
 /// converted, or an evicted cache entry) back for reuse by the next build, so that a TF
 /// change rewrites warm memory instead of faulting in fresh pages. Keeps at most
-/// `POOL_BUFFERS` buffers (the oldest is freed); small ones are freed at once.
+/// `POOL_BUFFERS` buffers and `POOL_MAX_BYTES` in all (the oldest are freed); small and
+/// larger ones are freed at once.
 pub fn recycle(data: Vec<Rgba>) {
-    let bytes = data.capacity() * std::mem::size_of::<Rgba>();
-    if !(POOL_MIN_BYTES..=CACHE_BYTES).contains(&bytes) {
+    let size = |v: &Vec<Rgba>| v.capacity() * std::mem::size_of::<Rgba>();
+    if !(POOL_MIN_BYTES..=POOL_MAX_BYTES).contains(&size(&data)) {
         return;
     }
-    let old = {
+    let mut freed = Vec::new();
+    {
         let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
         pool.push(data);
-        (pool.len() > POOL_BUFFERS).then(|| pool.remove(0))
-    };
-    drop(old);
+        while pool.len() > POOL_BUFFERS || pool.iter().map(size).sum::<usize>() > POOL_MAX_BYTES {
+            freed.push(pool.remove(0));
+        }
+    }
+    drop(freed);
 }
 
 /// Exact (or build-approximated) RGBA slices at given thicknesses.
