@@ -224,7 +224,8 @@ pub struct BuildReport {
     pub time: Duration,
     /// Entries computed (`n² × slices`).
     pub entries: usize,
-    /// Calls of the reference quadrature the build made.
+    /// Entries the build computed by the exact integral (the closed form, `analytic`,
+    /// since issue 10; the field keeps its name).
     pub exact_calls: usize,
     /// Entry compositions (composition builds) or blends (`hw-*`) the build made.
     pub blends: usize,
