@@ -230,7 +230,7 @@ impl Adaptive {
         if a != HAS_KNOT && b != HAS_KNOT {
             return (a == b).then_some(a);
         }
-        let le = crate::analytic::count_le(&self.knots, lo);
+        let le = self.analytic.count_le(lo);
         (le >= self.knots.partition_point(|&k| k < hi)).then_some(le as u32)
     }
 
@@ -623,7 +623,7 @@ mod tests {
             .map(|(i, s)| match i % 4 {
                 2 => {
                     let lo = s.sf.min(s.sb) as f64;
-                    LINEAR | (crate::analytic::count_le(tf.knots(), lo) as u32) << CELL_SHIFT
+                    LINEAR | (a.analytic.count_le(lo) as u32) << CELL_SHIFT
                 }
                 p => p as u32,
             })

@@ -79,6 +79,12 @@ pub struct Analytic {
     /// `cells[i]` covers `(knots[i−1], knots[i])`; `cells[0]` and `cells[n]` the clamped
     /// outer regions.
     cells: Vec<Cell>,
+    /// `ends[i] = [cells[i].rho(knots[i−1]), cells[i].rho(knots[i])]`: `ρ` at the cell's
+    /// two knots (0 where the cell has no such knot).
+    ends: Vec<[f64; 2]>,
+    /// The knots padded with `+∞` to [`LINEAR_SCAN_KNOTS`] (where they fit), for the
+    /// branch-free counts.
+    scan: [f64; LINEAR_SCAN_KNOTS],
 }
 
 impl Analytic {
@@ -118,10 +124,25 @@ impl Analytic {
             };
             cells.push(cell);
         }
+        let ends = (0..=n)
+            .map(|i| {
+                let c = &cells[i];
+                [
+                    if i > 0 { c.rho(knots[i - 1]) } else { 0.0 },
+                    if i < n { c.rho(knots[i]) } else { 0.0 },
+                ]
+            })
+            .collect();
+        let mut scan = [f64::INFINITY; LINEAR_SCAN_KNOTS];
+        if n <= LINEAR_SCAN_KNOTS {
+            scan[..n].copy_from_slice(&knots);
+        }
         Analytic {
             tf: tf.clone(),
             knots,
             cells,
+            ends,
+            scan,
         }
     }
 
@@ -142,8 +163,8 @@ impl Analytic {
     fn for_each_piece(&self, sf: f64, sb: f64, mut f: impl FnMut(usize, f64, f64)) {
         let k = &self.knots[..];
         if sf < sb {
-            let start = count_le(k, sf);
-            let end = count_lt(k, sb);
+            let start = self.count_le(sf);
+            let end = self.count_lt(sb);
             let mut s0 = sf;
             for (i, &ki) in k.iter().enumerate().take(end).skip(start) {
                 f(i, s0, ki);
@@ -151,8 +172,8 @@ impl Analytic {
             }
             f(end, s0, sb);
         } else {
-            let start = count_le(k, sb);
-            let end = count_lt(k, sf);
+            let start = self.count_le(sb);
+            let end = self.count_lt(sf);
             let mut s0 = sf;
             for i in (start..end).rev() {
                 f(i + 1, s0, k[i]);
@@ -212,7 +233,7 @@ impl Analytic {
         let ds = sb - sf;
         if ds == 0.0 {
             // One piece of constant ρ and κ (the right-continuous values, as `exact`).
-            let i = count_le(&self.knots, sf);
+            let i = self.count_le(sf);
             let tau = self.cells[i].rho(sf) * l;
             piece(i, sf, sf, tau, tau);
             return Kind::Constant;
@@ -222,15 +243,63 @@ impl Analytic {
             self.split_extreme(sf, sb, l, piece);
             return Kind::Pieces;
         }
-        self.for_each_piece(sf, sb, |i, s0, s1| {
+        self.split_pieces(sf, sb, scale, piece);
+        Kind::Pieces
+    }
+
+    /// The pieces of [`Analytic::split`]'s general case: [`Analytic::for_each_piece`]'s
+    /// pieces with `dt = (s1 − s0)·scale` and depths `ρ(s0)·dt`, `ρ(s1)·dt`, where `ρ` at a
+    /// knot comes from the table of the cells' end values ([`Analytic::ends`], the same
+    /// bits as `Cell::rho` there) and only the segment's own ends are evaluated: two
+    /// multiply-adds per segment instead of two per piece, and the loop over interior
+    /// pieces is loads, two multiplies and stores.
+    #[inline(always)]
+    fn split_pieces(
+        &self,
+        sf: f64,
+        sb: f64,
+        scale: f64,
+        mut piece: impl FnMut(usize, f64, f64, f64, f64),
+    ) {
+        let k = &self.knots[..];
+        let ends = &self.ends[..];
+        let mut emit = |i: usize, s0: f64, s1: f64, r0: f64, r1: f64| {
             let dt = (s1 - s0) * scale;
             if dt.is_nan() || dt <= 0.0 {
                 return;
             }
-            let cell = &self.cells[i];
-            piece(i, s0, s1, cell.rho(s0) * dt, cell.rho(s1) * dt);
-        });
-        Kind::Pieces
+            piece(i, s0, s1, r0 * dt, r1 * dt);
+        };
+        if sf < sb {
+            let start = self.count_le(sf);
+            let end = self.count_lt(sb);
+            let rf = self.cells[start].rho(sf);
+            let rb = self.cells[end].rho(sb);
+            if start == end {
+                emit(start, sf, sb, rf, rb);
+                return;
+            }
+            // Cell i covers (k[i−1], k[i]).
+            emit(start, sf, k[start], rf, ends[start][1]);
+            for i in start + 1..end {
+                emit(i, k[i - 1], k[i], ends[i][0], ends[i][1]);
+            }
+            emit(end, k[end - 1], sb, ends[end][0], rb);
+        } else {
+            let start = self.count_le(sb);
+            let end = self.count_lt(sf);
+            let rf = self.cells[end].rho(sf);
+            let rb = self.cells[start].rho(sb);
+            if start == end {
+                emit(start, sf, sb, rf, rb);
+                return;
+            }
+            emit(end, sf, k[end - 1], rf, ends[end][0]);
+            for i in (start + 1..end).rev() {
+                emit(i, k[i], k[i - 1], ends[i][1], ends[i][0]);
+            }
+            emit(start, k[start], sb, ends[start][1], rb);
+        }
     }
 }
 
@@ -337,23 +406,28 @@ impl Acc {
 /// stream of unrelated segments mispredicts).
 const LINEAR_SCAN_KNOTS: usize = 16;
 
-/// Number of knots `≤ s` (sorted `k`): `partition_point(|x| x <= s)`.
-#[inline(always)]
-pub(crate) fn count_le(k: &[f64], s: f64) -> usize {
-    if k.len() <= LINEAR_SCAN_KNOTS {
-        k.iter().map(|&x| (x <= s) as usize).sum()
-    } else {
-        k.partition_point(|&x| x <= s)
+impl Analytic {
+    /// Number of knots `≤ s`: `partition_point(|x| x <= s)`; over the fixed-size padded
+    /// copy [`Analytic::scan`] (`+∞` beyond the knots, never `≤` a finite `s`) where the
+    /// knots fit it, so the count is a few vector compares (as a loop over the slice of
+    /// unknown length it stayed scalar: about 60 instructions per segment on `spiky`).
+    #[inline(always)]
+    pub(crate) fn count_le(&self, s: f64) -> usize {
+        if self.knots.len() <= LINEAR_SCAN_KNOTS {
+            self.scan.iter().map(|&x| (x <= s) as usize).sum()
+        } else {
+            self.knots.partition_point(|&x| x <= s)
+        }
     }
-}
 
-/// Number of knots `< s` (sorted `k`): `partition_point(|x| x < s)`.
-#[inline(always)]
-fn count_lt(k: &[f64], s: f64) -> usize {
-    if k.len() <= LINEAR_SCAN_KNOTS {
-        k.iter().map(|&x| (x < s) as usize).sum()
-    } else {
-        k.partition_point(|&x| x < s)
+    /// Number of knots `< s`: `partition_point(|x| x < s)` (as [`Analytic::count_le`]).
+    #[inline(always)]
+    fn count_lt(&self, s: f64) -> usize {
+        if self.knots.len() <= LINEAR_SCAN_KNOTS {
+            self.scan.iter().map(|&x| (x < s) as usize).sum()
+        } else {
+            self.knots.partition_point(|&x| x < s)
+        }
     }
 }
 
@@ -633,6 +707,125 @@ fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     }
 }
 
+/// Scratch of [`Analytic::integrate_series`]: the staged batch's arrays of pieces and of
+/// stage 2, plus one segment's pieces, allocated once per thread of a table build.
+pub struct SeriesScratch {
+    pc: Box<Pieces>,
+    sc: Box<Scratch>,
+    cell: Vec<u32>,
+    s0: Vec<f64>,
+    s1: Vec<f64>,
+    /// Thickness index of each segment of the current block.
+    k: [u32; BLOCK],
+}
+
+impl Default for SeriesScratch {
+    fn default() -> Self {
+        SeriesScratch {
+            pc: Pieces::boxed(),
+            sc: Scratch::boxed(),
+            cell: Vec::new(),
+            s0: Vec::new(),
+            s1: Vec::new(),
+            k: [0; BLOCK],
+        }
+    }
+}
+
+impl Analytic {
+    /// `out[k] = self.integrate(sf, sb, ls[k])` for every `k`, bit for bit, at a fraction of
+    /// the cost: the segment is split into pieces once for all thicknesses (the split
+    /// points do not depend on `l`), each thickness only scales the pieces' lengths
+    /// (`dt = (s1 − s0)·(l/(Sb − Sf))`, `integrate`'s operations) and the weights of all
+    /// pieces of up to 64 thicknesses run as the staged batch's stage 2 (its vectorised
+    /// loops), followed by the same composition. The direct table builds
+    /// ([`crate::tables::slices`]) call this once per texel `(Sf, Sb)`; run inside
+    /// [`crate::simd::dispatch_fn`] it is compiled for AVX2 + FMA where the CPU has them
+    /// (same bits: no fused multiply-add).
+    #[inline(always)]
+    pub fn integrate_series(
+        &self,
+        sf: f64,
+        sb: f64,
+        ls: &[f64],
+        out: &mut [Rgba],
+        sc: &mut SeriesScratch,
+    ) {
+        assert_eq!(ls.len(), out.len(), "integrate_series: length mismatch");
+        let ds = sb - sf;
+        let max_pieces = self.knots.len() + 1;
+        if ds == 0.0 || !sf.is_finite() || !sb.is_finite() || max_pieces > PIECES {
+            for (o, &l) in out.iter_mut().zip(ls) {
+                *o = self.integrate(sf, sb, l);
+            }
+            return;
+        }
+        // The pieces of the segment, once.
+        sc.cell.clear();
+        sc.s0.clear();
+        sc.s1.clear();
+        self.for_each_piece(sf, sb, |i, s0, s1| {
+            sc.cell.push(i as u32);
+            sc.s0.push(s0);
+            sc.s1.push(s1);
+        });
+        let mut k = 0;
+        while k < ls.len() {
+            // Stage 1: the pieces of as many thicknesses as fit a block.
+            let pc = &mut *sc.pc;
+            let (mut n, mut nseg) = (0usize, 0usize);
+            while k < ls.len() && nseg < BLOCK && n + max_pieces <= PIECES {
+                let l = ls[k];
+                let scale = l / ds;
+                if l.is_nan() || l <= 0.0 || !scale.is_finite() || scale == 0.0 {
+                    // Zero, or the extreme split: `integrate` itself.
+                    out[k] = self.integrate(sf, sb, l);
+                    k += 1;
+                    continue;
+                }
+                for ((&c, &s0), &s1) in sc.cell.iter().zip(&sc.s0).zip(&sc.s1) {
+                    let dt = (s1 - s0) * scale;
+                    if dt.is_nan() || dt <= 0.0 {
+                        continue;
+                    }
+                    let cell = &self.cells[c as usize];
+                    pc.cell[n] = c;
+                    pc.s0[n] = s0;
+                    pc.s1[n] = s1;
+                    pc.p[n] = cell.rho(s0) * dt;
+                    pc.q[n] = cell.rho(s1) * dt;
+                    n += 1;
+                }
+                pc.end[nseg] = n as u32;
+                sc.k[nseg] = k as u32;
+                nseg += 1;
+                k += 1;
+            }
+            // Stage 2.
+            stage2(pc, &mut sc.sc, n);
+            // Stage 3, with `integrate`'s clamp of C to α.
+            let mut i = 0usize;
+            for j in 0..nseg {
+                let end = pc.end[j] as usize;
+                let mut acc = Acc::new();
+                for p in i..end {
+                    acc.add(
+                        &self.cells[pc.cell[p] as usize],
+                        pc.s0[p],
+                        pc.s1[p],
+                        pc.tau[p],
+                        pc.w[p],
+                    );
+                }
+                let c = acc.finish();
+                let clamp = |v: f64| if v > c.a { c.a } else { v };
+                out[sc.k[j] as usize] = Rgba::new(clamp(c.r), clamp(c.g), clamp(c.b), c.a);
+                i = end;
+            }
+        }
+    }
+}
+
 /// [`Analytic::batch`] for [`crate::simd::dispatch`].
 struct AnalyticKernel<'a>(&'a Analytic);
 
@@ -781,6 +974,54 @@ pub(crate) mod tests {
                 |s, o| m.batch(s, o),
                 |s| m.integrate_f32(s.sf, s.sb, s.l),
             );
+        }
+    }
+
+    /// `integrate_series` gives `integrate`'s bits for every thickness, through the
+    /// dispatched (AVX2) and the baseline compilation, on the bit-test TFs, for scalars on
+    /// and off knots, equal ends, and thicknesses zero, negative, NaN, tiny, huge and
+    /// infinite (more than a block's worth, so several blocks per series).
+    #[test]
+    fn series_equals_integrate_bits() {
+        let mut ls: Vec<f64> = (0..150).map(|k| 2.0 * k as f64 / 149.0).collect();
+        ls.extend([f64::NAN, -1.0, 1e-300, 1e-9, 1e30, f64::INFINITY, f64::MAX]);
+        let mut sc = SeriesScratch::default();
+        let mut out = vec![Rgba::ZERO; ls.len()];
+        for tf in bit_test_tfs() {
+            let m = Analytic::new(&tf);
+            let (lo, hi) = tf.domain();
+            let mut pairs: Vec<(f64, f64)> = (0..40)
+                .map(|i| {
+                    let u = (i as f64 * 0.618_033_988_75).fract();
+                    let v = (i as f64 * 0.414_213_562_37).fract();
+                    (
+                        lo + (hi - lo) * (1.2 * u - 0.1),
+                        lo + (hi - lo) * (1.2 * v - 0.1),
+                    )
+                })
+                .collect();
+            pairs.extend([(lo, hi), (hi, lo), (0.5 * (lo + hi), 0.5 * (lo + hi))]);
+            pairs.extend(tf.knots().windows(2).map(|w| (w[0], w[1])));
+            for (sf, sb) in pairs {
+                for dispatched in [true, false] {
+                    if dispatched {
+                        crate::simd::dispatch_fn(|| {
+                            m.integrate_series(sf, sb, &ls, &mut out, &mut sc)
+                        });
+                    } else {
+                        m.integrate_series(sf, sb, &ls, &mut out, &mut sc);
+                    }
+                    for (o, &l) in out.iter().zip(&ls) {
+                        let want = m.integrate(sf, sb, l).to_array().map(f64::to_bits);
+                        assert_eq!(
+                            o.to_array().map(f64::to_bits),
+                            want,
+                            "{} {sf} {sb} {l}",
+                            tf.name
+                        );
+                    }
+                }
+            }
         }
     }
 
