@@ -68,6 +68,14 @@ fn check_invariants(mesh: &Mesh) {
                 1,
                 "tet {t} face {f}: neighbour {o} does not point back once"
             );
+            // No fold: the neighbour's opposite vertex lies on the outer side of the face
+            // (the library's own test, written again here from the geometry).
+            let d_o = p[tets[o][back[0]] as usize];
+            assert!(
+                dot(n, sub(d_o, a)) > 0.0,
+                "{}: tet {t} and {o} lie on the same side of their shared face",
+                mesh.source()
+            );
             let mut k1 = mesh.face(t, f);
             let mut k2 = mesh.face(o, back[0]);
             k1.sort_unstable();
@@ -257,8 +265,27 @@ fn combustor_loads() {
     let raw = io::read_path(&x, Some(&q)).unwrap();
     assert_eq!(face_census(&raw.tets), (15_616, 0));
     let m = Mesh::build(raw, None).unwrap();
-    assert_eq!((m.positions().len(), m.tets().len()), (47_025, 215_040));
-    assert_eq!(m.report().zero_volume.count, 0);
+    // The grid is inverted at one hexahedron corner on each side of the symmetry plane
+    // (y = ±4.72): that corner tetrahedron is the one re-oriented cell, and it is folded over
+    // both its neighbours (measured: |6V| 6.5e-4 against 2.6e-2 and 3.1e-2 for them).
+    let r = m.report();
+    assert_eq!(r.reoriented.count, 2, "{r}");
+    assert_eq!(
+        (r.folded_faces.count, r.folded_excluded.count),
+        (4, 2),
+        "{r}"
+    );
+    assert_eq!(
+        r.folded_excluded.examples,
+        [
+            "hexahedron (i,j,k) = (39,0,0), tetrahedron 1 of 5",
+            "hexahedron (i,j,k) = (39,31,0), tetrahedron 2 of 5"
+        ]
+    );
+    assert_eq!(r.folded_excluded.examples, r.reoriented.examples);
+    assert!(r.warning().is_some_and(|w| w.contains("combxyz.bin")));
+    assert_eq!((m.positions().len(), m.tets().len()), (47_025, 215_038));
+    assert_eq!(r.zero_volume.count, 0);
     assert_eq!(m.scalar_name(), "density");
     assert_range(&m, "density", (0.197813, 0.710419));
     assert_range(&m, "velocity-magnitude", (0.0, 1528.9));
@@ -841,6 +868,102 @@ fn zero_volume_tets_are_reported_and_excluded() {
         s.contains("no tetrahedra to render") && s.contains("zero volume"),
         "{s}"
     );
+}
+
+/// Issue 9, defect 7: two tetrahedra on the same side of their shared face (point 4 lies
+/// inside cell 0, so cell 1 = 1-2-3-4 lies inside it too) used to pass validation, and the
+/// ray caster then needed recovered steps. Now the fold is reported with both records and
+/// the face, the flatter cell is excluded, a warning says so, and the renderers agree.
+#[test]
+fn overlapping_cells_are_reported_and_one_excluded() {
+    let pts = "0 0 0\n1 0 0\n0 1 0\n0 0 1\n0.2 0.2 0.2";
+    let text = tiny_vtk(pts, &[&[0, 1, 2, 3], &[1, 2, 3, 4]], &[10, 10], SCAL);
+    let m = load_text(&text).unwrap();
+    let r = m.report();
+    eprintln!("{r}");
+    assert_eq!(r.folded_faces.count, 1, "{r}");
+    assert_eq!(
+        r.folded_faces.examples,
+        ["cell 0 and cell 1 across face [1, 2, 3]"]
+    );
+    // |6V|/L³: cell 0 1/√8 = 0.354, cell 1 0.4/√8 = 0.141: cell 1 is the flatter.
+    assert_eq!(r.folded_excluded.examples, ["cell 1"]);
+    assert_eq!(m.tets().len(), 1);
+    assert_eq!(m.describe_tet(0), "cell 0");
+    assert_eq!(r.faces_opened_by_exclusion, 1);
+    assert!(!r.is_clean());
+    let text = r.to_string();
+    assert!(
+        text.contains("folded faces (both cells on one side: overlapping cells): 1")
+            && text.contains("folded cells, excluded from rendering: 1 (e.g. cell 1)"),
+        "{text}"
+    );
+    let w = r.warning().expect("a fold is a warning");
+    assert!(
+        w.starts_with("warning: bad.vtk:")
+            && w.contains("cell 0 and cell 1")
+            && w.contains("repair"),
+        "{w}"
+    );
+    check_invariants(&m);
+    // The same two cells in the opposite order: the same cell (now cell 0) is excluded.
+    let m = load_text(&tiny_vtk(
+        pts,
+        &[&[1, 2, 3, 4], &[0, 1, 2, 3]],
+        &[10, 10],
+        SCAL,
+    ))
+    .unwrap();
+    assert_eq!(m.report().folded_excluded.examples, ["cell 0"]);
+    // Point 4 mirrored to the far side of face 1-2-3: a valid mesh, no fold.
+    let m = load_text(&tiny_vtk(
+        PTS,
+        &[&[0, 1, 2, 3], &[1, 2, 3, 4]],
+        &[10, 10],
+        SCAL,
+    ))
+    .unwrap();
+    assert_eq!(m.report().folded_faces.count, 0);
+    assert!(m.report().warning().is_none());
+}
+
+/// A folded cell inside a grid (one point of a 2×2×2-cell prototype pushed through its
+/// neighbours): every fold found, each fold resolved, and the ray caster walks the rest
+/// without a recovered step. (With the folded cells kept, measured: 250,650 recovered steps
+/// and 5 stuck rays at 48×48.)
+#[test]
+fn a_folded_grid_point_is_resolved_for_the_ray_caster() {
+    use glam::DVec3;
+    let s = PresetSpec::parse("prototype:40").unwrap().unwrap();
+    let mut raw = s.generate(1);
+    let clean = Mesh::build(raw.clone(), None).unwrap();
+    assert_eq!(clean.report().folded_faces.count, 0);
+    // The point nearest the centre, moved far along +x: the cells around it fold over their
+    // neighbours on that side.
+    let c = (0..raw.positions.len())
+        .min_by(|&a, &b| norm(raw.positions[a]).total_cmp(&norm(raw.positions[b])))
+        .unwrap();
+    let h = clean
+        .thickness()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    raw.positions[c][0] += 1.5 * h;
+    let m = Mesh::build(raw, None).unwrap();
+    let r = m.report();
+    eprintln!("{r}");
+    assert!(
+        r.folded_faces.count > 0 && r.folded_excluded.count > 0,
+        "{r}"
+    );
+    check_invariants(&m);
+    let b = m.bounds();
+    let cam =
+        renderers::camera::Camera::framing(DVec3::from(b.min), DVec3::from(b.max), 48, 48).unwrap();
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let method = fits::Method::build("analytic", &tf, &fits::TableSpec::default()).unwrap();
+    let st = renderers::raycast::render(&m, &cam, &method).stats;
+    assert_eq!((st.recovered, st.stuck), (0, 0), "{st:?}");
 }
 
 #[test]

@@ -79,6 +79,9 @@ impl MeshOpts {
         let src = self.source(spec)?;
         let r = load_timed(&src, self.scalar.as_deref(), self.seed)
             .with_context(|| format!("loading mesh '{spec}'"))?;
+        if let Some(w) = r.0.report().warning() {
+            eprintln!("{w}");
+        }
         Ok(r)
     }
 }

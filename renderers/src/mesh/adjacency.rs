@@ -187,3 +187,54 @@ pub(crate) fn coincident_points(p: &[[f64; 3]]) -> usize {
     keys.par_sort_unstable();
     keys.windows(2).filter(|w| w[0] == w[1]).count()
 }
+
+/// One interior face whose two cells lie on the same side of it (a fold: the cells
+/// overlap). `t < u`; `face` is the shared triangle's sorted point indices.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Fold {
+    pub t: u32,
+    pub u: u32,
+    pub face: [u32; 3],
+}
+
+/// Every interior face whose two opposite vertices lie on the same side of the face's
+/// plane, in order of the first cell (see [`Mesh::build`](super::Mesh::build) for why the
+/// side is decided without a tolerance of its own).
+///
+/// The side of each opposite vertex is the sign of the orientation determinant
+/// `(b − a) × (c − a) · (d − a)` with the face's points `a, b, c` in one fixed order (the
+/// first cell's outward winding) for both vertices.
+pub(crate) fn folded_faces(p: &[[f64; 3]], tets: &[[u32; 4]], neighbors: &[[u32; 4]]) -> Vec<Fold> {
+    use super::geometry::{cross, dot, sub};
+    let orient = |f: [u32; 3], d: u32| {
+        let a = p[f[0] as usize];
+        dot(
+            cross(sub(p[f[1] as usize], a), sub(p[f[2] as usize], a)),
+            sub(p[d as usize], a),
+        )
+    };
+    (0..tets.len())
+        .into_par_iter()
+        .flat_map_iter(|t| {
+            let tet = tets[t];
+            (0..4).filter_map(move |f| {
+                let u = neighbors[t][f];
+                if u == BOUNDARY || (u as usize) <= t {
+                    return None;
+                }
+                let other = tets[u as usize];
+                let d_u = *other.iter().find(|v| !tet.contains(v))?;
+                let face = FACES[f].map(|i| tet[i]);
+                let (s_t, s_u) = (orient(face, tet[f]), orient(face, d_u));
+                if (s_t < 0.0) != (s_u < 0.0) {
+                    return None;
+                }
+                Some(Fold {
+                    t: t as u32,
+                    u,
+                    face: sorted3(face[0], face[1], face[2]),
+                })
+            })
+        })
+        .collect()
+}

@@ -6,8 +6,30 @@
 //! **Invariants** of a built [`Mesh`]: every tetrahedron has positive volume above
 //! [`ZERO_VOLUME_REL`] (zero-volume input cells are excluded and counted); no two
 //! tetrahedra share four points; each face is shared by at most two tetrahedra and
-//! `neighbors` is symmetric; every used point has finite coordinates and a finite active
-//! scalar.
+//! `neighbors` is symmetric; the two cells of every interior face lie on opposite sides of
+//! it (no fold); every used point has finite coordinates and a finite active scalar.
+//!
+//! # Folded (overlapping) cells
+//!
+//! Two tetrahedra that share a face but lie on the same side of it overlap: every renderer
+//! draws that region wrongly (PT twice, the ray caster with recovered steps). A mesh with
+//! folds is **not refused**: a real grid can be folded at a few cells (the VTK combustor's
+//! grid is inverted at two hexahedron corners: 4 folded faces, 2 cells of 215,040), and
+//! refusing it would leave no way to render the rest. Instead each folded pair is resolved
+//! by excluding one of its cells (the one in more folds, else the flatter by `|6V|/L³`, which
+//! in a grid is the inverted corner cell) until no fold is left; the report lists the faces
+//! and the excluded cells ([`ValidationReport::folded_faces`],
+//! [`ValidationReport::folded_excluded`]), and [`ValidationReport::warning`] is the line that
+//! every command prints on loading, so the image is never silently of a different mesh.
+//! Overlaps between cells that share no face (interpenetrating parts) are not searched for.
+//!
+//! The side test needs no tolerance of its own: the side of the opposite vertex `d` of each
+//! cell is the sign of the orientation determinant of the face's points `a, b, c` (in one
+//! order for both cells) and `d`, all four points of that one cell. Its rounding error is at
+//! most about `4.7e-15·L³` (Shewchuk's bound for the 3×3 determinant, `(7 + 56ε)ε` times its
+//! permanent `≤ 6L³`, `L` the cell's longest edge), and every cell that reaches the test has
+//! `|6V| > ZERO_VOLUME_REL·L³ = 1e-12·L³`, 200× more (near-coplanar cells are excluded as
+//! zero-volume before): the sign is exact for every kept cell.
 
 mod adjacency;
 mod error;
@@ -86,8 +108,9 @@ fn choose_field(raw: &RawMesh, name: Option<&str>) -> Result<usize, MeshError> {
 impl Mesh {
     /// Validates and indexes `raw`, with the point scalar `scalar` active (`None`: the
     /// loader's natural default). Repairs what is safe to repair (orientation), excludes
-    /// zero-volume tetrahedra, and returns an error for everything else that a renderer
-    /// cannot draw correctly (see [`MeshError`]). O(n log n) in the number of tetrahedra.
+    /// zero-volume tetrahedra and one cell of each folded pair (module docs), and returns an
+    /// error for everything else that a renderer cannot draw correctly (see [`MeshError`]).
+    /// O(n log n) in the number of tetrahedra.
     pub fn build(raw: RawMesh, scalar: Option<&str>) -> Result<Mesh, MeshError> {
         let src = raw.source.clone();
         let n = raw.positions.len();
@@ -254,7 +277,68 @@ impl Mesh {
         }
 
         adjacency::check_duplicates(&kept, |t| raw.records.describe(origin[t] as usize), &src)?;
-        let adj = adjacency::build(&kept, |t| raw.records.describe(origin[t] as usize), &src)?;
+        let mut adj = adjacency::build(&kept, |t| raw.records.describe(origin[t] as usize), &src)?;
+        // Folds: both cells of an interior face on one side of it. Excluding cells only
+        // removes faces, so the rebuilt adjacency cannot fail; each round excludes at least
+        // one cell, so the loop ends.
+        loop {
+            let folds = adjacency::folded_faces(p, &kept, &adj.neighbors);
+            if folds.is_empty() {
+                break;
+            }
+            let mut in_folds = vec![0u32; kept.len()];
+            for fo in &folds {
+                in_folds[fo.t as usize] += 1;
+                in_folds[fo.u as usize] += 1;
+            }
+            let flatness =
+                |t: usize| signed_volume6(p, kept[t]).abs() / longest_edge(p, kept[t]).powi(3);
+            let mut drop = vec![false; kept.len()];
+            for fo in &folds {
+                let (t, u) = (fo.t as usize, fo.u as usize);
+                report.folded_faces.push(|| {
+                    format!(
+                        "{} and {} across face {:?}",
+                        raw.records.describe(origin[t] as usize),
+                        raw.records.describe(origin[u] as usize),
+                        fo.face
+                    )
+                });
+                // The cell in more folds, else the flatter one (a fold is usually one
+                // inverted, thin cell), else the later one.
+                let pick = match in_folds[t].cmp(&in_folds[u]) {
+                    std::cmp::Ordering::Greater => t,
+                    std::cmp::Ordering::Less => u,
+                    std::cmp::Ordering::Equal if flatness(t) < flatness(u) => t,
+                    std::cmp::Ordering::Equal => u,
+                };
+                drop[pick] = true;
+            }
+            let mut i = 0;
+            kept.retain(|&t| {
+                let keep = !drop[i];
+                if !keep {
+                    report
+                        .folded_excluded
+                        .push(|| raw.records.describe(origin[i] as usize));
+                    excluded.push(t);
+                }
+                i += 1;
+                keep
+            });
+            let mut i = 0;
+            origin.retain(|_| {
+                i += 1;
+                !drop[i - 1]
+            });
+            if kept.is_empty() {
+                return Err(MeshError::NoTets {
+                    file: src,
+                    why: "every tetrahedron overlaps a neighbour across a folded face".into(),
+                });
+            }
+            adj = adjacency::build(&kept, |t| raw.records.describe(origin[t] as usize), &src)?;
+        }
         report.faces_opened_by_exclusion =
             adjacency::faces_matching(&kept, &adj.boundary, &excluded);
 

@@ -50,7 +50,17 @@ pub struct ValidationReport {
     /// Zero-volume tetrahedra (coincident or coplanar points, see
     /// [`ZERO_VOLUME_REL`](super::ZERO_VOLUME_REL)), excluded from rendering.
     pub zero_volume: Finding,
-    /// Boundary faces that exist only because a zero-volume neighbour was excluded.
+    /// Interior faces whose two cells lie on the same side of the face's plane: the cells
+    /// overlap (a folded mesh, e.g. a grid inverted at a corner). Each example names the
+    /// two cell records and the shared face. See
+    /// [`Mesh::build`](super::Mesh::build) for the test and why it needs no tolerance of
+    /// its own.
+    pub folded_faces: Finding,
+    /// The cells excluded to resolve the folds (of each folded pair, the one in more folds,
+    /// else the flatter one by `|6V|/L³`), until no folded face is left.
+    pub folded_excluded: Finding,
+    /// Boundary faces that exist only because a zero-volume or folded neighbour was
+    /// excluded.
     pub faces_opened_by_exclusion: usize,
     /// Points that no kept tetrahedron uses (blanked cells, stray points).
     pub unused_vertices: Finding,
@@ -64,10 +74,31 @@ pub struct ValidationReport {
 }
 
 impl ValidationReport {
+    /// The warning a command prints when it loads this mesh, or `None`: folded (overlapping)
+    /// cells change the image, so they are never only in the report.
+    pub fn warning(&self) -> Option<String> {
+        (self.folded_faces.count > 0).then(|| {
+            format!(
+                "warning: {}: {} interior faces have both cells on the same side (the cells \
+                 overlap: the mesh is folded there, e.g. {}); {} cells excluded from rendering \
+                 ({}); repair the mesh there for an image of all cells",
+                self.source,
+                self.folded_faces.count,
+                self.folded_faces
+                    .examples
+                    .first()
+                    .map_or("", String::as_str),
+                self.folded_excluded.count,
+                self.folded_excluded.examples.join("; ")
+            )
+        })
+    }
+
     /// True when nothing was repaired, excluded or noted as suspicious.
     pub fn is_clean(&self) -> bool {
         self.reoriented.count == 0
             && self.zero_volume.count == 0
+            && self.folded_faces.count == 0
             && self.unused_vertices.count == 0
             && self.non_finite_unused == 0
     }
@@ -80,6 +111,14 @@ impl fmt::Display for ValidationReport {
         self.reoriented.fmt_line(f, "re-oriented (were negative)")?;
         self.zero_volume
             .fmt_line(f, "zero-volume, excluded from rendering")?;
+        self.folded_faces.fmt_line(
+            f,
+            "folded faces (both cells on one side: overlapping cells)",
+        )?;
+        if self.folded_faces.count > 0 {
+            self.folded_excluded
+                .fmt_line(f, "folded cells, excluded from rendering")?;
+        }
         if self.faces_opened_by_exclusion > 0 {
             writeln!(
                 f,
