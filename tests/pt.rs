@@ -7,7 +7,7 @@ use glam::DVec3;
 use renderers::camera::{Camera, Projection};
 use renderers::image::{Image, compare, coverage_mismatch, pixels_differing};
 use renderers::mesh::Mesh;
-use renderers::pt::{PtOptions, Shading, centroid_order, mpvo_order, render};
+use renderers::pt::{PtOptions, Shading, centroid_order, mpvo_order, mpvonc_order, render};
 use renderers::source::{MeshSource, load};
 
 /// PT with `exact` per fragment and the MPVO order, orthographic, against the golden
@@ -393,4 +393,229 @@ fn u8_framebuffer_rounds_every_blend() {
     // overlap (measured: max 0.0144 = 3.7 levels, mean 2.9e-3): the 8-bit framebuffer is
     // measurably worse (claim 11), not just quantised once.
     assert!(e.max_abs > 0.5 / 255.0, "u8 max error {}", e.max_abs);
+}
+
+// ---------------------------------------------------------------- exact order (issue 9)
+
+/// Appends a parallelepiped `corner(i, j, k)` (`i, j, k ∈ {0, 1}`, an affine image of the
+/// unit cube) as six tetrahedra around its main diagonal, with scalar `s` at its points.
+fn push_box(
+    raw: &mut renderers::mesh::RawMesh,
+    corner: impl Fn(f64, f64, f64) -> [f64; 3],
+    s: f64,
+) {
+    let base = raw.positions.len() as u32;
+    for k in 0..2 {
+        for j in 0..2 {
+            for i in 0..2 {
+                raw.positions.push(corner(i as f64, j as f64, k as f64));
+                raw.fields[0].values.push(s);
+            }
+        }
+    }
+    let id = |i: u32, j: u32, k: u32| base + i + 2 * j + 4 * k;
+    let axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
+    for (a, b) in [(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)] {
+        let (ea, eb) = (axes[a], axes[b]);
+        raw.tets.push([
+            id(0, 0, 0),
+            id(ea[0], ea[1], ea[2]),
+            id(ea[0] + eb[0], ea[1] + eb[1], ea[2] + eb[2]),
+            id(1, 1, 1),
+        ]);
+    }
+}
+
+fn empty_raw(name: &str) -> renderers::mesh::RawMesh {
+    renderers::mesh::RawMesh {
+        source: name.into(),
+        positions: Vec::new(),
+        tets: Vec::new(),
+        fields: vec![renderers::mesh::ScalarField::new("s", Vec::new())],
+        default_field: Some(0),
+        records: renderers::mesh::Records::Identity,
+        notes: Vec::new(),
+    }
+}
+
+/// Two disjoint convex blobs where MPVO's fallback is wrong: a long slab `A` tilted in depth
+/// (its cells' centroids 6 or more units deep) and a small box `B` just behind `A`'s near
+/// end (centroid 4.6 deep). Farthest centroid first draws all of `A` and then `B` over it,
+/// although `B` is behind `A` on every pixel of its footprint. Viewed along +z, orthographic.
+fn two_blobs() -> (Mesh, TransferFunction, Camera) {
+    let mut raw = empty_raw("two-blobs");
+    // A: x in [0, 8], y in [0, 1], 0.5 thick in z, z = 18 − 2x (the near end at x = 8).
+    push_box(
+        &mut raw,
+        |i, j, k| [8.0 * i, j, 18.0 - 16.0 * i + 0.5 * k],
+        0.1,
+    );
+    // B: x in [7.2, 8], y in [0.2, 0.8], z in [4.4, 4.8]; A's back face is at z ≤ 4.1 there.
+    push_box(
+        &mut raw,
+        |i, j, k| [7.2 + 0.8 * i, 0.2 + 0.6 * j, 4.4 + 0.4 * k],
+        0.9,
+    );
+    let mesh = Mesh::build(raw, None).unwrap();
+    assert!(mesh.report().folded_faces.count == 0 && mesh.tets().len() == 12);
+    // Red at s = 0, blue at s = 1, uniform extinction: the two blobs' order changes the hue.
+    let tf = TransferFunction::new(
+        "red-blue",
+        vec![(0.0, [1.0, 0.0, 0.0]), (1.0, [0.0, 0.0, 1.0])],
+        vec![(0.0, 1.5), (1.0, 1.5)],
+        &fits::tf::TfSource::Code,
+    )
+    .unwrap();
+    let cam = Camera::look_at(
+        DVec3::new(4.0, 0.5, -10.0),
+        DVec3::new(4.0, 0.5, 0.0),
+        DVec3::Y,
+        Projection::Orthographic { height: 3.0 },
+        180,
+        60,
+    )
+    .unwrap();
+    (mesh, tf, cam)
+}
+
+/// Pixels of the two-blob scene that MPVO's fallback must get visibly wrong: half of `B`'s
+/// footprint (0.8 × 0.6 units at 20 px per unit: 192 px; measured: 192 wrong for both
+/// `mpvo` and `centroid`, mean 5.7e-3, against `mpvonc`'s 0 and mean 7.3e-9).
+const TWO_BLOBS_MIN_WRONG_PX: usize = 96;
+
+/// Issue 9, defect 8: on a non-convex mesh where MPVO's farthest-centroid fallback orders a
+/// pair wrongly, `mpvonc` matches the ray caster within the PT-exact bounds (and no pixel
+/// off by more than 1/255), while `mpvo` and `centroid` do not.
+#[test]
+fn mpvonc_is_exact_where_the_mpvo_fallback_is_wrong() {
+    let (mesh, tf, cam) = two_blobs();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let reference = renderers::raycast::render(&mesh, &cam, &m);
+    assert!(
+        reference.stats.reentered_rays > 0,
+        "rays must leave A and enter B"
+    );
+    let draw = |order: &renderers::pt::Order| {
+        render(
+            &mesh,
+            &tf,
+            &cam,
+            order,
+            &Shading::Segment(&m),
+            &PtOptions::default(),
+        )
+        .0
+    };
+    let exact = mpvonc_order(&mesh, &cam);
+    assert_eq!(exact.cycles, 0, "two convex blobs: no cycle");
+    let mut sorted = exact.tets.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..mesh.tets().len() as u32).collect::<Vec<_>>());
+    let img = draw(&exact);
+    let met = compare(&img, &reference.image, ("mpvonc", "raycast"), None).unwrap();
+    let wrong = pixels_differing(&img, &reference.image, 1.0 / 255.0);
+    eprintln!("two blobs, mpvonc vs ray caster: {met:?}; {wrong} px off by > 1/255");
+    assert_eq!(coverage_mismatch(&img, &reference.image), 0);
+    assert!(met.mean_abs <= PT_EXACT_MEAN, "mean {}", met.mean_abs);
+    assert!(met.p99_abs <= PT_EXACT_P99, "p99 {}", met.p99_abs);
+    assert_eq!(wrong, NONCONVEX_WRONG_ORDER_PX);
+    for (name, order) in [
+        ("mpvo", mpvo_order(&mesh, &cam)),
+        ("centroid", centroid_order(&mesh, &cam)),
+    ] {
+        let img = draw(&order);
+        let met = compare(&img, &reference.image, (name, "raycast"), None).unwrap();
+        let wrong = pixels_differing(&img, &reference.image, 1.0 / 255.0);
+        eprintln!("two blobs, {name} vs ray caster: {met:?}; {wrong} px off by > 1/255");
+        assert!(
+            wrong >= TWO_BLOBS_MIN_WRONG_PX && met.mean_abs > PT_EXACT_MEAN,
+            "{name} should order B over A: {wrong} px"
+        );
+    }
+}
+
+/// `mpvonc` on the non-convex presets (where MPVO happens to be right from the default
+/// view): the same bounds as MPVO there, and the same image as MPVO.
+#[test]
+fn mpvonc_on_the_non_convex_presets() {
+    for preset in ["lshape:6000", "cavity:6000"] {
+        let (mesh, tf, cam) = scene(preset, 120, 90);
+        let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+        let reference = renderers::raycast::render(&mesh, &cam, &m);
+        let order = mpvonc_order(&mesh, &cam);
+        let (img, _) = render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&m),
+            &PtOptions::default(),
+        );
+        let met = compare(&img, &reference.image, ("pt", "raycast"), None).unwrap();
+        let wrong = pixels_differing(&img, &reference.image, 1.0 / 255.0);
+        eprintln!(
+            "{preset}: PT+MPVONC vs ray caster {met:?}; {wrong} px off by > 1/255; cycles {}; sort {:?}",
+            order.cycles, order.time
+        );
+        assert_eq!(order.cycles, 0, "{preset}");
+        assert!(
+            met.mean_abs <= NONCONVEX_MEAN,
+            "{preset}: mean {}",
+            met.mean_abs
+        );
+        assert_eq!(wrong, NONCONVEX_WRONG_ORDER_PX, "{preset}: {wrong} px");
+    }
+}
+
+/// Three sticks that each lie over the next where they cross (the classic cyclic overlap):
+/// no order is right for every pixel. `mpvonc` finds the cycle through the pixel rays and
+/// counts it (MPVO cannot see it: the sticks share no face), and still emits every cell
+/// once.
+#[test]
+fn mpvonc_counts_a_visibility_cycle() {
+    let mut raw = empty_raw("three-sticks");
+    for k in 0..3 {
+        let a = |k: usize| {
+            let t = std::f64::consts::TAU * k as f64 / 3.0;
+            [t.cos(), t.sin()]
+        };
+        let (c0, c1) = (a(k), a((k + 1) % 3));
+        let d = [c1[0] - c0[0], c1[1] - c0[1]];
+        let perp = [-d[1] * 0.08, d[0] * 0.08];
+        // From 0.3 before corner k to 0.3 past corner k + 1, rising in z from 0 to 2: at
+        // every corner the stick that ends there is deeper than the one that starts.
+        push_box(
+            &mut raw,
+            |i, j, kk| {
+                let u = -0.3 + 1.6 * i;
+                [
+                    c0[0] + u * d[0] + (j - 0.5) * perp[0],
+                    c0[1] + u * d[1] + (j - 0.5) * perp[1],
+                    2.0 * i + 0.1 * kk,
+                ]
+            },
+            0.3 * k as f64,
+        );
+    }
+    let mesh = Mesh::build(raw, None).unwrap();
+    let cam = Camera::look_at(
+        DVec3::new(0.0, 0.0, -10.0),
+        DVec3::ZERO,
+        DVec3::Y,
+        Projection::Orthographic { height: 4.0 },
+        96,
+        96,
+    )
+    .unwrap();
+    let nc = mpvonc_order(&mesh, &cam);
+    let mpvo = mpvo_order(&mesh, &cam);
+    eprintln!(
+        "three sticks: mpvonc cycles {}, mpvo cycles {}",
+        nc.cycles, mpvo.cycles
+    );
+    assert!(nc.cycles >= 1, "the cycle is counted");
+    assert_eq!(mpvo.cycles, 0, "MPVO sees no relation between the sticks");
+    let mut sorted = nc.tets.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..mesh.tets().len() as u32).collect::<Vec<_>>());
 }

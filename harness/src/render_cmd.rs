@@ -24,6 +24,9 @@ pub enum SortArg {
     Centroid,
     /// Williams' MPVO through face adjacency (exact for convex acyclic meshes).
     Mpvo,
+    /// MPVO plus boundary-face relations along every pixel ray (exact for any acyclic mesh,
+    /// convex or not).
+    Mpvonc,
 }
 
 /// Fragment interpolation.
@@ -199,6 +202,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let sort = |s: SortArg| match s {
         SortArg::Centroid => centroid_order(&mesh, &cam),
         SortArg::Mpvo => mpvo_order(&mesh, &cam),
+        SortArg::Mpvonc => renderers::pt::mpvonc_order(&mesh, &cam),
     };
     let order = sort(a.sort);
     let t1 = Instant::now();
@@ -260,13 +264,13 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         });
         let (img2, _) = dev.render(&mesh, &tf, &cam, &other, &shading, &opts)?;
         let changed = renderers::image::pixels_differing(&img, &img2, 1.0 / 255.0);
+        let (name, cycles) = match a.sort {
+            SortArg::Centroid => ("mpvo", other.cycles),
+            SortArg::Mpvo => ("mpvo", order.cycles),
+            SortArg::Mpvonc => ("mpvonc", order.cycles),
+        };
         println!(
-            "centroid vs mpvo: {changed} pixels differ by more than 1/255 (mpvo cycles: {})",
-            if a.sort == SortArg::Mpvo {
-                order.cycles
-            } else {
-                other.cycles
-            }
+            "centroid vs {name}: {changed} pixels differ by more than 1/255 ({name} cycles: {cycles})"
         );
     }
     if let Some(d) = a.out.parent() {

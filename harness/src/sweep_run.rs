@@ -860,11 +860,10 @@ fn run_case(
             o.clone()
         }
         None => {
-            let o = std::sync::Arc::new(if c.sort == "mpvo" {
-                renderers::pt::mpvo_order(mesh, &cam)
-            } else {
-                renderers::pt::centroid_order(mesh, &cam)
-            });
+            let o = std::sync::Arc::new(
+                renderers::pt::order_by_name(&c.sort, mesh, &cam)
+                    .ok_or_else(|| anyhow::anyhow!("unknown sort '{}'", c.sort))?,
+            );
             orders.insert(okey.clone(), o.clone());
             o
         }

@@ -562,7 +562,7 @@ impl SweepFile {
         let fbs = or_default(&a.framebuffers, "f32".into());
         check_choice(&fbs, "framebuffers", &["f32", "f16", "u8"])?;
         let sorts = or_default(&a.sorts, "centroid".into());
-        check_choice(&sorts, "sorts", &["centroid", "mpvo"])?;
+        check_choice(&sorts, "sorts", renderers::pt::SORTS)?;
         let interps = or_default(&a.interps, "screen".into());
         check_choice(&interps, "interps", &["screen", "perspective"])?;
         let devices = or_default(&a.devices, "cpu".into());

@@ -12,7 +12,7 @@ mod classify;
 mod sort;
 
 pub use classify::{Class, Fan, FanVertex, classify};
-pub use sort::{centroid_order, mpvo_order};
+pub use sort::{SORTS, centroid_order, mpvo_order, mpvonc_order, order_by_name};
 
 use std::time::{Duration, Instant};
 
