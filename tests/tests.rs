@@ -45,7 +45,8 @@ mod segment_partial;
 
 /// Every method inside PT against the ray-cast reference; ordering vs the segment sweep.
 mod pt_methods;
-/// Property tests of SPEC §1's invariants for exact, analytic, partial and stein.
+/// Property tests: SPEC §1's invariants for exact, analytic, partial and stein, each
+/// approximation against its own definition, doubling vs direct, the PT fan's coverage.
 mod segment_props;
 
 /// Image sweeps (`ptbench sweep`, `merge`), cold table builds, the claims report's verdicts.
