@@ -13,7 +13,7 @@ mod near;
 mod sort;
 
 pub use classify::{Class, Fan, FanVertex, classify};
-pub use sort::{centroid_order, mpvo_order};
+pub use sort::{SORTS, centroid_order, mpvo_order, mpvonc_order, order_by_name};
 
 use std::time::{Duration, Instant};
 
