@@ -678,3 +678,43 @@ fn scenes_of_equal_bounds_each_get_their_own_reference() {
         assert!(r.rmse <= TWO_SCENES_RMSE, "{}: RMSE {}", r.scene, r.rmse);
     }
 }
+
+/// A CSV whose rows were written at another commit is not resumed from: its rows are set
+/// aside in `<name>.from-<commit>.csv` and the cases run again, so a CSV never mixes the
+/// results of different code (`--any-commit` resumes from them).
+#[test]
+fn rows_of_another_commit_are_set_aside_and_run_again() {
+    let d = tmp("sweep-other-commit");
+    let rows = sweep(&d, &[]).unwrap();
+    assert_eq!(rows.len(), 4);
+    let csv = d.join("tiny.csv");
+    let current = rows[0].commit.clone();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::write(
+        &csv,
+        text.replace(&format!(",{current},"), ",0123456789ab,"),
+    )
+    .unwrap();
+    assert!(
+        read_rows(&csv)
+            .unwrap()
+            .iter()
+            .all(|r| r.commit == "0123456789ab")
+    );
+    // --any-commit resumes from them: nothing runs.
+    let kept = sweep(&d, &["--any-commit"]).unwrap();
+    assert!(kept.iter().all(|r| r.commit == "0123456789ab"), "resumed");
+    // By default they are set aside and every case runs again at this commit.
+    let again = sweep(&d, &[]).unwrap();
+    assert_eq!(again.len(), 4);
+    assert!(
+        again.iter().all(|r| r.commit == current),
+        "rerun at this commit"
+    );
+    let aside = d.join("tiny.from-0123456789ab.csv");
+    assert_eq!(
+        read_rows(&aside).unwrap().len(),
+        4,
+        "the old rows kept aside"
+    );
+}

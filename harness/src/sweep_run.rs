@@ -80,6 +80,11 @@ pub struct SweepArgs {
     /// Run the cases recorded as failed again.
     #[arg(long)]
     pub retry_failed: bool,
+    /// Resume from rows of any commit (by default rows written at another commit are set
+    /// aside in `<name>.from-<commit>.csv` and their cases run again, so that a CSV never
+    /// mixes the results of different code).
+    #[arg(long)]
+    pub any_commit: bool,
     /// No image panels (reference | method | diff) per case.
     #[arg(long)]
     pub no_images: bool,
@@ -115,6 +120,7 @@ impl SweepArgs {
                 cache_dir: PathBuf::from(crate::reference_cmd::DEFAULT_CACHE_DIR),
                 data_dir: None,
                 retry_failed: false,
+                any_commit: false,
                 no_images: false,
                 no_plots: false,
                 list: false,
@@ -585,11 +591,41 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     );
     let cases = f.expand()?;
     let csv = out_path(args, &name);
-    let done: Vec<SweepRow> = if csv.exists() {
+    let prov = Provenance::capture();
+    let mut done: Vec<SweepRow> = if csv.exists() {
         read_rows(&csv)?
     } else {
         Vec::new()
     };
+    // Rows of other code: set aside (the file moved, this commit's rows written back), so
+    // their cases run again and the CSV holds one commit's results.
+    let mut kept_back = Vec::new();
+    if !args.any_commit && !args.list && done.iter().any(|r| r.commit != prov.commit) {
+        let other = done
+            .iter()
+            .find(|r| r.commit != prov.commit)
+            .map(|r| crate::sweep::sanitize(&r.commit.chars().take(12).collect::<String>()))
+            .unwrap_or_default();
+        let aside = csv.with_extension(format!("from-{other}.csv"));
+        std::fs::rename(&csv, &aside).with_context(|| {
+            format!(
+                "{}: cannot move aside to {}",
+                csv.display(),
+                aside.display()
+            )
+        })?;
+        let (same, stale): (Vec<SweepRow>, Vec<SweepRow>) =
+            done.into_iter().partition(|r| r.commit == prov.commit);
+        eprintln!(
+            "sweep {name}: {} row(s) of {} were written at another commit ({other}…): moved \
+             aside to {}, their cases run again (--any-commit resumes from them)",
+            stale.len(),
+            csv.display(),
+            aside.display()
+        );
+        kept_back = same.clone();
+        done = same;
+    }
     let data_dir = crate::mesh_cmd::MeshOpts {
         data_dir: args.data_dir.clone(),
         ..Default::default()
@@ -671,7 +707,6 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
             csv.display()
         );
     }
-    let prov = Provenance::capture();
     let mut writer = RowWriter::open(
         &csv,
         &prov,
@@ -685,6 +720,9 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                 .map_or("-".into(), |p| p.display().to_string())
         ),
     )?;
+    for r in &kept_back {
+        writer.push(r)?;
+    }
     let pb = crate::progress::bar(todo.len() as u64, &format!("sweep {name}"), args.quiet);
     pb.set_style(
         indicatif::ProgressStyle::with_template(
