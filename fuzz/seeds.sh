@@ -52,8 +52,56 @@ put('grid_markers', grid(d, markers=True))
 put('grid_q_mismatch', grid(d), q((3, 2, 2)))
 PY
 
-# Exodus II: the shared disk_out_ref (the only small Exodus file at hand).
-[ -f "$SHARED/data/disk_out_ref/disk_out_ref.ex2" ] && cp "$SHARED/data/disk_out_ref/disk_out_ref.ex2" $C/exodus/
+# Exodus II: tiny netCDF-3 classic files written here (a 700 KB seed such as the shared
+# disk_out_ref.ex2 runs at a few executions per second; point libFuzzer at it separately).
+python3 - "$C/exodus" <<'PY'
+import struct, sys, os
+out = sys.argv[1]
+def pad(b): return b + b'\0' * (-len(b) % 4)
+def name(s): return struct.pack('>I', len(s)) + pad(s.encode())
+def exodus(points, tets, scal, elem_type='TETRA', cdf=1):
+    nn, ne = len(points), len(tets)
+    dims = [('len_name', 8), ('time_step', 1), ('num_dim', 3), ('num_nodes', nn), ('num_elem', ne),
+            ('num_el_blk', 1), ('num_el_in_blk1', ne), ('num_nod_per_el1', 4), ('num_nod_var', 1)]
+    di = {d[0]: i for i, d in enumerate(dims)}
+    DOUBLE, INT, CHAR = 6, 4, 2
+    size = {DOUBLE: 8, INT: 4, CHAR: 1}
+    vars_ = [
+        ('coordx', ['num_nodes'], DOUBLE, [], struct.pack('>%dd' % nn, *[p[0] for p in points])),
+        ('coordy', ['num_nodes'], DOUBLE, [], struct.pack('>%dd' % nn, *[p[1] for p in points])),
+        ('coordz', ['num_nodes'], DOUBLE, [], struct.pack('>%dd' % nn, *[p[2] for p in points])),
+        ('connect1', ['num_el_in_blk1', 'num_nod_per_el1'], INT, [('elem_type', elem_type)],
+         struct.pack('>%di' % (4 * ne), *[v + 1 for t in tets for v in t])),
+        ('name_nod_var', ['num_nod_var', 'len_name'], CHAR, [], b'rho\0\0\0\0\0'),
+        ('vals_nod_var1', ['time_step', 'num_nodes'], DOUBLE, [], struct.pack('>%dd' % nn, *scal)),
+    ]
+    def header(begins):
+        h = b'CDF' + bytes([cdf]) + struct.pack('>I', 0)
+        h += struct.pack('>II', 0x0A, len(dims)) + b''.join(name(n) + struct.pack('>I', l) for n, l in dims)
+        h += struct.pack('>II', 0, 0)
+        h += struct.pack('>II', 0x0B, len(vars_))
+        for (vn, vd, ty, at, data), b in zip(vars_, begins):
+            h += name(vn) + struct.pack('>I', len(vd)) + b''.join(struct.pack('>I', di[d]) for d in vd)
+            if at:
+                h += struct.pack('>II', 0x0C, len(at))
+                for an, av in at:
+                    h += name(an) + struct.pack('>II', CHAR, len(av)) + pad(av.encode())
+            else:
+                h += struct.pack('>II', 0, 0)
+            h += struct.pack('>II', ty, len(pad(data)))
+            h += struct.pack('>I', b) if cdf == 1 else struct.pack('>Q', b)
+        return h
+    h = header([0] * len(vars_))
+    begins, off = [], len(h)
+    for v in vars_:
+        begins.append(off)
+        off += len(pad(v[4]))
+    return header(begins) + b''.join(pad(v[4]) for v in vars_)
+pts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 1)]
+open(os.path.join(out, 'two_tets.ex2'), 'wb').write(exodus(pts, [(0, 1, 2, 3), (1, 2, 3, 4)], [0, 1, 2, 3, 4]))
+open(os.path.join(out, 'two_tets_64bit.ex2'), 'wb').write(exodus(pts, [(0, 1, 2, 3), (1, 2, 3, 4)], [0, 1, 2, 3, 4], cdf=2))
+open(os.path.join(out, 'one_tet.ex2'), 'wb').write(exodus(pts[:4], [(0, 1, 2, 3)], [0, 1, 2, 3]))
+PY
 
 # TF JSON: native and ParaView forms by hand, and the golden TFs.
 printf '{"name":"t","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,0],[0.5,4],[1,1]]}' > $C/tf_json/native.json

@@ -870,6 +870,78 @@ fn zero_volume_tets_are_reported_and_excluded() {
     );
 }
 
+// ---------------------------------------------------------------- found by fuzzing
+
+/// `fuzz/` target `vtk` (crash-691c24ba…, a mutated binary export of `prototype:40`): a
+/// multi-component array with 0 components divided the point count by zero. A component
+/// count is now 1 to 2^16, refused by name otherwise.
+#[test]
+fn fuzz_found_vtk_zero_components() {
+    let head = "POINT_DATA 5\nSCALARS rho double 1\nLOOKUP_TABLE default\n0 1 2 3 4\n";
+    let good = tiny_vtk(PTS, &[&[0, 1, 2, 3]], &[10], SCAL);
+    for (bad, what) in [
+        ("SCALARS rho double 0\nLOOKUP_TABLE default\n", "SCALARS"),
+        ("FIELD f 1\nv 0 5 double\n", "FIELD"),
+        ("FIELD f 1\nv 70000 5 double\n", "FIELD, too many"),
+    ] {
+        let text = good.replace(head, &format!("POINT_DATA 5\n{bad}"));
+        assert_ne!(text, good);
+        let s = err_text(&text);
+        assert!(
+            s.contains("a number of components from 1 to 65536"),
+            "{what}: {s}"
+        );
+    }
+    // The fuzzer's own input, kept as found.
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/fuzz/vtk-crash-691c24ba.vtk"
+    );
+    let bytes = std::fs::read(path).unwrap();
+    let e = io::vtk::read(&bytes, "crash.vtk").unwrap_err().to_string();
+    assert!(
+        e.starts_with("crash.vtk") && e.contains("components"),
+        "{e}"
+    );
+}
+
+/// Every input under `tests/data/fuzz/` (what the `fuzz/` targets found, named by target)
+/// gives `Ok` or an error through its reader, never a panic.
+#[test]
+fn fuzz_found_inputs_never_panic() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/data/fuzz");
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        let bytes = std::fs::read(&p).unwrap();
+        let target = name.split('-').next().unwrap();
+        match target {
+            "vtk" => {
+                if let Ok(raw) = io::vtk::read(&bytes, &name) {
+                    let _ = Mesh::build(raw, None);
+                }
+            }
+            "exodus" => {
+                if let Ok(raw) = io::exodus::read(&bytes, &name) {
+                    let _ = Mesh::build(raw, None);
+                }
+            }
+            "plot3d" => {
+                let k = u32::from_le_bytes(bytes[..4].try_into().unwrap()) as usize;
+                let (xyz, q) = bytes[4..].split_at(k.min(bytes.len() - 4));
+                let q = (!q.is_empty()).then_some((q, "q"));
+                if let Ok(raw) = io::plot3d::read(xyz, &name, q) {
+                    let _ = Mesh::build(raw, None);
+                }
+            }
+            _ => continue,
+        }
+        n += 1;
+    }
+    assert!(n > 0, "no fuzz inputs in {dir}");
+}
+
 /// Issue 9, defect 7: two tetrahedra on the same side of their shared face (point 4 lies
 /// inside cell 0, so cell 1 = 1-2-3-4 lies inside it too) used to pass validation, and the
 /// ray caster then needed recovered steps. Now the fold is reported with both records and

@@ -313,6 +313,28 @@ fn num(c: &Cursor, off: usize, w: Option<&str>, what: &str) -> Result<usize, Mes
         .ok_or_else(|| c.syntax(off, format!("a non-negative count ({what})"), w, ""))
 }
 
+/// Most components an array may have. VTK's SCALARS take 1 to 4; FIELD arrays any number,
+/// but a mesh array with more than 2^16 components per point is not a scalar field, and the
+/// cap keeps `components × tuples` (each count below 2^40) far from overflow.
+const MAX_COMPONENTS: usize = 1 << 16;
+
+/// Parses a component count: 1 to [`MAX_COMPONENTS`] (0 components would make an array of
+/// no values per point, and once divided the point count by zero: found by fuzzing).
+fn components(c: &Cursor, off: usize, w: Option<&str>) -> Result<usize, MeshError> {
+    let w = w.unwrap_or("");
+    w.parse::<usize>()
+        .ok()
+        .filter(|n| (1..=MAX_COMPONENTS).contains(n))
+        .ok_or_else(|| {
+            c.syntax(
+                off,
+                format!("a number of components from 1 to {MAX_COMPONENTS}"),
+                w,
+                "give each array at least one component",
+            )
+        })
+}
+
 /// Parses a legacy VTK unstructured grid. `file` names it in messages.
 pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
     let mut r = Reader {
@@ -481,7 +503,7 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
                     "SCALARS" => {
                         let ty = r.ty(off, w.next())?;
                         let nc = match w.next() {
-                            Some(s) => num(&r.c, off, Some(s), "components")?,
+                            Some(s) => components(&r.c, off, Some(s))?,
                             None => 1,
                         };
                         // LOOKUP_TABLE line (optional in practice).
@@ -512,12 +534,12 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
                         r.array(ty, 9 * n_sec, &format!("TENSORS {name}"))?;
                     }
                     "TEXTURE_COORDINATES" => {
-                        let nc = num(&r.c, off, w.next(), "components")?;
+                        let nc = components(&r.c, off, w.next())?;
                         let ty = r.ty(off, w.next())?;
                         r.array(ty, nc * n_sec, &format!("TEXTURE_COORDINATES {name}"))?;
                     }
                     "COLOR_SCALARS" => {
-                        let nc = num(&r.c, off, w.next(), "components")?;
+                        let nc = components(&r.c, off, w.next())?;
                         let ty = if r.c.binary { Ty::U8 } else { Ty::F32 };
                         r.array(ty, nc * n_sec, &format!("COLOR_SCALARS {name}"))?;
                     }
@@ -556,7 +578,7 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
                                 }
                                 continue;
                             }
-                            let nc = num(&r.c, o2, ww.next(), "components")?;
+                            let nc = components(&r.c, o2, ww.next())?;
                             let nt = num(&r.c, o2, ww.next(), "tuples")?;
                             let ty = r.ty(o2, ww.next())?;
                             let v = r
