@@ -905,6 +905,40 @@ fn fuzz_found_vtk_zero_components() {
     );
 }
 
+/// `fuzz/` target `exodus` (crash-0a7793f9…, a mutated tiny Exodus file from
+/// `fuzz/seeds.sh`): a variable whose data offset lies past the end of the file, read with
+/// zero length, sliced out of range. Now a truncation error naming the file.
+#[test]
+fn fuzz_found_exodus_offset_past_the_end() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/fuzz/exodus-crash-0a7793f9.ex2"
+    );
+    let bytes = std::fs::read(path).unwrap();
+    let e = io::exodus::read(&bytes, "crash.ex2").unwrap_err();
+    let s = e.to_string();
+    eprintln!("{s}");
+    assert!(matches!(e, MeshError::Truncated { .. }), "{s}");
+    assert!(s.starts_with("crash.ex2: truncated"), "{s}");
+}
+
+/// `fuzz/` target `exodus` (crash-8aa6fe0c…): a node id of −1.6e29 in `connect1`
+/// saturated to `i64::MIN` and the 1-based → 0-based subtraction overflowed. Now an index
+/// error naming the element.
+#[test]
+fn fuzz_found_exodus_huge_negative_node_id() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/fuzz/exodus-crash-8aa6fe0c.ex2"
+    );
+    let bytes = std::fs::read(path).unwrap();
+    let e = io::exodus::read(&bytes, "crash.ex2").unwrap_err();
+    let s = e.to_string();
+    eprintln!("{s}");
+    assert!(matches!(e, MeshError::IndexOutOfRange { .. }), "{s}");
+    assert!(s.starts_with("crash.ex2: element"), "{s}");
+}
+
 /// Every input under `tests/data/fuzz/` (what the `fuzz/` targets found, named by target)
 /// gives `Ok` or an error through its reader, never a panic.
 #[test]

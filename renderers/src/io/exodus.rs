@@ -38,7 +38,9 @@ impl<'a> Nc<'a> {
         }
     }
     fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], MeshError> {
-        if self.raw.len().saturating_sub(self.pos) < n {
+        // A position past the end (a variable's `begin` offset beyond the file) is an error
+        // even for an empty read (found by fuzzing: `n = 0` there sliced out of range).
+        if self.pos > self.raw.len() || self.raw.len() - self.pos < n {
             return Err(MeshError::Truncated {
                 file: self.file.into(),
                 what: what.into(),
@@ -256,8 +258,9 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
             let ge = elem_base + e;
             let mut g = [0u32; 8];
             for k in 0..per.min(8) {
-                // Exodus node ids are 1-based.
-                g[k] = RawMesh::check_index(file, n, el[k] as i64 - 1, || {
+                // Exodus node ids are 1-based. (Saturating: an id of -1e300 saturates to
+                // i64::MIN, and subtracting 1 overflowed; found by fuzzing.)
+                g[k] = RawMesh::check_index(file, n, (el[k] as i64).saturating_sub(1), || {
                     format!("element {ge} (block connect{b}, 1-based node id {})", el[k])
                 })?;
             }
