@@ -58,6 +58,22 @@ fn sweep(dir: &Path, extra: &[&str]) -> anyhow::Result<Vec<SweepRow>> {
     read_rows(&out)
 }
 
+/// `ptbench sweep FILE --out OUT` with its reference cache in `dir`, quietly, without
+/// plots or images.
+fn run_file(dir: &Path, file: &Path, out: &Path) -> anyhow::Result<()> {
+    run(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--cache-dir",
+        dir.join("cache").to_str().unwrap(),
+        "--quiet",
+        "--no-plots",
+        "--no-images",
+    ])
+}
+
 /// The options and the deterministic measurements of a row (errors and counts; not the
 /// timings, provenance or cache flags, which differ between runs).
 fn deterministic(r: &SweepRow) -> String {
@@ -545,17 +561,8 @@ fn the_device_axis_renders_on_the_gpu_or_says_why_not() {
     )
     .unwrap();
     let out = d.join("g.csv");
-    let _ = run(&[
-        "sweep",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--cache-dir",
-        d.join("cache").to_str().unwrap(),
-        "--quiet",
-        "--no-plots",
-        "--no-images",
-    ]);
+    // Its gpu case may fail (no adapter); the rows say how.
+    let _ = run_file(&d, &file, &out);
     let rows = read_rows(&out).unwrap();
     assert_eq!(rows.len(), 3, "cpu doubling, gpu doubling, gpu gpu-build");
     let cpu = rows.iter().find(|r| r.device == "cpu").unwrap();
@@ -655,18 +662,7 @@ fn scenes_of_equal_bounds_each_get_their_own_reference() {
     )
     .unwrap();
     let out = d.join("two.csv");
-    run(&[
-        "sweep",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--cache-dir",
-        d.join("cache").to_str().unwrap(),
-        "--quiet",
-        "--no-plots",
-        "--no-images",
-    ])
-    .unwrap();
+    run_file(&d, &file, &out).unwrap();
     let rows = read_rows(&out).unwrap();
     assert_eq!(rows.len(), 2);
     assert_eq!(

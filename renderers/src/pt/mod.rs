@@ -504,10 +504,13 @@ fn project_tet(
     h: usize,
     out: &mut Chunk,
 ) -> u8 {
+    let scalar_range = || {
+        let sc = mesh.scalar();
+        min_max(mesh.tets()[t].iter().map(|&v| sc[v as usize]))
+    };
     let tag_of = |l_fan: f64| match shading {
         Shading::Segment(Method::Adaptive(m)) => {
-            let sc = mesh.scalar();
-            let (lo, hi) = min_max(mesh.tets()[t].iter().map(|&v| sc[v as usize]));
+            let (lo, hi) = scalar_range();
             m.primitive_tag(lo, hi, mesh.thickness()[t].max(l_fan))
         }
         _ => 0,
@@ -516,8 +519,7 @@ fn project_tet(
         Near::Front => {}
         Near::Behind => return 1,
         Near::Cut(cell, pixels) => {
-            let sc = mesh.scalar();
-            let (lo, hi) = min_max(mesh.tets()[t].iter().map(|&v| sc[v as usize]));
+            let (lo, hi) = scalar_range();
             if invisible(tf, lo, hi) {
                 return 0;
             }

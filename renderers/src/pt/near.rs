@@ -63,7 +63,7 @@ pub(crate) fn near_cell(mesh: &Mesh, cam: &Camera, t: usize, perspective: bool) 
         return Near::Behind;
     }
     let e = [p[1] - p[0], p[2] - p[0], p[3] - p[0]];
-    let Some(m) = DMat3::from_cols(e[0], e[1], e[2]).try_inverse_finite() else {
+    let Some(m) = finite_inverse(DMat3::from_cols(e[0], e[1], e[2])) else {
         // Zero volume: nothing a ray could cross.
         return Near::Behind;
     };
@@ -143,18 +143,12 @@ impl NearCell {
     }
 }
 
-/// Inverse of a matrix whose inverse is finite.
-trait TryInverse: Sized {
-    fn try_inverse_finite(self) -> Option<Self>;
-}
-
-impl TryInverse for DMat3 {
-    fn try_inverse_finite(self) -> Option<Self> {
-        let det = self.determinant();
-        if det == 0.0 || !det.is_finite() {
-            return None;
-        }
-        let inv = self.inverse();
-        inv.is_finite().then_some(inv)
+/// The inverse of `m` where it is finite (`None` for a singular or overflowing matrix).
+fn finite_inverse(m: DMat3) -> Option<DMat3> {
+    let det = m.determinant();
+    if det == 0.0 || !det.is_finite() {
+        return None;
     }
+    let inv = m.inverse();
+    inv.is_finite().then_some(inv)
 }
