@@ -77,10 +77,16 @@ fn pt_exact_matches_golden_ray_cast() {
     assert!(st.class1 + st.class2 == mesh.tets().len() && st.degenerate == 0);
 }
 
+/// Pixels of the golden cylinder scene (`stein`) that the centroid order gets more than
+/// 1/255 away from MPVO's image: measured 15 of 6,556 covered. Bound: × 2. (Issue 9: this
+/// was "under a quarter of the covered pixels", and nothing asserted that the orders differ.)
+const CENTROID_VS_MPVO_PX: usize = 30;
+
 #[test]
 fn centroid_sort_error_is_reported_not_hidden() {
     // The approximate order gets pixels wrong on this mesh: measured, printed, and bounded
-    // loosely so a broken sort (e.g. front to back) fails.
+    // both ways, so a broken sort (e.g. front to back) fails and so does a centroid sort
+    // that silently became MPVO's order.
     let Some((mesh, tf, cam, gold)) = golden_scene() else {
         return;
     };
@@ -107,8 +113,8 @@ fn centroid_sort_error_is_reported_not_hidden() {
     let covered = gold.coverage.unwrap().iter().filter(|&&c| c > 0.0).count();
     eprintln!("centroid vs mpvo: {changed} of {covered} covered pixels differ by more than 1/255");
     assert!(
-        changed * 4 < covered,
-        "centroid order differs from MPVO on {changed} of {covered} pixels"
+        (1..=CENTROID_VS_MPVO_PX).contains(&changed),
+        "centroid order differs from MPVO on {changed} of {covered} pixels (measured 15)"
     );
 }
 

@@ -127,9 +127,11 @@ fn random_segments(tf: &TransferFunction, n: usize, seed: u64) -> Vec<(f64, f64,
 
 /// Extreme segments: `Sb = Sf` exactly and within 1e-14, on and beside every knot, both
 /// ends outside the knots, every length decade from 1e-12 to 1e3, and lengths chosen so
-/// that `τ = l·ρ̄` spans 1e-8 … 60 (including the series/closed-form switch at 1/16). The
-/// product of all of these stops at τ = 60 because `exact` needs ~0.1–0.4 s per segment
-/// beyond that (its tail sub-piece bisects deep); [`deep_segments`] covers τ up to 1e4.
+/// that `τ = l·ρ̄` spans 1e-8 … 1e4 (including the series/closed-form switch at 1/16), and
+/// segments from far away to 1e-14 on either side of every knot. (Issue 9: this product used
+/// to stop at τ = 60 and leave out the far-to-knot segments, because `exact` needed 0.1–40 s
+/// for each; since its deep-tail fix it takes ≤ 8 ms, measured, and nothing is left out.)
+/// [`deep_segments`] covers τ to 1e4 from outside the domain.
 fn extreme_segments(tf: &TransferFunction) -> Vec<(f64, f64, f64)> {
     let (lo, hi) = tf.domain();
     let w = hi - lo;
@@ -148,13 +150,16 @@ fn extreme_segments(tf: &TransferFunction) -> Vec<(f64, f64, f64)> {
             pairs.push((a, a + d));
         }
     }
-    // Segments across a knot by 1e-14 and 1e-7 on either side. (Segments that start far
-    // away and end 1e-14 beyond a knot where ρ falls to 0 are left out: `exact` needs
-    // 10–40 s for them, its relative Gauss–Kronrod test never passing on the rounding
-    // noise of ρ ≈ 0; reported to the lead.)
+    // Segments across a knot by 1e-14 and 1e-7 on either side, and from far away (outside
+    // the domain, its ends, its middle) to 1e-14 on either side of the knot, both ways.
     for &k in tf.knots() {
         for d in [1e-14, 1e-7] {
             pairs.extend([(k - d, k + d), (k + d, k - d), (k - d, k + 2.0 * d)]);
+        }
+        for far in [lo - 0.3 * w, lo, lo + 0.37 * w, hi, hi + 0.3 * w] {
+            for d in [1e-14, -1e-14] {
+                pairs.extend([(far, k + d), (k + d, far)]);
+            }
         }
     }
     let mut out = Vec::new();
@@ -162,15 +167,13 @@ fn extreme_segments(tf: &TransferFunction) -> Vec<(f64, f64, f64)> {
         let rho = tf.mean_extinction(a, b);
         let mut ls = lengths.clone();
         if rho > 0.0 {
-            for t in [1e-8, 1e-3, 0.03, 0.0625, 0.07, 0.5, 3.0, 40.0] {
+            for t in [
+                1e-8, 1e-3, 0.03, 0.0625, 0.07, 0.5, 3.0, 40.0, 100.0, 1e3, 1e4,
+            ] {
                 ls.push(t / rho);
             }
         }
-        out.extend(
-            ls.into_iter()
-                .filter(|&l| l * rho <= 60.0)
-                .map(|l| (a, b, l)),
-        );
+        out.extend(ls.into_iter().map(|l| (a, b, l)));
     }
     out
 }

@@ -714,3 +714,51 @@ fn rows_of_another_commit_are_set_aside_and_run_again() {
         "the old rows kept aside"
     );
 }
+
+/// Issue 9: a sweep over a folded mesh says so. `render` and `reference` print the mesh's
+/// fold warning when they load it; the sweep loaded its scenes without a word, so its
+/// images were of the remaining cells silently. Now the warning is printed when the scene
+/// loads and listed under "Warnings" in the summary (and `ptbench run`'s SUMMARY.md).
+#[test]
+fn a_sweep_over_a_folded_mesh_warns() {
+    let d = tmp("sweep-folded");
+    // Two cells across face 1-2-3, both on the side of point 0: point 4 lies inside cell 0.
+    let mesh = d.join("folded.vtk");
+    std::fs::write(
+        &mesh,
+        "# vtk DataFile Version 3.0\nfolded\nASCII\nDATASET UNSTRUCTURED_GRID\n\
+         POINTS 5 double\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n0.2 0.2 0.2\n\
+         CELLS 2 10\n4 0 1 2 3\n4 1 2 3 4\nCELL_TYPES 2\n10\n10\n\
+         POINT_DATA 5\nSCALARS rho double 1\nLOOKUP_TABLE default\n0\n0.25\n0.5\n0.75\n1\n",
+    )
+    .unwrap();
+    let file = d.join("folded.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "runs = 1\n[[scenes]]\nmesh = {:?}\n[axes]\nmethods = [\"stein\"]\nsorts = [\"mpvo\"]\n\
+             sizes = [\"32x24\"]\n",
+            mesh.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let (mut args, f) = harness::sweep_run::SweepArgs::for_file(
+        harness::sweep_spec::SweepFile::read(&file).unwrap(),
+    );
+    args.out = Some(d.join("folded.csv"));
+    args.cache_dir = d.join("cache");
+    args.quiet = true;
+    args.no_images = true;
+    let out = harness::sweep_run::run_sweep(&args, Some(f)).unwrap();
+    assert_eq!(out.rows.len(), 1);
+    assert_eq!(out.rows[0].status, "ok", "{}", out.rows[0].error);
+    assert_eq!(out.rows[0].tets, 1, "the folded cell is excluded");
+    assert_eq!(out.reuse.warnings.len(), 1, "{:?}", out.reuse.warnings);
+    let w = &out.reuse.warnings[0];
+    assert!(
+        w.contains("folded.vtk") && w.contains("1 cells excluded") && w.contains("cell 1"),
+        "{w}"
+    );
+    let text = harness::sweep_run::summary_text(&out.rows, &out.reuse);
+    assert!(text.contains("Warnings (1):"), "{text}");
+}

@@ -439,10 +439,10 @@ fn spiky() -> &'static TransferFunction {
 }
 
 /// Every poly method (order × fit × precision × normalised or not) on `smooth` and on
-/// the spiky TF, 15² tables (the invariants do not depend on the size). Not 16²: on that
-/// grid the `cheb` poly4 slice at `l = 0.794` asks `exact` for the segment
-/// `(1/3, 1, 0.7938926261462365)` of the spiky TF, which takes over 100 s (the adaptive
-/// quadrature recursing to its depth limit; reported to the lead, `exact` is not ours).
+/// the spiky TF, 16² tables (the invariants do not depend on the size). (Issue 9: these were
+/// 15², because on the 16² grid the `cheb` poly4 slice at `l = 0.794` asks `exact` for the
+/// spiky segment `(1/3, 1, 0.7938926261462365)`, which took over 100 s before `exact`'s
+/// deep-tail fix; it takes 52 µs now, measured.)
 fn invariant_methods() -> &'static Vec<(String, PolyMethod)> {
     static M: OnceLock<Vec<(String, PolyMethod)>> = OnceLock::new();
     M.get_or_init(|| {
@@ -451,7 +451,7 @@ fn invariant_methods() -> &'static Vec<(String, PolyMethod)> {
             for order in 0..=4 {
                 for &fit in Fit::ALL {
                     let s = TableSpec {
-                        n_scalar: 15,
+                        n_scalar: 16,
                         ..spec(fit)
                     };
                     let f = PolyFit::build(tf, order, &s).expect("builds");

@@ -498,6 +498,9 @@ pub struct Reuse {
     pub orders_reused: usize,
     /// Speed-of-light frames reused.
     pub sol_reused: usize,
+    /// Warnings about the scenes' meshes (folded cells excluded: the images are of the
+    /// remaining cells), one per scene load; printed when the scene loads and in the summary.
+    pub warnings: Vec<String>,
 }
 
 /// The sweep's name and cases after the command-line overrides.
@@ -756,6 +759,15 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                     mesh,
                     reference: spec.reference.unwrap_or(true),
                 });
+            if let Ok(sc) = &loaded
+                && let Some(w) = sc.mesh.report().warning()
+            {
+                let w = format!("scene '{}': {w}", spec.label());
+                pb.suspend(|| eprintln!("{w}"));
+                if !reuse.warnings.contains(&w) {
+                    reuse.warnings.push(w);
+                }
+            }
             scene = Some((c.scene_index, loaded));
         }
         let sc = scene.as_ref().map(|(_, s)| s).expect("set above");
@@ -1114,6 +1126,12 @@ pub fn summary_text(rows: &[SweepRow], reuse: &Reuse) -> String {
         reuse.orders_reused,
         reuse.sol_reused
     );
+    if !reuse.warnings.is_empty() {
+        let _ = writeln!(o, "\nWarnings ({}):", reuse.warnings.len());
+        for w in &reuse.warnings {
+            let _ = writeln!(o, "- {w}");
+        }
+    }
     let failed: Vec<&SweepRow> = rows.iter().filter(|r| r.status != "ok").collect();
     if !failed.is_empty() {
         let _ = writeln!(o, "\nFailed cases ({}):", failed.len());
