@@ -272,8 +272,12 @@ fn an_output_that_is_an_input_or_another_output_is_refused() {
     );
     // The sidecar record, the PNG and the extension.
     let js = d.join("R.json");
+    // (Refused by its extension now: `--out` must end in .exr, so its record never is it.)
     let e = with(&["--out", js.to_str().unwrap()]).unwrap_err();
-    assert!(format!("{e:#}").contains("record"), "{e:#}");
+    assert!(
+        format!("{e:#}").contains("give a name ending in .exr"),
+        "{e:#}"
+    );
     let e = with(&["--out", rs, "--png", rs]).unwrap_err();
     assert!(format!("{e:#}").contains("--png"), "{e:#}");
     let png = d.join("x.png");

@@ -166,6 +166,16 @@ impl TableArgs {
     }
 }
 
+/// `--timing N`'s value: a frame count 1..=1000, refused with that range named (a negative,
+/// zero, fractional or exponent-written count included: `-1` and `1e9` are values here, not
+/// "unexpected arguments" or "invalid digits").
+pub fn parse_frames(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=1000).contains(&n) => Ok(n),
+        _ => Err(format!("{s} frames: give a whole number 1..=1000")),
+    }
+}
+
 /// clap value parser for the option enums of `fits` (their `FromStr` lists the names).
 pub fn parse_enum<T: std::str::FromStr<Err = String>>(s: &str) -> Result<T, String> {
     s.parse()

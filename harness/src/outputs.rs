@@ -83,8 +83,9 @@ const IMAGE_EXTENSIONS: &[(&str, &str)] = &[
     ("hdr", "Radiance HDR"),
 ];
 
-/// Refuses an output `path` (of option `option`) whose extension names an image format
-/// other than `ext` (which this option writes); `hint` says where that format goes.
+/// Refuses an output `path` (of option `option`) whose extension is not `ext` (the format
+/// this option writes); where it names another image format, `hint` says where that format
+/// goes. A name without an extension is accepted.
 pub fn check_image_extension(
     option: &str,
     path: &Path,
@@ -108,7 +109,17 @@ pub fn check_image_extension(
             path.display()
         );
     }
-    Ok(())
+    // Any other extension: the file would be an image under a name that says otherwise
+    // (`--out x.txt` wrote OpenEXR into x.txt).
+    let want = IMAGE_EXTENSIONS
+        .iter()
+        .find(|(e, _)| *e == ext)
+        .map_or(ext, |(_, f)| f);
+    bail!(
+        "{option} {}: {option} writes {want}; give a name ending in .{ext} (e.g. {})",
+        path.display(),
+        path.with_extension(ext).display()
+    )
 }
 
 /// `path` as an input to list for [`check_distinct`] when it names an existing file (a

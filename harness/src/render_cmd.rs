@@ -104,7 +104,8 @@ pub struct RenderArgs {
     pub strict: bool,
     /// Time N frames (median) and the "speed of light" (same rasterisation, constant
     /// integrand).
-    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "3")]
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "3",
+          allow_negative_numbers = true, value_parser = crate::options::parse_frames)]
     pub timing: Option<usize>,
     /// Also render with the other sort and count the pixels that change by more than 1/255.
     #[arg(long)]
