@@ -325,7 +325,7 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
         "ptbench",
         "stress",
         "--segments",
-        "30000",
+        "3e4", // counts may be written in exponent notation (issue 9)
         "--exact-every",
         "20",
         "--table-size",
@@ -724,4 +724,66 @@ fn plot3d_fortran_records_are_read_and_oversized_headers_named() {
             && !e.contains("each ≥ 2"),
         "{e}"
     );
+}
+
+/// Count options take whole numbers written plainly, with underscores, or in exponent
+/// notation (`stress --segments 1e8` was "invalid digit found in string", though 1e8 is
+/// the documented default); fractions, negatives and words are refused with an example.
+#[test]
+fn counts_take_exponent_notation_and_refuse_fractions() {
+    use harness::options::parse_count;
+    assert_eq!(parse_count::<u64>("100000000"), Ok(100_000_000));
+    assert_eq!(parse_count::<u64>("100_000_000"), Ok(100_000_000));
+    assert_eq!(parse_count::<u64>("1e8"), Ok(100_000_000));
+    assert_eq!(parse_count::<usize>("2.5e6"), Ok(2_500_000));
+    assert_eq!(parse_count::<usize>(" 0 "), Ok(0));
+    for bad in ["-1", "2.5", "1e-3", "nan", "inf", "ten", "", "1e30x"] {
+        let e = parse_count::<u64>(bad).unwrap_err();
+        assert!(
+            e.contains("is not a count") && e.contains("1e6"),
+            "{bad}: {e}"
+        );
+    }
+    assert!(
+        parse_count::<u32>("1e10")
+            .unwrap_err()
+            .contains("too large")
+    );
+}
+
+/// Found trying ptbench as a new user (issue 9): an OS error was printed twice
+/// ("cannot read: Is a directory (os error 21): Is a directory (os error 21)", "cannot
+/// write: is a folder; give a file name: is a folder; give a file name"), because the
+/// error kept it both in its message and as its source; `--mesh ''` read the data folder
+/// itself; a folder given as the mesh said only "Is a directory".
+#[test]
+fn a_folder_or_an_empty_name_as_the_mesh_is_named_once() {
+    let d = tmp("folder-mesh");
+    std::fs::write(d.join("a.vtk"), "not a mesh").unwrap();
+    let ds = d.to_str().unwrap();
+    let e = format!("{:#}", run(&["mesh-info", ds]).unwrap_err());
+    assert!(
+        e.contains("is a folder; give one of its mesh files: ") && e.contains("a.vtk"),
+        "{e}"
+    );
+    assert_eq!(e.matches("is a folder").count(), 1, "{e}");
+    let e = format!(
+        "{:#}",
+        run(&["export", "prototype:400", "--out", ds]).unwrap_err()
+    );
+    assert_eq!(e.matches("is a folder; give a file name").count(), 1, "{e}");
+    let e = format!(
+        "{:#}",
+        run(&["mesh-info", "", "--data-dir", ds]).unwrap_err()
+    );
+    assert!(
+        e.contains("'' is neither an existing file nor a preset"),
+        "{e}"
+    );
+    // A file that cannot be read: the OS error once.
+    let e = format!(
+        "{:#}",
+        run(&["mesh-info", d.join("a.vtk/x.vtk").to_str().unwrap()]).unwrap_err()
+    );
+    assert!(e.matches("os error").count() <= 1, "{e}");
 }

@@ -47,7 +47,7 @@ pub struct AdviseArgs {
     #[arg(long, value_name = "CSV")]
     pub from: Option<PathBuf>,
     /// Samples of the quick sweep.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 20_000)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 20_000, value_parser = crate::options::parse_count::<usize>)]
     pub samples: usize,
     /// Fewer configurations (table sizes 32 and 64, f32 and u8): seconds, for a first look.
     #[arg(long)]

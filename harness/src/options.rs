@@ -107,10 +107,10 @@ pub struct TableArgs {
     #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().l_max, value_name = "L")]
     pub l_max: f64,
     /// Texels per scalar axis of the 2D tables and of the 3D table's scalar axes.
-    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().n_scalar, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().n_scalar, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
     pub table_size: usize,
     /// Thickness slices of the 3D pre-integration table.
-    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().n_thickness, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().n_thickness, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
     pub l_slices: usize,
     /// Thickness axis of the 3D table: linear | log.
     #[arg(long, default_value = "linear", value_parser = parse_enum::<LAxis>)]
@@ -120,7 +120,7 @@ pub struct TableArgs {
     #[arg(long, default_value = "direct", value_parser = parse_enum::<Build>)]
     pub build: Build,
     /// Blending operations per thickness slice in the hw-* builds.
-    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().blend_steps, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().blend_steps, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
     pub blend_steps: usize,
     /// Store polynomial coefficients without the per-order scale and bias (to measure what
     /// normalisation buys at limited precision).
@@ -164,6 +164,27 @@ impl TableArgs {
             normalize: !self.no_normalize,
         })
     }
+}
+
+/// A count option's value (`--segments`, `--samples`, `--table-size`, …): a whole number,
+/// written plainly (`100000000`, `100_000_000`) or in exponent notation where that is a
+/// whole number (`1e8`, `2.5e6`; the default of `stress --segments` is 1e8, and users write
+/// it so). A negative, fractional or non-numeric value is refused with an example; each
+/// command then checks its own range.
+pub fn parse_count<T: TryFrom<u64>>(s: &str) -> Result<T, String> {
+    let t = s.trim().replace('_', "");
+    let n = match t.parse::<u64>() {
+        Ok(n) => Some(n),
+        Err(_) => t
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0 && v.fract() == 0.0 && *v <= u64::MAX as f64)
+            .map(|v| v as u64),
+    };
+    let n = n.ok_or_else(|| {
+        format!("'{s}' is not a count; give a whole number ≥ 0, e.g. 1000000 or 1e6")
+    })?;
+    T::try_from(n).map_err(|_| format!("'{s}' is too large a count"))
 }
 
 /// `--timing N`'s value: a frame count 1..=1000, refused with that range named (a negative,

@@ -77,7 +77,7 @@ pub struct ReferenceArgs {
     #[arg(long, default_value = DEFAULT_CACHE_DIR, value_name = "DIR")]
     pub cache_dir: PathBuf,
     /// Worker threads (default: all cores).
-    #[arg(long, allow_hyphen_values = true, value_name = "N")]
+    #[arg(long, allow_hyphen_values = true, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
     pub threads: Option<usize>,
     #[command(flatten)]
     /// Memory budget.

@@ -27,7 +27,7 @@ pub struct RunArgs {
     #[arg(long, default_value = "results")]
     pub out_dir: PathBuf,
     /// Samples per TF of the segment sweep.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 50_000)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 50_000, value_parser = crate::options::parse_count::<usize>)]
     pub samples: usize,
     /// Built-in TFs of the segment sweep, comma-separated (default: all).
     #[arg(long, value_delimiter = ',')]

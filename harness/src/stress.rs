@@ -39,7 +39,8 @@ pub struct StressArgs {
         long,
         allow_hyphen_values = true,
         default_value_t = 100_000_000,
-        value_name = "N"
+        value_name = "N",
+        value_parser = crate::options::parse_count::<u64>
     )]
     pub segments: u64,
     /// Methods (default: every segment method but `exact`, which is the subsample's

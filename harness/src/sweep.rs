@@ -42,7 +42,7 @@ pub struct SegmentsArgs {
     /// Table options.
     pub table: TableArgs,
     /// Number of stratified samples.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 100_000)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 100_000, value_parser = crate::options::parse_count::<usize>)]
     pub samples: usize,
     /// Seed of the sampler (results are deterministic for a seed).
     #[arg(long, allow_hyphen_values = true, default_value_t = 1)]

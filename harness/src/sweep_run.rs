@@ -45,7 +45,7 @@ pub struct SweepArgs {
     #[arg(long, value_parser = parse_shard, value_name = "K/N")]
     pub shard: Option<Shard>,
     /// Timed frames per case (median, min and max are recorded).
-    #[arg(long, allow_hyphen_values = true, value_name = "K")]
+    #[arg(long, allow_hyphen_values = true, value_name = "K", value_parser = crate::options::parse_count::<usize>)]
     pub runs: Option<usize>,
     /// Override the TF axis (comma-separated).
     #[arg(long, value_delimiter = ',')]

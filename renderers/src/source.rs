@@ -30,13 +30,21 @@ impl MeshSource {
         data_dir: Option<&Path>,
     ) -> Result<MeshSource, MeshError> {
         let resolve = |p: &Path| -> Option<PathBuf> {
-            if p.exists() {
+            if p.as_os_str().is_empty() {
+                None // not the data folder itself (`--mesh ''`)
+            } else if p.exists() {
                 Some(p.to_path_buf())
             } else {
                 data_dir.map(|d| d.join(p)).filter(|x| x.exists())
             }
         };
         if let Some(m) = resolve(Path::new(spec)) {
+            if m.is_dir() {
+                return Err(MeshError::Io {
+                    file: m.display().to_string(),
+                    err: std::io::Error::other(folder_hint(&m)),
+                });
+            }
             let q = q.map(|qp| resolve(qp).unwrap_or_else(|| qp.to_path_buf()));
             return Ok(MeshSource::File { mesh: m, q });
         }
@@ -55,6 +63,33 @@ impl MeshSource {
                 known: preset_names(),
             }),
         }
+    }
+}
+
+/// What to say about a folder given as a mesh: the mesh files in it, if any.
+fn folder_hint(dir: &Path) -> String {
+    const MESH_EXT: &[&str] = &["vtk", "bin", "xyz", "x", "g", "ex2", "exo", "e"];
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.is_file()
+                && p.extension()
+                    .and_then(|e| e.to_str())
+                    .is_some_and(|e| MESH_EXT.contains(&e.to_ascii_lowercase().as_str()))
+        })
+        .map(|p| p.display().to_string())
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        "is a folder; give a mesh file (legacy VTK, PLOT3D, Exodus II) or a preset".into()
+    } else {
+        format!(
+            "is a folder; give one of its mesh files: {}",
+            files.join(", ")
+        )
     }
 }
 

@@ -38,9 +38,9 @@ pub fn detect(bytes: &[u8]) -> Format {
 }
 
 fn read_file(p: &Path) -> Result<Vec<u8>, MeshError> {
-    std::fs::read(p).map_err(|source| MeshError::Io {
+    std::fs::read(p).map_err(|err| MeshError::Io {
         file: p.display().to_string(),
-        source,
+        err,
     })
 }
 

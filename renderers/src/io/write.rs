@@ -88,6 +88,6 @@ pub fn to_vtk_bytes(mesh: &Mesh, enc: VtkEncoding) -> Vec<u8> {
 pub fn write_vtk(mesh: &Mesh, path: &Path, enc: VtkEncoding) -> Result<(), MeshError> {
     crate::output::write_bytes(path, &to_vtk_bytes(mesh, enc)).map_err(|e| MeshError::Write {
         file: path.to_path_buf(),
-        source: std::io::Error::other(e.msg),
+        msg: e.msg,
     })
 }

@@ -12,12 +12,13 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum MeshError {
     /// The file could not be read at all.
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read: {err}")]
     Io {
         /// The path.
         file: String,
-        /// The operating-system error.
-        source: std::io::Error,
+        /// The operating-system error (in the message; not a `source`, which error chains
+        /// would print a second time: "Is a directory (os error 21): Is a directory …").
+        err: std::io::Error,
     },
     /// A header line or token is not what the format requires.
     #[error("{file}: {at}: expected {expected}, found {found:?}; {fix}")]
@@ -206,11 +207,11 @@ pub enum MeshError {
         fix: String,
     },
     /// Writing a file failed.
-    #[error("{file}: cannot write: {source}")]
+    #[error("{}: cannot write: {msg}", file.display())]
     Write {
         /// The path.
         file: PathBuf,
-        /// The operating-system error.
-        source: std::io::Error,
+        /// What went wrong (in the message; not a `source`, as for [`MeshError::Io`]).
+        msg: String,
     },
 }
