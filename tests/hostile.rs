@@ -787,3 +787,29 @@ fn a_folder_or_an_empty_name_as_the_mesh_is_named_once() {
     );
     assert!(e.matches("os error").count() <= 1, "{e}");
 }
+
+/// `--l-max` given to a method without thickness-spanning tables is noted as unused, like
+/// `--precision` with `stein` (issue 9: `advise` pasted `--l-max` for `partial`, and the
+/// render took it without a word).
+#[test]
+fn l_max_is_noted_where_the_method_does_not_use_it() {
+    let spec = fits::TableSpec {
+        l_max: 0.288,
+        ..fits::TableSpec::default()
+    };
+    for (name, noted) in [
+        ("stein", true),
+        ("partial", true),
+        ("adaptive", true),
+        ("analytic", true),
+        ("poly2", false),
+        ("preint3d", false),
+    ] {
+        let note = harness::options::unused_options_note(fits::method_desc(name).unwrap(), &spec);
+        assert_eq!(
+            note.as_deref().is_some_and(|n| n.contains("--l-max 0.288")),
+            noted,
+            "{name}: {note:?}"
+        );
+    }
+}

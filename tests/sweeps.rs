@@ -512,7 +512,12 @@ fn advise_answers_from_the_pareto_front_of_its_csv() {
             .max_by(|a, b| a.throughput.total_cmp(&b.throughput))
             .unwrap();
         assert_eq!(b.label, want.label);
-        assert!(b.options.contains("--method") && b.options.contains("--l-max"));
+        // --l-max only for the methods whose tables span thicknesses (issue 9: the advice
+        // for `partial` pasted an --l-max that `partial` does not use).
+        let method = b.options.split_whitespace().nth(1).unwrap();
+        let uses_l_max = fits::method_desc(method).unwrap().uses_build();
+        assert!(b.options.starts_with("--method "), "{}", b.options);
+        assert_eq!(b.options.contains("--l-max"), uses_l_max, "{}", b.options);
     }
     for s in [1e6, 3e7, 1e8] {
         if let Some(b) = harness::advise::choose(&cands, None, Some(s)).first() {

@@ -117,7 +117,10 @@ fn options_of(r: &Row) -> String {
     if r.l_axis != "-" && r.l_axis != LAxis::Linear.name() {
         s.push_str(&format!(" --l-axis {}", r.l_axis));
     }
-    s.push_str(&format!(" --l-max {}", r.l_max));
+    // Only the methods whose tables span thicknesses use --l-max (poly fits, preint3d).
+    if fits::method_desc(&r.method).is_ok_and(|d| d.uses_build()) {
+        s.push_str(&format!(" --l-max {}", r.l_max));
+    }
     s
 }
 

@@ -71,6 +71,9 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
     if spec.n_scalar != d.n_scalar && !desc.uses_tables() {
         unused.push(format!("--table-size {}", spec.n_scalar));
     }
+    if spec.l_max != d.l_max && !desc.uses_build() {
+        unused.push(format!("--l-max {}", num(spec.l_max)));
+    }
     if !preint3d {
         if spec.n_thickness != d.n_thickness {
             unused.push(format!("--l-slices {}", spec.n_thickness));
