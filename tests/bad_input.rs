@@ -93,6 +93,12 @@ fn fixtures(d: &Path) {
             b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n[axes]\nmethods = [\"nope\"]\n"
                 .to_vec(),
         ),
+        (
+            "typo_rule.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n[axes]\nmethods = [\"poly2\"]\n\
+              [[only]]\nif = { method = \"poly2\" }\nthen = { framebuffer = \"f47\" }\n"
+                .to_vec(),
+        ),
         ("x.q", vec![0u8; 64]),
     ];
     for (name, bytes) in files {

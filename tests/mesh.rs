@@ -969,6 +969,18 @@ fn fuzz_found_inputs_never_panic() {
                     let _ = Mesh::build(raw, None);
                 }
             }
+            "sweep_toml" => {
+                // A 10,907-case grid whose rule names framebuffer "f47": took 11 s to expand
+                // in the fuzz build (a timeout), and the typo silently dropped cases. Now
+                // refused before the product is built.
+                let e = harness::sweep_spec::SweepFile::read(&p)
+                    .and_then(|f| f.expand())
+                    .unwrap_err();
+                assert!(
+                    format!("{e:#}").contains("can match no case"),
+                    "{name}: {e:#}"
+                );
+            }
             _ => continue,
         }
         n += 1;

@@ -406,12 +406,16 @@ impl RowWriter {
 
 /// The key of a case: FNV-1a of its options and of its inputs' identities.
 pub fn case_key(case: &CaseSpec, mesh_id: &str, tf: &TransferFunction) -> String {
+    case_key_of(case, mesh_id, &crate::reference_cmd::tf_key(tf))
+}
+
+/// [`case_key`] with the TF's key computed already (once per TF, not once per case).
+fn case_key_of(case: &CaseSpec, mesh_id: &str, tf_key: &str) -> String {
     format!(
         "{:016x}",
         fnv1a64(&format!(
-            "sweep-case v1 | {} | {mesh_id} | {}",
+            "sweep-case v1 | {} | {mesh_id} | {tf_key}",
             case.options_text(),
-            crate::reference_cmd::tf_key(tf)
         ))
     )
 }
@@ -659,6 +663,10 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
             tfs.insert(c.tf.clone(), tf);
         }
     }
+    let tf_keys: HashMap<&String, String> = tfs
+        .iter()
+        .map(|(name, tf)| (name, crate::reference_cmd::tf_key(tf)))
+        .collect();
     let seed = renderers::generate::DEFAULT_SEED;
     let ids: Vec<Option<String>> = f
         .scenes
@@ -675,7 +683,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         .filter(|(i, _)| args.shard.is_none_or(|s| s.owns(*i)))
         .filter_map(|(i, c)| {
             let id = ids[c.scene_index].as_ref()?;
-            Some((i, c, case_key(c, id, &tfs[&c.tf])))
+            Some((i, c, case_key_of(c, id, &tf_keys[&c.tf])))
         })
         .collect();
     let is_done = |k: &str| {

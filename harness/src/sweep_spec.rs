@@ -484,13 +484,52 @@ fn rule_values(v: &toml::Value) -> Vec<String> {
     }
 }
 
+/// Checks a rule's axis names, and its values on the axes whose values are a fixed set
+/// (a method, fit, precision, build, l_axis, framebuffer, sort, interp or device that does
+/// not exist, or a size or count that is not one, can match no case: a typo that would
+/// silently drop or keep cases; found by fuzzing, `framebuffer = "f47"`). `-` (an option
+/// the method does not use) is a value of every axis. Scene, camera and TF values are
+/// free-form, and may name what `run --quick` removed.
 fn check_rule_keys(rule: &BTreeMap<String, toml::Value>, what: &str) -> anyhow::Result<()> {
-    for k in rule.keys() {
+    fn names<T: 'static>(all: &'static [T], name: fn(&T) -> &'static str) -> Vec<&'static str> {
+        all.iter().map(name).collect()
+    }
+    for (k, v) in rule {
         anyhow::ensure!(
             AXES.contains(&k.as_str()),
             "{what}: '{k}' is not an axis; rules may name {}",
             AXES.join(", ")
         );
+        let allowed: Vec<&str> = match k.as_str() {
+            "method" => fits::METHODS.iter().map(|m| m.name).collect(),
+            "fit" => names(Fit::ALL, |f| f.name()),
+            "precision" => names(Precision::ALL, |p| p.name()),
+            "build" => names(Build::ALL, |b| b.name()),
+            "l_axis" => names(LAxis::ALL, |a| a.name()),
+            "framebuffer" => vec!["f32", "f16", "u8"],
+            "sort" => renderers::pt::SORTS.to_vec(),
+            "interp" => vec!["screen", "perspective"],
+            "device" => vec!["cpu", "gpu"],
+            _ => Vec::new(),
+        };
+        for x in rule_values(v) {
+            let ok = x == "-" // an option the case's method does not use
+                || match k.as_str() {
+                "size" => crate::camera_args::parse_size(&x).is_ok(),
+                "table_size" | "l_slices" => x.parse::<usize>().is_ok(),
+                _ if allowed.is_empty() => true,
+                _ => allowed.contains(&x.as_str()),
+            };
+            anyhow::ensure!(
+                ok,
+                "{what}: {k} = '{x}' can match no case; {k} is {}",
+                match k.as_str() {
+                    "size" => "WIDTHxHEIGHT, e.g. 320x240".to_string(),
+                    "table_size" | "l_slices" => "a whole number".to_string(),
+                    _ => format!("one of {}", allowed.join(", ")),
+                }
+            );
+        }
     }
     Ok(())
 }
@@ -498,11 +537,45 @@ fn check_rule_keys(rule: &BTreeMap<String, toml::Value>, what: &str) -> anyhow::
 /// True when `case` has one of the listed values on every axis of `rule`. With
 /// `unused_matches`, an option the case's method does not use (`-`) matches any value: an
 /// `only` rule's `then` constrains only what a method reads.
-fn matches(case: &CaseSpec, rule: &BTreeMap<String, toml::Value>, unused_matches: bool) -> bool {
-    rule.iter().all(|(k, v)| {
+fn matches(case: &CaseSpec, rule: &[(String, Vec<String>)], unused_matches: bool) -> bool {
+    rule.iter().all(|(k, vs)| {
         let x = case.axis(k);
-        (unused_matches && x == "-") || rule_values(v).contains(&x)
+        (unused_matches && x == "-") || vs.contains(&x)
     })
+}
+
+/// A rule with its values as strings, converted once per expansion (not once per case).
+fn parsed(rule: &BTreeMap<String, toml::Value>) -> Vec<(String, Vec<String>)> {
+    rule.iter()
+        .map(|(k, v)| (k.clone(), rule_values(v)))
+        .collect()
+}
+
+/// The rules of a sweep file, parsed: see [`SweepFile::keeps`].
+struct Rules {
+    exclude: Vec<Vec<(String, Vec<String>)>>,
+    only: Vec<(Vec<(String, Vec<String>)>, Vec<(String, Vec<String>)>)>,
+}
+
+impl Rules {
+    fn new(f: &SweepFile) -> Rules {
+        Rules {
+            exclude: f.exclude.iter().map(parsed).collect(),
+            only: f
+                .only
+                .iter()
+                .map(|r| (parsed(&r.when), parsed(&r.then)))
+                .collect(),
+        }
+    }
+
+    fn keeps(&self, c: &CaseSpec) -> bool {
+        !self.exclude.iter().any(|r| matches(c, r, false))
+            && self
+                .only
+                .iter()
+                .all(|(when, then)| !matches(c, when, false) || matches(c, then, true))
+    }
 }
 
 impl SweepFile {
@@ -586,6 +659,7 @@ impl SweepFile {
         let (size_ax, ls_ax, la_ax) = (some(&sizes_t), some(&l_slices), some(&l_axes));
         let mut out: Vec<CaseSpec> = Vec::new();
         let mut seen = std::collections::HashSet::new();
+        let rules = Rules::new(self);
         for (si, scene) in self.scenes.iter().enumerate() {
             for cam in expand_cameras(&scene.cameras, &scene.label())? {
                 for &size in &sizes {
@@ -636,7 +710,7 @@ impl SweepFile {
                             }
                             cs = product(cs, &devices, |c, v| c.device = v);
                             for c in cs {
-                                if self.keeps(&c) && seen.insert((si, c.options_text())) {
+                                if rules.keeps(&c) && seen.insert((si, c.options_text())) {
                                     out.push(c);
                                 }
                             }
@@ -654,11 +728,7 @@ impl SweepFile {
 
     /// True when no `exclude` rule matches and every applicable `only` rule holds.
     pub fn keeps(&self, c: &CaseSpec) -> bool {
-        !self.exclude.iter().any(|r| matches(c, r, false))
-            && self
-                .only
-                .iter()
-                .all(|r| !matches(c, &r.when, false) || matches(c, &r.then, true))
+        Rules::new(self).keeps(c)
     }
 }
 
