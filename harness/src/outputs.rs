@@ -99,11 +99,11 @@ pub fn check_image_extension(
     if got_l == ext {
         return Ok(());
     }
+    let want = IMAGE_EXTENSIONS
+        .iter()
+        .find(|(e, _)| *e == ext)
+        .map_or(ext, |(_, f)| f);
     if let Some((_, fmt)) = IMAGE_EXTENSIONS.iter().find(|(e, _)| *e == got_l) {
-        let want = IMAGE_EXTENSIONS
-            .iter()
-            .find(|(e, _)| *e == ext)
-            .map_or(ext, |(_, f)| f);
         bail!(
             "{option} {}: the name says {fmt}, but {option} writes {want} (.{ext}); {hint}",
             path.display()
@@ -111,10 +111,6 @@ pub fn check_image_extension(
     }
     // Any other extension: the file would be an image under a name that says otherwise
     // (`--out x.txt` wrote OpenEXR into x.txt).
-    let want = IMAGE_EXTENSIONS
-        .iter()
-        .find(|(e, _)| *e == ext)
-        .map_or(ext, |(_, f)| f);
     bail!(
         "{option} {}: {option} writes {want}; give a name ending in .{ext} (e.g. {})",
         path.display(),
