@@ -371,6 +371,16 @@ fn claims_verdicts_follow_the_numbers_and_thresholds() {
         "{:?}",
         v.iter().find(|x| x.claim == 8)
     );
+    // Where a Vulkan adapter exists, the GPU's own blending build is in the figures (and the
+    // verdict): measured on lavapipe at the quick 16² grid, Rgba8Unorm 4e-2 against
+    // Rgba32Float equal to the f64 doubling plan's error.
+    let f8 = &v.iter().find(|x| x.claim == 8).unwrap().figures;
+    eprintln!("claim 8: {f8}");
+    let gpu8 = inputs
+        .measurements
+        .iter()
+        .any(|r| r.claim == 8 && r.config == "gpu-u8");
+    assert_eq!(f8.contains("the GPU's blending build"), gpu8, "{f8}");
     // Demanding an f32 build error of zero turns one part false: a caveat, computed.
     let strict = Thresholds {
         c8_max_float_error: 0.0,

@@ -255,6 +255,46 @@ pub fn measure(o: &MeasureOptions, quiet: bool) -> anyhow::Result<Vec<ClaimRow>>
             ));
         }
     }
+    // The GPU's blending build of the same three slices (the doubling plan, every
+    // composition a fixed-function "over" into a render target of the precision), beside
+    // the CPU's doubling of the same plan in f64: what the target's precision adds. On
+    // lavapipe the blending is CPU-emulated, but its rounding is the Vulkan format's.
+    let mut gpu = crate::render_device::Device::open(
+        crate::render_device::DeviceArg::Gpu,
+        crate::render_device::GpuFilterArg::Shader,
+    )
+    .ok();
+    if let Some(dev) = gpu.as_mut() {
+        let (dbl, _) = build_slices(&tf, n, &ls, Build::Doubling, 1)?;
+        let e = compare_to_direct(&tf, &dbl)?;
+        rows.push(row(
+            8,
+            "build_error_max",
+            "smooth",
+            "doubling",
+            0.0,
+            e.max_any(),
+            "abs",
+        ));
+        for (name, p) in [
+            ("gpu-u8", Precision::U8),
+            ("gpu-u12", Precision::U12),
+            ("gpu-f32", Precision::F32),
+        ] {
+            if let Some(Ok(g)) = dev.build_slices_gpu(&tf, n, &ls, p) {
+                let e = compare_to_direct(&tf, &g.slices)?;
+                rows.push(row(
+                    8,
+                    "build_error_max",
+                    "smooth",
+                    name,
+                    0.0,
+                    e.max_any(),
+                    "abs",
+                ));
+            }
+        }
+    }
     let steps9 = 16;
     for group in [1usize, 4] {
         let (data, t) = timed(|| {
@@ -328,10 +368,7 @@ pub fn measure(o: &MeasureOptions, quiet: bool) -> anyhow::Result<Vec<ClaimRow>>
     // The GPU's own build of the same slices, where a Vulkan adapter exists: one warm-up
     // call (pipelines compile on first use), then the timed one; flagged when the adapter
     // is CPU-emulated (lavapipe), whose time is not a GPU figure.
-    if let Ok(mut dev) = crate::render_device::Device::open(
-        crate::render_device::DeviceArg::Gpu,
-        crate::render_device::GpuFilterArg::Shader,
-    ) {
+    if let Some(dev) = gpu.as_mut() {
         let f32_ = Precision::F32;
         let warm = dev.build_slices_gpu(&tf, n, &ls10, f32_);
         if let (Some(Ok(_)), Some(Ok(g))) = (warm, dev.build_slices_gpu(&tf, n, &ls10, f32_)) {
@@ -992,15 +1029,37 @@ pub fn evaluate(i: &Inputs, t: &Thresholds) -> Vec<ClaimVerdict> {
             parts.push(b <= t.c8_max_float_error);
             let _ = write!(figs, "f32 blending best max error {}; ", e(b));
         }
-        figs.push_str(
-            "CPU emulation of the blending (no GPU figure yet: `--build gpu` is issue 11)",
-        );
+        figs.push_str("CPU emulation of the blending by blend steps");
+        // The GPU's own blending (doubling plan): u8 targets too coarse, float targets
+        // adding nothing to the plan's own error (the CPU doubling in f64).
+        let gm = |c: &str| i.meas(8, "build_error_max", "smooth", c, 0.0);
+        if let (Some(g8), Some(g32), Some(dbl)) = (gm("gpu-u8"), gm("gpu-f32"), gm("doubling")) {
+            parts.push(g8 >= t.c8_min_u8_error);
+            parts.push((g32 - dbl).abs() <= t.c8_max_float_error);
+            let _ = write!(
+                figs,
+                "; the GPU's blending build (doubling plan, fixed-function \"over\" into the \
+                 target format): max error Rgba8Unorm {} ({:.1}/255){}, Rgba32Float {} against \
+                 the same plan's {} in f64 (float blending adds {})",
+                e(g8),
+                g8 * 255.0,
+                gm("gpu-u12").map_or(String::new(), |x| format!(
+                    ", Rgba16Unorm at 12 bits {}",
+                    e(x)
+                )),
+                e(g32),
+                e(dbl),
+                e((g32 - dbl).abs())
+            );
+        } else {
+            figs.push_str("; no Vulkan adapter here: no GPU blending figure");
+        }
         out.push(ClaimVerdict {
             claim: 8,
             text: "Hardware pre-integration by blending: high error with few blends, 8 bits too low, no problem in floating point",
-            measured: "largest error of the slices built by blending (three thicknesses l_max/3, 2·l_max/3, l_max; 64² grid in `ptbench run`) against direct, by blend steps 1–64, with every blend rounded to u8, u12 or f32".into(),
+            measured: "largest error of the slices built by blending (three thicknesses l_max/3, 2·l_max/3, l_max; 64² grid in `ptbench run`) against direct, by blend steps 1–64, with every blend rounded to u8, u12 or f32; and, where a Vulkan adapter exists, the GPU's own blending build of the same slices (doubling plan) into Rgba8Unorm, Rgba16Unorm and Rgba32Float targets, beside the same plan in f64".into(),
             figures: figs,
-            threshold: format!("hw-u12 error at 2 blends ≥ {}× its best; hw-u8 best ≥ {}; f32 best ≤ {}", t.c8_min_few_blend_factor, e(t.c8_min_u8_error), e(t.c8_max_float_error)),
+            threshold: format!("hw-u12 error at 2 blends ≥ {}× its best; hw-u8 best ≥ {}; f32 best ≤ {}; where a Vulkan adapter exists, the GPU build into Rgba8Unorm ≥ {} and into Rgba32Float within {} of the f64 doubling plan", t.c8_min_few_blend_factor, e(t.c8_min_u8_error), e(t.c8_max_float_error), e(t.c8_min_u8_error), e(t.c8_max_float_error)),
             verdict: Verdict::of(&parts),
             command: "ptbench segments --tf smooth --methods poly2 --build hw-u8,hw-u12 --blend-steps N",
             plots: i.plot("claim8"),
