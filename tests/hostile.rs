@@ -813,3 +813,20 @@ fn l_max_is_noted_where_the_method_does_not_use_it() {
         );
     }
 }
+
+/// Long work shows progress in a log too (issue 9, found running `ptbench stress` under
+/// `nohup`: indicatif draws nothing where stderr is not a terminal, so a 30-minute run
+/// printed nothing until its end). The plain line says position, share, time and message.
+#[test]
+fn progress_has_a_plain_line_for_logs() {
+    let pb = harness::progress::bar(40, "stress", true);
+    pb.set_position(10);
+    pb.set_message("poly2-u8");
+    let l = harness::progress::log_line(&pb);
+    assert!(
+        l.starts_with("stress: 10/40 (25 %), ")
+            && l.contains("elapsed, about ")
+            && l.ends_with("; poly2-u8"),
+        "{l}"
+    );
+}

@@ -827,7 +827,8 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                 row.status = "failed".into();
                 row.error = format!("{e:#}");
                 reuse.failed.push((c.options_text(), row.error.clone()));
-                pb.println(format!("FAILED {}: {}", c.options_text(), row.error));
+                // (`println` would print nothing where the bar is hidden: --quiet or a log.)
+                pb.suspend(|| eprintln!("FAILED {}: {}", c.options_text(), row.error));
             }
         }
         row.peak_rss_bytes = peak_rss();
