@@ -119,3 +119,71 @@ fn the_reported_defect_segment_is_right() {
         assert!((a - want).abs() < 1e-4, "{name}: α {a} vs exact {want}");
     }
 }
+
+/// Scalars beyond f32's range through the f64 entry (`integrate`, what `ptbench integrate`
+/// calls), against `analytic`, absolute per channel. Found trying `integrate` on the CSV
+/// row `1e200,-1e200,1`: the scalars became ±inf in f32 and every table method returned
+/// transparent black (α 0) against α 0.878. Measured worst 4.9e-8 (the constant parts'
+/// f32 `1 − exp`, and the part within reach of f32 looked up); bound × 10.
+const FAR_TOL: f64 = 4.9e-7;
+
+#[test]
+fn scalars_beyond_f32_range_are_cut_in_f64() {
+    let tf = tf::builtin("smooth").unwrap();
+    let spec = TableSpec {
+        n_scalar: 64,
+        n_thickness: 32,
+        ..TableSpec::default()
+    };
+    let segs = [
+        (1e308, -1e308, 1.0),
+        (-1e308, 1e308, 0.4),
+        (1e200, -1e200, 1.0),
+        (-1e39, 0.5, 1.0),
+        (0.5, 1e39, 0.7),
+        (1e308, 1e308, 1.0),
+        (-1e308, -1e308, 1.0),
+        (3e38, -3e38, 0.5),
+        (-1e300, 1e300, 1e-3),
+        (-1e39, 1e39, 1e30), // the part within f32 reach is long enough to count
+    ];
+    let an = fits::analytic::Analytic::new(&tf);
+    for name in ["poly0", "poly2", "poly4", "preint3d"] {
+        let m = Method::build(name, &tf, &spec).unwrap();
+        let mut worst = 0.0_f64;
+        for &(sf, sb, l) in &segs {
+            let want = an.integrate(sf, sb, l);
+            let got = m.integrate(sf, sb, l);
+            let d = got.max_abs_diff(want);
+            assert!(
+                d <= FAR_TOL,
+                "{name}: ({sf:e}, {sb:e}, {l}) gives {got:?}, analytic {want:?}"
+            );
+            worst = worst.max(d);
+        }
+        eprintln!("{name:<9} beyond f32: worst {worst:.2e}");
+    }
+}
+
+/// An `l_max` beyond f32's range is refused by the table methods that store thicknesses
+/// (it made their slices infinite and their answers black), naming the limit and the fix.
+#[test]
+fn l_max_beyond_f32_range_is_refused() {
+    let tf = tf::builtin("smooth").unwrap();
+    for name in ["poly2", "preint3d"] {
+        let spec = TableSpec {
+            l_max: 1e308,
+            ..TableSpec::default()
+        };
+        let e = Method::build(name, &tf, &spec).unwrap_err().to_string();
+        assert!(
+            e.contains("l_max 1e308 is beyond the f32 thicknesses") && e.contains("analytic"),
+            "{name}: {e}"
+        );
+        let spec = TableSpec {
+            l_max: 1e30,
+            ..TableSpec::default()
+        };
+        assert!(Method::build(name, &tf, &spec).is_ok(), "{name} at 1e30");
+    }
+}

@@ -197,7 +197,8 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             if lmax > spec.l_max {
                 spec.l_max = lmax;
                 eprintln!(
-                    "note: {name}: tables built to l_max = {lmax} (the thickest input segment)"
+                    "note: {name}: tables built to l_max = {} (the thickest input segment)",
+                    crate::options::num(lmax)
                 );
             }
         }

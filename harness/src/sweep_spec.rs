@@ -537,6 +537,9 @@ fn check_rule_keys(rule: &BTreeMap<String, toml::Value>, what: &str) -> anyhow::
 /// True when `case` has one of the listed values on every axis of `rule`. With
 /// `unused_matches`, an option the case's method does not use (`-`) matches any value: an
 /// `only` rule's `then` constrains only what a method reads.
+/// A rule parsed: each axis it names with its values as strings.
+type ParsedRule = Vec<(String, Vec<String>)>;
+
 fn matches(case: &CaseSpec, rule: &[(String, Vec<String>)], unused_matches: bool) -> bool {
     rule.iter().all(|(k, vs)| {
         let x = case.axis(k);
@@ -545,7 +548,7 @@ fn matches(case: &CaseSpec, rule: &[(String, Vec<String>)], unused_matches: bool
 }
 
 /// A rule with its values as strings, converted once per expansion (not once per case).
-fn parsed(rule: &BTreeMap<String, toml::Value>) -> Vec<(String, Vec<String>)> {
+fn parsed(rule: &BTreeMap<String, toml::Value>) -> ParsedRule {
     rule.iter()
         .map(|(k, v)| (k.clone(), rule_values(v)))
         .collect()
@@ -553,8 +556,8 @@ fn parsed(rule: &BTreeMap<String, toml::Value>) -> Vec<(String, Vec<String>)> {
 
 /// The rules of a sweep file, parsed: see [`SweepFile::keeps`].
 struct Rules {
-    exclude: Vec<Vec<(String, Vec<String>)>>,
-    only: Vec<(Vec<(String, Vec<String>)>, Vec<(String, Vec<String>)>)>,
+    exclude: Vec<ParsedRule>,
+    only: Vec<(ParsedRule, ParsedRule)>,
 }
 
 impl Rules {

@@ -125,6 +125,78 @@ impl Outside {
     }
 }
 
+/// Scalars of magnitude up to this go to the f32 lookups as they are; the f64 entry
+/// ([`Outside::integrate_f64`]) cuts the parts of a segment beyond it, where the TF is
+/// constant, in f64 first. A quarter of `f32::MAX`, so that no f32 difference of two such
+/// scalars overflows.
+pub const F32_SAFE: f64 = f32::MAX as f64 / 4.0;
+
+impl Outside {
+    /// The f64 entry of a table method (`SegmentMethod::integrate`): `lookup` on the f32
+    /// segment where both scalars are within ±[`F32_SAFE`]; otherwise the parts beyond it
+    /// (constant: the TF's end values) in closed form and the rest by `lookup`, composed
+    /// front to back. (Found trying `integrate` on `1e200,-1e200,1`: the scalars became
+    /// ±inf in f32, the cut's fractions inf/inf, and every table method returned
+    /// transparent black against `analytic`'s α 0.878.)
+    pub fn integrate_f64(
+        &self,
+        sf: f64,
+        sb: f64,
+        l: f64,
+        lookup: impl Fn(f32, f32, f32) -> [f32; 4],
+    ) -> [f32; 4] {
+        if !(sf.abs() > F32_SAFE || sb.abs() > F32_SAFE) || l.is_nan() || l <= 0.0 {
+            return lookup(sf as f32, sb as f32, l as f32);
+        }
+        let clip = |s: f64| s.clamp(-F32_SAFE, F32_SAFE);
+        let (cf, cb) = (clip(sf), clip(sb));
+        let ds = (sb - sf).abs();
+        // Fractions of the length: beyond the bound in front, inside it, beyond it behind
+        // (one part when the segment lies wholly beyond on one side, or has no extent).
+        let same_side = (sf > F32_SAFE && sb > F32_SAFE) || (sf < -F32_SAFE && sb < -F32_SAFE);
+        let (lf, lm, lb) = if ds == 0.0 || same_side {
+            (l, 0.0, 0.0)
+        } else {
+            // |sb − sf| may overflow f64 (1e308 to −1e308): scale both by ½ first.
+            let half = (sb * 0.5 - sf * 0.5).abs();
+            let part = |x: f64, y: f64| l * ((y * 0.5 - x * 0.5).abs() / half);
+            (part(sf, cf), part(cf, cb), part(cb, sb))
+        };
+        let value = |s: f64| if s < 0.0 { self.below } else { self.above };
+        let mut acc = [0f32; 4];
+        let mut add = |e: [f32; 4]| {
+            let t = 1.0 - acc[3];
+            for (a, v) in acc.iter_mut().zip(e) {
+                *a += t * v;
+            }
+        };
+        if lf > 0.0 {
+            add(constant(value(sf), lf as f32));
+        }
+        if lm > 0.0 && (lm as f32) > 0.0 {
+            add(lookup(cf as f32, cb as f32, lm as f32));
+        }
+        if lb > 0.0 {
+            add(constant(value(sb), lb as f32));
+        }
+        acc
+    }
+}
+
+/// Refuses an `l_max` beyond the f32 thicknesses the tables store and the lookups compute
+/// with ([`F32_SAFE`]): at `l_max = 1e308` the slices' thicknesses became infinite and
+/// `poly2` and `preint3d` returned black (found trying `integrate` on a row with
+/// `l = 1e308`, to which it extends `l_max`).
+pub fn check_l_max(l_max: f64) -> Result<(), super::TableError> {
+    if l_max > F32_SAFE {
+        return Err(super::TableError::BadOption(format!(
+            "l_max {l_max:e} is beyond the f32 thicknesses the tables hold (at most \
+             {F32_SAFE:.1e}); integrate thicker segments with analytic or partial"
+        )));
+    }
+    Ok(())
+}
+
 /// A part of constant `[r, g, b, ρ]` over length `l`: `α = 1 − exp(−ρ·l)`, `C = κ·α`.
 #[inline]
 fn constant(v: [f32; 4], l: f32) -> [f32; 4] {

@@ -206,6 +206,7 @@ impl PolyFit {
                 spec.l_max
             )));
         }
+        super::outside::check_l_max(spec.l_max)?;
         let n = spec.n_scalar;
         let t_rho = Instant::now();
         let rho = RhoBarTable::build(tf, n, Precision::F32)?;
@@ -737,9 +738,13 @@ const CHUNK: usize = 64;
 struct Texel([f32; 4]);
 
 impl SegmentMethod for PolyMethod {
-    /// The f32 lookup, widened.
+    /// The f32 lookup, widened (scalars beyond f32's range cut first, in f64:
+    /// [`Outside::integrate_f64`]).
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        Rgba::from_f32(self.integrate_f32(sf as f32, sb as f32, l as f32))
+        Rgba::from_f32(
+            self.outside
+                .integrate_f64(sf, sb, l, |f, b, l| self.integrate_f32(f, b, l)),
+        )
     }
 
     #[inline]

@@ -142,6 +142,7 @@ impl Preint3dMethod {
                 spec.l_max
             )));
         }
+        super::outside::check_l_max(spec.l_max)?;
         let (n, nl) = (spec.n_scalar, spec.n_thickness);
         n.checked_mul(n)
             .and_then(|x| x.checked_mul(nl))
@@ -412,8 +413,13 @@ pub fn fast_ln(x: f32) -> f32 {
 }
 
 impl SegmentMethod for Preint3dMethod {
+    /// The f32 lookup, widened (scalars beyond f32's range cut first, in f64:
+    /// [`Outside::integrate_f64`]).
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        Rgba::from_f32(self.integrate_f32(sf as f32, sb as f32, l as f32))
+        Rgba::from_f32(
+            self.outside
+                .integrate_f64(sf, sb, l, |f, b, l| self.integrate_f32(f, b, l)),
+        )
     }
 
     #[inline]
