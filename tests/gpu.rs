@@ -1061,3 +1061,153 @@ fn gpu_tf_change_uploads_only_what_changed() {
         }
     }
 }
+
+/// Cameras whose eye plane cuts the mesh (`prototype:3000`, as the CPU's near-plane test in
+/// `tests/pt.rs`): the eye inside it (perspective) and the eye plane through its centre
+/// (orthographic).
+fn near_plane_cameras(mesh: &Mesh) -> Vec<(&'static str, Camera)> {
+    let b = mesh.bounds();
+    let (lo, hi) = (glam::DVec3::from(b.min), glam::DVec3::from(b.max));
+    let centre = 0.5 * (lo + hi);
+    vec![
+        (
+            "perspective, eye inside",
+            Camera::look_at(
+                centre + glam::DVec3::new(0.013, -0.007, 0.011) * (hi - lo),
+                centre + glam::DVec3::new(1.0, 0.3, 0.2) * (hi - lo),
+                glam::DVec3::Z,
+                Projection::Perspective { fov_deg: 70.0 },
+                96,
+                72,
+            )
+            .unwrap(),
+        ),
+        (
+            "orthographic, eye plane through the centre",
+            Camera::look_at(
+                centre,
+                centre + glam::DVec3::new(1.0, 0.4, 0.3),
+                glam::DVec3::Z,
+                Projection::Orthographic {
+                    height: 1.2 * (hi - lo).length(),
+                },
+                96,
+                72,
+            )
+            .unwrap(),
+        ),
+    ]
+}
+
+/// GPU against CPU with the eye plane cutting the mesh (`analytic`, perspective-correct
+/// interpolation, both fan paths; `vertex-linear` on the CPU path, its only one): the cells
+/// cut by the near plane (12 in perspective, 439 orthographic) are intersected per pixel in
+/// f32 relative to the eye on the GPU, in f64 on the CPU. Measured on lavapipe (96×72),
+/// worst of the six cases: mean 2.7e-7, p99 1.7e-6 (orthographic `vertex-linear`; the
+/// perspective cases 5e-8, 2.4e-7 = two f32 ulps near 1); bounds 3×. With the near-plane
+/// cells left undrawn (the GPU renderer before): mean 3.7e-2 … 6.5e-2.
+const NEAR_GPU_CPU_MEAN: f64 = 8e-7;
+/// See [`NEAR_GPU_CPU_MEAN`].
+const NEAR_GPU_CPU_P99: f64 = 5e-6;
+/// The GPU's f32 `analytic` with the eye plane cutting the mesh against the ray-cast
+/// reference (whose rays start at the eye plane). Measured on lavapipe: mean 2.2e-7, p99
+/// 1.3e-6 (orthographic), 4.6e-8, 1.8e-7 (perspective); the CPU's own bounds for this
+/// scene are `tests/pt.rs`'s `NEAR_PLANE_*` (3e-7, 1.2e-6) for f64 `analytic`; these are
+/// the GPU's measured figures × 3.
+const NEAR_GPU_REFERENCE_MEAN: f64 = 7e-7;
+/// See [`NEAR_GPU_REFERENCE_MEAN`].
+const NEAR_GPU_REFERENCE_P99: f64 = 4e-6;
+
+/// Fragments the renderers may disagree on with near-plane cells: besides the fill rule
+/// ([`FILL_RULE_OUTLIERS`]), a pixel's ray that grazes a cut cell's face or edge can miss
+/// it in f32 and hit it in f64 (or the reverse). Measured: 2 of 111,718 (perspective, both
+/// fan paths), 0 of 16,723 (orthographic); bound 5×.
+const NEAR_FRAGMENT_OUTLIERS: u64 = 10;
+
+#[test]
+fn gpu_clips_at_the_near_plane_as_the_cpu_and_the_reference() {
+    let Some(mut gpu) = gpu_or_skip("gpu_clips_at_the_near_plane_as_the_cpu_and_the_reference")
+    else {
+        return;
+    };
+    let src = MeshSource::parse("prototype:3000", None, None).unwrap();
+    let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let opts = PtOptions {
+        interp: Interp::Perspective,
+        ..PtOptions::default()
+    };
+    let mut fails = Vec::new();
+    for (name, cam) in near_plane_cameras(&mesh) {
+        let reference = renderers::raycast::render(&mesh, &cam, &m).image;
+        let order = mpvo_order(&mesh, &cam);
+        for (shading, fans) in [
+            (Shading::Segment(&m), FanPath::Compute),
+            (Shading::Segment(&m), FanPath::Cpu),
+            (Shading::VertexLinear(&m), FanPath::Cpu),
+        ] {
+            gpu.set_fan_path(fans);
+            let (cpu, cs) = render(&mesh, &tf, &cam, &order, &shading, &opts);
+            let (img, gs) = gpu
+                .render(&mesh, &tf, &cam, &order, &shading, &opts)
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            let vl = matches!(shading, Shading::VertexLinear(_));
+            let label = format!(
+                "{name}, {}, {fans:?} fans",
+                if vl { "vertex-linear" } else { "analytic" }
+            );
+            let (mean, p99, max, cov) = diff(&img, &cpu);
+            let r = compare(&img, &reference, ("gpu", "reference"), None).unwrap();
+            let g = &gs.pt;
+            eprintln!(
+                "{label}: GPU vs CPU mean {mean:.3e} p99 {p99:.3e} max {max:.3e}, coverage mismatch {cov}; GPU vs reference mean {:.3e} p99 {:.3e}; near-plane cells {} / {}, off-screen or behind {} / {}, fragments {} / {}",
+                r.mean_abs,
+                r.p99_abs,
+                g.near_clipped,
+                cs.near_clipped,
+                g.culled_offscreen,
+                cs.culled_offscreen,
+                g.fragments,
+                cs.fragments
+            );
+            assert_eq!(gs.fans, fans, "{label}");
+            if cs.near_clipped == 0 {
+                fails.push(format!("{label}: the eye plane cuts no cell"));
+            }
+            if (
+                g.near_clipped,
+                g.culled_offscreen,
+                g.class1,
+                g.class2,
+                g.culled_invisible,
+            ) != (
+                cs.near_clipped,
+                cs.culled_offscreen,
+                cs.class1,
+                cs.class2,
+                cs.culled_invisible,
+            ) {
+                fails.push(format!("{label}: counts\n gpu {g:?}\n cpu {cs:?}"));
+            }
+            if mean > NEAR_GPU_CPU_MEAN
+                || p99 > NEAR_GPU_CPU_P99
+                || cov as u64 > FILL_RULE_OUTLIERS
+                || g.fragments.abs_diff(cs.fragments) > NEAR_FRAGMENT_OUTLIERS
+            {
+                fails.push(format!(
+                    "{label}: GPU vs CPU mean {mean:e} p99 {p99:e} coverage {cov}, fragments {} / {}",
+                    g.fragments, cs.fragments
+                ));
+            }
+            if !vl && (r.mean_abs > NEAR_GPU_REFERENCE_MEAN || r.p99_abs > NEAR_GPU_REFERENCE_P99) {
+                fails.push(format!(
+                    "{label}: GPU vs reference mean {:e} p99 {:e}",
+                    r.mean_abs, r.p99_abs
+                ));
+            }
+        }
+    }
+    gpu.set_fan_path(FanPath::Compute);
+    assert!(fails.is_empty(), "{fails:#?}");
+}

@@ -7,13 +7,20 @@
 //!   SPEC §3, in f64) and the triangles exactly those the CPU rasterises
 //!   ([`crate::pt::snap_tri`]). Used for `vertex-linear` (its vertex colours come from the
 //!   f64 `analytic`) and where the compute pass's buffer would exceed the device's limits.
+//!
+//! A tetrahedron cut by the near plane (the eye plane; the CPU's [`crate::pt::near`]) is
+//! drawn by neither fan: both paths give it a quad over its pixel box whose vertices carry
+//! the cell ([`GpuVertex::cell`]), and the fragment shader (`shaders/pt.wgsl`) intersects
+//! each pixel's ray with it, from the near plane on, as the CPU does. Its place in the
+//! vertex buffer is its place in the visibility order.
 
 use bytemuck::{Pod, Zeroable};
 use rayon::prelude::*;
 
 use crate::camera::{Camera, Projection};
 use crate::mesh::Mesh;
-use crate::pt::{Class, FanVertex, PtStats, Shading, cull_and_classify, snap_tri};
+use crate::pt::near::{Near, near_cell};
+use crate::pt::{Class, FanVertex, PtStats, Shading, cull_and_classify, invisible, snap_tri};
 use fits::{SegmentMethod, TransferFunction};
 
 use super::uploads::{BufferSlot, Uploads, cached_buffer};
@@ -28,6 +35,25 @@ pub struct GpuVertex {
     pub pos: [f32; 2],
     /// The attributes, by [`AttrKind`].
     pub attr: [f32; 4],
+    /// [`NO_CELL`] for a fan triangle; for the quad of a tetrahedron cut by the near plane,
+    /// the cell: an index into the near cells' tetrahedra (the mesh's own on the compute
+    /// path, [`NearCells::tets`] on the CPU path).
+    pub cell: u32,
+}
+
+/// [`GpuVertex::cell`] of a fan triangle.
+pub const NO_CELL: u32 = u32::MAX;
+
+/// The cells cut by the near plane that [`write_fans`] found: their vertices relative to
+/// the eye (f32, scalar in `w`) and, per cell, the indices of its four vertices there.
+/// Bound to `pt.wgsl` as its `near_points`, `near_tets` (the compute path binds the
+/// mesh's own points and tetrahedra instead).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NearCells {
+    /// Vertex positions minus the eye, and the scalar.
+    pub points: Vec<[f32; 4]>,
+    /// Four indices into [`NearCells::points`] per cell.
+    pub tets: Vec<[u32; 4]>,
 }
 
 /// What the four attributes of a vertex hold (the CPU renderer's `AttrMode`).
@@ -44,7 +70,9 @@ pub enum AttrKind {
 /// Tetrahedra per parallel chunk (the CPU renderer's chunk).
 const CHUNK: usize = 4096;
 
-/// Writes the fans of `order` into `out` (cleared first) and the counts into `stats`.
+/// Writes the fans of `order` into `out` (cleared first), the cells cut by the near plane
+/// into `near` (cleared first; drawn as quads over their pixel boxes, in order), and the
+/// counts into `stats`.
 #[allow(clippy::too_many_arguments)]
 pub fn write_fans(
     mesh: &Mesh,
@@ -55,48 +83,144 @@ pub fn write_fans(
     shading: &Shading,
     stats: &mut PtStats,
     out: &mut Vec<GpuVertex>,
+    near: &mut NearCells,
 ) {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let perspective = matches!(cam.projection, Projection::Perspective { .. });
-    let parts: Vec<([usize; 5], Vec<GpuVertex>)> = order
+    type Part = ([usize; 6], Vec<GpuVertex>, NearCells, usize);
+    let parts: Vec<Part> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
-            let mut counts = [0usize; 5];
+            let mut counts = [0usize; 6];
             let mut verts = Vec::with_capacity(chunk.len() * 9);
+            let mut cells = NearCells::default();
+            let mut tris = 0;
             for &t in chunk {
-                let code = match cull_and_classify(mesh, tf, cam, t as usize, perspective, w, h) {
-                    Err(code) => code as usize,
-                    Ok(fan) => {
-                        for tri in &fan.tris[..fan.count] {
-                            if snap_tri(tri, w, h).is_some() {
-                                for v in tri {
-                                    verts.push(vertex(v, kind, shading, w, h));
+                let code = match near_tet(mesh, tf, cam, t as usize, perspective, &mut cells) {
+                    Some(Ok(quad)) => {
+                        verts.extend_from_slice(&quad);
+                        5
+                    }
+                    Some(Err(code)) => code,
+                    None => match cull_and_classify(mesh, tf, cam, t as usize, perspective, w, h) {
+                        Err(code) => code as usize,
+                        Ok(fan) => {
+                            for tri in &fan.tris[..fan.count] {
+                                if snap_tri(tri, w, h).is_some() {
+                                    for v in tri {
+                                        verts.push(vertex(v, kind, shading, w, h));
+                                    }
+                                    tris += 1;
                                 }
                             }
+                            match fan.class {
+                                Class::One => 2,
+                                Class::Two => 3,
+                                Class::Degenerate => 4,
+                            }
                         }
-                        match fan.class {
-                            Class::One => 2,
-                            Class::Two => 3,
-                            Class::Degenerate => 4,
-                        }
-                    }
+                    },
                 };
                 counts[code] += 1;
             }
-            (counts, verts)
+            (counts, verts, cells, tris)
         })
         .collect();
     out.clear();
     out.reserve(parts.iter().map(|p| p.1.len()).sum());
-    for (c, v) in parts {
+    near.points.clear();
+    near.tets.clear();
+    stats.triangles = 0;
+    for (c, v, cells, tris) in parts {
         stats.culled_invisible += c[0];
         stats.culled_offscreen += c[1];
         stats.class1 += c[2];
         stats.class2 += c[3];
         stats.degenerate += c[4];
-        out.extend_from_slice(&v);
+        stats.near_clipped += c[5];
+        stats.triangles += tris;
+        // The chunk's cells after those of the chunks before it.
+        let (first_cell, first_point) = (near.tets.len() as u32, near.points.len() as u32);
+        out.extend(v.into_iter().map(|mut v| {
+            if v.cell != NO_CELL {
+                v.cell += first_cell;
+            }
+            v
+        }));
+        near.points.extend_from_slice(&cells.points);
+        near.tets
+            .extend(cells.tets.iter().map(|t| t.map(|i| i + first_point)));
     }
-    stats.triangles = out.len() / 3;
+}
+
+/// Tetrahedron `t` against the near plane, as the CPU renderer decides
+/// ([`crate::pt::near::near_cell`], then the TF's culling): `None` where it is wholly in
+/// front (the fan path draws it), `Some(Err(code))` where it is culled (0: invisible under
+/// the TF, 1: behind the eye or its part in front misses the image), else the six
+/// vertices of the quad over its pixel box, the cell appended to `cells`.
+fn near_tet(
+    mesh: &Mesh,
+    tf: &TransferFunction,
+    cam: &Camera,
+    t: usize,
+    perspective: bool,
+    cells: &mut NearCells,
+) -> Option<Result<[GpuVertex; 6], usize>> {
+    let bbox = match near_cell(mesh, cam, t, perspective) {
+        Near::Front => return None,
+        Near::Behind => return Some(Err(1)),
+        Near::Cut(_, bbox) => bbox,
+    };
+    let tet = mesh.tets()[t];
+    let sc = mesh.scalar();
+    let (lo, hi) = tet
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(sc[v as usize]), b.max(sc[v as usize]))
+        });
+    if invisible(tf, lo, hi) {
+        return Some(Err(0));
+    }
+    let Some([x0, y0, x1, y1]) = bbox else {
+        return Some(Err(1));
+    };
+    let first = cells.points.len() as u32;
+    let pos = mesh.positions();
+    for &v in &tet {
+        let p = pos[v as usize];
+        cells.points.push([
+            (p[0] - cam.eye.x) as f32,
+            (p[1] - cam.eye.y) as f32,
+            (p[2] - cam.eye.z) as f32,
+            sc[v as usize] as f32,
+        ]);
+    }
+    cells.tets.push([first, first + 1, first + 2, first + 3]);
+    Some(Ok(box_quad(
+        [x0 as f32, y0 as f32, x1 as f32 + 1.0, y1 as f32 + 1.0],
+        (cam.width as f32, cam.height as f32),
+        cells.tets.len() as u32 - 1,
+    )))
+}
+
+/// The two triangles covering `[x0, x1] × [y0, y1]` (continuous pixel coordinates; pixel
+/// `i` has its centre at `i + ½`), carrying `cell`. Twin of `box_quad` in
+/// `shaders/project.wgsl`.
+fn box_quad(b: [f32; 4], (w, h): (f32, f32), cell: u32) -> [GpuVertex; 6] {
+    let v = |x: f32, y: f32| GpuVertex {
+        pos: [2.0 * x / w - 1.0, 1.0 - 2.0 * y / h],
+        attr: [0.0; 4],
+        cell,
+    };
+    let [x0, y0, x1, y1] = b;
+    [
+        v(x0, y0),
+        v(x1, y0),
+        v(x1, y1),
+        v(x0, y0),
+        v(x1, y1),
+        v(x0, y1),
+    ]
 }
 
 fn vertex(v: &FanVertex, kind: AttrKind, shading: &Shading, w: usize, h: usize) -> GpuVertex {
@@ -114,6 +238,7 @@ fn vertex(v: &FanVertex, kind: AttrKind, shading: &Shading, w: usize, h: usize) 
             (1.0 - 2.0 * v.y / h as f64) as f32,
         ],
         attr: attr.map(|a| a as f32),
+        cell: NO_CELL,
     }
 }
 
@@ -175,6 +300,14 @@ pub struct ProjectJob {
     /// Workgroups in x and y.
     pub workgroups: (u32, u32),
     _buffers: Vec<wgpu::Buffer>,
+}
+
+impl ProjectJob {
+    /// The points (relative to the eye) and tetrahedra it reads, which `pt.wgsl` reads
+    /// too for the cells cut by the near plane.
+    pub fn points_and_tets(&self) -> [wgpu::Buffer; 2] {
+        [self._buffers[1].clone(), self._buffers[2].clone()]
+    }
 }
 
 impl Projector {

@@ -52,7 +52,7 @@ use crate::image::Image;
 use crate::mesh::Mesh;
 use crate::pt::{Framebuffer, Interp, Order, PtOptions, PtStats, Shading};
 use device::Gpu;
-use fans::{AttrKind, GpuVertex, ProjectJob, Projector, VERTS_PER_TET, write_fans};
+use fans::{AttrKind, GpuVertex, NearCells, ProjectJob, Projector, VERTS_PER_TET, write_fans};
 use tables::{GpuTables, ShaderKind};
 use uploads::Uploads;
 
@@ -188,6 +188,14 @@ struct FrameParams {
     height: f32,
     half_tan: f32,
     aspect: f32,
+    /// The camera's axes, for the rays of the near-plane cells (`Camera::ray_at`).
+    forward: [f32; 4],
+    right: [f32; 4],
+    up: [f32; 4],
+    /// tan(fov/2), or half the orthographic height.
+    half: f32,
+    perspective: u32,
+    pad: [u32; 2],
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -244,12 +252,19 @@ pub struct GpuRenderer {
     /// Hash of the CPU-written fans in the vertex buffer (`None` after the compute pass
     /// wrote it or after it was reallocated).
     vertex_hash: Option<u64>,
+    /// The near-plane cells the CPU path found (points, tetrahedra), reused while unchanged.
+    near: NearCells,
+    near_slots: [uploads::BufferSlot; 2],
 }
 
 /// Label of the frame uniforms in [`Uploads`].
 pub const FRAME_PARAMS: &str = "ptbench frame params";
 /// Label of the CPU-written fans in [`Uploads`].
 pub const CPU_FANS: &str = "ptbench fans (written by the CPU)";
+/// Label of the CPU path's near-plane cells' points in [`Uploads`].
+pub const CPU_NEAR_POINTS: &str = "ptbench near-plane cells' points (written by the CPU)";
+/// Label of the CPU path's near-plane cells' tetrahedra in [`Uploads`].
+pub const CPU_NEAR_TETS: &str = "ptbench near-plane cells' tetrahedra (written by the CPU)";
 
 /// Offset of the occlusion result in the resolve buffer (query resolves need 256-byte
 /// aligned offsets).
@@ -263,16 +278,21 @@ impl GpuRenderer {
             let d = &gpu.device;
             let frame_layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("ptbench frame"),
-                entries: &[wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
+                entries: &[
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 0,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: false,
+                            min_binding_size: None,
+                        },
+                        count: None,
                     },
-                    count: None,
-                }],
+                    // The near-plane cells' points and tetrahedra.
+                    near_entry(1),
+                    near_entry(2),
+                ],
             });
             let frame_buf = d.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("ptbench frame params"),
@@ -334,6 +354,8 @@ impl GpuRenderer {
                 builder: None,
                 frame_hash: None,
                 vertex_hash: None,
+                near: NearCells::default(),
+                near_slots: Default::default(),
             },
         )
     }
@@ -413,7 +435,12 @@ impl GpuRenderer {
     ) -> Result<(Image, GpuStats), GpuError> {
         let (kind, method, color) = match shading {
             Shading::Segment(m) => (shader_of(m, self.filter)?, Some(*m), [0.0; 4]),
-            Shading::VertexLinear(_) => (ShaderKind::Constant, None, [0.0; 4]),
+            // vertex-linear's colours are in the vertices; its method's shader (the f32
+            // twin) shades the near-plane cells, as the CPU uses the method there.
+            Shading::VertexLinear(m) => match shader_of(m, Filter::Shader) {
+                Ok(k) => (k, Some(*m), [0.0; 4]),
+                Err(_) => (ShaderKind::Constant, None, [0.0; 4]),
+            },
             Shading::Constant(c) => (ShaderKind::Constant, None, *c),
         };
         let perspective = matches!(cam.projection, Projection::Perspective { .. });
@@ -451,6 +478,7 @@ impl GpuRenderer {
             && n_tets.div_ceil(64).div_ceil(65535)
                 <= self.gpu.limits.max_compute_workgroups_per_dimension as u64;
         let mut verts = std::mem::take(&mut self.verts);
+        let mut near = std::mem::take(&mut self.near);
         let input = if compute {
             FanInput::Compute {
                 mesh,
@@ -469,12 +497,23 @@ impl GpuRenderer {
                 shading,
                 &mut pt,
                 &mut verts,
+                &mut near,
             );
             pt.project = t0.elapsed();
-            FanInput::Cpu(&verts)
+            if let (Shading::VertexLinear(_), ShaderKind::Constant, false) =
+                (shading, kind, near.tets.is_empty())
+            {
+                self.verts = verts;
+                self.near = near;
+                return Err(GpuError::Unsupported(
+                    "vertex-linear's own method (it shades the cells cut by the near plane)".into(),
+                ));
+            }
+            FanInput::Cpu(&verts, &near)
         };
         let result = self.frame(kind, attr, format, method, color, tf, cam, input, pt);
         self.verts = verts;
+        self.near = near;
         result
     }
 
@@ -492,7 +531,7 @@ impl GpuRenderer {
         mut pt: PtStats,
     ) -> Result<(Image, GpuStats), GpuError> {
         let vbytes = match input {
-            FanInput::Cpu(v) => std::mem::size_of_val(v) as u64,
+            FanInput::Cpu(v, _) => std::mem::size_of_val(v) as u64,
             FanInput::Compute { n_verts, .. } => {
                 n_verts as u64 * std::mem::size_of::<GpuVertex>() as u64
             }
@@ -570,17 +609,25 @@ impl GpuRenderer {
             self.vertex_buf = Some(b);
             self.vertex_hash = None;
         }
+        let (half, perspective) = match cam.projection {
+            Projection::Perspective { fov_deg } => ((0.5 * fov_deg.to_radians()).tan(), 1),
+            Projection::Orthographic { height } => (0.5 * height, 0),
+        };
+        let v4 = |v: glam::DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
         let frame = FrameParams {
             width: w as f32,
             height: h as f32,
-            half_tan: match cam.projection {
-                Projection::Perspective { fov_deg } => (0.5 * fov_deg.to_radians()).tan() as f32,
-                Projection::Orthographic { .. } => 0.0,
-            },
+            half_tan: if perspective == 1 { half as f32 } else { 0.0 },
             aspect: w as f32 / h as f32,
+            forward: v4(cam.forward),
+            right: v4(cam.right),
+            up: v4(cam.up),
+            half: half as f32,
+            perspective,
+            pad: [0; 2],
         };
         let vb = self.vertex_buf.as_ref().expect("allocated above");
-        let (job, n_verts) = self.gpu.scoped("uploading the fans", || {
+        let (job, n_verts, near_bufs) = self.gpu.scoped("uploading the fans", || {
             let fp = bytemuck::bytes_of(&frame);
             let fh = uploads::content_hash(fp);
             if self.frame_hash != Some(fh) {
@@ -589,7 +636,7 @@ impl GpuRenderer {
                 self.frame_hash = Some(fh);
             }
             Ok(match input {
-                FanInput::Cpu(verts) => {
+                FanInput::Cpu(verts, near) => {
                     // The same fans as the buffer holds (e.g. after a TF change that
                     // culls the same cells) are not written again.
                     let bytes: &[u8] = bytemuck::cast_slice(verts);
@@ -599,7 +646,23 @@ impl GpuRenderer {
                         up.add(CPU_FANS, vbytes);
                     }
                     self.vertex_hash = Some(h);
-                    (None, verts.len() as u32)
+                    // Storage buffers may not be empty: one unused entry where no cell is cut.
+                    let (pts, tets): (&[u8], &[u8]) = if near.tets.is_empty() {
+                        (&[0; 16], &[0; 16])
+                    } else {
+                        (
+                            bytemuck::cast_slice(&near.points),
+                            bytemuck::cast_slice(&near.tets),
+                        )
+                    };
+                    let st = wgpu::BufferUsages::STORAGE;
+                    let [ps, ts] = &mut self.near_slots;
+                    let d = &self.gpu.device;
+                    let near_bufs = [
+                        uploads::cached_buffer(d, ps, CPU_NEAR_POINTS, pts, st, &mut up),
+                        uploads::cached_buffer(d, ts, CPU_NEAR_TETS, tets, st, &mut up),
+                    ];
+                    (None, verts.len() as u32, near_bufs)
                 }
                 FanInput::Compute {
                     mesh,
@@ -621,16 +684,18 @@ impl GpuRenderer {
                         vb,
                         &mut up,
                     );
-                    (Some(job), n_verts)
+                    // The fragment shader reads the near-plane cells from the mesh itself.
+                    let near_bufs = job.points_and_tets();
+                    (Some(job), n_verts, near_bufs)
                 }
             })
         })?;
         pt.bin = t_up.elapsed();
 
         let t_sub = Instant::now();
-        let (img, fragments, gpu_ns, counts) = self
-            .gpu
-            .scoped("drawing", || self.draw(key, n_verts, job.as_ref()))?;
+        let (img, fragments, gpu_ns, counts) = self.gpu.scoped("drawing", || {
+            self.draw(key, n_verts, job.as_ref(), &near_bufs)
+        })?;
         let submit_wall = t_sub.elapsed();
         pt.fragments = fragments;
         let (draw, timer) = match gpu_ns {
@@ -645,6 +710,7 @@ impl GpuRenderer {
             pt.class2 = c[3] as usize;
             pt.degenerate = c[4] as usize;
             pt.triangles = c[5] as usize;
+            pt.near_clipped = c[6] as usize;
             pt.project = gpu_ns.map_or(Duration::ZERO, |(_, p)| Duration::from_nanos(p));
             FanPath::Compute
         } else {
@@ -699,7 +765,7 @@ impl GpuRenderer {
             dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
             operation: wgpu::BlendOperation::Add,
         };
-        let attrs = wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x4];
+        let attrs = wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x4, 2 => Uint32];
         d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("ptbench pt"),
             layout: Some(&layout),
@@ -794,6 +860,7 @@ impl GpuRenderer {
         key: PipelineKey,
         n_verts: u32,
         job: Option<&ProjectJob>,
+        near: &[wgpu::Buffer; 2],
     ) -> Result<Draw, GpuError> {
         let d = &self.gpu.device;
         let t = self.targets.as_ref().expect("targets created");
@@ -801,10 +868,20 @@ impl GpuRenderer {
         let frame_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("ptbench frame"),
             layout: &self.frame_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: self.frame_buf.as_entire_binding(),
-            }],
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.frame_buf.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: near[0].as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: near[1].as_entire_binding(),
+                },
+            ],
         });
         let cview = t.color.create_view(&Default::default());
         let vview = t.cover.create_view(&Default::default());
@@ -915,7 +992,7 @@ impl GpuRenderer {
             (Some(_), Some(p)) => {
                 let c = read_buffer(d, &p.counts_read)?;
                 let c: &[u32] = bytemuck::cast_slice(&c);
-                Some([c[0], c[1], c[2], c[3], c[4], c[5]])
+                Some([c[0], c[1], c[2], c[3], c[4], c[5], c[6]])
             }
             _ => None,
         };
@@ -964,13 +1041,13 @@ impl GpuRenderer {
 
 /// What [`GpuRenderer::draw`] reads back: the image, the fragment count, the draw and
 /// projection pass times in ns (with timestamps), the projection's counts.
-type Draw = (Image, u64, Option<(u64, u64)>, Option<[u32; 6]>);
+type Draw = (Image, u64, Option<(u64, u64)>, Option<[u32; 7]>);
 
 /// Where a frame's fans come from.
 #[derive(Clone, Copy)]
 enum FanInput<'a> {
-    /// Written by the CPU.
-    Cpu(&'a [GpuVertex]),
+    /// Written by the CPU, with the near-plane cells its quads refer to.
+    Cpu(&'a [GpuVertex], &'a NearCells),
     /// To be written by the compute shader.
     Compute {
         mesh: &'a Mesh,
@@ -978,6 +1055,20 @@ enum FanInput<'a> {
         order: &'a [u32],
         n_verts: u32,
     },
+}
+
+/// A read-only storage buffer of the fragment stage (the near-plane cells).
+fn near_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
 }
 
 /// Maps `buf` for reading, waits, and copies its contents out.

@@ -9,7 +9,7 @@
 //! barycentrics from the unsnapped f64 positions, clamped to the triangle.
 
 mod classify;
-mod near;
+pub(crate) mod near;
 mod sort;
 
 pub use classify::{Class, Fan, FanVertex, classify};
@@ -119,7 +119,7 @@ pub struct PtStats {
     /// Tetrahedra cut by the near plane (the eye plane, where the reference's rays start),
     /// drawn by intersecting each pixel's ray with them ([`near`]).
     pub near_clipped: usize,
-    /// Triangles rasterised.
+    /// Fan triangles rasterised (the near-plane cells not among them).
     pub triangles: usize,
     /// Fragments shaded.
     pub fragments: u64,
@@ -395,7 +395,8 @@ pub fn render(
             _ => stats.degenerate += 1,
         }
     }
-    stats.triangles = chunks.iter().map(|c| c.tris.len()).sum();
+    // Fan triangles only (a near-plane cell's entry is no triangle).
+    stats.triangles = chunks.iter().map(|c| c.tris.len() - c.near.len()).sum();
     stats.project = t0.elapsed();
 
     // Bin to tiles: each chunk of triangles (in order) into its own lists, in parallel; a

@@ -3,7 +3,10 @@
 // and `renderers::pt::classify` (f64 there, f32 here, positions relative to the eye).
 // Invocation k writes the 4 fan triangles of tetrahedron order[k] to vertices 12k…12k+11
 // (unused triangles degenerate: zero area, no fragments), so the vertex buffer is in
-// visibility order without a prefix sum.
+// visibility order without a prefix sum. A tetrahedron cut by the near plane (the eye
+// plane; CPU twin `renderers::pt::near::near_cell`) gets instead a quad over its pixel box
+// in slots 0 and 1 whose vertices carry its index (`cell`), for the fragment shader to
+// intersect each pixel's ray with it (`pt.wgsl`).
 
 // Must be kept in sync with `ProjectParams` in `renderers/src/gpu/fans.rs`.
 struct Params {
@@ -32,12 +35,6 @@ struct Cell {
     dk: vec4<f32>,
 };
 
-// Must be kept in sync with `GpuVertex` in `renderers/src/gpu/fans.rs`.
-struct Vertex {
-    pos: vec2<f32>,
-    attr: vec4<f32>,
-};
-
 @group(0) @binding(0) var<uniform> P: Params;
 // xyz: position minus the eye; w: scalar.
 @group(0) @binding(1) var<storage, read> points: array<vec4<f32>>;
@@ -45,9 +42,11 @@ struct Vertex {
 @group(0) @binding(3) var<storage, read> order: array<u32>;
 @group(0) @binding(4) var<storage, read> knots: array<f32>;
 @group(0) @binding(5) var<storage, read> cells: array<Cell>;
-// The vertex buffer, as floats (6 per vertex: the layout of `GpuVertex`).
-@group(0) @binding(6) var<storage, read_write> verts: array<f32>;
-// Counts: invisible, off-screen, class 1, class 2, degenerate, triangles.
+// The vertex buffer, as words (7 per vertex: the layout of `GpuVertex` in
+// `renderers/src/gpu/fans.rs`: pos.xy, attr.xyzw as f32 bits, then the cell).
+@group(0) @binding(6) var<storage, read_write> verts: array<u32>;
+// Counts: invisible, off-screen, class 1, class 2, degenerate, triangles, cut by the near
+// plane.
 @group(0) @binding(7) var<storage, read_write> counts: array<atomic<u32>, 8>;
 
 // Relative size below which a projected area counts as zero (the CPU's AREA_EPS is 1e-12
@@ -55,6 +54,16 @@ struct Vertex {
 const AREA_EPS: f32 = 1e-6;
 // Coordinates beyond this many pixels are not drawn (the CPU's MAX_COORD).
 const MAX_COORD: f32 = 1e6;
+// Words per vertex (`GpuVertex`).
+const VW: u32 = 7u;
+// `GpuVertex::cell` of a fan triangle (`fans::NO_CELL`).
+const NO_CELL: u32 = 0xffffffffu;
+// A near-plane cell's pixel box is computed in f32 and widened by this many pixels on each
+// side, so that it holds every pixel of the CPU's f64 box (the fragment shader discards
+// the pixels whose rays miss the cell, so a wider box changes no image).
+const NEAR_BOX_MARGIN: f32 = 1.0;
+// Stand-in for an unbounded box side (kept finite for the shader).
+const FAR: f32 = 1e30;
 
 struct FanV {
     x: f32,
@@ -160,19 +169,101 @@ fn emit(base: u32, v: FanV) {
     } else {
         attr = vec4<f32>(v.sf, v.sb, v.l, 0.0);
     }
-    let o = base * 6u;
-    verts[o] = 2.0 * v.x / P.width - 1.0;
-    verts[o + 1u] = 1.0 - 2.0 * v.y / P.height;
-    verts[o + 2u] = attr.x;
-    verts[o + 3u] = attr.y;
-    verts[o + 4u] = attr.z;
-    verts[o + 5u] = attr.w;
+    put(base, 2.0 * v.x / P.width - 1.0, 1.0 - 2.0 * v.y / P.height, attr, NO_CELL);
+}
+
+fn put(base: u32, x: f32, y: f32, attr: vec4<f32>, cell: u32) {
+    let o = base * VW;
+    verts[o] = bitcast<u32>(x);
+    verts[o + 1u] = bitcast<u32>(y);
+    verts[o + 2u] = bitcast<u32>(attr.x);
+    verts[o + 3u] = bitcast<u32>(attr.y);
+    verts[o + 4u] = bitcast<u32>(attr.z);
+    verts[o + 5u] = bitcast<u32>(attr.w);
+    verts[o + 6u] = cell;
 }
 
 fn clear_tri(base: u32) {
-    for (var k = 0u; k < 18u; k = k + 1u) {
-        verts[base * 6u + k] = 0.0;
+    for (var k = 0u; k < 3u * VW; k = k + 1u) {
+        verts[base * VW + k] = 0u;
     }
+}
+
+// renderers::gpu::fans::box_quad: the two triangles over [b.x, b.z] × [b.y, b.w]
+// (continuous pixel coordinates) in slots 0 and 1 of invocation k, carrying `cell`.
+fn box_quad(k: u32, b: vec4<f32>, cell: u32) {
+    let x0 = 2.0 * b.x / P.width - 1.0;
+    let x1 = 2.0 * b.z / P.width - 1.0;
+    let y0 = 1.0 - 2.0 * b.y / P.height;
+    let y1 = 1.0 - 2.0 * b.w / P.height;
+    let z = vec4<f32>(0.0);
+    let base = k * 12u;
+    put(base, x0, y0, z, cell);
+    put(base + 1u, x1, y0, z, cell);
+    put(base + 2u, x1, y1, z, cell);
+    put(base + 3u, x0, y0, z, cell);
+    put(base + 4u, x1, y1, z, cell);
+    put(base + 5u, x0, y1, z, cell);
+    clear_tri(base + 6u);
+    clear_tri(base + 9u);
+}
+
+// Continuous pixel position of q (relative to the eye; in perspective q is in front).
+fn project_point(q: vec3<f32>) -> vec2<f32> {
+    let depth = dot(q, P.forward.xyz);
+    var u: f32;
+    var v: f32;
+    if P.perspective != 0u {
+        let t2 = 2.0 * P.half;
+        u = dot(q, P.right.xyz) / (depth * t2 * P.width / P.height);
+        v = dot(q, P.up.xyz) / (depth * t2);
+    } else {
+        u = dot(q, P.right.xyz) / (P.half * P.width / P.height);
+        v = dot(q, P.up.xyz) / P.half;
+    }
+    return clamp(vec2<f32>((u + 0.5) * P.width, (0.5 - v) * P.height), vec2<f32>(-FAR), vec2<f32>(FAR));
+}
+
+// renderers::pt::near::near_cell for a tetrahedron that the near plane cuts: the box of
+// the projection of its part in front, as inclusive pixel indices clamped to the image
+// (x0 > x1 where it misses the image). In perspective the CPU bounds that part by a plane
+// 1e-12 of the cell's depth range in front of the eye, beyond which f32 cannot resolve:
+// here a point where an edge crosses the eye plane stands for the points just in front of
+// it, which project towards infinity along its offset from the eye, so the box is
+// unbounded on that side (both sides of an axis where the offset is zero).
+fn near_box(p: array<vec3<f32>, 4>, z: array<f32, 4>) -> vec4<f32> {
+    var b = vec4<f32>(FAR, FAR, -FAR, -FAR);
+    var behind: array<bool, 4>;
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        behind[i] = select(z[i] < 0.0, z[i] <= 0.0, P.perspective != 0u);
+        if !behind[i] {
+            let x = project_point(p[i]);
+            b = vec4<f32>(min(b.xy, x), max(b.zw, x));
+        }
+    }
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        for (var j = i + 1u; j < 4u; j = j + 1u) {
+            if behind[i] == behind[j] {
+                continue;
+            }
+            let q = p[i] + (p[j] - p[i]) * (z[i] / (z[i] - z[j]));
+            if P.perspective == 0u {
+                let x = project_point(q);
+                b = vec4<f32>(min(b.xy, x), max(b.zw, x));
+            } else {
+                let r = dot(q, P.right.xyz);
+                let u = dot(q, P.up.xyz);
+                // x grows with the offset along `right`, y with the one against `up`.
+                if r >= 0.0 { b.z = FAR; }
+                if r <= 0.0 { b.x = -FAR; }
+                if u >= 0.0 { b.y = -FAR; }
+                if u <= 0.0 { b.w = FAR; }
+            }
+        }
+    }
+    let lo = max(ceil(b.xy - 0.5), vec2<f32>(0.0));
+    let hi = min(floor(b.zw - 0.5), vec2<f32>(P.width - 1.0, P.height - 1.0));
+    return vec4<f32>(lo, hi);
 }
 
 // Writes triangle slot `slot` of invocation `k` (degenerate where the CPU's snap_tri would
@@ -227,6 +318,54 @@ fn cs_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let lo = min(min(s[0], s[1]), min(s[2], s[3]));
     let hi = max(max(s[0], s[1]), max(s[2], s[3]));
     var drawn = 0u;
+    // The near plane first, in the CPU's order (near_cell, then the TF for a cut cell).
+    var zn: array<f32, 4>;
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        zn[i] = dot(p[i], P.forward.xyz);
+    }
+    let dmin = min(min(zn[0], zn[1]), min(zn[2], zn[3]));
+    let dmax = max(max(zn[0], zn[1]), max(zn[2], zn[3]));
+    let front = select(dmin >= 0.0, dmin > 0.0, P.perspective != 0u);
+    if !front {
+        let e1 = p[1] - p[0];
+        let e2 = p[2] - p[0];
+        let e3 = p[3] - p[0];
+        let det = dot(e1, cross(e2, e3));
+        // Wholly behind, or of zero volume (nothing a ray could cross): as off-screen.
+        if dmax <= 0.0 || det == 0.0 {
+            atomicAdd(&counts[1], 1u);
+            for (var j = 0u; j < 4u; j = j + 1u) {
+                clear_tri(k * 12u + j * 3u);
+            }
+            return;
+        }
+        if invisible(lo, hi) {
+            atomicAdd(&counts[0], 1u);
+            for (var j = 0u; j < 4u; j = j + 1u) {
+                clear_tri(k * 12u + j * 3u);
+            }
+            return;
+        }
+        let b = near_box(p, zn);
+        // NaN-safe: a NaN box draws nothing.
+        if !(b.x <= b.z && b.y <= b.w) {
+            atomicAdd(&counts[1], 1u);
+            for (var j = 0u; j < 4u; j = j + 1u) {
+                clear_tri(k * 12u + j * 3u);
+            }
+            return;
+        }
+        let m = NEAR_BOX_MARGIN;
+        let q = vec4<f32>(
+            max(b.x - m, 0.0),
+            max(b.y - m, 0.0),
+            min(b.z + 1.0 + m, P.width),
+            min(b.w + 1.0 + m, P.height)
+        );
+        box_quad(k, q, order[k]);
+        atomicAdd(&counts[6], 1u);
+        return;
+    }
     if invisible(lo, hi) {
         atomicAdd(&counts[0], 1u);
         for (var j = 0u; j < 4u; j = j + 1u) {
