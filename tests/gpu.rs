@@ -4,7 +4,8 @@
 //! framebuffers against the CPU's emulation, hardware filtering, the f32 `analytic` (twin
 //! against the f64 method; GPU against the ray-cast reference) and `partial` (twin against
 //! the f64 method), `--build gpu` against the CPU `doubling` build, table reuse and the
-//! uploads after a TF change, and errors as results. Where no adapter
+//! uploads after a TF change, the eye plane cutting the mesh (GPU against CPU and the
+//! ray-cast reference, both fan paths), and errors as results. Where no adapter
 //! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
 //! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
 

@@ -8,7 +8,7 @@
 //!   ([`crate::pt::snap_tri`]). Used for `vertex-linear` (its vertex colours come from the
 //!   f64 `analytic`) and where the compute pass's buffer would exceed the device's limits.
 //!
-//! A tetrahedron cut by the near plane (the eye plane; the CPU's [`crate::pt::near`]) is
+//! A tetrahedron cut by the near plane (the eye plane; the CPU's `pt::near`) is
 //! drawn by neither fan: both paths give it a quad over its pixel box whose vertices carry
 //! the cell ([`GpuVertex::cell`]), and the fragment shader (`shaders/pt.wgsl`) intersects
 //! each pixel's ray with it, from the near plane on, as the CPU does. Its place in the
@@ -154,7 +154,7 @@ pub fn write_fans(
 }
 
 /// Tetrahedron `t` against the near plane, as the CPU renderer decides
-/// ([`crate::pt::near::near_cell`], then the TF's culling): `None` where it is wholly in
+/// (`pt::near::near_cell`, then the TF's culling): `None` where it is wholly in
 /// front (the fan path draws it), `Some(Err(code))` where it is culled (0: invisible under
 /// the TF, 1: behind the eye or its part in front misses the image), else the six
 /// vertices of the quad over its pixel box, the cell appended to `cells`.

@@ -20,7 +20,11 @@
 //! pass into an RGBA target of the framebuffer's format (Rgba32Float, Rgba16Float for
 //! `--framebuffer f16`, Rgba8Unorm for `u8`: rounded by the blending hardware) plus an
 //! R8Unorm coverage target, with GPU timestamps around the pass where the adapter has
-//! them and an occlusion query counting the fragments, then read back.
+//! them and an occlusion query counting the fragments, then read back. The cells cut by
+//! the near plane (the eye plane, where the reference's rays start) are drawn as on the
+//! CPU (`pt::near`): in their place in the order, each a quad over its pixel
+//! box whose fragments intersect the pixel's ray with the cell ([`fans`]); the cells
+//! behind the eye plane are culled. [`PtStats::near_clipped`] counts them.
 //!
 //! Between frames only what changed is uploaded again ([`uploads`]: e.g. after a TF change
 //! the TF-dependent tables and cells, not the Ψ / `1 − exp` tables, the mesh or the
