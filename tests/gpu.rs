@@ -603,14 +603,18 @@ fn gpu_culls_and_classifies_as_the_cpu() {
             g.culled_offscreen,
             g.class1,
             g.class2,
-            g.degenerate
+            g.degenerate,
+            g.near_clipped,
+            g.triangles
         ),
         (
             cs.culled_invisible,
             cs.culled_offscreen,
             cs.class1,
             cs.class2,
-            cs.degenerate
+            cs.degenerate,
+            cs.near_clipped,
+            cs.triangles
         )
     );
     let (mean, p99, _, cov) = diff(&img, &cpu);
