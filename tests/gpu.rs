@@ -723,10 +723,10 @@ fn gpu_f16_framebuffer_matches_the_cpu_emulation() {
 /// (f32 bilinear weights). Measured on lavapipe: mean 2.34e-4, p99 1.14e-3, max 2.5e-3 for
 /// poly2 and poly4 alike, a thousand times the shader-filtered path's difference; with
 /// Rgba32Float tables the sampler matched the CPU as closely as the shader does (mean
-/// 2.13e-7, so [`PARITY_MEAN`] bounds it). Consistent with llvmpipe filtering unorm8
-/// textures in 8-bit fixed point (weights and/or the filtered value; this test does not
-/// separate the two); a CPU emulation of it is not written. Bounds: the measured values
-/// with a 2.1× margin.
+/// 2.13e-7, so [`PARITY_MEAN`] bounds it). llvmpipe filters unorm8 textures in 8-bit
+/// fixed point: weights rounded to 1/256, each lerp rounded to 8 bits
+/// ([`lavapipe_filters_unorm8_in_8_bit_fixed_point`]); a CPU emulation of it in the `poly*`
+/// lookup is not written yet. Bounds: the measured values with a 2.1× margin.
 const HW_FILTER_U8_MEAN: f64 = 5e-4;
 /// See [`HW_FILTER_U8_MEAN`].
 const HW_FILTER_U8_P99: f64 = 2.5e-3;
@@ -761,6 +761,42 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
         }
     }
     assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// Largest difference of a float (or 16-bit unorm) texture's hardware-filtered sample from
+/// the f32 lerp with the exact fraction, on lavapipe: measured 4.2e-8 (under one f32 ulp
+/// at 0.5 … 1, 6e-8); bound two ulps.
+const FLOAT_FILTER_MAX: f64 = 1.2e-7;
+
+/// What lavapipe's sampler does (`renderers::gpu::filter_probe`), the rule a CPU
+/// emulation of its u8 filtering would follow: every Rgba8Unorm sample, 1D and 2D, equals
+/// `lerp8` with `weight8`'s weights (x lerps first, each rounded to 8 bits — a single
+/// rounding at the end matches only 82 %, so the intermediate rounding is seen), and float
+/// and 16-bit unorm textures are filtered in f32. On another adapter it prints what it
+/// found and asserts nothing (its rule is its own).
+#[test]
+fn lavapipe_filters_unorm8_in_8_bit_fixed_point() {
+    let dev = match renderers::gpu::device::Gpu::open() {
+        Ok(d) => d,
+        Err(e @ GpuError::NoAdapter(_)) => {
+            eprintln!("SKIPPED lavapipe_filters_unorm8_in_8_bit_fixed_point: {e}");
+            return;
+        }
+        Err(e) => panic!("a GPU adapter exists but cannot be opened: {e}"),
+    };
+    let r = renderers::gpu::filter_probe::probe(&dev).unwrap();
+    eprintln!("{}: {r:?}", dev.describe());
+    if !(dev.is_emulated() && dev.info.name.contains("llvmpipe")) {
+        eprintln!("not lavapipe: the rule is not asserted");
+        return;
+    }
+    assert_eq!(r.unorm8_1d.0, r.unorm8_1d.1, "{r:?}");
+    assert_eq!(r.unorm8_2d.0, r.unorm8_2d.1, "{r:?}");
+    assert!(r.unorm8_2d_one_rounding < r.unorm8_2d.1, "{r:?}");
+    assert!(r.float_max_err <= FLOAT_FILTER_MAX, "{r:?}");
+    if let Some(e) = r.unorm16_max_err {
+        assert!(e <= FLOAT_FILTER_MAX, "{r:?}");
+    }
 }
 
 #[test]

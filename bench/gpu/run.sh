@@ -17,10 +17,11 @@ BIN=$HERE/bin
 if [[ ${1:-} == prepare ]]; then
   cd "$ROOT"
   cargo build --release -p harness
-  cargo build --release -p renderers --example gpu_build
+  cargo build --release -p renderers --example gpu_build --example filter_probe
   mkdir -p "$BIN"
   strip -o "$BIN/ptbench" target/release/ptbench
   strip -o "$BIN/gpu_build" target/release/examples/gpu_build
+  strip -o "$BIN/filter_probe" target/release/examples/filter_probe
   ls -la "$BIN"
   exit 0
 fi
@@ -47,11 +48,14 @@ pick() {
 }
 PT=$(pick ptbench ptbench)
 GB=$(pick gpu_build examples/gpu_build)
-if [[ -z $PT || -z $GB ]]; then
+FP=$(pick filter_probe examples/filter_probe)
+if [[ -z $PT || -z $GB || -z $FP ]]; then
   if command -v cargo >/dev/null; then
     say "building release binaries"
-    (cd "$ROOT" && cargo build --release -p harness && cargo build --release -p renderers --example gpu_build)
+    (cd "$ROOT" && cargo build --release -p harness &&
+      cargo build --release -p renderers --example gpu_build --example filter_probe)
     PT=$ROOT/target/release/ptbench GB=$ROOT/target/release/examples/gpu_build
+    FP=$ROOT/target/release/examples/filter_probe
   else
     echo "error: no ptbench binary in $BIN or target/release and no cargo here: run 'bench/gpu/run.sh prepare' where cargo works and carry bench/gpu/bin" >&2
     exit 2
@@ -76,9 +80,10 @@ export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
 chmod 700 "$XDG_RUNTIME_DIR"
 
 # The adapter: a clear failure where there is none (or only an emulated one).
-probe=$OUTDIR/probe.log
+WORK=$(mktemp -d)
+probe=$WORK/probe.log
 if ! "$PT" render --mesh prototype:200 --method poly2 --device gpu --size 8x6 --timing 1 \
-  --out "$OUTDIR/probe.exr" >"$probe" 2>&1; then
+  --out /dev/null >"$probe" 2>&1; then
   echo "error: no usable Vulkan adapter (ptbench render --device gpu failed):" >&2
   grep -v XDG_RUNTIME "$probe" >&2 || true
   echo "hint: 'ldconfig -p | grep libvulkan' must list the loader (carry .gl, see bench/gpu/README.md) and an ICD must exist (NVIDIA: VK_DRIVER_FILES=$NV_ICD)" >&2
@@ -92,7 +97,6 @@ if [[ $EMULATED == 1 && $REQUIRE_GPU == 1 ]]; then
   echo "error: the only Vulkan adapter is a CPU emulation ($ADAPTER); its times are no GPU figures. Set REQUIRE_GPU=0 to measure it anyway, or make the GPU's ICD visible (NVIDIA: VK_DRIVER_FILES=$NV_ICD)" >&2
   exit 4
 fi
-rm -f "$OUTDIR/probe.exr" "$OUTDIR/probe.json"
 
 COMMIT=${COMMIT:-$(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo unknown)}
 CSV=$OUTDIR/gpu_fps.csv
@@ -101,7 +105,7 @@ CSV=$OUTDIR/gpu_fps.csv
   echo "# commit $COMMIT; adapter $ADAPTER; emulated $EMULATED; host $(uname -n), $(nproc) cores; $(date -u +%FT%TZ)"
   echo "mesh,tets,method,size,fan_path,frame_ms,fps,speed_of_light_ms,draw_pass_ms,draw_fps,fans_pass_ms,submit_to_readback_ms,fragments,near_clipped,table_build_s,status"
 } >"$CSV"
-LOGS=$OUTDIR/logs
+LOGS=$WORK/logs
 mkdir -p "$LOGS"
 for mesh in $MESHES; do
   for method in $METHODS; do
@@ -135,9 +139,13 @@ done
 
 say "GPU table build (renderers/examples/gpu_build.rs $BUILD_N $BUILD_K)"
 BUILD=$OUTDIR/gpu_build.txt
-timeout "$STEP_TIMEOUT" "$GB" "$BUILD_N" "$BUILD_K" >"$BUILD" 2>"$LOGS/gpu_build.err" || echo "gpu_build failed (see logs/gpu_build.err)" >>"$BUILD"
+timeout "$STEP_TIMEOUT" "$GB" "$BUILD_N" "$BUILD_K" >"$BUILD" 2>"$LOGS/gpu_build.err" || echo "gpu_build failed (see renders.log)" >>"$BUILD"
 
-# The summary: the fps table and the build table.
+say "sampler filtering (renderers/examples/filter_probe.rs)"
+PROBE=$OUTDIR/filter_probe.txt
+timeout 60 "$FP" >"$PROBE" 2>"$LOGS/filter_probe.err" || echo "filter_probe failed (see renders.log)" >>"$PROBE"
+
+# The summary: the fps table, the build table, the filtering probe.
 MD=$OUTDIR/SUMMARY.md
 {
   echo "# GPU renderer on $ADAPTER"
@@ -155,6 +163,18 @@ MD=$OUTDIR/SUMMARY.md
   echo '```'
   cat "$BUILD"
   echo '```'
+  echo
+  echo "## Hardware linear filtering against lavapipe's 8-bit rule (\`renderers::gpu::filter_probe\`)"
+  echo
+  echo '```'
+  cat "$PROBE"
+  echo '```'
 } >"$MD"
+# Every report in one file (a device machine sends back at most 8 files).
+for f in "$probe" "$LOGS"/*; do
+  echo "=== $(basename "$f")"
+  grep -v XDG_RUNTIME "$f" || true
+done >"$OUTDIR/renders.log"
+rm -rf "$WORK"
 cat "$MD"
-say "done: $CSV, $MD, $BUILD"
+say "done: $CSV, $MD, $BUILD, $PROBE, $OUTDIR/renders.log"

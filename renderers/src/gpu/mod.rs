@@ -38,6 +38,7 @@ pub mod analytic;
 pub mod build;
 pub mod device;
 pub mod fans;
+pub mod filter_probe;
 pub mod partial;
 pub mod tables;
 pub mod uploads;
