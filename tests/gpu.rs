@@ -725,11 +725,22 @@ fn gpu_f16_framebuffer_matches_the_cpu_emulation() {
 /// Rgba32Float tables the sampler matched the CPU as closely as the shader does (mean
 /// 2.13e-7, so [`PARITY_MEAN`] bounds it). llvmpipe filters unorm8 textures in 8-bit
 /// fixed point: weights rounded to 1/256, each lerp rounded to 8 bits
-/// ([`lavapipe_filters_unorm8_in_8_bit_fixed_point`]); a CPU emulation of it in the `poly*`
-/// lookup is not written yet. Bounds: the measured values with a 2.1× margin.
+/// ([`lavapipe_filters_unorm8_in_8_bit_fixed_point`]), which the CPU lookup emulates on
+/// request ([`HW_FILTER_EMULATED_MEAN`]). Bounds: the measured values with a 2.1× margin.
 const HW_FILTER_U8_MEAN: f64 = 5e-4;
 /// See [`HW_FILTER_U8_MEAN`].
 const HW_FILTER_U8_P99: f64 = 2.5e-3;
+
+/// The GPU's hardware-filtered u8 `poly*` tables against the CPU lookup that emulates
+/// lavapipe's filtering (`PolyMethod::with_hardware_filter_u8`). Measured on lavapipe:
+/// mean 3.3e-7, p99 1.18e-6 for poly2 and poly4 (against the plain CPU lookup: 2.34e-4,
+/// 1.14e-3, [`HW_FILTER_U8_MEAN`]); the max, 8.1e-4, is one of the rare fragments whose
+/// weight rounds the other way (the sampler's texel coordinate is not exactly the
+/// emulation's f32 one). Asserted on lavapipe only (another adapter filters by its own
+/// rule); bounds 3×.
+const HW_FILTER_EMULATED_MEAN: f64 = 1e-6;
+/// See [`HW_FILTER_EMULATED_MEAN`].
+const HW_FILTER_EMULATED_P99: f64 = 3.5e-6;
 
 #[test]
 fn gpu_hardware_filtering_against_the_cpu_lookup() {
@@ -761,6 +772,28 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
         }
     }
     assert!(fails.is_empty(), "{fails:#?}");
+    // The CPU lookup emulating lavapipe's 8-bit filtering against the sampler itself.
+    let lavapipe = gpu.adapter().contains("llvmpipe");
+    for name in ["poly2", "poly4"] {
+        let sp = spec(&mesh, Precision::U8);
+        let Method::Poly(p) = Method::build(name, &tf, &sp).unwrap() else {
+            unreachable!("{name} is a poly method")
+        };
+        let m = Method::Poly(p.with_hardware_filter_u8(true));
+        let sh = Shading::Segment(&m);
+        let opts = PtOptions::default();
+        let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+        let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
+        let (mean, p99, max, cov) = diff(&img, &cpu);
+        eprintln!(
+            "{name}-u8-hw-filter vs the CPU's emulation of it: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {}",
+            gs.pt.fragments, cs.fragments
+        );
+        if lavapipe && (mean > HW_FILTER_EMULATED_MEAN || p99 > HW_FILTER_EMULATED_P99) {
+            fails.push(format!("{name}-u8 emulated: mean {mean:e} p99 {p99:e}"));
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
 }
 
 /// Largest difference of a float (or 16-bit unorm) texture's hardware-filtered sample from
@@ -768,8 +801,8 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
 /// at 0.5 … 1, 6e-8); bound two ulps.
 const FLOAT_FILTER_MAX: f64 = 1.2e-7;
 
-/// What lavapipe's sampler does (`renderers::gpu::filter_probe`), the rule a CPU
-/// emulation of its u8 filtering would follow: every Rgba8Unorm sample, 1D and 2D, equals
+/// What lavapipe's sampler does (`renderers::gpu::filter_probe`), the rule the CPU
+/// emulation of its u8 filtering follows (`PolyMethod::with_hardware_filter_u8`): every Rgba8Unorm sample, 1D and 2D, equals
 /// `lerp8` with `weight8`'s weights (x lerps first, each rounded to 8 bits — a single
 /// rounding at the end matches only 82 %, so the intermediate rounding is seen), and float
 /// and 16-bit unorm textures are filtered in f32. On another adapter it prints what it

@@ -114,7 +114,9 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value = "cpu")]
     pub device: DeviceArg,
     /// With --device gpu: filter poly* tables in the shader with the CPU's weights, or by
-    /// the sampler's hardware linear filtering.
+    /// the sampler's hardware linear filtering. With --device cpu, `hardware` emulates
+    /// lavapipe's 8-bit hardware filtering of u8 poly* tables (weights rounded to 1/256,
+    /// each lerp rounded to 8 bits); other tables are filtered as by `shader`.
     #[arg(long, value_enum, default_value = "shader")]
     pub gpu_filter: GpuFilterArg,
     #[command(flatten)]
@@ -191,6 +193,19 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         _ => dev.build_method(&a.method, &tf, &spec)?,
     };
     let build = t0.elapsed();
+    let method = match method {
+        Method::Poly(p)
+            if a.device == DeviceArg::Cpu
+                && a.gpu_filter == GpuFilterArg::Hardware
+                && p.precision() == Precision::U8 =>
+        {
+            println!(
+                "--gpu-filter hardware on the CPU: the u8 lookup emulates lavapipe's 8-bit hardware filtering"
+            );
+            Method::Poly(p.with_hardware_filter_u8(true))
+        }
+        m => m,
+    };
     let label = crate::options::label(desc, &spec);
     println!(
         "{label}: tables built in {:.3} s ({} bytes); l_max {}",

@@ -354,6 +354,8 @@ pub struct PolyMethod {
     precision: Precision,
     normalize: bool,
     exp_table: bool,
+    /// Emulate the sampler's linear filtering of u8 tables ([`PolyMethod::with_hardware_filter_u8`]).
+    hw_u8: bool,
     /// `n² × (order+1)` RGBA blocks, texel-major (see the module documentation).
     texels: Vec<Texel>,
     exp: ExpTable,
@@ -447,6 +449,7 @@ impl PolyMethod {
             precision,
             normalize,
             exp_table: precision != Precision::F32,
+            hw_u8: false,
             texels,
             exp: ExpTable::build(precision),
             coef_sb,
@@ -461,6 +464,23 @@ impl PolyMethod {
     pub fn with_exp_table(mut self, table: bool) -> Self {
         self.exp_table = table;
         self
+    }
+
+    /// With `true` at u8 precision, the lookup emulates a sampler's hardware linear
+    /// filtering of the u8 tables (the GPU renderer's `--gpu-filter hardware`) as lavapipe
+    /// does it (`renderers::gpu::filter_probe`, test
+    /// `lavapipe_filters_unorm8_in_8_bit_fixed_point`): the texel coordinate from the
+    /// shader's texture coordinate, weights rounded half to even to 1/256, each lerp of the
+    /// stored 8-bit levels rounded to 8 bits (along `sf` first), then the channel's scale and
+    /// bias. One segment at a time (no batch kernel); other precisions are unchanged.
+    pub fn with_hardware_filter_u8(mut self, on: bool) -> Self {
+        self.hw_u8 = on && self.precision == Precision::U8;
+        self
+    }
+
+    /// True when the lookup emulates hardware u8 filtering.
+    pub fn emulates_hardware_filter_u8(&self) -> bool {
+        self.hw_u8
     }
 
     /// True when opacity comes from the 1D `1 − exp` table.
@@ -574,8 +594,73 @@ impl PolyMethod {
     /// [`PolyMethod::eval`] for a segment inside the domain: the three stages.
     #[inline(always)]
     fn eval_inside<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        if self.hw_u8 {
+            return self.eval_hw_u8(sf, sb, l);
+        }
         let (c, l) = self.coords(sf, sb, l);
         let (p, tau) = self.blend::<N>(c.base, c.w, l);
+        self.finish(p, tau)
+    }
+
+    /// [`PolyMethod::eval_inside`] with the emulated hardware u8 filtering
+    /// ([`PolyMethod::with_hardware_filter_u8`]); the GPU shader's operations
+    /// (`poly.wgsl` with `poly_fetch_hardware.wgsl`) otherwise.
+    #[inline(never)]
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
+    fn eval_hw_u8(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        let n = self.n;
+        let (nf, top) = (n as f32, (n - 1) as f32);
+        // The sampler's texel coordinate of the shader's `uv = (x + ½)/n`: its cell and
+        // 8-bit weight (clamped to the last cell, where weight 256 is the edge texel).
+        let axis = |s: f32| {
+            let x = ((s - self.s0) * self.inv_ds).max(0.0).min(top);
+            let t = (x + 0.5) / nf * nf - 0.5;
+            let v = t * 256.0;
+            let r = v.round();
+            let q = if (v - v.trunc()).abs() == 0.5 && r % 2.0 != 0.0 {
+                r - v.signum()
+            } else {
+                r
+            } as i64;
+            let i = (q >> 8).clamp(0, n as i64 - 2);
+            (i as usize, (q - 256 * i).clamp(0, 256))
+        };
+        let ((i, wx), (j, wy)) = (axis(sf), axis(sb));
+        let lerp8 = |p: i64, q: i64, w: i64| (p * (256 - w) + q * w + 128) >> 8;
+        let k1 = self.order + 1;
+        let fetch = |b: usize| {
+            let t = |ii: usize, jj: usize| self.texels[(jj * n + ii) * k1 + b].0;
+            let (t00, t10, t01, t11) = (t(i, j), t(i + 1, j), t(i, j + 1), t(i + 1, j + 1));
+            let mut v = [0.0f32; 4];
+            for c in 0..4 {
+                let s = match c {
+                    3 if b == 0 => self.rho_sb,
+                    3 => ScaleBias::IDENTITY,
+                    _ => self.coef_sb[self.order - b][c],
+                };
+                // The stored level, as the GPU upload encodes it.
+                let q = |x: f32| (((x - s.bias) / s.scale).clamp(0.0, 1.0) * 255.0).round() as i64;
+                let r = lerp8(
+                    lerp8(q(t00[c]), q(t10[c]), wx),
+                    lerp8(q(t01[c]), q(t11[c]), wx),
+                    wy,
+                );
+                v[c] = s.bias + s.scale * (r as f32 / 255.0);
+            }
+            v
+        };
+        let l = l.max(0.0);
+        let v0 = fetch(0);
+        let tau = l * v0[3];
+        let u = l * self.inv_lmax;
+        let mut p = v0;
+        for b in 1..k1 {
+            let f = fetch(b);
+            for c in 0..4 {
+                p[c] = p[c] * u + f[c];
+            }
+        }
+        let p = p.map(|x| x.max(0.0).min(1.0));
         self.finish(p, tau)
     }
 
@@ -755,6 +840,12 @@ impl SegmentMethod for PolyMethod {
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         use crate::simd::dispatch;
+        if self.hw_u8 {
+            for (s, o) in segs.iter().zip(out.iter_mut()) {
+                *o = self.integrate_f32(s.sf, s.sb, s.l);
+            }
+            return;
+        }
         match self.order {
             0 => dispatch(&PolyKernel::<0>(self), segs, out),
             1 => dispatch(&PolyKernel::<1>(self), segs, out),

@@ -1,5 +1,5 @@
 //! How the adapter's sampler filters linearly, for the CPU emulation of hardware-filtered
-//! lookups (issue 11: "including its 8-bit fixed-point weights, if you can establish them
+//! lookups (`fits::tables::PolyMethod::with_hardware_filter_u8`) (issue 11: "including its 8-bit fixed-point weights, if you can establish them
 //! on lavapipe"): [`sample_linear`] samples a small texture at given coordinates, and
 //! [`weight8`] / [`lerp8`] are the rule that lavapipe's (llvmpipe's) Rgba8Unorm filtering
 //! was found to follow exactly (`tests/gpu.rs`, `lavapipe_filters_unorm8_in_8_bit_fixed_point`;
