@@ -27,7 +27,7 @@ const CELL_MAX_DIFF: f64 = 2e-4;
 /// (checked by [`CELL_MAX_DIFF`]). Measured: at most 1 px per cell; allowed 4.
 const EDGE_COVERAGE_PX: usize = 4;
 
-fn one_cell(p: [DVec3; 4], s: [f64; 4]) -> Option<Mesh> {
+pub(crate) fn one_cell(p: [DVec3; 4], s: [f64; 4]) -> Option<Mesh> {
     Mesh::build(
         RawMesh {
             source: "geometry stress".into(),
@@ -44,7 +44,7 @@ fn one_cell(p: [DVec3; 4], s: [f64; 4]) -> Option<Mesh> {
 }
 
 /// The shapes: (name, vertices). Each kind several times with random placement.
-fn shapes(r: &mut Pcg64) -> Vec<(&'static str, [DVec3; 4])> {
+pub(crate) fn shapes(r: &mut Pcg64) -> Vec<(&'static str, [DVec3; 4])> {
     let v = |r: &mut Pcg64| DVec3::new(r.random(), r.random(), r.random());
     let mut out = Vec::new();
     for _ in 0..12 {
@@ -84,7 +84,7 @@ fn shapes(r: &mut Pcg64) -> Vec<(&'static str, [DVec3; 4])> {
 
 /// Orthographic camera looking down −z at the unit square, 32×32 pixels of 1/32 each:
 /// pixel centres at (i + ½)/32.
-fn ortho() -> Camera {
+pub(crate) fn ortho() -> Camera {
     Camera::look_at(
         DVec3::new(0.5, 0.5, 3.0),
         DVec3::new(0.5, 0.5, 0.0),

@@ -5,7 +5,9 @@
 //! against the f64 method; GPU against the ray-cast reference) and `partial` (twin against
 //! the f64 method), `--build gpu` against the CPU `doubling` build, table reuse and the
 //! uploads after a TF change, the eye plane cutting the mesh (GPU against CPU and the
-//! ray-cast reference, both fan paths), and errors as results. Where no adapter
+//! ray-cast reference, both fan paths), the awkward single cells of `geometry` (eye
+//! inside too), lavapipe's filtering rule and its CPU emulation, and errors as results.
+//! Where no adapter
 //! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
 //! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
 
@@ -1283,5 +1285,124 @@ fn gpu_clips_at_the_near_plane_as_the_cpu_and_the_reference() {
         }
     }
     gpu.set_fan_path(FanPath::Compute);
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// The awkward single cells of `tests/geometry.rs` (slivers 1e-7 thin, needles, vertices
+/// 1e-9 apart, faces along the view) on the GPU (compute fans) against the CPU, from
+/// outside, with the eye inside the cell (the near-plane quad and its f32 intersection) and
+/// with the cell behind the eye: no non-finite pixel, the same cells drawn and culled (but
+/// where two vertices are 1e-9 apart: 3e-8 of f32 resolution at their distance from the eye
+/// makes that cell of zero volume, culled on the GPU where the CPU's f64 draws it with
+/// zero-length segments; and the split between classes 1 and 2, which rounding decides for
+/// such a projection, is not compared). Measured on lavapipe over 208 renders, the largest
+/// per-pixel difference: 1.2e-5 (the eye inside a near-coincident cell, drawn by the CPU
+/// alone) and at most 8.1e-6 elsewhere, but for [`GPU_SLIVER_EYE_INSIDE_MAX`]. Bound 3×.
+const GPU_CELL_MAX_DIFF: f64 = 4e-5;
+/// See [`GPU_CELL_MAX_DIFF`]: the eye inside a 1e-7-thin sliver, 9.2e-4 (its edge matrix's
+/// determinant is 1e-7 of its scale, so f32 barycentrics keep few digits there); bound 3×.
+const GPU_SLIVER_EYE_INSIDE_MAX: f64 = 3e-3;
+
+#[test]
+fn gpu_draws_awkward_cells_as_the_cpu() {
+    use rand::SeedableRng;
+    let Some(mut gpu) = gpu_or_skip("gpu_draws_awkward_cells_as_the_cpu") else {
+        return;
+    };
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let mut r = rand_pcg::Pcg64::seed_from_u64(9);
+    let opts = PtOptions {
+        interp: Interp::Perspective,
+        ..PtOptions::default()
+    };
+    let (mut worst, mut worst_at, mut cases, mut near) = (0.0f64, String::new(), 0, 0);
+    let mut fails = Vec::new();
+    let mut by_case = std::collections::BTreeMap::<String, f64>::new();
+    for (kind, p) in crate::geometry::shapes(&mut r) {
+        use rand::Rng;
+        let s = [r.random(), r.random(), r.random(), r.random()];
+        let Some(mesh) = crate::geometry::one_cell(p, s).filter(|m| !m.tets().is_empty()) else {
+            continue;
+        };
+        let c = (p[0] + p[1] + p[2] + p[3]) / 4.0;
+        let persp = Projection::Perspective { fov_deg: 60.0 };
+        let mut cams = vec![("orthographic", crate::geometry::ortho())];
+        for (what, eye, look, up) in [
+            (
+                "perspective",
+                c + glam::DVec3::new(0.3, -2.0, 1.5),
+                c,
+                glam::DVec3::Z,
+            ),
+            (
+                "eye inside",
+                c,
+                c + glam::DVec3::new(0.2, 1.0, 0.1),
+                glam::DVec3::Z,
+            ),
+            (
+                "cell behind the eye",
+                c + glam::DVec3::new(0.0, 0.0, 2.0),
+                c + glam::DVec3::new(0.0, 0.0, 4.0),
+                glam::DVec3::Y,
+            ),
+        ] {
+            cams.push((what, Camera::look_at(eye, look, up, persp, 32, 32).unwrap()));
+        }
+        for (what, cam) in cams {
+            let order = mpvo_order(&mesh, &cam);
+            let sh = Shading::Segment(&m);
+            let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+            let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
+            let g = &gs.pt;
+            let label = format!("{kind}, {what}");
+            cases += 1;
+            near += g.near_clipped;
+            if !img.data.iter().flatten().all(|v| v.is_finite()) {
+                fails.push(format!("{label}: a non-finite pixel"));
+            }
+            let counts = |st: &renderers::pt::PtStats| {
+                (
+                    st.near_clipped,
+                    st.culled_offscreen,
+                    st.class1 + st.class2 + st.degenerate,
+                )
+            };
+            if kind != "near-coincident" && counts(g) != counts(&cs) {
+                fails.push(format!("{label}: counts\n gpu {g:?}\n cpu {cs:?}"));
+            }
+            let max = img
+                .data
+                .iter()
+                .zip(&cpu.data)
+                .flat_map(|(a, b)| (0..4).map(move |k| (a[k] - b[k]).abs() as f64))
+                .fold(0.0, f64::max);
+            let e = by_case.entry(format!("{kind}, {what}")).or_default();
+            *e = e.max(max);
+            if max > worst {
+                (worst, worst_at) = (max, label.clone());
+            }
+        }
+    }
+    eprintln!(
+        "awkward cells on the GPU: {cases} renders ({near} near-plane cells drawn), worst GPU vs CPU {worst:.3e} ({worst_at})"
+    );
+    let per: Vec<String> = by_case
+        .iter()
+        .map(|(k, v)| format!("{k} {v:.1e}"))
+        .collect();
+    eprintln!("worst per kind and camera: {}", per.join("; "));
+    assert!(near > 0, "the eye-inside cameras cut cells");
+    for (case, &max) in &by_case {
+        let bound = if case == "sliver, eye inside" {
+            GPU_SLIVER_EYE_INSIDE_MAX
+        } else {
+            GPU_CELL_MAX_DIFF
+        };
+        if max > bound {
+            fails.push(format!("{case}: GPU vs CPU {max:e} > {bound:e}"));
+        }
+    }
     assert!(fails.is_empty(), "{fails:#?}");
 }
