@@ -7,9 +7,10 @@
 //! uploads after a TF change, the eye plane cutting the mesh (GPU against CPU and the
 //! ray-cast reference, both fan paths), the awkward single cells of `geometry` (eye
 //! inside too), lavapipe's filtering rule and its CPU emulation, and errors as results.
-//! Where no adapter
-//! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
-//! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
+//! Where no adapter exists each GPU test prints one line saying it skipped and why (CI
+//! installs lavapipe, so they run there). Images are 128×96 (96×72 and 32×32 for the
+//! near-plane and single-cell cases); the module takes about 60 s on lavapipe on 2 busy
+//! cores.
 
 use fits::{Fit, Method, Precision, TableSpec, TransferFunction};
 use renderers::camera::{Camera, Projection};
