@@ -103,7 +103,7 @@ CSV=$OUTDIR/gpu_fps.csv
 {
   echo "# bench/gpu/run.sh: ptbench render --device gpu --timing $FRAMES --size $SIZE (orbit camera, centroid sort, f32 tables and framebuffer, screen-linear interpolation)"
   echo "# commit $COMMIT; adapter $ADAPTER; emulated $EMULATED; host $(uname -n), $(nproc) cores; $(date -u +%FT%TZ)"
-  echo "mesh,tets,method,size,fan_path,frame_ms,fps,speed_of_light_ms,draw_pass_ms,draw_fps,fans_pass_ms,submit_to_readback_ms,fragments,near_clipped,table_build_s,status"
+  echo "mesh,tets,method,size,fan_path,frame_ms,fps,speed_of_light_ms,draw_pass_ms,draw_fps,fans_pass_ms,fans_wall_bound_ms,submit_to_readback_ms,fragments,near_clipped,table_build_s,status"
 } >"$CSV"
 LOGS=$WORK/logs
 mkdir -p "$LOGS"
@@ -129,11 +129,13 @@ for mesh in $MESHES; do
       fans=$(f 's/.*fans written on the CPU \([0-9.]*\) ms.*/\1/p')
       path=cpu
     fi
+    # On an emulated adapter the note bounds the compute pass by the wall clock.
+    fans_wall=$(f 's/.*minus the draw pass, \([0-9.]*\) ms, bounds.*/\1/p')
     submit=$(f 's/.*submit to readback \([0-9.]*\) ms.*/\1/p')
     fps=$(awk -v t="$frame" 'BEGIN { if (t > 0) printf "%.2f", 1000 / t }')
     dfps=$(awk -v t="$draw" 'BEGIN { if (t > 0) printf "%.2f", 1000 / t }')
     [[ -z $frame ]] && status=failed
-    echo "$mesh,$tets,$method,$SIZE,$path,$frame,$fps,$sol,$draw,$dfps,$fans,$submit,$frags,$near,$build,$status" >>"$CSV"
+    echo "$mesh,$tets,$method,$SIZE,$path,$frame,$fps,$sol,$draw,$dfps,$fans,$fans_wall,$submit,$frags,$near,$build,$status" >>"$CSV"
   done
 done
 
@@ -156,7 +158,7 @@ MD=$OUTDIR/SUMMARY.md
   echo
   echo "| mesh | tets | method | fans | frame ms | fps | draw ms | draw fps | fans ms | fragments | status |"
   echo "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"
-  grep -v '^#' "$CSV" | tail -n +2 | awk -F, '{ printf "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n", $1, $2, $3, $5, $6, $7, $9, $10, $11, $13, $16 }'
+  grep -v '^#' "$CSV" | tail -n +2 | awk -F, '{ printf "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n", $1, $2, $3, $5, $6, $7, $9, $10, $11, $14, $17 }'
   echo
   echo "## GPU table build (\`--build gpu\`) beside the CPU builds"
   echo

@@ -203,6 +203,14 @@ impl Device {
             Device::Gpu(g) => g.last.as_ref().map(|s| {
                 let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
                 let fans = match s.fans {
+                    // lavapipe's compute-pass timestamps read ~0 after the first frame
+                    // (measured: 0.01–3 ms for a pass whose frames take 950 ms more than
+                    // the CPU-written fans'); the wall clock outside the draw bounds it.
+                    renderers::gpu::FanPath::Compute if s.emulated => format!(
+                        "fans by the compute pass {:.2} ms (its timestamps are unreliable on this emulated adapter: submit to readback minus the draw pass, {:.1} ms, bounds the pass)",
+                        ms(s.pt.project),
+                        ms(s.submit_wall.saturating_sub(s.draw))
+                    ),
                     renderers::gpu::FanPath::Compute => {
                         format!("fans by the compute pass {:.2} ms", ms(s.pt.project))
                     }
