@@ -260,7 +260,8 @@ fn gpu_matches_cpu_at_limited_precision() {
         Precision::U12,
         Precision::U8,
     ] {
-        for name in ["poly2", "preint3d", "partial"] {
+        // (`stein` has no table precision: its 1D table is f32.)
+        for name in ["poly2", "poly4", "preint3d", "partial"] {
             let label = format!("{name}-{p}");
             let c = run_case(
                 &mut gpu,
