@@ -4,9 +4,13 @@
 //! framebuffers against the CPU's emulation, hardware filtering, the f32 `analytic` (twin
 //! against the f64 method; GPU against the ray-cast reference) and `partial` (twin against
 //! the f64 method), `--build gpu` against the CPU `doubling` build, table reuse and the
-//! uploads after a TF change, and errors as results. Where no adapter
-//! exists each GPU test prints one line saying it skipped and why (CI installs lavapipe, so
-//! they run there). Images are 128×96; the module takes about 20 s on lavapipe.
+//! uploads after a TF change, the eye plane cutting the mesh (GPU against CPU and the
+//! ray-cast reference, both fan paths), the awkward single cells of `geometry` (eye
+//! inside too), lavapipe's filtering rule and its CPU emulation, and errors as results.
+//! Where no adapter exists each GPU test prints one line saying it skipped and why (CI
+//! installs lavapipe, so they run there). Images are 128×96 (96×72 and 32×32 for the
+//! near-plane and single-cell cases); the module takes about 60 s on lavapipe on 2 busy
+//! cores.
 
 use fits::{Fit, Method, Precision, TableSpec, TransferFunction};
 use renderers::camera::{Camera, Projection};
@@ -256,7 +260,8 @@ fn gpu_matches_cpu_at_limited_precision() {
         Precision::U12,
         Precision::U8,
     ] {
-        for name in ["poly2", "preint3d", "partial"] {
+        // (`stein` has no table precision: its 1D table is f32.)
+        for name in ["poly2", "poly4", "preint3d", "partial"] {
             let label = format!("{name}-{p}");
             let c = run_case(
                 &mut gpu,
@@ -602,14 +607,18 @@ fn gpu_culls_and_classifies_as_the_cpu() {
             g.culled_offscreen,
             g.class1,
             g.class2,
-            g.degenerate
+            g.degenerate,
+            g.near_clipped,
+            g.triangles
         ),
         (
             cs.culled_invisible,
             cs.culled_offscreen,
             cs.class1,
             cs.class2,
-            cs.degenerate
+            cs.degenerate,
+            cs.near_clipped,
+            cs.triangles
         )
     );
     let (mean, p99, _, cov) = diff(&img, &cpu);
@@ -718,13 +727,24 @@ fn gpu_f16_framebuffer_matches_the_cpu_emulation() {
 /// (f32 bilinear weights). Measured on lavapipe: mean 2.34e-4, p99 1.14e-3, max 2.5e-3 for
 /// poly2 and poly4 alike, a thousand times the shader-filtered path's difference; with
 /// Rgba32Float tables the sampler matched the CPU as closely as the shader does (mean
-/// 2.13e-7, so [`PARITY_MEAN`] bounds it). Consistent with llvmpipe filtering unorm8
-/// textures in 8-bit fixed point (weights and/or the filtered value; this test does not
-/// separate the two); a CPU emulation of it is not written. Bounds: the measured values
-/// with a 2.1× margin.
+/// 2.13e-7, so [`PARITY_MEAN`] bounds it). llvmpipe filters unorm8 textures in 8-bit
+/// fixed point: weights rounded to 1/256, each lerp rounded to 8 bits
+/// ([`lavapipe_filters_unorm8_in_8_bit_fixed_point`]), which the CPU lookup emulates on
+/// request ([`HW_FILTER_EMULATED_MEAN`]). Bounds: the measured values with a 2.1× margin.
 const HW_FILTER_U8_MEAN: f64 = 5e-4;
 /// See [`HW_FILTER_U8_MEAN`].
 const HW_FILTER_U8_P99: f64 = 2.5e-3;
+
+/// The GPU's hardware-filtered u8 `poly*` tables against the CPU lookup that emulates
+/// lavapipe's filtering (`PolyMethod::with_hardware_filter_u8`). Measured on lavapipe:
+/// mean 3.3e-7, p99 1.18e-6 for poly2 and poly4 (against the plain CPU lookup: 2.34e-4,
+/// 1.14e-3, [`HW_FILTER_U8_MEAN`]); the max, 8.1e-4, is one of the rare fragments whose
+/// weight rounds the other way (the sampler's texel coordinate is not exactly the
+/// emulation's f32 one). Asserted on lavapipe only (another adapter filters by its own
+/// rule); bounds 3×.
+const HW_FILTER_EMULATED_MEAN: f64 = 1e-6;
+/// See [`HW_FILTER_EMULATED_MEAN`].
+const HW_FILTER_EMULATED_P99: f64 = 3.5e-6;
 
 #[test]
 fn gpu_hardware_filtering_against_the_cpu_lookup() {
@@ -756,6 +776,64 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
         }
     }
     assert!(fails.is_empty(), "{fails:#?}");
+    // The CPU lookup emulating lavapipe's 8-bit filtering against the sampler itself.
+    let lavapipe = gpu.adapter().contains("llvmpipe");
+    for name in ["poly2", "poly4"] {
+        let sp = spec(&mesh, Precision::U8);
+        let Method::Poly(p) = Method::build(name, &tf, &sp).unwrap() else {
+            unreachable!("{name} is a poly method")
+        };
+        let m = Method::Poly(p.with_hardware_filter_u8(true));
+        let sh = Shading::Segment(&m);
+        let opts = PtOptions::default();
+        let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+        let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
+        let (mean, p99, max, cov) = diff(&img, &cpu);
+        eprintln!(
+            "{name}-u8-hw-filter vs the CPU's emulation of it: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {}",
+            gs.pt.fragments, cs.fragments
+        );
+        if lavapipe && (mean > HW_FILTER_EMULATED_MEAN || p99 > HW_FILTER_EMULATED_P99) {
+            fails.push(format!("{name}-u8 emulated: mean {mean:e} p99 {p99:e}"));
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// Largest difference of a float (or 16-bit unorm) texture's hardware-filtered sample from
+/// the f32 lerp with the exact fraction, on lavapipe: measured 4.2e-8 (under one f32 ulp
+/// at 0.5 … 1, 6e-8); bound two ulps.
+const FLOAT_FILTER_MAX: f64 = 1.2e-7;
+
+/// What lavapipe's sampler does (`renderers::gpu::filter_probe`), the rule the CPU
+/// emulation of its u8 filtering follows (`PolyMethod::with_hardware_filter_u8`): every Rgba8Unorm sample, 1D and 2D, equals
+/// `lerp8` with `weight8`'s weights (x lerps first, each rounded to 8 bits — a single
+/// rounding at the end matches only 82 %, so the intermediate rounding is seen), and float
+/// and 16-bit unorm textures are filtered in f32. On another adapter it prints what it
+/// found and asserts nothing (its rule is its own).
+#[test]
+fn lavapipe_filters_unorm8_in_8_bit_fixed_point() {
+    let dev = match renderers::gpu::device::Gpu::open() {
+        Ok(d) => d,
+        Err(e @ GpuError::NoAdapter(_)) => {
+            eprintln!("SKIPPED lavapipe_filters_unorm8_in_8_bit_fixed_point: {e}");
+            return;
+        }
+        Err(e) => panic!("a GPU adapter exists but cannot be opened: {e}"),
+    };
+    let r = renderers::gpu::filter_probe::probe(&dev).unwrap();
+    eprintln!("{}: {r:?}", dev.describe());
+    if !(dev.is_emulated() && dev.info.name.contains("llvmpipe")) {
+        eprintln!("not lavapipe: the rule is not asserted");
+        return;
+    }
+    assert_eq!(r.unorm8_1d.0, r.unorm8_1d.1, "{r:?}");
+    assert_eq!(r.unorm8_2d.0, r.unorm8_2d.1, "{r:?}");
+    assert!(r.unorm8_2d_one_rounding < r.unorm8_2d.1, "{r:?}");
+    assert!(r.float_max_err <= FLOAT_FILTER_MAX, "{r:?}");
+    if let Some(e) = r.unorm16_max_err {
+        assert!(e <= FLOAT_FILTER_MAX, "{r:?}");
+    }
 }
 
 #[test]
@@ -1060,4 +1138,273 @@ fn gpu_tf_change_uploads_only_what_changed() {
             assert!(renderers::image::pixels_differing(&img_a, &img_b, 1e-3) > 0);
         }
     }
+}
+
+/// Cameras whose eye plane cuts the mesh (`prototype:3000`, as the CPU's near-plane test in
+/// `tests/pt.rs`): the eye inside it (perspective) and the eye plane through its centre
+/// (orthographic).
+fn near_plane_cameras(mesh: &Mesh) -> Vec<(&'static str, Camera)> {
+    let b = mesh.bounds();
+    let (lo, hi) = (glam::DVec3::from(b.min), glam::DVec3::from(b.max));
+    let centre = 0.5 * (lo + hi);
+    vec![
+        (
+            "perspective, eye inside",
+            Camera::look_at(
+                centre + glam::DVec3::new(0.013, -0.007, 0.011) * (hi - lo),
+                centre + glam::DVec3::new(1.0, 0.3, 0.2) * (hi - lo),
+                glam::DVec3::Z,
+                Projection::Perspective { fov_deg: 70.0 },
+                96,
+                72,
+            )
+            .unwrap(),
+        ),
+        (
+            "orthographic, eye plane through the centre",
+            Camera::look_at(
+                centre,
+                centre + glam::DVec3::new(1.0, 0.4, 0.3),
+                glam::DVec3::Z,
+                Projection::Orthographic {
+                    height: 1.2 * (hi - lo).length(),
+                },
+                96,
+                72,
+            )
+            .unwrap(),
+        ),
+    ]
+}
+
+/// GPU against CPU with the eye plane cutting the mesh (`analytic`, perspective-correct
+/// interpolation, both fan paths; `vertex-linear` on the CPU path, its only one): the cells
+/// cut by the near plane (12 in perspective, 439 orthographic) are intersected per pixel in
+/// f32 relative to the eye on the GPU, in f64 on the CPU. Measured on lavapipe (96×72),
+/// worst of the six cases: mean 2.7e-7, p99 1.7e-6 (orthographic `vertex-linear`; the
+/// perspective cases 5e-8, 2.4e-7 = two f32 ulps near 1); bounds 3×. With the near-plane
+/// cells left undrawn (the GPU renderer before): mean 3.7e-2 … 6.5e-2.
+const NEAR_GPU_CPU_MEAN: f64 = 8e-7;
+/// See [`NEAR_GPU_CPU_MEAN`].
+const NEAR_GPU_CPU_P99: f64 = 5e-6;
+/// The GPU's f32 `analytic` with the eye plane cutting the mesh against the ray-cast
+/// reference (whose rays start at the eye plane). Measured on lavapipe: mean 2.2e-7, p99
+/// 1.3e-6 (orthographic), 4.6e-8, 1.8e-7 (perspective); the CPU's own bounds for this
+/// scene are `tests/pt.rs`'s `NEAR_PLANE_*` (3e-7, 1.2e-6) for f64 `analytic`; these are
+/// the GPU's measured figures × 3.
+const NEAR_GPU_REFERENCE_MEAN: f64 = 7e-7;
+/// See [`NEAR_GPU_REFERENCE_MEAN`].
+const NEAR_GPU_REFERENCE_P99: f64 = 4e-6;
+
+/// Fragments the renderers may disagree on with near-plane cells: besides the fill rule
+/// ([`FILL_RULE_OUTLIERS`]), a pixel's ray that grazes a cut cell's face or edge can miss
+/// it in f32 and hit it in f64 (or the reverse). Measured: 2 of 111,718 (perspective, both
+/// fan paths), 0 of 16,723 (orthographic); bound 5×.
+const NEAR_FRAGMENT_OUTLIERS: u64 = 10;
+
+#[test]
+fn gpu_clips_at_the_near_plane_as_the_cpu_and_the_reference() {
+    let Some(mut gpu) = gpu_or_skip("gpu_clips_at_the_near_plane_as_the_cpu_and_the_reference")
+    else {
+        return;
+    };
+    let src = MeshSource::parse("prototype:3000", None, None).unwrap();
+    let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let opts = PtOptions {
+        interp: Interp::Perspective,
+        ..PtOptions::default()
+    };
+    let mut fails = Vec::new();
+    for (name, cam) in near_plane_cameras(&mesh) {
+        let reference = renderers::raycast::render(&mesh, &cam, &m).image;
+        let order = mpvo_order(&mesh, &cam);
+        for (shading, fans) in [
+            (Shading::Segment(&m), FanPath::Compute),
+            (Shading::Segment(&m), FanPath::Cpu),
+            (Shading::VertexLinear(&m), FanPath::Cpu),
+        ] {
+            gpu.set_fan_path(fans);
+            let (cpu, cs) = render(&mesh, &tf, &cam, &order, &shading, &opts);
+            let (img, gs) = gpu
+                .render(&mesh, &tf, &cam, &order, &shading, &opts)
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            let vl = matches!(shading, Shading::VertexLinear(_));
+            let label = format!(
+                "{name}, {}, {fans:?} fans",
+                if vl { "vertex-linear" } else { "analytic" }
+            );
+            let (mean, p99, max, cov) = diff(&img, &cpu);
+            let r = compare(&img, &reference, ("gpu", "reference"), None).unwrap();
+            let g = &gs.pt;
+            eprintln!(
+                "{label}: GPU vs CPU mean {mean:.3e} p99 {p99:.3e} max {max:.3e}, coverage mismatch {cov}; GPU vs reference mean {:.3e} p99 {:.3e}; near-plane cells {} / {}, off-screen or behind {} / {}, fragments {} / {}",
+                r.mean_abs,
+                r.p99_abs,
+                g.near_clipped,
+                cs.near_clipped,
+                g.culled_offscreen,
+                cs.culled_offscreen,
+                g.fragments,
+                cs.fragments
+            );
+            assert_eq!(gs.fans, fans, "{label}");
+            if cs.near_clipped == 0 {
+                fails.push(format!("{label}: the eye plane cuts no cell"));
+            }
+            if (
+                g.near_clipped,
+                g.culled_offscreen,
+                g.class1,
+                g.class2,
+                g.culled_invisible,
+            ) != (
+                cs.near_clipped,
+                cs.culled_offscreen,
+                cs.class1,
+                cs.class2,
+                cs.culled_invisible,
+            ) {
+                fails.push(format!("{label}: counts\n gpu {g:?}\n cpu {cs:?}"));
+            }
+            if mean > NEAR_GPU_CPU_MEAN
+                || p99 > NEAR_GPU_CPU_P99
+                || cov as u64 > FILL_RULE_OUTLIERS
+                || g.fragments.abs_diff(cs.fragments) > NEAR_FRAGMENT_OUTLIERS
+            {
+                fails.push(format!(
+                    "{label}: GPU vs CPU mean {mean:e} p99 {p99:e} coverage {cov}, fragments {} / {}",
+                    g.fragments, cs.fragments
+                ));
+            }
+            if !vl && (r.mean_abs > NEAR_GPU_REFERENCE_MEAN || r.p99_abs > NEAR_GPU_REFERENCE_P99) {
+                fails.push(format!(
+                    "{label}: GPU vs reference mean {:e} p99 {:e}",
+                    r.mean_abs, r.p99_abs
+                ));
+            }
+        }
+    }
+    gpu.set_fan_path(FanPath::Compute);
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// The awkward single cells of `tests/geometry.rs` (slivers 1e-7 thin, needles, vertices
+/// 1e-9 apart, faces along the view) on the GPU (compute fans) against the CPU, from
+/// outside, with the eye inside the cell (the near-plane quad and its f32 intersection) and
+/// with the cell behind the eye: no non-finite pixel, the same cells drawn and culled (but
+/// where two vertices are 1e-9 apart: 3e-8 of f32 resolution at their distance from the eye
+/// makes that cell of zero volume, culled on the GPU where the CPU's f64 draws it with
+/// zero-length segments; and the split between classes 1 and 2, which rounding decides for
+/// such a projection, is not compared). Measured on lavapipe over 208 renders, the largest
+/// per-pixel difference: 1.2e-5 (the eye inside a near-coincident cell, drawn by the CPU
+/// alone) and at most 8.1e-6 elsewhere, but for [`GPU_SLIVER_EYE_INSIDE_MAX`]. Bound 3×.
+const GPU_CELL_MAX_DIFF: f64 = 4e-5;
+/// See [`GPU_CELL_MAX_DIFF`]: the eye inside a 1e-7-thin sliver, 9.2e-4 (its edge matrix's
+/// determinant is 1e-7 of its scale, so f32 barycentrics keep few digits there); bound 3×.
+const GPU_SLIVER_EYE_INSIDE_MAX: f64 = 3e-3;
+
+#[test]
+fn gpu_draws_awkward_cells_as_the_cpu() {
+    use rand::SeedableRng;
+    let Some(mut gpu) = gpu_or_skip("gpu_draws_awkward_cells_as_the_cpu") else {
+        return;
+    };
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let mut r = rand_pcg::Pcg64::seed_from_u64(9);
+    let opts = PtOptions {
+        interp: Interp::Perspective,
+        ..PtOptions::default()
+    };
+    let (mut worst, mut worst_at, mut cases, mut near) = (0.0f64, String::new(), 0, 0);
+    let mut fails = Vec::new();
+    let mut by_case = std::collections::BTreeMap::<String, f64>::new();
+    for (kind, p) in crate::geometry::shapes(&mut r) {
+        use rand::Rng;
+        let s = [r.random(), r.random(), r.random(), r.random()];
+        let Some(mesh) = crate::geometry::one_cell(p, s).filter(|m| !m.tets().is_empty()) else {
+            continue;
+        };
+        let c = (p[0] + p[1] + p[2] + p[3]) / 4.0;
+        let persp = Projection::Perspective { fov_deg: 60.0 };
+        let mut cams = vec![("orthographic", crate::geometry::ortho())];
+        for (what, eye, look, up) in [
+            (
+                "perspective",
+                c + glam::DVec3::new(0.3, -2.0, 1.5),
+                c,
+                glam::DVec3::Z,
+            ),
+            (
+                "eye inside",
+                c,
+                c + glam::DVec3::new(0.2, 1.0, 0.1),
+                glam::DVec3::Z,
+            ),
+            (
+                "cell behind the eye",
+                c + glam::DVec3::new(0.0, 0.0, 2.0),
+                c + glam::DVec3::new(0.0, 0.0, 4.0),
+                glam::DVec3::Y,
+            ),
+        ] {
+            cams.push((what, Camera::look_at(eye, look, up, persp, 32, 32).unwrap()));
+        }
+        for (what, cam) in cams {
+            let order = mpvo_order(&mesh, &cam);
+            let sh = Shading::Segment(&m);
+            let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+            let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
+            let g = &gs.pt;
+            let label = format!("{kind}, {what}");
+            cases += 1;
+            near += g.near_clipped;
+            if !img.data.iter().flatten().all(|v| v.is_finite()) {
+                fails.push(format!("{label}: a non-finite pixel"));
+            }
+            let counts = |st: &renderers::pt::PtStats| {
+                (
+                    st.near_clipped,
+                    st.culled_offscreen,
+                    st.class1 + st.class2 + st.degenerate,
+                )
+            };
+            if kind != "near-coincident" && counts(g) != counts(&cs) {
+                fails.push(format!("{label}: counts\n gpu {g:?}\n cpu {cs:?}"));
+            }
+            let max = img
+                .data
+                .iter()
+                .zip(&cpu.data)
+                .flat_map(|(a, b)| (0..4).map(move |k| (a[k] - b[k]).abs() as f64))
+                .fold(0.0, f64::max);
+            let e = by_case.entry(format!("{kind}, {what}")).or_default();
+            *e = e.max(max);
+            if max > worst {
+                (worst, worst_at) = (max, label.clone());
+            }
+        }
+    }
+    eprintln!(
+        "awkward cells on the GPU: {cases} renders ({near} near-plane cells drawn), worst GPU vs CPU {worst:.3e} ({worst_at})"
+    );
+    let per: Vec<String> = by_case
+        .iter()
+        .map(|(k, v)| format!("{k} {v:.1e}"))
+        .collect();
+    eprintln!("worst per kind and camera: {}", per.join("; "));
+    assert!(near > 0, "the eye-inside cameras cut cells");
+    for (case, &max) in &by_case {
+        let bound = if case == "sliver, eye inside" {
+            GPU_SLIVER_EYE_INSIDE_MAX
+        } else {
+            GPU_CELL_MAX_DIFF
+        };
+        if max > bound {
+            fails.push(format!("{case}: GPU vs CPU {max:e} > {bound:e}"));
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
 }
