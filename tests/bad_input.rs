@@ -86,6 +86,7 @@ fn fixtures(d: &Path) {
         ("short.csv", b"sf,sb,l\n0.1,0.2\n".to_vec()),
         ("nan.csv", b"sf,sb,l\n0.1,nan,0.5\n".to_vec()),
         ("hdr.csv", b"a,b,c\n0.1,0.2,0.5\n".to_vec()),
+        ("hugel.csv", b"sf,sb,l\n0.1,0.9,1e308\n".to_vec()),
         ("noscenes.toml", b"name = \"x\"\n[axes]\nmethods = [\"stein\"]\n".to_vec()),
         ("broken.toml", b"name = \"x\"\n[axes\n".to_vec()),
         (
