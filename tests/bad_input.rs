@@ -87,6 +87,11 @@ fn fixtures(d: &Path) {
         ("nan.csv", b"sf,sb,l\n0.1,nan,0.5\n".to_vec()),
         ("hdr.csv", b"a,b,c\n0.1,0.2,0.5\n".to_vec()),
         ("hugel.csv", b"sf,sb,l\n0.1,0.9,1e308\n".to_vec()),
+        ("semi.csv", b"sf,sb,l\n0.1;0.9;1\n".to_vec()),
+        ("trail.csv", b"sf,sb,l\n0.1,0.9,1,\n".to_vec()),
+        ("negl.csv", b"sf,sb,l\n0.1,0.9,-1\n".to_vec()),
+        ("infl.csv", b"sf,sb,l\n0.1,0.9,inf\n".to_vec()),
+        ("ok.csv", b"sf,sb,l\n0.1,0.9,1\n".to_vec()),
         ("noscenes.toml", b"name = \"x\"\n[axes]\nmethods = [\"stein\"]\n".to_vec()),
         ("broken.toml", b"name = \"x\"\n[axes\n".to_vec()),
         (
@@ -149,7 +154,7 @@ fn every_row_of_the_bad_input_table_holds() {
     std::fs::create_dir_all(&d).unwrap();
     fixtures(&d);
     let rows = rows();
-    assert!(rows.len() >= 50, "the table has {} rows", rows.len());
+    assert!(rows.len() >= 90, "the table has {} rows", rows.len());
     let mut failed = Vec::new();
     for (n, cmd, want) in &rows {
         let args: Vec<String> = cmd

@@ -182,6 +182,14 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         inputs.push(("--tf", p));
     }
     crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
+    // Method names first (cheap), and once each: the output's columns are named by method.
+    for (i, name) in a.method.iter().enumerate() {
+        method_desc(name)?;
+        anyhow::ensure!(
+            !a.method[..i].contains(name),
+            "--method lists '{name}' twice; its output columns would repeat ({name}_r, …)"
+        );
+    }
     let tf = a.tf.load()?;
     let rows = read_segments(&a.segments)?;
     let mut methods = Vec::new();

@@ -200,14 +200,17 @@ impl PresetSpec {
                 preset,
                 cells: preset.cells.unwrap_or_else(|| cells_for(preset.tets)),
             }),
-            Some(s) => match s.replace('_', "").parse::<usize>() {
-                Ok(t) if (5..=500_000_000).contains(&t) => Ok(PresetSpec {
+            Some(s) => match count(s) {
+                Some(t) if (5..=500_000_000).contains(&t) => Ok(PresetSpec {
                     preset,
                     cells: cells_for(t),
                 }),
                 _ => Err(MeshError::BadPreset {
                     name: name.into(),
-                    msg: format!("size '{s}' must be a tetrahedron count between 5 and 500000000"),
+                    msg: format!(
+                        "size '{s}' must be a tetrahedron count between 5 and 500000000 (e.g. \
+                         20000 or 2e4)"
+                    ),
                 }),
             },
         })
@@ -334,4 +337,16 @@ impl PresetSpec {
             notes: Vec::new(),
         }
     }
+}
+
+/// A preset's tetrahedron count: a whole number written plainly, with underscores, or in
+/// exponent notation (`prototype:2e4`, as the command's other counts take it).
+fn count(s: &str) -> Option<usize> {
+    let t = s.trim().replace('_', "");
+    t.parse::<usize>().ok().or_else(|| {
+        t.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0 && v.fract() == 0.0 && *v <= 1e15)
+            .map(|v| v as usize)
+    })
 }
