@@ -749,6 +749,10 @@ fn counts_take_exponent_notation_and_refuse_fractions() {
             .unwrap_err()
             .contains("too large")
     );
+    // Preset sizes too: `prototype:2e4` is `prototype:20000`.
+    let a = renderers::source::MeshSource::parse("prototype:2e4", None, None).unwrap();
+    let b = renderers::source::MeshSource::parse("prototype:20000", None, None).unwrap();
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
 }
 
 /// Found trying ptbench as a new user (issue 9): an OS error was printed twice
