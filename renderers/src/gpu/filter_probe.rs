@@ -1,11 +1,13 @@
 //! How the adapter's sampler filters linearly, for the CPU emulation of hardware-filtered
-//! lookups (`fits::tables::PolyMethod::with_hardware_filter_u8`) (issue 11: "including its 8-bit fixed-point weights, if you can establish them
+//! lookups (`fits::tables::PolyMethod::with_hardware_filter_u8`,
+//! `fits::tables::Preint3dMethod::with_hardware_filter_u8`) (issue 11: "including its 8-bit fixed-point weights, if you can establish them
 //! on lavapipe"): [`sample_linear`] samples a small texture at given coordinates, and
 //! [`weight8`] / [`lerp8`] are the rule that lavapipe's (llvmpipe's) Rgba8Unorm filtering
 //! was found to follow exactly (`tests/gpu.rs`, `lavapipe_filters_unorm8_in_8_bit_fixed_point`;
 //! `examples/filter_probe.rs` prints the figures on any adapter): the weight is the
 //! texel-space coordinate's 8 fractional bits, rounded half to even; the two lerps along x
-//! are each rounded to 8 bits, then the lerp along y. Rgba16Unorm and Rgba32Float are
+//! are each rounded to 8 bits, then the lerp along y; in a 3D texture the two slices' results
+//! are then lerped along z, rounded to 8 bits as well ([`FilterReport::unorm8_3d`]). Rgba16Unorm and Rgba32Float are
 //! filtered with the f32 fraction there (the f32 lerp).
 
 use wgpu::util::DeviceExt;
@@ -40,18 +42,35 @@ pub fn sample_linear(
     texels: &[u8],
     uv: &[[f32; 2]],
 ) -> Result<Vec<f32>, GpuError> {
+    let uvw: Vec<[f32; 3]> = uv.iter().map(|c| [c[0], c[1], 0.5]).collect();
     gpu.scoped("sampling a probe texture", || {
-        sample_inner(gpu, format, (w, h), texels, uv)
+        sample_inner(gpu, format, (w, h, 1), texels, &uvw)
     })
 }
 
+/// [`sample_linear`] of a `w × h × d` 3D texture (texels x fastest, then y, then z) at the
+/// texture coordinates `uvw`.
+pub fn sample_linear_3d(
+    gpu: &Gpu,
+    format: wgpu::TextureFormat,
+    size: (u32, u32, u32),
+    texels: &[u8],
+    uvw: &[[f32; 3]],
+) -> Result<Vec<f32>, GpuError> {
+    gpu.scoped("sampling a 3D probe texture", || {
+        sample_inner(gpu, format, size, texels, uvw)
+    })
+}
+
+/// Samples a 2D texture (`d == 1`; coordinates' z unused) or a 3D one.
 fn sample_inner(
     gpu: &Gpu,
     format: wgpu::TextureFormat,
-    (w, h): (u32, u32),
+    (w, h, depth): (u32, u32, u32),
     texels: &[u8],
-    uv: &[[f32; 2]],
+    uv: &[[f32; 3]],
 ) -> Result<Vec<f32>, GpuError> {
+    let d3 = depth > 1;
     let d = &gpu.device;
     let bytes: Vec<u8> = texels
         .iter()
@@ -74,11 +93,15 @@ fn sample_inner(
             size: wgpu::Extent3d {
                 width: w,
                 height: h,
-                depth_or_array_layers: 1,
+                depth_or_array_layers: depth,
             },
             mip_level_count: 1,
             sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
+            dimension: if d3 {
+                wgpu::TextureDimension::D3
+            } else {
+                wgpu::TextureDimension::D2
+            },
             format,
             usage: wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
@@ -92,9 +115,11 @@ fn sample_inner(
         ..Default::default()
     });
     let size = uv.len() as u64 * 4;
+    // vec3 in a storage array has a 16-byte stride.
+    let padded: Vec<[f32; 4]> = uv.iter().map(|c| [c[0], c[1], c[2], 0.0]).collect();
     let coords = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
-        contents: bytemuck::cast_slice(uv),
+        contents: bytemuck::cast_slice(&padded),
         usage: wgpu::BufferUsages::STORAGE,
     });
     let out = d.create_buffer(&wgpu::BufferDescriptor {
@@ -112,13 +137,19 @@ fn sample_inner(
     let m = d.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: None,
         source: wgpu::ShaderSource::Wgsl(
-            "@group(0) @binding(0) var t: texture_2d<f32>;
+            format!(
+                "@group(0) @binding(0) var t: texture_{dim}<f32>;
              @group(0) @binding(1) var s: sampler;
-             @group(0) @binding(2) var<storage, read> c: array<vec2<f32>>;
+             @group(0) @binding(2) var<storage, read> c: array<vec4<f32>>;
              @group(0) @binding(3) var<storage, read_write> o: array<f32>;
-             @compute @workgroup_size(64) fn main(@builtin(global_invocation_id) g: vec3<u32>) {
-               o[g.x] = textureSampleLevel(t, s, c[g.x], 0.0).x;
-             }"
+             @compute @workgroup_size(64) fn main(@builtin(global_invocation_id) g: vec3<u32>) {{
+               if g.x < arrayLength(&o) {{
+                 o[g.x] = textureSampleLevel(t, s, c[g.x].{sw}, 0.0).x;
+               }}
+             }}",
+                dim = if d3 { "3d" } else { "2d" },
+                sw = if d3 { "xyz" } else { "xy" },
+            )
             .into(),
         ),
     });
@@ -178,6 +209,16 @@ pub struct FilterReport {
     /// The same 2D samples against one rounding at the end (16-bit x lerps), to show that
     /// the intermediate rounding is observed.
     pub unorm8_2d_one_rounding: usize,
+    /// Rgba8Unorm 3D, 2×2×2 texels (four sets), a 16×16×16 grid of fractions each: samples
+    /// that follow the rule extended to z (x lerps, then y, then z, each rounded to 8
+    /// bits), of all.
+    pub unorm8_3d: (usize, usize),
+    /// The same 3D samples against the rule with the y lerps unrounded (their 16-bit sums
+    /// lerped along z, one rounding at the end): whether the z stage rounds as well.
+    pub unorm8_3d_z_once: usize,
+    /// The same 3D samples against the 2D rule of the nearest z slice (whether z is
+    /// filtered at all).
+    pub unorm8_3d_nearest_z: usize,
     /// Rgba32Float, 1D: the largest difference from the f32 lerp with the exact fraction.
     pub float_max_err: f64,
     /// Rgba16Unorm, likewise (`None` without TEXTURE_FORMAT_16BIT_NORM).
@@ -195,6 +236,9 @@ pub fn probe(gpu: &Gpu) -> Result<FilterReport, GpuError> {
         unorm8_1d: (0, 0),
         unorm8_2d: (0, 0),
         unorm8_2d_one_rounding: 0,
+        unorm8_3d: (0, 0),
+        unorm8_3d_z_once: 0,
+        unorm8_3d_nearest_z: 0,
         float_max_err: 0.0,
         unorm16_max_err: None,
     };
@@ -254,6 +298,48 @@ pub fn probe(gpu: &Gpu) -> Result<FilterReport, GpuError> {
             r.unorm8_2d_one_rounding += usize::from((got - once as f64).abs() < 1e-3);
         }
         r.unorm8_2d.1 += v.len();
+    }
+    let m = 16u32;
+    let uv3: Vec<[f32; 3]> = (0..m * m * m)
+        .map(|k| {
+            let f = |q: u32, o: f32| ((q % m) as f32 + o) / m as f32;
+            let (fx, fy, fz) = (f(k, 0.37), f(k / m, 0.61), f(k / (m * m), 0.23));
+            [(0.5 + fx) / 2.0, (0.5 + fy) / 2.0, (0.5 + fz) / 2.0]
+        })
+        .collect();
+    for t in [
+        [0u8, 255, 255, 0, 255, 0, 0, 255],
+        [10, 250, 77, 3, 200, 13, 90, 255],
+        [1, 2, 254, 3, 128, 129, 127, 0],
+        [33, 66, 99, 132, 165, 198, 231, 7],
+    ] {
+        let v = sample_linear_3d(gpu, wgpu::TextureFormat::Rgba8Unorm, (2, 2, 2), &t, &uv3)?;
+        let t = t.map(i64::from);
+        for (c, &x) in uv3.iter().zip(&v) {
+            let w = c.map(|u| weight8(u * 2.0 - 0.5));
+            let got = x as f64 * 255.0;
+            let slice = |z: usize| {
+                let b = 4 * z;
+                lerp8(
+                    lerp8(t[b], t[b + 1], w[0]),
+                    lerp8(t[b + 2], t[b + 3], w[0]),
+                    w[1],
+                )
+            };
+            let (c0, c1) = (slice(0), slice(1));
+            let rule = lerp8(c0, c1, w[2]);
+            // The y lerps' 16-bit sums kept for the z lerp, one rounding at the end.
+            let wide = |z: usize| {
+                let b = 4 * z;
+                lerp8(t[b], t[b + 1], w[0]) * (256 - w[1]) + lerp8(t[b + 2], t[b + 3], w[0]) * w[1]
+            };
+            let once = (wide(0) * (256 - w[2]) + wide(1) * w[2] + 32768) >> 16;
+            let nearest = if w[2] >= 128 { c1 } else { c0 };
+            r.unorm8_3d.0 += usize::from((got - rule as f64).abs() < 1e-3);
+            r.unorm8_3d_z_once += usize::from((got - once as f64).abs() < 1e-3);
+            r.unorm8_3d_nearest_z += usize::from((got - nearest as f64).abs() < 1e-3);
+        }
+        r.unorm8_3d.1 += v.len();
     }
     Ok(r)
 }
