@@ -800,15 +800,105 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
     assert!(fails.is_empty(), "{fails:#?}");
 }
 
+/// `preint3d` with the sampler's hardware trilinear filtering (`Filter::Hardware`) against
+/// the CPU lookup that emulates lavapipe's filtering (`Preint3dMethod::with_hardware_filter_u8`;
+/// above u8 the sampler filters in f32 and the emulation is the plain lookup), per
+/// precision, linear and log thickness axes, and thicknesses above `l_max` (composed). The
+/// GPU's difference from the plain CPU lookup (what the shader-filtered path computes) is
+/// printed beside it: at u8 the emulation removes it. Bounds asserted on lavapipe only
+/// (another adapter filters by its own rule). Measured on lavapipe: see
+/// [`HW_PREINT3D_EMULATED`].
+#[test]
+fn gpu_hardware_filtered_preint3d_against_the_cpu_emulation() {
+    let Some(mut gpu) = gpu_or_skip("gpu_hardware_filtered_preint3d_against_the_cpu_emulation")
+    else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    gpu.set_filter(renderers::gpu::Filter::Hardware);
+    let lavapipe = gpu.adapter().contains("llvmpipe");
+    let opts = PtOptions::default();
+    let mut fails = Vec::new();
+    let mut u8_plain = Vec::new();
+    for &(p, axis, l_frac, mean_max, p99_max) in HW_PREINT3D_EMULATED {
+        let mut sp = spec(&mesh, p);
+        sp.l_axis = axis;
+        sp.l_max *= l_frac;
+        let Method::Preint3d(m) = Method::build("preint3d", &tf, &sp).unwrap() else {
+            unreachable!("preint3d")
+        };
+        let plain = Method::Preint3d(m.clone());
+        let emulated = Method::Preint3d(m.with_hardware_filter_u8(true));
+        let sh = Shading::Segment(&emulated);
+        let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+        let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
+        let (mean, p99, max, cov) = diff(&img, &cpu);
+        let sh = Shading::Segment(&plain);
+        let (cpu_plain, _) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+        let (pmean, pp99, pmax, _) = diff(&img, &cpu_plain);
+        eprintln!(
+            "preint3d-{p}-{axis:?}-lmax×{l_frac} hw-filter vs the CPU's emulation: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {} | vs the plain CPU lookup: mean {pmean:.3e} p99 {pp99:.3e} max {pmax:.3e}",
+            gs.pt.fragments, cs.fragments
+        );
+        if cov != 0 {
+            fails.push(format!("preint3d-{p}-{axis:?}: coverage mismatch {cov}"));
+        }
+        if lavapipe && (mean > mean_max || p99 > p99_max) {
+            fails.push(format!(
+                "preint3d-{p}-{axis:?}-lmax×{l_frac}: mean {mean:e} (bound {mean_max:e}) p99 {p99:e} (bound {p99_max:e})"
+            ));
+        }
+        if p == Precision::U8 {
+            u8_plain.push((mean, pmean));
+        }
+    }
+    // At u8 the emulation must be what brings CPU and GPU together.
+    for (mean, pmean) in u8_plain {
+        if lavapipe && mean * HW_PREINT3D_U8_GAIN > pmean {
+            fails.push(format!(
+                "u8: emulated mean {mean:e} not {HW_PREINT3D_U8_GAIN}× below the plain lookup's {pmean:e}"
+            ));
+        }
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// Cases of [`gpu_hardware_filtered_preint3d_against_the_cpu_emulation`]: precision, thickness
+/// axis, `l_max` as a fraction of the mesh's thickest cell (½: thicker segments composed),
+/// and the bounds on mean and p99 of |GPU − CPU emulation|. Measured on lavapipe (mean, p99;
+/// the plain lookup's beside): u8 linear 2.54e-6, 1.19e-7 (9.68e-4, 3.97e-3); u8 log
+/// 2.57e-6, 1.19e-7 (8.21e-4, 3.33e-3); u8 composed 1.92e-6, 1.19e-7 (5.95e-4, 2.51e-3) —
+/// the u8 max, 2.5e-3, and the mean above the p99 come from the rare fragments whose weight
+/// rounds the other way (the sampler's texel coordinate is not exactly the emulation's f32
+/// one); u16 2.13e-7, 1.13e-6; f16 2.13e-7, 1.13e-6; f32 2.12e-7, 1.15e-6; f32 log composed
+/// 2.13e-7, 1.15e-6 (above u8 the same as the plain lookup's: the sampler filters them in
+/// f32). Bounds: measured × 3.
+const HW_PREINT3D_EMULATED: &[(Precision, fits::LAxis, f64, f64, f64)] = &[
+    (Precision::U8, fits::LAxis::Linear, 1.0, 7.6e-6, 3.6e-7),
+    (Precision::U8, fits::LAxis::Log, 1.0, 7.7e-6, 3.6e-7),
+    (Precision::U8, fits::LAxis::Linear, 0.5, 5.8e-6, 3.6e-7),
+    (Precision::U16, fits::LAxis::Linear, 1.0, 6.4e-7, 3.4e-6),
+    (Precision::F16, fits::LAxis::Linear, 1.0, 6.4e-7, 3.4e-6),
+    (Precision::F32, fits::LAxis::Linear, 1.0, 6.4e-7, 3.5e-6),
+    (Precision::F32, fits::LAxis::Log, 0.5, 6.4e-7, 3.5e-6),
+];
+
+/// At u8 the GPU's mean difference from the plain CPU lookup over its difference from the
+/// emulation: measured 310 (composed), 320 (log), 381 (linear); asserted at least this
+/// (measured ÷ 3).
+const HW_PREINT3D_U8_GAIN: f64 = 100.0;
+
 /// Largest difference of a float (or 16-bit unorm) texture's hardware-filtered sample from
 /// the f32 lerp with the exact fraction, on lavapipe: measured 4.2e-8 (under one f32 ulp
 /// at 0.5 … 1, 6e-8); bound two ulps.
 const FLOAT_FILTER_MAX: f64 = 1.2e-7;
 
 /// What lavapipe's sampler does (`renderers::gpu::filter_probe`), the rule the CPU
-/// emulation of its u8 filtering follows (`PolyMethod::with_hardware_filter_u8`): every Rgba8Unorm sample, 1D and 2D, equals
-/// `lerp8` with `weight8`'s weights (x lerps first, each rounded to 8 bits — a single
-/// rounding at the end matches only 82 %, so the intermediate rounding is seen), and float
+/// emulation of its u8 filtering follows (`PolyMethod::with_hardware_filter_u8`,
+/// `Preint3dMethod::with_hardware_filter_u8`): every Rgba8Unorm sample, 1D, 2D and 3D,
+/// equals `lerp8` with `weight8`'s weights (x lerps first, then y, then z, each rounded to
+/// 8 bits — a single rounding at the end matches only 82 % in 2D, and the y lerps carried
+/// unrounded into z 83 % in 3D, so each intermediate rounding is seen), and float
 /// and 16-bit unorm textures are filtered in f32. On another adapter it prints what it
 /// found and asserts nothing (its rule is its own).
 #[test]
@@ -830,6 +920,9 @@ fn lavapipe_filters_unorm8_in_8_bit_fixed_point() {
     assert_eq!(r.unorm8_1d.0, r.unorm8_1d.1, "{r:?}");
     assert_eq!(r.unorm8_2d.0, r.unorm8_2d.1, "{r:?}");
     assert!(r.unorm8_2d_one_rounding < r.unorm8_2d.1, "{r:?}");
+    assert_eq!(r.unorm8_3d.0, r.unorm8_3d.1, "{r:?}");
+    assert!(r.unorm8_3d_z_once < r.unorm8_3d.1, "{r:?}");
+    assert!(r.unorm8_3d_nearest_z < r.unorm8_3d.1, "{r:?}");
     assert!(r.float_max_err <= FLOAT_FILTER_MAX, "{r:?}");
     if let Some(e) = r.unorm16_max_err {
         assert!(e <= FLOAT_FILTER_MAX, "{r:?}");

@@ -76,6 +76,9 @@ pub struct Preint3dMethod {
     texels: Vec<[f32; 4]>,
     /// The domain and the TF's values beyond it.
     outside: Outside,
+    /// Emulate the sampler's trilinear filtering of u8 tables
+    /// ([`Preint3dMethod::with_hardware_filter_u8`]).
+    hw_u8: bool,
     report: BuildReport,
 }
 
@@ -196,6 +199,7 @@ impl Preint3dMethod {
             scale_bias,
             texels,
             outside: Outside::new(tf, lo, hi),
+            hw_u8: false,
             report,
         })
     }
@@ -266,6 +270,72 @@ impl Preint3dMethod {
         self.precision
     }
 
+    /// With `true` at u8 precision, the lookup emulates a sampler's hardware trilinear
+    /// filtering of the u8 table (the GPU renderer's `--gpu-filter hardware`) as lavapipe
+    /// does it (`renderers::gpu::filter_probe`, test
+    /// `lavapipe_filters_unorm8_in_8_bit_fixed_point`): the texel coordinate from the
+    /// shader's texture coordinate `(x + ½)/n` per axis, weights rounded half to even to
+    /// 1/256, each lerp of the stored 8-bit levels rounded to 8 bits (along `sf`, then `sb`,
+    /// then `l`), then the channel's scale and bias. One segment at a time (no batch
+    /// kernel); other precisions (filtered in f32 by the sampler) are unchanged.
+    pub fn with_hardware_filter_u8(mut self, on: bool) -> Self {
+        self.hw_u8 = on && self.precision == Precision::U8;
+        self
+    }
+
+    /// True when the lookup emulates hardware u8 filtering.
+    pub fn emulates_hardware_filter_u8(&self) -> bool {
+        self.hw_u8
+    }
+
+    /// [`Preint3dMethod::lookup`] with the emulated hardware u8 filtering
+    /// ([`Preint3dMethod::with_hardware_filter_u8`]); `preint3d.wgsl` with
+    /// `preint3d_fetch_hardware.wgsl` otherwise.
+    #[inline(never)]
+    #[allow(clippy::manual_clamp)] // max/min map NaN to the edge; clamp would keep it
+    fn lookup_hw_u8(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        // The sampler's texel coordinate of `(c + ½)/size`: its cell and 8-bit weight
+        // (clamped to the last cell, where weight 256 is the edge texel).
+        let axis = |c: f32, size: usize| {
+            let nf = size as f32;
+            let c = c.max(0.0).min(nf - 1.0);
+            let t = (c + 0.5) / nf * nf - 0.5;
+            let v = t * 256.0;
+            let r = v.round();
+            let q = if (v - v.trunc()).abs() == 0.5 && r % 2.0 != 0.0 {
+                r - v.signum()
+            } else {
+                r
+            } as i64;
+            let i = (q >> 8).clamp(0, size as i64 - 2);
+            (i as usize, (q - 256 * i).clamp(0, 256))
+        };
+        let (i, wx) = axis((sf - self.s_lo) * self.inv_ds, self.n);
+        let (j, wy) = axis((sb - self.s_lo) * self.inv_ds, self.n);
+        let (k, wz) = axis(self.z_of(l), self.nl);
+        let lerp8 = |p: i64, q: i64, w: i64| (p * (256 - w) + q * w + 128) >> 8;
+        let mut v = [0f32; 4];
+        for (c, vc) in v.iter_mut().enumerate() {
+            let s = self.scale_bias[c];
+            // The stored level, as the GPU upload encodes it.
+            let q = |ii: usize, jj: usize, kk: usize| {
+                let x = self.texel(kk, ii, jj)[c];
+                (((x - s.bias) / s.scale).clamp(0.0, 1.0) * 255.0).round() as i64
+            };
+            let slice = |kk: usize| {
+                lerp8(
+                    lerp8(q(i, j, kk), q(i + 1, j, kk), wx),
+                    lerp8(q(i, j + 1, kk), q(i + 1, j + 1, kk), wx),
+                    wy,
+                )
+            };
+            let r = lerp8(slice(k), slice(k + 1), wz);
+            *vc = s.bias + s.scale * (r as f32 / 255.0);
+        }
+        let a = v[3];
+        [v[0].min(a), v[1].min(a), v[2].min(a), a]
+    }
+
     /// The texture coordinate along the thickness axis, in slices (unclamped).
     #[inline(always)]
     fn z_of(&self, l: f32) -> f32 {
@@ -278,6 +348,9 @@ impl Preint3dMethod {
     /// Trilinear lookup for `0 < l ≤ l_max`: scalars clamped to the domain.
     #[inline(always)]
     fn lookup(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        if self.hw_u8 {
+            return self.lookup_hw_u8(sf, sb, l);
+        }
         let (base, f) = self.coords(sf, sb, l);
         self.blend(base, f)
     }
@@ -433,6 +506,12 @@ impl SegmentMethod for Preint3dMethod {
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        if self.hw_u8 {
+            for (s, o) in segs.iter().zip(out.iter_mut()) {
+                *o = self.integrate_f32(s.sf, s.sb, s.l);
+            }
+            return;
+        }
         crate::simd::dispatch(&Preint3dKernel(self), segs, out)
     }
 }

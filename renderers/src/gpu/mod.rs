@@ -144,8 +144,8 @@ pub enum FanPath {
     Cpu,
 }
 
-/// How the table methods filter their textures (`poly*`; the other methods always filter
-/// in the shader).
+/// How the table methods filter their textures (`poly*` and `preint3d`; the other methods
+/// always filter in the shader).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Filter {
     /// `textureLoad` and the CPU's weights in the shader: the CPU lookup itself (default).
@@ -415,7 +415,7 @@ impl GpuRenderer {
         Ok(())
     }
 
-    /// Chooses how `poly*` tables are filtered ([`Filter::Shader`] by default).
+    /// Chooses how `poly*` and `preint3d` tables are filtered ([`Filter::Shader`] by default).
     pub fn set_filter(&mut self, filter: Filter) {
         self.filter = filter;
     }
@@ -1101,6 +1101,7 @@ fn shader_of(m: &Method, filter: Filter) -> Result<ShaderKind, GpuError> {
         Method::Stein(_) => ShaderKind::Stein,
         Method::Poly(_) if filter == Filter::Hardware => ShaderKind::PolyHw,
         Method::Poly(_) => ShaderKind::Poly,
+        Method::Preint3d(_) if filter == Filter::Hardware => ShaderKind::Preint3dHw,
         Method::Preint3d(_) => ShaderKind::Preint3d,
         Method::Exact(_) => return Err(GpuError::Unsupported("exact".into())),
         Method::Analytic(_) => ShaderKind::Analytic,

@@ -22,8 +22,10 @@ pub enum ShaderKind {
     Poly,
     /// `poly.wgsl` filtered by the sampler (hardware linear filtering).
     PolyHw,
-    /// `preint3d.wgsl`.
+    /// `preint3d.wgsl`, filtered in the shader with the CPU's fractions.
     Preint3d,
+    /// `preint3d.wgsl` filtered by the sampler (hardware trilinear filtering).
+    Preint3dHw,
     /// `constant.wgsl` (the speed of light; also bound by vertex-linear).
     Constant,
     /// `analytic.wgsl` (f32 closed form / quadrature, the TF's cells in storage buffers).
@@ -38,7 +40,9 @@ impl ShaderKind {
         match self {
             ShaderKind::Stein => include_str!("shaders/stein.wgsl"),
             ShaderKind::Poly | ShaderKind::PolyHw => include_str!("shaders/poly.wgsl"),
-            ShaderKind::Preint3d => include_str!("shaders/preint3d.wgsl"),
+            ShaderKind::Preint3d | ShaderKind::Preint3dHw => {
+                include_str!("shaders/preint3d.wgsl")
+            }
             ShaderKind::Constant => include_str!("shaders/constant.wgsl"),
             ShaderKind::Analytic => include_str!("shaders/analytic.wgsl"),
             ShaderKind::Partial => include_str!("shaders/partial.wgsl"),
@@ -51,9 +55,10 @@ impl ShaderKind {
     /// per-piece weights.
     pub fn epilogue(self) -> &'static str {
         match self {
-            ShaderKind::Poly | ShaderKind::PolyHw | ShaderKind::Preint3d => {
-                include_str!("shaders/outside.wgsl")
-            }
+            ShaderKind::Poly
+            | ShaderKind::PolyHw
+            | ShaderKind::Preint3d
+            | ShaderKind::Preint3dHw => include_str!("shaders/outside.wgsl"),
             ShaderKind::Analytic | ShaderKind::Partial => include_str!("shaders/pieces.wgsl"),
             _ => "",
         }
@@ -81,6 +86,8 @@ impl ShaderKind {
             }
             ShaderKind::Poly => include_str!("shaders/poly_fetch_shader.wgsl").into(),
             ShaderKind::PolyHw => include_str!("shaders/poly_fetch_hardware.wgsl").into(),
+            ShaderKind::Preint3d => include_str!("shaders/preint3d_fetch_shader.wgsl").into(),
+            ShaderKind::Preint3dHw => include_str!("shaders/preint3d_fetch_hardware.wgsl").into(),
             _ => String::new(),
         }
     }
@@ -99,10 +106,21 @@ impl ShaderKind {
         match self {
             ShaderKind::Stein => &[D::D1],
             ShaderKind::Poly | ShaderKind::PolyHw => &[D::D2Array, D::D1],
-            ShaderKind::Preint3d => &[D::D3],
+            ShaderKind::Preint3d | ShaderKind::Preint3dHw => &[D::D3],
             ShaderKind::Partial => &[D::D2],
             ShaderKind::Constant | ShaderKind::Analytic => &[],
         }
+    }
+
+    /// True for the shaders whose first texture the sampler filters.
+    pub fn hardware(self) -> bool {
+        matches!(self, ShaderKind::PolyHw | ShaderKind::Preint3dHw)
+    }
+
+    /// The sampler's binding of a [`ShaderKind::hardware`] shader: after its textures (as
+    /// the `*_fetch_hardware.wgsl` declare it).
+    fn sampler_binding(self) -> u32 {
+        self.storage_buffers() + self.textures().len() as u32 + 1
     }
 
     /// The bind group layout of group 1.
@@ -135,7 +153,7 @@ impl ShaderKind {
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Float {
-                        filterable: self == ShaderKind::PolyHw && k == 0,
+                        filterable: self.hardware() && k == 0,
                     },
                     view_dimension: dim,
                     multisampled: false,
@@ -143,9 +161,9 @@ impl ShaderKind {
                 count: None,
             });
         }
-        if self == ShaderKind::PolyHw {
+        if self.hardware() {
             entries.push(wgpu::BindGroupLayoutEntry {
-                binding: 3,
+                binding: self.sampler_binding(),
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                 count: None,
@@ -432,6 +450,19 @@ fn upload_texture(gpu: &Gpu, d: &TexDesc) -> Result<wgpu::Texture, GpuError> {
     Ok(tex)
 }
 
+/// Hardware filtering of f32 tables samples Rgba32Float textures, filterable only with
+/// FLOAT32_FILTERABLE: an error naming it where `p` is f32 and the adapter lacks it.
+fn require_f32_filtering(gpu: &Gpu, p: Precision) -> Result<(), GpuError> {
+    if p == Precision::F32 && !gpu.features.contains(wgpu::Features::FLOAT32_FILTERABLE) {
+        return Err(GpuError::MissingFeature {
+            adapter: gpu.info.name.clone(),
+            feature: "FLOAT32_FILTERABLE",
+            why: "hardware filtering of f32 tables samples Rgba32Float textures",
+        });
+    }
+    Ok(())
+}
+
 const IDENTITY4: [ScaleBias; 4] = [ScaleBias::IDENTITY; 4];
 
 fn sb_arrays(sb: &[ScaleBias; 4]) -> ([f32; 4], [f32; 4]) {
@@ -526,15 +557,8 @@ pub fn upload(
         }
         (ShaderKind::Poly | ShaderKind::PolyHw, Some(Method::Poly(m))) => {
             let p = m.precision();
-            if kind == ShaderKind::PolyHw
-                && p == Precision::F32
-                && !gpu.features.contains(wgpu::Features::FLOAT32_FILTERABLE)
-            {
-                return Err(GpuError::MissingFeature {
-                    adapter: gpu.info.name.clone(),
-                    feature: "FLOAT32_FILTERABLE",
-                    why: "hardware filtering of f32 tables samples Rgba32Float textures",
-                });
+            if kind == ShaderKind::PolyHw {
+                require_f32_filtering(gpu, p)?;
             }
             let (n, order) = (m.n_scalar() as u32, m.order());
             let mut scale = [[1.0f32; 4]; 5];
@@ -606,8 +630,11 @@ pub fn upload(
             })
             .to_vec()
         }
-        (ShaderKind::Preint3d, Some(Method::Preint3d(m))) => {
+        (ShaderKind::Preint3d | ShaderKind::Preint3dHw, Some(Method::Preint3d(m))) => {
             let p = m.precision();
+            if kind == ShaderKind::Preint3dHw {
+                require_f32_filtering(gpu, p)?;
+            }
             let (n, nl) = m.dims();
             let sb = m.scale_bias();
             let unorm = unorm_levels(p).is_some();
@@ -736,7 +763,7 @@ pub fn upload(
             resource: wgpu::BindingResource::TextureView(v),
         });
     }
-    let sampler = (kind == ShaderKind::PolyHw).then(|| {
+    let sampler = kind.hardware().then(|| {
         gpu.device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("ptbench table sampler"),
             address_mode_u: wgpu::AddressMode::ClampToEdge,
@@ -749,7 +776,7 @@ pub fn upload(
     });
     if let Some(s) = &sampler {
         entries.push(wgpu::BindGroupEntry {
-            binding: 3,
+            binding: kind.sampler_binding(),
             resource: wgpu::BindingResource::Sampler(s),
         });
     }

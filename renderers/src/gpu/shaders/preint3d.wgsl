@@ -1,5 +1,6 @@
 // `preint3d` (CPU twin: fits::tables::Preint3dMethod::integrate_f32): trilinear lookup of
-// the RGBA 3D table with the CPU's coordinates (clamp to edge; linear or log l axis);
+// the RGBA 3D table with the CPU's coordinates (clamp to edge; linear or log l axis), in
+// the shader or by the sampler (the prepended `preint3d_fetch_*.wgsl`);
 // l > l_max composed from equal parts front to back. Segments with an end outside the
 // domain are cut there by `outside.wgsl`, which calls `integrate_inside`.
 
@@ -27,15 +28,6 @@ struct PreParams {
 @group(1) @binding(0) var<uniform> P: PreParams;
 @group(1) @binding(1) var table: texture_3d<f32>;
 
-fn tex3(i: u32, j: u32, k: u32) -> vec4<f32> {
-    let raw = textureLoad(table, vec3<i32>(i32(i), i32(j), i32(k)), 0);
-    return decode(raw, P.decode12, P.scale, P.bias);
-}
-
-fn lerp4(a: vec4<f32>, b: vec4<f32>, w: f32) -> vec4<f32> {
-    return a + (b - a) * w;
-}
-
 fn lookup(sf: f32, sb: f32, l: f32) -> vec4<f32> {
     let x = min(max((sf - P.s_lo) * P.inv_ds, 0.0), P.top_s);
     let y = min(max((sb - P.s_lo) * P.inv_ds, 0.0), P.top_s);
@@ -46,19 +38,9 @@ fn lookup(sf: f32, sb: f32, l: f32) -> vec4<f32> {
         zl = l * P.z_scale;
     }
     let z = min(max(zl, 0.0), P.top_z);
-    let i = min(floor_index(x), P.n - 2u);
-    let j = min(floor_index(y), P.n - 2u);
-    let k = min(floor_index(z), P.nl - 2u);
-    let fx = x - f32(i32(i));
-    let fy = y - f32(i32(j));
-    let fz = z - f32(i32(k));
-    let c00 = lerp4(tex3(i, j, k), tex3(i + 1u, j, k), fx);
-    let c10 = lerp4(tex3(i, j + 1u, k), tex3(i + 1u, j + 1u, k), fx);
-    let c01 = lerp4(tex3(i, j, k + 1u), tex3(i + 1u, j, k + 1u), fx);
-    let c11 = lerp4(tex3(i, j + 1u, k + 1u), tex3(i + 1u, j + 1u, k + 1u), fx);
-    let c0 = lerp4(c00, c10, fy);
-    let c1 = lerp4(c01, c11, fy);
-    let v = lerp4(c0, c1, fz);
+    // The trilinear filter at texel coordinates (x, y, z): `preint3d_fetch_shader.wgsl`
+    // or `preint3d_fetch_hardware.wgsl`.
+    let v = filter3(x, y, z);
     // Quantised texels can hold C above α; SPEC §1's C ≤ α restored as the CPU twin does
     // (fits::tables::preint3d, `lookup`).
     return vec4<f32>(min(v.rgb, vec3<f32>(v.a)), v.a);
