@@ -1,6 +1,7 @@
 //! Limited-precision tables (SPEC §2 `--precision`, slides' claim 5): the quantisation
 //! helpers, the error ordering of the formats for every `poly*` method against `exact`, and
-//! the effect of normalising the coefficients. Every test prints what it measured
+//! the effect of normalising the coefficients, and `preint3d`'s emulated u8 hardware
+//! filtering against its plain lookup. Every test prints what it measured
 //! (`cargo test -p ptbench-tests precision -- --nocapture`).
 
 use fits::Precision;
@@ -203,4 +204,66 @@ fn print_table(mut e: impl FnMut(usize, Fit, Precision, bool) -> Err, n: usize) 
             }
         }
     }
+}
+
+/// Largest |emulated − plain| of a `preint3d` u8 lookup with lavapipe's 8-bit trilinear
+/// filtering emulated (`Preint3dMethod::with_hardware_filter_u8`) against the plain f32
+/// trilinear blend of the same levels, over a 23³ grid of segments on `smooth` (up to
+/// 1.5 `l_max`, so composed ones too): measured 7.89e-3, about two levels (three lerps
+/// each rounded by up to half a level, weights rounded to 1/512; composition adds parts'
+/// errors); 48,464 of 48,668 channels moved. Bound: measured × 1.5.
+const PREINT3D_HW_U8_MAX: f32 = 1.2e-2;
+
+/// The emulation is off by default and at every precision but u8 (lookups unchanged), and
+/// at u8 it moves the lookup by at most a few 8-bit levels, and does move it.
+#[test]
+fn preint3d_hardware_filter_emulation_is_u8_only_and_near_the_plain_lookup() {
+    use fits::SegmentMethod;
+    use fits::tables::Preint3dMethod;
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let (lo, hi) = tf.domain();
+    let spec = |precision| fits::TableSpec {
+        n_scalar: 32,
+        n_thickness: 16,
+        l_max: 2.0,
+        precision,
+        ..fits::TableSpec::default()
+    };
+    let f32m = Preint3dMethod::build(&tf, &spec(Precision::F32)).unwrap();
+    assert!(!f32m.emulates_hardware_filter_u8());
+    assert!(
+        !f32m
+            .with_hardware_filter_u8(true)
+            .emulates_hardware_filter_u8()
+    );
+    let plain = Preint3dMethod::build(&tf, &spec(Precision::U8)).unwrap();
+    assert!(!plain.emulates_hardware_filter_u8());
+    let hw = plain.clone().with_hardware_filter_u8(true);
+    assert!(hw.emulates_hardware_filter_u8());
+    let (mut max, mut moved) = (0f32, 0usize);
+    let k = 23;
+    for a in 0..k {
+        for b in 0..k {
+            for c in 0..k {
+                let s = |x: usize| (lo + (hi - lo) * x as f64 / (k - 1) as f64) as f32;
+                // Up to 1.5 l_max: the thickest segments are composed.
+                let l = 3.0 * (c as f32 + 0.5) / k as f32;
+                let (p, h) = (
+                    plain.integrate_f32(s(a), s(b), l),
+                    hw.integrate_f32(s(a), s(b), l),
+                );
+                for ch in 0..4 {
+                    let d = (p[ch] - h[ch]).abs();
+                    max = max.max(d);
+                    moved += usize::from(d > 0.0);
+                }
+            }
+        }
+    }
+    eprintln!(
+        "preint3d u8, emulated hardware filtering vs the plain lookup: max {max:.3e}, {moved} of {} channels moved",
+        k * k * k * 4
+    );
+    assert!(max <= PREINT3D_HW_U8_MAX, "max {max:e}");
+    assert!(moved > 0, "the emulation changed nothing");
 }
