@@ -1,7 +1,8 @@
 //! The wgpu renderer against its CPU twin: per method, table precision, interpolation and
 //! fan path on a small generated scene (mean and p99 of the difference; counts of culled,
 //! classified and drawn cells, fragments), scalars beyond the TF's knots, the u8 and f16
-//! framebuffers against the CPU's emulation, hardware filtering, the f32 `analytic` (twin
+//! framebuffers against the CPU's emulation, hardware filtering (`poly*`, and `preint3d`
+//! against the CPU's emulation of it per precision), the f32 `analytic` (twin
 //! against the f64 method; GPU against the ray-cast reference) and `partial` (twin against
 //! the f64 method), `--build gpu` against the CPU `doubling` build, table reuse and the
 //! uploads after a TF change, the eye plane cutting the mesh (GPU against CPU and the
@@ -9,7 +10,7 @@
 //! inside too), lavapipe's filtering rule and its CPU emulation, and errors as results.
 //! Where no adapter exists each GPU test prints one line saying it skipped and why (CI
 //! installs lavapipe, so they run there). Images are 128×96 (96×72 and 32×32 for the
-//! near-plane and single-cell cases); the module takes about 60 s on lavapipe on 2 busy
+//! near-plane and single-cell cases); the module takes about 70 s on lavapipe on 2 busy
 //! cores.
 
 use fits::{Fit, Method, Precision, TableSpec, TransferFunction};
