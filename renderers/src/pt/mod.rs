@@ -722,73 +722,92 @@ impl Shader for ConstantMethod {
 /// Fragments gathered before they are shaded and blended.
 const FLUSH_FRAGMENTS: usize = 2048;
 
-/// The fragments gathered before a flush (per-thread scratch, reused across tiles).
-#[derive(Default)]
+/// Pixels per step of the raster's row loops: the edge functions of 8 pixels, then the
+/// attributes of 8 fragments at once (written as fixed-size array loops that the compiler
+/// vectorises in the AVX2 build of [`raster_tile`]).
+const LANES: usize = 8;
+
+/// Capacity of the fragment buffers: a flush is due at [`FLUSH_FRAGMENTS`], one primitive
+/// adds at most a tile's pixels, and a row's last block of [`LANES`] may write that many
+/// entries past its end (overwritten later, never shaded).
+const FRAG_CAP: usize = FLUSH_FRAGMENTS + TILE * TILE + LANES;
+
+/// The fragments gathered before a flush (per-thread scratch, reused across tiles): fixed
+/// buffers of [`FRAG_CAP`] entries, the first `n` valid (written by index, no push).
 struct Frags {
+    n: usize,
     /// Their segments (unless the shader's attributes are RGBA).
     segs: Vec<Segment>,
     /// Their tags (only for a `TAGGED` shader).
     tags: Vec<u32>,
     /// Their pixels in the tile.
-    idx: Vec<u32>,
+    idx: Vec<u16>,
     /// Their colours.
     rgba: Vec<[f32; 4]>,
 }
 
-impl Frags {
-    fn clear(&mut self) {
-        self.segs.clear();
-        self.tags.clear();
-        self.idx.clear();
-        self.rgba.clear();
+impl Default for Frags {
+    fn default() -> Self {
+        Frags {
+            n: 0,
+            segs: vec![
+                Segment {
+                    sf: 0.0,
+                    sb: 0.0,
+                    l: 0.0
+                };
+                FRAG_CAP
+            ],
+            tags: vec![0; FRAG_CAP],
+            idx: vec![0; FRAG_CAP],
+            rgba: vec![[0.0; 4]; FRAG_CAP],
+        }
     }
 }
 
 thread_local! {
-    static SCRATCH: std::cell::RefCell<Frags> = std::cell::RefCell::new(Frags::default());
+    static SCRATCH: std::cell::RefCell<Option<Box<Frags>>> = const { std::cell::RefCell::new(None) };
 }
 
 /// Shades the gathered fragments (unless they carry RGBA already) and blends them into the
-/// tile in the order they were gathered; returns their count.
-fn flush<S: Shader>(
-    ctx: &RasterCtx,
-    shader: &S,
-    f: &mut Frags,
-    px: &mut [[f32; 4]],
-    cov: &mut [f32],
-) -> u64 {
-    if f.idx.is_empty() {
+/// tile in the order they were gathered; returns their count and empties `f`.
+#[inline(always)]
+fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 4]]) -> u64 {
+    let n = f.n;
+    if n == 0 {
         return 0;
     }
+    f.n = 0;
     if !S::RGBA {
-        f.rgba.resize(f.segs.len(), [0.0; 4]);
-        shader.shade(&f.segs, &f.tags, &mut f.rgba);
+        shader.shade(&f.segs[..n], &f.tags[..n], &mut f.rgba[..n]);
     }
-    for (&p, src) in f.idx.iter().zip(f.rgba.iter()) {
-        let d = &mut px[p as usize];
-        // An 8-bit target's blender sees the fragment's colour at the target's precision:
-        // round the source too, then the blend result (with the source unrounded the
-        // emulation differed from lavapipe's Rgba8Unorm blending by 4e-3 mean, 10 levels
-        // max; rounded: 2.4e-5 mean, 1 level max; test `gpu_u8_framebuffer_*`).
-        // (The same for f16, rounded to nearest; lavapipe's Rgba16Float blender rounds
-        // toward zero instead: test `gpu_f16_framebuffer_*`.)
-        let src = if ctx.fb == Framebuffer::F32 {
-            *src
-        } else {
-            src.map(|v| ctx.fb.round(v))
-        };
-        let t = 1.0 - src[3];
-        for c in 0..4 {
-            d[c] = src[c] + t * d[c];
-        }
-        if ctx.fb != Framebuffer::F32 {
-            for v in d.iter_mut() {
-                *v = ctx.fb.round(*v);
+    let px: &mut [[f32; 4]; TILE * TILE] = px.try_into().expect("a tile's pixels");
+    if ctx.fb == Framebuffer::F32 {
+        for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
+            let d = &mut px[p as usize & (TILE * TILE - 1)];
+            let t = 1.0 - src[3];
+            for c in 0..4 {
+                d[c] = src[c] + t * d[c];
             }
         }
-        cov[p as usize] = 1.0;
+    } else {
+        for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
+            let d = &mut px[p as usize & (TILE * TILE - 1)];
+            // An 8-bit target's blender sees the fragment's colour at the target's
+            // precision: round the source too, then the blend result (with the source
+            // unrounded the emulation differed from lavapipe's Rgba8Unorm blending by 4e-3
+            // mean, 10 levels max; rounded: 2.4e-5 mean, 1 level max; test
+            // `gpu_u8_framebuffer_*`). (The same for f16, rounded to nearest; lavapipe's
+            // Rgba16Float blender rounds toward zero instead: test
+            // `gpu_f16_framebuffer_*`.)
+            let src = src.map(|v| ctx.fb.round(v));
+            let t = 1.0 - src[3];
+            for c in 0..4 {
+                d[c] = ctx.fb.round(src[c] + t * d[c]);
+            }
+        }
     }
-    f.idx.len() as u64
+    n as u64
 }
 
 #[inline(always)]
@@ -826,6 +845,7 @@ fn near_fragments<S: Shader>(
     b: [i32; 4],
     (ox, oy): (usize, usize),
     f: &mut Frags,
+    cov: &mut [f32],
 ) {
     for j in b[1]..=b[3] {
         for i in b[0]..=b[2] {
@@ -833,28 +853,31 @@ fn near_fragments<S: Shader>(
             let Some(seg) = cell.segment(r.origin, r.dir) else {
                 continue;
             };
-            f.idx
-                .push(((j as usize - oy) * TILE + (i as usize - ox)) as u32);
+            let p = (j as usize - oy) * TILE + (i as usize - ox);
+            let n = f.n;
+            f.idx[n] = p as u16;
+            cov[p] = 1.0;
             if S::TAGGED {
-                f.tags.push(tag);
+                f.tags[n] = tag;
             }
             if S::RGBA {
                 // `vertex-linear`: the exact colour (the cell has no thick vertex).
                 let m = ctx
                     .exact
                     .expect("RGBA attributes come with vertex-linear's method");
-                f.rgba.push(
-                    m.integrate(seg.sf as f64, seg.sb as f64, seg.l as f64)
-                        .to_f32(),
-                );
+                f.rgba[n] = m
+                    .integrate(seg.sf as f64, seg.sb as f64, seg.l as f64)
+                    .to_f32();
             } else {
-                f.segs.push(seg);
+                f.segs[n] = seg;
             }
+            f.n = n + 1;
         }
     }
 }
 
-/// Rasterises the triangles `list` (indices into the chunk's, back to front) into tile `ti`.
+/// Rasterises the triangles `list` (indices into the chunk's, back to front) into tile `ti`
+/// (compiled for AVX2 where the CPU has it: the row loops are 8 lanes wide).
 fn raster_tile<S: Shader>(
     ctx: &RasterCtx,
     ti: usize,
@@ -864,20 +887,275 @@ fn raster_tile<S: Shader>(
     cov: &mut [f32],
     shader: &S,
 ) -> u64 {
+    // Per-thread scratch buffers, reused across tiles and chunks (no allocation per call).
+    let mut f = SCRATCH
+        .with(|s| s.borrow_mut().take())
+        .unwrap_or_else(|| Box::new(Frags::default()));
+    f.n = 0;
+    let n = fits::simd::dispatch_fn(
+        #[inline(always)]
+        || raster_tile_body(ctx, ti, list, chunk, px, cov, shader, &mut f),
+    );
+    SCRATCH.with(|s| *s.borrow_mut() = Some(f));
+    n
+}
+
+/// `v.max(lo).min(hi)` for `lo < 0 < hi` or any `lo ≤ hi` apart from signed zeros
+/// (NaN gives `lo`), as compare and select, which vectorises (`f32::max` does not here).
+#[inline(always)]
+fn clamp_attr(v: f32, lo: f32, hi: f32) -> f32 {
+    let v = if v >= lo { v } else { lo };
+    if v > hi { hi } else { v }
+}
+
+/// The segments of the fragments at tile pixels `idx` (all but the last [`LANES`] entries,
+/// which are slack), [`LANES`] at a time by [`block_segments`]: compiled apart for AVX2 where
+/// the CPU has it (inlined into the large raster loop, the compiler vectorised it only
+/// 2 lanes wide).
+#[inline(always)]
+fn tri_segments(
+    pl: &[[f64; 3]; 3],
+    lo: &[f32; 3],
+    hi: &[f32; 3],
+    idx: &[u16],
+    out: &mut [Segment],
+    o: (usize, usize),
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            #[allow(unsafe_code)]
+            unsafe {
+                tri_segments_avx2(pl, lo, hi, idx, out, o)
+            };
+            return;
+        }
+    }
+    tri_segments_portable(pl, lo, hi, idx, out, o)
+}
+
+/// [`tri_segments_portable`] in AVX2 intrinsics, 4 fragments a step: the same operations
+/// in the same order per lane (no fused multiply-add), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn tri_segments_avx2(
+    pl: &[[f64; 3]; 3],
+    lo: &[f32; 3],
+    hi: &[f32; 3],
+    idx: &[u16],
+    out: &mut [Segment],
+    (ox, oy): (usize, usize),
+) {
+    use std::arch::x86_64::*;
+    let n = idx.len().min(out.len()) - LANES;
+    let c0 = pl.map(|p| _mm256_set1_pd(p[0]));
+    let cx = pl.map(|p| _mm256_set1_pd(p[1]));
+    let cy = pl.map(|p| _mm256_set1_pd(p[2]));
+    let lo = lo.map(|l| _mm_set1_ps(l));
+    let hi = hi.map(|h| _mm_set1_ps(h));
+    let (o_x, o_y) = (_mm_set1_epi32(ox as i32), _mm_set1_epi32(oy as i32));
+    let mask = _mm_set1_epi32(TILE as i32 - 1);
+    let half = _mm256_set1_pd(0.5);
+    let zero = _mm_setzero_ps();
+    let mut k = 0;
+    while k < n {
+        // Four u16 pixel indices (k + 4 ≤ n + LANES ≤ idx.len()).
+        let i = &idx[k..k + 4];
+        let iv = _mm_set_epi32(i[3] as i32, i[2] as i32, i[1] as i32, i[0] as i32);
+        let xi = _mm_add_epi32(_mm_and_si128(iv, mask), o_x);
+        let yi = _mm_add_epi32(_mm_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv), o_y);
+        let xc = _mm256_add_pd(_mm256_cvtepi32_pd(xi), half);
+        let yc = _mm256_add_pd(_mm256_cvtepi32_pd(yi), half);
+        let mut a = [zero; 3];
+        for c in 0..3 {
+            let v = _mm256_add_pd(
+                _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc)),
+                _mm256_mul_pd(cy[c], yc),
+            );
+            let v = _mm256_cvtpd_ps(v);
+            // `if v >= lo { v } else { lo }`, then `if v > hi { hi } else { v }`.
+            let v = _mm_blendv_ps(lo[c], v, _mm_cmpge_ps(v, lo[c]));
+            a[c] = _mm_blendv_ps(v, hi[c], _mm_cmpgt_ps(v, hi[c]));
+        }
+        // `l`: `if l > 0 { l } else { 0 }`.
+        a[2] = _mm_and_ps(a[2], _mm_cmpgt_ps(a[2], zero));
+        // Transpose to (sf, sb, l, ·) per fragment; each 16-byte store's last lane is
+        // overwritten by the next fragment (the last one's lands in the slack).
+        let t0 = _mm_unpacklo_ps(a[0], a[1]); // s0 b0 s1 b1
+        let t1 = _mm_unpackhi_ps(a[0], a[1]); // s2 b2 s3 b3
+        let t2 = _mm_unpacklo_ps(a[2], zero); // l0 0 l1 0
+        let t3 = _mm_unpackhi_ps(a[2], zero); // l2 0 l3 0
+        let f = [
+            _mm_movelh_ps(t0, t2),
+            _mm_movehl_ps(t2, t0),
+            _mm_movelh_ps(t1, t3),
+            _mm_movehl_ps(t3, t1),
+        ];
+        let dst = &mut out[k..k + 5];
+        for (q, v) in f.iter().enumerate() {
+            let p = (&mut dst[q] as *mut Segment).cast::<f32>();
+            // SAFETY: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from `dst[q]`
+            // are `dst[q]` and the first field of `dst[q + 1]`, both in `dst`; unaligned
+            // stores are allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm_storeu_ps(p, *v)
+            };
+        }
+        k += 4;
+    }
+}
+
+#[inline(always)]
+fn tri_segments_portable(
+    pl: &[[f64; 3]; 3],
+    lo: &[f32; 3],
+    hi: &[f32; 3],
+    idx: &[u16],
+    out: &mut [Segment],
+    o: (usize, usize),
+) {
+    let n = idx.len().min(out.len()) - LANES;
+    let mut k = 0;
+    while k < n {
+        let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
+        let s: &mut [Segment; LANES] = (&mut out[k..k + LANES]).try_into().expect("LANES");
+        block_segments(pl, lo, hi, i, o, s);
+        k += LANES;
+    }
+}
+
+/// The segments of [`LANES`] fragments at tile pixels `idx` of the tile at `(ox, oy)`:
+/// `(Sf, Sb, l)` from the planes `pl` at the pixel centres, clamped to `[lo, hi]`, `l` at
+/// least 0; the same operations, in the same order, as the scalar path.
+#[inline(always)]
+fn block_segments(
+    pl: &[[f64; 3]; 3],
+    lo: &[f32; 3],
+    hi: &[f32; 3],
+    idx: &[u16; LANES],
+    (ox, oy): (usize, usize),
+    out: &mut [Segment; LANES],
+) {
+    let mut xc = [0.0f64; LANES];
+    let mut yc = [0.0f64; LANES];
+    for q in 0..LANES {
+        let p = idx[q] as i32;
+        xc[q] = ((p & (TILE as i32 - 1)) + ox as i32) as f64 + 0.5;
+        yc[q] = ((p >> TILE.trailing_zeros()) + oy as i32) as f64 + 0.5;
+    }
+    let mut a = [[0.0f32; LANES]; 3];
+    for c in 0..3 {
+        for q in 0..LANES {
+            let v = pl[c][0] + pl[c][1] * xc[q] + pl[c][2] * yc[q];
+            a[c][q] = clamp_attr(v as f32, lo[c], hi[c]);
+        }
+    }
+    for q in 0..LANES {
+        out[q] = Segment {
+            sf: a[0][q],
+            sb: a[1][q],
+            l: if a[2][q] > 0.0 { a[2][q] } else { 0.0 },
+        };
+    }
+}
+
+/// How an edge bounds a row's span.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+enum EdgeKind {
+    /// `E` grows to the right: the span starts at the first `k` with `E(k) ≥ 0`.
+    Left,
+    /// `E` falls to the right: the span ends at the last `k` with `E(k) ≥ 0`.
+    Right,
+    /// `E` is constant along the row: all or nothing.
+    #[default]
+    Flat,
+}
+
+/// One integer edge function `E(k) = r + inc·k` (`k` pixels from the box's left column)
+/// walked down the rows (`r` grows by `down` per row): the bound `k` it puts on the row's
+/// span, kept exact by a quotient and a remainder (Bresenham), so a row costs a few adds
+/// instead of an integer division per edge.
+#[derive(Clone, Copy, Debug, Default)]
+struct EdgeWalk {
+    kind: EdgeKind,
+    /// `Left`: the smallest k with E(k) ≥ 0, `−⌊r/inc⌋`; `Right`: the largest, `⌊r/−inc⌋`;
+    /// `Flat`: `r` itself.
+    k: i64,
+    /// Remainder of `r` by `m` (in `[0, m)`).
+    s: i64,
+    /// `|inc|`.
+    m: i64,
+    /// `down = qd·m + rd`, `0 ≤ rd < m` (for `Flat`, `qd = down`).
+    qd: i64,
+    rd: i64,
+}
+
+impl EdgeWalk {
+    fn new(r: i64, inc: i64, down: i64) -> Self {
+        if inc == 0 {
+            return EdgeWalk {
+                kind: EdgeKind::Flat,
+                k: r,
+                qd: down,
+                ..EdgeWalk::default()
+            };
+        }
+        let m = inc.abs();
+        let (kind, k) = if inc > 0 {
+            (EdgeKind::Left, -r.div_euclid(m))
+        } else {
+            (EdgeKind::Right, r.div_euclid(m))
+        };
+        EdgeWalk {
+            kind,
+            k,
+            s: r.rem_euclid(m),
+            m,
+            qd: down.div_euclid(m),
+            rd: down.rem_euclid(m),
+        }
+    }
+
+    /// Moves to the next row: `r += down`.
+    #[inline(always)]
+    fn next_row(&mut self) {
+        if self.kind == EdgeKind::Flat {
+            self.k += self.qd;
+            return;
+        }
+        self.s += self.rd;
+        let carry = (self.s >= self.m) as i64;
+        self.s -= carry * self.m;
+        let dq = self.qd + carry;
+        if self.kind == EdgeKind::Left {
+            self.k -= dq;
+        } else {
+            self.k += dq;
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn raster_tile_body<S: Shader>(
+    ctx: &RasterCtx,
+    ti: usize,
+    list: &[u32],
+    chunk: &Chunk,
+    px: &mut [[f32; 4]],
+    cov: &mut [f32],
+    shader: &S,
+    f: &mut Frags,
+) -> u64 {
     let (ox, oy) = ((ti % ctx.tw) * TILE, (ti / ctx.tw) * TILE);
     let (ex, ey) = (
         (ox + TILE).min(ctx.w) as i32 - 1,
         (oy + TILE).min(ctx.h) as i32 - 1,
     );
-    // Per-thread scratch buffers, reused across tiles and chunks (no allocation per call).
-    let mut f = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
-    f.clear();
-    f.segs.reserve(FLUSH_FRAGMENTS + TILE * TILE);
-    f.idx.reserve(FLUSH_FRAGMENTS + TILE * TILE);
-    f.rgba.reserve(FLUSH_FRAGMENTS + TILE * TILE);
-    if S::TAGGED {
-        f.tags.reserve(FLUSH_FRAGMENTS + TILE * TILE);
-    }
+    let cov: &mut [f32; TILE * TILE] = cov.try_into().expect("a tile's coverage");
     let mut fragments = 0u64;
     let tris = &chunk.tris[..];
     for (n, &k) in list.iter().enumerate() {
@@ -896,10 +1174,9 @@ fn raster_tile<S: Shader>(
         }
         if t.near != NOT_NEAR {
             let cell = &chunk.near[t.near as usize];
-            near_fragments::<S>(ctx, cell, t.tag, [x0, y0, x1, y1], (ox, oy), &mut f);
-            if f.idx.len() >= FLUSH_FRAGMENTS {
-                fragments += flush(ctx, shader, &mut f, px, cov);
-                f.clear();
+            near_fragments::<S>(ctx, cell, t.tag, [x0, y0, x1, y1], (ox, oy), f, cov);
+            if f.n >= FLUSH_FRAGMENTS {
+                fragments += flush(ctx, shader, f, px);
             }
             continue;
         }
@@ -907,90 +1184,100 @@ fn raster_tile<S: Shader>(
         // dy·(px − ax), ≥ 0 inside for positive orientation with y down. Top edges have
         // dy = 0 and dx > 0, left edges dy < 0; the others exclude their own points (bias −1).
         let step = SUBPIXEL as i64;
-        let mut row = [0i64; 3];
-        let mut inc = [0i64; 3];
-        let mut bias = [0i64; 3];
         let (px0, py0) = (x0 as i64 * step + step / 2, y0 as i64 * step + step / 2);
-        for e in 0..3 {
+        let mut walk = [EdgeWalk::default(); 3];
+        for (e, w) in walk.iter_mut().enumerate() {
             let (a, c) = ((e + 1) % 3, (e + 2) % 3);
             let dx = t.xi[c] - t.xi[a];
             let dy = t.yi[c] - t.yi[a];
-            bias[e] = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
-            row[e] = dx * (py0 - t.yi[a]) - dy * (px0 - t.xi[a]) + bias[e];
-            inc[e] = -dy * step;
-            // One row down adds dx·step.
-            bias[e] = dx * step;
+            let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+            let row = dx * (py0 - t.yi[a]) - dy * (px0 - t.xi[a]) + bias;
+            // One pixel right adds −dy·step, one row down dx·step.
+            *w = EdgeWalk::new(row, -dy * step, dx * step);
         }
+        let kw = (x1 - x0) as i64;
         let pl = &t.plane;
+        // The screen-linear attributes' planes and ranges, local (kept in registers).
+        let pl3 = [pl[0], pl[1], pl[2]];
+        let (lo3, hi3) = ([t.lo[0], t.lo[1], t.lo[2]], [t.hi[0], t.hi[1], t.hi[2]]);
+        let screen = !S::RGBA && ctx.mode != AttrMode::Perspective;
+        let start = f.n;
         for j in y0..=y1 {
-            let yc = j as f64 + 0.5;
-            // The covered span of this row, from the three half-planes E(x0 + k) =
-            // row + inc·k ≥ 0 (no per-pixel test, no branch on coverage).
-            let (mut k0, mut k1) = (0i64, (x1 - x0) as i64);
-            for e in 0..3 {
-                let (r, d) = (row[e], inc[e]);
-                if d > 0 {
-                    if r < 0 {
-                        k0 = k0.max((-r + d - 1) / d);
+            // The covered span of this row, [k0, k1] from x0.
+            let (mut k0, mut k1) = (0i64, kw);
+            for w in &walk {
+                match w.kind {
+                    EdgeKind::Left => k0 = k0.max(w.k),
+                    EdgeKind::Right => k1 = k1.min(w.k),
+                    EdgeKind::Flat => {
+                        if w.k < 0 {
+                            k1 = -1;
+                        }
                     }
-                } else if d < 0 {
-                    if r < 0 {
-                        k1 = -1;
-                    } else {
-                        k1 = k1.min(r / -d);
-                    }
-                } else if r < 0 {
-                    k1 = -1;
                 }
             }
-            for e in 0..3 {
-                row[e] += bias[e];
+            for w in &mut walk {
+                w.next_row();
             }
             if k0 > k1 {
                 continue;
             }
-            let base = (j as usize - oy) * TILE;
-            for i in (x0 + k0 as i32)..=(x0 + k1 as i32) {
-                let xc = i as f64 + 0.5;
-                let mut a = [0.0f32; 4];
-                for c in 0..4 {
-                    let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
-                    a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
-                }
-                f.idx.push((base + (i as usize - ox)) as u32);
-                if S::TAGGED {
-                    f.tags.push(t.tag);
-                }
-                if S::RGBA {
-                    f.rgba.push(a);
-                } else {
-                    f.segs.push(match ctx.mode {
-                        AttrMode::Perspective => {
-                            let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
-                            let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
-                            Segment {
-                                sf: (a[1] as f64 * zf) as f32,
-                                sb: (a[3] as f64 * zb) as f32,
-                                l: ((zb - zf) / cos).max(0.0) as f32,
-                            }
-                        }
-                        _ => Segment {
-                            sf: a[0],
-                            sb: a[1],
-                            l: a[2].max(0.0),
-                        },
-                    });
+            let (first, last) = (k0, k1);
+            let yc = j as f64 + 0.5;
+            let xs = x0 + first as i32;
+            let len = (last - first + 1) as usize;
+            let base = (j as usize - oy) * TILE + (xs as usize - ox);
+            cov[base..base + len].fill(1.0);
+            let n0 = f.n;
+            for (q, d) in f.idx[n0..n0 + len].iter_mut().enumerate() {
+                *d = (base + q) as u16;
+            }
+            if S::TAGGED {
+                f.tags[n0..n0 + len].fill(t.tag);
+            }
+            if screen {
+                // Screen-linear (Sf, Sb, l): computed below for the whole triangle.
+            } else {
+                for q in 0..len {
+                    let xc = (xs + q as i32) as f64 + 0.5;
+                    let mut a = [0.0f32; 4];
+                    for c in 0..4 {
+                        let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
+                        a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
+                    }
+                    if S::RGBA {
+                        f.rgba[n0 + q] = a;
+                    } else {
+                        let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
+                        let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
+                        f.segs[n0 + q] = Segment {
+                            sf: (a[1] as f64 * zf) as f32,
+                            sb: (a[3] as f64 * zb) as f32,
+                            l: ((zb - zf) / cos).max(0.0) as f32,
+                        };
+                    }
                 }
             }
+            f.n = n0 + len;
+        }
+        if screen {
+            // The triangle's fragments LANES at a time, whatever its rows' lengths (thin
+            // triangles have rows of one or two pixels).
+            tri_segments(
+                &pl3,
+                &lo3,
+                &hi3,
+                &f.idx[start..f.n + LANES],
+                &mut f.segs[start..f.n + LANES],
+                (ox, oy),
+            );
         }
         // Fragments of several triangles are shaded together (shading does not read the
         // framebuffer) and blended in order, which keeps batches long for small triangles.
-        if f.idx.len() >= FLUSH_FRAGMENTS {
-            fragments += flush(ctx, shader, &mut f, px, cov);
-            f.clear();
+        if f.n >= FLUSH_FRAGMENTS {
+            fragments += flush(ctx, shader, f, px);
         }
     }
-    fragments += flush(ctx, shader, &mut f, px, cov);
-    SCRATCH.with(|s| *s.borrow_mut() = f);
+    fragments += flush(ctx, shader, f, px);
     fragments
 }
