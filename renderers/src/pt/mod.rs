@@ -174,8 +174,9 @@ pub fn invisible(tf: &TransferFunction, lo: f64, hi: f64) -> bool {
 /// pixel bounding box.
 #[derive(Clone, Copy, Debug)]
 struct Tri {
-    xi: [i64; 3],
-    yi: [i64; 3],
+    /// Snapped vertices, 1/[`SUBPIXEL`] pixel units (within ±2.6·10⁸: [`MAX_COORD`]).
+    xi: [i32; 3],
+    yi: [i32; 3],
     plane: [[f64; 3]; 4],
     lo: [f32; 4],
     hi: [f32; 4],
@@ -282,8 +283,8 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usiz
         hi[c] = next_up(mx as f32);
     }
     Some(Tri {
-        xi,
-        yi,
+        xi: xi.map(|v| v as i32),
+        yi: yi.map(|v| v as i32),
         plane,
         lo,
         hi,
@@ -352,80 +353,12 @@ pub fn render(
         _ if perspective && opts.interp == Interp::Perspective => AttrMode::Perspective,
         _ => AttrMode::Screen,
     };
-    // Project and classify, in visibility order. Code per tet: 0 culled by the TF,
-    // 1 off-screen or behind the eye, 2 class 1, 3 class 2, 4 degenerate, 5 cut by the
-    // near plane; a drawn tet's path tag in the upper four bits.
+    // Per frame, once per vertex: its projection and whether the TF's extinction is positive
+    // at its scalar (what every tet through it would otherwise recompute).
     let t0 = Instant::now();
-    let (codes, chunks): (Vec<u8>, Vec<Chunk>) = order
-        .tets
-        .par_chunks(4096)
-        .map(|chunk| {
-            let mut codes = Vec::with_capacity(chunk.len());
-            let mut out = Chunk {
-                tris: Vec::with_capacity(chunk.len() * 4),
-                near: Vec::new(),
-            };
-            for &t in chunk {
-                codes.push(project_tet(
-                    mesh,
-                    tf,
-                    cam,
-                    t as usize,
-                    perspective,
-                    mode,
-                    shading,
-                    w,
-                    h,
-                    &mut out,
-                ));
-            }
-            (codes, out)
-        })
-        .unzip_into_flat();
-    for &c in &codes {
-        if c >= 2 {
-            stats.paths[(c >> 4) as usize & 3] += 1;
-        }
-        match c & 15 {
-            0 => stats.culled_invisible += 1,
-            1 => stats.culled_offscreen += 1,
-            2 => stats.class1 += 1,
-            3 => stats.class2 += 1,
-            5 => stats.near_clipped += 1,
-            _ => stats.degenerate += 1,
-        }
-    }
-    stats.triangles = chunks.iter().map(|c| c.tris.len()).sum();
-    stats.project = t0.elapsed();
-
-    // Bin to tiles: each chunk of triangles (in order) into its own lists, in parallel; a
-    // tile then walks the chunks' lists in chunk order.
-    let t1 = Instant::now();
+    let pre = Prepass::new(mesh, tf, cam);
+    stats.project += t0.elapsed();
     let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    let bins: Vec<Vec<Vec<u32>>> = chunks
-        .par_iter()
-        .map(|chunk| {
-            let mut b: Vec<Vec<u32>> = vec![Vec::new(); tw * th];
-            for (k, t) in chunk.tris.iter().enumerate() {
-                let [x0, y0, x1, y1] = t.bbox;
-                for ty in (y0 as usize / TILE)..=(y1 as usize / TILE) {
-                    for tx in (x0 as usize / TILE)..=(x1 as usize / TILE) {
-                        b[ty * tw + tx].push(k as u32);
-                    }
-                }
-            }
-            b
-        })
-        .collect();
-    stats.bin = t1.elapsed();
-
-    // Rasterise tiles in parallel; each tile in order.
-    let t2 = Instant::now();
-    struct Tile {
-        px: Vec<[f32; 4]>,
-        cov: Vec<f32>,
-        fragments: u64,
-    }
     let ctx = RasterCtx {
         cam,
         exact: match shading {
@@ -438,16 +371,68 @@ pub fn render(
         w,
         h,
     };
-    let tiles: Vec<Tile> = (0..tw * th)
-        .into_par_iter()
-        .map(|ti| {
-            let mut tile = Tile {
-                px: vec![[0.0; 4]; TILE * TILE],
-                cov: vec![0.0; TILE * TILE],
-                fragments: 0,
-            };
-            for (chunk, b) in chunks.iter().zip(&bins) {
-                let list = &b[ti];
+    let mut tiles: Vec<Tile> = (0..tw * th)
+        .map(|_| Tile {
+            px: vec![[0.0; 4]; TILE * TILE],
+            cov: vec![0.0; TILE * TILE],
+            fragments: 0,
+        })
+        .collect();
+    // The visibility order in batches of BATCH_TETS: each batch projected, binned and
+    // rasterised before the next (tiles keep their pixels), so the triangle records of
+    // one batch only are alive at a time.
+    for batch in order.tets.chunks(BATCH_TETS) {
+        // Project and classify, in visibility order. Code per tet: 0 culled by the TF,
+        // 1 off-screen or behind the eye, 2 class 1, 3 class 2, 4 degenerate, 5 cut by the
+        // near plane; a drawn tet's path tag in the upper four bits.
+        let t0 = Instant::now();
+        let chunks: Vec<(Counts, Chunk)> = batch
+            .par_chunks(CHUNK_TETS)
+            .map(|chunk| {
+                let mut counts = Counts::default();
+                let mut out = Chunk {
+                    tris: Vec::with_capacity(chunk.len() * 4),
+                    near: Vec::new(),
+                };
+                for &t in chunk {
+                    let c = project_tet(
+                        mesh,
+                        tf,
+                        cam,
+                        &pre,
+                        t as usize,
+                        perspective,
+                        mode,
+                        shading,
+                        w,
+                        h,
+                        &mut out,
+                    );
+                    counts.add(c);
+                }
+                (counts, out)
+            })
+            .collect();
+        for (c, chunk) in &chunks {
+            c.into_stats(&mut stats);
+            stats.triangles += chunk.tris.len();
+        }
+        stats.project += t0.elapsed();
+
+        // Bin to tiles: each chunk of triangles (in order) into its own lists, in parallel;
+        // a tile then walks the chunks' lists in chunk order.
+        let t1 = Instant::now();
+        let bins: Vec<Bins> = chunks
+            .par_iter()
+            .map(|(_, chunk)| Bins::new(&chunk.tris, tw, th))
+            .collect();
+        stats.bin += t1.elapsed();
+
+        // Rasterise tiles in parallel; each tile in order.
+        let t2 = Instant::now();
+        tiles.par_iter_mut().enumerate().for_each(|(ti, tile)| {
+            for ((_, chunk), b) in chunks.iter().zip(&bins) {
+                let list = b.list(ti);
                 if list.is_empty() {
                     continue;
                 }
@@ -469,9 +454,10 @@ pub fn render(
                     }
                 };
             }
-            tile
-        })
-        .collect();
+        });
+        stats.raster += t2.elapsed();
+    }
+    let t2 = Instant::now();
     let mut img = Image::new(w, h);
     let mut cov = vec![0.0f32; w * h];
     for (ti, t) in tiles.iter().enumerate() {
@@ -485,8 +471,127 @@ pub fn render(
         }
     }
     img.coverage = Some(cov);
-    stats.raster = t2.elapsed();
+    stats.raster += t2.elapsed();
     (img, stats)
+}
+
+/// Tetrahedra per batch of the visibility order (see [`render`]): 2¹⁷, so that a batch's
+/// triangle records take about 100 MB (about 3.6 triangles of 200 bytes per tet).
+const BATCH_TETS: usize = 1 << 17;
+
+/// Tetrahedra per parallel chunk of a batch.
+const CHUNK_TETS: usize = 4096;
+
+/// A tile's pixels while the batches are drawn.
+struct Tile {
+    px: Vec<[f32; 4]>,
+    cov: Vec<f32>,
+    fragments: u64,
+}
+
+/// Per-code counts of one chunk's tetrahedra (the codes of [`project_tet`]).
+#[derive(Default)]
+struct Counts {
+    code: [usize; 6],
+    paths: [usize; 4],
+}
+
+impl Counts {
+    #[inline]
+    fn add(&mut self, c: u8) {
+        if c >= 2 {
+            self.paths[(c >> 4) as usize & 3] += 1;
+        }
+        self.code[((c & 15) as usize).min(5)] += 1;
+    }
+
+    fn into_stats(&self, stats: &mut PtStats) {
+        stats.culled_invisible += self.code[0];
+        stats.culled_offscreen += self.code[1];
+        stats.class1 += self.code[2];
+        stats.class2 += self.code[3];
+        stats.degenerate += self.code[4];
+        stats.near_clipped += self.code[5];
+        for k in 0..4 {
+            stats.paths[k] += self.paths[k];
+        }
+    }
+}
+
+/// One chunk's triangles binned to tiles (a counting sort): tile `i`'s triangle indices,
+/// in order, are `items[start[i]..start[i + 1]]`.
+struct Bins {
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Bins {
+    fn new(tris: &[Tri], tw: usize, th: usize) -> Bins {
+        let tiles_of = |t: &Tri| {
+            let [x0, y0, x1, y1] = t.bbox;
+            (
+                (x0 as usize / TILE)..=(x1 as usize / TILE),
+                (y0 as usize / TILE)..=(y1 as usize / TILE),
+            )
+        };
+        let mut start = vec![0u32; tw * th + 1];
+        for t in tris {
+            let (xs, ys) = tiles_of(t);
+            for ty in ys {
+                for tx in xs.clone() {
+                    start[ty * tw + tx + 1] += 1;
+                }
+            }
+        }
+        for i in 0..tw * th {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; start[tw * th] as usize];
+        for (k, t) in tris.iter().enumerate() {
+            let (xs, ys) = tiles_of(t);
+            for ty in ys {
+                for tx in xs.clone() {
+                    let f = &mut fill[ty * tw + tx];
+                    items[*f as usize] = k as u32;
+                    *f += 1;
+                }
+            }
+        }
+        Bins { start, items }
+    }
+
+    fn list(&self, tile: usize) -> &[u32] {
+        &self.items[self.start[tile] as usize..self.start[tile + 1] as usize]
+    }
+}
+
+/// What every tetrahedron through a vertex needs of it, computed once per frame: its
+/// projection ([`Camera::project`]) and whether the TF's extinction is positive at its
+/// scalar.
+pub(crate) struct Prepass {
+    /// `(x, y, depth)`, or `None` where [`Camera::project`] gives none.
+    proj: Vec<Option<(f64, f64, f64)>>,
+    /// `tf.extinction_at(scalar) > 0`.
+    lit: Vec<bool>,
+}
+
+impl Prepass {
+    pub(crate) fn new(mesh: &Mesh, tf: &TransferFunction, cam: &Camera) -> Prepass {
+        let pos = mesh.positions();
+        let sc = mesh.scalar();
+        let proj = pos
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&p| cam.project(DVec3::from(p)))
+            .collect();
+        let lit = sc
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&s| tf.extinction_at(s) > 0.0)
+            .collect();
+        Prepass { proj, lit }
+    }
 }
 
 /// Projects, culls and classifies tetrahedron `t`, appending its fan triangles to `out`;
@@ -496,6 +601,7 @@ fn project_tet(
     mesh: &Mesh,
     tf: &TransferFunction,
     cam: &Camera,
+    pre: &Prepass,
     t: usize,
     perspective: bool,
     mode: AttrMode,
@@ -515,7 +621,19 @@ fn project_tet(
         }
         _ => 0,
     };
-    match near_cell(mesh, cam, t, perspective) {
+    // In front of the near plane (what `near_cell` tests first, on the same depths)?
+    let tet = mesh.tets()[t];
+    let pj = tet.map(|v| pre.proj[v as usize]);
+    let front = pj.iter().all(|q| match q {
+        Some(v) if perspective => v.2 > 0.0,
+        Some(v) => v.2 >= 0.0,
+        None => false,
+    });
+    match if front {
+        Near::Front
+    } else {
+        near_cell(mesh, cam, t, perspective)
+    } {
         Near::Front => {}
         Near::Behind => return 1,
         Near::Cut(cell, pixels) => {
@@ -539,7 +657,7 @@ fn project_tet(
             return 5 | (((tag & 3) as u8) << 4);
         }
     }
-    let fan = match cull_and_classify(mesh, tf, cam, t, perspective, w, h) {
+    let fan = match cull_and_classify_pre(mesh, tf, cam, pre, t, perspective, w, h) {
         Ok(fan) => fan,
         Err(code) => return code,
     };
@@ -589,17 +707,59 @@ pub(crate) fn cull_and_classify(
     h: usize,
 ) -> Result<Fan, u8> {
     let pos = mesh.positions();
-    let sc = mesh.scalar();
     let tet = mesh.tets()[t];
-    let s = tet.map(|v| sc[v as usize]);
+    let s = tet.map(|v| mesh.scalar()[v as usize]);
     let (lo, hi) = min_max(s.iter().copied());
     if invisible(tf, lo, hi) {
         return Err(0);
     }
-    let p = tet.map(|v| DVec3::from(pos[v as usize]));
+    let pj = tet.map(|v| cam.project(DVec3::from(pos[v as usize])));
+    classify_projected(mesh, cam, tet, s, pj, perspective, w, h)
+}
+
+/// [`cull_and_classify`] from the frame's [`Prepass`] (the same results).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn cull_and_classify_pre(
+    mesh: &Mesh,
+    tf: &TransferFunction,
+    cam: &Camera,
+    pre: &Prepass,
+    t: usize,
+    perspective: bool,
+    w: usize,
+    h: usize,
+) -> Result<Fan, u8> {
+    let tet = mesh.tets()[t];
+    let s = tet.map(|v| mesh.scalar()[v as usize]);
+    let (lo, hi) = min_max(s.iter().copied());
+    // Positive extinction at the smallest or largest scalar: visible, as `invisible`
+    // finds first; otherwise its full test.
+    let lit = (0..4).any(|k| pre.lit[tet[k] as usize] && (s[k] == lo || s[k] == hi));
+    if !lit && invisible(tf, lo, hi) {
+        return Err(0);
+    }
+    let pj = tet.map(|v| pre.proj[v as usize]);
+    classify_projected(mesh, cam, tet, s, pj, perspective, w, h)
+}
+
+/// The screen culling and classification of [`cull_and_classify`], from the vertices'
+/// projections `pj`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn classify_projected(
+    mesh: &Mesh,
+    cam: &Camera,
+    tet: [u32; 4],
+    s: [f64; 4],
+    pj: [Option<(f64, f64, f64)>; 4],
+    perspective: bool,
+    w: usize,
+    h: usize,
+) -> Result<Fan, u8> {
     let mut sp = [(0.0, 0.0, 0.0); 4];
     for k in 0..4 {
-        match cam.project(p[k]) {
+        match pj[k] {
             Some(v) if v.2 > 0.0 || !perspective => sp[k] = v,
             _ => return Err(1),
         }
@@ -609,30 +769,9 @@ pub(crate) fn cull_and_classify(
     if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
         return Err(1);
     }
+    let pos = mesh.positions();
+    let p = tet.map(|v| DVec3::from(pos[v as usize]));
     Ok(classify(cam, p, s, sp))
-}
-
-/// Collects `(Vec<u8>, T)` pairs of ordered chunks into one flat code list and the
-/// per-chunk items (kept per chunk for the binning).
-trait UnzipFlat<T> {
-    fn unzip_into_flat(self) -> (Vec<u8>, Vec<T>);
-}
-
-impl<I, T> UnzipFlat<T> for I
-where
-    I: IndexedParallelIterator<Item = (Vec<u8>, T)>,
-    T: Send,
-{
-    fn unzip_into_flat(self) -> (Vec<u8>, Vec<T>) {
-        let parts: Vec<(Vec<u8>, T)> = self.collect();
-        let mut codes = Vec::new();
-        let mut items = Vec::with_capacity(parts.len());
-        for (c, t) in parts {
-            codes.extend(c);
-            items.push(t);
-        }
-        (codes, items)
-    }
 }
 
 struct RasterCtx<'a> {
@@ -1188,10 +1327,11 @@ fn raster_tile_body<S: Shader>(
         let mut walk = [EdgeWalk::default(); 3];
         for (e, w) in walk.iter_mut().enumerate() {
             let (a, c) = ((e + 1) % 3, (e + 2) % 3);
-            let dx = t.xi[c] - t.xi[a];
-            let dy = t.yi[c] - t.yi[a];
+            let (xa, ya) = (t.xi[a] as i64, t.yi[a] as i64);
+            let dx = t.xi[c] as i64 - xa;
+            let dy = t.yi[c] as i64 - ya;
             let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
-            let row = dx * (py0 - t.yi[a]) - dy * (px0 - t.xi[a]) + bias;
+            let row = dx * (py0 - ya) - dy * (px0 - xa) + bias;
             // One pixel right adds −dy·step, one row down dx·step.
             *w = EdgeWalk::new(row, -dy * step, dx * step);
         }
