@@ -566,31 +566,52 @@ impl Bins {
     }
 }
 
-/// What every tetrahedron through a vertex needs of it, computed once per frame: its
-/// projection ([`Camera::project`]) and whether the TF's extinction is positive at its
-/// scalar.
+/// What every tetrahedron through a vertex needs of it, computed once per frame and kept
+/// in one cache line per vertex (the tets come in visibility order, so their vertices are
+/// read at random): position, scalar, projection ([`Camera::project`]) and whether the
+/// TF's extinction is positive at the scalar.
 pub(crate) struct Prepass {
-    /// `(x, y, depth)`, or `None` where [`Camera::project`] gives none.
-    proj: Vec<Option<(f64, f64, f64)>>,
-    /// `tf.extinction_at(scalar) > 0`.
-    lit: Vec<bool>,
+    verts: Vec<VertRec>,
+}
+
+/// One vertex of the [`Prepass`].
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct VertRec {
+    p: DVec3,
+    /// `(x, y, depth)` of [`Camera::project`] (meaningless where `!projected`).
+    sp: (f64, f64, f64),
+    s: f64,
+    projected: bool,
+    /// `tf.extinction_at(s) > 0`.
+    lit: bool,
 }
 
 impl Prepass {
     pub(crate) fn new(mesh: &Mesh, tf: &TransferFunction, cam: &Camera) -> Prepass {
-        let pos = mesh.positions();
-        let sc = mesh.scalar();
-        let proj = pos
+        let verts = mesh
+            .positions()
             .par_iter()
+            .zip(mesh.scalar())
             .with_min_len(4096)
-            .map(|&p| cam.project(DVec3::from(p)))
+            .map(|(&p, &s)| {
+                let p = DVec3::from(p);
+                let sp = cam.project(p);
+                VertRec {
+                    p,
+                    sp: sp.unwrap_or_default(),
+                    s,
+                    projected: sp.is_some(),
+                    lit: tf.extinction_at(s) > 0.0,
+                }
+            })
             .collect();
-        let lit = sc
-            .par_iter()
-            .with_min_len(4096)
-            .map(|&s| tf.extinction_at(s) > 0.0)
-            .collect();
-        Prepass { proj, lit }
+        Prepass { verts }
+    }
+
+    #[inline(always)]
+    fn proj(&self, v: &VertRec) -> Option<(f64, f64, f64)> {
+        v.projected.then_some(v.sp)
     }
 }
 
@@ -623,7 +644,8 @@ fn project_tet(
     };
     // In front of the near plane (what `near_cell` tests first, on the same depths)?
     let tet = mesh.tets()[t];
-    let pj = tet.map(|v| pre.proj[v as usize]);
+    let vr = tet.map(|v| &pre.verts[v as usize]);
+    let pj = vr.map(|v| pre.proj(v));
     let front = pj.iter().all(|q| match q {
         Some(v) if perspective => v.2 > 0.0,
         Some(v) => v.2 >= 0.0,
@@ -657,7 +679,7 @@ fn project_tet(
             return 5 | (((tag & 3) as u8) << 4);
         }
     }
-    let fan = match cull_and_classify_pre(mesh, tf, cam, pre, t, perspective, w, h) {
+    let fan = match cull_and_classify_pre(tf, cam, pre, vr, perspective, w, h) {
         Ok(fan) => fan,
         Err(code) => return code,
     };
@@ -713,44 +735,41 @@ pub(crate) fn cull_and_classify(
     if invisible(tf, lo, hi) {
         return Err(0);
     }
-    let pj = tet.map(|v| cam.project(DVec3::from(pos[v as usize])));
-    classify_projected(mesh, cam, tet, s, pj, perspective, w, h)
+    let p = tet.map(|v| DVec3::from(pos[v as usize]));
+    let pj = p.map(|q| cam.project(q));
+    classify_projected(cam, p, s, pj, perspective, w, h)
 }
 
-/// [`cull_and_classify`] from the frame's [`Prepass`] (the same results).
-#[allow(clippy::too_many_arguments)]
+/// [`cull_and_classify`] from the frame's [`Prepass`] records of the tet's vertices (the
+/// same results).
 #[inline]
 fn cull_and_classify_pre(
-    mesh: &Mesh,
     tf: &TransferFunction,
     cam: &Camera,
     pre: &Prepass,
-    t: usize,
+    vr: [&VertRec; 4],
     perspective: bool,
     w: usize,
     h: usize,
 ) -> Result<Fan, u8> {
-    let tet = mesh.tets()[t];
-    let s = tet.map(|v| mesh.scalar()[v as usize]);
+    let s = vr.map(|v| v.s);
     let (lo, hi) = min_max(s.iter().copied());
     // Positive extinction at the smallest or largest scalar: visible, as `invisible`
     // finds first; otherwise its full test.
-    let lit = (0..4).any(|k| pre.lit[tet[k] as usize] && (s[k] == lo || s[k] == hi));
+    let lit = (0..4).any(|k| vr[k].lit && (s[k] == lo || s[k] == hi));
     if !lit && invisible(tf, lo, hi) {
         return Err(0);
     }
-    let pj = tet.map(|v| pre.proj[v as usize]);
-    classify_projected(mesh, cam, tet, s, pj, perspective, w, h)
+    let pj = vr.map(|v| pre.proj(v));
+    classify_projected(cam, vr.map(|v| v.p), s, pj, perspective, w, h)
 }
 
 /// The screen culling and classification of [`cull_and_classify`], from the vertices'
-/// projections `pj`.
-#[allow(clippy::too_many_arguments)]
+/// positions `p`, scalars `s` and projections `pj`.
 #[inline]
 fn classify_projected(
-    mesh: &Mesh,
     cam: &Camera,
-    tet: [u32; 4],
+    p: [DVec3; 4],
     s: [f64; 4],
     pj: [Option<(f64, f64, f64)>; 4],
     perspective: bool,
@@ -769,8 +788,6 @@ fn classify_projected(
     if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
         return Err(1);
     }
-    let pos = mesh.positions();
-    let p = tet.map(|v| DVec3::from(pos[v as usize]));
     Ok(classify(cam, p, s, sp))
 }
 
