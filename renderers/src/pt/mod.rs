@@ -414,7 +414,7 @@ pub fn render(
             })
             .collect();
         for (c, chunk) in &chunks {
-            c.into_stats(&mut stats);
+            c.add_to(&mut stats);
             stats.triangles += chunk.tris.len();
         }
         stats.project += t0.elapsed();
@@ -505,7 +505,7 @@ impl Counts {
         self.code[((c & 15) as usize).min(5)] += 1;
     }
 
-    fn into_stats(&self, stats: &mut PtStats) {
+    fn add_to(&self, stats: &mut PtStats) {
         stats.culled_invisible += self.code[0];
         stats.culled_offscreen += self.code[1];
         stats.class1 += self.code[2];
