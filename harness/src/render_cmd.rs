@@ -249,25 +249,35 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             (1..=1000).contains(&n),
             "--timing {n}: give 1..=1000 frames"
         );
-        let median = |dev: &mut Device, sh: &Shading| -> anyhow::Result<f64> {
+        // The median frame's time and its phases.
+        let median = |dev: &mut Device, sh: &Shading| -> anyhow::Result<(f64, PtStats)> {
             let mut ts = Vec::with_capacity(n);
             for _ in 0..n {
                 let t = Instant::now();
-                dev.render(&mesh, &tf, &cam, &order, sh, &opts)?;
-                ts.push(t.elapsed().as_secs_f64());
+                let (_, st) = dev.render(&mesh, &tf, &cam, &order, sh, &opts)?;
+                ts.push((t.elapsed().as_secs_f64(), st));
             }
-            ts.sort_by(f64::total_cmp);
-            Ok(ts[n / 2])
+            ts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            Ok(ts.swap_remove(n / 2))
         };
-        let m = median(&mut dev, &shading)?;
+        let (m, _) = median(&mut dev, &shading)?;
         let note = dev.timing_note();
-        let sol = median(&mut dev, &Shading::Constant([0.01, 0.01, 0.01, 0.02]))?;
+        let (sol, sol_st) = median(&mut dev, &Shading::Constant([0.01, 0.01, 0.01, 0.02]))?;
         println!(
             "timing over {n} frames (median): {label} {:.1} ms ({:.1} M fragments/s); speed of light (constant integrand) {:.1} ms; integration share {:.0} %",
             m * 1e3,
             st.fragments as f64 / m / 1e6,
             sol * 1e3,
             100.0 * (1.0 - sol / m).max(0.0)
+        );
+        let threads = rayon::current_num_threads() as f64;
+        let pb = (sol_st.project + sol_st.bin).as_secs_f64();
+        println!(
+            "speed of light phases (median frame): projection+binning {:.1} ms ({:.0} ns per tet per core on {threads} threads), raster {:.1} ms ({:.1} M fragments/s)",
+            pb * 1e3,
+            pb * threads / st.tets.max(1) as f64 * 1e9,
+            sol_st.raster.as_secs_f64() * 1e3,
+            sol_st.fragments as f64 / sol_st.raster.as_secs_f64() / 1e6
         );
         if let Some(note) = note {
             println!("{note}");

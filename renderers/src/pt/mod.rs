@@ -475,9 +475,11 @@ pub fn render(
     (img, stats)
 }
 
-/// Tetrahedra per batch of the visibility order (see [`render`]): 2¹⁷, so that a batch's
-/// triangle records take about 100 MB (about 3.6 triangles of 200 bytes per tet).
-const BATCH_TETS: usize = 1 << 17;
+/// Tetrahedra per batch of the visibility order (see [`render`]): 2¹⁹, so that a batch's
+/// triangle records take about 330 MB (about 3.6 triangles of 176 bytes per tet) and a
+/// frame of 1.57 M tets has three batches (each costs three joins of the thread pool,
+/// which on a loaded machine wait for a descheduled thread).
+const BATCH_TETS: usize = 1 << 19;
 
 /// Tetrahedra per parallel chunk of a batch.
 const CHUNK_TETS: usize = 4096;
