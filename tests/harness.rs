@@ -171,7 +171,7 @@ fn integrate_malformed_rows_name_the_line() {
     let e = run(&[
         "integrate",
         "--method",
-        "nosuch",
+        "stein",
         "--segments",
         "x.csv",
         "--out",
