@@ -105,23 +105,9 @@ impl Outside {
             let part = |x: f32, y: f32| l as f64 * ((y as f64 - x as f64).abs() / ds);
             (part(sf, cf), part(cf, cb), part(cb, sb))
         };
-        let mut acc = [0f32; 4];
-        let mut add = |e: [f32; 4]| {
-            let t = 1.0 - acc[3];
-            for (a, v) in acc.iter_mut().zip(e) {
-                *a += t * v;
-            }
-        };
-        if lf > 0.0 {
-            add(constant(value(sf), lf as f32));
-        }
-        if lm > 0.0 && (lm as f32) > 0.0 {
-            add(inside(cf, cb, lm as f32));
-        }
-        if lb > 0.0 {
-            add(constant(value(sb), lb as f32));
-        }
-        acc
+        compose3([value(sf), value(sb)], [lf, lm, lb], || {
+            inside(cf, cb, lm as f32)
+        })
     }
 }
 
@@ -163,23 +149,9 @@ impl Outside {
             (part(sf, cf), part(cf, cb), part(cb, sb))
         };
         let value = |s: f64| if s < 0.0 { self.below } else { self.above };
-        let mut acc = [0f32; 4];
-        let mut add = |e: [f32; 4]| {
-            let t = 1.0 - acc[3];
-            for (a, v) in acc.iter_mut().zip(e) {
-                *a += t * v;
-            }
-        };
-        if lf > 0.0 {
-            add(constant(value(sf), lf as f32));
-        }
-        if lm > 0.0 && (lm as f32) > 0.0 {
-            add(lookup(cf as f32, cb as f32, lm as f32));
-        }
-        if lb > 0.0 {
-            add(constant(value(sb), lb as f32));
-        }
-        acc
+        compose3([value(sf), value(sb)], [lf, lm, lb], || {
+            lookup(cf as f32, cb as f32, lm as f32)
+        })
     }
 }
 
@@ -195,6 +167,30 @@ pub fn check_l_max(l_max: f64) -> Result<(), super::TableError> {
         )));
     }
     Ok(())
+}
+
+/// Front to back: a constant part of `ends[0]` over `lens[0]`, the middle part by `mid`
+/// (called only when `lens[1]` is positive in f32), a constant part of `ends[1]` over
+/// `lens[2]`; parts of zero length are skipped.
+#[inline]
+fn compose3(ends: [[f32; 4]; 2], lens: [f64; 3], mid: impl FnOnce() -> [f32; 4]) -> [f32; 4] {
+    let mut acc = [0f32; 4];
+    let mut add = |e: [f32; 4]| {
+        let t = 1.0 - acc[3];
+        for (a, v) in acc.iter_mut().zip(e) {
+            *a += t * v;
+        }
+    };
+    if lens[0] > 0.0 {
+        add(constant(ends[0], lens[0] as f32));
+    }
+    if lens[1] > 0.0 && (lens[1] as f32) > 0.0 {
+        add(mid());
+    }
+    if lens[2] > 0.0 {
+        add(constant(ends[1], lens[2] as f32));
+    }
+    acc
 }
 
 /// A part of constant `[r, g, b, ρ]` over length `l`: `α = 1 − exp(−ρ·l)`, `C = κ·α`.
