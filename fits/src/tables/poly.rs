@@ -62,7 +62,8 @@ use wide::f32x4;
 use super::fit::{Interpolator, WeightedLsq, cheb_nodes, gauss_legendre01, slice_nodes};
 use super::outside::Outside;
 use super::precision::{
-    ScaleBias, channel_range, quantize_channel, quantize_with, range_scale_bias, unorm_levels,
+    ScaleBias, channel_range, hw_u8_cell, lerp_u8, quantize_channel, quantize_with,
+    range_scale_bias, unorm_levels,
 };
 use super::rhobar::{
     ExpTable, RhoBarTable, axis_map, bilinear_coords, one_minus_exp_f32, precision_bytes,
@@ -607,27 +608,11 @@ impl PolyMethod {
     /// ([`PolyMethod::with_hardware_filter_u8`]); the GPU shader's operations
     /// (`poly.wgsl` with `poly_fetch_hardware.wgsl`) otherwise.
     #[inline(never)]
-    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
     fn eval_hw_u8(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         let n = self.n;
-        let (nf, top) = (n as f32, (n - 1) as f32);
-        // The sampler's texel coordinate of the shader's `uv = (x + ½)/n`: its cell and
-        // 8-bit weight (clamped to the last cell, where weight 256 is the edge texel).
-        let axis = |s: f32| {
-            let x = ((s - self.s0) * self.inv_ds).max(0.0).min(top);
-            let t = (x + 0.5) / nf * nf - 0.5;
-            let v = t * 256.0;
-            let r = v.round();
-            let q = if (v - v.trunc()).abs() == 0.5 && r % 2.0 != 0.0 {
-                r - v.signum()
-            } else {
-                r
-            } as i64;
-            let i = (q >> 8).clamp(0, n as i64 - 2);
-            (i as usize, (q - 256 * i).clamp(0, 256))
-        };
+        // The sampler's cell and 8-bit weight of the shader's `uv = (x + ½)/n`.
+        let axis = |s: f32| hw_u8_cell((s - self.s0) * self.inv_ds, n);
         let ((i, wx), (j, wy)) = (axis(sf), axis(sb));
-        let lerp8 = |p: i64, q: i64, w: i64| (p * (256 - w) + q * w + 128) >> 8;
         let k1 = self.order + 1;
         let fetch = |b: usize| {
             let t = |ii: usize, jj: usize| self.texels[(jj * n + ii) * k1 + b].0;
@@ -639,11 +624,10 @@ impl PolyMethod {
                     3 => ScaleBias::IDENTITY,
                     _ => self.coef_sb[self.order - b][c],
                 };
-                // The stored level, as the GPU upload encodes it.
-                let q = |x: f32| (((x - s.bias) / s.scale).clamp(0.0, 1.0) * 255.0).round() as i64;
-                let r = lerp8(
-                    lerp8(q(t00[c]), q(t10[c]), wx),
-                    lerp8(q(t01[c]), q(t11[c]), wx),
+                let q = |x: f32| s.level_u8(x);
+                let r = lerp_u8(
+                    lerp_u8(q(t00[c]), q(t10[c]), wx),
+                    lerp_u8(q(t01[c]), q(t11[c]), wx),
                     wy,
                 );
                 v[c] = s.bias + s.scale * (r as f32 / 255.0);

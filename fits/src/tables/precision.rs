@@ -21,6 +21,41 @@ impl ScaleBias {
         scale: 1.0,
         bias: 0.0,
     };
+
+    /// The 8-bit level `x` is stored as in an Rgba8Unorm texture (as the GPU upload
+    /// encodes it): `round(255 · clamp((x − bias) / scale, 0, 1))`.
+    #[inline]
+    pub(crate) fn level_u8(&self, x: f32) -> i64 {
+        (((x - self.bias) / self.scale).clamp(0.0, 1.0) * 255.0).round() as i64
+    }
+}
+
+/// The emulated hardware filtering of 8-bit textures (lavapipe's rule, established by
+/// `renderers::gpu::filter_probe`): the sampler's cell and 8-bit weight of the texel
+/// coordinate `c` (in texels) on an axis of `size` texels, for the shader's normalised
+/// coordinate `(c + ½)/size`. `c` is clamped to `[0, size − 1]` first (NaN to 0), and the
+/// weight rounded half to even to 1/256; at the last cell the weight 256 is the edge texel.
+#[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
+pub(crate) fn hw_u8_cell(c: f32, size: usize) -> (usize, i64) {
+    let nf = size as f32;
+    let c = c.max(0.0).min(nf - 1.0);
+    let t = (c + 0.5) / nf * nf - 0.5;
+    let v = t * 256.0;
+    let r = v.round();
+    let q = if (v - v.trunc()).abs() == 0.5 && r % 2.0 != 0.0 {
+        r - v.signum()
+    } else {
+        r
+    } as i64;
+    let i = (q >> 8).clamp(0, size as i64 - 2);
+    (i as usize, (q - 256 * i).clamp(0, 256))
+}
+
+/// One lerp of the emulated 8-bit filtering: levels `p`, `q` at weight `w`/256, rounded to
+/// an 8-bit level (each lerp is rounded, x then y then z).
+#[inline]
+pub(crate) fn lerp_u8(p: i64, q: i64, w: i64) -> i64 {
+    (p * (256 - w) + q * w + 128) >> 8
 }
 
 /// Levels of an unsigned-normalised format, or `None` for float formats.

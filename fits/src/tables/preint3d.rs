@@ -38,7 +38,7 @@
 //! earlier and measured no faster; 2 MiB pages gave ≈ 10 %.
 
 use super::outside::Outside;
-use super::precision::{ScaleBias, quantize_channel};
+use super::precision::{ScaleBias, hw_u8_cell, lerp_u8, quantize_channel};
 use super::rhobar::floor_index;
 use super::slices::{BuildReport, build_slices};
 use super::{LAxis, Precision, TableError, TableSpec};
@@ -292,44 +292,23 @@ impl Preint3dMethod {
     /// ([`Preint3dMethod::with_hardware_filter_u8`]); `preint3d.wgsl` with
     /// `preint3d_fetch_hardware.wgsl` otherwise.
     #[inline(never)]
-    #[allow(clippy::manual_clamp)] // max/min map NaN to the edge; clamp would keep it
     fn lookup_hw_u8(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        // The sampler's texel coordinate of `(c + ½)/size`: its cell and 8-bit weight
-        // (clamped to the last cell, where weight 256 is the edge texel).
-        let axis = |c: f32, size: usize| {
-            let nf = size as f32;
-            let c = c.max(0.0).min(nf - 1.0);
-            let t = (c + 0.5) / nf * nf - 0.5;
-            let v = t * 256.0;
-            let r = v.round();
-            let q = if (v - v.trunc()).abs() == 0.5 && r % 2.0 != 0.0 {
-                r - v.signum()
-            } else {
-                r
-            } as i64;
-            let i = (q >> 8).clamp(0, size as i64 - 2);
-            (i as usize, (q - 256 * i).clamp(0, 256))
-        };
-        let (i, wx) = axis((sf - self.s_lo) * self.inv_ds, self.n);
-        let (j, wy) = axis((sb - self.s_lo) * self.inv_ds, self.n);
-        let (k, wz) = axis(self.z_of(l), self.nl);
-        let lerp8 = |p: i64, q: i64, w: i64| (p * (256 - w) + q * w + 128) >> 8;
+        // The sampler's cells and 8-bit weights of `(c + ½)/size` on each axis.
+        let (i, wx) = hw_u8_cell((sf - self.s_lo) * self.inv_ds, self.n);
+        let (j, wy) = hw_u8_cell((sb - self.s_lo) * self.inv_ds, self.n);
+        let (k, wz) = hw_u8_cell(self.z_of(l), self.nl);
         let mut v = [0f32; 4];
         for (c, vc) in v.iter_mut().enumerate() {
             let s = self.scale_bias[c];
-            // The stored level, as the GPU upload encodes it.
-            let q = |ii: usize, jj: usize, kk: usize| {
-                let x = self.texel(kk, ii, jj)[c];
-                (((x - s.bias) / s.scale).clamp(0.0, 1.0) * 255.0).round() as i64
-            };
+            let q = |ii: usize, jj: usize, kk: usize| s.level_u8(self.texel(kk, ii, jj)[c]);
             let slice = |kk: usize| {
-                lerp8(
-                    lerp8(q(i, j, kk), q(i + 1, j, kk), wx),
-                    lerp8(q(i, j + 1, kk), q(i + 1, j + 1, kk), wx),
+                lerp_u8(
+                    lerp_u8(q(i, j, kk), q(i + 1, j, kk), wx),
+                    lerp_u8(q(i, j + 1, kk), q(i + 1, j + 1, kk), wx),
                     wy,
                 )
             };
-            let r = lerp8(slice(k), slice(k + 1), wz);
+            let r = lerp_u8(slice(k), slice(k + 1), wz);
             *vc = s.bias + s.scale * (r as f32 / 255.0);
         }
         let a = v[3];
