@@ -608,6 +608,7 @@ impl PolyMethod {
     /// ([`PolyMethod::with_hardware_filter_u8`]); the GPU shader's operations
     /// (`poly.wgsl` with `poly_fetch_hardware.wgsl`) otherwise.
     #[inline(never)]
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
     fn eval_hw_u8(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         let n = self.n;
         // The sampler's cell and 8-bit weight of the shader's `uv = (x + ½)/n`.
