@@ -75,70 +75,9 @@ pub fn centroid_order(mesh: &Mesh, cam: &Camera) -> Order {
 /// [`mpvonc_order`].
 pub fn mpvo_order(mesh: &Mesh, cam: &Camera) -> Order {
     let t0 = Instant::now();
-    let n = mesh.tets().len();
-    let nb = mesh.neighbors();
-    // behind[t] = number of neighbours that must be drawn before t.
-    let behind: Vec<u8> = (0..n)
-        .into_par_iter()
-        .map(|t| {
-            (0..4)
-                .filter(|&f| face_relation(mesh, cam, t, f) > 0)
-                .count() as u8
-        })
-        .collect();
-    let mut behind = behind;
-    let keys: Vec<u64> = (0..n)
-        .into_par_iter()
-        .map(|t| order_key(depth(cam, centroid(mesh, t))))
-        .collect();
-    let mut heap: BinaryHeap<(u64, u32)> = (0..n)
-        .filter(|&t| behind[t] == 0)
-        .map(|t| (keys[t], t as u32))
-        .collect();
-    let mut done = vec![false; n];
-    let mut out = Vec::with_capacity(n);
-    let mut cycles = 0usize;
-    // Remaining cells by depth, for breaking cycles.
-    let mut by_depth: Vec<u32> = Vec::new();
-    let mut cursor = 0usize;
-    while out.len() < n {
-        let t = match heap.pop() {
-            Some((_, t)) => t as usize,
-            None => {
-                // A cycle (or a cell whose behind-count cannot drop): emit the farthest
-                // remaining cell.
-                if by_depth.is_empty() {
-                    by_depth = (0..n as u32).collect();
-                    by_depth.sort_unstable_by_key(|&t| std::cmp::Reverse(keys[t as usize]));
-                }
-                while done[by_depth[cursor] as usize] {
-                    cursor += 1;
-                }
-                cycles += 1;
-                by_depth[cursor] as usize
-            }
-        };
-        if done[t] {
-            continue;
-        }
-        done[t] = true;
-        out.push(t as u32);
-        for (f, &u) in nb[t].iter().enumerate() {
-            if u == BOUNDARY || done[u as usize] {
-                continue;
-            }
-            // t is behind u when u is in front of the face seen from t.
-            if face_relation(mesh, cam, t, f) < 0 {
-                let u = u as usize;
-                behind[u] = behind[u].saturating_sub(1);
-                if behind[u] == 0 {
-                    heap.push((keys[u], u as u32));
-                }
-            }
-        }
-    }
+    let (tets, cycles) = topological_order(mesh, cam, &[]);
     Order {
-        tets: out,
+        tets,
         time: t0.elapsed(),
         cycles,
     }
@@ -223,12 +162,25 @@ const BAND_ROWS: usize = 16;
 /// per pixel.
 pub fn mpvonc_order(mesh: &Mesh, cam: &Camera) -> Order {
     let t0 = Instant::now();
+    let extra = boundary_relations(mesh, cam);
+    let (tets, cycles) = topological_order(mesh, cam, &extra);
+    Order {
+        tets,
+        time: t0.elapsed(),
+        cycles,
+    }
+}
+
+/// The back-to-front topological order of MPVO's relations across interior faces plus the
+/// `extra` `(behind, front)` pairs (sorted by `behind`; none for MPVO, the boundary relations
+/// for MPVONC): farthest centroid first among the ready cells, a cycle broken by emitting the
+/// farthest remaining cell. Returns the order and the number of cycles broken.
+fn topological_order(mesh: &Mesh, cam: &Camera, extra: &[(u32, u32)]) -> (Vec<u32>, usize) {
     let n = mesh.tets().len();
     let nb = mesh.neighbors();
-    let extra = boundary_relations(mesh, cam);
     // CSR of the extra relations: `front` cells of each `behind` cell.
     let mut first = vec![0u32; n + 1];
-    for &(b, _) in &extra {
+    for &(b, _) in extra {
         first[b as usize + 1] += 1;
     }
     for i in 0..n {
@@ -243,7 +195,7 @@ pub fn mpvonc_order(mesh: &Mesh, cam: &Camera) -> Order {
                 .count() as u32
         })
         .collect();
-    for &(_, f) in &extra {
+    for &(_, f) in extra {
         waiting[f as usize] += 1;
     }
     let keys: Vec<u64> = (0..n)
@@ -296,11 +248,7 @@ pub fn mpvonc_order(mesh: &Mesh, cam: &Camera) -> Order {
             release(u as usize, &mut heap);
         }
     }
-    Order {
-        tets: out,
-        time: t0.elapsed(),
-        cycles,
-    }
+    (out, cycles)
 }
 
 /// The `(behind, front)` cell pairs found along the pixel-centre rays of `cam` between
