@@ -889,6 +889,84 @@ const HW_PREINT3D_EMULATED: &[(Precision, fits::LAxis, f64, f64, f64)] = &[
 /// (measured ÷ 3).
 const HW_PREINT3D_U8_GAIN: f64 = 100.0;
 
+/// `partial` with the sampler's hardware bilinear filtering of its Ψ table
+/// (`Filter::Hardware`, `partial_fetch_hardware.wgsl`) against the CPU's `partial` with the
+/// emulation of lavapipe's filtering (`Partial::with_hardware_filter_u8`; above u8 the
+/// sampler filters in f32 and the emulation is the plain lookup), per precision. The GPU's
+/// difference from the plain CPU lookup is printed beside it: at u8 the emulation must
+/// remove most of it ([`HW_PARTIAL_U8_GAIN`]). Bounds asserted on lavapipe only (another
+/// adapter filters by its own rule). Measured on lavapipe: see [`HW_PARTIAL_EMULATED`].
+#[test]
+fn gpu_hardware_filtered_partial_against_the_cpu_emulation() {
+    let Some(mut gpu) = gpu_or_skip("gpu_hardware_filtered_partial_against_the_cpu_emulation")
+    else {
+        return;
+    };
+    let (mesh, tf, cam, order) = scene();
+    gpu.set_filter(renderers::gpu::Filter::Hardware);
+    let lavapipe = gpu.adapter().contains("llvmpipe");
+    let opts = PtOptions::default();
+    let mut fails = Vec::new();
+    let mut u8_gain = None;
+    for &(p, mean_max, p99_max) in HW_PARTIAL_EMULATED {
+        let Method::Partial(m) = Method::build("partial", &tf, &spec(&mesh, p)).unwrap() else {
+            unreachable!("partial")
+        };
+        let plain = Method::Partial(m.clone());
+        let emulated = Method::Partial(m.with_hardware_filter_u8(true));
+        let sh = Shading::Segment(&emulated);
+        let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
+        let (img, gs) = gpu
+            .render(&mesh, &tf, &cam, &order, &sh, &opts)
+            .unwrap_or_else(|e| panic!("partial-{p} hw-filter: {e}"));
+        let (mean, p99, max, cov) = diff(&img, &cpu);
+        let (cpu_plain, _) = render(&mesh, &tf, &cam, &order, &Shading::Segment(&plain), &opts);
+        let (pmean, pp99, pmax, _) = diff(&img, &cpu_plain);
+        eprintln!(
+            "partial-{p} hw-filter vs the CPU's emulation: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {} | vs the plain CPU lookup: mean {pmean:.3e} p99 {pp99:.3e} max {pmax:.3e}",
+            gs.pt.fragments, cs.fragments
+        );
+        if cov != 0 {
+            fails.push(format!("partial-{p}: coverage mismatch {cov}"));
+        }
+        if lavapipe && (mean > mean_max || p99 > p99_max) {
+            fails.push(format!(
+                "partial-{p}: mean {mean:e} (bound {mean_max:e}) p99 {p99:e} (bound {p99_max:e})"
+            ));
+        }
+        if p == Precision::U8 {
+            u8_gain = Some((mean, pmean));
+        }
+    }
+    if let Some((mean, pmean)) = u8_gain
+        && lavapipe
+        && mean * HW_PARTIAL_U8_GAIN > pmean
+    {
+        fails.push(format!(
+            "u8: emulated mean {mean:e} not {HW_PARTIAL_U8_GAIN}× below the plain lookup's {pmean:e}"
+        ));
+    }
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+/// Cases of [`gpu_hardware_filtered_partial_against_the_cpu_emulation`]: precision and the
+/// bounds on mean and p99 of |GPU − CPU emulation|. Measured on lavapipe (mean, p99; the
+/// plain lookup's beside): u8 2.35e-7, 1.19e-6 (1.29e-5, 1.29e-4; max 7.8e-5 against
+/// 4.3e-4: the rare fragments whose weight rounds the other way, the sampler's texel
+/// coordinate being the f32 shader's and the emulation's the f64 method's); u16, f16 and
+/// f32 2.14e-7, 1.13e-6 … 1.15e-6 (the same as the plain lookup's: the sampler filters them
+/// in f32, and what is left is the f32 `partial`'s arithmetic). Bounds: measured × 3.
+const HW_PARTIAL_EMULATED: &[(Precision, f64, f64)] = &[
+    (Precision::U8, 7.1e-7, 3.6e-6),
+    (Precision::U16, 6.4e-7, 3.4e-6),
+    (Precision::F16, 6.4e-7, 3.5e-6),
+    (Precision::F32, 6.4e-7, 3.5e-6),
+];
+
+/// At u8 the GPU's mean difference from the plain CPU lookup over its difference from the
+/// emulation: measured 55; asserted at least this (measured ÷ 3).
+const HW_PARTIAL_U8_GAIN: f64 = 18.0;
+
 /// Largest difference of a float (or 16-bit unorm) texture's hardware-filtered sample from
 /// the f32 lerp with the exact fraction, on lavapipe: measured 4.2e-8 (under one f32 ulp
 /// at 0.5 … 1, 6e-8); bound two ulps.

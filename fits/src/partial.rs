@@ -36,7 +36,7 @@ use crate::analytic::{Analytic, PIECES, Pieces};
 use crate::methods::precision_bytes;
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi};
-use crate::tables::precision::quantize_channel;
+use crate::tables::precision::{hw_u8_cell, lerp_u8, quantize_channel};
 use crate::tables::{Precision, TableError, TableSpec};
 use crate::tf::TransferFunction;
 
@@ -165,6 +165,37 @@ impl PsiTable {
         lo + (hi - lo) * fy
     }
 
+    /// `Ψ` at texel coordinates `(x, y)` (`γ·(n − 1)` per axis, as [`PsiTable::coord`]
+    /// computes them) filtered as a sampler filters an R8Unorm texture in hardware, by
+    /// lavapipe's rule (`renderers::gpu::filter_probe`): the cell and the 8-bit weight of
+    /// the shader's coordinate `(x + ½)/n` per axis ([`hw_u8_cell`]: clamped to the edge
+    /// texels, weights rounded half to even to 1/256), each lerp of the stored 8-bit levels
+    /// rounded to 8 bits, along the front depth first. The table's u8 texels are levels
+    /// `q/255` (stored without scale or bias), so the level is `round(255·v)`. Meaningful
+    /// for u8 tables only ([`Partial::with_hardware_filter_u8`]); `partial.wgsl` with
+    /// `partial_fetch_hardware.wgsl` samples this way on the GPU.
+    pub fn fetch_hw_u8(&self, x: f32, y: f32) -> f64 {
+        let (i, wx) = hw_u8_cell(x, self.n);
+        let (j, wy) = hw_u8_cell(y, self.n);
+        let q = |i: usize, j: usize| (self.texels[j * self.n + i] * 255.0).round() as i64;
+        let r = lerp_u8(
+            lerp_u8(q(i, j), q(i + 1, j), wx),
+            lerp_u8(q(i, j + 1), q(i + 1, j + 1), wx),
+            wy,
+        );
+        r as f64 / 255.0
+    }
+
+    /// [`PsiTable::weights`] with `Ψ` from the emulated hardware filtering
+    /// ([`PsiTable::fetch_hw_u8`]) at the f32 texel coordinates of `p`, `q`.
+    #[inline]
+    pub fn weights_hw_u8(&self, p: f64, q: f64) -> PieceWeights {
+        let (alpha, zeta) = alpha_and_transmittance(0.5 * (p + q));
+        let x = (p / (1.0 + p) * self.scale) as f32;
+        let y = (q / (1.0 + q) * self.scale) as f32;
+        finish_weights(self.fetch_hw_u8(x, y), alpha, zeta)
+    }
+
     /// The piece weights with `Ψ` from the table (see the module documentation), the
     /// per-segment path's stage 2: [`alpha_and_transmittance`], [`PsiTable::lookup`],
     /// [`finish_weights`], as the batch runs them in its loops.
@@ -195,6 +226,9 @@ pub fn finish_weights(psi: f64, alpha: f64, zeta: f64) -> PieceWeights {
 pub struct Partial {
     pieces: Analytic,
     table: PsiTable,
+    /// Emulate the sampler's 8-bit hardware filtering of a u8 Ψ table
+    /// ([`Partial::with_hardware_filter_u8`]).
+    hw_u8: bool,
 }
 
 impl Partial {
@@ -204,7 +238,23 @@ impl Partial {
         Ok(Partial {
             pieces: Analytic::new(tf),
             table: PsiTable::build(spec.n_scalar, spec.precision, spec.normalize)?,
+            hw_u8: false,
         })
+    }
+
+    /// With `true` and a u8 Ψ table, each piece's `Ψ` is filtered as a sampler filters
+    /// the R8Unorm texture in hardware (the GPU renderer's `--gpu-filter hardware`),
+    /// by lavapipe's rule ([`PsiTable::fetch_hw_u8`]), instead of the f64 bilinear lookup.
+    /// One segment at a time (no batch kernel); other precisions (which the sampler
+    /// filters in f32, as the plain lookup does up to rounding) are unchanged.
+    pub fn with_hardware_filter_u8(mut self, on: bool) -> Self {
+        self.hw_u8 = on && self.table.precision == Precision::U8;
+        self
+    }
+
+    /// True when the lookup emulates hardware u8 filtering.
+    pub fn emulates_hardware_filter_u8(&self) -> bool {
+        self.hw_u8
     }
 
     /// The Ψ table.
@@ -225,8 +275,17 @@ impl Partial {
 
     #[inline(always)]
     fn eval(&self, sf: f64, sb: f64, l: f64) -> Rgba {
+        if self.hw_u8 {
+            return self.eval_hw_u8(sf, sb, l);
+        }
         self.pieces
             .eval_with(sf, sb, l, |p, q| self.table.weights(p, q))
+    }
+
+    #[inline(never)]
+    fn eval_hw_u8(&self, sf: f64, sb: f64, l: f64) -> Rgba {
+        self.pieces
+            .eval_with(sf, sb, l, |p, q| self.table.weights_hw_u8(p, q))
     }
 }
 
@@ -241,6 +300,12 @@ impl SegmentMethod for Partial {
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        if self.hw_u8 {
+            for (s, o) in segs.iter().zip(out.iter_mut()) {
+                *o = self.integrate_f32(s.sf, s.sb, s.l);
+            }
+            return;
+        }
         self.pieces
             .staged_batch(&PartialKernel(self), segs, out, |s| {
                 self.integrate_f32(s.sf, s.sb, s.l)
@@ -314,6 +379,12 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Largest RGBA difference, over `analytic`'s bit-test segments, between `partial` with
+    /// the emulated 8-bit hardware filtering of a 64² u8 Ψ table and its bilinear lookup:
+    /// measured 2.47e-3 (under one 8-bit level, 3.9e-3); bound: measured × 2 (a swapped
+    /// weight or axis in the emulation moves it by tens of levels).
+    const HW_U8_SEGMENT_MAX: f64 = 5e-3;
     use crate::analytic::tests::{assert_batch_bits, bit_test_tfs};
     use crate::simd::BatchKernel;
 
@@ -344,6 +415,84 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The emulated 8-bit hardware filtering of the Ψ table: at texel centres it returns the
+    /// texel; between two texels it is the 8-bit lerp (weights to 1/256, result rounded to a
+    /// level); whole segments stay within the 8-bit rounding of the plain lookup (each
+    /// piece's `Ψ` within two levels, measured largest colour difference below), the batch
+    /// gives the per-segment bits, and at other precisions the option changes nothing.
+    #[test]
+    fn emulated_hardware_filtering_of_a_u8_table() {
+        let spec = TableSpec {
+            n_scalar: 64,
+            precision: Precision::U8,
+            ..TableSpec::default()
+        };
+        let tf = bit_test_tfs().remove(0);
+        let m = Partial::new(&tf, &spec).unwrap();
+        let t = m.table();
+        let n = t.size();
+        // The stored level of a texel, as the R8Unorm texture holds it (the f32 texel is
+        // that level rounded to f32).
+        let tex = |i: usize, j: usize| (t.texels()[j * n + i] as f64 * 255.0).round() / 255.0;
+        for (i, j) in [(0, 0), (5, 7), (30, 2), (n - 1, n - 1), (n - 2, 0)] {
+            assert_eq!(
+                t.fetch_hw_u8(i as f32, j as f32),
+                tex(i, j),
+                "texel {i},{j}"
+            );
+        }
+        // Halfway between texels 5 and 6 of row 7: weight 128/256, rounded to a level.
+        let (a, b) = (tex(5, 7) * 255.0, tex(6, 7) * 255.0);
+        let want = ((a as i64 * 128 + b as i64 * 128 + 128) >> 8) as f64 / 255.0;
+        assert_eq!(t.fetch_hw_u8(5.5, 7.0), want);
+        // Per piece: within two 8-bit levels of the bilinear lookup.
+        for k in 0..2000 {
+            let (p, q) = ((k % 50) as f64 * 0.37, (k / 50) as f64 * 0.41);
+            let (x, y) = (p / (1.0 + p) * 63.0, q / (1.0 + q) * 63.0);
+            let d = (t.fetch_hw_u8(x as f32, y as f32) - t.lookup(p, q)).abs();
+            assert!(d <= 2.0 / 255.0, "Ψ({p}, {q}): {d}");
+        }
+        let hw = m.clone().with_hardware_filter_u8(true);
+        assert!(hw.emulates_hardware_filter_u8());
+        let (lo, hi) = tf.domain();
+        let segs: Vec<Segment> = (0..3001)
+            .map(|i| {
+                let u = (i as f64 * 0.618_033_988_75).fract();
+                let v = (i as f64 * 0.414_213_562_37).fract();
+                let l = 3.0 * (i as f64 * 0.302_775_637_73).fract();
+                Segment {
+                    sf: (lo + (hi - lo) * u) as f32,
+                    sb: (lo + (hi - lo) * v) as f32,
+                    l: l as f32,
+                }
+            })
+            .collect();
+        let mut worst = 0f64;
+        for s in &segs {
+            let (a, b) = (
+                hw.integrate_f32(s.sf, s.sb, s.l),
+                m.integrate_f32(s.sf, s.sb, s.l),
+            );
+            for c in 0..4 {
+                worst = worst.max((a[c] - b[c]).abs() as f64);
+            }
+        }
+        eprintln!("emulated u8 filtering vs bilinear lookup: largest difference {worst:.3e}");
+        assert!(worst > 0.0 && worst <= HW_U8_SEGMENT_MAX, "{worst}");
+        let mut batch = vec![[0f32; 4]; segs.len()];
+        hw.integrate_batch(&segs, &mut batch);
+        for (s, o) in segs.iter().zip(&batch) {
+            assert_eq!(*o, hw.integrate_f32(s.sf, s.sb, s.l));
+        }
+        // Only u8 tables are filtered in 8 bits.
+        let f32m = Partial::new(&tf, &TableSpec::default()).unwrap();
+        assert!(
+            !f32m
+                .with_hardware_filter_u8(true)
+                .emulates_hardware_filter_u8()
+        );
     }
 
     /// An infinite length through a region of zero extinction (NaN depths `0·∞`) gives

@@ -114,11 +114,11 @@ pub struct RenderArgs {
     /// lavapipe its times are CPU-emulated, not GPU figures; --timing says so).
     #[arg(long, value_enum, default_value = "cpu")]
     pub device: DeviceArg,
-    /// With --device gpu: filter poly* and preint3d tables in the shader with the CPU's
-    /// weights, or by the sampler's hardware linear filtering (f32 tables need
+    /// With --device gpu: filter poly*, preint3d and partial's Ψ tables in the shader with
+    /// the CPU's weights, or by the sampler's hardware linear filtering (f32 tables need
     /// FLOAT32_FILTERABLE). With --device cpu, `hardware` emulates lavapipe's 8-bit
-    /// hardware filtering of u8 poly* and preint3d tables (weights rounded to 1/256, each
-    /// lerp rounded to 8 bits); other tables are filtered as by `shader`.
+    /// hardware filtering of u8 poly*, preint3d and partial tables (weights rounded to
+    /// 1/256, each lerp rounded to 8 bits); other tables are filtered as by `shader`.
     #[arg(long, value_enum, default_value = "shader")]
     pub gpu_filter: GpuFilterArg,
     #[command(flatten)]
@@ -215,6 +215,16 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
                 "--gpu-filter hardware on the CPU: the u8 lookup emulates lavapipe's 8-bit hardware filtering"
             );
             Method::Preint3d(p.with_hardware_filter_u8(true))
+        }
+        Method::Partial(p)
+            if a.device == DeviceArg::Cpu
+                && a.gpu_filter == GpuFilterArg::Hardware
+                && p.table().precision() == Precision::U8 =>
+        {
+            println!(
+                "--gpu-filter hardware on the CPU: the u8 Ψ lookup emulates lavapipe's 8-bit hardware filtering"
+            );
+            Method::Partial(p.with_hardware_filter_u8(true))
         }
         m => m,
     };

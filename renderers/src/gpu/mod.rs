@@ -144,8 +144,8 @@ pub enum FanPath {
     Cpu,
 }
 
-/// How the table methods filter their textures (`poly*` and `preint3d`; the other methods
-/// always filter in the shader).
+/// How the table methods filter their textures (`poly*`, `preint3d` and `partial`'s Ψ
+/// table; `stein` always filters in the shader).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Filter {
     /// `textureLoad` and the CPU's weights in the shader: the CPU lookup itself (default).
@@ -1105,6 +1105,7 @@ fn shader_of(m: &Method, filter: Filter) -> Result<ShaderKind, GpuError> {
         Method::Preint3d(_) => ShaderKind::Preint3d,
         Method::Exact(_) => return Err(GpuError::Unsupported("exact".into())),
         Method::Analytic(_) => ShaderKind::Analytic,
+        Method::Partial(_) if filter == Filter::Hardware => ShaderKind::PartialHw,
         Method::Partial(_) => ShaderKind::Partial,
         Method::Adaptive(_) => return Err(GpuError::Unsupported("adaptive".into())),
     })

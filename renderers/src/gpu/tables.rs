@@ -30,8 +30,12 @@ pub enum ShaderKind {
     Constant,
     /// `analytic.wgsl` (f32 closed form / quadrature, the TF's cells in storage buffers).
     Analytic,
-    /// `partial.wgsl` (analytic's split, Ψ from the TF-independent table texture).
+    /// `partial.wgsl` (analytic's split, Ψ from the TF-independent table texture),
+    /// filtered in the shader with the CPU's weights.
     Partial,
+    /// `partial.wgsl` with the Ψ table filtered by the sampler (hardware bilinear
+    /// filtering).
+    PartialHw,
 }
 
 impl ShaderKind {
@@ -45,7 +49,7 @@ impl ShaderKind {
             }
             ShaderKind::Constant => include_str!("shaders/constant.wgsl"),
             ShaderKind::Analytic => include_str!("shaders/analytic.wgsl"),
-            ShaderKind::Partial => include_str!("shaders/partial.wgsl"),
+            ShaderKind::Partial | ShaderKind::PartialHw => include_str!("shaders/partial.wgsl"),
         }
     }
 
@@ -59,7 +63,9 @@ impl ShaderKind {
             | ShaderKind::PolyHw
             | ShaderKind::Preint3d
             | ShaderKind::Preint3dHw => include_str!("shaders/outside.wgsl"),
-            ShaderKind::Analytic | ShaderKind::Partial => include_str!("shaders/pieces.wgsl"),
+            ShaderKind::Analytic | ShaderKind::Partial | ShaderKind::PartialHw => {
+                include_str!("shaders/pieces.wgsl")
+            }
             _ => "",
         }
     }
@@ -88,6 +94,8 @@ impl ShaderKind {
             ShaderKind::PolyHw => include_str!("shaders/poly_fetch_hardware.wgsl").into(),
             ShaderKind::Preint3d => include_str!("shaders/preint3d_fetch_shader.wgsl").into(),
             ShaderKind::Preint3dHw => include_str!("shaders/preint3d_fetch_hardware.wgsl").into(),
+            ShaderKind::Partial => include_str!("shaders/partial_fetch_shader.wgsl").into(),
+            ShaderKind::PartialHw => include_str!("shaders/partial_fetch_hardware.wgsl").into(),
             _ => String::new(),
         }
     }
@@ -95,7 +103,7 @@ impl ShaderKind {
     /// Storage buffers after the uniform at binding 0 (before any texture).
     fn storage_buffers(self) -> u32 {
         match self {
-            ShaderKind::Analytic | ShaderKind::Partial => 2,
+            ShaderKind::Analytic | ShaderKind::Partial | ShaderKind::PartialHw => 2,
             _ => 0,
         }
     }
@@ -107,14 +115,17 @@ impl ShaderKind {
             ShaderKind::Stein => &[D::D1],
             ShaderKind::Poly | ShaderKind::PolyHw => &[D::D2Array, D::D1],
             ShaderKind::Preint3d | ShaderKind::Preint3dHw => &[D::D3],
-            ShaderKind::Partial => &[D::D2],
+            ShaderKind::Partial | ShaderKind::PartialHw => &[D::D2],
             ShaderKind::Constant | ShaderKind::Analytic => &[],
         }
     }
 
     /// True for the shaders whose first texture the sampler filters.
     pub fn hardware(self) -> bool {
-        matches!(self, ShaderKind::PolyHw | ShaderKind::Preint3dHw)
+        matches!(
+            self,
+            ShaderKind::PolyHw | ShaderKind::Preint3dHw | ShaderKind::PartialHw
+        )
     }
 
     /// The sampler's binding of a [`ShaderKind::hardware`] shader: after its textures (as
@@ -450,8 +461,9 @@ fn upload_texture(gpu: &Gpu, d: &TexDesc) -> Result<wgpu::Texture, GpuError> {
     Ok(tex)
 }
 
-/// Hardware filtering of f32 tables samples Rgba32Float textures, filterable only with
-/// FLOAT32_FILTERABLE: an error naming it where `p` is f32 and the adapter lacks it.
+/// Hardware filtering of f32 tables samples Rgba32Float (R32Float for `partial`'s Ψ)
+/// textures, filterable only with FLOAT32_FILTERABLE: an error naming it where `p` is f32
+/// and the adapter lacks it.
 fn require_f32_filtering(gpu: &Gpu, p: Precision) -> Result<(), GpuError> {
     if p == Precision::F32 && !gpu.features.contains(wgpu::Features::FLOAT32_FILTERABLE) {
         return Err(GpuError::MissingFeature {
@@ -689,11 +701,14 @@ pub fn upload(
             })
             .to_vec()
         }
-        (ShaderKind::Partial, Some(Method::Partial(m))) => {
+        (ShaderKind::Partial | ShaderKind::PartialHw, Some(Method::Partial(m))) => {
             let a = super::analytic::AnalyticF32::new(m.tf());
             bytes += cell_buffers(gpu, &a, &mut sl);
             let t = m.table();
             let (n, p) = (t.size(), t.precision());
+            if kind == ShaderKind::PartialHw {
+                require_f32_filtering(gpu, p)?;
+            }
             let mut data = Vec::new();
             encode(t.texels(), &[ScaleBias::IDENTITY], p, &mut data);
             check_levels(t.texels(), p)?;

@@ -4,7 +4,9 @@
 // each piece's weights from the TF-independent Ψ table instead of the closed form. The
 // table is an n × n one-channel texture of the `--precision` format over
 // (γ(p), γ(q)), γ = x/(1 + x), front depth fastest (fits::partial::PsiTable's layout),
-// fetched with textureLoad and interpolated with the CPU's weights.
+// fetched with textureLoad and interpolated with the CPU's weights
+// (`partial_fetch_shader.wgsl`) or filtered by the sampler (`partial_fetch_hardware.wgsl`,
+// `--gpu-filter hardware`).
 
 // Must be kept in sync with `PartialParams` in `renderers/src/gpu/tables.rs`.
 struct PartialParams {
@@ -19,31 +21,13 @@ struct PartialParams {
 @group(1) @binding(0) var<uniform> P: PartialParams;
 @group(1) @binding(3) var psi_table: texture_2d<f32>;
 
-fn psi_texel(i: u32, j: u32) -> f32 {
-    let raw = textureLoad(psi_table, vec2<i32>(i32(i), i32(j)), 0).x;
-    if P.decode12 != 0u {
-        return round(raw * (65535.0 / 16.0)) / 4095.0;
-    }
-    return raw;
-}
-
-// fits::partial::PsiTable::coord and fetch: the cell of (γ(p), γ(q)) (clamped to the last,
-// n − 2) and the bilinear interpolation in it.
+// fits::partial::PsiTable::coord: the texel coordinates (γ(p), γ(q))·(n − 1); the fetch
+// (`psi_fetch`, prepended: `partial_fetch_shader.wgsl`, the CPU's cell and bilinear
+// weights, or `partial_fetch_hardware.wgsl`, the sampler's filtering) reads Ψ there.
 fn psi_lookup(p: f32, q: f32) -> f32 {
     let x = p / (1.0 + p) * P.scale;
     let y = q / (1.0 + q) * P.scale;
-    let last = P.n - 2u;
-    let i = min(u32(floor(x)), last);
-    let j = min(u32(floor(y)), last);
-    let fx = x - f32(i);
-    let fy = y - f32(j);
-    let a = psi_texel(i, j);
-    let b = psi_texel(i + 1u, j);
-    let c = psi_texel(i, j + 1u);
-    let d = psi_texel(i + 1u, j + 1u);
-    let lo = a + (b - a) * fx;
-    let hi = c + (d - c) * fx;
-    return lo + (hi - lo) * fy;
+    return psi_fetch(x, y);
 }
 
 // [w_f, w_b, ζ] of a piece with end depths p, q: α and ζ exact (at f32), the front weight
