@@ -42,6 +42,8 @@ use crate::special::{
 };
 use crate::tf::TransferFunction;
 
+pub mod grid;
+
 /// One interval between consecutive knots (or an outer clamped region): `ρ(s)` and `κ(s)`
 /// as `v0 + dv·(s − s0)`.
 #[derive(Clone, Copy, Debug)]

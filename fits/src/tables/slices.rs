@@ -29,11 +29,13 @@
 //! interpolated* in the grid ([`compose`]), and what each build does for its first slice.
 //!
 //! - [`Build::Direct`]: every entry by the closed form ([`crate::analytic::Analytic`],
-//!   split once per texel for all thicknesses: [`Analytic::integrate_series`]), which
+//!   diagonal by diagonal of the grid: [`Analytic::grid_diagonal`]), which
 //!   agrees with the quadrature of [`crate::exact::integrate`] to ~1e-15
 //!   ([`quadrature_slices`], the builds' reference in the tests; test
 //!   `direct_is_the_quadrature_to_rounding_on_hard_tfs`). Until issue 10 this was the
-//!   quadrature itself: 5–7 s at 128² × 256 on a hard TF, now about 0.35 s on 2 cores.
+//!   quadrature itself: 5–7 s at 128² × 256 on a hard TF, 0.35 s on 2 cores with the
+//!   closed form per entry, and 27–50 % fewer instructions since (one diagonal's interior
+//!   pieces weighed once; `analytic::grid`).
 //! - [`Build::Incremental`]: the running composition of Weiler et al. 2003, which VTK's
 //!   `vtkUnstructuredGridPreIntegration` uses as its "incremental pre-integration" (the
 //!   SPEC's "Engel et al. 2001 style": the table is built from sums over the TF along the
@@ -72,7 +74,8 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use super::{Build, Precision, TableError, precision::round_value};
-use crate::analytic::{Analytic, SeriesScratch};
+use crate::analytic::Analytic;
+use crate::analytic::grid::GridScratch;
 use crate::segment::Rgba;
 use crate::tf::TransferFunction;
 
@@ -600,34 +603,74 @@ fn rows_by_sb(data: &mut [Rgba], n: usize) -> Vec<Vec<&mut [Rgba]>> {
 }
 
 /// [`Build::Direct`]: every entry by the closed form ([`Analytic`], which agrees with the
-/// quadrature to ~1e-14), in parallel over `Sb` rows. Per texel `(Sf, Sb)` the segment is
-/// split into pieces once for all thicknesses ([`Analytic::integrate_series`]: the
-/// entries are `Analytic::integrate`'s bits).
+/// quadrature to ~1e-14), in parallel over the diagonals `j − i` of the `(Sf, Sb)` grid:
+/// per diagonal the interior cells' weights once for all its entries, per entry its two
+/// end pieces and the composition across thicknesses ([`Analytic::grid_diagonal`]; its
+/// module documentation says where its bits are `integrate`'s).
 fn direct(tf: &TransferFunction, g: Grid, ls: &[f64]) -> Vec<Rgba> {
     let n = g.n;
     let a = Analytic::new(tf);
+    let s: Vec<f64> = (0..n).map(|i| grid_scalar(g.lo, g.hi, n, i)).collect();
     let mut data = table_vec(n * n * ls.len());
-    rows_by_sb(&mut data, n)
+    let out = Disjoint::new(&mut data);
+    // Bands of adjacent diagonals, written row by row (see `Analytic::grid_diagonals`).
+    let d_max = n as isize - 1;
+    let bands = ((2 * d_max + 1) as usize).div_ceil(DIAGONAL_BAND) as isize;
+    (0..bands)
         .into_par_iter()
-        .enumerate()
-        .for_each(|(j, mut rows)| {
-            let sb = grid_scalar(g.lo, g.hi, n, j);
-            let mut sc = SeriesScratch::default();
-            let mut col = vec![Rgba::ZERO; ls.len()];
+        .for_each_init(GridScratch::default, |sc, b| {
+            let d0 = -d_max + b * DIAGONAL_BAND as isize;
+            let d1 = (d0 + DIAGONAL_BAND as isize - 1).min(d_max);
             crate::simd::dispatch_fn(
                 #[inline(always)]
                 || {
-                    for i in 0..n {
-                        let sf = grid_scalar(g.lo, g.hi, n, i);
-                        a.integrate_series(sf, sb, ls, &mut col, &mut sc);
-                        for (row, v) in rows.iter_mut().zip(&col) {
-                            row[i] = *v;
-                        }
-                    }
+                    a.grid_diagonals(&s, d0..=d1, ls, sc, |k, i, j, v| {
+                        out.write((k * n + j) * n + i, v)
+                    })
                 },
             )
         });
     data
+}
+
+/// Diagonals per task of [`direct`]: a task writes this many adjacent entries of a row of
+/// each slice at a time (4 cache lines of 32-byte entries).
+const DIAGONAL_BAND: usize = 8;
+
+/// A table that parallel tasks write at disjoint indices (each entry `(k, i, j)` of
+/// [`direct`] belongs to exactly one diagonal `j − i`, hence to one task).
+struct Disjoint<'a> {
+    ptr: *mut Rgba,
+    len: usize,
+    _data: std::marker::PhantomData<&'a mut [Rgba]>,
+}
+
+// SAFETY: `Disjoint` is only written through `write`, at indices that no two tasks share
+// (see the type's documentation), so sharing it between threads is sharing disjoint
+// `&mut` elements of one slice, which the borrow it holds keeps alive and exclusive.
+#[allow(unsafe_code)]
+unsafe impl Sync for Disjoint<'_> {}
+
+impl<'a> Disjoint<'a> {
+    fn new(data: &'a mut [Rgba]) -> Self {
+        Disjoint {
+            ptr: data.as_mut_ptr(),
+            len: data.len(),
+            _data: std::marker::PhantomData,
+        }
+    }
+
+    /// Writes entry `idx`; a caller must be the only one to write `idx`.
+    #[inline(always)]
+    fn write(&self, idx: usize, v: Rgba) {
+        assert!(idx < self.len, "table index {idx} out of {}", self.len);
+        // SAFETY: in bounds (checked above), and no other task writes or reads `idx`
+        // while the table is being built (`Disjoint`'s invariant).
+        #[allow(unsafe_code)]
+        unsafe {
+            self.ptr.add(idx).write(v)
+        }
+    }
 }
 
 /// One directly computed plane of thickness `l`.
