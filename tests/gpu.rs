@@ -755,6 +755,20 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
     let (mesh, tf, cam, order) = scene();
     gpu.set_filter(renderers::gpu::Filter::Hardware);
     let mut fails = Vec::new();
+    // `stein`'s f32 1D table (an n × 1 2D texture for the sampler): the sampler lerps it in
+    // f32, so the plain CPU lookup is its twin within the shader path's parity bounds.
+    let c = run_case(
+        &mut gpu,
+        "stein-hw-filter",
+        &mesh,
+        &tf,
+        &cam,
+        &order,
+        "stein",
+        &spec(&mesh, Precision::F32),
+        &PtOptions::default(),
+    );
+    check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
     for p in [Precision::F32, Precision::U8] {
         for name in ["poly2", "poly4"] {
             let label = format!("{name}-{p}-hw-filter");

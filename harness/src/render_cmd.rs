@@ -114,7 +114,7 @@ pub struct RenderArgs {
     /// lavapipe its times are CPU-emulated, not GPU figures; --timing says so).
     #[arg(long, value_enum, default_value = "cpu")]
     pub device: DeviceArg,
-    /// With --device gpu: filter poly*, preint3d and partial's Ψ tables in the shader with
+    /// With --device gpu: filter stein, poly*, preint3d and partial tables in the shader with
     /// the CPU's weights, or by the sampler's hardware linear filtering (f32 tables need
     /// FLOAT32_FILTERABLE). With --device cpu, `hardware` emulates lavapipe's 8-bit
     /// hardware filtering of u8 poly*, preint3d and partial tables (weights rounded to

@@ -19,7 +19,7 @@ pub enum DeviceArg {
     Gpu,
 }
 
-/// How the GPU filters `poly*`, `preint3d` and `partial`'s Ψ tables (`--gpu-filter`).
+/// How the GPU filters `stein`, `poly*`, `preint3d` and `partial` tables (`--gpu-filter`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum GpuFilterArg {
     /// In the shader, with the CPU's weights (the CPU lookup itself).

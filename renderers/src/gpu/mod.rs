@@ -144,8 +144,8 @@ pub enum FanPath {
     Cpu,
 }
 
-/// How the table methods filter their textures (`poly*`, `preint3d` and `partial`'s Ψ
-/// table; `stein` always filters in the shader).
+/// How the table methods filter their textures (`stein`'s 1D table, `poly*`, `preint3d`
+/// and `partial`'s Ψ table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Filter {
     /// `textureLoad` and the CPU's weights in the shader: the CPU lookup itself (default).
@@ -1098,6 +1098,7 @@ fn read_buffer(device: &wgpu::Device, buf: &wgpu::Buffer) -> Result<Vec<u8>, Gpu
 
 fn shader_of(m: &Method, filter: Filter) -> Result<ShaderKind, GpuError> {
     Ok(match m {
+        Method::Stein(_) if filter == Filter::Hardware => ShaderKind::SteinHw,
         Method::Stein(_) => ShaderKind::Stein,
         Method::Poly(_) if filter == Filter::Hardware => ShaderKind::PolyHw,
         Method::Poly(_) => ShaderKind::Poly,

@@ -16,8 +16,10 @@ use super::uploads::{Uploads, cached_buffer, content_hash};
 /// Which method shader a pipeline uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ShaderKind {
-    /// `stein.wgsl`.
+    /// `stein.wgsl`, filtered in the shader with the CPU's fraction.
     Stein,
+    /// `stein.wgsl` with the 1D table (an `n × 1` 2D texture) filtered by the sampler.
+    SteinHw,
     /// `poly.wgsl` (any order), filtered in the shader with the CPU's weights.
     Poly,
     /// `poly.wgsl` filtered by the sampler (hardware linear filtering).
@@ -42,7 +44,7 @@ impl ShaderKind {
     /// The method's WGSL.
     pub fn source(self) -> &'static str {
         match self {
-            ShaderKind::Stein => include_str!("shaders/stein.wgsl"),
+            ShaderKind::Stein | ShaderKind::SteinHw => include_str!("shaders/stein.wgsl"),
             ShaderKind::Poly | ShaderKind::PolyHw => include_str!("shaders/poly.wgsl"),
             ShaderKind::Preint3d | ShaderKind::Preint3dHw => {
                 include_str!("shaders/preint3d.wgsl")
@@ -90,6 +92,8 @@ impl ShaderKind {
                     n = super::analytic::GL_NODES,
                 )
             }
+            ShaderKind::Stein => include_str!("shaders/stein_fetch_shader.wgsl").into(),
+            ShaderKind::SteinHw => include_str!("shaders/stein_fetch_hardware.wgsl").into(),
             ShaderKind::Poly => include_str!("shaders/poly_fetch_shader.wgsl").into(),
             ShaderKind::PolyHw => include_str!("shaders/poly_fetch_hardware.wgsl").into(),
             ShaderKind::Preint3d => include_str!("shaders/preint3d_fetch_shader.wgsl").into(),
@@ -113,6 +117,7 @@ impl ShaderKind {
         use wgpu::TextureViewDimension as D;
         match self {
             ShaderKind::Stein => &[D::D1],
+            ShaderKind::SteinHw => &[D::D2],
             ShaderKind::Poly | ShaderKind::PolyHw => &[D::D2Array, D::D1],
             ShaderKind::Preint3d | ShaderKind::Preint3dHw => &[D::D3],
             ShaderKind::Partial | ShaderKind::PartialHw => &[D::D2],
@@ -124,7 +129,10 @@ impl ShaderKind {
     pub fn hardware(self) -> bool {
         matches!(
             self,
-            ShaderKind::PolyHw | ShaderKind::Preint3dHw | ShaderKind::PartialHw
+            ShaderKind::SteinHw
+                | ShaderKind::PolyHw
+                | ShaderKind::Preint3dHw
+                | ShaderKind::PartialHw
         )
     }
 
@@ -541,16 +549,24 @@ pub fn upload(
     };
     let mut bytes = 0u64;
     let uniform: Vec<u8> = match (kind, method) {
-        (ShaderKind::Stein, Some(Method::Stein(m))) => {
+        (ShaderKind::Stein | ShaderKind::SteinHw, Some(Method::Stein(m))) => {
             let texels = m.texels();
             let n = texels.len() as u32;
             let data: &[u8] = bytemuck::cast_slice(&texels);
             bytes += data.len() as u64;
+            let hw = kind == ShaderKind::SteinHw;
+            if hw {
+                require_f32_filtering(gpu, Precision::F32)?;
+            }
             sl.texture(
                 gpu,
                 TexDesc {
                     what: "stein 1D table",
-                    dim: wgpu::TextureDimension::D1,
+                    dim: if hw {
+                        wgpu::TextureDimension::D2
+                    } else {
+                        wgpu::TextureDimension::D1
+                    },
                     size: [n, 1, 1],
                     format: wgpu::TextureFormat::Rgba32Float,
                     channels: 4,

@@ -12,16 +12,9 @@ struct SteinParams {
 };
 
 @group(1) @binding(0) var<uniform> P: SteinParams;
-@group(1) @binding(1) var lut: texture_1d<f32>;
-
-fn stein_fetch(s: f32) -> vec4<f32> {
-    let x = min(max((s - P.s0) * P.inv_ds, 0.0), P.top);
-    let i = floor_index(x) & (P.n - 1u);
-    let f = x - f32(i32(i));
-    let v0 = textureLoad(lut, i32(i), 0);
-    let v1 = textureLoad(lut, i32(min(i + 1u, P.n - 1u)), 0);
-    return v0 + f * (v1 - v0);
-}
+// The table and `stein_fetch(s)`, its linear lookup at scalar s, are prepended:
+// `stein_fetch_shader.wgsl` (textureLoad and the CPU's fraction, the default) or
+// `stein_fetch_hardware.wgsl` (the sampler's linear filtering, `--gpu-filter hardware`).
 
 fn integrate(sf: f32, sb: f32, l: f32) -> vec4<f32> {
     let sum = stein_fetch(sf) + stein_fetch(sb);
