@@ -741,6 +741,16 @@ fn composite(acc: &mut Acc, seg: Rgba) {
 /// The exit of the ray from tetrahedron `tet` entered through face `f_in` at depth `t_in`
 /// with scalar `s_in`: exit face, depth (never less than `t_in`), scalar, and whether
 /// exactly one face passed the edge tests.
+///
+/// The ray came in through face `f_in`, whose three edges the previous cell (or the
+/// boundary-face test) found passing, and each of them is shared by one candidate exit face
+/// in the direction that passes again. So the candidates are told apart by the three edges
+/// through the new vertex `f_in` alone ([`exit_from`]); only the chosen face's entry edge is
+/// evaluated, for its barycentric weight, and checked. Where that check fails, or the three
+/// edges leave no single candidate (rounding, an edge through the eye, a recovered step
+/// before), [`exit_all`] decides from all six edges as before. Either way the result is
+/// the six-edge decision's, bit for bit: the same edge values on the same points, and a
+/// candidate that passes all three of its edges passes the two tested here.
 #[inline(always)]
 fn exit<F: Frame, M>(
     sc: &Shared<'_, M>,
@@ -750,22 +760,96 @@ fn exit<F: Frame, M>(
     t_in: f64,
     s_in: f64,
 ) -> (usize, f64, f64, bool) {
+    match f_in {
+        0 => exit_from::<0, F, M>(sc, r, tet, t_in, s_in),
+        1 => exit_from::<1, F, M>(sc, r, tet, t_in, s_in),
+        2 => exit_from::<2, F, M>(sc, r, tet, t_in, s_in),
+        _ => exit_from::<3, F, M>(sc, r, tet, t_in, s_in),
+    }
+}
+
+/// The points of tetrahedron `tet`, by vertex slot.
+#[inline(always)]
+fn tet_points<'s, M>(sc: &'s Shared<'_, M>, tet: usize) -> [&'s Pt; 4] {
     let tv = sc.topo[tet].v;
-    let p: [&Pt; 4] = [
+    [
         &sc.pts[tv[0] as usize],
         &sc.pts[tv[1] as usize],
         &sc.pts[tv[2] as usize],
         &sc.pts[tv[3] as usize],
-    ];
+    ]
+}
+
+/// Edge `k` of [`EDGE_SLOTS`] into the directed values and pass flags (index `2k` forward,
+/// `2k + 1` reversed).
+#[inline(always)]
+fn eval_edge<F: Frame>(
+    r: &F::Ray,
+    p: &[&Pt; 4],
+    k: usize,
+    val: &mut [f64; 12],
+    pass: &mut [bool; 12],
+) {
+    let [a, b] = EDGE_SLOTS[k];
+    let (s, pf, pr) = F::edge(r, p[a], p[b]);
+    val[2 * k] = s;
+    val[2 * k + 1] = -s;
+    pass[2 * k] = pf;
+    pass[2 * k + 1] = pr;
+}
+
+/// [`exit`] for entry face `N` (a constant, so every table lookup folds): the three edges
+/// through vertex `N`, then the chosen face's entry edge; [`exit_all`] where these do not
+/// settle it.
+#[inline(always)]
+fn exit_from<const N: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+) -> (usize, f64, f64, bool) {
+    let plan = &PLANS[N];
+    let p = tet_points(sc, tet);
+    let mut val = [0.0f64; 12];
+    let mut pass = [false; 12];
+    for &k in &plan.through {
+        eval_edge::<F>(r, &p, k, &mut val, &mut pass);
+    }
+    let mut mask = 0u32;
+    for c in 0..3 {
+        let d = plan.own[c];
+        mask |= ((pass[d[0]] & pass[d[1]]) as u32) << c;
+    }
+    if mask.count_ones() == 1 {
+        let c = mask.trailing_zeros() as usize;
+        let e = plan.entry[c];
+        eval_edge::<F>(r, &p, e / 2, &mut val, &mut pass);
+        if pass[e] {
+            return exit_point::<F>(r, &p, &val, CANDIDATES[N][c], t_in, s_in, true);
+        }
+    }
+    exit_all::<F, M>(sc, r, tet, N, t_in, s_in)
+}
+
+/// [`exit`] from all six edges: the face whose three edges pass, or where rounding leaves
+/// none (or two), [`best_face`].
+#[cold]
+#[inline(never)]
+fn exit_all<F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    f_in: usize,
+    t_in: f64,
+    s_in: f64,
+) -> (usize, f64, f64, bool) {
+    let p = tet_points(sc, tet);
     // Directed edge values and pass flags: index 2k is EDGE_SLOTS[k] forward, 2k+1 reversed.
     let mut val = [0.0f64; 12];
     let mut pass = [false; 12];
-    for (k, [a, b]) in EDGE_SLOTS.iter().enumerate() {
-        let (s, pf, pr) = F::edge(r, p[*a], p[*b]);
-        val[2 * k] = s;
-        val[2 * k + 1] = -s;
-        pass[2 * k] = pf;
-        pass[2 * k + 1] = pr;
+    for k in 0..6 {
+        eval_edge::<F>(r, &p, k, &mut val, &mut pass);
     }
     let mut mask = 0u32;
     for (c, &g) in CANDIDATES[f_in].iter().enumerate() {
@@ -778,6 +862,22 @@ fn exit<F: Frame, M>(
     } else {
         best_face(&val, f_in)
     };
+    exit_point::<F>(r, &p, &val, g, t_in, s_in, ok)
+}
+
+/// Where the ray leaves through face `g`: its barycentric weights are the face's directed
+/// edge values (each the weight of the vertex opposite it), clamped at 0; the depth is
+/// never less than `t_in`, and where every weight vanishes the entry point is kept.
+#[inline(always)]
+fn exit_point<F: Frame>(
+    r: &F::Ray,
+    p: &[&Pt; 4],
+    val: &[f64; 12],
+    g: usize,
+    t_in: f64,
+    s_in: f64,
+    ok: bool,
+) -> (usize, f64, f64, bool) {
     let d = DIRECTED[g];
     // Weight of the vertex opposite each directed edge of the face.
     let l = [val[d[1]].max(0.0), val[d[2]].max(0.0), val[d[0]].max(0.0)];
@@ -791,6 +891,62 @@ fn exit<F: Frame, M>(
     } else {
         (g, t_in, s_in, ok)
     }
+}
+
+/// What [`exit_from`] evaluates for entry face `n` (see [`exit`]).
+struct EntryPlan {
+    /// The [`EDGE_SLOTS`] through vertex `n`.
+    through: [usize; 3],
+    /// For each candidate `CANDIDATES[n][c]`, its two directed edges through `n` (indices
+    /// into the 12 directed values).
+    own: [[usize; 2]; 3],
+    /// For each candidate, its directed edge on face `n` (the entry edge).
+    entry: [usize; 3],
+}
+
+/// [`EntryPlan`] per entry face.
+const PLANS: [EntryPlan; 4] = plans();
+
+const fn plans() -> [EntryPlan; 4] {
+    let mut out = [const {
+        EntryPlan {
+            through: [0; 3],
+            own: [[0; 2]; 3],
+            entry: [0; 3],
+        }
+    }; 4];
+    let mut n = 0;
+    while n < 4 {
+        let mut m = 0;
+        let mut k = 0;
+        while k < 6 {
+            if EDGE_SLOTS[k][0] == n || EDGE_SLOTS[k][1] == n {
+                out[n].through[m] = k;
+                m += 1;
+            }
+            k += 1;
+        }
+        let mut c = 0;
+        while c < 3 {
+            let g = CANDIDATES[n][c];
+            let mut m = 0;
+            let mut j = 0;
+            while j < 3 {
+                let d = DIRECTED[g][j];
+                let [a, b] = EDGE_SLOTS[d / 2];
+                if a == n || b == n {
+                    out[n].own[c][m] = d;
+                    m += 1;
+                } else {
+                    out[n].entry[c] = d;
+                }
+                j += 1;
+            }
+            c += 1;
+        }
+        n += 1;
+    }
+    out
 }
 
 /// The three faces other than `f`.
