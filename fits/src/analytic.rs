@@ -435,10 +435,7 @@ impl SegmentMethod for Analytic {
     /// The f64 closed form, with `C ≤ α` restored where rounding broke it by an ulp (the
     /// clamp moves `C` only towards the true value).
     fn integrate(&self, sf: f64, sb: f64, l: f64) -> Rgba {
-        let c = self.eval(sf, sb, l);
-        // (Not `f64::min`, which would turn a NaN into α.)
-        let clamp = |v: f64| if v > c.a { c.a } else { v };
-        Rgba::new(clamp(c.r), clamp(c.g), clamp(c.b), c.a)
+        clamp_colour(self.eval(sf, sb, l))
     }
 
     #[inline]
@@ -451,6 +448,49 @@ impl SegmentMethod for Analytic {
             self.integrate_f32(s.sf, s.sb, s.l)
         })
     }
+
+    /// The staged batch in f64 ([`Analytic::batch_f64`]), compiled for AVX2 + FMA where the
+    /// CPU has them ([`crate::simd::dispatch_fn`]; no fused multiply-add, so the same bits),
+    /// with its scratch held per thread (the ray caster calls this once or twice per ray).
+    fn integrate_batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba]) {
+        assert_eq!(
+            segs.len(),
+            out.len(),
+            "integrate_batch_f64: length mismatch"
+        );
+        if self.knots.len() >= PIECES {
+            // A segment's pieces might not fit one block.
+            for (s, o) in segs.iter().zip(out.iter_mut()) {
+                *o = self.integrate(s[0], s[1], s[2]);
+            }
+            return;
+        }
+        F64_SCRATCH.with(|cell| {
+            let taken = cell.borrow_mut().take();
+            let (mut pc, mut sc) = taken.unwrap_or_else(|| (Pieces::boxed(), Scratch::boxed()));
+            crate::simd::dispatch_fn(
+                #[inline(always)]
+                || self.batch_f64(segs, out, &mut pc, &mut sc),
+            );
+            *cell.borrow_mut() = Some((pc, sc));
+        })
+    }
+}
+
+/// `integrate`'s last step: `C ≤ α` restored where rounding broke it by an ulp (the clamp
+/// moves `C` only towards the true value; not `f64::min`, which would turn a NaN into α).
+#[inline(always)]
+fn clamp_colour(c: Rgba) -> Rgba {
+    let clamp = |v: f64| if v > c.a { c.a } else { v };
+    Rgba::new(clamp(c.r), clamp(c.g), clamp(c.b), c.a)
+}
+
+thread_local! {
+    /// The scratch of [`Analytic::integrate_batch_f64`], one per thread, allocated on the
+    /// thread's first call (the ray caster calls it per ray: a fresh 30 KiB per call would
+    /// be an allocation and a page of zeroing in its hot loop).
+    static F64_SCRATCH: std::cell::RefCell<Option<(Box<Pieces>, Box<Scratch>)>> =
+        const { std::cell::RefCell::new(None) };
 }
 
 /// Segments per block of the batch kernel.
@@ -517,6 +557,12 @@ struct Scratch {
     st: [f64; PIECES],
     sw: [PieceWeights; PIECES],
     other: [u32; PIECES],
+    // The pieces that are not thin, packed ([`stage2_packed`]).
+    closed: [u32; PIECES],
+    cp: [f64; PIECES],
+    cq: [f64; PIECES],
+    ct: [f64; PIECES],
+    cw: [PieceWeights; PIECES],
 }
 
 impl Scratch {
@@ -538,6 +584,11 @@ impl Scratch {
             st: [0.0; PIECES],
             sw: [PieceWeights::default(); PIECES],
             other: [0; PIECES],
+            closed: [0; PIECES],
+            cp: [0.0; PIECES],
+            cq: [0.0; PIECES],
+            ct: [0.0; PIECES],
+            cw: [PieceWeights::default(); PIECES],
         })
     }
 }
@@ -578,24 +629,53 @@ impl Analytic {
         &self,
         segs: &[Segment],
         out: &mut [[f32; 4]],
+        stage2: impl FnMut(&mut Pieces, usize),
+    ) {
+        assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+        self.staged(
+            &mut Pieces::boxed(),
+            segs.len(),
+            #[inline(always)]
+            |i| {
+                let s = &segs[i];
+                (s.sf as f64, s.sb as f64, s.l as f64)
+            },
+            #[inline(always)]
+            |i, c| out[i] = c.to_f32(),
+            stage2,
+        )
+    }
+
+    /// The three stages over `len` segments, `input(i)` giving segment `i`'s `(Sf, Sb, l)`
+    /// in f64 and `output(i, rgba)` taking its result (before any rounding), with the
+    /// pieces in `sc`: the one loop of [`Analytic::batch_with`] (f32 in and out) and
+    /// [`Analytic::batch_f64`] (the ray caster's f64 segments). Needs
+    /// `knots.len() < PIECES`.
+    #[inline(always)]
+    fn staged(
+        &self,
+        sc: &mut Pieces,
+        len: usize,
+        input: impl Fn(usize) -> (f64, f64, f64),
+        mut output: impl FnMut(usize, Rgba),
         mut stage2: impl FnMut(&mut Pieces, usize),
     ) {
         let max_pieces = self.knots.len() + 1;
-        let mut sc = Pieces::boxed();
         let mut done = 0;
-        while done < segs.len() {
+        while done < len {
             // Stage 1.
             let mut n = 0usize;
             let mut nseg = 0;
-            for s in &segs[done..segs.len().min(done + BLOCK)] {
+            for idx in done..len.min(done + BLOCK) {
                 if n + max_pieces > PIECES {
                     break;
                 }
+                let (sf, sb, l) = input(idx);
                 let sc = &mut *sc;
                 sc.kind[nseg] = self.split(
-                    s.sf as f64,
-                    s.sb as f64,
-                    s.l as f64,
+                    sf,
+                    sb,
+                    l,
                     #[inline(always)]
                     |c, s0, s1, p, q| {
                         sc.cell[n] = c as u32;
@@ -609,12 +689,12 @@ impl Analytic {
                 sc.end[nseg] = n as u32;
                 nseg += 1;
             }
-            stage2(&mut sc, n);
+            stage2(sc, n);
             // Stage 3.
             let mut i = 0usize;
-            for (j, o) in out[done..done + nseg].iter_mut().enumerate() {
+            for j in 0..nseg {
                 let end = sc.end[j] as usize;
-                *o = match sc.kind[j] {
+                let c = match sc.kind[j] {
                     Kind::Zero => Rgba::ZERO,
                     Kind::Constant => {
                         constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i], sc.p[i])
@@ -632,12 +712,30 @@ impl Analytic {
                         }
                         acc.finish()
                     }
-                }
-                .to_f32();
+                };
+                output(done + j, c);
                 i = end;
             }
             done += nseg;
         }
+    }
+
+    /// `out[k] = self.integrate(segs[k][0], segs[k][1], segs[k][2])`, bit for bit: the staged
+    /// batch ([`Analytic::staged`], [`stage2_packed`]) on f64 segments, with `integrate`'s clamp of
+    /// `C` to `α`. The per-piece operations are `eval`'s (stage 2 computes
+    /// [`piece_weights`] piece by piece, in another order), so only the speed differs.
+    #[inline(always)]
+    fn batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba], pc: &mut Pieces, sc: &mut Scratch) {
+        self.staged(
+            pc,
+            segs.len(),
+            #[inline(always)]
+            |i| (segs[i][0], segs[i][1], segs[i][2]),
+            #[inline(always)]
+            |i, c| out[i] = clamp_colour(c),
+            #[inline(always)]
+            |pc, n| stage2_packed(pc, sc, n),
+        )
     }
 
     /// `analytic`'s staged batch: [`Analytic::batch_with`] with [`stage2`].
@@ -704,6 +802,67 @@ fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
         let i = i as usize;
         let (p, q, tau, zeta) = (pc.p[i], pc.q[i], pc.tau[i], sc.zeta[i]);
         pc.w[i] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
+    }
+}
+
+/// [`stage2`] with the pieces sorted first: the thin ones packed for the series, the others
+/// packed for the closed form, whose loops then run over those alone (for the ray caster's
+/// segments, most pieces are thin: in [`stage2`] every piece pays for the closed form's
+/// loops too). Each piece gets the same operations as in [`stage2`] (and
+/// [`piece_weights`]), hence the same bits.
+#[inline(always)]
+fn stage2_packed(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
+    let (mut ns, mut nc) = (0, 0);
+    for i in 0..n {
+        let (p, q) = (pc.p[i], pc.q[i]);
+        let tau = 0.5 * (p + q);
+        pc.tau[i] = tau;
+        let thin = tau < SERIES_DEPTH;
+        sc.series[ns] = i as u32;
+        (sc.sp[ns], sc.sq[ns], sc.st[ns]) = (p, q, tau);
+        sc.closed[nc] = i as u32;
+        (sc.cp[nc], sc.cq[nc], sc.ct[nc]) = (p, q, tau);
+        ns += thin as usize;
+        nc += !thin as usize;
+    }
+    for k in 0..nc {
+        let (p, q, tau) = (sc.cp[k], sc.cq[k], sc.ct[k]);
+        let c = closed_setup(p, q, tau);
+        let (rp, tp, okp) = cheb_coord(c.xp, c.neg);
+        let (rq, tq, okq) = cheb_coord(c.xq, c.neg);
+        sc.zeta[k] = exp_neg(tau);
+        sc.gh[k] = c.gh;
+        sc.m[k] = c.m;
+        (sc.rp[k], sc.tp[k]) = (rp, tp);
+        (sc.rq[k], sc.tq[k]) = (rq, tq);
+        sc.fast[k] = c.fast & okp & okq;
+    }
+    for k in 0..nc {
+        sc.fp[k] = cheb_eval(sc.rp[k], sc.tp[k]);
+        sc.fq[k] = cheb_eval(sc.rq[k], sc.tq[k]);
+    }
+    for k in 0..nc {
+        let psi = closed_psi(sc.gh[k], sc.m[k], sc.zeta[k], sc.fp[k], sc.fq[k]);
+        sc.cw[k] = closed_weights(psi, sc.zeta[k]);
+    }
+    let mut no = 0;
+    for k in 0..nc {
+        sc.other[no] = k as u32;
+        no += !sc.fast[k] as usize;
+    }
+    for &k in &sc.other[..no] {
+        let k = k as usize;
+        let (p, q, tau, zeta) = (sc.cp[k], sc.cq[k], sc.ct[k], sc.zeta[k]);
+        sc.cw[k] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
+    }
+    for k in 0..nc {
+        pc.w[sc.closed[k] as usize] = sc.cw[k];
+    }
+    for k in 0..ns {
+        sc.sw[k] = series_weights(sc.sp[k], sc.sq[k], sc.st[k]);
+    }
+    for k in 0..ns {
+        pc.w[sc.series[k] as usize] = sc.sw[k];
     }
 }
 
@@ -817,9 +976,7 @@ impl Analytic {
                         pc.w[p],
                     );
                 }
-                let c = acc.finish();
-                let clamp = |v: f64| if v > c.a { c.a } else { v };
-                out[sc.k[j] as usize] = Rgba::new(clamp(c.r), clamp(c.g), clamp(c.b), c.a);
+                out[sc.k[j] as usize] = clamp_colour(acc.finish());
                 i = end;
             }
         }
@@ -1021,6 +1178,64 @@ pub(crate) mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    /// `integrate_batch_f64` gives `integrate`'s bits (sign of zero included) on the
+    /// bit-test TFs, for f64 segments with thin, deep, infinite, NaN, zero and negative
+    /// lengths, equal ends, scalars outside the knots and NaN scalars, in batches of every
+    /// length up to two blocks (so blocks that end early, and the scratch reused).
+    #[test]
+    fn batch_f64_equals_integrate_bits() {
+        for tf in bit_test_tfs() {
+            let m = Analytic::new(&tf);
+            let (lo, hi) = tf.domain();
+            let w = hi - lo;
+            let mut segs: Vec<[f64; 3]> = (0..700)
+                .map(|i| {
+                    let u = (i as f64 * 0.618_033_988_75).fract();
+                    let v = (i as f64 * 0.414_213_562_37).fract();
+                    let l = 10f64.powf(-12.0 + 15.0 * (i as f64 * 0.302_775_637_73).fract());
+                    [lo - 0.1 * w + 1.2 * w * u, lo - 0.1 * w + 1.2 * w * v, l]
+                })
+                .collect();
+            for (k, l) in [f64::NAN, -1.0, f64::INFINITY, 0.0, 1e-300, 1e300, f64::MAX]
+                .into_iter()
+                .enumerate()
+            {
+                segs[11 * k + 3][2] = l;
+                segs[11 * k + 5][0] = f64::NAN;
+                segs[11 * k + 7][1] = segs[11 * k + 7][0];
+                segs[11 * k + 7][2] = l;
+            }
+            for &k in tf.knots() {
+                segs.push([k, k, 0.5]);
+                segs.push([k, hi, 0.5]);
+                segs.push([lo, k, 0.5]);
+            }
+            let want: Vec<_> = segs
+                .iter()
+                .map(|s| m.integrate(s[0], s[1], s[2]).to_array().map(f64::to_bits))
+                .collect();
+            let mut start = 0;
+            for len in (0..=2 * BLOCK + 1).cycle() {
+                if start >= segs.len() {
+                    break;
+                }
+                let end = (start + len).min(segs.len());
+                let mut out = vec![Rgba::ZERO; end - start];
+                m.integrate_batch_f64(&segs[start..end], &mut out);
+                for (k, o) in out.iter().enumerate() {
+                    assert_eq!(
+                        o.to_array().map(f64::to_bits),
+                        want[start + k],
+                        "{} at {:?}",
+                        tf.name,
+                        segs[start + k]
+                    );
+                }
+                start = end;
             }
         }
     }

@@ -341,4 +341,15 @@ impl SegmentMethod for Method {
         }
         self.visit(V(segs, out))
     }
+
+    fn integrate_batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba]) {
+        struct V<'a>(&'a [[f64; 3]], &'a mut [Rgba]);
+        impl MethodVisitor for V<'_> {
+            type Output = ();
+            fn visit<M: SegmentMethod>(self, m: &M) {
+                m.integrate_batch_f64(self.0, self.1)
+            }
+        }
+        self.visit(V(segs, out))
+    }
 }

@@ -121,6 +121,20 @@ pub trait SegmentMethod: Sync + Send {
         crate::simd::batch(self, segs, out)
     }
 
+    /// [`integrate`](SegmentMethod::integrate) of many f64 segments `[sf, sb, l]`, bit for bit
+    /// (the ray caster's segments along a ray); `out.len()` must equal `segs.len()`. The
+    /// default is that loop; `analytic` runs its staged batch in f64.
+    fn integrate_batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba]) {
+        assert_eq!(
+            segs.len(),
+            out.len(),
+            "integrate_batch_f64: length mismatch"
+        );
+        for (s, o) in segs.iter().zip(out.iter_mut()) {
+            *o = self.integrate(s[0], s[1], s[2]);
+        }
+    }
+
     /// True for a method that chooses its path per primitive (`adaptive`): a renderer asks
     /// [`primitive_tag`](SegmentMethod::primitive_tag) once per tetrahedron and passes each
     /// fragment's tag to [`integrate_tagged`](SegmentMethod::integrate_tagged). A constant,

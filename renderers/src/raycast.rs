@@ -511,8 +511,9 @@ fn run<M: SegmentMethod, F: Frame>(
         .map(|(j, (row, crow))| {
             let mut st = RaycastStats::default();
             let mut hits: Vec<Hit> = Vec::with_capacity(64);
+            let mut batch = SegmentBatch::boxed();
             for i in 0..w {
-                let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut st);
+                let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut batch, &mut st);
                 row[i] = px;
                 crow[i] = c;
             }
@@ -605,6 +606,7 @@ fn trace<M: SegmentMethod, F: Frame>(
     i: usize,
     j: usize,
     hits: &mut Vec<Hit>,
+    batch: &mut SegmentBatch,
     st: &mut RaycastStats,
 ) -> ([f32; 4], f32) {
     st.rays += 1;
@@ -644,6 +646,10 @@ fn trace<M: SegmentMethod, F: Frame>(
     let mut runs = 0u64;
     let mut stuck = false;
     let mut terminated = false;
+    // Steps and recovered steps of this ray; a batch that terminates the ray resets them
+    // to their values at its terminating segment.
+    let (mut steps_ray, mut recovered_ray) = (0u32, 0u32);
+    batch.start();
     'runs: loop {
         runs += 1;
         let h = hits[cur];
@@ -653,12 +659,10 @@ fn trace<M: SegmentMethod, F: Frame>(
         let mut t_in = h.t;
         let mut s_in = h.s;
         let mut steps = 0u32;
-        let t_out_run = loop {
+        let (t_out_run, stuck_run) = loop {
             let (g, t_out, s_out, ok) = exit::<F, M>(sc, &r, tet as usize, f_in, t_in, s_in);
-            if !ok {
-                st.recovered += 1;
-            }
-            st.steps += 1;
+            recovered_ray += !ok as u32;
+            steps_ray += 1;
             // Clip to the part in front of the ray origin.
             if t_out > 0.0 {
                 let (t0, s0) = if t_in >= 0.0 {
@@ -668,15 +672,9 @@ fn trace<M: SegmentMethod, F: Frame>(
                     (0.0, s_in + f * (s_out - s_in))
                 };
                 let l = t_out - t0;
-                if l > 0.0 {
-                    let seg = sc.method.integrate(s0, s_out, l);
-                    if seg.is_finite() {
-                        st.segments += 1;
-                        composite(&mut acc, seg);
-                    } else {
-                        st.non_finite += 1;
-                    }
-                    if acc.trans < sc.termination {
+                if l > 0.0 && batch.push([s0, s_out, l], steps_ray, recovered_ray) {
+                    if let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st) {
+                        (steps_ray, recovered_ray) = at;
                         terminated = true;
                         break 'runs;
                     }
@@ -684,7 +682,7 @@ fn trace<M: SegmentMethod, F: Frame>(
             }
             let nb = sc.topo[tet as usize].n[g];
             if nb == BOUNDARY {
-                break t_out;
+                break (t_out, false);
             }
             f_in = (nb & 3) as usize;
             tet = nb >> 2;
@@ -692,10 +690,17 @@ fn trace<M: SegmentMethod, F: Frame>(
             s_in = s_out;
             steps += 1;
             if steps >= sc.max_steps {
-                stuck = true;
-                break t_out;
+                break (t_out, true);
             }
         };
+        // The run's segments before its end decides anything (a ray that terminates in
+        // them never got stuck or re-entered).
+        if let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st) {
+            (steps_ray, recovered_ray) = at;
+            terminated = true;
+            break 'runs;
+        }
+        stuck |= stuck_run;
         let min_t = if stuck {
             t_out_run + sc.reentry_tol
         } else {
@@ -706,6 +711,8 @@ fn trace<M: SegmentMethod, F: Frame>(
             None => break,
         }
     }
+    st.steps += steps_ray as u64;
+    st.recovered += recovered_ray as u64;
     st.covered += 1;
     if runs > 1 {
         st.reentries += runs - 1;
@@ -722,6 +729,89 @@ fn trace<M: SegmentMethod, F: Frame>(
         ],
         1.0,
     )
+}
+
+/// Most segments a ray integrates in one call of
+/// [`SegmentMethod::integrate_batch_f64`].
+pub const RAY_BATCH: usize = 64;
+
+/// Segments of a ray's first batch; each further batch is twice as long, up to
+/// [`RAY_BATCH`], so a ray that terminates early walks at most as many cells again beyond
+/// its end as it needed to get there (and never more than [`RAY_BATCH`] − 1).
+const RAY_BATCH_FIRST: usize = 8;
+
+/// A ray's segments waiting to be integrated (one per thread, reused for every ray): the
+/// walk pushes them, [`SegmentBatch::flush`] integrates them in one call and composites
+/// them in ray order with the termination test after each, as the per-segment loop did.
+struct SegmentBatch {
+    segs: [[f64; 3]; RAY_BATCH],
+    /// The ray's step and recovered-step counts after each segment's step.
+    counts: [(u32, u32); RAY_BATCH],
+    out: [Rgba; RAY_BATCH],
+    len: usize,
+    cap: usize,
+}
+
+impl SegmentBatch {
+    fn boxed() -> Box<Self> {
+        Box::new(SegmentBatch {
+            segs: [[0.0; 3]; RAY_BATCH],
+            counts: [(0, 0); RAY_BATCH],
+            out: [Rgba::ZERO; RAY_BATCH],
+            len: 0,
+            cap: RAY_BATCH_FIRST,
+        })
+    }
+
+    /// A new ray: empty, first batch short.
+    #[inline(always)]
+    fn start(&mut self) {
+        self.len = 0;
+        self.cap = RAY_BATCH_FIRST;
+    }
+
+    /// Adds segment `[sf, sb, l]` with the ray's counts after its step; true when the
+    /// batch is full (flush it).
+    #[inline(always)]
+    fn push(&mut self, seg: [f64; 3], steps: u32, recovered: u32) -> bool {
+        self.segs[self.len] = seg;
+        self.counts[self.len] = (steps, recovered);
+        self.len += 1;
+        self.len == self.cap
+    }
+
+    /// Integrates the waiting segments and composites them behind `acc` in order, counting
+    /// segments and non-finite ones; at the first that takes the transmittance below
+    /// `termination`, stops and returns the ray's counts after that segment's step.
+    #[inline(always)]
+    fn flush<M: SegmentMethod>(
+        &mut self,
+        method: &M,
+        acc: &mut Acc,
+        termination: f64,
+        st: &mut RaycastStats,
+    ) -> Option<(u32, u32)> {
+        let n = self.len;
+        if n == 0 {
+            return None;
+        }
+        self.len = 0;
+        self.cap = (2 * self.cap).min(RAY_BATCH);
+        method.integrate_batch_f64(&self.segs[..n], &mut self.out[..n]);
+        for k in 0..n {
+            let seg = self.out[k];
+            if seg.is_finite() {
+                st.segments += 1;
+                composite(acc, seg);
+            } else {
+                st.non_finite += 1;
+            }
+            if acc.trans < termination {
+                return Some(self.counts[k]);
+            }
+        }
+        None
+    }
 }
 
 #[inline(always)]
