@@ -33,12 +33,23 @@
 //! change of the maths: it computes `piece_weights` piece by piece, only in another order.
 //! Speed on one core (`segment_speed analytic`, this project's 2-core Xeon VM): 14.8 M
 //! segments/s with the per-segment loop, 26 M/s staged, on both bench streams.
+//!
+//! **The f64 batch** ([`SegmentMethod::integrate_batch_f64`], the ray caster's segments
+//! along a ray) runs the same three stages ([`Analytic::staged`], shared with the f32
+//! batch) on f64 inputs and outputs, with `integrate`'s clamp of `C` to `α`. Its stage 2
+//! (`stage2_packed`) sorts the pieces first, the thin ones packed for the series and the
+//! others packed for the closed form, so that each loop runs only over the pieces it
+//! serves: on the blunt fin under VTK's camera 95 % of the pieces are thin, and the f32
+//! batch's `stage2`, which gives every piece the closed form's loops before overwriting the
+//! thin ones, took 1.25 G instructions there against the per-segment path's 1.32 G (2.5 M
+//! segments), the packed stage 2 ~1.06 G (callgrind). Stage 3 takes every
+//! segment's opacity in one branch-free loop (`alpha_from`: the Taylor sum four wide).
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{
     EXPM1_SERIES_DEPTH, PieceWeights, SERIES_DEPTH, cheb_coord, cheb_eval, closed_psi,
     closed_setup, closed_weights, exp_neg, one_minus_exp_neg, piece_weights, psi_closed,
-    series_weights,
+    series_weights, taylor_one_minus_exp_neg,
 };
 use crate::tf::TransferFunction;
 
@@ -355,9 +366,27 @@ enum Kind {
 /// in `cell`, depth `tau`).
 #[inline(always)]
 fn constant_rgba(w: PieceWeights, cell: &Cell, s: f64, tau: f64) -> Rgba {
+    let (c, _) = constant_colour(w, cell, s);
+    Rgba::new(c[0], c[1], c[2], one_minus_exp_neg(tau))
+}
+
+/// The colour of a [`Kind::Constant`] segment (and its `α` from the weights, unused).
+#[inline(always)]
+fn constant_colour(w: PieceWeights, cell: &Cell, s: f64) -> ([f64; 3], f64) {
     let kap = cell.kappa(s);
     let a = w.front + w.back;
-    Rgba::new(a * kap[0], a * kap[1], a * kap[2], one_minus_exp_neg(tau))
+    ([a * kap[0], a * kap[1], a * kap[2]], a)
+}
+
+/// A segment's opacity from its total depth `tau` and transmittance `trans`: the Taylor
+/// sum of `1 − e^{−τ}` while thin (exact for tiny depths), else `1 − T` (which loses < 2
+/// bits there): [`Acc::finish`]'s choice, and [`one_minus_exp_neg`]'s with `trans =
+/// e^{−τ}`. Both sides are computed, so a loop of it vectorises.
+#[inline(always)]
+fn alpha_from(tau: f64, trans: f64) -> f64 {
+    let thin = taylor_one_minus_exp_neg(tau);
+    let deep = 1.0 - trans;
+    if tau < EXPM1_SERIES_DEPTH { thin } else { deep }
 }
 
 /// Stage 3: front-to-back composition of a segment's pieces (`C += T·C_piece`,
@@ -399,6 +428,13 @@ impl Acc {
             1.0 - self.trans
         };
         Rgba::new(self.c[0], self.c[1], self.c[2], alpha)
+    }
+
+    /// [`Acc::finish`]'s parts: colour, total depth and transmittance (its `α` is
+    /// [`alpha_from`] of the last two).
+    #[inline(always)]
+    fn parts(&self) -> ([f64; 3], f64, f64) {
+        (self.c, self.tau, self.trans)
     }
 }
 
@@ -507,6 +543,11 @@ pub(crate) struct Pieces {
     // Stage 1: per segment.
     kind: [Kind; BLOCK],
     end: [u32; BLOCK],
+    // Stage 3: per segment, colour, total depth, transmittance and opacity.
+    rgb: [[f64; 3]; BLOCK],
+    seg_tau: [f64; BLOCK],
+    seg_trans: [f64; BLOCK],
+    seg_alpha: [f64; BLOCK],
     // Stage 1: per piece.
     cell: [u32; PIECES],
     s0: [f64; PIECES],
@@ -528,6 +569,10 @@ impl Pieces {
         Box::new(Pieces {
             kind: [Kind::Zero; BLOCK],
             end: [0; BLOCK],
+            rgb: [[0.0; 3]; BLOCK],
+            seg_tau: [0.0; BLOCK],
+            seg_trans: [0.0; BLOCK],
+            seg_alpha: [0.0; BLOCK],
             cell: [0; PIECES],
             s0: [0.0; PIECES],
             s1: [0.0; PIECES],
@@ -690,14 +735,26 @@ impl Analytic {
                 nseg += 1;
             }
             stage2(sc, n);
-            // Stage 3.
+            // Stage 3: composition, then every segment's opacity in one branch-free loop
+            // (the Taylor sum of `1 − e^{−τ}` four wide, selected as `Acc::finish` and
+            // `constant_rgba` choose it), then the results.
             let mut i = 0usize;
             for j in 0..nseg {
                 let end = sc.end[j] as usize;
-                let c = match sc.kind[j] {
-                    Kind::Zero => Rgba::ZERO,
+                (sc.rgb[j], sc.seg_tau[j], sc.seg_trans[j]) = match sc.kind[j] {
+                    // α = 0 from τ = 0 (the Taylor sum of 0 is +0, as `Rgba::ZERO`'s).
+                    Kind::Zero => ([0.0; 3], 0.0, 1.0),
                     Kind::Constant => {
-                        constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i], sc.p[i])
+                        let tau = sc.p[i];
+                        let (rgb, _) =
+                            constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i]);
+                        // `one_minus_exp_neg`'s deep branch is `1 − e^{−τ}`.
+                        let trans = if tau < EXPM1_SERIES_DEPTH {
+                            1.0
+                        } else {
+                            exp_neg(tau)
+                        };
+                        (rgb, tau, trans)
                     }
                     Kind::Pieces => {
                         let mut acc = Acc::new();
@@ -710,11 +767,17 @@ impl Analytic {
                                 sc.w[k],
                             );
                         }
-                        acc.finish()
+                        acc.parts()
                     }
                 };
-                output(done + j, c);
                 i = end;
+            }
+            for j in 0..nseg {
+                sc.seg_alpha[j] = alpha_from(sc.seg_tau[j], sc.seg_trans[j]);
+            }
+            for j in 0..nseg {
+                let c = sc.rgb[j];
+                output(done + j, Rgba::new(c[0], c[1], c[2], sc.seg_alpha[j]));
             }
             done += nseg;
         }

@@ -106,7 +106,7 @@ pub fn alpha_and_transmittance(tau: f64) -> (f64, f64) {
 
 /// `x·(1 − x/2·(1 − x/3·(1 − …)))`, [`EXPM1_TERMS`] terms.
 #[inline(always)]
-fn taylor_one_minus_exp_neg(x: f64) -> f64 {
+pub(crate) fn taylor_one_minus_exp_neg(x: f64) -> f64 {
     let mut h = 1.0;
     for n in (2..=EXPM1_TERMS).rev() {
         h = 1.0 - x * INV_INT[n] * h;

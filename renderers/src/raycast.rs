@@ -28,16 +28,37 @@
 //!    behind it, integrating only the part in front).
 //! 4. **Walk.** In each cell the exit face is the one of the three other faces that the ray
 //!    passes; where rounding makes no face (or two) pass, the face with the largest smallest
-//!    edge value is taken and the step is counted as *recovered*. At a boundary face the ray
+//!    edge value is taken and the step is counted as *recovered*. The entry face's edges
+//!    passed in the cell before, so the three edges through the new vertex tell the
+//!    candidates apart; only the chosen face's entry edge is evaluated again (for its
+//!    barycentric weight, and checked), four edge tests per cell instead of six, with the
+//!    six-edge decision as the fallback and the same bits ([`exit`]). At a boundary face the ray
 //!    leaves the mesh; it re-enters at the next entry face whose depth is not less than the
 //!    exit's (minus [`REENTRY_TOL_REL`] of the mesh diagonal), which handles non-convex
 //!    meshes, cavities and the faces opened by excluded zero-volume cells alike.
-//! 5. **Termination.** A ray stops early only when its transmittance falls below
-//!    [`TERMINATION_TRANSMITTANCE`]. A walk longer than [`MAX_WALK_STEPS`] cells is *stuck*:
-//!    it is counted, and the ray resumes at the next entry face beyond its current depth.
+//! 5. **Integration.** The walk collects a ray's segments `(Sf, Sb, l)` in batches
+//!    ([`RAY_BATCH`]; the first batches of a ray shorter, see [`RAY_BATCH_FIRST`]), each
+//!    integrated in one call of [`SegmentMethod::integrate_batch_f64`] (`analytic`'s staged
+//!    batch in f64, bit for bit its per-segment `integrate`) and composited front to back in
+//!    ray order, a batch at the end of each walk before the re-entry is looked for.
+//! 6. **Termination.** A ray stops early only when its transmittance falls below
+//!    [`TERMINATION_TRANSMITTANCE`], tested after each segment as it is composited; the
+//!    cells its last batch walked beyond that segment are not counted. A walk longer than
+//!    [`MAX_WALK_STEPS`] cells is *stuck*: it is counted, and the ray resumes at the next
+//!    entry face beyond its current depth.
 //!
-//! Rows are traced in parallel (rayon); each pixel depends on nothing but its own ray, so
-//! the image is bit-identical for any thread count.
+//! Rows are traced in parallel (rayon), each compiled for AVX2 + FMA where the CPU has them
+//! ([`fits::simd::dispatch_fn`]; Rust contracts no multiply-add, so the same bits); each
+//! pixel depends on nothing but its own ray, so the image is bit-identical for any thread
+//! count.
+//!
+//! **Speed** (issue 10; callgrind instructions of `ptbench reference` on the blunt fin under
+//! VTK's camera at 320×240 with `--threads 1`, 2.50 M segments): the ray caster's
+//! `render` took 2.71 G instructions, about half the walk (its Plücker tests ~40 % of that)
+//! and half `analytic`'s per-segment `integrate` (~530 per segment: the thin-piece series and
+//! `1 − e^{−τ}` Taylor sums, the knot counts, composition). Four edge tests per cell took
+//! it to 2.56 G, the batched f64 integration (thin pieces' series four wide, closed form
+//! only on the pieces that need it) to 2.36 G.
 
 use crate::camera::{Camera, Projection};
 use crate::image::Image;
@@ -512,11 +533,16 @@ fn run<M: SegmentMethod, F: Frame>(
             let mut st = RaycastStats::default();
             let mut hits: Vec<Hit> = Vec::with_capacity(64);
             let mut batch = SegmentBatch::boxed();
-            for i in 0..w {
-                let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut batch, &mut st);
-                row[i] = px;
-                crow[i] = c;
-            }
+            fits::simd::dispatch_fn(
+                #[inline(always)]
+                || {
+                    for i in 0..w {
+                        let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut batch, &mut st);
+                        row[i] = px;
+                        crow[i] = c;
+                    }
+                },
+            );
             st
         })
         .reduce(RaycastStats::default, |mut a, b| {
@@ -601,6 +627,7 @@ struct Acc {
 }
 
 /// Traces pixel `(i, j)`: its premultiplied RGBA and coverage.
+#[inline(always)]
 fn trace<M: SegmentMethod, F: Frame>(
     sc: &Shared<'_, M>,
     i: usize,
