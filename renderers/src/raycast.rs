@@ -58,7 +58,9 @@
 //! and half `analytic`'s per-segment `integrate` (~530 per segment: the thin-piece series and
 //! `1 − e^{−τ}` Taylor sums, the knot counts, composition). Four edge tests per cell took
 //! it to 2.56 G, the batched f64 integration (thin pieces' series four wide, closed form
-//! only on the pieces that need it) to 2.36 G.
+//! only on the pieces that need it) to 2.36 G, the rows in AVX2 and the batch's opacities
+//! in one vectorised loop to 2.15 G (walk ~1.13 G, a third of it the Plücker tests;
+//! `analytic` ~1.02 G); the image stayed bit-identical at every step.
 
 use crate::camera::{Camera, Projection};
 use crate::image::Image;
