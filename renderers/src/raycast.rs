@@ -701,12 +701,13 @@ fn trace<M: SegmentMethod, F: Frame>(
                     (0.0, s_in + f * (s_out - s_in))
                 };
                 let l = t_out - t0;
-                if l > 0.0 && batch.push([s0, s_out, l], steps_ray, recovered_ray) {
-                    if let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st) {
-                        (steps_ray, recovered_ray) = at;
-                        terminated = true;
-                        break 'runs;
-                    }
+                if l > 0.0
+                    && batch.push([s0, s_out, l], steps_ray, recovered_ray)
+                    && let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st)
+                {
+                    (steps_ray, recovered_ray) = at;
+                    terminated = true;
+                    break 'runs;
                 }
             }
             let nb = sc.topo[tet as usize].n[g];
