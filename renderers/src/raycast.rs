@@ -28,16 +28,39 @@
 //!    behind it, integrating only the part in front).
 //! 4. **Walk.** In each cell the exit face is the one of the three other faces that the ray
 //!    passes; where rounding makes no face (or two) pass, the face with the largest smallest
-//!    edge value is taken and the step is counted as *recovered*. At a boundary face the ray
+//!    edge value is taken and the step is counted as *recovered*. The entry face's edges
+//!    passed in the cell before, so the three edges through the new vertex tell the
+//!    candidates apart; only the chosen face's entry edge is evaluated again (for its
+//!    barycentric weight, and checked), four edge tests per cell instead of six, with the
+//!    six-edge decision as the fallback and the same bits ([`exit`]). At a boundary face the ray
 //!    leaves the mesh; it re-enters at the next entry face whose depth is not less than the
 //!    exit's (minus [`REENTRY_TOL_REL`] of the mesh diagonal), which handles non-convex
 //!    meshes, cavities and the faces opened by excluded zero-volume cells alike.
-//! 5. **Termination.** A ray stops early only when its transmittance falls below
-//!    [`TERMINATION_TRANSMITTANCE`]. A walk longer than [`MAX_WALK_STEPS`] cells is *stuck*:
-//!    it is counted, and the ray resumes at the next entry face beyond its current depth.
+//! 5. **Integration.** The walk collects a ray's segments `(Sf, Sb, l)` in batches
+//!    ([`RAY_BATCH`]; the first batches of a ray shorter, see [`RAY_BATCH_FIRST`]), each
+//!    integrated in one call of [`SegmentMethod::integrate_batch_f64`] (`analytic`'s staged
+//!    batch in f64, bit for bit its per-segment `integrate`) and composited front to back in
+//!    ray order, a batch at the end of each walk before the re-entry is looked for.
+//! 6. **Termination.** A ray stops early only when its transmittance falls below
+//!    [`TERMINATION_TRANSMITTANCE`], tested after each segment as it is composited; the
+//!    cells its last batch walked beyond that segment are not counted. A walk longer than
+//!    [`MAX_WALK_STEPS`] cells is *stuck*: it is counted, and the ray resumes at the next
+//!    entry face beyond its current depth.
 //!
-//! Rows are traced in parallel (rayon); each pixel depends on nothing but its own ray, so
-//! the image is bit-identical for any thread count.
+//! Rows are traced in parallel (rayon), each compiled for AVX2 + FMA where the CPU has them
+//! ([`fits::simd::dispatch_fn`]; Rust contracts no multiply-add, so the same bits); each
+//! pixel depends on nothing but its own ray, so the image is bit-identical for any thread
+//! count.
+//!
+//! **Speed** (issue 10; callgrind instructions of `ptbench reference` on the blunt fin under
+//! VTK's camera at 320×240 with `--threads 1`, 2.50 M segments): the ray caster's
+//! `render` took 2.71 G instructions, about half the walk (its Plücker tests ~40 % of that)
+//! and half `analytic`'s per-segment `integrate` (~530 per segment: the thin-piece series and
+//! `1 − e^{−τ}` Taylor sums, the knot counts, composition). Four edge tests per cell took
+//! it to 2.56 G, the batched f64 integration (thin pieces' series four wide, closed form
+//! only on the pieces that need it) to 2.36 G, the rows in AVX2 and the batch's opacities
+//! in one vectorised loop to 2.15 G (walk ~1.13 G, a third of it the Plücker tests;
+//! `analytic` ~1.02 G); the image stayed bit-identical at every step.
 
 use crate::camera::{Camera, Projection};
 use crate::image::Image;
@@ -511,11 +534,17 @@ fn run<M: SegmentMethod, F: Frame>(
         .map(|(j, (row, crow))| {
             let mut st = RaycastStats::default();
             let mut hits: Vec<Hit> = Vec::with_capacity(64);
-            for i in 0..w {
-                let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut st);
-                row[i] = px;
-                crow[i] = c;
-            }
+            let mut batch = SegmentBatch::boxed();
+            fits::simd::dispatch_fn(
+                #[inline(always)]
+                || {
+                    for i in 0..w {
+                        let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut batch, &mut st);
+                        row[i] = px;
+                        crow[i] = c;
+                    }
+                },
+            );
             st
         })
         .reduce(RaycastStats::default, |mut a, b| {
@@ -600,11 +629,13 @@ struct Acc {
 }
 
 /// Traces pixel `(i, j)`: its premultiplied RGBA and coverage.
+#[inline(always)]
 fn trace<M: SegmentMethod, F: Frame>(
     sc: &Shared<'_, M>,
     i: usize,
     j: usize,
     hits: &mut Vec<Hit>,
+    batch: &mut SegmentBatch,
     st: &mut RaycastStats,
 ) -> ([f32; 4], f32) {
     st.rays += 1;
@@ -644,6 +675,10 @@ fn trace<M: SegmentMethod, F: Frame>(
     let mut runs = 0u64;
     let mut stuck = false;
     let mut terminated = false;
+    // Steps and recovered steps of this ray; a batch that terminates the ray resets them
+    // to their values at its terminating segment.
+    let (mut steps_ray, mut recovered_ray) = (0u32, 0u32);
+    batch.start();
     'runs: loop {
         runs += 1;
         let h = hits[cur];
@@ -653,12 +688,10 @@ fn trace<M: SegmentMethod, F: Frame>(
         let mut t_in = h.t;
         let mut s_in = h.s;
         let mut steps = 0u32;
-        let t_out_run = loop {
+        let (t_out_run, stuck_run) = loop {
             let (g, t_out, s_out, ok) = exit::<F, M>(sc, &r, tet as usize, f_in, t_in, s_in);
-            if !ok {
-                st.recovered += 1;
-            }
-            st.steps += 1;
+            recovered_ray += !ok as u32;
+            steps_ray += 1;
             // Clip to the part in front of the ray origin.
             if t_out > 0.0 {
                 let (t0, s0) = if t_in >= 0.0 {
@@ -668,23 +701,18 @@ fn trace<M: SegmentMethod, F: Frame>(
                     (0.0, s_in + f * (s_out - s_in))
                 };
                 let l = t_out - t0;
-                if l > 0.0 {
-                    let seg = sc.method.integrate(s0, s_out, l);
-                    if seg.is_finite() {
-                        st.segments += 1;
-                        composite(&mut acc, seg);
-                    } else {
-                        st.non_finite += 1;
-                    }
-                    if acc.trans < sc.termination {
-                        terminated = true;
-                        break 'runs;
-                    }
+                if l > 0.0
+                    && batch.push([s0, s_out, l], steps_ray, recovered_ray)
+                    && let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st)
+                {
+                    (steps_ray, recovered_ray) = at;
+                    terminated = true;
+                    break 'runs;
                 }
             }
             let nb = sc.topo[tet as usize].n[g];
             if nb == BOUNDARY {
-                break t_out;
+                break (t_out, false);
             }
             f_in = (nb & 3) as usize;
             tet = nb >> 2;
@@ -692,10 +720,17 @@ fn trace<M: SegmentMethod, F: Frame>(
             s_in = s_out;
             steps += 1;
             if steps >= sc.max_steps {
-                stuck = true;
-                break t_out;
+                break (t_out, true);
             }
         };
+        // The run's segments before its end decides anything (a ray that terminates in
+        // them never got stuck or re-entered).
+        if let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st) {
+            (steps_ray, recovered_ray) = at;
+            terminated = true;
+            break 'runs;
+        }
+        stuck |= stuck_run;
         let min_t = if stuck {
             t_out_run + sc.reentry_tol
         } else {
@@ -706,6 +741,8 @@ fn trace<M: SegmentMethod, F: Frame>(
             None => break,
         }
     }
+    st.steps += steps_ray as u64;
+    st.recovered += recovered_ray as u64;
     st.covered += 1;
     if runs > 1 {
         st.reentries += runs - 1;
@@ -722,6 +759,89 @@ fn trace<M: SegmentMethod, F: Frame>(
         ],
         1.0,
     )
+}
+
+/// Most segments a ray integrates in one call of
+/// [`SegmentMethod::integrate_batch_f64`].
+pub const RAY_BATCH: usize = 64;
+
+/// Segments of a ray's first batch; each further batch is twice as long, up to
+/// [`RAY_BATCH`], so a ray that terminates early walks at most as many cells again beyond
+/// its end as it needed to get there (and never more than [`RAY_BATCH`] − 1).
+const RAY_BATCH_FIRST: usize = 8;
+
+/// A ray's segments waiting to be integrated (one per thread, reused for every ray): the
+/// walk pushes them, [`SegmentBatch::flush`] integrates them in one call and composites
+/// them in ray order with the termination test after each, as the per-segment loop did.
+struct SegmentBatch {
+    segs: [[f64; 3]; RAY_BATCH],
+    /// The ray's step and recovered-step counts after each segment's step.
+    counts: [(u32, u32); RAY_BATCH],
+    out: [Rgba; RAY_BATCH],
+    len: usize,
+    cap: usize,
+}
+
+impl SegmentBatch {
+    fn boxed() -> Box<Self> {
+        Box::new(SegmentBatch {
+            segs: [[0.0; 3]; RAY_BATCH],
+            counts: [(0, 0); RAY_BATCH],
+            out: [Rgba::ZERO; RAY_BATCH],
+            len: 0,
+            cap: RAY_BATCH_FIRST,
+        })
+    }
+
+    /// A new ray: empty, first batch short.
+    #[inline(always)]
+    fn start(&mut self) {
+        self.len = 0;
+        self.cap = RAY_BATCH_FIRST;
+    }
+
+    /// Adds segment `[sf, sb, l]` with the ray's counts after its step; true when the
+    /// batch is full (flush it).
+    #[inline(always)]
+    fn push(&mut self, seg: [f64; 3], steps: u32, recovered: u32) -> bool {
+        self.segs[self.len] = seg;
+        self.counts[self.len] = (steps, recovered);
+        self.len += 1;
+        self.len == self.cap
+    }
+
+    /// Integrates the waiting segments and composites them behind `acc` in order, counting
+    /// segments and non-finite ones; at the first that takes the transmittance below
+    /// `termination`, stops and returns the ray's counts after that segment's step.
+    #[inline(always)]
+    fn flush<M: SegmentMethod>(
+        &mut self,
+        method: &M,
+        acc: &mut Acc,
+        termination: f64,
+        st: &mut RaycastStats,
+    ) -> Option<(u32, u32)> {
+        let n = self.len;
+        if n == 0 {
+            return None;
+        }
+        self.len = 0;
+        self.cap = (2 * self.cap).min(RAY_BATCH);
+        method.integrate_batch_f64(&self.segs[..n], &mut self.out[..n]);
+        for k in 0..n {
+            let seg = self.out[k];
+            if seg.is_finite() {
+                st.segments += 1;
+                composite(acc, seg);
+            } else {
+                st.non_finite += 1;
+            }
+            if acc.trans < termination {
+                return Some(self.counts[k]);
+            }
+        }
+        None
+    }
 }
 
 #[inline(always)]
@@ -741,6 +861,16 @@ fn composite(acc: &mut Acc, seg: Rgba) {
 /// The exit of the ray from tetrahedron `tet` entered through face `f_in` at depth `t_in`
 /// with scalar `s_in`: exit face, depth (never less than `t_in`), scalar, and whether
 /// exactly one face passed the edge tests.
+///
+/// The ray came in through face `f_in`, whose three edges the previous cell (or the
+/// boundary-face test) found passing, and each of them is shared by one candidate exit face
+/// in the direction that passes again. So the candidates are told apart by the three edges
+/// through the new vertex `f_in` alone ([`exit_from`]); only the chosen face's entry edge is
+/// evaluated, for its barycentric weight, and checked. Where that check fails, or the three
+/// edges leave no single candidate (rounding, an edge through the eye, a recovered step
+/// before), [`exit_all`] decides from all six edges as before. Either way the result is
+/// the six-edge decision's, bit for bit: the same edge values on the same points, and a
+/// candidate that passes all three of its edges passes the two tested here.
 #[inline(always)]
 fn exit<F: Frame, M>(
     sc: &Shared<'_, M>,
@@ -750,22 +880,96 @@ fn exit<F: Frame, M>(
     t_in: f64,
     s_in: f64,
 ) -> (usize, f64, f64, bool) {
+    match f_in {
+        0 => exit_from::<0, F, M>(sc, r, tet, t_in, s_in),
+        1 => exit_from::<1, F, M>(sc, r, tet, t_in, s_in),
+        2 => exit_from::<2, F, M>(sc, r, tet, t_in, s_in),
+        _ => exit_from::<3, F, M>(sc, r, tet, t_in, s_in),
+    }
+}
+
+/// The points of tetrahedron `tet`, by vertex slot.
+#[inline(always)]
+fn tet_points<'s, M>(sc: &'s Shared<'_, M>, tet: usize) -> [&'s Pt; 4] {
     let tv = sc.topo[tet].v;
-    let p: [&Pt; 4] = [
+    [
         &sc.pts[tv[0] as usize],
         &sc.pts[tv[1] as usize],
         &sc.pts[tv[2] as usize],
         &sc.pts[tv[3] as usize],
-    ];
+    ]
+}
+
+/// Edge `k` of [`EDGE_SLOTS`] into the directed values and pass flags (index `2k` forward,
+/// `2k + 1` reversed).
+#[inline(always)]
+fn eval_edge<F: Frame>(
+    r: &F::Ray,
+    p: &[&Pt; 4],
+    k: usize,
+    val: &mut [f64; 12],
+    pass: &mut [bool; 12],
+) {
+    let [a, b] = EDGE_SLOTS[k];
+    let (s, pf, pr) = F::edge(r, p[a], p[b]);
+    val[2 * k] = s;
+    val[2 * k + 1] = -s;
+    pass[2 * k] = pf;
+    pass[2 * k + 1] = pr;
+}
+
+/// [`exit`] for entry face `N` (a constant, so every table lookup folds): the three edges
+/// through vertex `N`, then the chosen face's entry edge; [`exit_all`] where these do not
+/// settle it.
+#[inline(always)]
+fn exit_from<const N: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+) -> (usize, f64, f64, bool) {
+    let plan = &PLANS[N];
+    let p = tet_points(sc, tet);
+    let mut val = [0.0f64; 12];
+    let mut pass = [false; 12];
+    for &k in &plan.through {
+        eval_edge::<F>(r, &p, k, &mut val, &mut pass);
+    }
+    let mut mask = 0u32;
+    for c in 0..3 {
+        let d = plan.own[c];
+        mask |= ((pass[d[0]] & pass[d[1]]) as u32) << c;
+    }
+    if mask.count_ones() == 1 {
+        let c = mask.trailing_zeros() as usize;
+        let e = plan.entry[c];
+        eval_edge::<F>(r, &p, e / 2, &mut val, &mut pass);
+        if pass[e] {
+            return exit_point::<F>(r, &p, &val, CANDIDATES[N][c], t_in, s_in, true);
+        }
+    }
+    exit_all::<F, M>(sc, r, tet, N, t_in, s_in)
+}
+
+/// [`exit`] from all six edges: the face whose three edges pass, or where rounding leaves
+/// none (or two), [`best_face`].
+#[cold]
+#[inline(never)]
+fn exit_all<F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    f_in: usize,
+    t_in: f64,
+    s_in: f64,
+) -> (usize, f64, f64, bool) {
+    let p = tet_points(sc, tet);
     // Directed edge values and pass flags: index 2k is EDGE_SLOTS[k] forward, 2k+1 reversed.
     let mut val = [0.0f64; 12];
     let mut pass = [false; 12];
-    for (k, [a, b]) in EDGE_SLOTS.iter().enumerate() {
-        let (s, pf, pr) = F::edge(r, p[*a], p[*b]);
-        val[2 * k] = s;
-        val[2 * k + 1] = -s;
-        pass[2 * k] = pf;
-        pass[2 * k + 1] = pr;
+    for k in 0..6 {
+        eval_edge::<F>(r, &p, k, &mut val, &mut pass);
     }
     let mut mask = 0u32;
     for (c, &g) in CANDIDATES[f_in].iter().enumerate() {
@@ -778,6 +982,22 @@ fn exit<F: Frame, M>(
     } else {
         best_face(&val, f_in)
     };
+    exit_point::<F>(r, &p, &val, g, t_in, s_in, ok)
+}
+
+/// Where the ray leaves through face `g`: its barycentric weights are the face's directed
+/// edge values (each the weight of the vertex opposite it), clamped at 0; the depth is
+/// never less than `t_in`, and where every weight vanishes the entry point is kept.
+#[inline(always)]
+fn exit_point<F: Frame>(
+    r: &F::Ray,
+    p: &[&Pt; 4],
+    val: &[f64; 12],
+    g: usize,
+    t_in: f64,
+    s_in: f64,
+    ok: bool,
+) -> (usize, f64, f64, bool) {
     let d = DIRECTED[g];
     // Weight of the vertex opposite each directed edge of the face.
     let l = [val[d[1]].max(0.0), val[d[2]].max(0.0), val[d[0]].max(0.0)];
@@ -791,6 +1011,62 @@ fn exit<F: Frame, M>(
     } else {
         (g, t_in, s_in, ok)
     }
+}
+
+/// What [`exit_from`] evaluates for entry face `n` (see [`exit`]).
+struct EntryPlan {
+    /// The [`EDGE_SLOTS`] through vertex `n`.
+    through: [usize; 3],
+    /// For each candidate `CANDIDATES[n][c]`, its two directed edges through `n` (indices
+    /// into the 12 directed values).
+    own: [[usize; 2]; 3],
+    /// For each candidate, its directed edge on face `n` (the entry edge).
+    entry: [usize; 3],
+}
+
+/// [`EntryPlan`] per entry face.
+const PLANS: [EntryPlan; 4] = plans();
+
+const fn plans() -> [EntryPlan; 4] {
+    let mut out = [const {
+        EntryPlan {
+            through: [0; 3],
+            own: [[0; 2]; 3],
+            entry: [0; 3],
+        }
+    }; 4];
+    let mut n = 0;
+    while n < 4 {
+        let mut m = 0;
+        let mut k = 0;
+        while k < 6 {
+            if EDGE_SLOTS[k][0] == n || EDGE_SLOTS[k][1] == n {
+                out[n].through[m] = k;
+                m += 1;
+            }
+            k += 1;
+        }
+        let mut c = 0;
+        while c < 3 {
+            let g = CANDIDATES[n][c];
+            let mut m = 0;
+            let mut j = 0;
+            while j < 3 {
+                let d = DIRECTED[g][j];
+                let [a, b] = EDGE_SLOTS[d / 2];
+                if a == n || b == n {
+                    out[n].own[c][m] = d;
+                    m += 1;
+                } else {
+                    out[n].entry[c] = d;
+                }
+                j += 1;
+            }
+            c += 1;
+        }
+        n += 1;
+    }
+    out
 }
 
 /// The three faces other than `f`.
