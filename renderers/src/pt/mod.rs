@@ -197,6 +197,41 @@ const NOT_NEAR: u32 = u32::MAX;
 struct Chunk {
     tris: Vec<Tri>,
     near: Vec<NearCell>,
+    /// Each primitive's range of tiles `[tx0, ty0, tx1, ty1]`, beside `tris` (what binning
+    /// reads: 16 bytes a primitive instead of its record's cache lines).
+    tiles: Vec<[u32; 4]>,
+    /// Primitives per tile, counted as they are made: entry `i + 1` is tile `i`'s (the
+    /// counting sort's first pass, while the box is at hand; [`Bins::new`] makes them
+    /// offsets).
+    count: Vec<u32>,
+    /// Tiles across.
+    tw: usize,
+}
+
+impl Chunk {
+    fn new(cap: usize, tw: usize, th: usize) -> Chunk {
+        Chunk {
+            tris: Vec::with_capacity(cap),
+            near: Vec::new(),
+            tiles: Vec::with_capacity(cap),
+            count: vec![0; tw * th + 1],
+            tw,
+        }
+    }
+
+    /// Appends a primitive and counts it in the tiles its box touches.
+    #[inline]
+    fn push(&mut self, t: Tri) {
+        let [x0, y0, x1, y1] = t.bbox.map(|v| v as u32 / TILE as u32);
+        for ty in y0..=y1 {
+            let row = &mut self.count[ty as usize * self.tw + 1..];
+            for tx in x0..=x1 {
+                row[tx as usize] += 1;
+            }
+        }
+        self.tiles.push([x0, y0, x1, y1]);
+        self.tris.push(t);
+    }
 }
 
 /// Smallest and largest of the values (`(inf, −inf)` for none).
@@ -255,7 +290,14 @@ pub(crate) struct SnappedTri {
     bbox: [i64; 4],
 }
 
-fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usize) -> Option<Tri> {
+fn make_tri(
+    v: &[FanVertex; 3],
+    attr: [[f64; 4]; 3],
+    mode: AttrMode,
+    tag: u32,
+    w: usize,
+    h: usize,
+) -> Option<Tri> {
     let SnappedTri {
         xi,
         yi,
@@ -268,7 +310,9 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usiz
     let mut plane = [[0.0; 3]; 4];
     let mut lo = [0.0f32; 4];
     let mut hi = [0.0f32; 4];
-    for c in 0..4 {
+    // Screen-linear attributes are three (the fourth is 0 and never read).
+    let na = if mode == AttrMode::Screen { 3 } else { 4 };
+    for c in 0..na {
         let (a0, a1, a2) = (attr[0][c], attr[1][c], attr[2][c]);
         let (gx, gy) = if det != 0.0 {
             let (d1, d2) = (a1 - a0, a2 - a0);
@@ -386,15 +430,24 @@ pub fn render(
         // 1 off-screen or behind the eye, 2 class 1, 3 class 2, 4 degenerate, 5 cut by the
         // near plane; a drawn tet's path tag in the upper four bits.
         let t0 = Instant::now();
-        let chunks: Vec<(Counts, Chunk)> = batch
+        let mut chunks: Vec<(Counts, Chunk)> = batch
             .par_chunks(CHUNK_TETS)
             .map(|chunk| {
                 let mut counts = Counts::default();
-                let mut out = Chunk {
-                    tris: Vec::with_capacity(chunk.len() * 4),
-                    near: Vec::new(),
-                };
-                for &t in chunk {
+                let mut out = Chunk::new(chunk.len() * 4, tw, th);
+                let tets = mesh.tets();
+                for (i, &t) in chunk.iter().enumerate() {
+                    // The order reads tets and their vertices at random: fetch a tet's
+                    // vertex indices 2·AHEAD tets ahead and its vertex records AHEAD ahead,
+                    // so their cache misses overlap the work on the tets between.
+                    if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+                        prefetch_line(&tets[a as usize]);
+                    }
+                    if let Some(&b) = chunk.get(i + AHEAD) {
+                        for &v in &tets[b as usize] {
+                            prefetch_line(&pre.verts[v as usize]);
+                        }
+                    }
                     let c = project_tet(
                         mesh,
                         tf,
@@ -424,8 +477,8 @@ pub fn render(
         // a tile then walks the chunks' lists in chunk order.
         let t1 = Instant::now();
         let bins: Vec<Bins> = chunks
-            .par_iter()
-            .map(|(_, chunk)| Bins::new(&chunk.tris, tw, th))
+            .par_iter_mut()
+            .map(|(_, chunk)| Bins::new(chunk, tw))
             .collect();
         stats.bin += t1.elapsed();
 
@@ -529,38 +582,27 @@ struct Bins {
 }
 
 impl Bins {
-    fn new(tris: &[Tri], tw: usize, th: usize) -> Bins {
-        let tiles_of = |t: &Tri| {
-            let [x0, y0, x1, y1] = t.bbox;
-            (
-                (x0 as usize / TILE)..=(x1 as usize / TILE),
-                (y0 as usize / TILE)..=(y1 as usize / TILE),
-            )
-        };
-        let mut start = vec![0u32; tw * th + 1];
-        for t in tris {
-            let (xs, ys) = tiles_of(t);
-            for ty in ys {
-                for tx in xs.clone() {
-                    start[ty * tw + tx + 1] += 1;
-                }
-            }
-        }
-        for i in 0..tw * th {
+    /// The chunk's primitives binned by the counts made while they were projected
+    /// ([`Chunk::push`]; taken from the chunk) and their tile ranges.
+    fn new(chunk: &mut Chunk, tw: usize) -> Bins {
+        let mut start = std::mem::take(&mut chunk.count);
+        let n = start.len() - 1;
+        for i in 0..n {
             start[i + 1] += start[i];
         }
         let mut fill = start.clone();
-        let mut items = vec![0u32; start[tw * th] as usize];
-        for (k, t) in tris.iter().enumerate() {
-            let (xs, ys) = tiles_of(t);
-            for ty in ys {
-                for tx in xs.clone() {
-                    let f = &mut fill[ty * tw + tx];
+        let mut items = vec![0u32; start[n] as usize];
+        for (k, &[x0, y0, x1, y1]) in chunk.tiles.iter().enumerate() {
+            for ty in y0..=y1 {
+                let row = &mut fill[ty as usize * tw..];
+                for tx in x0..=x1 {
+                    let f = &mut row[tx as usize];
                     items[*f as usize] = k as u32;
                     *f += 1;
                 }
             }
         }
+        chunk.tiles = Vec::new();
         Bins { start, items }
     }
 
@@ -668,7 +710,7 @@ fn project_tet(
             }
             let Some(bbox) = pixels else { return 1 };
             let tag = tag_of(0.0);
-            out.tris.push(Tri {
+            out.push(Tri {
                 xi: [0; 3],
                 yi: [0; 3],
                 plane: [[0.0; 3]; 4],
@@ -706,8 +748,8 @@ fn project_tet(
             }
             _ => mode.vertex(&v),
         });
-        if let Some(t) = make_tri(tri, attr, tag, w, h) {
-            out.tris.push(t);
+        if let Some(t) = make_tri(tri, attr, mode, tag, w, h) {
+            out.push(t);
         }
     }
     let code = match fan.class {
@@ -943,11 +985,7 @@ fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 
     let px: &mut [[f32; 4]; TILE * TILE] = px.try_into().expect("a tile's pixels");
     if ctx.fb == Framebuffer::F32 {
         for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
-            let d = &mut px[p as usize & (TILE * TILE - 1)];
-            let t = 1.0 - src[3];
-            for c in 0..4 {
-                d[c] = src[c] + t * d[c];
-            }
+            blend_over(&mut px[p as usize & (TILE * TILE - 1)], src);
         }
     } else {
         for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
@@ -967,6 +1005,55 @@ fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 
         }
     }
     n as u64
+}
+
+/// `d = src + (1 − src.a)·d` per channel (premultiplied over), one pixel: a multiply then an
+/// add per channel, unfused, as four lanes at once where SSE is there (x86_64's baseline;
+/// the scalar loop compiled to a load, multiply, add and store per channel, 12
+/// instructions per fragment), so the same bits either way.
+#[inline(always)]
+fn blend_over(d: &mut [f32; 4], src: &[f32; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE is part of the x86_64 baseline; both pointers are 16 readable (and,
+        // for `d`, writable) bytes of `[f32; 4]`s, and unaligned loads and stores are used.
+        #[allow(unsafe_code)]
+        unsafe {
+            let s = _mm_loadu_ps(src.as_ptr());
+            let t = _mm_set1_ps(1.0 - src[3]);
+            let v = _mm_add_ps(s, _mm_mul_ps(t, _mm_loadu_ps(d.as_ptr())));
+            _mm_storeu_ps(d.as_mut_ptr(), v);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let t = 1.0 - src[3];
+        for c in 0..4 {
+            d[c] = src[c] + t * d[c];
+        }
+    }
+}
+
+/// Tetrahedra ahead in the visibility order whose vertex records are fetched (twice as
+/// many ahead, their vertex indices): see [`render`].
+const AHEAD: usize = 8;
+
+/// Fetches the cache line holding `p` (a hint only).
+#[inline(always)]
+fn prefetch_line<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: SSE is part of the x86_64 baseline; a prefetch is only a hint and cannot
+        // fault or change memory.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>((p as *const T).cast::<i8>())
+        };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 #[inline(always)]
