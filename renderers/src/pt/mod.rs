@@ -433,37 +433,22 @@ pub fn render(
         let mut chunks: Vec<(Counts, Chunk)> = batch
             .par_chunks(CHUNK_TETS)
             .map(|chunk| {
-                let mut counts = Counts::default();
-                let mut out = Chunk::new(chunk.len() * 4, tw, th);
-                let tets = mesh.tets();
-                for (i, &t) in chunk.iter().enumerate() {
-                    // The order reads tets and their vertices at random: fetch a tet's
-                    // vertex indices 2·AHEAD tets ahead and its vertex records AHEAD ahead,
-                    // so their cache misses overlap the work on the tets between.
-                    if let Some(&a) = chunk.get(i + 2 * AHEAD) {
-                        prefetch_line(&tets[a as usize]);
-                    }
-                    if let Some(&b) = chunk.get(i + AHEAD) {
-                        for &v in &tets[b as usize] {
-                            prefetch_line(&pre.verts[v as usize]);
-                        }
-                    }
-                    let c = project_tet(
+                project_chunk(
+                    &Frame {
                         mesh,
                         tf,
                         cam,
-                        &pre,
-                        t as usize,
+                        pre: &pre,
                         perspective,
                         mode,
                         shading,
                         w,
                         h,
-                        &mut out,
-                    );
-                    counts.add(c);
-                }
-                (counts, out)
+                        tw,
+                        th,
+                    },
+                    chunk,
+                )
             })
             .collect();
         for (c, chunk) in &chunks {
@@ -584,6 +569,7 @@ struct Bins {
 impl Bins {
     /// The chunk's primitives binned by the counts made while they were projected
     /// ([`Chunk::push`]; taken from the chunk) and their tile ranges.
+    #[inline(never)]
     fn new(chunk: &mut Chunk, tw: usize) -> Bins {
         let mut start = std::mem::take(&mut chunk.count);
         let n = start.len() - 1;
@@ -658,6 +644,73 @@ impl Prepass {
     fn proj(&self, v: &VertRec) -> Option<(f64, f64, f64)> {
         v.projected.then_some(v.sp)
     }
+}
+
+/// What projecting a chunk of the visibility order needs of the frame.
+struct Frame<'a> {
+    mesh: &'a Mesh,
+    tf: &'a TransferFunction,
+    cam: &'a Camera,
+    pre: &'a Prepass,
+    perspective: bool,
+    mode: AttrMode,
+    shading: &'a Shading<'a>,
+    w: usize,
+    h: usize,
+    tw: usize,
+    th: usize,
+}
+
+/// Projects, culls and classifies the tets of `chunk` (a piece of the visibility order):
+/// their primitives in order, counted per tile, and their codes counted (a function of its
+/// own so that profiles can tell projection from rasterisation:
+/// `--toggle-collect='*project_chunk*'`).
+#[inline(never)]
+fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
+    let Frame {
+        mesh,
+        tf,
+        cam,
+        pre,
+        perspective,
+        mode,
+        shading,
+        w,
+        h,
+        tw,
+        th,
+    } = *fr;
+    let mut counts = Counts::default();
+    let mut out = Chunk::new(chunk.len() * 4, tw, th);
+    let tets = mesh.tets();
+    for (i, &t) in chunk.iter().enumerate() {
+        // The order reads tets and their vertices at random: fetch a tet's vertex indices
+        // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
+        // overlap the work on the tets between.
+        if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+            prefetch_line(&tets[a as usize]);
+        }
+        if let Some(&b) = chunk.get(i + AHEAD) {
+            for &v in &tets[b as usize] {
+                prefetch_line(&pre.verts[v as usize]);
+            }
+        }
+        let c = project_tet(
+            mesh,
+            tf,
+            cam,
+            pre,
+            t as usize,
+            perspective,
+            mode,
+            shading,
+            w,
+            h,
+            &mut out,
+        );
+        counts.add(c);
+    }
+    (counts, out)
 }
 
 /// Projects, culls and classifies tetrahedron `t`, appending its fan triangles to `out`;
@@ -1350,18 +1403,20 @@ impl EdgeWalk {
             };
         }
         let m = inc.abs();
+        let (q, s) = div_floor(r, m);
+        let (qd, rd) = div_floor(down, m);
         let (kind, k) = if inc > 0 {
-            (EdgeKind::Left, -r.div_euclid(m))
+            (EdgeKind::Left, -q)
         } else {
-            (EdgeKind::Right, r.div_euclid(m))
+            (EdgeKind::Right, q)
         };
         EdgeWalk {
             kind,
             k,
-            s: r.rem_euclid(m),
+            s,
             m,
-            qd: down.div_euclid(m),
-            rd: down.rem_euclid(m),
+            qd,
+            rd,
         }
     }
 
@@ -1381,6 +1436,29 @@ impl EdgeWalk {
         } else {
             self.k += dq;
         }
+    }
+}
+
+/// `(r.div_euclid(m), r.rem_euclid(m))` for `m > 0`, exactly. Where both are below 2⁵²
+/// the quotient is estimated by an f64 division (pipelined, where the six 64-bit integer
+/// divisions of a triangle's three edges waited on each other) and corrected by at most
+/// one: `r` and `m` are exact in f64 and the rounded quotient is within one of the floor.
+#[inline(always)]
+fn div_floor(r: i64, m: i64) -> (i64, i64) {
+    const EXACT: i64 = 1 << 52;
+    if r.abs() < EXACT && m < EXACT {
+        let mut q = (r as f64 / m as f64).floor() as i64;
+        let mut s = r - q * m;
+        if s < 0 {
+            q -= 1;
+            s += m;
+        } else if s >= m {
+            q += 1;
+            s -= m;
+        }
+        (q, s)
+    } else {
+        (r.div_euclid(m), r.rem_euclid(m))
     }
 }
 
@@ -1527,4 +1605,59 @@ fn raster_tile_body<S: Shader>(
     }
     fragments += flush(ctx, shader, f, px);
     fragments
+}
+
+#[cfg(test)]
+mod unit {
+    use super::div_floor;
+
+    /// The f64 estimate's result is the integer division's, at the ends of its range, on
+    /// both sides of multiples and at random.
+    #[test]
+    fn div_floor_equals_div_euclid() {
+        let mut cases = vec![];
+        let big = (1i64 << 52) - 1;
+        for m in [1, 2, 3, 7, 255, 256, 65_536, 1 << 26, (1 << 40) + 3, big] {
+            for r in [
+                0,
+                1,
+                -1,
+                m - 1,
+                m,
+                m + 1,
+                -m,
+                -m - 1,
+                -m + 1,
+                big,
+                -big,
+                big - 1,
+            ] {
+                cases.push((r, m));
+            }
+            for k in [-(big / m), big / m, 12_345] {
+                for d in -2..=2 {
+                    cases.push((k * m + d, m));
+                }
+            }
+        }
+        // Beyond 2⁵²: the integer path.
+        cases.push((1 << 60, 3));
+        cases.push((-(1 << 60) - 1, 1 << 53));
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let r = (x as i64) >> (x % 40);
+            let m = ((x >> 20) as i64 >> (x % 50 + 14)).max(1);
+            cases.push((r, m));
+        }
+        for (r, m) in cases {
+            assert_eq!(
+                div_floor(r, m),
+                (r.div_euclid(m), r.rem_euclid(m)),
+                "{r} / {m}"
+            );
+        }
+    }
 }
