@@ -188,7 +188,7 @@ impl Camera {
 
     /// Image-plane offsets of pixel position `(x, y)` in continuous pixel coordinates
     /// (pixel `(i, j)` has its centre at `(i + ½, j + ½)`), as multiples of `right`/`up`.
-    #[inline]
+    #[inline(always)]
     fn plane(&self, x: f64, y: f64) -> (f64, f64) {
         let (w, h) = (self.width as f64, self.height as f64);
         let half = match self.projection {
@@ -207,6 +207,7 @@ impl Camera {
     }
 
     /// The ray through continuous pixel position `(x, y)`.
+    #[inline(always)]
     pub fn ray_at(&self, x: f64, y: f64) -> Ray {
         let (u, v) = self.plane(x, y);
         match self.projection {

@@ -49,7 +49,7 @@ pub struct Fan {
     pub count: usize,
 }
 
-#[inline]
+#[inline(always)]
 fn cross2(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> f64 {
     (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)
 }
@@ -62,6 +62,7 @@ const AREA_EPS: f64 = 1e-12;
 
 /// Projects and classifies tetrahedron `p` (positions) with scalars `s`; `sp` are the
 /// projected `(x, y, depth)` of the four vertices.
+#[inline(always)]
 pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 4]) -> Fan {
     let q: [(f64, f64); 4] = sp.map(|v| (v.0, v.1));
     let silhouette = |k: usize| FanVertex {
@@ -216,6 +217,7 @@ pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 
 
 /// The point of segment `a→b` closest to the ray `o + t·d` (unit `d`), as `(u, point)` with
 /// `u ∈ [0, 1]` along the segment.
+#[inline(always)]
 fn closest_on_segment(o: DVec3, d: DVec3, a: DVec3, b: DVec3) -> (f64, DVec3) {
     let e = b - a;
     let w = a - o;
@@ -230,6 +232,7 @@ fn closest_on_segment(o: DVec3, d: DVec3, a: DVec3, b: DVec3) -> (f64, DVec3) {
 }
 
 /// Linear scalar at point `x` of the plane of triangle `(a, b, c)` (barycentric by areas).
+#[inline(always)]
 fn face_scalar(a: DVec3, b: DVec3, c: DVec3, sa: f64, sb: f64, sc: f64, x: DVec3) -> f64 {
     let n = (b - a).cross(c - a);
     let nn = n.dot(n);

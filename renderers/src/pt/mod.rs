@@ -220,7 +220,7 @@ impl Chunk {
     }
 
     /// Appends a primitive and counts it in the tiles its box touches.
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, t: Tri) {
         let [x0, y0, x1, y1] = t.bbox.map(|v| v as u32 / TILE as u32);
         for ty in y0..=y1 {
@@ -235,7 +235,7 @@ impl Chunk {
 }
 
 /// Smallest and largest of the values (`(inf, −inf)` for none).
-#[inline]
+#[inline(always)]
 fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
     v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
         (lo.min(x), hi.max(x))
@@ -249,13 +249,14 @@ const MAX_COORD: f64 = 1e6;
 /// The snapped vertices (positive orientation) and pixel bounding box of a fan triangle, or
 /// `None` where it draws nothing: a coordinate beyond [`MAX_COORD`], zero snapped area, or
 /// a bounding box off the image. The GPU renderer draws exactly the triangles this accepts.
+#[inline(always)]
 pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<SnappedTri> {
     if v.iter()
         .any(|p| !(p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD))
     {
         return None;
     }
-    let snap = |x: f64| (x * SUBPIXEL).round() as i64;
+    let snap = |x: f64| round_small(x * SUBPIXEL);
     let mut xi = [snap(v[0].x), snap(v[1].x), snap(v[2].x)];
     let mut yi = [snap(v[0].y), snap(v[1].y), snap(v[2].y)];
     let area = (xi[1] - xi[0]) * (yi[2] - yi[0]) - (yi[1] - yi[0]) * (xi[2] - xi[0]);
@@ -269,10 +270,10 @@ pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<Snapped
     // Pixels whose centre (i + ½) may be covered: i from floor(min − ½) to ceil(max − ½).
     let (fx0, fx1) = min_max(v.iter().map(|p| p.x));
     let (fy0, fy1) = min_max(v.iter().map(|p| p.y));
-    let bx0 = ((fx0 - 0.5).floor() as i64).max(0);
-    let by0 = ((fy0 - 0.5).floor() as i64).max(0);
-    let bx1 = ((fx1 - 0.5).ceil() as i64).min(w as i64 - 1);
-    let by1 = ((fy1 - 0.5).ceil() as i64).min(h as i64 - 1);
+    let bx0 = floor_small(fx0 - 0.5).max(0);
+    let by0 = floor_small(fy0 - 0.5).max(0);
+    let bx1 = ceil_small(fx1 - 0.5).min(w as i64 - 1);
+    let by1 = ceil_small(fy1 - 0.5).min(h as i64 - 1);
     if bx0 > bx1 || by0 > by1 {
         return None;
     }
@@ -283,6 +284,39 @@ pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<Snapped
     })
 }
 
+// `f64::round`, `floor` and `ceil` of values below 2⁵² in magnitude (where `as i64`
+// truncates exactly and `x − trunc(x)` is exact), as integers: the same results, inline.
+// In the x86_64 baseline (no SSE4.1 `roundsd`) the std functions are calls into a software
+// libm, 10 a fan triangle, about 800 instructions a tet in `project_chunk`.
+
+/// `x.round() as i64` for `|x| < 2⁵²`.
+#[inline(always)]
+fn round_small(x: f64) -> i64 {
+    debug_assert!(x.abs() < EXACT_INT);
+    let t = x as i64;
+    let d = x - t as f64;
+    t + (d >= 0.5) as i64 - (d <= -0.5) as i64
+}
+
+/// `x.floor() as i64` for `|x| < 2⁵²`.
+#[inline(always)]
+fn floor_small(x: f64) -> i64 {
+    debug_assert!(x.abs() < EXACT_INT);
+    let t = x as i64;
+    t - ((t as f64) > x) as i64
+}
+
+/// `x.ceil() as i64` for `|x| < 2⁵²`.
+#[inline(always)]
+fn ceil_small(x: f64) -> i64 {
+    debug_assert!(x.abs() < EXACT_INT);
+    let t = x as i64;
+    t + ((t as f64) < x) as i64
+}
+
+/// 2⁵²: below it, [`round_small`], [`floor_small`] and [`ceil_small`] are exact.
+const EXACT_INT: f64 = 4_503_599_627_370_496.0;
+
 /// What [`snap_tri`] gives.
 pub(crate) struct SnappedTri {
     xi: [i64; 3],
@@ -290,6 +324,7 @@ pub(crate) struct SnappedTri {
     bbox: [i64; 4],
 }
 
+#[inline(always)]
 fn make_tri(
     v: &[FanVertex; 3],
     attr: [[f64; 4]; 3],
@@ -338,6 +373,7 @@ fn make_tri(
     })
 }
 
+#[inline(always)]
 fn next_up(x: f32) -> f32 {
     if x.is_finite() {
         x + x.abs() * 1e-6 + 1e-30
@@ -346,6 +382,7 @@ fn next_up(x: f32) -> f32 {
     }
 }
 
+#[inline(always)]
 fn next_down(x: f32) -> f32 {
     if x.is_finite() {
         x - x.abs() * 1e-6 - 1e-30
@@ -366,6 +403,7 @@ enum AttrMode {
 }
 
 impl AttrMode {
+    #[inline(always)]
     fn vertex(self, v: &FanVertex) -> [f64; 4] {
         match self {
             AttrMode::Screen => [v.sf, v.sb, v.l, 0.0],
@@ -415,7 +453,10 @@ pub fn render(
         w,
         h,
     };
+    // Made (zeroed) in parallel: 80 kB a tile, 24 MB at 1280×960, which one thread took
+    // several milliseconds to clear.
     let mut tiles: Vec<Tile> = (0..tw * th)
+        .into_par_iter()
         .map(|_| Tile {
             px: vec![[0.0; 4]; TILE * TILE],
             cov: vec![0.0; TILE * TILE],
@@ -497,18 +538,25 @@ pub fn render(
         stats.raster += t2.elapsed();
     }
     let t2 = Instant::now();
+    stats.fragments += tiles.iter().map(|t| t.fragments).sum::<u64>();
+    // The tiles' pixels into the image, a row of tiles per task.
     let mut img = Image::new(w, h);
     let mut cov = vec![0.0f32; w * h];
-    for (ti, t) in tiles.iter().enumerate() {
-        stats.fragments += t.fragments;
-        let (ox, oy) = ((ti % tw) * TILE, (ti / tw) * TILE);
-        for ly in 0..TILE.min(h - oy) {
-            for lx in 0..TILE.min(w - ox) {
-                img.data[(oy + ly) * w + ox + lx] = t.px[ly * TILE + lx];
-                cov[(oy + ly) * w + ox + lx] = t.cov[ly * TILE + lx];
+    img.data
+        .par_chunks_mut(w * TILE)
+        .zip(cov.par_chunks_mut(w * TILE))
+        .zip(tiles.par_chunks(tw))
+        .for_each(|((data, cov), row)| {
+            for (tx, t) in row.iter().enumerate() {
+                let ox = tx * TILE;
+                let cw = TILE.min(w - ox);
+                for ly in 0..data.len() / w {
+                    let (d, s) = (ly * w + ox, ly * TILE);
+                    data[d..d + cw].copy_from_slice(&t.px[s..s + cw]);
+                    cov[d..d + cw].copy_from_slice(&t.cov[s..s + cw]);
+                }
             }
-        }
-    }
+        });
     img.coverage = Some(cov);
     stats.raster += t2.elapsed();
     (img, stats)
@@ -683,39 +731,42 @@ fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
     let mut counts = Counts::default();
     let mut out = Chunk::new(chunk.len() * 4, tw, th);
     let tets = mesh.tets();
-    for (i, &t) in chunk.iter().enumerate() {
-        // The order reads tets and their vertices at random: fetch a tet's vertex indices
-        // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
-        // overlap the work on the tets between.
-        if let Some(&a) = chunk.get(i + 2 * AHEAD) {
-            prefetch_line(&tets[a as usize]);
-        }
-        if let Some(&b) = chunk.get(i + AHEAD) {
-            for &v in &tets[b as usize] {
-                prefetch_line(&pre.verts[v as usize]);
+    (|| {
+        for (i, &t) in chunk.iter().enumerate() {
+            // The order reads tets and their vertices at random: fetch a tet's vertex indices
+            // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
+            // overlap the work on the tets between.
+            if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+                prefetch_line(&tets[a as usize]);
             }
+            if let Some(&b) = chunk.get(i + AHEAD) {
+                for &v in &tets[b as usize] {
+                    prefetch_line(&pre.verts[v as usize]);
+                }
+            }
+            let c = project_tet(
+                mesh,
+                tf,
+                cam,
+                pre,
+                t as usize,
+                perspective,
+                mode,
+                shading,
+                w,
+                h,
+                &mut out,
+            );
+            counts.add(c);
         }
-        let c = project_tet(
-            mesh,
-            tf,
-            cam,
-            pre,
-            t as usize,
-            perspective,
-            mode,
-            shading,
-            w,
-            h,
-            &mut out,
-        );
-        counts.add(c);
-    }
+    })();
     (counts, out)
 }
 
 /// Projects, culls and classifies tetrahedron `t`, appending its fan triangles to `out`;
 /// returns its code (see [`render`]).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn project_tet(
     mesh: &Mesh,
     tf: &TransferFunction,
@@ -840,7 +891,7 @@ pub(crate) fn cull_and_classify(
 
 /// [`cull_and_classify`] from the frame's [`Prepass`] records of the tet's vertices (the
 /// same results).
-#[inline]
+#[inline(always)]
 fn cull_and_classify_pre(
     tf: &TransferFunction,
     cam: &Camera,
@@ -864,7 +915,7 @@ fn cull_and_classify_pre(
 
 /// The screen culling and classification of [`cull_and_classify`], from the vertices'
 /// positions `p`, scalars `s` and projections `pj`.
-#[inline]
+#[inline(always)]
 fn classify_projected(
     cam: &Camera,
     p: [DVec3; 4],
@@ -1609,7 +1660,58 @@ fn raster_tile_body<S: Shader>(
 
 #[cfg(test)]
 mod unit {
-    use super::div_floor;
+    use super::{EXACT_INT, ceil_small, div_floor, floor_small, round_small};
+
+    /// The inline roundings equal std's on halves, integers, their neighbours and at
+    /// random, up to 2⁵².
+    #[test]
+    fn small_roundings_equal_std() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.49999999999999994,
+        ];
+        for k in [
+            0.0f64,
+            1.0,
+            2.0,
+            3.0,
+            255.0,
+            256.0,
+            1e6,
+            2.6e8,
+            EXACT_INT / 2.0,
+        ] {
+            for h in [0.0, 0.5] {
+                let v = k + h;
+                for x in [v, -v] {
+                    xs.extend([x, x.next_up(), x.next_down()]);
+                }
+            }
+        }
+        xs.push(EXACT_INT.next_down());
+        xs.push(-EXACT_INT.next_down());
+        let mut u = 0x2545_F491_4F6C_DD1Du64;
+        for _ in 0..100_000 {
+            u ^= u << 13;
+            u ^= u >> 7;
+            u ^= u << 17;
+            let m = (u >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            xs.push(m * 2f64.powi((u % 53) as i32));
+        }
+        for x in xs {
+            assert!(x.abs() < EXACT_INT);
+            assert_eq!(round_small(x), x.round() as i64, "round {x}");
+            assert_eq!(floor_small(x), x.floor() as i64, "floor {x}");
+            assert_eq!(ceil_small(x), x.ceil() as i64, "ceil {x}");
+        }
+    }
 
     /// The f64 estimate's result is the integer division's, at the ends of its range, on
     /// both sides of multiples and at random.
