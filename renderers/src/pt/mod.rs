@@ -731,35 +731,33 @@ fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
     let mut counts = Counts::default();
     let mut out = Chunk::new(chunk.len() * 4, tw, th);
     let tets = mesh.tets();
-    (|| {
-        for (i, &t) in chunk.iter().enumerate() {
-            // The order reads tets and their vertices at random: fetch a tet's vertex indices
-            // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
-            // overlap the work on the tets between.
-            if let Some(&a) = chunk.get(i + 2 * AHEAD) {
-                prefetch_line(&tets[a as usize]);
-            }
-            if let Some(&b) = chunk.get(i + AHEAD) {
-                for &v in &tets[b as usize] {
-                    prefetch_line(&pre.verts[v as usize]);
-                }
-            }
-            let c = project_tet(
-                mesh,
-                tf,
-                cam,
-                pre,
-                t as usize,
-                perspective,
-                mode,
-                shading,
-                w,
-                h,
-                &mut out,
-            );
-            counts.add(c);
+    for (i, &t) in chunk.iter().enumerate() {
+        // The order reads tets and their vertices at random: fetch a tet's vertex indices
+        // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
+        // overlap the work on the tets between.
+        if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+            prefetch_line(&tets[a as usize]);
         }
-    })();
+        if let Some(&b) = chunk.get(i + AHEAD) {
+            for &v in &tets[b as usize] {
+                prefetch_line(&pre.verts[v as usize]);
+            }
+        }
+        let c = project_tet(
+            mesh,
+            tf,
+            cam,
+            pre,
+            t as usize,
+            perspective,
+            mode,
+            shading,
+            w,
+            h,
+            &mut out,
+        );
+        counts.add(c);
+    }
     (counts, out)
 }
 
