@@ -197,10 +197,45 @@ const NOT_NEAR: u32 = u32::MAX;
 struct Chunk {
     tris: Vec<Tri>,
     near: Vec<NearCell>,
+    /// Each primitive's range of tiles `[tx0, ty0, tx1, ty1]`, beside `tris` (what binning
+    /// reads: 16 bytes a primitive instead of its record's cache lines).
+    tiles: Vec<[u32; 4]>,
+    /// Primitives per tile, counted as they are made: entry `i + 1` is tile `i`'s (the
+    /// counting sort's first pass, while the box is at hand; [`Bins::new`] makes them
+    /// offsets).
+    count: Vec<u32>,
+    /// Tiles across.
+    tw: usize,
+}
+
+impl Chunk {
+    fn new(cap: usize, tw: usize, th: usize) -> Chunk {
+        Chunk {
+            tris: Vec::with_capacity(cap),
+            near: Vec::new(),
+            tiles: Vec::with_capacity(cap),
+            count: vec![0; tw * th + 1],
+            tw,
+        }
+    }
+
+    /// Appends a primitive and counts it in the tiles its box touches.
+    #[inline(always)]
+    fn push(&mut self, t: Tri) {
+        let [x0, y0, x1, y1] = t.bbox.map(|v| v as u32 / TILE as u32);
+        for ty in y0..=y1 {
+            let row = &mut self.count[ty as usize * self.tw + 1..];
+            for tx in x0..=x1 {
+                row[tx as usize] += 1;
+            }
+        }
+        self.tiles.push([x0, y0, x1, y1]);
+        self.tris.push(t);
+    }
 }
 
 /// Smallest and largest of the values (`(inf, −inf)` for none).
-#[inline]
+#[inline(always)]
 fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
     v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
         (lo.min(x), hi.max(x))
@@ -214,13 +249,14 @@ const MAX_COORD: f64 = 1e6;
 /// The snapped vertices (positive orientation) and pixel bounding box of a fan triangle, or
 /// `None` where it draws nothing: a coordinate beyond [`MAX_COORD`], zero snapped area, or
 /// a bounding box off the image. The GPU renderer draws exactly the triangles this accepts.
+#[inline(always)]
 pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<SnappedTri> {
     if v.iter()
         .any(|p| !(p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD))
     {
         return None;
     }
-    let snap = |x: f64| (x * SUBPIXEL).round() as i64;
+    let snap = |x: f64| round_small(x * SUBPIXEL);
     let mut xi = [snap(v[0].x), snap(v[1].x), snap(v[2].x)];
     let mut yi = [snap(v[0].y), snap(v[1].y), snap(v[2].y)];
     let area = (xi[1] - xi[0]) * (yi[2] - yi[0]) - (yi[1] - yi[0]) * (xi[2] - xi[0]);
@@ -234,10 +270,10 @@ pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<Snapped
     // Pixels whose centre (i + ½) may be covered: i from floor(min − ½) to ceil(max − ½).
     let (fx0, fx1) = min_max(v.iter().map(|p| p.x));
     let (fy0, fy1) = min_max(v.iter().map(|p| p.y));
-    let bx0 = ((fx0 - 0.5).floor() as i64).max(0);
-    let by0 = ((fy0 - 0.5).floor() as i64).max(0);
-    let bx1 = ((fx1 - 0.5).ceil() as i64).min(w as i64 - 1);
-    let by1 = ((fy1 - 0.5).ceil() as i64).min(h as i64 - 1);
+    let bx0 = floor_small(fx0 - 0.5).max(0);
+    let by0 = floor_small(fy0 - 0.5).max(0);
+    let bx1 = ceil_small(fx1 - 0.5).min(w as i64 - 1);
+    let by1 = ceil_small(fy1 - 0.5).min(h as i64 - 1);
     if bx0 > bx1 || by0 > by1 {
         return None;
     }
@@ -248,6 +284,39 @@ pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<Snapped
     })
 }
 
+// `f64::round`, `floor` and `ceil` of values below 2⁵² in magnitude (where `as i64`
+// truncates exactly and `x − trunc(x)` is exact), as integers: the same results, inline.
+// In the x86_64 baseline (no SSE4.1 `roundsd`) the std functions are calls into a software
+// libm, 10 a fan triangle, about 800 instructions a tet in `project_chunk`.
+
+/// `x.round() as i64` for `|x| < 2⁵²`.
+#[inline(always)]
+fn round_small(x: f64) -> i64 {
+    debug_assert!(x.abs() < EXACT_INT);
+    let t = x as i64;
+    let d = x - t as f64;
+    t + (d >= 0.5) as i64 - (d <= -0.5) as i64
+}
+
+/// `x.floor() as i64` for `|x| < 2⁵²`.
+#[inline(always)]
+fn floor_small(x: f64) -> i64 {
+    debug_assert!(x.abs() < EXACT_INT);
+    let t = x as i64;
+    t - ((t as f64) > x) as i64
+}
+
+/// `x.ceil() as i64` for `|x| < 2⁵²`.
+#[inline(always)]
+fn ceil_small(x: f64) -> i64 {
+    debug_assert!(x.abs() < EXACT_INT);
+    let t = x as i64;
+    t + ((t as f64) < x) as i64
+}
+
+/// 2⁵²: below it, [`round_small`], [`floor_small`] and [`ceil_small`] are exact.
+const EXACT_INT: f64 = 4_503_599_627_370_496.0;
+
 /// What [`snap_tri`] gives.
 pub(crate) struct SnappedTri {
     xi: [i64; 3],
@@ -255,7 +324,15 @@ pub(crate) struct SnappedTri {
     bbox: [i64; 4],
 }
 
-fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usize) -> Option<Tri> {
+#[inline(always)]
+fn make_tri(
+    v: &[FanVertex; 3],
+    attr: [[f64; 4]; 3],
+    mode: AttrMode,
+    tag: u32,
+    w: usize,
+    h: usize,
+) -> Option<Tri> {
     let SnappedTri {
         xi,
         yi,
@@ -268,7 +345,9 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usiz
     let mut plane = [[0.0; 3]; 4];
     let mut lo = [0.0f32; 4];
     let mut hi = [0.0f32; 4];
-    for c in 0..4 {
+    // Screen-linear attributes are three (the fourth is 0 and never read).
+    let na = if mode == AttrMode::Screen { 3 } else { 4 };
+    for c in 0..na {
         let (a0, a1, a2) = (attr[0][c], attr[1][c], attr[2][c]);
         let (gx, gy) = if det != 0.0 {
             let (d1, d2) = (a1 - a0, a2 - a0);
@@ -294,6 +373,7 @@ fn make_tri(v: &[FanVertex; 3], attr: [[f64; 4]; 3], tag: u32, w: usize, h: usiz
     })
 }
 
+#[inline(always)]
 fn next_up(x: f32) -> f32 {
     if x.is_finite() {
         x + x.abs() * 1e-6 + 1e-30
@@ -302,6 +382,7 @@ fn next_up(x: f32) -> f32 {
     }
 }
 
+#[inline(always)]
 fn next_down(x: f32) -> f32 {
     if x.is_finite() {
         x - x.abs() * 1e-6 - 1e-30
@@ -322,6 +403,7 @@ enum AttrMode {
 }
 
 impl AttrMode {
+    #[inline(always)]
     fn vertex(self, v: &FanVertex) -> [f64; 4] {
         match self {
             AttrMode::Screen => [v.sf, v.sb, v.l, 0.0],
@@ -371,7 +453,10 @@ pub fn render(
         w,
         h,
     };
+    // Made (zeroed) in parallel: 80 kB a tile, 24 MB at 1280×960, which one thread took
+    // several milliseconds to clear.
     let mut tiles: Vec<Tile> = (0..tw * th)
+        .into_par_iter()
         .map(|_| Tile {
             px: vec![[0.0; 4]; TILE * TILE],
             cov: vec![0.0; TILE * TILE],
@@ -386,31 +471,25 @@ pub fn render(
         // 1 off-screen or behind the eye, 2 class 1, 3 class 2, 4 degenerate, 5 cut by the
         // near plane; a drawn tet's path tag in the upper four bits.
         let t0 = Instant::now();
-        let chunks: Vec<(Counts, Chunk)> = batch
+        let mut chunks: Vec<(Counts, Chunk)> = batch
             .par_chunks(CHUNK_TETS)
             .map(|chunk| {
-                let mut counts = Counts::default();
-                let mut out = Chunk {
-                    tris: Vec::with_capacity(chunk.len() * 4),
-                    near: Vec::new(),
-                };
-                for &t in chunk {
-                    let c = project_tet(
+                project_chunk(
+                    &Frame {
                         mesh,
                         tf,
                         cam,
-                        &pre,
-                        t as usize,
+                        pre: &pre,
                         perspective,
                         mode,
                         shading,
                         w,
                         h,
-                        &mut out,
-                    );
-                    counts.add(c);
-                }
-                (counts, out)
+                        tw,
+                        th,
+                    },
+                    chunk,
+                )
             })
             .collect();
         for (c, chunk) in &chunks {
@@ -424,8 +503,8 @@ pub fn render(
         // a tile then walks the chunks' lists in chunk order.
         let t1 = Instant::now();
         let bins: Vec<Bins> = chunks
-            .par_iter()
-            .map(|(_, chunk)| Bins::new(&chunk.tris, tw, th))
+            .par_iter_mut()
+            .map(|(_, chunk)| Bins::new(chunk, tw))
             .collect();
         stats.bin += t1.elapsed();
 
@@ -459,18 +538,25 @@ pub fn render(
         stats.raster += t2.elapsed();
     }
     let t2 = Instant::now();
+    stats.fragments += tiles.iter().map(|t| t.fragments).sum::<u64>();
+    // The tiles' pixels into the image, a row of tiles per task.
     let mut img = Image::new(w, h);
     let mut cov = vec![0.0f32; w * h];
-    for (ti, t) in tiles.iter().enumerate() {
-        stats.fragments += t.fragments;
-        let (ox, oy) = ((ti % tw) * TILE, (ti / tw) * TILE);
-        for ly in 0..TILE.min(h - oy) {
-            for lx in 0..TILE.min(w - ox) {
-                img.data[(oy + ly) * w + ox + lx] = t.px[ly * TILE + lx];
-                cov[(oy + ly) * w + ox + lx] = t.cov[ly * TILE + lx];
+    img.data
+        .par_chunks_mut(w * TILE)
+        .zip(cov.par_chunks_mut(w * TILE))
+        .zip(tiles.par_chunks(tw))
+        .for_each(|((data, cov), row)| {
+            for (tx, t) in row.iter().enumerate() {
+                let ox = tx * TILE;
+                let cw = TILE.min(w - ox);
+                for ly in 0..data.len() / w {
+                    let (d, s) = (ly * w + ox, ly * TILE);
+                    data[d..d + cw].copy_from_slice(&t.px[s..s + cw]);
+                    cov[d..d + cw].copy_from_slice(&t.cov[s..s + cw]);
+                }
             }
-        }
-    }
+        });
     img.coverage = Some(cov);
     stats.raster += t2.elapsed();
     (img, stats)
@@ -529,38 +615,28 @@ struct Bins {
 }
 
 impl Bins {
-    fn new(tris: &[Tri], tw: usize, th: usize) -> Bins {
-        let tiles_of = |t: &Tri| {
-            let [x0, y0, x1, y1] = t.bbox;
-            (
-                (x0 as usize / TILE)..=(x1 as usize / TILE),
-                (y0 as usize / TILE)..=(y1 as usize / TILE),
-            )
-        };
-        let mut start = vec![0u32; tw * th + 1];
-        for t in tris {
-            let (xs, ys) = tiles_of(t);
-            for ty in ys {
-                for tx in xs.clone() {
-                    start[ty * tw + tx + 1] += 1;
-                }
-            }
-        }
-        for i in 0..tw * th {
+    /// The chunk's primitives binned by the counts made while they were projected
+    /// ([`Chunk::push`]; taken from the chunk) and their tile ranges.
+    #[inline(never)]
+    fn new(chunk: &mut Chunk, tw: usize) -> Bins {
+        let mut start = std::mem::take(&mut chunk.count);
+        let n = start.len() - 1;
+        for i in 0..n {
             start[i + 1] += start[i];
         }
         let mut fill = start.clone();
-        let mut items = vec![0u32; start[tw * th] as usize];
-        for (k, t) in tris.iter().enumerate() {
-            let (xs, ys) = tiles_of(t);
-            for ty in ys {
-                for tx in xs.clone() {
-                    let f = &mut fill[ty * tw + tx];
+        let mut items = vec![0u32; start[n] as usize];
+        for (k, &[x0, y0, x1, y1]) in chunk.tiles.iter().enumerate() {
+            for ty in y0..=y1 {
+                let row = &mut fill[ty as usize * tw..];
+                for tx in x0..=x1 {
+                    let f = &mut row[tx as usize];
                     items[*f as usize] = k as u32;
                     *f += 1;
                 }
             }
         }
+        chunk.tiles = Vec::new();
         Bins { start, items }
     }
 
@@ -618,9 +694,77 @@ impl Prepass {
     }
 }
 
+/// What projecting a chunk of the visibility order needs of the frame.
+struct Frame<'a> {
+    mesh: &'a Mesh,
+    tf: &'a TransferFunction,
+    cam: &'a Camera,
+    pre: &'a Prepass,
+    perspective: bool,
+    mode: AttrMode,
+    shading: &'a Shading<'a>,
+    w: usize,
+    h: usize,
+    tw: usize,
+    th: usize,
+}
+
+/// Projects, culls and classifies the tets of `chunk` (a piece of the visibility order):
+/// their primitives in order, counted per tile, and their codes counted (a function of its
+/// own so that profiles can tell projection from rasterisation:
+/// `--toggle-collect='*project_chunk*'`).
+#[inline(never)]
+fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
+    let Frame {
+        mesh,
+        tf,
+        cam,
+        pre,
+        perspective,
+        mode,
+        shading,
+        w,
+        h,
+        tw,
+        th,
+    } = *fr;
+    let mut counts = Counts::default();
+    let mut out = Chunk::new(chunk.len() * 4, tw, th);
+    let tets = mesh.tets();
+    for (i, &t) in chunk.iter().enumerate() {
+        // The order reads tets and their vertices at random: fetch a tet's vertex indices
+        // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
+        // overlap the work on the tets between.
+        if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+            prefetch_line(&tets[a as usize]);
+        }
+        if let Some(&b) = chunk.get(i + AHEAD) {
+            for &v in &tets[b as usize] {
+                prefetch_line(&pre.verts[v as usize]);
+            }
+        }
+        let c = project_tet(
+            mesh,
+            tf,
+            cam,
+            pre,
+            t as usize,
+            perspective,
+            mode,
+            shading,
+            w,
+            h,
+            &mut out,
+        );
+        counts.add(c);
+    }
+    (counts, out)
+}
+
 /// Projects, culls and classifies tetrahedron `t`, appending its fan triangles to `out`;
 /// returns its code (see [`render`]).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn project_tet(
     mesh: &Mesh,
     tf: &TransferFunction,
@@ -668,7 +812,7 @@ fn project_tet(
             }
             let Some(bbox) = pixels else { return 1 };
             let tag = tag_of(0.0);
-            out.tris.push(Tri {
+            out.push(Tri {
                 xi: [0; 3],
                 yi: [0; 3],
                 plane: [[0.0; 3]; 4],
@@ -706,8 +850,8 @@ fn project_tet(
             }
             _ => mode.vertex(&v),
         });
-        if let Some(t) = make_tri(tri, attr, tag, w, h) {
-            out.tris.push(t);
+        if let Some(t) = make_tri(tri, attr, mode, tag, w, h) {
+            out.push(t);
         }
     }
     let code = match fan.class {
@@ -745,7 +889,7 @@ pub(crate) fn cull_and_classify(
 
 /// [`cull_and_classify`] from the frame's [`Prepass`] records of the tet's vertices (the
 /// same results).
-#[inline]
+#[inline(always)]
 fn cull_and_classify_pre(
     tf: &TransferFunction,
     cam: &Camera,
@@ -769,7 +913,7 @@ fn cull_and_classify_pre(
 
 /// The screen culling and classification of [`cull_and_classify`], from the vertices'
 /// positions `p`, scalars `s` and projections `pj`.
-#[inline]
+#[inline(always)]
 fn classify_projected(
     cam: &Camera,
     p: [DVec3; 4],
@@ -943,11 +1087,7 @@ fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 
     let px: &mut [[f32; 4]; TILE * TILE] = px.try_into().expect("a tile's pixels");
     if ctx.fb == Framebuffer::F32 {
         for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
-            let d = &mut px[p as usize & (TILE * TILE - 1)];
-            let t = 1.0 - src[3];
-            for c in 0..4 {
-                d[c] = src[c] + t * d[c];
-            }
+            blend_over(&mut px[p as usize & (TILE * TILE - 1)], src);
         }
     } else {
         for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
@@ -967,6 +1107,55 @@ fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 
         }
     }
     n as u64
+}
+
+/// `d = src + (1 − src.a)·d` per channel (premultiplied over), one pixel: a multiply then an
+/// add per channel, unfused, as four lanes at once where SSE is there (x86_64's baseline;
+/// the scalar loop compiled to a load, multiply, add and store per channel, 12
+/// instructions per fragment), so the same bits either way.
+#[inline(always)]
+fn blend_over(d: &mut [f32; 4], src: &[f32; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE is part of the x86_64 baseline; both pointers are 16 readable (and,
+        // for `d`, writable) bytes of `[f32; 4]`s, and unaligned loads and stores are used.
+        #[allow(unsafe_code)]
+        unsafe {
+            let s = _mm_loadu_ps(src.as_ptr());
+            let t = _mm_set1_ps(1.0 - src[3]);
+            let v = _mm_add_ps(s, _mm_mul_ps(t, _mm_loadu_ps(d.as_ptr())));
+            _mm_storeu_ps(d.as_mut_ptr(), v);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let t = 1.0 - src[3];
+        for c in 0..4 {
+            d[c] = src[c] + t * d[c];
+        }
+    }
+}
+
+/// Tetrahedra ahead in the visibility order whose vertex records are fetched (twice as
+/// many ahead, their vertex indices): see [`render`].
+const AHEAD: usize = 8;
+
+/// Fetches the cache line holding `p` (a hint only).
+#[inline(always)]
+fn prefetch_line<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: SSE is part of the x86_64 baseline; a prefetch is only a hint and cannot
+        // fault or change memory.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>((p as *const T).cast::<i8>())
+        };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 #[inline(always)]
@@ -1263,18 +1452,20 @@ impl EdgeWalk {
             };
         }
         let m = inc.abs();
+        let (q, s) = div_floor(r, m);
+        let (qd, rd) = div_floor(down, m);
         let (kind, k) = if inc > 0 {
-            (EdgeKind::Left, -r.div_euclid(m))
+            (EdgeKind::Left, -q)
         } else {
-            (EdgeKind::Right, r.div_euclid(m))
+            (EdgeKind::Right, q)
         };
         EdgeWalk {
             kind,
             k,
-            s: r.rem_euclid(m),
+            s,
             m,
-            qd: down.div_euclid(m),
-            rd: down.rem_euclid(m),
+            qd,
+            rd,
         }
     }
 
@@ -1294,6 +1485,29 @@ impl EdgeWalk {
         } else {
             self.k += dq;
         }
+    }
+}
+
+/// `(r.div_euclid(m), r.rem_euclid(m))` for `m > 0`, exactly. Where both are below 2⁵²
+/// the quotient is estimated by an f64 division (pipelined, where the six 64-bit integer
+/// divisions of a triangle's three edges waited on each other) and corrected by at most
+/// one: `r` and `m` are exact in f64 and the rounded quotient is within one of the floor.
+#[inline(always)]
+fn div_floor(r: i64, m: i64) -> (i64, i64) {
+    const EXACT: i64 = 1 << 52;
+    if r.abs() < EXACT && m < EXACT {
+        let mut q = (r as f64 / m as f64).floor() as i64;
+        let mut s = r - q * m;
+        if s < 0 {
+            q -= 1;
+            s += m;
+        } else if s >= m {
+            q += 1;
+            s -= m;
+        }
+        (q, s)
+    } else {
+        (r.div_euclid(m), r.rem_euclid(m))
     }
 }
 
@@ -1440,4 +1654,110 @@ fn raster_tile_body<S: Shader>(
     }
     fragments += flush(ctx, shader, f, px);
     fragments
+}
+
+#[cfg(test)]
+mod unit {
+    use super::{EXACT_INT, ceil_small, div_floor, floor_small, round_small};
+
+    /// The inline roundings equal std's on halves, integers, their neighbours and at
+    /// random, up to 2⁵².
+    #[test]
+    fn small_roundings_equal_std() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.49999999999999994,
+        ];
+        for k in [
+            0.0f64,
+            1.0,
+            2.0,
+            3.0,
+            255.0,
+            256.0,
+            1e6,
+            2.6e8,
+            EXACT_INT / 2.0,
+        ] {
+            for h in [0.0, 0.5] {
+                let v = k + h;
+                for x in [v, -v] {
+                    xs.extend([x, x.next_up(), x.next_down()]);
+                }
+            }
+        }
+        xs.push(EXACT_INT.next_down());
+        xs.push(-EXACT_INT.next_down());
+        let mut u = 0x2545_F491_4F6C_DD1Du64;
+        for _ in 0..100_000 {
+            u ^= u << 13;
+            u ^= u >> 7;
+            u ^= u << 17;
+            let m = (u >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            xs.push(m * 2f64.powi((u % 53) as i32));
+        }
+        for x in xs {
+            assert!(x.abs() < EXACT_INT);
+            assert_eq!(round_small(x), x.round() as i64, "round {x}");
+            assert_eq!(floor_small(x), x.floor() as i64, "floor {x}");
+            assert_eq!(ceil_small(x), x.ceil() as i64, "ceil {x}");
+        }
+    }
+
+    /// The f64 estimate's result is the integer division's, at the ends of its range, on
+    /// both sides of multiples and at random.
+    #[test]
+    fn div_floor_equals_div_euclid() {
+        let mut cases = vec![];
+        let big = (1i64 << 52) - 1;
+        for m in [1, 2, 3, 7, 255, 256, 65_536, 1 << 26, (1 << 40) + 3, big] {
+            for r in [
+                0,
+                1,
+                -1,
+                m - 1,
+                m,
+                m + 1,
+                -m,
+                -m - 1,
+                -m + 1,
+                big,
+                -big,
+                big - 1,
+            ] {
+                cases.push((r, m));
+            }
+            for k in [-(big / m), big / m, 12_345] {
+                for d in -2..=2 {
+                    cases.push((k * m + d, m));
+                }
+            }
+        }
+        // Beyond 2⁵²: the integer path.
+        cases.push((1 << 60, 3));
+        cases.push((-(1 << 60) - 1, 1 << 53));
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let r = (x as i64) >> (x % 40);
+            let m = ((x >> 20) as i64 >> (x % 50 + 14)).max(1);
+            cases.push((r, m));
+        }
+        for (r, m) in cases {
+            assert_eq!(
+                div_floor(r, m),
+                (r.div_euclid(m), r.rem_euclid(m)),
+                "{r} / {m}"
+            );
+        }
+    }
 }
