@@ -634,8 +634,9 @@ fn direct(tf: &TransferFunction, g: Grid, ls: &[f64]) -> Vec<Rgba> {
 }
 
 /// Diagonals per task of [`direct`]: a task writes this many adjacent entries of a row of
-/// each slice at a time (4 cache lines of 32-byte entries).
-const DIAGONAL_BAND: usize = 8;
+/// each slice at a time (8 cache lines of 32-byte entries; 8, 16 and 32 measured within
+/// 10 % of each other, 16 best on the three hard TFs).
+const DIAGONAL_BAND: usize = 16;
 
 /// A table that parallel tasks write at disjoint indices (each entry `(k, i, j)` of
 /// [`direct`] belongs to exactly one diagonal `j − i`, hence to one task).
