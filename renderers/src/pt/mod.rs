@@ -1736,7 +1736,10 @@ mod unit {
             }
             for k in [-(big / m), big / m, 12_345] {
                 for d in -2..=2 {
-                    cases.push((k * m + d, m));
+                    // (12,345·m overflows i64 for the largest m: skipped, not wrapped.)
+                    if let Some(r) = k.checked_mul(m).and_then(|v| v.checked_add(d)) {
+                        cases.push((r, m));
+                    }
                 }
             }
         }
