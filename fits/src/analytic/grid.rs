@@ -16,8 +16,8 @@
 //! row of a slice are adjacent (one diagonal at a time wrote one entry per cache line and
 //! row, and the lines were written again by the neighbouring diagonals' tasks).
 //!
-//! Per lane the operations are [`Analytic::integrate`]'s, in its order (`Acc::add` and
-//! `Acc::finish`, the clamp of `C` to `α`; a piece that `integrate` drops is added as the
+//! Per lane the operations are [`Analytic::integrate`]'s, in its order (`Acc::add`'s, then
+//! `Acc::finish` and `clamp_colour` themselves on the lane's sums; a piece that `integrate` drops is added as the
 //! identity, which changes no bit): where an entry's own `s_j − s_i` equals the diagonal's
 //! bit for bit (most of them), the entry *is* `integrate`'s; elsewhere its interior pieces'
 //! lengths differ from `integrate`'s by the rounding of `s_j − s_i` (≤ 1e-15 relative;
@@ -25,9 +25,9 @@
 //! the quadrature at 1e-13). Thicknesses that are not positive and finite, and the
 //! `Sf = Sb` diagonal, are `integrate` itself.
 
-use super::{Analytic, PIECES, Pieces, Scratch, stage2};
+use super::{Acc, Analytic, PIECES, Pieces, Scratch, clamp_colour, stage2};
 use crate::segment::{Rgba, SegmentMethod};
-use crate::special::{EXPM1_SERIES_DEPTH, PieceWeights, one_minus_exp_neg};
+use crate::special::PieceWeights;
 
 /// Thicknesses per block of the composition (two end pieces each fit a block of pieces).
 pub const LB: usize = 64;
@@ -377,25 +377,24 @@ impl Analytic {
             let nb = (nl - k0).min(LB);
             // Stages 1 and 2 for the end pieces of the block's thicknesses; a piece that
             // `integrate` drops (`dt ≤ 0` or NaN) is the identity.
+            let mut dropped = [[false; LB]; 2];
             for (e, end) in ends[..m].iter().enumerate() {
                 for b in 0..nb {
                     let dt = (end.s1 - end.s0) * (ls[k0 + b] / ds);
                     pc.p[e * nb + b] = end.r0 * dt;
                     pc.q[e * nb + b] = end.r1 * dt;
+                    dropped[e][b] = dt.is_nan() || dt <= 0.0;
                 }
             }
             stage2(pc, st, m * nb);
-            for (e, end) in ends[..m].iter().enumerate() {
-                for b in 0..nb {
-                    let dt = (end.s1 - end.s0) * (ls[k0 + b] / ds);
-                    if dt.is_nan() || dt <= 0.0 {
-                        pc.w[e * nb + b] = PieceWeights {
-                            front: 0.0,
-                            back: 0.0,
-                            transmittance: 1.0,
-                        };
-                        pc.tau[e * nb + b] = 0.0;
-                    }
+            for (e, dropped) in dropped[..m].iter().enumerate() {
+                for b in (0..nb).filter(|&b| dropped[b]) {
+                    pc.w[e * nb + b] = PieceWeights {
+                        front: 0.0,
+                        back: 0.0,
+                        transmittance: 1.0,
+                    };
+                    pc.tau[e * nb + b] = 0.0;
                 }
             }
             // Stage 3 across the block's thicknesses.
@@ -436,19 +435,12 @@ impl Analytic {
                 let v = if !regular(l, l / ds) || !it.regular[kk] {
                     self.integrate(sf, sb, l)
                 } else {
-                    // `Acc::finish` and `integrate`'s clamp of `C` to `α`.
-                    let alpha = if acc.tau[b] < EXPM1_SERIES_DEPTH {
-                        one_minus_exp_neg(acc.tau[b])
-                    } else {
-                        1.0 - acc.trans[b]
+                    let lane = Acc {
+                        trans: acc.trans[b],
+                        tau: acc.tau[b],
+                        c: [acc.c[0][b], acc.c[1][b], acc.c[2][b]],
                     };
-                    let clamp = |v: f64| if v > alpha { alpha } else { v };
-                    Rgba::new(
-                        clamp(acc.c[0][b]),
-                        clamp(acc.c[1][b]),
-                        clamp(acc.c[2][b]),
-                        alpha,
-                    )
+                    clamp_colour(lane.finish())
                 };
                 put(kk, i, j, v);
             }
@@ -464,18 +456,31 @@ mod tests {
 
     /// Largest difference of a grid entry from `integrate` on the same segment where the
     /// entry's `Sb − Sf` differs from its diagonal's (the interior pieces' lengths then
-    /// differ by its rounding): measured 7.8e-16 on these TFs and grids (78,803 of 79,940
-    /// entries bit-identical); bound ×13,
-    /// far below the build's 1e-13 bound against the quadrature and any real defect (a
-    /// wrong cell or weight moves entries by 1e-3 and more).
+    /// differ by its rounding): measured 3.2e-15 on these TFs, grids and thicknesses
+    /// (1,263,776 of 1,295,028 entries bit-identical); bound ×3, far below the build's
+    /// 1e-13 bound against the quadrature and any real defect (a wrong cell or weight moves
+    /// entries by 1e-3 and more).
     const GRID_VS_INTEGRATE_MAX: f64 = 1e-14;
 
     /// Every entry of every diagonal against `integrate`: bit for bit where the entry's
     /// `Sb − Sf` is its diagonal's, within [`GRID_VS_INTEGRATE_MAX`] elsewhere; thicknesses
-    /// 0, tiny, ordinary and huge (and the irregular: NaN, negative).
+    /// 0, tiny, ordinary, huge and infinite, more than a block's worth (and the irregular:
+    /// NaN, negative), through the dispatched (AVX2) and the baseline compilation.
     #[test]
     fn grid_entries_are_integrates() {
-        let ls = [0.0, 1e-12, 0.01, 0.37, 1.0, 2.0, 50.0, 1e6, f64::NAN, -1.0];
+        let mut ls: Vec<f64> = (0..70).map(|k| 2.0 * k as f64 / 69.0).collect();
+        ls.extend([
+            1e-300,
+            1e-12,
+            1e-9,
+            0.37,
+            50.0,
+            1e6,
+            1e30,
+            f64::INFINITY,
+            f64::MAX,
+        ]);
+        ls.extend([f64::NAN, -1.0]);
         let (mut same, mut total, mut worst) = (0usize, 0usize, 0f64);
         for tf in bit_test_tfs() {
             let a = Analytic::new(&tf);
@@ -485,10 +490,12 @@ mod tests {
                     .map(|i| crate::tables::slices::grid_scalar(lo, hi, n, i))
                     .collect();
                 let mut sc = GridScratch::default();
-                for d in -(n as isize - 1)..=(n as isize - 1) {
+                for (d, dispatched) in
+                    (-(n as isize - 1)..=(n as isize - 1)).flat_map(|d| [(d, true), (d, false)])
+                {
                     let i0 = (-d).max(0) as usize;
                     let ds_rep = s[(i0 as isize + d) as usize] - s[i0];
-                    a.grid_diagonals(&s, d..=d, &ls, &mut sc, |k, i, j, v| {
+                    let mut check = |k: usize, i: usize, j: usize, v: Rgba| {
                         assert_eq!(j as isize - i as isize, d);
                         let want = a.integrate(s[i], s[j], ls[k]);
                         let (g, w) = (v.to_array(), want.to_array());
@@ -509,7 +516,14 @@ mod tests {
                                 worst = worst.max((x - y).abs());
                             }
                         }
-                    });
+                    };
+                    if dispatched {
+                        crate::simd::dispatch_fn(|| {
+                            a.grid_diagonals(&s, d..=d, &ls, &mut sc, &mut check)
+                        });
+                    } else {
+                        a.grid_diagonals(&s, d..=d, &ls, &mut sc, &mut check);
+                    }
                 }
             }
         }
