@@ -195,38 +195,35 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         _ => dev.build_method(&a.method, &tf, &spec)?,
     };
     let build = t0.elapsed();
-    let method = match method {
-        Method::Poly(p)
-            if a.device == DeviceArg::Cpu
-                && a.gpu_filter == GpuFilterArg::Hardware
-                && p.precision() == Precision::U8 =>
-        {
+    // `--gpu-filter hardware` on the CPU: the table methods' u8 lookups emulate the
+    // sampler (each `with_hardware_filter_u8` leaves other precisions as they are).
+    let method = if a.device == DeviceArg::Cpu && a.gpu_filter == GpuFilterArg::Hardware {
+        let (m, emulated) = match method {
+            Method::Poly(p) => {
+                let p = p.with_hardware_filter_u8(true);
+                let on = p.emulates_hardware_filter_u8();
+                (Method::Poly(p), on)
+            }
+            Method::Preint3d(p) => {
+                let p = p.with_hardware_filter_u8(true);
+                let on = p.emulates_hardware_filter_u8();
+                (Method::Preint3d(p), on)
+            }
+            Method::Partial(p) => {
+                let p = p.with_hardware_filter_u8(true);
+                let on = p.emulates_hardware_filter_u8();
+                (Method::Partial(p), on)
+            }
+            m => (m, false),
+        };
+        if emulated {
             println!(
                 "--gpu-filter hardware on the CPU: the u8 lookup emulates lavapipe's 8-bit hardware filtering"
             );
-            Method::Poly(p.with_hardware_filter_u8(true))
         }
-        Method::Preint3d(p)
-            if a.device == DeviceArg::Cpu
-                && a.gpu_filter == GpuFilterArg::Hardware
-                && p.precision() == Precision::U8 =>
-        {
-            println!(
-                "--gpu-filter hardware on the CPU: the u8 lookup emulates lavapipe's 8-bit hardware filtering"
-            );
-            Method::Preint3d(p.with_hardware_filter_u8(true))
-        }
-        Method::Partial(p)
-            if a.device == DeviceArg::Cpu
-                && a.gpu_filter == GpuFilterArg::Hardware
-                && p.table().precision() == Precision::U8 =>
-        {
-            println!(
-                "--gpu-filter hardware on the CPU: the u8 Ψ lookup emulates lavapipe's 8-bit hardware filtering"
-            );
-            Method::Partial(p.with_hardware_filter_u8(true))
-        }
-        m => m,
+        m
+    } else {
+        method
     };
     let label = crate::options::label(desc, &spec);
     println!(
