@@ -725,27 +725,34 @@ fn gpu_f16_framebuffer_matches_the_cpu_emulation() {
 }
 
 /// `poly*` at u8 tables with the sampler's hardware linear filtering against the CPU lookup
-/// (f32 bilinear weights). Measured on lavapipe: mean 2.34e-4, p99 1.14e-3, max 2.5e-3 for
-/// poly2 and poly4 alike, a thousand times the shader-filtered path's difference; with
-/// Rgba32Float tables the sampler matched the CPU as closely as the shader does (mean
-/// 2.13e-7, so [`PARITY_MEAN`] bounds it). llvmpipe filters unorm8 textures in 8-bit
-/// fixed point: weights rounded to 1/256, each lerp rounded to 8 bits
+/// (f32 bilinear weights). Measured on lavapipe: mean 9.14e-4, p99 5.22e-3, max 1.09e-2
+/// for poly2 and poly4 alike, thousands of times the shader-filtered path's difference
+/// (with the coefficient tables alone sampled, before the `1 − exp` table was too: mean
+/// 2.34e-4, p99 1.14e-3); with Rgba32Float tables the sampler matched the CPU as closely as
+/// the shader does (mean 2.13e-7, so [`PARITY_MEAN`] bounds it). llvmpipe filters unorm8
+/// textures in 8-bit fixed point: weights rounded to 1/256, each lerp rounded to 8 bits
 /// ([`lavapipe_filters_unorm8_in_8_bit_fixed_point`]), which the CPU lookup emulates on
 /// request ([`HW_FILTER_EMULATED_MEAN`]). Bounds: the measured values with a 2.1× margin.
-const HW_FILTER_U8_MEAN: f64 = 5e-4;
+const HW_FILTER_U8_MEAN: f64 = 2e-3;
 /// See [`HW_FILTER_U8_MEAN`].
-const HW_FILTER_U8_P99: f64 = 2.5e-3;
+const HW_FILTER_U8_P99: f64 = 1.1e-2;
 
-/// The GPU's hardware-filtered u8 `poly*` tables against the CPU lookup that emulates
-/// lavapipe's filtering (`PolyMethod::with_hardware_filter_u8`). Measured on lavapipe:
-/// mean 3.3e-7, p99 1.18e-6 for poly2 and poly4 (against the plain CPU lookup: 2.34e-4,
-/// 1.14e-3, [`HW_FILTER_U8_MEAN`]); the max, 8.1e-4, is one of the rare fragments whose
-/// weight rounds the other way (the sampler's texel coordinate is not exactly the
-/// emulation's f32 one). Asserted on lavapipe only (another adapter filters by its own
-/// rule); bounds 3×.
-const HW_FILTER_EMULATED_MEAN: f64 = 1e-6;
+/// The GPU's hardware-filtered u8 `poly*` tables (the coefficients and the `1 − exp`
+/// table) against the CPU lookup that emulates lavapipe's filtering
+/// (`PolyMethod::with_hardware_filter_u8`, `ExpTable::lookup_hw_u8`). Measured on lavapipe:
+/// mean 2.30e-6, p99 1.19e-7, max 2.32e-3 for poly2 and poly4 (against the plain CPU lookup:
+/// 9.14e-4, 5.22e-3, [`HW_FILTER_U8_MEAN`]): 99 % of the fragments agree to f32 rounding;
+/// the mean comes from the rare fragments where the sampler's 8-bit weight of the steep
+/// `1 − exp` table rounds the other way (its texel coordinate is not exactly the
+/// emulation's f32 one) and `α` moves by one 8-bit level (the max). Asserted on lavapipe
+/// only (another adapter filters by its own rule); bounds 3×, and the emulation must remove
+/// at least [`HW_FILTER_EMULATED_GAIN`] of the difference (measured 397×).
+const HW_FILTER_EMULATED_MEAN: f64 = 7e-6;
 /// See [`HW_FILTER_EMULATED_MEAN`].
-const HW_FILTER_EMULATED_P99: f64 = 3.5e-6;
+const HW_FILTER_EMULATED_P99: f64 = 3.6e-7;
+/// See [`HW_FILTER_EMULATED_MEAN`]: (GPU vs plain CPU mean) / (GPU vs emulation mean),
+/// measured 397, bound a third of it.
+const HW_FILTER_EMULATED_GAIN: f64 = 130.0;
 
 #[test]
 fn gpu_hardware_filtering_against_the_cpu_lookup() {
@@ -755,6 +762,7 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
     let (mesh, tf, cam, order) = scene();
     gpu.set_filter(renderers::gpu::Filter::Hardware);
     let mut fails = Vec::new();
+    let mut plain_u8_mean = std::collections::HashMap::new();
     // `stein`'s f32 1D table (an n × 1 2D texture for the sampler): the sampler lerps it in
     // f32, so the plain CPU lookup is its twin within the shader path's parity bounds.
     let c = run_case(
@@ -787,6 +795,7 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
                 check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
             } else {
                 check(&c, HW_FILTER_U8_MEAN, HW_FILTER_U8_P99, &mut fails);
+                plain_u8_mean.insert(name, c.mean);
             }
         }
     }
@@ -808,8 +817,16 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
             "{name}-u8-hw-filter vs the CPU's emulation of it: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {}",
             gs.pt.fragments, cs.fragments
         );
-        if lavapipe && (mean > HW_FILTER_EMULATED_MEAN || p99 > HW_FILTER_EMULATED_P99) {
-            fails.push(format!("{name}-u8 emulated: mean {mean:e} p99 {p99:e}"));
+        let gain = plain_u8_mean[name] / mean;
+        eprintln!("{name}-u8: the emulation removes {gain:.0}x of the difference");
+        if lavapipe
+            && (mean > HW_FILTER_EMULATED_MEAN
+                || p99 > HW_FILTER_EMULATED_P99
+                || gain < HW_FILTER_EMULATED_GAIN)
+        {
+            fails.push(format!(
+                "{name}-u8 emulated: mean {mean:e} p99 {p99:e} gain {gain:.0}"
+            ));
         }
     }
     assert!(fails.is_empty(), "{fails:#?}");

@@ -412,6 +412,43 @@ fn exp_table_accuracy() {
     assert_eq!(t.lookup(-3.0), 0.0);
 }
 
+/// The u8 `1 − exp` table as a sampler filters it in 8-bit fixed point
+/// (`ExpTable::lookup_hw_u8`, lavapipe's rule) against the plain lookup of the same
+/// levels: at a texel centre the weight is 0 and both give the stored level; between, the
+/// 8-bit weight (≤ 1/512 off) and the lerp's rounding to a level (≤ ½ level) keep it within
+/// about half a level (measured max 1.97e-3, 0.50 level; bound one level of 1/255, 2×).
+const EXP_TABLE_HW_U8_MAX: f64 = 1.0 / 255.0;
+
+#[test]
+fn exp_table_hardware_u8_filtering_emulation() {
+    let t = ExpTable::build(Precision::U8);
+    let inv_dx = t.inv_dx() as f64;
+    let (mut worst, mut prev): (f64, f32) = (0.0, -1.0);
+    for k in 0..200_000 {
+        let x = ((EXP_X_MAX + 4.0) * k as f64 / 200_000.0) as f32;
+        let (hw, plain) = (t.lookup_hw_u8(x), t.lookup(x));
+        assert!(
+            hw >= prev,
+            "hardware-filtered 1-exp table not monotone at x = {x}"
+        );
+        prev = hw;
+        // A stored 8-bit level.
+        assert_eq!((hw * 255.0).round() / 255.0, hw, "x = {x}");
+        worst = worst.max((hw as f64 - plain as f64).abs());
+    }
+    for k in [0usize, 1, 7, 1000, 4094, 4095] {
+        let x = (k as f64 / inv_dx) as f32;
+        let centre = t.data()[k];
+        assert!((t.lookup_hw_u8(x) - centre).abs() < 1e-7, "texel {k}");
+    }
+    eprintln!("1-exp table u8, hardware filtering vs plain: max {worst:.3e}");
+    assert!(worst <= EXP_TABLE_HW_U8_MAX + 1e-7, "{worst:e}");
+    assert!(worst > 0.0, "the 8-bit filtering changed nothing");
+    assert_eq!(t.lookup_hw_u8(0.0), 0.0);
+    assert_eq!(t.lookup_hw_u8(f32::NAN), 0.0);
+    assert_eq!(t.lookup_hw_u8(-3.0), 0.0);
+}
+
 /// A TF with a narrow, strong extinction spike and a zero-extinction region: optical
 /// depths up to ~100 within `l_max`, and `ρ̄ = 0` texels (the `α → 0` fit fallback).
 fn spiky() -> &'static TransferFunction {

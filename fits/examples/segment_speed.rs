@@ -4,7 +4,9 @@
 //! this prints the best of 9 runs (wall clock) and a
 //! speed-of-light row: a kernel that only reads each segment and writes four floats.
 //! `N_SCALAR=64` changes the 2D/3D tables' size (to tell memory from arithmetic cost);
-//! `TF=spiky` (or `bluntfin`, `steps`) times a hard TF instead of `smooth`.
+//! `TF=spiky` (or `bluntfin`, `steps`) times a hard TF instead of `smooth`. `REPS=1` runs
+//! each stream once instead of 9 times (for instruction counts: `valgrind --tool=callgrind
+//! --toggle-collect='fits::simd::dispatch_avx2*'`).
 
 use std::time::Instant;
 
@@ -20,8 +22,9 @@ fn now() -> f64 {
 }
 
 fn best_rate(mut f: impl FnMut()) -> f64 {
+    let reps: usize = std::env::var("REPS").map_or(9, |r| r.parse().expect("REPS: a count"));
     let mut best = f64::INFINITY;
-    for _ in 0..9 {
+    for _ in 0..reps.max(1) {
         let t0 = now();
         f();
         best = best.min(now() - t0);

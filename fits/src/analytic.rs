@@ -22,28 +22,28 @@
 //! with its table weights) streams each piece through the three in turn. The batch
 //! (`integrate_batch`) runs them per block of up to 64 segments over a structure of arrays
 //! of pieces (`Pieces`, written by stage 1 and read by stage 3 in `Analytic::batch_with`,
-//! which `partial` shares with its own stage 2), stage 2 as loops over all the block's pieces, one per elementwise step of
-//! `piece_weights` (the closed form's set-up with `e^{−τ}` and the Chebyshev coordinates;
-//! the Chebyshev sums; `Ψ` and the weights), then the thin pieces' series packed into
-//! contiguous arrays, then the rare pieces the tables do not cover, from a list; these
+//! which `partial` shares with its own stage 2). Stage 2 (`stage2`) packs the thin pieces
+//! into contiguous arrays for the series and, where at least one piece in 8 is thin, the
+//! others apart for the closed form, whose loops then run over those alone (else over all
+//! the block's pieces in place); each loop is one elementwise step of `piece_weights` (the
+//! closed form's set-up with `e^{−τ}` and the Chebyshev coordinates; the Chebyshev sums;
+//! `Ψ` and the weights), then the rare pieces the tables do not cover, from a list; these
 //! loops are branch-free, so LLVM vectorises them four f64 wide in the AVX2 + FMA version
 //! that [`crate::simd::dispatch`] selects at run time. Nothing in stage 2 calls libm
 //! (`e^{−x}` is [`crate::special::exp_neg`], inlined), and no path fuses a multiply-add, so
 //! the batch gives `integrate_f32`'s bits (the `registry` test) and stage 2 needed no
 //! change of the maths: it computes `piece_weights` piece by piece, only in another order.
-//! Speed on one core (`segment_speed analytic`, this project's 2-core Xeon VM): 14.8 M
-//! segments/s with the per-segment loop, 26 M/s staged, on both bench streams.
+//! Instructions per segment (callgrind, `REPS=1 segment_speed analytic`, 2 × 2²⁰ segments,
+//! AVX2): `spiky` 1220, `bluntfin` 880, `steps` 710, `smooth` 520.
 //!
 //! **The f64 batch** ([`SegmentMethod::integrate_batch_f64`], the ray caster's segments
 //! along a ray) runs the same three stages ([`Analytic::staged`], shared with the f32
-//! batch) on f64 inputs and outputs, with `integrate`'s clamp of `C` to `α`. Its stage 2
-//! (`stage2_packed`) sorts the pieces first, the thin ones packed for the series and the
-//! others packed for the closed form, so that each loop runs only over the pieces it
-//! serves: on the blunt fin under VTK's camera 95 % of the pieces are thin, and the f32
-//! batch's `stage2`, which gives every piece the closed form's loops before overwriting the
-//! thin ones, took 1.25 G instructions there against the per-segment path's 1.32 G (2.5 M
-//! segments), the packed stage 2 ~1.06 G (callgrind). Stage 3 takes every
-//! segment's opacity in one branch-free loop (`alpha_from`: the Taylor sum four wide).
+//! batch) on f64 inputs and outputs, with `integrate`'s clamp of `C` to `α`. On the blunt
+//! fin under VTK's camera 95 % of the pieces are thin: giving every piece the closed
+//! form's loops before overwriting the thin ones took 1.25 G instructions there against the
+//! per-segment path's 1.32 G (2.5 M segments), packing ~1.06 G (callgrind). Stage 3 takes
+//! every segment's opacity in one branch-free loop (`alpha_from`: the Taylor sum four
+//! wide), as the f32 batch of `analytic` does (`partial`'s finishes each segment at once).
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{
@@ -586,8 +586,26 @@ impl Pieces {
     }
 }
 
-/// Stage 2 scratch of `analytic`'s batch: the closed form's intermediate values per piece.
-struct Scratch {
+/// Stage 2 scratch of `analytic`'s batch: the pieces' lists, packed, and the closed form's
+/// intermediate values per piece ([`Closed`]).
+pub(crate) struct Scratch {
+    /// The thin pieces (their indices, depths, weights), packed for the series.
+    series: [u32; PIECES],
+    sp: [f64; PIECES],
+    sq: [f64; PIECES],
+    st: [f64; PIECES],
+    sw: [PieceWeights; PIECES],
+    /// The other pieces, packed for the closed form (when [`stage2`] packs them).
+    closed: [u32; PIECES],
+    cp: [f64; PIECES],
+    cq: [f64; PIECES],
+    ct: [f64; PIECES],
+    cw: [PieceWeights; PIECES],
+    cs: Closed,
+}
+
+/// The closed form's intermediate values per piece ([`closed_form`]).
+struct Closed {
     zeta: [f64; PIECES],
     gh: [f64; PIECES],
     m: [f64; PIECES],
@@ -598,44 +616,35 @@ struct Scratch {
     fast: [bool; PIECES],
     fp: [f64; PIECES],
     fq: [f64; PIECES],
-    series: [u32; PIECES],
-    sp: [f64; PIECES],
-    sq: [f64; PIECES],
-    st: [f64; PIECES],
-    sw: [PieceWeights; PIECES],
     other: [u32; PIECES],
-    // The pieces that are not thin, packed ([`stage2_packed`]).
-    closed: [u32; PIECES],
-    cp: [f64; PIECES],
-    cq: [f64; PIECES],
-    ct: [f64; PIECES],
-    cw: [PieceWeights; PIECES],
 }
 
 impl Scratch {
-    fn boxed() -> Box<Self> {
+    pub(crate) fn boxed() -> Box<Self> {
         Box::new(Scratch {
-            zeta: [0.0; PIECES],
-            gh: [0.0; PIECES],
-            m: [0.0; PIECES],
-            rp: [0; PIECES],
-            rq: [0; PIECES],
-            tp: [0.0; PIECES],
-            tq: [0.0; PIECES],
-            fast: [false; PIECES],
-            fp: [0.0; PIECES],
-            fq: [0.0; PIECES],
             series: [0; PIECES],
             sp: [0.0; PIECES],
             sq: [0.0; PIECES],
             st: [0.0; PIECES],
             sw: [PieceWeights::default(); PIECES],
-            other: [0; PIECES],
             closed: [0; PIECES],
             cp: [0.0; PIECES],
             cq: [0.0; PIECES],
             ct: [0.0; PIECES],
             cw: [PieceWeights::default(); PIECES],
+            cs: Closed {
+                zeta: [0.0; PIECES],
+                gh: [0.0; PIECES],
+                m: [0.0; PIECES],
+                rp: [0; PIECES],
+                rq: [0; PIECES],
+                tp: [0.0; PIECES],
+                tq: [0.0; PIECES],
+                fast: [false; PIECES],
+                fp: [0.0; PIECES],
+                fq: [0.0; PIECES],
+                other: [0; PIECES],
+            },
         })
     }
 }
@@ -666,20 +675,22 @@ impl Analytic {
 
     /// The staged batch (for [`crate::simd::dispatch`]): per block of segments, stage 1
     /// splits them into pieces ([`Analytic::split`]); `stage2(pieces, n)` computes the
-    /// first `n` pieces' `tau` and weights `w` (for `analytic`, [`stage2`]: loops over all
-    /// pieces of the block, each one elementwise step of [`piece_weights`]; for
-    /// [`crate::partial`], the table lookup); stage 3 composes each segment ([`Acc`]). The
-    /// operations per piece and per segment are those of [`Analytic::eval_with`] with the
-    /// same weights, hence its bits. Needs `knots.len() < PIECES`.
+    /// first `n` pieces' `tau` and weights `w` (for `analytic`, [`stage2`]: loops over the
+    /// block's pieces, each one elementwise step of [`piece_weights`]; for
+    /// [`crate::partial`], the table lookup); stage 3 composes each segment ([`Acc`]),
+    /// with the opacities in one vector loop if `VECTOR_ALPHA`
+    /// ([`Analytic::stage3_vector_alpha`], else [`Analytic::stage3`]). The operations per
+    /// piece and per segment are those of [`Analytic::eval_with`] with the same weights,
+    /// hence its bits. Needs `knots.len() < PIECES`.
     #[inline(always)]
-    pub(crate) fn batch_with(
+    pub(crate) fn batch_with<const VECTOR_ALPHA: bool>(
         &self,
         segs: &[Segment],
         out: &mut [[f32; 4]],
         stage2: impl FnMut(&mut Pieces, usize),
     ) {
         assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
-        self.staged(
+        self.staged::<VECTOR_ALPHA>(
             &mut Pieces::boxed(),
             segs.len(),
             #[inline(always)]
@@ -699,7 +710,7 @@ impl Analytic {
     /// [`Analytic::batch_f64`] (the ray caster's f64 segments). Needs
     /// `knots.len() < PIECES`.
     #[inline(always)]
-    fn staged(
+    fn staged<const VECTOR_ALPHA: bool>(
         &self,
         sc: &mut Pieces,
         len: usize,
@@ -737,61 +748,101 @@ impl Analytic {
                 nseg += 1;
             }
             stage2(sc, n);
-            // Stage 3: composition, then every segment's opacity in one branch-free loop
-            // (the Taylor sum of `1 − e^{−τ}` four wide, selected as `Acc::finish` and
-            // `constant_rgba` choose it), then the results.
-            let mut i = 0usize;
-            for j in 0..nseg {
-                let end = sc.end[j] as usize;
-                (sc.rgb[j], sc.seg_tau[j], sc.seg_trans[j]) = match sc.kind[j] {
-                    // α = 0 from τ = 0 (the Taylor sum of 0 is +0, as `Rgba::ZERO`'s).
-                    Kind::Zero => ([0.0; 3], 0.0, 1.0),
-                    Kind::Constant => {
-                        let tau = sc.p[i];
-                        let (rgb, _) =
-                            constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i]);
-                        // `one_minus_exp_neg`'s deep branch is `1 − e^{−τ}`.
-                        let trans = if tau < EXPM1_SERIES_DEPTH {
-                            1.0
-                        } else {
-                            exp_neg(tau)
-                        };
-                        (rgb, tau, trans)
-                    }
-                    Kind::Pieces => {
-                        let mut acc = Acc::new();
-                        for k in i..end {
-                            acc.add(
-                                &self.cells[sc.cell[k] as usize],
-                                sc.s0[k],
-                                sc.s1[k],
-                                sc.tau[k],
-                                sc.w[k],
-                            );
-                        }
-                        acc.parts()
-                    }
-                };
-                i = end;
-            }
-            for j in 0..nseg {
-                sc.seg_alpha[j] = alpha_from(sc.seg_tau[j], sc.seg_trans[j]);
-            }
-            for j in 0..nseg {
-                let c = sc.rgb[j];
-                output(done + j, Rgba::new(c[0], c[1], c[2], sc.seg_alpha[j]));
+            if VECTOR_ALPHA {
+                self.stage3_vector_alpha(sc, nseg, |j, c| output(done + j, c));
+            } else {
+                self.stage3(sc, nseg, |j, c| output(done + j, c));
             }
             done += nseg;
         }
     }
 
+    /// Stage 3 per segment: each segment's pieces composed ([`Acc`]) and finished at once
+    /// (`Acc::finish`, [`constant_rgba`]: the opacity's branch is taken per segment).
+    /// `partial` uses it: 1.2 % fewer instructions than [`Analytic::stage3_vector_alpha`]
+    /// there, `analytic` 0.9 % more (callgrind, `REPS=1 segment_speed` on `spiky`).
+    #[inline(always)]
+    fn stage3(&self, sc: &Pieces, nseg: usize, mut output: impl FnMut(usize, Rgba)) {
+        let mut i = 0usize;
+        for j in 0..nseg {
+            let end = sc.end[j] as usize;
+            let c = match sc.kind[j] {
+                Kind::Zero => Rgba::ZERO,
+                Kind::Constant => {
+                    constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i], sc.p[i])
+                }
+                Kind::Pieces => self.compose(sc, i, end).finish(),
+            };
+            output(j, c);
+            i = end;
+        }
+    }
+
+    /// Stage 3 with the opacities apart: composition, then every segment's opacity in one
+    /// branch-free loop (the Taylor sum of `1 − e^{−τ}` four wide, selected as
+    /// `Acc::finish` and `constant_rgba` choose it), then the results; the same bits as
+    /// [`Analytic::stage3`]. `analytic`'s f32 and f64 batches use it.
+    #[inline(always)]
+    fn stage3_vector_alpha(
+        &self,
+        sc: &mut Pieces,
+        nseg: usize,
+        mut output: impl FnMut(usize, Rgba),
+    ) {
+        let mut i = 0usize;
+        for j in 0..nseg {
+            let end = sc.end[j] as usize;
+            (sc.rgb[j], sc.seg_tau[j], sc.seg_trans[j]) = match sc.kind[j] {
+                // α = 0 from τ = 0 (the Taylor sum of 0 is +0, as `Rgba::ZERO`'s).
+                Kind::Zero => ([0.0; 3], 0.0, 1.0),
+                Kind::Constant => {
+                    let tau = sc.p[i];
+                    let (rgb, _) =
+                        constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i]);
+                    // `one_minus_exp_neg`'s deep branch is `1 − e^{−τ}`.
+                    let trans = if tau < EXPM1_SERIES_DEPTH {
+                        1.0
+                    } else {
+                        exp_neg(tau)
+                    };
+                    (rgb, tau, trans)
+                }
+                Kind::Pieces => self.compose(sc, i, end).parts(),
+            };
+            i = end;
+        }
+        for j in 0..nseg {
+            sc.seg_alpha[j] = alpha_from(sc.seg_tau[j], sc.seg_trans[j]);
+        }
+        for j in 0..nseg {
+            let c = sc.rgb[j];
+            output(j, Rgba::new(c[0], c[1], c[2], sc.seg_alpha[j]));
+        }
+    }
+
+    /// Front-to-back composition of pieces `i..end` of `sc`.
+    #[inline(always)]
+    fn compose(&self, sc: &Pieces, i: usize, end: usize) -> Acc {
+        let mut acc = Acc::new();
+        for k in i..end {
+            acc.add(
+                &self.cells[sc.cell[k] as usize],
+                sc.s0[k],
+                sc.s1[k],
+                sc.tau[k],
+                sc.w[k],
+            );
+        }
+        acc
+    }
+
     /// `out[k] = self.integrate(segs[k][0], segs[k][1], segs[k][2])`, bit for bit: the staged
-    /// batch ([`Analytic::staged`], [`stage2_packed`]) on f64 segments, with `integrate`'s clamp of
+    /// batch ([`Analytic::staged`], [`stage2`]) on f64 segments, with `integrate`'s clamp of
     /// `C` to `α`. The per-piece operations are `eval`'s (stage 2 computes
     /// [`piece_weights`] piece by piece, in another order), so only the speed differs.
     #[inline(always)]
     fn batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba], pc: &mut Pieces, sc: &mut Scratch) {
-        self.staged(
+        self.staged::<true>(
             pc,
             segs.len(),
             #[inline(always)]
@@ -799,7 +850,7 @@ impl Analytic {
             #[inline(always)]
             |i, c| out[i] = clamp_colour(c),
             #[inline(always)]
-            |pc, n| stage2_packed(pc, sc, n),
+            |pc, n| stage2(pc, sc, n),
         )
     }
 
@@ -807,7 +858,7 @@ impl Analytic {
     #[inline(always)]
     fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         let mut sc = Scratch::boxed();
-        self.batch_with(
+        self.batch_with::<true>(
             segs,
             out,
             #[inline(always)]
@@ -817,66 +868,19 @@ impl Analytic {
 }
 
 /// Stage 2 of `analytic`'s batch on the first `n` pieces of `pc`: `tau` and the weights
-/// `w`, each loop one elementwise step of [`piece_weights`] (the closed form's set-up with
-/// `e^{−τ}` and the Chebyshev coordinates; the Chebyshev sums; `Ψ` and the weights), then
-/// the thin pieces' series packed into contiguous arrays, then the rare pieces the tables
-/// do not cover (constant slope, continued fractions, Dawson's Taylor branch, NaN) from a
-/// list, each by the same function as the per-segment path.
+/// `w`. The thin pieces (`τ <` [`SERIES_DEPTH`]) are packed into contiguous arrays for the
+/// series; the others get the closed form ([`closed_form`]), packed apart too when at least
+/// one piece in [`PACK_WHEN_THIN`] is thin, else in place over all pieces (the thin ones'
+/// closed-form values then overwritten by the series), which saves the packing and the
+/// scatter where nearly every piece is thick. Each piece gets the operations of
+/// [`piece_weights`], only in another order, hence its bits.
+///
+/// Callgrind (`REPS=1 segment_speed analytic`, 2 × 2²⁰ segments): packing the closed form's
+/// pieces too (before, only the f64 batch did) took `spiky` from 2.89 G to 2.63 G
+/// instructions, `bluntfin` 2.16 G → 1.89 G, `steps` 1.71 G → 1.52 G, but `smooth` (few
+/// thin pieces) 1.07 G → 1.18 G, which the in-place choice keeps.
 #[inline(always)]
 fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
-    for i in 0..n {
-        let (p, q) = (pc.p[i], pc.q[i]);
-        let tau = 0.5 * (p + q);
-        let c = closed_setup(p, q, tau);
-        let (rp, tp, okp) = cheb_coord(c.xp, c.neg);
-        let (rq, tq, okq) = cheb_coord(c.xq, c.neg);
-        pc.tau[i] = tau;
-        sc.zeta[i] = exp_neg(tau);
-        sc.gh[i] = c.gh;
-        sc.m[i] = c.m;
-        (sc.rp[i], sc.tp[i]) = (rp, tp);
-        (sc.rq[i], sc.tq[i]) = (rq, tq);
-        sc.fast[i] = c.fast & okp & okq;
-    }
-    for i in 0..n {
-        sc.fp[i] = cheb_eval(sc.rp[i], sc.tp[i]);
-        sc.fq[i] = cheb_eval(sc.rq[i], sc.tq[i]);
-    }
-    for i in 0..n {
-        let psi = closed_psi(sc.gh[i], sc.m[i], sc.zeta[i], sc.fp[i], sc.fq[i]);
-        pc.w[i] = closed_weights(psi, sc.zeta[i]);
-    }
-    // Lists of the thin pieces (packed with their depths, so the series loop runs over
-    // contiguous arrays and vectorises) and of those the tables do not cover.
-    let (mut ns, mut no) = (0, 0);
-    for i in 0..n {
-        let thin = pc.tau[i] < SERIES_DEPTH;
-        sc.series[ns] = i as u32;
-        (sc.sp[ns], sc.sq[ns], sc.st[ns]) = (pc.p[i], pc.q[i], pc.tau[i]);
-        sc.other[no] = i as u32;
-        ns += thin as usize;
-        no += (!thin & !sc.fast[i]) as usize;
-    }
-    for k in 0..ns {
-        sc.sw[k] = series_weights(sc.sp[k], sc.sq[k], sc.st[k]);
-    }
-    for k in 0..ns {
-        pc.w[sc.series[k] as usize] = sc.sw[k];
-    }
-    for &i in &sc.other[..no] {
-        let i = i as usize;
-        let (p, q, tau, zeta) = (pc.p[i], pc.q[i], pc.tau[i], sc.zeta[i]);
-        pc.w[i] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
-    }
-}
-
-/// [`stage2`] with the pieces sorted first: the thin ones packed for the series, the others
-/// packed for the closed form, whose loops then run over those alone (for the ray caster's
-/// segments, most pieces are thin: in [`stage2`] every piece pays for the closed form's
-/// loops too). Each piece gets the same operations as in [`stage2`] (and
-/// [`piece_weights`]), hence the same bits.
-#[inline(always)]
-fn stage2_packed(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     let (mut ns, mut nc) = (0, 0);
     for i in 0..n {
         let (p, q) = (pc.p[i], pc.q[i]);
@@ -890,44 +894,79 @@ fn stage2_packed(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
         ns += thin as usize;
         nc += !thin as usize;
     }
-    for k in 0..nc {
-        let (p, q, tau) = (sc.cp[k], sc.cq[k], sc.ct[k]);
-        let c = closed_setup(p, q, tau);
-        let (rp, tp, okp) = cheb_coord(c.xp, c.neg);
-        let (rq, tq, okq) = cheb_coord(c.xq, c.neg);
-        sc.zeta[k] = exp_neg(tau);
-        sc.gh[k] = c.gh;
-        sc.m[k] = c.m;
-        (sc.rp[k], sc.tp[k]) = (rp, tp);
-        (sc.rq[k], sc.tq[k]) = (rq, tq);
-        sc.fast[k] = c.fast & okp & okq;
-    }
-    for k in 0..nc {
-        sc.fp[k] = cheb_eval(sc.rp[k], sc.tp[k]);
-        sc.fq[k] = cheb_eval(sc.rq[k], sc.tq[k]);
-    }
-    for k in 0..nc {
-        let psi = closed_psi(sc.gh[k], sc.m[k], sc.zeta[k], sc.fp[k], sc.fq[k]);
-        sc.cw[k] = closed_weights(psi, sc.zeta[k]);
-    }
-    let mut no = 0;
-    for k in 0..nc {
-        sc.other[no] = k as u32;
-        no += !sc.fast[k] as usize;
-    }
-    for &k in &sc.other[..no] {
-        let k = k as usize;
-        let (p, q, tau, zeta) = (sc.cp[k], sc.cq[k], sc.ct[k], sc.zeta[k]);
-        sc.cw[k] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
-    }
-    for k in 0..nc {
-        pc.w[sc.closed[k] as usize] = sc.cw[k];
+    if ns * PACK_WHEN_THIN >= n {
+        closed_form(
+            &sc.cp[..nc],
+            &sc.cq[..nc],
+            &sc.ct[..nc],
+            &mut sc.cs,
+            &mut sc.cw[..nc],
+        );
+        for k in 0..nc {
+            pc.w[sc.closed[k] as usize] = sc.cw[k];
+        }
+    } else {
+        closed_form(
+            &pc.p[..n],
+            &pc.q[..n],
+            &pc.tau[..n],
+            &mut sc.cs,
+            &mut pc.w[..n],
+        );
     }
     for k in 0..ns {
         sc.sw[k] = series_weights(sc.sp[k], sc.sq[k], sc.st[k]);
     }
     for k in 0..ns {
         pc.w[sc.series[k] as usize] = sc.sw[k];
+    }
+}
+
+/// [`stage2`] packs the closed form's pieces apart when at least one piece in this many is
+/// thin (the callgrind counts above: 1 in 8 kept `smooth` at its in-place count).
+const PACK_WHEN_THIN: usize = 8;
+
+/// The closed-form weights `w[k]` of the pieces with depths `p[k]`, `q[k]`, `τ = tau[k]`
+/// (none thin, or their values unused): each loop one elementwise step of
+/// [`piece_weights`] (the set-up with `e^{−τ}` and the Chebyshev coordinates; the
+/// Chebyshev sums; `Ψ` and the weights), then the rare pieces the tables do not cover
+/// (constant slope, continued fractions, Dawson's Taylor branch, NaN) from a list, each by
+/// the same function as the per-segment path.
+// Indexed loops on purpose: several arrays per piece index, each loop one vector step.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn closed_form(p: &[f64], q: &[f64], tau: &[f64], cs: &mut Closed, w: &mut [PieceWeights]) {
+    let n = w.len();
+    let (p, q, tau) = (&p[..n], &q[..n], &tau[..n]);
+    for k in 0..n {
+        let (p, q, tau) = (p[k], q[k], tau[k]);
+        let c = closed_setup(p, q, tau);
+        let (rp, tp, okp) = cheb_coord(c.xp, c.neg);
+        let (rq, tq, okq) = cheb_coord(c.xq, c.neg);
+        cs.zeta[k] = exp_neg(tau);
+        cs.gh[k] = c.gh;
+        cs.m[k] = c.m;
+        (cs.rp[k], cs.tp[k]) = (rp, tp);
+        (cs.rq[k], cs.tq[k]) = (rq, tq);
+        cs.fast[k] = c.fast & okp & okq;
+    }
+    for k in 0..n {
+        cs.fp[k] = cheb_eval(cs.rp[k], cs.tp[k]);
+        cs.fq[k] = cheb_eval(cs.rq[k], cs.tq[k]);
+    }
+    for k in 0..n {
+        let psi = closed_psi(cs.gh[k], cs.m[k], cs.zeta[k], cs.fp[k], cs.fq[k]);
+        w[k] = closed_weights(psi, cs.zeta[k]);
+    }
+    let mut no = 0;
+    for k in 0..n {
+        cs.other[no] = k as u32;
+        no += !cs.fast[k] as usize;
+    }
+    for &k in &cs.other[..no] {
+        let k = k as usize;
+        let (p, q, tau, zeta) = (p[k], q[k], tau[k], cs.zeta[k]);
+        w[k] = closed_weights(psi_closed(p, q, tau, zeta), zeta);
     }
 }
 

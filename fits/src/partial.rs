@@ -322,7 +322,7 @@ impl crate::simd::BatchKernel for PartialKernel<'_> {
     fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         let table = &self.0.table;
         let mut sc = Scratch::boxed();
-        self.0.pieces.batch_with(
+        self.0.pieces.batch_with::<false>(
             segs,
             out,
             #[inline(always)]

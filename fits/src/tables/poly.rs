@@ -469,8 +469,8 @@ impl PolyMethod {
     }
 
     /// With `true` at u8 precision, the lookup emulates a sampler's hardware linear
-    /// filtering of the u8 tables (the GPU renderer's `--gpu-filter hardware`) as lavapipe
-    /// does it (`renderers::gpu::filter_probe`, test
+    /// filtering of the u8 tables, the coefficients and the `1 − exp` table ([`ExpTable::lookup_hw_u8`]; the
+    /// GPU renderer's `--gpu-filter hardware`), as lavapipe does it (`renderers::gpu::filter_probe`, test
     /// `lavapipe_filters_unorm8_in_8_bit_fixed_point`): the texel coordinate from the
     /// shader's texture coordinate, weights rounded half to even to 1/256, each lerp of the
     /// stored 8-bit levels rounded to 8 bits (along `sf` first), then the channel's scale and
@@ -647,7 +647,13 @@ impl PolyMethod {
             }
         }
         let p = p.map(|x| x.max(0.0).min(1.0));
-        self.finish(p, tau)
+        // The `1 − exp` table (an `n × 1` 2D texture on the GPU) filtered by the sampler too.
+        let a = if self.exp_table {
+            self.exp.lookup_hw_u8(tau)
+        } else {
+            one_minus_exp_f32(tau)
+        };
+        premultiply(p, a)
     }
 
     /// Stage 1: texel coordinates and bilinear weights; the length made non-negative (NaN

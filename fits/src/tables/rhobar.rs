@@ -23,7 +23,7 @@
 
 use rayon::prelude::*;
 
-use super::precision::{ScaleBias, quantize_channel, round_value};
+use super::precision::{ScaleBias, hw_u8_cell, lerp_u8, quantize_channel, round_value};
 use super::slices::grid_scalar;
 use super::{EXP_TABLE_SIZE, Precision, TableError};
 use crate::tf::TransferFunction;
@@ -183,6 +183,20 @@ impl ExpTable {
         let a = self.data[k];
         let b = self.data[k + 1];
         a + (b - a) * f
+    }
+
+    /// [`ExpTable::lookup`] as a sampler filters the table held in an R8Unorm `len × 1`
+    /// texture, sampled at `((t + ½)/len, ½)` for the lookup's texel coordinate `t`: the
+    /// cell and 8-bit weight of lavapipe's rule ([`hw_u8_cell`]), one lerp of the stored
+    /// levels rounded to 8 bits ([`lerp_u8`]; the second axis lerps a level with itself,
+    /// which gives it back). For a u8 table (the GPU renderer's `--gpu-filter hardware`).
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
+    pub fn lookup_hw_u8(&self, x: f32) -> f32 {
+        let t = (x * self.inv_dx).max(0.0).min(self.last);
+        let (k, w) = hw_u8_cell(t, self.data.len());
+        let level = |v: f32| (v * 255.0).round() as i64;
+        let r = lerp_u8(level(self.data[k]), level(self.data[k + 1]), w);
+        r as f32 / 255.0
     }
 
     /// Storage precision.

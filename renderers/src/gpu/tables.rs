@@ -118,7 +118,8 @@ impl ShaderKind {
         match self {
             ShaderKind::Stein => &[D::D1],
             ShaderKind::SteinHw => &[D::D2],
-            ShaderKind::Poly | ShaderKind::PolyHw => &[D::D2Array, D::D1],
+            ShaderKind::Poly => &[D::D2Array, D::D1],
+            ShaderKind::PolyHw => &[D::D2Array, D::D2],
             ShaderKind::Preint3d | ShaderKind::Preint3dHw => &[D::D3],
             ShaderKind::Partial | ShaderKind::PartialHw => &[D::D2],
             ShaderKind::Constant | ShaderKind::Analytic => &[],
@@ -172,7 +173,9 @@ impl ShaderKind {
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Float {
-                        filterable: self.hardware() && k == 0,
+                        // The sampled ones: the first (the table), and `poly*`'s `1 − exp`
+                        // table too.
+                        filterable: self.hardware() && (k == 0 || self == ShaderKind::PolyHw),
                     },
                     view_dimension: dim,
                     multisampled: false,
@@ -629,7 +632,12 @@ pub fn upload(
                 gpu,
                 TexDesc {
                     what: "poly 1 - exp table",
-                    dim: wgpu::TextureDimension::D1,
+                    // An `n × 1` 2D texture for the sampler (`poly_fetch_hardware.wgsl`).
+                    dim: if kind == ShaderKind::PolyHw {
+                        wgpu::TextureDimension::D2
+                    } else {
+                        wgpu::TextureDimension::D1
+                    },
                     size: [elen, 1, 1],
                     format: r_format(p),
                     channels: 1,

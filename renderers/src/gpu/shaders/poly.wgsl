@@ -28,7 +28,6 @@ struct PolyParams {
 
 @group(1) @binding(0) var<uniform> P: PolyParams;
 @group(1) @binding(1) var coef: texture_2d_array<f32>;
-@group(1) @binding(2) var exp_lut: texture_1d<f32>;
 
 fn texel(i: u32, j: u32, b: u32) -> vec4<f32> {
     let raw = textureLoad(coef, vec2<i32>(i32(i), i32(j)), i32(b), 0);
@@ -44,27 +43,10 @@ struct Coord {
     uv: vec2<f32>,
 };
 
-// `unit(b, c)`, the bilinearly filtered unit b, is prepended: `poly_fetch_shader.wgsl`
-// (textureLoad and the CPU's weights: the CPU lookup's operations) or
-// `poly_fetch_hardware.wgsl` (the sampler's linear filtering).
-
-fn exp_entry(k: u32) -> f32 {
-    let raw = textureLoad(exp_lut, i32(k), 0).x;
-    if P.exp_decode12 != 0u {
-        return round(raw * (65535.0 / 16.0)) / 4095.0;
-    }
-    return raw;
-}
-
-// fits::tables::ExpTable::lookup.
-fn exp_lookup(x: f32) -> f32 {
-    let t = min(max(x * P.exp_inv_dx, 0.0), P.exp_last);
-    let k = min(u32(t), P.exp_len - 2u);
-    let f = t - f32(k);
-    let a = exp_entry(k);
-    let b = exp_entry(k + 1u);
-    return a + (b - a) * f;
-}
+// `unit(b, c)`, the bilinearly filtered unit b, and `exp_lookup(x)`, the `1 − exp` table's
+// linear lookup (binding 2), are prepended: `poly_fetch_shader.wgsl` (textureLoad and the
+// CPU's weights: the CPU lookup's operations) or `poly_fetch_hardware.wgsl` (the sampler's
+// linear filtering).
 
 fn integrate_inside(sf: f32, sb: f32, l_in: f32) -> vec4<f32> {
     // fits::tables::rhobar::bilinear_coords.

@@ -11,3 +11,19 @@ fn unit(b: u32, c: Coord) -> vec4<f32> {
     }
     return P.bias[b] + P.scale[b] * q;
 }
+
+// The `1 − exp` table, an `exp_len × 1` 2D texture (WGSL has no explicit-level sampling of
+// 1D textures), filtered by the sampler at the CPU lookup's texel coordinate t, i.e. at
+// ((t + ½)/exp_len, ½); the 12-bit decode is linear, as above (CPU twin at u8:
+// fits::tables::ExpTable::lookup_hw_u8).
+@group(1) @binding(2) var exp_lut: texture_2d<f32>;
+
+fn exp_lookup(x: f32) -> f32 {
+    let t = min(max(x * P.exp_inv_dx, 0.0), P.exp_last);
+    let u = (t + 0.5) / f32(P.exp_len);
+    let raw = textureSampleLevel(exp_lut, samp, vec2<f32>(u, 0.5), 0.0).x;
+    if P.exp_decode12 != 0u {
+        return raw * (65535.0 / 16.0 / 4095.0);
+    }
+    return raw;
+}
