@@ -1,19 +1,14 @@
 //! The `ptbench` command's library: `integrate` CSV in/out, the segment sweep's CSV and plots,
 //! `list`, and option errors.
 
-use std::path::PathBuf;
-
 use clap::Parser;
 use harness::cli::{Cli, Command};
 
 /// Largest error of a value in [0, 1] rounded to f32: half an ulp of 1.0, 2^-24.
 const F32_OUTPUT_ROUNDING: f64 = 5.960464477539063e-8;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ptbench-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> ptbench_tests::TempDir {
+    ptbench_tests::TempDir::new("test", name)
 }
 
 /// `ptbench segments ARGS` parsed into its options.

@@ -2,16 +2,11 @@
 //! each defect is a test here (the segment-level ones are in `segment_exact` and
 //! `tables_outside`).
 
-use std::path::PathBuf;
-
 use clap::Parser;
 use harness::cli::Cli;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ptbench-hostile-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> ptbench_tests::TempDir {
+    ptbench_tests::TempDir::new("hostile", name)
 }
 
 fn run(args: &[&str]) -> anyhow::Result<()> {

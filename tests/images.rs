@@ -114,8 +114,7 @@ fn golden_exr_reads_and_round_trips() {
             .iter()
             .all(|p| p.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)))
     );
-    let dir = std::env::temp_dir().join(format!("ptbench-img-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = ptbench_tests::TempDir::new("img", "exr");
     let q = dir.join("copy.exr");
     img.write_exr(&q, "round trip").unwrap();
     let back = Image::read_exr(&q).unwrap();

@@ -692,8 +692,7 @@ fn bad_garbage_header() {
     let s = err_text(&format!("{TET_HEAD}POINTZ 5 double\n"));
     assert!(s.contains("line 5") && s.contains("POINTZ"), "{s}");
     // Detection sends non-VTK content to PLOT3D, which says what it expected.
-    let dir = std::env::temp_dir().join(format!("ptbench-mesh-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = ptbench_tests::TempDir::new("mesh", "text");
     let f = dir.join("garbage.xyz");
     std::fs::write(&f, b"not a mesh at all, just text").unwrap();
     let s = io::read_path(&f, None).unwrap_err().to_string();
@@ -1125,8 +1124,7 @@ fn bad_counts_and_names() {
 
 #[test]
 fn bad_plot3d_inputs() {
-    let dir = std::env::temp_dir().join(format!("ptbench-p3d-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = ptbench_tests::TempDir::new("p3d", "bad");
     let mut xyz = Vec::new();
     for d in [3i32, 3, 3] {
         xyz.extend_from_slice(&d.to_be_bytes());

@@ -484,9 +484,7 @@ fn run_cli(args: &[&str]) -> anyhow::Result<()> {
 
 #[test]
 fn reference_command_writes_and_reuses_the_cache() {
-    let d = std::env::temp_dir().join(format!("ptbench-test-{}-reference", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = ptbench_tests::TempDir::new("test", "reference");
     let (out, png, cache) = (d.join("r.exr"), d.join("r.png"), d.join("cache"));
     let args = [
         "reference",

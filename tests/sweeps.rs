@@ -7,11 +7,8 @@ use clap::Parser;
 use harness::cli::Cli;
 use harness::sweep_run::{SweepRow, csv_header, read_rows};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ptbench-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> ptbench_tests::TempDir {
+    ptbench_tests::TempDir::new("test", name)
 }
 
 fn run(args: &[&str]) -> anyhow::Result<()> {

@@ -1,6 +1,6 @@
 //! Shared helpers of the integration tests: where `shared/` is, the golden fixtures.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Set (to anything but `0`) to make a missing `shared/` file fail the test instead of
 /// skipping it (`.ci/run` sets it).
@@ -135,4 +135,48 @@ pub fn worst_golden_error(m: &impl fits::SegmentMethod, rows: &[GoldenRow]) -> (
         }
     }
     worst
+}
+
+/// A fresh folder under the system's temporary folder, `ptbench-{kind}-{pid}-{name}`,
+/// removed when dropped unless the test is failing (a panicking thread keeps it, and says
+/// where, for a look at what the test wrote). Before, every test run left its folders
+/// behind (about 20 a run).
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// Made empty (an earlier run's leftover of the same name is removed first).
+    pub fn new(kind: &str, name: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("ptbench-{kind}-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap_or_else(|e| panic!("creating {}: {e}", d.display()));
+        TempDir(d)
+    }
+
+    /// Its path.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TempDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("ptbench-tests: kept {} (the test failed)", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
 }
