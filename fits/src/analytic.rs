@@ -34,7 +34,7 @@
 //! the batch gives `integrate_f32`'s bits (the `registry` test) and stage 2 needed no
 //! change of the maths: it computes `piece_weights` piece by piece, only in another order.
 //! Instructions per segment (callgrind, `REPS=1 segment_speed analytic`, 2 × 2²⁰ segments,
-//! AVX2): `spiky` 1220, `bluntfin` 880, `steps` 710, `smooth` 520.
+//! AVX2): `spiky` 1205, `bluntfin` 872, `steps` 703, `smooth` 518.
 //!
 //! **The f64 batch** ([`SegmentMethod::integrate_batch_f64`], the ray caster's segments
 //! along a ray) runs the same three stages ([`Analytic::staged`], shared with the f32
@@ -878,7 +878,9 @@ impl Analytic {
 /// Callgrind (`REPS=1 segment_speed analytic`, 2 × 2²⁰ segments): packing the closed form's
 /// pieces too (before, only the f64 batch did) took `spiky` from 2.89 G to 2.63 G
 /// instructions, `bluntfin` 2.16 G → 1.89 G, `steps` 1.71 G → 1.52 G, but `smooth` (few
-/// thin pieces) 1.07 G → 1.18 G, which the in-place choice keeps.
+/// thin pieces) 1.07 G → 1.18 G, which the in-place choice keeps (1.09 G); the series loop
+/// to whole vectors another 1.1–1.3 % (`spiky` 2.56 G → 2.53 G). Padding the closed form's
+/// loops likewise cost 3.5 % (2.62 G), so they stop at `n`.
 #[inline(always)]
 fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     let (mut ns, mut nc) = (0, 0);
@@ -914,13 +916,21 @@ fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
             &mut pc.w[..n],
         );
     }
-    for k in 0..ns {
-        sc.sw[k] = series_weights(sc.sp[k], sc.sq[k], sc.st[k]);
+    // Whole vectors (`PIECES` is a multiple of 4), so no piece takes the scalar remainder
+    // (2.5 times a vector lane's instructions): the lanes past `ns` hold stale inputs
+    // (harmless: arithmetic only) and are never scattered. Iterators over the slices:
+    // indexed, the bounds check made LLVM keep a scalar epilogue.
+    let n4 = ns.next_multiple_of(4);
+    let ins = sc.sp[..n4].iter().zip(&sc.sq[..n4]).zip(&sc.st[..n4]);
+    for (w, ((&p, &q), &tau)) in sc.sw[..n4].iter_mut().zip(ins) {
+        *w = series_weights(p, q, tau);
     }
     for k in 0..ns {
         pc.w[sc.series[k] as usize] = sc.sw[k];
     }
 }
+
+const _: () = assert!(PIECES % 4 == 0);
 
 /// [`stage2`] packs the closed form's pieces apart when at least one piece in this many is
 /// thin (the callgrind counts above: 1 in 8 kept `smooth` at its in-place count).
