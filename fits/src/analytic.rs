@@ -538,6 +538,9 @@ const BLOCK: usize = 64;
 /// (at most one more than the knots) might not fit. About 25 KiB of scratch, in L1.
 pub(crate) const PIECES: usize = 160;
 
+// The f64 batch's padded loops (`stage2_packed`, `batch_f64`) run to whole vectors of 4.
+const _: () = assert!(PIECES % 4 == 0 && BLOCK % 4 == 0);
+
 /// The pieces of one block of segments, structure of arrays: what stage 1
 /// ([`Analytic::split`]) writes, stage 2 (a method's weights) reads and completes, and
 /// stage 3 (composition, [`Acc`]) reads. Shared by `analytic` and [`crate::partial`].
@@ -789,18 +792,187 @@ impl Analytic {
     /// batch ([`Analytic::staged`], [`stage2_packed`]) on f64 segments, with `integrate`'s clamp of
     /// `C` to `α`. The per-piece operations are `eval`'s (stage 2 computes
     /// [`piece_weights`] piece by piece, in another order), so only the speed differs.
+    ///
+    /// Its own copy of [`Analytic::staged`]'s loop (the f32 batch keeps that one): stage 1
+    /// counts knots from the previous segment's count ([`Analytic::split_hinted`]: along a
+    /// ray consecutive segments share an end scalar, so the count is found in a compare or
+    /// two instead of two scans of the knots), stage 2 is [`stage2_packed`], stage 3 is
+    /// `staged`'s with the opacity loop padded to whole vectors.
     #[inline(always)]
     fn batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba], pc: &mut Pieces, sc: &mut Scratch) {
-        self.staged(
-            pc,
-            segs.len(),
-            #[inline(always)]
-            |i| (segs[i][0], segs[i][1], segs[i][2]),
-            #[inline(always)]
-            |i, c| out[i] = clamp_colour(c),
-            #[inline(always)]
-            |pc, n| stage2_packed(pc, sc, n),
-        )
+        let len = segs.len();
+        let max_pieces = self.knots.len() + 1;
+        // The last knot count stage 1 computed: a hint only, any value gives the same
+        // counts (`count_from`).
+        let mut hint = 0usize;
+        let mut done = 0;
+        while done < len {
+            // Stage 1.
+            let mut n = 0usize;
+            let mut nseg = 0;
+            for seg in &segs[done..len.min(done + BLOCK)] {
+                if n + max_pieces > PIECES {
+                    break;
+                }
+                let pc = &mut *pc;
+                pc.kind[nseg] = self.split_hinted(
+                    seg[0],
+                    seg[1],
+                    seg[2],
+                    &mut hint,
+                    #[inline(always)]
+                    |c, s0, s1, p, q| {
+                        pc.cell[n] = c as u32;
+                        pc.s0[n] = s0;
+                        pc.s1[n] = s1;
+                        pc.p[n] = p;
+                        pc.q[n] = q;
+                        n += 1;
+                    },
+                );
+                pc.end[nseg] = n as u32;
+                nseg += 1;
+            }
+            stage2_packed(pc, sc, n);
+            // Stage 3, as in `staged`.
+            let mut i = 0usize;
+            for j in 0..nseg {
+                let end = pc.end[j] as usize;
+                (pc.rgb[j], pc.seg_tau[j], pc.seg_trans[j]) = match pc.kind[j] {
+                    Kind::Zero => ([0.0; 3], 0.0, 1.0),
+                    Kind::Constant => {
+                        let tau = pc.p[i];
+                        let (rgb, _) =
+                            constant_colour(pc.w[i], &self.cells[pc.cell[i] as usize], pc.s0[i]);
+                        let trans = if tau < EXPM1_SERIES_DEPTH {
+                            1.0
+                        } else {
+                            exp_neg(tau)
+                        };
+                        (rgb, tau, trans)
+                    }
+                    Kind::Pieces => {
+                        let mut acc = Acc::new();
+                        for k in i..end {
+                            acc.add(
+                                &self.cells[pc.cell[k] as usize],
+                                pc.s0[k],
+                                pc.s1[k],
+                                pc.tau[k],
+                                pc.w[k],
+                            );
+                        }
+                        acc.parts()
+                    }
+                };
+                i = end;
+            }
+            // Whole vectors (BLOCK is a multiple of 4): the lanes past `nseg` hold stale
+            // (finite or not, harmless) values and are never read.
+            let n4 = nseg.next_multiple_of(4);
+            let ins = pc.seg_tau[..n4].iter().zip(&pc.seg_trans[..n4]);
+            for (a, (&tau, &trans)) in pc.seg_alpha[..n4].iter_mut().zip(ins) {
+                *a = alpha_from(tau, trans);
+            }
+            for j in 0..nseg {
+                let c = pc.rgb[j];
+                out[done + j] = clamp_colour(Rgba::new(c[0], c[1], c[2], pc.seg_alpha[j]));
+            }
+            done += nseg;
+        }
+    }
+
+    /// [`Analytic::split`] with the knot counts found by [`Analytic::count_from`] starting
+    /// at `*hint`, which it leaves at the segment's back count: the same pieces, cells and
+    /// depths (the counts are the same numbers), for the f64 batch.
+    #[inline(always)]
+    fn split_hinted(
+        &self,
+        sf: f64,
+        sb: f64,
+        l: f64,
+        hint: &mut usize,
+        mut piece: impl FnMut(usize, f64, f64, f64, f64),
+    ) -> Kind {
+        if l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite() {
+            return Kind::Zero;
+        }
+        let ds = sb - sf;
+        if ds == 0.0 {
+            let i = self.count_from::<true>(sf, *hint);
+            *hint = i;
+            let tau = self.cells[i].rho(sf) * l;
+            piece(i, sf, sf, tau, tau);
+            return Kind::Constant;
+        }
+        let scale = l / ds;
+        if !scale.is_finite() || scale == 0.0 {
+            self.split_extreme(sf, sb, l, piece);
+            return Kind::Pieces;
+        }
+        // `split_pieces` with its counts from the hint: front end first, then the back end
+        // from the front's count.
+        let k = &self.knots[..];
+        let ends = &self.ends[..];
+        let mut emit = |i: usize, s0: f64, s1: f64, r0: f64, r1: f64| {
+            let dt = (s1 - s0) * scale;
+            if dt.is_nan() || dt <= 0.0 {
+                return;
+            }
+            piece(i, s0, s1, r0 * dt, r1 * dt);
+        };
+        if sf < sb {
+            let start = self.count_from::<true>(sf, *hint);
+            let end = self.count_from::<false>(sb, start);
+            *hint = end;
+            let rf = self.cells[start].rho(sf);
+            let rb = self.cells[end].rho(sb);
+            if start == end {
+                emit(start, sf, sb, rf, rb);
+                return Kind::Pieces;
+            }
+            emit(start, sf, k[start], rf, ends[start][1]);
+            for i in start + 1..end {
+                emit(i, k[i - 1], k[i], ends[i][0], ends[i][1]);
+            }
+            emit(end, k[end - 1], sb, ends[end][0], rb);
+        } else {
+            let end = self.count_from::<false>(sf, *hint);
+            let start = self.count_from::<true>(sb, end);
+            *hint = start;
+            let rf = self.cells[end].rho(sf);
+            let rb = self.cells[start].rho(sb);
+            if start == end {
+                emit(start, sf, sb, rf, rb);
+                return Kind::Pieces;
+            }
+            emit(end, sf, k[end - 1], rf, ends[end][0]);
+            for i in (start + 1..end).rev() {
+                emit(i, k[i], k[i - 1], ends[i][1], ends[i][0]);
+            }
+            emit(start, k[start], sb, ends[start][1], rb);
+        }
+        Kind::Pieces
+    }
+
+    /// For finite `s`, [`Analytic::count_le`] (`LE`) or [`Analytic::count_lt`] (`!LE`),
+    /// found by stepping from `hint` (any value; clamped to the knot count): the knots are
+    /// sorted, so the steps stop at the one index `c` with `knots[c − 1] ≤ s < knots[c]`
+    /// (`<` and `≤` for `count_lt`), the partition point. Along a ray, `hint` is the
+    /// previous segment's count, and this is a compare or two (NaN would stop at `hint`:
+    /// callers pass finite scalars only).
+    #[inline(always)]
+    fn count_from<const LE: bool>(&self, s: f64, hint: usize) -> usize {
+        let k = &self.knots[..];
+        let below = |x: f64| if LE { x <= s } else { x < s };
+        let mut c = hint.min(k.len());
+        while c < k.len() && below(k[c]) {
+            c += 1;
+        }
+        while c > 0 && !below(k[c - 1]) {
+            c -= 1;
+        }
+        c
     }
 
     /// `analytic`'s staged batch: [`Analytic::batch_with`] with [`stage2`].
@@ -923,8 +1095,15 @@ fn stage2_packed(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     for k in 0..nc {
         pc.w[sc.closed[k] as usize] = sc.cw[k];
     }
-    for k in 0..ns {
-        sc.sw[k] = series_weights(sc.sp[k], sc.sq[k], sc.st[k]);
+    // Whole vectors (PIECES is a multiple of 4), so no piece takes the scalar remainder
+    // (2.5 times a vector lane's instructions): the lanes past `ns` hold stale inputs
+    // (harmless: arithmetic only) and are never scattered.
+    // (Iterators over the slices: indexed, the bounds check made LLVM keep a scalar
+    // epilogue of four iterations.)
+    let n4 = ns.next_multiple_of(4);
+    let ins = sc.sp[..n4].iter().zip(&sc.sq[..n4]).zip(&sc.st[..n4]);
+    for (w, ((&p, &q), &tau)) in sc.sw[..n4].iter_mut().zip(ins) {
+        *w = series_weights(p, q, tau);
     }
     for k in 0..ns {
         pc.w[sc.series[k] as usize] = sc.sw[k];

@@ -87,7 +87,7 @@ pub const MAX_WALK_STEPS: u32 = 100_000;
 pub const REENTRY_TOL_REL: f64 = 1e-9;
 
 /// Side of the square screen tiles that bin the boundary faces, in pixels.
-pub const TILE: usize = 8;
+pub const TILE: usize = 4;
 
 /// Margin, in pixels, by which a projected boundary face's bounding box is grown when it
 /// is binned, so that rounding in the projection cannot drop a face that a ray hits
@@ -576,14 +576,18 @@ fn test_face<F: Frame, M>(sc: &Shared<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec
         &sc.pts[f.v[1] as usize],
         &sc.pts[f.v[2] as usize],
     ];
-    let e = [
-        F::edge(r, p[0], p[1]),
-        F::edge(r, p[1], p[2]),
-        F::edge(r, p[2], p[0]),
-    ];
-    let sign = if e[0].1 && e[1].1 && e[2].1 {
+    // The third edge only where the first two agree (most faces of a tile miss the ray):
+    // the same decision as testing all three.
+    let e0 = F::edge(r, p[0], p[1]);
+    let e1 = F::edge(r, p[1], p[2]);
+    let (fwd, rev) = (e0.1 && e1.1, e0.2 && e1.2);
+    if !(fwd || rev) {
+        return;
+    }
+    let e = [e0, e1, F::edge(r, p[2], p[0])];
+    let sign = if fwd && e[2].1 {
         1.0
-    } else if e[0].2 && e[1].2 && e[2].2 {
+    } else if rev && e[2].2 {
         -1.0
     } else {
         return;
