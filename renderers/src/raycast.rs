@@ -945,13 +945,34 @@ fn exit_from<const N: usize, F: Frame, M>(
         let d = plan.own[c];
         mask |= ((pass[d[0]] & pass[d[1]]) as u32) << c;
     }
-    if mask.count_ones() == 1 {
-        let c = mask.trailing_zeros() as usize;
-        let e = plan.entry[c];
-        eval_edge::<F>(r, &p, e / 2, &mut val, &mut pass);
-        if pass[e] {
-            return exit_point::<F>(r, &p, &val, CANDIDATES[N][c], t_in, s_in, true);
-        }
+    // One candidate left: its own copy of the rest, where every edge index is a constant
+    // (so the edge values stay in registers instead of an indexed array on the stack).
+    match mask {
+        1 => exit_via::<N, 0, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
+        2 => exit_via::<N, 1, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
+        4 => exit_via::<N, 2, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
+        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in),
+    }
+}
+
+/// [`exit_from`] once the three edges through vertex `N` left candidate `C` alone: its
+/// entry edge, checked, then the exit point ([`exit_all`] where the check fails).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn exit_via<const N: usize, const C: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    p: &[&Pt; 4],
+    mut val: [f64; 12],
+    mut pass: [bool; 12],
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+) -> (usize, f64, f64, bool) {
+    let e = PLANS[N].entry[C];
+    eval_edge::<F>(r, p, e / 2, &mut val, &mut pass);
+    if pass[e] {
+        return exit_point::<F>(r, p, &val, CANDIDATES[N][C], t_in, s_in, true);
     }
     exit_all::<F, M>(sc, r, tet, N, t_in, s_in)
 }
