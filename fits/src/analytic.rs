@@ -1319,6 +1319,78 @@ pub(crate) mod tests {
         }
     }
 
+    /// `count_from` from any hint is `count_le` / `count_lt`, at the knots themselves, between
+    /// them and outside, on TFs of few and many knots.
+    #[test]
+    fn count_from_any_hint_is_the_count() {
+        for tf in [golden_like(), many_knots()] {
+            let m = Analytic::new(&tf);
+            let n = m.knots.len();
+            let mut xs: Vec<f64> = m.knots.clone();
+            for w in m.knots.windows(2) {
+                xs.push(0.5 * (w[0] + w[1]));
+            }
+            xs.extend([-1.0, 2.0, m.knots[0] - 1e-17, m.knots[n - 1] + 1e-12, f64::MAX]);
+            for &x in &xs {
+                for hint in 0..=n + 2 {
+                    assert_eq!(m.count_from::<true>(x, hint), m.count_le(x), "le {x} {hint}");
+                    assert_eq!(m.count_from::<false>(x, hint), m.count_lt(x), "lt {x} {hint}");
+                }
+            }
+        }
+    }
+
+    /// The f64 batch on chains of segments as a ray gives them (each segment's front scalar
+    /// the previous one's back, so the knot-count hint carries over): ends exactly at knots,
+    /// turning at a knot, zero-length and constant segments, a jump (a re-entry elsewhere),
+    /// non-finite scalars in the chain; `integrate`'s bits, in every batch length.
+    #[test]
+    fn batch_f64_chains_equal_integrate_bits() {
+        for tf in bit_test_tfs() {
+            let m = Analytic::new(&tf);
+            let k = tf.knots().to_vec();
+            let (lo, hi) = tf.domain();
+            // Scalars along a ray: through every knot up and down, on and between knots.
+            let mut sc = vec![lo - 0.5];
+            for w in k.windows(2) {
+                sc.extend([w[0], 0.5 * (w[0] + w[1])]);
+            }
+            sc.extend([hi, hi, hi + 0.5]);
+            for w in k.windows(2).rev() {
+                sc.extend([w[1], w[0] + 0.25 * (w[1] - w[0]), w[0]]);
+            }
+            sc.extend([k[k.len() / 2], lo, hi, f64::NAN, lo, k[0], k[0]]);
+            let mut segs: Vec<[f64; 3]> = sc
+                .windows(2)
+                .enumerate()
+                .map(|(i, w)| [w[0], w[1], [0.01, 0.3, 1e-9, 4.0][i % 4]])
+                .collect();
+            // Zero and negative lengths inside the chain.
+            segs[3][2] = 0.0;
+            segs[7][2] = -1.0;
+            let want: Vec<_> = segs
+                .iter()
+                .map(|s| m.integrate(s[0], s[1], s[2]).to_array().map(f64::to_bits))
+                .collect();
+            for len in [1, 2, 7, 8, 16, 63, 64, 65, segs.len()] {
+                for (c, chunk) in segs.chunks(len).enumerate() {
+                    let mut out = vec![Rgba::ZERO; chunk.len()];
+                    m.integrate_batch_f64(chunk, &mut out);
+                    for (j, o) in out.iter().enumerate() {
+                        let i = c * len + j;
+                        assert_eq!(
+                            o.to_array().map(f64::to_bits),
+                            want[i],
+                            "{} at {:?} (batch {len})",
+                            tf.name,
+                            segs[i]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn pieces_match_split_points_and_piece_values() {
         assert!(many_knots().knots().len() > LINEAR_SCAN_KNOTS);
