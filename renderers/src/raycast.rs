@@ -627,6 +627,7 @@ fn bary(l: [f64; 3], p: [&Pt; 3]) -> ([f64; 3], f64) {
 }
 
 /// Front-to-back accumulation along one ray.
+#[derive(Clone, Copy)]
 struct Acc {
     c: [f64; 3],
     trans: f64,
@@ -808,10 +809,12 @@ impl SegmentBatch {
     /// batch is full (flush it).
     #[inline(always)]
     fn push(&mut self, seg: [f64; 3], steps: u32, recovered: u32) -> bool {
-        self.segs[self.len] = seg;
-        self.counts[self.len] = (steps, recovered);
-        self.len += 1;
-        self.len == self.cap
+        // `len` read once (else it is reloaded after each store, which might alias it).
+        let n = self.len;
+        self.segs[n] = seg;
+        self.counts[n] = (steps, recovered);
+        self.len = n + 1;
+        n + 1 == self.cap
     }
 
     /// Integrates the waiting segments and composites them behind `acc` in order, counting
@@ -832,19 +835,27 @@ impl SegmentBatch {
         self.len = 0;
         self.cap = (2 * self.cap).min(RAY_BATCH);
         method.integrate_batch_f64(&self.segs[..n], &mut self.out[..n]);
+        // The accumulator and the count in locals (registers) while compositing.
+        let mut a = *acc;
+        let mut bad = 0;
+        let mut stop = None;
         for k in 0..n {
             let seg = self.out[k];
             if seg.is_finite() {
-                st.segments += 1;
-                composite(acc, seg);
+                composite(&mut a, seg);
             } else {
-                st.non_finite += 1;
+                bad += 1;
             }
-            if acc.trans < termination {
-                return Some(self.counts[k]);
+            if a.trans < termination {
+                stop = Some(k);
+                break;
             }
         }
-        None
+        let done = stop.map_or(n, |k| k + 1);
+        st.segments += (done - bad) as u64;
+        st.non_finite += bad as u64;
+        *acc = a;
+        stop.map(|k| self.counts[k])
     }
 }
 
