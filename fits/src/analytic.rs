@@ -35,8 +35,8 @@
 //! segments/s with the per-segment loop, 26 M/s staged, on both bench streams.
 //!
 //! **The f64 batch** ([`SegmentMethod::integrate_batch_f64`], the ray caster's segments
-//! along a ray) runs the same three stages ([`Analytic::staged`], shared with the f32
-//! batch) on f64 inputs and outputs, with `integrate`'s clamp of `C` to `α`. Its stage 2
+//! along a ray) runs the same three stages as [`Analytic::staged`] (the f32 batch's loop)
+//! on f64 inputs and outputs, with `integrate`'s clamp of `C` to `α`. Its stage 2
 //! (`stage2_packed`) sorts the pieces first, the thin ones packed for the series and the
 //! others packed for the closed form, so that each loop runs only over the pieces it
 //! serves: on the blunt fin under VTK's camera 95 % of the pieces are thin, and the f32
@@ -44,6 +44,11 @@
 //! thin ones, took 1.25 G instructions there against the per-segment path's 1.32 G (2.5 M
 //! segments), the packed stage 2 ~1.06 G (callgrind). Stage 3 takes every
 //! segment's opacity in one branch-free loop (`alpha_from`: the Taylor sum four wide).
+//! Its loop is its own (`batch_f64`; `staged` serves the f32 batch): the knot counts step
+//! from the previous segment's count (`count_from`: consecutive segments of a ray share an
+//! end scalar, so a compare or two instead of two scans of the knots), and the series and
+//! opacity loops run to whole vectors, without scalar remainders (`integrate_batch_f64` on
+//! the blunt fin 1.023 G → 0.889 G instructions).
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{
@@ -1330,11 +1335,25 @@ pub(crate) mod tests {
             for w in m.knots.windows(2) {
                 xs.push(0.5 * (w[0] + w[1]));
             }
-            xs.extend([-1.0, 2.0, m.knots[0] - 1e-17, m.knots[n - 1] + 1e-12, f64::MAX]);
+            xs.extend([
+                -1.0,
+                2.0,
+                m.knots[0] - 1e-17,
+                m.knots[n - 1] + 1e-12,
+                f64::MAX,
+            ]);
             for &x in &xs {
                 for hint in 0..=n + 2 {
-                    assert_eq!(m.count_from::<true>(x, hint), m.count_le(x), "le {x} {hint}");
-                    assert_eq!(m.count_from::<false>(x, hint), m.count_lt(x), "lt {x} {hint}");
+                    assert_eq!(
+                        m.count_from::<true>(x, hint),
+                        m.count_le(x),
+                        "le {x} {hint}"
+                    );
+                    assert_eq!(
+                        m.count_from::<false>(x, hint),
+                        m.count_lt(x),
+                        "lt {x} {hint}"
+                    );
                 }
             }
         }

@@ -60,7 +60,16 @@
 //! it to 2.56 G, the batched f64 integration (thin pieces' series four wide, closed form
 //! only on the pieces that need it) to 2.36 G, the rows in AVX2 and the batch's opacities
 //! in one vectorised loop to 2.15 G (walk ~1.13 G, a third of it the Plücker tests;
-//! `analytic` ~1.02 G); the image stayed bit-identical at every step.
+//! `analytic` ~1.02 G); the image stayed bit-identical at every step. Issue 10, goal 4
+//! (same measure, `render` 2.170 G before): the f64 batch counts knots from the previous
+//! segment's count (consecutive segments share an end scalar) and runs its series and
+//! opacity loops to whole vectors (no scalar remainders): 2.128 G; boundary faces in 4×4
+//! tiles (1.46 M → 0.73 M face tests) whose test takes the third edge only where the first
+//! two agree: 1.933 G; the last edge test and the exit point specialised per (entry face,
+//! candidate), so every edge index is a constant and the values stay in registers (~63
+//! instructions fewer per cell): 1.775 G; the batch's length, accumulator and counts in
+//! locals: 1.764 G (rows 1.725 G: walk and per-ray work 0.835 G, 334 per cell, was 442;
+//! `analytic` 0.889 G, 356 per segment, was 410). Every image bit-identical.
 
 use crate::camera::{Camera, Projection};
 use crate::image::Image;
