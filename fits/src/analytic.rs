@@ -44,6 +44,9 @@
 //! per-segment path's 1.32 G (2.5 M segments), packing ~1.06 G (callgrind). Stage 3 takes
 //! every segment's opacity in one branch-free loop (`alpha_from`: the Taylor sum four
 //! wide), as the f32 batch of `analytic` does (`partial`'s finishes each segment at once).
+//! Its knot counts step from the previous segment's count (`Hinted`, `count_from`:
+//! consecutive segments of a ray share an end scalar, so a compare or two instead of two
+//! scans of the knots); the f32 batches' unrelated segments scan (`Scan`).
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{
@@ -217,7 +220,7 @@ impl Analytic {
     ) -> Rgba {
         let mut acc = Acc::new();
         let mut last = (PieceWeights::default(), 0, 0.0, 0.0);
-        match self.split(sf, sb, l, |cell, s0, s1, p, q| {
+        match self.split(sf, sb, l, &mut Scan, |cell, s0, s1, p, q| {
             let w = weights(p, q);
             acc.add(&self.cells[cell], s0, s1, 0.5 * (p + q), w);
             last = (w, cell, s0, p);
@@ -238,6 +241,7 @@ impl Analytic {
         sf: f64,
         sb: f64,
         l: f64,
+        counts: &mut impl KnotCounts,
         mut piece: impl FnMut(usize, f64, f64, f64, f64),
     ) -> Kind {
         if l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite() {
@@ -246,7 +250,7 @@ impl Analytic {
         let ds = sb - sf;
         if ds == 0.0 {
             // One piece of constant ρ and κ (the right-continuous values, as `exact`).
-            let i = self.count_le(sf);
+            let i = counts.le(self, sf);
             let tau = self.cells[i].rho(sf) * l;
             piece(i, sf, sf, tau, tau);
             return Kind::Constant;
@@ -256,7 +260,7 @@ impl Analytic {
             self.split_extreme(sf, sb, l, piece);
             return Kind::Pieces;
         }
-        self.split_pieces(sf, sb, scale, piece);
+        self.split_pieces(sf, sb, scale, counts, piece);
         Kind::Pieces
     }
 
@@ -272,6 +276,7 @@ impl Analytic {
         sf: f64,
         sb: f64,
         scale: f64,
+        counts: &mut impl KnotCounts,
         mut piece: impl FnMut(usize, f64, f64, f64, f64),
     ) {
         let k = &self.knots[..];
@@ -283,9 +288,10 @@ impl Analytic {
             }
             piece(i, s0, s1, r0 * dt, r1 * dt);
         };
+        // The counts in ray order, front end first ([`Hinted`] steps from one to the next).
         if sf < sb {
-            let start = self.count_le(sf);
-            let end = self.count_lt(sb);
+            let start = counts.le(self, sf);
+            let end = counts.lt(self, sb);
             let rf = self.cells[start].rho(sf);
             let rb = self.cells[end].rho(sb);
             if start == end {
@@ -299,8 +305,8 @@ impl Analytic {
             }
             emit(end, k[end - 1], sb, ends[end][0], rb);
         } else {
-            let start = self.count_le(sb);
-            let end = self.count_lt(sf);
+            let end = counts.lt(self, sf);
+            let start = counts.le(self, sb);
             let rf = self.cells[end].rho(sf);
             let rb = self.cells[start].rho(sb);
             if start == end {
@@ -467,6 +473,69 @@ impl Analytic {
             self.knots.partition_point(|&x| x < s)
         }
     }
+
+    /// For finite `s`, [`Analytic::count_le`] (`LE`) or [`Analytic::count_lt`] (`!LE`),
+    /// found by stepping from `hint` (any value; clamped to the knot count): the knots are
+    /// sorted, so the steps stop at the one index `c` with `knots[c − 1] ≤ s < knots[c]`
+    /// (`<` and `≤` for `count_lt`), the partition point. Along a ray, `hint` is the
+    /// previous segment's count, and this is a compare or two (NaN would stop at `hint`:
+    /// callers pass finite scalars only).
+    #[inline(always)]
+    fn count_from<const LE: bool>(&self, s: f64, hint: usize) -> usize {
+        let k = &self.knots[..];
+        let below = |x: f64| if LE { x <= s } else { x < s };
+        let mut c = hint.min(k.len());
+        while c < k.len() && below(k[c]) {
+            c += 1;
+        }
+        while c > 0 && !below(k[c - 1]) {
+            c -= 1;
+        }
+        c
+    }
+}
+
+/// How stage 1 ([`Analytic::split`]) finds a scalar's knot counts (`count_le`, `count_lt`):
+/// every strategy gives the same numbers, so the same pieces and bits; only the cost
+/// differs. [`Analytic::split`] asks for a segment's counts in ray order (front end first).
+pub(crate) trait KnotCounts {
+    /// [`Analytic::count_le`] of `s` (finite).
+    fn le(&mut self, a: &Analytic, s: f64) -> usize;
+    /// [`Analytic::count_lt`] of `s` (finite).
+    fn lt(&mut self, a: &Analytic, s: f64) -> usize;
+}
+
+/// Each count from scratch (a few vector compares, or a binary search): for unrelated
+/// segments, the f32 batches' streams and the per-segment paths.
+pub(crate) struct Scan;
+
+impl KnotCounts for Scan {
+    #[inline(always)]
+    fn le(&mut self, a: &Analytic, s: f64) -> usize {
+        a.count_le(s)
+    }
+    #[inline(always)]
+    fn lt(&mut self, a: &Analytic, s: f64) -> usize {
+        a.count_lt(s)
+    }
+}
+
+/// Each count stepped from the previous one ([`Analytic::count_from`]): along a ray,
+/// consecutive segments share an end scalar, so a compare or two instead of two scans of
+/// the knots (the f64 batch, `integrate_batch_f64`).
+pub(crate) struct Hinted(usize);
+
+impl KnotCounts for Hinted {
+    #[inline(always)]
+    fn le(&mut self, a: &Analytic, s: f64) -> usize {
+        self.0 = a.count_from::<true>(s, self.0);
+        self.0
+    }
+    #[inline(always)]
+    fn lt(&mut self, a: &Analytic, s: f64) -> usize {
+        self.0 = a.count_from::<false>(s, self.0);
+        self.0
+    }
 }
 
 impl SegmentMethod for Analytic {
@@ -537,6 +606,10 @@ const BLOCK: usize = 64;
 /// Pieces per block of the batch kernel: a block ends early when the next segment's pieces
 /// (at most one more than the knots) might not fit. About 25 KiB of scratch, in L1.
 pub(crate) const PIECES: usize = 160;
+
+// The padded loops (`stage2`'s series, `stage3_vector_alpha`'s opacities) run to whole
+// vectors of 4.
+const _: () = assert!(PIECES % 4 == 0 && BLOCK % 4 == 0);
 
 /// The pieces of one block of segments, structure of arrays: what stage 1
 /// ([`Analytic::split`]) writes, stage 2 (a method's weights) reads and completes, and
@@ -692,6 +765,7 @@ impl Analytic {
         assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
         self.staged::<VECTOR_ALPHA>(
             &mut Pieces::boxed(),
+            &mut Scan,
             segs.len(),
             #[inline(always)]
             |i| {
@@ -706,13 +780,14 @@ impl Analytic {
 
     /// The three stages over `len` segments, `input(i)` giving segment `i`'s `(Sf, Sb, l)`
     /// in f64 and `output(i, rgba)` taking its result (before any rounding), with the
-    /// pieces in `sc`: the one loop of [`Analytic::batch_with`] (f32 in and out) and
-    /// [`Analytic::batch_f64`] (the ray caster's f64 segments). Needs
-    /// `knots.len() < PIECES`.
+    /// pieces in `sc` and the knot counts from `counts` ([`Scan`] or [`Hinted`]): the one
+    /// loop of [`Analytic::batch_with`] (f32 in and out) and [`Analytic::batch_f64`] (the ray
+    /// caster's f64 segments). Needs `knots.len() < PIECES`.
     #[inline(always)]
     fn staged<const VECTOR_ALPHA: bool>(
         &self,
         sc: &mut Pieces,
+        counts: &mut impl KnotCounts,
         len: usize,
         input: impl Fn(usize) -> (f64, f64, f64),
         mut output: impl FnMut(usize, Rgba),
@@ -734,6 +809,7 @@ impl Analytic {
                     sf,
                     sb,
                     l,
+                    counts,
                     #[inline(always)]
                     |c, s0, s1, p, q| {
                         sc.cell[n] = c as u32;
@@ -811,8 +887,12 @@ impl Analytic {
             };
             i = end;
         }
-        for j in 0..nseg {
-            sc.seg_alpha[j] = alpha_from(sc.seg_tau[j], sc.seg_trans[j]);
+        // Whole vectors (`BLOCK` is a multiple of 4): the lanes past `nseg` hold stale
+        // (finite or not, harmless) values and are never read.
+        let n4 = nseg.next_multiple_of(4);
+        let ins = sc.seg_tau[..n4].iter().zip(&sc.seg_trans[..n4]);
+        for (a, (&tau, &trans)) in sc.seg_alpha[..n4].iter_mut().zip(ins) {
+            *a = alpha_from(tau, trans);
         }
         for j in 0..nseg {
             let c = sc.rgb[j];
@@ -840,10 +920,12 @@ impl Analytic {
     /// batch ([`Analytic::staged`], [`stage2`]) on f64 segments, with `integrate`'s clamp of
     /// `C` to `α`. The per-piece operations are `eval`'s (stage 2 computes
     /// [`piece_weights`] piece by piece, in another order), so only the speed differs.
+    /// Stage 1 counts knots from the previous segment's count ([`Hinted`]).
     #[inline(always)]
     fn batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba], pc: &mut Pieces, sc: &mut Scratch) {
         self.staged::<true>(
             pc,
+            &mut Hinted(0),
             segs.len(),
             #[inline(always)]
             |i| (segs[i][0], segs[i][1], segs[i][2]),
@@ -929,8 +1011,6 @@ fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
         pc.w[sc.series[k] as usize] = sc.sw[k];
     }
 }
-
-const _: () = assert!(PIECES % 4 == 0);
 
 /// [`stage2`] packs the closed form's pieces apart when at least one piece in this many is
 /// thin (the callgrind counts above: 1 in 8 kept `smooth` at its in-place count).
@@ -1185,6 +1265,92 @@ pub(crate) mod tests {
                     );
                 }
                 start = end;
+            }
+        }
+    }
+
+    /// `count_from` from any hint is `count_le` / `count_lt`, at the knots themselves, between
+    /// them and outside, on TFs of few and many knots.
+    #[test]
+    fn count_from_any_hint_is_the_count() {
+        for tf in [golden_like(), many_knots()] {
+            let m = Analytic::new(&tf);
+            let n = m.knots.len();
+            let mut xs: Vec<f64> = m.knots.clone();
+            for w in m.knots.windows(2) {
+                xs.push(0.5 * (w[0] + w[1]));
+            }
+            xs.extend([
+                -1.0,
+                2.0,
+                m.knots[0] - 1e-17,
+                m.knots[n - 1] + 1e-12,
+                f64::MAX,
+            ]);
+            for &x in &xs {
+                for hint in 0..=n + 2 {
+                    assert_eq!(
+                        m.count_from::<true>(x, hint),
+                        m.count_le(x),
+                        "le {x} {hint}"
+                    );
+                    assert_eq!(
+                        m.count_from::<false>(x, hint),
+                        m.count_lt(x),
+                        "lt {x} {hint}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The f64 batch on chains of segments as a ray gives them (each segment's front scalar
+    /// the previous one's back, so the knot-count hint carries over): ends exactly at knots,
+    /// turning at a knot, zero-length and constant segments, a jump (a re-entry elsewhere),
+    /// non-finite scalars in the chain; `integrate`'s bits, in every batch length.
+    #[test]
+    fn batch_f64_chains_equal_integrate_bits() {
+        for tf in bit_test_tfs() {
+            let m = Analytic::new(&tf);
+            let k = tf.knots().to_vec();
+            let (lo, hi) = tf.domain();
+            // Scalars along a ray: through every knot up and down, on and between knots.
+            let mut sc = vec![lo - 0.5];
+            for w in k.windows(2) {
+                sc.extend([w[0], 0.5 * (w[0] + w[1])]);
+            }
+            sc.extend([hi, hi, hi + 0.5]);
+            for w in k.windows(2).rev() {
+                sc.extend([w[1], w[0] + 0.25 * (w[1] - w[0]), w[0]]);
+            }
+            sc.extend([k[k.len() / 2], lo, hi, f64::NAN, lo, k[0], k[0]]);
+            let mut segs: Vec<[f64; 3]> = sc
+                .windows(2)
+                .enumerate()
+                .map(|(i, w)| [w[0], w[1], [0.01, 0.3, 1e-9, 4.0][i % 4]])
+                .collect();
+            // Zero and negative lengths inside the chain.
+            segs[3][2] = 0.0;
+            segs[7][2] = -1.0;
+            let want: Vec<_> = segs
+                .iter()
+                .map(|s| m.integrate(s[0], s[1], s[2]).to_array().map(f64::to_bits))
+                .collect();
+            for len in [1, 2, 7, 8, 16, 63, 64, 65, segs.len()] {
+                for (c, chunk) in segs.chunks(len).enumerate() {
+                    let mut out = vec![Rgba::ZERO; chunk.len()];
+                    m.integrate_batch_f64(chunk, &mut out);
+                    for (j, o) in out.iter().enumerate() {
+                        let i = c * len + j;
+                        assert_eq!(
+                            o.to_array().map(f64::to_bits),
+                            want[i],
+                            "{} at {:?} (batch {len})",
+                            tf.name,
+                            segs[i]
+                        );
+                    }
+                }
             }
         }
     }

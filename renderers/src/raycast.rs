@@ -60,7 +60,16 @@
 //! it to 2.56 G, the batched f64 integration (thin pieces' series four wide, closed form
 //! only on the pieces that need it) to 2.36 G, the rows in AVX2 and the batch's opacities
 //! in one vectorised loop to 2.15 G (walk ~1.13 G, a third of it the Plücker tests;
-//! `analytic` ~1.02 G); the image stayed bit-identical at every step.
+//! `analytic` ~1.02 G); the image stayed bit-identical at every step. Issue 10, goal 4
+//! (same measure, `render` 2.170 G before): the f64 batch counts knots from the previous
+//! segment's count (consecutive segments share an end scalar) and runs its series and
+//! opacity loops to whole vectors (no scalar remainders): 2.128 G; boundary faces in 4×4
+//! tiles (1.46 M → 0.73 M face tests) whose test takes the third edge only where the first
+//! two agree: 1.933 G; the last edge test and the exit point specialised per (entry face,
+//! candidate), so every edge index is a constant and the values stay in registers (~63
+//! instructions fewer per cell): 1.775 G; the batch's length, accumulator and counts in
+//! locals: 1.764 G (rows 1.725 G: walk and per-ray work 0.835 G, 334 per cell, was 442;
+//! `analytic` 0.889 G, 356 per segment, was 410). Every image bit-identical.
 
 use crate::camera::{Camera, Projection};
 use crate::image::Image;
@@ -87,7 +96,7 @@ pub const MAX_WALK_STEPS: u32 = 100_000;
 pub const REENTRY_TOL_REL: f64 = 1e-9;
 
 /// Side of the square screen tiles that bin the boundary faces, in pixels.
-pub const TILE: usize = 8;
+pub const TILE: usize = 4;
 
 /// Margin, in pixels, by which a projected boundary face's bounding box is grown when it
 /// is binned, so that rounding in the projection cannot drop a face that a ray hits
@@ -576,14 +585,18 @@ fn test_face<F: Frame, M>(sc: &Shared<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec
         &sc.pts[f.v[1] as usize],
         &sc.pts[f.v[2] as usize],
     ];
-    let e = [
-        F::edge(r, p[0], p[1]),
-        F::edge(r, p[1], p[2]),
-        F::edge(r, p[2], p[0]),
-    ];
-    let sign = if e[0].1 && e[1].1 && e[2].1 {
+    // The third edge only where the first two agree (most faces of a tile miss the ray):
+    // the same decision as testing all three.
+    let e0 = F::edge(r, p[0], p[1]);
+    let e1 = F::edge(r, p[1], p[2]);
+    let (fwd, rev) = (e0.1 && e1.1, e0.2 && e1.2);
+    if !(fwd || rev) {
+        return;
+    }
+    let e = [e0, e1, F::edge(r, p[2], p[0])];
+    let sign = if fwd && e[2].1 {
         1.0
-    } else if e[0].2 && e[1].2 && e[2].2 {
+    } else if rev && e[2].2 {
         -1.0
     } else {
         return;
@@ -623,6 +636,7 @@ fn bary(l: [f64; 3], p: [&Pt; 3]) -> ([f64; 3], f64) {
 }
 
 /// Front-to-back accumulation along one ray.
+#[derive(Clone, Copy)]
 struct Acc {
     c: [f64; 3],
     trans: f64,
@@ -804,10 +818,12 @@ impl SegmentBatch {
     /// batch is full (flush it).
     #[inline(always)]
     fn push(&mut self, seg: [f64; 3], steps: u32, recovered: u32) -> bool {
-        self.segs[self.len] = seg;
-        self.counts[self.len] = (steps, recovered);
-        self.len += 1;
-        self.len == self.cap
+        // `len` read once (else it is reloaded after each store, which might alias it).
+        let n = self.len;
+        self.segs[n] = seg;
+        self.counts[n] = (steps, recovered);
+        self.len = n + 1;
+        n + 1 == self.cap
     }
 
     /// Integrates the waiting segments and composites them behind `acc` in order, counting
@@ -828,19 +844,27 @@ impl SegmentBatch {
         self.len = 0;
         self.cap = (2 * self.cap).min(RAY_BATCH);
         method.integrate_batch_f64(&self.segs[..n], &mut self.out[..n]);
+        // The accumulator and the count in locals (registers) while compositing.
+        let mut a = *acc;
+        let mut bad = 0;
+        let mut stop = None;
         for k in 0..n {
             let seg = self.out[k];
             if seg.is_finite() {
-                st.segments += 1;
-                composite(acc, seg);
+                composite(&mut a, seg);
             } else {
-                st.non_finite += 1;
+                bad += 1;
             }
-            if acc.trans < termination {
-                return Some(self.counts[k]);
+            if a.trans < termination {
+                stop = Some(k);
+                break;
             }
         }
-        None
+        let done = stop.map_or(n, |k| k + 1);
+        st.segments += (done - bad) as u64;
+        st.non_finite += bad as u64;
+        *acc = a;
+        stop.map(|k| self.counts[k])
     }
 }
 
@@ -941,13 +965,34 @@ fn exit_from<const N: usize, F: Frame, M>(
         let d = plan.own[c];
         mask |= ((pass[d[0]] & pass[d[1]]) as u32) << c;
     }
-    if mask.count_ones() == 1 {
-        let c = mask.trailing_zeros() as usize;
-        let e = plan.entry[c];
-        eval_edge::<F>(r, &p, e / 2, &mut val, &mut pass);
-        if pass[e] {
-            return exit_point::<F>(r, &p, &val, CANDIDATES[N][c], t_in, s_in, true);
-        }
+    // One candidate left: its own copy of the rest, where every edge index is a constant
+    // (so the edge values stay in registers instead of an indexed array on the stack).
+    match mask {
+        1 => exit_via::<N, 0, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
+        2 => exit_via::<N, 1, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
+        4 => exit_via::<N, 2, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
+        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in),
+    }
+}
+
+/// [`exit_from`] once the three edges through vertex `N` left candidate `C` alone: its
+/// entry edge, checked, then the exit point ([`exit_all`] where the check fails).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn exit_via<const N: usize, const C: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    p: &[&Pt; 4],
+    mut val: [f64; 12],
+    mut pass: [bool; 12],
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+) -> (usize, f64, f64, bool) {
+    let e = PLANS[N].entry[C];
+    eval_edge::<F>(r, p, e / 2, &mut val, &mut pass);
+    if pass[e] {
+        return exit_point::<F>(r, p, &val, CANDIDATES[N][C], t_in, s_in, true);
     }
     exit_all::<F, M>(sc, r, tet, N, t_in, s_in)
 }
