@@ -544,7 +544,7 @@ const BLOCK: usize = 64;
 pub(crate) const PIECES: usize = 160;
 
 // The f64 batch's padded loops (`stage2_packed`, `batch_f64`) run to whole vectors of 4.
-const _: () = assert!(PIECES % 4 == 0 && BLOCK % 4 == 0);
+const _: () = assert!(PIECES.is_multiple_of(4) && BLOCK.is_multiple_of(4));
 
 /// The pieces of one block of segments, structure of arrays: what stage 1
 /// ([`Analytic::split`]) writes, stage 2 (a method's weights) reads and completes, and

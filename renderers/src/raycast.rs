@@ -1150,3 +1150,118 @@ fn best_face(val: &[f64; 12], f_in: usize) -> usize {
     }
     best.1
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::{MeshSource, load};
+    use glam::DVec3;
+
+    /// The walk's shared data for `mesh` under `cam` (no boundary faces binned: the tests
+    /// call [`exit`] directly).
+    fn scene<'a, M>(mesh: &Mesh, cam: &'a Camera, method: &'a M) -> Shared<'a, M> {
+        let pts = mesh
+            .positions()
+            .iter()
+            .zip(mesh.scalar())
+            .map(|(p, &s)| {
+                let q = DVec3::from_array(*p) - cam.eye;
+                [q.dot(cam.right), q.dot(cam.up), q.dot(cam.forward), s]
+            })
+            .collect();
+        let topo = mesh
+            .tets()
+            .iter()
+            .map(|&v| Topo {
+                v,
+                n: [BOUNDARY; 4],
+            })
+            .collect();
+        Shared {
+            cam,
+            pts,
+            topo,
+            faces: Vec::new(),
+            tile_start: vec![0, 0],
+            tile_faces: Vec::new(),
+            global: Vec::new(),
+            tiles_x: 1,
+            reentry_tol: 0.0,
+            max_steps: 1,
+            termination: 0.0,
+            method,
+        }
+    }
+
+    /// For every tetrahedron, ray and entry face whose three edges the ray passes inward,
+    /// [`exit`] (three edges through the new vertex, then the chosen face's entry edge, in
+    /// its copy per candidate) gives [`exit_all`]'s (six edges) face, depth, scalar and
+    /// flag, bit for bit. Returns the cases checked.
+    fn exit_matches_six_edges<F: Frame>(mesh: &Mesh, cam: &Camera) -> usize {
+        let sc = scene(mesh, cam, &());
+        let mut checked = 0;
+        for j in 0..cam.height {
+            for i in 0..cam.width {
+                let r = F::ray(cam, i as f64 + 0.5, j as f64 + 0.5);
+                for tet in 0..sc.topo.len() {
+                    let p = tet_points(&sc, tet);
+                    let (mut val, mut pass) = ([0.0; 12], [false; 12]);
+                    for k in 0..6 {
+                        eval_edge::<F>(&r, &p, k, &mut val, &mut pass);
+                    }
+                    for (f_in, dir) in DIRECTED.iter().enumerate() {
+                        // Entered through f_in: its outward edges pass reversed.
+                        if !dir.iter().all(|&d| pass[d ^ 1]) {
+                            continue;
+                        }
+                        let (t_in, s_in) = (-1e300, 0.25);
+                        let a = exit::<F, ()>(&sc, &r, tet, f_in, t_in, s_in);
+                        let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in);
+                        assert_eq!(
+                            (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
+                            (b.0, b.1.to_bits(), b.2.to_bits(), b.3),
+                            "tet {tet}, entry face {f_in}, pixel ({i}, {j})"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        checked
+    }
+
+    #[test]
+    fn exit_per_candidate_is_the_six_edge_decision() {
+        let src = MeshSource::parse("prototype:2000", None, None).unwrap();
+        let mesh = load(&src, None, crate::generate::DEFAULT_SEED).unwrap();
+        let b = mesh.bounds();
+        let (lo, hi) = (DVec3::from_array(b.min), DVec3::from_array(b.max));
+        let ortho = Camera::framing(lo, hi, 24, 18).unwrap();
+        let persp = Camera::look_at(
+            DVec3::new(2.5, -3.0, 1.5),
+            DVec3::ZERO,
+            DVec3::Z,
+            Projection::Perspective { fov_deg: 40.0 },
+            24,
+            18,
+        )
+        .unwrap();
+        // The eye inside the mesh: rays in every direction.
+        let inside = Camera::look_at(
+            DVec3::new(0.1, 0.05, 0.02),
+            DVec3::new(1.0, 0.3, 0.2),
+            DVec3::Z,
+            Projection::Perspective { fov_deg: 80.0 },
+            24,
+            18,
+        )
+        .unwrap();
+        assert!(matches!(ortho.projection, Projection::Orthographic { .. }));
+        let n = [
+            exit_matches_six_edges::<Ortho>(&mesh, &ortho),
+            exit_matches_six_edges::<Persp>(&mesh, &persp),
+            exit_matches_six_edges::<Persp>(&mesh, &inside),
+        ];
+        assert!(n.iter().all(|&k| k > 1000), "cases checked: {n:?}");
+    }
+}
