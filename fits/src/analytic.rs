@@ -609,7 +609,7 @@ pub(crate) const PIECES: usize = 160;
 
 // The padded loops (`stage2`'s series, `stage3_vector_alpha`'s opacities) run to whole
 // vectors of 4.
-const _: () = assert!(PIECES % 4 == 0 && BLOCK % 4 == 0);
+const _: () = assert!(PIECES.is_multiple_of(4) && BLOCK.is_multiple_of(4));
 
 /// The pieces of one block of segments, structure of arrays: what stage 1
 /// ([`Analytic::split`]) writes, stage 2 (a method's weights) reads and completes, and
