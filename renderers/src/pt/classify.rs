@@ -62,7 +62,13 @@ const AREA_EPS: f64 = 1e-12;
 
 /// Projects and classifies tetrahedron `p` (positions) with scalars `s`; `sp` are the
 /// projected `(x, y, depth)` of the four vertices.
-#[inline(always)]
+///
+/// Never inlined (a call per tetrahedron, the fan returned through memory): inlined into
+/// `project_chunk`'s AVX2 build (`fits::simd::dispatch_fn`), rustc 1.95.0 / LLVM 22.1.2
+/// miscompiled the class 1 fan, storing `y = 0` for the thick vertex of its second
+/// triangle in some tets (all safe code; 2.4× the prototype's fragments at 320×240; issue
+/// 10 step 0). Regression test: `pt::unit::project_chunk_equals_the_shared_path_*`.
+#[inline(never)]
 pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 4]) -> Fan {
     let q: [(f64, f64); 4] = sp.map(|v| (v.0, v.1));
     let silhouette = |k: usize| FanVertex {

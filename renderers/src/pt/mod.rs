@@ -731,33 +731,41 @@ fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
     let mut counts = Counts::default();
     let mut out = Chunk::new(chunk.len() * 4, tw, th);
     let tets = mesh.tets();
-    for (i, &t) in chunk.iter().enumerate() {
-        // The order reads tets and their vertices at random: fetch a tet's vertex indices
-        // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
-        // overlap the work on the tets between.
-        if let Some(&a) = chunk.get(i + 2 * AHEAD) {
-            prefetch_line(&tets[a as usize]);
-        }
-        if let Some(&b) = chunk.get(i + AHEAD) {
-            for &v in &tets[b as usize] {
-                prefetch_line(&pre.verts[v as usize]);
+    // Compiled for AVX2 + FMA where the CPU has them (no contraction in Rust: the same
+    // bits; callgrind, trumpet-size:100000 stein 1280×960: 3566 → 3421 instructions a
+    // tet). `classify` stays a call: see its doc (a miscompilation when inlined here).
+    fits::simd::dispatch_fn(
+        #[inline(always)]
+        || {
+            for (i, &t) in chunk.iter().enumerate() {
+                // The order reads tets and their vertices at random: fetch a tet's vertex indices
+                // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
+                // overlap the work on the tets between.
+                if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+                    prefetch_line(&tets[a as usize]);
+                }
+                if let Some(&b) = chunk.get(i + AHEAD) {
+                    for &v in &tets[b as usize] {
+                        prefetch_line(&pre.verts[v as usize]);
+                    }
+                }
+                let c = project_tet(
+                    mesh,
+                    tf,
+                    cam,
+                    pre,
+                    t as usize,
+                    perspective,
+                    mode,
+                    shading,
+                    w,
+                    h,
+                    &mut out,
+                );
+                counts.add(c);
             }
-        }
-        let c = project_tet(
-            mesh,
-            tf,
-            cam,
-            pre,
-            t as usize,
-            perspective,
-            mode,
-            shading,
-            w,
-            h,
-            &mut out,
-        );
-        counts.add(c);
-    }
+        },
+    );
     (counts, out)
 }
 
@@ -1658,7 +1666,97 @@ fn raster_tile_body<S: Shader>(
 
 #[cfg(test)]
 mod unit {
-    use super::{EXACT_INT, ceil_small, div_floor, floor_small, round_small};
+    use super::{
+        AttrMode, CHUNK_TETS, Chunk, EXACT_INT, Frame, Prepass, PtOptions, Shading, ceil_small,
+        centroid_order, cull_and_classify, div_floor, floor_small, make_tri, project_chunk, render,
+        round_small,
+    };
+    use crate::camera::Camera;
+    use crate::source::{MeshSource, load};
+    use glam::DVec3;
+
+    /// The hot projection path (`project_chunk`: prepass records, prefetches, the
+    /// multiversioned loop) gives every tetrahedron the primitives of the shared path
+    /// (`cull_and_classify` from the mesh, then `make_tri`), bit for bit, and the raster
+    /// covers exactly the pixel centres inside the snapped triangles by their edge
+    /// functions (counted by brute force). Regression test for issue 10 step 0: with the
+    /// loop inlined into its AVX2 build, LLVM 22.1.2 (rustc 1.95.0) zeroed the thick vertex's
+    /// `y` of the second triangle of some class 1 fans (2.4× the prototype's fragments).
+    #[test]
+    fn project_chunk_equals_the_shared_path_and_the_raster_the_edge_functions() {
+        let src = MeshSource::parse("prototype", None, None).unwrap();
+        let mesh = load(&src, None, crate::generate::DEFAULT_SEED).unwrap();
+        let tf = fits::tf::builtin("smooth").unwrap();
+        let b = mesh.bounds();
+        let (w, h) = (160usize, 120usize);
+        let cam =
+            Camera::framing(DVec3::from(b.min), DVec3::from(b.max), w as u32, h as u32).unwrap();
+        let order = centroid_order(&mesh, &cam);
+        let pre = Prepass::new(&mesh, &tf, &cam);
+        let shading = Shading::Constant([0.1, 0.1, 0.1, 0.1]);
+        let (tw, th) = (w.div_ceil(super::TILE), h.div_ceil(super::TILE));
+        let fr = Frame {
+            mesh: &mesh,
+            tf: &tf,
+            cam: &cam,
+            pre: &pre,
+            perspective: false,
+            mode: AttrMode::Screen,
+            shading: &shading,
+            w,
+            h,
+            tw,
+            th,
+        };
+        let mut got = vec![];
+        for c in order.tets.chunks(CHUNK_TETS) {
+            got.extend(project_chunk(&fr, c).1.tris);
+        }
+        let mut want = Chunk::new(0, tw, th);
+        let mut class1 = 0;
+        for &t in &order.tets {
+            let Ok(fan) = cull_and_classify(&mesh, &tf, &cam, t as usize, false, w, h) else {
+                continue;
+            };
+            class1 += (fan.class == super::Class::One) as usize;
+            for tri in &fan.tris[..fan.count] {
+                let attr = tri.map(|v| AttrMode::Screen.vertex(&v));
+                if let Some(t) = make_tri(tri, attr, AttrMode::Screen, 0, w, h) {
+                    want.push(t);
+                }
+            }
+        }
+        assert!(class1 > 1000, "class 1 fans are exercised ({class1})");
+        assert_eq!(got.len(), want.tris.len(), "triangles");
+        let mut covered = 0u64;
+        for (k, (g, e)) in got.iter().zip(&want.tris).enumerate() {
+            assert!(
+                g.xi == e.xi && g.yi == e.yi && g.bbox == e.bbox,
+                "triangle {k}: {g:?}, shared path {e:?}"
+            );
+            assert!(
+                g.plane == e.plane && g.lo == e.lo && g.hi == e.hi,
+                "triangle {k}: {g:?}, shared path {e:?}"
+            );
+            for j in e.bbox[1]..=e.bbox[3] {
+                for i in e.bbox[0]..=e.bbox[2] {
+                    let (px, py) = (i as i64 * 256 + 128, j as i64 * 256 + 128);
+                    covered += (0..3).all(|v| {
+                        let (a, c) = ((v + 1) % 3, (v + 2) % 3);
+                        let (xa, ya) = (e.xi[a] as i64, e.yi[a] as i64);
+                        let (dx, dy) = (e.xi[c] as i64 - xa, e.yi[c] as i64 - ya);
+                        let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+                        dx * (py - ya) - dy * (px - xa) + bias >= 0
+                    }) as u64;
+                }
+            }
+        }
+        let (_, stats) = render(&mesh, &tf, &cam, &order, &shading, &PtOptions::default());
+        assert_eq!(
+            stats.fragments, covered,
+            "fragments against the edge functions"
+        );
+    }
 
     /// The inline roundings equal std's on halves, integers, their neighbours and at
     /// random, up to 2⁵².
