@@ -1350,14 +1350,19 @@ fn tri_segments_avx2(
             _mm_movehl_ps(t3, t1),
         ];
         let dst = &mut out[k..k + 5];
+        // From the slice, not from `&mut dst[q]`: a pointer made from a reference to one
+        // 12-byte `Segment` may not write the 16 bytes below (outside that reference's
+        // provenance: undefined behaviour by Rust's aliasing rules, though the machine
+        // code is the same; issue 10 step 0's review of the `unsafe` blocks).
+        let base = dst.as_mut_ptr();
         for (q, v) in f.iter().enumerate() {
-            let p = (&mut dst[q] as *mut Segment).cast::<f32>();
-            // SAFETY: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from `dst[q]`
-            // are `dst[q]` and the first field of `dst[q + 1]`, both in `dst`; unaligned
-            // stores are allowed.
+            // SAFETY: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from element
+            // `q < 4` of `dst` are that element and the first field of element `q + 1`,
+            // both inside `dst` (5 elements), whose pointer `base` may write all of it;
+            // unaligned stores are allowed.
             #[allow(unsafe_code)]
             unsafe {
-                _mm_storeu_ps(p, *v)
+                _mm_storeu_ps(base.add(q).cast::<f32>(), *v)
             };
         }
         k += 4;
