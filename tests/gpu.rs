@@ -832,6 +832,47 @@ fn gpu_hardware_filtering_against_the_cpu_lookup() {
     assert!(fails.is_empty(), "{fails:#?}");
 }
 
+/// One case of the hardware-filter emulation tests: the CPU render with `emulated` (the
+/// lookup that emulates the sampler's filtering), the GPU's with it (`gpu` set to
+/// `Filter::Hardware`: the sampler filters), and the CPU render with `plain` (the lookup
+/// without emulation). Prints both differences; records a coverage mismatch, and on
+/// lavapipe (`lavapipe`) a mean or p99 of |GPU − emulation| above `bounds`, in `fails`.
+/// Returns the mean differences from the emulation and from the plain lookup.
+#[allow(clippy::too_many_arguments)]
+fn emulation_case(
+    gpu: &mut GpuRenderer,
+    (mesh, tf, cam, order): &(Mesh, TransferFunction, Camera, Order),
+    label: &str,
+    plain: &Method,
+    emulated: &Method,
+    (mean_max, p99_max): (f64, f64),
+    lavapipe: bool,
+    fails: &mut Vec<String>,
+) -> (f64, f64) {
+    let opts = PtOptions::default();
+    let sh = Shading::Segment(emulated);
+    let (cpu, cs) = render(mesh, tf, cam, order, &sh, &opts);
+    let (img, gs) = gpu
+        .render(mesh, tf, cam, order, &sh, &opts)
+        .unwrap_or_else(|e| panic!("{label} hw-filter: {e}"));
+    let (mean, p99, max, cov) = diff(&img, &cpu);
+    let (cpu_plain, _) = render(mesh, tf, cam, order, &Shading::Segment(plain), &opts);
+    let (pmean, pp99, pmax, _) = diff(&img, &cpu_plain);
+    eprintln!(
+        "{label} hw-filter vs the CPU's emulation: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {} | vs the plain CPU lookup: mean {pmean:.3e} p99 {pp99:.3e} max {pmax:.3e}",
+        gs.pt.fragments, cs.fragments
+    );
+    if cov != 0 {
+        fails.push(format!("{label}: coverage mismatch {cov}"));
+    }
+    if lavapipe && (mean > mean_max || p99 > p99_max) {
+        fails.push(format!(
+            "{label}: mean {mean:e} (bound {mean_max:e}) p99 {p99:e} (bound {p99_max:e})"
+        ));
+    }
+    (mean, pmean)
+}
+
 /// `preint3d` with the sampler's hardware trilinear filtering (`Filter::Hardware`) against
 /// the CPU lookup that emulates lavapipe's filtering (`Preint3dMethod::with_hardware_filter_u8`;
 /// above u8 the sampler filters in f32 and the emulation is the plain lookup), per
@@ -846,40 +887,32 @@ fn gpu_hardware_filtered_preint3d_against_the_cpu_emulation() {
     else {
         return;
     };
-    let (mesh, tf, cam, order) = scene();
+    let scene = scene();
+    let (mesh, tf) = (&scene.0, &scene.1);
     gpu.set_filter(renderers::gpu::Filter::Hardware);
     let lavapipe = gpu.adapter().contains("llvmpipe");
-    let opts = PtOptions::default();
     let mut fails = Vec::new();
     let mut u8_plain = Vec::new();
     for &(p, axis, l_frac, mean_max, p99_max) in HW_PREINT3D_EMULATED {
-        let mut sp = spec(&mesh, p);
+        let mut sp = spec(mesh, p);
         sp.l_axis = axis;
         sp.l_max *= l_frac;
-        let Method::Preint3d(m) = Method::build("preint3d", &tf, &sp).unwrap() else {
+        let Method::Preint3d(m) = Method::build("preint3d", tf, &sp).unwrap() else {
             unreachable!("preint3d")
         };
         let plain = Method::Preint3d(m.clone());
         let emulated = Method::Preint3d(m.with_hardware_filter_u8(true));
-        let sh = Shading::Segment(&emulated);
-        let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
-        let (img, gs) = gpu.render(&mesh, &tf, &cam, &order, &sh, &opts).unwrap();
-        let (mean, p99, max, cov) = diff(&img, &cpu);
-        let sh = Shading::Segment(&plain);
-        let (cpu_plain, _) = render(&mesh, &tf, &cam, &order, &sh, &opts);
-        let (pmean, pp99, pmax, _) = diff(&img, &cpu_plain);
-        eprintln!(
-            "preint3d-{p}-{axis:?}-lmax×{l_frac} hw-filter vs the CPU's emulation: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {} | vs the plain CPU lookup: mean {pmean:.3e} p99 {pp99:.3e} max {pmax:.3e}",
-            gs.pt.fragments, cs.fragments
+        let label = format!("preint3d-{p}-{axis:?}-lmax×{l_frac}");
+        let (mean, pmean) = emulation_case(
+            &mut gpu,
+            &scene,
+            &label,
+            &plain,
+            &emulated,
+            (mean_max, p99_max),
+            lavapipe,
+            &mut fails,
         );
-        if cov != 0 {
-            fails.push(format!("preint3d-{p}-{axis:?}: coverage mismatch {cov}"));
-        }
-        if lavapipe && (mean > mean_max || p99 > p99_max) {
-            fails.push(format!(
-                "preint3d-{p}-{axis:?}-lmax×{l_frac}: mean {mean:e} (bound {mean_max:e}) p99 {p99:e} (bound {p99_max:e})"
-            ));
-        }
         if p == Precision::U8 {
             u8_plain.push((mean, pmean));
         }
@@ -933,38 +966,28 @@ fn gpu_hardware_filtered_partial_against_the_cpu_emulation() {
     else {
         return;
     };
-    let (mesh, tf, cam, order) = scene();
+    let scene = scene();
+    let (mesh, tf) = (&scene.0, &scene.1);
     gpu.set_filter(renderers::gpu::Filter::Hardware);
     let lavapipe = gpu.adapter().contains("llvmpipe");
-    let opts = PtOptions::default();
     let mut fails = Vec::new();
     let mut u8_gain = None;
     for &(p, mean_max, p99_max) in HW_PARTIAL_EMULATED {
-        let Method::Partial(m) = Method::build("partial", &tf, &spec(&mesh, p)).unwrap() else {
+        let Method::Partial(m) = Method::build("partial", tf, &spec(mesh, p)).unwrap() else {
             unreachable!("partial")
         };
         let plain = Method::Partial(m.clone());
         let emulated = Method::Partial(m.with_hardware_filter_u8(true));
-        let sh = Shading::Segment(&emulated);
-        let (cpu, cs) = render(&mesh, &tf, &cam, &order, &sh, &opts);
-        let (img, gs) = gpu
-            .render(&mesh, &tf, &cam, &order, &sh, &opts)
-            .unwrap_or_else(|e| panic!("partial-{p} hw-filter: {e}"));
-        let (mean, p99, max, cov) = diff(&img, &cpu);
-        let (cpu_plain, _) = render(&mesh, &tf, &cam, &order, &Shading::Segment(&plain), &opts);
-        let (pmean, pp99, pmax, _) = diff(&img, &cpu_plain);
-        eprintln!(
-            "partial-{p} hw-filter vs the CPU's emulation: mean {mean:.3e} p99 {p99:.3e} max {max:.3e}; coverage mismatch {cov}; fragments {} / {} | vs the plain CPU lookup: mean {pmean:.3e} p99 {pp99:.3e} max {pmax:.3e}",
-            gs.pt.fragments, cs.fragments
+        let (mean, pmean) = emulation_case(
+            &mut gpu,
+            &scene,
+            &format!("partial-{p}"),
+            &plain,
+            &emulated,
+            (mean_max, p99_max),
+            lavapipe,
+            &mut fails,
         );
-        if cov != 0 {
-            fails.push(format!("partial-{p}: coverage mismatch {cov}"));
-        }
-        if lavapipe && (mean > mean_max || p99 > p99_max) {
-            fails.push(format!(
-                "partial-{p}: mean {mean:e} (bound {mean_max:e}) p99 {p99:e} (bound {p99_max:e})"
-            ));
-        }
         if p == Precision::U8 {
             u8_gain = Some((mean, pmean));
         }
