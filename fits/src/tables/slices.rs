@@ -704,11 +704,18 @@ fn over(f: Rgba, b: Rgba) -> Rgba {
 #[inline(always)]
 fn compose_row(front: &[Rgba], back_row: &[Rgba], n: usize, frac: f64, j: usize, row: &mut [Rgba]) {
     let (front, back_row, row) = (&front[..n * n], &back_row[..n], &mut row[..n]);
+    // Grid coordinates through i32 and f64 counters: `n` is far below 2³¹, and the
+    // saturating `usize` ↔ `f64` conversions were a third of the loop's instructions.
+    let top = n as i32 - 2;
+    let fj = j as i32 as f64;
+    let mut fi = 0.0;
     for (i, o) in row.iter_mut().enumerate() {
-        let m = i as f64 + frac * (j as f64 - i as f64);
+        let m = fi + frac * (fj - fi);
+        fi += 1.0;
         // m ≥ 0, so the truncation is ⌊m⌋.
-        let m0 = (m as usize).min(n - 2);
+        let m0 = (m as i32).min(top);
         let t = m - m0 as f64;
+        let m0 = m0 as usize;
         let f = lerp(front[m0 * n + i], front[(m0 + 1) * n + i], t);
         let b = lerp(back_row[m0], back_row[m0 + 1], t);
         *o = over(f, b);
@@ -887,7 +894,6 @@ fn incremental(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) 
 /// each slice's chain on its own, so the same bits, at about one composition per slice
 /// instead of one per binary digit).
 fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> Vec<Rgba> {
-    use std::collections::HashMap;
     let n = g.n;
     let n2 = n * n;
     let mut data = table_vec(n2 * ls.len());
@@ -921,15 +927,12 @@ fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> 
     let composed: usize = rows_by_sb(&mut data, n)
         .into_par_iter()
         .enumerate()
-        .map(|(j, mut rows)| {
+        .map_init(DoublingRow::default, |w, (j, mut rows)| {
             // (A recycled buffer holds old values: every row is written or zeroed.)
             for (row, _) in rows.iter_mut().zip(ls).filter(|(_, l)| **l <= 0.0) {
                 row.fill(Rgba::ZERO);
             }
-            // Partial results of this row, keyed by (q mod 2^{m+1}, f bits) (or (0, f) for
-            // the fractional remainder alone): the row and its length in δ.
-            let mut arena: Vec<(Vec<Rgba>, f64)> = Vec::new();
-            let mut memo: HashMap<(u64, u64), usize> = HashMap::new();
+            w.clear();
             let mut composed = 0;
             crate::simd::dispatch_fn(
                 #[inline(always)]
@@ -938,39 +941,45 @@ fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> 
                         let fb = f.to_bits();
                         // Accumulate from the back (remainder, then low bits) to the front
                         // (high bits).
-                        let mut acc: Option<usize> = (f > 0.0).then(|| {
-                            *memo.entry((0, fb)).or_insert_with(|| {
+                        let mut acc: Option<Part> = (f > 0.0).then(|| match w.memo.get(&(0, fb)) {
+                            Some(&part) => part,
+                            None => {
                                 let p0 = &powers[0][j * n..(j + 1) * n];
-                                arena.push((p0.iter().map(|&e| thin_entry(e, f)).collect(), f));
-                                arena.len() - 1
-                            })
+                                let (part, out) = w.slot(n, f);
+                                for (o, &e) in out.iter_mut().zip(p0) {
+                                    *o = thin_entry(e, f);
+                                }
+                                w.memo.insert((0, fb), part);
+                                part
+                            }
                         });
                         for (m, p) in powers.iter().enumerate() {
                             if q & (1u64 << m) == 0 {
                                 continue;
                             }
                             let key = (q & (u64::MAX >> (63 - m)), fb);
-                            if let Some(&ix) = memo.get(&key) {
-                                acc = Some(ix);
+                            if let Some(&part) = w.memo.get(&key) {
+                                acc = Some(part);
                                 continue;
                             }
                             let len = (1u64 << m) as f64;
-                            let entry = match acc {
-                                None => (p[j * n..(j + 1) * n].to_vec(), len),
-                                Some(b) => {
-                                    let (back, blen) = (&arena[b].0, arena[b].1);
-                                    let mut out = vec![Rgba::ZERO; n];
-                                    compose_row(p, back, n, len / (len + blen), j, &mut out);
+                            let part = match acc {
+                                // The power's own row: nothing to compose or copy.
+                                None => Part::Power(m),
+                                Some(back) => {
+                                    let blen = w.len(back);
+                                    let (part, back, out) =
+                                        w.slot_behind(n, len + blen, back, powers, j);
+                                    compose_row(p, back, n, len / (len + blen), j, out);
                                     composed += 1;
-                                    (out, len + blen)
+                                    part
                                 }
                             };
-                            arena.push(entry);
-                            memo.insert(key, arena.len() - 1);
-                            acc = Some(arena.len() - 1);
+                            w.memo.insert(key, part);
+                            acc = Some(part);
                         }
                         match acc {
-                            Some(ix) => rows[k].copy_from_slice(&arena[ix].0),
+                            Some(part) => rows[k].copy_from_slice(w.row(part, powers, j, n)),
                             None => rows[k].fill(Rgba::ZERO),
                         }
                     }
@@ -981,6 +990,86 @@ fn doubling(tf: &TransferFunction, g: Grid, ls: &[f64], counts: &mut Counts) -> 
         .sum();
     counts.blends += composed * n;
     data
+}
+
+/// A partial result of [`doubling`]'s row chains: a power's own row, or a composed row in
+/// [`DoublingRow::arena`].
+#[derive(Clone, Copy, Debug)]
+enum Part {
+    Power(usize),
+    Slot(usize),
+}
+
+/// One task's working memory for [`doubling`]'s rows, reused from row to row (before, a
+/// `Vec` per partial result and SipHash keys were a sixth of the build's instructions).
+#[derive(Default)]
+struct DoublingRow {
+    /// Composed rows, `n` entries per slot.
+    arena: Vec<Rgba>,
+    /// Each slot's length in units of δ.
+    lens: Vec<f64>,
+    /// Partial results by (q mod 2^{m+1}, f bits), or (0, f bits) for the remainder alone.
+    memo: std::collections::HashMap<(u64, u64), Part, foldhash::fast::FixedState>,
+}
+
+impl DoublingRow {
+    /// Forgets the previous row's partial results; the arena keeps its slots, which the
+    /// next row overwrites (zeroing them again cost as much as the compositions).
+    fn clear(&mut self) {
+        self.lens.clear();
+        self.memo.clear();
+    }
+
+    /// Index of a new slot of length `len`.
+    fn push_slot(&mut self, n: usize, len: f64) -> usize {
+        let s = self.lens.len();
+        self.lens.push(len);
+        if self.arena.len() < (s + 1) * n {
+            self.arena.resize((s + 1) * n, Rgba::ZERO);
+        }
+        s
+    }
+
+    /// Length of a partial result in units of δ.
+    fn len(&self, part: Part) -> f64 {
+        match part {
+            Part::Power(m) => (1u64 << m) as f64,
+            Part::Slot(s) => self.lens[s],
+        }
+    }
+
+    /// The entries of a partial result (row `j` of the plane, for a power).
+    fn row<'a>(&'a self, part: Part, powers: &'a [Vec<Rgba>], j: usize, n: usize) -> &'a [Rgba] {
+        match part {
+            Part::Power(m) => &powers[m][j * n..(j + 1) * n],
+            Part::Slot(s) => &self.arena[s * n..(s + 1) * n],
+        }
+    }
+
+    /// A new slot of length `len` (its entries to be written).
+    fn slot(&mut self, n: usize, len: f64) -> (Part, &mut [Rgba]) {
+        let s = self.push_slot(n, len);
+        (Part::Slot(s), &mut self.arena[s * n..(s + 1) * n])
+    }
+
+    /// A new slot of length `len` and the entries of `back` (an earlier partial result).
+    fn slot_behind<'a>(
+        &'a mut self,
+        n: usize,
+        len: f64,
+        back: Part,
+        powers: &'a [Vec<Rgba>],
+        j: usize,
+    ) -> (Part, &'a [Rgba], &'a mut [Rgba]) {
+        let s = self.push_slot(n, len);
+        let (old, out) = self.arena.split_at_mut(s * n);
+        let out = &mut out[..n];
+        let back = match back {
+            Part::Power(m) => &powers[m][j * n..(j + 1) * n],
+            Part::Slot(b) => &old[b * n..(b + 1) * n],
+        };
+        (Part::Slot(s), back, out)
+    }
 }
 
 /// Inputs of [`hw_slices`].
