@@ -78,6 +78,52 @@ fn mean_extinction_is_exact_and_stable_near_equal_scalars() {
     assert!(((r(0.9) - r(0.1)) / 0.8 - t.mean_extinction(0.1, 0.9)).abs() < 1e-14);
 }
 
+/// The grid sweeps of the 2D tables (`mean_extinction_grid`, `chromaticity_limit_grid`)
+/// are the per-entry functions bit for bit: on every built-in TF (steps, spikes, zero
+/// gaps), on the tables' grid and on one whose points fall on and beside knots, and
+/// entry by entry where the scalars are not ascending.
+#[test]
+fn grid_sweeps_equal_the_per_entry_sums_bit_for_bit() {
+    use fits::tables::{chromaticity_limit, chromaticity_limit_grid};
+    for name in tf::builtin_names() {
+        let t = tf::builtin(name).unwrap();
+        let (lo, hi) = t.domain();
+        let even: Vec<f64> = (0..37)
+            .map(|i| lo + (hi - lo) * (i as f64 / 36.0))
+            .collect();
+        // Knots themselves, points just beside them, repeats and the domain's outside.
+        let mut odd: Vec<f64> = t
+            .knots()
+            .iter()
+            .flat_map(|&k| [k - 1e-9, k, k, k + 1e-12])
+            .chain([lo - 0.5, hi + 0.5])
+            .collect();
+        odd.sort_by(f64::total_cmp);
+        let shuffled: Vec<f64> = even.iter().rev().copied().collect();
+        for s in [&even, &odd, &shuffled] {
+            let n = s.len();
+            let rho = t.mean_extinction_grid(s);
+            let chroma = chromaticity_limit_grid(&t, s);
+            for j in 0..n {
+                for i in 0..n {
+                    let want = t.mean_extinction(s[i], s[j]);
+                    assert_eq!(
+                        rho[j * n + i].to_bits(),
+                        want.to_bits(),
+                        "{name} ρ̄ ({i}, {j})"
+                    );
+                    let want = chromaticity_limit(&t, s[i], s[j]).map(f64::to_bits);
+                    assert_eq!(
+                        chroma[j * n + i].map(f64::to_bits),
+                        want,
+                        "{name} g0 ({i}, {j})"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn builtins_all_load() {
     for name in tf::builtin_names() {

@@ -14,7 +14,10 @@ pub mod rhobar;
 pub mod slices;
 mod spec;
 
-pub use poly::{LSQ_NODES, MAX_ORDER, PolyBuildReport, PolyFit, PolyMethod, chromaticity_limit};
+pub use poly::{
+    LSQ_NODES, MAX_ORDER, PolyBuildReport, PolyFit, PolyMethod, chromaticity_limit,
+    chromaticity_limit_grid,
+};
 pub use preint3d::{LOG_AXIS_KNEE, Preint3dMethod, Preint3dParams, slice_thickness};
 pub use rhobar::{EXP_X_MAX, ExpTable, RhoBarTable, one_minus_exp_f32};
 pub use slices::{

@@ -87,36 +87,43 @@ pub const LSQ_NODES: usize = 16;
 /// piece, exact for the quadratic `κρ`). Where `ρ ≡ 0` on the segment it is the plain mean
 /// `∫₀¹ κ dv` (the limit as `ρ → 0` uniformly).
 pub fn chromaticity_limit(tf: &TransferFunction, sf: f64, sb: f64) -> [f64; 3] {
-    let (lo, hi) = if sf <= sb { (sf, sb) } else { (sb, sf) };
-    if hi == lo {
-        return tf.color_at(lo);
-    }
-    let mut kr = [0.0; 3];
-    let mut k = [0.0; 3];
-    let mut r = 0.0;
-    let mut a = lo;
-    for &b in tf
-        .knots()
-        .iter()
-        .filter(|&&x| x > lo && x < hi)
-        .chain(std::iter::once(&hi))
-    {
-        let p = tf.piece(a, b);
+    tf.piece_sum(sf, sb, &ChromaticityLimit(tf))
+}
+
+/// [`chromaticity_limit`] at every pair of the ascending scalars `s` (entry `j·n + i` for
+/// `(s_i, s_j)`), the same bits ([`TransferFunction::piece_sum_grid`]).
+pub fn chromaticity_limit_grid(tf: &TransferFunction, s: &[f64]) -> Vec<[f64; 3]> {
+    tf.piece_sum_grid(s, &ChromaticityLimit(tf))
+}
+
+/// [`chromaticity_limit`]'s sums: `∫κρ` (Simpson per piece), `∫κ` and `∫ρ`.
+struct ChromaticityLimit<'a>(&'a TransferFunction);
+
+impl crate::tf::PieceSum for ChromaticityLimit<'_> {
+    type Acc = ([f64; 3], [f64; 3], f64);
+    type Out = [f64; 3];
+    #[inline]
+    fn add(&self, (kr, k, r): &mut Self::Acc, p: &crate::tf::Piece, a: f64, b: f64) {
         let w = b - a;
         let rm = 0.5 * (p.rho[0] + p.rho[1]);
-        r += w * rm;
+        *r += w * rm;
         for ch in 0..3 {
             let km = 0.5 * (p.kappa[0][ch] + p.kappa[1][ch]);
             kr[ch] +=
                 w / 6.0 * (p.kappa[0][ch] * p.rho[0] + 4.0 * km * rm + p.kappa[1][ch] * p.rho[1]);
             k[ch] += w * km;
         }
-        a = b;
     }
-    if r > 0.0 {
-        kr.map(|v| (v / r).clamp(0.0, 1.0))
-    } else {
-        k.map(|v| (v / (hi - lo)).clamp(0.0, 1.0))
+    #[inline]
+    fn finish(&self, (kr, k, r): &Self::Acc, lo: f64, hi: f64) -> [f64; 3] {
+        if *r > 0.0 {
+            kr.map(|v| (v / r).clamp(0.0, 1.0))
+        } else {
+            k.map(|v| (v / (hi - lo)).clamp(0.0, 1.0))
+        }
+    }
+    fn point(&self, s: f64) -> [f64; 3] {
+        self.0.color_at(s)
     }
 }
 
@@ -241,17 +248,17 @@ impl PolyFit {
             _ => None,
         };
         let (s_lo, s_hi) = tf.domain();
+        let grid: Vec<f64> = (0..n).map(|i| grid_scalar(s_lo, s_hi, n, i)).collect();
+        let limits = chromaticity_limit_grid(tf, &grid);
         let mut coef = vec![[0.0; 3]; n * n * k1];
         let m_nodes = nodes_u.len();
         coef.par_chunks_mut(n * k1)
             .enumerate()
             .for_each(|(j, row)| {
-                let sb = grid_scalar(s_lo, s_hi, n, j);
                 let mut g = vec![[0.0; 3]; m_nodes];
                 let mut w = vec![0.0; m_nodes];
                 for i in 0..n {
-                    let sf = grid_scalar(s_lo, s_hi, n, i);
-                    let g0 = chromaticity_limit(tf, sf, sb);
+                    let g0 = limits[j * n + i];
                     let mut slot = 0;
                     for m in 0..m_nodes {
                         if nodes_u[m] > 0.0 {

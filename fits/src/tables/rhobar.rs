@@ -21,8 +21,6 @@
 //! quantisation, not the table's range, limits the opacity; at f32 the poly methods
 //! compute `1 − exp(−x)` directly instead ([`one_minus_exp_f32`], error 4.6e-8).
 
-use rayon::prelude::*;
-
 use super::precision::{ScaleBias, hw_u8_cell, lerp_u8, quantize_channel, round_value};
 use super::slices::grid_scalar;
 use super::{EXP_TABLE_SIZE, Precision, TableError};
@@ -64,15 +62,10 @@ impl RhoBarTable {
             )));
         }
         let (s_lo, s_hi) = tf.domain();
-        // In parallel over rows (each texel by one thread: the same values whatever the
-        // thread count).
-        let mut exact = vec![0.0; n * n];
-        exact.par_chunks_mut(n).enumerate().for_each(|(j, row)| {
-            let sb = grid_scalar(s_lo, s_hi, n, j);
-            for (i, e) in row.iter_mut().enumerate() {
-                *e = tf.mean_extinction(grid_scalar(s_lo, s_hi, n, i), sb);
-            }
-        });
+        // One sweep per lower end, in parallel (each texel by one thread: the same values
+        // whatever the thread count, and `mean_extinction`'s bits).
+        let grid: Vec<f64> = (0..n).map(|i| grid_scalar(s_lo, s_hi, n, i)).collect();
+        let exact = tf.mean_extinction_grid(&grid);
         Ok(Self::from_exact(n, s_lo, s_hi, exact, precision))
     }
 

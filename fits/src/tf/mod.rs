@@ -145,13 +145,23 @@ impl TransferFunction {
     /// Average extinction `ρ̄(Sf, Sb) = ∫₀¹ ρ(Sf + v(Sb − Sf)) dv`, exact, and accurate as
     /// `Sb → Sf` (piecewise trapezoid sums instead of the cancelling quotient of `R`).
     pub fn mean_extinction(&self, sf: f64, sb: f64) -> f64 {
+        self.piece_sum(sf, sb, &MeanExtinction(self))
+    }
+
+    /// [`TransferFunction::mean_extinction`] at every pair of the ascending scalars `s`:
+    /// entry `j·n + i` is `ρ̄(s_i, s_j)`, the same bits ([`TransferFunction::piece_sum_grid`]).
+    pub fn mean_extinction_grid(&self, s: &[f64]) -> Vec<f64> {
+        self.piece_sum_grid(s, &MeanExtinction(self))
+    }
+
+    /// A sum over the knot pieces of `[min(sf, sb), max(sf, sb)]`, in ascending order (see
+    /// [`PieceSum`]).
+    pub fn piece_sum<P: PieceSum>(&self, sf: f64, sb: f64, sum: &P) -> P::Out {
         let (lo, hi) = if sf <= sb { (sf, sb) } else { (sb, sf) };
-        let w = hi - lo;
-        if w == 0.0 {
-            return self.extinction_at(lo);
+        if hi == lo {
+            return sum.point(lo);
         }
-        // Sum over the pieces between lo and hi: each contributes its trapezoid.
-        let mut acc = 0.0;
+        let mut acc = P::Acc::default();
         let mut a = lo;
         for &k in self
             .knots
@@ -159,11 +169,102 @@ impl TransferFunction {
             .filter(|&&k| k > lo && k < hi)
             .chain(std::iter::once(&hi))
         {
-            let p = self.piece(a, k);
-            acc += 0.5 * (p.rho[0] + p.rho[1]) * (k - a);
+            sum.add(&mut acc, &self.piece(a, k), a, k);
             a = k;
         }
-        acc / w
+        sum.finish(&acc, lo, hi)
+    }
+
+    /// [`TransferFunction::piece_sum`] at every pair of the ascending scalars `s` (entry
+    /// `j·n + i` for `(s_i, s_j)`), with the same operations in the same order, so the same
+    /// bits, in `O(n² + n·knots)` piece evaluations instead of `O(n²·knots)`: for each lower
+    /// end, one sweep over the upper ends keeps the sum over the whole pieces below the next
+    /// upper end and adds only the last, partial piece per entry. In parallel over the lower
+    /// ends. (The 2D `ρ̄` and chromaticity tables of the `poly*` builds spent most of a TF
+    /// change here.)
+    pub fn piece_sum_grid<P: PieceSum + Sync>(&self, s: &[f64], sum: &P) -> Vec<P::Out>
+    where
+        P::Out: Send + Default,
+    {
+        use rayon::prelude::*;
+        let n = s.len();
+        if !s.windows(2).all(|w| w[0] <= w[1]) {
+            // Not ascending (or NaN): entry by entry.
+            return (0..n * n)
+                .map(|e| self.piece_sum(s[e % n], s[e / n], sum))
+                .collect();
+        }
+        // Row `a`: the entries (s_a, s_b) for b ≥ a.
+        let upper: Vec<Vec<P::Out>> = (0..n)
+            .into_par_iter()
+            .map(|a| {
+                let lo = s[a];
+                let mut row = Vec::with_capacity(n - a);
+                let mut p = self.knots.partition_point(|&k| k <= lo);
+                let mut acc = P::Acc::default();
+                let mut from = lo;
+                for &hi in &s[a..] {
+                    if hi == lo {
+                        row.push(sum.point(lo));
+                        continue;
+                    }
+                    while p < self.knots.len() && self.knots[p] < hi {
+                        let k = self.knots[p];
+                        sum.add(&mut acc, &self.piece(from, k), from, k);
+                        from = k;
+                        p += 1;
+                    }
+                    let mut last = acc;
+                    sum.add(&mut last, &self.piece(from, hi), from, hi);
+                    row.push(sum.finish(&last, lo, hi));
+                }
+                row
+            })
+            .collect();
+        let mut out: Vec<P::Out> = Vec::with_capacity(n * n);
+        out.resize_with(n * n, P::Out::default);
+        for (a, row) in upper.into_iter().enumerate() {
+            for (d, v) in row.into_iter().enumerate() {
+                let b = a + d;
+                out[a * n + b] = v;
+                out[b * n + a] = v;
+            }
+        }
+        out
+    }
+}
+
+/// A sum over the knot pieces of a segment's scalar interval `[lo, hi]` (`lo < hi`), in
+/// ascending order, for [`TransferFunction::piece_sum`] and its grid form.
+pub trait PieceSum {
+    /// The running sum.
+    type Acc: Copy + Default;
+    /// The result.
+    type Out: Copy;
+    /// Adds the piece on `[a, b]` (no knot inside).
+    fn add(&self, acc: &mut Self::Acc, p: &Piece, a: f64, b: f64);
+    /// The result from the sum over all pieces.
+    fn finish(&self, acc: &Self::Acc, lo: f64, hi: f64) -> Self::Out;
+    /// The result where `lo == hi`.
+    fn point(&self, s: f64) -> Self::Out;
+}
+
+/// [`TransferFunction::mean_extinction`]'s sum: a trapezoid per piece, over the width.
+struct MeanExtinction<'a>(&'a TransferFunction);
+
+impl PieceSum for MeanExtinction<'_> {
+    type Acc = f64;
+    type Out = f64;
+    #[inline]
+    fn add(&self, acc: &mut f64, p: &Piece, a: f64, b: f64) {
+        *acc += 0.5 * (p.rho[0] + p.rho[1]) * (b - a);
+    }
+    #[inline]
+    fn finish(&self, acc: &f64, lo: f64, hi: f64) -> f64 {
+        acc / (hi - lo)
+    }
+    fn point(&self, s: f64) -> f64 {
+        self.0.extinction_at(s)
     }
 }
 
