@@ -681,9 +681,10 @@ impl PolyMethod {
         let k1 = N + 1;
         let t = &self.texels;
         let b0 = base as usize * k1;
-        let b2 = b0 + self.n * k1;
-        let r0 = &t[b0..b0 + 2 * k1];
-        let r1 = &t[b2..b2 + 2 * k1];
+        let row = self.n * k1;
+        // One bounds check for the four texels: the quad's length proves the rest.
+        let quad = &t[b0..b0 + row + 2 * k1];
+        let (r0, r1) = (&quad[..2 * k1], &quad[row..]);
         let (w0, w1) = (f32x4::splat(w[0]), f32x4::splat(w[1]));
         let (w2, w3) = (f32x4::splat(w[2]), f32x4::splat(w[3]));
         let fetch = |b: usize| {
