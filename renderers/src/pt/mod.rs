@@ -251,14 +251,48 @@ const MAX_COORD: f64 = 1e6;
 /// a bounding box off the image. The GPU renderer draws exactly the triangles this accepts.
 #[inline(always)]
 pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<SnappedTri> {
-    if v.iter()
-        .any(|p| !(p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD))
-    {
+    let sv = v.map(|p| snap_vert(&p));
+    snap_verts([&sv[0], &sv[1], &sv[2]], w, h)
+}
+
+/// What [`snap_tri`] needs of one vertex: whether it is within [`MAX_COORD`], its snapped
+/// position, and `floor(c − ½)`, `ceil(c − ½)` of each coordinate (a triangle's pixel box
+/// is their smallest and largest: rounding and `c − ½` are monotonic, so the minimum of
+/// the floors is the floor of the minimum). Made once per fan vertex, shared by the fan
+/// triangles through it.
+#[derive(Clone, Copy)]
+struct SnapVert {
+    ok: bool,
+    xi: i64,
+    yi: i64,
+    /// `[floor(x − ½), floor(y − ½)]`.
+    f: [i64; 2],
+    /// `[ceil(x − ½), ceil(y − ½)]`.
+    c: [i64; 2],
+}
+
+#[inline(always)]
+fn snap_vert(p: &FanVertex) -> SnapVert {
+    let ok = p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD;
+    // (Off-range or NaN: the triangle is dropped; round something harmless.)
+    let (x, y) = if ok { (p.x, p.y) } else { (0.0, 0.0) };
+    SnapVert {
+        ok,
+        xi: round_small(x * SUBPIXEL),
+        yi: round_small(y * SUBPIXEL),
+        f: [floor_small(x - 0.5), floor_small(y - 0.5)],
+        c: [ceil_small(x - 0.5), ceil_small(y - 0.5)],
+    }
+}
+
+/// [`snap_tri`] from its vertices' [`snap_vert`]s.
+#[inline(always)]
+fn snap_verts(v: [&SnapVert; 3], w: usize, h: usize) -> Option<SnappedTri> {
+    if !(v[0].ok && v[1].ok && v[2].ok) {
         return None;
     }
-    let snap = |x: f64| round_small(x * SUBPIXEL);
-    let mut xi = [snap(v[0].x), snap(v[1].x), snap(v[2].x)];
-    let mut yi = [snap(v[0].y), snap(v[1].y), snap(v[2].y)];
+    let mut xi = [v[0].xi, v[1].xi, v[2].xi];
+    let mut yi = [v[0].yi, v[1].yi, v[2].yi];
     let area = (xi[1] - xi[0]) * (yi[2] - yi[0]) - (yi[1] - yi[0]) * (xi[2] - xi[0]);
     if area == 0 {
         return None;
@@ -268,12 +302,10 @@ pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<Snapped
         yi.swap(1, 2);
     }
     // Pixels whose centre (i + ½) may be covered: i from floor(min − ½) to ceil(max − ½).
-    let (fx0, fx1) = min_max(v.iter().map(|p| p.x));
-    let (fy0, fy1) = min_max(v.iter().map(|p| p.y));
-    let bx0 = floor_small(fx0 - 0.5).max(0);
-    let by0 = floor_small(fy0 - 0.5).max(0);
-    let bx1 = ceil_small(fx1 - 0.5).min(w as i64 - 1);
-    let by1 = ceil_small(fy1 - 0.5).min(h as i64 - 1);
+    let bx0 = v[0].f[0].min(v[1].f[0]).min(v[2].f[0]).max(0);
+    let by0 = v[0].f[1].min(v[1].f[1]).min(v[2].f[1]).max(0);
+    let bx1 = v[0].c[0].max(v[1].c[0]).max(v[2].c[0]).min(w as i64 - 1);
+    let by1 = v[0].c[1].max(v[1].c[1]).max(v[2].c[1]).min(h as i64 - 1);
     if bx0 > bx1 || by0 > by1 {
         return None;
     }
@@ -324,7 +356,9 @@ pub(crate) struct SnappedTri {
     bbox: [i64; 4],
 }
 
-#[inline(always)]
+/// A fan triangle's [`Tri`] on its own (the hot path shares the snapping of a fan's
+/// vertices; the unit tests compare it with this).
+#[cfg(test)]
 fn make_tri(
     v: &[FanVertex; 3],
     attr: [[f64; 4]; 3],
@@ -333,35 +367,56 @@ fn make_tri(
     w: usize,
     h: usize,
 ) -> Option<Tri> {
+    Some(tri_planes(v, attr, mode, tag, snap_tri(v, w, h)?))
+}
+
+/// The [`Tri`] of a fan triangle that [`snap_tri`] accepted: the plane equations of its
+/// attributes, from the unsnapped positions (orientation does not matter here), four lanes
+/// at once (the same operations per lane as one attribute at a time: the same bits; the
+/// fourth, unused for screen-linear attributes, zeroed then).
+#[inline(always)]
+fn tri_planes(
+    v: &[FanVertex; 3],
+    attr: [[f64; 4]; 3],
+    mode: AttrMode,
+    tag: u32,
+    snapped: SnappedTri,
+) -> Tri {
     let SnappedTri {
         xi,
         yi,
         bbox: [bx0, by0, bx1, by1],
-    } = snap_tri(v, w, h)?;
-    // Plane equations from the unsnapped positions (orientation does not matter here).
+    } = snapped;
     let (x0, y0) = (v[0].x, v[0].y);
     let (e1x, e1y, e2x, e2y) = (v[1].x - x0, v[1].y - y0, v[2].x - x0, v[2].y - y0);
     let det = e1x * e2y - e1y * e2x;
+    let [a0, a1, a2] = attr;
+    let mut gx = [0.0f64; 4];
+    let mut gy = [0.0f64; 4];
+    if det != 0.0 {
+        for c in 0..4 {
+            let (d1, d2) = (a1[c] - a0[c], a2[c] - a0[c]);
+            gx[c] = (d1 * e2y - d2 * e1y) / det;
+            gy[c] = (d2 * e1x - d1 * e2x) / det;
+        }
+    }
     let mut plane = [[0.0; 3]; 4];
     let mut lo = [0.0f32; 4];
     let mut hi = [0.0f32; 4];
-    // Screen-linear attributes are three (the fourth is 0 and never read).
-    let na = if mode == AttrMode::Screen { 3 } else { 4 };
-    for c in 0..na {
-        let (a0, a1, a2) = (attr[0][c], attr[1][c], attr[2][c]);
-        let (gx, gy) = if det != 0.0 {
-            let (d1, d2) = (a1 - a0, a2 - a0);
-            ((d1 * e2y - d2 * e1y) / det, (d2 * e1x - d1 * e2x) / det)
-        } else {
-            (0.0, 0.0)
-        };
-        plane[c] = [a0 - gx * x0 - gy * y0, gx, gy];
-        let (mn, mx) = (a0.min(a1).min(a2), a0.max(a1).max(a2));
+    for c in 0..4 {
+        plane[c] = [a0[c] - gx[c] * x0 - gy[c] * y0, gx[c], gy[c]];
+        let (mn, mx) = (a0[c].min(a1[c]).min(a2[c]), a0[c].max(a1[c]).max(a2[c]));
         // Round the clamp range outward so it never cuts a value the vertices allow.
         lo[c] = next_down(mn as f32);
         hi[c] = next_up(mx as f32);
     }
-    Some(Tri {
+    // Screen-linear attributes are three (the fourth is 0 and never read).
+    if mode == AttrMode::Screen {
+        plane[3] = [0.0; 3];
+        lo[3] = 0.0;
+        hi[3] = 0.0;
+    }
+    Tri {
         xi: xi.map(|v| v as i32),
         yi: yi.map(|v| v as i32),
         plane,
@@ -370,7 +425,7 @@ fn make_tri(
         bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
         tag,
         near: NOT_NEAR,
-    })
+    }
 }
 
 #[inline(always)]
@@ -834,10 +889,12 @@ fn project_tet(
             return 5 | (((tag & 3) as u8) << 4);
         }
     }
-    let fan = match cull_and_classify_pre(tf, cam, pre, vr, perspective, w, h) {
-        Ok(fan) => fan,
+    let (s, sp) = match cull_pre(tf, pre, vr, perspective, w, h) {
+        Ok(v) => v,
         Err(code) => return code,
     };
+    // (Bound here, not returned through a `Result`: two 688-byte copies a tet fewer.)
+    let fan = classify(cam, vr.map(|v| v.p), s, sp);
     // A method that picks its path per tetrahedron: from the range of its vertex scalars
     // and a bound of every segment's length through it (its thickness, or a fan vertex's
     // thick-vertex length where rounding puts that above).
@@ -847,8 +904,9 @@ fn project_tet(
             .flatten()
             .fold(0.0f64, |a, v| a.max(v.l)),
     );
-    for tri in &fan.tris[..fan.count] {
-        let attr = tri.map(|v| match (mode, shading) {
+    let n = fan.count;
+    if n > 0 {
+        let attr_of = |v: &FanVertex| match (mode, shading) {
             (AttrMode::Rgba, Shading::VertexLinear(m)) => {
                 if v.l > 0.0 {
                     m.integrate(v.sf, v.sb, v.l).to_array()
@@ -856,10 +914,22 @@ fn project_tet(
                     [0.0; 4]
                 }
             }
-            _ => mode.vertex(&v),
-        });
-        if let Some(t) = make_tri(tri, attr, mode, tag, w, h) {
-            out.push(t);
+            _ => mode.vertex(v),
+        };
+        // The fan is a ring around the thick vertex: triangle k is (thick, ring k,
+        // ring k + 1), ring k being its vertex 1 ([`classify`]), so each vertex's snapping
+        // and attributes are made once (the same values as per triangle: the unit test
+        // `project_chunk_equals_the_shared_path_*` checks the triangles against
+        // `make_tri`'s).
+        let thick = &fan.tris[0][0];
+        let (st, at) = (snap_vert(thick), attr_of(thick));
+        let sr: [SnapVert; 4] = std::array::from_fn(|k| snap_vert(&fan.tris[k][1]));
+        let ar: [[f64; 4]; 4] = std::array::from_fn(|k| attr_of(&fan.tris[k][1]));
+        for k in 0..n {
+            let u = if k + 1 == n { 0 } else { k + 1 };
+            if let Some(sn) = snap_verts([&st, &sr[k], &sr[u]], w, h) {
+                out.push(tri_planes(&fan.tris[k], [at, ar[k], ar[u]], mode, tag, sn));
+            }
         }
     }
     let code = match fan.class {
@@ -895,18 +965,18 @@ pub(crate) fn cull_and_classify(
     classify_projected(cam, p, s, pj, perspective, w, h)
 }
 
-/// [`cull_and_classify`] from the frame's [`Prepass`] records of the tet's vertices (the
-/// same results).
+/// The culling of [`cull_and_classify`] from the frame's [`Prepass`] records of the tet's
+/// vertices (the same results): the scalars and projections of a tet to classify.
 #[inline(always)]
-fn cull_and_classify_pre(
+#[allow(clippy::type_complexity)]
+fn cull_pre(
     tf: &TransferFunction,
-    cam: &Camera,
     pre: &Prepass,
     vr: [&VertRec; 4],
     perspective: bool,
     w: usize,
     h: usize,
-) -> Result<Fan, u8> {
+) -> Result<([f64; 4], [(f64, f64, f64); 4]), u8> {
     let s = vr.map(|v| v.s);
     let (lo, hi) = min_max(s.iter().copied());
     // Positive extinction at the smallest or largest scalar: visible, as `invisible`
@@ -916,7 +986,7 @@ fn cull_and_classify_pre(
         return Err(0);
     }
     let pj = vr.map(|v| pre.proj(v));
-    classify_projected(cam, vr.map(|v| v.p), s, pj, perspective, w, h)
+    Ok((s, screen_cull(pj, perspective, w, h)?))
 }
 
 /// The screen culling and classification of [`cull_and_classify`], from the vertices'
@@ -931,6 +1001,18 @@ fn classify_projected(
     w: usize,
     h: usize,
 ) -> Result<Fan, u8> {
+    Ok(classify(cam, p, s, screen_cull(pj, perspective, w, h)?))
+}
+
+/// The screen culling of [`cull_and_classify`] (code 1: off-screen or, in perspective,
+/// reaching behind the eye): the projected vertices to classify.
+#[inline(always)]
+fn screen_cull(
+    pj: [Option<(f64, f64, f64)>; 4],
+    perspective: bool,
+    w: usize,
+    h: usize,
+) -> Result<[(f64, f64, f64); 4], u8> {
     let mut sp = [(0.0, 0.0, 0.0); 4];
     for k in 0..4 {
         match pj[k] {
@@ -943,7 +1025,7 @@ fn classify_projected(
     if x1 < 0.0 || y1 < 0.0 || x0 > w as f64 || y0 > h as f64 {
         return Err(1);
     }
-    Ok(classify(cam, p, s, sp))
+    Ok(sp)
 }
 
 struct RasterCtx<'a> {
@@ -1524,6 +1606,106 @@ fn div_floor(r: i64, m: i64) -> (i64, i64) {
     }
 }
 
+/// Eight i32 lanes: the edge functions of [`LANES`] pixels of a row (two SSE2 vectors on
+/// x86_64, whose baseline has them; an array elsewhere).
+#[derive(Clone, Copy)]
+struct I32x8(
+    #[cfg(target_arch = "x86_64")] [std::arch::x86_64::__m128i; 2],
+    #[cfg(not(target_arch = "x86_64"))] [i32; LANES],
+);
+
+#[cfg(target_arch = "x86_64")]
+impl I32x8 {
+    /// `[r, r + d, …, r + 7d]` (no lane may overflow).
+    #[inline(always)]
+    fn ramp(r: i32, d: i32) -> I32x8 {
+        use std::arch::x86_64::_mm_set_epi32;
+        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8([
+                _mm_set_epi32(r + 3 * d, r + 2 * d, r + d, r),
+                _mm_set_epi32(r + 7 * d, r + 6 * d, r + 5 * d, r + 4 * d),
+            ])
+        }
+    }
+
+    #[inline(always)]
+    fn splat(v: i32) -> I32x8 {
+        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
+        #[allow(unsafe_code)]
+        let h = unsafe { std::arch::x86_64::_mm_set1_epi32(v) };
+        I32x8([h, h])
+    }
+
+    #[inline(always)]
+    fn wrapping_add(self, o: I32x8) -> I32x8 {
+        use std::arch::x86_64::_mm_add_epi32;
+        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8([
+                _mm_add_epi32(self.0[0], o.0[0]),
+                _mm_add_epi32(self.0[1], o.0[1]),
+            ])
+        }
+    }
+
+    /// Bit `k` set where all three edge functions are ≥ 0 in lane `k`.
+    #[inline(always)]
+    fn inside(e: &[I32x8; 3]) -> u32 {
+        use std::arch::x86_64::{_mm_castsi128_ps, _mm_movemask_ps, _mm_or_si128};
+        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
+        #[allow(unsafe_code)]
+        let h = |i: usize| unsafe {
+            let v = _mm_or_si128(_mm_or_si128(e[0].0[i], e[1].0[i]), e[2].0[i]);
+            _mm_movemask_ps(_mm_castsi128_ps(v)) as u32
+        };
+        !(h(0) | (h(1) << 4)) & 0xff
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl I32x8 {
+    #[inline(always)]
+    fn ramp(r: i32, d: i32) -> I32x8 {
+        I32x8(std::array::from_fn(|k| r + k as i32 * d))
+    }
+
+    #[inline(always)]
+    fn splat(v: i32) -> I32x8 {
+        I32x8([v; LANES])
+    }
+
+    #[inline(always)]
+    fn wrapping_add(self, o: I32x8) -> I32x8 {
+        I32x8(std::array::from_fn(|k| self.0[k].wrapping_add(o.0[k])))
+    }
+
+    #[inline(always)]
+    fn inside(e: &[I32x8; 3]) -> u32 {
+        (0..LANES).fold(0, |m, k| {
+            m | ((((e[0].0[k] | e[1].0[k] | e[2].0[k]) >= 0) as u32) << k)
+        })
+    }
+}
+
+/// A row-span closure, passed through so that it may carry `#[inline(always)]` (an
+/// attribute allowed on a closure argument, not on a `let`'s).
+#[inline(always)]
+fn inline_span<F: FnMut(i32, i64, i64)>(f: F) -> F {
+    f
+}
+
+/// True where the edge functions `row + inc·k + down·r` stay within i32 for the pixels `k`
+/// of the blocks of [`LANES`] that cover `0..=kw` and the rows `r ≤ rows` (so that the
+/// 8-lane raster path computes them exactly).
+#[inline(always)]
+fn edges_fit_i32(row: &[i64; 3], inc: &[i64; 3], down: &[i64; 3], kw: i64, rows: i64) -> bool {
+    let kmax = (kw / LANES as i64 + 1) * LANES as i64 - 1;
+    (0..3).all(|e| row[e].abs() + inc[e].abs() * kmax + down[e].abs() * rows <= i32::MAX as i64)
+}
+
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn raster_tile_body<S: Shader>(
@@ -1571,16 +1753,20 @@ fn raster_tile_body<S: Shader>(
         // dy = 0 and dx > 0, left edges dy < 0; the others exclude their own points (bias −1).
         let step = SUBPIXEL as i64;
         let (px0, py0) = (x0 as i64 * step + step / 2, y0 as i64 * step + step / 2);
-        let mut walk = [EdgeWalk::default(); 3];
-        for (e, w) in walk.iter_mut().enumerate() {
+        // Each edge's E at the box's top-left pixel, per pixel right (−dy·step) and per row
+        // down (dx·step).
+        let mut row = [0i64; 3];
+        let mut inc = [0i64; 3];
+        let mut down = [0i64; 3];
+        for e in 0..3 {
             let (a, c) = ((e + 1) % 3, (e + 2) % 3);
             let (xa, ya) = (t.xi[a] as i64, t.yi[a] as i64);
             let dx = t.xi[c] as i64 - xa;
             let dy = t.yi[c] as i64 - ya;
             let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
-            let row = dx * (py0 - ya) - dy * (px0 - xa) + bias;
-            // One pixel right adds −dy·step, one row down dx·step.
-            *w = EdgeWalk::new(row, -dy * step, dx * step);
+            row[e] = dx * (py0 - ya) - dy * (px0 - xa) + bias;
+            inc[e] = -dy * step;
+            down[e] = dx * step;
         }
         let kw = (x1 - x0) as i64;
         let pl = &t.plane;
@@ -1589,63 +1775,113 @@ fn raster_tile_body<S: Shader>(
         let (lo3, hi3) = ([t.lo[0], t.lo[1], t.lo[2]], [t.hi[0], t.hi[1], t.hi[2]]);
         let screen = !S::RGBA && ctx.mode != AttrMode::Perspective;
         let start = f.n;
-        for j in y0..=y1 {
-            // The covered span of this row, [k0, k1] from x0.
-            let (mut k0, mut k1) = (0i64, kw);
-            for w in &walk {
-                match w.kind {
-                    EdgeKind::Left => k0 = k0.max(w.k),
-                    EdgeKind::Right => k1 = k1.min(w.k),
-                    EdgeKind::Flat => {
-                        if w.k < 0 {
-                            k1 = -1;
+        // The fragments of row `j`'s covered span `[first, last]` (pixels from `x0`).
+        let mut span = inline_span(
+            #[inline(always)]
+            |j: i32, first: i64, last: i64| {
+                let yc = j as f64 + 0.5;
+                let xs = x0 + first as i32;
+                let len = (last - first + 1) as usize;
+                let base = (j as usize - oy) * TILE + (xs as usize - ox);
+                cov[base..base + len].fill(1.0);
+                let n0 = f.n;
+                for (q, d) in f.idx[n0..n0 + len].iter_mut().enumerate() {
+                    *d = (base + q) as u16;
+                }
+                if S::TAGGED {
+                    f.tags[n0..n0 + len].fill(t.tag);
+                }
+                if screen {
+                    // Screen-linear (Sf, Sb, l): computed below for the whole triangle.
+                } else {
+                    for q in 0..len {
+                        let xc = (xs + q as i32) as f64 + 0.5;
+                        let mut a = [0.0f32; 4];
+                        for c in 0..4 {
+                            let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
+                            a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
+                        }
+                        if S::RGBA {
+                            f.rgba[n0 + q] = a;
+                        } else {
+                            let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
+                            let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
+                            f.segs[n0 + q] = Segment {
+                                sf: (a[1] as f64 * zf) as f32,
+                                sb: (a[3] as f64 * zb) as f32,
+                                l: ((zb - zf) / cos).max(0.0) as f32,
+                            };
                         }
                     }
                 }
-            }
-            for w in &mut walk {
-                w.next_row();
-            }
-            if k0 > k1 {
-                continue;
-            }
-            let (first, last) = (k0, k1);
-            let yc = j as f64 + 0.5;
-            let xs = x0 + first as i32;
-            let len = (last - first + 1) as usize;
-            let base = (j as usize - oy) * TILE + (xs as usize - ox);
-            cov[base..base + len].fill(1.0);
-            let n0 = f.n;
-            for (q, d) in f.idx[n0..n0 + len].iter_mut().enumerate() {
-                *d = (base + q) as u16;
-            }
-            if S::TAGGED {
-                f.tags[n0..n0 + len].fill(t.tag);
-            }
-            if screen {
-                // Screen-linear (Sf, Sb, l): computed below for the whole triangle.
-            } else {
-                for q in 0..len {
-                    let xc = (xs + q as i32) as f64 + 0.5;
-                    let mut a = [0.0f32; 4];
-                    for c in 0..4 {
-                        let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
-                        a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
+                f.n = n0 + len;
+            },
+        );
+        if edges_fit_i32(&row, &inc, &down, kw, (y1 - y0) as i64) {
+            // The three edge functions of LANES pixels of a row at once, in i32 (exact:
+            // bounded just above), the row's covered pixels a mask per block of LANES (an
+            // interval: the triangle is convex), blocks scanned left to right until the
+            // interval ends (no per-triangle division, a few vector operations per block).
+            let ev0 = |e: usize| I32x8::ramp(row[e] as i32, inc[e] as i32);
+            let mut ev = [ev0(0), ev0(1), ev0(2)];
+            let dn = down.map(|d| I32x8::splat(d as i32));
+            let step8 = inc.map(|d| I32x8::splat((d * LANES as i64) as i32));
+            let nb = kw as usize / LANES + 1;
+            let tail = (1u32 << (kw as usize - (nb - 1) * LANES + 1)) - 1;
+            for j in y0..=y1 {
+                let (mut first, mut last) = (0i64, -1i64);
+                let mut cur = ev;
+                for b in 0..nb {
+                    let mut m = I32x8::inside(&cur);
+                    if b + 1 == nb {
+                        m &= tail;
                     }
-                    if S::RGBA {
-                        f.rgba[n0 + q] = a;
-                    } else {
-                        let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
-                        let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
-                        f.segs[n0 + q] = Segment {
-                            sf: (a[1] as f64 * zf) as f32,
-                            sb: (a[3] as f64 * zb) as f32,
-                            l: ((zb - zf) / cos).max(0.0) as f32,
-                        };
+                    if m != 0 {
+                        if last < 0 {
+                            first = (b * LANES) as i64 + m.trailing_zeros() as i64;
+                        }
+                        last = (b * LANES) as i64 + 31 - m.leading_zeros() as i64;
+                    } else if last >= 0 {
+                        break;
+                    }
+                    // (Past the last block it may wrap: never read.)
+                    for e in 0..3 {
+                        cur[e] = cur[e].wrapping_add(step8[e]);
                     }
                 }
+                // (Past the last row it may wrap: never read.)
+                for e in 0..3 {
+                    ev[e] = ev[e].wrapping_add(dn[e]);
+                }
+                if last >= 0 {
+                    span(j, first, last);
+                }
             }
-            f.n = n0 + len;
+        } else {
+            let walk: [EdgeWalk; 3] =
+                std::array::from_fn(|e| EdgeWalk::new(row[e], inc[e], down[e]));
+            let mut walk = walk;
+            for j in y0..=y1 {
+                // The covered span of this row, [k0, k1] from x0.
+                let (mut k0, mut k1) = (0i64, kw);
+                for w in &walk {
+                    match w.kind {
+                        EdgeKind::Left => k0 = k0.max(w.k),
+                        EdgeKind::Right => k1 = k1.min(w.k),
+                        EdgeKind::Flat => {
+                            if w.k < 0 {
+                                k1 = -1;
+                            }
+                        }
+                    }
+                }
+                for w in &mut walk {
+                    w.next_row();
+                }
+                if k0 <= k1 {
+                    span(j, k0, k1);
+                }
+            }
         }
         if screen {
             // The triangle's fragments LANES at a time, whatever its rows' lengths (thin
