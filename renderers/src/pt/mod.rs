@@ -29,10 +29,12 @@ use near::{Near, NearCell, near_cell};
 /// Sub-pixel resolution of the coverage test (8 bits, as graphics hardware uses).
 pub const SUBPIXEL: f64 = 256.0;
 
-/// Tile edge in pixels. 64 measured fastest on the blunt fin at 1280×960 (poly2: 32 → 480 ms,
+/// Tile edge in pixels (at most 64: a row of a box in a tile is one `u64` mask in the
+/// raster). 64 measured fastest on the blunt fin at 1280×960 (poly2: 32 → 480 ms,
 /// 64 → 395–415 ms, 128 → 420–430 ms per frame on 2 cores): fewer tile visits per triangle,
 /// and still 300 tiles to balance the threads.
 pub const TILE: usize = 64;
+const _: () = assert!(TILE <= 64 && TILE.is_power_of_two());
 
 /// How fragment attributes are interpolated across a triangle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -1827,28 +1829,33 @@ fn raster_tile_body<S: Shader>(
             let dn = down.map(|d| I32x8::splat(d as i32));
             let step8 = inc.map(|d| I32x8::splat((d * LANES as i64) as i32));
             let nb = kw as usize / LANES + 1;
-            let tail = (1u32 << (kw as usize - (nb - 1) * LANES + 1)) - 1;
+            // The box's pixels 0..=kw (kw < TILE ≤ 64) of a row's mask.
+            let valid = u64::MAX >> (63 - kw as u32);
             for j in y0..=y1 {
-                let (mut first, mut last) = (0i64, -1i64);
+                // The row's mask, LANES bits per block (the inside pixels are an interval
+                // also past kw: stop at the first empty block after a non-empty one).
+                let mut mask = 0u64;
                 let mut cur = ev;
                 for b in 0..nb {
-                    let mut m = I32x8::inside(&cur);
-                    if b + 1 == nb {
-                        m &= tail;
-                    }
-                    if m != 0 {
-                        if last < 0 {
-                            first = (b * LANES) as i64 + m.trailing_zeros() as i64;
-                        }
-                        last = (b * LANES) as i64 + 31 - m.leading_zeros() as i64;
-                    } else if last >= 0 {
+                    let m = I32x8::inside(&cur);
+                    if m == 0 && mask != 0 {
                         break;
                     }
+                    mask |= (m as u64) << (b * LANES);
                     // (Past the last block it may wrap: never read.)
                     for e in 0..3 {
                         cur[e] = cur[e].wrapping_add(step8[e]);
                     }
                 }
+                mask &= valid;
+                let (first, last) = if mask != 0 {
+                    (
+                        mask.trailing_zeros() as i64,
+                        63 - mask.leading_zeros() as i64,
+                    )
+                } else {
+                    (0, -1)
+                };
                 // (Past the last row it may wrap: never read.)
                 for e in 0..3 {
                     ev[e] = ev[e].wrapping_add(dn[e]);
