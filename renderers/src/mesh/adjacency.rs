@@ -56,14 +56,71 @@ fn pack_tet(t: [u32; 4]) -> u128 {
     (k[0] as u128) << 96 | (k[1] as u128) << 64 | (k[2] as u128) << 32 | k[3] as u128
 }
 
+/// The `K` keys of every tetrahedron (`key(index, points)`), sorted ascending: the same
+/// order as one sort of them all, made by a counting sort on the top 32 bits (the smallest
+/// point index, below `n_points`) and then a sort of each bucket (a few dozen keys), the
+/// buckets in parallel. Replaced `par_sort_unstable` of the face keys, about 260 → 70 M
+/// instructions for the blunt fin's 749,272 faces (callgrind, one thread).
+fn sorted_keys<const K: usize>(
+    n_points: usize,
+    tets: &[[u32; 4]],
+    key: impl Fn(usize, [u32; 4]) -> [u128; K] + Sync,
+) -> Vec<u128> {
+    let keys: Vec<[u128; K]> = tets
+        .par_iter()
+        .enumerate()
+        .map(|(i, &t)| key(i, t))
+        .collect();
+    let top = |k: u128| (k >> 96) as usize;
+    // start[b]: where bucket b begins (after the prefix sum below).
+    let mut start = vec![0u32; n_points + 1];
+    for ks in &keys {
+        for &k in ks {
+            start[top(k) + 1] += 1;
+        }
+    }
+    for b in 1..start.len() {
+        start[b] += start[b - 1];
+    }
+    let mut out = vec![0u128; keys.len() * K];
+    let mut fill = start.clone();
+    for ks in &keys {
+        for &k in ks {
+            let slot = &mut fill[top(k)];
+            out[*slot as usize] = k;
+            *slot += 1;
+        }
+    }
+    drop(keys);
+    // Whole buckets to each task: ~64 groups of consecutive points.
+    let per = n_points.div_ceil(64).max(1);
+    let mut groups: Vec<(usize, usize, &mut [u128])> = Vec::with_capacity(65);
+    let mut rest: &mut [u128] = &mut out;
+    let mut b = 0;
+    while b < n_points {
+        let e = (b + per).min(n_points);
+        let (g, r) = rest.split_at_mut((start[e] - start[b]) as usize);
+        groups.push((b, e, g));
+        rest = r;
+        b = e;
+    }
+    groups.into_par_iter().for_each(|(b, e, g)| {
+        let base = start[b];
+        for w in start[b..=e].windows(2) {
+            g[(w[0] - base) as usize..(w[1] - base) as usize].sort_unstable();
+        }
+    });
+    out
+}
+
 /// Errors on the first pair of tetrahedra with the same point set.
 pub(crate) fn check_duplicates(
+    n_points: usize,
     tets: &[[u32; 4]],
     describe: impl Fn(usize) -> String,
     src: &str,
 ) -> Result<(), MeshError> {
-    let mut keys: Vec<u128> = tets.par_iter().map(|&t| pack_tet(t)).collect();
-    keys.par_sort_unstable();
+    let keys = sorted_keys(n_points, tets, |_, t| [pack_tet(t)]);
     let count = keys.windows(2).filter(|w| w[0] == w[1]).count();
     if count == 0 {
         return Ok(());
@@ -93,18 +150,14 @@ pub(crate) fn check_duplicates(
 
 /// Builds neighbours and boundary faces; errors on a face shared by more than two.
 pub(crate) fn build(
+    n_points: usize,
     tets: &[[u32; 4]],
     describe: impl Fn(usize) -> String,
     src: &str,
 ) -> Result<Adjacency, MeshError> {
-    let mut faces: Vec<u128> = tets
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(i, &t)| {
-            (0..4).map(move |f| pack_face(face_key(t, f), (i as u32) << 2 | f as u32))
-        })
-        .collect();
-    faces.par_sort_unstable();
+    let faces = sorted_keys::<4>(n_points, tets, |i, t| {
+        std::array::from_fn(|f| pack_face(face_key(t, f), (i as u32) << 2 | f as u32))
+    });
     let mut neighbors = vec![[BOUNDARY; 4]; tets.len()];
     let mut boundary = Vec::new();
     let mut bad: Option<(usize, usize)> = None;
@@ -213,28 +266,41 @@ pub(crate) fn folded_faces(p: &[[f64; 3]], tets: &[[u32; 4]], neighbors: &[[u32;
             sub(p[d as usize], a),
         )
     };
-    (0..tets.len())
-        .into_par_iter()
-        .flat_map_iter(|t| {
-            let tet = tets[t];
-            (0..4).filter_map(move |f| {
-                let u = neighbors[t][f];
-                if u == BOUNDARY || (u as usize) <= t {
-                    return None;
+    // Chunks of cells, each its own list, concatenated in order (a plain loop: the
+    // `flat_map_iter` of `filter_map`s cost 2.5× the determinants).
+    const CHUNK: usize = 4096;
+    let parts: Vec<Vec<Fold>> = tets
+        .par_chunks(CHUNK)
+        .zip(neighbors.par_chunks(CHUNK))
+        .enumerate()
+        .map(|(c, (ts, ns))| {
+            let mut out = Vec::new();
+            for (k, (&tet, nb)) in ts.iter().zip(ns).enumerate() {
+                let t = c * CHUNK + k;
+                for f in 0..4 {
+                    let u = nb[f];
+                    if u == BOUNDARY || (u as usize) <= t {
+                        continue;
+                    }
+                    let face = FACES[f].map(|i| tet[i]);
+                    // The neighbour's point off the shared face: its four points are the
+                    // face's three and that one (all distinct), so XOR leaves it.
+                    let other = tets[u as usize];
+                    let d_u =
+                        other[0] ^ other[1] ^ other[2] ^ other[3] ^ face[0] ^ face[1] ^ face[2];
+                    let (s_t, s_u) = (orient(face, tet[f]), orient(face, d_u));
+                    if (s_t < 0.0) != (s_u < 0.0) {
+                        continue;
+                    }
+                    out.push(Fold {
+                        t: t as u32,
+                        u,
+                        face: sorted3(face[0], face[1], face[2]),
+                    });
                 }
-                let other = tets[u as usize];
-                let d_u = *other.iter().find(|v| !tet.contains(v))?;
-                let face = FACES[f].map(|i| tet[i]);
-                let (s_t, s_u) = (orient(face, tet[f]), orient(face, d_u));
-                if (s_t < 0.0) != (s_u < 0.0) {
-                    return None;
-                }
-                Some(Fold {
-                    t: t as u32,
-                    u,
-                    face: sorted3(face[0], face[1], face[2]),
-                })
-            })
+            }
+            out
         })
-        .collect()
+        .collect();
+    parts.concat()
 }

@@ -223,26 +223,28 @@ impl Mesh {
         }
         // Classify in parallel (0: zero volume, 1: repeated point, -1: inverted, 2: fine),
         // then record sequentially so that reports list records in input order.
-        let class: Vec<i8> = raw
+        // The longest edge is kept for the thickness (the same edges whatever the order).
+        let class: Vec<(i8, f64)> = raw
             .tets
             .par_iter()
             .map(|&t| {
                 let repeated = (0..4).any(|a| (a + 1..4).any(|b| t[a] == t[b]));
                 if repeated {
-                    return 1;
+                    return (1, 0.0);
                 }
                 let v6 = signed_volume6(p, t);
                 let l = longest_edge(p, t);
-                if v6.abs() <= ZERO_VOLUME_REL * l * l * l {
+                let c = if v6.abs() <= ZERO_VOLUME_REL * l * l * l {
                     0
                 } else if v6 < 0.0 {
                     -1
                 } else {
                     2
-                }
+                };
+                (c, l)
             })
             .collect();
-        for (i, (&t, &c)) in raw.tets.iter().zip(&class).enumerate() {
+        for (i, (&t, &(c, _))) in raw.tets.iter().zip(&class).enumerate() {
             let repeated = c == 1;
             if c == 0 || repeated {
                 report.zero_volume.push(|| {
@@ -276,8 +278,9 @@ impl Mesh {
             });
         }
 
-        adjacency::check_duplicates(&kept, |t| raw.records.describe(origin[t] as usize), &src)?;
-        let mut adj = adjacency::build(&kept, |t| raw.records.describe(origin[t] as usize), &src)?;
+        adjacency::check_duplicates(n, &kept, |t| raw.records.describe(origin[t] as usize), &src)?;
+        let mut adj =
+            adjacency::build(n, &kept, |t| raw.records.describe(origin[t] as usize), &src)?;
         // Folds: both cells of an interior face on one side of it. Excluding cells only
         // removes faces, so the rebuilt adjacency cannot fail; each round excludes at least
         // one cell, so the loop ends.
@@ -337,7 +340,7 @@ impl Mesh {
                     why: "every tetrahedron overlaps a neighbour across a folded face".into(),
                 });
             }
-            adj = adjacency::build(&kept, |t| raw.records.describe(origin[t] as usize), &src)?;
+            adj = adjacency::build(n, &kept, |t| raw.records.describe(origin[t] as usize), &src)?;
         }
         report.faces_opened_by_exclusion =
             adjacency::faces_matching(&kept, &adj.boundary, &excluded);
@@ -361,7 +364,8 @@ impl Mesh {
                 bounds.include(*q);
             }
         }
-        let thick: Vec<f64> = kept.par_iter().map(|&t| thickness(p, t)).collect();
+        // = `thickness(p, t)` of each kept cell (its longest edge, found by the classification).
+        let thick: Vec<f64> = origin.iter().map(|&o| class[o as usize].1).collect();
         let scalar_range = range_over(&raw.fields[active].values, &used);
         Ok(Mesh {
             source: src,
