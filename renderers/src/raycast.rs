@@ -782,7 +782,7 @@ pub const RAY_BATCH: usize = 64;
 /// Segments of a ray's first batch; each further batch is twice as long, up to
 /// [`RAY_BATCH`], so a ray that terminates early walks at most as many cells again beyond
 /// its end as it needed to get there (and never more than [`RAY_BATCH`] − 1).
-const RAY_BATCH_FIRST: usize = 8;
+const RAY_BATCH_FIRST: usize = 32;
 
 /// A ray's segments waiting to be integrated (one per thread, reused for every ray): the
 /// walk pushes them, [`SegmentBatch::flush`] integrates them in one call and composites
