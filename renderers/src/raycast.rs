@@ -780,8 +780,11 @@ fn trace<M: SegmentMethod, F: Frame>(
 pub const RAY_BATCH: usize = 64;
 
 /// Segments of a ray's first batch; each further batch is twice as long, up to
-/// [`RAY_BATCH`], so a ray that terminates early walks at most as many cells again beyond
-/// its end as it needed to get there (and never more than [`RAY_BATCH`] − 1).
+/// [`RAY_BATCH`], so a ray that terminates early walks fewer than this many cells beyond
+/// its end, or at most as many again as it needed to get there (and never more than
+/// [`RAY_BATCH`] − 1). 32, not 8 (issue 10, goal 4): fewer calls for the blunt fin's
+/// ~83-cell rays (`integrate_batch_f64` 899.5 M → 872.9 M instructions at 320×240), the
+/// same bits (the batch gives `integrate`'s bits however a ray is split into batches).
 const RAY_BATCH_FIRST: usize = 32;
 
 /// A ray's segments waiting to be integrated (one per thread, reused for every ray): the

@@ -1,5 +1,6 @@
-//! Face adjacency by sorting face keys (O(n log n)), duplicate detection, and coincident
-//! points.
+//! Face adjacency by sorting face keys (a counting sort on each key's smallest point
+//! index, then each short bucket sorted, buckets in parallel: [`sorted_keys`]), duplicate
+//! detection the same way, folded faces, and coincident points.
 
 use super::MeshError;
 use super::geometry::FACES;
