@@ -653,10 +653,14 @@ fn trace<M: SegmentMethod, F: Frame>(
     st: &mut RaycastStats,
 ) -> ([f32; 4], f32) {
     st.rays += 1;
-    let r = F::ray(sc.cam, i as f64 + 0.5, j as f64 + 0.5);
     hits.clear();
     let tile = (j / TILE) * sc.tiles_x + i / TILE;
     let list = &sc.tile_faces[sc.tile_start[tile] as usize..sc.tile_start[tile + 1] as usize];
+    if list.is_empty() && sc.global.is_empty() {
+        // No face to meet (most uncovered pixels): not even the ray is needed.
+        return ([0.0; 4], 0.0);
+    }
+    let r = F::ray(sc.cam, i as f64 + 0.5, j as f64 + 0.5);
     for &k in list.iter().chain(sc.global.iter()) {
         test_face::<F, M>(sc, &r, k, hits);
     }
