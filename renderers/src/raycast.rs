@@ -653,10 +653,14 @@ fn trace<M: SegmentMethod, F: Frame>(
     st: &mut RaycastStats,
 ) -> ([f32; 4], f32) {
     st.rays += 1;
-    let r = F::ray(sc.cam, i as f64 + 0.5, j as f64 + 0.5);
     hits.clear();
     let tile = (j / TILE) * sc.tiles_x + i / TILE;
     let list = &sc.tile_faces[sc.tile_start[tile] as usize..sc.tile_start[tile + 1] as usize];
+    if list.is_empty() && sc.global.is_empty() {
+        // No face to meet (most uncovered pixels): not even the ray is needed.
+        return ([0.0; 4], 0.0);
+    }
+    let r = F::ray(sc.cam, i as f64 + 0.5, j as f64 + 0.5);
     for &k in list.iter().chain(sc.global.iter()) {
         test_face::<F, M>(sc, &r, k, hits);
     }
@@ -780,9 +784,12 @@ fn trace<M: SegmentMethod, F: Frame>(
 pub const RAY_BATCH: usize = 64;
 
 /// Segments of a ray's first batch; each further batch is twice as long, up to
-/// [`RAY_BATCH`], so a ray that terminates early walks at most as many cells again beyond
-/// its end as it needed to get there (and never more than [`RAY_BATCH`] − 1).
-const RAY_BATCH_FIRST: usize = 8;
+/// [`RAY_BATCH`], so a ray that terminates early walks fewer than this many cells beyond
+/// its end, or at most as many again as it needed to get there (and never more than
+/// [`RAY_BATCH`] − 1). 32, not 8 (issue 10, goal 4): fewer calls for the blunt fin's
+/// ~83-cell rays (`integrate_batch_f64` 899.5 M → 872.9 M instructions at 320×240), the
+/// same bits (the batch gives `integrate`'s bits however a ray is split into batches).
+const RAY_BATCH_FIRST: usize = 32;
 
 /// A ray's segments waiting to be integrated (one per thread, reused for every ray): the
 /// walk pushes them, [`SegmentBatch::flush`] integrates them in one call and composites
