@@ -13,6 +13,10 @@
 //!   threads, with its error against the quadrature's slices and the `preint3d` segment
 //!   RMSE on the peer stream; then the 2D tables of a TF change (`ρ̄`, `poly2`).
 //!
+//! - `cargo run --release -p fits --example hard_tf -- poly [ORDER] [N] [FIT] [BUILD]`: a TF
+//!   change of `poly<ORDER>` at `N²` (default poly2, 256², slice, direct), cold, best of 7,
+//!   split into the slices, the `ρ̄` table, the fit and the quantisation.
+//!
 //! `TFS=spiky,steps` restricts the TFs; `RAYON_NUM_THREADS=1` gives one-core builds.
 
 use std::time::Instant;
@@ -217,6 +221,44 @@ fn main() {
             builds(n, nl)
         }
         Some("segments") => segments(&args[1..]),
+        Some("poly") => {
+            // `poly [ORDER] [N] [FIT] [BUILD]`: a TF change of `poly<ORDER>` (cold, best of 7
+            // by total), split into its parts.
+            let order: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(2);
+            let spec = TableSpec {
+                n_scalar: args.get(2).and_then(|s| s.parse().ok()).unwrap_or(256),
+                l_max: L_MAX,
+                fit: args
+                    .get(3)
+                    .map_or(fits::Fit::Slice, |s| s.parse().expect("a fit")),
+                build: args
+                    .get(4)
+                    .map_or(Build::Direct, |s| s.parse().expect("a build")),
+                ..TableSpec::default()
+            };
+            for tf in tfs() {
+                let best = (0..7)
+                    .map(|_| {
+                        let (m, _) = cold(|| PolyMethod::build(&tf, order, &spec).expect("builds"));
+                        m.build_report().clone()
+                    })
+                    .min_by_key(|r| r.total())
+                    .expect("runs");
+                let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+                println!(
+                    "{} poly{order} {}² {} {}: total {:.2} ms = slices {:.2} + rho {:.2} + fit {:.2} + quantize {:.2}",
+                    tf.name,
+                    spec.n_scalar,
+                    spec.fit,
+                    spec.build,
+                    ms(best.total()),
+                    ms(best.slices_time()),
+                    ms(best.rho_time),
+                    ms(best.fit_time),
+                    ms(best.quantize_time)
+                );
+            }
+        }
         Some("time") => {
             // `time BUILD [N] [NL] [REPS]`: only the build, for profiling.
             let build: Build = args.get(1).expect("a build").parse().expect("a build");

@@ -406,6 +406,7 @@ impl PolyMethod {
         let n2 = n * n;
         // One channel per (power k, colour ch), quantised across all texels.
         let mut chans: Vec<Vec<f32>> = (0..k1 * 3)
+            .into_par_iter()
             .map(|c| {
                 let (k, ch) = (c / 3, c % 3);
                 (0..n2).map(|t| fit.coef[t * k1 + k][ch] as f32).collect()
@@ -413,8 +414,12 @@ impl PolyMethod {
             .collect();
         let mut coef_sb = vec![[ScaleBias::IDENTITY; 3]; k1];
         if normalize || unorm_levels(precision).is_none() {
-            for (c, v) in chans.iter_mut().enumerate() {
-                coef_sb[c / 3][c % 3] = quantize_channel(v, precision, true);
+            let sbs: Vec<ScaleBias> = chans
+                .par_iter_mut()
+                .map(|v| quantize_channel(v, precision, true))
+                .collect();
+            for (c, sb) in sbs.into_iter().enumerate() {
+                coef_sb[c / 3][c % 3] = sb;
             }
         } else {
             // One range for every order and channel (see the module documentation).
@@ -432,18 +437,21 @@ impl PolyMethod {
         }
         let rho_q = fit.rho.requantized(precision);
         let mut texels = vec![Texel([0.0f32; 4]); n2 * k1];
-        for t in 0..n2 {
-            for b in 0..k1 {
-                // Block b holds d_{order − b}; block 0 carries ρ̄ in A.
-                let k = fit.order - b;
-                texels[t * k1 + b] = Texel([
-                    chans[k * 3][t],
-                    chans[k * 3 + 1][t],
-                    chans[k * 3 + 2][t],
-                    if b == 0 { rho_q.stored()[t] } else { 0.0 },
-                ]);
-            }
-        }
+        texels
+            .par_chunks_mut(k1)
+            .enumerate()
+            .for_each(|(t, blocks)| {
+                for (b, texel) in blocks.iter_mut().enumerate() {
+                    // Block b holds d_{order − b}; block 0 carries ρ̄ in A.
+                    let k = fit.order - b;
+                    *texel = Texel([
+                        chans[k * 3][t],
+                        chans[k * 3 + 1][t],
+                        chans[k * 3 + 2][t],
+                        if b == 0 { rho_q.stored()[t] } else { 0.0 },
+                    ]);
+                }
+            });
         let (s0, inv_ds) = axis_map(fit.rho.domain().0, fit.rho.domain().1, n);
         let mut report = fit.report.clone();
         report.quantize_time = t0.elapsed();

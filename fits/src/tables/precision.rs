@@ -86,8 +86,11 @@ pub fn round_value(v: f32, p: Precision) -> f32 {
 /// formats never need one. Returns the scale/bias used.
 pub fn quantize_channel(values: &mut [f32], p: Precision, normalize: bool) -> ScaleBias {
     if unorm_levels(p).is_none() {
-        for v in values.iter_mut() {
-            *v = round_value(*v, p);
+        // (f32 storage keeps every value: no pass over the channel at all.)
+        if p != Precision::F32 {
+            for v in values.iter_mut() {
+                *v = round_value(*v, p);
+            }
         }
         return ScaleBias::IDENTITY;
     }
