@@ -21,7 +21,7 @@ fn smooth() -> TransferFunction {
     tf::builtin("smooth").expect("built-in")
 }
 
-fn direct(tf: &TransferFunction) -> Slices {
+fn direct(tf: &TransferFunction) -> std::sync::Arc<Slices> {
     build_slices(tf, N, &ls(), Build::Direct, 0)
         .expect("direct")
         .0
@@ -147,7 +147,7 @@ fn hw_error(tf: &TransferFunction, reference: &Slices, steps: usize, p: Precisio
     let data = hw_blend(tf, N, &ls(), steps, p).expect("hw build");
     let s = Slices {
         data,
-        ..reference.clone()
+        ..(*reference).clone()
     };
     compare_slices(&s, reference).expect("same grid").max_any()
 }
@@ -210,9 +210,10 @@ fn hw_build_error_vs_precision_and_blend_steps() {
 #[test]
 fn bad_build_options_are_errors() {
     let tf = smooth();
-    let msg = |r: Result<(Slices, fits::tables::BuildReport), fits::tables::TableError>| {
-        r.err().map(|e| e.to_string()).unwrap_or_default()
-    };
+    let msg = |r: Result<
+        (std::sync::Arc<Slices>, fits::tables::BuildReport),
+        fits::tables::TableError,
+    >| { r.err().map(|e| e.to_string()).unwrap_or_default() };
     assert!(msg(build_slices(&tf, 1, &[0.5], Build::Direct, 0)).contains("too small"));
     assert!(msg(build_slices(&tf, 8, &[f64::NAN], Build::Doubling, 0)).contains("finite"));
     assert!(msg(build_slices(&tf, 8, &[-1.0], Build::Incremental, 0)).contains("≥ 0"));
@@ -255,7 +256,7 @@ fn grouped_blends_round_less() {
         let data = hw_blend_grouped(&tf, N, &ls(), 64, Precision::U12, group).expect("hw build");
         let s = Slices {
             data,
-            ..reference.clone()
+            ..(*reference).clone()
         };
         compare_slices(&s, &reference)
             .expect("same grid")
@@ -272,7 +273,7 @@ fn grouped_blends_round_less() {
         compare_slices(
             &Slices {
                 data: d,
-                ..reference.clone()
+                ..(*reference).clone()
             },
             &reference,
         )
@@ -359,6 +360,7 @@ fn composition_builds_equal_their_recurrences_plane_by_plane() {
             .expect("direct")
             .0
             .data
+            .clone()
     };
     // The ladder step: the thinnest slice halved to at most max(ls)/16.
     let step = |thin: f64| {
@@ -447,7 +449,7 @@ fn builds_do_not_depend_on_the_thread_count() {
             .install(|| {
                 let (r, counts) = fits::tables::cold(|| build_slices(&tf, 40, &ls, build, 8));
                 assert_eq!(counts.hits, 0);
-                r.expect("builds").0.data
+                r.expect("builds").0.data.clone()
             })
     };
     for build in [

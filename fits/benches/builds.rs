@@ -6,7 +6,7 @@
 //! `cargo bench -p fits --bench builds`. `RAYON_NUM_THREADS=1` for one core.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use fits::tables::slices::{build_slices, recycle};
+use fits::tables::slices::{build_slices, recycle_shared};
 use fits::tables::{PolyMethod, RhoBarTable, cold, slice_thickness};
 use fits::{Build, LAxis, Precision, TableSpec, tf};
 
@@ -25,7 +25,7 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| {
                     let ((s, _), _) = cold(|| build_slices(&tf, n, &ls, build, 0).expect("builds"));
                     // As `preint3d` does once it has its texels.
-                    recycle(s.data);
+                    recycle_shared(s);
                 })
             });
         }

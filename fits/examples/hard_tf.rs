@@ -162,7 +162,7 @@ fn builds(n: usize, nl: usize) {
                 if err.is_none() {
                     err = Some(compare_slices(&s, &exact).expect("same grid"));
                 }
-                fits::tables::slices::recycle(s.data);
+                fits::tables::slices::recycle_shared(s);
             }
             let e = err.expect("measured");
             let spec = TableSpec {
@@ -275,7 +275,7 @@ fn main() {
                 let t = t0.elapsed().as_secs_f64();
                 let inner = s.1.time.as_secs_f64();
                 // As `preint3d` does once it has its texels.
-                fits::tables::slices::recycle(s.0.data);
+                fits::tables::slices::recycle_shared(s.0);
                 println!("{build}: {t:.4} s (report {inner:.4} s)");
             }
         }

@@ -74,7 +74,7 @@ fn main() {
             let t = t0.elapsed().as_secs_f64();
             let s = Slices {
                 data,
-                ..direct.clone()
+                ..(*direct).clone()
             };
             row("hw", p.name(), steps, t, &s);
         }
@@ -85,7 +85,7 @@ fn main() {
             let t = t0.elapsed().as_secs_f64();
             let s = Slices {
                 data,
-                ..direct.clone()
+                ..(*direct).clone()
             };
             row("hw-group4", p.name(), steps, t, &s);
         }

@@ -223,7 +223,7 @@ pub fn measure(o: &MeasureOptions, quiet: bool) -> anyhow::Result<Vec<ClaimRow>>
     let err_of = |data: Vec<fits::Rgba>| -> anyhow::Result<fits::tables::SliceError> {
         let s = Slices {
             data,
-            ..direct.clone()
+            ..(*direct).clone()
         };
         Ok(fits::tables::slices::compare_slices(&s, &direct)?)
     };

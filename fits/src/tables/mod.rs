@@ -34,7 +34,11 @@ pub const EXP_TABLE_SIZE: usize = 4096;
 /// [`Slices`]) and their build report. [`build_slices`] with the spec's build by default;
 /// `renderers::gpu` passes its GPU build (`--build gpu`) through
 /// [`crate::Method::build_with_slices`].
-pub type SliceSource<'a> = dyn FnMut(&crate::TransferFunction, usize, &[f64]) -> Result<(Slices, BuildReport), TableError>
+pub type SliceSource<'a> = dyn FnMut(
+        &crate::TransferFunction,
+        usize,
+        &[f64],
+    ) -> Result<(std::sync::Arc<Slices>, BuildReport), TableError>
     + 'a;
 
 /// Why a table could not be built.

@@ -160,7 +160,7 @@ impl Preint3dMethod {
             .collect();
         let (slices, report) = source(tf, n, &ls)?;
         let mut texels: Vec<[f32; 4]> = slices.data.par_iter().map(|e| e.to_f32()).collect();
-        super::slices::recycle(slices.data);
+        super::slices::recycle_shared(slices);
         let mut scale_bias = [ScaleBias::IDENTITY; 4];
         if spec.precision != Precision::F32 {
             let mut chan = vec![0f32; texels.len()];

@@ -69,6 +69,7 @@
 //!   rule, what a 1D TF texture lookup per slab gives). Its errors are the midpoint rule's
 //!   (few blends) and the rounding (8 bits).
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -184,6 +185,11 @@ impl Slices {
         self.data[(k * self.n + j) * self.n + i]
     }
 
+    /// Bytes of the entries.
+    pub fn bytes(&self) -> usize {
+        self.data.len() * std::mem::size_of::<Rgba>()
+    }
+
     /// Slice `k` as one `n × n` plane (`Sf` fastest).
     pub fn plane(&self, k: usize) -> &[Rgba] {
         let n2 = self.n * self.n;
@@ -265,22 +271,26 @@ pub fn grid_scalar(lo: f64, hi: f64, n: usize, i: usize) -> f64 {
 /// Results are cached in memory (keyed by the TF's knots, the grid, the thicknesses, the
 /// build and the blend steps; at most [`CACHE_BYTES`] in all, oldest evicted first), so
 /// that methods sharing slices — several precisions or fits of one table — build them once.
+/// The slices are shared with the cache (`Arc`), never copied: a copy of a 128² × 256
+/// table (134 MB, its page faults included) cost about 100 ms, more than the composition
+/// builds themselves; a caller that is done with them hands the buffer back with
+/// [`recycle_shared`].
 pub fn build_slices(
     tf: &TransferFunction,
     n: usize,
     ls: &[f64],
     build: Build,
     blend_steps: usize,
-) -> Result<(Slices, BuildReport), TableError> {
+) -> Result<(Arc<Slices>, BuildReport), TableError> {
     let key = cache_key(tf, n, ls, build, blend_steps);
     let cold = COLD.with(|c| c.get());
     if !cold {
         let cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((_, hit)) = cache.iter().find(|(k, _)| *k == key) {
-            let (s, r) = &**hit;
+            let (s, r) = hit;
             COUNTERS.with(|c| c.set(c.get().hit()));
             return Ok((
-                s.clone(),
+                Arc::clone(s),
                 BuildReport {
                     cached: true,
                     ..r.clone()
@@ -289,51 +299,63 @@ pub fn build_slices(
         }
     }
     COUNTERS.with(|c| c.set(c.get().miss(cold)));
-    let (s, r) = build_slices_uncached(tf, n, ls, build, blend_steps)?;
-    let bytes = s.data.len() * std::mem::size_of::<Rgba>();
-    if bytes <= CACHE_BYTES {
-        // The copy is made in parallel and outside the lock: on a fresh 134 MB table
-        // (128² × 256) its page faults cost as much as the composition builds themselves.
-        let copy = Slices {
-            n: s.n,
-            s_lo: s.s_lo,
-            s_hi: s.s_hi,
-            ls: s.ls.clone(),
-            data: {
-                let mut d = table_vec(s.data.len());
-                d.par_chunks_mut(n)
-                    .zip(s.data.par_chunks(n))
-                    .for_each(|(a, b)| a.copy_from_slice(b));
-                d
-            },
+    // Room in the cache first, so that the evicted tables' buffers are recycled before the
+    // build asks for one (`table_vec`): after the build, a fresh buffer's page faults had
+    // already been paid.
+    let bytes = n
+        .saturating_mul(n)
+        .saturating_mul(ls.len())
+        .saturating_mul(std::mem::size_of::<Rgba>());
+    let cacheable = bytes <= CACHE_BYTES;
+    if cacheable {
+        let evicted = {
+            let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+            let mut evicted = Vec::new();
+            let mut total: usize = cache.iter().map(|(_, e)| e.0.bytes()).sum();
+            while total + bytes > CACHE_BYTES && !cache.is_empty() {
+                let (_, old) = cache.remove(0);
+                total -= old.0.bytes();
+                evicted.push(old);
+            }
+            evicted
         };
+        for (s, _) in evicted {
+            recycle_shared(s);
+        }
+    }
+    let (s, r) = build_slices_uncached(tf, n, ls, build, blend_steps)?;
+    let s = Arc::new(s);
+    if cacheable {
         let mut evicted = Vec::new();
         let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
-        let mut total: usize = cache
-            .iter()
-            .map(|(_, e)| e.0.data.len() * std::mem::size_of::<Rgba>())
-            .sum();
-        while total + bytes > CACHE_BYTES && !cache.is_empty() {
+        // (Another thread may have filled the cache meanwhile.)
+        let mut total: usize = cache.iter().map(|(_, e)| e.0.bytes()).sum();
+        while total + s.bytes() > CACHE_BYTES && !cache.is_empty() {
             let (_, old) = cache.remove(0);
-            total -= old.0.data.len() * std::mem::size_of::<Rgba>();
+            total -= old.0.bytes();
             evicted.push(old);
         }
-        cache.push((key, std::sync::Arc::new((copy, r.clone()))));
+        cache.push((key, (Arc::clone(&s), r.clone())));
         drop(cache);
-        for e in evicted {
-            // The cache held the only other reference unless a caller still clones it.
-            if let Ok((s, _)) = std::sync::Arc::try_unwrap(e) {
-                recycle(s.data);
-            }
+        for (s, _) in evicted {
+            recycle_shared(s);
         }
     }
     Ok((s, r))
 }
 
+/// [`recycle`]s the buffer of shared slices if no one else holds them (the cache or
+/// another method); otherwise only drops this reference.
+pub fn recycle_shared(s: Arc<Slices>) {
+    if let Ok(s) = Arc::try_unwrap(s) {
+        recycle(s.data);
+    }
+}
+
 /// Largest total size of the cached slices (bytes).
 pub const CACHE_BYTES: usize = 512 << 20;
 
-type CacheEntry = (u64, std::sync::Arc<(Slices, BuildReport)>);
+type CacheEntry = (u64, (Arc<Slices>, BuildReport));
 static CACHE: std::sync::Mutex<Vec<CacheEntry>> = std::sync::Mutex::new(Vec::new());
 
 /// Empties the slice cache (for timing a build from scratch).

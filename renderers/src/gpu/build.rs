@@ -782,6 +782,7 @@ pub fn build_method(
     let built = Method::build_with_slices(name, tf, spec, &mut |tf, n, ls| {
         builder
             .build_slices(gpu, tf, n, ls, spec.precision)
+            .map(|(s, r)| (std::sync::Arc::new(s), r))
             .map_err(|e| {
                 let msg = e.to_string();
                 failure = Some(e);
