@@ -308,40 +308,40 @@ pub fn build_slices(
         .saturating_mul(std::mem::size_of::<Rgba>());
     let cacheable = bytes <= CACHE_BYTES;
     if cacheable {
-        let evicted = {
-            let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
-            let mut evicted = Vec::new();
-            let mut total: usize = cache.iter().map(|(_, e)| e.0.bytes()).sum();
-            while total + bytes > CACHE_BYTES && !cache.is_empty() {
-                let (_, old) = cache.remove(0);
-                total -= old.0.bytes();
-                evicted.push(old);
-            }
-            evicted
-        };
-        for (s, _) in evicted {
-            recycle_shared(s);
-        }
+        let evicted = evict(&mut CACHE.lock().unwrap_or_else(|e| e.into_inner()), bytes);
+        recycle_evicted(evicted);
     }
     let (s, r) = build_slices_uncached(tf, n, ls, build, blend_steps)?;
     let s = Arc::new(s);
     if cacheable {
-        let mut evicted = Vec::new();
         let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
         // (Another thread may have filled the cache meanwhile.)
-        let mut total: usize = cache.iter().map(|(_, e)| e.0.bytes()).sum();
-        while total + s.bytes() > CACHE_BYTES && !cache.is_empty() {
-            let (_, old) = cache.remove(0);
-            total -= old.0.bytes();
-            evicted.push(old);
-        }
+        let evicted = evict(&mut cache, s.bytes());
         cache.push((key, (Arc::clone(&s), r.clone())));
         drop(cache);
-        for (s, _) in evicted {
-            recycle_shared(s);
-        }
+        recycle_evicted(evicted);
     }
     Ok((s, r))
+}
+
+/// Removes the oldest entries of `cache` until `bytes` more fit in [`CACHE_BYTES`] (or it
+/// is empty), and returns them, to be recycled outside the lock.
+fn evict(cache: &mut Vec<CacheEntry>, bytes: usize) -> Vec<CacheEntry> {
+    let mut total: usize = cache.iter().map(|(_, e)| e.0.bytes()).sum();
+    let mut evicted = Vec::new();
+    while total + bytes > CACHE_BYTES && !cache.is_empty() {
+        let old = cache.remove(0);
+        total -= old.1.0.bytes();
+        evicted.push(old);
+    }
+    evicted
+}
+
+/// [`recycle_shared`]s the slices of evicted cache entries.
+fn recycle_evicted(evicted: Vec<CacheEntry>) {
+    for (_, (s, _)) in evicted {
+        recycle_shared(s);
+    }
 }
 
 /// [`recycle`]s the buffer of shared slices if no one else holds them (the cache or
@@ -1062,10 +1062,7 @@ impl DoublingRow {
 
     /// The entries of a partial result (row `j` of the plane, for a power).
     fn row<'a>(&'a self, part: Part, powers: &'a [Vec<Rgba>], j: usize, n: usize) -> &'a [Rgba] {
-        match part {
-            Part::Power(m) => &powers[m][j * n..(j + 1) * n],
-            Part::Slot(s) => &self.arena[s * n..(s + 1) * n],
-        }
+        part_row(part, &self.arena, powers, j, n)
     }
 
     /// A new slot of length `len` (its entries to be written).
@@ -1085,12 +1082,25 @@ impl DoublingRow {
     ) -> (Part, &'a [Rgba], &'a mut [Rgba]) {
         let s = self.push_slot(n, len);
         let (old, out) = self.arena.split_at_mut(s * n);
-        let out = &mut out[..n];
-        let back = match back {
-            Part::Power(m) => &powers[m][j * n..(j + 1) * n],
-            Part::Slot(b) => &old[b * n..(b + 1) * n],
-        };
-        (Part::Slot(s), back, out)
+        (
+            Part::Slot(s),
+            part_row(back, old, powers, j, n),
+            &mut out[..n],
+        )
+    }
+}
+
+/// The entries of a partial result: row `j` of a power's plane, or a slot of `arena`.
+fn part_row<'a>(
+    part: Part,
+    arena: &'a [Rgba],
+    powers: &'a [Vec<Rgba>],
+    j: usize,
+    n: usize,
+) -> &'a [Rgba] {
+    match part {
+        Part::Power(m) => &powers[m][j * n..(j + 1) * n],
+        Part::Slot(s) => &arena[s * n..(s + 1) * n],
     }
 }
 
