@@ -1865,9 +1865,8 @@ fn raster_tile_body<S: Shader>(
                 }
             }
         } else {
-            let walk: [EdgeWalk; 3] =
+            let mut walk: [EdgeWalk; 3] =
                 std::array::from_fn(|e| EdgeWalk::new(row[e], inc[e], down[e]));
-            let mut walk = walk;
             for j in y0..=y1 {
                 // The covered span of this row, [k0, k1] from x0.
                 let (mut k0, mut k1) = (0i64, kw);
