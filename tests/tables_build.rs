@@ -145,10 +145,7 @@ const HW_F32_256_MAX_ERR: f64 = 1.2e-5;
 /// precision and blend steps.
 fn hw_error(tf: &TransferFunction, reference: &Slices, steps: usize, p: Precision) -> f64 {
     let data = hw_blend(tf, N, &ls(), steps, p).expect("hw build");
-    let s = Slices {
-        data,
-        ..(*reference).clone()
-    };
+    let s = reference.with_data(data);
     compare_slices(&s, reference).expect("same grid").max_any()
 }
 
@@ -254,10 +251,7 @@ fn grouped_blends_round_less() {
     let reference = direct(&tf);
     let rms = |group: usize| {
         let data = hw_blend_grouped(&tf, N, &ls(), 64, Precision::U12, group).expect("hw build");
-        let s = Slices {
-            data,
-            ..(*reference).clone()
-        };
+        let s = reference.with_data(data);
         compare_slices(&s, &reference)
             .expect("same grid")
             .rms_color()
@@ -270,15 +264,9 @@ fn grouped_blends_round_less() {
     );
     assert_eq!(rms(1), {
         let d = hw_blend(&tf, N, &ls(), 64, Precision::U12).expect("hw build");
-        compare_slices(
-            &Slices {
-                data: d,
-                ..(*reference).clone()
-            },
-            &reference,
-        )
-        .expect("same grid")
-        .rms_color()
+        compare_slices(&reference.with_data(d), &reference)
+            .expect("same grid")
+            .rms_color()
     });
 }
 

@@ -72,10 +72,7 @@ fn main() {
             let t0 = Instant::now();
             let data = hw_blend(&tf, n, &ls, steps, p).unwrap();
             let t = t0.elapsed().as_secs_f64();
-            let s = Slices {
-                data,
-                ..(*direct).clone()
-            };
+            let s = direct.with_data(data);
             row("hw", p.name(), steps, t, &s);
         }
         // The slides' 12-bit scheme: 4 blends per framebuffer write (claim 9).
@@ -83,10 +80,7 @@ fn main() {
             let t0 = Instant::now();
             let data = hw_blend_grouped(&tf, n, &ls, steps, p, 4).unwrap();
             let t = t0.elapsed().as_secs_f64();
-            let s = Slices {
-                data,
-                ..(*direct).clone()
-            };
+            let s = direct.with_data(data);
             row("hw-group4", p.name(), steps, t, &s);
         }
     }

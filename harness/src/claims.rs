@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use fits::tables::{Slices, build_slices, compare_to_direct};
+use fits::tables::{build_slices, compare_to_direct};
 use fits::{Build, Method, Precision, SegmentMethod, TableSpec};
 use plotters::prelude::*;
 
@@ -221,10 +221,7 @@ pub fn measure(o: &MeasureOptions, quiet: bool) -> anyhow::Result<Vec<ClaimRow>>
     let ls = [l_max / 3.0, 2.0 * l_max / 3.0, l_max];
     let (direct, _) = build_slices(&tf, n, &ls, Build::Direct, 1)?;
     let err_of = |data: Vec<fits::Rgba>| -> anyhow::Result<fits::tables::SliceError> {
-        let s = Slices {
-            data,
-            ..(*direct).clone()
-        };
+        let s = direct.with_data(data);
         Ok(fits::tables::slices::compare_slices(&s, &direct)?)
     };
     for &steps in BLEND_STEPS {

@@ -175,6 +175,19 @@ pub struct Slices {
 }
 
 impl Slices {
+    /// Other entries (`data`, the same layout) on this grid and these thicknesses: what
+    /// another build of the same slices gives, to compare with these (no copy of the
+    /// entries replaced).
+    pub fn with_data(&self, data: Vec<Rgba>) -> Slices {
+        Slices {
+            n: self.n,
+            s_lo: self.s_lo,
+            s_hi: self.s_hi,
+            ls: self.ls.clone(),
+            data,
+        }
+    }
+
     /// Scalar of grid point `i`.
     pub fn scalar(&self, i: usize) -> f64 {
         grid_scalar(self.s_lo, self.s_hi, self.n, i)
