@@ -326,8 +326,7 @@ fn snap_verts(v: [&SnapVert; 3], w: usize, h: usize) -> Option<SnappedTri> {
 /// `x.round() as i64` for `|x| < 2⁵²`.
 #[inline(always)]
 fn round_small(x: f64) -> i64 {
-    debug_assert!(x.abs() < EXACT_INT);
-    let t = x as i64;
+    let t = trunc_small(x);
     let d = x - t as f64;
     t + (d >= 0.5) as i64 - (d <= -0.5) as i64
 }
@@ -335,17 +334,30 @@ fn round_small(x: f64) -> i64 {
 /// `x.floor() as i64` for `|x| < 2⁵²`.
 #[inline(always)]
 fn floor_small(x: f64) -> i64 {
-    debug_assert!(x.abs() < EXACT_INT);
-    let t = x as i64;
+    let t = trunc_small(x);
     t - ((t as f64) > x) as i64
 }
 
 /// `x.ceil() as i64` for `|x| < 2⁵²`.
 #[inline(always)]
 fn ceil_small(x: f64) -> i64 {
-    debug_assert!(x.abs() < EXACT_INT);
-    let t = x as i64;
+    let t = trunc_small(x);
     t + ((t as f64) < x) as i64
+}
+
+/// `x as i64` (truncation) for `|x| < 2⁵²`, without the saturating conversion's range and
+/// NaN fix-ups (five instructions of the six: `round_small`, `floor_small` and `ceil_small`
+/// went from 11–13 instructions to 5–6; their callers never pass more, see [`snap_vert`]).
+#[inline(always)]
+fn trunc_small(x: f64) -> i64 {
+    debug_assert!(x.abs() < EXACT_INT, "trunc_small({x}): not below 2^52");
+    // SAFETY: `|x| < 2⁵²` (the callers' precondition, asserted in debug builds; `snap_vert`
+    // replaces coordinates beyond `MAX_COORD` and NaN by 0 first), so `x` is finite and its
+    // truncation is within i64's range: what `to_int_unchecked` requires.
+    #[allow(unsafe_code)]
+    unsafe {
+        x.to_int_unchecked::<i64>()
+    }
 }
 
 /// 2⁵²: below it, [`round_small`], [`floor_small`] and [`ceil_small`] are exact.
