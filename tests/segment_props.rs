@@ -362,8 +362,8 @@ proptest! {
             .iter()
             .map(|t| t.map(|k| q[k]))
             .collect();
-        let tris: Vec<[(f64, f64); 3]> = fan.tris[..fan.count]
-            .iter()
+        let tris: Vec<[(f64, f64); 3]> = fan
+            .tris()
             .map(|t| t.map(|v| (v.x, v.y)))
             .collect();
         let cross = |a: (f64, f64), b: (f64, f64), c: (f64, f64)| (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);

@@ -105,9 +105,9 @@ pub fn write_fans(
                     None => match cull_and_classify(mesh, tf, cam, t as usize, perspective, w, h) {
                         Err(code) => code as usize,
                         Ok(fan) => {
-                            for tri in &fan.tris[..fan.count] {
-                                if snap_tri(tri, w, h).is_some() {
-                                    for v in tri {
+                            for tri in fan.tris() {
+                                if snap_tri(&tri, w, h).is_some() {
+                                    for v in &tri {
                                         verts.push(vertex(v, kind, shading, w, h));
                                     }
                                     tris += 1;

@@ -37,16 +37,40 @@ pub enum Class {
     Degenerate,
 }
 
-/// A projected tetrahedron: its class and up to four fan triangles (vertex 0 of each is
-/// the thick vertex).
+/// A projected tetrahedron: its class and up to four fan triangles around the thick
+/// vertex, stored as the vertices they share: triangle `k` is
+/// `(thick, ring[k], ring[(k + 1) % count])` ([`Fan::tri`]). (Each vertex once: 296 bytes
+/// instead of the 688 of twelve triangle vertices, which `classify` wrote and returned
+/// through memory for every tetrahedron.)
 #[derive(Clone, Copy, Debug)]
 pub struct Fan {
     /// Class.
     pub class: Class,
-    /// Triangles, `count` of them valid.
-    pub tris: [[FanVertex; 3]; 4],
-    /// Number of triangles.
+    /// The thick vertex, vertex 0 of every triangle.
+    pub thick: FanVertex,
+    /// The silhouette vertices around it, `count` of them valid.
+    pub ring: [FanVertex; 4],
+    /// Number of triangles (and of ring vertices).
     pub count: usize,
+}
+
+impl Fan {
+    /// The ring vertex after `ring[k]`.
+    #[inline(always)]
+    pub fn next(&self, k: usize) -> usize {
+        if k + 1 == self.count { 0 } else { k + 1 }
+    }
+
+    /// Fan triangle `k < count`: the thick vertex and ring vertices `k`, `k + 1`.
+    #[inline(always)]
+    pub fn tri(&self, k: usize) -> [FanVertex; 3] {
+        [self.thick, self.ring[k], self.ring[self.next(k)]]
+    }
+
+    /// The fan's triangles, in order.
+    pub fn tris(&self) -> impl Iterator<Item = [FanVertex; 3]> + '_ {
+        (0..self.count).map(|k| self.tri(k))
+    }
 }
 
 #[inline(always)]
@@ -67,9 +91,31 @@ const AREA_EPS: f64 = 1e-12;
 /// `project_chunk`'s AVX2 build (`fits::simd::dispatch_fn`), rustc 1.95.0 / LLVM 22.1.2
 /// miscompiled the class 1 fan, storing `y = 0` for the thick vertex of its second
 /// triangle in some tets (all safe code; 2.4× the prototype's fragments at 320×240; issue
-/// 10 step 0). Regression test: `pt::unit::project_chunk_equals_the_shared_path_*`.
+/// 10 step 0). Regression test: `pt::unit::project_chunk_equals_the_shared_path_*`, which
+/// compares `project_chunk` (calling [`classify_avx2`], a call of its own too) with this
+/// baseline build.
 #[inline(never)]
 pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 4]) -> Fan {
+    classify_body(cam, p, s, sp)
+}
+
+/// [`classify`] compiled for AVX2 + FMA (the same operations: Rust never contracts to a
+/// fused multiply-add, so the same bits), for `project_chunk` on a CPU that has them (a
+/// call from code without those features is `unsafe`: the caller checks the CPU).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+pub(crate) fn classify_avx2(
+    cam: &Camera,
+    p: [DVec3; 4],
+    s: [f64; 4],
+    sp: [(f64, f64, f64); 4],
+) -> Fan {
+    classify_body(cam, p, s, sp)
+}
+
+#[inline(always)]
+fn classify_body(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 4]) -> Fan {
     let q: [(f64, f64); 4] = sp.map(|v| (v.0, v.1));
     let silhouette = |k: usize| FanVertex {
         x: q[k].0,
@@ -79,11 +125,6 @@ pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 
         l: 0.0,
         zf: sp[k].2,
         zb: sp[k].2,
-    };
-    let empty = Fan {
-        class: Class::Degenerate,
-        tris: [[silhouette(0); 3]; 4],
-        count: 0,
     };
     // Scale for the degeneracy test: the squared extent of the projection.
     let ext = {
@@ -146,15 +187,13 @@ pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 
             } else {
                 silhouette(k)
             };
-            let tris = [
-                [thick, silhouette(a), silhouette(b)],
-                [thick, silhouette(b), silhouette(c)],
-                [thick, silhouette(c), silhouette(a)],
-                [thick, silhouette(a), silhouette(b)],
-            ];
+            // Triangles (thick, a, b), (thick, b, c), (thick, c, a); the fourth ring slot
+            // is unused (a copy of `a`, so the fan is plain data).
+            let ring = [silhouette(a), silhouette(b), silhouette(c), silhouette(a)];
             return Fan {
                 class: Class::One,
-                tris,
+                thick,
+                ring,
                 count: 3,
             };
         }
@@ -205,20 +244,21 @@ pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 
                 }
             };
             // Fan around X through the silhouette quadrilateral i, k, j, m.
-            let tris = [
-                [thick, silhouette(i), silhouette(k)],
-                [thick, silhouette(k), silhouette(j)],
-                [thick, silhouette(j), silhouette(m)],
-                [thick, silhouette(m), silhouette(i)],
-            ];
+            let ring = [silhouette(i), silhouette(k), silhouette(j), silhouette(m)];
             return Fan {
                 class: Class::Two,
-                tris,
+                thick,
+                ring,
                 count: 4,
             };
         }
     }
-    empty
+    Fan {
+        class: Class::Degenerate,
+        thick: silhouette(0),
+        ring: [silhouette(0); 4],
+        count: 0,
+    }
 }
 
 /// The point of segment `a→b` closest to the ray `o + t·d` (unit `d`), as `(u, point)` with

@@ -381,7 +381,13 @@ fn make_tri(
     w: usize,
     h: usize,
 ) -> Option<Tri> {
-    Some(tri_planes(v, attr, mode, tag, snap_tri(v, w, h)?))
+    Some(tri_planes(
+        [&v[0], &v[1], &v[2]],
+        attr,
+        mode,
+        tag,
+        snap_tri(v, w, h)?,
+    ))
 }
 
 /// The [`Tri`] of a fan triangle that [`snap_tri`] accepted: the plane equations of its
@@ -390,7 +396,7 @@ fn make_tri(
 /// fourth, unused for screen-linear attributes, zeroed then).
 #[inline(always)]
 fn tri_planes(
-    v: &[FanVertex; 3],
+    v: [&FanVertex; 3],
     attr: [[f64; 4]; 3],
     mode: AttrMode,
     tag: u32,
@@ -908,15 +914,29 @@ fn project_tet(
         Err(code) => return code,
     };
     // (Bound here, not returned through a `Result`: two 688-byte copies a tet fewer.)
-    let fan = classify(cam, vr.map(|v| v.p), s, sp);
+    let p = vr.map(|v| v.p);
+    #[cfg(target_arch = "x86_64")]
+    let fan = if std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+    {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+        #[allow(unsafe_code)]
+        unsafe {
+            classify::classify_avx2(cam, p, s, sp)
+        }
+    } else {
+        classify(cam, p, s, sp)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let fan = classify(cam, p, s, sp);
     // A method that picks its path per tetrahedron: from the range of its vertex scalars
     // and a bound of every segment's length through it (its thickness, or a fan vertex's
     // thick-vertex length where rounding puts that above).
     let tag = tag_of(
-        fan.tris[..fan.count]
+        fan.ring[..fan.count]
             .iter()
-            .flatten()
-            .fold(0.0f64, |a, v| a.max(v.l)),
+            .fold(fan.thick.l, |a, v| a.max(v.l))
+            .max(0.0),
     );
     let n = fan.count;
     if n > 0 {
@@ -935,14 +955,15 @@ fn project_tet(
         // and attributes are made once (the same values as per triangle: the unit test
         // `project_chunk_equals_the_shared_path_*` checks the triangles against
         // `make_tri`'s).
-        let thick = &fan.tris[0][0];
+        let thick = &fan.thick;
         let (st, at) = (snap_vert(thick), attr_of(thick));
-        let sr: [SnapVert; 4] = std::array::from_fn(|k| snap_vert(&fan.tris[k][1]));
-        let ar: [[f64; 4]; 4] = std::array::from_fn(|k| attr_of(&fan.tris[k][1]));
+        let sr: [SnapVert; 4] = std::array::from_fn(|k| snap_vert(&fan.ring[k]));
+        let ar: [[f64; 4]; 4] = std::array::from_fn(|k| attr_of(&fan.ring[k]));
         for k in 0..n {
-            let u = if k + 1 == n { 0 } else { k + 1 };
+            let u = fan.next(k);
             if let Some(sn) = snap_verts([&st, &sr[k], &sr[u]], w, h) {
-                out.push(tri_planes(&fan.tris[k], [at, ar[k], ar[u]], mode, tag, sn));
+                let v = [thick, &fan.ring[k], &fan.ring[u]];
+                out.push(tri_planes(v, [at, ar[k], ar[u]], mode, tag, sn));
             }
         }
     }
@@ -1978,9 +1999,9 @@ mod unit {
                 continue;
             };
             class1 += (fan.class == super::Class::One) as usize;
-            for tri in &fan.tris[..fan.count] {
+            for tri in fan.tris() {
                 let attr = tri.map(|v| AttrMode::Screen.vertex(&v));
-                if let Some(t) = make_tri(tri, attr, AttrMode::Screen, 0, w, h) {
+                if let Some(t) = make_tri(&tri, attr, AttrMode::Screen, 0, w, h) {
                     want.push(t);
                 }
             }
