@@ -92,7 +92,7 @@ const AREA_EPS: f64 = 1e-12;
 /// miscompiled the class 1 fan, storing `y = 0` for the thick vertex of its second
 /// triangle in some tets (all safe code; 2.4× the prototype's fragments at 320×240; issue
 /// 10 step 0). Regression test: `pt::unit::project_chunk_equals_the_shared_path_*`, which
-/// compares `project_chunk` (calling [`classify_avx2`], a call of its own too) with this
+/// compares `project_chunk` (calling `classify_avx2`, a call of its own too) with this
 /// baseline build.
 #[inline(never)]
 pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 4]) -> Fan {
