@@ -250,6 +250,32 @@ const SLIVER_COVERAGE_DIFF: usize = 4;
 /// coverage comparison instead.
 const UNIFORM_ALPHA_TOL: f32 = 1e-3;
 
+/// The projection reuses the triangle buffers of earlier batches and frames (`pt::POOL`):
+/// a frame drawn after another scene, in buffers that scene filled, is the same to the bit.
+#[test]
+fn reused_triangle_buffers_do_not_change_the_image() {
+    let draw = |preset: &str, w: u32, h: u32| {
+        let (mesh, tf, cam) = scene(preset, w, h);
+        let m = Method::build("poly2", &tf, &TableSpec::default()).unwrap();
+        render(
+            &mesh,
+            &tf,
+            &cam,
+            &centroid_order(&mesh, &cam),
+            &Shading::Segment(&m),
+            &PtOptions::default(),
+        )
+        .0
+    };
+    let first = draw("prototype", 200, 150);
+    // More tets and triangles per chunk than the prototype, another tile grid.
+    let other = draw("buckyball:60000", 320, 240);
+    let again = draw("prototype", 200, 150);
+    assert!(first.data.iter().any(|p| p[3] > 0.0), "something is drawn");
+    assert!(other.data.iter().any(|p| p[3] > 0.0), "something is drawn");
+    assert!(first == again, "the same frame after another, bit for bit");
+}
+
 fn scene(preset: &str, w: u32, h: u32) -> (Mesh, TransferFunction, Camera) {
     let src = MeshSource::parse(preset, None, None).unwrap();
     let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();

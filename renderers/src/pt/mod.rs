@@ -206,17 +206,60 @@ struct Chunk {
     /// counting sort's first pass, while the box is at hand; [`Bins::new`] makes them
     /// offsets).
     count: Vec<u32>,
+    /// The buffer that [`Bins::new`] fills (kept here between uses, see [`ChunkBufs`]).
+    items: Vec<u32>,
     /// Tiles across.
     tw: usize,
 }
 
+/// The large buffers of a [`Chunk`] and its [`Bins`], kept in [`POOL`] between batches and
+/// frames: a batch's triangle records are up to about 330 MB, and every fresh page costs a
+/// fault (a kernel entry and the page zeroed) when it is first written, in the projection.
+#[derive(Default)]
+struct ChunkBufs {
+    tris: Vec<Tri>,
+    tiles: Vec<[u32; 4]>,
+    items: Vec<u32>,
+}
+
+/// Chunk buffers for the next batch or frame (at most [`POOL_MAX`]: one batch's, about
+/// 370 MB at most, held after `render` returns, as a GPU renderer keeps its vertex buffers).
+static POOL: std::sync::Mutex<Vec<ChunkBufs>> = std::sync::Mutex::new(Vec::new());
+
+/// Buffers that [`POOL`] keeps: one batch's chunks.
+const POOL_MAX: usize = BATCH_TETS.div_ceil(CHUNK_TETS);
+
+/// Buffers from [`POOL`], or new ones.
+fn pool_take() -> ChunkBufs {
+    POOL.lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .pop()
+        .unwrap_or_default()
+}
+
 impl Chunk {
+    #[cfg(test)]
     fn new(cap: usize, tw: usize, th: usize) -> Chunk {
+        Chunk::with_bufs(ChunkBufs::default(), cap, tw, th)
+    }
+
+    /// An empty chunk in the buffers `b` (emptied; grown to `cap` primitives if smaller).
+    fn with_bufs(b: ChunkBufs, cap: usize, tw: usize, th: usize) -> Chunk {
+        let ChunkBufs {
+            mut tris,
+            mut tiles,
+            items,
+        } = b;
+        tris.clear();
+        tris.reserve(cap);
+        tiles.clear();
+        tiles.reserve(cap);
         Chunk {
-            tris: Vec::with_capacity(cap),
+            tris,
             near: Vec::new(),
-            tiles: Vec::with_capacity(cap),
+            tiles,
             count: vec![0; tw * th + 1],
+            items,
             tw,
         }
     }
@@ -611,6 +654,17 @@ pub fn render(
             }
         });
         stats.raster += t2.elapsed();
+        // The batch's buffers back to the pool, for the next batch or frame.
+        let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
+        for ((_, chunk), b) in chunks.into_iter().zip(bins) {
+            if pool.len() < POOL_MAX {
+                pool.push(ChunkBufs {
+                    tris: chunk.tris,
+                    tiles: chunk.tiles,
+                    items: b.items,
+                });
+            }
+        }
     }
     let t2 = Instant::now();
     stats.fragments += tiles.iter().map(|t| t.fragments).sum::<u64>();
@@ -700,7 +754,10 @@ impl Bins {
             start[i + 1] += start[i];
         }
         let mut fill = start.clone();
-        let mut items = vec![0u32; start[n] as usize];
+        // (Every entry is written below; the zeros only make it initialised.)
+        let mut items = std::mem::take(&mut chunk.items);
+        items.clear();
+        items.resize(start[n] as usize, 0);
         for (k, &[x0, y0, x1, y1]) in chunk.tiles.iter().enumerate() {
             for ty in y0..=y1 {
                 let row = &mut fill[ty as usize * tw..];
@@ -711,7 +768,6 @@ impl Bins {
                 }
             }
         }
-        chunk.tiles = Vec::new();
         Bins { start, items }
     }
 
@@ -804,7 +860,7 @@ fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
         th,
     } = *fr;
     let mut counts = Counts::default();
-    let mut out = Chunk::new(chunk.len() * 4, tw, th);
+    let mut out = Chunk::with_bufs(pool_take(), chunk.len() * 4, tw, th);
     let tets = mesh.tets();
     // Compiled for AVX2 + FMA where the CPU has them (no contraction in Rust: the same
     // bits; callgrind, trumpet-size:100000 stein 1280×960: 3566 → 3421 instructions a
