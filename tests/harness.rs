@@ -319,6 +319,32 @@ fn compare_reports_metrics_and_writes_diff() {
     assert!(format!("{e:#}").contains("nope.exr"), "{e:#}");
 }
 
+/// `ptbench compare`'s metrics cannot see −0 against +0; its bits line does.
+#[test]
+fn compare_counts_bit_differences_signed_zeros_apart() {
+    use harness::compare::BitDiff;
+    let a = renderers::image::Image::new(4, 3);
+    assert_eq!(BitDiff::of(&a, &a.clone()), BitDiff::default());
+    assert!(BitDiff::of(&a, &a).describe().contains("identical"));
+    let mut b = a.clone();
+    b.data[1][2] = -0.0;
+    b.data[5][0] = 1e-30;
+    let d = BitDiff::of(&a, &b);
+    assert_eq!(
+        (d.pixels, d.signed_zero_only, d.coverage),
+        (2, 1, 0),
+        "{d:?}"
+    );
+    let mut c = a.clone();
+    c.coverage = Some(vec![1.0; 12]);
+    assert_eq!(
+        BitDiff::of(&a, &c).coverage,
+        12,
+        "coverage only in one image"
+    );
+    assert!(BitDiff::of(&a, &b).describe().contains("2 pixels differ"));
+}
+
 #[test]
 fn sweep_reports_build_error_against_direct() {
     let d = tmp("sweep-build");

@@ -1,4 +1,4 @@
-//! Compares two EXR images bit for bit, colour and coverage (`cargo run --release -p renderers --example exr_bits -- A.exr B.exr`; exit 1 if any bit differs). `ptbench compare`'s "max 0" cannot see −0 against +0, and `cmp` of the files is no test: the exr crate writes chunks in the order they finish.
+//! Compares two EXR images bit for bit, colour and coverage (`cargo run --release -p renderers --example exr_bits -- A.exr B.exr`; exit 1 if any bit differs). `ptbench compare` prints the same count in its "bits" line but always exits 0, and `cmp` of the files is no test: the exr crate writes chunks in the order they finish.
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let x = renderers::image::Image::read_exr(std::path::Path::new(&a[1])).unwrap();
