@@ -6,7 +6,9 @@
 //! `N_SCALAR=64` changes the 2D/3D tables' size (to tell memory from arithmetic cost);
 //! `TF=spiky` (or `bluntfin`, `steps`) times a hard TF instead of `smooth`. `REPS=1` runs
 //! each stream once instead of 9 times (for instruction counts: `valgrind --tool=callgrind
-//! --toggle-collect='fits::simd::dispatch_avx2*'`).
+//! --toggle-collect='fits::simd::dispatch_avx2*'`). `STREAM=peer` times issue 10's peer stream
+//! instead ([`fits::streams::peer`]: 46³ segments over the TF's range, `l ∈ [0, 2]`, the
+//! segments of `hard_tf segments` and `bench/peer/run.sh`), for instructions per segment.
 
 use std::time::Instant;
 
@@ -21,7 +23,7 @@ fn now() -> f64 {
     T0.with(|t| t.elapsed().as_secs_f64())
 }
 
-fn best_rate(mut f: impl FnMut()) -> f64 {
+fn best_rate(n: usize, mut f: impl FnMut()) -> f64 {
     let reps: usize = std::env::var("REPS").map_or(9, |r| r.parse().expect("REPS: a count"));
     let mut best = f64::INFINITY;
     for _ in 0..reps.max(1) {
@@ -29,7 +31,7 @@ fn best_rate(mut f: impl FnMut()) -> f64 {
         f();
         best = best.min(now() - t0);
     }
-    N as f64 / best / 1e6
+    n as f64 / best / 1e6
 }
 
 fn main() {
@@ -42,19 +44,23 @@ fn main() {
         spec.n_scalar = n.parse().expect("N_SCALAR: a texel count");
     }
     let l_max = spec.l_max as f32;
-    let streams = [
-        (
-            "stratified",
-            streams::stratified(N, lo as f32, hi as f32, l_max),
-        ),
-        (
-            "coherent",
-            streams::coherent(N, lo as f32, hi as f32, l_max),
-        ),
-    ];
+    let streams = if std::env::var("STREAM").is_ok_and(|s| s == "peer") {
+        vec![("peer", streams::peer(46, lo as f32, hi as f32, 2.0))]
+    } else {
+        vec![
+            (
+                "stratified",
+                streams::stratified(N, lo as f32, hi as f32, l_max),
+            ),
+            (
+                "coherent",
+                streams::coherent(N, lo as f32, hi as f32, l_max),
+            ),
+        ]
+    };
     let mut out = vec![[0f32; 4]; N];
     for (sname, segs) in &streams {
-        let r = best_rate(|| {
+        let r = best_rate(segs.len(), || {
             let segs = std::hint::black_box(segs.as_slice());
             for (s, o) in segs.iter().zip(out.iter_mut()) {
                 *o = [s.sf, s.sb, s.l, 1.0];
@@ -71,7 +77,10 @@ fn main() {
         let m = Method::build(desc.name, &tf, &spec).expect("builds");
         for (sname, segs) in &streams {
             let segs: &[Segment] = segs;
-            let r = best_rate(|| m.integrate_batch(std::hint::black_box(segs), &mut out));
+            let out = &mut out[..segs.len()];
+            let r = best_rate(segs.len(), || {
+                m.integrate_batch(std::hint::black_box(segs), out)
+            });
             println!("{:<12} {sname:<10} {r:7.1} M/s", desc.name);
         }
     }
