@@ -50,7 +50,7 @@
 
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::special::{
-    EXPM1_SERIES_DEPTH, PieceWeights, SERIES_DEPTH, cheb_coord, cheb_eval, closed_psi,
+    EXPM1_SERIES_DEPTH, PieceWeights, ROUND_MAGIC, SERIES_DEPTH, cheb_coord, cheb_eval, closed_psi,
     closed_setup, closed_weights, exp_neg, one_minus_exp_neg, piece_weights, psi_closed,
     series_weights, taylor_one_minus_exp_neg,
 };
@@ -101,6 +101,71 @@ pub struct Analytic {
     /// The knots padded with `+∞` to [`LINEAR_SCAN_KNOTS`] (where they fit), for the
     /// branch-free counts.
     scan: [f64; LINEAR_SCAN_KNOTS],
+    /// The counts by bucket ([`Analytic::bucket_count`]), where the knots fit them.
+    buckets: Option<Box<Buckets>>,
+}
+
+/// Buckets of the scalar axis for [`Analytic::bucket_count`]: `f(s) = min(max((s − lo)·scale,
+/// 0), B − 1)` rounded, `B =` [`COUNT_BUCKETS`]; `first[b]` the number of knots `k` with
+/// `f(k) < b`; `knots` the knots padded with NaN (never `≤` or `<` anything).
+#[derive(Clone, Debug)]
+struct Buckets {
+    lo: f64,
+    scale: f64,
+    first: [u8; COUNT_BUCKETS],
+    knots: [f64; 2 * LINEAR_SCAN_KNOTS],
+}
+
+/// Buckets of [`Buckets`] (a power of two: the index is masked, no bounds check).
+const COUNT_BUCKETS: usize = 128;
+
+impl Buckets {
+    /// The buckets of `knots` (sorted), if at most [`LINEAR_SCAN_KNOTS`] knots, none of
+    /// them outside the f64 range, and at most two in any bucket.
+    fn new(knots: &[f64]) -> Option<Box<Self>> {
+        let n = knots.len();
+        if n == 0 || n > LINEAR_SCAN_KNOTS || !knots.iter().all(|k| k.is_finite()) {
+            return None;
+        }
+        let span = knots[n - 1] - knots[0];
+        let scale = COUNT_BUCKETS as f64 / span;
+        let scale = if span > 0.0 && scale.is_finite() {
+            scale
+        } else {
+            0.0
+        };
+        let mut b = Buckets {
+            lo: knots[0],
+            scale,
+            first: [0; COUNT_BUCKETS],
+            knots: [f64::NAN; 2 * LINEAR_SCAN_KNOTS],
+        };
+        b.knots[..n].copy_from_slice(knots);
+        let mut per = [0usize; COUNT_BUCKETS];
+        for &k in knots {
+            per[b.bucket(k)] += 1;
+        }
+        if per.iter().any(|&c| c > 2) {
+            return None;
+        }
+        let mut below = 0;
+        for (f, c) in b.first.iter_mut().zip(per) {
+            *f = below as u8;
+            below += c;
+        }
+        Some(Box::new(b))
+    }
+
+    /// `f(s)`: monotone in `s` (every step rounds monotonically), 0 for NaN. The index is
+    /// `x` rounded to the nearest integer by the 1.5·2^52 trick (monotone too; `as usize`,
+    /// a saturating conversion, took 15 instructions).
+    #[inline(always)]
+    fn bucket(&self, s: f64) -> usize {
+        let x = ((s - self.lo) * self.scale)
+            .max(0.0)
+            .min((COUNT_BUCKETS - 1) as f64);
+        ((x + ROUND_MAGIC).to_bits() - ROUND_MAGIC.to_bits()) as usize & (COUNT_BUCKETS - 1)
+    }
 }
 
 impl Analytic {
@@ -153,12 +218,14 @@ impl Analytic {
         if n <= LINEAR_SCAN_KNOTS {
             scan[..n].copy_from_slice(&knots);
         }
+        let buckets = Buckets::new(&knots);
         Analytic {
             tf: tf.clone(),
             knots,
             cells,
             ends,
             scan,
+            buckets,
         }
     }
 
@@ -451,13 +518,17 @@ impl Acc {
 const LINEAR_SCAN_KNOTS: usize = 16;
 
 impl Analytic {
-    /// Number of knots `≤ s`: `partition_point(|x| x <= s)`; over the fixed-size padded
-    /// copy [`Analytic::scan`] (`+∞` beyond the knots, never `≤` a finite `s`) where the
-    /// knots fit it, so the count is a few vector compares (as a loop over the slice of
-    /// unknown length it stayed scalar: about 60 instructions per segment on `spiky`).
+    /// Number of knots `≤ s`: `partition_point(|x| x <= s)`; by bucket
+    /// ([`Analytic::bucket_count`]) where the knots fit the buckets, else over the
+    /// fixed-size padded copy [`Analytic::scan`] (`+∞` beyond the knots, never `≤` a finite
+    /// `s`) where the knots fit it, so the count is a few vector compares (as a loop over
+    /// the slice of unknown length it stayed scalar: about 60 instructions per segment on
+    /// `spiky`).
     #[inline(always)]
     pub(crate) fn count_le(&self, s: f64) -> usize {
-        if self.knots.len() <= LINEAR_SCAN_KNOTS {
+        if let Some(b) = &self.buckets {
+            Self::bucket_count::<true>(b, s)
+        } else if self.knots.len() <= LINEAR_SCAN_KNOTS {
             self.scan.iter().map(|&x| (x <= s) as usize).sum()
         } else {
             self.knots.partition_point(|&x| x <= s)
@@ -467,11 +538,28 @@ impl Analytic {
     /// Number of knots `< s`: `partition_point(|x| x < s)` (as [`Analytic::count_le`]).
     #[inline(always)]
     fn count_lt(&self, s: f64) -> usize {
-        if self.knots.len() <= LINEAR_SCAN_KNOTS {
+        if let Some(b) = &self.buckets {
+            Self::bucket_count::<false>(b, s)
+        } else if self.knots.len() <= LINEAR_SCAN_KNOTS {
             self.scan.iter().map(|&x| (x < s) as usize).sum()
         } else {
             self.knots.partition_point(|&x| x < s)
         }
+    }
+
+    /// [`Analytic::count_le`] (`LE`) or [`Analytic::count_lt`] (`!LE`) of finite or NaN `s`
+    /// by bucket: the knots in buckets before `f(s)` are `< s` and those in buckets after
+    /// it `> s` ([`Buckets::bucket`] is monotone), so the count is the knots before `s`'s
+    /// bucket plus those of its (at most two) that are `≤ s` (`< s`); the next two knots
+    /// are compared whatever bucket they are in (those of a later bucket are `> s`, the
+    /// padding NaN). A multiply, a load and two compares, no branch: about half the
+    /// instructions of the vector scan.
+    #[inline(always)]
+    fn bucket_count<const LE: bool>(b: &Buckets, s: f64) -> usize {
+        let i0 = b.first[b.bucket(s)] as usize;
+        let below = |x: f64| (if LE { x <= s } else { x < s }) as usize;
+        let k = &b.knots;
+        i0 + below(k[i0 & (k.len() - 1)]) + below(k[(i0 + 1) & (k.len() - 1)])
     }
 
     /// For finite `s`, [`Analytic::count_le`] (`LE`) or [`Analytic::count_lt`] (`!LE`),
@@ -1267,6 +1355,53 @@ pub(crate) mod tests {
                 start = end;
             }
         }
+    }
+
+    /// The counts by bucket are the partition points, at the knots, one ulp either side,
+    /// between and outside them and at random scalars, on every TF whose knots fit the
+    /// buckets (the hard built-ins among them), and NaN counts 0 as the scan did.
+    #[test]
+    fn bucket_counts_are_partition_points() {
+        let mut tfs = bit_test_tfs();
+        for name in ["steps", "smooth", "opaque"] {
+            tfs.push(crate::tf::builtin(name).unwrap());
+        }
+        let mut bucketed = 0;
+        for tf in tfs {
+            let m = Analytic::new(&tf);
+            let Some(b) = &m.buckets else { continue };
+            bucketed += 1;
+            let k = &m.knots;
+            let mut xs: Vec<f64> = Vec::new();
+            for &x in k {
+                xs.extend([x, x.next_up(), x.next_down()]);
+            }
+            for w in k.windows(2) {
+                xs.push(0.5 * (w[0] + w[1]));
+            }
+            let (lo, hi) = (k[0], k[k.len() - 1]);
+            let mut r = 1u64;
+            for _ in 0..20000 {
+                r = r.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                let u = (r >> 11) as f64 / (1u64 << 53) as f64;
+                xs.push(lo - 0.1 + (hi - lo + 0.2) * u);
+            }
+            xs.extend([-1e300, 1e300, f64::MAX, f64::MIN, lo - 1.0, hi + 1.0]);
+            for &x in &xs {
+                let le = k.partition_point(|&y| y <= x);
+                let lt = k.partition_point(|&y| y < x);
+                assert_eq!(Analytic::bucket_count::<true>(b, x), le, "le {x}");
+                assert_eq!(Analytic::bucket_count::<false>(b, x), lt, "lt {x}");
+            }
+            assert_eq!(Analytic::bucket_count::<true>(b, f64::NAN), 0);
+        }
+        // golden_like, bluntfin, opaque, spiky, smooth, steps at least.
+        assert!(bucketed >= 6, "{bucketed} TFs bucketed");
+        assert!(
+            Analytic::new(&crate::tf::builtin("spiky").unwrap())
+                .buckets
+                .is_some()
+        );
     }
 
     /// `count_from` from any hint is `count_le` / `count_lt`, at the knots themselves, between
