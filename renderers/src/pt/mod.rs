@@ -1123,22 +1123,36 @@ const FLUSH_FRAGMENTS: usize = 2048;
 const LANES: usize = 8;
 
 /// Capacity of the fragment buffers: a flush is due at [`FLUSH_FRAGMENTS`], one primitive
-/// adds at most a tile's pixels, and a row's last block of [`LANES`] may write that many
-/// entries past its end (overwritten later, never shaded).
+/// adds at most a tile's pixels, and a span's pixel indices and [`tri_segments`] write
+/// up to [`LANES`] entries past a triangle's last (overwritten later, never shaded).
 const FRAG_CAP: usize = FLUSH_FRAGMENTS + TILE * TILE + LANES;
 
+/// A run of fragments at consecutive pixels of one tile row: `len` pixels from tile pixel
+/// `base` (one triangle's covered span of a row, or one pixel of a near-plane cell).
+#[derive(Clone, Copy, Debug, Default)]
+struct Span {
+    base: u16,
+    len: u16,
+}
+
 /// The fragments gathered before a flush (per-thread scratch, reused across tiles): fixed
-/// buffers of [`FRAG_CAP`] entries, the first `n` valid (written by index, no push).
+/// buffers of [`FRAG_CAP`] entries, the first `n` valid (written by index, no push), and
+/// the spans that place them, the first `ns` valid (fragment `k` of the buffers belongs to
+/// the span whose lengths so far reach past `k`).
 struct Frags {
     n: usize,
     /// Their segments (unless the shader's attributes are RGBA).
     segs: Vec<Segment>,
     /// Their tags (only for a `TAGGED` shader).
     tags: Vec<u32>,
-    /// Their pixels in the tile.
-    idx: Vec<u16>,
     /// Their colours.
     rgba: Vec<[f32; 4]>,
+    /// Their pixels in the tile, one by one (only for screen-linear segments, which
+    /// [`tri_segments`] makes from them 4 at a time across a triangle's spans).
+    idx: Vec<u16>,
+    ns: usize,
+    /// Their pixels in the tile, a span at a time.
+    spans: Vec<Span>,
 }
 
 impl Default for Frags {
@@ -1154,8 +1168,10 @@ impl Default for Frags {
                 FRAG_CAP
             ],
             tags: vec![0; FRAG_CAP],
-            idx: vec![0; FRAG_CAP],
             rgba: vec![[0.0; 4]; FRAG_CAP],
+            idx: vec![0; FRAG_CAP],
+            ns: 0,
+            spans: vec![Span::default(); FRAG_CAP],
         }
     }
 }
@@ -1172,32 +1188,44 @@ fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 
     if n == 0 {
         return 0;
     }
+    let ns = f.ns;
     f.n = 0;
+    f.ns = 0;
     if !S::RGBA {
         shader.shade(&f.segs[..n], &f.tags[..n], &mut f.rgba[..n]);
     }
     let px: &mut [[f32; 4]; TILE * TILE] = px.try_into().expect("a tile's pixels");
+    // A span's pixels are consecutive and distinct: blended in a plain loop, in order.
+    let mut k = 0;
     if ctx.fb == Framebuffer::F32 {
-        for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
-            blend_over(&mut px[p as usize & (TILE * TILE - 1)], src);
+        for s in &f.spans[..ns] {
+            let (b, len) = (s.base as usize, s.len as usize);
+            for (d, src) in px[b..b + len].iter_mut().zip(&f.rgba[k..k + len]) {
+                blend_over(d, src);
+            }
+            k += len;
         }
     } else {
-        for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
-            let d = &mut px[p as usize & (TILE * TILE - 1)];
-            // An 8-bit target's blender sees the fragment's colour at the target's
-            // precision: round the source too, then the blend result (with the source
-            // unrounded the emulation differed from lavapipe's Rgba8Unorm blending by 4e-3
-            // mean, 10 levels max; rounded: 2.4e-5 mean, 1 level max; test
-            // `gpu_u8_framebuffer_*`). (The same for f16, rounded to nearest; lavapipe's
-            // Rgba16Float blender rounds toward zero instead: test
-            // `gpu_f16_framebuffer_*`.)
-            let src = src.map(|v| ctx.fb.round(v));
-            let t = 1.0 - src[3];
-            for c in 0..4 {
-                d[c] = ctx.fb.round(src[c] + t * d[c]);
+        for s in &f.spans[..ns] {
+            let (b, len) = (s.base as usize, s.len as usize);
+            for (d, src) in px[b..b + len].iter_mut().zip(&f.rgba[k..k + len]) {
+                // An 8-bit target's blender sees the fragment's colour at the target's
+                // precision: round the source too, then the blend result (with the source
+                // unrounded the emulation differed from lavapipe's Rgba8Unorm blending by
+                // 4e-3 mean, 10 levels max; rounded: 2.4e-5 mean, 1 level max; test
+                // `gpu_u8_framebuffer_*`). (The same for f16, rounded to nearest;
+                // lavapipe's Rgba16Float blender rounds toward zero instead: test
+                // `gpu_f16_framebuffer_*`.)
+                let src = src.map(|v| ctx.fb.round(v));
+                let t = 1.0 - src[3];
+                for c in 0..4 {
+                    d[c] = ctx.fb.round(src[c] + t * d[c]);
+                }
             }
+            k += len;
         }
     }
+    debug_assert_eq!(k, n);
     n as u64
 }
 
@@ -1295,7 +1323,11 @@ fn near_fragments<S: Shader>(
             };
             let p = (j as usize - oy) * TILE + (i as usize - ox);
             let n = f.n;
-            f.idx[n] = p as u16;
+            f.spans[f.ns] = Span {
+                base: p as u16,
+                len: 1,
+            };
+            f.ns += 1;
             cov[p] = 1.0;
             if S::TAGGED {
                 f.tags[n] = tag;
@@ -1332,6 +1364,7 @@ fn raster_tile<S: Shader>(
         .with(|s| s.borrow_mut().take())
         .unwrap_or_else(|| Box::new(Frags::default()));
     f.n = 0;
+    f.ns = 0;
     let n = fits::simd::dispatch_fn(
         #[inline(always)]
         || raster_tile_body(ctx, ti, list, chunk, px, cov, shader, &mut f),
@@ -1401,9 +1434,11 @@ fn tri_segments_avx2(
     let zero = _mm_setzero_ps();
     let mut k = 0;
     while k < n {
-        // Four u16 pixel indices (k + 4 ≤ n + LANES ≤ idx.len()).
-        let i = &idx[k..k + 4];
-        let iv = _mm_set_epi32(i[3] as i32, i[2] as i32, i[1] as i32, i[0] as i32);
+        // Four u16 pixel indices (k + 4 ≤ n + LANES ≤ idx.len()), one 8-byte load widened.
+        let i: &[u16; 4] = idx[k..k + 4].try_into().expect("4");
+        // SAFETY: `i` is 4 u16, 8 readable bytes; an unaligned load is allowed.
+        #[allow(unsafe_code)]
+        let iv = _mm_cvtepu16_epi32(unsafe { _mm_loadl_epi64(i.as_ptr().cast::<__m128i>()) });
         let xi = _mm_add_epi32(_mm_and_si128(iv, mask), o_x);
         let yi = _mm_add_epi32(_mm_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv), o_y);
         let xc = _mm256_add_pd(_mm256_cvtepi32_pd(xi), half);
@@ -1726,6 +1761,9 @@ fn raster_tile_body<S: Shader>(
         (oy + TILE).min(ctx.h) as i32 - 1,
     );
     let cov: &mut [f32; TILE * TILE] = cov.try_into().expect("a tile's coverage");
+    // The pixels covered by triangles, a mask per tile row (set into `cov` at the end: a
+    // few operations per span where `fill` called memset).
+    let mut rowcov = [0u64; TILE];
     let mut fragments = 0u64;
     let tris = &chunk.tris[..];
     for (n, &k) in list.iter().enumerate() {
@@ -1777,25 +1815,46 @@ fn raster_tile_body<S: Shader>(
         let (lo3, hi3) = ([t.lo[0], t.lo[1], t.lo[2]], [t.hi[0], t.hi[1], t.hi[2]]);
         let screen = !S::RGBA && ctx.mode != AttrMode::Perspective;
         let start = f.n;
+        // The counts and buffers as locals (in registers; through `f` every write to a
+        // buffer reloaded them).
+        let (mut n, mut ns) = (f.n, f.ns);
+        let (spans, idx, tags) = (&mut f.spans[..], &mut f.idx[..], &mut f.tags[..]);
+        let (segs, rgba) = (&mut f.segs[..], &mut f.rgba[..]);
         // The fragments of row `j`'s covered span `[first, last]` (pixels from `x0`).
         let mut span = inline_span(
             #[inline(always)]
             |j: i32, first: i64, last: i64| {
-                let yc = j as f64 + 0.5;
                 let xs = x0 + first as i32;
                 let len = (last - first + 1) as usize;
-                let base = (j as usize - oy) * TILE + (xs as usize - ox);
-                cov[base..base + len].fill(1.0);
-                let n0 = f.n;
-                for (q, d) in f.idx[n0..n0 + len].iter_mut().enumerate() {
-                    *d = (base + q) as u16;
-                }
+                let (r, c) = (j as usize - oy, xs as usize - ox);
+                let base = r * TILE + c;
+                rowcov[r] |= (u64::MAX >> (64 - len)) << c;
+                let n0 = n;
+                spans[ns] = Span {
+                    base: base as u16,
+                    len: len as u16,
+                };
+                ns += 1;
                 if S::TAGGED {
-                    f.tags[n0..n0 + len].fill(t.tag);
+                    tags[n0..n0 + len].fill(t.tag);
                 }
                 if screen {
-                    // Screen-linear (Sf, Sb, l): computed below for the whole triangle.
+                    // Screen-linear (Sf, Sb, l): computed below for the whole triangle, from
+                    // the pixel indices, written LANES at a time (a fixed-size block the
+                    // compiler stores as one vector; the last block's slack is overwritten
+                    // by the next span or never read).
+                    let mut q = 0;
+                    while q < len {
+                        let d: &mut [u16; LANES] = (&mut idx[n0 + q..n0 + q + LANES])
+                            .try_into()
+                            .expect("LANES");
+                        for (i, d) in d.iter_mut().enumerate() {
+                            *d = (base + q + i) as u16;
+                        }
+                        q += LANES;
+                    }
                 } else {
+                    let yc = j as f64 + 0.5;
                     for q in 0..len {
                         let xc = (xs + q as i32) as f64 + 0.5;
                         let mut a = [0.0f32; 4];
@@ -1804,11 +1863,11 @@ fn raster_tile_body<S: Shader>(
                             a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
                         }
                         if S::RGBA {
-                            f.rgba[n0 + q] = a;
+                            rgba[n0 + q] = a;
                         } else {
                             let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
                             let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
-                            f.segs[n0 + q] = Segment {
+                            segs[n0 + q] = Segment {
                                 sf: (a[1] as f64 * zf) as f32,
                                 sb: (a[3] as f64 * zb) as f32,
                                 l: ((zb - zf) / cos).max(0.0) as f32,
@@ -1816,7 +1875,7 @@ fn raster_tile_body<S: Shader>(
                         }
                     }
                 }
-                f.n = n0 + len;
+                n = n0 + len;
             },
         );
         if edges_fit_i32(&row, &inc, &down, kw, (y1 - y0) as i64) {
@@ -1896,11 +1955,12 @@ fn raster_tile_body<S: Shader>(
                 &pl3,
                 &lo3,
                 &hi3,
-                &f.idx[start..f.n + LANES],
-                &mut f.segs[start..f.n + LANES],
+                &idx[start..n + LANES],
+                &mut segs[start..n + LANES],
                 (ox, oy),
             );
         }
+        (f.n, f.ns) = (n, ns);
         // Fragments of several triangles are shaded together (shading does not read the
         // framebuffer) and blended in order, which keeps batches long for small triangles.
         if f.n >= FLUSH_FRAGMENTS {
@@ -1908,6 +1968,13 @@ fn raster_tile_body<S: Shader>(
         }
     }
     fragments += flush(ctx, shader, f, px);
+    for (r, &m) in rowcov.iter().enumerate() {
+        let mut m = m;
+        while m != 0 {
+            cov[r * TILE + m.trailing_zeros() as usize] = 1.0;
+            m &= m - 1;
+        }
+    }
     fragments
 }
 
