@@ -1408,8 +1408,9 @@ fn tri_segments(
     tri_segments_portable(pl, lo, hi, idx, out, o)
 }
 
-/// [`tri_segments_portable`] in AVX2 intrinsics, 4 fragments a step: the same operations
-/// in the same order per lane (no fused multiply-add), so the same bits.
+/// [`tri_segments_portable`] in AVX2 intrinsics, [`LANES`] fragments a step (f64 planes
+/// 4 lanes at a time, the f32 clamps and the transpose 8): the same operations in the
+/// same order per lane (no fused multiply-add), so the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
@@ -1426,49 +1427,60 @@ fn tri_segments_avx2(
     let c0 = pl.map(|p| _mm256_set1_pd(p[0]));
     let cx = pl.map(|p| _mm256_set1_pd(p[1]));
     let cy = pl.map(|p| _mm256_set1_pd(p[2]));
-    let lo = lo.map(|l| _mm_set1_ps(l));
-    let hi = hi.map(|h| _mm_set1_ps(h));
-    let (o_x, o_y) = (_mm_set1_epi32(ox as i32), _mm_set1_epi32(oy as i32));
-    let mask = _mm_set1_epi32(TILE as i32 - 1);
+    let lo = lo.map(|l| _mm256_set1_ps(l));
+    let hi = hi.map(|h| _mm256_set1_ps(h));
+    let (o_x, o_y) = (_mm256_set1_epi32(ox as i32), _mm256_set1_epi32(oy as i32));
+    let mask = _mm256_set1_epi32(TILE as i32 - 1);
     let half = _mm256_set1_pd(0.5);
-    let zero = _mm_setzero_ps();
+    let zero = _mm256_setzero_ps();
     let mut k = 0;
     while k < n {
-        // Four u16 pixel indices (k + 4 ≤ n + LANES ≤ idx.len()), one 8-byte load widened.
-        let i: &[u16; 4] = idx[k..k + 4].try_into().expect("4");
-        // SAFETY: `i` is 4 u16, 8 readable bytes; an unaligned load is allowed.
+        // Eight u16 pixel indices (k + 8 ≤ n + LANES ≤ idx.len()), one load widened.
+        let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
+        // SAFETY: `i` is 8 u16, 16 readable bytes; an unaligned load is allowed.
         #[allow(unsafe_code)]
-        let iv = _mm_cvtepu16_epi32(unsafe { _mm_loadl_epi64(i.as_ptr().cast::<__m128i>()) });
-        let xi = _mm_add_epi32(_mm_and_si128(iv, mask), o_x);
-        let yi = _mm_add_epi32(_mm_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv), o_y);
-        let xc = _mm256_add_pd(_mm256_cvtepi32_pd(xi), half);
-        let yc = _mm256_add_pd(_mm256_cvtepi32_pd(yi), half);
+        let iv = _mm256_cvtepu16_epi32(unsafe { _mm_loadu_si128(i.as_ptr().cast::<__m128i>()) });
+        let xi = _mm256_add_epi32(_mm256_and_si256(iv, mask), o_x);
+        let yi = _mm256_add_epi32(
+            _mm256_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv),
+            o_y,
+        );
+        let f64s = |v: __m256i| {
+            [
+                _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_castsi256_si128(v)), half),
+                _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_extracti128_si256::<1>(v)), half),
+            ]
+        };
+        let (xc, yc) = (f64s(xi), f64s(yi));
         let mut a = [zero; 3];
         for c in 0..3 {
-            let v = _mm256_add_pd(
-                _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc)),
-                _mm256_mul_pd(cy[c], yc),
-            );
-            let v = _mm256_cvtpd_ps(v);
+            let v = |h: usize| {
+                _mm256_cvtpd_ps(_mm256_add_pd(
+                    _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc[h])),
+                    _mm256_mul_pd(cy[c], yc[h]),
+                ))
+            };
+            let v = _mm256_set_m128(v(1), v(0));
             // `if v >= lo { v } else { lo }`, then `if v > hi { hi } else { v }`.
-            let v = _mm_blendv_ps(lo[c], v, _mm_cmpge_ps(v, lo[c]));
-            a[c] = _mm_blendv_ps(v, hi[c], _mm_cmpgt_ps(v, hi[c]));
+            let v = _mm256_blendv_ps(lo[c], v, _mm256_cmp_ps::<_CMP_GE_OS>(v, lo[c]));
+            a[c] = _mm256_blendv_ps(v, hi[c], _mm256_cmp_ps::<_CMP_GT_OS>(v, hi[c]));
         }
         // `l`: `if l > 0 { l } else { 0 }`.
-        a[2] = _mm_and_ps(a[2], _mm_cmpgt_ps(a[2], zero));
-        // Transpose to (sf, sb, l, ·) per fragment; each 16-byte store's last lane is
-        // overwritten by the next fragment (the last one's lands in the slack).
-        let t0 = _mm_unpacklo_ps(a[0], a[1]); // s0 b0 s1 b1
-        let t1 = _mm_unpackhi_ps(a[0], a[1]); // s2 b2 s3 b3
-        let t2 = _mm_unpacklo_ps(a[2], zero); // l0 0 l1 0
-        let t3 = _mm_unpackhi_ps(a[2], zero); // l2 0 l3 0
+        a[2] = _mm256_and_ps(a[2], _mm256_cmp_ps::<_CMP_GT_OS>(a[2], zero));
+        // Transpose to (sf, sb, l, ·) per fragment, in each 128-bit half (fragments q and
+        // q + 4); each 16-byte store's last lane is overwritten by the next fragment's
+        // store (the last one's lands in the slack), so they go in fragment order.
+        let t0 = _mm256_castps_pd(_mm256_unpacklo_ps(a[0], a[1])); // s0 b0 s1 b1 | s4 ..
+        let t1 = _mm256_castps_pd(_mm256_unpackhi_ps(a[0], a[1])); // s2 b2 s3 b3 | s6 ..
+        let t2 = _mm256_castps_pd(_mm256_unpacklo_ps(a[2], zero)); // l0 0 l1 0 | l4 ..
+        let t3 = _mm256_castps_pd(_mm256_unpackhi_ps(a[2], zero)); // l2 0 l3 0 | l6 ..
         let f = [
-            _mm_movelh_ps(t0, t2),
-            _mm_movehl_ps(t2, t0),
-            _mm_movelh_ps(t1, t3),
-            _mm_movehl_ps(t3, t1),
+            _mm256_castpd_ps(_mm256_unpacklo_pd(t0, t2)),
+            _mm256_castpd_ps(_mm256_unpackhi_pd(t0, t2)),
+            _mm256_castpd_ps(_mm256_unpacklo_pd(t1, t3)),
+            _mm256_castpd_ps(_mm256_unpackhi_pd(t1, t3)),
         ];
-        let dst = &mut out[k..k + 5];
+        let dst = &mut out[k..k + LANES + 1];
         // From the slice, not from `&mut dst[q]`: a pointer made from a reference to one
         // 12-byte `Segment` may not write the 16 bytes below (outside that reference's
         // provenance: undefined behaviour by Rust's aliasing rules, though the machine
@@ -1477,14 +1489,24 @@ fn tri_segments_avx2(
         for (q, v) in f.iter().enumerate() {
             // SAFETY: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from element
             // `q < 4` of `dst` are that element and the first field of element `q + 1`,
-            // both inside `dst` (5 elements), whose pointer `base` may write all of it;
+            // both inside `dst` (9 elements), whose pointer `base` may write all of it;
             // unaligned stores are allowed.
             #[allow(unsafe_code)]
             unsafe {
-                _mm_storeu_ps(base.add(q).cast::<f32>(), *v)
+                _mm_storeu_ps(base.add(q).cast::<f32>(), _mm256_castps256_ps128(*v))
             };
         }
-        k += 4;
+        for (q, v) in f.iter().enumerate() {
+            // SAFETY: as above for element `q + 4 < 8` and the first field of `q + 5 ≤ 8`.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm_storeu_ps(
+                    base.add(q + 4).cast::<f32>(),
+                    _mm256_extractf128_ps::<1>(*v),
+                )
+            };
+        }
+        k += LANES;
     }
 }
 
@@ -1883,9 +1905,12 @@ fn raster_tile_body<S: Shader>(
             // bounded just above), the row's covered pixels a mask per block of LANES (an
             // interval: the triangle is convex), blocks scanned left to right until the
             // interval ends (no per-triangle division, a few vector operations per block).
-            let ev0 = |e: usize| I32x8::ramp(row[e] as i32, inc[e] as i32);
-            let mut ev = [ev0(0), ev0(1), ev0(2)];
-            let dn = down.map(|d| I32x8::splat(d as i32));
+            // Per row, each edge's value at the box's left column (a scalar, moved down a
+            // row by one add) splatted and added to its ramp `[0, inc, …, 7·inc]`: the
+            // same i32 values as vectors moved down, fewer vectors live in the loop.
+            let ramp = inc.map(|d| I32x8::ramp(0, d as i32));
+            let mut r0 = row.map(|r| r as i32);
+            let dn = down.map(|d| d as i32);
             let step8 = inc.map(|d| I32x8::splat((d * LANES as i64) as i32));
             let nb = kw as usize / LANES + 1;
             // The box's pixels 0..=kw (kw < TILE ≤ 64) of a row's mask.
@@ -1894,7 +1919,8 @@ fn raster_tile_body<S: Shader>(
                 // The row's mask, LANES bits per block (the inside pixels are an interval
                 // also past kw: stop at the first empty block after a non-empty one).
                 let mut mask = 0u64;
-                let mut cur = ev;
+                let mut cur: [I32x8; 3] =
+                    std::array::from_fn(|e| I32x8::splat(r0[e]).wrapping_add(ramp[e]));
                 for b in 0..nb {
                     let m = I32x8::inside(&cur);
                     if m == 0 && mask != 0 {
@@ -1917,7 +1943,7 @@ fn raster_tile_body<S: Shader>(
                 };
                 // (Past the last row it may wrap: never read.)
                 for e in 0..3 {
-                    ev[e] = ev[e].wrapping_add(dn[e]);
+                    r0[e] = r0[e].wrapping_add(dn[e]);
                 }
                 if last >= 0 {
                     span(j, first, last);
