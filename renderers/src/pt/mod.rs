@@ -1917,16 +1917,19 @@ fn raster_tile_body<S: Shader>(
             let valid = u64::MAX >> (63 - kw as u32);
             for j in y0..=y1 {
                 // The row's mask, LANES bits per block (the inside pixels are an interval
-                // also past kw: stop at the first empty block after a non-empty one).
+                // also past kw: stop at the first block whose last pixel is outside once
+                // any pixel was inside).
                 let mut mask = 0u64;
                 let mut cur: [I32x8; 3] =
                     std::array::from_fn(|e| I32x8::splat(r0[e]).wrapping_add(ramp[e]));
                 for b in 0..nb {
                     let m = I32x8::inside(&cur);
-                    if m == 0 && mask != 0 {
+                    mask |= (m as u64) << (b * LANES);
+                    // The interval ended in this block or before it (its last pixel is
+                    // outside and some pixel of the row inside): no later block has any.
+                    if m >> (LANES - 1) == 0 && mask != 0 {
                         break;
                     }
-                    mask |= (m as u64) << (b * LANES);
                     // (Past the last block it may wrap: never read.)
                     for e in 0..3 {
                         cur[e] = cur[e].wrapping_add(step8[e]);
