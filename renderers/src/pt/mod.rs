@@ -1148,7 +1148,7 @@ struct Frags {
     /// Their colours.
     rgba: Vec<[f32; 4]>,
     /// Their pixels in the tile, one by one (only for screen-linear segments, which
-    /// [`tri_segments`] makes from them 4 at a time across a triangle's spans).
+    /// [`tri_segments`] makes from them 8 at a time across a triangle's spans).
     idx: Vec<u16>,
     ns: usize,
     /// Their pixels in the tile, a span at a time.
@@ -1784,7 +1784,7 @@ fn raster_tile_body<S: Shader>(
     );
     let cov: &mut [f32; TILE * TILE] = cov.try_into().expect("a tile's coverage");
     // The pixels covered by triangles, a mask per tile row (set into `cov` at the end: a
-    // few operations per span where `fill` called memset).
+    // few operations per span instead of a fill).
     let mut rowcov = [0u64; TILE];
     let mut fragments = 0u64;
     let tris = &chunk.tris[..];
