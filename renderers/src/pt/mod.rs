@@ -1212,22 +1212,36 @@ const FLUSH_FRAGMENTS: usize = 2048;
 const LANES: usize = 8;
 
 /// Capacity of the fragment buffers: a flush is due at [`FLUSH_FRAGMENTS`], one primitive
-/// adds at most a tile's pixels, and a row's last block of [`LANES`] may write that many
-/// entries past its end (overwritten later, never shaded).
+/// adds at most a tile's pixels, and a span's pixel indices and [`tri_segments`] write
+/// up to [`LANES`] entries past a triangle's last (overwritten later, never shaded).
 const FRAG_CAP: usize = FLUSH_FRAGMENTS + TILE * TILE + LANES;
 
+/// A run of fragments at consecutive pixels of one tile row: `len` pixels from tile pixel
+/// `base` (one triangle's covered span of a row, or one pixel of a near-plane cell).
+#[derive(Clone, Copy, Debug, Default)]
+struct Span {
+    base: u16,
+    len: u16,
+}
+
 /// The fragments gathered before a flush (per-thread scratch, reused across tiles): fixed
-/// buffers of [`FRAG_CAP`] entries, the first `n` valid (written by index, no push).
+/// buffers of [`FRAG_CAP`] entries, the first `n` valid (written by index, no push), and
+/// the spans that place them, the first `ns` valid (fragment `k` of the buffers belongs to
+/// the span whose lengths so far reach past `k`).
 struct Frags {
     n: usize,
     /// Their segments (unless the shader's attributes are RGBA).
     segs: Vec<Segment>,
     /// Their tags (only for a `TAGGED` shader).
     tags: Vec<u32>,
-    /// Their pixels in the tile.
-    idx: Vec<u16>,
     /// Their colours.
     rgba: Vec<[f32; 4]>,
+    /// Their pixels in the tile, one by one (only for screen-linear segments, which
+    /// [`tri_segments`] makes from them 8 at a time across a triangle's spans).
+    idx: Vec<u16>,
+    ns: usize,
+    /// Their pixels in the tile, a span at a time.
+    spans: Vec<Span>,
 }
 
 impl Default for Frags {
@@ -1243,8 +1257,10 @@ impl Default for Frags {
                 FRAG_CAP
             ],
             tags: vec![0; FRAG_CAP],
-            idx: vec![0; FRAG_CAP],
             rgba: vec![[0.0; 4]; FRAG_CAP],
+            idx: vec![0; FRAG_CAP],
+            ns: 0,
+            spans: vec![Span::default(); FRAG_CAP],
         }
     }
 }
@@ -1261,32 +1277,44 @@ fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 
     if n == 0 {
         return 0;
     }
+    let ns = f.ns;
     f.n = 0;
+    f.ns = 0;
     if !S::RGBA {
         shader.shade(&f.segs[..n], &f.tags[..n], &mut f.rgba[..n]);
     }
     let px: &mut [[f32; 4]; TILE * TILE] = px.try_into().expect("a tile's pixels");
+    // A span's pixels are consecutive and distinct: blended in a plain loop, in order.
+    let mut k = 0;
     if ctx.fb == Framebuffer::F32 {
-        for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
-            blend_over(&mut px[p as usize & (TILE * TILE - 1)], src);
+        for s in &f.spans[..ns] {
+            let (b, len) = (s.base as usize, s.len as usize);
+            for (d, src) in px[b..b + len].iter_mut().zip(&f.rgba[k..k + len]) {
+                blend_over(d, src);
+            }
+            k += len;
         }
     } else {
-        for (&p, src) in f.idx[..n].iter().zip(&f.rgba[..n]) {
-            let d = &mut px[p as usize & (TILE * TILE - 1)];
-            // An 8-bit target's blender sees the fragment's colour at the target's
-            // precision: round the source too, then the blend result (with the source
-            // unrounded the emulation differed from lavapipe's Rgba8Unorm blending by 4e-3
-            // mean, 10 levels max; rounded: 2.4e-5 mean, 1 level max; test
-            // `gpu_u8_framebuffer_*`). (The same for f16, rounded to nearest; lavapipe's
-            // Rgba16Float blender rounds toward zero instead: test
-            // `gpu_f16_framebuffer_*`.)
-            let src = src.map(|v| ctx.fb.round(v));
-            let t = 1.0 - src[3];
-            for c in 0..4 {
-                d[c] = ctx.fb.round(src[c] + t * d[c]);
+        for s in &f.spans[..ns] {
+            let (b, len) = (s.base as usize, s.len as usize);
+            for (d, src) in px[b..b + len].iter_mut().zip(&f.rgba[k..k + len]) {
+                // An 8-bit target's blender sees the fragment's colour at the target's
+                // precision: round the source too, then the blend result (with the source
+                // unrounded the emulation differed from lavapipe's Rgba8Unorm blending by
+                // 4e-3 mean, 10 levels max; rounded: 2.4e-5 mean, 1 level max; test
+                // `gpu_u8_framebuffer_*`). (The same for f16, rounded to nearest;
+                // lavapipe's Rgba16Float blender rounds toward zero instead: test
+                // `gpu_f16_framebuffer_*`.)
+                let src = src.map(|v| ctx.fb.round(v));
+                let t = 1.0 - src[3];
+                for c in 0..4 {
+                    d[c] = ctx.fb.round(src[c] + t * d[c]);
+                }
             }
+            k += len;
         }
     }
+    debug_assert_eq!(k, n);
     n as u64
 }
 
@@ -1384,7 +1412,11 @@ fn near_fragments<S: Shader>(
             };
             let p = (j as usize - oy) * TILE + (i as usize - ox);
             let n = f.n;
-            f.idx[n] = p as u16;
+            f.spans[f.ns] = Span {
+                base: p as u16,
+                len: 1,
+            };
+            f.ns += 1;
             cov[p] = 1.0;
             if S::TAGGED {
                 f.tags[n] = tag;
@@ -1421,6 +1453,7 @@ fn raster_tile<S: Shader>(
         .with(|s| s.borrow_mut().take())
         .unwrap_or_else(|| Box::new(Frags::default()));
     f.n = 0;
+    f.ns = 0;
     let n = fits::simd::dispatch_fn(
         #[inline(always)]
         || raster_tile_body(ctx, ti, list, chunk, px, cov, shader, &mut f),
@@ -1464,8 +1497,9 @@ fn tri_segments(
     tri_segments_portable(pl, lo, hi, idx, out, o)
 }
 
-/// [`tri_segments_portable`] in AVX2 intrinsics, 4 fragments a step: the same operations
-/// in the same order per lane (no fused multiply-add), so the same bits.
+/// [`tri_segments_portable`] in AVX2 intrinsics, [`LANES`] fragments a step (f64 planes
+/// 4 lanes at a time, the f32 clamps and the transpose 8): the same operations in the
+/// same order per lane (no fused multiply-add), so the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
@@ -1482,47 +1516,60 @@ fn tri_segments_avx2(
     let c0 = pl.map(|p| _mm256_set1_pd(p[0]));
     let cx = pl.map(|p| _mm256_set1_pd(p[1]));
     let cy = pl.map(|p| _mm256_set1_pd(p[2]));
-    let lo = lo.map(|l| _mm_set1_ps(l));
-    let hi = hi.map(|h| _mm_set1_ps(h));
-    let (o_x, o_y) = (_mm_set1_epi32(ox as i32), _mm_set1_epi32(oy as i32));
-    let mask = _mm_set1_epi32(TILE as i32 - 1);
+    let lo = lo.map(|l| _mm256_set1_ps(l));
+    let hi = hi.map(|h| _mm256_set1_ps(h));
+    let (o_x, o_y) = (_mm256_set1_epi32(ox as i32), _mm256_set1_epi32(oy as i32));
+    let mask = _mm256_set1_epi32(TILE as i32 - 1);
     let half = _mm256_set1_pd(0.5);
-    let zero = _mm_setzero_ps();
+    let zero = _mm256_setzero_ps();
     let mut k = 0;
     while k < n {
-        // Four u16 pixel indices (k + 4 ≤ n + LANES ≤ idx.len()).
-        let i = &idx[k..k + 4];
-        let iv = _mm_set_epi32(i[3] as i32, i[2] as i32, i[1] as i32, i[0] as i32);
-        let xi = _mm_add_epi32(_mm_and_si128(iv, mask), o_x);
-        let yi = _mm_add_epi32(_mm_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv), o_y);
-        let xc = _mm256_add_pd(_mm256_cvtepi32_pd(xi), half);
-        let yc = _mm256_add_pd(_mm256_cvtepi32_pd(yi), half);
+        // Eight u16 pixel indices (k + 8 ≤ n + LANES ≤ idx.len()), one load widened.
+        let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
+        // SAFETY: `i` is 8 u16, 16 readable bytes; an unaligned load is allowed.
+        #[allow(unsafe_code)]
+        let iv = _mm256_cvtepu16_epi32(unsafe { _mm_loadu_si128(i.as_ptr().cast::<__m128i>()) });
+        let xi = _mm256_add_epi32(_mm256_and_si256(iv, mask), o_x);
+        let yi = _mm256_add_epi32(
+            _mm256_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv),
+            o_y,
+        );
+        let f64s = |v: __m256i| {
+            [
+                _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_castsi256_si128(v)), half),
+                _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_extracti128_si256::<1>(v)), half),
+            ]
+        };
+        let (xc, yc) = (f64s(xi), f64s(yi));
         let mut a = [zero; 3];
         for c in 0..3 {
-            let v = _mm256_add_pd(
-                _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc)),
-                _mm256_mul_pd(cy[c], yc),
-            );
-            let v = _mm256_cvtpd_ps(v);
+            let v = |h: usize| {
+                _mm256_cvtpd_ps(_mm256_add_pd(
+                    _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc[h])),
+                    _mm256_mul_pd(cy[c], yc[h]),
+                ))
+            };
+            let v = _mm256_set_m128(v(1), v(0));
             // `if v >= lo { v } else { lo }`, then `if v > hi { hi } else { v }`.
-            let v = _mm_blendv_ps(lo[c], v, _mm_cmpge_ps(v, lo[c]));
-            a[c] = _mm_blendv_ps(v, hi[c], _mm_cmpgt_ps(v, hi[c]));
+            let v = _mm256_blendv_ps(lo[c], v, _mm256_cmp_ps::<_CMP_GE_OS>(v, lo[c]));
+            a[c] = _mm256_blendv_ps(v, hi[c], _mm256_cmp_ps::<_CMP_GT_OS>(v, hi[c]));
         }
         // `l`: `if l > 0 { l } else { 0 }`.
-        a[2] = _mm_and_ps(a[2], _mm_cmpgt_ps(a[2], zero));
-        // Transpose to (sf, sb, l, ·) per fragment; each 16-byte store's last lane is
-        // overwritten by the next fragment (the last one's lands in the slack).
-        let t0 = _mm_unpacklo_ps(a[0], a[1]); // s0 b0 s1 b1
-        let t1 = _mm_unpackhi_ps(a[0], a[1]); // s2 b2 s3 b3
-        let t2 = _mm_unpacklo_ps(a[2], zero); // l0 0 l1 0
-        let t3 = _mm_unpackhi_ps(a[2], zero); // l2 0 l3 0
+        a[2] = _mm256_and_ps(a[2], _mm256_cmp_ps::<_CMP_GT_OS>(a[2], zero));
+        // Transpose to (sf, sb, l, ·) per fragment, in each 128-bit half (fragments q and
+        // q + 4); each 16-byte store's last lane is overwritten by the next fragment's
+        // store (the last one's lands in the slack), so they go in fragment order.
+        let t0 = _mm256_castps_pd(_mm256_unpacklo_ps(a[0], a[1])); // s0 b0 s1 b1 | s4 ..
+        let t1 = _mm256_castps_pd(_mm256_unpackhi_ps(a[0], a[1])); // s2 b2 s3 b3 | s6 ..
+        let t2 = _mm256_castps_pd(_mm256_unpacklo_ps(a[2], zero)); // l0 0 l1 0 | l4 ..
+        let t3 = _mm256_castps_pd(_mm256_unpackhi_ps(a[2], zero)); // l2 0 l3 0 | l6 ..
         let f = [
-            _mm_movelh_ps(t0, t2),
-            _mm_movehl_ps(t2, t0),
-            _mm_movelh_ps(t1, t3),
-            _mm_movehl_ps(t3, t1),
+            _mm256_castpd_ps(_mm256_unpacklo_pd(t0, t2)),
+            _mm256_castpd_ps(_mm256_unpackhi_pd(t0, t2)),
+            _mm256_castpd_ps(_mm256_unpacklo_pd(t1, t3)),
+            _mm256_castpd_ps(_mm256_unpackhi_pd(t1, t3)),
         ];
-        let dst = &mut out[k..k + 5];
+        let dst = &mut out[k..k + LANES + 1];
         // From the slice, not from `&mut dst[q]`: a pointer made from a reference to one
         // 12-byte `Segment` may not write the 16 bytes below (outside that reference's
         // provenance: undefined behaviour by Rust's aliasing rules, though the machine
@@ -1531,14 +1578,24 @@ fn tri_segments_avx2(
         for (q, v) in f.iter().enumerate() {
             // SAFETY: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from element
             // `q < 4` of `dst` are that element and the first field of element `q + 1`,
-            // both inside `dst` (5 elements), whose pointer `base` may write all of it;
+            // both inside `dst` (9 elements), whose pointer `base` may write all of it;
             // unaligned stores are allowed.
             #[allow(unsafe_code)]
             unsafe {
-                _mm_storeu_ps(base.add(q).cast::<f32>(), *v)
+                _mm_storeu_ps(base.add(q).cast::<f32>(), _mm256_castps256_ps128(*v))
             };
         }
-        k += 4;
+        for (q, v) in f.iter().enumerate() {
+            // SAFETY: as above for element `q + 4 < 8` and the first field of `q + 5 ≤ 8`.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm_storeu_ps(
+                    base.add(q + 4).cast::<f32>(),
+                    _mm256_extractf128_ps::<1>(*v),
+                )
+            };
+        }
+        k += LANES;
     }
 }
 
@@ -1815,6 +1872,9 @@ fn raster_tile_body<S: Shader>(
         (oy + TILE).min(ctx.h) as i32 - 1,
     );
     let cov: &mut [f32; TILE * TILE] = cov.try_into().expect("a tile's coverage");
+    // The pixels covered by triangles, a mask per tile row (set into `cov` at the end: a
+    // few operations per span instead of a fill).
+    let mut rowcov = [0u64; TILE];
     let mut fragments = 0u64;
     let tris = &chunk.tris[..];
     for (n, &k) in list.iter().enumerate() {
@@ -1866,25 +1926,46 @@ fn raster_tile_body<S: Shader>(
         let (lo3, hi3) = ([t.lo[0], t.lo[1], t.lo[2]], [t.hi[0], t.hi[1], t.hi[2]]);
         let screen = !S::RGBA && ctx.mode != AttrMode::Perspective;
         let start = f.n;
+        // The counts and buffers as locals (in registers; through `f` every write to a
+        // buffer reloaded them).
+        let (mut n, mut ns) = (f.n, f.ns);
+        let (spans, idx, tags) = (&mut f.spans[..], &mut f.idx[..], &mut f.tags[..]);
+        let (segs, rgba) = (&mut f.segs[..], &mut f.rgba[..]);
         // The fragments of row `j`'s covered span `[first, last]` (pixels from `x0`).
         let mut span = inline_span(
             #[inline(always)]
             |j: i32, first: i64, last: i64| {
-                let yc = j as f64 + 0.5;
                 let xs = x0 + first as i32;
                 let len = (last - first + 1) as usize;
-                let base = (j as usize - oy) * TILE + (xs as usize - ox);
-                cov[base..base + len].fill(1.0);
-                let n0 = f.n;
-                for (q, d) in f.idx[n0..n0 + len].iter_mut().enumerate() {
-                    *d = (base + q) as u16;
-                }
+                let (r, c) = (j as usize - oy, xs as usize - ox);
+                let base = r * TILE + c;
+                rowcov[r] |= (u64::MAX >> (64 - len)) << c;
+                let n0 = n;
+                spans[ns] = Span {
+                    base: base as u16,
+                    len: len as u16,
+                };
+                ns += 1;
                 if S::TAGGED {
-                    f.tags[n0..n0 + len].fill(t.tag);
+                    tags[n0..n0 + len].fill(t.tag);
                 }
                 if screen {
-                    // Screen-linear (Sf, Sb, l): computed below for the whole triangle.
+                    // Screen-linear (Sf, Sb, l): computed below for the whole triangle, from
+                    // the pixel indices, written LANES at a time (a fixed-size block the
+                    // compiler stores as one vector; the last block's slack is overwritten
+                    // by the next span or never read).
+                    let mut q = 0;
+                    while q < len {
+                        let d: &mut [u16; LANES] = (&mut idx[n0 + q..n0 + q + LANES])
+                            .try_into()
+                            .expect("LANES");
+                        for (i, d) in d.iter_mut().enumerate() {
+                            *d = (base + q + i) as u16;
+                        }
+                        q += LANES;
+                    }
                 } else {
+                    let yc = j as f64 + 0.5;
                     for q in 0..len {
                         let xc = (xs + q as i32) as f64 + 0.5;
                         let mut a = [0.0f32; 4];
@@ -1893,11 +1974,11 @@ fn raster_tile_body<S: Shader>(
                             a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
                         }
                         if S::RGBA {
-                            f.rgba[n0 + q] = a;
+                            rgba[n0 + q] = a;
                         } else {
                             let (zf, zb) = (1.0 / a[0] as f64, 1.0 / a[2] as f64);
                             let cos = ctx.cam.ray_at(xc, yc).dir.dot(ctx.cam.forward);
-                            f.segs[n0 + q] = Segment {
+                            segs[n0 + q] = Segment {
                                 sf: (a[1] as f64 * zf) as f32,
                                 sb: (a[3] as f64 * zb) as f32,
                                 l: ((zb - zf) / cos).max(0.0) as f32,
@@ -1905,7 +1986,7 @@ fn raster_tile_body<S: Shader>(
                         }
                     }
                 }
-                f.n = n0 + len;
+                n = n0 + len;
             },
         );
         if edges_fit_i32(&row, &inc, &down, kw, (y1 - y0) as i64) {
@@ -1913,24 +1994,31 @@ fn raster_tile_body<S: Shader>(
             // bounded just above), the row's covered pixels a mask per block of LANES (an
             // interval: the triangle is convex), blocks scanned left to right until the
             // interval ends (no per-triangle division, a few vector operations per block).
-            let ev0 = |e: usize| I32x8::ramp(row[e] as i32, inc[e] as i32);
-            let mut ev = [ev0(0), ev0(1), ev0(2)];
-            let dn = down.map(|d| I32x8::splat(d as i32));
+            // Per row, each edge's value at the box's left column (a scalar, moved down a
+            // row by one add) splatted and added to its ramp `[0, inc, …, 7·inc]`: the
+            // same i32 values as vectors moved down, fewer vectors live in the loop.
+            let ramp = inc.map(|d| I32x8::ramp(0, d as i32));
+            let mut r0 = row.map(|r| r as i32);
+            let dn = down.map(|d| d as i32);
             let step8 = inc.map(|d| I32x8::splat((d * LANES as i64) as i32));
             let nb = kw as usize / LANES + 1;
             // The box's pixels 0..=kw (kw < TILE ≤ 64) of a row's mask.
             let valid = u64::MAX >> (63 - kw as u32);
             for j in y0..=y1 {
                 // The row's mask, LANES bits per block (the inside pixels are an interval
-                // also past kw: stop at the first empty block after a non-empty one).
+                // also past kw: stop at the first block whose last pixel is outside once
+                // any pixel was inside).
                 let mut mask = 0u64;
-                let mut cur = ev;
+                let mut cur: [I32x8; 3] =
+                    std::array::from_fn(|e| I32x8::splat(r0[e]).wrapping_add(ramp[e]));
                 for b in 0..nb {
                     let m = I32x8::inside(&cur);
-                    if m == 0 && mask != 0 {
+                    mask |= (m as u64) << (b * LANES);
+                    // The interval ended in this block or before it (its last pixel is
+                    // outside and some pixel of the row inside): no later block has any.
+                    if m >> (LANES - 1) == 0 && mask != 0 {
                         break;
                     }
-                    mask |= (m as u64) << (b * LANES);
                     // (Past the last block it may wrap: never read.)
                     for e in 0..3 {
                         cur[e] = cur[e].wrapping_add(step8[e]);
@@ -1947,7 +2035,7 @@ fn raster_tile_body<S: Shader>(
                 };
                 // (Past the last row it may wrap: never read.)
                 for e in 0..3 {
-                    ev[e] = ev[e].wrapping_add(dn[e]);
+                    r0[e] = r0[e].wrapping_add(dn[e]);
                 }
                 if last >= 0 {
                     span(j, first, last);
@@ -1985,11 +2073,12 @@ fn raster_tile_body<S: Shader>(
                 &pl3,
                 &lo3,
                 &hi3,
-                &f.idx[start..f.n + LANES],
-                &mut f.segs[start..f.n + LANES],
+                &idx[start..n + LANES],
+                &mut segs[start..n + LANES],
                 (ox, oy),
             );
         }
+        (f.n, f.ns) = (n, ns);
         // Fragments of several triangles are shaded together (shading does not read the
         // framebuffer) and blended in order, which keeps batches long for small triangles.
         if f.n >= FLUSH_FRAGMENTS {
@@ -1997,6 +2086,13 @@ fn raster_tile_body<S: Shader>(
         }
     }
     fragments += flush(ctx, shader, f, px);
+    for (r, &m) in rowcov.iter().enumerate() {
+        let mut m = m;
+        while m != 0 {
+            cov[r * TILE + m.trailing_zeros() as usize] = 1.0;
+            m &= m - 1;
+        }
+    }
     fragments
 }
 
