@@ -118,6 +118,19 @@ fn centroid_sort_error_is_reported_not_hidden() {
     );
 }
 
+/// The image of `m` under the centroid order, default options.
+fn centroid_image(mesh: &Mesh, tf: &TransferFunction, cam: &Camera, m: &Method) -> Image {
+    render(
+        mesh,
+        tf,
+        cam,
+        &centroid_order(mesh, cam),
+        &Shading::Segment(m),
+        &PtOptions::default(),
+    )
+    .0
+}
+
 #[test]
 fn thread_count_does_not_change_the_image() {
     let src = MeshSource::parse("prototype", None, None).unwrap();
@@ -131,17 +144,7 @@ fn thread_count_does_not_change_the_image() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| {
-            render(
-                &mesh,
-                &tf,
-                &cam,
-                &centroid_order(&mesh, &cam),
-                &Shading::Segment(&m),
-                &PtOptions::default(),
-            )
-            .0
-        })
+        pool.install(|| centroid_image(&mesh, &tf, &cam, &m))
     };
     let (one, two) = (draw(1), draw(2));
     assert!(one.data.iter().any(|p| p[3] > 0.0), "something is drawn");
@@ -257,15 +260,7 @@ fn reused_triangle_buffers_do_not_change_the_image() {
     let draw = |preset: &str, w: u32, h: u32| {
         let (mesh, tf, cam) = scene(preset, w, h);
         let m = Method::build("poly2", &tf, &TableSpec::default()).unwrap();
-        render(
-            &mesh,
-            &tf,
-            &cam,
-            &centroid_order(&mesh, &cam),
-            &Shading::Segment(&m),
-            &PtOptions::default(),
-        )
-        .0
+        centroid_image(&mesh, &tf, &cam, &m)
     };
     let first = draw("prototype", 200, 150);
     // More tets and triangles per chunk than the prototype, another tile grid.
