@@ -45,7 +45,8 @@
 //! [`PolyMethod::with_exp_table`] forces the table path.
 //!
 //! **Speed.** The batch is staged per block of 64 segments (coordinates and opacity 8
-//! wide, the fetch + Horner on four lanes per segment, see `crate::simd::dispatch`). One
+//! wide, the fetch + Horner on four lanes per segment, or with AVX2 two segments a 256-bit
+//! register, `PolyMethod::blend_pair`; see `crate::simd::dispatch`). One
 //! core does ≈ 150 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 70 M/s
 //! on the `stratified` one (criterion medians). The stratified stream is bound by the L2's
 //! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each block
@@ -714,6 +715,80 @@ impl PolyMethod {
         (p.to_array(), tau)
     }
 
+    /// [`PolyMethod::blend`] for two segments at once, one in each 128-bit half of a
+    /// 256-bit register: the same operations per lane in the same order (products and sums,
+    /// no fused multiply-add), hence the same bits, with half the arithmetic instructions
+    /// (callgrind, `segment_speed poly2` on spiky: 77.5 → 70.6 instructions a segment; the
+    /// PT raster's `poly2` shading 78.7 → 71.9 a fragment).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn blend_pair<const N: usize>(
+        &self,
+        base: [u32; 2],
+        w: [[f32; 2]; 4],
+        l: [f32; 2],
+        (oa, ob): (&mut [f32; 4], &mut [f32; 4]),
+    ) -> [f32; 2] {
+        use std::arch::x86_64::*;
+        let k1 = N + 1;
+        let t = &self.texels;
+        let row = self.n * k1;
+        // One bounds check per quad, as in `blend`.
+        let quad = |b: u32| {
+            let b0 = b as usize * k1;
+            &t[b0..b0 + row + 2 * k1]
+        };
+        let (qa, qb) = (quad(base[0]), quad(base[1]));
+        let (a0, a1) = (&qa[..2 * k1], &qa[row..]);
+        let (b0, b1) = (&qb[..2 * k1], &qb[row..]);
+        // Segment a in the low half, b in the high half.
+        // A pair of values to the two halves: one 8-byte load and a lane permutation.
+        let lanes = _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1);
+        let halves = |v: &[f32; 2]| {
+            // SAFETY: `v` is 8 readable bytes; `_mm_load_sd` reads 8 bytes unaligned.
+            #[allow(unsafe_code)]
+            let x = unsafe { _mm_castpd_ps(_mm_load_sd(v.as_ptr().cast::<f64>())) };
+            _mm256_permutevar8x32_ps(_mm256_castps128_ps256(x), lanes)
+        };
+        let wv: [__m256; 4] = std::array::from_fn(|q| halves(&w[q]));
+        let ld = |x: &Texel, y: &Texel| {
+            // SAFETY: both are 16 readable bytes (`[f32; 4]`); unaligned loads allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_loadu2_m128(y.0.as_ptr(), x.0.as_ptr())
+            }
+        };
+        let fetch = |b: usize| {
+            let s = _mm256_mul_ps(wv[0], ld(&a0[b], &b0[b]));
+            let s = _mm256_add_ps(s, _mm256_mul_ps(wv[1], ld(&a0[k1 + b], &b0[k1 + b])));
+            let s = _mm256_add_ps(s, _mm256_mul_ps(wv[2], ld(&a1[b], &b1[b])));
+            _mm256_add_ps(s, _mm256_mul_ps(wv[3], ld(&a1[k1 + b], &b1[k1 + b])))
+        };
+        let v0 = fetch(0);
+        let mut e = [0.0f32; 8];
+        // SAFETY: `e` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_ps(e.as_mut_ptr(), v0)
+        };
+        let tau = [l[0] * e[3], l[1] * e[7]];
+        let u = halves(&[l[0] * self.inv_lmax, l[1] * self.inv_lmax]);
+        let mut p = v0;
+        for b in 1..k1 {
+            p = _mm256_add_ps(_mm256_mul_ps(p, u), fetch(b));
+        }
+        // maxps/minps with the bound second: a NaN lane gives the bound's operand, as
+        // `f32x4::fast_max`/`fast_min` in `blend` do.
+        let p = _mm256_min_ps(_mm256_max_ps(p, _mm256_setzero_ps()), _mm256_set1_ps(1.0));
+        // SAFETY: `oa` and `ob` are 16 writable bytes each; unaligned stores allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu2_m128(ob.as_mut_ptr(), oa.as_mut_ptr(), p)
+        };
+        tau
+    }
+
     /// Stage 3: opacity `1 − exp(−τ)` (computed, or read from the `1 − exp` table at limited
     /// precision) and the premultiplied colour.
     #[inline(always)]
@@ -737,6 +812,13 @@ impl PolyMethod {
     /// order as `eval`, hence the same bits (test `batch_equals_the_per_segment_f32_path_bit_for_bit`).
     #[inline(always)]
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        // Stage 2 two segments a 256-bit register where the CPU has AVX2 (checked once per
+        // batch: the checked flag is what makes `blend_pair`'s call sound).
+        #[cfg(target_arch = "x86_64")]
+        let pairs = std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma");
+        #[cfg(not(target_arch = "x86_64"))]
+        let pairs = false;
         let mut w = Scratch {
             base: [0; CHUNK],
             w: [[0.0; CHUNK]; 4],
@@ -747,7 +829,7 @@ impl PolyMethod {
             segs,
             out,
             #[inline(always)]
-            |s, o| self.block::<N>(s, o, &mut w),
+            |s, o| self.block::<N>(s, o, &mut w, pairs),
             #[inline(always)]
             |s| self.eval::<N>(s.sf, s.sb, s.l),
         );
@@ -763,6 +845,7 @@ impl PolyMethod {
         sc: &[Segment; CHUNK],
         oc: &mut [[f32; 4]; CHUNK],
         w: &mut Scratch,
+        pairs: bool,
     ) {
         for k in 0..CHUNK {
             let (c, l) = self.coords(sc[k].sf, sc[k].sb, sc[k].l);
@@ -771,9 +854,37 @@ impl PolyMethod {
                 wq[k] = cw;
             }
         }
-        for k in 0..CHUNK {
-            let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
-            (oc[k], w.tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
+        #[cfg(target_arch = "x86_64")]
+        if pairs {
+            for j in 0..CHUNK / 2 {
+                let (a, b) = (2 * j, 2 * j + 1);
+                // Each corner's weights of the two segments (adjacent in the SoA scratch).
+                let wq = [
+                    [w.w[0][a], w.w[0][b]],
+                    [w.w[1][a], w.w[1][b]],
+                    [w.w[2][a], w.w[2][b]],
+                    [w.w[3][a], w.w[3][b]],
+                ];
+                let (oa, ob) = oc[a..=b].split_at_mut(1);
+                // SAFETY: `pairs` is true only where the CPU supports AVX2 and FMA
+                // (`batch` checked), which is all `blend_pair` requires.
+                #[allow(unsafe_code)]
+                let tau = unsafe {
+                    self.blend_pair::<N>(
+                        [w.base[a], w.base[b]],
+                        wq,
+                        [w.len[a], w.len[b]],
+                        (&mut oa[0], &mut ob[0]),
+                    )
+                };
+                (w.tau[a], w.tau[b]) = (tau[0], tau[1]);
+            }
+        }
+        if !pairs {
+            for k in 0..CHUNK {
+                let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
+                (oc[k], w.tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
+            }
         }
         // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out).
         if self.exp_table {
