@@ -1454,10 +1454,19 @@ fn raster_tile<S: Shader>(
         .unwrap_or_else(|| Box::new(Frags::default()));
     f.n = 0;
     f.ns = 0;
-    let n = fits::simd::dispatch_fn(
-        #[inline(always)]
-        || raster_tile_body(ctx, ti, list, chunk, px, cov, shader, &mut f),
-    );
+    // Screen-linear segments or not, as a constant of the body (a flag tested per span
+    // otherwise).
+    let n = if !S::RGBA && ctx.mode != AttrMode::Perspective {
+        fits::simd::dispatch_fn(
+            #[inline(always)]
+            || raster_tile_body::<S, true>(ctx, ti, list, chunk, px, cov, shader, &mut f),
+        )
+    } else {
+        fits::simd::dispatch_fn(
+            #[inline(always)]
+            || raster_tile_body::<S, false>(ctx, ti, list, chunk, px, cov, shader, &mut f),
+        )
+    };
     SCRATCH.with(|s| *s.borrow_mut() = Some(f));
     n
 }
@@ -1856,7 +1865,7 @@ fn edges_fit_i32(row: &[i64; 3], inc: &[i64; 3], down: &[i64; 3], kw: i64, rows:
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn raster_tile_body<S: Shader>(
+fn raster_tile_body<S: Shader, const SCREEN: bool>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
@@ -1924,7 +1933,8 @@ fn raster_tile_body<S: Shader>(
         // The screen-linear attributes' planes and ranges, local (kept in registers).
         let pl3 = [pl[0], pl[1], pl[2]];
         let (lo3, hi3) = ([t.lo[0], t.lo[1], t.lo[2]], [t.hi[0], t.hi[1], t.hi[2]]);
-        let screen = !S::RGBA && ctx.mode != AttrMode::Perspective;
+        // (`raster_tile` picks SCREEN as `!S::RGBA && ctx.mode != AttrMode::Perspective`.)
+        let screen = SCREEN;
         let start = f.n;
         // The counts and buffers as locals (in registers; through `f` every write to a
         // buffer reloaded them).
