@@ -36,14 +36,28 @@ pub trait BatchKernel {
     fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]);
 }
 
+/// True where the CPU has AVX2 and FMA, what every `#[target_feature(enable = "avx2,fma")]`
+/// path of the workspace requires (always false off x86_64). `std`'s detection caches the
+/// answer: a load and a test per call.
+#[inline(always)]
+pub fn avx2_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Runs `k` with the best instruction set available.
 #[inline]
 pub fn dispatch<K: BatchKernel>(k: &K, segs: &[Segment], out: &mut [[f32; 4]]) {
     assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if avx2_fma() {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
             #[allow(unsafe_code)]
             unsafe {
@@ -74,8 +88,7 @@ fn dispatch_avx2<K: BatchKernel>(k: &K, segs: &[Segment], out: &mut [[f32; 4]]) 
 pub fn dispatch_fn<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if avx2_fma() {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
             #[allow(unsafe_code)]
             return unsafe { dispatch_fn_avx2(f) };

@@ -814,11 +814,7 @@ impl PolyMethod {
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         // Stage 2 two segments a 256-bit register where the CPU has AVX2 (checked once per
         // batch: the checked flag is what makes `blend_pair`'s call sound).
-        #[cfg(target_arch = "x86_64")]
-        let pairs = std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma");
-        #[cfg(not(target_arch = "x86_64"))]
-        let pairs = false;
+        let pairs = crate::simd::avx2_fma();
         let mut w = Scratch {
             base: [0; CHUNK],
             w: [[0.0; CHUNK]; 4],

@@ -972,9 +972,7 @@ fn project_tet(
     // (Bound here, not returned through a `Result`: two 688-byte copies a tet fewer.)
     let p = vr.map(|v| v.p);
     #[cfg(target_arch = "x86_64")]
-    let fan = if std::arch::is_x86_feature_detected!("avx2")
-        && std::arch::is_x86_feature_detected!("fma")
-    {
+    let fan = if fits::simd::avx2_fma() {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         #[allow(unsafe_code)]
         unsafe {
