@@ -322,7 +322,7 @@ fn compare_reports_metrics_and_writes_diff() {
 /// `ptbench compare`'s metrics cannot see −0 against +0; its bits line does.
 #[test]
 fn compare_counts_bit_differences_signed_zeros_apart() {
-    use harness::compare::BitDiff;
+    use renderers::image::BitDiff;
     let a = renderers::image::Image::new(4, 3);
     assert_eq!(BitDiff::of(&a, &a.clone()), BitDiff::default());
     assert!(BitDiff::of(&a, &a).describe().contains("identical"));

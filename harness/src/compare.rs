@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use renderers::camera::Camera;
-use renderers::image::{Image, ImageMetrics, compare, diff_image, write_png_rgb};
+use renderers::image::{BitDiff, Image, ImageMetrics, compare, diff_image, write_png_rgb};
 
 /// Options of `ptbench compare`.
 #[derive(Args, Clone, Debug)]
@@ -117,6 +117,16 @@ pub fn compare_files(
     b: &std::path::Path,
     diff: Option<&std::path::Path>,
 ) -> anyhow::Result<(ImageMetrics, PathBuf)> {
+    let (m, diff, _) = compare_read(a, b, diff)?;
+    Ok((m, diff))
+}
+
+/// [`compare_files`], also giving the two images it read.
+fn compare_read(
+    a: &std::path::Path,
+    b: &std::path::Path,
+    diff: Option<&std::path::Path>,
+) -> anyhow::Result<(ImageMetrics, PathBuf, [Image; 2])> {
     let diff_path = diff
         .map(PathBuf::from)
         .unwrap_or_else(|| a.with_extension("diff.png"));
@@ -132,62 +142,14 @@ pub fn compare_files(
     )?;
     write_png_rgb(&diff_path, ia.width, ia.height, &diff_image(&ia, &ib))
         .context("writing the diff image")?;
-    Ok((m, diff_path))
-}
-
-/// How two images differ in their bits (what the metrics cannot show: −0 against +0).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct BitDiff {
-    /// Pixels whose colour differs in any bit.
-    pub pixels: usize,
-    /// Of those, pixels that differ only in the sign of zero channels.
-    pub signed_zero_only: usize,
-    /// Pixels whose coverage differs in any bit (or that only one image has).
-    pub coverage: usize,
-}
-
-impl BitDiff {
-    /// The bit differences of two images of the same size.
-    pub fn of(a: &Image, b: &Image) -> BitDiff {
-        let mut d = BitDiff::default();
-        for (p, q) in a.data.iter().zip(&b.data) {
-            if p.map(f32::to_bits) != q.map(f32::to_bits) {
-                d.pixels += 1;
-                d.signed_zero_only += (p == q) as usize;
-            }
-        }
-        let (ca, cb) = (a.coverage.as_deref(), b.coverage.as_deref());
-        d.coverage = match (ca, cb) {
-            (Some(x), Some(y)) => x
-                .iter()
-                .zip(y)
-                .filter(|(u, v)| u.to_bits() != v.to_bits())
-                .count(),
-            (None, None) => 0,
-            (Some(x), None) | (None, Some(x)) => x.len(),
-        };
-        d
-    }
-
-    /// One line for people: identical, or how many pixels differ.
-    pub fn describe(&self) -> String {
-        if *self == BitDiff::default() {
-            return "bits: identical (colour and coverage)".to_string();
-        }
-        format!(
-            "bits: {} pixels differ in colour ({} of them only in the sign of a zero), {} in \
-             coverage",
-            self.pixels, self.signed_zero_only, self.coverage
-        )
-    }
+    Ok((m, diff_path, [ia, ib]))
 }
 
 /// Runs `ptbench compare`.
 pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     check_identity(&a.a, None, &a.b, a.strict)?;
-    let (m, diff) = compare_files(&a.a, &a.b, a.diff.as_deref())?;
-    // (Read again: `compare_files` is the library call that other commands share.)
-    let bits = BitDiff::of(&Image::read_exr(&a.a)?, &Image::read_exr(&a.b)?);
+    let (m, diff, [ia, ib]) = compare_read(&a.a, &a.b, a.diff.as_deref())?;
+    let bits = BitDiff::of(&ia, &ib);
     if a.csv {
         println!("{}", ImageMetrics::CSV_HEADER);
         println!("{}", m.csv_row());

@@ -367,6 +367,53 @@ pub fn pixels_differing(a: &Image, b: &Image, threshold: f32) -> usize {
         .count()
 }
 
+/// How two images differ in their bits (what the metrics cannot show: −0 against +0).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BitDiff {
+    /// Pixels whose colour differs in any bit.
+    pub pixels: usize,
+    /// Of those, pixels that differ only in the sign of zero channels.
+    pub signed_zero_only: usize,
+    /// Pixels whose coverage differs in any bit (or that only one image has).
+    pub coverage: usize,
+}
+
+impl BitDiff {
+    /// The bit differences of two images of the same size.
+    pub fn of(a: &Image, b: &Image) -> BitDiff {
+        let mut d = BitDiff::default();
+        for (p, q) in a.data.iter().zip(&b.data) {
+            if p.map(f32::to_bits) != q.map(f32::to_bits) {
+                d.pixels += 1;
+                d.signed_zero_only += (p == q) as usize;
+            }
+        }
+        let (ca, cb) = (a.coverage.as_deref(), b.coverage.as_deref());
+        d.coverage = match (ca, cb) {
+            (Some(x), Some(y)) => x
+                .iter()
+                .zip(y)
+                .filter(|(u, v)| u.to_bits() != v.to_bits())
+                .count(),
+            (None, None) => 0,
+            (Some(x), None) | (None, Some(x)) => x.len(),
+        };
+        d
+    }
+
+    /// One line for people: identical, or how many pixels differ.
+    pub fn describe(&self) -> String {
+        if *self == BitDiff::default() {
+            return "bits: identical (colour and coverage)".to_string();
+        }
+        format!(
+            "bits: {} pixels differ in colour ({} of them only in the sign of a zero), {} in \
+             coverage",
+            self.pixels, self.signed_zero_only, self.coverage
+        )
+    }
+}
+
 /// Pixels covered in one image and not in the other (coverage channel, or α > 0).
 pub fn coverage_mismatch(a: &Image, b: &Image) -> usize {
     (0..a.data.len().min(b.data.len()))
