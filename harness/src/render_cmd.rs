@@ -156,6 +156,10 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
 /// Runs `ptbench render`.
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     crate::outputs::check_render(a)?;
+    // The method and table options first: a typo is reported before a large mesh loads
+    // or generates (seconds for trumpet-size).
+    let desc = method_desc(&a.method)?;
+    let mut spec = a.table.spec(a.fit, a.precision)?;
     let mesh = a.mesh.load()?;
     let tf = a.tf.load()?;
     let (s_lo, s_hi) = mesh.scalar_range();
@@ -172,8 +176,6 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     // Open the device first, so that a machine without one learns it before any table build.
     let mut dev = Device::open(a.device, a.gpu_filter)?;
     println!("camera: {}", cam.describe());
-    let desc = method_desc(&a.method)?;
-    let mut spec = a.table.spec(a.fit, a.precision)?;
     if let Some(n) = crate::options::unused_options_note(desc, &spec) {
         eprintln!("{n}");
     }
