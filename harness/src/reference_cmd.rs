@@ -365,10 +365,11 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
 
 fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     crate::outputs::check_reference(args)?;
+    // The TF first: a bad one is told before a large mesh loads.
+    let tf = args.tf.load()?;
     let t0 = Instant::now();
     let (mesh, _) = args.mesh.opts.load(&args.mesh.mesh)?;
     let load_s = t0.elapsed().as_secs_f64();
-    let tf = args.tf.load()?;
     let cam = args.camera.camera(mesh.bounds())?;
     crate::memory::check(
         &format!("a {}x{} image", cam.width, cam.height),

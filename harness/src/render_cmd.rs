@@ -156,12 +156,12 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
 /// Runs `ptbench render`.
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     crate::outputs::check_render(a)?;
-    // The method and table options first: a typo is reported before a large mesh loads
-    // or generates (seconds for trumpet-size).
+    // The method, table options and TF first: a typo is reported before a large mesh
+    // loads or generates (seconds for trumpet-size).
     let desc = method_desc(&a.method)?;
     let mut spec = a.table.spec(a.fit, a.precision)?;
-    let mesh = a.mesh.load()?;
     let tf = a.tf.load()?;
+    let mesh = a.mesh.load()?;
     let (s_lo, s_hi) = mesh.scalar_range();
     if let Some(n) = crate::options::scalar_range_note(&tf, "the mesh's", s_lo, s_hi) {
         eprintln!("{n}");
