@@ -78,30 +78,37 @@ impl Stein {
         }
     }
 
-    /// Texel index and fraction of scalar `s` (clamped to the table; NaN gives texel 0).
+    /// Texel offset ([`TexelOffset`]) and fraction of scalar `s` (clamped to the
+    /// table; NaN gives texel 0).
     #[inline(always)]
     #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
-    fn coord(&self, s: f32) -> (u32, f32) {
+    fn coord(&self, s: f32) -> (TexelOffset, f32) {
         let x = ((s - self.s0) * self.inv_ds)
             .max(0.0)
             .min((STEIN_SAMPLES - 1) as f32);
         // ⌊x⌋ (or ⌊x⌋ − 1 with fraction 1 at an exact integer: the same value) without a
         // saturating float-to-int conversion, so the coordinate loop vectorises.
         let i = floor_index(x) & (STEIN_SAMPLES as u32 - 1);
-        (i, x - i as i32 as f32)
+        (TexelOffset::new(i), x - i as i32 as f32)
     }
 
-    /// r, g, b, ρ at texel `i` plus fraction `f`, on four lanes.
+    /// r, g, b, ρ at the texel at byte offset `off` (see [`TexelOffset`]) plus
+    /// fraction `f`, on four lanes.
     #[inline(always)]
-    fn fetch(lut: &[Texel; STEIN_SAMPLES], i: u32, f: f32) -> f32x4 {
-        let t = &lut[i as usize & (STEIN_SAMPLES - 1)];
+    fn fetch(lut: &[Texel; STEIN_SAMPLES], off: TexelOffset, f: f32) -> f32x4 {
+        let t = texel_at(lut, off);
         f32x4::from(t.v) + f32x4::splat(f) * f32x4::from(t.d)
     }
 
     /// Stage 2: the mean of the end values (the sum of the halved texels; lane 3:
     /// `ρ̄ = (ρ(Sf) + ρ(Sb))/2`) and `τ = l·ρ̄`.
     #[inline(always)]
-    fn ends(lut: &[Texel; STEIN_SAMPLES], cf: (u32, f32), cb: (u32, f32), l: f32) -> (f32x4, f32) {
+    fn ends(
+        lut: &[Texel; STEIN_SAMPLES],
+        cf: (TexelOffset, f32),
+        cb: (TexelOffset, f32),
+        l: f32,
+    ) -> (f32x4, f32) {
         let mean = Self::fetch(lut, cf.0, cf.1) + Self::fetch(lut, cb.0, cb.1);
         (mean, l * mean.to_array()[3])
     }
@@ -128,9 +135,12 @@ impl Stein {
     /// hence its bits.
     #[inline(always)]
     fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        // Stage 4 two segments a 256-bit register where the CPU has AVX2 (checked once per
+        // batch: the checked flag is what makes `finish_pair`'s call sound).
+        let pairs = crate::simd::avx2_fma();
         let mut scratch = Scratch {
-            i_f: [0; CHUNK],
-            i_b: [0; CHUNK],
+            i_f: [TexelOffset::default(); CHUNK],
+            i_b: [TexelOffset::default(); CHUNK],
             f_f: [0.0; CHUNK],
             f_b: [0.0; CHUNK],
             tau: [0.0; CHUNK],
@@ -140,7 +150,7 @@ impl Stein {
             segs,
             out,
             #[inline(always)]
-            |s, o| self.block(s, o, &mut scratch),
+            |s, o| self.block(s, o, &mut scratch, pairs),
             #[inline(always)]
             |s| self.integrate_f32(s.sf, s.sb, s.l),
         );
@@ -151,7 +161,13 @@ impl Stein {
     // Indexed loops on purpose: several arrays per segment index, constant trip counts.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn block(&self, sc: &[Segment; CHUNK], oc: &mut [[f32; 4]; CHUNK], w: &mut Scratch) {
+    fn block(
+        &self,
+        sc: &[Segment; CHUNK],
+        oc: &mut [[f32; 4]; CHUNK],
+        w: &mut Scratch,
+        pairs: bool,
+    ) {
         // Hoisted: the compiler reloaded the table pointer for every segment.
         let lut: &[Texel; STEIN_SAMPLES] = &self.lut;
         for k in 0..CHUNK {
@@ -161,29 +177,100 @@ impl Stein {
             // epilogue (an interleaved group with a gap needs one).
             w.tau[k] = sc[k].l;
         }
-        // Stages 2 and 4 unrolled by two: their bodies are short enough that the loop
-        // counter was a tenth of the instructions.
-        for k in (0..CHUNK).step_by(4) {
-            for k in [k, k + 1, k + 2, k + 3] {
-                let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
-                (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
+        {
+            // Unrolled by four: the body is short enough that the loop counter was a tenth
+            // of the instructions (a plain range: `step_by` kept a counter of its own).
+            for j in 0..CHUNK / 4 {
+                for k in [4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3] {
+                    let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
+                    (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
+                }
             }
         }
         for t in w.tau.iter_mut() {
             *t = one_minus_exp_f32(*t);
         }
-        for k in (0..CHUNK).step_by(4) {
-            for k in [k, k + 1, k + 2, k + 3] {
-                oc[k] = finish(w.sum[k], w.tau[k]);
+        #[cfg(target_arch = "x86_64")]
+        if pairs {
+            for j in 0..CHUNK / 2 {
+                let (o, _) = oc[2 * j..].split_first_chunk_mut::<2>().expect("a pair");
+                // SAFETY: `pairs` is true only where the CPU supports AVX2 and FMA
+                // (`batch` checked), which is all `finish_pair` requires.
+                #[allow(unsafe_code)]
+                unsafe {
+                    finish_pair(w, 2 * j, o)
+                };
+            }
+        }
+        if !pairs {
+            for j in 0..CHUNK / 4 {
+                for k in [4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3] {
+                    oc[k] = finish(w.sum[k], w.tau[k]);
+                }
             }
         }
     }
 }
 
+/// Stage 4 of [`Stein::block`] for segments `k` and `k + 1` on one 256-bit register: the
+/// colour lanes times `α`, lane 3 replaced by `α` ([`finish`] per half, its bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn finish_pair(w: &Scratch, k: usize, out: &mut [[f32; 4]; 2]) {
+    use std::arch::x86_64::*;
+    let t = w.tau[k..].first_chunk::<2>().expect("a pair");
+    let s = w.sum[k..].first_chunk::<2>().expect("a pair");
+    // SAFETY: `t` is 8 readable bytes, `s` 32 and `out` 32 writable bytes; unaligned
+    // loads and stores allowed.
+    #[allow(unsafe_code)]
+    unsafe {
+        let x = _mm_castpd_ps(_mm_load_sd(t.as_ptr().cast::<f64>()));
+        let a = _mm256_permutevar8x32_ps(
+            _mm256_castps128_ps256(x),
+            _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
+        );
+        let c = _mm256_mul_ps(_mm256_loadu_ps(s.as_ptr().cast::<f32>()), a);
+        _mm256_storeu_ps(
+            out.as_mut_ptr().cast::<f32>(),
+            _mm256_blend_ps::<0x88>(c, a),
+        );
+    }
+}
+
+/// The byte offset of a texel in the table (`i·32`, `i < STEIN_SAMPLES`): what stage 1
+/// stores, so that stage 2 addresses a texel with the offset alone (`lut[i & mask]` cost
+/// a shift and an AND per lookup, a mask on the offset still the AND). Its only
+/// constructor masks the index, so every value is a texel's offset.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(transparent)]
+struct TexelOffset(u32);
+
+impl TexelOffset {
+    /// Texel `i & (STEIN_SAMPLES − 1)`.
+    #[inline(always)]
+    fn new(i: u32) -> Self {
+        TexelOffset((i & (STEIN_SAMPLES as u32 - 1)) * std::mem::size_of::<Texel>() as u32)
+    }
+}
+
+/// The texel at `off`.
+#[inline(always)]
+fn texel_at(lut: &[Texel; STEIN_SAMPLES], off: TexelOffset) -> &Texel {
+    debug_assert!((off.0 as usize) < std::mem::size_of_val(lut));
+    // SAFETY: `TexelOffset::new` is the only constructor: `off.0` is `i·32` with
+    // `i < STEIN_SAMPLES`, the start of one of the table's texels (32-byte aligned, as the
+    // table is), which the shared borrow of `lut` keeps alive.
+    #[allow(unsafe_code)]
+    unsafe {
+        &*lut.as_ptr().byte_add(off.0 as usize)
+    }
+}
+
 /// Per-block intermediate values of [`Stein::batch`] (about 2.5 KiB, in L1).
 struct Scratch {
-    i_f: [u32; CHUNK],
-    i_b: [u32; CHUNK],
+    i_f: [TexelOffset; CHUNK],
+    i_b: [TexelOffset; CHUNK],
     f_f: [f32; CHUNK],
     f_b: [f32; CHUNK],
     /// `l` after stage 1, `τ` after stage 2, `α` after stage 3.
