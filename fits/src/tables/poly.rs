@@ -45,8 +45,13 @@
 //! [`PolyMethod::with_exp_table`] forces the table path.
 //!
 //! **Speed.** The batch is staged per block of 64 segments (coordinates and opacity 8
-//! wide, the fetch + Horner on four lanes per segment, or with AVX2 two segments a 256-bit
-//! register, `PolyMethod::blend_pair`; see `crate::simd::dispatch`). One
+//! wide, the fetch + Horner on four lanes per segment; see `crate::simd::dispatch`). On a
+//! CPU with AVX2 the stages are hand-written: stage 1 eight segments a register with the
+//! outside-the-domain test on the same registers (`PolyMethod::coords_block_avx2`), stage
+//! 2 two coefficient blocks of one segment a 256-bit register, loads folded into the
+//! multiplies and the weights broadcast from the scratch (`PolyMethod::blend_block_avx2`),
+//! the premultiply two segments a register; callgrind `segment_speed poly2` 70.6 → 53.2
+//! instructions a segment. One
 //! core does ≈ 150 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 70 M/s
 //! on the `stratified` one (criterion medians). The stratified stream is bound by the L2's
 //! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each block
@@ -453,6 +458,9 @@ impl PolyMethod {
                     ]);
                 }
             });
+        // One zero block past the end: the AVX2 stage 2 reads an odd last block with the
+        // next 16 bytes (unused), which for the last texel's last block are this one.
+        texels.push(Texel([0.0f32; 4]));
         let (s0, inv_ds) = axis_map(fit.rho.domain().0, fit.rho.domain().1, n);
         let mut report = fit.report.clone();
         report.quantize_time = t0.elapsed();
@@ -715,78 +723,220 @@ impl PolyMethod {
         (p.to_array(), tau)
     }
 
-    /// [`PolyMethod::blend`] for two segments at once, one in each 128-bit half of a
-    /// 256-bit register: the same operations per lane in the same order (products and sums,
-    /// no fused multiply-add), hence the same bits, with half the arithmetic instructions
-    /// (callgrind, `segment_speed poly2` on spiky: 77.5 → 70.6 instructions a segment; the
-    /// PT raster's `poly2` shading 78.7 → 71.9 a fragment).
+    /// Stage 1 of a whole block on a CPU with AVX2, eight segments a register:
+    /// [`PolyMethod::coords`] ([`bilinear_coords`]'s operations in the same order, the
+    /// max/min operands as the compiler's vectorisation of it has them, so the same bits)
+    /// and `u = l / l_max` into the scratch, and [`Outside::any_outside`]'s test on the same
+    /// registers (which the compiler did not vectorise inside its stage 1 loop). Returns
+    /// true when a segment of the block has an end outside the domain.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    fn blend_pair<const N: usize>(
-        &self,
-        base: [u32; 2],
-        w: [[f32; 2]; 4],
-        l: [f32; 2],
-        (oa, ob): (&mut [f32; 4], &mut [f32; 4]),
-    ) -> [f32; 2] {
+    fn coords_block_avx2(&self, sc: &[Segment; CHUNK], w: &mut Scratch) -> bool {
+        use std::arch::x86_64::*;
+        let n = self.n;
+        let zero = _mm256_setzero_ps();
+        let one = _mm256_set1_ps(1.0);
+        let half = _mm256_set1_ps(0.5);
+        let magic = _mm256_set1_ps(12_582_912.0); // `floor_index`'s 1.5·2²³
+        let mask = _mm256_set1_epi32(0x003f_ffff);
+        let top = _mm256_set1_ps((n - 1) as f32);
+        let last = _mm256_set1_epi32((n as u32 - 2) as i32);
+        let nv = _mm256_set1_epi32(n as i32);
+        let (s0, inv_ds) = (_mm256_set1_ps(self.s0), _mm256_set1_ps(self.inv_ds));
+        let inv_lmax = _mm256_set1_ps(self.inv_lmax);
+        let (lo, hi) = self.outside.domain();
+        let (lo, hi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
+        // Stride-3 deinterleave of eight segments (three registers) by two blends and one
+        // lane permutation per field. Float `8r + q` (lane `q` of register `r`) is field
+        // `(2r + q) mod 3` of its segment: each field takes lanes 0, 3, 6 from one register,
+        // 1, 4, 7 from another and 2, 5 from the third, and the permutation puts the
+        // segments in order.
+        let field = |a: __m256, b: __m256, c: __m256, order: __m256i| {
+            let t = _mm256_blend_ps::<0b1001_0010>(a, b);
+            _mm256_permutevar8x32_ps(_mm256_blend_ps::<0b0010_0100>(t, c), order)
+        };
+        let order_f = _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5);
+        let order_b = _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6);
+        let order_l = _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7);
+        let mut any = _mm256_setzero_ps();
+        let src = sc.as_ptr().cast::<f32>();
+        for g in 0..CHUNK / 8 {
+            // SAFETY: `Segment` is `#[repr(C)]` of three f32, so segments `8g..8g + 8` are
+            // the 24 floats from `src + 24g`, within `sc` (`g < CHUNK / 8`); unaligned loads
+            // are allowed; the CPU has AVX2 (the caller's contract).
+            #[allow(unsafe_code)]
+            let (v0, v1, v2) = unsafe {
+                let p = src.add(24 * g);
+                (
+                    _mm256_loadu_ps(p),
+                    _mm256_loadu_ps(p.add(8)),
+                    _mm256_loadu_ps(p.add(16)),
+                )
+            };
+            let sf = field(v0, v1, v2, order_f);
+            let sb = field(v2, v0, v1, order_b);
+            let l = field(v1, v2, v0, order_l);
+            let out = _mm256_or_ps(
+                _mm256_or_ps(
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(sf, lo),
+                    _mm256_cmp_ps::<_CMP_GT_OQ>(sf, hi),
+                ),
+                _mm256_or_ps(
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(sb, lo),
+                    _mm256_cmp_ps::<_CMP_GT_OQ>(sb, hi),
+                ),
+            );
+            any = _mm256_or_ps(any, out);
+            let axis = |s: __m256| {
+                let x = _mm256_min_ps(
+                    top,
+                    _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(s, s0), inv_ds), zero),
+                );
+                let i = _mm256_and_si256(
+                    _mm256_castps_si256(_mm256_add_ps(_mm256_sub_ps(x, half), magic)),
+                    mask,
+                );
+                let i = _mm256_min_epu32(i, last);
+                (i, _mm256_sub_ps(x, _mm256_cvtepi32_ps(i)))
+            };
+            let (i, fx) = axis(sf);
+            let (j, fy) = axis(sb);
+            let gx = _mm256_sub_ps(one, fx);
+            let gy = _mm256_sub_ps(one, fy);
+            let base = _mm256_add_epi32(_mm256_mullo_epi32(j, nv), i);
+            let l = _mm256_max_ps(l, zero);
+            let u = _mm256_mul_ps(l, inv_lmax);
+            let k = 8 * g;
+            // SAFETY: `k..k + 8` lies within every scratch array (`k + 8 ≤ CHUNK`);
+            // unaligned stores are allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_si256(w.base.as_mut_ptr().add(k).cast(), base);
+                _mm256_storeu_ps(w.w[0].as_mut_ptr().add(k), _mm256_mul_ps(gx, gy));
+                _mm256_storeu_ps(w.w[1].as_mut_ptr().add(k), _mm256_mul_ps(fx, gy));
+                _mm256_storeu_ps(w.w[2].as_mut_ptr().add(k), _mm256_mul_ps(gx, fy));
+                _mm256_storeu_ps(w.w[3].as_mut_ptr().add(k), _mm256_mul_ps(fx, fy));
+                _mm256_storeu_ps(w.len.as_mut_ptr().add(k), l);
+                _mm256_storeu_ps(w.u.as_mut_ptr().add(k), u);
+            }
+        }
+        _mm256_movemask_ps(any) != 0
+    }
+
+    /// Stage 2 of a whole block on a CPU with AVX2: [`PolyMethod::blend`] per segment with
+    /// two coefficient blocks a 256-bit register (blocks `2m` and `2m + 1` of a corner are
+    /// adjacent in memory: one load, folded into the multiply; an odd last block is read
+    /// with the 16 bytes after it, unused, which for the table's last texel are the
+    /// padding block); the weights and `u` broadcast straight from the scratch. The same
+    /// products and sums per lane in the same order (no fused multiply-add), hence the same
+    /// bits. Writes the clamped chromaticities to `oc` and `ρ̄` (lane 3 of block 0) to
+    /// `w.rho`; stage 3 forms `τ = l·ρ̄`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    #[allow(clippy::needless_range_loop)] // several arrays per segment index
+    fn blend_block_avx2<const N: usize>(&self, w: &mut Scratch, oc: &mut [[f32; 4]; CHUNK]) {
         use std::arch::x86_64::*;
         let k1 = N + 1;
         let t = &self.texels;
         let row = self.n * k1;
-        // One bounds check per quad, as in `blend`.
-        let quad = |b: u32| {
-            let b0 = b as usize * k1;
-            &t[b0..b0 + row + 2 * k1]
-        };
-        let (qa, qb) = (quad(base[0]), quad(base[1]));
-        let (a0, a1) = (&qa[..2 * k1], &qa[row..]);
-        let (b0, b1) = (&qb[..2 * k1], &qb[row..]);
-        // Segment a in the low half, b in the high half.
-        // A pair of values to the two halves: one 8-byte load and a lane permutation.
-        let lanes = _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1);
-        let halves = |v: &[f32; 2]| {
-            // SAFETY: `v` is 8 readable bytes; `_mm_load_sd` reads 8 bytes unaligned.
-            #[allow(unsafe_code)]
-            let x = unsafe { _mm_castpd_ps(_mm_load_sd(v.as_ptr().cast::<f64>())) };
-            _mm256_permutevar8x32_ps(_mm256_castps128_ps256(x), lanes)
-        };
-        let wv: [__m256; 4] = std::array::from_fn(|q| halves(&w[q]));
-        let ld = |x: &Texel, y: &Texel| {
-            // SAFETY: both are 16 readable bytes (`[f32; 4]`); unaligned loads allowed.
+        // One bounds check for the block: every quad lies within the texels when the
+        // largest base's does (a quad spans `base·k1 .. base·k1 + row + 2·k1`).
+        // (The odd last block's read goes one block further: the padding.)
+        let top = w.base.iter().copied().max().unwrap_or(0) as usize * k1 + row + 2 * k1 + 1;
+        assert!(top <= t.len(), "poly: texel index out of range");
+        let ptr = t.as_ptr().cast::<f32>();
+        let zero = _mm_setzero_ps();
+        let one = _mm_set1_ps(1.0);
+        for k in 0..CHUNK {
+            // SAFETY: the four corners' runs of `k1` texels start at `base·k1`,
+            // `base·k1 + k1`, `base·k1 + row` and `base·k1 + row + k1`, and end by
+            // `base·k1 + row + 2·k1`; every load below reads two blocks of one corner's run,
+            // or its last block and the one after it, so it ends by `base·k1 + row + 2·k1 + 1
+            // ≤ t.len()` (checked above for the largest base). Unaligned loads are allowed;
+            // the CPU has AVX2 (the caller's contract).
             #[allow(unsafe_code)]
             unsafe {
-                _mm256_loadu2_m128(y.0.as_ptr(), x.0.as_ptr())
+                let c00 = ptr.add(w.base[k] as usize * k1 * 4);
+                let c10 = c00.add(k1 * 4);
+                let c01 = c00.add(row * 4);
+                let c11 = c01.add(k1 * 4);
+                let wq = [
+                    _mm256_broadcast_ss(&w.w[0][k]),
+                    _mm256_broadcast_ss(&w.w[1][k]),
+                    _mm256_broadcast_ss(&w.w[2][k]),
+                    _mm256_broadcast_ss(&w.w[3][k]),
+                ];
+                // Blocks `b` (low half) and `b + 1` (high half), bilinearly blended (for the
+                // odd last block `b + 1` is the next texel's or the padding: unused).
+                let quad = |b: usize| {
+                    let o = 4 * b;
+                    let s = _mm256_mul_ps(wq[0], _mm256_loadu_ps(c00.add(o)));
+                    let s = _mm256_add_ps(s, _mm256_mul_ps(wq[1], _mm256_loadu_ps(c10.add(o))));
+                    let s = _mm256_add_ps(s, _mm256_mul_ps(wq[2], _mm256_loadu_ps(c01.add(o))));
+                    _mm256_add_ps(s, _mm256_mul_ps(wq[3], _mm256_loadu_ps(c11.add(o))))
+                };
+                let mut pairs = [_mm256_setzero_ps(); (MAX_ORDER + 2) / 2];
+                for (m, v) in pairs.iter_mut().enumerate().take(k1.div_ceil(2)) {
+                    *v = quad(2 * m);
+                }
+                let fetched = |b: usize| {
+                    if b.is_multiple_of(2) {
+                        _mm256_castps256_ps128(pairs[b / 2])
+                    } else {
+                        _mm256_extractf128_ps::<1>(pairs[b / 2])
+                    }
+                };
+                let v0 = fetched(0);
+                w.rho[k] = f32::from_bits(_mm_extract_ps::<3>(v0) as u32);
+                let mut p = v0;
+                if k1 > 1 {
+                    let u = _mm_broadcast_ss(&w.u[k]);
+                    for b in 1..k1 {
+                        p = _mm_add_ps(_mm_mul_ps(p, u), fetched(b));
+                    }
+                }
+                // maxps/minps with the bound second: a NaN lane gives the bound's operand,
+                // as `f32x4::fast_max`/`fast_min` in `blend` do.
+                let p = _mm_min_ps(_mm_max_ps(p, zero), one);
+                _mm_storeu_ps(oc[k].as_mut_ptr(), p);
             }
-        };
-        let fetch = |b: usize| {
-            let s = _mm256_mul_ps(wv[0], ld(&a0[b], &b0[b]));
-            let s = _mm256_add_ps(s, _mm256_mul_ps(wv[1], ld(&a0[k1 + b], &b0[k1 + b])));
-            let s = _mm256_add_ps(s, _mm256_mul_ps(wv[2], ld(&a1[b], &b1[b])));
-            _mm256_add_ps(s, _mm256_mul_ps(wv[3], ld(&a1[k1 + b], &b1[k1 + b])))
-        };
-        let v0 = fetch(0);
-        let mut e = [0.0f32; 8];
-        // SAFETY: `e` is 32 writable bytes; unaligned store allowed.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_storeu_ps(e.as_mut_ptr(), v0)
-        };
-        let tau = [l[0] * e[3], l[1] * e[7]];
-        let u = halves(&[l[0] * self.inv_lmax, l[1] * self.inv_lmax]);
-        let mut p = v0;
-        for b in 1..k1 {
-            p = _mm256_add_ps(_mm256_mul_ps(p, u), fetch(b));
         }
-        // maxps/minps with the bound second: a NaN lane gives the bound's operand, as
-        // `f32x4::fast_max`/`fast_min` in `blend` do.
-        let p = _mm256_min_ps(_mm256_max_ps(p, _mm256_setzero_ps()), _mm256_set1_ps(1.0));
-        // SAFETY: `oa` and `ob` are 16 writable bytes each; unaligned stores allowed.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_storeu2_m128(ob.as_mut_ptr(), oa.as_mut_ptr(), p)
-        };
-        tau
+    }
+
+    /// The premultiply of stage 3 ([`premultiply`]) on a whole block on a CPU with AVX2: two
+    /// segments a 256-bit register, each opacity broadcast to its segment's half by one lane
+    /// permutation of eight opacities. The same multiply and blend per lane, hence the same
+    /// bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn premultiply_block_avx2(oc: &mut [[f32; 4]; CHUNK], alpha: &[f32; CHUNK]) {
+        use std::arch::x86_64::*;
+        let idx = [
+            _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
+            _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3),
+            _mm256_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5),
+            _mm256_setr_epi32(6, 6, 6, 6, 7, 7, 7, 7),
+        ];
+        let out = oc.as_mut_ptr().cast::<f32>();
+        for g in 0..CHUNK / 8 {
+            // SAFETY: `alpha[8g..8g + 8]` and the eight outputs `oc[8g..8g + 8]` (32 floats
+            // from `out + 32g`) lie within the arrays (`g < CHUNK / 8`); unaligned loads and
+            // stores are allowed; the CPU has AVX2 (the caller's contract).
+            #[allow(unsafe_code)]
+            unsafe {
+                let a8 = _mm256_loadu_ps(alpha.as_ptr().add(8 * g));
+                for (j, ix) in idx.iter().enumerate() {
+                    let o = out.add(32 * g + 8 * j);
+                    let a = _mm256_permutevar8x32_ps(a8, *ix);
+                    let c = _mm256_mul_ps(_mm256_loadu_ps(o), a);
+                    // Lanes 3 and 7 (α) from `a`, as `scale_rgb_with_alpha`'s blend.
+                    _mm256_storeu_ps(o, _mm256_blend_ps::<0b1000_1000>(c, a));
+                }
+            }
+        }
     }
 
     /// Stage 3: opacity `1 − exp(−τ)` (computed, or read from the `1 − exp` table at limited
@@ -812,20 +962,23 @@ impl PolyMethod {
     /// order as `eval`, hence the same bits (test `batch_equals_the_per_segment_f32_path_bit_for_bit`).
     #[inline(always)]
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
-        // Stage 2 two segments a 256-bit register where the CPU has AVX2 (checked once per
-        // batch: the checked flag is what makes `blend_pair`'s call sound).
-        let pairs = crate::simd::avx2_fma();
+        // Stage 2 with two coefficient blocks a 256-bit register where the CPU has AVX2
+        // (checked once per batch: the checked flag is what makes `blend_block_avx2`'s call
+        // sound).
+        let avx2 = crate::simd::avx2_fma();
         let mut w = Scratch {
             base: [0; CHUNK],
             w: [[0.0; CHUNK]; 4],
             len: [0.0; CHUNK],
+            u: [0.0; CHUNK],
+            rho: [0.0; CHUNK],
             tau: [0.0; CHUNK],
         };
         crate::simd::for_blocks(
             segs,
             out,
             #[inline(always)]
-            |s, o| self.block::<N>(s, o, &mut w, pairs),
+            |s, o| self.block::<N>(s, o, &mut w, avx2),
             #[inline(always)]
             |s| self.eval::<N>(s.sf, s.sb, s.l),
         );
@@ -841,42 +994,43 @@ impl PolyMethod {
         sc: &[Segment; CHUNK],
         oc: &mut [[f32; 4]; CHUNK],
         w: &mut Scratch,
-        pairs: bool,
+        avx2: bool,
     ) {
-        for k in 0..CHUNK {
-            let (c, l) = self.coords(sc[k].sf, sc[k].sb, sc[k].l);
-            (w.base[k], w.len[k]) = (c.base, l);
-            for (wq, cw) in w.w.iter_mut().zip(c.w) {
-                wq[k] = cw;
+        let mut any_outside = false;
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: `avx2` is true only where the CPU supports AVX2 and FMA (`batch`
+            // checked), which is all `coords_block_avx2` requires.
+            #[allow(unsafe_code)]
+            {
+                any_outside = unsafe { self.coords_block_avx2(sc, w) };
             }
+        }
+        if !avx2 {
+            for k in 0..CHUNK {
+                let (c, l) = self.coords(sc[k].sf, sc[k].sb, sc[k].l);
+                (w.base[k], w.len[k]) = (c.base, l);
+                for (wq, cw) in w.w.iter_mut().zip(c.w) {
+                    wq[k] = cw;
+                }
+            }
+            // A separate OR reduction: inside the loop above it kept that loop from
+            // vectorising.
+            any_outside = self.outside.any_outside(sc);
         }
         #[cfg(target_arch = "x86_64")]
-        if pairs {
-            for j in 0..CHUNK / 2 {
-                let (a, b) = (2 * j, 2 * j + 1);
-                // Each corner's weights of the two segments (adjacent in the SoA scratch).
-                let wq = [
-                    [w.w[0][a], w.w[0][b]],
-                    [w.w[1][a], w.w[1][b]],
-                    [w.w[2][a], w.w[2][b]],
-                    [w.w[3][a], w.w[3][b]],
-                ];
-                let (oa, ob) = oc[a..=b].split_at_mut(1);
-                // SAFETY: `pairs` is true only where the CPU supports AVX2 and FMA
-                // (`batch` checked), which is all `blend_pair` requires.
-                #[allow(unsafe_code)]
-                let tau = unsafe {
-                    self.blend_pair::<N>(
-                        [w.base[a], w.base[b]],
-                        wq,
-                        [w.len[a], w.len[b]],
-                        (&mut oa[0], &mut ob[0]),
-                    )
-                };
-                (w.tau[a], w.tau[b]) = (tau[0], tau[1]);
+        if avx2 {
+            // SAFETY: `avx2` is true only where the CPU supports AVX2 and FMA (`batch`
+            // checked), which is all `blend_block_avx2` requires.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.blend_block_avx2::<N>(w, oc)
+            };
+            for k in 0..CHUNK {
+                w.tau[k] = w.len[k] * w.rho[k];
             }
         }
-        if !pairs {
+        if !avx2 {
             for k in 0..CHUNK {
                 let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
                 (oc[k], w.tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
@@ -888,12 +1042,21 @@ impl PolyMethod {
         } else {
             w.tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
         }
-        for k in 0..CHUNK {
-            oc[k] = premultiply(oc[k], w.tau[k]);
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: as for `blend_block_avx2` above.
+            #[allow(unsafe_code)]
+            unsafe {
+                Self::premultiply_block_avx2(oc, &w.tau)
+            };
         }
-        // Segments with an end outside the domain, redone by the per-segment path. The test
-        // is a separate OR reduction: inside stage 1 it kept that loop from vectorising.
-        if self.outside.any_outside(sc) {
+        if !avx2 {
+            for k in 0..CHUNK {
+                oc[k] = premultiply(oc[k], w.tau[k]);
+            }
+        }
+        // Segments with an end outside the domain, redone by the per-segment path.
+        if any_outside {
             for s in sc.iter().zip(oc.iter_mut()) {
                 if self.outside.either_outside(s.0.sf, s.0.sb) {
                     *s.1 = self.eval::<N>(s.0.sf, s.0.sb, s.0.l);
@@ -903,12 +1066,16 @@ impl PolyMethod {
     }
 }
 
-/// Per-block intermediate values of [`PolyMethod::batch`] (about 1.5 KiB, in L1).
+/// Per-block intermediate values of [`PolyMethod::batch`] (about 2 KiB, in L1).
 struct Scratch {
     base: [u32; CHUNK],
     /// Bilinear weights, one array per corner (SoA: stage 1 stores them 8 wide).
     w: [[f32; CHUNK]; 4],
     len: [f32; CHUNK],
+    /// `u = l / l_max` (the AVX2 stage 2 broadcasts it from here).
+    u: [f32; CHUNK],
+    /// `ρ̄` of each segment (the AVX2 stage 2; stage 3 forms `τ = l·ρ̄`).
+    rho: [f32; CHUNK],
     tau: [f32; CHUNK],
 }
 
@@ -971,6 +1138,128 @@ impl SegmentMethod for PolyMethod {
             2 => dispatch(&PolyKernel::<2>(self), segs, out),
             3 => dispatch(&PolyKernel::<3>(self), segs, out),
             _ => dispatch(&PolyKernel::<4>(self), segs, out),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Segments that mix everything a block's lanes can hold: scalars inside, at and beyond
+    /// the domain's ends, NaN scalars and lengths, negative, zero, tiny, infinite and huge
+    /// lengths, each lane of a group of eight different from its neighbours.
+    fn awkward_segments(lo: f32, hi: f32, l_max: f32, n: usize) -> Vec<Segment> {
+        let span = hi - lo;
+        (0..n)
+            .map(|i| {
+                let u = (i as f64 * 0.618_033_988_75).fract() as f32;
+                let v = (i as f64 * 0.414_213_562_37).fract() as f32;
+                let mut s = Segment {
+                    sf: lo - 0.05 * span + 1.1 * span * u,
+                    sb: lo - 0.05 * span + 1.1 * span * v,
+                    l: l_max * 1.3 * ((i % 89) as f32 / 88.0),
+                };
+                match i % 23 {
+                    3 => s.l = f32::NAN,
+                    5 => s.l = -1.0,
+                    7 => s.l = 0.0,
+                    9 => s.l = f32::INFINITY,
+                    11 => s.l = 1e-30,
+                    13 => s.sf = f32::NAN,
+                    15 => s.sb = f32::NAN,
+                    17 => (s.sf, s.sb) = (lo, hi),
+                    19 => (s.sf, s.sb) = (hi, hi),
+                    21 => s.l = 1e6,
+                    _ => {}
+                }
+                // Some blocks wholly inside the domain, so the in-range path runs without
+                // the redo of outside segments.
+                if (i / 64) % 3 == 1 {
+                    s.sf = s.sf.clamp(lo, hi);
+                    s.sb = s.sb.clamp(lo, hi);
+                }
+                s
+            })
+            .collect()
+    }
+
+    #[test]
+    fn batch_kernels_equal_the_per_segment_path_bit_for_bit() {
+        // The AVX2 stages (eight segments a register in stage 1, two coefficient blocks a
+        // register in stage 2, two segments a register in the premultiply) and the
+        // portable ones against `integrate_f32`, every order, f32 and u8, batch lengths
+        // that are and are not multiples of 8 and 64.
+        for tf_name in ["spiky", "smooth"] {
+            let tf = crate::tf::builtin(tf_name).unwrap();
+            let (lo, hi) = tf.domain();
+            for precision in [Precision::F32, Precision::U8] {
+                let spec = TableSpec {
+                    n_scalar: 21,
+                    n_thickness: 8,
+                    l_max: 2.0,
+                    precision,
+                    ..TableSpec::default()
+                };
+                for order in 0..=MAX_ORDER {
+                    let m = PolyMethod::build(&tf, order, &spec).unwrap();
+                    let all = awkward_segments(lo as f32, hi as f32, 2.0, 64 * 7 + 5);
+                    for len in [1, 7, 8, 63, 64, 65, 130, all.len()] {
+                        let segs = &all[..len];
+                        let mut out = vec![[0f32; 4]; len];
+                        m.integrate_batch(segs, &mut out);
+                        for (s, o) in segs.iter().zip(&out) {
+                            let want = m.integrate_f32(s.sf, s.sb, s.l);
+                            assert_eq!(
+                                o.map(f32::to_bits),
+                                want.map(f32::to_bits),
+                                "poly{order} {tf_name} {precision:?} at {s:?}: {o:?} vs {want:?}"
+                            );
+                        }
+                    }
+                    // Block by block, the AVX2 stages against the portable ones directly.
+                    if crate::simd::avx2_fma() {
+                        for sc in all.chunks_exact(CHUNK) {
+                            let sc: &[Segment; CHUNK] = sc.try_into().unwrap();
+                            let (a, b) = (
+                                m.block_with(order, sc, true),
+                                m.block_with(order, sc, false),
+                            );
+                            for k in 0..CHUNK {
+                                assert_eq!(
+                                    a[k].map(f32::to_bits),
+                                    b[k].map(f32::to_bits),
+                                    "poly{order} {tf_name} {precision:?} lane {k} at {:?}",
+                                    sc[k]
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    impl PolyMethod {
+        /// One block through [`PolyMethod::block`] with the AVX2 stages or without.
+        fn block_with(&self, order: usize, sc: &[Segment; CHUNK], avx2: bool) -> [[f32; 4]; CHUNK] {
+            let mut w = Scratch {
+                base: [0; CHUNK],
+                w: [[0.0; CHUNK]; 4],
+                len: [0.0; CHUNK],
+                u: [0.0; CHUNK],
+                rho: [0.0; CHUNK],
+                tau: [0.0; CHUNK],
+            };
+            let mut o = [[0f32; 4]; CHUNK];
+            match order {
+                0 => self.block::<0>(sc, &mut o, &mut w, avx2),
+                1 => self.block::<1>(sc, &mut o, &mut w, avx2),
+                2 => self.block::<2>(sc, &mut o, &mut w, avx2),
+                3 => self.block::<3>(sc, &mut o, &mut w, avx2),
+                _ => self.block::<4>(sc, &mut o, &mut w, avx2),
+            }
+            o
         }
     }
 }
