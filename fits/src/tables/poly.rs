@@ -726,13 +726,14 @@ impl PolyMethod {
     /// Stage 1 of a whole block on a CPU with AVX2, eight segments a register:
     /// [`PolyMethod::coords`] ([`bilinear_coords`]'s operations in the same order, the
     /// max/min operands as the compiler's vectorisation of it has them, so the same bits)
-    /// and `u = l / l_max` into the scratch, and [`Outside::any_outside`]'s test on the same
+    /// and `u = l / l_max` into the scratch (the texel as the byte offset of its blocks,
+    /// `stride` bytes a texel, for stage 2's addressing), and [`Outside::any_outside`]'s test on the same
     /// registers (which the compiler did not vectorise inside its stage 1 loop). Returns
     /// true when a segment of the block has an end outside the domain.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    fn coords_block_avx2(&self, sc: &[Segment; CHUNK], w: &mut Scratch) -> bool {
+    fn coords_block_avx2(&self, sc: &[Segment; CHUNK], w: &mut Scratch, stride: u32) -> bool {
         use std::arch::x86_64::*;
         let n = self.n;
         let zero = _mm256_setzero_ps();
@@ -743,6 +744,7 @@ impl PolyMethod {
         let top = _mm256_set1_ps((n - 1) as f32);
         let last = _mm256_set1_epi32((n as u32 - 2) as i32);
         let nv = _mm256_set1_epi32(n as i32);
+        let stride = _mm256_set1_epi32(stride as i32);
         let (s0, inv_ds) = (_mm256_set1_ps(self.s0), _mm256_set1_ps(self.inv_ds));
         let inv_lmax = _mm256_set1_ps(self.inv_lmax);
         let (lo, hi) = self.outside.domain();
@@ -804,7 +806,8 @@ impl PolyMethod {
             let (j, fy) = axis(sb);
             let gx = _mm256_sub_ps(one, fx);
             let gy = _mm256_sub_ps(one, fy);
-            let base = _mm256_add_epi32(_mm256_mullo_epi32(j, nv), i);
+            // The byte offset of texel `j·n + i`'s blocks (below 2³², `batch` checked).
+            let base = _mm256_mullo_epi32(_mm256_add_epi32(_mm256_mullo_epi32(j, nv), i), stride);
             let l = _mm256_max_ps(l, zero);
             let u = _mm256_mul_ps(l, inv_lmax);
             let k = 8 * g;
@@ -841,66 +844,70 @@ impl PolyMethod {
         let k1 = N + 1;
         let t = &self.texels;
         let row = self.n * k1;
-        // One bounds check for the block: every quad lies within the texels when the
-        // largest base's does (a quad spans `base·k1 .. base·k1 + row + 2·k1`).
-        // (The odd last block's read goes one block further: the padding.)
-        let top = w.base.iter().copied().max().unwrap_or(0) as usize * k1 + row + 2 * k1 + 1;
-        assert!(top <= t.len(), "poly: texel index out of range");
-        let ptr = t.as_ptr().cast::<f32>();
+        // `w.base` holds byte offsets (`coords_block_avx2`): block `base / 16` starts a
+        // quad. One bounds check for the block: every quad lies within the texels when the
+        // largest base's does (a quad spans `base/16 .. base/16 + row + 2·k1` blocks; the
+        // odd last block's read goes one block further: the padding).
+        let top = w.base.iter().copied().max().unwrap_or(0) as usize + (row + 2 * k1 + 1) * 16;
+        assert!(top <= t.len() * 16, "poly: texel index out of range");
+        let ptr = t.as_ptr().cast::<u8>();
         let zero = _mm_setzero_ps();
         let one = _mm_set1_ps(1.0);
-        for k in 0..CHUNK {
-            // SAFETY: the four corners' runs of `k1` texels start at `base·k1`,
-            // `base·k1 + k1`, `base·k1 + row` and `base·k1 + row + k1`, and end by
-            // `base·k1 + row + 2·k1`; every load below reads two blocks of one corner's run,
-            // or its last block and the one after it, so it ends by `base·k1 + row + 2·k1 + 1
-            // ≤ t.len()` (checked above for the largest base). Unaligned loads are allowed;
-            // the CPU has AVX2 (the caller's contract).
-            #[allow(unsafe_code)]
-            unsafe {
-                let c00 = ptr.add(w.base[k] as usize * k1 * 4);
-                let c10 = c00.add(k1 * 4);
-                let c01 = c00.add(row * 4);
-                let c11 = c01.add(k1 * 4);
-                let wq = [
-                    _mm256_broadcast_ss(&w.w[0][k]),
-                    _mm256_broadcast_ss(&w.w[1][k]),
-                    _mm256_broadcast_ss(&w.w[2][k]),
-                    _mm256_broadcast_ss(&w.w[3][k]),
-                ];
-                // Blocks `b` (low half) and `b + 1` (high half), bilinearly blended (for the
-                // odd last block `b + 1` is the next texel's or the padding: unused).
-                let quad = |b: usize| {
-                    let o = 4 * b;
-                    let s = _mm256_mul_ps(wq[0], _mm256_loadu_ps(c00.add(o)));
-                    let s = _mm256_add_ps(s, _mm256_mul_ps(wq[1], _mm256_loadu_ps(c10.add(o))));
-                    let s = _mm256_add_ps(s, _mm256_mul_ps(wq[2], _mm256_loadu_ps(c01.add(o))));
-                    _mm256_add_ps(s, _mm256_mul_ps(wq[3], _mm256_loadu_ps(c11.add(o))))
-                };
-                let mut pairs = [_mm256_setzero_ps(); (MAX_ORDER + 2) / 2];
-                for (m, v) in pairs.iter_mut().enumerate().take(k1.div_ceil(2)) {
-                    *v = quad(2 * m);
-                }
-                let fetched = |b: usize| {
-                    if b.is_multiple_of(2) {
-                        _mm256_castps256_ps128(pairs[b / 2])
-                    } else {
-                        _mm256_extractf128_ps::<1>(pairs[b / 2])
+        // Two segments an iteration (half the loop's counting).
+        for k2 in (0..CHUNK).step_by(2) {
+            for k in [k2, k2 + 1] {
+                // SAFETY: with `b = base / 16`, the four corners' runs of `k1` texels start at
+                // `b`, `b + k1`, `b + row` and `b + row + k1`, and end by `b + row + 2·k1`;
+                // every load below reads two blocks of one corner's run, or its last block and
+                // the one after it, so it ends by `b + row + 2·k1 + 1 ≤ t.len()` (checked above
+                // for the largest base). Unaligned loads are allowed; the CPU has AVX2 (the
+                // caller's contract).
+                #[allow(unsafe_code)]
+                unsafe {
+                    let c00 = ptr.add(w.base[k] as usize).cast::<f32>();
+                    let c10 = c00.add(k1 * 4);
+                    let c01 = c00.add(row * 4);
+                    let c11 = c01.add(k1 * 4);
+                    let wq = [
+                        _mm256_broadcast_ss(&w.w[0][k]),
+                        _mm256_broadcast_ss(&w.w[1][k]),
+                        _mm256_broadcast_ss(&w.w[2][k]),
+                        _mm256_broadcast_ss(&w.w[3][k]),
+                    ];
+                    // Blocks `b` (low half) and `b + 1` (high half), bilinearly blended (for the
+                    // odd last block `b + 1` is the next texel's or the padding: unused).
+                    let quad = |b: usize| {
+                        let o = 4 * b;
+                        let s = _mm256_mul_ps(wq[0], _mm256_loadu_ps(c00.add(o)));
+                        let s = _mm256_add_ps(s, _mm256_mul_ps(wq[1], _mm256_loadu_ps(c10.add(o))));
+                        let s = _mm256_add_ps(s, _mm256_mul_ps(wq[2], _mm256_loadu_ps(c01.add(o))));
+                        _mm256_add_ps(s, _mm256_mul_ps(wq[3], _mm256_loadu_ps(c11.add(o))))
+                    };
+                    let mut pairs = [_mm256_setzero_ps(); (MAX_ORDER + 2) / 2];
+                    for (m, v) in pairs.iter_mut().enumerate().take(k1.div_ceil(2)) {
+                        *v = quad(2 * m);
                     }
-                };
-                let v0 = fetched(0);
-                w.rho[k] = f32::from_bits(_mm_extract_ps::<3>(v0) as u32);
-                let mut p = v0;
-                if k1 > 1 {
-                    let u = _mm_broadcast_ss(&w.u[k]);
-                    for b in 1..k1 {
-                        p = _mm_add_ps(_mm_mul_ps(p, u), fetched(b));
+                    let fetched = |b: usize| {
+                        if b.is_multiple_of(2) {
+                            _mm256_castps256_ps128(pairs[b / 2])
+                        } else {
+                            _mm256_extractf128_ps::<1>(pairs[b / 2])
+                        }
+                    };
+                    let v0 = fetched(0);
+                    w.rho[k] = f32::from_bits(_mm_extract_ps::<3>(v0) as u32);
+                    let mut p = v0;
+                    if k1 > 1 {
+                        let u = _mm_broadcast_ss(&w.u[k]);
+                        for b in 1..k1 {
+                            p = _mm_add_ps(_mm_mul_ps(p, u), fetched(b));
+                        }
                     }
+                    // maxps/minps with the bound second: a NaN lane gives the bound's operand,
+                    // as `f32x4::fast_max`/`fast_min` in `blend` do.
+                    let p = _mm_min_ps(_mm_max_ps(p, zero), one);
+                    _mm_storeu_ps(oc[k].as_mut_ptr(), p);
                 }
-                // maxps/minps with the bound second: a NaN lane gives the bound's operand,
-                // as `f32x4::fast_max`/`fast_min` in `blend` do.
-                let p = _mm_min_ps(_mm_max_ps(p, zero), one);
-                _mm_storeu_ps(oc[k].as_mut_ptr(), p);
             }
         }
     }
@@ -914,12 +921,15 @@ impl PolyMethod {
     #[inline]
     fn premultiply_block_avx2(oc: &mut [[f32; 4]; CHUNK], alpha: &[f32; CHUNK]) {
         use std::arch::x86_64::*;
-        let idx = [
+        // Opaque to the compiler, which otherwise turns each constant permutation into a
+        // shuffle and a 64-bit permutation (two instructions for one: 3.0 → 2.1
+        // instructions a segment).
+        let idx = std::hint::black_box([
             _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
             _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3),
             _mm256_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5),
             _mm256_setr_epi32(6, 6, 6, 6, 7, 7, 7, 7),
-        ];
+        ]);
         let out = oc.as_mut_ptr().cast::<f32>();
         for g in 0..CHUNK / 8 {
             // SAFETY: `alpha[8g..8g + 8]` and the eight outputs `oc[8g..8g + 8]` (32 floats
@@ -965,7 +975,8 @@ impl PolyMethod {
         // Stage 2 with two coefficient blocks a 256-bit register where the CPU has AVX2
         // (checked once per batch: the checked flag is what makes `blend_block_avx2`'s call
         // sound).
-        let avx2 = crate::simd::avx2_fma();
+        // (The AVX2 stages address texels by u32 byte offsets: tables under 4 GiB.)
+        let avx2 = crate::simd::avx2_fma() && self.texels.len() * 16 <= u32::MAX as usize;
         let mut w = Scratch {
             base: [0; CHUNK],
             w: [[0.0; CHUNK]; 4],
@@ -1003,7 +1014,7 @@ impl PolyMethod {
             // checked), which is all `coords_block_avx2` requires.
             #[allow(unsafe_code)]
             {
-                any_outside = unsafe { self.coords_block_avx2(sc, w) };
+                any_outside = unsafe { self.coords_block_avx2(sc, w, (N as u32 + 1) * 16) };
             }
         }
         if !avx2 {
@@ -1026,9 +1037,6 @@ impl PolyMethod {
             unsafe {
                 self.blend_block_avx2::<N>(w, oc)
             };
-            for k in 0..CHUNK {
-                w.tau[k] = w.len[k] * w.rho[k];
-            }
         }
         if !avx2 {
             for k in 0..CHUNK {
@@ -1036,8 +1044,19 @@ impl PolyMethod {
                 (oc[k], w.tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
             }
         }
-        // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out).
-        if self.exp_table {
+        // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out); after
+        // the AVX2 stage 2 it forms `τ = l·ρ̄` first.
+        if avx2 {
+            if self.exp_table {
+                for k in 0..CHUNK {
+                    w.tau[k] = self.exp.lookup(w.len[k] * w.rho[k]);
+                }
+            } else {
+                for k in 0..CHUNK {
+                    w.tau[k] = one_minus_exp_f32(w.len[k] * w.rho[k]);
+                }
+            }
+        } else if self.exp_table {
             w.tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
         } else {
             w.tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
@@ -1068,6 +1087,7 @@ impl PolyMethod {
 
 /// Per-block intermediate values of [`PolyMethod::batch`] (about 2 KiB, in L1).
 struct Scratch {
+    /// Texel `j·n + i` of the quad (the AVX2 stages: the byte offset of its blocks).
     base: [u32; CHUNK],
     /// Bilinear weights, one array per corner (SoA: stage 1 stores them 8 wide).
     w: [[f32; CHUNK]; 4],
