@@ -50,8 +50,8 @@
 //! outside-the-domain test on the same registers (`PolyMethod::coords_block_avx2`), stage
 //! 2 two coefficient blocks of one segment a 256-bit register, loads folded into the
 //! multiplies and the weights broadcast from the scratch (`PolyMethod::blend_block_avx2`),
-//! the premultiply two segments a register; callgrind `segment_speed poly2` 70.6 → 53.2
-//! instructions a segment. One
+//! the premultiply two segments a register; callgrind `segment_speed` 49.7 → 35.8
+//! (`poly0`), 61.2 → 39.8 (`poly1`), 70.6 → 50.2 (`poly2`) instructions a segment. One
 //! core does ≈ 150 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 70 M/s
 //! on the `stratified` one (criterion medians). The stratified stream is bound by the L2's
 //! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each block
@@ -922,7 +922,7 @@ impl PolyMethod {
     fn premultiply_block_avx2(oc: &mut [[f32; 4]; CHUNK], alpha: &[f32; CHUNK]) {
         use std::arch::x86_64::*;
         // Opaque to the compiler, which otherwise turns each constant permutation into a
-        // shuffle and a 64-bit permutation (two instructions for one: 3.0 → 2.1
+        // shuffle and a 64-bit permutation (two instructions for one; this saves 0.45
         // instructions a segment).
         let idx = std::hint::black_box([
             _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
