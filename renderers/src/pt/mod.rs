@@ -179,7 +179,11 @@ struct Tri {
     /// Snapped vertices, 1/[`SUBPIXEL`] pixel units (within ±2.6·10⁸: [`MAX_COORD`]).
     xi: [i32; 3],
     yi: [i32; 3],
-    plane: [[f64; 3]; 4],
+    /// The planes, coefficient-major: `plane[0][c] + plane[1][c]·x + plane[2][c]·y` is
+    /// attribute `c` (the four attributes' `c0`, then their `cx`, then their `cy`: each row
+    /// one 32-byte vector as `tri_planes` makes it, where channel-major rows took shuffles
+    /// to store).
+    plane: [[f64; 4]; 3],
     lo: [f32; 4],
     hi: [f32; 4],
     bbox: [i32; 4],
@@ -463,11 +467,11 @@ fn tri_planes(
             gy[c] = (d2 * e1x - d1 * e2x) / det;
         }
     }
-    let mut plane = [[0.0; 3]; 4];
+    let mut c0 = [0.0f64; 4];
     let mut lo = [0.0f32; 4];
     let mut hi = [0.0f32; 4];
     for c in 0..4 {
-        plane[c] = [a0[c] - gx[c] * x0 - gy[c] * y0, gx[c], gy[c]];
+        c0[c] = a0[c] - gx[c] * x0 - gy[c] * y0;
         let (mn, mx) = (a0[c].min(a1[c]).min(a2[c]), a0[c].max(a1[c]).max(a2[c]));
         // Round the clamp range outward so it never cuts a value the vertices allow.
         lo[c] = next_down(mn as f32);
@@ -475,16 +479,123 @@ fn tri_planes(
     }
     // Screen-linear attributes are three (the fourth is 0 and never read).
     if mode == AttrMode::Screen {
-        plane[3] = [0.0; 3];
+        c0[3] = 0.0;
+        gx[3] = 0.0;
+        gy[3] = 0.0;
         lo[3] = 0.0;
         hi[3] = 0.0;
     }
     Tri {
         xi: xi.map(|v| v as i32),
         yi: yi.map(|v| v as i32),
-        plane,
+        plane: [c0, gx, gy],
         lo,
         hi,
+        bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
+        tag,
+        near: NOT_NEAR,
+    }
+}
+
+/// [`tri_planes`] in AVX2 intrinsics, the four attributes a 256-bit vector (LLVM made
+/// 2-lane and scalar code of its 4-lane loops, ~290 instructions a triangle with the
+/// stores): the same operations per lane in the same order, unfused (so the same bits;
+/// `f64::min`/`max` as the compare-and-select that picks the other operand of a NaN,
+/// `next_down`/`next_up` per lane with the same non-finite test). Unit test
+/// `tri_planes_avx2_equals_tri_planes` compares them bit for bit.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn tri_planes_avx2(
+    v: [&FanVertex; 3],
+    attr: [[f64; 4]; 3],
+    mode: AttrMode,
+    tag: u32,
+    snapped: SnappedTri,
+) -> Tri {
+    use std::arch::x86_64::*;
+    let SnappedTri {
+        xi,
+        yi,
+        bbox: [bx0, by0, bx1, by1],
+    } = snapped;
+    let (x0, y0) = (v[0].x, v[0].y);
+    let (e1x, e1y, e2x, e2y) = (v[1].x - x0, v[1].y - y0, v[2].x - x0, v[2].y - y0);
+    let det = e1x * e2y - e1y * e2x;
+    // SAFETY: each pointer is a `[f64; 4]`'s 32 readable bytes; unaligned loads are allowed.
+    #[allow(unsafe_code)]
+    let [a0, a1, a2] = attr.map(|a| unsafe { _mm256_loadu_pd(a.as_ptr()) });
+    let (d1, d2) = (_mm256_sub_pd(a1, a0), _mm256_sub_pd(a2, a0));
+    let s = _mm256_set1_pd;
+    let dv = s(det);
+    // (Where `det` is 0 the gradients stay 0, as `tri_planes` leaves them.)
+    let nz = _mm256_cmp_pd::<_CMP_NEQ_UQ>(dv, _mm256_setzero_pd());
+    let gx = _mm256_div_pd(
+        _mm256_sub_pd(_mm256_mul_pd(d1, s(e2y)), _mm256_mul_pd(d2, s(e1y))),
+        dv,
+    );
+    let gy = _mm256_div_pd(
+        _mm256_sub_pd(_mm256_mul_pd(d2, s(e1x)), _mm256_mul_pd(d1, s(e2x))),
+        dv,
+    );
+    let (mut gx, mut gy) = (_mm256_and_pd(gx, nz), _mm256_and_pd(gy, nz));
+    let mut c0 = _mm256_sub_pd(
+        _mm256_sub_pd(a0, _mm256_mul_pd(gx, s(x0))),
+        _mm256_mul_pd(gy, s(y0)),
+    );
+    // `a.min(b)` as LLVM lowers `minnum` on x86: `b` where `a` is NaN, else `minpd(b, a)`
+    // (which gives `a` where `b` is NaN): the same NaN where both are.
+    let min = |a: __m256d, b: __m256d| {
+        _mm256_blendv_pd(_mm256_min_pd(b, a), b, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, a))
+    };
+    let max = |a: __m256d, b: __m256d| {
+        _mm256_blendv_pd(_mm256_max_pd(b, a), b, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, a))
+    };
+    let mn = _mm256_cvtpd_ps(min(min(a0, a1), a2));
+    let mx = _mm256_cvtpd_ps(max(max(a0, a1), a2));
+    // `next_down`/`next_up`: `x ∓ |x|·1e-6 ∓ 1e-30` where `x` is finite (`|x| < ∞`).
+    let abs_mask = _mm_castsi128_ps(_mm_set1_epi32(i32::MAX));
+    let inf = _mm_set1_ps(f32::INFINITY);
+    let (e6, e30) = (_mm_set1_ps(1e-6), _mm_set1_ps(1e-30));
+    let (amn, amx) = (_mm_and_ps(mn, abs_mask), _mm_and_ps(mx, abs_mask));
+    let mut lo = _mm_blendv_ps(
+        mn,
+        _mm_sub_ps(_mm_sub_ps(mn, _mm_mul_ps(amn, e6)), e30),
+        _mm_cmplt_ps(amn, inf),
+    );
+    let mut hi = _mm_blendv_ps(
+        mx,
+        _mm_add_ps(_mm_add_ps(mx, _mm_mul_ps(amx, e6)), e30),
+        _mm_cmplt_ps(amx, inf),
+    );
+    // Screen-linear attributes are three (the fourth is 0 and never read).
+    if mode == AttrMode::Screen {
+        let keep = _mm256_castsi256_pd(_mm256_set_epi64x(0, -1, -1, -1));
+        c0 = _mm256_and_pd(c0, keep);
+        gx = _mm256_and_pd(gx, keep);
+        gy = _mm256_and_pd(gy, keep);
+        let keep4 = _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1));
+        lo = _mm_and_ps(lo, keep4);
+        hi = _mm_and_ps(hi, keep4);
+    }
+    let mut plane = [[0.0f64; 4]; 3];
+    let (mut lo4, mut hi4) = ([0.0f32; 4], [0.0f32; 4]);
+    // SAFETY: each pointer is a `[f64; 4]`'s or `[f32; 4]`'s writable bytes (32 or 16);
+    // unaligned stores are allowed.
+    #[allow(unsafe_code)]
+    unsafe {
+        _mm256_storeu_pd(plane[0].as_mut_ptr(), c0);
+        _mm256_storeu_pd(plane[1].as_mut_ptr(), gx);
+        _mm256_storeu_pd(plane[2].as_mut_ptr(), gy);
+        _mm_storeu_ps(lo4.as_mut_ptr(), lo);
+        _mm_storeu_ps(hi4.as_mut_ptr(), hi);
+    }
+    Tri {
+        xi: xi.map(|v| v as i32),
+        yi: yi.map(|v| v as i32),
+        plane,
+        lo: lo4,
+        hi: hi4,
         bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
         tag,
         near: NOT_NEAR,
@@ -954,7 +1065,7 @@ fn project_tet(
             out.push(Tri {
                 xi: [0; 3],
                 yi: [0; 3],
-                plane: [[0.0; 3]; 4],
+                plane: [[0.0; 4]; 3],
                 lo: [0.0; 4],
                 hi: [0.0; 4],
                 bbox,
@@ -972,7 +1083,9 @@ fn project_tet(
     // (Bound here, not returned through a `Result`: two 688-byte copies a tet fewer.)
     let p = vr.map(|v| v.p);
     #[cfg(target_arch = "x86_64")]
-    let fan = if fits::simd::avx2_fma() {
+    let avx2 = fits::simd::avx2_fma();
+    #[cfg(target_arch = "x86_64")]
+    let fan = if avx2 {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         #[allow(unsafe_code)]
         unsafe {
@@ -1017,7 +1130,15 @@ fn project_tet(
             let u = fan.next(k);
             if let Some(sn) = snap_verts([&st, &sr[k], &sr[u]], w, h) {
                 let v = [thick, &fan.ring[k], &fan.ring[u]];
-                out.push(tri_planes(v, [at, ar[k], ar[u]], mode, tag, sn));
+                let a = [at, ar[k], ar[u]];
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU supports AVX2 and FMA (checked above).
+                    #[allow(unsafe_code)]
+                    out.push(unsafe { tri_planes_avx2(v, a, mode, tag, sn) });
+                    continue;
+                }
+                out.push(tri_planes(v, a, mode, tag, sn));
             }
         }
     }
@@ -1483,9 +1604,9 @@ fn clamp_attr(v: f32, lo: f32, hi: f32) -> f32 {
 /// 2 lanes wide).
 #[inline(always)]
 fn tri_segments(
-    pl: &[[f64; 3]; 3],
-    lo: &[f32; 3],
-    hi: &[f32; 3],
+    pl: &[[f64; 4]; 3],
+    lo: &[f32; 4],
+    hi: &[f32; 4],
     idx: &[u16],
     out: &mut [Segment],
     o: (usize, usize),
@@ -1511,20 +1632,18 @@ fn tri_segments(
 #[target_feature(enable = "avx2")]
 #[inline(never)]
 fn tri_segments_avx2(
-    pl: &[[f64; 3]; 3],
-    lo: &[f32; 3],
-    hi: &[f32; 3],
+    pl: &[[f64; 4]; 3],
+    lo: &[f32; 4],
+    hi: &[f32; 4],
     idx: &[u16],
     out: &mut [Segment],
     (ox, oy): (usize, usize),
 ) {
     use std::arch::x86_64::*;
     let n = idx.len().min(out.len()) - LANES;
-    let c0 = pl.map(|p| _mm256_set1_pd(p[0]));
-    let cx = pl.map(|p| _mm256_set1_pd(p[1]));
-    let cy = pl.map(|p| _mm256_set1_pd(p[2]));
-    let lo = lo.map(|l| _mm256_set1_ps(l));
-    let hi = hi.map(|h| _mm256_set1_ps(h));
+    let [c0, cx, cy] = pl.map(|p| [0, 1, 2].map(|c| _mm256_set1_pd(p[c])));
+    let lo = [0, 1, 2].map(|c| _mm256_set1_ps(lo[c]));
+    let hi = [0, 1, 2].map(|c| _mm256_set1_ps(hi[c]));
     let (o_x, o_y) = (_mm256_set1_epi32(ox as i32), _mm256_set1_epi32(oy as i32));
     let mask = _mm256_set1_epi32(TILE as i32 - 1);
     let half = _mm256_set1_pd(0.5);
@@ -1608,9 +1727,9 @@ fn tri_segments_avx2(
 
 #[inline(always)]
 fn tri_segments_portable(
-    pl: &[[f64; 3]; 3],
-    lo: &[f32; 3],
-    hi: &[f32; 3],
+    pl: &[[f64; 4]; 3],
+    lo: &[f32; 4],
+    hi: &[f32; 4],
     idx: &[u16],
     out: &mut [Segment],
     o: (usize, usize),
@@ -1626,13 +1745,14 @@ fn tri_segments_portable(
 }
 
 /// The segments of [`LANES`] fragments at tile pixels `idx` of the tile at `(ox, oy)`:
-/// `(Sf, Sb, l)` from the planes `pl` at the pixel centres, clamped to `[lo, hi]`, `l` at
-/// least 0; the same operations, in the same order, as the scalar path.
+/// `(Sf, Sb, l)` from the planes `pl` at the pixel centres (attributes 0 to 2 of a
+/// [`Tri`]'s coefficient-major planes), clamped to `[lo, hi]`, `l` at least 0; the same
+/// operations, in the same order, as the scalar path.
 #[inline(always)]
 fn block_segments(
-    pl: &[[f64; 3]; 3],
-    lo: &[f32; 3],
-    hi: &[f32; 3],
+    pl: &[[f64; 4]; 3],
+    lo: &[f32; 4],
+    hi: &[f32; 4],
     idx: &[u16; LANES],
     (ox, oy): (usize, usize),
     out: &mut [Segment; LANES],
@@ -1647,7 +1767,7 @@ fn block_segments(
     let mut a = [[0.0f32; LANES]; 3];
     for c in 0..3 {
         for q in 0..LANES {
-            let v = pl[c][0] + pl[c][1] * xc[q] + pl[c][2] * yc[q];
+            let v = pl[0][c] + pl[1][c] * xc[q] + pl[2][c] * yc[q];
             a[c][q] = clamp_attr(v as f32, lo[c], hi[c]);
         }
     }
@@ -1848,7 +1968,7 @@ impl I32x8 {
 /// A row-span closure, passed through so that it may carry `#[inline(always)]` (an
 /// attribute allowed on a closure argument, not on a `let`'s).
 #[inline(always)]
-fn inline_span<F: FnMut(i32, i64, i64)>(f: F) -> F {
+fn inline_span<F: FnMut(i32, i64, i64, u64)>(f: F) -> F {
     f
 }
 
@@ -1928,9 +2048,6 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
         }
         let kw = (x1 - x0) as i64;
         let pl = &t.plane;
-        // The screen-linear attributes' planes and ranges, local (kept in registers).
-        let pl3 = [pl[0], pl[1], pl[2]];
-        let (lo3, hi3) = ([t.lo[0], t.lo[1], t.lo[2]], [t.hi[0], t.hi[1], t.hi[2]]);
         // (`raster_tile` picks SCREEN as `!S::RGBA && ctx.mode != AttrMode::Perspective`.)
         let screen = SCREEN;
         let start = f.n;
@@ -1939,15 +2056,18 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
         let (mut n, mut ns) = (f.n, f.ns);
         let (spans, idx, tags) = (&mut f.spans[..], &mut f.idx[..], &mut f.tags[..]);
         let (segs, rgba) = (&mut f.segs[..], &mut f.rgba[..]);
-        // The fragments of row `j`'s covered span `[first, last]` (pixels from `x0`).
+        // The fragments of row `j`'s covered span `[first, last]` (pixels from `x0`), `bits`
+        // the same pixels as a mask (bit `k`: pixel `x0 + k`; the 8-lane path's row mask as
+        // it is, one shift into the tile row's coverage instead of a mask made per span).
+        let cx0 = x0 as usize - ox;
         let mut span = inline_span(
             #[inline(always)]
-            |j: i32, first: i64, last: i64| {
+            |j: i32, first: i64, last: i64, bits: u64| {
                 let xs = x0 + first as i32;
                 let len = (last - first + 1) as usize;
                 let (r, c) = (j as usize - oy, xs as usize - ox);
                 let base = r * TILE + c;
-                rowcov[r] |= (u64::MAX >> (64 - len)) << c;
+                rowcov[r] |= bits << cx0;
                 let n0 = n;
                 spans[ns] = Span {
                     base: base as u16,
@@ -1962,15 +2082,12 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
                     // the pixel indices, written LANES at a time (a fixed-size block the
                     // compiler stores as one vector; the last block's slack is overwritten
                     // by the next span or never read).
-                    let mut q = 0;
-                    while q < len {
-                        let d: &mut [u16; LANES] = (&mut idx[n0 + q..n0 + q + LANES])
-                            .try_into()
-                            .expect("LANES");
+                    // (One bounds check a span, not two a block.)
+                    let blocks = &mut idx[n0..n0 + len.div_ceil(LANES) * LANES];
+                    for (q, d) in blocks.chunks_exact_mut(LANES).enumerate() {
                         for (i, d) in d.iter_mut().enumerate() {
-                            *d = (base + q + i) as u16;
+                            *d = (base + q * LANES + i) as u16;
                         }
-                        q += LANES;
                     }
                 } else {
                     let yc = j as f64 + 0.5;
@@ -1978,7 +2095,7 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
                         let xc = (xs + q as i32) as f64 + 0.5;
                         let mut a = [0.0f32; 4];
                         for c in 0..4 {
-                            let v = pl[c][0] + pl[c][1] * xc + pl[c][2] * yc;
+                            let v = pl[0][c] + pl[1][c] * xc + pl[2][c] * yc;
                             a[c] = (v as f32).max(t.lo[c]).min(t.hi[c]);
                         }
                         if S::RGBA {
@@ -2046,7 +2163,7 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
                     r0[e] = r0[e].wrapping_add(dn[e]);
                 }
                 if last >= 0 {
-                    span(j, first, last);
+                    span(j, first, last, mask);
                 }
             }
         } else {
@@ -2070,7 +2187,7 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
                     w.next_row();
                 }
                 if k0 <= k1 {
-                    span(j, k0, k1);
+                    span(j, k0, k1, (u64::MAX >> (63 - (k1 - k0))) << k0);
                 }
             }
         }
@@ -2078,9 +2195,9 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
             // The triangle's fragments LANES at a time, whatever its rows' lengths (thin
             // triangles have rows of one or two pixels).
             tri_segments(
-                &pl3,
-                &lo3,
-                &hi3,
+                pl,
+                &t.lo,
+                &t.hi,
                 &idx[start..n + LANES],
                 &mut segs[start..n + LANES],
                 (ox, oy),
@@ -2195,6 +2312,122 @@ mod unit {
         assert_eq!(
             stats.fragments, covered,
             "fragments against the edge functions"
+        );
+    }
+
+    /// `tri_planes_avx2` (the hot projection path on AVX2 CPUs) gives `tri_planes`'s
+    /// triangles bit for bit in every attribute mode: random triangles and attributes, and
+    /// the edge cases of its lane operations: zero determinants (coincident and collinear
+    /// vertices), vertices at the snapping's limits (what `tri_planes` is given: `snap_tri`
+    /// accepts only finite coordinates below `MAX_COORD`), signed zeros, NaN, infinite,
+    /// huge, tiny and subnormal attributes (the clamp range's `min`/`max`, f32 conversion
+    /// and `next_down`/`next_up`, NaNs' signs included), ties among the vertices'
+    /// attributes.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn tri_planes_avx2_equals_tri_planes() {
+        use super::{FanVertex, SnappedTri, Tri, tri_planes, tri_planes_avx2};
+        if !fits::simd::avx2_fma() {
+            return;
+        }
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            1e-300,
+            -1e-300,
+            1e300,
+            -1e300,
+            3.4e38,
+            -3.5e38,
+            1e-40,
+            1e-46,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        let bits = |t: &Tri| {
+            let mut v: Vec<u64> = t.plane.iter().flatten().map(|x| x.to_bits()).collect();
+            v.extend(t.lo.iter().chain(&t.hi).map(|x| x.to_bits() as u64));
+            v.extend(t.xi.iter().chain(&t.yi).chain(&t.bbox).map(|&x| x as u64));
+            v.extend([t.tag as u64, t.near as u64]);
+            v
+        };
+        let (mut checked, mut nan) = (0, 0);
+        for case in 0..20_000 {
+            let mut pos = [[0.0f64; 2]; 3];
+            for p in &mut pos {
+                *p = [rnd() * 200.0 - 50.0, rnd() * 200.0 - 50.0];
+            }
+            let edge = [0.0, -0.0, 1e-300, -1e-300, 0.5, 9.99e5, -9.99e5, 1e-9];
+            match case % 8 {
+                // Coincident, collinear and far vertices.
+                1 => pos[2] = pos[1],
+                2 => pos[2] = [2.0 * pos[1][0] - pos[0][0], 2.0 * pos[1][1] - pos[0][1]],
+                3 => pos[1] = [9.99e5, -9.99e5],
+                4 => pos[2][0] = edge[case / 8 % edge.len()],
+                5 => pos[0] = [edge[case / 8 % edge.len()], edge[case / 64 % edge.len()]],
+                _ => {}
+            }
+            let mut attr = [[0.0f64; 4]; 3];
+            for a in attr.iter_mut().flatten() {
+                *a = match case % 5 {
+                    0 => special[(rnd() * special.len() as f64) as usize % special.len()],
+                    1 => (rnd() - 0.5) * 1e-3,
+                    _ => rnd() * 4.0 - 1.0,
+                };
+            }
+            if case % 7 == 0 {
+                // Ties: a vertex's attributes equal to another's.
+                attr[2] = attr[case % 2];
+            }
+            let v: Vec<FanVertex> = pos
+                .iter()
+                .map(|p| FanVertex {
+                    x: p[0],
+                    y: p[1],
+                    sf: 0.0,
+                    sb: 0.0,
+                    l: 0.0,
+                    zf: 1.0,
+                    zb: 1.0,
+                })
+                .collect();
+            let vr = [&v[0], &v[1], &v[2]];
+            let sn = || SnappedTri {
+                xi: [case as i64, -7, 1 << 20],
+                yi: [3, -(case as i64), 99],
+                bbox: [1, 2, 3, case as i64],
+            };
+            for mode in [AttrMode::Screen, AttrMode::Perspective, AttrMode::Rgba] {
+                let tag = case as u32 & 3;
+                let want = tri_planes(vr, attr, mode, tag, sn());
+                // SAFETY: the CPU supports AVX2 and FMA (checked above).
+                #[allow(unsafe_code)]
+                let got = unsafe { tri_planes_avx2(vr, attr, mode, tag, sn()) };
+                assert_eq!(
+                    bits(&got),
+                    bits(&want),
+                    "case {case}, {mode:?}: {got:?}, scalar {want:?}"
+                );
+                checked += 1;
+                nan += want.plane.iter().flatten().any(|x| x.is_nan()) as usize;
+            }
+        }
+        assert_eq!(checked, 60_000);
+        assert!(
+            nan > 1000 && nan < 30_000,
+            "NaN planes exercised, not most ({nan})"
         );
     }
 
