@@ -103,6 +103,19 @@ pub struct Analytic {
     scan: [f64; LINEAR_SCAN_KNOTS],
     /// The counts by bucket ([`Analytic::bucket_count`]), where the knots fit them.
     buckets: Option<Box<Buckets>>,
+    /// `cells`' colour in four lanes, for the batch's AVX2 composition
+    /// (`Analytic::compose_lanes`).
+    lanes: Vec<LaneCell>,
+}
+
+/// A [`Cell`]'s `κ` as `k0 + dk·(s − s0)` in four-lane rows (lane 3 zero), for
+/// `Analytic::compose_lanes`: the same values as [`Cell::kappa`]'s operands.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+struct LaneCell {
+    k0: [f64; 4],
+    dk: [f64; 4],
+    s0: f64,
 }
 
 /// Buckets of the scalar axis for [`Analytic::bucket_count`]: `f(s) = min(max((s − lo)·scale,
@@ -219,6 +232,14 @@ impl Analytic {
             scan[..n].copy_from_slice(&knots);
         }
         let buckets = Buckets::new(&knots);
+        let lanes = cells
+            .iter()
+            .map(|c| LaneCell {
+                k0: [c.k0[0], c.k0[1], c.k0[2], 0.0],
+                dk: [c.dk[0], c.dk[1], c.dk[2], 0.0],
+                s0: c.s0,
+            })
+            .collect();
         Analytic {
             tf: tf.clone(),
             knots,
@@ -226,6 +247,7 @@ impl Analytic {
             ends,
             scan,
             buckets,
+            lanes,
         }
     }
 
@@ -854,6 +876,7 @@ impl Analytic {
         self.staged::<VECTOR_ALPHA>(
             &mut Pieces::boxed(),
             &mut Scan,
+            crate::simd::avx2_fma(),
             segs.len(),
             #[inline(always)]
             |i| {
@@ -876,6 +899,7 @@ impl Analytic {
         &self,
         sc: &mut Pieces,
         counts: &mut impl KnotCounts,
+        lanes: bool,
         len: usize,
         input: impl Fn(usize) -> (f64, f64, f64),
         mut output: impl FnMut(usize, Rgba),
@@ -913,9 +937,9 @@ impl Analytic {
             }
             stage2(sc, n);
             if VECTOR_ALPHA {
-                self.stage3_vector_alpha(sc, nseg, |j, c| output(done + j, c));
+                self.stage3_vector_alpha(sc, nseg, lanes, |j, c| output(done + j, c));
             } else {
-                self.stage3(sc, nseg, |j, c| output(done + j, c));
+                self.stage3(sc, nseg, lanes, |j, c| output(done + j, c));
             }
             done += nseg;
         }
@@ -926,7 +950,7 @@ impl Analytic {
     /// `partial` uses it: 1.2 % fewer instructions than [`Analytic::stage3_vector_alpha`]
     /// there, `analytic` 0.9 % more (callgrind, `REPS=1 segment_speed` on `spiky`).
     #[inline(always)]
-    fn stage3(&self, sc: &Pieces, nseg: usize, mut output: impl FnMut(usize, Rgba)) {
+    fn stage3(&self, sc: &Pieces, nseg: usize, lanes: bool, mut output: impl FnMut(usize, Rgba)) {
         let mut i = 0usize;
         for j in 0..nseg {
             let end = sc.end[j] as usize;
@@ -935,7 +959,7 @@ impl Analytic {
                 Kind::Constant => {
                     constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i], sc.p[i])
                 }
-                Kind::Pieces => self.compose(sc, i, end).finish(),
+                Kind::Pieces => self.compose(sc, i, end, lanes).finish(),
             };
             output(j, c);
             i = end;
@@ -951,6 +975,7 @@ impl Analytic {
         &self,
         sc: &mut Pieces,
         nseg: usize,
+        lanes: bool,
         mut output: impl FnMut(usize, Rgba),
     ) {
         let mut i = 0usize;
@@ -971,7 +996,7 @@ impl Analytic {
                     };
                     (rgb, tau, trans)
                 }
-                Kind::Pieces => self.compose(sc, i, end).parts(),
+                Kind::Pieces => self.compose(sc, i, end, lanes).parts(),
             };
             i = end;
         }
@@ -988,9 +1013,19 @@ impl Analytic {
         }
     }
 
-    /// Front-to-back composition of pieces `i..end` of `sc`.
+    /// Front-to-back composition of pieces `i..end` of `sc`: [`Analytic::compose_lanes`]
+    /// if `lanes` (true only where the CPU has AVX2 and FMA), else [`Acc::add`] per piece;
+    /// the same bits.
     #[inline(always)]
-    fn compose(&self, sc: &Pieces, i: usize, end: usize) -> Acc {
+    fn compose(&self, sc: &Pieces, i: usize, end: usize, lanes: bool) -> Acc {
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // SAFETY: `lanes` is `crate::simd::avx2_fma()` (the callers of `staged` pass
+            // it), so the CPU has AVX2 and FMA, all that `compose_lanes` requires.
+            #[allow(unsafe_code)]
+            return unsafe { self.compose_lanes(sc, i, end) };
+        }
+        let _ = lanes;
         let mut acc = Acc::new();
         for k in i..end {
             acc.add(
@@ -1004,6 +1039,56 @@ impl Analytic {
         acc
     }
 
+    /// [`Analytic::compose`] with the three colour channels in the lanes of one AVX
+    /// register: per piece `κ` at both ends from the cell's [`LaneCell`] rows (`k0 + dk·d`,
+    /// `d = s − s0`), the piece colour `κf·front + κb·back` and `C += T·colour`, each lane
+    /// the operations of [`Cell::kappa`] and [`Acc::add`] in their order (no fused
+    /// multiply-add), so the same bits; `T` and `Στ` stay scalar. LLVM kept `Acc`'s
+    /// channels in scalar and two-lane registers (43 instructions a piece).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn compose_lanes(&self, sc: &Pieces, i: usize, end: usize) -> Acc {
+        use std::arch::x86_64::*;
+        // `k < end ≤ PIECES` below, so no access to the per-piece arrays is checked (slices
+        // of five arrays cost two compares each per segment).
+        let end = end.min(PIECES);
+        let mut c = _mm256_setzero_pd();
+        let (mut trans, mut tau) = (1.0f64, 0.0f64);
+        for k in i..end {
+            let lc = &self.lanes[sc.cell[k] as usize];
+            // SAFETY: `k0` and `dk` are 32 readable bytes each (`[f64; 4]`, aligned to 32).
+            #[allow(unsafe_code)]
+            let (k0, dk) = unsafe {
+                (
+                    _mm256_load_pd(lc.k0.as_ptr()),
+                    _mm256_load_pd(lc.dk.as_ptr()),
+                )
+            };
+            let w = &sc.w[k];
+            let kf = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s0[k] - lc.s0)));
+            let kb = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s1[k] - lc.s0)));
+            let col = _mm256_add_pd(
+                _mm256_mul_pd(kf, _mm256_set1_pd(w.front)),
+                _mm256_mul_pd(kb, _mm256_set1_pd(w.back)),
+            );
+            c = _mm256_add_pd(c, _mm256_mul_pd(_mm256_set1_pd(trans), col));
+            trans *= w.transmittance;
+            tau += sc.tau[k];
+        }
+        let mut out = [0.0f64; 4];
+        // SAFETY: `out` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_pd(out.as_mut_ptr(), c)
+        };
+        Acc {
+            trans,
+            tau,
+            c: [out[0], out[1], out[2]],
+        }
+    }
+
     /// `out[k] = self.integrate(segs[k][0], segs[k][1], segs[k][2])`, bit for bit: the staged
     /// batch ([`Analytic::staged`], [`stage2`]) on f64 segments, with `integrate`'s clamp of
     /// `C` to `α`. The per-piece operations are `eval`'s (stage 2 computes
@@ -1011,9 +1096,12 @@ impl Analytic {
     /// Stage 1 counts knots from the previous segment's count ([`Hinted`]).
     #[inline(always)]
     fn batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba], pc: &mut Pieces, sc: &mut Scratch) {
+        // The scalar composition: these segments have about one piece each, where the
+        // lanes' set-up cost more than they saved (`f64_batch`: 342.2 M → 350.9 M).
         self.staged::<true>(
             pc,
             &mut Hinted(0),
+            false,
             segs.len(),
             #[inline(always)]
             |i| (segs[i][0], segs[i][1], segs[i][2]),
