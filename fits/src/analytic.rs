@@ -18,7 +18,9 @@
 //! **Structure: three stages, shared by every path.** (1) `Analytic::split`: validity, the
 //! `Sb = Sf` case, the pieces with their depths `p = ρ(s0)·dt`, `q = ρ(s1)·dt`. (2) The
 //! weights of each piece, [`crate::special::piece_weights`]. (3) Composition, `Acc` (and
-//! `constant_rgba` for `Sb = Sf`). [`Analytic::eval`] (the f64 and f32 paths, and `partial`
+//! `constant_rgba` for `Sb = Sf`; the f32 batches on AVX2 compose the three colour
+//! channels in one register's lanes, `Analytic::compose_lanes`, the same operations per
+//! channel). [`Analytic::eval`] (the f64 and f32 paths, and `partial`
 //! with its table weights) streams each piece through the three in turn. The batch
 //! (`integrate_batch`) runs them per block of up to 64 segments over a structure of arrays
 //! of pieces (`Pieces`, written by stage 1 and read by stage 3 in `Analytic::batch_with`,
@@ -104,18 +106,25 @@ pub struct Analytic {
     /// The counts by bucket ([`Analytic::bucket_count`]), where the knots fit them.
     buckets: Option<Box<Buckets>>,
     /// `cells`' colour in four lanes, for the batch's AVX2 composition
-    /// (`Analytic::compose_lanes`).
-    lanes: Vec<LaneCell>,
+    /// (`Analytic::compose_lanes`): the first [`LANE_CELLS`] cells (the batch runs only
+    /// where all cells fit, `knots.len() < PIECES`), the rest zero, so that a cell index
+    /// masked to 8 bits needs no bounds check.
+    lanes: Box<[LaneCell; LANE_CELLS]>,
 }
 
-/// A [`Cell`]'s `κ` as `k0 + dk·(s − s0)` in four-lane rows (lane 3 zero), for
-/// `Analytic::compose_lanes`: the same values as [`Cell::kappa`]'s operands.
-#[derive(Clone, Copy, Debug)]
+/// Entries of [`Analytic::lanes`]: every cell index of the batch (`≤ knots.len() <
+/// PIECES`) is below it, and an index as `u8` is too.
+const LANE_CELLS: usize = 256;
+const _: () = assert!(PIECES <= LANE_CELLS);
+
+/// A [`Cell`]'s `κ` as `k0 + dk·(s − s0)` in four-lane rows, for
+/// `Analytic::compose_lanes`: lanes 0–2 [`Cell::kappa`]'s operands, `k0`'s lane 3 the
+/// cell's `s0` (`dk`'s lane 3 zero; the lane-3 results are never read). 64 bytes.
+#[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 struct LaneCell {
     k0: [f64; 4],
     dk: [f64; 4],
-    s0: f64,
 }
 
 /// Buckets of the scalar axis for [`Analytic::bucket_count`]: `f(s) = min(max((s − lo)·scale,
@@ -232,14 +241,13 @@ impl Analytic {
             scan[..n].copy_from_slice(&knots);
         }
         let buckets = Buckets::new(&knots);
-        let lanes = cells
-            .iter()
-            .map(|c| LaneCell {
-                k0: [c.k0[0], c.k0[1], c.k0[2], 0.0],
+        let mut lanes = Box::new([LaneCell::default(); LANE_CELLS]);
+        for (l, c) in lanes.iter_mut().zip(&cells) {
+            *l = LaneCell {
+                k0: [c.k0[0], c.k0[1], c.k0[2], c.s0],
                 dk: [c.dk[0], c.dk[1], c.dk[2], 0.0],
-                s0: c.s0,
-            })
-            .collect();
+            };
+        }
         Analytic {
             tf: tf.clone(),
             knots,
@@ -360,12 +368,12 @@ impl Analytic {
     /// multiply-adds per segment instead of two per piece, and the loop over interior
     /// pieces is loads, two multiplies and stores.
     #[inline(always)]
-    fn split_pieces(
+    fn split_pieces<C: KnotCounts>(
         &self,
         sf: f64,
         sb: f64,
         scale: f64,
-        counts: &mut impl KnotCounts,
+        counts: &mut C,
         mut piece: impl FnMut(usize, f64, f64, f64, f64),
     ) {
         let k = &self.knots[..];
@@ -387,12 +395,18 @@ impl Analytic {
                 emit(start, sf, sb, rf, rb);
                 return;
             }
-            // Cell i covers (k[i−1], k[i]).
+            // Cell i covers (k[i−1], k[i]). For `KnotCounts::MANY_PIECES`, `i < end ≤ len`
+            // of both slices: one check per segment, none per piece.
+            let (k, ends) = if C::MANY_PIECES {
+                (&k[..end], &ends[..end])
+            } else {
+                (k, ends)
+            };
             emit(start, sf, k[start], rf, ends[start][1]);
             for i in start + 1..end {
                 emit(i, k[i - 1], k[i], ends[i][0], ends[i][1]);
             }
-            emit(end, k[end - 1], sb, ends[end][0], rb);
+            emit(end, k[end - 1], sb, self.ends[end][0], rb);
         } else {
             let end = counts.lt(self, sf);
             let start = counts.le(self, sb);
@@ -403,6 +417,11 @@ impl Analytic {
                 return;
             }
             emit(end, sf, k[end - 1], rf, ends[end][0]);
+            let (k, ends) = if C::MANY_PIECES {
+                (&k[..end], &ends[..end])
+            } else {
+                (k, ends)
+            };
             for i in (start + 1..end).rev() {
                 emit(i, k[i], k[i - 1], ends[i][1], ends[i][0]);
             }
@@ -609,6 +628,12 @@ impl Analytic {
 /// every strategy gives the same numbers, so the same pieces and bits; only the cost
 /// differs. [`Analytic::split`] asks for a segment's counts in ray order (front end first).
 pub(crate) trait KnotCounts {
+    /// The segments have many pieces (unrelated segments over the TF's range): stage 1
+    /// re-slices the knots once per segment so that its loop over interior pieces has no
+    /// bounds checks (`Scan`: callgrind `STREAM=peer segment_speed`, `analytic` spiky 1128.6
+    /// → 1114.7 instructions a segment, `partial` 724.9 → 718.3); not along a ray
+    /// (`Hinted`, about one piece a segment: `f64_batch` 342.2 M → 343.0 M).
+    const MANY_PIECES: bool;
     /// [`Analytic::count_le`] of `s` (finite).
     fn le(&mut self, a: &Analytic, s: f64) -> usize;
     /// [`Analytic::count_lt`] of `s` (finite).
@@ -620,6 +645,7 @@ pub(crate) trait KnotCounts {
 pub(crate) struct Scan;
 
 impl KnotCounts for Scan {
+    const MANY_PIECES: bool = true;
     #[inline(always)]
     fn le(&mut self, a: &Analytic, s: f64) -> usize {
         a.count_le(s)
@@ -636,6 +662,7 @@ impl KnotCounts for Scan {
 pub(crate) struct Hinted(usize);
 
 impl KnotCounts for Hinted {
+    const MANY_PIECES: bool = false;
     #[inline(always)]
     fn le(&mut self, a: &Analytic, s: f64) -> usize {
         self.0 = a.count_from::<true>(s, self.0);
@@ -872,11 +899,26 @@ impl Analytic {
         out: &mut [[f32; 4]],
         stage2: impl FnMut(&mut Pieces, usize),
     ) {
+        self.batch_with_lanes::<VECTOR_ALPHA>(segs, out, crate::simd::avx2_fma(), stage2)
+    }
+
+    /// [`Analytic::batch_with`], composing with [`Analytic::compose_lanes`] if `lanes`
+    /// (which must be false where the CPU lacks AVX2 or FMA), else with [`Acc`] per piece
+    /// (the tests run both).
+    #[inline(always)]
+    pub(crate) fn batch_with_lanes<const VECTOR_ALPHA: bool>(
+        &self,
+        segs: &[Segment],
+        out: &mut [[f32; 4]],
+        lanes: bool,
+        stage2: impl FnMut(&mut Pieces, usize),
+    ) {
         assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+        let lanes = lanes && crate::simd::avx2_fma();
         self.staged::<VECTOR_ALPHA>(
             &mut Pieces::boxed(),
             &mut Scan,
-            crate::simd::avx2_fma(),
+            lanes,
             segs.len(),
             #[inline(always)]
             |i| {
@@ -1056,7 +1098,9 @@ impl Analytic {
         let mut c = _mm256_setzero_pd();
         let (mut trans, mut tau) = (1.0f64, 0.0f64);
         for k in i..end {
-            let lc = &self.lanes[sc.cell[k] as usize];
+            debug_assert!((sc.cell[k] as usize) < self.cells.len());
+            // `as u8`: below `LANE_CELLS`, no bounds check (the index is, see `lanes`).
+            let lc = &self.lanes[sc.cell[k] as u8 as usize];
             // SAFETY: `k0` and `dk` are 32 readable bytes each (`[f64; 4]`, aligned to 32).
             #[allow(unsafe_code)]
             let (k0, dk) = unsafe {
@@ -1066,8 +1110,9 @@ impl Analytic {
                 )
             };
             let w = &sc.w[k];
-            let kf = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s0[k] - lc.s0)));
-            let kb = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s1[k] - lc.s0)));
+            let s0 = lc.k0[3];
+            let kf = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s0[k] - s0)));
+            let kb = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s1[k] - s0)));
             let col = _mm256_add_pd(
                 _mm256_mul_pd(kf, _mm256_set1_pd(w.front)),
                 _mm256_mul_pd(kb, _mm256_set1_pd(w.back)),
@@ -1381,6 +1426,29 @@ pub(crate) mod tests {
             assert_batch_bits(
                 &tf,
                 |s, o| m.integrate_batch(s, o),
+                |s, o| m.batch(s, o),
+                |s| m.integrate_f32(s.sf, s.sb, s.l),
+            );
+        }
+    }
+
+    /// The batch with the scalar composition (what CPUs without AVX2 run; where they have
+    /// it, the tests above run `compose_lanes`) gives `integrate_f32`'s bits too.
+    #[test]
+    fn batch_with_scalar_composition_equals_per_segment_bits() {
+        // The staged batch needs a segment's pieces to fit a block.
+        for tf in bit_test_tfs()
+            .into_iter()
+            .filter(|t| t.knots().len() < PIECES)
+        {
+            let m = Analytic::new(&tf);
+            let scalar = |s: &[Segment], o: &mut [[f32; 4]]| {
+                let mut sc = Scratch::boxed();
+                m.batch_with_lanes::<true>(s, o, false, |pc, n| stage2(pc, &mut sc, n))
+            };
+            assert_batch_bits(
+                &tf,
+                scalar,
                 |s, o| m.batch(s, o),
                 |s| m.integrate_f32(s.sf, s.sb, s.l),
             );

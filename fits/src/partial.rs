@@ -22,10 +22,10 @@
 //! of pieces); stage 2 is [`PsiTable::weights`]: `α, ζ` from
 //! [`crate::special::alpha_and_transmittance`], the texel coordinates
 //! ([`PsiTable::coord`]), the bilinear fetch ([`PsiTable::fetch`]) and
-//! [`finish_weights`]. The batch runs these steps as three loops over all pieces of a
-//! block: `τ`, `α`, `ζ` and the coordinates, branch-free (⌊x⌋ by the 1.5·2^52 trick, the
-//! index from the mantissa bits, no libm), vectorised four wide in the AVX2 + FMA
-//! version that [`crate::simd::dispatch`] selects; the fetch, scalar (LLVM's cost model
+//! [`finish_weights`]. The batch runs these steps as four loops over all pieces of a
+//! block: `τ` and the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52
+//! trick, the index from the mantissa bits, no libm), vectorised four wide in the AVX2 +
+//! FMA version that [`crate::simd::dispatch`] selects; the fetch, scalar (LLVM's cost model
 //! rejects gathers there); the clamp and weights, vectorised. The same functions in the
 //! same order per piece, and no fused multiply-add, so the batch gives `integrate_f32`'s
 //! bits. Speed on one core (`segment_speed partial`, this project's 2-core Xeon VM):
@@ -355,18 +355,25 @@ impl Scratch {
 }
 
 /// Stage 2 of the batch on the first `n` pieces of `pc`: `τ` and [`PsiTable::weights`]'s
-/// steps, each in its own loop over the block's pieces: `τ`, `α`, `ζ` and the texel
-/// coordinates (branch-free, vectorised four wide under AVX2); the texel reads and
-/// bilinear interpolation (scalar: LLVM's cost model rejects gathers here); the weights
-/// (vectorised).
+/// steps, each in its own loop over the block's pieces: `τ` and the texel coordinates;
+/// `α` and `ζ` (both branch-free, vectorised four wide under AVX2; apart, because
+/// together the loop held more constants than registers: callgrind `STREAM=peer
+/// segment_speed partial`, spiky 729.7 → 724.9 instructions a segment, with the bound on
+/// `n`); the texel reads and bilinear interpolation (scalar: LLVM's cost model rejects
+/// gathers here); the weights (vectorised).
 #[inline(always)]
 fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize) {
+    // `i < n ≤ PIECES`: no access below is bounds-checked.
+    let n = n.min(PIECES);
     for i in 0..n {
         let (p, q) = (pc.p[i], pc.q[i]);
-        let tau = 0.5 * (p + q);
-        pc.tau[i] = tau;
-        (sc.alpha[i], sc.zeta[i]) = alpha_and_transmittance(tau);
+        pc.tau[i] = 0.5 * (p + q);
         (sc.r0[i], sc.fx[i], sc.fy[i]) = table.coord(p, q);
+    }
+    // Apart from the coordinates: together, the loop held more constants than registers
+    // and reloaded them.
+    for i in 0..n {
+        (sc.alpha[i], sc.zeta[i]) = alpha_and_transmittance(pc.tau[i]);
     }
     for i in 0..n {
         sc.psi[i] = table.fetch(sc.r0[i], sc.fx[i], sc.fy[i]);
@@ -414,6 +421,31 @@ mod tests {
                     |s| m.integrate_f32(s.sf, s.sb, s.l),
                 );
             }
+        }
+    }
+
+    /// The batch with the scalar composition (what CPUs without AVX2 run; where they have
+    /// it, the test above runs `Analytic::compose_lanes`) gives `integrate_f32`'s bits too.
+    #[test]
+    fn batch_with_scalar_composition_equals_per_segment_bits() {
+        // The staged batch needs a segment's pieces to fit a block.
+        for tf in bit_test_tfs()
+            .into_iter()
+            .filter(|t| t.knots().len() < PIECES)
+        {
+            let m = Partial::new(&tf, &TableSpec::default()).unwrap();
+            let scalar = |s: &[Segment], o: &mut [[f32; 4]]| {
+                let mut sc = Scratch::boxed();
+                m.pieces.batch_with_lanes::<false>(s, o, false, |pc, n| {
+                    stage2(&m.table, pc, &mut sc, n)
+                })
+            };
+            assert_batch_bits(
+                &tf,
+                scalar,
+                |s, o| PartialKernel(&m).run(s, o),
+                |s| m.integrate_f32(s.sf, s.sb, s.l),
+            );
         }
     }
 
