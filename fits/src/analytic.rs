@@ -936,6 +936,9 @@ impl Analytic {
     /// pieces in `sc` and the knot counts from `counts` ([`Scan`] or [`Hinted`]): the one
     /// loop of [`Analytic::batch_with`] (f32 in and out) and [`Analytic::batch_f64`] (the ray
     /// caster's f64 segments). Needs `knots.len() < PIECES`.
+    // The stages' inputs and outputs are closures, and the knot counts and composition
+    // two strategies: grouping them in a struct would only rename them.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn staged<const VECTOR_ALPHA: bool>(
         &self,
