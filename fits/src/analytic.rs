@@ -18,7 +18,9 @@
 //! **Structure: three stages, shared by every path.** (1) `Analytic::split`: validity, the
 //! `Sb = Sf` case, the pieces with their depths `p = ρ(s0)·dt`, `q = ρ(s1)·dt`. (2) The
 //! weights of each piece, [`crate::special::piece_weights`]. (3) Composition, `Acc` (and
-//! `constant_rgba` for `Sb = Sf`). [`Analytic::eval`] (the f64 and f32 paths, and `partial`
+//! `constant_rgba` for `Sb = Sf`; the f32 batches on AVX2 compose the three colour
+//! channels in one register's lanes, `Analytic::compose_lanes`, the same operations per
+//! channel). [`Analytic::eval`] (the f64 and f32 paths, and `partial`
 //! with its table weights) streams each piece through the three in turn. The batch
 //! (`integrate_batch`) runs them per block of up to 64 segments over a structure of arrays
 //! of pieces (`Pieces`, written by stage 1 and read by stage 3 in `Analytic::batch_with`,
@@ -103,6 +105,26 @@ pub struct Analytic {
     scan: [f64; LINEAR_SCAN_KNOTS],
     /// The counts by bucket ([`Analytic::bucket_count`]), where the knots fit them.
     buckets: Option<Box<Buckets>>,
+    /// `cells`' colour in four lanes, for the batch's AVX2 composition
+    /// (`Analytic::compose_lanes`): the first [`LANE_CELLS`] cells (the batch runs only
+    /// where all cells fit, `knots.len() < PIECES`), the rest zero, so that a cell index
+    /// masked to 8 bits needs no bounds check.
+    lanes: Box<[LaneCell; LANE_CELLS]>,
+}
+
+/// Entries of [`Analytic::lanes`]: every cell index of the batch (`≤ knots.len() <
+/// PIECES`) is below it, and an index as `u8` is too.
+const LANE_CELLS: usize = 256;
+const _: () = assert!(PIECES <= LANE_CELLS);
+
+/// A [`Cell`]'s `κ` as `k0 + dk·(s − s0)` in four-lane rows, for
+/// `Analytic::compose_lanes`: lanes 0–2 [`Cell::kappa`]'s operands, `k0`'s lane 3 the
+/// cell's `s0` (`dk`'s lane 3 zero; the lane-3 results are never read). 64 bytes.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct LaneCell {
+    k0: [f64; 4],
+    dk: [f64; 4],
 }
 
 /// Buckets of the scalar axis for [`Analytic::bucket_count`]: `f(s) = min(max((s − lo)·scale,
@@ -219,6 +241,13 @@ impl Analytic {
             scan[..n].copy_from_slice(&knots);
         }
         let buckets = Buckets::new(&knots);
+        let mut lanes = Box::new([LaneCell::default(); LANE_CELLS]);
+        for (l, c) in lanes.iter_mut().zip(&cells) {
+            *l = LaneCell {
+                k0: [c.k0[0], c.k0[1], c.k0[2], c.s0],
+                dk: [c.dk[0], c.dk[1], c.dk[2], 0.0],
+            };
+        }
         Analytic {
             tf: tf.clone(),
             knots,
@@ -226,6 +255,7 @@ impl Analytic {
             ends,
             scan,
             buckets,
+            lanes,
         }
     }
 
@@ -338,12 +368,12 @@ impl Analytic {
     /// multiply-adds per segment instead of two per piece, and the loop over interior
     /// pieces is loads, two multiplies and stores.
     #[inline(always)]
-    fn split_pieces(
+    fn split_pieces<C: KnotCounts>(
         &self,
         sf: f64,
         sb: f64,
         scale: f64,
-        counts: &mut impl KnotCounts,
+        counts: &mut C,
         mut piece: impl FnMut(usize, f64, f64, f64, f64),
     ) {
         let k = &self.knots[..];
@@ -365,12 +395,18 @@ impl Analytic {
                 emit(start, sf, sb, rf, rb);
                 return;
             }
-            // Cell i covers (k[i−1], k[i]).
+            // Cell i covers (k[i−1], k[i]). For `KnotCounts::MANY_PIECES`, `i < end ≤ len`
+            // of both slices: one check per segment, none per piece.
+            let (k, ends) = if C::MANY_PIECES {
+                (&k[..end], &ends[..end])
+            } else {
+                (k, ends)
+            };
             emit(start, sf, k[start], rf, ends[start][1]);
             for i in start + 1..end {
                 emit(i, k[i - 1], k[i], ends[i][0], ends[i][1]);
             }
-            emit(end, k[end - 1], sb, ends[end][0], rb);
+            emit(end, k[end - 1], sb, self.ends[end][0], rb);
         } else {
             let end = counts.lt(self, sf);
             let start = counts.le(self, sb);
@@ -381,6 +417,11 @@ impl Analytic {
                 return;
             }
             emit(end, sf, k[end - 1], rf, ends[end][0]);
+            let (k, ends) = if C::MANY_PIECES {
+                (&k[..end], &ends[..end])
+            } else {
+                (k, ends)
+            };
             for i in (start + 1..end).rev() {
                 emit(i, k[i], k[i - 1], ends[i][1], ends[i][0]);
             }
@@ -587,6 +628,12 @@ impl Analytic {
 /// every strategy gives the same numbers, so the same pieces and bits; only the cost
 /// differs. [`Analytic::split`] asks for a segment's counts in ray order (front end first).
 pub(crate) trait KnotCounts {
+    /// The segments have many pieces (unrelated segments over the TF's range): stage 1
+    /// re-slices the knots once per segment so that its loop over interior pieces has no
+    /// bounds checks (`Scan`: callgrind `STREAM=peer segment_speed`, `analytic` spiky 1128.6
+    /// → 1114.7 instructions a segment, `partial` 724.9 → 718.3); not along a ray
+    /// (`Hinted`, about one piece a segment: `f64_batch` 342.2 M → 343.0 M).
+    const MANY_PIECES: bool;
     /// [`Analytic::count_le`] of `s` (finite).
     fn le(&mut self, a: &Analytic, s: f64) -> usize;
     /// [`Analytic::count_lt`] of `s` (finite).
@@ -598,6 +645,7 @@ pub(crate) trait KnotCounts {
 pub(crate) struct Scan;
 
 impl KnotCounts for Scan {
+    const MANY_PIECES: bool = true;
     #[inline(always)]
     fn le(&mut self, a: &Analytic, s: f64) -> usize {
         a.count_le(s)
@@ -614,6 +662,7 @@ impl KnotCounts for Scan {
 pub(crate) struct Hinted(usize);
 
 impl KnotCounts for Hinted {
+    const MANY_PIECES: bool = false;
     #[inline(always)]
     fn le(&mut self, a: &Analytic, s: f64) -> usize {
         self.0 = a.count_from::<true>(s, self.0);
@@ -850,10 +899,26 @@ impl Analytic {
         out: &mut [[f32; 4]],
         stage2: impl FnMut(&mut Pieces, usize),
     ) {
+        self.batch_with_lanes::<VECTOR_ALPHA>(segs, out, crate::simd::avx2_fma(), stage2)
+    }
+
+    /// [`Analytic::batch_with`], composing with [`Analytic::compose_lanes`] if `lanes`
+    /// (which must be false where the CPU lacks AVX2 or FMA), else with [`Acc`] per piece
+    /// (the tests run both).
+    #[inline(always)]
+    pub(crate) fn batch_with_lanes<const VECTOR_ALPHA: bool>(
+        &self,
+        segs: &[Segment],
+        out: &mut [[f32; 4]],
+        lanes: bool,
+        stage2: impl FnMut(&mut Pieces, usize),
+    ) {
         assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
+        let lanes = lanes && crate::simd::avx2_fma();
         self.staged::<VECTOR_ALPHA>(
             &mut Pieces::boxed(),
             &mut Scan,
+            lanes,
             segs.len(),
             #[inline(always)]
             |i| {
@@ -871,11 +936,15 @@ impl Analytic {
     /// pieces in `sc` and the knot counts from `counts` ([`Scan`] or [`Hinted`]): the one
     /// loop of [`Analytic::batch_with`] (f32 in and out) and [`Analytic::batch_f64`] (the ray
     /// caster's f64 segments). Needs `knots.len() < PIECES`.
+    // The stages' inputs and outputs are closures, and the knot counts and composition
+    // two strategies: grouping them in a struct would only rename them.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn staged<const VECTOR_ALPHA: bool>(
         &self,
         sc: &mut Pieces,
         counts: &mut impl KnotCounts,
+        lanes: bool,
         len: usize,
         input: impl Fn(usize) -> (f64, f64, f64),
         mut output: impl FnMut(usize, Rgba),
@@ -913,9 +982,9 @@ impl Analytic {
             }
             stage2(sc, n);
             if VECTOR_ALPHA {
-                self.stage3_vector_alpha(sc, nseg, |j, c| output(done + j, c));
+                self.stage3_vector_alpha(sc, nseg, lanes, |j, c| output(done + j, c));
             } else {
-                self.stage3(sc, nseg, |j, c| output(done + j, c));
+                self.stage3(sc, nseg, lanes, |j, c| output(done + j, c));
             }
             done += nseg;
         }
@@ -926,7 +995,7 @@ impl Analytic {
     /// `partial` uses it: 1.2 % fewer instructions than [`Analytic::stage3_vector_alpha`]
     /// there, `analytic` 0.9 % more (callgrind, `REPS=1 segment_speed` on `spiky`).
     #[inline(always)]
-    fn stage3(&self, sc: &Pieces, nseg: usize, mut output: impl FnMut(usize, Rgba)) {
+    fn stage3(&self, sc: &Pieces, nseg: usize, lanes: bool, mut output: impl FnMut(usize, Rgba)) {
         let mut i = 0usize;
         for j in 0..nseg {
             let end = sc.end[j] as usize;
@@ -935,7 +1004,7 @@ impl Analytic {
                 Kind::Constant => {
                     constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i], sc.p[i])
                 }
-                Kind::Pieces => self.compose(sc, i, end).finish(),
+                Kind::Pieces => self.compose(sc, i, end, lanes).finish(),
             };
             output(j, c);
             i = end;
@@ -951,6 +1020,7 @@ impl Analytic {
         &self,
         sc: &mut Pieces,
         nseg: usize,
+        lanes: bool,
         mut output: impl FnMut(usize, Rgba),
     ) {
         let mut i = 0usize;
@@ -971,7 +1041,7 @@ impl Analytic {
                     };
                     (rgb, tau, trans)
                 }
-                Kind::Pieces => self.compose(sc, i, end).parts(),
+                Kind::Pieces => self.compose(sc, i, end, lanes).parts(),
             };
             i = end;
         }
@@ -988,9 +1058,19 @@ impl Analytic {
         }
     }
 
-    /// Front-to-back composition of pieces `i..end` of `sc`.
+    /// Front-to-back composition of pieces `i..end` of `sc`: [`Analytic::compose_lanes`]
+    /// if `lanes` (true only where the CPU has AVX2 and FMA), else [`Acc::add`] per piece;
+    /// the same bits.
     #[inline(always)]
-    fn compose(&self, sc: &Pieces, i: usize, end: usize) -> Acc {
+    fn compose(&self, sc: &Pieces, i: usize, end: usize, lanes: bool) -> Acc {
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // SAFETY: `lanes` is `crate::simd::avx2_fma()` (the callers of `staged` pass
+            // it), so the CPU has AVX2 and FMA, all that `compose_lanes` requires.
+            #[allow(unsafe_code)]
+            return unsafe { self.compose_lanes(sc, i, end) };
+        }
+        let _ = lanes;
         let mut acc = Acc::new();
         for k in i..end {
             acc.add(
@@ -1004,6 +1084,59 @@ impl Analytic {
         acc
     }
 
+    /// [`Analytic::compose`] with the three colour channels in the lanes of one AVX
+    /// register: per piece `κ` at both ends from the cell's [`LaneCell`] rows (`k0 + dk·d`,
+    /// `d = s − s0`), the piece colour `κf·front + κb·back` and `C += T·colour`, each lane
+    /// the operations of [`Cell::kappa`] and [`Acc::add`] in their order (no fused
+    /// multiply-add), so the same bits; `T` and `Στ` stay scalar. LLVM kept `Acc`'s
+    /// channels in scalar and two-lane registers (43 instructions a piece).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn compose_lanes(&self, sc: &Pieces, i: usize, end: usize) -> Acc {
+        use std::arch::x86_64::*;
+        // `k < end ≤ PIECES` below, so no access to the per-piece arrays is checked (slices
+        // of five arrays cost two compares each per segment).
+        let end = end.min(PIECES);
+        let mut c = _mm256_setzero_pd();
+        let (mut trans, mut tau) = (1.0f64, 0.0f64);
+        for k in i..end {
+            debug_assert!((sc.cell[k] as usize) < self.cells.len());
+            // `as u8`: below `LANE_CELLS`, no bounds check (the index is, see `lanes`).
+            let lc = &self.lanes[sc.cell[k] as u8 as usize];
+            // SAFETY: `k0` and `dk` are 32 readable bytes each (`[f64; 4]`, aligned to 32).
+            #[allow(unsafe_code)]
+            let (k0, dk) = unsafe {
+                (
+                    _mm256_load_pd(lc.k0.as_ptr()),
+                    _mm256_load_pd(lc.dk.as_ptr()),
+                )
+            };
+            let w = &sc.w[k];
+            let s0 = lc.k0[3];
+            let kf = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s0[k] - s0)));
+            let kb = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s1[k] - s0)));
+            let col = _mm256_add_pd(
+                _mm256_mul_pd(kf, _mm256_set1_pd(w.front)),
+                _mm256_mul_pd(kb, _mm256_set1_pd(w.back)),
+            );
+            c = _mm256_add_pd(c, _mm256_mul_pd(_mm256_set1_pd(trans), col));
+            trans *= w.transmittance;
+            tau += sc.tau[k];
+        }
+        let mut out = [0.0f64; 4];
+        // SAFETY: `out` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_pd(out.as_mut_ptr(), c)
+        };
+        Acc {
+            trans,
+            tau,
+            c: [out[0], out[1], out[2]],
+        }
+    }
+
     /// `out[k] = self.integrate(segs[k][0], segs[k][1], segs[k][2])`, bit for bit: the staged
     /// batch ([`Analytic::staged`], [`stage2`]) on f64 segments, with `integrate`'s clamp of
     /// `C` to `α`. The per-piece operations are `eval`'s (stage 2 computes
@@ -1011,9 +1144,12 @@ impl Analytic {
     /// Stage 1 counts knots from the previous segment's count ([`Hinted`]).
     #[inline(always)]
     fn batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba], pc: &mut Pieces, sc: &mut Scratch) {
+        // The scalar composition: these segments have about one piece each, where the
+        // lanes' set-up cost more than they saved (`f64_batch`: 342.2 M → 350.9 M).
         self.staged::<true>(
             pc,
             &mut Hinted(0),
+            false,
             segs.len(),
             #[inline(always)]
             |i| (segs[i][0], segs[i][1], segs[i][2]),
@@ -1293,6 +1429,29 @@ pub(crate) mod tests {
             assert_batch_bits(
                 &tf,
                 |s, o| m.integrate_batch(s, o),
+                |s, o| m.batch(s, o),
+                |s| m.integrate_f32(s.sf, s.sb, s.l),
+            );
+        }
+    }
+
+    /// The batch with the scalar composition (what CPUs without AVX2 run; where they have
+    /// it, the tests above run `compose_lanes`) gives `integrate_f32`'s bits too.
+    #[test]
+    fn batch_with_scalar_composition_equals_per_segment_bits() {
+        // The staged batch needs a segment's pieces to fit a block.
+        for tf in bit_test_tfs()
+            .into_iter()
+            .filter(|t| t.knots().len() < PIECES)
+        {
+            let m = Analytic::new(&tf);
+            let scalar = |s: &[Segment], o: &mut [[f32; 4]]| {
+                let mut sc = Scratch::boxed();
+                m.batch_with_lanes::<true>(s, o, false, |pc, n| stage2(pc, &mut sc, n))
+            };
+            assert_batch_bits(
+                &tf,
+                scalar,
                 |s, o| m.batch(s, o),
                 |s| m.integrate_f32(s.sf, s.sb, s.l),
             );
