@@ -951,6 +951,14 @@ impl Analytic {
         mut stage2: impl FnMut(&mut Pieces, usize),
     ) {
         let max_pieces = self.knots.len() + 1;
+        // A block must hold one segment's pieces, or the loop below never advances (the
+        // callers take the per-segment path for such TFs; this keeps a new caller from
+        // hanging instead).
+        assert!(
+            max_pieces <= PIECES,
+            "staged: {} knots need more than the block's {PIECES} pieces",
+            self.knots.len()
+        );
         let mut done = 0;
         while done < len {
             // Stage 1.
