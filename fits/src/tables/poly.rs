@@ -977,14 +977,7 @@ impl PolyMethod {
         // sound).
         // (The AVX2 stages address texels by u32 byte offsets: tables under 4 GiB.)
         let avx2 = crate::simd::avx2_fma() && self.texels.len() * 16 <= u32::MAX as usize;
-        let mut w = Scratch {
-            base: [0; CHUNK],
-            w: [[0.0; CHUNK]; 4],
-            len: [0.0; CHUNK],
-            u: [0.0; CHUNK],
-            rho: [0.0; CHUNK],
-            tau: [0.0; CHUNK],
-        };
+        let mut w = Scratch::zeroed();
         crate::simd::for_blocks(
             segs,
             out,
@@ -1097,6 +1090,21 @@ struct Scratch {
     /// `ρ̄` of each segment (the AVX2 stage 2; stage 3 forms `τ = l·ρ̄`).
     rho: [f32; CHUNK],
     tau: [f32; CHUNK],
+}
+
+impl Scratch {
+    /// All zeros, the scratch of one batch call (and of the tests' single blocks).
+    #[inline(always)]
+    fn zeroed() -> Self {
+        Scratch {
+            base: [0; CHUNK],
+            w: [[0.0; CHUNK]; 4],
+            len: [0.0; CHUNK],
+            u: [0.0; CHUNK],
+            rho: [0.0; CHUNK],
+            tau: [0.0; CHUNK],
+        }
+    }
 }
 
 /// `[α·r, α·g, α·b, α]` from a chromaticity and an opacity.
@@ -1263,14 +1271,7 @@ mod tests {
     impl PolyMethod {
         /// One block through [`PolyMethod::block`] with the AVX2 stages or without.
         fn block_with(&self, order: usize, sc: &[Segment; CHUNK], avx2: bool) -> [[f32; 4]; CHUNK] {
-            let mut w = Scratch {
-                base: [0; CHUNK],
-                w: [[0.0; CHUNK]; 4],
-                len: [0.0; CHUNK],
-                u: [0.0; CHUNK],
-                rho: [0.0; CHUNK],
-                tau: [0.0; CHUNK],
-            };
+            let mut w = Scratch::zeroed();
             let mut o = [[0f32; 4]; CHUNK];
             match order {
                 0 => self.block::<0>(sc, &mut o, &mut w, avx2),
