@@ -109,6 +109,77 @@ fn integrate_timing_reports_throughput_and_keeps_the_output() {
     assert!(t.runs >= 3 && t.threads >= 1, "{t:?}");
 }
 
+/// `integrate --render-path` writes the timed code's output: each method's
+/// `integrate_batch` on the segments rounded to f32, bit for bit (f32 values, which the
+/// f64 `integrate` of these segments is not).
+#[test]
+fn integrate_render_path_writes_the_batch_output() {
+    use fits::SegmentMethod;
+    let d = tmp("integrate-render-path");
+    let inp = d.join("in.csv");
+    let rows: Vec<[f64; 3]> = (0..200)
+        .map(|i| {
+            let u = (i as f64 * 0.618_033_988_75).fract();
+            let v = (i as f64 * 0.414_213_562_37).fract();
+            [u, v, 0.9 * (i as f64 * 0.302_775_637_73).fract()]
+        })
+        .collect();
+    let text: String = rows
+        .iter()
+        .map(|r| format!("{},{},{}\n", r[0], r[1], r[2]))
+        .collect();
+    std::fs::write(&inp, format!("sf,sb,l\n{text}")).unwrap();
+    let out = d.join("out.csv");
+    let methods = ["stein", "poly2", "analytic"];
+    run(&[
+        "integrate",
+        "--tf",
+        "spiky",
+        "--method",
+        &methods.join(","),
+        "--render-path",
+        "--segments",
+        inp.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let tf = fits::tf::builtin("spiky").unwrap();
+    let segs: Vec<fits::Segment> = rows
+        .iter()
+        .map(|r| fits::Segment {
+            sf: r[0] as f32,
+            sb: r[1] as f32,
+            l: r[2] as f32,
+        })
+        .collect();
+    let written: Vec<Vec<f64>> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(written.len(), rows.len());
+    let mut f64_path_differs = false;
+    for (k, name) in methods.iter().enumerate() {
+        // The default tables, as `integrate` builds them for segments no thicker than 1.
+        let m = fits::Method::build(name, &tf, &fits::TableSpec::default()).unwrap();
+        let mut want = vec![[0f32; 4]; segs.len()];
+        m.integrate_batch(&segs, &mut want);
+        for (i, w) in want.iter().enumerate() {
+            let got = &written[i][3 + 4 * k..7 + 4 * k];
+            let w: Vec<f64> = w.iter().map(|&x| x as f64).collect();
+            assert_eq!(got, &w[..], "{name} row {i}");
+            let r = rows[i];
+            f64_path_differs |= m.integrate(r[0], r[1], r[2]).to_array()[..] != w[..];
+        }
+    }
+    assert!(
+        f64_path_differs,
+        "the f64 path gave the batch's values: the test shows nothing"
+    );
+}
+
 #[test]
 fn integrate_several_methods_names_columns() {
     let d = tmp("integrate-multi");

@@ -47,7 +47,7 @@ for round in $(seq 1 "$ROUNDS"); do
       IFS='|' read -r name method opts <<<"$cfg"
       # shellcheck disable=SC2086
       line=$("$PT" integrate --tf "$tf" --method "$method" $opts --segments "$seg" \
-        --out "$OUT/$tf-$name.csv" --timing 2>&1 | grep '^timing')
+        --out "$OUT/$tf-$name.csv" --timing --render-path 2>&1 | grep '^timing')
       echo "round $round: ${line/#timing: $method/$tf $name}"
       mps=$(sed -E 's/.*: ([0-9.]+) M segments\/s on 1 core.*/\1/' <<<"$line")
       if [ "$round" = 1 ]; then

@@ -38,6 +38,12 @@ pub struct IntegrateArgs {
     /// (`integrate_batch` on the segments rounded to f32), best of several runs.
     #[arg(long)]
     pub timing: bool,
+    /// Write what the render path gives (`integrate_batch` on the segments rounded to
+    /// f32: what `--timing` times) instead of each method's f64 `integrate`. The two
+    /// differ by f32 rounding, and for `stein` by its 1D table (its f64 `integrate` is the
+    /// definition): give this flag where an error should belong to the timed code.
+    #[arg(long)]
+    pub render_path: bool,
     #[command(flatten)]
     /// Memory budget.
     pub memory: crate::memory::MemoryArgs,
@@ -215,15 +221,28 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));
     }
-    if a.timing {
-        let segs: Vec<fits::Segment> = rows
+    let segs: Vec<fits::Segment> = rows
+        .iter()
+        .map(|r| fits::Segment {
+            sf: r[0] as f32,
+            sb: r[1] as f32,
+            l: r[2] as f32,
+        })
+        .collect();
+    // Under --render-path, each method's batch output, written below.
+    let batch: Vec<Vec<[f32; 4]>> = if a.render_path {
+        methods
             .iter()
-            .map(|r| fits::Segment {
-                sf: r[0] as f32,
-                sb: r[1] as f32,
-                l: r[2] as f32,
+            .map(|(_, m)| {
+                let mut out = vec![[0f32; 4]; segs.len()];
+                m.integrate_batch(&segs, &mut out);
+                out
             })
-            .collect();
+            .collect()
+    } else {
+        Vec::new()
+    };
+    if a.timing {
         for (name, m) in &methods {
             let t = time_method(m, &segs);
             eprintln!(
@@ -256,7 +275,13 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             for v in r {
                 push_num(&mut line, *v);
             }
-            for (_, m) in &methods {
+            for (k, (_, m)) in methods.iter().enumerate() {
+                if let Some(out) = batch.get(k) {
+                    for v in out[i] {
+                        push_num(&mut line, v as f64);
+                    }
+                    continue;
+                }
                 let c = if let Method::Exact(e) = m {
                     let (c, conv) = e.integrate_checked(r[0], r[1], r[2]);
                     if !conv.converged() && unconverged.last().is_none_or(|u| u.0 != i) {
