@@ -145,14 +145,7 @@ fn integrate_render_path_writes_the_batch_output() {
     ])
     .unwrap();
     let tf = fits::tf::builtin("spiky").unwrap();
-    let segs: Vec<fits::Segment> = rows
-        .iter()
-        .map(|r| fits::Segment {
-            sf: r[0] as f32,
-            sb: r[1] as f32,
-            l: r[2] as f32,
-        })
-        .collect();
+    let segs = harness::integrate::f32_segments(&rows);
     let written: Vec<Vec<f64>> = std::fs::read_to_string(&out)
         .unwrap()
         .lines()

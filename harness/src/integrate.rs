@@ -107,6 +107,18 @@ pub fn time_method(m: &Method, segs: &[fits::Segment]) -> Throughput {
     }
 }
 
+/// The segments `(Sf, Sb, l)` rounded to f32: what `--timing` times and `--render-path`
+/// writes.
+pub fn f32_segments(rows: &[[f64; 3]]) -> Vec<fits::Segment> {
+    rows.iter()
+        .map(|r| fits::Segment {
+            sf: r[0] as f32,
+            sb: r[1] as f32,
+            l: r[2] as f32,
+        })
+        .collect()
+}
+
 /// Reads `sf,sb,l` rows; every malformed row is an error naming the file and line.
 pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
     let f = std::fs::File::open(path)
@@ -221,14 +233,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));
     }
-    let segs: Vec<fits::Segment> = rows
-        .iter()
-        .map(|r| fits::Segment {
-            sf: r[0] as f32,
-            sb: r[1] as f32,
-            l: r[2] as f32,
-        })
-        .collect();
+    let segs = f32_segments(&rows);
     // Under --render-path, each method's batch output, written below.
     let batch: Vec<Vec<[f32; 4]>> = if a.render_path {
         methods
