@@ -177,14 +177,12 @@ impl Stein {
             // epilogue (an interleaved group with a gap needs one).
             w.tau[k] = sc[k].l;
         }
-        {
-            // Unrolled by four: the body is short enough that the loop counter was a tenth
-            // of the instructions (a plain range: `step_by` kept a counter of its own).
-            for j in 0..CHUNK / 4 {
-                for k in [4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3] {
-                    let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
-                    (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
-                }
+        // Unrolled by four: the body is short enough that the loop counter was a tenth of
+        // the instructions (a plain range: `step_by` kept a counter of its own).
+        for j in 0..CHUNK / 4 {
+            for k in [4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3] {
+                let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
+                (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
             }
         }
         for t in w.tau.iter_mut() {

@@ -469,14 +469,7 @@ fn run_chunk(
 ) -> Tallies {
     let mut rng = Pcg64::seed_from_u64(seed ^ (t << 48) ^ c.wrapping_mul(0x9E37_79B9_7F4A_7C15));
     let inputs: Vec<[f64; 3]> = (0..n).map(|_| draw(&mut rng, tf)).collect();
-    let segs: Vec<Segment> = inputs
-        .iter()
-        .map(|v| Segment {
-            sf: v[0] as f32,
-            sb: v[1] as f32,
-            l: v[2] as f32,
-        })
-        .collect();
+    let segs = crate::integrate::f32_segments(&inputs);
     let widened = |s: &Segment| [s.sf as f64, s.sb as f64, s.l as f64];
     let keep = a.worst;
     // References at the f32 inputs.

@@ -437,6 +437,33 @@ fn make_tri(
     ))
 }
 
+/// The [`Tri`] record of a triangle that [`snap_tri`] accepted, from its attribute planes
+/// and clamp ranges ([`tri_planes`] and its AVX2 twin share it).
+#[inline(always)]
+fn snapped_tri(
+    snapped: SnappedTri,
+    plane: [[f64; 4]; 3],
+    lo: [f32; 4],
+    hi: [f32; 4],
+    tag: u32,
+) -> Tri {
+    let SnappedTri {
+        xi,
+        yi,
+        bbox: [bx0, by0, bx1, by1],
+    } = snapped;
+    Tri {
+        xi: xi.map(|v| v as i32),
+        yi: yi.map(|v| v as i32),
+        plane,
+        lo,
+        hi,
+        bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
+        tag,
+        near: NOT_NEAR,
+    }
+}
+
 /// The [`Tri`] of a fan triangle that [`snap_tri`] accepted: the plane equations of its
 /// attributes, from the unsnapped positions (orientation does not matter here), four lanes
 /// at once (the same operations per lane as one attribute at a time: the same bits; the
@@ -449,11 +476,6 @@ fn tri_planes(
     tag: u32,
     snapped: SnappedTri,
 ) -> Tri {
-    let SnappedTri {
-        xi,
-        yi,
-        bbox: [bx0, by0, bx1, by1],
-    } = snapped;
     let (x0, y0) = (v[0].x, v[0].y);
     let (e1x, e1y, e2x, e2y) = (v[1].x - x0, v[1].y - y0, v[2].x - x0, v[2].y - y0);
     let det = e1x * e2y - e1y * e2x;
@@ -485,16 +507,7 @@ fn tri_planes(
         lo[3] = 0.0;
         hi[3] = 0.0;
     }
-    Tri {
-        xi: xi.map(|v| v as i32),
-        yi: yi.map(|v| v as i32),
-        plane: [c0, gx, gy],
-        lo,
-        hi,
-        bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
-        tag,
-        near: NOT_NEAR,
-    }
+    snapped_tri(snapped, [c0, gx, gy], lo, hi, tag)
 }
 
 /// [`tri_planes`] in AVX2 intrinsics, the four attributes a 256-bit vector (LLVM made
@@ -514,11 +527,6 @@ fn tri_planes_avx2(
     snapped: SnappedTri,
 ) -> Tri {
     use std::arch::x86_64::*;
-    let SnappedTri {
-        xi,
-        yi,
-        bbox: [bx0, by0, bx1, by1],
-    } = snapped;
     let (x0, y0) = (v[0].x, v[0].y);
     let (e1x, e1y, e2x, e2y) = (v[1].x - x0, v[1].y - y0, v[2].x - x0, v[2].y - y0);
     let det = e1x * e2y - e1y * e2x;
@@ -590,16 +598,7 @@ fn tri_planes_avx2(
         _mm_storeu_ps(lo4.as_mut_ptr(), lo);
         _mm_storeu_ps(hi4.as_mut_ptr(), hi);
     }
-    Tri {
-        xi: xi.map(|v| v as i32),
-        yi: yi.map(|v| v as i32),
-        plane,
-        lo: lo4,
-        hi: hi4,
-        bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
-        tag,
-        near: NOT_NEAR,
-    }
+    snapped_tri(snapped, plane, lo4, hi4, tag)
 }
 
 #[inline(always)]
