@@ -706,8 +706,10 @@ fn trace<M: SegmentMethod, F: Frame>(
         let mut t_in = h.t;
         let mut s_in = h.s;
         let mut steps = 0u32;
+        let mut carry = Carry::NONE;
         let (t_out_run, stuck_run) = loop {
-            let (g, t_out, s_out, ok) = exit::<F, M>(sc, &r, tet as usize, f_in, t_in, s_in);
+            let (g, t_out, s_out, ok) =
+                exit::<F, M>(sc, &r, tet as usize, f_in, t_in, s_in, &mut carry);
             recovered_ray += !ok as u32;
             steps_ray += 1;
             // Clip to the part in front of the ray origin.
@@ -902,6 +904,9 @@ fn composite(acc: &mut Acc, seg: Rgba) {
 /// before), [`exit_all`] decides from all six edges as before. Either way the result is
 /// the six-edge decision's, bit for bit: the same edge values on the same points, and a
 /// candidate that passes all three of its edges passes the two tested here.
+///
+/// The entry edge itself is not evaluated again where the cell before left its value in
+/// `carry` ([`Carry`]); `carry` is then set to this cell's exit face.
 #[inline(always)]
 fn exit<F: Frame, M>(
     sc: &Shared<'_, M>,
@@ -910,19 +915,63 @@ fn exit<F: Frame, M>(
     f_in: usize,
     t_in: f64,
     s_in: f64,
+    carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
     match f_in {
-        0 => exit_from::<0, F, M>(sc, r, tet, t_in, s_in),
-        1 => exit_from::<1, F, M>(sc, r, tet, t_in, s_in),
-        2 => exit_from::<2, F, M>(sc, r, tet, t_in, s_in),
-        _ => exit_from::<3, F, M>(sc, r, tet, t_in, s_in),
+        0 => exit_from::<0, F, M>(sc, r, tet, t_in, s_in, carry),
+        1 => exit_from::<1, F, M>(sc, r, tet, t_in, s_in, carry),
+        2 => exit_from::<2, F, M>(sc, r, tet, t_in, s_in, carry),
+        _ => exit_from::<3, F, M>(sc, r, tet, t_in, s_in, carry),
+    }
+}
+
+/// What one cell's exit leaves for the next (which the ray enters through that face): the
+/// exit face's points (their indices) and, for each, the directed value of the face's edge
+/// opposite it (its barycentric weight before clamping).
+///
+/// The next cell sees the face's edges in the same direction: each is shared with one of
+/// its candidate faces, which runs it opposite to the entry face, and the entry face runs
+/// opposite to this exit face (both cells positively oriented, no fold: [`Mesh`]'s
+/// invariants). So the candidate's entry edge has the carried value, bit for bit (the same
+/// points, and `s(b, a) = −s(a, b)` exactly); where it is positive the edge passes, as its
+/// own evaluation would say. A weight that is not positive (zero: the tie-break and the
+/// sign of zero are the evaluation's; [`Carry::NONE`]) is evaluated again instead.
+#[derive(Clone, Copy)]
+struct Carry {
+    ids: [u32; 3],
+    w: [f64; 3],
+}
+
+impl Carry {
+    /// Nothing carried (a walk's first cell): every weight zero.
+    const NONE: Carry = Carry {
+        ids: [0; 3],
+        w: [0.0; 3],
+    };
+
+    /// The carried weight of point `id`, a point of the face the cell was entered through
+    /// (the third where it is neither of the first two; zero for [`Carry::NONE`]).
+    #[inline(always)]
+    fn weight(&self, id: u32) -> f64 {
+        if self.ids[0] == id {
+            self.w[0]
+        } else if self.ids[1] == id {
+            self.w[1]
+        } else {
+            self.w[2]
+        }
     }
 }
 
 /// The points of tetrahedron `tet`, by vertex slot.
-#[inline(always)]
+#[cfg(test)]
 fn tet_points<'s, M>(sc: &'s Shared<'_, M>, tet: usize) -> [&'s Pt; 4] {
-    let tv = sc.topo[tet].v;
+    points(sc, &sc.topo[tet].v)
+}
+
+/// The points `tv` (a tetrahedron's, by vertex slot).
+#[inline(always)]
+fn points<'s, M>(sc: &'s Shared<'_, M>, tv: &[u32; 4]) -> [&'s Pt; 4] {
     [
         &sc.pts[tv[0] as usize],
         &sc.pts[tv[1] as usize],
@@ -959,9 +1008,11 @@ fn exit_from<const N: usize, F: Frame, M>(
     tet: usize,
     t_in: f64,
     s_in: f64,
+    carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
     let plan = &PLANS[N];
-    let p = tet_points(sc, tet);
+    let tv = sc.topo[tet].v;
+    let p = points(sc, &tv);
     let mut val = [0.0f64; 12];
     let mut pass = [false; 12];
     for &k in &plan.through {
@@ -975,33 +1026,43 @@ fn exit_from<const N: usize, F: Frame, M>(
     // One candidate left: its own copy of the rest, where every edge index is a constant
     // (so the edge values stay in registers instead of an indexed array on the stack).
     match mask {
-        1 => exit_via::<N, 0, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
-        2 => exit_via::<N, 1, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
-        4 => exit_via::<N, 2, F, M>(sc, r, &p, val, pass, tet, t_in, s_in),
-        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in),
+        1 => exit_via::<N, 0, F, M>(sc, r, &tv, &p, val, pass, tet, t_in, s_in, carry),
+        2 => exit_via::<N, 1, F, M>(sc, r, &tv, &p, val, pass, tet, t_in, s_in, carry),
+        4 => exit_via::<N, 2, F, M>(sc, r, &tv, &p, val, pass, tet, t_in, s_in, carry),
+        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
     }
 }
 
 /// [`exit_from`] once the three edges through vertex `N` left candidate `C` alone: its
-/// entry edge, checked, then the exit point ([`exit_all`] where the check fails).
+/// entry edge (carried from the cell before where it can be, see [`Carry`], else evaluated
+/// and checked), then the exit point ([`exit_all`] where the check fails).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn exit_via<const N: usize, const C: usize, F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
+    tv: &[u32; 4],
     p: &[&Pt; 4],
     mut val: [f64; 12],
     mut pass: [bool; 12],
     tet: usize,
     t_in: f64,
     s_in: f64,
+    carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
+    let g = CANDIDATES[N][C];
     let e = PLANS[N].entry[C];
+    // The entry edge is the entry face's edge opposite point `g` (the candidate lacks it).
+    let w = carry.weight(tv[g]);
+    if w > 0.0 {
+        val[e] = w;
+        return exit_point::<F>(r, tv, p, &val, g, t_in, s_in, true, carry);
+    }
     eval_edge::<F>(r, p, e / 2, &mut val, &mut pass);
     if pass[e] {
-        return exit_point::<F>(r, p, &val, CANDIDATES[N][C], t_in, s_in, true);
+        return exit_point::<F>(r, tv, p, &val, g, t_in, s_in, true, carry);
     }
-    exit_all::<F, M>(sc, r, tet, N, t_in, s_in)
+    exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry)
 }
 
 /// [`exit`] from all six edges: the face whose three edges pass, or where rounding leaves
@@ -1015,8 +1076,10 @@ fn exit_all<F: Frame, M>(
     f_in: usize,
     t_in: f64,
     s_in: f64,
+    carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
-    let p = tet_points(sc, tet);
+    let tv = sc.topo[tet].v;
+    let p = points(sc, &tv);
     // Directed edge values and pass flags: index 2k is EDGE_SLOTS[k] forward, 2k+1 reversed.
     let mut val = [0.0f64; 12];
     let mut pass = [false; 12];
@@ -1034,28 +1097,37 @@ fn exit_all<F: Frame, M>(
     } else {
         best_face(&val, f_in)
     };
-    exit_point::<F>(r, &p, &val, g, t_in, s_in, ok)
+    exit_point::<F>(r, &tv, &p, &val, g, t_in, s_in, ok, carry)
 }
 
 /// Where the ray leaves through face `g`: its barycentric weights are the face's directed
 /// edge values (each the weight of the vertex opposite it), clamped at 0; the depth is
-/// never less than `t_in`, and where every weight vanishes the entry point is kept.
+/// never less than `t_in`, and where every weight vanishes the entry point is kept. The
+/// face and its weights go into `carry` for the next cell.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn exit_point<F: Frame>(
     r: &F::Ray,
+    tv: &[u32; 4],
     p: &[&Pt; 4],
     val: &[f64; 12],
     g: usize,
     t_in: f64,
     s_in: f64,
     ok: bool,
+    carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
     let d = DIRECTED[g];
+    let fv = FACES[g];
     // Weight of the vertex opposite each directed edge of the face.
-    let l = [val[d[1]].max(0.0), val[d[2]].max(0.0), val[d[0]].max(0.0)];
+    let w = [val[d[1]], val[d[2]], val[d[0]]];
+    *carry = Carry {
+        ids: [tv[fv[0]], tv[fv[1]], tv[fv[2]]],
+        w,
+    };
+    let l = [w[0].max(0.0), w[1].max(0.0), w[2].max(0.0)];
     let sum = l[0] + l[1] + l[2];
     if sum > 0.0 {
-        let fv = FACES[g];
         let q = [p[fv[0]], p[fv[1]], p[fv[2]]];
         let (x, s) = bary(l, q);
         let t = F::depth(r, x);
@@ -1202,8 +1274,9 @@ mod tests {
 
     /// For every tetrahedron, ray and entry face whose three edges the ray passes inward,
     /// [`exit`] (three edges through the new vertex, then the chosen face's entry edge, in
-    /// its copy per candidate) gives [`exit_all`]'s (six edges) face, depth, scalar and
-    /// flag, bit for bit. Returns the cases checked.
+    /// its copy per candidate, evaluated or carried from the cell beyond the entry face)
+    /// gives [`exit_all`]'s (six edges) face, depth, scalar, flag and carry, bit for bit.
+    /// Returns the cases checked.
     fn exit_matches_six_edges<F: Frame>(mesh: &Mesh, cam: &Camera) -> usize {
         let sc = scene(mesh, cam, &());
         let mut checked = 0;
@@ -1222,13 +1295,28 @@ mod tests {
                             continue;
                         }
                         let (t_in, s_in) = (-1e300, 0.25);
-                        let a = exit::<F, ()>(&sc, &r, tet, f_in, t_in, s_in);
-                        let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in);
-                        assert_eq!(
-                            (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
-                            (b.0, b.1.to_bits(), b.2.to_bits(), b.3),
-                            "tet {tet}, entry face {f_in}, pixel ({i}, {j})"
-                        );
+                        // What the cell beyond face f_in left: the face's points and the
+                        // values of its edges in that cell's direction (reversed here),
+                        // each the weight of the point opposite it.
+                        let tv = sc.topo[tet].v;
+                        let fv = FACES[f_in];
+                        let left = Carry {
+                            ids: [tv[fv[0]], tv[fv[1]], tv[fv[2]]],
+                            w: [val[dir[1] ^ 1], val[dir[2] ^ 1], val[dir[0] ^ 1]],
+                        };
+                        let mut cb = Carry::NONE;
+                        let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb);
+                        for from in [Carry::NONE, left] {
+                            let mut ca = from;
+                            let a = exit::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut ca);
+                            assert_eq!(
+                                (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
+                                (b.0, b.1.to_bits(), b.2.to_bits(), b.3),
+                                "tet {tet}, entry face {f_in}, pixel ({i}, {j})"
+                            );
+                            assert_eq!(ca.ids, cb.ids);
+                            assert_eq!(ca.w.map(f64::to_bits), cb.w.map(f64::to_bits));
+                        }
                         checked += 1;
                     }
                 }
