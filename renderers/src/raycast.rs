@@ -391,7 +391,10 @@ struct Topo {
     n: [u32; 4],
 }
 
-/// Everything the rays share.
+/// Everything the rays share. Every point index in `topo` and `faces` is below
+/// `pts.len()`, every tetrahedron index (`faces`' and `topo`'s neighbours) below
+/// `topo.len()`: [`run`] checks both as it builds them, and the walk reads them unchecked
+/// ([`Shared::pt`], [`Shared::cell`]).
 struct Shared<'a, M> {
     cam: &'a Camera,
     pts: Vec<Pt>,
@@ -405,6 +408,31 @@ struct Shared<'a, M> {
     max_steps: u32,
     termination: f64,
     method: &'a M,
+}
+
+impl<M> Shared<'_, M> {
+    /// Point `id` of `topo` or `faces`, without the bounds check (six a cell).
+    #[inline(always)]
+    fn pt(&self, id: u32) -> &Pt {
+        debug_assert!((id as usize) < self.pts.len());
+        // SAFETY: `id` is a point of `topo` or `faces`, below `pts.len()` (see `Shared`).
+        #[allow(unsafe_code)]
+        unsafe {
+            self.pts.get_unchecked(id as usize)
+        }
+    }
+
+    /// Tetrahedron `tet` of `faces` or a `topo` neighbour, without the bounds check.
+    #[inline(always)]
+    fn cell(&self, tet: u32) -> &Topo {
+        debug_assert!((tet as usize) < self.topo.len());
+        // SAFETY: `tet` is a tetrahedron of `faces` or a neighbour in `topo`, below
+        // `topo.len()` (see `Shared`).
+        #[allow(unsafe_code)]
+        unsafe {
+            self.topo.get_unchecked(tet as usize)
+        }
+    }
 }
 
 fn run<M: SegmentMethod, F: Frame>(
@@ -500,21 +528,31 @@ fn run<M: SegmentMethod, F: Frame>(
     let binned_faces = ranges.len();
     let global_faces = global.len();
     let nbrs = mesh.neighbors();
+    // The indices the walk reads unchecked (`Shared`): points below `pts.len()` here,
+    // neighbours by `nbrs[x]`, the boundary faces' cells and points by `mesh.face` and the
+    // binning's `positions()[v]` above.
+    let npts = pts.len();
     let topo: Vec<Topo> = mesh
         .tets()
         .par_iter()
         .zip(nbrs.par_iter())
         .enumerate()
-        .map(|(t, (&v, nb))| Topo {
-            v,
-            n: nb.map(|x| {
-                if x == BOUNDARY {
-                    BOUNDARY
-                } else {
-                    let back = nbrs[x as usize].iter().position(|&y| y as usize == t);
-                    x << 2 | back.unwrap_or(0) as u32
-                }
-            }),
+        .map(|(t, (&v, nb))| {
+            assert!(
+                v.iter().all(|&i| (i as usize) < npts),
+                "point index out of range"
+            );
+            Topo {
+                v,
+                n: nb.map(|x| {
+                    if x == BOUNDARY {
+                        BOUNDARY
+                    } else {
+                        let back = nbrs[x as usize].iter().position(|&y| y as usize == t);
+                        x << 2 | back.unwrap_or(0) as u32
+                    }
+                }),
+            }
         })
         .collect();
     let scene = Shared {
@@ -580,11 +618,7 @@ fn run<M: SegmentMethod, F: Frame>(
 #[inline(always)]
 fn test_face<F: Frame, M>(sc: &Shared<'_, M>, r: &F::Ray, k: u32, hits: &mut Vec<Hit>) {
     let f = &sc.faces[k as usize];
-    let p = [
-        &sc.pts[f.v[0] as usize],
-        &sc.pts[f.v[1] as usize],
-        &sc.pts[f.v[2] as usize],
-    ];
+    let p = [sc.pt(f.v[0]), sc.pt(f.v[1]), sc.pt(f.v[2])];
     // The third edge only where the first two agree (most faces of a tile miss the ray):
     // the same decision as testing all three.
     let e0 = F::edge(r, p[0], p[1]);
@@ -730,7 +764,7 @@ fn trace<M: SegmentMethod, F: Frame>(
                     break 'runs;
                 }
             }
-            let nb = sc.topo[tet as usize].n[g];
+            let nb = sc.cell(tet).n[g & 3];
             if nb == BOUNDARY {
                 break (t_out, false);
             }
@@ -972,12 +1006,7 @@ fn tet_points<'s, M>(sc: &'s Shared<'_, M>, tet: usize) -> [&'s Pt; 4] {
 /// The points `tv` (a tetrahedron's, by vertex slot).
 #[inline(always)]
 fn points<'s, M>(sc: &'s Shared<'_, M>, tv: &[u32; 4]) -> [&'s Pt; 4] {
-    [
-        &sc.pts[tv[0] as usize],
-        &sc.pts[tv[1] as usize],
-        &sc.pts[tv[2] as usize],
-        &sc.pts[tv[3] as usize],
-    ]
+    [sc.pt(tv[0]), sc.pt(tv[1]), sc.pt(tv[2]), sc.pt(tv[3])]
 }
 
 /// Edge `k` of [`EDGE_SLOTS`] into the directed values and pass flags (index `2k` forward,
@@ -1011,7 +1040,7 @@ fn exit_from<const N: usize, F: Frame, M>(
     carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
     let plan = &PLANS[N];
-    let tv = sc.topo[tet].v;
+    let tv = sc.cell(tet as u32).v;
     let p = points(sc, &tv);
     let mut val = [0.0f64; 12];
     let mut pass = [false; 12];
@@ -1078,7 +1107,7 @@ fn exit_all<F: Frame, M>(
     s_in: f64,
     carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
-    let tv = sc.topo[tet].v;
+    let tv = sc.cell(tet as u32).v;
     let p = points(sc, &tv);
     // Directed edge values and pass flags: index 2k is EDGE_SLOTS[k] forward, 2k+1 reversed.
     let mut val = [0.0f64; 12];
