@@ -30,9 +30,10 @@
 //!    passes; where rounding makes no face (or two) pass, the face with the largest smallest
 //!    edge value is taken and the step is counted as *recovered*. The entry face's edges
 //!    passed in the cell before, so the three edges through the new vertex tell the
-//!    candidates apart; only the chosen face's entry edge is evaluated again (for its
-//!    barycentric weight, and checked), four edge tests per cell instead of six, with the
-//!    six-edge decision as the fallback and the same bits ([`exit`]). At a boundary face the ray
+//!    candidates apart (in AVX registers where the CPU has AVX2, the same bits); the chosen
+//!    face's entry edge is not evaluated again but carried from the cell before with its
+//!    value ([`Carry`]), three edge tests per cell instead of six, with the six-edge
+//!    decision as the fallback and the same bits ([`exit`]). At a boundary face the ray
 //!    leaves the mesh; it re-enters at the next entry face whose depth is not less than the
 //!    exit's (minus [`REENTRY_TOL_REL`] of the mesh diagonal), which handles non-convex
 //!    meshes, cavities and the faces opened by excluded zero-volume cells alike.
@@ -231,8 +232,24 @@ trait Frame: Copy + Send + Sync {
     /// a fixed perturbation; `pass(a, b)` and `pass(b, a)` are complementary unless the edge
     /// is parallel to the ray).
     fn edge(r: &Self::Ray, a: &Pt, b: &Pt) -> (f64, bool, bool);
+    /// `s(a, b[k])` for the three points `b` (the three edges through a cell's new vertex),
+    /// with the operations of [`Frame::edge`], so the same bits; in AVX registers where `V`
+    /// (only where the CPU has AVX2, see [`trace`]). Also: bit `k` set where `s(a, b[k])` is
+    /// positive, and whether every one is positive or negative (none zero or NaN: then
+    /// [`Frame::edge`]'s flags are the signs).
+    fn edges_from<const V: bool>(r: &Self::Ray, a: &Pt, b: [&Pt; 3]) -> ([f64; 3], u32, bool);
     /// Depth along the ray of the camera-space point `p` that lies on it.
     fn depth(r: &Self::Ray, p: [f64; 3]) -> f64;
+}
+
+/// [`Frame::edges_from`]'s signs of the values `s`.
+#[inline(always)]
+fn signs(s: [f64; 3]) -> ([f64; 3], u32, bool) {
+    let pos = [s[0] > 0.0, s[1] > 0.0, s[2] > 0.0];
+    let neg = [s[0] < 0.0, s[1] < 0.0, s[2] < 0.0];
+    let bits = pos[0] as u32 | (pos[1] as u32) << 1 | (pos[2] as u32) << 2;
+    let ok = (pos[0] | neg[0]) & (pos[1] | neg[1]) & (pos[2] | neg[2]);
+    (s, bits, ok)
 }
 
 #[derive(Clone, Copy)]
@@ -265,6 +282,10 @@ impl Frame for Ortho {
             // Perturbing the ray origin by (ε², −ε) gives sign(s) = lex sign of b − a.
             (0.0, lex_less2(a, b), lex_less2(b, a))
         }
+    }
+    #[inline(always)]
+    fn edges_from<const V: bool>(r: &(f64, f64), a: &Pt, b: [&Pt; 3]) -> ([f64; 3], u32, bool) {
+        signs(b.map(|b| Self::edge(r, a, b).0))
     }
     #[inline(always)]
     fn depth(_: &(f64, f64), p: [f64; 3]) -> f64 {
@@ -323,8 +344,64 @@ impl Frame for Persp {
         }
     }
     #[inline(always)]
+    fn edges_from<const V: bool>(r: &PRay, a: &Pt, b: [&Pt; 3]) -> ([f64; 3], u32, bool) {
+        #[cfg(target_arch = "x86_64")]
+        if V {
+            return persp_edges_avx(r, a, b);
+        }
+        signs(b.map(|b| Self::edge(r, a, b).0))
+    }
+    #[inline(always)]
     fn depth(r: &PRay, p: [f64; 3]) -> f64 {
         (p[0] * r.d[0] + p[1] * r.d[1] + p[2] * r.d[2]) * r.inv_len
+    }
+}
+
+/// [`Persp::edges_from`] in AVX registers: the three points transposed into lanes (the
+/// fourth lane repeats the third), then [`Persp::edge`]'s products, differences and sums in
+/// the same order, lane by lane (no fused multiply-add), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn persp_edges_avx(r: &PRay, a: &Pt, b: [&Pt; 3]) -> ([f64; 3], u32, bool) {
+    use std::arch::x86_64::*;
+    // SAFETY: called only with `V`, which `trace` is given only where the CPU has AVX2 (and
+    // so AVX); each `Pt` is four contiguous f64 (unaligned loads are allowed); the store
+    // writes the four f64 of `out`.
+    #[allow(unsafe_code)]
+    unsafe {
+        let pa = _mm256_loadu_pd(b[0].as_ptr());
+        let pb = _mm256_loadu_pd(b[1].as_ptr());
+        let pc = _mm256_loadu_pd(b[2].as_ptr());
+        let t0 = _mm256_unpacklo_pd(pa, pb); // ua ub wa wb
+        let t1 = _mm256_unpackhi_pd(pa, pb); // va vb sa sb
+        let t2 = _mm256_unpacklo_pd(pc, pc); // uc uc wc wc
+        let t3 = _mm256_unpackhi_pd(pc, pc); // vc vc sc sc
+        let x = _mm256_permute2f128_pd::<0x20>(t0, t2);
+        let y = _mm256_permute2f128_pd::<0x20>(t1, t3);
+        let z = _mm256_permute2f128_pd::<0x31>(t0, t2);
+        let (a0, a1, a2) = (
+            _mm256_set1_pd(a[0]),
+            _mm256_set1_pd(a[1]),
+            _mm256_set1_pd(a[2]),
+        );
+        let c0 = _mm256_sub_pd(_mm256_mul_pd(a1, z), _mm256_mul_pd(a2, y));
+        let c1 = _mm256_sub_pd(_mm256_mul_pd(a2, x), _mm256_mul_pd(a0, z));
+        let c2 = _mm256_sub_pd(_mm256_mul_pd(a0, y), _mm256_mul_pd(a1, x));
+        let sum = _mm256_add_pd(
+            _mm256_add_pd(
+                _mm256_mul_pd(c0, _mm256_set1_pd(r.d[0])),
+                _mm256_mul_pd(c1, _mm256_set1_pd(r.d[1])),
+            ),
+            _mm256_mul_pd(c2, _mm256_set1_pd(r.d[2])),
+        );
+        let s = _mm256_xor_pd(sum, _mm256_set1_pd(-0.0));
+        let zero = _mm256_setzero_pd();
+        let pos = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(s, zero)) as u32 & 7;
+        // Ordered and not equal: neither zero nor NaN.
+        let nz = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NEQ_OQ>(s, zero)) as u32 & 7;
+        let mut out = [0.0f64; 4];
+        _mm256_storeu_pd(out.as_mut_ptr(), s);
+        ([out[0], out[1], out[2]], pos, nz == 7)
     }
 }
 
@@ -572,6 +649,7 @@ fn run<M: SegmentMethod, F: Frame>(
     let setup = t0.elapsed();
 
     let t1 = Instant::now();
+    let avx = fits::simd::avx2_fma();
     let mut data = vec![[0.0f32; 4]; w * h];
     let mut cov = vec![0.0f32; w * h];
     let stats = data
@@ -585,10 +663,22 @@ fn run<M: SegmentMethod, F: Frame>(
             fits::simd::dispatch_fn(
                 #[inline(always)]
                 || {
-                    for i in 0..w {
-                        let (px, c) = trace::<M, F>(&scene, i, j, &mut hits, &mut batch, &mut st);
-                        row[i] = px;
-                        crow[i] = c;
+                    // The edges in AVX registers only where the CPU has AVX2 (the
+                    // baseline copy of this closure runs only where it does not).
+                    if avx {
+                        for i in 0..w {
+                            let (px, c) =
+                                trace::<M, F, true>(&scene, i, j, &mut hits, &mut batch, &mut st);
+                            row[i] = px;
+                            crow[i] = c;
+                        }
+                    } else {
+                        for i in 0..w {
+                            let (px, c) =
+                                trace::<M, F, false>(&scene, i, j, &mut hits, &mut batch, &mut st);
+                            row[i] = px;
+                            crow[i] = c;
+                        }
                     }
                 },
             );
@@ -678,7 +768,7 @@ struct Acc {
 
 /// Traces pixel `(i, j)`: its premultiplied RGBA and coverage.
 #[inline(always)]
-fn trace<M: SegmentMethod, F: Frame>(
+fn trace<M: SegmentMethod, F: Frame, const V: bool>(
     sc: &Shared<'_, M>,
     i: usize,
     j: usize,
@@ -743,7 +833,7 @@ fn trace<M: SegmentMethod, F: Frame>(
         let mut carry = Carry::NONE;
         let (t_out_run, stuck_run) = loop {
             let (g, t_out, s_out, ok) =
-                exit::<F, M>(sc, &r, tet as usize, f_in, t_in, s_in, &mut carry);
+                exit::<F, M, V>(sc, &r, tet as usize, f_in, t_in, s_in, &mut carry);
             recovered_ray += !ok as u32;
             steps_ray += 1;
             // Clip to the part in front of the ray origin.
@@ -939,10 +1029,13 @@ fn composite(acc: &mut Acc, seg: Rgba) {
 /// the six-edge decision's, bit for bit: the same edge values on the same points, and a
 /// candidate that passes all three of its edges passes the two tested here.
 ///
-/// The entry edge itself is not evaluated again where the cell before left its value in
-/// `carry` ([`Carry`]); `carry` is then set to this cell's exit face.
+/// The three edges through `f_in` are evaluated together ([`Frame::edges_from`]); where
+/// none is zero their signs pick the candidate from a table ([`Fast`]), else they are
+/// evaluated one by one with their tie-breaks ([`exit_slow`]). The entry edge itself is
+/// not evaluated again where the cell before left its value in `carry` ([`Carry`]);
+/// `carry` is then set to this cell's exit face.
 #[inline(always)]
-fn exit<F: Frame, M>(
+fn exit<F: Frame, M, const V: bool>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tet: usize,
@@ -952,10 +1045,10 @@ fn exit<F: Frame, M>(
     carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
     match f_in {
-        0 => exit_from::<0, F, M>(sc, r, tet, t_in, s_in, carry),
-        1 => exit_from::<1, F, M>(sc, r, tet, t_in, s_in, carry),
-        2 => exit_from::<2, F, M>(sc, r, tet, t_in, s_in, carry),
-        _ => exit_from::<3, F, M>(sc, r, tet, t_in, s_in, carry),
+        0 => exit_from::<0, F, M, V>(sc, r, tet, t_in, s_in, carry),
+        1 => exit_from::<1, F, M, V>(sc, r, tet, t_in, s_in, carry),
+        2 => exit_from::<2, F, M, V>(sc, r, tet, t_in, s_in, carry),
+        _ => exit_from::<3, F, M, V>(sc, r, tet, t_in, s_in, carry),
     }
 }
 
@@ -1031,7 +1124,7 @@ fn eval_edge<F: Frame>(
 /// through vertex `N`, then the chosen face's entry edge; [`exit_all`] where these do not
 /// settle it.
 #[inline(always)]
-fn exit_from<const N: usize, F: Frame, M>(
+fn exit_from<const N: usize, F: Frame, M, const V: bool>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tet: usize,
@@ -1039,13 +1132,40 @@ fn exit_from<const N: usize, F: Frame, M>(
     s_in: f64,
     carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
-    let plan = &PLANS[N];
     let tv = sc.cell(tet as u32).v;
     let p = points(sc, &tv);
+    let o = FAST[N].others;
+    let (s, bits, signed) = F::edges_from::<V>(r, p[N], [p[o[0]], p[o[1]], p[o[2]]]);
+    if signed {
+        return match FAST[N].mask[bits as usize & 7] {
+            1 => exit_fast::<N, 0, F, M>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
+            2 => exit_fast::<N, 1, F, M>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
+            4 => exit_fast::<N, 2, F, M>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
+            _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
+        };
+    }
+    exit_slow::<N, F, M>(sc, r, &tv, &p, tet, t_in, s_in, carry)
+}
+
+/// [`exit_from`] where one of the three edges through vertex `N` is zero: each evaluated
+/// with its tie-break ([`Frame::edge`]), then as [`exit_fast`].
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn exit_slow<const N: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tv: &[u32; 4],
+    p: &[&Pt; 4],
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+) -> (usize, f64, f64, bool) {
+    let plan = &PLANS[N];
     let mut val = [0.0f64; 12];
     let mut pass = [false; 12];
     for &k in &plan.through {
-        eval_edge::<F>(r, &p, k, &mut val, &mut pass);
+        eval_edge::<F>(r, p, k, &mut val, &mut pass);
     }
     let mut mask = 0u32;
     for c in 0..3 {
@@ -1055,11 +1175,35 @@ fn exit_from<const N: usize, F: Frame, M>(
     // One candidate left: its own copy of the rest, where every edge index is a constant
     // (so the edge values stay in registers instead of an indexed array on the stack).
     match mask {
-        1 => exit_via::<N, 0, F, M>(sc, r, &tv, &p, val, pass, tet, t_in, s_in, carry),
-        2 => exit_via::<N, 1, F, M>(sc, r, &tv, &p, val, pass, tet, t_in, s_in, carry),
-        4 => exit_via::<N, 2, F, M>(sc, r, &tv, &p, val, pass, tet, t_in, s_in, carry),
+        1 => exit_via::<N, 0, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
+        2 => exit_via::<N, 1, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
+        4 => exit_via::<N, 2, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
         _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
     }
+}
+
+/// [`exit_from`] once the three edges through vertex `N` (values `s` of `N → x` for the
+/// points `x` of [`Fast::others`], none zero) left candidate `C` alone: its two edges
+/// through `N` from `s` (`s(x, N) = −s(N, x)` exactly), then as [`exit_via`].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn exit_fast<const N: usize, const C: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tv: &[u32; 4],
+    p: &[&Pt; 4],
+    s: [f64; 3],
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+) -> (usize, f64, f64, bool) {
+    let mut val = [0.0f64; 12];
+    for &(d, lane, neg) in &FAST[N].own[C] {
+        val[d] = if neg { -s[lane] } else { s[lane] };
+    }
+    let pass = [false; 12];
+    exit_via::<N, C, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry)
 }
 
 /// [`exit_from`] once the three edges through vertex `N` left candidate `C` alone: its
@@ -1222,6 +1366,88 @@ const fn plans() -> [EntryPlan; 4] {
     out
 }
 
+/// The fast path of [`exit_from`] for entry face `n`.
+struct Fast {
+    /// The vertex slots other than `n`, ascending (so `CANDIDATES[n][c]` is `others[c]`).
+    others: [usize; 3],
+    /// By the signs of `s(n, others[k])` (bit `k` set where positive, none zero): the
+    /// candidates (bit `c` for `CANDIDATES[n][c]`) whose two edges through `n` pass.
+    mask: [u32; 8],
+    /// For each candidate, its two directed edges through `n`: index into the 12 directed
+    /// values, the lane `k` of `others[k]`, and whether the value is `−s(n, others[k])`.
+    own: [[(usize, usize, bool); 2]; 3],
+}
+
+/// [`Fast`] per entry face.
+const FAST: [Fast; 4] = fast();
+
+const fn fast() -> [Fast; 4] {
+    let mut out = [const {
+        Fast {
+            others: [0; 3],
+            mask: [0; 8],
+            own: [[(0, 0, false); 2]; 3],
+        }
+    }; 4];
+    let mut n = 0;
+    while n < 4 {
+        let mut m = 0;
+        let mut v = 0;
+        while v < 4 {
+            if v != n {
+                out[n].others[m] = v;
+                m += 1;
+            }
+            v += 1;
+        }
+        // Per candidate: which lanes its edges read, and the sign each needs to pass.
+        let mut care = [0usize; 3];
+        let mut want = [0usize; 3];
+        let mut c = 0;
+        while c < 3 {
+            let g = CANDIDATES[n][c];
+            assert!(g == out[n].others[c]);
+            let mut m = 0;
+            let mut j = 0;
+            while j < 3 {
+                let d = DIRECTED[g][j];
+                let [a, b] = EDGE_SLOTS[d / 2];
+                let (from, to) = if d % 2 == 1 { (b, a) } else { (a, b) };
+                if from == n || to == n {
+                    let x = if from == n { to } else { from };
+                    let mut lane = 0;
+                    while out[n].others[lane] != x {
+                        lane += 1;
+                    }
+                    // n → x passes where s(n, x) > 0; x → n where s(x, n) = −s(n, x) > 0.
+                    out[n].own[c][m] = (d, lane, to == n);
+                    care[c] |= 1 << lane;
+                    if from == n {
+                        want[c] |= 1 << lane;
+                    }
+                    m += 1;
+                }
+                j += 1;
+            }
+            assert!(m == 2);
+            c += 1;
+        }
+        let mut bits = 0;
+        while bits < 8 {
+            let mut c = 0;
+            while c < 3 {
+                if (bits ^ want[c]) & care[c] == 0 {
+                    out[n].mask[bits] |= 1 << c;
+                }
+                c += 1;
+            }
+            bits += 1;
+        }
+        n += 1;
+    }
+    out
+}
+
 /// The three faces other than `f`.
 const CANDIDATES: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
 
@@ -1303,8 +1529,9 @@ mod tests {
 
     /// For every tetrahedron, ray and entry face whose three edges the ray passes inward,
     /// [`exit`] (three edges through the new vertex, then the chosen face's entry edge, in
-    /// its copy per candidate, evaluated or carried from the cell beyond the entry face)
-    /// gives [`exit_all`]'s (six edges) face, depth, scalar, flag and carry, bit for bit.
+    /// its copy per candidate, evaluated or carried from the cell beyond the entry face;
+    /// the three through its lanes or, as [`exit_slow`], one by one) gives [`exit_all`]'s
+    /// (six edges) face, depth, scalar, flag and carry, bit for bit.
     /// Returns the cases checked.
     fn exit_matches_six_edges<F: Frame>(mesh: &Mesh, cam: &Camera) -> usize {
         let sc = scene(mesh, cam, &());
@@ -1335,13 +1562,40 @@ mod tests {
                         };
                         let mut cb = Carry::NONE;
                         let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb);
-                        for from in [Carry::NONE, left] {
+                        let p = tet_points(&sc, tet);
+                        // The edges in AVX registers where the CPU allows (else as the
+                        // baseline does), then one by one.
+                        let avx = fits::simd::avx2_fma();
+                        for (from, slow) in [
+                            (Carry::NONE, false),
+                            (left, false),
+                            (Carry::NONE, true),
+                            (left, true),
+                        ] {
                             let mut ca = from;
-                            let a = exit::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut ca);
+                            let c = &mut ca;
+                            let a = match (slow, f_in) {
+                                (false, _) if avx => {
+                                    exit::<F, (), true>(&sc, &r, tet, f_in, t_in, s_in, c)
+                                }
+                                (false, _) => {
+                                    exit::<F, (), false>(&sc, &r, tet, f_in, t_in, s_in, c)
+                                }
+                                (true, 0) => {
+                                    exit_slow::<0, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
+                                }
+                                (true, 1) => {
+                                    exit_slow::<1, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
+                                }
+                                (true, 2) => {
+                                    exit_slow::<2, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
+                                }
+                                _ => exit_slow::<3, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c),
+                            };
                             assert_eq!(
                                 (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
                                 (b.0, b.1.to_bits(), b.2.to_bits(), b.3),
-                                "tet {tet}, entry face {f_in}, pixel ({i}, {j})"
+                                "tet {tet}, entry face {f_in}, pixel ({i}, {j}), slow {slow}"
                             );
                             assert_eq!(ca.ids, cb.ids);
                             assert_eq!(ca.w.map(f64::to_bits), cb.w.map(f64::to_bits));
