@@ -759,6 +759,37 @@ fn bary(l: [f64; 3], p: [&Pt; 3]) -> ([f64; 3], f64) {
     (x, l[0] * p[0][3] + l[1] * p[1][3] + l[2] * p[2][3])
 }
 
+/// [`bary`], in AVX registers where `V` (only where the CPU has AVX2, see [`trace`]): the
+/// weights times the points' four f64 (coordinates and scalar) as lanes, summed in
+/// [`bary`]'s order, so the same bits.
+#[inline(always)]
+fn bary_at<const V: bool>(l: [f64; 3], p: [&Pt; 3]) -> ([f64; 3], f64) {
+    #[cfg(target_arch = "x86_64")]
+    if V {
+        use std::arch::x86_64::*;
+        let sum = l[0] + l[1] + l[2];
+        let l = if sum > 0.0 {
+            let inv = 1.0 / sum;
+            [l[0] * inv, l[1] * inv, l[2] * inv]
+        } else {
+            [1.0 / 3.0; 3]
+        };
+        // SAFETY: only with `V`, which `trace` is given only where the CPU has AVX2; each
+        // `Pt` is four contiguous f64 (unaligned loads are allowed); the store writes the
+        // four f64 of `out`.
+        #[allow(unsafe_code)]
+        unsafe {
+            let term =
+                |k: usize| _mm256_mul_pd(_mm256_set1_pd(l[k]), _mm256_loadu_pd(p[k].as_ptr()));
+            let q = _mm256_add_pd(_mm256_add_pd(term(0), term(1)), term(2));
+            let mut out = [0.0f64; 4];
+            _mm256_storeu_pd(out.as_mut_ptr(), q);
+            return ([out[0], out[1], out[2]], out[3]);
+        }
+    }
+    bary(l, p)
+}
+
 /// Front-to-back accumulation along one ray.
 #[derive(Clone, Copy)]
 struct Acc {
@@ -1138,9 +1169,9 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
     let (s, bits, signed) = F::edges_from::<V>(r, p[N], [p[o[0]], p[o[1]], p[o[2]]]);
     if signed {
         return match FAST[N].mask[bits as usize & 7] {
-            1 => exit_fast::<N, 0, F, M>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            2 => exit_fast::<N, 1, F, M>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            4 => exit_fast::<N, 2, F, M>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
+            1 => exit_fast::<N, 0, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
+            2 => exit_fast::<N, 1, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
+            4 => exit_fast::<N, 2, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
             _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
         };
     }
@@ -1175,9 +1206,9 @@ fn exit_slow<const N: usize, F: Frame, M>(
     // One candidate left: its own copy of the rest, where every edge index is a constant
     // (so the edge values stay in registers instead of an indexed array on the stack).
     match mask {
-        1 => exit_via::<N, 0, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        2 => exit_via::<N, 1, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        4 => exit_via::<N, 2, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
+        1 => exit_via::<N, 0, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
+        2 => exit_via::<N, 1, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
+        4 => exit_via::<N, 2, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
         _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
     }
 }
@@ -1187,7 +1218,7 @@ fn exit_slow<const N: usize, F: Frame, M>(
 /// through `N` from `s` (`s(x, N) = −s(N, x)` exactly), then as [`exit_via`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn exit_fast<const N: usize, const C: usize, F: Frame, M>(
+fn exit_fast<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tv: &[u32; 4],
@@ -1203,7 +1234,7 @@ fn exit_fast<const N: usize, const C: usize, F: Frame, M>(
         val[d] = if neg { -s[lane] } else { s[lane] };
     }
     let pass = [false; 12];
-    exit_via::<N, C, F, M>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry)
+    exit_via::<N, C, F, M, V>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry)
 }
 
 /// [`exit_from`] once the three edges through vertex `N` left candidate `C` alone: its
@@ -1211,7 +1242,7 @@ fn exit_fast<const N: usize, const C: usize, F: Frame, M>(
 /// and checked), then the exit point ([`exit_all`] where the check fails).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn exit_via<const N: usize, const C: usize, F: Frame, M>(
+fn exit_via<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tv: &[u32; 4],
@@ -1229,11 +1260,11 @@ fn exit_via<const N: usize, const C: usize, F: Frame, M>(
     let w = carry.weight(tv[g]);
     if w > 0.0 {
         val[e] = w;
-        return exit_point::<F>(r, tv, p, &val, g, t_in, s_in, true, carry);
+        return exit_point::<F, V>(r, tv, p, &val, g, t_in, s_in, true, carry);
     }
     eval_edge::<F>(r, p, e / 2, &mut val, &mut pass);
     if pass[e] {
-        return exit_point::<F>(r, tv, p, &val, g, t_in, s_in, true, carry);
+        return exit_point::<F, V>(r, tv, p, &val, g, t_in, s_in, true, carry);
     }
     exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry)
 }
@@ -1270,7 +1301,7 @@ fn exit_all<F: Frame, M>(
     } else {
         best_face(&val, f_in)
     };
-    exit_point::<F>(r, &tv, &p, &val, g, t_in, s_in, ok, carry)
+    exit_point::<F, false>(r, &tv, &p, &val, g, t_in, s_in, ok, carry)
 }
 
 /// Where the ray leaves through face `g`: its barycentric weights are the face's directed
@@ -1279,7 +1310,7 @@ fn exit_all<F: Frame, M>(
 /// face and its weights go into `carry` for the next cell.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn exit_point<F: Frame>(
+fn exit_point<F: Frame, const V: bool>(
     r: &F::Ray,
     tv: &[u32; 4],
     p: &[&Pt; 4],
@@ -1302,7 +1333,7 @@ fn exit_point<F: Frame>(
     let sum = l[0] + l[1] + l[2];
     if sum > 0.0 {
         let q = [p[fv[0]], p[fv[1]], p[fv[2]]];
-        let (x, s) = bary(l, q);
+        let (x, s) = bary_at::<V>(l, q);
         let t = F::depth(r, x);
         (g, t.max(t_in), s, ok)
     } else {
