@@ -70,7 +70,12 @@
 //! candidate), so every edge index is a constant and the values stay in registers (~63
 //! instructions fewer per cell): 1.775 G; the batch's length, accumulator and counts in
 //! locals: 1.764 G (rows 1.725 G: walk and per-ray work 0.835 G, 334 per cell, was 442;
-//! `analytic` 0.889 G, 356 per segment, was 410). Every image bit-identical.
+//! `analytic` 0.889 G, 356 per segment, was 410). Every image bit-identical. Later (rows'
+//! own instructions 820 M, 328 per cell, `render` 1.728 G): the entry edge carried from the
+//! cell before ([`Carry`]), 317 per cell; the walk's reads unchecked, 305; the three edges
+//! through the new vertex in AVX registers with the candidate from a table of their signs
+//! ([`Fast`]), 275; the exit point's barycentric sum in AVX registers, 266 (`render`
+//! 1.577 G). Every image bit-identical.
 
 use crate::camera::{Camera, Projection};
 use crate::image::Image;
@@ -1594,31 +1599,32 @@ mod tests {
                         let mut cb = Carry::NONE;
                         let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb);
                         let p = tet_points(&sc, tet);
-                        // The edges in AVX registers where the CPU allows (else as the
-                        // baseline does), then one by one.
+                        // The edges in AVX registers where the CPU allows, as the baseline
+                        // does, and one by one.
                         let avx = fits::simd::avx2_fma();
-                        for (from, slow) in [
-                            (Carry::NONE, false),
-                            (left, false),
-                            (Carry::NONE, true),
-                            (left, true),
-                        ] {
+                        for (from, mode) in [Carry::NONE, left]
+                            .into_iter()
+                            .flat_map(|c| ["avx", "portable", "slow"].map(|m| (c, m)))
+                        {
+                            if mode == "avx" && !avx {
+                                continue;
+                            }
                             let mut ca = from;
                             let c = &mut ca;
-                            let a = match (slow, f_in) {
-                                (false, _) if avx => {
+                            let a = match (mode, f_in) {
+                                ("avx", _) => {
                                     exit::<F, (), true>(&sc, &r, tet, f_in, t_in, s_in, c)
                                 }
-                                (false, _) => {
+                                ("portable", _) => {
                                     exit::<F, (), false>(&sc, &r, tet, f_in, t_in, s_in, c)
                                 }
-                                (true, 0) => {
+                                (_, 0) => {
                                     exit_slow::<0, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
                                 }
-                                (true, 1) => {
+                                (_, 1) => {
                                     exit_slow::<1, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
                                 }
-                                (true, 2) => {
+                                (_, 2) => {
                                     exit_slow::<2, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
                                 }
                                 _ => exit_slow::<3, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c),
@@ -1626,7 +1632,7 @@ mod tests {
                             assert_eq!(
                                 (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
                                 (b.0, b.1.to_bits(), b.2.to_bits(), b.3),
-                                "tet {tet}, entry face {f_in}, pixel ({i}, {j}), slow {slow}"
+                                "tet {tet}, entry face {f_in}, pixel ({i}, {j}), {mode}"
                             );
                             assert_eq!(ca.ids, cb.ids);
                             assert_eq!(ca.w.map(f64::to_bits), cb.w.map(f64::to_bits));
