@@ -326,7 +326,7 @@ impl crate::simd::BatchKernel for PartialKernel<'_> {
             segs,
             out,
             #[inline(always)]
-            |pc, n| stage2(table, pc, &mut sc, n),
+            |pc, n| stage2(table, pc, &mut sc, n, true),
         )
     }
 }
@@ -355,16 +355,36 @@ impl Scratch {
 }
 
 /// Stage 2 of the batch on the first `n` pieces of `pc`: `τ` and [`PsiTable::weights`]'s
-/// steps, each in its own loop over the block's pieces: `τ` and the texel coordinates;
-/// `α` and `ζ` (both branch-free, vectorised four wide under AVX2; apart, because
-/// together the loop held more constants than registers: callgrind `STREAM=peer
-/// segment_speed partial`, spiky 729.7 → 724.9 instructions a segment, with the bound on
-/// `n`); the texel reads and bilinear interpolation (scalar: LLVM's cost model rejects
-/// gathers here); the weights (vectorised).
+/// steps. Where the CPU has AVX2 and FMA (`vector`, [`crate::simd::avx2_fma`]), two loops
+/// to whole vectors of 4 (the lanes past `n` hold stale, harmless inputs and their results
+/// are never read): `τ`, `α` and `ζ` (vectorised by LLVM), then [`stage2_lanes`], the
+/// coordinates, the fetch and the weights four pieces a register. Else the portable loops:
+/// `τ` and the texel coordinates; `α` and `ζ` (both branch-free; apart, because together
+/// the loop held more constants than registers: callgrind `STREAM=peer segment_speed
+/// partial`, spiky 729.7 → 724.9 instructions a segment, with the bound on `n`); the texel
+/// reads and bilinear interpolation (scalar: LLVM's cost model rejects gathers here); the
+/// weights. The same operations per piece either way, so the same bits.
 #[inline(always)]
-fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize) {
+fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector: bool) {
     // `i < n ≤ PIECES`: no access below is bounds-checked.
     let n = n.min(PIECES);
+    #[cfg(target_arch = "x86_64")]
+    if vector && crate::simd::avx2_fma() {
+        // Whole vectors: `PIECES` is a multiple of 4.
+        let n4 = n.next_multiple_of(4).min(PIECES);
+        for i in 0..n4 {
+            let tau = 0.5 * (pc.p[i] + pc.q[i]);
+            pc.tau[i] = tau;
+            (sc.alpha[i], sc.zeta[i]) = alpha_and_transmittance(tau);
+        }
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        #[allow(unsafe_code)]
+        unsafe {
+            stage2_lanes(table, pc, sc, n4)
+        };
+        return;
+    }
+    let _ = vector;
     for i in 0..n {
         let (p, q) = (pc.p[i], pc.q[i]);
         pc.tau[i] = 0.5 * (p + q);
@@ -380,6 +400,119 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     }
     for i in 0..n {
         pc.w[i] = finish_weights(sc.psi[i], sc.alpha[i], sc.zeta[i]);
+    }
+}
+
+/// [`PsiTable::coord`], [`PsiTable::fetch`] and [`finish_weights`] for pieces `0..n4`
+/// (`n4` a multiple of 4, `≤ PIECES`), four a register: the coordinates as `coord`
+/// computes them per lane; the four cells' 32-byte rows `[a, b − a, c, d − c]` loaded
+/// whole and transposed (four unpacks, four lane permutes), the bilinear interpolation
+/// per lane; the weights' clamps as `vmaxpd`/`vminpd` with the operands in the order that
+/// gives `finish_weights`' result for `−0` and NaN; the weights interleaved into `pc.w`.
+/// The same operations per lane, no fused multiply-add, so the same bits. The scalar
+/// fetch was 19 instructions a piece (a bounds check, the table's address reloaded).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
+    use std::arch::x86_64::*;
+    let n4 = n4.min(PIECES);
+    let cells = &table.cells[..];
+    let one = _mm256_set1_pd(1.0);
+    let zero = _mm256_setzero_pd();
+    let scale = _mm256_set1_pd(table.scale);
+    let row = _mm256_set1_pd(table.scale + 1.0);
+    let last = _mm256_set1_pd(table.scale - 1.0);
+    let magic = _mm256_set1_pd(ROUND_MAGIC);
+    let magic_bits = _mm256_set1_epi64x(ROUND_MAGIC.to_bits() as i64);
+    // `floor_small` per lane: the nearest integer, less one where that rounded up.
+    let floor = |x: __m256d| {
+        let r = _mm256_sub_pd(_mm256_add_pd(x, magic), magic);
+        let up = _mm256_cmp_pd::<_CMP_GT_OQ>(r, x);
+        _mm256_blendv_pd(r, _mm256_sub_pd(r, one), up)
+    };
+    // `if fl < last { fl } else { last }`: `vminpd` returns its second operand unless the
+    // first is less (NaN selects `last`).
+    let cell = |x: __m256d| _mm256_min_pd(floor(x), last);
+    let mut k = 0;
+    while k + 4 <= n4 {
+        let load = |a: &[f64; PIECES]| -> __m256d {
+            let v: &[f64; 4] = a[k..k + 4].try_into().expect("4 lanes");
+            // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_loadu_pd(v.as_ptr())
+            }
+        };
+        let (p, q) = (load(&pc.p), load(&pc.q));
+        let x = _mm256_mul_pd(_mm256_div_pd(p, _mm256_add_pd(one, p)), scale);
+        let y = _mm256_mul_pd(_mm256_div_pd(q, _mm256_add_pd(one, q)), scale);
+        let (i, j) = (cell(x), cell(y));
+        let r0 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(j, row), i), magic);
+        let r0 = _mm256_sub_epi64(_mm256_castpd_si256(r0), magic_bits);
+        let (fx, fy) = (_mm256_sub_pd(x, i), _mm256_sub_pd(y, j));
+        let mut idx = [0u64; 4];
+        // SAFETY: `idx` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_si256(idx.as_mut_ptr().cast(), r0)
+        };
+        // Each cell's row, bounds-checked (in range by construction, as `coord`'s).
+        let rows = idx.map(|r| {
+            let c: &[f64; 4] = &cells[r as usize];
+            // SAFETY: `c` is 32 readable bytes; unaligned load allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_loadu_pd(c.as_ptr())
+            }
+        });
+        // Transpose: lanes of `a`, `b − a`, `c`, `d − c` across the four pieces.
+        let t0 = _mm256_unpacklo_pd(rows[0], rows[1]); // a0 a1 c0 c1
+        let t1 = _mm256_unpackhi_pd(rows[0], rows[1]); // ba0 ba1 dc0 dc1
+        let t2 = _mm256_unpacklo_pd(rows[2], rows[3]);
+        let t3 = _mm256_unpackhi_pd(rows[2], rows[3]);
+        let a = _mm256_permute2f128_pd::<0x20>(t0, t2);
+        let c = _mm256_permute2f128_pd::<0x31>(t0, t2);
+        let ba = _mm256_permute2f128_pd::<0x20>(t1, t3);
+        let dc = _mm256_permute2f128_pd::<0x31>(t1, t3);
+        let lo = _mm256_add_pd(a, _mm256_mul_pd(ba, fx));
+        let hi = _mm256_add_pd(c, _mm256_mul_pd(dc, fx));
+        let psi = _mm256_add_pd(lo, _mm256_mul_pd(_mm256_sub_pd(hi, lo), fy));
+        // `finish_weights`: `front < 0 → 0` is `max(0, front)` (`vmaxpd` returns its second
+        // operand unless the first is greater: −0 and NaN kept), `front > α → α` is
+        // `min(α, front)` (NaN `α` keeps `front`).
+        let (alpha, zeta) = (load(&sc.alpha), load(&sc.zeta));
+        let front = _mm256_sub_pd(one, psi);
+        let front = _mm256_max_pd(zero, front);
+        let front = _mm256_min_pd(alpha, front);
+        let back = _mm256_sub_pd(alpha, front);
+        // Interleave into `w[k..k + 4]` (`front, back, transmittance` each): 12 f64,
+        // [f0 b0 z0 f1] [b1 z1 f2 b2] [z2 f3 b3 z3].
+        let fb = _mm256_unpacklo_pd(front, back); // f0 b0 | f2 b2
+        let zf = _mm256_blend_pd::<0b1010>(zeta, front); // z0 f1 | z2 f3
+        let bz = _mm256_unpackhi_pd(back, zeta); // b1 z1 | b3 z3
+        let out = [
+            _mm256_permute2f128_pd::<0x20>(fb, zf),
+            _mm256_blend_pd::<0b1100>(bz, fb),
+            _mm256_permute2f128_pd::<0x31>(zf, bz),
+        ];
+        let mut flat = [0.0f64; 12];
+        for (m, o) in out.into_iter().enumerate() {
+            let v: &mut [f64; 4] = (&mut flat[4 * m..4 * m + 4]).try_into().expect("4 lanes");
+            // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_pd(v.as_mut_ptr(), o)
+            };
+        }
+        for (l, w) in pc.w[k..k + 4].iter_mut().enumerate() {
+            *w = PieceWeights {
+                front: flat[3 * l],
+                back: flat[3 * l + 1],
+                transmittance: flat[3 * l + 2],
+            };
+        }
+        k += 4;
     }
 }
 
@@ -437,7 +570,7 @@ mod tests {
             let scalar = |s: &[Segment], o: &mut [[f32; 4]]| {
                 let mut sc = Scratch::boxed();
                 m.pieces.batch_with_lanes::<false>(s, o, false, |pc, n| {
-                    stage2(&m.table, pc, &mut sc, n)
+                    stage2(&m.table, pc, &mut sc, n, false)
                 })
             };
             assert_batch_bits(
