@@ -35,7 +35,9 @@
 use crate::analytic::{Analytic, PIECES, Pieces};
 use crate::methods::precision_bytes;
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi};
+use crate::special::{
+    EXPM1_SERIES_DEPTH, PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi,
+};
 use crate::tables::precision::{hw_u8_cell, lerp_u8, quantize_channel};
 use crate::tables::{Precision, TableError, TableSpec};
 use crate::tf::TransferFunction;
@@ -331,6 +333,147 @@ impl crate::simd::BatchKernel for PartialKernel<'_> {
     }
 }
 
+/// The constants of [`alpha_zeta_lanes`], each in four lanes, read from memory at run
+/// time: as compile-time constants LLVM broadcast each one into a register before its use
+/// (more constants than registers: 25 broadcasts and 15 register moves a vector of four
+/// pieces); read from here, each is a memory operand of its multiply or add.
+#[repr(C, align(32))]
+struct LaneConsts {
+    /// `1/n` for `n` in `2..=13`, at `n − 2` (`taylor_one_minus_exp_neg`'s factors).
+    inv_int: [[f64; 4]; 12],
+    /// `1/n!` for `n` in `2..=13`, at `n − 2` (`exp_neg`'s polynomial).
+    inv_fact: [[f64; 4]; 12],
+    /// `exp_neg`'s: 746, log₂e, ln 2's two parts, the rounding constant, and
+    /// `ROUND_MAGIC + 1023`.
+    big: [f64; 4],
+    log2e: [f64; 4],
+    ln2_hi: [f64; 4],
+    ln2_lo: [f64; 4],
+    magic: [f64; 4],
+    magic_bias: [f64; 4],
+    one: [f64; 4],
+    half: [f64; 4],
+    /// [`EXPM1_SERIES_DEPTH`].
+    thin: [f64; 4],
+}
+
+impl LaneConsts {
+    fn new() -> Self {
+        let splat = |v: f64| [v; 4];
+        let mut inv_int = [[0.0; 4]; 12];
+        let mut inv_fact = [[0.0; 4]; 12];
+        let mut fact: u64 = 1;
+        for n in 2..=13usize {
+            inv_int[n - 2] = splat(1.0 / n as f64);
+        }
+        for n in 1..=13u64 {
+            fact *= n;
+            if n >= 2 {
+                inv_fact[n as usize - 2] = splat(1.0 / fact as f64);
+            }
+        }
+        LaneConsts {
+            inv_int,
+            inv_fact,
+            big: splat(746.0),
+            log2e: splat(std::f64::consts::LOG2_E),
+            // fdlibm's split of ln 2, as `exp_neg`'s.
+            ln2_hi: splat(f64::from_bits(0x3fe6_2e42_fee0_0000)),
+            ln2_lo: splat(f64::from_bits(0x3dea_39ef_3579_3c76)),
+            magic: splat(ROUND_MAGIC),
+            magic_bias: splat(ROUND_MAGIC + 1023.0),
+            one: splat(1.0),
+            half: splat(0.5),
+            thin: splat(EXPM1_SERIES_DEPTH),
+        }
+    }
+}
+
+/// `τ = (p + q)/2` and [`alpha_and_transmittance`] for pieces `0..n4` (`n4` a multiple
+/// of 4, `≤ PIECES`), four a register: `taylor_one_minus_exp_neg` and
+/// [`crate::special::exp_neg`]
+/// both, each lane their operations in their order (no fused multiply-add), selected by
+/// `τ <` [`EXPM1_SERIES_DEPTH`] as `alpha_and_transmittance` selects them; the constants
+/// are [`LaneConsts`]' memory operands (test `alpha_zeta_lanes_equal_alpha_and_transmittance`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn alpha_zeta_lanes(pc: &mut Pieces, sc: &mut Scratch, n4: usize) {
+    use std::arch::x86_64::*;
+    let n4 = n4.min(PIECES);
+    let c = &*sc.consts;
+    let ld = |v: &[f64; 4]| -> __m256d {
+        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_loadu_pd(v.as_ptr())
+        }
+    };
+    let st = |v: &mut [f64], x: __m256d| {
+        let v: &mut [f64; 4] = v.try_into().expect("4 lanes");
+        // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_pd(v.as_mut_ptr(), x)
+        }
+    };
+    let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+    let mut k = 0;
+    while k + 4 <= n4 {
+        let p = ld(pc.p[k..k + 4].try_into().expect("4 lanes"));
+        let q = ld(pc.q[k..k + 4].try_into().expect("4 lanes"));
+        let tau = mul(ld(&c.half), add(p, q));
+        st(&mut pc.tau[k..k + 4], tau);
+        let one = ld(&c.one);
+        // `taylor_one_minus_exp_neg`: `h = 1 − x·(1/n)·h` from `n = 13` down to 2 (the
+        // first `·h` is by 1, exact), then `x·h`.
+        let mut h = sub(one, mul(tau, ld(&c.inv_int[11])));
+        for m in (0..11).rev() {
+            h = sub(one, mul(mul(tau, ld(&c.inv_int[m])), h));
+        }
+        let thin_a = mul(tau, h);
+        // `exp_neg`, as there (`if x > 746 { 746 } else { x }`: `vminpd` returns its second
+        // operand unless the first is less, so NaN stays).
+        let x = _mm256_min_pd(ld(&c.big), tau);
+        let magic = ld(&c.magic);
+        let nx = _mm256_xor_pd(x, _mm256_set1_pd(-0.0));
+        let kk = sub(add(mul(nx, ld(&c.log2e)), magic), magic);
+        let rh = sub(nx, mul(kk, ld(&c.ln2_hi)));
+        let rl = mul(kk, ld(&c.ln2_lo));
+        let r = sub(rh, rl);
+        let cc = sub(sub(rh, r), rl);
+        let f = &c.inv_fact;
+        let r2 = mul(r, r);
+        let r4 = mul(r2, r2);
+        let r8 = mul(r4, r4);
+        let pair = |a: usize| {
+            // `(f[a] + f[a+1]·r) + (f[a+2] + f[a+3]·r)·r2`, `f[n]` at `n − 2`.
+            let lo = add(ld(&f[a - 2]), mul(ld(&f[a - 1]), r));
+            let hi = add(ld(&f[a]), mul(ld(&f[a + 1]), r));
+            add(lo, mul(hi, r2))
+        };
+        let (q0, q1, q2) = (pair(2), pair(6), pair(10));
+        let poly = add(add(q0, mul(q1, r4)), mul(q2, r8));
+        let hi = add(one, r);
+        let lo = add(sub(one, hi), r);
+        let e = add(hi, add(lo, add(cc, mul(r, add(cc, mul(r, poly))))));
+        let k1 = sub(add(mul(ld(&c.half), kk), magic), magic);
+        let k2 = sub(kk, k1);
+        let bias = ld(&c.magic_bias);
+        let pow2 = |k: __m256d| {
+            _mm256_castsi256_pd(_mm256_slli_epi64::<52>(_mm256_castpd_si256(add(k, bias))))
+        };
+        let z = mul(mul(e, pow2(k1)), pow2(k2));
+        // `alpha_and_transmittance`: thin `(a, 1 − a)`, else `(1 − z, z)`.
+        let thin = _mm256_cmp_pd::<_CMP_LT_OQ>(tau, ld(&c.thin));
+        let alpha = _mm256_blendv_pd(sub(one, z), thin_a, thin);
+        let zeta = _mm256_blendv_pd(z, sub(one, thin_a), thin);
+        st(&mut sc.alpha[k..k + 4], alpha);
+        st(&mut sc.zeta[k..k + 4], zeta);
+        k += 4;
+    }
+}
+
 /// Stage 2 scratch of the batch, per piece.
 struct Scratch {
     alpha: [f64; PIECES],
@@ -339,6 +482,7 @@ struct Scratch {
     fx: [f64; PIECES],
     fy: [f64; PIECES],
     psi: [f64; PIECES],
+    consts: Box<LaneConsts>,
 }
 
 impl Scratch {
@@ -350,6 +494,7 @@ impl Scratch {
             fx: [0.0; PIECES],
             fy: [0.0; PIECES],
             psi: [0.0; PIECES],
+            consts: Box::new(LaneConsts::new()),
         })
     }
 }
@@ -372,14 +517,10 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector:
     if vector && crate::simd::avx2_fma() {
         // Whole vectors: `PIECES` is a multiple of 4.
         let n4 = n.next_multiple_of(4).min(PIECES);
-        for i in 0..n4 {
-            let tau = 0.5 * (pc.p[i] + pc.q[i]);
-            pc.tau[i] = tau;
-            (sc.alpha[i], sc.zeta[i]) = alpha_and_transmittance(tau);
-        }
         // SAFETY: the CPU has AVX2 and FMA (checked just above).
         #[allow(unsafe_code)]
         unsafe {
+            alpha_zeta_lanes(pc, sc, n4);
             stage2_lanes(table, pc, sc, n4)
         };
         return;
@@ -553,6 +694,49 @@ mod tests {
                     |s, o| PartialKernel(&m).run(s, o),
                     |s| m.integrate_f32(s.sf, s.sb, s.l),
                 );
+            }
+        }
+    }
+
+    /// [`alpha_zeta_lanes`] gives [`alpha_and_transmittance`]'s bits from thin to
+    /// overflowing depths, at the series' threshold, and for ∞ and NaN.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn alpha_zeta_lanes_equal_alpha_and_transmittance() {
+        if !crate::simd::avx2_fma() {
+            return;
+        }
+        let below = f64::from_bits(EXPM1_SERIES_DEPTH.to_bits() - 1);
+        let mut depths = vec![0.0, 5e-324, 1e-300, 1e-9, 0.1, below, EXPM1_SERIES_DEPTH];
+        depths.extend([0.3, 1.0, 2.5, 37.0, 700.0, 745.9, 746.0, 746.5, 1e300]);
+        depths.extend([f64::MAX, f64::INFINITY, f64::NAN]);
+        depths.extend((0..2000).map(|i| 1e-6 * 1.013f64.powi(i)));
+        let mut pc = Pieces::boxed();
+        let mut sc = Scratch::boxed();
+        for chunk in depths.chunks(PIECES) {
+            let n = chunk.len();
+            for (i, &d) in chunk.iter().enumerate() {
+                // `τ = (p + q)/2` with `p ≠ q` where that is exact.
+                (pc.p[i], pc.q[i]) = (0.5 * d, 1.5 * d);
+            }
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            #[allow(unsafe_code)]
+            unsafe {
+                alpha_zeta_lanes(&mut pc, &mut sc, n.next_multiple_of(4).min(PIECES))
+            };
+            for i in 0..n {
+                let tau = 0.5 * (pc.p[i] + pc.q[i]);
+                let (a, z) = alpha_and_transmittance(tau);
+                // A NaN's sign is not kept by LLVM (it folds `−x·c` into `x·(−c)`): NaN
+                // only. The batch tests compare the NaNs that segments give, bit for bit.
+                let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || x.is_nan() && y.is_nan();
+                assert!(same(pc.tau[i], tau), "τ {tau}");
+                assert!(
+                    same(sc.alpha[i], a),
+                    "α at τ = {tau}: {} vs {a}",
+                    sc.alpha[i]
+                );
+                assert!(same(sc.zeta[i], z), "ζ at τ = {tau}: {} vs {z}", sc.zeta[i]);
             }
         }
     }
