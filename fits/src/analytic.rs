@@ -74,12 +74,23 @@ pub(crate) struct Cell {
 impl Cell {
     #[inline(always)]
     pub(crate) fn rho(&self, s: f64) -> f64 {
-        (self.rho0 + self.drho * (s - self.s0)).max(0.0)
+        self.rho_at(s - self.s0)
+    }
+
+    /// `ρ` at `d = s − s0`.
+    #[inline(always)]
+    fn rho_at(&self, d: f64) -> f64 {
+        (self.rho0 + self.drho * d).max(0.0)
     }
 
     #[inline(always)]
     pub(crate) fn kappa(&self, s: f64) -> [f64; 3] {
-        let d = s - self.s0;
+        self.kappa_at(s - self.s0)
+    }
+
+    /// `κ` at `d = s − s0`.
+    #[inline(always)]
+    fn kappa_at(&self, d: f64) -> [f64; 3] {
         [
             self.k0[0] + self.dk[0] * d,
             self.k0[1] + self.dk[1] * d,
@@ -119,7 +130,8 @@ const _: () = assert!(PIECES <= LANE_CELLS);
 
 /// A [`Cell`]'s `κ` as `k0 + dk·(s − s0)` in four-lane rows, for
 /// `Analytic::compose_lanes`: lanes 0–2 [`Cell::kappa`]'s operands, `k0`'s lane 3 the
-/// cell's `s0` (`dk`'s lane 3 zero; the lane-3 results are never read). 64 bytes.
+/// cell's `s0` (unused since stage 1 stores the pieces' ends relative to it; `dk`'s lane 3
+/// zero; the lane-3 results are never read). 64 bytes.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 struct LaneCell {
@@ -317,10 +329,10 @@ impl Analytic {
     ) -> Rgba {
         let mut acc = Acc::new();
         let mut last = (PieceWeights::default(), 0, 0.0, 0.0);
-        match self.split(sf, sb, l, &mut Scan, |cell, s0, s1, p, q| {
+        match self.split(sf, sb, l, &mut Scan, |cell, d0, d1, p, q| {
             let w = weights(p, q);
-            acc.add(&self.cells[cell], s0, s1, 0.5 * (p + q), w);
-            last = (w, cell, s0, p);
+            acc.add(&self.cells[cell], d0, d1, 0.5 * (p + q), w);
+            last = (w, cell, d0, p);
         }) {
             Kind::Zero => Rgba::ZERO,
             Kind::Constant => constant_rgba(last.0, &self.cells[last.1], last.2, last.3),
@@ -329,8 +341,10 @@ impl Analytic {
     }
 
     /// Stage 1 for one segment: validity, the `Sb = Sf` case, the split into pieces.
-    /// Calls `piece(cell, s0, s1, p, q)` for each piece (in ray order) with its depths
-    /// `p = ρ(s0)·dt`, `q = ρ(s1)·dt`; empty pieces (`dt ≤ 0` or NaN) are dropped. For
+    /// Calls `piece(cell, d0, d1, p, q)` for each piece `s0 → s1` (in ray order) with its
+    /// ends relative to the cell's `s0` (`d0 = s0 − cell.s0`, `d1 = s1 − cell.s0`, what
+    /// `Cell::kappa` computes, so stage 3 need not) and its depths `p = ρ(s0)·dt`,
+    /// `q = ρ(s1)·dt`; empty pieces (`dt ≤ 0` or NaN) are dropped. For
     /// [`Kind::Constant`], the one piece has `s0 = s1 = Sf` and `p = q = τ`.
     #[inline(always)]
     fn split(
@@ -348,8 +362,9 @@ impl Analytic {
         if ds == 0.0 {
             // One piece of constant ρ and κ (the right-continuous values, as `exact`).
             let i = counts.le(self, sf);
-            let tau = self.cells[i].rho(sf) * l;
-            piece(i, sf, sf, tau, tau);
+            let d = sf - self.cells[i].s0;
+            let tau = self.cells[i].rho_at(d) * l;
+            piece(i, d, d, tau, tau);
             return Kind::Constant;
         }
         let scale = l / ds;
@@ -366,7 +381,10 @@ impl Analytic {
     /// knot comes from the table of the cells' end values ([`Analytic::ends`], the same
     /// bits as `Cell::rho` there) and only the segment's own ends are evaluated: two
     /// multiply-adds per segment instead of two per piece, and the loop over interior
-    /// pieces is loads, two multiplies and stores.
+    /// pieces is loads, two multiplies and stores. An interior cell `i` starts at knot
+    /// `i − 1` (the outer cells at their one knot), so a piece end there is `d = +0` (knots
+    /// are finite: `k − k = +0`) and the other end `d` the knot gap, the difference that
+    /// `dt` takes.
     #[inline(always)]
     fn split_pieces<C: KnotCounts>(
         &self,
@@ -378,21 +396,23 @@ impl Analytic {
     ) {
         let k = &self.knots[..];
         let ends = &self.ends[..];
-        let mut emit = |i: usize, s0: f64, s1: f64, r0: f64, r1: f64| {
-            let dt = (s1 - s0) * scale;
+        // `gap = s1 − s0` of the piece (`dt`'s difference).
+        let mut emit = |i: usize, d0: f64, d1: f64, gap: f64, r0: f64, r1: f64| {
+            let dt = gap * scale;
             if dt.is_nan() || dt <= 0.0 {
                 return;
             }
-            piece(i, s0, s1, r0 * dt, r1 * dt);
+            piece(i, d0, d1, r0 * dt, r1 * dt);
         };
         // The counts in ray order, front end first ([`Hinted`] steps from one to the next).
         if sf < sb {
             let start = counts.le(self, sf);
             let end = counts.lt(self, sb);
-            let rf = self.cells[start].rho(sf);
-            let rb = self.cells[end].rho(sb);
+            let (cf, cb) = (&self.cells[start], &self.cells[end]);
+            let (rf, rb) = (cf.rho(sf), cb.rho(sb));
+            let (df, db) = (sf - cf.s0, sb - cb.s0);
             if start == end {
-                emit(start, sf, sb, rf, rb);
+                emit(start, df, db, sb - sf, rf, rb);
                 return;
             }
             // Cell i covers (k[i−1], k[i]). For `KnotCounts::MANY_PIECES`, `i < end ≤ len`
@@ -402,30 +422,48 @@ impl Analytic {
             } else {
                 (k, ends)
             };
-            emit(start, sf, k[start], rf, ends[start][1]);
+            emit(
+                start,
+                df,
+                k[start] - cf.s0,
+                k[start] - sf,
+                rf,
+                ends[start][1],
+            );
             for i in start + 1..end {
-                emit(i, k[i - 1], k[i], ends[i][0], ends[i][1]);
+                let gap = k[i] - k[i - 1];
+                emit(i, 0.0, gap, gap, ends[i][0], ends[i][1]);
             }
-            emit(end, k[end - 1], sb, self.ends[end][0], rb);
+            emit(end, 0.0, db, sb - k[end - 1], self.ends[end][0], rb);
         } else {
             let end = counts.lt(self, sf);
             let start = counts.le(self, sb);
-            let rf = self.cells[end].rho(sf);
-            let rb = self.cells[start].rho(sb);
+            let (cf, cb) = (&self.cells[end], &self.cells[start]);
+            let (rf, rb) = (cf.rho(sf), cb.rho(sb));
+            let (df, db) = (sf - cf.s0, sb - cb.s0);
             if start == end {
-                emit(start, sf, sb, rf, rb);
+                emit(start, df, db, sb - sf, rf, rb);
                 return;
             }
-            emit(end, sf, k[end - 1], rf, ends[end][0]);
+            emit(end, df, 0.0, k[end - 1] - sf, rf, ends[end][0]);
             let (k, ends) = if C::MANY_PIECES {
                 (&k[..end], &ends[..end])
             } else {
                 (k, ends)
             };
             for i in (start + 1..end).rev() {
-                emit(i, k[i], k[i - 1], ends[i][1], ends[i][0]);
+                // `k[i − 1] − k[i]` is `−(k[i] − k[i − 1])` exactly.
+                let gap = k[i] - k[i - 1];
+                emit(i, gap, 0.0, -gap, ends[i][1], ends[i][0]);
             }
-            emit(start, k[start], sb, ends[start][1], rb);
+            emit(
+                start,
+                k[start] - cb.s0,
+                db,
+                sb - k[start],
+                ends[start][1],
+                rb,
+            );
         }
     }
 }
@@ -458,7 +496,14 @@ impl Analytic {
                 return;
             }
             let cell = &self.cells[i];
-            piece(i, s0, s1, depth(cell.rho(s0), dt), depth(cell.rho(s1), dt));
+            let (d0, d1) = (s0 - cell.s0, s1 - cell.s0);
+            piece(
+                i,
+                d0,
+                d1,
+                depth(cell.rho_at(d0), dt),
+                depth(cell.rho_at(d1), dt),
+            );
         });
     }
 }
@@ -478,18 +523,18 @@ enum Kind {
     Pieces,
 }
 
-/// The RGBA of a [`Kind::Constant`] segment from its one piece (weights `w`, scalar `s`
-/// in `cell`, depth `tau`).
+/// The RGBA of a [`Kind::Constant`] segment from its one piece (weights `w`, scalar
+/// `cell.s0 + d` in `cell`, depth `tau`).
 #[inline(always)]
-fn constant_rgba(w: PieceWeights, cell: &Cell, s: f64, tau: f64) -> Rgba {
-    let (c, _) = constant_colour(w, cell, s);
+fn constant_rgba(w: PieceWeights, cell: &Cell, d: f64, tau: f64) -> Rgba {
+    let (c, _) = constant_colour(w, cell, d);
     Rgba::new(c[0], c[1], c[2], one_minus_exp_neg(tau))
 }
 
 /// The colour of a [`Kind::Constant`] segment (and its `α` from the weights, unused).
 #[inline(always)]
-fn constant_colour(w: PieceWeights, cell: &Cell, s: f64) -> ([f64; 3], f64) {
-    let kap = cell.kappa(s);
+fn constant_colour(w: PieceWeights, cell: &Cell, d: f64) -> ([f64; 3], f64) {
+    let kap = cell.kappa_at(d);
     let a = w.front + w.back;
     ([a * kap[0], a * kap[1], a * kap[2]], a)
 }
@@ -523,10 +568,11 @@ impl Acc {
         }
     }
 
-    /// Adds the piece `s0 → s1` of `cell` with depth `tau = (p+q)/2` and weights `w`.
+    /// Adds the piece `s0 → s1` of `cell` (`d0 = s0 − cell.s0`, `d1 = s1 − cell.s0`) with
+    /// depth `tau = (p+q)/2` and weights `w`.
     #[inline(always)]
-    fn add(&mut self, cell: &Cell, s0: f64, s1: f64, tau: f64, w: PieceWeights) {
-        let (kf, kb) = (cell.kappa(s0), cell.kappa(s1));
+    fn add(&mut self, cell: &Cell, d0: f64, d1: f64, tau: f64, w: PieceWeights) {
+        let (kf, kb) = (cell.kappa_at(d0), cell.kappa_at(d1));
         for ch in 0..3 {
             self.c[ch] += self.trans * (kf[ch] * w.front + kb[ch] * w.back);
         }
@@ -762,8 +808,9 @@ pub(crate) struct Pieces {
     seg_alpha: [f64; BLOCK],
     // Stage 1: per piece.
     cell: [u32; PIECES],
-    s0: [f64; PIECES],
-    s1: [f64; PIECES],
+    /// The piece's ends relative to its cell's `s0` (`Analytic::split`'s `d0`, `d1`).
+    d0: [f64; PIECES],
+    d1: [f64; PIECES],
     /// Front optical depth `p = ρ(s0)·dt` of each piece.
     pub(crate) p: [f64; PIECES],
     /// Back optical depth `q = ρ(s1)·dt` of each piece.
@@ -786,8 +833,8 @@ impl Pieces {
             seg_trans: [0.0; BLOCK],
             seg_alpha: [0.0; BLOCK],
             cell: [0; PIECES],
-            s0: [0.0; PIECES],
-            s1: [0.0; PIECES],
+            d0: [0.0; PIECES],
+            d1: [0.0; PIECES],
             p: [0.0; PIECES],
             q: [0.0; PIECES],
             tau: [0.0; PIECES],
@@ -976,10 +1023,10 @@ impl Analytic {
                     l,
                     counts,
                     #[inline(always)]
-                    |c, s0, s1, p, q| {
+                    |c, d0, d1, p, q| {
                         sc.cell[n] = c as u32;
-                        sc.s0[n] = s0;
-                        sc.s1[n] = s1;
+                        sc.d0[n] = d0;
+                        sc.d1[n] = d1;
                         sc.p[n] = p;
                         sc.q[n] = q;
                         n += 1;
@@ -1010,7 +1057,7 @@ impl Analytic {
             let c = match sc.kind[j] {
                 Kind::Zero => Rgba::ZERO,
                 Kind::Constant => {
-                    constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i], sc.p[i])
+                    constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i], sc.p[i])
                 }
                 Kind::Pieces => self.compose(sc, i, end, lanes).finish(),
             };
@@ -1040,7 +1087,7 @@ impl Analytic {
                 Kind::Constant => {
                     let tau = sc.p[i];
                     let (rgb, _) =
-                        constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.s0[i]);
+                        constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i]);
                     // `one_minus_exp_neg`'s deep branch is `1 − e^{−τ}`.
                     let trans = if tau < EXPM1_SERIES_DEPTH {
                         1.0
@@ -1083,8 +1130,8 @@ impl Analytic {
         for k in i..end {
             acc.add(
                 &self.cells[sc.cell[k] as usize],
-                sc.s0[k],
-                sc.s1[k],
+                sc.d0[k],
+                sc.d1[k],
                 sc.tau[k],
                 sc.w[k],
             );
@@ -1094,7 +1141,7 @@ impl Analytic {
 
     /// [`Analytic::compose`] with the three colour channels in the lanes of one AVX
     /// register: per piece `κ` at both ends from the cell's [`LaneCell`] rows (`k0 + dk·d`,
-    /// `d = s − s0`), the piece colour `κf·front + κb·back` and `C += T·colour`, each lane
+    /// `d = s − s0` as stage 1 stored it), the piece colour `κf·front + κb·back` and `C += T·colour`, each lane
     /// the operations of [`Cell::kappa`] and [`Acc::add`] in their order (no fused
     /// multiply-add), so the same bits; `T` and `Στ` stay scalar. LLVM kept `Acc`'s
     /// channels in scalar and two-lane registers (43 instructions a piece).
@@ -1121,9 +1168,8 @@ impl Analytic {
                 )
             };
             let w = &sc.w[k];
-            let s0 = lc.k0[3];
-            let kf = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s0[k] - s0)));
-            let kb = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.s1[k] - s0)));
+            let kf = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.d0[k])));
+            let kb = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.d1[k])));
             let col = _mm256_add_pd(
                 _mm256_mul_pd(kf, _mm256_set1_pd(w.front)),
                 _mm256_mul_pd(kb, _mm256_set1_pd(w.back)),
