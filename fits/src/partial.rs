@@ -559,13 +559,22 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
     use std::arch::x86_64::*;
     let n4 = n4.min(PIECES);
     let cells = &table.cells[..];
-    let one = _mm256_set1_pd(1.0);
+    // The constants from `LaneConsts` (memory operands, as in `alpha_zeta_lanes`).
+    let c = &*sc.consts;
+    let ld = |v: &[f64; 4]| -> __m256d {
+        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_loadu_pd(v.as_ptr())
+        }
+    };
+    let one = ld(&c.one);
     let zero = _mm256_setzero_pd();
     let scale = _mm256_set1_pd(table.scale);
     let row = _mm256_set1_pd(table.scale + 1.0);
     let last = _mm256_set1_pd(table.scale - 1.0);
-    let magic = _mm256_set1_pd(ROUND_MAGIC);
-    let magic_bits = _mm256_set1_epi64x(ROUND_MAGIC.to_bits() as i64);
+    let magic = ld(&c.magic);
+    let magic_bits = _mm256_castpd_si256(magic);
     // `floor_small` per lane: the nearest integer, less one where that rounded up.
     let floor = |x: __m256d| {
         let r = _mm256_sub_pd(_mm256_add_pd(x, magic), magic);
