@@ -368,7 +368,10 @@ impl Analytic {
             return Kind::Constant;
         }
         let scale = l / ds;
-        if !scale.is_finite() || scale == 0.0 {
+        // `!scale.is_finite() || scale == 0.0`: `|scale|`'s bits less one wrap for ±0 and
+        // are `≥ ∞ − 1` for ∞ and NaN, one compare (the two tests took 12 instructions).
+        let inf = f64::INFINITY.to_bits();
+        if (scale.to_bits() & (u64::MAX >> 1)).wrapping_sub(1) >= inf - 1 {
             self.split_extreme(sf, sb, l, piece);
             return Kind::Pieces;
         }
