@@ -355,7 +355,9 @@ impl Analytic {
         counts: &mut impl KnotCounts,
         mut piece: impl FnMut(usize, f64, f64, f64, f64),
     ) -> Kind {
-        if l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite() {
+        // `l.is_nan() || l <= 0.0 || !sf.is_finite() || !sb.is_finite()`: `x − x` is 0 for
+        // finite `x`, NaN for ±∞ and NaN (the bit tests took ~14 instructions).
+        if !(l > 0.0 && (sf - sf) + (sb - sb) == 0.0) {
             return Kind::Zero;
         }
         let ds = sb - sf;
