@@ -346,6 +346,8 @@ impl Analytic {
     /// `Cell::kappa` computes, so stage 3 need not) and its depths `p = ρ(s0)·dt`,
     /// `q = ρ(s1)·dt`; empty pieces (`dt ≤ 0` or NaN) are dropped. For
     /// [`Kind::Constant`], the one piece has `s0 = s1 = Sf` and `p = q = τ`.
+    // `x − x` on purpose: the finiteness test below.
+    #[allow(clippy::eq_op)]
     #[inline(always)]
     fn split(
         &self,

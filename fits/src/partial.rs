@@ -22,13 +22,15 @@
 //! of pieces); stage 2 is [`PsiTable::weights`]: `α, ζ` from
 //! [`crate::special::alpha_and_transmittance`], the texel coordinates
 //! ([`PsiTable::coord`]), the bilinear fetch ([`PsiTable::fetch`]) and
-//! [`finish_weights`]. The batch runs these steps as four loops over all pieces of a
-//! block: `τ` and the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52
-//! trick, the index from the mantissa bits, no libm), vectorised four wide in the AVX2 +
-//! FMA version that [`crate::simd::dispatch`] selects; the fetch, scalar (LLVM's cost model
-//! rejects gathers there); the clamp and weights, vectorised. The same functions in the
-//! same order per piece, and no fused multiply-add, so the batch gives `integrate_f32`'s
-//! bits. Speed on one core (`segment_speed partial`, this project's 2-core Xeon VM):
+//! [`finish_weights`]. Where the CPU has AVX2 and FMA the batch runs these steps as two
+//! hand-written loops four pieces a register: `τ`, `α` and `ζ` (`alpha_zeta_lanes`, its
+//! constants memory operands from a run-time `LaneConsts`), then the coordinates, the
+//! fetch (the four cells' rows loaded whole and transposed) and the weights
+//! (`stage2_lanes`); elsewhere as four portable loops over all pieces of a block: `τ` and
+//! the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52 trick, the index
+//! from the mantissa bits, no libm); the fetch, scalar (LLVM's cost model rejects gathers
+//! there); the clamp and weights. The same functions in the same order per piece, and no
+//! fused multiply-add, so the batch gives `integrate_f32`'s bits. Speed on one core (`segment_speed partial`, this project's 2-core Xeon VM):
 //! 20.8 M segments/s with the per-segment loop, 40 M/s staged, on both bench
 //! streams (`analytic`: 24.6 M/s).
 
