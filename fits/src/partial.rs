@@ -22,20 +22,24 @@
 //! of pieces); stage 2 is [`PsiTable::weights`]: `α, ζ` from
 //! [`crate::special::alpha_and_transmittance`], the texel coordinates
 //! ([`PsiTable::coord`]), the bilinear fetch ([`PsiTable::fetch`]) and
-//! [`finish_weights`]. The batch runs these steps as four loops over all pieces of a
-//! block: `τ` and the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52
-//! trick, the index from the mantissa bits, no libm), vectorised four wide in the AVX2 +
-//! FMA version that [`crate::simd::dispatch`] selects; the fetch, scalar (LLVM's cost model
-//! rejects gathers there); the clamp and weights, vectorised. The same functions in the
-//! same order per piece, and no fused multiply-add, so the batch gives `integrate_f32`'s
-//! bits. Speed on one core (`segment_speed partial`, this project's 2-core Xeon VM):
+//! [`finish_weights`]. Where the CPU has AVX2 and FMA the batch runs these steps as two
+//! hand-written loops four pieces a register: `τ`, `α` and `ζ` (`alpha_zeta_lanes`, its
+//! constants memory operands from a run-time `LaneConsts`), then the coordinates, the
+//! fetch (the four cells' rows loaded whole and transposed) and the weights
+//! (`stage2_lanes`); elsewhere as four portable loops over all pieces of a block: `τ` and
+//! the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52 trick, the index
+//! from the mantissa bits, no libm); the fetch, scalar (LLVM's cost model rejects gathers
+//! there); the clamp and weights. The same functions in the same order per piece, and no
+//! fused multiply-add, so the batch gives `integrate_f32`'s bits. Speed on one core (`segment_speed partial`, this project's 2-core Xeon VM):
 //! 20.8 M segments/s with the per-segment loop, 40 M/s staged, on both bench
 //! streams (`analytic`: 24.6 M/s).
 
 use crate::analytic::{Analytic, PIECES, Pieces};
 use crate::methods::precision_bytes;
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi};
+use crate::special::{
+    EXPM1_SERIES_DEPTH, PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi,
+};
 use crate::tables::precision::{hw_u8_cell, lerp_u8, quantize_channel};
 use crate::tables::{Precision, TableError, TableSpec};
 use crate::tf::TransferFunction;
@@ -326,8 +330,149 @@ impl crate::simd::BatchKernel for PartialKernel<'_> {
             segs,
             out,
             #[inline(always)]
-            |pc, n| stage2(table, pc, &mut sc, n),
+            |pc, n| stage2(table, pc, &mut sc, n, true),
         )
+    }
+}
+
+/// The constants of [`alpha_zeta_lanes`], each in four lanes, read from memory at run
+/// time: as compile-time constants LLVM broadcast each one into a register before its use
+/// (more constants than registers: 25 broadcasts and 15 register moves a vector of four
+/// pieces); read from here, each is a memory operand of its multiply or add.
+#[repr(C, align(32))]
+struct LaneConsts {
+    /// `1/n` for `n` in `2..=13`, at `n − 2` (`taylor_one_minus_exp_neg`'s factors).
+    inv_int: [[f64; 4]; 12],
+    /// `1/n!` for `n` in `2..=13`, at `n − 2` (`exp_neg`'s polynomial).
+    inv_fact: [[f64; 4]; 12],
+    /// `exp_neg`'s: 746, log₂e, ln 2's two parts, the rounding constant, and
+    /// `ROUND_MAGIC + 1023`.
+    big: [f64; 4],
+    log2e: [f64; 4],
+    ln2_hi: [f64; 4],
+    ln2_lo: [f64; 4],
+    magic: [f64; 4],
+    magic_bias: [f64; 4],
+    one: [f64; 4],
+    half: [f64; 4],
+    /// [`EXPM1_SERIES_DEPTH`].
+    thin: [f64; 4],
+}
+
+impl LaneConsts {
+    fn new() -> Self {
+        let splat = |v: f64| [v; 4];
+        let mut inv_int = [[0.0; 4]; 12];
+        let mut inv_fact = [[0.0; 4]; 12];
+        let mut fact: u64 = 1;
+        for n in 2..=13usize {
+            inv_int[n - 2] = splat(1.0 / n as f64);
+        }
+        for n in 1..=13u64 {
+            fact *= n;
+            if n >= 2 {
+                inv_fact[n as usize - 2] = splat(1.0 / fact as f64);
+            }
+        }
+        LaneConsts {
+            inv_int,
+            inv_fact,
+            big: splat(746.0),
+            log2e: splat(std::f64::consts::LOG2_E),
+            // fdlibm's split of ln 2, as `exp_neg`'s.
+            ln2_hi: splat(f64::from_bits(0x3fe6_2e42_fee0_0000)),
+            ln2_lo: splat(f64::from_bits(0x3dea_39ef_3579_3c76)),
+            magic: splat(ROUND_MAGIC),
+            magic_bias: splat(ROUND_MAGIC + 1023.0),
+            one: splat(1.0),
+            half: splat(0.5),
+            thin: splat(EXPM1_SERIES_DEPTH),
+        }
+    }
+}
+
+/// `τ = (p + q)/2` and [`alpha_and_transmittance`] for pieces `0..n4` (`n4` a multiple
+/// of 4, `≤ PIECES`), four a register: `taylor_one_minus_exp_neg` and
+/// [`crate::special::exp_neg`]
+/// both, each lane their operations in their order (no fused multiply-add), selected by
+/// `τ <` [`EXPM1_SERIES_DEPTH`] as `alpha_and_transmittance` selects them; the constants
+/// are [`LaneConsts`]' memory operands (test `alpha_zeta_lanes_equal_alpha_and_transmittance`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn alpha_zeta_lanes(pc: &mut Pieces, sc: &mut Scratch, n4: usize) {
+    use std::arch::x86_64::*;
+    let n4 = n4.min(PIECES);
+    let c = &*sc.consts;
+    let ld = |v: &[f64; 4]| -> __m256d {
+        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_loadu_pd(v.as_ptr())
+        }
+    };
+    let st = |v: &mut [f64], x: __m256d| {
+        let v: &mut [f64; 4] = v.try_into().expect("4 lanes");
+        // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_pd(v.as_mut_ptr(), x)
+        }
+    };
+    let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+    let mut k = 0;
+    while k + 4 <= n4 {
+        let p = ld(pc.p[k..k + 4].try_into().expect("4 lanes"));
+        let q = ld(pc.q[k..k + 4].try_into().expect("4 lanes"));
+        let tau = mul(ld(&c.half), add(p, q));
+        st(&mut pc.tau[k..k + 4], tau);
+        let one = ld(&c.one);
+        // `taylor_one_minus_exp_neg`: `h = 1 − x·(1/n)·h` from `n = 13` down to 2 (the
+        // first `·h` is by 1, exact), then `x·h`.
+        let mut h = sub(one, mul(tau, ld(&c.inv_int[11])));
+        for m in (0..11).rev() {
+            h = sub(one, mul(mul(tau, ld(&c.inv_int[m])), h));
+        }
+        let thin_a = mul(tau, h);
+        // `exp_neg`, as there (`if x > 746 { 746 } else { x }`: `vminpd` returns its second
+        // operand unless the first is less, so NaN stays).
+        let x = _mm256_min_pd(ld(&c.big), tau);
+        let magic = ld(&c.magic);
+        let nx = _mm256_xor_pd(x, _mm256_set1_pd(-0.0));
+        let kk = sub(add(mul(nx, ld(&c.log2e)), magic), magic);
+        let rh = sub(nx, mul(kk, ld(&c.ln2_hi)));
+        let rl = mul(kk, ld(&c.ln2_lo));
+        let r = sub(rh, rl);
+        let cc = sub(sub(rh, r), rl);
+        let f = &c.inv_fact;
+        let r2 = mul(r, r);
+        let r4 = mul(r2, r2);
+        let r8 = mul(r4, r4);
+        let pair = |a: usize| {
+            // `(f[a] + f[a+1]·r) + (f[a+2] + f[a+3]·r)·r2`, `f[n]` at `n − 2`.
+            let lo = add(ld(&f[a - 2]), mul(ld(&f[a - 1]), r));
+            let hi = add(ld(&f[a]), mul(ld(&f[a + 1]), r));
+            add(lo, mul(hi, r2))
+        };
+        let (q0, q1, q2) = (pair(2), pair(6), pair(10));
+        let poly = add(add(q0, mul(q1, r4)), mul(q2, r8));
+        let hi = add(one, r);
+        let lo = add(sub(one, hi), r);
+        let e = add(hi, add(lo, add(cc, mul(r, add(cc, mul(r, poly))))));
+        let k1 = sub(add(mul(ld(&c.half), kk), magic), magic);
+        let k2 = sub(kk, k1);
+        let bias = ld(&c.magic_bias);
+        let pow2 = |k: __m256d| {
+            _mm256_castsi256_pd(_mm256_slli_epi64::<52>(_mm256_castpd_si256(add(k, bias))))
+        };
+        let z = mul(mul(e, pow2(k1)), pow2(k2));
+        // `alpha_and_transmittance`: thin `(a, 1 − a)`, else `(1 − z, z)`.
+        let thin = _mm256_cmp_pd::<_CMP_LT_OQ>(tau, ld(&c.thin));
+        let alpha = _mm256_blendv_pd(sub(one, z), thin_a, thin);
+        let zeta = _mm256_blendv_pd(z, sub(one, thin_a), thin);
+        st(&mut sc.alpha[k..k + 4], alpha);
+        st(&mut sc.zeta[k..k + 4], zeta);
+        k += 4;
     }
 }
 
@@ -339,6 +484,7 @@ struct Scratch {
     fx: [f64; PIECES],
     fy: [f64; PIECES],
     psi: [f64; PIECES],
+    consts: Box<LaneConsts>,
 }
 
 impl Scratch {
@@ -350,21 +496,38 @@ impl Scratch {
             fx: [0.0; PIECES],
             fy: [0.0; PIECES],
             psi: [0.0; PIECES],
+            consts: Box::new(LaneConsts::new()),
         })
     }
 }
 
 /// Stage 2 of the batch on the first `n` pieces of `pc`: `τ` and [`PsiTable::weights`]'s
-/// steps, each in its own loop over the block's pieces: `τ` and the texel coordinates;
-/// `α` and `ζ` (both branch-free, vectorised four wide under AVX2; apart, because
-/// together the loop held more constants than registers: callgrind `STREAM=peer
-/// segment_speed partial`, spiky 729.7 → 724.9 instructions a segment, with the bound on
-/// `n`); the texel reads and bilinear interpolation (scalar: LLVM's cost model rejects
-/// gathers here); the weights (vectorised).
+/// steps. Where the CPU has AVX2 and FMA (`vector`, [`crate::simd::avx2_fma`]), two loops
+/// to whole vectors of 4 (the lanes past `n` hold stale, harmless inputs and their results
+/// are never read): `τ`, `α` and `ζ` (vectorised by LLVM), then [`stage2_lanes`], the
+/// coordinates, the fetch and the weights four pieces a register. Else the portable loops:
+/// `τ` and the texel coordinates; `α` and `ζ` (both branch-free; apart, because together
+/// the loop held more constants than registers: callgrind `STREAM=peer segment_speed
+/// partial`, spiky 729.7 → 724.9 instructions a segment, with the bound on `n`); the texel
+/// reads and bilinear interpolation (scalar: LLVM's cost model rejects gathers here); the
+/// weights. The same operations per piece either way, so the same bits.
 #[inline(always)]
-fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize) {
+fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector: bool) {
     // `i < n ≤ PIECES`: no access below is bounds-checked.
     let n = n.min(PIECES);
+    #[cfg(target_arch = "x86_64")]
+    if vector && crate::simd::avx2_fma() {
+        // Whole vectors: `PIECES` is a multiple of 4.
+        let n4 = n.next_multiple_of(4).min(PIECES);
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        #[allow(unsafe_code)]
+        unsafe {
+            alpha_zeta_lanes(pc, sc, n4);
+            stage2_lanes(table, pc, sc, n4)
+        };
+        return;
+    }
+    let _ = vector;
     for i in 0..n {
         let (p, q) = (pc.p[i], pc.q[i]);
         pc.tau[i] = 0.5 * (p + q);
@@ -380,6 +543,128 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     }
     for i in 0..n {
         pc.w[i] = finish_weights(sc.psi[i], sc.alpha[i], sc.zeta[i]);
+    }
+}
+
+/// [`PsiTable::coord`], [`PsiTable::fetch`] and [`finish_weights`] for pieces `0..n4`
+/// (`n4` a multiple of 4, `≤ PIECES`), four a register: the coordinates as `coord`
+/// computes them per lane; the four cells' 32-byte rows `[a, b − a, c, d − c]` loaded
+/// whole and transposed (four unpacks, four lane permutes), the bilinear interpolation
+/// per lane; the weights' clamps as `vmaxpd`/`vminpd` with the operands in the order that
+/// gives `finish_weights`' result for `−0` and NaN; the weights interleaved into `pc.w`.
+/// The same operations per lane, no fused multiply-add, so the same bits. The scalar
+/// fetch was 19 instructions a piece (a bounds check, the table's address reloaded).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
+    use std::arch::x86_64::*;
+    let n4 = n4.min(PIECES);
+    let cells = &table.cells[..];
+    // The constants from `LaneConsts` (memory operands, as in `alpha_zeta_lanes`).
+    let c = &*sc.consts;
+    let ld = |v: &[f64; 4]| -> __m256d {
+        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_loadu_pd(v.as_ptr())
+        }
+    };
+    let one = ld(&c.one);
+    let zero = _mm256_setzero_pd();
+    let scale = _mm256_set1_pd(table.scale);
+    let row = _mm256_set1_pd(table.scale + 1.0);
+    let last = _mm256_set1_pd(table.scale - 1.0);
+    let magic = ld(&c.magic);
+    let magic_bits = _mm256_castpd_si256(magic);
+    // `floor_small` per lane: the nearest integer, less one where that rounded up.
+    let floor = |x: __m256d| {
+        let r = _mm256_sub_pd(_mm256_add_pd(x, magic), magic);
+        let up = _mm256_cmp_pd::<_CMP_GT_OQ>(r, x);
+        _mm256_blendv_pd(r, _mm256_sub_pd(r, one), up)
+    };
+    // `if fl < last { fl } else { last }`: `vminpd` returns its second operand unless the
+    // first is less (NaN selects `last`).
+    let cell = |x: __m256d| _mm256_min_pd(floor(x), last);
+    let mut k = 0;
+    while k + 4 <= n4 {
+        let load = |a: &[f64; PIECES]| -> __m256d {
+            let v: &[f64; 4] = a[k..k + 4].try_into().expect("4 lanes");
+            // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_loadu_pd(v.as_ptr())
+            }
+        };
+        let (p, q) = (load(&pc.p), load(&pc.q));
+        let x = _mm256_mul_pd(_mm256_div_pd(p, _mm256_add_pd(one, p)), scale);
+        let y = _mm256_mul_pd(_mm256_div_pd(q, _mm256_add_pd(one, q)), scale);
+        let (i, j) = (cell(x), cell(y));
+        let r0 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(j, row), i), magic);
+        let r0 = _mm256_sub_epi64(_mm256_castpd_si256(r0), magic_bits);
+        let (fx, fy) = (_mm256_sub_pd(x, i), _mm256_sub_pd(y, j));
+        let mut idx = [0u64; 4];
+        // SAFETY: `idx` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_si256(idx.as_mut_ptr().cast(), r0)
+        };
+        // Each cell's row, bounds-checked (in range by construction, as `coord`'s).
+        let rows = idx.map(|r| {
+            let c: &[f64; 4] = &cells[r as usize];
+            // SAFETY: `c` is 32 readable bytes; unaligned load allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_loadu_pd(c.as_ptr())
+            }
+        });
+        // Transpose: lanes of `a`, `b − a`, `c`, `d − c` across the four pieces.
+        let t0 = _mm256_unpacklo_pd(rows[0], rows[1]); // a0 a1 c0 c1
+        let t1 = _mm256_unpackhi_pd(rows[0], rows[1]); // ba0 ba1 dc0 dc1
+        let t2 = _mm256_unpacklo_pd(rows[2], rows[3]);
+        let t3 = _mm256_unpackhi_pd(rows[2], rows[3]);
+        let a = _mm256_permute2f128_pd::<0x20>(t0, t2);
+        let c = _mm256_permute2f128_pd::<0x31>(t0, t2);
+        let ba = _mm256_permute2f128_pd::<0x20>(t1, t3);
+        let dc = _mm256_permute2f128_pd::<0x31>(t1, t3);
+        let lo = _mm256_add_pd(a, _mm256_mul_pd(ba, fx));
+        let hi = _mm256_add_pd(c, _mm256_mul_pd(dc, fx));
+        let psi = _mm256_add_pd(lo, _mm256_mul_pd(_mm256_sub_pd(hi, lo), fy));
+        // `finish_weights`: `front < 0 → 0` is `max(0, front)` (`vmaxpd` returns its second
+        // operand unless the first is greater: −0 and NaN kept), `front > α → α` is
+        // `min(α, front)` (NaN `α` keeps `front`).
+        let (alpha, zeta) = (load(&sc.alpha), load(&sc.zeta));
+        let front = _mm256_sub_pd(one, psi);
+        let front = _mm256_max_pd(zero, front);
+        let front = _mm256_min_pd(alpha, front);
+        let back = _mm256_sub_pd(alpha, front);
+        // Interleave into `w[k..k + 4]` (`front, back, transmittance` each): 12 f64,
+        // [f0 b0 z0 f1] [b1 z1 f2 b2] [z2 f3 b3 z3].
+        let fb = _mm256_unpacklo_pd(front, back); // f0 b0 | f2 b2
+        let zf = _mm256_blend_pd::<0b1010>(zeta, front); // z0 f1 | z2 f3
+        let bz = _mm256_unpackhi_pd(back, zeta); // b1 z1 | b3 z3
+        let out = [
+            _mm256_permute2f128_pd::<0x20>(fb, zf),
+            _mm256_blend_pd::<0b1100>(bz, fb),
+            _mm256_permute2f128_pd::<0x31>(zf, bz),
+        ];
+        let mut flat = [0.0f64; 12];
+        for (m, o) in out.into_iter().enumerate() {
+            let v: &mut [f64; 4] = (&mut flat[4 * m..4 * m + 4]).try_into().expect("4 lanes");
+            // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_pd(v.as_mut_ptr(), o)
+            };
+        }
+        for (l, w) in pc.w[k..k + 4].iter_mut().enumerate() {
+            *w = PieceWeights {
+                front: flat[3 * l],
+                back: flat[3 * l + 1],
+                transmittance: flat[3 * l + 2],
+            };
+        }
+        k += 4;
     }
 }
 
@@ -424,6 +709,49 @@ mod tests {
         }
     }
 
+    /// [`alpha_zeta_lanes`] gives [`alpha_and_transmittance`]'s bits from thin to
+    /// overflowing depths, at the series' threshold, and for ∞ and NaN.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn alpha_zeta_lanes_equal_alpha_and_transmittance() {
+        if !crate::simd::avx2_fma() {
+            return;
+        }
+        let below = f64::from_bits(EXPM1_SERIES_DEPTH.to_bits() - 1);
+        let mut depths = vec![0.0, 5e-324, 1e-300, 1e-9, 0.1, below, EXPM1_SERIES_DEPTH];
+        depths.extend([0.3, 1.0, 2.5, 37.0, 700.0, 745.9, 746.0, 746.5, 1e300]);
+        depths.extend([f64::MAX, f64::INFINITY, f64::NAN]);
+        depths.extend((0..2000).map(|i| 1e-6 * 1.013f64.powi(i)));
+        let mut pc = Pieces::boxed();
+        let mut sc = Scratch::boxed();
+        for chunk in depths.chunks(PIECES) {
+            let n = chunk.len();
+            for (i, &d) in chunk.iter().enumerate() {
+                // `τ = (p + q)/2` with `p ≠ q` where that is exact.
+                (pc.p[i], pc.q[i]) = (0.5 * d, 1.5 * d);
+            }
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            #[allow(unsafe_code)]
+            unsafe {
+                alpha_zeta_lanes(&mut pc, &mut sc, n.next_multiple_of(4).min(PIECES))
+            };
+            for i in 0..n {
+                let tau = 0.5 * (pc.p[i] + pc.q[i]);
+                let (a, z) = alpha_and_transmittance(tau);
+                // A NaN's sign is not kept by LLVM (it folds `−x·c` into `x·(−c)`): NaN
+                // only. The batch tests compare the NaNs that segments give, bit for bit.
+                let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || x.is_nan() && y.is_nan();
+                assert!(same(pc.tau[i], tau), "τ {tau}");
+                assert!(
+                    same(sc.alpha[i], a),
+                    "α at τ = {tau}: {} vs {a}",
+                    sc.alpha[i]
+                );
+                assert!(same(sc.zeta[i], z), "ζ at τ = {tau}: {} vs {z}", sc.zeta[i]);
+            }
+        }
+    }
+
     /// The batch with the scalar composition (what CPUs without AVX2 run; where they have
     /// it, the test above runs `Analytic::compose_lanes`) gives `integrate_f32`'s bits too.
     #[test]
@@ -437,7 +765,7 @@ mod tests {
             let scalar = |s: &[Segment], o: &mut [[f32; 4]]| {
                 let mut sc = Scratch::boxed();
                 m.pieces.batch_with_lanes::<false>(s, o, false, |pc, n| {
-                    stage2(&m.table, pc, &mut sc, n)
+                    stage2(&m.table, pc, &mut sc, n, false)
                 })
             };
             assert_batch_bits(
