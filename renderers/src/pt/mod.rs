@@ -173,7 +173,7 @@ pub fn invisible(tf: &TransferFunction, lo: f64, hi: f64) -> bool {
 /// the plane equation `c0 + cx·x + cy·y` of each of its four attributes over continuous
 /// pixel coordinates (from the unsnapped f64 positions), the attributes' range over the
 /// vertices (fragments are clamped to it, which bounds near-degenerate triangles), and the
-/// pixel bounding box.
+/// pixels whose centres it may cover ([`SnappedTri::raster`]: never empty in a chunk).
 #[derive(Clone, Copy, Debug)]
 struct Tri {
     /// Snapped vertices, 1/[`SUBPIXEL`] pixel units (within ±2.6·10⁸: [`MAX_COORD`]).
@@ -214,6 +214,9 @@ struct Chunk {
     items: Vec<u32>,
     /// Tiles across.
     tw: usize,
+    /// Fan triangles accepted but covering no pixel centre ([`SnappedTri::covers_none`]):
+    /// counted in [`PtStats::triangles`], not pushed.
+    empty: usize,
 }
 
 /// The large buffers of a [`Chunk`] and its [`Bins`], kept in [`POOL`] between batches and
@@ -265,6 +268,7 @@ impl Chunk {
             count: vec![0; tw * th + 1],
             items,
             tw,
+            empty: 0,
         }
     }
 
@@ -304,20 +308,23 @@ pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<Snapped
     snap_verts([&sv[0], &sv[1], &sv[2]], w, h)
 }
 
-/// What [`snap_tri`] needs of one vertex: whether it is within [`MAX_COORD`], its snapped
-/// position, and `floor(c − ½)`, `ceil(c − ½)` of each coordinate (a triangle's pixel box
-/// is their smallest and largest: rounding and `c − ½` are monotonic, so the minimum of
-/// the floors is the floor of the minimum). Made once per fan vertex, shared by the fan
-/// triangles through it.
+/// What [`snap_tri`] needs of one vertex: whether it is within [`MAX_COORD`], its position
+/// and snapped position, and the first and last pixel column and row whose centres are
+/// past and before it (a triangle's raster box is their smallest and largest: the
+/// roundings are monotonic, so the minimum of the ceilings is the ceiling of the
+/// minimum). Made once per fan vertex, shared by the fan triangles through it.
 #[derive(Clone, Copy)]
 struct SnapVert {
     ok: bool,
+    /// The position (0 where not `ok`).
+    x: f64,
+    y: f64,
     xi: i64,
     yi: i64,
-    /// `[floor(x − ½), floor(y − ½)]`.
-    f: [i64; 2],
-    /// `[ceil(x − ½), ceil(y − ½)]`.
-    c: [i64; 2],
+    /// `[x0, y0]`: the first pixel column and row whose centre is at or past the snapped
+    /// position (`256·x0 + 128 ≥ xi`), `[x1, y1]`: the last at or before it.
+    r0: [i64; 2],
+    r1: [i64; 2],
 }
 
 #[inline(always)]
@@ -325,12 +332,18 @@ fn snap_vert(p: &FanVertex) -> SnapVert {
     let ok = p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD;
     // (Off-range or NaN: the triangle is dropped; round something harmless.)
     let (x, y) = if ok { (p.x, p.y) } else { (0.0, 0.0) };
+    let (xi, yi) = (round_small(x * SUBPIXEL), round_small(y * SUBPIXEL));
+    let (half, shift) = (SUBPIXEL_I / 2, SUBPIXEL_I.trailing_zeros());
+    let ceil_px = |c: i64| (c - half + SUBPIXEL_I - 1) >> shift;
+    let floor_px = |c: i64| (c - half) >> shift;
     SnapVert {
         ok,
-        xi: round_small(x * SUBPIXEL),
-        yi: round_small(y * SUBPIXEL),
-        f: [floor_small(x - 0.5), floor_small(y - 0.5)],
-        c: [ceil_small(x - 0.5), ceil_small(y - 0.5)],
+        x,
+        y,
+        xi,
+        yi,
+        r0: [ceil_px(xi), ceil_px(yi)],
+        r1: [floor_px(xi), floor_px(yi)],
     }
 }
 
@@ -350,20 +363,40 @@ fn snap_verts(v: [&SnapVert; 3], w: usize, h: usize) -> Option<SnappedTri> {
         xi.swap(1, 2);
         yi.swap(1, 2);
     }
-    // Pixels whose centre (i + ½) may be covered: i from floor(min − ½) to ceil(max − ½).
-    let bx0 = v[0].f[0].min(v[1].f[0]).min(v[2].f[0]).max(0);
-    let by0 = v[0].f[1].min(v[1].f[1]).min(v[2].f[1]).max(0);
-    let bx1 = v[0].c[0].max(v[1].c[0]).max(v[2].c[0]).min(w as i64 - 1);
-    let by1 = v[0].c[1].max(v[1].c[1]).max(v[2].c[1]).min(h as i64 - 1);
-    if bx0 > bx1 || by0 > by1 {
-        return None;
+    // The raster's box, from the snapped vertices: the pixels whose centre `256·i + 128`
+    // lies within their extent, in the image; empty where the triangle covers no pixel
+    // centre.
+    let raster = [
+        v[0].r0[0].min(v[1].r0[0]).min(v[2].r0[0]).max(0),
+        v[0].r0[1].min(v[1].r0[1]).min(v[2].r0[1]).max(0),
+        v[0].r1[0].max(v[1].r1[0]).max(v[2].r1[0]).min(w as i64 - 1),
+        v[0].r1[1].max(v[1].r1[1]).max(v[2].r1[1]).min(h as i64 - 1),
+    ];
+    let sn = SnappedTri { xi, yi, raster };
+    // The triangle is drawn where the pixel box of the unsnapped positions, pixels whose
+    // centre (i + ½) may be covered, i from floor(min − ½) to ceil(max − ½), meets the
+    // image. The raster's box lies within it (snapping moves a vertex by at most 1/512
+    // pixel, that box rounds outwards: about one row and one column more on each side,
+    // with no centre inside, a third of the rows the raster tested when it was the
+    // raster's), so only a triangle whose raster box is empty needs it.
+    if sn.covers_none() {
+        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+        for p in v {
+            for (c, q) in [p.x, p.y].into_iter().enumerate() {
+                lo[c] = lo[c].min(floor_small(q - 0.5));
+                hi[c] = hi[c].max(ceil_small(q - 0.5));
+            }
+        }
+        if lo[0].max(0) > hi[0].min(w as i64 - 1) || lo[1].max(0) > hi[1].min(h as i64 - 1) {
+            return None;
+        }
     }
-    Some(SnappedTri {
-        xi,
-        yi,
-        bbox: [bx0, by0, bx1, by1],
-    })
+    Some(sn)
 }
+
+/// [`SUBPIXEL`] as an integer.
+const SUBPIXEL_I: i64 = SUBPIXEL as i64;
+const _: () = assert!((SUBPIXEL_I as u64).is_power_of_two());
 
 // `f64::round`, `floor` and `ceil` of values below 2⁵² in magnitude (where `as i64`
 // truncates exactly and `x − trunc(x)` is exact), as integers: the same results, inline.
@@ -414,7 +447,18 @@ const EXACT_INT: f64 = 4_503_599_627_370_496.0;
 pub(crate) struct SnappedTri {
     xi: [i64; 3],
     yi: [i64; 3],
-    bbox: [i64; 4],
+    /// The pixels whose centres the snapped triangle may cover: `[x0, y0, x1, y1]`, within
+    /// the image (empty, `x0 > x1` or `y0 > y1`, where it covers none).
+    raster: [i64; 4],
+}
+
+impl SnappedTri {
+    /// True where the triangle covers no pixel centre (its raster box is empty).
+    #[inline(always)]
+    fn covers_none(&self) -> bool {
+        let [x0, y0, x1, y1] = self.raster;
+        x0 > x1 || y0 > y1
+    }
 }
 
 /// A fan triangle's [`Tri`] on its own (the hot path shares the snapping of a fan's
@@ -450,7 +494,7 @@ fn snapped_tri(
     let SnappedTri {
         xi,
         yi,
-        bbox: [bx0, by0, bx1, by1],
+        raster: [bx0, by0, bx1, by1],
     } = snapped;
     Tri {
         xi: xi.map(|v| v as i32),
@@ -723,7 +767,7 @@ pub fn render(
         for (c, chunk) in &chunks {
             c.add_to(&mut stats);
             // Fan triangles only (a near-plane cell's entry is no triangle).
-            stats.triangles += chunk.tris.len() - chunk.near.len();
+            stats.triangles += chunk.tris.len() - chunk.near.len() + chunk.empty;
         }
         stats.project += t0.elapsed();
 
@@ -1128,6 +1172,11 @@ fn project_tet(
         for k in 0..n {
             let u = fan.next(k);
             if let Some(sn) = snap_verts([&st, &sr[k], &sr[u]], w, h) {
+                if sn.covers_none() {
+                    // Counted, not drawn (no record, no bin).
+                    out.empty += 1;
+                    continue;
+                }
                 let v = [thick, &fan.ring[k], &fan.ring[u]];
                 let a = [at, ar[k], ar[u]];
                 #[cfg(target_arch = "x86_64")]
@@ -2264,12 +2313,14 @@ mod unit {
             tw,
             th,
         };
-        let mut got = vec![];
+        let (mut got, mut got_empty) = (vec![], 0);
         for c in order.tets.chunks(CHUNK_TETS) {
-            got.extend(project_chunk(&fr, c).1.tris);
+            let chunk = project_chunk(&fr, c).1;
+            got.extend(chunk.tris);
+            got_empty += chunk.empty;
         }
         let mut want = Chunk::new(0, tw, th);
-        let mut class1 = 0;
+        let (mut class1, mut empty) = (0, vec![]);
         for &t in &order.tets {
             let Ok(fan) = cull_and_classify(&mesh, &tf, &cam, t as usize, false, w, h) else {
                 continue;
@@ -2278,12 +2329,54 @@ mod unit {
             for tri in fan.tris() {
                 let attr = tri.map(|v| AttrMode::Screen.vertex(&v));
                 if let Some(t) = make_tri(&tri, attr, AttrMode::Screen, 0, w, h) {
-                    want.push(t);
+                    if t.bbox[0] > t.bbox[2] || t.bbox[1] > t.bbox[3] {
+                        empty.push(t);
+                    } else {
+                        want.push(t);
+                    }
                 }
             }
         }
         assert!(class1 > 1000, "class 1 fans are exercised ({class1})");
+        assert!(
+            !empty.is_empty(),
+            "triangles covering no pixel centre are exercised"
+        );
         assert_eq!(got.len(), want.tris.len(), "triangles");
+        assert_eq!(got_empty, empty.len(), "triangles covering no pixel centre");
+        // The pixel centres inside `e` by its edge functions, over the pixels around its
+        // snapped vertices (not its box: each must lie in the box).
+        let inside = |e: &super::Tri| {
+            let lo = |c: &[i32; 3]| (c.iter().min().unwrap() >> 8) as i64 - 1;
+            let hi = |c: &[i32; 3]| (c.iter().max().unwrap() >> 8) as i64 + 1;
+            let mut n = 0u64;
+            for j in lo(&e.yi).max(0)..=hi(&e.yi).min(h as i64 - 1) {
+                for i in lo(&e.xi).max(0)..=hi(&e.xi).min(w as i64 - 1) {
+                    let (px, py) = (i * 256 + 128, j * 256 + 128);
+                    let c = (0..3).all(|v| {
+                        let (a, c) = ((v + 1) % 3, (v + 2) % 3);
+                        let (xa, ya) = (e.xi[a] as i64, e.yi[a] as i64);
+                        let (dx, dy) = (e.xi[c] as i64 - xa, e.yi[c] as i64 - ya);
+                        let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+                        dx * (py - ya) - dy * (px - xa) + bias >= 0
+                    });
+                    let b = e.bbox.map(|v| v as i64);
+                    assert!(
+                        !c || (b[0]..=b[2]).contains(&i) && (b[1]..=b[3]).contains(&j),
+                        "pixel ({i}, {j}) covered outside the box: {e:?}"
+                    );
+                    n += c as u64;
+                }
+            }
+            n
+        };
+        for e in &empty {
+            assert_eq!(
+                inside(e),
+                0,
+                "a triangle with an empty box covers nothing: {e:?}"
+            );
+        }
         let mut covered = 0u64;
         for (k, (g, e)) in got.iter().zip(&want.tris).enumerate() {
             assert!(
@@ -2294,18 +2387,7 @@ mod unit {
                 g.plane == e.plane && g.lo == e.lo && g.hi == e.hi,
                 "triangle {k}: {g:?}, shared path {e:?}"
             );
-            for j in e.bbox[1]..=e.bbox[3] {
-                for i in e.bbox[0]..=e.bbox[2] {
-                    let (px, py) = (i as i64 * 256 + 128, j as i64 * 256 + 128);
-                    covered += (0..3).all(|v| {
-                        let (a, c) = ((v + 1) % 3, (v + 2) % 3);
-                        let (xa, ya) = (e.xi[a] as i64, e.yi[a] as i64);
-                        let (dx, dy) = (e.xi[c] as i64 - xa, e.yi[c] as i64 - ya);
-                        let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
-                        dx * (py - ya) - dy * (px - xa) + bias >= 0
-                    }) as u64;
-                }
-            }
+            covered += inside(e);
         }
         let (_, stats) = render(&mesh, &tf, &cam, &order, &shading, &PtOptions::default());
         assert_eq!(
@@ -2406,7 +2488,7 @@ mod unit {
             let sn = || SnappedTri {
                 xi: [case as i64, -7, 1 << 20],
                 yi: [3, -(case as i64), 99],
-                bbox: [1, 2, 3, case as i64],
+                raster: [1, 2, 3, case as i64],
             };
             for mode in [AttrMode::Screen, AttrMode::Perspective, AttrMode::Rgba] {
                 let tag = case as u32 & 3;
