@@ -1624,17 +1624,55 @@ fn raster_tile<S: Shader>(
     // Screen-linear segments or not, as a constant of the body (a flag tested per span
     // otherwise).
     let n = if !S::RGBA && ctx.mode != AttrMode::Perspective {
-        fits::simd::dispatch_fn(
-            #[inline(always)]
-            || raster_tile_body::<S, true>(ctx, ti, list, chunk, px, cov, shader, &mut f),
-        )
+        raster_tile_dispatch::<S, true>(ctx, ti, list, chunk, px, cov, shader, &mut f)
     } else {
-        fits::simd::dispatch_fn(
-            #[inline(always)]
-            || raster_tile_body::<S, false>(ctx, ti, list, chunk, px, cov, shader, &mut f),
-        )
+        raster_tile_dispatch::<S, false>(ctx, ti, list, chunk, px, cov, shader, &mut f)
     };
     SCRATCH.with(|s| *s.borrow_mut() = Some(f));
+    n
+}
+
+/// [`raster_tile_body`] compiled for AVX2 + FMA with 256-bit edge vectors
+/// ([`I32x8Avx2`]) where the CPU has them, else for the baseline with [`I32x8`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn raster_tile_dispatch<S: Shader, const SCREEN: bool>(
+    ctx: &RasterCtx,
+    ti: usize,
+    list: &[u32],
+    chunk: &Chunk,
+    px: &mut [[f32; 4]],
+    cov: &mut [f32],
+    shader: &S,
+    f: &mut Frags,
+) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if fits::simd::avx2_fma() {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+        #[allow(unsafe_code)]
+        return unsafe { raster_tile_avx2::<S, SCREEN>(ctx, ti, list, chunk, px, cov, shader, f) };
+    }
+    raster_tile_body::<S, SCREEN, I32x8>(ctx, ti, list, chunk, px, cov, shader, f)
+}
+
+/// [`raster_tile_body`] for AVX2 + FMA CPUs (as `fits::simd::dispatch_fn` compiles it,
+/// the upper halves of the vector registers cleared on return), its edge functions one
+/// 256-bit vector an edge: the only place where [`I32x8Avx2`] is used.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+fn raster_tile_avx2<S: Shader, const SCREEN: bool>(
+    ctx: &RasterCtx,
+    ti: usize,
+    list: &[u32],
+    chunk: &Chunk,
+    px: &mut [[f32; 4]],
+    cov: &mut [f32],
+    shader: &S,
+    f: &mut Frags,
+) -> u64 {
+    let n = raster_tile_body::<S, SCREEN, I32x8Avx2>(ctx, ti, list, chunk, px, cov, shader, f);
+    std::arch::x86_64::_mm256_zeroupper();
     n
 }
 
@@ -1929,8 +1967,74 @@ fn div_floor(r: i64, m: i64) -> (i64, i64) {
     }
 }
 
-/// Eight i32 lanes: the edge functions of [`LANES`] pixels of a row (two SSE2 vectors on
-/// x86_64, whose baseline has them; an array elsewhere).
+/// Eight i32 lanes: the edge functions of [`LANES`] pixels of a row.
+trait Lanes8: Copy {
+    /// `[r, r + d, …, r + 7d]` (no lane may overflow).
+    fn ramp(r: i32, d: i32) -> Self;
+    fn splat(v: i32) -> Self;
+    fn wrapping_add(self, o: Self) -> Self;
+    /// Bit `k` set where all three edge functions are ≥ 0 in lane `k`.
+    fn inside(e: &[Self; 3]) -> u32;
+}
+
+/// [`Lanes8`] as one 256-bit AVX2 vector: used only by [`raster_tile_avx2`], a function
+/// compiled for AVX2 and entered only where the CPU has it (its methods are inlined there;
+/// each `unsafe` block below relies on that).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct I32x8Avx2(std::arch::x86_64::__m256i);
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes8 for I32x8Avx2 {
+    #[inline(always)]
+    fn ramp(r: i32, d: i32) -> Self {
+        use std::arch::x86_64::*;
+        // SAFETY: only in `raster_tile_avx2`, on a CPU with AVX2 (see the type); register
+        // operations only. (`d·k` as i32 multiplies: the same values as `I32x8::ramp`'s.)
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8Avx2(_mm256_add_epi32(
+                _mm256_set1_epi32(r),
+                _mm256_mullo_epi32(
+                    _mm256_set1_epi32(d),
+                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                ),
+            ))
+        }
+    }
+
+    #[inline(always)]
+    fn splat(v: i32) -> Self {
+        // SAFETY: as in `ramp`.
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8Avx2(std::arch::x86_64::_mm256_set1_epi32(v))
+        }
+    }
+
+    #[inline(always)]
+    fn wrapping_add(self, o: Self) -> Self {
+        // SAFETY: as in `ramp`.
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8Avx2(std::arch::x86_64::_mm256_add_epi32(self.0, o.0))
+        }
+    }
+
+    #[inline(always)]
+    fn inside(e: &[Self; 3]) -> u32 {
+        use std::arch::x86_64::*;
+        // SAFETY: as in `ramp`.
+        #[allow(unsafe_code)]
+        unsafe {
+            let v = _mm256_or_si256(_mm256_or_si256(e[0].0, e[1].0), e[2].0);
+            !(_mm256_movemask_ps(_mm256_castsi256_ps(v)) as u32) & 0xff
+        }
+    }
+}
+
+/// [`Lanes8`] in the baseline: two SSE2 vectors on x86_64, whose baseline has them; an
+/// array elsewhere.
 #[derive(Clone, Copy)]
 struct I32x8(
     #[cfg(target_arch = "x86_64")] [std::arch::x86_64::__m128i; 2],
@@ -1938,8 +2042,7 @@ struct I32x8(
 );
 
 #[cfg(target_arch = "x86_64")]
-impl I32x8 {
-    /// `[r, r + d, …, r + 7d]` (no lane may overflow).
+impl Lanes8 for I32x8 {
     #[inline(always)]
     fn ramp(r: i32, d: i32) -> I32x8 {
         use std::arch::x86_64::_mm_set_epi32;
@@ -1974,7 +2077,6 @@ impl I32x8 {
         }
     }
 
-    /// Bit `k` set where all three edge functions are ≥ 0 in lane `k`.
     #[inline(always)]
     fn inside(e: &[I32x8; 3]) -> u32 {
         use std::arch::x86_64::{_mm_castsi128_ps, _mm_movemask_ps, _mm_or_si128};
@@ -1989,7 +2091,7 @@ impl I32x8 {
 }
 
 #[cfg(not(target_arch = "x86_64"))]
-impl I32x8 {
+impl Lanes8 for I32x8 {
     #[inline(always)]
     fn ramp(r: i32, d: i32) -> I32x8 {
         I32x8(std::array::from_fn(|k| r + k as i32 * d))
@@ -2031,7 +2133,7 @@ fn edges_fit_i32(row: &[i64; 3], inc: &[i64; 3], down: &[i64; 3], kw: i64, rows:
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn raster_tile_body<S: Shader, const SCREEN: bool>(
+fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
@@ -2170,22 +2272,23 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
             // Per row, each edge's value at the box's left column (a scalar, moved down a
             // row by one add) splatted and added to its ramp `[0, inc, …, 7·inc]`: the
             // same i32 values as vectors moved down, fewer vectors live in the loop.
-            let ramp = inc.map(|d| I32x8::ramp(0, d as i32));
+            let ramp = inc.map(|d| V::ramp(0, d as i32));
             let mut r0 = row.map(|r| r as i32);
             let dn = down.map(|d| d as i32);
-            let step8 = inc.map(|d| I32x8::splat((d * LANES as i64) as i32));
+            let step8 = inc.map(|d| V::splat((d * LANES as i64) as i32));
             let nb = kw as usize / LANES + 1;
             // The box's pixels 0..=kw (kw < TILE ≤ 64) of a row's mask.
             let valid = u64::MAX >> (63 - kw as u32);
-            for j in y0..=y1 {
+            // (`y1 < h`: no overflow; an exclusive range, fewer instructions a row.)
+            for j in y0..y1 + 1 {
                 // The row's mask, LANES bits per block (the inside pixels are an interval
                 // also past kw: stop at the first block whose last pixel is outside once
                 // any pixel was inside).
                 let mut mask = 0u64;
-                let mut cur: [I32x8; 3] =
-                    std::array::from_fn(|e| I32x8::splat(r0[e]).wrapping_add(ramp[e]));
+                let mut cur: [V; 3] =
+                    std::array::from_fn(|e| V::splat(r0[e]).wrapping_add(ramp[e]));
                 for b in 0..nb {
-                    let m = I32x8::inside(&cur);
+                    let m = V::inside(&cur);
                     mask |= (m as u64) << (b * LANES);
                     // The interval ended in this block or before it (its last pixel is
                     // outside and some pixel of the row inside): no later block has any.
@@ -2514,6 +2617,59 @@ mod unit {
 
     /// The inline roundings equal std's on halves, integers, their neighbours and at
     /// random, up to 2⁵².
+    /// `I32x8Avx2` (the AVX2 raster's edge vectors) gives `I32x8`'s lanes: ramps, splats,
+    /// sums (wrapping too) and inside masks of random edge functions, signs of all kinds.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn i32x8_avx2_equals_i32x8() {
+        use super::{I32x8, I32x8Avx2, Lanes8};
+        if !fits::simd::avx2_fma() {
+            return;
+        }
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let (mut ins, mut outs) = (0, 0);
+        for i in 0..200_000 {
+            // Mostly small values (masks of every kind), some near i32's limits (sums wrap).
+            let big = i % 16 == 0;
+            let mut val = |b: u32| {
+                let v = next() as i32;
+                if big { v } else { v >> b }
+            };
+            let r: [i32; 3] = std::array::from_fn(|_| val(9));
+            let d: [i32; 3] = std::array::from_fn(|_| if big { val(0) >> 4 } else { val(12) });
+            let s: [i32; 3] = std::array::from_fn(|_| val(9));
+            let a: [I32x8; 3] =
+                std::array::from_fn(|e| I32x8::ramp(r[e], d[e]).wrapping_add(I32x8::splat(s[e])));
+            let b: [I32x8Avx2; 3] = std::array::from_fn(|e| {
+                I32x8Avx2::ramp(r[e], d[e]).wrapping_add(I32x8Avx2::splat(s[e]))
+            });
+            let m = I32x8::inside(&a);
+            assert_eq!(m, I32x8Avx2::inside(&b), "r {r:?} d {d:?} s {s:?}");
+            ins += (m == 0xff) as u32;
+            outs += (m == 0) as u32;
+            // Each lane's value, bit by bit: the sign of `v − 2^k` and of `v` per lane.
+            for e in 0..3 {
+                for k in 0..31 {
+                    let t = -(1i32 << k);
+                    let z = (I32x8::splat(0), I32x8Avx2::splat(0));
+                    let p = [a[e].wrapping_add(I32x8::splat(t)), z.0, z.0];
+                    let q = [b[e].wrapping_add(I32x8Avx2::splat(t)), z.1, z.1];
+                    assert_eq!(I32x8::inside(&p), I32x8Avx2::inside(&q));
+                }
+            }
+        }
+        assert!(
+            ins > 100 && outs > 100,
+            "all inside {ins}, all outside {outs}"
+        );
+    }
+
     #[test]
     fn small_roundings_equal_std() {
         let mut xs = vec![
