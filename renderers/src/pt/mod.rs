@@ -173,7 +173,7 @@ pub fn invisible(tf: &TransferFunction, lo: f64, hi: f64) -> bool {
 /// the plane equation `c0 + cx·x + cy·y` of each of its four attributes over continuous
 /// pixel coordinates (from the unsnapped f64 positions), the attributes' range over the
 /// vertices (fragments are clamped to it, which bounds near-degenerate triangles), and the
-/// pixel bounding box.
+/// pixels whose centres it may cover ([`SnappedTri::raster`]: never empty in a chunk).
 #[derive(Clone, Copy, Debug)]
 struct Tri {
     /// Snapped vertices, 1/[`SUBPIXEL`] pixel units (within ±2.6·10⁸: [`MAX_COORD`]).
@@ -214,6 +214,9 @@ struct Chunk {
     items: Vec<u32>,
     /// Tiles across.
     tw: usize,
+    /// Fan triangles accepted but covering no pixel centre ([`SnappedTri::covers_none`]):
+    /// counted in [`PtStats::triangles`], not pushed.
+    empty: usize,
 }
 
 /// The large buffers of a [`Chunk`] and its [`Bins`], kept in [`POOL`] between batches and
@@ -265,6 +268,7 @@ impl Chunk {
             count: vec![0; tw * th + 1],
             items,
             tw,
+            empty: 0,
         }
     }
 
@@ -304,20 +308,23 @@ pub(crate) fn snap_tri(v: &[FanVertex; 3], w: usize, h: usize) -> Option<Snapped
     snap_verts([&sv[0], &sv[1], &sv[2]], w, h)
 }
 
-/// What [`snap_tri`] needs of one vertex: whether it is within [`MAX_COORD`], its snapped
-/// position, and `floor(c − ½)`, `ceil(c − ½)` of each coordinate (a triangle's pixel box
-/// is their smallest and largest: rounding and `c − ½` are monotonic, so the minimum of
-/// the floors is the floor of the minimum). Made once per fan vertex, shared by the fan
-/// triangles through it.
+/// What [`snap_tri`] needs of one vertex: whether it is within [`MAX_COORD`], its position
+/// and snapped position, and the first and last pixel column and row whose centres are
+/// past and before it (a triangle's raster box is their smallest and largest: the
+/// roundings are monotonic, so the minimum of the ceilings is the ceiling of the
+/// minimum). Made once per fan vertex, shared by the fan triangles through it.
 #[derive(Clone, Copy)]
 struct SnapVert {
     ok: bool,
+    /// The position (0 where not `ok`).
+    x: f64,
+    y: f64,
     xi: i64,
     yi: i64,
-    /// `[floor(x − ½), floor(y − ½)]`.
-    f: [i64; 2],
-    /// `[ceil(x − ½), ceil(y − ½)]`.
-    c: [i64; 2],
+    /// `[x0, y0]`: the first pixel column and row whose centre is at or past the snapped
+    /// position (`256·x0 + 128 ≥ xi`), `[x1, y1]`: the last at or before it.
+    r0: [i64; 2],
+    r1: [i64; 2],
 }
 
 #[inline(always)]
@@ -325,12 +332,18 @@ fn snap_vert(p: &FanVertex) -> SnapVert {
     let ok = p.x.abs() < MAX_COORD && p.y.abs() < MAX_COORD;
     // (Off-range or NaN: the triangle is dropped; round something harmless.)
     let (x, y) = if ok { (p.x, p.y) } else { (0.0, 0.0) };
+    let (xi, yi) = (round_small(x * SUBPIXEL), round_small(y * SUBPIXEL));
+    let (half, shift) = (SUBPIXEL_I / 2, SUBPIXEL_I.trailing_zeros());
+    let ceil_px = |c: i64| (c - half + SUBPIXEL_I - 1) >> shift;
+    let floor_px = |c: i64| (c - half) >> shift;
     SnapVert {
         ok,
-        xi: round_small(x * SUBPIXEL),
-        yi: round_small(y * SUBPIXEL),
-        f: [floor_small(x - 0.5), floor_small(y - 0.5)],
-        c: [ceil_small(x - 0.5), ceil_small(y - 0.5)],
+        x,
+        y,
+        xi,
+        yi,
+        r0: [ceil_px(xi), ceil_px(yi)],
+        r1: [floor_px(xi), floor_px(yi)],
     }
 }
 
@@ -350,20 +363,40 @@ fn snap_verts(v: [&SnapVert; 3], w: usize, h: usize) -> Option<SnappedTri> {
         xi.swap(1, 2);
         yi.swap(1, 2);
     }
-    // Pixels whose centre (i + ½) may be covered: i from floor(min − ½) to ceil(max − ½).
-    let bx0 = v[0].f[0].min(v[1].f[0]).min(v[2].f[0]).max(0);
-    let by0 = v[0].f[1].min(v[1].f[1]).min(v[2].f[1]).max(0);
-    let bx1 = v[0].c[0].max(v[1].c[0]).max(v[2].c[0]).min(w as i64 - 1);
-    let by1 = v[0].c[1].max(v[1].c[1]).max(v[2].c[1]).min(h as i64 - 1);
-    if bx0 > bx1 || by0 > by1 {
-        return None;
+    // The raster's box, from the snapped vertices: the pixels whose centre `256·i + 128`
+    // lies within their extent, in the image; empty where the triangle covers no pixel
+    // centre.
+    let raster = [
+        v[0].r0[0].min(v[1].r0[0]).min(v[2].r0[0]).max(0),
+        v[0].r0[1].min(v[1].r0[1]).min(v[2].r0[1]).max(0),
+        v[0].r1[0].max(v[1].r1[0]).max(v[2].r1[0]).min(w as i64 - 1),
+        v[0].r1[1].max(v[1].r1[1]).max(v[2].r1[1]).min(h as i64 - 1),
+    ];
+    let sn = SnappedTri { xi, yi, raster };
+    // The triangle is drawn where the pixel box of the unsnapped positions, pixels whose
+    // centre (i + ½) may be covered, i from floor(min − ½) to ceil(max − ½), meets the
+    // image. The raster's box lies within it (snapping moves a vertex by at most 1/512
+    // pixel, that box rounds outwards: about one row and one column more on each side,
+    // with no centre inside, a third of the rows the raster tested when it was the
+    // raster's), so only a triangle whose raster box is empty needs it.
+    if sn.covers_none() {
+        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+        for p in v {
+            for (c, q) in [p.x, p.y].into_iter().enumerate() {
+                lo[c] = lo[c].min(floor_small(q - 0.5));
+                hi[c] = hi[c].max(ceil_small(q - 0.5));
+            }
+        }
+        if lo[0].max(0) > hi[0].min(w as i64 - 1) || lo[1].max(0) > hi[1].min(h as i64 - 1) {
+            return None;
+        }
     }
-    Some(SnappedTri {
-        xi,
-        yi,
-        bbox: [bx0, by0, bx1, by1],
-    })
+    Some(sn)
 }
+
+/// [`SUBPIXEL`] as an integer.
+const SUBPIXEL_I: i64 = SUBPIXEL as i64;
+const _: () = assert!((SUBPIXEL_I as u64).is_power_of_two());
 
 // `f64::round`, `floor` and `ceil` of values below 2⁵² in magnitude (where `as i64`
 // truncates exactly and `x − trunc(x)` is exact), as integers: the same results, inline.
@@ -414,7 +447,18 @@ const EXACT_INT: f64 = 4_503_599_627_370_496.0;
 pub(crate) struct SnappedTri {
     xi: [i64; 3],
     yi: [i64; 3],
-    bbox: [i64; 4],
+    /// The pixels whose centres the snapped triangle may cover: `[x0, y0, x1, y1]`, within
+    /// the image (empty, `x0 > x1` or `y0 > y1`, where it covers none).
+    raster: [i64; 4],
+}
+
+impl SnappedTri {
+    /// True where the triangle covers no pixel centre (its raster box is empty).
+    #[inline(always)]
+    fn covers_none(&self) -> bool {
+        let [x0, y0, x1, y1] = self.raster;
+        x0 > x1 || y0 > y1
+    }
 }
 
 /// A fan triangle's [`Tri`] on its own (the hot path shares the snapping of a fan's
@@ -450,7 +494,7 @@ fn snapped_tri(
     let SnappedTri {
         xi,
         yi,
-        bbox: [bx0, by0, bx1, by1],
+        raster: [bx0, by0, bx1, by1],
     } = snapped;
     Tri {
         xi: xi.map(|v| v as i32),
@@ -723,7 +767,7 @@ pub fn render(
         for (c, chunk) in &chunks {
             c.add_to(&mut stats);
             // Fan triangles only (a near-plane cell's entry is no triangle).
-            stats.triangles += chunk.tris.len() - chunk.near.len();
+            stats.triangles += chunk.tris.len() - chunk.near.len() + chunk.empty;
         }
         stats.project += t0.elapsed();
 
@@ -1128,6 +1172,11 @@ fn project_tet(
         for k in 0..n {
             let u = fan.next(k);
             if let Some(sn) = snap_verts([&st, &sr[k], &sr[u]], w, h) {
+                if sn.covers_none() {
+                    // Counted, not drawn (no record, no bin).
+                    out.empty += 1;
+                    continue;
+                }
                 let v = [thick, &fan.ring[k], &fan.ring[u]];
                 let a = [at, ar[k], ar[u]];
                 #[cfg(target_arch = "x86_64")]
@@ -1575,17 +1624,55 @@ fn raster_tile<S: Shader>(
     // Screen-linear segments or not, as a constant of the body (a flag tested per span
     // otherwise).
     let n = if !S::RGBA && ctx.mode != AttrMode::Perspective {
-        fits::simd::dispatch_fn(
-            #[inline(always)]
-            || raster_tile_body::<S, true>(ctx, ti, list, chunk, px, cov, shader, &mut f),
-        )
+        raster_tile_dispatch::<S, true>(ctx, ti, list, chunk, px, cov, shader, &mut f)
     } else {
-        fits::simd::dispatch_fn(
-            #[inline(always)]
-            || raster_tile_body::<S, false>(ctx, ti, list, chunk, px, cov, shader, &mut f),
-        )
+        raster_tile_dispatch::<S, false>(ctx, ti, list, chunk, px, cov, shader, &mut f)
     };
     SCRATCH.with(|s| *s.borrow_mut() = Some(f));
+    n
+}
+
+/// [`raster_tile_body`] compiled for AVX2 + FMA with 256-bit edge vectors
+/// ([`I32x8Avx2`]) where the CPU has them, else for the baseline with [`I32x8`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn raster_tile_dispatch<S: Shader, const SCREEN: bool>(
+    ctx: &RasterCtx,
+    ti: usize,
+    list: &[u32],
+    chunk: &Chunk,
+    px: &mut [[f32; 4]],
+    cov: &mut [f32],
+    shader: &S,
+    f: &mut Frags,
+) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if fits::simd::avx2_fma() {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+        #[allow(unsafe_code)]
+        return unsafe { raster_tile_avx2::<S, SCREEN>(ctx, ti, list, chunk, px, cov, shader, f) };
+    }
+    raster_tile_body::<S, SCREEN, I32x8>(ctx, ti, list, chunk, px, cov, shader, f)
+}
+
+/// [`raster_tile_body`] for AVX2 + FMA CPUs (as `fits::simd::dispatch_fn` compiles it,
+/// the upper halves of the vector registers cleared on return), its edge functions one
+/// 256-bit vector an edge: the only place where [`I32x8Avx2`] is used.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+fn raster_tile_avx2<S: Shader, const SCREEN: bool>(
+    ctx: &RasterCtx,
+    ti: usize,
+    list: &[u32],
+    chunk: &Chunk,
+    px: &mut [[f32; 4]],
+    cov: &mut [f32],
+    shader: &S,
+    f: &mut Frags,
+) -> u64 {
+    let n = raster_tile_body::<S, SCREEN, I32x8Avx2>(ctx, ti, list, chunk, px, cov, shader, f);
+    std::arch::x86_64::_mm256_zeroupper();
     n
 }
 
@@ -1880,8 +1967,74 @@ fn div_floor(r: i64, m: i64) -> (i64, i64) {
     }
 }
 
-/// Eight i32 lanes: the edge functions of [`LANES`] pixels of a row (two SSE2 vectors on
-/// x86_64, whose baseline has them; an array elsewhere).
+/// Eight i32 lanes: the edge functions of [`LANES`] pixels of a row.
+trait Lanes8: Copy {
+    /// `[r, r + d, …, r + 7d]` (no lane may overflow).
+    fn ramp(r: i32, d: i32) -> Self;
+    fn splat(v: i32) -> Self;
+    fn wrapping_add(self, o: Self) -> Self;
+    /// Bit `k` set where all three edge functions are ≥ 0 in lane `k`.
+    fn inside(e: &[Self; 3]) -> u32;
+}
+
+/// [`Lanes8`] as one 256-bit AVX2 vector: used only by [`raster_tile_avx2`], a function
+/// compiled for AVX2 and entered only where the CPU has it (its methods are inlined there;
+/// each `unsafe` block below relies on that).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct I32x8Avx2(std::arch::x86_64::__m256i);
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes8 for I32x8Avx2 {
+    #[inline(always)]
+    fn ramp(r: i32, d: i32) -> Self {
+        use std::arch::x86_64::*;
+        // SAFETY: only in `raster_tile_avx2`, on a CPU with AVX2 (see the type); register
+        // operations only. (`d·k` as i32 multiplies: the same values as `I32x8::ramp`'s.)
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8Avx2(_mm256_add_epi32(
+                _mm256_set1_epi32(r),
+                _mm256_mullo_epi32(
+                    _mm256_set1_epi32(d),
+                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                ),
+            ))
+        }
+    }
+
+    #[inline(always)]
+    fn splat(v: i32) -> Self {
+        // SAFETY: as in `ramp`.
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8Avx2(std::arch::x86_64::_mm256_set1_epi32(v))
+        }
+    }
+
+    #[inline(always)]
+    fn wrapping_add(self, o: Self) -> Self {
+        // SAFETY: as in `ramp`.
+        #[allow(unsafe_code)]
+        unsafe {
+            I32x8Avx2(std::arch::x86_64::_mm256_add_epi32(self.0, o.0))
+        }
+    }
+
+    #[inline(always)]
+    fn inside(e: &[Self; 3]) -> u32 {
+        use std::arch::x86_64::*;
+        // SAFETY: as in `ramp`.
+        #[allow(unsafe_code)]
+        unsafe {
+            let v = _mm256_or_si256(_mm256_or_si256(e[0].0, e[1].0), e[2].0);
+            !(_mm256_movemask_ps(_mm256_castsi256_ps(v)) as u32) & 0xff
+        }
+    }
+}
+
+/// [`Lanes8`] in the baseline: two SSE2 vectors on x86_64, whose baseline has them; an
+/// array elsewhere.
 #[derive(Clone, Copy)]
 struct I32x8(
     #[cfg(target_arch = "x86_64")] [std::arch::x86_64::__m128i; 2],
@@ -1889,8 +2042,7 @@ struct I32x8(
 );
 
 #[cfg(target_arch = "x86_64")]
-impl I32x8 {
-    /// `[r, r + d, …, r + 7d]` (no lane may overflow).
+impl Lanes8 for I32x8 {
     #[inline(always)]
     fn ramp(r: i32, d: i32) -> I32x8 {
         use std::arch::x86_64::_mm_set_epi32;
@@ -1925,7 +2077,6 @@ impl I32x8 {
         }
     }
 
-    /// Bit `k` set where all three edge functions are ≥ 0 in lane `k`.
     #[inline(always)]
     fn inside(e: &[I32x8; 3]) -> u32 {
         use std::arch::x86_64::{_mm_castsi128_ps, _mm_movemask_ps, _mm_or_si128};
@@ -1940,7 +2091,7 @@ impl I32x8 {
 }
 
 #[cfg(not(target_arch = "x86_64"))]
-impl I32x8 {
+impl Lanes8 for I32x8 {
     #[inline(always)]
     fn ramp(r: i32, d: i32) -> I32x8 {
         I32x8(std::array::from_fn(|k| r + k as i32 * d))
@@ -1982,7 +2133,7 @@ fn edges_fit_i32(row: &[i64; 3], inc: &[i64; 3], down: &[i64; 3], kw: i64, rows:
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn raster_tile_body<S: Shader, const SCREEN: bool>(
+fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
@@ -2121,22 +2272,23 @@ fn raster_tile_body<S: Shader, const SCREEN: bool>(
             // Per row, each edge's value at the box's left column (a scalar, moved down a
             // row by one add) splatted and added to its ramp `[0, inc, …, 7·inc]`: the
             // same i32 values as vectors moved down, fewer vectors live in the loop.
-            let ramp = inc.map(|d| I32x8::ramp(0, d as i32));
+            let ramp = inc.map(|d| V::ramp(0, d as i32));
             let mut r0 = row.map(|r| r as i32);
             let dn = down.map(|d| d as i32);
-            let step8 = inc.map(|d| I32x8::splat((d * LANES as i64) as i32));
+            let step8 = inc.map(|d| V::splat((d * LANES as i64) as i32));
             let nb = kw as usize / LANES + 1;
             // The box's pixels 0..=kw (kw < TILE ≤ 64) of a row's mask.
             let valid = u64::MAX >> (63 - kw as u32);
-            for j in y0..=y1 {
+            // (`y1 < h`: no overflow; an exclusive range, fewer instructions a row.)
+            for j in y0..y1 + 1 {
                 // The row's mask, LANES bits per block (the inside pixels are an interval
                 // also past kw: stop at the first block whose last pixel is outside once
                 // any pixel was inside).
                 let mut mask = 0u64;
-                let mut cur: [I32x8; 3] =
-                    std::array::from_fn(|e| I32x8::splat(r0[e]).wrapping_add(ramp[e]));
+                let mut cur: [V; 3] =
+                    std::array::from_fn(|e| V::splat(r0[e]).wrapping_add(ramp[e]));
                 for b in 0..nb {
-                    let m = I32x8::inside(&cur);
+                    let m = V::inside(&cur);
                     mask |= (m as u64) << (b * LANES);
                     // The interval ended in this block or before it (its last pixel is
                     // outside and some pixel of the row inside): no later block has any.
@@ -2264,12 +2416,14 @@ mod unit {
             tw,
             th,
         };
-        let mut got = vec![];
+        let (mut got, mut got_empty) = (vec![], 0);
         for c in order.tets.chunks(CHUNK_TETS) {
-            got.extend(project_chunk(&fr, c).1.tris);
+            let chunk = project_chunk(&fr, c).1;
+            got.extend(chunk.tris);
+            got_empty += chunk.empty;
         }
         let mut want = Chunk::new(0, tw, th);
-        let mut class1 = 0;
+        let (mut class1, mut empty) = (0, vec![]);
         for &t in &order.tets {
             let Ok(fan) = cull_and_classify(&mesh, &tf, &cam, t as usize, false, w, h) else {
                 continue;
@@ -2278,12 +2432,54 @@ mod unit {
             for tri in fan.tris() {
                 let attr = tri.map(|v| AttrMode::Screen.vertex(&v));
                 if let Some(t) = make_tri(&tri, attr, AttrMode::Screen, 0, w, h) {
-                    want.push(t);
+                    if t.bbox[0] > t.bbox[2] || t.bbox[1] > t.bbox[3] {
+                        empty.push(t);
+                    } else {
+                        want.push(t);
+                    }
                 }
             }
         }
         assert!(class1 > 1000, "class 1 fans are exercised ({class1})");
+        assert!(
+            !empty.is_empty(),
+            "triangles covering no pixel centre are exercised"
+        );
         assert_eq!(got.len(), want.tris.len(), "triangles");
+        assert_eq!(got_empty, empty.len(), "triangles covering no pixel centre");
+        // The pixel centres inside `e` by its edge functions, over the pixels around its
+        // snapped vertices (not its box: each must lie in the box).
+        let inside = |e: &super::Tri| {
+            let lo = |c: &[i32; 3]| (c.iter().min().unwrap() >> 8) as i64 - 1;
+            let hi = |c: &[i32; 3]| (c.iter().max().unwrap() >> 8) as i64 + 1;
+            let mut n = 0u64;
+            for j in lo(&e.yi).max(0)..=hi(&e.yi).min(h as i64 - 1) {
+                for i in lo(&e.xi).max(0)..=hi(&e.xi).min(w as i64 - 1) {
+                    let (px, py) = (i * 256 + 128, j * 256 + 128);
+                    let c = (0..3).all(|v| {
+                        let (a, c) = ((v + 1) % 3, (v + 2) % 3);
+                        let (xa, ya) = (e.xi[a] as i64, e.yi[a] as i64);
+                        let (dx, dy) = (e.xi[c] as i64 - xa, e.yi[c] as i64 - ya);
+                        let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+                        dx * (py - ya) - dy * (px - xa) + bias >= 0
+                    });
+                    let b = e.bbox.map(|v| v as i64);
+                    assert!(
+                        !c || (b[0]..=b[2]).contains(&i) && (b[1]..=b[3]).contains(&j),
+                        "pixel ({i}, {j}) covered outside the box: {e:?}"
+                    );
+                    n += c as u64;
+                }
+            }
+            n
+        };
+        for e in &empty {
+            assert_eq!(
+                inside(e),
+                0,
+                "a triangle with an empty box covers nothing: {e:?}"
+            );
+        }
         let mut covered = 0u64;
         for (k, (g, e)) in got.iter().zip(&want.tris).enumerate() {
             assert!(
@@ -2294,18 +2490,7 @@ mod unit {
                 g.plane == e.plane && g.lo == e.lo && g.hi == e.hi,
                 "triangle {k}: {g:?}, shared path {e:?}"
             );
-            for j in e.bbox[1]..=e.bbox[3] {
-                for i in e.bbox[0]..=e.bbox[2] {
-                    let (px, py) = (i as i64 * 256 + 128, j as i64 * 256 + 128);
-                    covered += (0..3).all(|v| {
-                        let (a, c) = ((v + 1) % 3, (v + 2) % 3);
-                        let (xa, ya) = (e.xi[a] as i64, e.yi[a] as i64);
-                        let (dx, dy) = (e.xi[c] as i64 - xa, e.yi[c] as i64 - ya);
-                        let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
-                        dx * (py - ya) - dy * (px - xa) + bias >= 0
-                    }) as u64;
-                }
-            }
+            covered += inside(e);
         }
         let (_, stats) = render(&mesh, &tf, &cam, &order, &shading, &PtOptions::default());
         assert_eq!(
@@ -2406,7 +2591,7 @@ mod unit {
             let sn = || SnappedTri {
                 xi: [case as i64, -7, 1 << 20],
                 yi: [3, -(case as i64), 99],
-                bbox: [1, 2, 3, case as i64],
+                raster: [1, 2, 3, case as i64],
             };
             for mode in [AttrMode::Screen, AttrMode::Perspective, AttrMode::Rgba] {
                 let tag = case as u32 & 3;
@@ -2432,6 +2617,59 @@ mod unit {
 
     /// The inline roundings equal std's on halves, integers, their neighbours and at
     /// random, up to 2⁵².
+    /// `I32x8Avx2` (the AVX2 raster's edge vectors) gives `I32x8`'s lanes: ramps, splats,
+    /// sums (wrapping too) and inside masks of random edge functions, signs of all kinds.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn i32x8_avx2_equals_i32x8() {
+        use super::{I32x8, I32x8Avx2, Lanes8};
+        if !fits::simd::avx2_fma() {
+            return;
+        }
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let (mut ins, mut outs) = (0, 0);
+        for i in 0..200_000 {
+            // Mostly small values (masks of every kind), some near i32's limits (sums wrap).
+            let big = i % 16 == 0;
+            let mut val = |b: u32| {
+                let v = next() as i32;
+                if big { v } else { v >> b }
+            };
+            let r: [i32; 3] = std::array::from_fn(|_| val(9));
+            let d: [i32; 3] = std::array::from_fn(|_| if big { val(0) >> 4 } else { val(12) });
+            let s: [i32; 3] = std::array::from_fn(|_| val(9));
+            let a: [I32x8; 3] =
+                std::array::from_fn(|e| I32x8::ramp(r[e], d[e]).wrapping_add(I32x8::splat(s[e])));
+            let b: [I32x8Avx2; 3] = std::array::from_fn(|e| {
+                I32x8Avx2::ramp(r[e], d[e]).wrapping_add(I32x8Avx2::splat(s[e]))
+            });
+            let m = I32x8::inside(&a);
+            assert_eq!(m, I32x8Avx2::inside(&b), "r {r:?} d {d:?} s {s:?}");
+            ins += (m == 0xff) as u32;
+            outs += (m == 0) as u32;
+            // Each lane's value, bit by bit: the sign of `v − 2^k` and of `v` per lane.
+            for e in 0..3 {
+                for k in 0..31 {
+                    let t = -(1i32 << k);
+                    let z = (I32x8::splat(0), I32x8Avx2::splat(0));
+                    let p = [a[e].wrapping_add(I32x8::splat(t)), z.0, z.0];
+                    let q = [b[e].wrapping_add(I32x8Avx2::splat(t)), z.1, z.1];
+                    assert_eq!(I32x8::inside(&p), I32x8Avx2::inside(&q));
+                }
+            }
+        }
+        assert!(
+            ins > 100 && outs > 100,
+            "all inside {ins}, all outside {outs}"
+        );
+    }
+
     #[test]
     fn small_roundings_equal_std() {
         let mut xs = vec![
