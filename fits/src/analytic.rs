@@ -31,7 +31,11 @@
 //! closed form's set-up with `e^{−τ}` and the Chebyshev coordinates; the Chebyshev sums;
 //! `Ψ` and the weights), then the rare pieces the tables do not cover, from a list; these
 //! loops are branch-free, so LLVM vectorises them four f64 wide in the AVX2 + FMA version
-//! that [`crate::simd::dispatch`] selects at run time. Nothing in stage 2 calls libm
+//! that [`crate::simd::dispatch`] selects at run time. The series is the exception:
+//! vectorised by LLVM, its loop broadcast each of its 67 constants into a register every
+//! vector, so on AVX2 + FMA it is [`crate::special::series_lanes`] (intrinsics, the
+//! constants memory operands from a run-time `SeriesLanes` in the scratch), else the
+//! portable loop. Nothing in stage 2 calls libm
 //! (`e^{−x}` is [`crate::special::exp_neg`], inlined), and no path fuses a multiply-add, so
 //! the batch gives `integrate_f32`'s bits (the `registry` test) and stage 2 needed no
 //! change of the maths: it computes `piece_weights` piece by piece, only in another order.
@@ -56,6 +60,8 @@ use crate::special::{
     closed_setup, closed_weights, exp_neg, one_minus_exp_neg, piece_weights, psi_closed,
     series_weights, taylor_one_minus_exp_neg,
 };
+#[cfg(target_arch = "x86_64")]
+use crate::special::{SeriesLanes, series_lanes};
 use crate::tf::TransferFunction;
 
 pub mod grid;
@@ -858,7 +864,13 @@ pub(crate) struct Scratch {
     sp: [f64; PIECES],
     sq: [f64; PIECES],
     st: [f64; PIECES],
-    sw: [PieceWeights; PIECES],
+    /// The thin pieces' weights (`front`, `back`, `transmittance`), apart for the lanes.
+    wf: [f64; PIECES],
+    wb: [f64; PIECES],
+    wt: [f64; PIECES],
+    /// The series' constants in four lanes ([`series_lanes`]).
+    #[cfg(target_arch = "x86_64")]
+    lanes: SeriesLanes,
     /// The other pieces, packed for the closed form (when [`stage2`] packs them).
     closed: [u32; PIECES],
     cp: [f64; PIECES],
@@ -890,7 +902,11 @@ impl Scratch {
             sp: [0.0; PIECES],
             sq: [0.0; PIECES],
             st: [0.0; PIECES],
-            sw: [PieceWeights::default(); PIECES],
+            wf: [0.0; PIECES],
+            wb: [0.0; PIECES],
+            wt: [0.0; PIECES],
+            #[cfg(target_arch = "x86_64")]
+            lanes: SeriesLanes::new(),
             closed: [0; PIECES],
             cp: [0.0; PIECES],
             cq: [0.0; PIECES],
@@ -1250,16 +1266,28 @@ impl Analytic {
 /// loops likewise cost 3.5 % (2.62 G), so they stop at `n`.
 #[inline(always)]
 fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
+    let n = n.min(PIECES);
     let (mut ns, mut nc) = (0, 0);
     for i in 0..n {
         let (p, q) = (pc.p[i], pc.q[i]);
         let tau = 0.5 * (p + q);
         pc.tau[i] = tau;
         let thin = tau < SERIES_DEPTH;
-        sc.series[ns] = i as u32;
-        (sc.sp[ns], sc.sq[ns], sc.st[ns]) = (p, q, tau);
-        sc.closed[nc] = i as u32;
-        (sc.cp[nc], sc.cq[nc], sc.ct[nc]) = (p, q, tau);
+        debug_assert!(ns <= i && nc <= i);
+        // SAFETY: `ns ≤ i` and `nc ≤ i` (each counts some of the pieces before `i`) and
+        // `i < n ≤ PIECES`, every array's length. Checked, the two indices cost four
+        // instructions a piece (LLVM does not see the bound).
+        #[allow(unsafe_code)]
+        unsafe {
+            *sc.series.get_unchecked_mut(ns) = i as u32;
+            *sc.sp.get_unchecked_mut(ns) = p;
+            *sc.sq.get_unchecked_mut(ns) = q;
+            *sc.st.get_unchecked_mut(ns) = tau;
+            *sc.closed.get_unchecked_mut(nc) = i as u32;
+            *sc.cp.get_unchecked_mut(nc) = p;
+            *sc.cq.get_unchecked_mut(nc) = q;
+            *sc.ct.get_unchecked_mut(nc) = tau;
+        }
         ns += thin as usize;
         nc += !thin as usize;
     }
@@ -1271,8 +1299,14 @@ fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
             &mut sc.cs,
             &mut sc.cw[..nc],
         );
-        for k in 0..nc {
-            pc.w[sc.closed[k] as usize] = sc.cw[k];
+        for (&i, &w) in sc.closed[..nc].iter().zip(&sc.cw[..nc]) {
+            let i = i as usize;
+            debug_assert!(i < n);
+            // SAFETY: the packing loop above wrote `closed[k] = i` with `i < n ≤ PIECES`.
+            #[allow(unsafe_code)]
+            unsafe {
+                *pc.w.get_unchecked_mut(i) = w
+            };
         }
     } else {
         closed_form(
@@ -1288,12 +1322,56 @@ fn stage2(pc: &mut Pieces, sc: &mut Scratch, n: usize) {
     // (harmless: arithmetic only) and are never scattered. Iterators over the slices:
     // indexed, the bounds check made LLVM keep a scalar epilogue.
     let n4 = ns.next_multiple_of(4);
-    let ins = sc.sp[..n4].iter().zip(&sc.sq[..n4]).zip(&sc.st[..n4]);
-    for (w, ((&p, &q), &tau)) in sc.sw[..n4].iter_mut().zip(ins) {
-        *w = series_weights(p, q, tau);
+    series(sc, n4);
+    let ws = sc.wf[..ns].iter().zip(&sc.wb[..ns]).zip(&sc.wt[..ns]);
+    for (&i, ((&front, &back), &transmittance)) in sc.series[..ns].iter().zip(ws) {
+        let w = PieceWeights {
+            front,
+            back,
+            transmittance,
+        };
+        let i = i as usize;
+        debug_assert!(i < n);
+        // SAFETY: the packing loop above wrote `series[k] = i` with `i < n ≤ PIECES`.
+        #[allow(unsafe_code)]
+        unsafe {
+            *pc.w.get_unchecked_mut(i) = w
+        };
     }
-    for k in 0..ns {
-        pc.w[sc.series[k] as usize] = sc.sw[k];
+}
+
+/// [`series_weights`] of the packed thin pieces `0..n4` of `sc` (`n4` a multiple of 4)
+/// into `sc.wf`, `sc.wb`, `sc.wt`: [`series_lanes`] where the CPU has AVX2 and FMA (its
+/// constants memory operands: as compile-time constants, LLVM's vectorised loop broadcast
+/// each of them into a register, 67 a vector), else the portable loop (vectorised by LLVM).
+/// The same operations per piece either way, so the same bits.
+#[inline(always)]
+fn series(sc: &mut Scratch, n4: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        #[allow(unsafe_code)]
+        unsafe {
+            series_lanes(
+                &sc.lanes, n4, &sc.sp, &sc.sq, &sc.st, &mut sc.wf, &mut sc.wb, &mut sc.wt,
+            )
+        };
+        return;
+    }
+    series_portable(sc, n4);
+}
+
+/// [`series`]' portable loop.
+#[inline(always)]
+fn series_portable(sc: &mut Scratch, n4: usize) {
+    let ins = sc.sp[..n4].iter().zip(&sc.sq[..n4]).zip(&sc.st[..n4]);
+    let outs = sc.wf[..n4]
+        .iter_mut()
+        .zip(&mut sc.wb[..n4])
+        .zip(&mut sc.wt[..n4]);
+    for (((f, b), t), ((&p, &q), &tau)) in outs.zip(ins) {
+        let w = series_weights(p, q, tau);
+        (*f, *b, *t) = (w.front, w.back, w.transmittance);
     }
 }
 

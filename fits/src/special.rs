@@ -513,6 +513,138 @@ fn series_row<const K: usize>(p: f64) -> f64 {
     acc
 }
 
+/// The constants of [`series_lanes`], each in four lanes, read from memory at run time (as
+/// `partial`'s `LaneConsts`): as compile-time constants LLVM broadcast each of the 67 into a
+/// register inside the vectorised loop of [`series_weights`] (`vbroadcastsd` from the
+/// constant pool, one a constant a vector); read from here, each is a memory operand.
+#[repr(C, align(32))]
+pub(crate) struct SeriesLanes {
+    /// `SERIES_PQ[k][j]` in four lanes.
+    pq: [[[f64; 4]; SERIES_ORDER + 1]; SERIES_ORDER + 1],
+    /// `1/n` for `n` in `2..=EXPM1_TERMS`, at `n − 2`.
+    inv_int: [[f64; 4]; EXPM1_TERMS - 1],
+    one: [f64; 4],
+}
+
+impl SeriesLanes {
+    pub(crate) fn new() -> Self {
+        let mut pq = [[[0.0; 4]; SERIES_ORDER + 1]; SERIES_ORDER + 1];
+        for (row, c) in pq.iter_mut().zip(&SERIES_PQ) {
+            for (lanes, &c) in row.iter_mut().zip(c) {
+                *lanes = [c; 4];
+            }
+        }
+        let mut inv_int = [[0.0; 4]; EXPM1_TERMS - 1];
+        for (n, lanes) in (2..=EXPM1_TERMS).zip(&mut inv_int) {
+            *lanes = [INV_INT[n]; 4];
+        }
+        SeriesLanes {
+            pq,
+            inv_int,
+            one: [1.0; 4],
+        }
+    }
+}
+
+/// [`series_weights`] for the pieces `0..n4` of `p`, `q`, `tau` (`n4` a multiple of 4, at
+/// most every slice's length), four a register: the weights' `front`, `back` and
+/// `transmittance` into `front`, `back`, `trans`. Each lane [`taylor_one_minus_exp_neg`]'s,
+/// [`series_front`]'s and the clamp's operations in their order (no fused multiply-add; the
+/// clamp as `vmaxpd`/`vminpd` with the operands in the order that gives
+/// [`clamp_keep_nan`]'s result for `−0` and NaN), so the same bits (test
+/// `series_lanes_equal_series_weights`); the constants are [`SeriesLanes`]' memory operands.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn series_lanes(
+    c: &SeriesLanes,
+    n4: usize,
+    p: &[f64],
+    q: &[f64],
+    tau: &[f64],
+    front: &mut [f64],
+    back: &mut [f64],
+    trans: &mut [f64],
+) {
+    use std::arch::x86_64::*;
+    let n4 = n4
+        .min(p.len())
+        .min(q.len())
+        .min(tau.len())
+        .min(front.len())
+        .min(back.len())
+        .min(trans.len());
+    let ld = |v: &[f64]| -> __m256d {
+        let v: &[f64; 4] = v.try_into().expect("4 lanes");
+        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_loadu_pd(v.as_ptr())
+        }
+    };
+    let st = |v: &mut [f64], x: __m256d| {
+        let v: &mut [f64; 4] = v.try_into().expect("4 lanes");
+        // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_pd(v.as_mut_ptr(), x)
+        }
+    };
+    let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+    const N: usize = SERIES_ORDER;
+    let mut k = 0;
+    while k + 4 <= n4 {
+        // Opaque per vector: else LLVM loaded every constant before the loop and spilled
+        // them to the stack (128 moves a call, for a loop of ~8 vectors in the f64 batch).
+        let c = std::hint::black_box(c);
+        let (pv, qv, x) = (ld(&p[k..k + 4]), ld(&q[k..k + 4]), ld(&tau[k..k + 4]));
+        let one = ld(&c.one);
+        // `taylor_one_minus_exp_neg`: `h = 1 − x·(1/n)·h` from `n = 13` down to 2 (the
+        // first `·h` is by 1, exact), then `x·h`.
+        let mut h = sub(one, mul(x, ld(&c.inv_int[EXPM1_TERMS - 2])));
+        for m in (0..EXPM1_TERMS - 2).rev() {
+            h = sub(one, mul(mul(x, ld(&c.inv_int[m])), h));
+        }
+        let alpha = mul(x, h);
+        // `series_front`: `r = r·q + row_K(p)` from `K = N` down to 0, `r` from 0; each row
+        // Horner in `p` from `SERIES_PQ[K][N − K]` down.
+        // Written out row by row (as `series_front`): as a loop over rows, LLVM kept it
+        // rolled.
+        macro_rules! row {
+            ($k:literal) => {{
+                let row = &c.pq[$k];
+                let mut acc = ld(&row[N - $k]);
+                let mut j = N - $k;
+                while j > 0 {
+                    j -= 1;
+                    acc = add(mul(acc, pv), ld(&row[j]));
+                }
+                acc
+            }};
+        }
+        const _: () = assert!(SERIES_ORDER == 9, "series_lanes is written out for order 9");
+        let mut r = _mm256_setzero_pd();
+        r = add(mul(r, qv), row!(9));
+        r = add(mul(r, qv), row!(8));
+        r = add(mul(r, qv), row!(7));
+        r = add(mul(r, qv), row!(6));
+        r = add(mul(r, qv), row!(5));
+        r = add(mul(r, qv), row!(4));
+        r = add(mul(r, qv), row!(3));
+        r = add(mul(r, qv), row!(2));
+        r = add(mul(r, qv), row!(1));
+        r = add(mul(r, qv), row!(0));
+        // `clamp_keep_nan(r, 0, α)`: `vmaxpd(lo, x)` is `x < lo ? lo : x`, `vminpd(hi, x)`
+        // `x > hi ? hi : x` (the second operand where unordered or equal).
+        let f = _mm256_min_pd(alpha, _mm256_max_pd(_mm256_setzero_pd(), r));
+        st(&mut front[k..k + 4], f);
+        st(&mut back[k..k + 4], sub(alpha, f));
+        st(&mut trans[k..k + 4], sub(one, alpha));
+        k += 4;
+    }
+}
+
 /// `SERIES_PQ[k][j]`: the coefficient of `p^j·q^k` in the series for `1 − Ψ`
 /// (`SERIES_W[j+k][k]`, zero outside `1 ≤ j + k ≤ N`).
 const SERIES_PQ: [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] = {
@@ -586,6 +718,56 @@ const fn series_coefficients() -> [[f64; SERIES_ORDER + 1]; SERIES_ORDER + 1] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`series_lanes`] gives [`series_weights`]' bits over thin pieces: zero, subnormal
+    /// and tiny depths, equal and unequal ends, up to just below [`SERIES_DEPTH`].
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn series_lanes_equal_series_weights() {
+        if !crate::simd::avx2_fma() {
+            return;
+        }
+        let below = f64::from_bits(SERIES_DEPTH.to_bits() - 1);
+        let mut pq = vec![(0.0, 0.0), (5e-324, 0.0), (0.0, 1e-300), (1e-9, 2e-9)];
+        pq.extend([
+            (0.0, 2.0 * below),
+            (2.0 * below, 0.0),
+            (below, below),
+            (0.1, 0.0),
+        ]);
+        let mut state: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..4000 {
+            let scale = 10f64.powf(-12.0 * rnd());
+            let (p, q) = (0.125 * scale * rnd(), 0.125 * scale * rnd());
+            pq.push((p, q));
+        }
+        pq.retain(|&(p, q)| 0.5 * (p + q) < SERIES_DEPTH);
+        let n4 = pq.len().next_multiple_of(4);
+        let mut p: Vec<f64> = pq.iter().map(|v| v.0).collect();
+        let mut q: Vec<f64> = pq.iter().map(|v| v.1).collect();
+        p.resize(n4, 0.0);
+        q.resize(n4, 0.0);
+        let tau: Vec<f64> = p.iter().zip(&q).map(|(p, q)| 0.5 * (p + q)).collect();
+        let (mut f, mut b, mut t) = (vec![0.0; n4], vec![0.0; n4], vec![0.0; n4]);
+        let c = SeriesLanes::new();
+        // SAFETY: the CPU has AVX2 and FMA (checked above).
+        #[allow(unsafe_code)]
+        unsafe {
+            series_lanes(&c, n4, &p, &q, &tau, &mut f, &mut b, &mut t)
+        };
+        for i in 0..pq.len() {
+            let w = series_weights(p[i], q[i], tau[i]);
+            let got = [f[i], b[i], t[i]].map(f64::to_bits);
+            let want = [w.front, w.back, w.transmittance].map(f64::to_bits);
+            assert_eq!(got, want, "p = {}, q = {}", p[i], q[i]);
+        }
+    }
 
     /// Ψ by composite Simpson on 20001 points (smooth, moderate cases only).
     fn psi_simpson(p: f64, q: f64) -> f64 {
