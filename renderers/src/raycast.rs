@@ -856,7 +856,10 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
     // Steps and recovered steps of this ray; a batch that terminates the ray resets them
     // to their values at its terminating segment.
     let (mut steps_ray, mut recovered_ray) = (0u32, 0u32);
-    batch.start();
+    // The batch's length and capacity in locals (registers), not reloaded and stored
+    // through `batch` every cell.
+    let mut len = 0usize;
+    let mut cap = RAY_BATCH_FIRST;
     'runs: loop {
         runs += 1;
         let h = hits[cur];
@@ -881,13 +884,17 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
                     (0.0, s_in + f * (s_out - s_in))
                 };
                 let l = t_out - t0;
-                if l > 0.0
-                    && batch.push([s0, s_out, l], steps_ray, recovered_ray)
-                    && let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st)
-                {
-                    (steps_ray, recovered_ray) = at;
-                    terminated = true;
-                    break 'runs;
+                if l > 0.0 {
+                    batch.put(len, [s0, s_out, l], steps_ray, recovered_ray);
+                    len += 1;
+                    if len == cap
+                        && let Some(at) =
+                            batch.flush(&mut len, &mut cap, sc.method, &mut acc, sc.termination, st)
+                    {
+                        (steps_ray, recovered_ray) = at;
+                        terminated = true;
+                        break 'runs;
+                    }
                 }
             }
             let nb = sc.cell(tet).n[g & 3];
@@ -905,7 +912,7 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
         };
         // The run's segments before its end decides anything (a ray that terminates in
         // them never got stuck or re-entered).
-        if let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st) {
+        if let Some(at) = batch.flush(&mut len, &mut cap, sc.method, &mut acc, sc.termination, st) {
             (steps_ray, recovered_ray) = at;
             terminated = true;
             break 'runs;
@@ -961,8 +968,6 @@ struct SegmentBatch {
     /// The ray's step and recovered-step counts after each segment's step.
     counts: [(u32, u32); RAY_BATCH],
     out: [Rgba; RAY_BATCH],
-    len: usize,
-    cap: usize,
 }
 
 impl SegmentBatch {
@@ -971,47 +976,45 @@ impl SegmentBatch {
             segs: [[0.0; 3]; RAY_BATCH],
             counts: [(0, 0); RAY_BATCH],
             out: [Rgba::ZERO; RAY_BATCH],
-            len: 0,
-            cap: RAY_BATCH_FIRST,
         })
     }
 
-    /// A new ray: empty, first batch short.
+    /// Stores segment `[sf, sb, l]` at index `n` (the batch's length, kept by the caller
+    /// with its capacity: a ray starts with length 0 and capacity [`RAY_BATCH_FIRST`], and
+    /// flushes once the length reaches the capacity) with the ray's counts after its step.
     #[inline(always)]
-    fn start(&mut self) {
-        self.len = 0;
-        self.cap = RAY_BATCH_FIRST;
+    fn put(&mut self, n: usize, seg: [f64; 3], steps: u32, recovered: u32) {
+        debug_assert!(n < RAY_BATCH);
+        // SAFETY: `n` is below the capacity (the caller flushes when it reaches it), which
+        // is at most `RAY_BATCH` (`flush` doubles it up to that), the arrays' length.
+        #[allow(unsafe_code)]
+        unsafe {
+            *self.segs.get_unchecked_mut(n) = seg;
+            *self.counts.get_unchecked_mut(n) = (steps, recovered);
+        }
     }
 
-    /// Adds segment `[sf, sb, l]` with the ray's counts after its step; true when the
-    /// batch is full (flush it).
-    #[inline(always)]
-    fn push(&mut self, seg: [f64; 3], steps: u32, recovered: u32) -> bool {
-        // `len` read once (else it is reloaded after each store, which might alias it).
-        let n = self.len;
-        self.segs[n] = seg;
-        self.counts[n] = (steps, recovered);
-        self.len = n + 1;
-        n + 1 == self.cap
-    }
-
-    /// Integrates the waiting segments and composites them behind `acc` in order, counting
-    /// segments and non-finite ones; at the first that takes the transmittance below
-    /// `termination`, stops and returns the ray's counts after that segment's step.
+    /// Integrates the `len` waiting segments and composites them behind `acc` in order,
+    /// counting segments and non-finite ones; at the first that takes the transmittance
+    /// below `termination`, stops and returns the ray's counts after that segment's step.
+    /// Empties the batch (`len` 0) and, where it held any, doubles `cap` up to
+    /// [`RAY_BATCH`].
     #[inline(always)]
     fn flush<M: SegmentMethod>(
         &mut self,
+        len: &mut usize,
+        cap: &mut usize,
         method: &M,
         acc: &mut Acc,
         termination: f64,
         st: &mut RaycastStats,
     ) -> Option<(u32, u32)> {
-        let n = self.len;
+        let n = *len;
         if n == 0 {
             return None;
         }
-        self.len = 0;
-        self.cap = (2 * self.cap).min(RAY_BATCH);
+        *len = 0;
+        *cap = (2 * *cap).min(RAY_BATCH);
         method.integrate_batch_f64(&self.segs[..n], &mut self.out[..n]);
         // The accumulator and the count in locals (registers) while compositing.
         let mut a = *acc;
