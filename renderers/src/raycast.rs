@@ -868,7 +868,9 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
         let mut f_in = bf.face as usize;
         let mut t_in = h.t;
         let mut s_in = h.s;
-        let mut steps = 0u32;
+        // The run's step limit on the ray's count (one counter a cell, not two): the run's
+        // own count `steps_ray − start` reaches `max_steps` where `steps_ray` reaches it.
+        let limit = steps_ray.saturating_add(sc.max_steps);
         let mut carry = Carry::NONE;
         let (t_out_run, stuck_run) = loop {
             let (g, t_out, s_out, ok) =
@@ -905,8 +907,7 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
             tet = nb >> 2;
             t_in = t_out;
             s_in = s_out;
-            steps += 1;
-            if steps >= sc.max_steps {
+            if steps_ray >= limit {
                 break (t_out, true);
             }
         };
@@ -1188,9 +1189,50 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
 
 /// [`exit_from`] where one of the three edges through vertex `N` is zero: each evaluated
 /// with its tie-break ([`Frame::edge`]), then as [`exit_fast`].
-#[inline(never)]
+///
+/// Out of line as [`exit_slow_out`], which returns the depth and scalar in registers and
+/// the face and flag through `go` (a returned `(usize, f64, f64, bool)` goes through
+/// memory, and with it every fast path's result: ~5 instructions a cell).
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn exit_slow<const N: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tv: &[u32; 4],
+    p: &[&Pt; 4],
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+) -> (usize, f64, f64, bool) {
+    let mut go = (0, false);
+    let (t, s) = exit_slow_out::<N, F, M>(sc, r, tv, p, tet, t_in, s_in, carry, &mut go);
+    (go.0, t, s, go.1)
+}
+
+/// [`exit_slow`]'s body, out of line: depth and scalar returned, face and flag in `go`.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn exit_slow_out<const N: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tv: &[u32; 4],
+    p: &[&Pt; 4],
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+    go: &mut (usize, bool),
+) -> (f64, f64) {
+    let (g, t, s, ok) = exit_slow_in::<N, F, M>(sc, r, tv, p, tet, t_in, s_in, carry);
+    *go = (g, ok);
+    (t, s)
+}
+
+/// [`exit_slow`]'s decision.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn exit_slow_in<const N: usize, F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tv: &[u32; 4],
@@ -1278,10 +1320,44 @@ fn exit_via<const N: usize, const C: usize, F: Frame, M, const V: bool>(
 }
 
 /// [`exit`] from all six edges: the face whose three edges pass, or where rounding leaves
-/// none (or two), [`best_face`].
+/// none (or two), [`best_face`]. Out of line as [`exit_all_out`] (see [`exit_slow`]).
+#[inline(always)]
+fn exit_all<F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    f_in: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+) -> (usize, f64, f64, bool) {
+    let mut go = (0, false);
+    let (t, s) = exit_all_out::<F, M>(sc, r, tet, f_in, t_in, s_in, carry, &mut go);
+    (go.0, t, s, go.1)
+}
+
+/// [`exit_all`]'s body, out of line: depth and scalar returned, face and flag in `go`.
 #[cold]
 #[inline(never)]
-fn exit_all<F: Frame, M>(
+#[allow(clippy::too_many_arguments)]
+fn exit_all_out<F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    f_in: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+    go: &mut (usize, bool),
+) -> (f64, f64) {
+    let (g, t, s, ok) = exit_all_in::<F, M>(sc, r, tet, f_in, t_in, s_in, carry);
+    *go = (g, ok);
+    (t, s)
+}
+
+/// [`exit_all`]'s decision.
+#[inline(always)]
+fn exit_all_in<F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tet: usize,
