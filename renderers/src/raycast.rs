@@ -1184,7 +1184,7 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
             _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
         };
     }
-    exit_slow::<N, F, M>(sc, r, &tv, &p, tet, t_in, s_in, carry)
+    exit_slow::<N, F, M>(sc, r, tet, t_in, s_in, carry)
 }
 
 /// [`exit_from`] where one of the three edges through vertex `N` is zero: each evaluated
@@ -1194,37 +1194,35 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
 /// the face and flag through `go` (a returned `(usize, f64, f64, bool)` goes through
 /// memory, and with it every fast path's result: ~5 instructions a cell).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn exit_slow<const N: usize, F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
-    tv: &[u32; 4],
-    p: &[&Pt; 4],
     tet: usize,
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
 ) -> (usize, f64, f64, bool) {
     let mut go = (0, false);
-    let (t, s) = exit_slow_out::<N, F, M>(sc, r, tv, p, tet, t_in, s_in, carry, &mut go);
+    let (t, s) = exit_slow_out::<N, F, M>(sc, r, tet, t_in, s_in, carry, &mut go);
     (go.0, t, s, go.1)
 }
 
 /// [`exit_slow`]'s body, out of line: depth and scalar returned, face and flag in `go`.
+/// The cell's points are read again here rather than passed by reference (which kept
+/// them in memory on the fast path too: ~8 instructions a cell).
 #[inline(never)]
-#[allow(clippy::too_many_arguments)]
 fn exit_slow_out<const N: usize, F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
-    tv: &[u32; 4],
-    p: &[&Pt; 4],
     tet: usize,
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
     go: &mut (usize, bool),
 ) -> (f64, f64) {
-    let (g, t, s, ok) = exit_slow_in::<N, F, M>(sc, r, tv, p, tet, t_in, s_in, carry);
+    let tv = sc.cell(tet as u32).v;
+    let p = points(sc, &tv);
+    let (g, t, s, ok) = exit_slow_in::<N, F, M>(sc, r, &tv, &p, tet, t_in, s_in, carry);
     *go = (g, ok);
     (t, s)
 }
@@ -1677,7 +1675,6 @@ mod tests {
                         };
                         let mut cb = Carry::NONE;
                         let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb);
-                        let p = tet_points(&sc, tet);
                         // The edges in AVX registers where the CPU allows, as the baseline
                         // does, and one by one.
                         let avx = fits::simd::avx2_fma();
@@ -1697,16 +1694,10 @@ mod tests {
                                 ("portable", _) => {
                                     exit::<F, (), false>(&sc, &r, tet, f_in, t_in, s_in, c)
                                 }
-                                (_, 0) => {
-                                    exit_slow::<0, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
-                                }
-                                (_, 1) => {
-                                    exit_slow::<1, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
-                                }
-                                (_, 2) => {
-                                    exit_slow::<2, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
-                                }
-                                _ => exit_slow::<3, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c),
+                                (_, 0) => exit_slow::<0, F, ()>(&sc, &r, tet, t_in, s_in, c),
+                                (_, 1) => exit_slow::<1, F, ()>(&sc, &r, tet, t_in, s_in, c),
+                                (_, 2) => exit_slow::<2, F, ()>(&sc, &r, tet, t_in, s_in, c),
+                                _ => exit_slow::<3, F, ()>(&sc, &r, tet, t_in, s_in, c),
                             };
                             assert_eq!(
                                 (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
