@@ -873,9 +873,18 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
         let limit = steps_ray.saturating_add(sc.max_steps);
         let mut carry = Carry::NONE;
         let (t_out_run, stuck_run) = loop {
-            let (g, t_out, s_out, ok) =
-                exit::<F, M, V>(sc, &r, tet as usize, f_in, t_in, s_in, &mut carry);
-            recovered_ray += !ok as u32;
+            // A recovered step (flag false) is counted where the flag can be false
+            // (`exit_all`, `exit_slow`), not on the fast paths' merged result.
+            let (g, t_out, s_out, _) = exit::<F, M, V>(
+                sc,
+                &r,
+                tet as usize,
+                f_in,
+                t_in,
+                s_in,
+                &mut carry,
+                &mut recovered_ray,
+            );
             steps_ray += 1;
             // Clip to the part in front of the ray origin.
             if t_out > 0.0 {
@@ -1075,6 +1084,7 @@ fn composite(acc: &mut Acc, seg: Rgba) {
 /// not evaluated again where the cell before left its value in `carry` ([`Carry`]);
 /// `carry` is then set to this cell's exit face.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn exit<F: Frame, M, const V: bool>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
@@ -1083,12 +1093,13 @@ fn exit<F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     match f_in {
-        0 => exit_from::<0, F, M, V>(sc, r, tet, t_in, s_in, carry),
-        1 => exit_from::<1, F, M, V>(sc, r, tet, t_in, s_in, carry),
-        2 => exit_from::<2, F, M, V>(sc, r, tet, t_in, s_in, carry),
-        _ => exit_from::<3, F, M, V>(sc, r, tet, t_in, s_in, carry),
+        0 => exit_from::<0, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
+        1 => exit_from::<1, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
+        2 => exit_from::<2, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
+        _ => exit_from::<3, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
     }
 }
 
@@ -1171,6 +1182,7 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let tv = sc.cell(tet as u32).v;
     let p = points(sc, &tv);
@@ -1178,13 +1190,13 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
     let (s, bits, signed) = F::edges_from::<V>(r, p[N], [p[o[0]], p[o[1]], p[o[2]]]);
     if signed {
         return match FAST[N].mask[bits as usize & 7] {
-            1 => exit_fast::<N, 0, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            2 => exit_fast::<N, 1, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            4 => exit_fast::<N, 2, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
+            1 => exit_fast::<N, 0, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry, rec),
+            2 => exit_fast::<N, 1, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry, rec),
+            4 => exit_fast::<N, 2, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry, rec),
+            _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry, rec),
         };
     }
-    exit_slow::<N, F, M>(sc, r, tet, t_in, s_in, carry)
+    exit_slow::<N, F, M>(sc, r, tet, t_in, s_in, carry, rec)
 }
 
 /// [`exit_from`] where one of the three edges through vertex `N` is zero: each evaluated
@@ -1201,9 +1213,11 @@ fn exit_slow<const N: usize, F: Frame, M>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let mut go = (0, false);
     let (t, s) = exit_slow_out::<N, F, M>(sc, r, tet, t_in, s_in, carry, &mut go);
+    *rec += !go.1 as u32;
     (go.0, t, s, go.1)
 }
 
@@ -1222,7 +1236,10 @@ fn exit_slow_out<const N: usize, F: Frame, M>(
 ) -> (f64, f64) {
     let tv = sc.cell(tet as u32).v;
     let p = points(sc, &tv);
-    let (g, t, s, ok) = exit_slow_in::<N, F, M>(sc, r, &tv, &p, tet, t_in, s_in, carry);
+    // Counted by `exit_slow` from the flag (`go`), not here.
+    let mut uncounted = 0;
+    let (g, t, s, ok) =
+        exit_slow_in::<N, F, M>(sc, r, &tv, &p, tet, t_in, s_in, carry, &mut uncounted);
     *go = (g, ok);
     (t, s)
 }
@@ -1239,6 +1256,7 @@ fn exit_slow_in<const N: usize, F: Frame, M>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let plan = &PLANS[N];
     let mut val = [0.0f64; 12];
@@ -1254,10 +1272,10 @@ fn exit_slow_in<const N: usize, F: Frame, M>(
     // One candidate left: its own copy of the rest, where every edge index is a constant
     // (so the edge values stay in registers instead of an indexed array on the stack).
     match mask {
-        1 => exit_via::<N, 0, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        2 => exit_via::<N, 1, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        4 => exit_via::<N, 2, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
+        1 => exit_via::<N, 0, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec),
+        2 => exit_via::<N, 1, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec),
+        4 => exit_via::<N, 2, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec),
+        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry, rec),
     }
 }
 
@@ -1276,13 +1294,14 @@ fn exit_fast<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let mut val = [0.0f64; 12];
     for &(d, lane, neg) in &FAST[N].own[C] {
         val[d] = if neg { -s[lane] } else { s[lane] };
     }
     let pass = [false; 12];
-    exit_via::<N, C, F, M, V>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry)
+    exit_via::<N, C, F, M, V>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec)
 }
 
 /// [`exit_from`] once the three edges through vertex `N` left candidate `C` alone: its
@@ -1301,6 +1320,7 @@ fn exit_via<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let g = CANDIDATES[N][C];
     let e = PLANS[N].entry[C];
@@ -1314,12 +1334,13 @@ fn exit_via<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     if pass[e] {
         return exit_point::<F, V>(r, tv, p, &val, g, t_in, s_in, true, carry);
     }
-    exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry)
+    exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry, rec)
 }
 
 /// [`exit`] from all six edges: the face whose three edges pass, or where rounding leaves
 /// none (or two), [`best_face`]. Out of line as [`exit_all_out`] (see [`exit_slow`]).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn exit_all<F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
@@ -1328,9 +1349,11 @@ fn exit_all<F: Frame, M>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let mut go = (0, false);
     let (t, s) = exit_all_out::<F, M>(sc, r, tet, f_in, t_in, s_in, carry, &mut go);
+    *rec += !go.1 as u32;
     (go.0, t, s, go.1)
 }
 
@@ -1674,7 +1697,7 @@ mod tests {
                             w: [val[dir[1] ^ 1], val[dir[2] ^ 1], val[dir[0] ^ 1]],
                         };
                         let mut cb = Carry::NONE;
-                        let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb);
+                        let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb, &mut 0);
                         // The edges in AVX registers where the CPU allows, as the baseline
                         // does, and one by one.
                         let avx = fits::simd::avx2_fma();
@@ -1689,15 +1712,21 @@ mod tests {
                             let c = &mut ca;
                             let a = match (mode, f_in) {
                                 ("avx", _) => {
-                                    exit::<F, (), true>(&sc, &r, tet, f_in, t_in, s_in, c)
+                                    exit::<F, (), true>(&sc, &r, tet, f_in, t_in, s_in, c, &mut 0)
                                 }
                                 ("portable", _) => {
-                                    exit::<F, (), false>(&sc, &r, tet, f_in, t_in, s_in, c)
+                                    exit::<F, (), false>(&sc, &r, tet, f_in, t_in, s_in, c, &mut 0)
                                 }
-                                (_, 0) => exit_slow::<0, F, ()>(&sc, &r, tet, t_in, s_in, c),
-                                (_, 1) => exit_slow::<1, F, ()>(&sc, &r, tet, t_in, s_in, c),
-                                (_, 2) => exit_slow::<2, F, ()>(&sc, &r, tet, t_in, s_in, c),
-                                _ => exit_slow::<3, F, ()>(&sc, &r, tet, t_in, s_in, c),
+                                (_, 0) => {
+                                    exit_slow::<0, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0)
+                                }
+                                (_, 1) => {
+                                    exit_slow::<1, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0)
+                                }
+                                (_, 2) => {
+                                    exit_slow::<2, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0)
+                                }
+                                _ => exit_slow::<3, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0),
                             };
                             assert_eq!(
                                 (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
