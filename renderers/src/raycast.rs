@@ -856,7 +856,10 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
     // Steps and recovered steps of this ray; a batch that terminates the ray resets them
     // to their values at its terminating segment.
     let (mut steps_ray, mut recovered_ray) = (0u32, 0u32);
-    batch.start();
+    // The batch's length and capacity in locals (registers), not reloaded and stored
+    // through `batch` every cell.
+    let mut len = 0usize;
+    let mut cap = RAY_BATCH_FIRST;
     'runs: loop {
         runs += 1;
         let h = hits[cur];
@@ -865,12 +868,23 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
         let mut f_in = bf.face as usize;
         let mut t_in = h.t;
         let mut s_in = h.s;
-        let mut steps = 0u32;
+        // The run's step limit on the ray's count (one counter a cell, not two): the run's
+        // own count `steps_ray − start` reaches `max_steps` where `steps_ray` reaches it.
+        let limit = steps_ray.saturating_add(sc.max_steps);
         let mut carry = Carry::NONE;
         let (t_out_run, stuck_run) = loop {
-            let (g, t_out, s_out, ok) =
-                exit::<F, M, V>(sc, &r, tet as usize, f_in, t_in, s_in, &mut carry);
-            recovered_ray += !ok as u32;
+            // A recovered step (flag false) is counted where the flag can be false
+            // (`exit_all`, `exit_slow`), not on the fast paths' merged result.
+            let (g, t_out, s_out, _) = exit::<F, M, V>(
+                sc,
+                &r,
+                tet as usize,
+                f_in,
+                t_in,
+                s_in,
+                &mut carry,
+                &mut recovered_ray,
+            );
             steps_ray += 1;
             // Clip to the part in front of the ray origin.
             if t_out > 0.0 {
@@ -881,13 +895,17 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
                     (0.0, s_in + f * (s_out - s_in))
                 };
                 let l = t_out - t0;
-                if l > 0.0
-                    && batch.push([s0, s_out, l], steps_ray, recovered_ray)
-                    && let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st)
-                {
-                    (steps_ray, recovered_ray) = at;
-                    terminated = true;
-                    break 'runs;
+                if l > 0.0 {
+                    batch.put(len, [s0, s_out, l], steps_ray, recovered_ray);
+                    len += 1;
+                    if len == cap
+                        && let Some(at) =
+                            batch.flush(&mut len, &mut cap, sc.method, &mut acc, sc.termination, st)
+                    {
+                        (steps_ray, recovered_ray) = at;
+                        terminated = true;
+                        break 'runs;
+                    }
                 }
             }
             let nb = sc.cell(tet).n[g & 3];
@@ -898,14 +916,13 @@ fn trace<M: SegmentMethod, F: Frame, const V: bool>(
             tet = nb >> 2;
             t_in = t_out;
             s_in = s_out;
-            steps += 1;
-            if steps >= sc.max_steps {
+            if steps_ray >= limit {
                 break (t_out, true);
             }
         };
         // The run's segments before its end decides anything (a ray that terminates in
         // them never got stuck or re-entered).
-        if let Some(at) = batch.flush(sc.method, &mut acc, sc.termination, st) {
+        if let Some(at) = batch.flush(&mut len, &mut cap, sc.method, &mut acc, sc.termination, st) {
             (steps_ray, recovered_ray) = at;
             terminated = true;
             break 'runs;
@@ -961,8 +978,6 @@ struct SegmentBatch {
     /// The ray's step and recovered-step counts after each segment's step.
     counts: [(u32, u32); RAY_BATCH],
     out: [Rgba; RAY_BATCH],
-    len: usize,
-    cap: usize,
 }
 
 impl SegmentBatch {
@@ -971,47 +986,45 @@ impl SegmentBatch {
             segs: [[0.0; 3]; RAY_BATCH],
             counts: [(0, 0); RAY_BATCH],
             out: [Rgba::ZERO; RAY_BATCH],
-            len: 0,
-            cap: RAY_BATCH_FIRST,
         })
     }
 
-    /// A new ray: empty, first batch short.
+    /// Stores segment `[sf, sb, l]` at index `n` (the batch's length, kept by the caller
+    /// with its capacity: a ray starts with length 0 and capacity [`RAY_BATCH_FIRST`], and
+    /// flushes once the length reaches the capacity) with the ray's counts after its step.
     #[inline(always)]
-    fn start(&mut self) {
-        self.len = 0;
-        self.cap = RAY_BATCH_FIRST;
+    fn put(&mut self, n: usize, seg: [f64; 3], steps: u32, recovered: u32) {
+        debug_assert!(n < RAY_BATCH);
+        // SAFETY: `n` is below the capacity (the caller flushes when it reaches it), which
+        // is at most `RAY_BATCH` (`flush` doubles it up to that), the arrays' length.
+        #[allow(unsafe_code)]
+        unsafe {
+            *self.segs.get_unchecked_mut(n) = seg;
+            *self.counts.get_unchecked_mut(n) = (steps, recovered);
+        }
     }
 
-    /// Adds segment `[sf, sb, l]` with the ray's counts after its step; true when the
-    /// batch is full (flush it).
-    #[inline(always)]
-    fn push(&mut self, seg: [f64; 3], steps: u32, recovered: u32) -> bool {
-        // `len` read once (else it is reloaded after each store, which might alias it).
-        let n = self.len;
-        self.segs[n] = seg;
-        self.counts[n] = (steps, recovered);
-        self.len = n + 1;
-        n + 1 == self.cap
-    }
-
-    /// Integrates the waiting segments and composites them behind `acc` in order, counting
-    /// segments and non-finite ones; at the first that takes the transmittance below
-    /// `termination`, stops and returns the ray's counts after that segment's step.
+    /// Integrates the `len` waiting segments and composites them behind `acc` in order,
+    /// counting segments and non-finite ones; at the first that takes the transmittance
+    /// below `termination`, stops and returns the ray's counts after that segment's step.
+    /// Empties the batch (`len` 0) and, where it held any, doubles `cap` up to
+    /// [`RAY_BATCH`].
     #[inline(always)]
     fn flush<M: SegmentMethod>(
         &mut self,
+        len: &mut usize,
+        cap: &mut usize,
         method: &M,
         acc: &mut Acc,
         termination: f64,
         st: &mut RaycastStats,
     ) -> Option<(u32, u32)> {
-        let n = self.len;
+        let n = *len;
         if n == 0 {
             return None;
         }
-        self.len = 0;
-        self.cap = (2 * self.cap).min(RAY_BATCH);
+        *len = 0;
+        *cap = (2 * *cap).min(RAY_BATCH);
         method.integrate_batch_f64(&self.segs[..n], &mut self.out[..n]);
         // The accumulator and the count in locals (registers) while compositing.
         let mut a = *acc;
@@ -1071,6 +1084,7 @@ fn composite(acc: &mut Acc, seg: Rgba) {
 /// not evaluated again where the cell before left its value in `carry` ([`Carry`]);
 /// `carry` is then set to this cell's exit face.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn exit<F: Frame, M, const V: bool>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
@@ -1079,12 +1093,13 @@ fn exit<F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     match f_in {
-        0 => exit_from::<0, F, M, V>(sc, r, tet, t_in, s_in, carry),
-        1 => exit_from::<1, F, M, V>(sc, r, tet, t_in, s_in, carry),
-        2 => exit_from::<2, F, M, V>(sc, r, tet, t_in, s_in, carry),
-        _ => exit_from::<3, F, M, V>(sc, r, tet, t_in, s_in, carry),
+        0 => exit_from::<0, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
+        1 => exit_from::<1, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
+        2 => exit_from::<2, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
+        _ => exit_from::<3, F, M, V>(sc, r, tet, t_in, s_in, carry, rec),
     }
 }
 
@@ -1167,6 +1182,7 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let tv = sc.cell(tet as u32).v;
     let p = points(sc, &tv);
@@ -1174,20 +1190,64 @@ fn exit_from<const N: usize, F: Frame, M, const V: bool>(
     let (s, bits, signed) = F::edges_from::<V>(r, p[N], [p[o[0]], p[o[1]], p[o[2]]]);
     if signed {
         return match FAST[N].mask[bits as usize & 7] {
-            1 => exit_fast::<N, 0, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            2 => exit_fast::<N, 1, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            4 => exit_fast::<N, 2, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry),
-            _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
+            1 => exit_fast::<N, 0, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry, rec),
+            2 => exit_fast::<N, 1, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry, rec),
+            4 => exit_fast::<N, 2, F, M, V>(sc, r, &tv, &p, s, tet, t_in, s_in, carry, rec),
+            _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry, rec),
         };
     }
-    exit_slow::<N, F, M>(sc, r, &tv, &p, tet, t_in, s_in, carry)
+    exit_slow::<N, F, M>(sc, r, tet, t_in, s_in, carry, rec)
 }
 
 /// [`exit_from`] where one of the three edges through vertex `N` is zero: each evaluated
 /// with its tie-break ([`Frame::edge`]), then as [`exit_fast`].
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
+///
+/// Out of line as [`exit_slow_out`], which returns the depth and scalar in registers and
+/// the face and flag through `go` (a returned `(usize, f64, f64, bool)` goes through
+/// memory, and with it every fast path's result: ~5 instructions a cell).
+#[inline(always)]
 fn exit_slow<const N: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+    rec: &mut u32,
+) -> (usize, f64, f64, bool) {
+    let mut go = (0, false);
+    let (t, s) = exit_slow_out::<N, F, M>(sc, r, tet, t_in, s_in, carry, &mut go);
+    *rec += !go.1 as u32;
+    (go.0, t, s, go.1)
+}
+
+/// [`exit_slow`]'s body, out of line: depth and scalar returned, face and flag in `go`.
+/// The cell's points are read again here rather than passed by reference (which kept
+/// them in memory on the fast path too: ~8 instructions a cell).
+#[inline(never)]
+fn exit_slow_out<const N: usize, F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+    go: &mut (usize, bool),
+) -> (f64, f64) {
+    let tv = sc.cell(tet as u32).v;
+    let p = points(sc, &tv);
+    // Counted by `exit_slow` from the flag (`go`), not here.
+    let mut uncounted = 0;
+    let (g, t, s, ok) =
+        exit_slow_in::<N, F, M>(sc, r, &tv, &p, tet, t_in, s_in, carry, &mut uncounted);
+    *go = (g, ok);
+    (t, s)
+}
+
+/// [`exit_slow`]'s decision.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn exit_slow_in<const N: usize, F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tv: &[u32; 4],
@@ -1196,6 +1256,7 @@ fn exit_slow<const N: usize, F: Frame, M>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let plan = &PLANS[N];
     let mut val = [0.0f64; 12];
@@ -1211,10 +1272,10 @@ fn exit_slow<const N: usize, F: Frame, M>(
     // One candidate left: its own copy of the rest, where every edge index is a constant
     // (so the edge values stay in registers instead of an indexed array on the stack).
     match mask {
-        1 => exit_via::<N, 0, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        2 => exit_via::<N, 1, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        4 => exit_via::<N, 2, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry),
-        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry),
+        1 => exit_via::<N, 0, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec),
+        2 => exit_via::<N, 1, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec),
+        4 => exit_via::<N, 2, F, M, false>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec),
+        _ => exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry, rec),
     }
 }
 
@@ -1233,13 +1294,14 @@ fn exit_fast<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let mut val = [0.0f64; 12];
     for &(d, lane, neg) in &FAST[N].own[C] {
         val[d] = if neg { -s[lane] } else { s[lane] };
     }
     let pass = [false; 12];
-    exit_via::<N, C, F, M, V>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry)
+    exit_via::<N, C, F, M, V>(sc, r, tv, p, val, pass, tet, t_in, s_in, carry, rec)
 }
 
 /// [`exit_from`] once the three edges through vertex `N` left candidate `C` alone: its
@@ -1258,6 +1320,7 @@ fn exit_via<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     t_in: f64,
     s_in: f64,
     carry: &mut Carry,
+    rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
     let g = CANDIDATES[N][C];
     let e = PLANS[N].entry[C];
@@ -1271,14 +1334,51 @@ fn exit_via<const N: usize, const C: usize, F: Frame, M, const V: bool>(
     if pass[e] {
         return exit_point::<F, V>(r, tv, p, &val, g, t_in, s_in, true, carry);
     }
-    exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry)
+    exit_all::<F, M>(sc, r, tet, N, t_in, s_in, carry, rec)
 }
 
 /// [`exit`] from all six edges: the face whose three edges pass, or where rounding leaves
-/// none (or two), [`best_face`].
+/// none (or two), [`best_face`]. Out of line as [`exit_all_out`] (see [`exit_slow`]).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn exit_all<F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    f_in: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+    rec: &mut u32,
+) -> (usize, f64, f64, bool) {
+    let mut go = (0, false);
+    let (t, s) = exit_all_out::<F, M>(sc, r, tet, f_in, t_in, s_in, carry, &mut go);
+    *rec += !go.1 as u32;
+    (go.0, t, s, go.1)
+}
+
+/// [`exit_all`]'s body, out of line: depth and scalar returned, face and flag in `go`.
 #[cold]
 #[inline(never)]
-fn exit_all<F: Frame, M>(
+#[allow(clippy::too_many_arguments)]
+fn exit_all_out<F: Frame, M>(
+    sc: &Shared<'_, M>,
+    r: &F::Ray,
+    tet: usize,
+    f_in: usize,
+    t_in: f64,
+    s_in: f64,
+    carry: &mut Carry,
+    go: &mut (usize, bool),
+) -> (f64, f64) {
+    let (g, t, s, ok) = exit_all_in::<F, M>(sc, r, tet, f_in, t_in, s_in, carry);
+    *go = (g, ok);
+    (t, s)
+}
+
+/// [`exit_all`]'s decision.
+#[inline(always)]
+fn exit_all_in<F: Frame, M>(
     sc: &Shared<'_, M>,
     r: &F::Ray,
     tet: usize,
@@ -1597,8 +1697,7 @@ mod tests {
                             w: [val[dir[1] ^ 1], val[dir[2] ^ 1], val[dir[0] ^ 1]],
                         };
                         let mut cb = Carry::NONE;
-                        let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb);
-                        let p = tet_points(&sc, tet);
+                        let b = exit_all::<F, ()>(&sc, &r, tet, f_in, t_in, s_in, &mut cb, &mut 0);
                         // The edges in AVX registers where the CPU allows, as the baseline
                         // does, and one by one.
                         let avx = fits::simd::avx2_fma();
@@ -1613,21 +1712,21 @@ mod tests {
                             let c = &mut ca;
                             let a = match (mode, f_in) {
                                 ("avx", _) => {
-                                    exit::<F, (), true>(&sc, &r, tet, f_in, t_in, s_in, c)
+                                    exit::<F, (), true>(&sc, &r, tet, f_in, t_in, s_in, c, &mut 0)
                                 }
                                 ("portable", _) => {
-                                    exit::<F, (), false>(&sc, &r, tet, f_in, t_in, s_in, c)
+                                    exit::<F, (), false>(&sc, &r, tet, f_in, t_in, s_in, c, &mut 0)
                                 }
                                 (_, 0) => {
-                                    exit_slow::<0, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
+                                    exit_slow::<0, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0)
                                 }
                                 (_, 1) => {
-                                    exit_slow::<1, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
+                                    exit_slow::<1, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0)
                                 }
                                 (_, 2) => {
-                                    exit_slow::<2, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c)
+                                    exit_slow::<2, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0)
                                 }
-                                _ => exit_slow::<3, F, ()>(&sc, &r, &tv, &p, tet, t_in, s_in, c),
+                                _ => exit_slow::<3, F, ()>(&sc, &r, tet, t_in, s_in, c, &mut 0),
                             };
                             assert_eq!(
                                 (a.0, a.1.to_bits(), a.2.to_bits(), a.3),
