@@ -834,12 +834,17 @@ impl PolyMethod {
     /// padding block); the weights and `u` broadcast straight from the scratch. The same
     /// products and sums per lane in the same order (no fused multiply-add), hence the same
     /// bits. Writes the clamped chromaticities to `oc` and `ρ̄` (lane 3 of block 0) to
-    /// `w.rho`; stage 3 forms `τ = l·ρ̄`.
+    /// `rho`; stage 3 forms `τ = l·ρ̄` in its place.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     #[allow(clippy::needless_range_loop)] // several arrays per segment index
-    fn blend_block_avx2<const N: usize>(&self, w: &mut Scratch, oc: &mut [[f32; 4]; CHUNK]) {
+    fn blend_block_avx2<const N: usize>(
+        &self,
+        w: &Scratch,
+        rho: &mut [f32; CHUNK],
+        oc: &mut [[f32; 4]; CHUNK],
+    ) {
         use std::arch::x86_64::*;
         let k1 = N + 1;
         let t = &self.texels;
@@ -895,7 +900,7 @@ impl PolyMethod {
                         }
                     };
                     let v0 = fetched(0);
-                    w.rho[k] = f32::from_bits(_mm_extract_ps::<3>(v0) as u32);
+                    rho[k] = f32::from_bits(_mm_extract_ps::<3>(v0) as u32);
                     let mut p = v0;
                     if k1 > 1 {
                         let u = _mm_broadcast_ss(&w.u[k]);
@@ -977,12 +982,15 @@ impl PolyMethod {
         // sound).
         // (The AVX2 stages address texels by u32 byte offsets: tables under 4 GiB.)
         let avx2 = crate::simd::avx2_fma() && self.texels.len() * 16 <= u32::MAX as usize;
+        // (`τ` apart from the rest: two zeroed locals of 1792 and 256 bytes, stored by
+        // vector loops, where one of 2304 took `rep stosb`, ~2300 instructions a call.)
         let mut w = Scratch::zeroed();
+        let mut tau = [0.0f32; CHUNK];
         crate::simd::for_blocks(
             segs,
             out,
             #[inline(always)]
-            |s, o| self.block::<N>(s, o, &mut w, avx2),
+            |s, o| self.block::<N>(s, o, &mut w, &mut tau, avx2),
             #[inline(always)]
             |s| self.eval::<N>(s.sf, s.sb, s.l),
         );
@@ -998,6 +1006,7 @@ impl PolyMethod {
         sc: &[Segment; CHUNK],
         oc: &mut [[f32; 4]; CHUNK],
         w: &mut Scratch,
+        tau: &mut [f32; CHUNK],
         avx2: bool,
     ) {
         let mut any_outside = false;
@@ -1028,43 +1037,43 @@ impl PolyMethod {
             // checked), which is all `blend_block_avx2` requires.
             #[allow(unsafe_code)]
             unsafe {
-                self.blend_block_avx2::<N>(w, oc)
+                self.blend_block_avx2::<N>(w, tau, oc)
             };
         }
         if !avx2 {
             for k in 0..CHUNK {
                 let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
-                (oc[k], w.tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
+                (oc[k], tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
             }
         }
         // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out); after
-        // the AVX2 stage 2 it forms `τ = l·ρ̄` first.
+        // the AVX2 stage 2 it forms `τ = l·ρ̄` first (`ρ̄` in `tau`'s place).
         if avx2 {
             if self.exp_table {
                 for k in 0..CHUNK {
-                    w.tau[k] = self.exp.lookup(w.len[k] * w.rho[k]);
+                    tau[k] = self.exp.lookup(w.len[k] * tau[k]);
                 }
             } else {
                 for k in 0..CHUNK {
-                    w.tau[k] = one_minus_exp_f32(w.len[k] * w.rho[k]);
+                    tau[k] = one_minus_exp_f32(w.len[k] * tau[k]);
                 }
             }
         } else if self.exp_table {
-            w.tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
+            tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
         } else {
-            w.tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
+            tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
         }
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             // SAFETY: as for `blend_block_avx2` above.
             #[allow(unsafe_code)]
             unsafe {
-                Self::premultiply_block_avx2(oc, &w.tau)
+                Self::premultiply_block_avx2(oc, tau)
             };
         }
         if !avx2 {
             for k in 0..CHUNK {
-                oc[k] = premultiply(oc[k], w.tau[k]);
+                oc[k] = premultiply(oc[k], tau[k]);
             }
         }
         // Segments with an end outside the domain, redone by the per-segment path.
@@ -1078,7 +1087,8 @@ impl PolyMethod {
     }
 }
 
-/// Per-block intermediate values of [`PolyMethod::batch`] (about 2 KiB, in L1).
+/// Per-block intermediate values of [`PolyMethod::batch`] (1.75 KiB, in L1; `τ`, and `ρ̄`
+/// before it, in an array of their own).
 struct Scratch {
     /// Texel `j·n + i` of the quad (the AVX2 stages: the byte offset of its blocks).
     base: [u32; CHUNK],
@@ -1087,9 +1097,6 @@ struct Scratch {
     len: [f32; CHUNK],
     /// `u = l / l_max` (the AVX2 stage 2 broadcasts it from here).
     u: [f32; CHUNK],
-    /// `ρ̄` of each segment (the AVX2 stage 2; stage 3 forms `τ = l·ρ̄`).
-    rho: [f32; CHUNK],
-    tau: [f32; CHUNK],
 }
 
 impl Scratch {
@@ -1101,8 +1108,6 @@ impl Scratch {
             w: [[0.0; CHUNK]; 4],
             len: [0.0; CHUNK],
             u: [0.0; CHUNK],
-            rho: [0.0; CHUNK],
-            tau: [0.0; CHUNK],
         }
     }
 }
@@ -1271,14 +1276,14 @@ mod tests {
     impl PolyMethod {
         /// One block through [`PolyMethod::block`] with the AVX2 stages or without.
         fn block_with(&self, order: usize, sc: &[Segment; CHUNK], avx2: bool) -> [[f32; 4]; CHUNK] {
-            let mut w = Scratch::zeroed();
+            let (mut w, mut tau) = (Scratch::zeroed(), [0f32; CHUNK]);
             let mut o = [[0f32; 4]; CHUNK];
             match order {
-                0 => self.block::<0>(sc, &mut o, &mut w, avx2),
-                1 => self.block::<1>(sc, &mut o, &mut w, avx2),
-                2 => self.block::<2>(sc, &mut o, &mut w, avx2),
-                3 => self.block::<3>(sc, &mut o, &mut w, avx2),
-                _ => self.block::<4>(sc, &mut o, &mut w, avx2),
+                0 => self.block::<0>(sc, &mut o, &mut w, &mut tau, avx2),
+                1 => self.block::<1>(sc, &mut o, &mut w, &mut tau, avx2),
+                2 => self.block::<2>(sc, &mut o, &mut w, &mut tau, avx2),
+                3 => self.block::<3>(sc, &mut o, &mut w, &mut tau, avx2),
+                _ => self.block::<4>(sc, &mut o, &mut w, &mut tau, avx2),
             }
             o
         }
