@@ -404,21 +404,11 @@ fn alpha_zeta_lanes(pc: &mut Pieces, sc: &mut Scratch, n4: usize) {
     use std::arch::x86_64::*;
     let n4 = n4.min(PIECES);
     let c = &*sc.consts;
-    let ld = |v: &[f64; 4]| -> __m256d {
-        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_loadu_pd(v.as_ptr())
-        }
-    };
-    let st = |v: &mut [f64], x: __m256d| {
-        let v: &mut [f64; 4] = v.try_into().expect("4 lanes");
-        // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_storeu_pd(v.as_mut_ptr(), x)
-        }
-    };
+    // SAFETY: this function's callers run only where the CPU has AVX2.
+    #[allow(unsafe_code)]
+    let ld = |v: &[f64; 4]| unsafe { crate::simd::load4(v) };
+    #[allow(unsafe_code)]
+    let st = |v: &mut [f64], x| unsafe { crate::simd::store4(v, x) };
     let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
     let mut k = 0;
     while k + 4 <= n4 {
@@ -563,13 +553,9 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
     let cells = &table.cells[..];
     // The constants from `LaneConsts` (memory operands, as in `alpha_zeta_lanes`).
     let c = &*sc.consts;
-    let ld = |v: &[f64; 4]| -> __m256d {
-        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_loadu_pd(v.as_ptr())
-        }
-    };
+    // SAFETY: this function's callers run only where the CPU has AVX2.
+    #[allow(unsafe_code)]
+    let ld = |v: &[f64; 4]| unsafe { crate::simd::load4(v) };
     let one = ld(&c.one);
     let zero = _mm256_setzero_pd();
     let scale = _mm256_set1_pd(table.scale);

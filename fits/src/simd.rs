@@ -137,3 +137,29 @@ pub fn scale_rgb_with_alpha(c: wide::f32x4, k: f32, a: f32) -> [f32; 4] {
     let lane3 = f32x4::from([0.0, 0.0, 0.0, f32::from_bits(!0)]);
     lane3.blend(f32x4::splat(a), c * f32x4::splat(k)).to_array()
 }
+
+/// Four f64 lanes from `v`: the unaligned load of the hand-written AVX2 f64 loops
+/// (`partial`'s stage 2 and α/ζ, the series lanes).
+///
+/// # Safety
+/// The CPU must support AVX (every caller is an `avx2,fma` function).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+pub(crate) unsafe fn load4(v: &[f64; 4]) -> std::arch::x86_64::__m256d {
+    // SAFETY: `v` is 32 readable bytes (unaligned loads allowed); AVX by the contract.
+    unsafe { std::arch::x86_64::_mm256_loadu_pd(v.as_ptr()) }
+}
+
+/// [`load4`]'s store: `x` into `v`, which must hold exactly four lanes (else a panic).
+///
+/// # Safety
+/// The CPU must support AVX (every caller is an `avx2,fma` function).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+pub(crate) unsafe fn store4(v: &mut [f64], x: std::arch::x86_64::__m256d) {
+    let v: &mut [f64; 4] = v.try_into().expect("4 lanes");
+    // SAFETY: `v` is 32 writable bytes (unaligned stores allowed); AVX by the contract.
+    unsafe { std::arch::x86_64::_mm256_storeu_pd(v.as_mut_ptr(), x) }
+}

@@ -575,22 +575,11 @@ pub(crate) fn series_lanes(
         .min(front.len())
         .min(back.len())
         .min(trans.len());
-    let ld = |v: &[f64]| -> __m256d {
-        let v: &[f64; 4] = v.try_into().expect("4 lanes");
-        // SAFETY: `v` is 32 readable bytes; unaligned load allowed.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_loadu_pd(v.as_ptr())
-        }
-    };
-    let st = |v: &mut [f64], x: __m256d| {
-        let v: &mut [f64; 4] = v.try_into().expect("4 lanes");
-        // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_storeu_pd(v.as_mut_ptr(), x)
-        }
-    };
+    // SAFETY: this function's callers run only where the CPU has AVX2.
+    #[allow(unsafe_code)]
+    let ld = |v: &[f64]| unsafe { crate::simd::load4(v.try_into().expect("4 lanes")) };
+    #[allow(unsafe_code)]
+    let st = |v: &mut [f64], x| unsafe { crate::simd::store4(v, x) };
     let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
     const N: usize = SERIES_ORDER;
     let mut k = 0;

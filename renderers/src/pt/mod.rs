@@ -2383,6 +2383,17 @@ mod unit {
     use crate::source::{MeshSource, load};
     use glam::DVec3;
 
+    /// The tests' xorshift64 stream (fixed seed: the same cases every run).
+    fn xorshift() -> impl FnMut() -> u64 {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        }
+    }
+
     /// The hot projection path (`project_chunk`: prepass records, prefetches, the
     /// multiversioned loop) gives every tetrahedron the primitives of the shared path
     /// (`cull_and_classify` from the mesh, then `make_tri`), bit for bit, and the raster
@@ -2514,13 +2525,8 @@ mod unit {
         if !fits::simd::avx2_fma() {
             return;
         }
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut bits = xorshift();
+        let mut rnd = move || (bits() >> 11) as f64 / (1u64 << 53) as f64;
         let special = [
             0.0,
             -0.0,
@@ -2626,13 +2632,7 @@ mod unit {
         if !fits::simd::avx2_fma() {
             return;
         }
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut next = xorshift();
         let (mut ins, mut outs) = (0, 0);
         for i in 0..200_000 {
             // Mostly small values (masks of every kind), some near i32's limits (sums wrap).
@@ -2754,11 +2754,9 @@ mod unit {
         // Beyond 2⁵²: the integer path.
         cases.push((1 << 60, 3));
         cases.push((-(1 << 60) - 1, 1 << 53));
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = xorshift();
         for _ in 0..100_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
+            let x = next();
             let r = (x as i64) >> (x % 40);
             let m = ((x >> 20) as i64 >> (x % 50 + 14)).max(1);
             cases.push((r, m));
