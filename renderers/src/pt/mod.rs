@@ -1969,7 +1969,8 @@ fn div_floor(r: i64, m: i64) -> (i64, i64) {
 
 /// Eight i32 lanes: the edge functions of [`LANES`] pixels of a row.
 trait Lanes8: Copy {
-    /// `[r, r + d, …, r + 7d]` (no lane may overflow).
+    /// `[r, r + d, …, r + 7d]`, wrapping as the AVX2 lanes do (the raster's edge values never
+    /// wrap; its unit test checks the two implementations also where they would).
     fn ramp(r: i32, d: i32) -> Self;
     fn splat(v: i32) -> Self;
     fn wrapping_add(self, o: Self) -> Self;
@@ -2049,9 +2050,12 @@ impl Lanes8 for I32x8 {
         // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
         #[allow(unsafe_code)]
         unsafe {
+            // Wrapping, as the AVX2 lanes' multiply and add are (the same code in a
+            // release build; a debug build would otherwise trap where they wrap).
+            let k = |k: i32| r.wrapping_add(k.wrapping_mul(d));
             I32x8([
-                _mm_set_epi32(r + 3 * d, r + 2 * d, r + d, r),
-                _mm_set_epi32(r + 7 * d, r + 6 * d, r + 5 * d, r + 4 * d),
+                _mm_set_epi32(k(3), k(2), k(1), r),
+                _mm_set_epi32(k(7), k(6), k(5), k(4)),
             ])
         }
     }
@@ -2094,7 +2098,9 @@ impl Lanes8 for I32x8 {
 impl Lanes8 for I32x8 {
     #[inline(always)]
     fn ramp(r: i32, d: i32) -> I32x8 {
-        I32x8(std::array::from_fn(|k| r + k as i32 * d))
+        I32x8(std::array::from_fn(|k| {
+            r.wrapping_add((k as i32).wrapping_mul(d))
+        }))
     }
 
     #[inline(always)]
