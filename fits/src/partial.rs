@@ -404,9 +404,11 @@ fn alpha_zeta_lanes(pc: &mut Pieces, sc: &mut Scratch, n4: usize) {
     use std::arch::x86_64::*;
     let n4 = n4.min(PIECES);
     let c = &*sc.consts;
-    // SAFETY: this function's callers run only where the CPU has AVX2.
+    // SAFETY (`ld`, `st`): this function is compiled for `avx2,fma` and runs only where
+    // its caller checked the CPU has them, which covers `load4`/`store4`'s AVX contract.
     #[allow(unsafe_code)]
     let ld = |v: &[f64; 4]| unsafe { crate::simd::load4(v) };
+    // SAFETY: as for `ld`.
     #[allow(unsafe_code)]
     let st = |v: &mut [f64], x| unsafe { crate::simd::store4(v, x) };
     let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
@@ -553,7 +555,8 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
     let cells = &table.cells[..];
     // The constants from `LaneConsts` (memory operands, as in `alpha_zeta_lanes`).
     let c = &*sc.consts;
-    // SAFETY: this function's callers run only where the CPU has AVX2.
+    // SAFETY (`ld`, `st`): this function is compiled for `avx2,fma` and runs only where
+    // its caller checked the CPU has them, which covers `load4`/`store4`'s AVX contract.
     #[allow(unsafe_code)]
     let ld = |v: &[f64; 4]| unsafe { crate::simd::load4(v) };
     let one = ld(&c.one);

@@ -575,9 +575,11 @@ pub(crate) fn series_lanes(
         .min(front.len())
         .min(back.len())
         .min(trans.len());
-    // SAFETY: this function's callers run only where the CPU has AVX2.
+    // SAFETY (`ld`, `st`): this function is compiled for `avx2,fma` and runs only where
+    // its caller checked the CPU has them, which covers `load4`/`store4`'s AVX contract.
     #[allow(unsafe_code)]
     let ld = |v: &[f64]| unsafe { crate::simd::load4(v.try_into().expect("4 lanes")) };
+    // SAFETY: as for `ld`.
     #[allow(unsafe_code)]
     let st = |v: &mut [f64], x| unsafe { crate::simd::store4(v, x) };
     let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
