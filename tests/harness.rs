@@ -59,6 +59,57 @@ fn integrate_writes_round_trip_values() {
     }
 }
 
+/// An explicit `--l-max` is kept, even at the default's value 1: `render` and `integrate`
+/// took `--l-max 1` for "not given" and replaced it with the scene's thickest segment
+/// without a word (found trying `--l-max` as a user would). Left out, the tables cover the
+/// input's thickest segment; given below it, a note says what the method does beyond it.
+#[test]
+fn explicit_l_max_is_kept_even_at_the_default_value() {
+    let d = tmp("integrate-l-max");
+    let inp = d.join("in.csv");
+    std::fs::write(&inp, "sf,sb,l\n0.2,0.7,0.5\n0.6,0.1,2\n").unwrap();
+    let rows = |name: &str, extra: &[&str]| -> Vec<String> {
+        let o = d.join(name);
+        let mut args = vec![
+            "integrate",
+            "--tf",
+            "smooth",
+            "--method",
+            "poly2",
+            "--segments",
+            inp.to_str().unwrap(),
+            "--out",
+            o.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run(&args).unwrap();
+        std::fs::read_to_string(&o)
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect()
+    };
+    let left_out = rows("default.csv", &[]);
+    let one = rows("one.csv", &["--l-max", "1"]);
+    let two = rows("two.csv", &["--l-max", "2"]);
+    assert_eq!(left_out, two, "left out, the tables cover l = 2");
+    assert_ne!(one, two, "--l-max 1 is kept: the tables stop at l = 1");
+    let desc = |m| fits::method_desc(m).unwrap();
+    let note = |m, l| harness::options::beyond_l_max_note(desc(m), l, 2.0, "the thickest one");
+    let n = note("poly2", 1.0).expect("a note for poly2 below the thickest segment");
+    assert!(
+        n.contains("--l-max 1 is below the thickest one (2)") && n.contains("extrapolated"),
+        "{n}"
+    );
+    assert!(note("preint3d", 1.0).is_some_and(|n| n.contains("composed")));
+    assert_eq!(note("poly2", 2.0), None, "nothing is beyond l_max");
+    assert_eq!(
+        note("stein", 1.0),
+        None,
+        "stein's table has no thickness range"
+    );
+}
+
 /// `integrate --timing` times the integration alone: the CSV it writes is the one written
 /// without it, and `time_method` gives positive, finite throughputs on one and on all
 /// cores (no figure is asserted: speed is never a test).

@@ -61,7 +61,7 @@ fn every_numeric_option_takes_negative_values_with_a_space() {
     ]);
     assert_eq!(a.camera.ortho_height, Some(-2.0));
     assert_eq!(a.tf.extinction_scale, Some(-1.0));
-    assert_eq!(a.table.l_max, -1.0);
+    assert_eq!(a.table.l_max, Some(-1.0));
     let a = render_args(&["--azimuth", "-60", "--elevation", "-5", "--distance", "-4"]);
     assert_eq!(
         (a.camera.azimuth, a.camera.elevation, a.camera.distance),

@@ -217,15 +217,25 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         if let Some(n) = crate::options::unused_options_note(desc, &spec) {
             eprintln!("{n}");
         }
-        if desc.uses_tables() && a.table.l_max == fits::TableSpec::default().l_max {
-            // Cover the input's thickest segment unless --l-max was chosen.
-            let lmax = rows.iter().map(|r| r[2]).fold(0.0, f64::max);
-            if lmax > spec.l_max {
-                spec.l_max = lmax;
-                eprintln!(
-                    "note: {name}: tables built to l_max = {} (the thickest input segment)",
-                    crate::options::num(lmax)
-                );
+        if desc.uses_tables() {
+            // Cover the input's thickest segment unless --l-max was chosen (then say so where
+            // the input has thicker segments: an explicit value is kept, even the default's 1).
+            let thickest = rows.iter().map(|r| r[2]).fold(0.0, f64::max);
+            match a.table.l_max {
+                None if thickest > spec.l_max => {
+                    spec.l_max = thickest;
+                    eprintln!(
+                        "note: {name}: tables built to l_max = {} (the thickest input segment)",
+                        crate::options::num(thickest)
+                    );
+                }
+                None => {}
+                Some(l) => {
+                    let note = "the thickest input segment";
+                    if let Some(n) = crate::options::beyond_l_max_note(desc, l, thickest, note) {
+                        eprintln!("{n}");
+                    }
+                }
             }
         }
         crate::memory::check_table(name, &spec, a.memory.budget()?)?;

@@ -103,12 +103,45 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
     ))
 }
 
+/// The note for an `--l-max` given below the scene's thickest segment (`thickest`, of the
+/// mesh or of the input CSV), for a method whose tables stop at `l_max`; `None` where
+/// nothing is beyond it or the method's tables have no thickness range.
+pub fn beyond_l_max_note(
+    desc: &fits::MethodDesc,
+    l_max: f64,
+    thickest: f64,
+    of_what: &str,
+) -> Option<String> {
+    let what = match desc.kind {
+        fits::MethodKind::Poly(_) => {
+            "its colour polynomial is extrapolated past the thicknesses it was fitted on, \
+             where its error grows quickly"
+        }
+        fits::MethodKind::Preint3d => {
+            "thicker segments are composed from parts no thicker than l_max (each part's \
+             error adds)"
+        }
+        _ => return None,
+    };
+    (thickest > l_max).then(|| {
+        format!(
+            "note: {}: --l-max {} is below {of_what} ({}): {what}; leave --l-max out to cover it",
+            desc.name,
+            num(l_max),
+            num(thickest)
+        )
+    })
+}
+
 /// Options of the table methods (ignored by the methods that have no tables).
 #[derive(Args, Clone, Debug)]
 pub struct TableArgs {
-    /// Largest thickness the tables cover, in world units.
-    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().l_max, value_name = "L")]
-    pub l_max: f64,
+    /// Largest thickness the tables cover, in world units [default: `render`, the mesh's
+    /// thickest cell; `integrate`, the thickest input segment (at least 1); otherwise 1].
+    /// Thicker fragments fall outside the fit: `poly*` extrapolates its colour polynomial,
+    /// `preint3d` composes them from thinner parts.
+    #[arg(long, allow_hyphen_values = true, value_name = "L")]
+    pub l_max: Option<f64>,
     /// Texels per scalar axis of the 2D tables and of the 3D table's scalar axes.
     #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().n_scalar, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
     pub table_size: usize,
@@ -132,12 +165,19 @@ pub struct TableArgs {
 }
 
 impl TableArgs {
+    /// `--l-max` where it was given, else [`TableSpec::default`]'s (1). Commands with a
+    /// scene choose their own default instead where it is `None` (`render`: the mesh's
+    /// thickest cell).
+    pub fn l_max_or_default(&self) -> f64 {
+        self.l_max.unwrap_or(TableSpec::default().l_max)
+    }
+
     /// The spec for one fit and precision, after checking the options are sane.
     pub fn spec(&self, fit: Fit, precision: Precision) -> anyhow::Result<TableSpec> {
+        let l_max = self.l_max_or_default();
         anyhow::ensure!(
-            self.l_max.is_finite() && self.l_max > 0.0,
-            "--l-max {} must be a positive finite thickness in world units",
-            self.l_max
+            l_max.is_finite() && l_max > 0.0,
+            "--l-max {l_max} must be a positive finite thickness in world units",
         );
         anyhow::ensure!(
             (2..=4096).contains(&self.table_size),
@@ -158,7 +198,7 @@ impl TableArgs {
         Ok(TableSpec {
             n_scalar: self.table_size,
             n_thickness: self.l_slices,
-            l_max: self.l_max,
+            l_max,
             fit,
             precision,
             build: self.build,

@@ -179,8 +179,17 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     if let Some(n) = crate::options::unused_options_note(desc, &spec) {
         eprintln!("{n}");
     }
-    if a.table.l_max == fits::TableSpec::default().l_max {
-        spec.l_max = mesh.max_thickness();
+    // The tables cover the mesh's thickest cell unless --l-max was chosen (then say so where
+    // the mesh has thicker cells: an explicit value is kept, even the default's 1).
+    match a.table.l_max {
+        None => spec.l_max = mesh.max_thickness(),
+        Some(l) => {
+            let thickest = mesh.max_thickness();
+            let note = "the mesh's thickest cell";
+            if let Some(n) = crate::options::beyond_l_max_note(desc, l, thickest, note) {
+                eprintln!("{n}");
+            }
+        }
     }
     let budget = a.memory.budget()?;
     crate::memory::check(

@@ -313,7 +313,7 @@ pub fn curate(out_dir: &Path, reports: &[&Path]) -> anyhow::Result<()> {
 pub fn default_table_args() -> TableArgs {
     let d = fits::TableSpec::default();
     TableArgs {
-        l_max: d.l_max,
+        l_max: None,
         table_size: d.n_scalar,
         l_slices: d.n_thickness,
         l_axis: d.l_axis,

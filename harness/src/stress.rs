@@ -721,7 +721,7 @@ fn summary(
         a.exact_every,
         a.table.table_size,
         a.table.l_slices,
-        a.table.l_max
+        a.table.l_max_or_default()
     );
     let _ = writeln!(
         s,

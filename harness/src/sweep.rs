@@ -622,7 +622,7 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
     let cases = expand_cases(&a.methods, &a.fits, &a.precisions, &a.table)?;
     let prov = Provenance::capture();
     let t0 = Instant::now();
-    let s = Samples::new(tf, a.samples, a.table.l_max, a.seed);
+    let s = Samples::new(tf, a.samples, a.table.l_max_or_default(), a.seed);
     eprintln!(
         "{}: {} stratified samples, exact reference in {:.2} s{}",
         tf.name,
@@ -651,7 +651,7 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
         tf.name,
         a.samples,
         a.seed,
-        a.table.l_max,
+        a.table.l_max_or_default(),
         a.table.table_size,
         a.table.l_slices,
         a.table.l_axis,
