@@ -187,3 +187,69 @@ fn l_max_beyond_f32_range_is_refused() {
         assert!(Method::build(name, &tf, &spec).is_ok(), "{name} at 1e30");
     }
 }
+
+/// Largest error of an opaque segment's RGBA under an extinction beyond f32's range
+/// (`opaque_beyond_f32`: α must be 1 and the colour the TF's red). Measured 5.96e-8 for
+/// `poly*` (the colour's f32 rounding, 2^-24; α exactly 1) and 0 for `stein` and `partial`;
+/// bound × 10.
+const OPAQUE_TOL: f64 = 6e-7;
+
+/// An extinction beyond f32's range (ρ = 1e300: a valid TF, which `exact` and `analytic`
+/// take in f64) leaves every segment of `l > 0` opaque in the f32 table methods too. The ρ̄
+/// table held ∞, and the bilinear lookup's `0·∞`/`∞ − ∞` made NaN of it where a weight
+/// was 0: `poly2` gave transparent black (α 0) for α 1 on 2 of the 97,336 peer segments
+/// (found trying an absurd TF as a user would). (`preint3d` is left out: between its
+/// `l = 0` slice and the next its α ramps linearly, a real approximation error there.)
+#[test]
+fn opaque_beyond_f32() {
+    let tf = fits::TransferFunction::new(
+        "opaque-1e300",
+        vec![(0.0, [1.0, 0.0, 0.0]), (1.0, [1.0, 0.0, 0.0])],
+        vec![(0.0, 1e300), (1.0, 1e300)],
+        &fits::tf::TfSource::Code,
+    )
+    .unwrap();
+    let spec = TableSpec {
+        n_scalar: 64,
+        ..TableSpec::default()
+    };
+    // The two segments of the report, then a spread over the domain and thicknesses.
+    let mut segs = vec![
+        (0.05026857226166833, 0.6392156844513975, 0.07989497373298049),
+        (0.9667504212353496, 0.3568627592697041, 0.5194026973316135),
+    ];
+    for i in 0..400 {
+        let u = |k: f64| (i as f64 * k).fract();
+        segs.push((
+            u(0.618_033_988_75),
+            u(0.414_213_562_37),
+            1e-3 + u(0.302_775_637_73),
+        ));
+    }
+    let want = fits::Rgba::new(1.0, 0.0, 0.0, 1.0);
+    for name in ["poly0", "poly2", "poly4", "stein", "partial"] {
+        let m = Method::build(name, &tf, &spec).unwrap();
+        let f32_segs: Vec<fits::Segment> = segs
+            .iter()
+            .map(|&(sf, sb, l)| fits::Segment {
+                sf: sf as f32,
+                sb: sb as f32,
+                l: l as f32,
+            })
+            .collect();
+        let mut out = vec![[0.0f32; 4]; segs.len()];
+        m.integrate_batch(&f32_segs, &mut out);
+        let mut worst = 0.0_f64;
+        for (&(sf, sb, l), o) in segs.iter().zip(&out) {
+            let got = m.integrate(sf, sb, l);
+            let batch = fits::Rgba::new(o[0] as f64, o[1] as f64, o[2] as f64, o[3] as f64);
+            let d = got.max_abs_diff(want).max(batch.max_abs_diff(want));
+            assert!(
+                d <= OPAQUE_TOL,
+                "{name}: ({sf}, {sb}, {l}) gives {got:?} (batch {o:?}), want opaque red"
+            );
+            worst = worst.max(d);
+        }
+        eprintln!("{name:<8} opaque beyond f32: worst {worst:.2e}");
+    }
+}

@@ -155,6 +155,26 @@ fn empty_arrays() {
     );
 }
 
+/// Every knot at one scalar: refused with the fix (the tables' scalar axis had no width and
+/// the `poly*` build panicked with an index out of bounds: found trying a one-knot TF as a
+/// user would).
+#[test]
+fn knots_at_a_single_scalar() {
+    err_contains(
+        parse(r#"{"color_points": [[0.5,1,0,0]], "extinction_points": [[0.5, 1]]}"#),
+        &["t.json", "every knot is at s = 0.5", "two or more scalars"],
+    );
+    // A step at one scalar is no wider.
+    err_contains(
+        parse(
+            r#"{"color_points": [[0.5,1,0,0], [0.5,0,1,0]], "extinction_points": [[0.5, 1], [0.5, 2]]}"#,
+        ),
+        &["t.json", "every knot is at s = 0.5"],
+    );
+    // One knot in one array is fine where the other spans a range.
+    parse(r#"{"color_points": [[0.5,1,0,0]], "extinction_points": [[0, 1], [1, 2]]}"#).unwrap();
+}
+
 #[test]
 fn unsorted_knots() {
     err_contains(

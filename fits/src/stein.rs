@@ -49,7 +49,9 @@ impl Stein {
                 c[0] as f32,
                 c[1] as f32,
                 c[2] as f32,
-                tf.extinction_at(s) as f32,
+                // Finite, as `RhoBarTable`'s texels: ∞ made NaN differences to the next
+                // texel.
+                (tf.extinction_at(s) as f32).min(f32::MAX),
             ]
         };
         let v: Vec<[f32; 4]> = (0..n).map(sample).collect();

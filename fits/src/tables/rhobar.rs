@@ -70,7 +70,11 @@ impl RhoBarTable {
     }
 
     fn from_exact(n: usize, s_lo: f64, s_hi: f64, exact: Vec<f64>, precision: Precision) -> Self {
-        let mut stored: Vec<f32> = exact.iter().map(|&v| v as f32).collect();
+        // Finite texels: a mean extinction beyond f32's range (a TF with ρ up to 1e300 is
+        // valid; `exact` takes it in f64) is stored as f32::MAX, not ∞, so the bilinear
+        // lookup's `0·∞` and `∞ − ∞` cannot make a NaN of an opaque segment (they did: α 0
+        // for α 1); `l·f32::MAX` still saturates `1 − exp` to 1 for any `l > 1e-36`.
+        let mut stored: Vec<f32> = exact.iter().map(|&v| (v as f32).min(f32::MAX)).collect();
         let scale_bias = quantize_channel(&mut stored, precision, true);
         let (s0, inv_ds) = axis_map(s_lo, s_hi, n);
         RhoBarTable {
