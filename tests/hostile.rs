@@ -829,3 +829,36 @@ fn progress_has_a_plain_line_for_logs() {
         "{l}"
     );
 }
+
+/// `reference --threads` refuses 0 and absurd counts before any work, naming the limit and
+/// the cores (found trying `--threads 100000` as a user would: it spawned that many OS
+/// threads and ran for minutes on a 16x16 image).
+#[test]
+fn reference_threads_are_bounded() {
+    let d = tmp("threads");
+    let out = d.join("r.exr");
+    let args = |n: &'static str| {
+        vec![
+            "reference",
+            "--mesh",
+            "prototype:400",
+            "--size",
+            "8x8",
+            "--no-cache",
+            "--threads",
+            n,
+            "--out",
+            out.to_str().unwrap(),
+        ]
+    };
+    let e = format!("{:#}", run(&args("0")).unwrap_err());
+    assert!(e.contains("--threads 0: give at least one thread"), "{e}");
+    let e = format!("{:#}", run(&args("100000")).unwrap_err());
+    assert!(
+        e.contains("--threads 100000 is more than 1024") && e.contains("cores"),
+        "{e}"
+    );
+    assert!(!out.exists(), "nothing written");
+    run(&args("3")).unwrap();
+    assert!(out.exists());
+}

@@ -348,11 +348,23 @@ pub fn summary(r: &Reference) -> String {
     t
 }
 
+/// Most worker threads `--threads` takes (more than the cores is allowed: the image does
+/// not depend on the count, and a test of that may want more threads than cores).
+pub const MAX_THREADS: usize = 1024;
+
 /// Runs `ptbench reference`.
 pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
     let pool = match args.threads {
         Some(n) => {
             anyhow::ensure!(n >= 1, "--threads {n}: give at least one thread");
+            // An absurd count spawned that many OS threads: `--threads 100000` ran for
+            // minutes on a 16x16 image before the first ray.
+            let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+            anyhow::ensure!(
+                n <= MAX_THREADS,
+                "--threads {n} is more than {MAX_THREADS}; this machine has {cores} cores \
+                 (leave --threads out to use them all)"
+            );
             Some(rayon::ThreadPoolBuilder::new().num_threads(n).build()?)
         }
         None => None,
