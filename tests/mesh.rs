@@ -192,6 +192,7 @@ fn post_tets_loads() {
     assert_eq!(m.boundary_faces().len(), 1980);
     assert_eq!(m.report().reoriented.count, 0);
     assert_eq!(m.report().zero_volume.count, 0);
+    assert_eq!(m.report().note(), None);
     assert_range(&m, "Pressure", (0.355368, 1.641240));
     assert!(
         close(total_volume(&m), 27.795, 27.795),
@@ -861,6 +862,9 @@ fn zero_volume_tets_are_reported_and_excluded() {
     );
     // Face 1-2-3 (shared with the flat cell 1) and face 0-1-2 (with cell 2).
     assert_eq!(m.report().faces_opened_by_exclusion, 2);
+    // What every command that loads it prints: the drawn count is short of the file's.
+    let note = m.report().note().expect("a note for zero-volume cells");
+    assert!(note.contains("2 of 3 cells have zero volume"), "{note}");
     // Nothing left: an error.
     let s = err_text(&tiny_vtk(pts, &[&[1, 2, 3, 4]], &[10], SCAL));
     assert!(

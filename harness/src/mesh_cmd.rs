@@ -82,6 +82,9 @@ impl MeshOpts {
         if let Some(w) = r.0.report().warning() {
             eprintln!("{w}");
         }
+        if let Some(n) = r.0.report().note() {
+            eprintln!("{n}");
+        }
         Ok(r)
     }
 }

@@ -94,6 +94,20 @@ impl ValidationReport {
         })
     }
 
+    /// The note a command prints when it loads this mesh with zero-volume cells, or `None`:
+    /// they add nothing to an image, but the drawn count is short of the file's by them,
+    /// which should not be a puzzle (`ptbench mesh-info` lists them).
+    pub fn note(&self) -> Option<String> {
+        (self.zero_volume.count > 0).then(|| {
+            format!(
+                "note: {}: {} of {} cells have zero volume (coincident or coplanar points, or a \
+                 repeated index) and are not drawn, which leaves the image as it is; \
+                 `ptbench mesh-info` lists them",
+                self.source, self.zero_volume.count, self.input_tets
+            )
+        })
+    }
+
     /// True when nothing was repaired, excluded or noted as suspicious.
     pub fn is_clean(&self) -> bool {
         self.reoriented.count == 0
