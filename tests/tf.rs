@@ -175,6 +175,26 @@ fn knots_at_a_single_scalar() {
     parse(r#"{"color_points": [[0.5,1,0,0]], "extinction_points": [[0, 1], [1, 2]]}"#).unwrap();
 }
 
+/// A file of several ParaView colour maps (a preset library) is refused with their names:
+/// the first was taken without a word.
+#[test]
+fn several_paraview_maps_are_refused() {
+    let two = format!(
+        "[{}, {}]",
+        &PV[1..PV.len() - 1],
+        r#"{"Name": "b", "RGBPoints": [0, 1, 0, 0, 1, 0, 1, 0], "Points": [0, 0, 0.5, 0, 1, 1, 0.5, 0]}"#
+    );
+    err_contains(
+        parse_pv(&two, Some(1.0)),
+        &[
+            "pv.json",
+            "2 ParaView colour maps ('pv', 'b')",
+            "a file of its own",
+        ],
+    );
+    parse_pv(PV, Some(1.0)).unwrap();
+}
+
 #[test]
 fn unsorted_knots() {
     err_contains(

@@ -71,7 +71,7 @@ pub enum TfError {
     /// width; the table builds divided by it).
     #[error(
         "{source_name}: every knot is at s = {s}; give knots at two or more scalars (for a \
-         constant TF, the same values at two: e.g. \"color_points\": [[0, r, g, b], [1, r, g, b]])"
+         constant TF, the same colour and extinction at two, e.g. s = 0 and s = 1)"
     )]
     SingleScalar {
         /// The file.
@@ -320,6 +320,23 @@ fn from_paraview(
         msg,
     };
     let map = match v {
+        // A preset library holds many maps: taking the first without a word chose for the
+        // user (found trying a two-map file as a user would).
+        serde_json::Value::Array(a) if a.len() > 1 => {
+            let names: Vec<String> = a
+                .iter()
+                .map(|m| match m.get("Name").and_then(|n| n.as_str()) {
+                    Some(n) => format!("'{n}'"),
+                    None => "(unnamed)".to_string(),
+                })
+                .collect();
+            return Err(perr(format!(
+                "the file holds {} ParaView colour maps ({}); ptbench reads one: save the one \
+                 you want in a file of its own (in ParaView, export that preset alone)",
+                a.len(),
+                names.join(", ")
+            )));
+        }
         serde_json::Value::Array(a) => a
             .first()
             .ok_or_else(|| perr("empty ParaView colour-map array".into()))?,
