@@ -188,14 +188,7 @@ fn adaptive_vs_exact_within_its_bound_on_every_path() {
         let fits::Method::Adaptive(a) = &m else {
             panic!("adaptive builds as Method::Adaptive")
         };
-        let segs: Vec<fits::Segment> = samples(&t, 70 + i as u64)
-            .into_iter()
-            .map(|(sf, sb, l)| fits::Segment {
-                sf: sf as f32,
-                sb: sb as f32,
-                l: l as f32,
-            })
-            .collect();
+        let segs = ptbench_tests::f32_segments(&samples(&t, 70 + i as u64));
         let mut out = vec![[0f32; 4]; segs.len()];
         a.integrate_batch(&segs, &mut out);
         let mut worst = 0.0_f64;

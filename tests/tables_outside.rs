@@ -229,14 +229,7 @@ fn opaque_beyond_f32() {
     let want = fits::Rgba::new(1.0, 0.0, 0.0, 1.0);
     for name in ["poly0", "poly2", "poly4", "stein", "partial"] {
         let m = Method::build(name, &tf, &spec).unwrap();
-        let f32_segs: Vec<fits::Segment> = segs
-            .iter()
-            .map(|&(sf, sb, l)| fits::Segment {
-                sf: sf as f32,
-                sb: sb as f32,
-                l: l as f32,
-            })
-            .collect();
+        let f32_segs = ptbench_tests::f32_segments(&segs);
         let mut out = vec![[0.0f32; 4]; segs.len()];
         m.integrate_batch(&f32_segs, &mut out);
         let mut worst = 0.0_f64;

@@ -137,6 +137,17 @@ pub fn worst_golden_error(m: &impl fits::SegmentMethod, rows: &[GoldenRow]) -> (
     worst
 }
 
+/// `(sf, sb, l)` in f64 as the render path carries them: [`fits::Segment`]s in f32.
+pub fn f32_segments(segs: &[(f64, f64, f64)]) -> Vec<fits::Segment> {
+    segs.iter()
+        .map(|&(sf, sb, l)| fits::Segment {
+            sf: sf as f32,
+            sb: sb as f32,
+            l: l as f32,
+        })
+        .collect()
+}
+
 /// A fresh folder under the system's temporary folder, `ptbench-{kind}-{pid}-{name}`,
 /// removed when dropped unless the test is failing (a panicking thread keeps it, and says
 /// where, for a look at what the test wrote). Before, every test run left its folders
