@@ -12,6 +12,8 @@ mod classify;
 pub(crate) mod near;
 mod sort;
 
+#[cfg(target_arch = "x86_64")]
+use classify::classify_core_avx2;
 pub use classify::{Class, Fan, FanVertex, classify};
 pub use sort::{SORTS, centroid_order, mpvo_order, mpvonc_order, order_by_name};
 
@@ -210,6 +212,12 @@ struct Chunk {
     /// counting sort's first pass, while the box is at hand; [`Bins::new`] makes them
     /// offsets).
     count: Vec<u32>,
+    /// The counts of the primitives that span several tiles, as a 2D difference array
+    /// (`(tw + 1)·(th + 1)`, wrapping: +1 at the box's corner `(x0, y0)` and at `(x1 + 1, y1 +
+    /// 1)`, −1 at `(x1 + 1, y0)` and `(x0, y1 + 1)`): four increments a primitive whatever its
+    /// box, where the loops over its tiles cost ~100 instructions (37 % of the trumpet's
+    /// triangles span more than one tile); [`Bins::new`] adds its 2D prefix sums to `count`.
+    span: Vec<u32>,
     /// The buffer that [`Bins::new`] fills (kept here between uses, see [`ChunkBufs`]).
     items: Vec<u32>,
     /// Tiles across.
@@ -266,24 +274,78 @@ impl Chunk {
             near: Vec::new(),
             tiles,
             count: vec![0; tw * th + 1],
+            span: vec![0; (tw + 1) * (th + 1)],
             items,
             tw,
             empty: 0,
         }
     }
 
+    /// Makes room for `n` more primitives.
+    #[inline(always)]
+    fn reserve(&mut self, n: usize) {
+        if self.tris.capacity() - self.tris.len() < n
+            || self.tiles.capacity() - self.tiles.len() < n
+        {
+            self.grow(n);
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn grow(&mut self, n: usize) {
+        self.tris.reserve(n);
+        self.tiles.reserve(n);
+    }
+
+    /// [`Chunk::push`] where [`Chunk::reserve`] made the room.
+    ///
+    /// # Safety
+    /// `tris` and `tiles` have room for one more element each.
+    #[inline(always)]
+    #[allow(unsafe_code)]
+    unsafe fn push_reserved(&mut self, t: Tri) {
+        debug_assert!(self.tris.len() < self.tris.capacity());
+        debug_assert!(self.tiles.len() < self.tiles.capacity());
+        let tiles = self.count_tiles(&t);
+        let (n, m) = (self.tris.len(), self.tiles.len());
+        // SAFETY: the caller's precondition: both vectors have room at `len`, so the writes
+        // are within their allocations, and each element is initialised before `set_len`
+        // counts it.
+        unsafe {
+            self.tiles.as_mut_ptr().add(m).write(tiles);
+            self.tiles.set_len(m + 1);
+            self.tris.as_mut_ptr().add(n).write(t);
+            self.tris.set_len(n + 1);
+        }
+    }
+
     /// Appends a primitive and counts it in the tiles its box touches.
     #[inline(always)]
     fn push(&mut self, t: Tri) {
-        let [x0, y0, x1, y1] = t.bbox.map(|v| v as u32 / TILE as u32);
-        for ty in y0..=y1 {
-            let row = &mut self.count[ty as usize * self.tw + 1..];
-            for tx in x0..=x1 {
-                row[tx as usize] += 1;
-            }
-        }
-        self.tiles.push([x0, y0, x1, y1]);
+        let tiles = self.count_tiles(&t);
+        self.tiles.push(tiles);
         self.tris.push(t);
+    }
+
+    /// Counts a primitive in the tiles its box touches: its tile range.
+    #[inline(always)]
+    fn count_tiles(&mut self, t: &Tri) -> [u32; 4] {
+        let [x0, y0, x1, y1] = t.bbox.map(|v| v as u32 / TILE as u32);
+        if x0 == x1 && y0 == y1 {
+            // Most triangles lie in one tile.
+            self.count[y0 as usize * self.tw + x0 as usize + 1] += 1;
+        } else {
+            let s = self.tw + 1;
+            let (r0, r1) = (y0 as usize * s, (y1 as usize + 1) * s);
+            let (c0, c1) = (x0 as usize, x1 as usize + 1);
+            let d = &mut self.span;
+            d[r0 + c0] = d[r0 + c0].wrapping_add(1);
+            d[r0 + c1] = d[r0 + c1].wrapping_sub(1);
+            d[r1 + c0] = d[r1 + c0].wrapping_sub(1);
+            d[r1 + c1] = d[r1 + c1].wrapping_add(1);
+        }
+        [x0, y0, x1, y1]
     }
 }
 
@@ -379,19 +441,30 @@ fn snap_verts(v: [&SnapVert; 3], w: usize, h: usize) -> Option<SnappedTri> {
     // pixel, that box rounds outwards: about one row and one column more on each side,
     // with no centre inside, a third of the rows the raster tested when it was the
     // raster's), so only a triangle whose raster box is empty needs it.
-    if sn.covers_none() {
-        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
-        for p in v {
-            for (c, q) in [p.x, p.y].into_iter().enumerate() {
-                lo[c] = lo[c].min(floor_small(q - 0.5));
-                hi[c] = hi[c].max(ceil_small(q - 0.5));
-            }
-        }
-        if lo[0].max(0) > hi[0].min(w as i64 - 1) || lo[1].max(0) > hi[1].min(h as i64 - 1) {
-            return None;
-        }
+    if sn.covers_none()
+        && !outward_box_meets([v[0].x, v[1].x, v[2].x], [v[0].y, v[1].y, v[2].y], w, h)
+    {
+        return None;
     }
     Some(sn)
+}
+
+/// Whether the pixel box of the unsnapped positions `x`, `y` (within [`MAX_COORD`]),
+/// pixels whose centre (i + ½) may be covered, i from floor(min − ½) to ceil(max − ½),
+/// meets the image: what decides that a triangle is drawn ([`snap_verts`]). A call of its
+/// own, for the few triangles that cover no pixel centre (inlined, LLVM hoisted the thick
+/// vertex's roundings out of the fan's loop: ~40 instructions a tet).
+#[cold]
+#[inline(never)]
+fn outward_box_meets(x: [f64; 3], y: [f64; 3], w: usize, h: usize) -> bool {
+    let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+    for k in 0..3 {
+        for (c, q) in [x[k], y[k]].into_iter().enumerate() {
+            lo[c] = lo[c].min(floor_small(q - 0.5));
+            hi[c] = hi[c].max(ceil_small(q - 0.5));
+        }
+    }
+    !(lo[0].max(0) > hi[0].min(w as i64 - 1) || lo[1].max(0) > hi[1].min(h as i64 - 1))
 }
 
 /// [`SUBPIXEL`] as an integer.
@@ -554,15 +627,10 @@ fn tri_planes(
     snapped_tri(snapped, [c0, gx, gy], lo, hi, tag)
 }
 
-/// [`tri_planes`] in AVX2 intrinsics, the four attributes a 256-bit vector (LLVM made
-/// 2-lane and scalar code of its 4-lane loops, ~290 instructions a triangle with the
-/// stores): the same operations per lane in the same order, unfused (so the same bits;
-/// `f64::min`/`max` as the compare-and-select that picks the other operand of a NaN,
-/// `next_down`/`next_up` per lane with the same non-finite test). Unit test
-/// `tri_planes_avx2_equals_tri_planes` compares them bit for bit.
-#[cfg(target_arch = "x86_64")]
+/// [`tri_planes`] in AVX2 intrinsics (its unit test's entry; the hot path calls
+/// [`planes_avx2`] with its vertex data at hand).
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2,fma")]
-#[inline]
 fn tri_planes_avx2(
     v: [&FanVertex; 3],
     attr: [[f64; 4]; 3],
@@ -571,12 +639,34 @@ fn tri_planes_avx2(
     snapped: SnappedTri,
 ) -> Tri {
     use std::arch::x86_64::*;
-    let (x0, y0) = (v[0].x, v[0].y);
-    let (e1x, e1y, e2x, e2y) = (v[1].x - x0, v[1].y - y0, v[2].x - x0, v[2].y - y0);
-    let det = e1x * e2y - e1y * e2x;
     // SAFETY: each pointer is a `[f64; 4]`'s 32 readable bytes; unaligned loads are allowed.
     #[allow(unsafe_code)]
-    let [a0, a1, a2] = attr.map(|a| unsafe { _mm256_loadu_pd(a.as_ptr()) });
+    let a = attr.map(|a| unsafe { _mm256_loadu_pd(a.as_ptr()) });
+    let (plane, lo, hi) = planes_avx2(v.map(|p| p.x), v.map(|p| p.y), a, mode);
+    snapped_tri(snapped, plane, lo, hi, tag)
+}
+
+/// [`tri_planes`]' planes and clamp ranges in AVX2 intrinsics, the four attributes a
+/// 256-bit vector (LLVM made 2-lane and scalar code of its 4-lane loops, ~290 instructions
+/// a triangle with the stores), from the vertices' positions `x`, `y` and attributes `a`:
+/// the same operations per lane in the same order, unfused (so the same bits;
+/// `f64::min`/`max` as the compare-and-select that picks the other operand of a NaN,
+/// `next_down`/`next_up` per lane with the same non-finite test). Unit test
+/// `tri_planes_avx2_equals_tri_planes` compares them bit for bit.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn planes_avx2(
+    x: [f64; 3],
+    y: [f64; 3],
+    a: [std::arch::x86_64::__m256d; 3],
+    mode: AttrMode,
+) -> ([[f64; 4]; 3], [f32; 4], [f32; 4]) {
+    use std::arch::x86_64::*;
+    let (x0, y0) = (x[0], y[0]);
+    let (e1x, e1y, e2x, e2y) = (x[1] - x0, y[1] - y0, x[2] - x0, y[2] - y0);
+    let det = e1x * e2y - e1y * e2x;
+    let [a0, a1, a2] = a;
     let (d1, d2) = (_mm256_sub_pd(a1, a0), _mm256_sub_pd(a2, a0));
     let s = _mm256_set1_pd;
     let dv = s(det);
@@ -642,7 +732,7 @@ fn tri_planes_avx2(
         _mm_storeu_ps(lo4.as_mut_ptr(), lo);
         _mm_storeu_ps(hi4.as_mut_ptr(), hi);
     }
-    snapped_tri(snapped, plane, lo4, hi4, tag)
+    (plane, lo4, hi4)
 }
 
 #[inline(always)]
@@ -904,6 +994,16 @@ impl Bins {
     fn new(chunk: &mut Chunk, tw: usize) -> Bins {
         let mut start = std::mem::take(&mut chunk.count);
         let n = start.len() - 1;
+        // The multi-tile primitives' counts: the 2D prefix sums of the difference array.
+        let (s, mut above) = (tw + 1, vec![0u32; tw]);
+        for (ty, row) in start[1..].chunks_mut(tw).enumerate() {
+            let mut run = 0u32;
+            for (tx, c) in row.iter_mut().enumerate() {
+                run = run.wrapping_add(chunk.span[ty * s + tx]);
+                above[tx] = above[tx].wrapping_add(run);
+                *c += above[tx];
+            }
+        }
         for i in 0..n {
             start[i + 1] += start[i];
         }
@@ -943,9 +1043,9 @@ pub(crate) struct Prepass {
 #[repr(C, align(64))]
 struct VertRec {
     p: DVec3,
-    /// `(x, y, depth)` of [`Camera::project`] (meaningless where `!projected`).
-    sp: (f64, f64, f64),
-    s: f64,
+    /// `x`, `y`, depth of [`Camera::project`] (zeros where `!projected`), then the scalar:
+    /// one 32-byte load, the AVX2 path's rows of the tet's 4×4 transpose.
+    xyds: [f64; 4],
     projected: bool,
     /// `tf.extinction_at(s) > 0`.
     lit: bool,
@@ -961,10 +1061,10 @@ impl Prepass {
             .map(|(&p, &s)| {
                 let p = DVec3::from(p);
                 let sp = cam.project(p);
+                let (x, y, d) = sp.unwrap_or_default();
                 VertRec {
                     p,
-                    sp: sp.unwrap_or_default(),
-                    s,
+                    xyds: [x, y, d, s],
                     projected: sp.is_some(),
                     lit: tf.extinction_at(s) > 0.0,
                 }
@@ -975,7 +1075,8 @@ impl Prepass {
 
     #[inline(always)]
     fn proj(&self, v: &VertRec) -> Option<(f64, f64, f64)> {
-        v.projected.then_some(v.sp)
+        let [x, y, d, _] = v.xyds;
+        v.projected.then_some((x, y, d))
     }
 }
 
@@ -1015,43 +1116,387 @@ fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
     } = *fr;
     let mut counts = Counts::default();
     let mut out = Chunk::with_bufs(pool_take(), chunk.len() * 4, tw, th);
+    #[cfg(target_arch = "x86_64")]
+    if fits::simd::avx2_fma() {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+        #[allow(unsafe_code)]
+        unsafe {
+            project_chunk_avx2(fr, chunk, &mut out, &mut counts)
+        };
+        return (counts, out);
+    }
     let tets = mesh.tets();
-    // Compiled for AVX2 + FMA where the CPU has them (no contraction in Rust: the same
-    // bits; callgrind, trumpet-size:100000 stein 1280×960: 3566 → 3421 instructions a
-    // tet). `classify` stays a call: see its doc (a miscompilation when inlined here).
-    fits::simd::dispatch_fn(
-        #[inline(always)]
-        || {
-            for (i, &t) in chunk.iter().enumerate() {
-                // The order reads tets and their vertices at random: fetch a tet's vertex indices
-                // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
-                // overlap the work on the tets between.
-                if let Some(&a) = chunk.get(i + 2 * AHEAD) {
-                    prefetch_line(&tets[a as usize]);
-                }
-                if let Some(&b) = chunk.get(i + AHEAD) {
-                    for &v in &tets[b as usize] {
-                        prefetch_line(&pre.verts[v as usize]);
-                    }
-                }
-                let c = project_tet(
-                    mesh,
-                    tf,
-                    cam,
-                    pre,
-                    t as usize,
-                    perspective,
-                    mode,
-                    shading,
-                    w,
-                    h,
-                    &mut out,
-                );
-                counts.add(c);
+    for (i, &t) in chunk.iter().enumerate() {
+        // The order reads tets and their vertices at random: fetch a tet's vertex indices
+        // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
+        // overlap the work on the tets between.
+        if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+            prefetch_line(&tets[a as usize]);
+        }
+        if let Some(&b) = chunk.get(i + AHEAD) {
+            for &v in &tets[b as usize] {
+                prefetch_line(&pre.verts[v as usize]);
             }
-        },
-    );
+        }
+        let c = project_tet(
+            mesh,
+            tf,
+            cam,
+            pre,
+            t as usize,
+            perspective,
+            mode,
+            shading,
+            w,
+            h,
+            &mut out,
+        );
+        counts.add(c);
+    }
     (counts, out)
+}
+
+/// [`project_tet`] for a tet that is not entirely in front of the near plane (cut by it or
+/// behind it: the few around the eye plane), out of the AVX2 loop.
+#[cfg(target_arch = "x86_64")]
+#[cold]
+#[inline(never)]
+fn project_tet_near(fr: &Frame, t: usize, out: &mut Chunk) -> u8 {
+    project_tet(
+        fr.mesh,
+        fr.tf,
+        fr.cam,
+        fr.pre,
+        t,
+        fr.perspective,
+        fr.mode,
+        fr.shading,
+        fr.w,
+        fr.h,
+        out,
+    )
+}
+
+/// [`project_chunk`]'s loop on AVX2 + FMA CPUs: [`project_tet`]'s results (the same
+/// primitives, bit for bit, and codes; unit test
+/// `project_chunk_equals_the_shared_path_and_the_raster_the_edge_functions`) with the
+/// per-vertex work done on the tet's four vertices at once. Each vertex record's `[x, y,
+/// depth, s]` is one 32-byte load, transposed to one vector of each; the near-plane, TF
+/// and screen tests, the snapping (the same exact roundings as `round_small`), the pixel
+/// boxes (`SnapVert::r0`/`r1`) and the attributes of the ring vertices are lane
+/// operations; [`classify_core_avx2`] returns the ring as vertex indices (no fan of
+/// copied vertices); then per fan triangle the integer area, the raster box (one
+/// 4-lane min of the vertices' `[x0, y0, −x1, −y1]`) and [`planes_avx2`].
+///
+/// The minimum and maximum of the scalars (the TF test and the adaptive method's tag)
+/// are taken as a tree `op(op(s0, s1), op(s2, s3))` with `minpd(b, a)`, which keeps the
+/// earlier operand on ties as `f64::min`'s fold does: the same value, signed zeros too
+/// (the scalars are finite: a mesh invariant). The screen extents' are order-free (the
+/// projections are never NaN, and their signed zeros meet only comparisons).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut Counts) {
+    use std::arch::x86_64::*;
+    let Frame {
+        mesh,
+        tf,
+        cam,
+        pre,
+        perspective,
+        mode,
+        shading,
+        w,
+        h,
+        ..
+    } = *fr;
+    let tets = mesh.tets();
+    let verts = &pre.verts[..];
+    let adaptive = match shading {
+        Shading::Segment(Method::Adaptive(m)) => Some(m),
+        _ => None,
+    };
+    // The thick vertex's attributes (a ring vertex's are made below, lanes at once).
+    let attr_of = |v: &FanVertex| match (mode, shading) {
+        (AttrMode::Rgba, Shading::VertexLinear(m)) => {
+            if v.l > 0.0 {
+                m.integrate(v.sf, v.sb, v.l).to_array()
+            } else {
+                [0.0; 4]
+            }
+        }
+        _ => mode.vertex(v),
+    };
+    let ring_attr = match (mode, shading) {
+        (AttrMode::Perspective, _) => 1,
+        // (`l` is 0 at a silhouette vertex: no colour.)
+        (AttrMode::Rgba, Shading::VertexLinear(_)) => 2,
+        _ => 0,
+    };
+    let (wf, hf) = (w as f64, h as f64);
+    let zero = _mm256_setzero_pd();
+    let off_hi = _mm256_setr_pd(wf, hf, f64::INFINITY, f64::INFINITY);
+    let off_lo = _mm256_setr_pd(f64::NEG_INFINITY, f64::NEG_INFINITY, 0.0, 0.0);
+    let abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
+    let lim = _mm256_set1_pd(MAX_COORD);
+    let subpixel = _mm256_set1_pd(SUBPIXEL);
+    let (half, neg_half, one) = (
+        _mm256_set1_pd(0.5),
+        _mm256_set1_pd(-0.5),
+        _mm256_set1_pd(1.0),
+    );
+    // The box's clamp to the image, `[x0, y0, −x1, −y1]` lanes.
+    let clamp = _mm_setr_epi32(0, 0, 1 - w as i32, 1 - h as i32);
+    let signs = _mm_setr_epi32(1, 1, -1, -1);
+    // `round_small` of four lanes (`|x| < 2³¹`: exact in i32).
+    let round4 = |v: __m256d| {
+        let t = _mm256_cvtepi32_pd(_mm256_cvttpd_epi32(v));
+        let d = _mm256_sub_pd(v, t);
+        let up = _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(d, half), one);
+        let dn = _mm256_and_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(d, neg_half), one);
+        _mm256_cvttpd_epi32(_mm256_sub_pd(_mm256_add_pd(t, up), dn))
+    };
+    for (i, &t) in chunk.iter().enumerate() {
+        // The order reads tets and their vertices at random: fetch a tet's vertex indices
+        // 2·AHEAD tets ahead and its vertex records AHEAD ahead, so that their cache misses
+        // overlap the work on the tets between.
+        if let Some(&a) = chunk.get(i + 2 * AHEAD) {
+            prefetch_line(&tets[a as usize]);
+        }
+        if let Some(&b) = chunk.get(i + AHEAD) {
+            for &v in &tets[b as usize] {
+                prefetch_line(&verts[v as usize]);
+            }
+        }
+        let t = t as usize;
+        let r = tets[t].map(|v| &verts[v as usize]);
+        // SAFETY: each pointer is a `[f64; 4]`'s 32 readable bytes; unaligned loads are
+        // allowed.
+        #[allow(unsafe_code)]
+        let l = r.map(|v| unsafe { _mm256_loadu_pd(v.xyds.as_ptr()) });
+        let (t0, t1) = (
+            _mm256_unpacklo_pd(l[0], l[1]),
+            _mm256_unpackhi_pd(l[0], l[1]),
+        );
+        let (t2, t3) = (
+            _mm256_unpacklo_pd(l[2], l[3]),
+            _mm256_unpackhi_pd(l[2], l[3]),
+        );
+        let xv = _mm256_permute2f128_pd::<0x20>(t0, t2);
+        let dv = _mm256_permute2f128_pd::<0x31>(t0, t2);
+        let yv = _mm256_permute2f128_pd::<0x20>(t1, t3);
+        let sv = _mm256_permute2f128_pd::<0x31>(t1, t3);
+        // In front of the near plane (`project_tet`'s test: a vertex without a projection
+        // has depth 0 in its record)?
+        let front = if perspective {
+            _mm256_cmp_pd::<_CMP_GT_OQ>(dv, zero)
+        } else {
+            _mm256_cmp_pd::<_CMP_GE_OQ>(dv, zero)
+        };
+        if _mm256_movemask_pd(front) != 15 {
+            counts.add(project_tet_near(fr, t, out));
+            continue;
+        }
+        // Culled by the TF (`cull_pre`)?
+        let sw = _mm256_permute_pd::<0b0101>(sv);
+        let (mn, mx) = (_mm256_min_pd(sw, sv), _mm256_max_pd(sw, sv));
+        let mn = _mm256_min_pd(_mm256_permute2f128_pd::<0x01>(mn, mn), mn);
+        let mx = _mm256_max_pd(_mm256_permute2f128_pd::<0x01>(mx, mx), mx);
+        let (lo, hi) = (_mm256_cvtsd_f64(mn), _mm256_cvtsd_f64(mx));
+        let ends = _mm256_movemask_pd(_mm256_or_pd(
+            _mm256_cmp_pd::<_CMP_EQ_OQ>(sv, _mm256_permute4x64_pd::<0>(mn)),
+            _mm256_cmp_pd::<_CMP_EQ_OQ>(sv, _mm256_permute4x64_pd::<0>(mx)),
+        ));
+        let lit = r[0].lit as i32
+            | (r[1].lit as i32) << 1
+            | (r[2].lit as i32) << 2
+            | (r[3].lit as i32) << 3;
+        if ends & lit == 0 && invisible(tf, lo, hi) {
+            counts.add(0);
+            continue;
+        }
+        // Off-screen (`screen_cull`)? Lanes `[x0, y0, x1, y1]` of the extents.
+        let (u, v) = (_mm256_unpacklo_pd(xv, yv), _mm256_unpackhi_pd(xv, yv));
+        let (mn, mx) = (_mm256_min_pd(u, v), _mm256_max_pd(u, v));
+        let (e0, e1) = (
+            _mm256_permute2f128_pd::<0x20>(mn, mx),
+            _mm256_permute2f128_pd::<0x31>(mn, mx),
+        );
+        let ext = _mm256_blend_pd::<0b1100>(_mm256_min_pd(e0, e1), _mm256_max_pd(e0, e1));
+        let off = _mm256_or_pd(
+            _mm256_cmp_pd::<_CMP_GT_OQ>(ext, off_hi),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(ext, off_lo),
+        );
+        if _mm256_movemask_pd(off) != 0 {
+            counts.add(1);
+            continue;
+        }
+        let core = classify_core_avx2(cam, r);
+        // Room for the fan's primitives (`Chunk::with_bufs` reserved 4 a tet: never taken),
+        // so that each is written without `Vec::push`'s capacity test, whose call to grow
+        // made LLVM spill the triangle's vectors before it.
+        out.reserve(4);
+        let tag = match adaptive {
+            Some(m) => m.primitive_tag(lo, hi, mesh.thickness()[t].max(core.thick.l.max(0.0))),
+            None => 0,
+        };
+        let code = match core.class {
+            Class::One => 2,
+            Class::Two => 3,
+            Class::Degenerate => 4,
+        } | (((tag & 3) as u8) << 4);
+        counts.add(code);
+        let n = core.count;
+        if n == 0 {
+            continue;
+        }
+        // The tet's vertices as ring vertices: attributes, snapping (`snap_vert`: within
+        // `MAX_COORD`, else rounded at 0), pixel boxes `[x0, y0, −x1, −y1]`.
+        let av: [__m256d; 4] = match ring_attr {
+            // `[1/z, s/z, 1/z, s/z]`.
+            1 => {
+                let (inv, sd) = (_mm256_div_pd(one, dv), _mm256_div_pd(sv, dv));
+                let (u, v) = (_mm256_unpacklo_pd(inv, sd), _mm256_unpackhi_pd(inv, sd));
+                [
+                    _mm256_permute2f128_pd::<0x00>(u, u),
+                    _mm256_permute2f128_pd::<0x00>(v, v),
+                    _mm256_permute2f128_pd::<0x11>(u, u),
+                    _mm256_permute2f128_pd::<0x11>(v, v),
+                ]
+            }
+            2 => [zero; 4],
+            // `[s, s, 0, 0]`.
+            _ => {
+                let (u, v) = (_mm256_unpacklo_pd(sv, sv), _mm256_unpackhi_pd(sv, sv));
+                [
+                    _mm256_permute2f128_pd::<0x80>(u, u),
+                    _mm256_permute2f128_pd::<0x80>(v, v),
+                    _mm256_permute2f128_pd::<0x81>(u, u),
+                    _mm256_permute2f128_pd::<0x81>(v, v),
+                ]
+            }
+        };
+        let okv = _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(xv, abs_mask), lim),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(yv, abs_mask), lim),
+        );
+        let ok = _mm256_movemask_pd(okv);
+        let xi = round4(_mm256_mul_pd(_mm256_and_pd(xv, okv), subpixel));
+        let yi = round4(_mm256_mul_pd(_mm256_and_pd(yv, okv), subpixel));
+        let (mut xs, mut ys) = ([0i32; 4], [0i32; 4]);
+        // SAFETY: each pointer is an `[i32; 4]`'s 16 writable bytes; unaligned stores are
+        // allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm_storeu_si128(xs.as_mut_ptr().cast(), xi);
+            _mm_storeu_si128(ys.as_mut_ptr().cast(), yi);
+        }
+        let (c127, c128) = (_mm_set1_epi32(127), _mm_set1_epi32(128));
+        let (r0x, r0y) = (
+            _mm_srai_epi32::<8>(_mm_add_epi32(xi, c127)),
+            _mm_srai_epi32::<8>(_mm_add_epi32(yi, c127)),
+        );
+        let (n1x, n1y) = (
+            _mm_sub_epi32(
+                _mm_setzero_si128(),
+                _mm_srai_epi32::<8>(_mm_sub_epi32(xi, c128)),
+            ),
+            _mm_sub_epi32(
+                _mm_setzero_si128(),
+                _mm_srai_epi32::<8>(_mm_sub_epi32(yi, c128)),
+            ),
+        );
+        let (a0, b0) = (_mm_unpacklo_epi32(r0x, r0y), _mm_unpacklo_epi32(n1x, n1y));
+        let (a1, b1) = (_mm_unpackhi_epi32(r0x, r0y), _mm_unpackhi_epi32(n1x, n1y));
+        let bx = [
+            _mm_unpacklo_epi64(a0, b0),
+            _mm_unpackhi_epi64(a0, b0),
+            _mm_unpacklo_epi64(a1, b1),
+            _mm_unpackhi_epi64(a1, b1),
+        ];
+        // The thick vertex: a tet vertex's projection (class 1) or the crossing (class 2).
+        let thick = &core.thick;
+        let (tok, txi, tyi, tbx) = if core.thick_at < 4 {
+            let k = core.thick_at as usize & 3;
+            (ok >> k & 1 != 0, xs[k], ys[k], bx[k])
+        } else {
+            let sv = snap_vert(thick);
+            (
+                sv.ok,
+                sv.xi as i32,
+                sv.yi as i32,
+                _mm_setr_epi32(
+                    sv.r0[0] as i32,
+                    sv.r0[1] as i32,
+                    -(sv.r1[0] as i32),
+                    -(sv.r1[1] as i32),
+                ),
+            )
+        };
+        if !tok {
+            continue;
+        }
+        let at = attr_of(thick);
+        // SAFETY: the pointer is a `[f64; 4]`'s 32 readable bytes; unaligned loads are
+        // allowed.
+        #[allow(unsafe_code)]
+        let at = unsafe { _mm256_loadu_pd(at.as_ptr()) };
+        for k in 0..n {
+            // Triangle k: (thick, ring k, ring k + 1), as `snap_verts` and `tri_planes`.
+            let a = core.ring[k & 3] as usize & 3;
+            let b = core.ring[if k + 1 == n { 0 } else { (k + 1) & 3 }] as usize & 3;
+            if (ok >> a) & (ok >> b) & 1 == 0 {
+                continue;
+            }
+            let (xt, yt) = (txi as i64, tyi as i64);
+            let (xa, ya, xb, yb) = (xs[a] as i64, ys[a] as i64, xs[b] as i64, ys[b] as i64);
+            let area = (xa - xt) * (yb - yt) - (ya - yt) * (xb - xt);
+            if area == 0 {
+                continue;
+            }
+            let (xi3, yi3) = if area < 0 {
+                ([txi, xs[b], xs[a]], [tyi, ys[b], ys[a]])
+            } else {
+                ([txi, xs[a], xs[b]], [tyi, ys[a], ys[b]])
+            };
+            let m = _mm_max_epi32(_mm_min_epi32(_mm_min_epi32(tbx, bx[a]), bx[b]), clamp);
+            let bb = _mm_sign_epi32(m, signs);
+            let (pa, pb) = (&r[a].xyds, &r[b].xyds);
+            // Covers no pixel centre: counted where `snap_verts` accepts it, not drawn.
+            let empty = _mm_cmpgt_epi32(bb, _mm_shuffle_epi32::<0b01_00_11_10>(bb));
+            if _mm_movemask_ps(_mm_castsi128_ps(empty)) & 3 != 0 {
+                let (px, py) = ([thick.x, pa[0], pb[0]], [thick.y, pa[1], pb[1]]);
+                out.empty += outward_box_meets(px, py, w, h) as usize;
+                continue;
+            }
+            let (plane, lo4, hi4) = planes_avx2(
+                [thick.x, pa[0], pb[0]],
+                [thick.y, pa[1], pb[1]],
+                [at, av[a], av[b]],
+                mode,
+            );
+            let mut bbox = [0i32; 4];
+            // SAFETY: the pointer is an `[i32; 4]`'s 16 writable bytes; unaligned stores
+            // are allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm_storeu_si128(bbox.as_mut_ptr().cast(), bb)
+            };
+            // SAFETY: the tet's room was made above (at most 4 primitives a tet).
+            #[allow(unsafe_code)]
+            unsafe {
+                out.push_reserved(Tri {
+                    xi: xi3,
+                    yi: yi3,
+                    plane,
+                    lo: lo4,
+                    hi: hi4,
+                    bbox,
+                    tag,
+                    near: NOT_NEAR,
+                })
+            };
+        }
+    }
 }
 
 /// Projects, culls and classifies tetrahedron `t`, appending its fan triangles to `out`;
@@ -1125,19 +1570,6 @@ fn project_tet(
     };
     // (Bound here, not returned through a `Result`: two 688-byte copies a tet fewer.)
     let p = vr.map(|v| v.p);
-    #[cfg(target_arch = "x86_64")]
-    let avx2 = fits::simd::avx2_fma();
-    #[cfg(target_arch = "x86_64")]
-    let fan = if avx2 {
-        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-        #[allow(unsafe_code)]
-        unsafe {
-            classify::classify_avx2(cam, p, s, sp)
-        }
-    } else {
-        classify(cam, p, s, sp)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
     let fan = classify(cam, p, s, sp);
     // A method that picks its path per tetrahedron: from the range of its vertex scalars
     // and a bound of every segment's length through it (its thickness, or a fan vertex's
@@ -1179,13 +1611,6 @@ fn project_tet(
                 }
                 let v = [thick, &fan.ring[k], &fan.ring[u]];
                 let a = [at, ar[k], ar[u]];
-                #[cfg(target_arch = "x86_64")]
-                if avx2 {
-                    // SAFETY: the CPU supports AVX2 and FMA (checked above).
-                    #[allow(unsafe_code)]
-                    out.push(unsafe { tri_planes_avx2(v, a, mode, tag, sn) });
-                    continue;
-                }
                 out.push(tri_planes(v, a, mode, tag, sn));
             }
         }
@@ -1235,7 +1660,7 @@ fn cull_pre(
     w: usize,
     h: usize,
 ) -> Result<([f64; 4], [(f64, f64, f64); 4]), u8> {
-    let s = vr.map(|v| v.s);
+    let s = vr.map(|v| v.xyds[3]);
     let (lo, hi) = min_max(s.iter().copied());
     // Positive extinction at the smallest or largest scalar: visible, as `invisible`
     // finds first; otherwise its full test.
@@ -2409,24 +2834,47 @@ mod unit {
     /// `y` of the second triangle of some class 1 fans (2.4× the prototype's fragments).
     #[test]
     fn project_chunk_equals_the_shared_path_and_the_raster_the_edge_functions() {
+        use crate::camera::Projection;
         let src = MeshSource::parse("prototype", None, None).unwrap();
         let mesh = load(&src, None, crate::generate::DEFAULT_SEED).unwrap();
-        let tf = fits::tf::builtin("smooth").unwrap();
         let b = mesh.bounds();
-        let (w, h) = (160usize, 120usize);
-        let cam =
-            Camera::framing(DVec3::from(b.min), DVec3::from(b.max), w as u32, h as u32).unwrap();
-        let order = centroid_order(&mesh, &cam);
-        let pre = Prepass::new(&mesh, &tf, &cam);
+        let (w, h) = (160u32, 120u32);
+        let (lo, hi) = (DVec3::from(b.min), DVec3::from(b.max));
+        let framing = Camera::framing(lo, hi, w, h).unwrap();
+        check_project_chunk(&mesh, &framing, AttrMode::Screen, true);
+        // Perspective, close enough that part of the mesh is off the image (and some tets
+        // are cut by the near plane or behind it: not compared, see below).
+        let c = (lo + hi) * 0.5;
+        let eye = c + (hi - lo) * DVec3::new(0.3, -0.45, 0.2);
+        let persp = Projection::Perspective { fov_deg: 50.0 };
+        let cam = Camera::look_at(eye, c, DVec3::Z, persp, w, h).unwrap();
+        check_project_chunk(&mesh, &cam, AttrMode::Perspective, false);
+        check_project_chunk(&mesh, &cam, AttrMode::Screen, false);
+    }
+
+    /// [`project_chunk_equals_the_shared_path_and_the_raster_the_edge_functions`] for one
+    /// camera and attribute mode (`full`: also that tets of every kind are exercised and
+    /// that the render's fragments are the edge functions'). Tets not in front of the near
+    /// plane (their primitives from `near_cell`, which the shared path does not make) are
+    /// left out of the comparison.
+    fn check_project_chunk(mesh: &crate::mesh::Mesh, cam: &Camera, mode: AttrMode, full: bool) {
+        let tf = fits::tf::builtin("smooth").unwrap();
+        let (w, h) = (cam.width as usize, cam.height as usize);
+        let perspective = matches!(
+            cam.projection,
+            crate::camera::Projection::Perspective { .. }
+        );
+        let order = centroid_order(mesh, cam);
+        let pre = Prepass::new(mesh, &tf, cam);
         let shading = Shading::Constant([0.1, 0.1, 0.1, 0.1]);
         let (tw, th) = (w.div_ceil(super::TILE), h.div_ceil(super::TILE));
         let fr = Frame {
-            mesh: &mesh,
+            mesh,
             tf: &tf,
-            cam: &cam,
+            cam,
             pre: &pre,
-            perspective: false,
-            mode: AttrMode::Screen,
+            perspective,
+            mode,
             shading: &shading,
             w,
             h,
@@ -2434,21 +2882,39 @@ mod unit {
             th,
         };
         let (mut got, mut got_empty) = (vec![], 0);
+        let mut codes = [0usize; 6];
         for c in order.tets.chunks(CHUNK_TETS) {
-            let chunk = project_chunk(&fr, c).1;
-            got.extend(chunk.tris);
+            let (counts, chunk) = project_chunk(&fr, c);
+            got.extend(chunk.tris.into_iter().filter(|t| t.near == super::NOT_NEAR));
             got_empty += chunk.empty;
+            for (a, b) in codes.iter_mut().zip(counts.code) {
+                *a += b;
+            }
         }
         let mut want = Chunk::new(0, tw, th);
         let (mut class1, mut empty) = (0, vec![]);
+        let mut want_codes = [0usize; 6];
         for &t in &order.tets {
-            let Ok(fan) = cull_and_classify(&mesh, &tf, &cam, t as usize, false, w, h) else {
+            let near = super::near_cell(mesh, cam, t as usize, perspective);
+            if !matches!(near, super::Near::Front) {
                 continue;
+            }
+            let fan = match cull_and_classify(mesh, &tf, cam, t as usize, perspective, w, h) {
+                Ok(fan) => fan,
+                Err(c) => {
+                    want_codes[c as usize] += 1;
+                    continue;
+                }
             };
+            want_codes[match fan.class {
+                super::Class::One => 2,
+                super::Class::Two => 3,
+                super::Class::Degenerate => 4,
+            }] += 1;
             class1 += (fan.class == super::Class::One) as usize;
             for tri in fan.tris() {
-                let attr = tri.map(|v| AttrMode::Screen.vertex(&v));
-                if let Some(t) = make_tri(&tri, attr, AttrMode::Screen, 0, w, h) {
+                let attr = tri.map(|v| mode.vertex(&v));
+                if let Some(t) = make_tri(&tri, attr, mode, 0, w, h) {
                     if t.bbox[0] > t.bbox[2] || t.bbox[1] > t.bbox[3] {
                         empty.push(t);
                     } else {
@@ -2457,11 +2923,17 @@ mod unit {
                 }
             }
         }
-        assert!(class1 > 1000, "class 1 fans are exercised ({class1})");
-        assert!(
-            !empty.is_empty(),
-            "triangles covering no pixel centre are exercised"
-        );
+        // (Codes 0 and 1 also come from tets not in front of the near plane.)
+        assert_eq!(codes[2..5], want_codes[2..5], "codes");
+        if full {
+            assert!(class1 > 1000, "class 1 fans are exercised ({class1})");
+            assert!(
+                !empty.is_empty(),
+                "triangles covering no pixel centre are exercised"
+            );
+        } else {
+            assert!(codes[1] > 1000, "off-screen tets are exercised ({codes:?})");
+        }
         assert_eq!(got.len(), want.tris.len(), "triangles");
         assert_eq!(got_empty, empty.len(), "triangles covering no pixel centre");
         // The pixel centres inside `e` by its edge functions, over the pixels around its
@@ -2509,10 +2981,70 @@ mod unit {
             );
             covered += inside(e);
         }
-        let (_, stats) = render(&mesh, &tf, &cam, &order, &shading, &PtOptions::default());
-        assert_eq!(
-            stats.fragments, covered,
-            "fragments against the edge functions"
+        if full {
+            let (_, stats) = render(mesh, &tf, cam, &order, &shading, &PtOptions::default());
+            assert_eq!(
+                stats.fragments, covered,
+                "fragments against the edge functions"
+            );
+        }
+    }
+
+    /// `pick_avx2` (the hot path's class tests, lanes at once) picks `pick_scalar`'s
+    /// candidate: random projections, and coincident, collinear, axis-aligned and
+    /// integer-grid ones (zero and tied areas), huge and tiny coordinates.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn pick_avx2_equals_pick_scalar() {
+        use super::classify::{Pick, pick_avx2, pick_scalar};
+        if !fits::simd::avx2_fma() {
+            return;
+        }
+        let mut bits = xorshift();
+        let mut rnd = move || (bits() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut seen = [0usize; 3];
+        for case in 0..200_000 {
+            let mut q = [(0.0, 0.0); 4];
+            for p in &mut q {
+                *p = match case % 6 {
+                    // Small integer grid: many zero and tied areas.
+                    0 | 1 => ((rnd() * 4.0).floor(), (rnd() * 4.0).floor()),
+                    2 => (rnd() * 1e6 - 5e5, rnd() * 1e-9),
+                    _ => (rnd() * 200.0 - 50.0, rnd() * 200.0 - 50.0),
+                };
+            }
+            match case % 7 {
+                1 => q[3] = q[(case / 7) % 3],
+                2 => q[2] = (2.0 * q[1].0 - q[0].0, 2.0 * q[1].1 - q[0].1),
+                3 => q[1].1 = q[0].1,
+                4 => q = [q[0]; 4],
+                _ => {}
+            }
+            let ext = {
+                let (mut lo, mut hi) = (
+                    (f64::INFINITY, f64::INFINITY),
+                    (-f64::INFINITY, -f64::INFINITY),
+                );
+                for v in q {
+                    lo = (lo.0.min(v.0), lo.1.min(v.1));
+                    hi = (hi.0.max(v.0), hi.1.max(v.1));
+                }
+                ((hi.0 - lo.0).powi(2) + (hi.1 - lo.1).powi(2)).max(1e-300)
+            };
+            let want = pick_scalar(&q, ext);
+            // SAFETY: the CPU supports AVX2 and FMA (checked above).
+            #[allow(unsafe_code)]
+            let got = unsafe { pick_avx2(&q, ext) };
+            assert_eq!(got, want, "case {case}: {q:?}");
+            seen[match want {
+                Pick::One(_) => 0,
+                Pick::Two(_) => 1,
+                Pick::Neither => 2,
+            }] += 1;
+        }
+        assert!(
+            seen.iter().all(|&n| n > 10_000),
+            "every outcome exercised: {seen:?}"
         );
     }
 
