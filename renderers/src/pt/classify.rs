@@ -5,7 +5,7 @@
 use glam::DVec3;
 
 use super::VertRec;
-use crate::camera::Camera;
+use crate::camera::{Camera, Projection, Ray};
 
 /// One vertex of a fan triangle: continuous pixel position, and the front and back points
 /// of the ray through it (scalar and view depth at each).
@@ -122,7 +122,13 @@ pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 
         projected: true,
         lit: false,
     });
-    let core = classify_body(cam, [&v[0], &v[1], &v[2], &v[3]], pick_scalar);
+    let q = v.map(|r| (r.xyds[0], r.xyds[1]));
+    let core = classify_body(
+        &Rays::new(cam),
+        [&v[0], &v[1], &v[2], &v[3]],
+        extent_scale(&q),
+        pick_scalar,
+    );
     let silhouette = |k: u8| silhouette(&v[k as usize & 3]);
     Fan {
         class: core.class,
@@ -139,8 +145,70 @@ pub fn classify(cam: &Camera, p: [DVec3; 4], s: [f64; 4], sp: [(f64, f64, f64); 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline(never)]
-pub(crate) fn classify_core_avx2(cam: &Camera, v: [&VertRec; 4]) -> FanCore {
-    classify_body(cam, v, |q, ext| pick_avx2(q, ext))
+pub(crate) fn classify_core_avx2(rays: &Rays, v: [&VertRec; 4], ext: f64) -> FanCore {
+    classify_body(rays, v, ext, |q, ext| pick_avx2(q, ext))
+}
+
+/// [`Camera::ray_at`] with what it derives from the camera alone made once (the
+/// projection's half-height, under perspective `tan` of half the field of view: a libm
+/// call, ~70 instructions a tet on the prototype in perspective): the same operations
+/// on the same values, so the same rays (unit test `rays_equal_ray_at`).
+pub(crate) struct Rays<'a> {
+    cam: &'a Camera,
+    half: f64,
+    perspective: bool,
+}
+
+impl<'a> Rays<'a> {
+    pub(crate) fn new(cam: &'a Camera) -> Rays<'a> {
+        let (half, perspective) = match cam.projection {
+            Projection::Orthographic { height } => (0.5 * height, false),
+            Projection::Perspective { fov_deg } => ((0.5 * fov_deg.to_radians()).tan(), true),
+        };
+        Rays {
+            cam,
+            half,
+            perspective,
+        }
+    }
+
+    /// `cam.ray_at(x, y)`, bit for bit.
+    #[inline(always)]
+    pub(crate) fn at(&self, x: f64, y: f64) -> Ray {
+        let c = self.cam;
+        let (w, h) = (c.width as f64, c.height as f64);
+        let (u, v) = (
+            (x / w - 0.5) * 2.0 * self.half * (w / h),
+            (0.5 - y / h) * 2.0 * self.half,
+        );
+        if self.perspective {
+            Ray {
+                origin: c.eye,
+                dir: (c.forward + u * c.right + v * c.up).normalize(),
+            }
+        } else {
+            Ray {
+                origin: c.eye + u * c.right + v * c.up,
+                dir: c.forward,
+            }
+        }
+    }
+}
+
+/// The scale of [`classify`]'s degeneracy test: the squared extent of the projection
+/// `q` (the hot path passes its screen test's extents: the same values, the projections
+/// are never NaN and a signed zero's sign is lost in the squares).
+#[inline(always)]
+fn extent_scale(q: &[(f64, f64); 4]) -> f64 {
+    let (mut lo, mut hi) = (
+        (f64::INFINITY, f64::INFINITY),
+        (f64::NEG_INFINITY, f64::NEG_INFINITY),
+    );
+    for v in q {
+        lo = (lo.0.min(v.0), lo.1.min(v.1));
+        hi = (hi.0.max(v.0), hi.1.max(v.1));
+    }
+    ((hi.0 - lo.0).powi(2) + (hi.1 - lo.1).powi(2)).max(1e-300)
 }
 
 /// Vertex `v` as a silhouette vertex of a fan: its projection, the ray entering and
@@ -292,32 +360,22 @@ pub(crate) fn pick_avx2(q: &[(f64, f64); 4], ext: f64) -> Pick {
 
 #[inline(always)]
 fn classify_body(
-    cam: &Camera,
+    rays: &Rays,
     v: [&VertRec; 4],
+    ext: f64,
     pick: impl FnOnce(&[(f64, f64); 4], f64) -> Pick,
 ) -> FanCore {
+    let cam = rays.cam;
     let p = v.map(|r| r.p);
     let s = v.map(|r| r.xyds[3]);
     let sp = v.map(|r| r.xyds[2]);
     let q: [(f64, f64); 4] = v.map(|r| (r.xyds[0], r.xyds[1]));
     let silhouette = |k: usize| silhouette(v[k]);
-    // Scale for the degeneracy test: the squared extent of the projection.
-    let ext = {
-        let (mut lo, mut hi) = (
-            (f64::INFINITY, f64::INFINITY),
-            (f64::NEG_INFINITY, f64::NEG_INFINITY),
-        );
-        for v in q {
-            lo = (lo.0.min(v.0), lo.1.min(v.1));
-            hi = (hi.0.max(v.0), hi.1.max(v.1));
-        }
-        ((hi.0 - lo.0).powi(2) + (hi.1 - lo.1).powi(2)).max(1e-300)
-    };
     match pick(&q, ext) {
         Pick::One(k) => {
             let [a, b, c] = OTHERS[k];
             // The ray through vertex k meets the plane of face (a, b, c) at Q.
-            let ray = cam.ray_at(q[k].0, q[k].1);
+            let ray = rays.at(q[k].0, q[k].1);
             let n = (p[b] - p[a]).cross(p[c] - p[a]);
             let den = ray.dir.dot(n);
             let thick = if den.abs() > 0.0 {
@@ -374,7 +432,7 @@ fn classify_body(
                 q[i].0 + t * (q[j].0 - q[i].0),
                 q[i].1 + t * (q[j].1 - q[i].1),
             );
-            let ray = cam.ray_at(x.0, x.1);
+            let ray = rays.at(x.0, x.1);
             let (ta, a) = closest_on_segment(ray.origin, ray.dir, p[i], p[j]);
             let (tb, b) = closest_on_segment(ray.origin, ray.dir, p[k], p[m]);
             let sa = s[i] + ta * (s[j] - s[i]);

@@ -12,9 +12,9 @@ mod classify;
 pub(crate) mod near;
 mod sort;
 
-#[cfg(target_arch = "x86_64")]
-use classify::classify_core_avx2;
 pub use classify::{Class, Fan, FanVertex, classify};
+#[cfg(target_arch = "x86_64")]
+use classify::{Rays, classify_core_avx2};
 pub use sort::{SORTS, centroid_order, mpvo_order, mpvonc_order, order_by_name};
 
 use std::time::{Duration, Instant};
@@ -642,7 +642,8 @@ fn tri_planes_avx2(
     // SAFETY: each pointer is a `[f64; 4]`'s 32 readable bytes; unaligned loads are allowed.
     #[allow(unsafe_code)]
     let a = attr.map(|a| unsafe { _mm256_loadu_pd(a.as_ptr()) });
-    let (plane, lo, hi) = planes_avx2(v.map(|p| p.x), v.map(|p| p.y), a, mode);
+    let ordered = !attr.iter().flatten().any(|x| x.is_nan());
+    let (plane, lo, hi) = planes_avx2(v.map(|p| p.x), v.map(|p| p.y), a, mode, ordered);
     snapped_tri(snapped, plane, lo, hi, tag)
 }
 
@@ -661,6 +662,7 @@ fn planes_avx2(
     y: [f64; 3],
     a: [std::arch::x86_64::__m256d; 3],
     mode: AttrMode,
+    ordered: bool,
 ) -> ([[f64; 4]; 3], [f32; 4], [f32; 4]) {
     use std::arch::x86_64::*;
     let (x0, y0) = (x[0], y[0]);
@@ -687,11 +689,20 @@ fn planes_avx2(
     );
     // `a.min(b)` as LLVM lowers `minnum` on x86: `b` where `a` is NaN, else `minpd(b, a)`
     // (which gives `a` where `b` is NaN): the same NaN where both are.
+    // (`ordered`: no lane of `a` is NaN, where that is `minpd(b, a)` alone.)
     let min = |a: __m256d, b: __m256d| {
-        _mm256_blendv_pd(_mm256_min_pd(b, a), b, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, a))
+        if ordered {
+            _mm256_min_pd(b, a)
+        } else {
+            _mm256_blendv_pd(_mm256_min_pd(b, a), b, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, a))
+        }
     };
     let max = |a: __m256d, b: __m256d| {
-        _mm256_blendv_pd(_mm256_max_pd(b, a), b, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, a))
+        if ordered {
+            _mm256_max_pd(b, a)
+        } else {
+            _mm256_blendv_pd(_mm256_max_pd(b, a), b, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, a))
+        }
     };
     let mn = _mm256_cvtpd_ps(min(min(a0, a1), a2));
     let mx = _mm256_cvtpd_ps(max(max(a0, a1), a2));
@@ -1013,9 +1024,16 @@ impl Bins {
         items.clear();
         items.resize(start[n] as usize, 0);
         for (k, &[x0, y0, x1, y1]) in chunk.tiles.iter().enumerate() {
-            for ty in y0..=y1 {
+            if x0 == x1 && y0 == y1 {
+                // One tile (most primitives): no loops (~30 instructions a primitive).
+                let f = &mut fill[y0 as usize * tw + x0 as usize];
+                items[*f as usize] = k as u32;
+                *f += 1;
+                continue;
+            }
+            for ty in y0..y1 + 1 {
                 let row = &mut fill[ty as usize * tw..];
-                for tx in x0..=x1 {
+                for tx in x0..x1 + 1 {
                     let f = &mut row[tx as usize];
                     items[*f as usize] = k as u32;
                     *f += 1;
@@ -1101,19 +1119,7 @@ struct Frame<'a> {
 /// `--toggle-collect='*project_chunk*'`).
 #[inline(never)]
 fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
-    let Frame {
-        mesh,
-        tf,
-        cam,
-        pre,
-        perspective,
-        mode,
-        shading,
-        w,
-        h,
-        tw,
-        th,
-    } = *fr;
+    let (tw, th) = (fr.tw, fr.th);
     let mut counts = Counts::default();
     let mut out = Chunk::with_bufs(pool_take(), chunk.len() * 4, tw, th);
     #[cfg(target_arch = "x86_64")]
@@ -1125,6 +1131,24 @@ fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
         };
         return (counts, out);
     }
+    project_chunk_portable(fr, chunk, &mut out, &mut counts);
+    (counts, out)
+}
+
+/// [`project_chunk`]'s loop without AVX2: [`project_tet`] per tet.
+fn project_chunk_portable(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut Counts) {
+    let Frame {
+        mesh,
+        tf,
+        cam,
+        pre,
+        perspective,
+        mode,
+        shading,
+        w,
+        h,
+        ..
+    } = *fr;
     let tets = mesh.tets();
     for (i, &t) in chunk.iter().enumerate() {
         // The order reads tets and their vertices at random: fetch a tet's vertex indices
@@ -1149,11 +1173,10 @@ fn project_chunk(fr: &Frame, chunk: &[u32]) -> (Counts, Chunk) {
             shading,
             w,
             h,
-            &mut out,
+            out,
         );
         counts.add(c);
     }
-    (counts, out)
 }
 
 /// [`project_tet`] for a tet that is not entirely in front of the near plane (cut by it or
@@ -1211,6 +1234,7 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
     } = *fr;
     let tets = mesh.tets();
     let verts = &pre.verts[..];
+    let rays = Rays::new(cam);
     let adaptive = match shading {
         Shading::Segment(Method::Adaptive(m)) => Some(m),
         _ => None,
@@ -1330,7 +1354,16 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
             counts.add(1);
             continue;
         }
-        let core = classify_core_avx2(cam, r);
+        let mut ext4 = [0.0; 4];
+        // SAFETY: the pointer is a `[f64; 4]`'s 32 writable bytes; unaligned stores are
+        // allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_pd(ext4.as_mut_ptr(), ext)
+        };
+        let [x0, y0, x1, y1] = ext4;
+        let scale = ((x1 - x0).powi(2) + (y1 - y0).powi(2)).max(1e-300);
+        let core = classify_core_avx2(&rays, r, scale);
         // Room for the fan's primitives (`Chunk::with_bufs` reserved 4 a tet: never taken),
         // so that each is written without `Vec::push`'s capacity test, whose call to grow
         // made LLVM spill the triangle's vectors before it.
@@ -1440,6 +1473,14 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
         // allowed.
         #[allow(unsafe_code)]
         let at = unsafe { _mm256_loadu_pd(at.as_ptr()) };
+        // No attribute NaN (the common case; the thick vertex's can be in degenerate
+        // cells): the triangles' clamp ranges need no NaN fix-ups (8 instructions a
+        // triangle).
+        let nan = |v: __m256d| _mm256_cmp_pd::<_CMP_UNORD_Q>(v, v);
+        let ordered = _mm256_movemask_pd(_mm256_or_pd(
+            _mm256_or_pd(nan(at), nan(av[0])),
+            _mm256_or_pd(_mm256_or_pd(nan(av[1]), nan(av[2])), nan(av[3])),
+        )) == 0;
         for k in 0..n {
             // Triangle k: (thick, ring k, ring k + 1), as `snap_verts` and `tri_planes`.
             let a = core.ring[k & 3] as usize & 3;
@@ -1473,6 +1514,7 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
                 [thick.y, pa[1], pb[1]],
                 [at, av[a], av[b]],
                 mode,
+                ordered,
             );
             let mut bbox = [0i32; 4];
             // SAFETY: the pointer is an `[i32; 4]`'s 16 writable bytes; unaligned stores
@@ -2891,6 +2933,30 @@ mod unit {
                 *a += b;
             }
         }
+        // The portable loop (CPUs without AVX2) gives the same primitives and codes.
+        let (mut port, mut port_codes) = (vec![], [0usize; 6]);
+        for c in order.tets.chunks(CHUNK_TETS) {
+            let (mut counts, mut chunk) = (super::Counts::default(), Chunk::new(0, tw, th));
+            super::project_chunk_portable(&fr, c, &mut chunk, &mut counts);
+            port.extend(chunk.tris.into_iter().filter(|t| t.near == super::NOT_NEAR));
+            for (a, b) in port_codes.iter_mut().zip(counts.code) {
+                *a += b;
+            }
+        }
+        assert_eq!(port_codes, codes, "portable codes");
+        assert_eq!(port.len(), got.len(), "portable triangles");
+        for (k, (g, e)) in got.iter().zip(&port).enumerate() {
+            assert!(
+                g.xi == e.xi && g.yi == e.yi && g.bbox == e.bbox && g.tag == e.tag,
+                "triangle {k}: {g:?}, portable {e:?}"
+            );
+            let bits = |t: &super::Tri| {
+                let mut v: Vec<u64> = t.plane.iter().flatten().map(|x| x.to_bits()).collect();
+                v.extend(t.lo.iter().chain(&t.hi).map(|x| x.to_bits() as u64));
+                v
+            };
+            assert_eq!(bits(g), bits(e), "triangle {k}: {g:?}, portable {e:?}");
+        }
         let mut want = Chunk::new(0, tw, th);
         let (mut class1, mut empty) = (0, vec![]);
         let mut want_codes = [0usize; 6];
@@ -2987,6 +3053,36 @@ mod unit {
                 stats.fragments, covered,
                 "fragments against the edge functions"
             );
+        }
+    }
+
+    /// `Rays::at` (the camera's constants made once) gives `Camera::ray_at`'s rays bit
+    /// for bit, under both projections, over and beyond the image.
+    #[test]
+    fn rays_equal_ray_at() {
+        use crate::camera::Projection;
+        let mut bits = xorshift();
+        let mut rnd = move || (bits() >> 11) as f64 / (1u64 << 53) as f64;
+        for proj in [
+            Projection::Orthographic { height: 3.7 },
+            Projection::Perspective { fov_deg: 30.0 },
+            Projection::Perspective { fov_deg: 71.3 },
+        ] {
+            let eye = DVec3::new(2.35, -4.07, 2.19);
+            let cam = Camera::look_at(eye, DVec3::ZERO, DVec3::Z, proj, 1280, 960).unwrap();
+            let rays = super::classify::Rays::new(&cam);
+            for _ in 0..20_000 {
+                let (x, y) = (rnd() * 2000.0 - 300.0, rnd() * 1500.0 - 200.0);
+                let (a, b) = (rays.at(x, y), cam.ray_at(x, y));
+                assert_eq!(
+                    a.origin.to_array().map(f64::to_bits),
+                    b.origin.to_array().map(f64::to_bits)
+                );
+                assert_eq!(
+                    a.dir.to_array().map(f64::to_bits),
+                    b.dir.to_array().map(f64::to_bits)
+                );
+            }
         }
     }
 
