@@ -101,6 +101,7 @@ pub(crate) struct FanCore {
     pub count: usize,
     /// Class 1: the tet vertex whose projection the thick vertex is at (`thick.x`/`y` are
     /// its `x`/`y`); otherwise 4.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub thick_at: u8,
 }
 

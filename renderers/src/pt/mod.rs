@@ -281,6 +281,7 @@ impl Chunk {
         }
     }
 
+    #[cfg(target_arch = "x86_64")]
     /// Makes room for `n` more primitives.
     #[inline(always)]
     fn reserve(&mut self, n: usize) {
@@ -291,6 +292,7 @@ impl Chunk {
         }
     }
 
+    #[cfg(target_arch = "x86_64")]
     #[cold]
     #[inline(never)]
     fn grow(&mut self, n: usize) {
@@ -298,6 +300,7 @@ impl Chunk {
         self.tiles.reserve(n);
     }
 
+    #[cfg(target_arch = "x86_64")]
     /// [`Chunk::push`] where [`Chunk::reserve`] made the room.
     ///
     /// # Safety
