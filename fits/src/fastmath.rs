@@ -38,6 +38,100 @@ pub fn one_minus_exp_f32(x: f32) -> f32 {
     (1.0 - s) - s * p
 }
 
+/// [`one_minus_exp_f32`]'s constants, eight lanes each, for [`one_minus_exp_lanes`]. Read
+/// through a reference that the caller passes through [`crate::simd::opaque`] once per
+/// vector, so that they are memory operands of the arithmetic: LLVM, seeing them as
+/// constants, kept them in the constant pool and, short of registers, broadcast most of
+/// them again on every vector of the compiler-vectorised loop (in `poly`'s stage 3 six
+/// broadcasts and six register copies for 30 operations).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct ExpLanes([[f32; 8]; 13]);
+
+impl ExpLanes {
+    const ZERO: usize = 0;
+    const X_MAX: usize = 1;
+    const NEG_LOG2E: usize = 2;
+    const MAGIC: usize = 3;
+    const NEG_LN2_HI: usize = 4;
+    const NEG_LN2_LO: usize = 5;
+    const HALF: usize = 6;
+    const ONE: usize = 7;
+    const C6: usize = 8;
+    const C24: usize = 9;
+    const C120: usize = 10;
+    const C720: usize = 11;
+    const C5040: usize = 12;
+
+    /// The constants of [`one_minus_exp_f32`], the same f32 values.
+    pub const fn new() -> Self {
+        ExpLanes([
+            [0.0; 8],
+            [87.0; 8],
+            [-std::f32::consts::LOG2_E; 8],
+            [12_582_912.0; 8],
+            [-0.693_145_75; 8],
+            [-1.428_606_8e-6; 8],
+            [0.5; 8],
+            [1.0; 8],
+            [1.0 / 6.0; 8],
+            [1.0 / 24.0; 8],
+            [1.0 / 120.0; 8],
+            [1.0 / 720.0; 8],
+            [1.0 / 5040.0; 8],
+        ])
+    }
+}
+
+impl Default for ExpLanes {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// [`one_minus_exp_f32`] on eight lanes (AVX2): each lane the same operations in the same
+/// order, so the same bits (`a − b·c` written `b·(−c) + a` where the compiler's
+/// vectorisation of the scalar code has it so: negating a product's factor and adding the
+/// negated value are exact; the exponent `(k + 127) << 23` from `km`'s bits as
+/// `(km << 23) + (127 << 23)`, the same value modulo 2³², in which the mask and the `2²²`
+/// vanish; test `one_minus_exp_lanes_equals_one_minus_exp_f32`). The constants are memory
+/// operands from `c` (see [`ExpLanes`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub fn one_minus_exp_lanes(
+    x: std::arch::x86_64::__m256,
+    c: &ExpLanes,
+) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::*;
+    // SAFETY: each row of `c` is eight readable f32 (unaligned loads allowed); AVX by the
+    // target feature.
+    #[allow(unsafe_code)]
+    let k = |i: usize| unsafe { _mm256_loadu_ps(c.0[i].as_ptr()) };
+    // max/min with the bound second: NaN gives 0, as `f32::max` does.
+    let x = _mm256_min_ps(_mm256_max_ps(x, k(ExpLanes::ZERO)), k(ExpLanes::X_MAX));
+    let km = _mm256_add_ps(_mm256_mul_ps(x, k(ExpLanes::NEG_LOG2E)), k(ExpLanes::MAGIC));
+    let kk = _mm256_sub_ps(km, k(ExpLanes::MAGIC));
+    let r = _mm256_sub_ps(_mm256_mul_ps(kk, k(ExpLanes::NEG_LN2_HI)), x);
+    let r = _mm256_add_ps(r, _mm256_mul_ps(kk, k(ExpLanes::NEG_LN2_LO)));
+    let r2 = _mm256_mul_ps(r, r);
+    let r4 = _mm256_mul_ps(r2, r2);
+    let a = _mm256_add_ps(_mm256_mul_ps(r, k(ExpLanes::HALF)), k(ExpLanes::ONE));
+    let b = _mm256_add_ps(_mm256_mul_ps(r, k(ExpLanes::C24)), k(ExpLanes::C6));
+    let cc = _mm256_add_ps(_mm256_mul_ps(r, k(ExpLanes::C720)), k(ExpLanes::C120));
+    let d = _mm256_add_ps(_mm256_mul_ps(r2, k(ExpLanes::C5040)), cc);
+    let p = _mm256_mul_ps(
+        r,
+        _mm256_add_ps(_mm256_add_ps(a, _mm256_mul_ps(r2, b)), _mm256_mul_ps(r4, d)),
+    );
+    let one = k(ExpLanes::ONE);
+    let s = _mm256_castsi256_ps(_mm256_add_epi32(
+        _mm256_slli_epi32::<23>(_mm256_castps_si256(km)),
+        _mm256_castps_si256(one),
+    ));
+    _mm256_sub_ps(_mm256_sub_ps(one, s), _mm256_mul_ps(s, p))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -67,5 +161,56 @@ mod tests {
         assert_eq!(one_minus_exp_f32(-1.0), 0.0);
         assert_eq!(one_minus_exp_f32(f32::INFINITY), 1.0);
         assert_eq!(one_minus_exp_f32(0.0), 0.0);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn one_minus_exp_lanes_equals_one_minus_exp_f32() {
+        if !crate::simd::avx2_fma() {
+            return;
+        }
+        // Every lane against the scalar function, bit for bit: zeros of both signs, NaN,
+        // negative, tiny, subnormal, near the reduction's steps, the clamp and beyond.
+        let mut xs = vec![
+            0.0f32,
+            -0.0,
+            f32::NAN,
+            -f32::NAN,
+            -1.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            1e-45,
+            1e-38,
+            1e-30,
+            86.9,
+            87.0,
+            87.1,
+            1e30,
+            std::f32::consts::LN_2 / 2.0,
+            std::f32::consts::LN_2,
+        ];
+        let mut x = 1e-7f32;
+        while x < 120.0 {
+            xs.push(x);
+            xs.push(f32::from_bits(x.to_bits() + 1));
+            x = x * 1.0007 + 1e-7;
+        }
+        while xs.len() % 8 != 0 {
+            xs.push(0.5);
+        }
+        let c = ExpLanes::new();
+        for v in xs.chunks_exact(8) {
+            let mut got = [0f32; 8];
+            // SAFETY: the CPU has AVX2 and FMA (checked above); `v` and `got` are eight f32.
+            #[allow(unsafe_code)]
+            unsafe {
+                use std::arch::x86_64::*;
+                let y = one_minus_exp_lanes(_mm256_loadu_ps(v.as_ptr()), &c);
+                _mm256_storeu_ps(got.as_mut_ptr(), y);
+            }
+            for (x, g) in v.iter().zip(got) {
+                assert_eq!(g.to_bits(), one_minus_exp_f32(*x).to_bits(), "x = {x:e}");
+            }
+        }
     }
 }

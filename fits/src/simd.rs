@@ -163,3 +163,31 @@ pub(crate) unsafe fn store4(v: &mut [f64], x: std::arch::x86_64::__m256d) {
     // SAFETY: `v` is 32 writable bytes (unaligned stores allowed); AVX by the contract.
     unsafe { std::arch::x86_64::_mm256_storeu_pd(v.as_mut_ptr(), x) }
 }
+
+/// `r` itself, through an empty `asm!` that the optimiser cannot see into but that declares
+/// no memory access: called once per vector on a reference to run-time constants, it makes
+/// the loop read them as memory operands (the compiler cannot hoist loads through a value
+/// it does not know, nor, seeing them as constants, keep them in the constant pool and
+/// broadcast them again on every vector when short of registers), without
+/// `std::hint::black_box`'s memory clobber, which also made the compiler store and reload
+/// the pointer and reload every other value it held in memory (the poly stage 3's four
+/// permutation indices) on every vector. Elsewhere than x86_64, `r` unchanged.
+#[inline(always)]
+pub fn opaque<T>(r: &T) -> &T {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut p: *const T = r;
+        // SAFETY: the template is a comment, so the asm executes nothing and leaves `p` as
+        // it was: the pointer derived from `r`, valid for `r`'s lifetime; it touches no
+        // memory and no stack (`nomem`, `nostack`) and keeps the flags.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::arch::asm!("/* {0} */", inout(reg) p, options(nomem, nostack, preserves_flags));
+            &*p
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        r
+    }
+}

@@ -76,6 +76,8 @@ use super::rhobar::{
 };
 use super::slices::grid_scalar;
 use super::{BuildReport, Fit, Precision, TableError, TableSpec, build_slices};
+#[cfg(target_arch = "x86_64")]
+use crate::fastmath::{ExpLanes, one_minus_exp_lanes};
 use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::tf::TransferFunction;
 
@@ -723,29 +725,34 @@ impl PolyMethod {
         (p.to_array(), tau)
     }
 
-    /// Stage 1 of a whole block on a CPU with AVX2, eight segments a register:
-    /// [`PolyMethod::coords`] ([`bilinear_coords`]'s operations in the same order, the
-    /// max/min operands as the compiler's vectorisation of it has them, so the same bits)
-    /// and `u = l / l_max` into the scratch (the texel as the byte offset of its blocks,
-    /// `stride` bytes a texel, for stage 2's addressing), and [`Outside::any_outside`]'s test on the same
-    /// registers (which the compiler did not vectorise inside its stage 1 loop). Returns
-    /// true when a segment of the block has an end outside the domain.
+    /// Stage 1 of the first `groups` groups of eight segments of a block on a CPU with
+    /// AVX2, eight segments a register: [`PolyMethod::coords`] ([`bilinear_coords`]'s
+    /// operations in the same order, the max/min operands as the compiler's vectorisation
+    /// of it has them, so the same bits) and `u = l / l_max` into the scratch (the texel as
+    /// the byte offset of its blocks, `stride` bytes a texel, for stage 2's addressing),
+    /// and [`Outside::any_outside`]'s test on the same registers (which the compiler did
+    /// not vectorise inside its stage 1 loop). Returns true when a segment of those groups
+    /// has an end outside the domain. Every texel written has `i, j ≤ n − 2` (the clamp to
+    /// `last`), what [`PolyMethod::blend_block_avx2`]'s safety requires. Two loops, so that
+    /// each holds its constants in registers: the deinterleave, the domain test, `s − s0`
+    /// (into the weights' first two rows, read back by the second loop before it writes
+    /// them), `l` and `u`; then the texels and weights (in one loop its 17 constants were
+    /// more than the registers: the compiler reloaded or broadcast 15 of them a group).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    fn coords_block_avx2(&self, sc: &[Segment; CHUNK], w: &mut Scratch, stride: u32) -> bool {
+    fn coords_block_avx2(
+        &self,
+        sc: &[Segment; CHUNK],
+        w: &mut Scratch,
+        stride: u32,
+        groups: usize,
+    ) -> bool {
         use std::arch::x86_64::*;
+        let groups = groups.min(CHUNK / 8);
         let n = self.n;
         let zero = _mm256_setzero_ps();
-        let one = _mm256_set1_ps(1.0);
-        let half = _mm256_set1_ps(0.5);
-        let magic = _mm256_set1_ps(12_582_912.0); // `floor_index`'s 1.5·2²³
-        let mask = _mm256_set1_epi32(0x003f_ffff);
-        let top = _mm256_set1_ps((n - 1) as f32);
-        let last = _mm256_set1_epi32((n as u32 - 2) as i32);
-        let nv = _mm256_set1_epi32(n as i32);
-        let stride = _mm256_set1_epi32(stride as i32);
-        let (s0, inv_ds) = (_mm256_set1_ps(self.s0), _mm256_set1_ps(self.inv_ds));
+        let s0 = _mm256_set1_ps(self.s0);
         let inv_lmax = _mm256_set1_ps(self.inv_lmax);
         let (lo, hi) = self.outside.domain();
         let (lo, hi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
@@ -763,7 +770,7 @@ impl PolyMethod {
         let order_l = _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7);
         let mut any = _mm256_setzero_ps();
         let src = sc.as_ptr().cast::<f32>();
-        for g in 0..CHUNK / 8 {
+        for g in 0..groups {
             // SAFETY: `Segment` is `#[repr(C)]` of three f32, so segments `8g..8g + 8` are
             // the 24 floats from `src + 24g`, within `sc` (`g < CHUNK / 8`); unaligned loads
             // are allowed; the CPU has AVX2 (the caller's contract).
@@ -790,11 +797,40 @@ impl PolyMethod {
                 ),
             );
             any = _mm256_or_ps(any, out);
-            let axis = |s: __m256| {
-                let x = _mm256_min_ps(
-                    top,
-                    _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(s, s0), inv_ds), zero),
-                );
+            let l = _mm256_max_ps(l, zero);
+            let k = 8 * g;
+            // SAFETY: `k..k + 8` lies within every scratch array (`k + 8 ≤ CHUNK`);
+            // unaligned stores are allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_ps(w.w[0].as_mut_ptr().add(k), _mm256_sub_ps(sf, s0));
+                _mm256_storeu_ps(w.w[1].as_mut_ptr().add(k), _mm256_sub_ps(sb, s0));
+                _mm256_storeu_ps(w.len.as_mut_ptr().add(k), l);
+                _mm256_storeu_ps(w.u.as_mut_ptr().add(k), _mm256_mul_ps(l, inv_lmax));
+            }
+        }
+        let one = _mm256_set1_ps(1.0);
+        let half = _mm256_set1_ps(0.5);
+        let magic = _mm256_set1_ps(12_582_912.0); // `floor_index`'s 1.5·2²³
+        let mask = _mm256_set1_epi32(0x003f_ffff);
+        let top = _mm256_set1_ps((n - 1) as f32);
+        let last = _mm256_set1_epi32((n as u32 - 2) as i32);
+        let nv = _mm256_set1_epi32(n as i32);
+        let stride = _mm256_set1_epi32(stride as i32);
+        let inv_ds = _mm256_set1_ps(self.inv_ds);
+        for g in 0..groups {
+            let k = 8 * g;
+            // SAFETY: `k..k + 8` lies within every scratch array (`k + 8 ≤ CHUNK`);
+            // unaligned loads are allowed.
+            #[allow(unsafe_code)]
+            let (df, db) = unsafe {
+                (
+                    _mm256_loadu_ps(w.w[0].as_ptr().add(k)),
+                    _mm256_loadu_ps(w.w[1].as_ptr().add(k)),
+                )
+            };
+            let axis = |d: __m256| {
+                let x = _mm256_min_ps(top, _mm256_max_ps(_mm256_mul_ps(d, inv_ds), zero));
                 let i = _mm256_and_si256(
                     _mm256_castps_si256(_mm256_add_ps(_mm256_sub_ps(x, half), magic)),
                     mask,
@@ -802,17 +838,13 @@ impl PolyMethod {
                 let i = _mm256_min_epu32(i, last);
                 (i, _mm256_sub_ps(x, _mm256_cvtepi32_ps(i)))
             };
-            let (i, fx) = axis(sf);
-            let (j, fy) = axis(sb);
+            let (i, fx) = axis(df);
+            let (j, fy) = axis(db);
             let gx = _mm256_sub_ps(one, fx);
             let gy = _mm256_sub_ps(one, fy);
             // The byte offset of texel `j·n + i`'s blocks (below 2³², `batch` checked).
             let base = _mm256_mullo_epi32(_mm256_add_epi32(_mm256_mullo_epi32(j, nv), i), stride);
-            let l = _mm256_max_ps(l, zero);
-            let u = _mm256_mul_ps(l, inv_lmax);
-            let k = 8 * g;
-            // SAFETY: `k..k + 8` lies within every scratch array (`k + 8 ≤ CHUNK`);
-            // unaligned stores are allowed.
+            // SAFETY: as above.
             #[allow(unsafe_code)]
             unsafe {
                 _mm256_storeu_si256(w.base.as_mut_ptr().add(k).cast(), base);
@@ -820,58 +852,62 @@ impl PolyMethod {
                 _mm256_storeu_ps(w.w[1].as_mut_ptr().add(k), _mm256_mul_ps(fx, gy));
                 _mm256_storeu_ps(w.w[2].as_mut_ptr().add(k), _mm256_mul_ps(gx, fy));
                 _mm256_storeu_ps(w.w[3].as_mut_ptr().add(k), _mm256_mul_ps(fx, fy));
-                _mm256_storeu_ps(w.len.as_mut_ptr().add(k), l);
-                _mm256_storeu_ps(w.u.as_mut_ptr().add(k), u);
             }
         }
         _mm256_movemask_ps(any) != 0
     }
 
-    /// Stage 2 of a whole block on a CPU with AVX2: [`PolyMethod::blend`] per segment with
-    /// two coefficient blocks a 256-bit register (blocks `2m` and `2m + 1` of a corner are
-    /// adjacent in memory: one load, folded into the multiply; an odd last block is read
-    /// with the 16 bytes after it, unused, which for the table's last texel are the
-    /// padding block); the weights and `u` broadcast straight from the scratch. The same
-    /// products and sums per lane in the same order (no fused multiply-add), hence the same
-    /// bits. Writes the clamped chromaticities to `oc` and `ρ̄` (lane 3 of block 0) to
-    /// `rho`; stage 3 forms `τ = l·ρ̄` in its place.
+    /// Stage 2 of the first `groups` groups of eight segments of a block on a CPU with
+    /// AVX2: [`PolyMethod::blend`] per segment with two coefficient blocks a 256-bit
+    /// register (blocks `2m` and `2m + 1` of a corner are adjacent in memory: one load,
+    /// folded into the multiply; an odd last block is read with the 16 bytes after it,
+    /// unused, which for the table's last texel are the padding block); the weights and `u`
+    /// broadcast straight from the scratch; the corners of the lower row addressed from
+    /// the texels' start, those of the upper row from a second pointer one row on (no
+    /// address arithmetic per segment), four segments an iteration. The same products and
+    /// sums per lane in the same order (no fused multiply-add), hence the same bits. Writes
+    /// the clamped chromaticities to `oc` and `ρ̄` (lane 3 of block 0) to `rho`; stage 3
+    /// forms `τ = l·ρ̄` in its place.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA; `w.base[..8·groups]` must be the byte offsets of
+    /// texels `(i, j)` with `i, j ≤ n − 2` (what [`PolyMethod::coords_block_avx2`] writes
+    /// for those groups); `self.texels` must hold `n²·(N + 1)` blocks and the padding block
+    /// (what [`PolyMethod::from_fit`] lays out; `batch` asserts it).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    #[allow(clippy::needless_range_loop)] // several arrays per segment index
-    fn blend_block_avx2<const N: usize>(
+    #[allow(unsafe_code)]
+    unsafe fn blend_block_avx2<const N: usize>(
         &self,
         w: &Scratch,
         rho: &mut [f32; CHUNK],
         oc: &mut [[f32; 4]; CHUNK],
+        groups: usize,
     ) {
         use std::arch::x86_64::*;
         let k1 = N + 1;
-        let t = &self.texels;
         let row = self.n * k1;
-        // `w.base` holds byte offsets (`coords_block_avx2`): block `base / 16` starts a
-        // quad. One bounds check for the block: every quad lies within the texels when the
-        // largest base's does (a quad spans `base/16 .. base/16 + row + 2·k1` blocks; the
-        // odd last block's read goes one block further: the padding).
-        let top = w.base.iter().copied().max().unwrap_or(0) as usize + (row + 2 * k1 + 1) * 16;
-        assert!(top <= t.len() * 16, "poly: texel index out of range");
-        let ptr = t.as_ptr().cast::<u8>();
+        let lower = self.texels.as_ptr().cast::<u8>();
+        // SAFETY: `row < texels.len()` (n ≥ 2 rows of texels), so the offset stays in the
+        // allocation.
+        let upper = unsafe { lower.add(row * 16) };
         let zero = _mm_setzero_ps();
         let one = _mm_set1_ps(1.0);
-        // Two segments an iteration (half the loop's counting).
-        for k2 in (0..CHUNK).step_by(2) {
-            for k in [k2, k2 + 1] {
-                // SAFETY: with `b = base / 16`, the four corners' runs of `k1` texels start at
-                // `b`, `b + k1`, `b + row` and `b + row + k1`, and end by `b + row + 2·k1`;
-                // every load below reads two blocks of one corner's run, or its last block and
-                // the one after it, so it ends by `b + row + 2·k1 + 1 ≤ t.len()` (checked above
-                // for the largest base). Unaligned loads are allowed; the CPU has AVX2 (the
-                // caller's contract).
-                #[allow(unsafe_code)]
+        for k4 in (0..8 * groups.min(CHUNK / 8)).step_by(4) {
+            for k in [k4, k4 + 1, k4 + 2, k4 + 3] {
+                // SAFETY: with `b = base / 16` (`base = w.base[k]`, `k < 8·groups`) the four
+                // corners' runs of `k1` blocks start at `b`, `b + k1` (from `lower`), `b +
+                // row` and `b + row + k1` (from `upper`, `row` blocks on), and end by `b + row
+                // + 2·k1`; every load below reads two blocks of one corner's run, or its last
+                // block and the one after it, so it ends by `b + row + 2·k1 + 1`. By the
+                // contract `b ≤ ((n − 2)·n + n − 2)·k1`, so that end is at most `n²·k1 + 1`,
+                // within the texels. Unaligned loads are allowed; AVX2 by the contract.
                 unsafe {
-                    let c00 = ptr.add(w.base[k] as usize).cast::<f32>();
+                    let base = w.base[k] as usize;
+                    let c00 = lower.add(base).cast::<f32>();
                     let c10 = c00.add(k1 * 4);
-                    let c01 = c00.add(row * 4);
+                    let c01 = upper.add(base).cast::<f32>();
                     let c11 = c01.add(k1 * 4);
                     let wq = [
                         _mm256_broadcast_ss(&w.w[0][k]),
@@ -900,7 +936,7 @@ impl PolyMethod {
                         }
                     };
                     let v0 = fetched(0);
-                    rho[k] = f32::from_bits(_mm_extract_ps::<3>(v0) as u32);
+                    _mm_store_ss(&mut rho[k], _mm_permute_ps::<0xff>(v0));
                     let mut p = v0;
                     if k1 > 1 {
                         let u = _mm_broadcast_ss(&w.u[k]);
@@ -917,14 +953,65 @@ impl PolyMethod {
         }
     }
 
-    /// The premultiply of stage 3 ([`premultiply`]) on a whole block on a CPU with AVX2: two
-    /// segments a 256-bit register, each opacity broadcast to its segment's half by one lane
+    /// Stage 3 of the first `groups` groups of eight segments of a block on a CPU with AVX2,
+    /// where the opacity is computed: per group `τ = l·ρ̄` and `1 − exp(−τ)` eight lanes
+    /// ([`one_minus_exp_lanes`], its constants memory operands from an [`ExpLanes`] passed
+    /// through [`crate::simd::opaque`] per group), then at once the premultiply ([`premultiply`]) two segments
+    /// a 256-bit register, each opacity broadcast to its segment's half by one lane
+    /// permutation of the eight. The same operations per lane as the scalar stage 3, hence
+    /// the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn finish_block_avx2(
+        oc: &mut [[f32; 4]; CHUNK],
+        len: &[f32; CHUNK],
+        rho: &[f32; CHUNK],
+        groups: usize,
+    ) {
+        use std::arch::x86_64::*;
+        static EXP: ExpLanes = ExpLanes::new();
+        // Opaque to the compiler, which otherwise turns each constant permutation into a
+        // shuffle and a 64-bit permutation (two instructions for one).
+        let idx = std::hint::black_box([
+            _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
+            _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3),
+            _mm256_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5),
+            _mm256_setr_epi32(6, 6, 6, 6, 7, 7, 7, 7),
+        ]);
+        let out = oc.as_mut_ptr().cast::<f32>();
+        for g in 0..groups.min(CHUNK / 8) {
+            // SAFETY: `len[8g..8g + 8]`, `rho[8g..8g + 8]` and the eight outputs `oc[8g..8g +
+            // 8]` (32 floats from `out + 32g`) lie within the arrays (`g < CHUNK / 8`);
+            // unaligned loads and stores are allowed; the CPU has AVX2 (the caller's
+            // contract).
+            #[allow(unsafe_code)]
+            unsafe {
+                let tau = _mm256_mul_ps(
+                    _mm256_loadu_ps(len.as_ptr().add(8 * g)),
+                    _mm256_loadu_ps(rho.as_ptr().add(8 * g)),
+                );
+                let a8 = one_minus_exp_lanes(tau, crate::simd::opaque(&EXP));
+                for (j, ix) in idx.iter().enumerate() {
+                    let o = out.add(32 * g + 8 * j);
+                    let a = _mm256_permutevar8x32_ps(a8, *ix);
+                    let c = _mm256_mul_ps(_mm256_loadu_ps(o), a);
+                    // Lanes 3 and 7 (α) from `a`, as `scale_rgb_with_alpha`'s blend.
+                    _mm256_storeu_ps(o, _mm256_blend_ps::<0b1000_1000>(c, a));
+                }
+            }
+        }
+    }
+
+    /// The premultiply of stage 3 ([`premultiply`]) on the first `groups` groups of eight
+    /// segments of a block on a CPU with AVX2, after the `1 − exp` table: two segments a
+    /// 256-bit register, each opacity broadcast to its segment's half by one lane
     /// permutation of eight opacities. The same multiply and blend per lane, hence the same
     /// bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    fn premultiply_block_avx2(oc: &mut [[f32; 4]; CHUNK], alpha: &[f32; CHUNK]) {
+    fn premultiply_block_avx2(oc: &mut [[f32; 4]; CHUNK], alpha: &[f32; CHUNK], groups: usize) {
         use std::arch::x86_64::*;
         // Opaque to the compiler, which otherwise turns each constant permutation into a
         // shuffle and a 64-bit permutation (two instructions for one; this saves 0.45
@@ -936,7 +1023,7 @@ impl PolyMethod {
             _mm256_setr_epi32(6, 6, 6, 6, 7, 7, 7, 7),
         ]);
         let out = oc.as_mut_ptr().cast::<f32>();
-        for g in 0..CHUNK / 8 {
+        for g in 0..groups.min(CHUNK / 8) {
             // SAFETY: `alpha[8g..8g + 8]` and the eight outputs `oc[8g..8g + 8]` (32 floats
             // from `out + 32g`) lie within the arrays (`g < CHUNK / 8`); unaligned loads and
             // stores are allowed; the CPU has AVX2 (the caller's contract).
@@ -975,6 +1062,10 @@ impl PolyMethod {
     /// over a block of [`CHUNK`] segments, so that stages 1 and 3 vectorise across
     /// segments and stage 2 runs on four lanes per segment. Same operations in the same
     /// order as `eval`, hence the same bits (test `batch_equals_the_per_segment_f32_path_bit_for_bit`).
+    /// On a CPU with AVX2 the last, partial block runs through the same stages too, padded
+    /// to whole groups of eight with segments inside the domain whose results are dropped
+    /// (one segment through the per-segment path cost three block segments' instructions;
+    /// ~27 of a PT flush's ~1900 fragments were such a tail).
     #[inline(always)]
     fn batch<const N: usize>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         // Stage 2 with two coefficient blocks a 256-bit register where the CPU has AVX2
@@ -982,22 +1073,50 @@ impl PolyMethod {
         // sound).
         // (The AVX2 stages address texels by u32 byte offsets: tables under 4 GiB.)
         let avx2 = crate::simd::avx2_fma() && self.texels.len() * 16 <= u32::MAX as usize;
+        // What `blend_block_avx2`'s safety needs of the table (`from_fit`'s layout).
+        assert!(
+            self.n >= 2 && self.texels.len() > self.n * self.n * (N + 1),
+            "poly: texel table smaller than its size"
+        );
         // (`τ` apart from the rest: two zeroed locals of 1792 and 256 bytes, stored by
         // vector loops, where one of 2304 took `rep stosb`, ~2300 instructions a call.)
         let mut w = Scratch::zeroed();
         let mut tau = [0.0f32; CHUNK];
-        crate::simd::for_blocks(
-            segs,
-            out,
-            #[inline(always)]
-            |s, o| self.block::<N>(s, o, &mut w, &mut tau, avx2),
-            #[inline(always)]
-            |s| self.eval::<N>(s.sf, s.sb, s.l),
-        );
+        let mut sc = segs.chunks_exact(CHUNK);
+        let mut oc = out.chunks_exact_mut(CHUNK);
+        for (s, o) in (&mut sc).zip(&mut oc) {
+            self.block::<N>(
+                s.try_into().expect("chunks_exact gives CHUNK"),
+                o.try_into().expect("chunks_exact gives CHUNK"),
+                &mut w,
+                &mut tau,
+                avx2,
+                CHUNK / 8,
+            );
+        }
+        let (rs, ro) = (sc.remainder(), oc.into_remainder());
+        if avx2 && !rs.is_empty() {
+            let lo = self.outside.domain().0;
+            let mut ps = [Segment {
+                sf: lo,
+                sb: lo,
+                l: 0.0,
+            }; CHUNK];
+            ps[..rs.len()].copy_from_slice(rs);
+            let mut po = [[0f32; 4]; CHUNK];
+            self.block::<N>(&ps, &mut po, &mut w, &mut tau, avx2, rs.len().div_ceil(8));
+            ro.copy_from_slice(&po[..rs.len()]);
+        } else {
+            for (s, o) in rs.iter().zip(ro) {
+                *o = self.eval::<N>(s.sf, s.sb, s.l);
+            }
+        }
     }
 
     /// One block of [`CHUNK`] segments through the stages (fixed trip counts: no
-    /// per-segment iterator bookkeeping, no scalar epilogue).
+    /// per-segment iterator bookkeeping, no scalar epilogue); on AVX2 only its first
+    /// `groups` groups of eight (the rest of `oc` is left as it was), the portable stages
+    /// take the whole block.
     // Indexed loops on purpose: several arrays per segment index, constant trip counts.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
@@ -1008,7 +1127,10 @@ impl PolyMethod {
         w: &mut Scratch,
         tau: &mut [f32; CHUNK],
         avx2: bool,
+        groups: usize,
     ) {
+        debug_assert!(avx2 || groups == CHUNK / 8);
+        let groups = groups.min(CHUNK / 8);
         let mut any_outside = false;
         #[cfg(target_arch = "x86_64")]
         if avx2 {
@@ -1016,7 +1138,7 @@ impl PolyMethod {
             // checked), which is all `coords_block_avx2` requires.
             #[allow(unsafe_code)]
             {
-                any_outside = unsafe { self.coords_block_avx2(sc, w, (N as u32 + 1) * 16) };
+                any_outside = unsafe { self.coords_block_avx2(sc, w, (N as u32 + 1) * 16, groups) };
             }
         }
         if !avx2 {
@@ -1034,10 +1156,11 @@ impl PolyMethod {
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             // SAFETY: `avx2` is true only where the CPU supports AVX2 and FMA (`batch`
-            // checked), which is all `blend_block_avx2` requires.
+            // checked); `coords_block_avx2` just wrote `w.base` for the same `groups`, texels
+            // with `i, j ≤ n − 2`; `batch` asserted the table's size.
             #[allow(unsafe_code)]
             unsafe {
-                self.blend_block_avx2::<N>(w, tau, oc)
+                self.blend_block_avx2::<N>(w, tau, oc, groups)
             };
         }
         if !avx2 {
@@ -1046,39 +1169,41 @@ impl PolyMethod {
                 (oc[k], tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
             }
         }
-        // Stage 3 as two loops, the first vectorised 8 wide (the branch hoisted out); after
-        // the AVX2 stage 2 it forms `τ = l·ρ̄` first (`ρ̄` in `tau`'s place).
-        if avx2 {
-            if self.exp_table {
-                for k in 0..CHUNK {
-                    tau[k] = self.exp.lookup(w.len[k] * tau[k]);
-                }
-            } else {
-                for k in 0..CHUNK {
-                    tau[k] = one_minus_exp_f32(w.len[k] * tau[k]);
-                }
-            }
-        } else if self.exp_table {
-            tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
-        } else {
-            tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
-        }
+        // Stage 3: on AVX2 `τ = l·ρ̄` first (`ρ̄` in `tau`'s place), then either the computed
+        // opacity fused with the premultiply or the table's opacity and the premultiply;
+        // elsewhere two loops, the first vectorised 8 wide (the branch hoisted out).
         #[cfg(target_arch = "x86_64")]
         if avx2 {
-            // SAFETY: as for `blend_block_avx2` above.
-            #[allow(unsafe_code)]
-            unsafe {
-                Self::premultiply_block_avx2(oc, tau)
-            };
+            if self.exp_table {
+                for k in 0..8 * groups {
+                    tau[k] = self.exp.lookup(w.len[k] * tau[k]);
+                }
+                // SAFETY: as for `coords_block_avx2` above.
+                #[allow(unsafe_code)]
+                unsafe {
+                    Self::premultiply_block_avx2(oc, tau, groups)
+                };
+            } else {
+                // SAFETY: as for `coords_block_avx2` above.
+                #[allow(unsafe_code)]
+                unsafe {
+                    Self::finish_block_avx2(oc, &w.len, tau, groups)
+                };
+            }
         }
         if !avx2 {
+            if self.exp_table {
+                tau.iter_mut().for_each(|t| *t = self.exp.lookup(*t));
+            } else {
+                tau.iter_mut().for_each(|t| *t = one_minus_exp_f32(*t));
+            }
             for k in 0..CHUNK {
                 oc[k] = premultiply(oc[k], tau[k]);
             }
         }
         // Segments with an end outside the domain, redone by the per-segment path.
         if any_outside {
-            for s in sc.iter().zip(oc.iter_mut()) {
+            for s in sc.iter().zip(oc.iter_mut()).take(8 * groups) {
                 if self.outside.either_outside(s.0.sf, s.0.sb) {
                     *s.1 = self.eval::<N>(s.0.sf, s.0.sb, s.0.l);
                 }
@@ -1278,12 +1403,13 @@ mod tests {
         fn block_with(&self, order: usize, sc: &[Segment; CHUNK], avx2: bool) -> [[f32; 4]; CHUNK] {
             let (mut w, mut tau) = (Scratch::zeroed(), [0f32; CHUNK]);
             let mut o = [[0f32; 4]; CHUNK];
+            let g = CHUNK / 8;
             match order {
-                0 => self.block::<0>(sc, &mut o, &mut w, &mut tau, avx2),
-                1 => self.block::<1>(sc, &mut o, &mut w, &mut tau, avx2),
-                2 => self.block::<2>(sc, &mut o, &mut w, &mut tau, avx2),
-                3 => self.block::<3>(sc, &mut o, &mut w, &mut tau, avx2),
-                _ => self.block::<4>(sc, &mut o, &mut w, &mut tau, avx2),
+                0 => self.block::<0>(sc, &mut o, &mut w, &mut tau, avx2, g),
+                1 => self.block::<1>(sc, &mut o, &mut w, &mut tau, avx2, g),
+                2 => self.block::<2>(sc, &mut o, &mut w, &mut tau, avx2, g),
+                3 => self.block::<3>(sc, &mut o, &mut w, &mut tau, avx2, g),
+                _ => self.block::<4>(sc, &mut o, &mut w, &mut tau, avx2, g),
             }
             o
         }
