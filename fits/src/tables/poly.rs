@@ -44,18 +44,21 @@
 //! every limited precision it reads the quantised 1D table as the paper's hardware did.
 //! [`PolyMethod::with_exp_table`] forces the table path.
 //!
-//! **Speed.** The batch is staged per block of 64 segments (coordinates and opacity 8
+//! **Speed.** The batch is staged per block of 128 segments (coordinates and opacity 8
 //! wide, the fetch + Horner on four lanes per segment; see `crate::simd::dispatch`). On a
 //! CPU with AVX2 the stages are hand-written: stage 1 eight segments a register with the
 //! outside-the-domain test on the same registers (`PolyMethod::coords_block_avx2`), stage
 //! 2 two coefficient blocks of one segment a 256-bit register, loads folded into the
 //! multiplies and the weights broadcast from the scratch (`PolyMethod::blend_block_avx2`),
-//! the premultiply two segments a register; callgrind `segment_speed` 49.7 → 35.8
-//! (`poly0`), 61.2 → 39.8 (`poly1`), 70.6 → 50.2 (`poly2`) instructions a segment. One
+//! stage 3 `1 − exp` eight lanes fused with the premultiply, two segments a register
+//! (`PolyMethod::finish_block_avx2`), the last partial block padded to whole groups of
+//! eight; callgrind `segment_speed` 49.7 → 35.8 (`poly0`), 61.2 → 39.8 (`poly1`), 70.6 →
+//! 50.2 (`poly2`) instructions a segment, then (issue 10 goal 3, `STREAM=peer TF=spiky`)
+//! `poly0` 36.6 → 32.6, `poly2` 50.8 → 45.8. One
 //! core does ≈ 150 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 70 M/s
 //! on the `stratified` one (criterion medians). The stratified stream is bound by the L2's
-//! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each block
-//! of 64 stratified segments reads most of two full texel rows; by table size the same
+//! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each 64
+//! stratified segments read most of two full texel rows; by table size the same
 //! stream runs at 168 (128²), 138 (160²), 101 (192²), 79 (224²) and 76 M/s (256²)
 //! (`N_SCALAR=192 cargo run --release -p fits --example segment_speed -- poly2`). A
 //! software prefetch one stage ahead measured slower and was dropped.
@@ -1078,8 +1081,8 @@ impl PolyMethod {
             self.n >= 2 && self.texels.len() > self.n * self.n * (N + 1),
             "poly: texel table smaller than its size"
         );
-        // (`τ` apart from the rest: two zeroed locals of 1792 and 256 bytes, stored by
-        // vector loops, where one of 2304 took `rep stosb`, ~2300 instructions a call.)
+        // (`τ` apart from the rest: two zeroed locals, stored by vector loops, where at 64
+        // segments a block one of 2304 bytes took `rep stosb`, ~2300 instructions a call.)
         let mut w = Scratch::zeroed();
         let mut tau = [0.0f32; CHUNK];
         let mut sc = segs.chunks_exact(CHUNK);
@@ -1212,7 +1215,7 @@ impl PolyMethod {
     }
 }
 
-/// Per-block intermediate values of [`PolyMethod::batch`] (1.75 KiB, in L1; `τ`, and `ρ̄`
+/// Per-block intermediate values of [`PolyMethod::batch`] (3.5 KiB, in L1; `τ`, and `ρ̄`
 /// before it, in an array of their own).
 struct Scratch {
     /// Texel `j·n + i` of the quad (the AVX2 stages: the byte offset of its blocks).
@@ -1253,8 +1256,10 @@ impl<const N: usize> crate::simd::BatchKernel for PolyKernel<'_, N> {
     }
 }
 
-/// Segments per block of the staged batch kernel.
-const CHUNK: usize = 64;
+/// Segments per block of the staged batch kernel (128: at 64 the per-block work, ~110
+/// instructions, was 1.7 a segment; callgrind `segment_speed` `poly2` 46.5 → 45.8, PT
+/// trumpet-size:100000 shading 46.85 → 46.29 a fragment).
+const CHUNK: usize = 128;
 
 /// One RGBA texel block, aligned like a SIMD register so a fetch is one aligned load.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -1362,7 +1367,7 @@ mod tests {
                 for order in 0..=MAX_ORDER {
                     let m = PolyMethod::build(&tf, order, &spec).unwrap();
                     let all = awkward_segments(lo as f32, hi as f32, 2.0, 64 * 7 + 5);
-                    for len in [1, 7, 8, 63, 64, 65, 130, all.len()] {
+                    for len in [1, 7, 8, 9, 63, 64, 65, 127, 128, 129, 130, 260, all.len()] {
                         let segs = &all[..len];
                         let mut out = vec![[0f32; 4]; len];
                         m.integrate_batch(segs, &mut out);
