@@ -96,6 +96,10 @@ impl Default for ExpLanes {
 /// `(km << 23) + (127 << 23)`, the same value modulo 2³², in which the mask and the `2²²`
 /// vanish; test `one_minus_exp_lanes_equals_one_minus_exp_f32`). The constants are memory
 /// operands from `c` (see [`ExpLanes`]).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA (calls from outside an `avx2,fma` function are
+/// `unsafe` for that).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]

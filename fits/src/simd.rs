@@ -180,7 +180,8 @@ pub fn opaque<T>(r: &T) -> &T {
         // SAFETY: the template is a comment, so the asm executes nothing and leaves `p` as
         // it was: the pointer derived from `r`, valid for `r`'s lifetime; it touches no
         // memory and no stack (`nomem`, `nostack`) and keeps the flags.
-        #[allow(unsafe_code)]
+        // (The asm receives the pointer but reads nothing through it: `nomem` is the point.)
+        #[allow(unsafe_code, clippy::pointers_in_nomem_asm_block)]
         unsafe {
             std::arch::asm!("/* {0} */", inout(reg) p, options(nomem, nostack, preserves_flags));
             &*p
