@@ -54,7 +54,8 @@
 //! (`PolyMethod::finish_block_avx2`), the last partial block padded to whole groups of
 //! eight; callgrind `segment_speed` 49.7 → 35.8 (`poly0`), 61.2 → 39.8 (`poly1`), 70.6 →
 //! 50.2 (`poly2`) instructions a segment, then (issue 10 goal 3, `STREAM=peer TF=spiky`)
-//! `poly0` 36.6 → 32.6, `poly2` 50.8 → 45.8. One
+//! `poly0` 36.6 → 32.1, `poly2` 50.8 → 45.3 (stage 2's saturate done in stage 3, two
+//! segments a register). One
 //! core does ≈ 150 M `poly2` lookups/s on the bench's `coherent` stream at 256² and ≈ 70 M/s
 //! on the `stratified` one (criterion medians). The stratified stream is bound by the L2's
 //! capacity: the 256² table takes 3 MiB (48 B per texel) against a 2 MiB L2, and each 64
@@ -869,8 +870,9 @@ impl PolyMethod {
     /// the texels' start, those of the upper row from a second pointer one row on (no
     /// address arithmetic per segment), four segments an iteration. The same products and
     /// sums per lane in the same order (no fused multiply-add), hence the same bits. Writes
-    /// the clamped chromaticities to `oc` and `ρ̄` (lane 3 of block 0) to `rho`; stage 3
-    /// forms `τ = l·ρ̄` in its place.
+    /// the chromaticities, not yet clamped (stage 3 clamps them two segments a register:
+    /// one max and one min a segment less), to `oc` and `ρ̄` (lane 3 of block 0) to `rho`;
+    /// stage 3 forms `τ = l·ρ̄` in its place.
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA; `w.base[..8·groups]` must be the byte offsets of
@@ -895,8 +897,6 @@ impl PolyMethod {
         // SAFETY: `row < texels.len()` (n ≥ 2 rows of texels), so the offset stays in the
         // allocation.
         let upper = unsafe { lower.add(row * 16) };
-        let zero = _mm_setzero_ps();
-        let one = _mm_set1_ps(1.0);
         for k4 in (0..8 * groups.min(CHUNK / 8)).step_by(4) {
             for k in [k4, k4 + 1, k4 + 2, k4 + 3] {
                 // SAFETY: with `b = base / 16` (`base = w.base[k]`, `k < 8·groups`) the four
@@ -947,9 +947,7 @@ impl PolyMethod {
                             p = _mm_add_ps(_mm_mul_ps(p, u), fetched(b));
                         }
                     }
-                    // maxps/minps with the bound second: a NaN lane gives the bound's operand,
-                    // as `f32x4::fast_max`/`fast_min` in `blend` do.
-                    let p = _mm_min_ps(_mm_max_ps(p, zero), one);
+                    // Unclamped: stage 3 clamps two segments a register.
                     _mm_storeu_ps(oc[k].as_mut_ptr(), p);
                 }
             }
@@ -957,7 +955,8 @@ impl PolyMethod {
     }
 
     /// Stage 3 of the first `groups` groups of eight segments of a block on a CPU with AVX2,
-    /// where the opacity is computed: per group `τ = l·ρ̄` and `1 − exp(−τ)` eight lanes
+    /// where the opacity is computed (the chromaticities clamped first, see
+    /// [`PolyMethod::blend_block_avx2`]): per group `τ = l·ρ̄` and `1 − exp(−τ)` eight lanes
     /// ([`one_minus_exp_lanes`], its constants memory operands from an [`ExpLanes`] passed
     /// through [`crate::simd::opaque`] per group), then at once the premultiply ([`premultiply`]) two segments
     /// a 256-bit register, each opacity broadcast to its segment's half by one lane
@@ -998,7 +997,7 @@ impl PolyMethod {
                 for (j, ix) in idx.iter().enumerate() {
                     let o = out.add(32 * g + 8 * j);
                     let a = _mm256_permutevar8x32_ps(a8, *ix);
-                    let c = _mm256_mul_ps(_mm256_loadu_ps(o), a);
+                    let c = _mm256_mul_ps(clamp01(_mm256_loadu_ps(o)), a);
                     // Lanes 3 and 7 (α) from `a`, as `scale_rgb_with_alpha`'s blend.
                     _mm256_storeu_ps(o, _mm256_blend_ps::<0b1000_1000>(c, a));
                 }
@@ -1007,7 +1006,8 @@ impl PolyMethod {
     }
 
     /// The premultiply of stage 3 ([`premultiply`]) on the first `groups` groups of eight
-    /// segments of a block on a CPU with AVX2, after the `1 − exp` table: two segments a
+    /// segments of a block on a CPU with AVX2, after the `1 − exp` table (the
+    /// chromaticities clamped first, see [`PolyMethod::blend_block_avx2`]): two segments a
     /// 256-bit register, each opacity broadcast to its segment's half by one lane
     /// permutation of eight opacities. The same multiply and blend per lane, hence the same
     /// bits.
@@ -1036,7 +1036,7 @@ impl PolyMethod {
                 for (j, ix) in idx.iter().enumerate() {
                     let o = out.add(32 * g + 8 * j);
                     let a = _mm256_permutevar8x32_ps(a8, *ix);
-                    let c = _mm256_mul_ps(_mm256_loadu_ps(o), a);
+                    let c = _mm256_mul_ps(clamp01(_mm256_loadu_ps(o)), a);
                     // Lanes 3 and 7 (α) from `a`, as `scale_rgb_with_alpha`'s blend.
                     _mm256_storeu_ps(o, _mm256_blend_ps::<0b1000_1000>(c, a));
                 }
@@ -1213,6 +1213,17 @@ impl PolyMethod {
             }
         }
     }
+}
+
+/// Stage 2's saturate on two segments' chromaticities (AVX2): maxps/minps with the bound
+/// second, so a NaN lane gives the bound's operand, as `f32x4::fast_max`/`fast_min` in
+/// [`PolyMethod::blend`] do (the same operations per lane, applied in stage 3).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn clamp01(p: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::*;
+    _mm256_min_ps(_mm256_max_ps(p, _mm256_setzero_ps()), _mm256_set1_ps(1.0))
 }
 
 /// Per-block intermediate values of [`PolyMethod::batch`] (3.5 KiB, in L1; `τ`, and `ρ̄`
