@@ -1373,9 +1373,8 @@ impl Shader for ConstantMethod {
 /// Fragments gathered before they are shaded and blended.
 const FLUSH_FRAGMENTS: usize = 2048;
 
-/// Pixels per step of the raster's row loops: the edge functions of 8 pixels, then the
-/// attributes of 8 fragments at once (written as fixed-size array loops that the compiler
-/// vectorises in the AVX2 build of [`raster_tile`]).
+/// Fragments per step of the raster's attribute loops ([`tri_segments`]) and of a span's
+/// pixel indices, and pixels per block of [`RasterAvx2::cover`].
 const LANES: usize = 8;
 
 /// Capacity of the fragment buffers: a flush is due at [`FLUSH_FRAGMENTS`], one primitive
@@ -1398,36 +1397,43 @@ struct Span {
 struct Frags {
     n: usize,
     /// Their segments (unless the shader's attributes are RGBA).
-    segs: Vec<Segment>,
+    segs: Box<[Segment; FRAG_CAP]>,
     /// Their tags (only for a `TAGGED` shader).
-    tags: Vec<u32>,
+    tags: Box<[u32; FRAG_CAP]>,
     /// Their colours.
-    rgba: Vec<[f32; 4]>,
+    rgba: Box<[[f32; 4]; FRAG_CAP]>,
     /// Their pixels in the tile, one by one (only for screen-linear segments, which
     /// [`tri_segments`] makes from them 8 at a time across a triangle's spans).
-    idx: Vec<u16>,
+    idx: Box<[u16; FRAG_CAP]>,
     ns: usize,
     /// Their pixels in the tile, a span at a time.
-    spans: Vec<Span>,
+    spans: Box<[Span; FRAG_CAP]>,
+}
+
+/// A boxed array of `FRAG_CAP` copies of `v`, made on the heap (fixed-size buffers: their
+/// bounds are constants in the raster loops, no length loaded; a 100 KB array is not
+/// built on the stack first).
+fn frag_buf<T: Clone>(v: T) -> Box<[T; FRAG_CAP]> {
+    vec![v; FRAG_CAP]
+        .into_boxed_slice()
+        .try_into()
+        .unwrap_or_else(|_| unreachable!("FRAG_CAP entries"))
 }
 
 impl Default for Frags {
     fn default() -> Self {
         Frags {
             n: 0,
-            segs: vec![
-                Segment {
-                    sf: 0.0,
-                    sb: 0.0,
-                    l: 0.0
-                };
-                FRAG_CAP
-            ],
-            tags: vec![0; FRAG_CAP],
-            rgba: vec![[0.0; 4]; FRAG_CAP],
-            idx: vec![0; FRAG_CAP],
+            segs: frag_buf(Segment {
+                sf: 0.0,
+                sb: 0.0,
+                l: 0.0,
+            }),
+            tags: frag_buf(0),
+            rgba: frag_buf([0.0; 4]),
+            idx: frag_buf(0),
             ns: 0,
-            spans: vec![Span::default(); FRAG_CAP],
+            spans: frag_buf(Span::default()),
         }
     }
 }
@@ -1439,7 +1445,12 @@ thread_local! {
 /// Shades the gathered fragments (unless they carry RGBA already) and blends them into the
 /// tile in the order they were gathered; returns their count and empties `f`.
 #[inline(always)]
-fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 4]]) -> u64 {
+fn flush<S: Shader, V: RasterSimd>(
+    ctx: &RasterCtx,
+    shader: &S,
+    f: &mut Frags,
+    px: &mut [[f32; 4]],
+) -> u64 {
     let n = f.n;
     if n == 0 {
         return 0;
@@ -1454,13 +1465,15 @@ fn flush<S: Shader>(ctx: &RasterCtx, shader: &S, f: &mut Frags, px: &mut [[f32; 
     // A span's pixels are consecutive and distinct: blended in a plain loop, in order.
     let mut k = 0;
     if ctx.fb == Framebuffer::F32 {
+        // (The sources split off a span at a time: one bounds check each side a span.)
+        let mut rest = &f.rgba[..n];
         for s in &f.spans[..ns] {
             let (b, len) = (s.base as usize, s.len as usize);
-            for (d, src) in px[b..b + len].iter_mut().zip(&f.rgba[k..k + len]) {
-                blend_over(d, src);
-            }
-            k += len;
+            let (src, r) = rest.split_at(len);
+            rest = r;
+            V::blend(&mut px[b..b + len], src);
         }
+        k = n - rest.len();
     } else {
         for s in &f.spans[..ns] {
             let (b, len) = (s.base as usize, s.len as usize);
@@ -1605,7 +1618,7 @@ fn near_fragments<S: Shader>(
 }
 
 /// Rasterises the triangles `list` (indices into the chunk's, back to front) into tile `ti`
-/// (compiled for AVX2 where the CPU has it: the row loops are 8 lanes wide).
+/// (compiled for AVX2 where the CPU has it).
 fn raster_tile<S: Shader>(
     ctx: &RasterCtx,
     ti: usize,
@@ -1632,8 +1645,8 @@ fn raster_tile<S: Shader>(
     n
 }
 
-/// [`raster_tile_body`] compiled for AVX2 + FMA with 256-bit edge vectors
-/// ([`I32x8Avx2`]) where the CPU has them, else for the baseline with [`I32x8`].
+/// [`raster_tile_body`] compiled for AVX2 + FMA with 256-bit vectors ([`RasterAvx2`])
+/// where the CPU has them, else for the baseline with [`RasterBase`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn raster_tile_dispatch<S: Shader, const SCREEN: bool>(
@@ -1652,12 +1665,12 @@ fn raster_tile_dispatch<S: Shader, const SCREEN: bool>(
         #[allow(unsafe_code)]
         return unsafe { raster_tile_avx2::<S, SCREEN>(ctx, ti, list, chunk, px, cov, shader, f) };
     }
-    raster_tile_body::<S, SCREEN, I32x8>(ctx, ti, list, chunk, px, cov, shader, f)
+    raster_tile_body::<S, SCREEN, RasterBase>(ctx, ti, list, chunk, px, cov, shader, f)
 }
 
 /// [`raster_tile_body`] for AVX2 + FMA CPUs (as `fits::simd::dispatch_fn` compiles it,
-/// the upper halves of the vector registers cleared on return), its edge functions one
-/// 256-bit vector an edge: the only place where [`I32x8Avx2`] is used.
+/// the upper halves of the vector registers cleared on return), its rows' edge functions
+/// one 256-bit vector: the only place where [`RasterAvx2`] is used.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
@@ -1671,7 +1684,7 @@ fn raster_tile_avx2<S: Shader, const SCREEN: bool>(
     shader: &S,
     f: &mut Frags,
 ) -> u64 {
-    let n = raster_tile_body::<S, SCREEN, I32x8Avx2>(ctx, ti, list, chunk, px, cov, shader, f);
+    let n = raster_tile_body::<S, SCREEN, RasterAvx2>(ctx, ti, list, chunk, px, cov, shader, f);
     std::arch::x86_64::_mm256_zeroupper();
     n
 }
@@ -1727,9 +1740,32 @@ fn tri_segments_avx2(
 ) {
     use std::arch::x86_64::*;
     let n = idx.len().min(out.len()) - LANES;
-    let [c0, cx, cy] = pl.map(|p| [0, 1, 2].map(|c| _mm256_set1_pd(p[c])));
-    let lo = [0, 1, 2].map(|c| _mm256_set1_ps(lo[c]));
-    let hi = [0, 1, 2].map(|c| _mm256_set1_ps(hi[c]));
+    // (Written out: as `map`s of closures, LLVM made a call of each.)
+    let c0 = [
+        _mm256_set1_pd(pl[0][0]),
+        _mm256_set1_pd(pl[0][1]),
+        _mm256_set1_pd(pl[0][2]),
+    ];
+    let cx = [
+        _mm256_set1_pd(pl[1][0]),
+        _mm256_set1_pd(pl[1][1]),
+        _mm256_set1_pd(pl[1][2]),
+    ];
+    let cy = [
+        _mm256_set1_pd(pl[2][0]),
+        _mm256_set1_pd(pl[2][1]),
+        _mm256_set1_pd(pl[2][2]),
+    ];
+    let lo = [
+        _mm256_set1_ps(lo[0]),
+        _mm256_set1_ps(lo[1]),
+        _mm256_set1_ps(lo[2]),
+    ];
+    let hi = [
+        _mm256_set1_ps(hi[0]),
+        _mm256_set1_ps(hi[1]),
+        _mm256_set1_ps(hi[2]),
+    ];
     let (o_x, o_y) = (_mm256_set1_epi32(ox as i32), _mm256_set1_epi32(oy as i32));
     let mask = _mm256_set1_epi32(TILE as i32 - 1);
     let half = _mm256_set1_pd(0.5);
@@ -1967,179 +2003,385 @@ fn div_floor(r: i64, m: i64) -> (i64, i64) {
     }
 }
 
-/// Eight i32 lanes: the edge functions of [`LANES`] pixels of a row.
-trait Lanes8: Copy {
-    /// `[r, r + d, …, r + 7d]`, wrapping as the AVX2 lanes do (the raster's edge values never
-    /// wrap; its unit test checks the two implementations also where they would).
-    fn ramp(r: i32, d: i32) -> Self;
-    fn splat(v: i32) -> Self;
-    fn wrapping_add(self, o: Self) -> Self;
-    /// Bit `k` set where all three edge functions are ≥ 0 in lane `k`.
-    fn inside(e: &[Self; 3]) -> u32;
+/// A triangle's covered pixels per row, from its edge functions: four f64 lanes, lanes 0
+/// and 1 the edges that bound a row's span on the left (`E` grows to the right, or is
+/// constant along the row), lanes 2 and 3 those that bound it on the right (an edge twice
+/// where there is one). Lane `i` holds `E` at the box's left column of the current row,
+/// exactly (an integer below 2⁵² in magnitude), `d` its step a row and `m` its step a
+/// pixel in magnitude (2⁻⁴⁰ for a constant `E`). A row's span is then `k0 =
+/// max(−⌊E₀/m₀⌋, −⌊E₁/m₁⌋)`, `k1 = min(⌊E₂/m₂⌋, ⌊E₃/m₃⌋)` (the pixels `k` with `E + m·k
+/// ≥ 0`, resp. `E − m·k ≥ 0`; a constant `E < 0` gives `k0 ≥ 2⁴⁰`, empty): one division
+/// and a few vector operations a row for all its edges, where the 8-pixel block tests
+/// cost ~14 instructions a block and ~23 a row, and a third of the rows of thin
+/// triangles tested empty. Exact: `E` and `m` are integers (or `m` a power of two) below
+/// 2⁵³, and the correctly rounded quotient of two such integers is never rounded across
+/// an integer (a non-integer `E/m` is at least `1/m` from the next integer, more than half
+/// its spacing there), so its floor is `⌊E/m⌋`; the implementations agree bit for bit
+/// (unit test `raster_avx2_equals_raster_base`). With it, per build ([`RasterAvx2`],
+/// [`RasterBase`]), the raster's other vector steps.
+trait RasterSimd: Copy {
+    /// The rows of the triangle with snapped vertices `xi`, `yi` (positive orientation,
+    /// [`Tri`]'s) in a box whose top-left pixel centre is `(px0, py0)` (subpixels) and
+    /// last column `kw` (from its left column): its edge functions as [`raster_tile_body`]
+    /// defines them, top-left rule included. `None` where the lanes cannot hold them: an
+    /// `|E|` at the left column of the box's first row not below 2⁵¹ (then all rows' are
+    /// below 2⁵², the steps a row being below 2³⁸ in 64 rows), or no edge falling to the
+    /// right or all three (no positive area); the caller walks those exactly
+    /// ([`EdgeWalk`]).
+    fn setup(xi: &[i32; 3], yi: &[i32; 3], px0: i32, py0: i32, kw: i32) -> Option<Self>;
+    /// The current row's `(−k0, k1)`, `k0` clamped to `[0, kw + 1]` and `k1` to `[−1, kw]`
+    /// (empty where `k0 > k1`); then moves to the next row.
+    fn next_row(&mut self) -> (i32, i32);
+    /// [`tri_segments`] as this raster's build calls it.
+    fn segments(
+        pl: &[[f64; 4]; 3],
+        lo: &[f32; 4],
+        hi: &[f32; 4],
+        idx: &[u16],
+        out: &mut [Segment],
+        o: (usize, usize),
+    );
+    /// [`blend_over`] of each `src` onto its `d` (as many of each), in order.
+    fn blend(d: &mut [[f32; 4]], src: &[[f32; 4]]);
+    /// Sets `cov` to 1 at the pixels whose bits are set in `rows` (a mask a tile row).
+    fn cover(cov: &mut [f32; TILE * TILE], rows: &[u64; TILE]);
 }
 
-/// [`Lanes8`] as one 256-bit AVX2 vector: used only by [`raster_tile_avx2`], a function
-/// compiled for AVX2 and entered only where the CPU has it (its methods are inlined there;
-/// each `unsafe` block below relies on that).
+/// [`RasterSimd::cover`] bit by bit.
+#[inline(always)]
+fn cover_bits(cov: &mut [f32; TILE * TILE], rows: &[u64; TILE]) {
+    for (r, &m) in rows.iter().enumerate() {
+        let mut m = m;
+        while m != 0 {
+            cov[r * TILE + m.trailing_zeros() as usize] = 1.0;
+            m &= m - 1;
+        }
+    }
+}
+
+/// The divisor lane of an edge constant along a row: `E / 2⁻⁴⁰` is `E·2⁴⁰` exactly,
+/// `≥ 0` where `E ≥ 0` (no bound, a left edge's `k0 ≤ 0`) and `≤ −2⁴⁰` where `E ≤ −1`.
+const FLAT_STEP: f64 = 1.0 / (1u64 << 40) as f64;
+
+/// For each combination of right-bounding edges (bit `e`: edge `e`'s `E` falls to the
+/// right), the edges of the lanes of [`RasterSimd`]: the left-bounding ones (or constant)
+/// first, each side's two lanes repeating an edge where there is one. No edge or all
+/// three falling: no triangle of positive area (the fallback takes them).
+const ROW_LANES: [[usize; 4]; 8] = [
+    [0, 0, 0, 0],
+    [1, 2, 0, 0],
+    [0, 2, 1, 1],
+    [2, 2, 0, 1],
+    [0, 1, 2, 2],
+    [1, 1, 0, 2],
+    [0, 0, 1, 2],
+    [0, 0, 0, 0],
+];
+
+/// [`ROW_LANES`] as `vpermps` indices (an f64 lane two f32 lanes).
+#[cfg(target_arch = "x86_64")]
+const ROW_PERM: [[i32; 8]; 8] = {
+    let mut p = [[0i32; 8]; 8];
+    let mut k = 0;
+    while k < 8 {
+        let mut i = 0;
+        while i < 4 {
+            p[k][2 * i] = 2 * ROW_LANES[k][i] as i32;
+            p[k][2 * i + 1] = 2 * ROW_LANES[k][i] as i32 + 1;
+            i += 1;
+        }
+        k += 1;
+    }
+    p
+};
+
+/// [`RasterSimd`] as one 256-bit AVX2 vector a quantity: used only by [`raster_tile_avx2`],
+/// a function compiled for AVX2 and entered only where the CPU has it (its methods are
+/// inlined there; each `unsafe` block below relies on that).
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
-struct I32x8Avx2(std::arch::x86_64::__m256i);
+struct RasterAvx2 {
+    e: std::arch::x86_64::__m256d,
+    d: std::arch::x86_64::__m256d,
+    m: std::arch::x86_64::__m256d,
+    lo: std::arch::x86_64::__m256d,
+    hi: std::arch::x86_64::__m256d,
+}
 
 #[cfg(target_arch = "x86_64")]
-impl Lanes8 for I32x8Avx2 {
+impl RasterSimd for RasterAvx2 {
+    /// The three edges in i32 lanes (coordinates below 2²⁹ in magnitude, so are their
+    /// differences; `E` in i64 by `vpmuldq`), the lanes permuted by [`ROW_PERM`]: the
+    /// same values as [`RasterBase`]'s scalar loop.
     #[inline(always)]
-    fn ramp(r: i32, d: i32) -> Self {
+    fn setup(xi: &[i32; 3], yi: &[i32; 3], px0: i32, py0: i32, kw: i32) -> Option<Self> {
         use std::arch::x86_64::*;
         // SAFETY: only in `raster_tile_avx2`, on a CPU with AVX2 (see the type); register
-        // operations only. (`d·k` as i32 multiplies: the same values as `I32x8::ramp`'s.)
+        // operations, and a 32-byte load of a `[i32; 8]` of `ROW_PERM` (unaligned loads
+        // allowed).
         #[allow(unsafe_code)]
         unsafe {
-            I32x8Avx2(_mm256_add_epi32(
-                _mm256_set1_epi32(r),
-                _mm256_mullo_epi32(
-                    _mm256_set1_epi32(d),
-                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+            let x = _mm_setr_epi32(xi[0], xi[1], xi[2], xi[0]);
+            let y = _mm_setr_epi32(yi[0], yi[1], yi[2], yi[0]);
+            // Edge e from vertex e + 1 to e + 2 (lane 3 from vertex 0 to itself: flat, E =
+            // −1, never used).
+            let (xa, xc) = (
+                _mm_shuffle_epi32::<0b00_00_10_01>(x),
+                _mm_shuffle_epi32::<0b00_01_00_10>(x),
+            );
+            let (ya, yc) = (
+                _mm_shuffle_epi32::<0b00_00_10_01>(y),
+                _mm_shuffle_epi32::<0b00_01_00_10>(y),
+            );
+            let (dx, dy) = (_mm_sub_epi32(xc, xa), _mm_sub_epi32(yc, ya));
+            let zero = _mm_setzero_si128();
+            let flat = _mm_cmpeq_epi32(dy, zero);
+            // Bias 0 on top edges (dy = 0, dx > 0) and left edges (dy < 0), else −1.
+            let own = _mm_or_si128(
+                _mm_cmplt_epi32(dy, zero),
+                _mm_and_si128(flat, _mm_cmpgt_epi32(dx, zero)),
+            );
+            let bias = _mm_xor_si128(own, _mm_set1_epi32(-1));
+            let w = |v: __m128i| _mm256_cvtepi32_epi64(v);
+            let (pxd, pyd) = (
+                _mm_sub_epi32(_mm_set1_epi32(px0), xa),
+                _mm_sub_epi32(_mm_set1_epi32(py0), ya),
+            );
+            let row = _mm256_add_epi64(
+                _mm256_sub_epi64(
+                    _mm256_mul_epi32(w(dx), w(pyd)),
+                    _mm256_mul_epi32(w(dy), w(pxd)),
                 ),
-            ))
+                w(bias),
+            );
+            const LIM: i64 = 1 << 51;
+            let small = _mm256_and_si256(
+                _mm256_cmpgt_epi64(_mm256_set1_epi64x(LIM), row),
+                _mm256_cmpgt_epi64(row, _mm256_set1_epi64x(-LIM)),
+            );
+            let falls = (_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(dy, zero))) & 7) as usize;
+            if _mm256_movemask_pd(_mm256_castsi256_pd(small)) & 7 != 7 || falls == 0 || falls == 7 {
+                return None;
+            }
+            // `E` to f64 exactly (|E| < 2⁵¹): its bits added to those of 2⁵² + 2⁵¹ are
+            // that number plus `E`, from which 2⁵² + 2⁵¹ is subtracted.
+            const MAGIC: f64 = 6_755_399_441_055_744.0;
+            let magic = _mm256_set1_pd(MAGIC);
+            let e = _mm256_sub_pd(
+                _mm256_castsi256_pd(_mm256_add_epi64(row, _mm256_castpd_si256(magic))),
+                magic,
+            );
+            let step = _mm256_set1_pd(SUBPIXEL);
+            let d = _mm256_mul_pd(_mm256_cvtepi32_pd(dx), step);
+            let m = _mm256_blendv_pd(
+                _mm256_mul_pd(_mm256_cvtepi32_pd(_mm_abs_epi32(dy)), step),
+                _mm256_set1_pd(FLAT_STEP),
+                _mm256_castsi256_pd(w(flat)),
+            );
+            let p = _mm256_loadu_si256(ROW_PERM[falls].as_ptr().cast::<__m256i>());
+            let perm =
+                |v: __m256d| _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(v), p));
+            let kw = kw as f64;
+            Some(RasterAvx2 {
+                e: perm(e),
+                d: perm(d),
+                m: perm(m),
+                // Lanes 0 and 1 bound `−k0`, 2 and 3 `k1`.
+                lo: _mm256_setr_pd(-kw - 1.0, -kw - 1.0, -1.0, -1.0),
+                hi: _mm256_setr_pd(0.0, 0.0, kw, kw),
+            })
         }
     }
 
     #[inline(always)]
-    fn splat(v: i32) -> Self {
-        // SAFETY: as in `ramp`.
-        #[allow(unsafe_code)]
-        unsafe {
-            I32x8Avx2(std::arch::x86_64::_mm256_set1_epi32(v))
-        }
-    }
-
-    #[inline(always)]
-    fn wrapping_add(self, o: Self) -> Self {
-        // SAFETY: as in `ramp`.
-        #[allow(unsafe_code)]
-        unsafe {
-            I32x8Avx2(std::arch::x86_64::_mm256_add_epi32(self.0, o.0))
-        }
-    }
-
-    #[inline(always)]
-    fn inside(e: &[Self; 3]) -> u32 {
+    fn next_row(&mut self) -> (i32, i32) {
         use std::arch::x86_64::*;
-        // SAFETY: as in `ramp`.
+        // SAFETY: as in `new`; register operations only.
         #[allow(unsafe_code)]
         unsafe {
-            let v = _mm256_or_si256(_mm256_or_si256(e[0].0, e[1].0), e[2].0);
-            !(_mm256_movemask_ps(_mm256_castsi256_ps(v)) as u32) & 0xff
+            let q = _mm256_round_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(
+                _mm256_div_pd(self.e, self.m),
+            );
+            self.e = _mm256_add_pd(self.e, self.d);
+            // Each side's smaller floor (lanes 0 and 1: `−k0`, the larger `k0`), clamped.
+            let q = _mm256_min_pd(q, _mm256_permute_pd::<0b0101>(q));
+            let k = _mm256_cvttpd_epi32(_mm256_min_pd(_mm256_max_pd(q, self.lo), self.hi));
+            (_mm_cvtsi128_si32(k), _mm_extract_epi32::<2>(k))
+        }
+    }
+
+    #[inline(always)]
+    fn segments(
+        pl: &[[f64; 4]; 3],
+        lo: &[f32; 4],
+        hi: &[f32; 4],
+        idx: &[u16],
+        out: &mut [Segment],
+        o: (usize, usize),
+    ) {
+        // SAFETY: as in `new` (this CPU has AVX2: no run-time check a triangle).
+        #[allow(unsafe_code)]
+        unsafe {
+            tri_segments_avx2(pl, lo, hi, idx, out, o)
+        }
+    }
+
+    /// Two pixels a 256-bit vector: per lane `1 − a` (the pixel's source alpha broadcast
+    /// within its half), an unfused multiply and add, as [`blend_over`] does: same bits.
+    #[inline(always)]
+    fn blend(d: &mut [[f32; 4]], src: &[[f32; 4]]) {
+        use std::arch::x86_64::*;
+        assert_eq!(d.len(), src.len());
+        let (d2, d1) = d.split_at_mut(d.len() & !1);
+        let (s2, s1) = src.split_at(d2.len());
+        for (d, s) in d2.chunks_exact_mut(2).zip(s2.chunks_exact(2)) {
+            // SAFETY: as in `new`; `d` and `s` are two `[f32; 4]`s each, 32 readable (and,
+            // for `d`, writable) bytes; unaligned loads and stores are allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                let sv = _mm256_loadu_ps(s.as_ptr().cast::<f32>());
+                let t = _mm256_sub_ps(_mm256_set1_ps(1.0), _mm256_permute_ps::<0xff>(sv));
+                let v = _mm256_add_ps(
+                    sv,
+                    _mm256_mul_ps(t, _mm256_loadu_ps(d.as_ptr().cast::<f32>())),
+                );
+                _mm256_storeu_ps(d.as_mut_ptr().cast::<f32>(), v);
+            }
+        }
+        for (d, s) in d1.iter_mut().zip(s1) {
+            blend_over(d, s);
+        }
+    }
+
+    /// Eight pixels a masked store.
+    #[inline(always)]
+    fn cover(cov: &mut [f32; TILE * TILE], rows: &[u64; TILE]) {
+        use std::arch::x86_64::*;
+        for (c, &m) in cov.chunks_exact_mut(TILE).zip(rows) {
+            if m == 0 {
+                continue;
+            }
+            // SAFETY: as in `new`; each store writes the lanes of 8 of the row's 64 f32
+            // (`c` is the row, blocks `8b..8b + 8`, `b < 8`), where the mask is set.
+            #[allow(unsafe_code)]
+            unsafe {
+                let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+                let one = _mm256_set1_ps(1.0);
+                for b in 0..TILE / LANES {
+                    let v = _mm256_and_si256(_mm256_set1_epi32((m >> (LANES * b)) as i32), bit);
+                    let mask = _mm256_cmpeq_epi32(v, bit);
+                    _mm256_maskstore_ps(c.as_mut_ptr().add(LANES * b), mask, one);
+                }
+            }
         }
     }
 }
 
-/// [`Lanes8`] in the baseline: two SSE2 vectors on x86_64, whose baseline has them; an
-/// array elsewhere.
+/// [`RasterSimd`] in the baseline, plain f64 arrays (the same floors: exact either way).
 #[derive(Clone, Copy)]
-struct I32x8(
-    #[cfg(target_arch = "x86_64")] [std::arch::x86_64::__m128i; 2],
-    #[cfg(not(target_arch = "x86_64"))] [i32; LANES],
-);
-
-#[cfg(target_arch = "x86_64")]
-impl Lanes8 for I32x8 {
-    #[inline(always)]
-    fn ramp(r: i32, d: i32) -> I32x8 {
-        use std::arch::x86_64::_mm_set_epi32;
-        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
-        #[allow(unsafe_code)]
-        unsafe {
-            // Wrapping, as the AVX2 lanes' multiply and add are (the same code in a
-            // release build; a debug build would otherwise trap where they wrap).
-            let k = |k: i32| r.wrapping_add(k.wrapping_mul(d));
-            I32x8([
-                _mm_set_epi32(k(3), k(2), k(1), r),
-                _mm_set_epi32(k(7), k(6), k(5), k(4)),
-            ])
-        }
-    }
-
-    #[inline(always)]
-    fn splat(v: i32) -> I32x8 {
-        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
-        #[allow(unsafe_code)]
-        let h = unsafe { std::arch::x86_64::_mm_set1_epi32(v) };
-        I32x8([h, h])
-    }
-
-    #[inline(always)]
-    fn wrapping_add(self, o: I32x8) -> I32x8 {
-        use std::arch::x86_64::_mm_add_epi32;
-        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
-        #[allow(unsafe_code)]
-        unsafe {
-            I32x8([
-                _mm_add_epi32(self.0[0], o.0[0]),
-                _mm_add_epi32(self.0[1], o.0[1]),
-            ])
-        }
-    }
-
-    #[inline(always)]
-    fn inside(e: &[I32x8; 3]) -> u32 {
-        use std::arch::x86_64::{_mm_castsi128_ps, _mm_movemask_ps, _mm_or_si128};
-        // SAFETY: SSE2 is part of the x86_64 baseline; register operations only.
-        #[allow(unsafe_code)]
-        let h = |i: usize| unsafe {
-            let v = _mm_or_si128(_mm_or_si128(e[0].0[i], e[1].0[i]), e[2].0[i]);
-            _mm_movemask_ps(_mm_castsi128_ps(v)) as u32
-        };
-        !(h(0) | (h(1) << 4)) & 0xff
-    }
+struct RasterBase {
+    e: [f64; 4],
+    d: [f64; 4],
+    m: [f64; 4],
+    kw: i32,
 }
 
-#[cfg(not(target_arch = "x86_64"))]
-impl Lanes8 for I32x8 {
+impl RasterSimd for RasterBase {
     #[inline(always)]
-    fn ramp(r: i32, d: i32) -> I32x8 {
-        I32x8(std::array::from_fn(|k| {
-            r.wrapping_add((k as i32).wrapping_mul(d))
-        }))
-    }
-
-    #[inline(always)]
-    fn splat(v: i32) -> I32x8 {
-        I32x8([v; LANES])
-    }
-
-    #[inline(always)]
-    fn wrapping_add(self, o: I32x8) -> I32x8 {
-        I32x8(std::array::from_fn(|k| self.0[k].wrapping_add(o.0[k])))
-    }
-
-    #[inline(always)]
-    fn inside(e: &[I32x8; 3]) -> u32 {
-        (0..LANES).fold(0, |m, k| {
-            m | ((((e[0].0[k] | e[1].0[k] | e[2].0[k]) >= 0) as u32) << k)
+    fn setup(xi: &[i32; 3], yi: &[i32; 3], px0: i32, py0: i32, kw: i32) -> Option<Self> {
+        let (px0, py0) = (px0 as i64, py0 as i64);
+        let step = SUBPIXEL_I;
+        let mut row = [0i64; 3];
+        let mut down = [0f64; 3];
+        let mut m = [FLAT_STEP; 3];
+        let mut falls = 0usize;
+        let mut small = true;
+        for e in 0..3 {
+            let (a, c) = ((e + 1) % 3, (e + 2) % 3);
+            let (xa, ya) = (xi[a] as i64, yi[a] as i64);
+            let dx = xi[c] as i64 - xa;
+            let dy = yi[c] as i64 - ya;
+            let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+            row[e] = dx * (py0 - ya) - dy * (px0 - xa) + bias;
+            down[e] = (dx * step) as f64;
+            if dy != 0 {
+                m[e] = (dy.abs() * step) as f64;
+            }
+            falls |= ((dy > 0) as usize) << e;
+            small &= row[e].unsigned_abs() < 1 << 51;
+        }
+        if !small || falls == 0 || falls == 7 {
+            return None;
+        }
+        let l = ROW_LANES[falls];
+        Some(RasterBase {
+            e: l.map(|e| row[e] as f64),
+            d: l.map(|e| down[e]),
+            m: l.map(|e| m[e]),
+            kw,
         })
+    }
+
+    #[inline(always)]
+    fn next_row(&mut self) -> (i32, i32) {
+        // Quotients beyond ±2⁴⁰ clamped first (the floor of the clamp is the clamp of the
+        // floor, and every bound lies within): `floor_small` needs them below 2⁵².
+        const BIG: f64 = (1u64 << 40) as f64;
+        let q: [i64; 4] = std::array::from_fn(|i| {
+            let v = self.e[i] / self.m[i];
+            floor_small(if v < -BIG {
+                -BIG
+            } else if v > BIG {
+                BIG
+            } else {
+                v
+            })
+        });
+        for i in 0..4 {
+            self.e[i] += self.d[i];
+        }
+        let kw = self.kw as i64;
+        (
+            q[0].min(q[1]).clamp(-kw - 1, 0) as i32,
+            q[2].min(q[3]).clamp(-1, kw) as i32,
+        )
+    }
+
+    #[inline(always)]
+    fn segments(
+        pl: &[[f64; 4]; 3],
+        lo: &[f32; 4],
+        hi: &[f32; 4],
+        idx: &[u16],
+        out: &mut [Segment],
+        o: (usize, usize),
+    ) {
+        tri_segments(pl, lo, hi, idx, out, o)
+    }
+
+    #[inline(always)]
+    fn blend(d: &mut [[f32; 4]], src: &[[f32; 4]]) {
+        for (d, s) in d.iter_mut().zip(src) {
+            blend_over(d, s);
+        }
+    }
+
+    #[inline(always)]
+    fn cover(cov: &mut [f32; TILE * TILE], rows: &[u64; TILE]) {
+        cover_bits(cov, rows)
     }
 }
 
 /// A row-span closure, passed through so that it may carry `#[inline(always)]` (an
 /// attribute allowed on a closure argument, not on a `let`'s).
 #[inline(always)]
-fn inline_span<F: FnMut(i32, i64, i64, u64)>(f: F) -> F {
+fn inline_span<F: FnMut(usize, i32, i32)>(f: F) -> F {
     f
-}
-
-/// True where the edge functions `row + inc·k + down·r` stay within i32 for the pixels `k`
-/// of the blocks of [`LANES`] that cover `0..=kw` and the rows `r ≤ rows` (so that the
-/// 8-lane raster path computes them exactly).
-#[inline(always)]
-fn edges_fit_i32(row: &[i64; 3], inc: &[i64; 3], down: &[i64; 3], kw: i64, rows: i64) -> bool {
-    let kmax = (kw / LANES as i64 + 1) * LANES as i64 - 1;
-    (0..3).all(|e| row[e].abs() + inc[e].abs() * kmax + down[e].abs() * rows <= i32::MAX as i64)
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
+fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
@@ -2178,30 +2420,15 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
             let cell = &chunk.near[t.near as usize];
             near_fragments::<S>(ctx, cell, t.tag, [x0, y0, x1, y1], (ox, oy), f, cov);
             if f.n >= FLUSH_FRAGMENTS {
-                fragments += flush(ctx, shader, f, px);
+                fragments += flush::<S, V>(ctx, shader, f, px);
             }
             continue;
         }
         // Edge e runs from vertex e+1 to e+2 (opposite vertex e): E(p) = dx·(py − ay) −
         // dy·(px − ax), ≥ 0 inside for positive orientation with y down. Top edges have
         // dy = 0 and dx > 0, left edges dy < 0; the others exclude their own points (bias −1).
-        let step = SUBPIXEL as i64;
+        let step = SUBPIXEL_I;
         let (px0, py0) = (x0 as i64 * step + step / 2, y0 as i64 * step + step / 2);
-        // Each edge's E at the box's top-left pixel, per pixel right (−dy·step) and per row
-        // down (dx·step).
-        let mut row = [0i64; 3];
-        let mut inc = [0i64; 3];
-        let mut down = [0i64; 3];
-        for e in 0..3 {
-            let (a, c) = ((e + 1) % 3, (e + 2) % 3);
-            let (xa, ya) = (t.xi[a] as i64, t.yi[a] as i64);
-            let dx = t.xi[c] as i64 - xa;
-            let dy = t.yi[c] as i64 - ya;
-            let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
-            row[e] = dx * (py0 - ya) - dy * (px0 - xa) + bias;
-            inc[e] = -dy * step;
-            down[e] = dx * step;
-        }
         let kw = (x1 - x0) as i64;
         let pl = &t.plane;
         // (`raster_tile` picks SCREEN as `!S::RGBA && ctx.mode != AttrMode::Perspective`.)
@@ -2210,20 +2437,20 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
         // The counts and buffers as locals (in registers; through `f` every write to a
         // buffer reloaded them).
         let (mut n, mut ns) = (f.n, f.ns);
-        let (spans, idx, tags) = (&mut f.spans[..], &mut f.idx[..], &mut f.tags[..]);
-        let (segs, rgba) = (&mut f.segs[..], &mut f.rgba[..]);
+        let (spans, idx, tags) = (&mut *f.spans, &mut *f.idx, &mut *f.tags);
+        let (segs, rgba) = (&mut *f.segs, &mut *f.rgba);
         // The fragments of row `j`'s covered span `[first, last]` (pixels from `x0`), `bits`
         // the same pixels as a mask (bit `k`: pixel `x0 + k`; the 8-lane path's row mask as
         // it is, one shift into the tile row's coverage instead of a mask made per span).
         let cx0 = x0 as usize - ox;
         let mut span = inline_span(
             #[inline(always)]
-            |j: i32, first: i64, last: i64, bits: u64| {
-                let xs = x0 + first as i32;
+            |r: usize, first: i32, last: i32| {
                 let len = (last - first + 1) as usize;
-                let (r, c) = (j as usize - oy, xs as usize - ox);
+                // (`r < TILE`: the mask only spares a bounds check.)
+                let (r, c) = (r & (TILE - 1), cx0 + first as usize);
                 let base = r * TILE + c;
-                rowcov[r] |= bits << cx0;
+                rowcov[r] |= (u64::MAX >> (63 - (last - first) as u32)) << c;
                 let n0 = n;
                 spans[ns] = Span {
                     base: base as u16,
@@ -2238,15 +2465,23 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
                     // the pixel indices, written LANES at a time (a fixed-size block the
                     // compiler stores as one vector; the last block's slack is overwritten
                     // by the next span or never read).
-                    // (One bounds check a span, not two a block.)
-                    let blocks = &mut idx[n0..n0 + len.div_ceil(LANES) * LANES];
-                    for (q, d) in blocks.chunks_exact_mut(LANES).enumerate() {
+                    // (A block at least: a loop tested at its end.)
+                    let mut q = 0;
+                    loop {
+                        let d: &mut [u16; LANES] = (&mut idx[n0 + q..n0 + q + LANES])
+                            .try_into()
+                            .expect("LANES");
                         for (i, d) in d.iter_mut().enumerate() {
-                            *d = (base + q * LANES + i) as u16;
+                            *d = (base + q + i) as u16;
+                        }
+                        q += LANES;
+                        if q >= len {
+                            break;
                         }
                     }
                 } else {
-                    let yc = j as f64 + 0.5;
+                    let xs = x0 + first;
+                    let yc = (r + oy) as f64 + 0.5;
                     for q in 0..len {
                         let xc = (xs + q as i32) as f64 + 0.5;
                         let mut a = [0.0f32; 4];
@@ -2270,60 +2505,35 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
                 n = n0 + len;
             },
         );
-        if edges_fit_i32(&row, &inc, &down, kw, (y1 - y0) as i64) {
-            // The three edge functions of LANES pixels of a row at once, in i32 (exact:
-            // bounded just above), the row's covered pixels a mask per block of LANES (an
-            // interval: the triangle is convex), blocks scanned left to right until the
-            // interval ends (no per-triangle division, a few vector operations per block).
-            // Per row, each edge's value at the box's left column (a scalar, moved down a
-            // row by one add) splatted and added to its ramp `[0, inc, …, 7·inc]`: the
-            // same i32 values as vectors moved down, fewer vectors live in the loop.
-            let ramp = inc.map(|d| V::ramp(0, d as i32));
-            let mut r0 = row.map(|r| r as i32);
-            let dn = down.map(|d| d as i32);
-            let step8 = inc.map(|d| V::splat((d * LANES as i64) as i32));
-            let nb = kw as usize / LANES + 1;
-            // The box's pixels 0..=kw (kw < TILE ≤ 64) of a row's mask.
-            let valid = u64::MAX >> (63 - kw as u32);
+        // (The box's pixel centres are on screen: in i32, far below 2³⁰ subpixels.)
+        if let Some(mut rows) = V::setup(&t.xi, &t.yi, px0 as i32, py0 as i32, kw as i32) {
+            // Each row's span from its edges' floors (`RasterSimd`), no pixel tested.
             // (`y1 < h`: no overflow; an exclusive range, fewer instructions a row.)
-            for j in y0..y1 + 1 {
-                // The row's mask, LANES bits per block (the inside pixels are an interval
-                // also past kw: stop at the first block whose last pixel is outside once
-                // any pixel was inside).
-                let mut mask = 0u64;
-                let mut cur: [V; 3] =
-                    std::array::from_fn(|e| V::splat(r0[e]).wrapping_add(ramp[e]));
-                for b in 0..nb {
-                    let m = V::inside(&cur);
-                    mask |= (m as u64) << (b * LANES);
-                    // The interval ended in this block or before it (its last pixel is
-                    // outside and some pixel of the row inside): no later block has any.
-                    if m >> (LANES - 1) == 0 && mask != 0 {
-                        break;
-                    }
-                    // (Past the last block it may wrap: never read.)
-                    for e in 0..3 {
-                        cur[e] = cur[e].wrapping_add(step8[e]);
-                    }
-                }
-                mask &= valid;
-                let (first, last) = if mask != 0 {
-                    (
-                        mask.trailing_zeros() as i64,
-                        63 - mask.leading_zeros() as i64,
-                    )
-                } else {
-                    (0, -1)
-                };
-                // (Past the last row it may wrap: never read.)
-                for e in 0..3 {
-                    r0[e] = r0[e].wrapping_add(dn[e]);
-                }
-                if last >= 0 {
-                    span(j, first, last, mask);
+            for r in y0 as usize - oy..y1 as usize - oy + 1 {
+                let (nk0, k1) = rows.next_row();
+                if k1 + nk0 >= 0 {
+                    span(r, -nk0, k1);
                 }
             }
         } else {
+            // Edge e runs from vertex e+1 to e+2 (opposite vertex e): E(p) = dx·(py − ay) −
+            // dy·(px − ax), ≥ 0 inside for positive orientation with y down. Top edges have
+            // dy = 0 and dx > 0, left edges dy < 0; the others exclude their own points
+            // (bias −1). Each edge's E at the box's top-left pixel, per pixel right
+            // (−dy·step) and per row down (dx·step).
+            let mut row = [0i64; 3];
+            let mut inc = [0i64; 3];
+            let mut down = [0i64; 3];
+            for e in 0..3 {
+                let (a, c) = ((e + 1) % 3, (e + 2) % 3);
+                let (xa, ya) = (t.xi[a] as i64, t.yi[a] as i64);
+                let dx = t.xi[c] as i64 - xa;
+                let dy = t.yi[c] as i64 - ya;
+                let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+                row[e] = dx * (py0 - ya) - dy * (px0 - xa) + bias;
+                inc[e] = -dy * step;
+                down[e] = dx * step;
+            }
             let mut walk: [EdgeWalk; 3] =
                 std::array::from_fn(|e| EdgeWalk::new(row[e], inc[e], down[e]));
             for j in y0..=y1 {
@@ -2344,14 +2554,14 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
                     w.next_row();
                 }
                 if k0 <= k1 {
-                    span(j, k0, k1, (u64::MAX >> (63 - (k1 - k0))) << k0);
+                    span(j as usize - oy, k0 as i32, k1 as i32);
                 }
             }
         }
         if screen {
             // The triangle's fragments LANES at a time, whatever its rows' lengths (thin
             // triangles have rows of one or two pixels).
-            tri_segments(
+            V::segments(
                 pl,
                 &t.lo,
                 &t.hi,
@@ -2364,17 +2574,11 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: Lanes8>(
         // Fragments of several triangles are shaded together (shading does not read the
         // framebuffer) and blended in order, which keeps batches long for small triangles.
         if f.n >= FLUSH_FRAGMENTS {
-            fragments += flush(ctx, shader, f, px);
+            fragments += flush::<S, V>(ctx, shader, f, px);
         }
     }
-    fragments += flush(ctx, shader, f, px);
-    for (r, &m) in rowcov.iter().enumerate() {
-        let mut m = m;
-        while m != 0 {
-            cov[r * TILE + m.trailing_zeros() as usize] = 1.0;
-            m &= m - 1;
-        }
-    }
+    fragments += flush::<S, V>(ctx, shader, f, px);
+    V::cover(cov, &rowcov);
     fragments
 }
 
@@ -2629,51 +2833,125 @@ mod unit {
 
     /// The inline roundings equal std's on halves, integers, their neighbours and at
     /// random, up to 2⁵².
-    /// `I32x8Avx2` (the AVX2 raster's edge vectors) gives `I32x8`'s lanes: ramps, splats,
-    /// sums (wrapping too) and inside masks of random edge functions, signs of all kinds.
-    #[cfg(target_arch = "x86_64")]
+    /// `RasterBase`'s row spans are the pixels inside the three edge functions (brute force,
+    /// the i64 edge functions of `raster_tile_body`'s exact walk) on random triangles of
+    /// either orientation, small, thin, flat-edged, huge and near the lanes' 2⁵¹ limit, and
+    /// `RasterAvx2` (the AVX2 raster's) gives the same setups, spans, blends and coverage.
     #[test]
-    fn i32x8_avx2_equals_i32x8() {
-        use super::{I32x8, I32x8Avx2, Lanes8};
-        if !fits::simd::avx2_fma() {
-            return;
-        }
+    fn raster_avx2_equals_raster_base() {
+        use super::{RasterBase, RasterSimd, SUBPIXEL_I, TILE};
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = fits::simd::avx2_fma();
         let mut next = xorshift();
-        let (mut ins, mut outs) = (0, 0);
-        for i in 0..200_000 {
-            // Mostly small values (masks of every kind), some near i32's limits (sums wrap).
-            let big = i % 16 == 0;
-            let mut val = |b: u32| {
-                let v = next() as i32;
-                if big { v } else { v >> b }
+        let (mut some, mut none, mut spans, mut empty) = (0, 0, 0, 0);
+        for i in 0..40_000u32 {
+            let (bx, by) = ((next() % 2000) as i64, (next() % 2000) as i64);
+            let kw = (next() % TILE as u64) as i32;
+            let rows = 1 + (next() % TILE as u64) as usize;
+            let (px0, py0) = (bx * SUBPIXEL_I + 128, by * SUBPIXEL_I + 128);
+            // Vertices around the box (small and thin triangles), at the snapping's limits,
+            // or at distances where |E| is near 2⁵¹.
+            let spread: i64 = match i % 8 {
+                0 => 255_000_000,
+                1 => 1 << 25,
+                2 => 1 << 24,
+                3 => 600,
+                _ => 20_000,
             };
-            let r: [i32; 3] = std::array::from_fn(|_| val(9));
-            let d: [i32; 3] = std::array::from_fn(|_| if big { val(0) >> 4 } else { val(12) });
-            let s: [i32; 3] = std::array::from_fn(|_| val(9));
-            let a: [I32x8; 3] =
-                std::array::from_fn(|e| I32x8::ramp(r[e], d[e]).wrapping_add(I32x8::splat(s[e])));
-            let b: [I32x8Avx2; 3] = std::array::from_fn(|e| {
-                I32x8Avx2::ramp(r[e], d[e]).wrapping_add(I32x8Avx2::splat(s[e]))
-            });
-            let m = I32x8::inside(&a);
-            assert_eq!(m, I32x8Avx2::inside(&b), "r {r:?} d {d:?} s {s:?}");
-            ins += (m == 0xff) as u32;
-            outs += (m == 0) as u32;
-            // Each lane's value, bit by bit: the sign of `v − 2^k` and of `v` per lane.
-            for e in 0..3 {
-                for k in 0..31 {
-                    let t = -(1i32 << k);
-                    let z = (I32x8::splat(0), I32x8Avx2::splat(0));
-                    let p = [a[e].wrapping_add(I32x8::splat(t)), z.0, z.0];
-                    let q = [b[e].wrapping_add(I32x8Avx2::splat(t)), z.1, z.1];
-                    assert_eq!(I32x8::inside(&p), I32x8Avx2::inside(&q));
+            let mut c = |o: i64| {
+                (o + (next() % (2 * spread as u64 + 1)) as i64 - spread)
+                    .clamp(-255_000_000, 255_000_000) as i32
+            };
+            let mut xi = [c(px0), c(px0), c(px0)];
+            let mut yi = [c(py0), c(py0), c(py0)];
+            match next() % 8 {
+                // A flat edge, a vertical one, a degenerate triangle.
+                0 => yi[1] = yi[0],
+                1 => xi[2] = xi[1],
+                2 => yi = [yi[0]; 3],
+                _ => {}
+            }
+            let (x, y) = (&xi, &yi);
+            let got = RasterBase::setup(x, y, px0 as i32, py0 as i32, kw);
+            #[cfg(target_arch = "x86_64")]
+            let mut got2 = if avx2 {
+                let r = super::RasterAvx2::setup(x, y, px0 as i32, py0 as i32, kw);
+                assert_eq!(r.is_some(), got.is_some(), "{x:?} {y:?}");
+                r
+            } else {
+                None
+            };
+            let Some(mut rb) = got else {
+                none += 1;
+                continue;
+            };
+            some += 1;
+            for r in 0..rows as i64 {
+                let (nk0, k1) = rb.next_row();
+                #[cfg(target_arch = "x86_64")]
+                if let Some(ra) = &mut got2 {
+                    assert_eq!(ra.next_row(), (nk0, k1), "row {r}: {x:?} {y:?}");
+                }
+                // Brute force.
+                let inside = |k: i64| {
+                    (0..3).all(|e| {
+                        let (a, c) = ((e + 1) % 3, (e + 2) % 3);
+                        let (xa, ya) = (xi[a] as i64, yi[a] as i64);
+                        let (dx, dy) = (xi[c] as i64 - xa, yi[c] as i64 - ya);
+                        let bias = if (dy == 0 && dx > 0) || dy < 0 { 0 } else { -1 };
+                        let (qx, qy) = (px0 + k * SUBPIXEL_I, py0 + r * SUBPIXEL_I);
+                        dx * (qy - ya) - dy * (qx - xa) + bias >= 0
+                    })
+                };
+                let ks: Vec<i64> = (0..=kw as i64).filter(|&k| inside(k)).collect();
+                if let (Some(&a), Some(&b)) = (ks.first(), ks.last()) {
+                    assert_eq!(b - a + 1, ks.len() as i64, "an interval");
+                    assert_eq!((-nk0 as i64, k1 as i64), (a, b), "row {r}: {x:?} {y:?}");
+                    spans += 1;
+                } else {
+                    assert!(k1 + nk0 < 0, "row {r} empty: {x:?} {y:?} {nk0} {k1}");
+                    empty += 1;
                 }
             }
         }
         assert!(
-            ins > 100 && outs > 100,
-            "all inside {ins}, all outside {outs}"
+            some > 10_000 && none > 2_000 && spans > 100_000 && empty > 100_000,
+            "setups {some}, fallbacks {none}, spans {spans}, empty rows {empty}"
         );
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            use super::RasterAvx2;
+            let mut f = || (next() % 1000) as f32 / 999.0;
+            for len in 0..12 {
+                let src: Vec<[f32; 4]> = (0..len).map(|_| [f(), f(), f(), f()]).collect();
+                let d0: Vec<[f32; 4]> = (0..len).map(|_| [f(), f(), f(), f()]).collect();
+                let (mut a, mut b) = (d0.clone(), d0);
+                RasterBase::blend(&mut a, &src);
+                RasterAvx2::blend(&mut b, &src);
+                let bits =
+                    |v: &[[f32; 4]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "blend of {len}");
+            }
+            for _ in 0..200 {
+                let mut rows = [0u64; TILE];
+                for r in &mut rows {
+                    *r = match next() % 4 {
+                        0 => 0,
+                        1 => u64::MAX,
+                        _ => next() & next(),
+                    };
+                }
+                let start: Vec<f32> = (0..TILE * TILE)
+                    .map(|k| (k % 3 == 0) as u8 as f32 * 0.5)
+                    .collect();
+                let (mut a, mut b) = (start.clone(), start);
+                let a4: &mut [f32; TILE * TILE] = (&mut a[..]).try_into().unwrap();
+                RasterBase::cover(a4, &rows);
+                let b4: &mut [f32; TILE * TILE] = (&mut b[..]).try_into().unwrap();
+                RasterAvx2::cover(b4, &rows);
+                assert_eq!(a, b, "cover");
+            }
+        }
     }
 
     #[test]
