@@ -2329,13 +2329,8 @@ impl RasterSimd for RasterBase {
         const BIG: f64 = (1u64 << 40) as f64;
         let q: [i64; 4] = std::array::from_fn(|i| {
             let v = self.e[i] / self.m[i];
-            floor_small(if v < -BIG {
-                -BIG
-            } else if v > BIG {
-                BIG
-            } else {
-                v
-            })
+            // (Never NaN: `E` is finite, `m > 0`.)
+            floor_small(v.clamp(-BIG, BIG))
         });
         for i in 0..4 {
             self.e[i] += self.d[i];
