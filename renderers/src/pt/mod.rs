@@ -1736,114 +1736,137 @@ fn tri_segments_avx2(
     hi: &[f32; 4],
     idx: &[u16],
     out: &mut [Segment],
+    o: (usize, usize),
+) {
+    // SAFETY: this function is compiled for AVX2 and entered only where the CPU has it.
+    #[allow(unsafe_code)]
+    unsafe {
+        tri_segments_lanes(pl, lo, hi, idx, out, o)
+    }
+}
+
+/// [`tri_segments_avx2`]'s body, inlined into its callers: into [`raster_tile_avx2`]
+/// through [`RasterAvx2::segments`] (no call and argument set-up a triangle visit, ~50
+/// instructions: trumpet-size's visits average 9.6 fragments).
+///
+/// # Safety
+///
+/// Only where the CPU has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+unsafe fn tri_segments_lanes(
+    pl: &[[f64; 4]; 3],
+    lo: &[f32; 4],
+    hi: &[f32; 4],
+    idx: &[u16],
+    out: &mut [Segment],
     (ox, oy): (usize, usize),
 ) {
     use std::arch::x86_64::*;
-    let n = idx.len().min(out.len()) - LANES;
-    // (Written out: as `map`s of closures, LLVM made a call of each.)
-    let c0 = [
-        _mm256_set1_pd(pl[0][0]),
-        _mm256_set1_pd(pl[0][1]),
-        _mm256_set1_pd(pl[0][2]),
-    ];
-    let cx = [
-        _mm256_set1_pd(pl[1][0]),
-        _mm256_set1_pd(pl[1][1]),
-        _mm256_set1_pd(pl[1][2]),
-    ];
-    let cy = [
-        _mm256_set1_pd(pl[2][0]),
-        _mm256_set1_pd(pl[2][1]),
-        _mm256_set1_pd(pl[2][2]),
-    ];
-    let lo = [
-        _mm256_set1_ps(lo[0]),
-        _mm256_set1_ps(lo[1]),
-        _mm256_set1_ps(lo[2]),
-    ];
-    let hi = [
-        _mm256_set1_ps(hi[0]),
-        _mm256_set1_ps(hi[1]),
-        _mm256_set1_ps(hi[2]),
-    ];
-    let (o_x, o_y) = (_mm256_set1_epi32(ox as i32), _mm256_set1_epi32(oy as i32));
-    let mask = _mm256_set1_epi32(TILE as i32 - 1);
-    let half = _mm256_set1_pd(0.5);
-    let zero = _mm256_setzero_ps();
-    let mut k = 0;
-    while k < n {
-        // Eight u16 pixel indices (k + 8 ≤ n + LANES ≤ idx.len()), one load widened.
-        let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
-        // SAFETY: `i` is 8 u16, 16 readable bytes; an unaligned load is allowed.
-        #[allow(unsafe_code)]
-        let iv = _mm256_cvtepu16_epi32(unsafe { _mm_loadu_si128(i.as_ptr().cast::<__m128i>()) });
-        let xi = _mm256_add_epi32(_mm256_and_si256(iv, mask), o_x);
-        let yi = _mm256_add_epi32(
-            _mm256_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv),
-            o_y,
-        );
-        let f64s = |v: __m256i| {
-            [
-                _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_castsi256_si128(v)), half),
-                _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_extracti128_si256::<1>(v)), half),
-            ]
-        };
-        let (xc, yc) = (f64s(xi), f64s(yi));
-        let mut a = [zero; 3];
-        for c in 0..3 {
-            let v = |h: usize| {
-                _mm256_cvtpd_ps(_mm256_add_pd(
-                    _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc[h])),
-                    _mm256_mul_pd(cy[c], yc[h]),
-                ))
-            };
-            let v = _mm256_set_m128(v(1), v(0));
-            // `if v >= lo { v } else { lo }`, then `if v > hi { hi } else { v }`.
-            let v = _mm256_blendv_ps(lo[c], v, _mm256_cmp_ps::<_CMP_GE_OS>(v, lo[c]));
-            a[c] = _mm256_blendv_ps(v, hi[c], _mm256_cmp_ps::<_CMP_GT_OS>(v, hi[c]));
-        }
-        // `l`: `if l > 0 { l } else { 0 }`.
-        a[2] = _mm256_and_ps(a[2], _mm256_cmp_ps::<_CMP_GT_OS>(a[2], zero));
-        // Transpose to (sf, sb, l, ·) per fragment, in each 128-bit half (fragments q and
-        // q + 4); each 16-byte store's last lane is overwritten by the next fragment's
-        // store (the last one's lands in the slack), so they go in fragment order.
-        let t0 = _mm256_castps_pd(_mm256_unpacklo_ps(a[0], a[1])); // s0 b0 s1 b1 | s4 ..
-        let t1 = _mm256_castps_pd(_mm256_unpackhi_ps(a[0], a[1])); // s2 b2 s3 b3 | s6 ..
-        let t2 = _mm256_castps_pd(_mm256_unpacklo_ps(a[2], zero)); // l0 0 l1 0 | l4 ..
-        let t3 = _mm256_castps_pd(_mm256_unpackhi_ps(a[2], zero)); // l2 0 l3 0 | l6 ..
-        let f = [
-            _mm256_castpd_ps(_mm256_unpacklo_pd(t0, t2)),
-            _mm256_castpd_ps(_mm256_unpackhi_pd(t0, t2)),
-            _mm256_castpd_ps(_mm256_unpacklo_pd(t1, t3)),
-            _mm256_castpd_ps(_mm256_unpackhi_pd(t1, t3)),
+    // SAFETY: the CPU has AVX2 (the precondition); the comments at the loads and stores
+    // below say why they are in bounds.
+    #[allow(unsafe_code)]
+    unsafe {
+        let n = idx.len().min(out.len()) - LANES;
+        // (Written out: as `map`s of closures, LLVM made a call of each.)
+        let c0 = [
+            _mm256_set1_pd(pl[0][0]),
+            _mm256_set1_pd(pl[0][1]),
+            _mm256_set1_pd(pl[0][2]),
         ];
-        let dst = &mut out[k..k + LANES + 1];
-        // From the slice, not from `&mut dst[q]`: a pointer made from a reference to one
-        // 12-byte `Segment` may not write the 16 bytes below (outside that reference's
-        // provenance: undefined behaviour by Rust's aliasing rules, though the machine
-        // code is the same; issue 10 step 0's review of the `unsafe` blocks).
-        let base = dst.as_mut_ptr();
-        for (q, v) in f.iter().enumerate() {
-            // SAFETY: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from element
-            // `q < 4` of `dst` are that element and the first field of element `q + 1`,
-            // both inside `dst` (9 elements), whose pointer `base` may write all of it;
-            // unaligned stores are allowed.
-            #[allow(unsafe_code)]
-            unsafe {
-                _mm_storeu_ps(base.add(q).cast::<f32>(), _mm256_castps256_ps128(*v))
+        let cx = [
+            _mm256_set1_pd(pl[1][0]),
+            _mm256_set1_pd(pl[1][1]),
+            _mm256_set1_pd(pl[1][2]),
+        ];
+        let cy = [
+            _mm256_set1_pd(pl[2][0]),
+            _mm256_set1_pd(pl[2][1]),
+            _mm256_set1_pd(pl[2][2]),
+        ];
+        let lo = [
+            _mm256_set1_ps(lo[0]),
+            _mm256_set1_ps(lo[1]),
+            _mm256_set1_ps(lo[2]),
+        ];
+        let hi = [
+            _mm256_set1_ps(hi[0]),
+            _mm256_set1_ps(hi[1]),
+            _mm256_set1_ps(hi[2]),
+        ];
+        let (o_x, o_y) = (_mm256_set1_epi32(ox as i32), _mm256_set1_epi32(oy as i32));
+        let mask = _mm256_set1_epi32(TILE as i32 - 1);
+        let half = _mm256_set1_pd(0.5);
+        let zero = _mm256_setzero_ps();
+        let mut k = 0;
+        while k < n {
+            // Eight u16 pixel indices (k + 8 ≤ n + LANES ≤ idx.len()), one load widened.
+            let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
+            // (In bounds: `i` is 8 u16, 16 readable bytes; an unaligned load is allowed.)
+            let iv = _mm256_cvtepu16_epi32(_mm_loadu_si128(i.as_ptr().cast::<__m128i>()));
+            let xi = _mm256_add_epi32(_mm256_and_si256(iv, mask), o_x);
+            let yi = _mm256_add_epi32(
+                _mm256_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv),
+                o_y,
+            );
+            let f64s = |v: __m256i| {
+                [
+                    _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_castsi256_si128(v)), half),
+                    _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_extracti128_si256::<1>(v)), half),
+                ]
             };
-        }
-        for (q, v) in f.iter().enumerate() {
-            // SAFETY: as above for element `q + 4 < 8` and the first field of `q + 5 ≤ 8`.
-            #[allow(unsafe_code)]
-            unsafe {
+            let (xc, yc) = (f64s(xi), f64s(yi));
+            let mut a = [zero; 3];
+            for c in 0..3 {
+                let v = |h: usize| {
+                    _mm256_cvtpd_ps(_mm256_add_pd(
+                        _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc[h])),
+                        _mm256_mul_pd(cy[c], yc[h]),
+                    ))
+                };
+                let v = _mm256_set_m128(v(1), v(0));
+                // `if v >= lo { v } else { lo }`, then `if v > hi { hi } else { v }`.
+                let v = _mm256_blendv_ps(lo[c], v, _mm256_cmp_ps::<_CMP_GE_OS>(v, lo[c]));
+                a[c] = _mm256_blendv_ps(v, hi[c], _mm256_cmp_ps::<_CMP_GT_OS>(v, hi[c]));
+            }
+            // `l`: `if l > 0 { l } else { 0 }`.
+            a[2] = _mm256_and_ps(a[2], _mm256_cmp_ps::<_CMP_GT_OS>(a[2], zero));
+            // Transpose to (sf, sb, l, ·) per fragment, in each 128-bit half (fragments q and
+            // q + 4); each 16-byte store's last lane is overwritten by the next fragment's
+            // store (the last one's lands in the slack), so they go in fragment order.
+            let t0 = _mm256_castps_pd(_mm256_unpacklo_ps(a[0], a[1])); // s0 b0 s1 b1 | s4 ..
+            let t1 = _mm256_castps_pd(_mm256_unpackhi_ps(a[0], a[1])); // s2 b2 s3 b3 | s6 ..
+            let t2 = _mm256_castps_pd(_mm256_unpacklo_ps(a[2], zero)); // l0 0 l1 0 | l4 ..
+            let t3 = _mm256_castps_pd(_mm256_unpackhi_ps(a[2], zero)); // l2 0 l3 0 | l6 ..
+            let f = [
+                _mm256_castpd_ps(_mm256_unpacklo_pd(t0, t2)),
+                _mm256_castpd_ps(_mm256_unpackhi_pd(t0, t2)),
+                _mm256_castpd_ps(_mm256_unpacklo_pd(t1, t3)),
+                _mm256_castpd_ps(_mm256_unpackhi_pd(t1, t3)),
+            ];
+            let dst = &mut out[k..k + LANES + 1];
+            // From the slice, not from `&mut dst[q]`: a pointer made from a reference to one
+            // 12-byte `Segment` may not write the 16 bytes below (outside that reference's
+            // provenance: undefined behaviour by Rust's aliasing rules, though the machine
+            // code is the same; issue 10 step 0's review of the `unsafe` blocks).
+            let base = dst.as_mut_ptr();
+            for (q, v) in f.iter().enumerate() {
+                // (In bounds: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from
+                // element `q < 4` of `dst` are that element and the first field of element
+                // `q + 1`, both inside `dst` (9 elements), whose pointer `base` may write all
+                // of it; unaligned stores are allowed.)
+                _mm_storeu_ps(base.add(q).cast::<f32>(), _mm256_castps256_ps128(*v));
+            }
+            for (q, v) in f.iter().enumerate() {
+                // (As above for element `q + 4 < 8` and the first field of `q + 5 ≤ 8`.)
                 _mm_storeu_ps(
                     base.add(q + 4).cast::<f32>(),
                     _mm256_extractf128_ps::<1>(*v),
-                )
-            };
+                );
+            }
+            k += LANES;
         }
-        k += LANES;
     }
 }
 
@@ -2196,7 +2219,7 @@ impl RasterSimd for RasterAvx2 {
     #[inline(always)]
     fn next_row(&mut self) -> (i32, i32) {
         use std::arch::x86_64::*;
-        // SAFETY: as in `new`; register operations only.
+        // SAFETY: as in `setup`; register operations only.
         #[allow(unsafe_code)]
         unsafe {
             let q = _mm256_round_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(
@@ -2219,10 +2242,10 @@ impl RasterSimd for RasterAvx2 {
         out: &mut [Segment],
         o: (usize, usize),
     ) {
-        // SAFETY: as in `new` (this CPU has AVX2: no run-time check a triangle).
+        // SAFETY: as in `setup` (this CPU has AVX2: no run-time check a triangle).
         #[allow(unsafe_code)]
         unsafe {
-            tri_segments_avx2(pl, lo, hi, idx, out, o)
+            tri_segments_lanes(pl, lo, hi, idx, out, o)
         }
     }
 
@@ -2235,7 +2258,7 @@ impl RasterSimd for RasterAvx2 {
         let (d2, d1) = d.split_at_mut(d.len() & !1);
         let (s2, s1) = src.split_at(d2.len());
         for (d, s) in d2.chunks_exact_mut(2).zip(s2.chunks_exact(2)) {
-            // SAFETY: as in `new`; `d` and `s` are two `[f32; 4]`s each, 32 readable (and,
+            // SAFETY: as in `setup`; `d` and `s` are two `[f32; 4]`s each, 32 readable (and,
             // for `d`, writable) bytes; unaligned loads and stores are allowed.
             #[allow(unsafe_code)]
             unsafe {
@@ -2261,7 +2284,7 @@ impl RasterSimd for RasterAvx2 {
             if m == 0 {
                 continue;
             }
-            // SAFETY: as in `new`; each store writes the lanes of 8 of the row's 64 f32
+            // SAFETY: as in `setup`; each store writes the lanes of 8 of the row's 64 f32
             // (`c` is the row, blocks `8b..8b + 8`, `b < 8`), where the mask is set.
             #[allow(unsafe_code)]
             unsafe {
