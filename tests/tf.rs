@@ -1,6 +1,7 @@
 //! Transfer functions: parsing (native and ParaView), evaluation, and every error case with
 //! its message (file, key, index, fix).
 
+use fits::SegmentMethod;
 use fits::tf::{self, TfSource, TransferFunction};
 
 fn parse(text: &str) -> Result<TransferFunction, String> {
@@ -155,25 +156,56 @@ fn empty_arrays() {
     );
 }
 
-/// Every knot at one scalar: refused with the fix (the tables' scalar axis had no width and
-/// the `poly*` build panicked with an index out of bounds: found trying a one-knot TF as a
-/// user would).
+/// Every knot at one scalar (a constant TF, or one step) gets a knot beside them with the
+/// end values: the same function, and a range for the tables to span (the `poly*` build
+/// panicked with an index out of bounds: found trying a one-knot TF as a user would).
 #[test]
 fn knots_at_a_single_scalar() {
-    err_contains(
-        parse(r#"{"color_points": [[0.5,1,0,0]], "extinction_points": [[0.5, 1]]}"#),
-        &["t.json", "every knot is at s = 0.5", "two or more scalars"],
+    let t = parse(r#"{"color_points": [[0.5,1,0,0]], "extinction_points": [[0.5, 3]]}"#).unwrap();
+    assert_eq!(t.domain(), (0.5, 1.5));
+    for s in [-1.0, 0.5, 0.7, 9.0] {
+        assert_eq!((t.color_at(s), t.extinction_at(s)), ([1.0, 0.0, 0.0], 3.0));
+    }
+    // A step at one scalar keeps its two sides.
+    let t = parse(
+        r#"{"color_points": [[0.5,1,0,0], [0.5,0,1,0]], "extinction_points": [[0.5, 1], [0.5, 2]]}"#,
+    )
+    .unwrap();
+    assert_eq!(
+        (t.color_at(0.4), t.extinction_at(0.4)),
+        ([1.0, 0.0, 0.0], 1.0)
     );
-    // A step at one scalar is no wider.
-    err_contains(
-        parse(
-            r#"{"color_points": [[0.5,1,0,0], [0.5,0,1,0]], "extinction_points": [[0.5, 1], [0.5, 2]]}"#,
-        ),
-        &["t.json", "every knot is at s = 0.5"],
+    assert_eq!(
+        (t.color_at(0.6), t.extinction_at(0.6)),
+        ([0.0, 1.0, 0.0], 2.0)
     );
-    // One knot in one array is fine where the other spans a range.
-    parse(r#"{"color_points": [[0.5,1,0,0]], "extinction_points": [[0, 1], [1, 2]]}"#).unwrap();
+    // At the top of f64 the knot goes below.
+    let t = parse(r#"{"color_points": [[1.7e308,1,0,0]], "extinction_points": [[1.7e308, 1]]}"#)
+        .unwrap();
+    assert_eq!(t.domain(), (0.0, 1.7e308));
+    // Every table method builds on it and agrees with `analytic` (a constant TF: each is
+    // exact up to its f32 lookup; `preint3d`'s α ramps between its thickness slices).
+    let t = parse(r#"{"color_points": [[0.5,1,0,0]], "extinction_points": [[0.5, 3]]}"#).unwrap();
+    let spec = fits::TableSpec {
+        n_scalar: 32,
+        n_thickness: 16,
+        ..fits::TableSpec::default()
+    };
+    let an = fits::analytic::Analytic::new(&t);
+    for name in ["stein", "poly0", "poly2", "preint3d", "partial", "adaptive"] {
+        let m = fits::Method::build(name, &t, &spec).unwrap();
+        for (sf, sb, l) in [(0.2, 0.9, 0.3), (0.5, 0.5, 1.0), (2.0, -1.0, 0.05)] {
+            let d = m.integrate(sf, sb, l).max_abs_diff(an.integrate(sf, sb, l));
+            eprintln!("{name} ({sf}, {sb}, {l}): {d:e}");
+            assert!(d <= SINGLE_SCALAR_TOL, "{name} ({sf}, {sb}, {l}): {d:e}");
+        }
+    }
 }
+
+/// Largest difference of a table method from `analytic` on the constant TF of
+/// `knots_at_a_single_scalar`: `preint3d`'s linear interpolation of α = 1 − e^(−3l)
+/// between slices 1/15 apart bounds it, (1/15)²/8 · 9 = 5.0e-3.
+const SINGLE_SCALAR_TOL: f64 = 5.0e-3;
 
 /// A file of several ParaView colour maps (a preset library) is refused with their names:
 /// the first was taken without a word.

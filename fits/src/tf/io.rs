@@ -67,18 +67,6 @@ pub enum TfError {
         /// What is wrong and the fix.
         msg: String,
     },
-    /// Every knot is at one scalar: the TF has no range to span (its tables would have no
-    /// width; the table builds divided by it).
-    #[error(
-        "{source_name}: every knot is at s = {s}; give knots at two or more scalars (for a \
-         constant TF, the same colour and extinction at two, e.g. s = 0 and s = 1)"
-    )]
-    SingleScalar {
-        /// The file.
-        source_name: TfSource,
-        /// The one scalar.
-        s: f64,
-    },
     /// No built-in TF of that name.
     #[error("no built-in transfer function '{name}' and no such file; built-ins are: {known}")]
     UnknownBuiltin {
@@ -89,8 +77,7 @@ pub enum TfError {
     },
 }
 
-/// Checks knots: non-empty, finite, sorted, extinction ≥ 0, colour in [0, 1], at two or more
-/// scalars.
+/// Checks knots: non-empty, finite, sorted, extinction ≥ 0, colour in [0, 1].
 pub(crate) fn validate(
     color: &[(f64, [f64; 3])],
     extinction: &[(f64, f64)],
@@ -173,19 +160,6 @@ pub(crate) fn validate(
                 ),
             ));
         }
-    }
-    let scalars = || {
-        color
-            .iter()
-            .map(|k| k.0)
-            .chain(extinction.iter().map(|k| k.0))
-    };
-    let lo = scalars().fold(f64::INFINITY, f64::min);
-    if scalars().all(|s| s == lo) {
-        return Err(TfError::SingleScalar {
-            source_name: source.clone(),
-            s: lo,
-        });
     }
     Ok(())
 }

@@ -35,6 +35,29 @@ pub struct Piece {
     pub kappa: [[f64; 3]; 2],
 }
 
+/// Knots all at one scalar `s0` (a constant TF, or one step) get one more knot beside them
+/// with the end values: the function is the same everywhere (it is constant beyond its
+/// knots), and its tables get a range to span (with none, the `poly*` build indexed out
+/// of bounds: found trying a one-knot TF as a user would).
+fn widen_single_scalar(
+    mut color: Vec<(f64, [f64; 3])>,
+    mut extinction: Vec<(f64, f64)>,
+) -> (Vec<(f64, [f64; 3])>, Vec<(f64, f64)>) {
+    let s0 = color[0].0;
+    let all_at_s0 = color.iter().all(|k| k.0 == s0) && extinction.iter().all(|k| k.0 == s0);
+    if all_at_s0 {
+        let w = s0.abs().max(1.0);
+        if (s0 + w).is_finite() {
+            color.push((s0 + w, color[color.len() - 1].1));
+            extinction.push((s0 + w, extinction[extinction.len() - 1].1));
+        } else {
+            color.insert(0, (s0 - w, color[0].1));
+            extinction.insert(0, (s0 - w, extinction[0].1));
+        }
+    }
+    (color, extinction)
+}
+
 impl TransferFunction {
     /// Builds a TF from knots, validating them (see [`TfError`]); `source` names where the
     /// knots came from for the error message.
@@ -45,6 +68,7 @@ impl TransferFunction {
         source: &TfSource,
     ) -> Result<Self, TfError> {
         io::validate(&color, &extinction, source)?;
+        let (color, extinction) = widen_single_scalar(color, extinction);
         let mut knots: Vec<f64> = color
             .iter()
             .map(|k| k.0)
