@@ -39,10 +39,7 @@ pub struct Piece {
 /// with the end values: the function is the same everywhere (it is constant beyond its
 /// knots), and its tables get a range to span (with none, the `poly*` build indexed out
 /// of bounds: found trying a one-knot TF as a user would).
-fn widen_single_scalar(
-    mut color: Vec<(f64, [f64; 3])>,
-    mut extinction: Vec<(f64, f64)>,
-) -> (Vec<(f64, [f64; 3])>, Vec<(f64, f64)>) {
+fn widen_single_scalar(color: &mut Vec<(f64, [f64; 3])>, extinction: &mut Vec<(f64, f64)>) {
     let s0 = color[0].0;
     let all_at_s0 = color.iter().all(|k| k.0 == s0) && extinction.iter().all(|k| k.0 == s0);
     if all_at_s0 {
@@ -55,7 +52,6 @@ fn widen_single_scalar(
             extinction.insert(0, (s0 - w, extinction[0].1));
         }
     }
-    (color, extinction)
 }
 
 impl TransferFunction {
@@ -68,7 +64,8 @@ impl TransferFunction {
         source: &TfSource,
     ) -> Result<Self, TfError> {
         io::validate(&color, &extinction, source)?;
-        let (color, extinction) = widen_single_scalar(color, extinction);
+        let (mut color, mut extinction) = (color, extinction);
+        widen_single_scalar(&mut color, &mut extinction);
         let mut knots: Vec<f64> = color
             .iter()
             .map(|k| k.0)
