@@ -954,6 +954,25 @@ impl PolyMethod {
         }
     }
 
+    /// The lane permutations that broadcast lane `2j` of eight opacities to the low half and
+    /// lane `2j + 1` to the high half (two segments a 256-bit register), for `j = 0..4`:
+    /// stage 3's premultiply in both [`PolyMethod::finish_block_avx2`] and
+    /// [`PolyMethod::premultiply_block_avx2`]. Opaque to the compiler, which otherwise turns
+    /// each constant permutation into a shuffle and a 64-bit permutation (two instructions
+    /// for one; this saved 0.45 instructions a segment).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn pair_broadcast_idx() -> [std::arch::x86_64::__m256i; 4] {
+        use std::arch::x86_64::*;
+        std::hint::black_box([
+            _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
+            _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3),
+            _mm256_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5),
+            _mm256_setr_epi32(6, 6, 6, 6, 7, 7, 7, 7),
+        ])
+    }
+
     /// Stage 3 of the first `groups` groups of eight segments of a block on a CPU with AVX2,
     /// where the opacity is computed (the chromaticities clamped first, see
     /// [`PolyMethod::blend_block_avx2`]): per group `τ = l·ρ̄` and `1 − exp(−τ)` eight lanes
@@ -973,14 +992,7 @@ impl PolyMethod {
     ) {
         use std::arch::x86_64::*;
         static EXP: ExpLanes = ExpLanes::new();
-        // Opaque to the compiler, which otherwise turns each constant permutation into a
-        // shuffle and a 64-bit permutation (two instructions for one).
-        let idx = std::hint::black_box([
-            _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
-            _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3),
-            _mm256_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5),
-            _mm256_setr_epi32(6, 6, 6, 6, 7, 7, 7, 7),
-        ]);
+        let idx = Self::pair_broadcast_idx();
         let out = oc.as_mut_ptr().cast::<f32>();
         for g in 0..groups.min(CHUNK / 8) {
             // SAFETY: `len[8g..8g + 8]`, `rho[8g..8g + 8]` and the eight outputs `oc[8g..8g +
@@ -1016,15 +1028,7 @@ impl PolyMethod {
     #[inline]
     fn premultiply_block_avx2(oc: &mut [[f32; 4]; CHUNK], alpha: &[f32; CHUNK], groups: usize) {
         use std::arch::x86_64::*;
-        // Opaque to the compiler, which otherwise turns each constant permutation into a
-        // shuffle and a 64-bit permutation (two instructions for one; this saves 0.45
-        // instructions a segment).
-        let idx = std::hint::black_box([
-            _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1),
-            _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3),
-            _mm256_setr_epi32(4, 4, 4, 4, 5, 5, 5, 5),
-            _mm256_setr_epi32(6, 6, 6, 6, 7, 7, 7, 7),
-        ]);
+        let idx = Self::pair_broadcast_idx();
         let out = oc.as_mut_ptr().cast::<f32>();
         for g in 0..groups.min(CHUNK / 8) {
             // SAFETY: `alpha[8g..8g + 8]` and the eight outputs `oc[8g..8g + 8]` (32 floats
