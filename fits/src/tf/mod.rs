@@ -59,12 +59,11 @@ impl TransferFunction {
     /// knots came from for the error message.
     pub fn new(
         name: impl Into<String>,
-        color: Vec<(f64, [f64; 3])>,
-        extinction: Vec<(f64, f64)>,
+        mut color: Vec<(f64, [f64; 3])>,
+        mut extinction: Vec<(f64, f64)>,
         source: &TfSource,
     ) -> Result<Self, TfError> {
         io::validate(&color, &extinction, source)?;
-        let (mut color, mut extinction) = (color, extinction);
         widen_single_scalar(&mut color, &mut extinction);
         let mut knots: Vec<f64> = color
             .iter()
