@@ -862,3 +862,45 @@ fn reference_threads_are_bounded() {
     run(&args("3")).unwrap();
     assert!(out.exists());
 }
+
+/// `mesh-info` and `export` take the mesh as their first argument, and as `--mesh` as every
+/// other command does (a new user's first try); one of the two, not both.
+#[test]
+fn mesh_info_and_export_take_the_mesh_either_way() {
+    let dir = tmp("mesh-spelling");
+    run(&["mesh-info", "prototype:2000"]).unwrap();
+    run(&["mesh-info", "--mesh", "prototype:2000"]).unwrap();
+    let out = dir.path().join("m.vtk");
+    let out = out.to_str().unwrap();
+    run(&["export", "--mesh", "prototype:2000", "--out", out]).unwrap();
+    assert!(std::fs::metadata(out).unwrap().len() > 0);
+    let both = run(&["mesh-info", "prototype", "--mesh", "lshape"]).unwrap_err();
+    assert!(format!("{both}").contains("cannot be used with"), "{both}");
+    let neither = run(&["mesh-info"]).unwrap_err();
+    assert!(format!("{neither}").contains("required"), "{neither}");
+}
+
+/// A segments CSV with its header and no rows gives an output of the header alone (a note
+/// says so) and `--timing` times nothing, where it had looped its 0.5 s to print
+/// "0.00 M segments/s".
+#[test]
+fn a_segments_file_without_rows_gives_the_header_alone() {
+    let d = tmp("no-rows");
+    let csv = d.join("s.csv");
+    std::fs::write(&csv, "sf,sb,l\n# nothing yet\n").unwrap();
+    let out = d.join("o.csv");
+    run(&[
+        "integrate",
+        "--tf",
+        "spiky",
+        "--method",
+        "stein",
+        "--segments",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--timing",
+    ])
+    .unwrap();
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "sf,sb,l,r,g,b,a\n");
+}

@@ -1305,7 +1305,7 @@ fn scenes_build_or_say_what_is_missing() {
 #[test]
 fn mesh_info_and_export_commands() {
     use harness::mesh_cmd::{
-        ExportArgs, MeshInfoArgs, MeshOpts, mesh_info_text, run_export, run_mesh_info,
+        ExportArgs, MeshInfoArgs, MeshOpts, MeshSpec, mesh_info_text, run_export, run_mesh_info,
     };
     let opts = MeshOpts {
         seed: 4,
@@ -1327,12 +1327,12 @@ fn mesh_info_and_export_commands() {
         assert!(text.contains(want), "mesh-info lacks '{want}'");
     }
     run_mesh_info(&MeshInfoArgs {
-        mesh: "prototype".into(),
+        mesh: MeshSpec::new("prototype"),
         opts: opts.clone(),
     })
     .unwrap();
     let e = run_mesh_info(&MeshInfoArgs {
-        mesh: "prototype".into(),
+        mesh: MeshSpec::new("prototype"),
         opts: MeshOpts {
             scalar: Some("nope".into()),
             ..opts.clone()
@@ -1345,7 +1345,7 @@ fn mesh_info_and_export_commands() {
     );
     let out = std::env::temp_dir().join(format!("ptbench-export-{}.vtk", std::process::id()));
     run_export(&ExportArgs {
-        mesh: "lshape:5000".into(),
+        mesh: MeshSpec::new("lshape:5000"),
         opts: opts.clone(),
         out: out.clone(),
         ascii: false,

@@ -166,11 +166,20 @@ fn knots_at_a_single_scalar() {
     for s in [-1.0, 0.5, 0.7, 9.0] {
         assert_eq!((t.color_at(s), t.extinction_at(s)), ([1.0, 0.0, 0.0], 3.0));
     }
+    // Constant everywhere, so scalars beyond its knots get no note (which had named the
+    // added knot: "knots [0.5, 1.5]").
+    assert!(t.is_constant());
+    assert_eq!(
+        harness::options::scalar_range_note(&t, "the mesh's", -4.0, 4.0),
+        None
+    );
     // A step at one scalar keeps its two sides.
     let t = parse(
         r#"{"color_points": [[0.5,1,0,0], [0.5,0,1,0]], "extinction_points": [[0.5, 1], [0.5, 2]]}"#,
     )
     .unwrap();
+    assert!(!t.is_constant());
+    assert!(harness::options::scalar_range_note(&t, "the mesh's", -4.0, 4.0).is_some());
     assert_eq!(
         (t.color_at(0.4), t.extinction_at(0.4)),
         ([1.0, 0.0, 0.0], 1.0)

@@ -210,6 +210,18 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     }
     let tf = a.tf.load()?;
     let rows = read_segments(&a.segments)?;
+    if rows.is_empty() {
+        eprintln!(
+            "note: {}: the header and no rows; {} gets only its header{}",
+            a.segments.display(),
+            a.out.display(),
+            if a.timing {
+                ", and --timing has nothing to time"
+            } else {
+                ""
+            }
+        );
+    }
     let mut methods = Vec::new();
     for name in &a.method {
         let desc = method_desc(name)?;
@@ -257,7 +269,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     } else {
         Vec::new()
     };
-    if a.timing {
+    if a.timing && !segs.is_empty() {
         for (name, m) in &methods {
             let t = time_method(m, &segs);
             eprintln!(

@@ -74,11 +74,10 @@ impl MeshOpts {
         )?)
     }
 
-    /// Loads and indexes `spec`, with timings.
+    /// Loads and indexes `spec`, with timings, and prints the validation report's warning
+    /// and note (folded cells, zero-volume cells) to stderr.
     pub fn load(&self, spec: &str) -> anyhow::Result<(Mesh, LoadTimes)> {
-        let src = self.source(spec)?;
-        let r = load_timed(&src, self.scalar.as_deref(), self.seed)
-            .with_context(|| format!("loading mesh '{spec}'"))?;
+        let r = self.load_quietly(spec)?;
         if let Some(w) = r.0.report().warning() {
             eprintln!("{w}");
         }
@@ -86,6 +85,14 @@ impl MeshOpts {
             eprintln!("{n}");
         }
         Ok(r)
+    }
+
+    /// [`MeshOpts::load`] without the warning and note: for `mesh-info`, whose output is the
+    /// full validation report (the note would point at `mesh-info` itself).
+    pub fn load_quietly(&self, spec: &str) -> anyhow::Result<(Mesh, LoadTimes)> {
+        let src = self.source(spec)?;
+        load_timed(&src, self.scalar.as_deref(), self.seed)
+            .with_context(|| format!("loading mesh '{spec}'"))
     }
 }
 
@@ -104,13 +111,43 @@ fn presets_help() -> String {
     s
 }
 
+/// The mesh of `mesh-info` and `export`: the first argument, or `--mesh` as every other
+/// command spells it (a new user's first try was `mesh-info --mesh …`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct MeshSpec {
+    /// Mesh file or preset `NAME[:TETS]`.
+    #[arg(value_name = "MESH", required_unless_present = "mesh_opt")]
+    pub mesh: Option<String>,
+    /// The same as MESH, spelt as the other commands take it.
+    #[arg(long = "mesh", value_name = "PATH|PRESET", conflicts_with = "mesh")]
+    pub mesh_opt: Option<String>,
+}
+
+impl MeshSpec {
+    /// The mesh given as MESH, else as `--mesh`.
+    pub fn new(spec: &str) -> Self {
+        MeshSpec {
+            mesh: Some(spec.to_string()),
+            mesh_opt: None,
+        }
+    }
+
+    /// The mesh given (clap requires one of the two).
+    pub fn get(&self) -> &str {
+        self.mesh
+            .as_deref()
+            .or(self.mesh_opt.as_deref())
+            .unwrap_or_default()
+    }
+}
+
 /// `ptbench mesh-info`: counts, bounds, scalar range, thickness, validation, timings.
 #[derive(clap::Args, Debug, Clone)]
 #[command(after_help = presets_help())]
 pub struct MeshInfoArgs {
-    /// Mesh file or preset `NAME[:TETS]`.
-    #[arg(value_name = "MESH")]
-    pub mesh: String,
+    /// The mesh.
+    #[command(flatten)]
+    pub mesh: MeshSpec,
     /// Mesh options.
     #[command(flatten)]
     pub opts: MeshOpts,
@@ -120,9 +157,9 @@ pub struct MeshInfoArgs {
 #[derive(clap::Args, Debug, Clone)]
 #[command(after_help = presets_help())]
 pub struct ExportArgs {
-    /// Mesh file or preset `NAME[:TETS]`.
-    #[arg(value_name = "MESH")]
-    pub mesh: String,
+    /// The mesh.
+    #[command(flatten)]
+    pub mesh: MeshSpec,
     /// Mesh options.
     #[command(flatten)]
     pub opts: MeshOpts,
@@ -207,7 +244,7 @@ pub fn mesh_info_text(mesh: &Mesh, times: &LoadTimes) -> String {
 
 /// Runs `ptbench mesh-info`.
 pub fn run_mesh_info(args: &MeshInfoArgs) -> anyhow::Result<()> {
-    let (mesh, times) = args.opts.load(&args.mesh)?;
+    let (mesh, times) = args.opts.load_quietly(args.mesh.get())?;
     print!("{}", mesh_info_text(&mesh, &times));
     Ok(())
 }
@@ -215,14 +252,14 @@ pub fn run_mesh_info(args: &MeshInfoArgs) -> anyhow::Result<()> {
 /// Runs `ptbench export`.
 pub fn run_export(args: &ExportArgs) -> anyhow::Result<()> {
     let mut inputs = Vec::new();
-    if let Some(p) = crate::outputs::existing_file(&args.mesh) {
+    if let Some(p) = crate::outputs::existing_file(args.mesh.get()) {
         inputs.push(("MESH", p));
     }
     if let Some(q) = &args.opts.q {
         inputs.push(("--q", q.as_path()));
     }
     crate::outputs::check_distinct(&inputs, &[("--out", &args.out)])?;
-    let (mesh, _) = args.opts.load(&args.mesh)?;
+    let (mesh, _) = args.opts.load(args.mesh.get())?;
     let enc = if args.ascii {
         VtkEncoding::Ascii
     } else {

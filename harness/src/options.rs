@@ -39,7 +39,9 @@ pub fn num(x: f64) -> String {
 /// user may have meant another TF or scalar. `None` when the data lie within the knots.
 pub fn scalar_range_note(tf: &TransferFunction, what: &str, lo: f64, hi: f64) -> Option<String> {
     let (tlo, thi) = tf.domain();
-    (lo < tlo || hi > thi).then(|| {
+    // A constant TF (one knot, say) is the same beyond its knots: nothing to note (the
+    // knots named would include the one `TransferFunction::new` added to a one-knot TF).
+    (!tf.is_constant() && (lo < tlo || hi > thi)).then(|| {
         format!(
             "note: {what} scalars span [{}, {}], beyond the TF '{}' knots [{}, {}]; \
              outside them the TF is constant at its end values",

@@ -1215,8 +1215,21 @@ fn exit_slow<const N: usize, F: Frame, M>(
     carry: &mut Carry,
     rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
+    counted(rec, |go| {
+        exit_slow_out::<N, F, M>(sc, r, tet, t_in, s_in, carry, go)
+    })
+}
+
+/// The result of an out-of-line exit body `out` (depth and scalar returned, face and flag
+/// through its argument) as `(face, depth, scalar, flag)`, a failed decision counted in
+/// `rec`: the wrapper of [`exit_slow`] and [`exit_all`].
+#[inline(always)]
+fn counted(
+    rec: &mut u32,
+    out: impl FnOnce(&mut (usize, bool)) -> (f64, f64),
+) -> (usize, f64, f64, bool) {
     let mut go = (0, false);
-    let (t, s) = exit_slow_out::<N, F, M>(sc, r, tet, t_in, s_in, carry, &mut go);
+    let (t, s) = out(&mut go);
     *rec += !go.1 as u32;
     (go.0, t, s, go.1)
 }
@@ -1351,10 +1364,9 @@ fn exit_all<F: Frame, M>(
     carry: &mut Carry,
     rec: &mut u32,
 ) -> (usize, f64, f64, bool) {
-    let mut go = (0, false);
-    let (t, s) = exit_all_out::<F, M>(sc, r, tet, f_in, t_in, s_in, carry, &mut go);
-    *rec += !go.1 as u32;
-    (go.0, t, s, go.1)
+    counted(rec, |go| {
+        exit_all_out::<F, M>(sc, r, tet, f_in, t_in, s_in, carry, go)
+    })
 }
 
 /// [`exit_all`]'s body, out of line: depth and scalar returned, face and flag in `go`.

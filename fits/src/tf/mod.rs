@@ -90,6 +90,13 @@ impl TransferFunction {
         &self.extinction
     }
 
+    /// True when colour and extinction are each the same at every knot: the TF is then one
+    /// constant everywhere (beyond its knots too), as a one-knot TF is.
+    pub fn is_constant(&self) -> bool {
+        self.color.iter().all(|k| k.1 == self.color[0].1)
+            && self.extinction.iter().all(|k| k.1 == self.extinction[0].1)
+    }
+
     /// All knot positions of either function, sorted and deduplicated.
     pub fn knots(&self) -> &[f64] {
         &self.knots
