@@ -570,3 +570,33 @@ fn render_command_writes_image_stats_and_compares() {
     .unwrap_err();
     assert!(format!("{e:#}").contains("0x10"), "{e:#}");
 }
+
+/// Result files name the commit that the binary was built from, wherever ptbench runs: it
+/// ran `git` in the working folder, which gave `unknown` outside the checkout and another
+/// repository's commit inside one.
+#[test]
+fn provenance_names_the_commit_the_binary_was_built_from() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap();
+    let head = std::process::Command::new("git")
+        .arg("-C")
+        .arg(root)
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    let Some(head) = head else {
+        eprintln!(
+            "SKIPPED: {} is not a git checkout (or no git)",
+            root.display()
+        );
+        return;
+    };
+    let c = harness::provenance::Provenance::capture().commit;
+    assert!(
+        c == head || c == format!("{head}-dirty"),
+        "{c} against HEAD {head}"
+    );
+}

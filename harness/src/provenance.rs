@@ -9,7 +9,8 @@ use std::time::SystemTime;
 pub struct Provenance {
     /// The command line, as typed.
     pub command: String,
-    /// `git describe`-like commit of the working tree (with `-dirty`), or `unknown`.
+    /// The commit the binary was built from (with `-dirty` where the sources that go into
+    /// it differed from that commit), or `unknown`.
     pub commit: String,
     /// Host, CPU model and core count.
     pub machine: String,
@@ -40,32 +41,10 @@ impl Provenance {
     }
 }
 
+/// The commit the binary was built from (`build.rs`), `-dirty` where its sources differed
+/// from it, or `unknown` where it was not built from a git checkout.
 fn git_commit() -> String {
-    let run = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match run(&["rev-parse", "--short=12", "HEAD"]) {
-        Some(c) => {
-            // Result files (results/, curated copies included) do not change what the code
-            // computes: a tree whose only changes are there is not "dirty".
-            let dirty = run(&[
-                "status",
-                "--porcelain",
-                "--untracked-files=no",
-                "--",
-                ".",
-                ":(exclude)results",
-            ])
-            .is_some_and(|s| !s.is_empty());
-            if dirty { format!("{c}-dirty") } else { c }
-        }
-        None => "unknown".into(),
-    }
+    env!("PTBENCH_COMMIT").to_string()
 }
 
 fn machine() -> String {
