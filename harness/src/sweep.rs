@@ -47,7 +47,7 @@ pub struct SegmentsArgs {
     /// Seed of the sampler (results are deterministic for a seed).
     #[arg(long, allow_hyphen_values = true, default_value_t = 1)]
     pub seed: u64,
-    /// Least time spent per throughput measurement, seconds.
+    /// Least time spent per throughput measurement, seconds (the best pass made in it counts).
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.3)]
     pub timing_seconds: f64,
     /// Folder for `segments.csv` and the plots (a subfolder per TF is made).
@@ -236,19 +236,29 @@ fn bin_name(i: usize) -> String {
     format!("[{},{})", TAU_EDGES[i], TAU_EDGES[i + 1])
 }
 
-/// Measures throughput (segments per second) of `m` on `segs`: repeated batches for at least
-/// `min_time`, on one core, then on all cores (every thread making full passes).
+/// Measures throughput (segments per second) of `m` on `segs`, on one core and then on all
+/// cores (every thread making full passes): the best of the passes (calls) made in at
+/// least `min_time` each, as `integrate --timing` takes, so that a pass slowed by another
+/// process does not count. (It was the mean over `min_time`: on a machine loaded by a
+/// build, `advise` then ranked `stein` at 48 M segments/s below `poly3` at 70 M/s, where
+/// it runs at about 190 M/s against 70.)
 fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
-    let mut out = vec![[0f32; 4]; segs.len()];
-    let one = {
+    /// The shortest of the calls of `f` made in at least `min_time` (one at least).
+    fn best(min_time: Duration, mut f: impl FnMut()) -> f64 {
         let t0 = Instant::now();
-        let mut n = 0usize;
-        while t0.elapsed() < min_time || n == 0 {
-            m.integrate_batch(std::hint::black_box(segs), &mut out);
-            n += segs.len();
+        let mut best = f64::INFINITY;
+        while t0.elapsed() < min_time || best == f64::INFINITY {
+            let t = Instant::now();
+            f();
+            best = best.min(t.elapsed().as_secs_f64());
         }
-        n as f64 / t0.elapsed().as_secs_f64()
-    };
+        best.max(1e-9)
+    }
+    let mut out = vec![[0f32; 4]; segs.len()];
+    let one = segs.len() as f64
+        / best(min_time, || {
+            m.integrate_batch(std::hint::black_box(segs), &mut out)
+        });
     // Every thread makes `reps` full passes over the samples into its own output, in one
     // parallel call of about 20 ms: the access pattern of each thread is the one-core one
     // (so a table's cache behaviour is the same), and waking and joining the threads once
@@ -258,20 +268,14 @@ fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
     let pass = segs.len() as f64 / one.max(1.0);
     let reps = ((0.02 / pass.max(1e-9)).ceil() as usize).clamp(1, 10_000);
     let mut outs = vec![vec![[0f32; 4]; segs.len()]; threads];
-    let all = {
-        let t0 = Instant::now();
-        let mut n = 0usize;
-        while t0.elapsed() < min_time || n == 0 {
-            outs.par_iter_mut().for_each(|o| {
-                for _ in 0..reps {
-                    m.integrate_batch(std::hint::black_box(segs), o);
-                }
-            });
-            n += segs.len() * reps * threads;
-        }
-        n as f64 / t0.elapsed().as_secs_f64()
-    };
-    (one, all)
+    let call = best(min_time, || {
+        outs.par_iter_mut().for_each(|o| {
+            for _ in 0..reps {
+                m.integrate_batch(std::hint::black_box(segs), o);
+            }
+        })
+    });
+    (one, (segs.len() * reps * threads) as f64 / call)
 }
 
 /// Absolute error of channel `ch` of an f32 result against the reference; a non-finite
