@@ -34,7 +34,9 @@ pub const SUBPIXEL: f64 = 256.0;
 /// Tile edge in pixels (at most 64: a row of a box in a tile is one `u64` mask in the
 /// raster). 64 measured fastest on the blunt fin at 1280×960 (poly2: 32 → 480 ms,
 /// 64 → 395–415 ms, 128 → 420–430 ms per frame on 2 cores): fewer tile visits per triangle,
-/// and still 300 tiles to balance the threads.
+/// and still 300 tiles to balance the threads. Again with the span raster (issue 10 goal 3):
+/// 32 slower on all four timed meshes, 44.4 instructions a fragment against 35.3 for 18 %
+/// fewer D1 misses (ARCHITECTURE.md).
 pub const TILE: usize = 64;
 const _: () = assert!(TILE <= 64 && TILE.is_power_of_two());
 
