@@ -25,8 +25,8 @@
 //! [`finish_weights`]. Where the CPU has AVX2 and FMA the batch runs these steps as two
 //! hand-written loops four pieces a register: `τ`, `α` and `ζ` (`alpha_zeta_lanes`, its
 //! constants memory operands from a run-time `LaneConsts`), then the coordinates, the
-//! fetch (the four cells' rows loaded whole and transposed) and the weights
-//! (`stage2_lanes`); elsewhere as four portable loops over all pieces of a block: `τ` and
+//! fetch (each cell's four texels read as two pairs, widened and transposed) and the
+//! weights (`stage2_lanes`); elsewhere as four portable loops over all pieces of a block: `τ` and
 //! the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52 trick, the index
 //! from the mantissa bits, no libm); the fetch, scalar (LLVM's cost model rejects gathers
 //! there); the clamp and weights. The same functions in the same order per piece, and no
@@ -50,13 +50,10 @@ pub struct PsiTable {
     n: usize,
     /// `n − 1` as f64: the scale from `γ` to texel coordinates.
     scale: f64,
+    /// The texels; a lookup reads its cell's two pairs `a, b` (row `j`) and `c, d` (row
+    /// `j + 1`) here. A table of each cell's `[a, b − a, c, d − c]` in f64 (one 32-byte read
+    /// a lookup) took 2 MiB at 256², more than L2, against these 256 KiB.
     texels: Vec<f32>,
-    /// Per cell (index of its lower-left texel), the bilinear fetch's operands in f64:
-    /// `[a, b − a, c, d − c]` of the texels `a, b` (row `j`) and `c, d` (row `j + 1`): one
-    /// 32-byte read per lookup instead of four f32 reads with their bounds checks and
-    /// conversions (the fetch was a fifth of `partial`'s instructions on `spiky`), with the
-    /// same values (the differences are the ones the fetch computed).
-    cells: Vec<[f64; 4]>,
     precision: Precision,
 }
 
@@ -92,18 +89,10 @@ impl PsiTable {
             }
         }
         quantize_channel(&mut texels, precision, normalize);
-        let cells = (0..n * n)
-            .map(|r0| {
-                let at = |k: usize| texels.get(k).map_or(0.0, |&v| v as f64);
-                let (a, b, c, d) = (at(r0), at(r0 + 1), at(r0 + n), at(r0 + n + 1));
-                [a, b - a, c, d - c]
-            })
-            .collect();
         Ok(PsiTable {
             n,
             scale: (n - 1) as f64,
             texels,
-            cells,
             precision,
         })
     }
@@ -163,9 +152,12 @@ impl PsiTable {
     /// `fx`, `fy` (from [`PsiTable::coord`]).
     #[inline(always)]
     pub fn fetch(&self, r0: usize, fx: f64, fy: f64) -> f64 {
-        let [a, ba, c, dc] = self.cells[r0];
-        let lo = a + ba * fx;
-        let hi = c + dc * fx;
+        let n = self.n;
+        // The cell's texels: `r0 ≤ (n − 2)·(n + 1)`, so `r0 + n + 1 < n²`.
+        let t = &self.texels[r0..r0 + n + 2];
+        let (a, b, c, d) = (t[0] as f64, t[1] as f64, t[n] as f64, t[n + 1] as f64);
+        let lo = a + (b - a) * fx;
+        let hi = c + (d - c) * fx;
         lo + (hi - lo) * fy
     }
 
@@ -540,10 +532,12 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector:
 
 /// [`PsiTable::coord`], [`PsiTable::fetch`] and [`finish_weights`] for pieces `0..n4`
 /// (`n4` a multiple of 4, `≤ PIECES`), four a register: the coordinates as `coord`
-/// computes them per lane; the four cells' 32-byte rows `[a, b − a, c, d − c]` loaded
-/// whole and transposed (four unpacks, four lane permutes), the bilinear interpolation
-/// per lane; the weights' clamps as `vmaxpd`/`vminpd` with the operands in the order that
-/// gives `finish_weights`' result for `−0` and NaN; the weights interleaved into `pc.w`.
+/// computes them per lane; each cell's texels `a, b` and `c, d` read as two 8-byte
+/// pairs into one register, widened to f64 (exact) and the four transposed (four
+/// unpacks, four lane permutes), `b − a` and `d − c` and the bilinear interpolation per
+/// lane as `fetch` computes them; the weights' clamps as `vmaxpd`/`vminpd` with the
+/// operands in the order that gives `finish_weights`' result for `−0` and NaN; the
+/// weights interleaved into `pc.w`.
 /// The same operations per lane, no fused multiply-add, so the same bits. The scalar
 /// fetch was 19 instructions a piece (a bounds check, the table's address reloaded).
 #[cfg(target_arch = "x86_64")]
@@ -552,7 +546,7 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector:
 fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
     use std::arch::x86_64::*;
     let n4 = n4.min(PIECES);
-    let cells = &table.cells[..];
+    let (texels, n) = (&table.texels[..], table.n);
     // The constants from `LaneConsts` (memory operands, as in `alpha_zeta_lanes`).
     let c = &*sc.consts;
     // SAFETY (`ld`, `st`): this function is compiled for `avx2,fma` and runs only where
@@ -575,6 +569,14 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
     // `if fl < last { fl } else { last }`: `vminpd` returns its second operand unless the
     // first is less (NaN selects `last`).
     let cell = |x: __m256d| _mm256_min_pd(floor(x), last);
+    // The largest lower-left index whose cell's texels (`r`, `r + 1`, `r + n`, `r + n + 1`)
+    // are all in the table (`n ≥ 2`, so `n² ≥ n + 2`): the cells' indices are at most
+    // `(n − 2)·(n + 1)`, below it; clamped to it in f64 (plus the rounding constant) so
+    // that the reads need no bounds check (which was four instructions a piece).
+    let lim = texels.len() - (n + 2);
+    let lim_magic = _mm256_set1_pd(lim as f64 + ROUND_MAGIC);
+    // `texels[r..]` and `texels[r + n..]`, two base pointers.
+    let (lo_row, hi_row) = (texels.as_ptr(), texels[n..].as_ptr());
     let mut k = 0;
     while k + 4 <= n4 {
         let load = |a: &[f64; PIECES]| -> __m256d {
@@ -590,6 +592,9 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
         let y = _mm256_mul_pd(_mm256_div_pd(q, _mm256_add_pd(one, q)), scale);
         let (i, j) = (cell(x), cell(y));
         let r0 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(j, row), i), magic);
+        // Into `[0, lim]` (a no-op on the cells' indices; `vmaxpd` gives its second
+        // operand for NaN, which `i`, `j` never are).
+        let r0 = _mm256_min_pd(_mm256_max_pd(r0, magic), lim_magic);
         let r0 = _mm256_sub_epi64(_mm256_castpd_si256(r0), magic_bits);
         let (fx, fy) = (_mm256_sub_pd(x, i), _mm256_sub_pd(y, j));
         let mut idx = [0u64; 4];
@@ -598,24 +603,27 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
         unsafe {
             _mm256_storeu_si256(idx.as_mut_ptr().cast(), r0)
         };
-        // Each cell's row, bounds-checked (in range by construction, as `coord`'s).
+        // Each cell's texels `[a, b, c, d]` in f64.
         let rows = idx.map(|r| {
-            let c: &[f64; 4] = &cells[r as usize];
-            // SAFETY: `c` is 32 readable bytes; unaligned load allowed.
+            // SAFETY: `r ≤ lim` (the clamp above), so the two f32 at `r` and the two at
+            // `r + n` (`hi_row` is `texels[n..]`) are inside `texels`: 8 readable bytes at
+            // each address; `movsd`/`movhpd` need no alignment.
             #[allow(unsafe_code)]
             unsafe {
-                _mm256_loadu_pd(c.as_ptr())
+                let ab = _mm_load_sd(lo_row.add(r as usize).cast());
+                let abcd = _mm_loadh_pd(ab, hi_row.add(r as usize).cast());
+                _mm256_cvtps_pd(_mm_castpd_ps(abcd))
             }
         });
-        // Transpose: lanes of `a`, `b − a`, `c`, `d − c` across the four pieces.
+        // Transpose: lanes of `a`, `b`, `c`, `d` across the four pieces.
         let t0 = _mm256_unpacklo_pd(rows[0], rows[1]); // a0 a1 c0 c1
-        let t1 = _mm256_unpackhi_pd(rows[0], rows[1]); // ba0 ba1 dc0 dc1
+        let t1 = _mm256_unpackhi_pd(rows[0], rows[1]); // b0 b1 d0 d1
         let t2 = _mm256_unpacklo_pd(rows[2], rows[3]);
         let t3 = _mm256_unpackhi_pd(rows[2], rows[3]);
         let a = _mm256_permute2f128_pd::<0x20>(t0, t2);
         let c = _mm256_permute2f128_pd::<0x31>(t0, t2);
-        let ba = _mm256_permute2f128_pd::<0x20>(t1, t3);
-        let dc = _mm256_permute2f128_pd::<0x31>(t1, t3);
+        let ba = _mm256_sub_pd(_mm256_permute2f128_pd::<0x20>(t1, t3), a);
+        let dc = _mm256_sub_pd(_mm256_permute2f128_pd::<0x31>(t1, t3), c);
         let lo = _mm256_add_pd(a, _mm256_mul_pd(ba, fx));
         let hi = _mm256_add_pd(c, _mm256_mul_pd(dc, fx));
         let psi = _mm256_add_pd(lo, _mm256_mul_pd(_mm256_sub_pd(hi, lo), fy));
