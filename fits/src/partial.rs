@@ -25,7 +25,7 @@
 //! [`finish_weights`]. Where the CPU has AVX2 and FMA the batch runs these steps as two
 //! hand-written loops four pieces a register: `τ`, `α` and `ζ` (`alpha_zeta_lanes`, its
 //! constants memory operands from a run-time `LaneConsts`), then the coordinates, the
-//! fetch (each cell's four texels read as two pairs, widened and transposed) and the
+//! fetch (each cell's four texels one 16-byte read, widened and transposed) and the
 //! weights (`stage2_lanes`); elsewhere as four portable loops over all pieces of a block: `τ` and
 //! the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52 trick, the index
 //! from the mantissa bits, no libm); the fetch, scalar (LLVM's cost model rejects gathers
@@ -50,10 +50,16 @@ pub struct PsiTable {
     n: usize,
     /// `n − 1` as f64: the scale from `γ` to texel coordinates.
     scale: f64,
-    /// The texels; a lookup reads its cell's two pairs `a, b` (row `j`) and `c, d` (row
-    /// `j + 1`) here. A table of each cell's `[a, b − a, c, d − c]` in f64 (one 32-byte read
-    /// a lookup) took 2 MiB at 256², more than L2, against these 256 KiB.
+    /// The texels; [`PsiTable::fetch`] reads its cell's `a, b` (row `j`) and `c, d` (row
+    /// `j + 1`) here.
     texels: Vec<f32>,
+    /// The texels by column, each with the one above it: `pairs[2k..2k + 2]` = texels `k`
+    /// and `k + n` (0 past the last row), so a cell's four texels are one 16-byte read at
+    /// `2·r0` (`[a, c, b, d]`), the batch's AVX2 fetch (`stage2_lanes`). 512 KiB at 256²;
+    /// a table of each cell's `[a, b − a, c, d − c]` in f64 (one 32-byte read) took 2 MiB,
+    /// four times L2, and reading `texels` (two 8-byte reads a cell, 1 KiB apart) touched
+    /// two cache lines a cell.
+    pairs: Vec<f32>,
     precision: Precision,
 }
 
@@ -89,10 +95,14 @@ impl PsiTable {
             }
         }
         quantize_channel(&mut texels, precision, normalize);
+        let pairs = (0..n * n)
+            .flat_map(|k| [texels[k], texels.get(k + n).copied().unwrap_or(0.0)])
+            .collect();
         Ok(PsiTable {
             n,
             scale: (n - 1) as f64,
             texels,
+            pairs,
             precision,
         })
     }
@@ -532,9 +542,9 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector:
 
 /// [`PsiTable::coord`], [`PsiTable::fetch`] and [`finish_weights`] for pieces `0..n4`
 /// (`n4` a multiple of 4, `≤ PIECES`), four a register: the coordinates as `coord`
-/// computes them per lane; each cell's texels `a, b` and `c, d` read as two 8-byte
-/// pairs into one register, widened to f64 (exact) and the four transposed (four
-/// unpacks, four lane permutes), `b − a` and `d − c` and the bilinear interpolation per
+/// computes them per lane; each cell's texels `[a, c, b, d]` one 16-byte read from
+/// `pairs`, widened to f64 (exact) and the four transposed (four unpacks, four lane
+/// permutes), `b − a` and `d − c` and the bilinear interpolation per
 /// lane as `fetch` computes them; the weights' clamps as `vmaxpd`/`vminpd` with the
 /// operands in the order that gives `finish_weights`' result for `−0` and NaN; the
 /// weights interleaved into `pc.w`.
@@ -546,7 +556,6 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector:
 fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
     use std::arch::x86_64::*;
     let n4 = n4.min(PIECES);
-    let (texels, n) = (&table.texels[..], table.n);
     // The constants from `LaneConsts` (memory operands, as in `alpha_zeta_lanes`).
     let c = &*sc.consts;
     // SAFETY (`ld`, `st`): this function is compiled for `avx2,fma` and runs only where
@@ -569,14 +578,14 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
     // `if fl < last { fl } else { last }`: `vminpd` returns its second operand unless the
     // first is less (NaN selects `last`).
     let cell = |x: __m256d| _mm256_min_pd(floor(x), last);
-    // The largest lower-left index whose cell's texels (`r`, `r + 1`, `r + n`, `r + n + 1`)
-    // are all in the table (`n ≥ 2`, so `n² ≥ n + 2`): the cells' indices are at most
-    // `(n − 2)·(n + 1)`, below it; clamped to it in f64 (plus the rounding constant) so
-    // that the reads need no bounds check (which was four instructions a piece).
-    let lim = texels.len() - (n + 2);
+    // The largest lower-left index `r` whose four `pairs` values at `2r` are in the table
+    // (`pairs` holds `2n² ≥ 8` values): the cells' indices are at most `(n − 2)·(n + 1)`,
+    // below it; clamped to it in f64 (plus the rounding constant) so that the reads need
+    // no bounds check (which took four instructions a piece).
+    let pairs = &table.pairs[..];
+    let lim = pairs.len() / 2 - 2;
     let lim_magic = _mm256_set1_pd(lim as f64 + ROUND_MAGIC);
-    // `texels[r..]` and `texels[r + n..]`, two base pointers.
-    let (lo_row, hi_row) = (texels.as_ptr(), texels[n..].as_ptr());
+    let base = pairs.as_ptr();
     let mut k = 0;
     while k + 4 <= n4 {
         let load = |a: &[f64; PIECES]| -> __m256d {
@@ -605,24 +614,21 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
         };
         // Each cell's texels `[a, b, c, d]` in f64.
         let rows = idx.map(|r| {
-            // SAFETY: `r ≤ lim` (the clamp above), so the two f32 at `r` and the two at
-            // `r + n` (`hi_row` is `texels[n..]`) are inside `texels`: 8 readable bytes at
-            // each address; `movsd`/`movhpd` need no alignment.
+            // SAFETY: `r ≤ lim` (the clamp above), so `pairs[2r..2r + 4]` is inside
+            // `pairs`: 16 readable bytes; `vcvtps2pd` from memory needs no alignment.
             #[allow(unsafe_code)]
             unsafe {
-                let ab = _mm_load_sd(lo_row.add(r as usize).cast());
-                let abcd = _mm_loadh_pd(ab, hi_row.add(r as usize).cast());
-                _mm256_cvtps_pd(_mm_castpd_ps(abcd))
+                _mm256_cvtps_pd(_mm_loadu_ps(base.add(2 * r as usize)))
             }
         });
         // Transpose: lanes of `a`, `b`, `c`, `d` across the four pieces.
-        let t0 = _mm256_unpacklo_pd(rows[0], rows[1]); // a0 a1 c0 c1
-        let t1 = _mm256_unpackhi_pd(rows[0], rows[1]); // b0 b1 d0 d1
+        let t0 = _mm256_unpacklo_pd(rows[0], rows[1]); // a0 a1 b0 b1
+        let t1 = _mm256_unpackhi_pd(rows[0], rows[1]); // c0 c1 d0 d1
         let t2 = _mm256_unpacklo_pd(rows[2], rows[3]);
         let t3 = _mm256_unpackhi_pd(rows[2], rows[3]);
         let a = _mm256_permute2f128_pd::<0x20>(t0, t2);
-        let c = _mm256_permute2f128_pd::<0x31>(t0, t2);
-        let ba = _mm256_sub_pd(_mm256_permute2f128_pd::<0x20>(t1, t3), a);
+        let c = _mm256_permute2f128_pd::<0x20>(t1, t3);
+        let ba = _mm256_sub_pd(_mm256_permute2f128_pd::<0x31>(t0, t2), a);
         let dc = _mm256_sub_pd(_mm256_permute2f128_pd::<0x31>(t1, t3), c);
         let lo = _mm256_add_pd(a, _mm256_mul_pd(ba, fx));
         let hi = _mm256_add_pd(c, _mm256_mul_pd(dc, fx));
