@@ -32,6 +32,7 @@ ROWS="$OUT/rounds.csv"
 CONFIGS=("stein|stein|" "analytic|analytic|" "partial|partial|"
   "preint3d-128x256|preint3d|--table-size 128 --l-slices 256"
   "poly0-lsq-128|poly0|--fit lsq --table-size 128"
+  "poly0-32|poly0|--table-size 32" "poly0-lsq-32|poly0|--fit lsq --table-size 32"
   "poly1-64|poly1|--table-size 64" "poly2-128|poly2|--table-size 128")
 declare -A RMSE
 for tf in spiky bluntfin steps; do
