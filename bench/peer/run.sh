@@ -10,7 +10,7 @@
 #
 # This VM's one-core speed moves by up to 2x between minutes, so a ratio of two figures
 # taken minutes apart is not a measurement. The script therefore runs ROUNDS rounds, each
-# timing every ptbench configuration and then VTK's integrators on one TF back to back,
+# timing VTK's integrators, every ptbench configuration and VTK's again on one TF back to back,
 # and appends every figure to OUT/rounds.csv (round, tf, side, config, M/s, RMSE);
 # `bench/peer/table.py OUT` turns it into the side-by-side table with the median of the
 # per-round ratios and their range. The RMSEs are computed in round 1 (they are
@@ -41,9 +41,24 @@ for tf in spiky bluntfin steps; do
   python3 "$HERE/make_segments.py" "$lo" "$hi" 2 "$seg"
   "$PT" integrate --tf "$tf" --method exact --segments "$seg" --out "$OUT/$tf-exact.csv"
 done
+HAVE_VTK=0
+"$PY" -c "import vtk" 2>/dev/null && HAVE_VTK=1
+# VTK's four integrators on TF $2 in round $1: one row each.
+vtk_side() {
+  local round=$1 tf=$2
+  "$PY" "$HERE/vtk_integrators.py" --tf "$tf" --segments "$OUT/$tf.csv" \
+    --reference "$OUT/$tf-exact.csv" --out "$OUT/vtk-$tf" --repeat 7 |
+    sed "s/^ */round $round: $tf vtk-/"
+  grep -v '^#' "$OUT/vtk-$tf/vtk-timing.csv" | tail -n +2 |
+    awk -F, -v r="$round" -v t="$tf" '{print r "," t ",vtk," $1 "," $4 "," $6}' >>"$ROWS"
+}
 for round in $(seq 1 "$ROUNDS"); do
   for tf in spiky bluntfin steps; do
     seg="$OUT/$tf.csv"
+    # VTK's side before and after ptbench's (two rows a round; table.py takes their
+    # geometric mean), so that a drift of the VM's speed during the round cancels to first
+    # order instead of landing on one side of the ratio.
+    if [ "$HAVE_VTK" = 1 ]; then vtk_side "$round" "$tf"; fi
     for cfg in "${CONFIGS[@]}"; do
       IFS='|' read -r name method opts <<<"$cfg"
       # shellcheck disable=SC2086
@@ -57,12 +72,8 @@ for round in $(seq 1 "$ROUNDS"); do
       fi
       echo "$round,$tf,ptbench,$name,$mps,${RMSE[$tf-$name]}" >>"$ROWS"
     done
-    if "$PY" -c "import vtk" 2>/dev/null; then
-      "$PY" "$HERE/vtk_integrators.py" --tf "$tf" --segments "$seg" \
-        --reference "$OUT/$tf-exact.csv" --out "$OUT/vtk-$tf" --repeat 7 |
-        sed "s/^ */round $round: $tf vtk-/"
-      grep -v '^#' "$OUT/vtk-$tf/vtk-timing.csv" | tail -n +2 |
-        awk -F, -v r="$round" -v t="$tf" '{print r "," t ",vtk," $1 "," $4 "," $6}' >>"$ROWS"
+    if [ "$HAVE_VTK" = 1 ]; then
+      vtk_side "$round" "$tf"
     else
       echo "$tf: no vtk in $PY; VTK side skipped"
     fi

@@ -5,8 +5,9 @@
 
 For each TF and VTK integrator: VTK's throughput (median over the rounds) and RMSE, and
 the ptbench configuration with at most VTK's RMSE whose median per-round speed ratio is
-highest. A round's ratio divides the two figures of that round, taken seconds apart, so
-it cancels most of this VM's drift in one-core speed between minutes; the table gives
+highest. A round's ratio divides the two figures of that round, taken seconds apart (VTK's
+twice, before and after ptbench's, as their geometric mean), so it cancels most of this
+VM's drift in one-core speed between minutes; the table gives
 its median and its range over the rounds. Goal 1 of the issue asks for 5x: a row is
 marked "met" when the median ratio is at least 5, and "all rounds" when the smallest
 ratio is too. Plain Python, no dependencies.
@@ -38,13 +39,17 @@ def main():
     header = [l.strip() for l in lines if l.startswith("#")]
     rows = list(csv.DictReader(l for l in lines if not l.startswith("#")))
     # speed[(tf, side, config)][round] and rmse[(tf, side, config)]
-    speed = defaultdict(dict)
+    # A figure given more than once in a round (VTK's side is timed before and after
+    # ptbench's) counts as the geometric mean of its figures.
+    runs = defaultdict(lambda: defaultdict(list))
     rmse = {}
     for r in rows:
         key = (r["tf"], r["side"], r["config"])
-        speed[key][int(r["round"])] = float(r["M_per_s"])
+        runs[key][int(r["round"])].append(float(r["M_per_s"]))
         if r["rmse"]:
             rmse[key] = float(r["rmse"])
+    speed = {k: {rd: statistics.geometric_mean(v) if min(v) > 0 else min(v)
+                 for rd, v in by.items()} for k, by in runs.items()}
     tfs = list(dict.fromkeys(r["tf"] for r in rows))
     rounds = sorted({int(r["round"]) for r in rows})
     for h in header:
