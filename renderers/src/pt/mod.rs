@@ -1484,20 +1484,24 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
             _mm256_or_pd(nan(at), nan(av[0])),
             _mm256_or_pd(_mm256_or_pd(nan(av[1]), nan(av[2])), nan(av[3])),
         )) == 0;
+        // The fan's triangles k: (thick, ring k, ring k + 1), as `snap_verts` and
+        // `tri_planes`, tested in lanes: both ring vertices snapped (`ok`) and the integer
+        // area nonzero, its sign the orientation. Lane k's second vertex is `ring[k + 1]`,
+        // lane 3's `ring[0]`: a class 1 ring's fourth slot is a copy of its first, so lane
+        // 2 is (c, a) there, and lane 3 (a, a) is past `n`.
+        debug_assert!(n == 4 || core.ring[3] == core.ring[0]);
+        let (draw, neg) = fan_tests(core.ring, ok, xi, yi, txi, tyi, n);
+        // A counted loop (its branches predicted, so a triangle's loads need not wait on
+        // the masks, as they did with the index from a `tzcnt` of the mask).
         for k in 0..n {
-            // Triangle k: (thick, ring k, ring k + 1), as `snap_verts` and `tri_planes`.
-            let a = core.ring[k & 3] as usize & 3;
-            let b = core.ring[if k + 1 == n { 0 } else { (k + 1) & 3 }] as usize & 3;
-            if (ok >> a) & (ok >> b) & 1 == 0 {
+            if draw >> k & 1 == 0 {
                 continue;
             }
-            let (xt, yt) = (txi as i64, tyi as i64);
-            let (xa, ya, xb, yb) = (xs[a] as i64, ys[a] as i64, xs[b] as i64, ys[b] as i64);
-            let area = (xa - xt) * (yb - yt) - (ya - yt) * (xb - xt);
-            if area == 0 {
-                continue;
-            }
-            let (xi3, yi3) = if area < 0 {
+            let (a, b) = (
+                core.ring[k] as usize & 3,
+                core.ring[(k + 1) & 3] as usize & 3,
+            );
+            let (xi3, yi3) = if neg >> k & 1 != 0 {
                 ([txi, xs[b], xs[a]], [tyi, ys[b], ys[a]])
             } else {
                 ([txi, xs[a], xs[b]], [tyi, ys[a], ys[b]])
@@ -1542,6 +1546,51 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
             };
         }
     }
+}
+
+/// [`project_chunk_avx2`]'s per-triangle tests of a fan in lanes, triangle k `(thick,
+/// ring[k], ring[(k + 1) & 3])` of the tet's snapped vertices `xi`/`yi` (lanes: the tet's
+/// vertices) and the thick vertex's `txi`/`tyi`: bit k of the first mask where `k < n`,
+/// both ring vertices snapped (bits of `ok`) and the area `(xa − xt)(yb − yt) − (ya −
+/// yt)(xb − xt)` nonzero; bit k of the second where it is negative. The area is exact as
+/// the scalar i64 one: the coordinates are within ±2.56·10⁸ (`MAX_COORD` subpixels, 0
+/// where not snapped), so the differences fit i32 and `vpmuldq`'s i64 products and their
+/// difference are exact.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn fan_tests(
+    ring: [u8; 4],
+    ok: i32,
+    xi: std::arch::x86_64::__m128i,
+    yi: std::arch::x86_64::__m128i,
+    txi: i32,
+    tyi: i32,
+    n: usize,
+) -> (u32, u32) {
+    use std::arch::x86_64::*;
+    let three = _mm_set1_epi32(3);
+    let ia = _mm_and_si128(
+        _mm_cvtepu8_epi32(_mm_cvtsi32_si128(i32::from_le_bytes(ring))),
+        three,
+    );
+    let ib = _mm_shuffle_epi32::<0b00_11_10_01>(ia);
+    let pick = |v: __m128i, i: __m128i| _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(v), i));
+    let (xt, yt) = (_mm_set1_epi32(txi), _mm_set1_epi32(tyi));
+    let wide =
+        |v: __m128i, i: __m128i, t: __m128i| _mm256_cvtepi32_epi64(_mm_sub_epi32(pick(v, i), t));
+    let (dxa, dya) = (wide(xi, ia, xt), wide(yi, ia, yt));
+    let (dxb, dyb) = (wide(xi, ib, xt), wide(yi, ib, yt));
+    let area = _mm256_sub_epi64(_mm256_mul_epi32(dxa, dyb), _mm256_mul_epi32(dya, dxb));
+    let zero = _mm256_movemask_pd(_mm256_castsi256_pd(_mm256_cmpeq_epi64(
+        area,
+        _mm256_setzero_si256(),
+    ))) as u32;
+    let neg = _mm256_movemask_pd(_mm256_castsi256_pd(area)) as u32;
+    let okv = _mm_set1_epi32(ok);
+    let both = _mm_and_si128(_mm_srlv_epi32(okv, ia), _mm_srlv_epi32(okv, ib));
+    let snapped = _mm_movemask_ps(_mm_castsi128_ps(_mm_slli_epi32::<31>(both))) as u32;
+    (snapped & !zero & ((1u32 << n) - 1), neg)
 }
 
 /// Projects, culls and classifies tetrahedron `t`, appending its fan triangles to `out`;
@@ -3278,6 +3327,69 @@ mod unit {
                 stats.fragments, covered,
                 "fragments against the edge functions"
             );
+        }
+    }
+
+    /// `fan_tests` against the scalar tests it replaced (the loop over `k < n` with the
+    /// ring's next vertex, the snapped test and the i64 area), on random rings and
+    /// coordinates up to the snapping's bound, equal ones among them.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn fan_tests_equal_the_scalar_tests() {
+        use std::arch::x86_64::*;
+        if !fits::simd::avx2_fma() {
+            return;
+        }
+        let mut rng = xorshift();
+        const B: i64 = 256_000_000;
+        for it in 0..200_000 {
+            let mut c = || -> i32 {
+                match rng() % 4 {
+                    0 => (rng() % 7) as i32 - 3,
+                    1 => [B, -B][(rng() % 2) as usize] as i32,
+                    _ => ((rng() % (2 * B as u64 + 1)) as i64 - B) as i32,
+                }
+            };
+            let (xs, ys): ([i32; 4], [i32; 4]) =
+                (std::array::from_fn(|_| c()), std::array::from_fn(|_| c()));
+            let (txi, tyi) = (c(), c());
+            let ok = (rng() % 16) as i32 | if it % 2 == 0 { 15 } else { 0 };
+            let (ring, n) = if it % 3 == 0 {
+                let mut p = [0u8, 1, 2, 3];
+                p.swap(0, (rng() % 4) as usize);
+                p.swap(1, 1 + (rng() % 3) as usize);
+                (p, 4)
+            } else {
+                let (a, b, c) = ((rng() % 4) as u8, (rng() % 4) as u8, (rng() % 4) as u8);
+                ([a, b, c, a], 3)
+            };
+            let (mut draw, mut neg) = (0u32, 0u32);
+            for k in 0..n {
+                let a = ring[k] as usize & 3;
+                let b = ring[if k + 1 == n { 0 } else { k + 1 }] as usize & 3;
+                if (ok >> a) & (ok >> b) & 1 == 0 {
+                    continue;
+                }
+                let (xt, yt) = (txi as i64, tyi as i64);
+                let (xa, ya, xb, yb) = (xs[a] as i64, ys[a] as i64, xs[b] as i64, ys[b] as i64);
+                let area = (xa - xt) * (yb - yt) - (ya - yt) * (xb - xt);
+                if area != 0 {
+                    draw |= 1 << k;
+                    neg |= ((area < 0) as u32) << k;
+                }
+            }
+            // SAFETY: the CPU has AVX2 and FMA (checked above); the loads read the
+            // arrays' 16 bytes (unaligned loads are allowed).
+            #[allow(unsafe_code)]
+            let (d, g) = unsafe {
+                let (xi, yi) = (
+                    _mm_loadu_si128(xs.as_ptr().cast()),
+                    _mm_loadu_si128(ys.as_ptr().cast()),
+                );
+                super::fan_tests(ring, ok, xi, yi, txi, tyi, n)
+            };
+            assert_eq!(d, draw, "{ring:?} {ok} {xs:?} {ys:?} {txi} {tyi}");
+            assert_eq!(g & d, neg, "{ring:?} {ok} {xs:?} {ys:?} {txi} {tyi}");
         }
     }
 
