@@ -49,6 +49,9 @@ mod segment_partial;
 
 /// Every method inside PT against the ray-cast reference; ordering vs the segment sweep.
 mod pt_methods;
+/// `stein`'s 1D table at other texel counts (`--stein-texels`).
+mod stein_texels;
+
 /// Property tests: SPEC §1's invariants for exact, analytic, partial and stein, each
 /// approximation against its own definition, doubling vs direct, the PT fan's coverage.
 mod segment_props;

@@ -78,7 +78,7 @@ impl MethodDesc {
         let n2 = spec.n_scalar * spec.n_scalar;
         match self.kind {
             MethodKind::Exact | MethodKind::Analytic | MethodKind::VertexLinear => 0,
-            MethodKind::Stein => crate::stein::STEIN_SAMPLES * 32,
+            MethodKind::Stein => spec.stein_texels * 32,
             // n+1 RGBA 2D textures (RGB: C_i; A of the first: ρ̄) + the 1D exp table.
             MethodKind::Poly(n) => {
                 (n as usize + 1) * n2 * 4 * texel + crate::tables::EXP_TABLE_SIZE * texel
@@ -252,7 +252,14 @@ impl Method {
         Ok(match desc.kind {
             MethodKind::Exact => Method::Exact(Exact::new(tf)),
             MethodKind::Analytic => Method::Analytic(Analytic::new(tf)),
-            MethodKind::Stein => Method::Stein(Stein::new(tf)),
+            MethodKind::Stein => {
+                if let Some(why) = crate::stein::stein_texels_problem(spec.stein_texels) {
+                    return Err(MethodError::Table(TableError::BadOption(format!(
+                        "--stein-texels {why}"
+                    ))));
+                }
+                Method::Stein(Stein::with_texels(tf, spec.stein_texels))
+            }
             MethodKind::Poly(n) => Method::Poly(PolyMethod::build(tf, n as usize, spec)?),
             MethodKind::Preint3d => Method::Preint3d(Preint3dMethod::build(tf, spec)?),
             MethodKind::Partial => Method::Partial(Partial::new(tf, spec)?),

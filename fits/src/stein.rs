@@ -1,8 +1,9 @@
 //! `stein`: Stein, Becker & Max 1994 — the average of the end extinctions and colours:
 //! `α = 1 − exp(−l·(ρ(Sf)+ρ(Sb))/2)`, `C = α·(κ(Sf)+κ(Sb))/2` (SPEC §2).
 //!
-//! The TF is sampled once into a 1D table of [`STEIN_SAMPLES`] texels (RGB + ρ, the layout of
-//! a 1D RGBA texture) so the per-segment cost is two linear lookups and one `exp`.
+//! The TF is sampled once into a 1D table of [`STEIN_SAMPLES`] texels by default (RGB + ρ,
+//! the layout of a 1D RGBA texture; [`Stein::with_texels`] for another power of two,
+//! `--stein-texels`) so the per-segment cost is two linear lookups and one `exp`.
 
 use wide::f32x4;
 
@@ -11,11 +12,39 @@ use crate::segment::{Rgba, Segment, SegmentMethod};
 use crate::tables::rhobar::floor_index;
 use crate::tf::TransferFunction;
 
-/// Texels of Stein's 1D lookup table (a power of two, so a masked index needs no bounds
-/// check and the batch loop vectorises with gathers). With linear interpolation the table is
-/// exact for a TF whose knots fall on texels and otherwise errs only within one texel
-/// (1/4095 of the domain) of a knot.
+/// Texels of Stein's 1D lookup table by default (a power of two, so a masked index needs no
+/// bounds check). With linear interpolation the table is exact for a TF whose knots fall on
+/// texels and otherwise errs only within one texel (1/4095 of the domain) of a knot.
 pub const STEIN_SAMPLES: usize = 4096;
+
+/// The texel counts [`Stein::with_texels`] accepts: powers of two in this range (16 texels,
+/// 512 bytes, to 65,536, 2 MiB).
+pub const STEIN_TEXELS: std::ops::RangeInclusive<usize> = 16..=65536;
+
+/// Why a texel count is refused, or `None` where [`Stein::with_texels`] takes it: the
+/// message names the range and the nearest powers of two.
+pub fn stein_texels_problem(n: usize) -> Option<String> {
+    if n.is_power_of_two() && STEIN_TEXELS.contains(&n) {
+        return None;
+    }
+    let (lo, hi) = (*STEIN_TEXELS.start(), *STEIN_TEXELS.end());
+    let near = n.clamp(lo, hi);
+    let below = if near.is_power_of_two() {
+        near
+    } else {
+        near.next_power_of_two() / 2
+    };
+    let above = near.next_power_of_two();
+    let hint = if below == above {
+        format!("{below}")
+    } else {
+        format!("{below} or {above}")
+    };
+    Some(format!(
+        "{n} is not a power of two in {lo}..={hi} (stein's 1D table is indexed by a mask, \
+         no bounds check); use {hint} texels"
+    ))
+}
 
 /// One texel of the 1D table: half the values of r, g, b, ρ and half their differences to
 /// the next texel (0 at the last), so a linear lookup is one 32-byte read and the sum of
@@ -30,18 +59,32 @@ struct Texel {
 /// Stein's average-extinction method, tabulated.
 #[derive(Clone, Debug)]
 pub struct Stein {
-    lut: Box<[Texel; STEIN_SAMPLES]>,
+    /// `mask + 1` texels (a power of two).
+    lut: Box<[Texel]>,
+    /// Texel count − 1: the index mask.
+    mask: u32,
     tf: TransferFunction,
     s0: f32,
     inv_ds: f32,
 }
 
 impl Stein {
-    /// Samples `tf` into the 1D table.
+    /// Samples `tf` into the 1D table of [`STEIN_SAMPLES`] texels.
     pub fn new(tf: &TransferFunction) -> Self {
+        Self::with_texels(tf, STEIN_SAMPLES)
+    }
+
+    /// Samples `tf` into a 1D table of `n` texels.
+    ///
+    /// # Panics
+    /// Where `n` is not a power of two in [`STEIN_TEXELS`] (the callers check it first,
+    /// with [`stein_texels_problem`]'s message).
+    pub fn with_texels(tf: &TransferFunction, n: usize) -> Self {
+        if let Some(why) = stein_texels_problem(n) {
+            panic!("Stein::with_texels: {why}");
+        }
         let (lo, hi) = tf.domain();
         let span = if hi > lo { hi - lo } else { 1.0 };
-        let n = STEIN_SAMPLES;
         let sample = |i: usize| {
             let s = lo + span * i as f64 / (n - 1) as f64;
             let c = tf.color_at(s);
@@ -70,10 +113,8 @@ impl Stein {
             })
             .collect();
         Stein {
-            lut: lut
-                .into_boxed_slice()
-                .try_into()
-                .expect("STEIN_SAMPLES texels"),
+            lut: lut.into_boxed_slice(),
+            mask: (n - 1) as u32,
             tf: tf.clone(),
             s0: lo as f32,
             inv_ds: ((n - 1) as f64 / span) as f32,
@@ -85,19 +126,17 @@ impl Stein {
     #[inline(always)]
     #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
     fn coord(&self, s: f32) -> (TexelOffset, f32) {
-        let x = ((s - self.s0) * self.inv_ds)
-            .max(0.0)
-            .min((STEIN_SAMPLES - 1) as f32);
+        let x = ((s - self.s0) * self.inv_ds).max(0.0).min(self.mask as f32);
         // ⌊x⌋ (or ⌊x⌋ − 1 with fraction 1 at an exact integer: the same value) without a
         // saturating float-to-int conversion, so the coordinate loop vectorises.
-        let i = floor_index(x) & (STEIN_SAMPLES as u32 - 1);
-        (TexelOffset::new(i), x - i as i32 as f32)
+        let i = floor_index(x) & self.mask;
+        (TexelOffset::new(i, self.mask), x - i as i32 as f32)
     }
 
     /// r, g, b, ρ at the texel at byte offset `off` (see [`TexelOffset`]) plus
     /// fraction `f`, on four lanes.
     #[inline(always)]
-    fn fetch(lut: &[Texel; STEIN_SAMPLES], off: TexelOffset, f: f32) -> f32x4 {
+    fn fetch(lut: &[Texel], off: TexelOffset, f: f32) -> f32x4 {
         let t = texel_at(lut, off);
         f32x4::from(t.v) + f32x4::splat(f) * f32x4::from(t.d)
     }
@@ -105,12 +144,7 @@ impl Stein {
     /// Stage 2: the mean of the end values (the sum of the halved texels; lane 3:
     /// `ρ̄ = (ρ(Sf) + ρ(Sb))/2`) and `τ = l·ρ̄`.
     #[inline(always)]
-    fn ends(
-        lut: &[Texel; STEIN_SAMPLES],
-        cf: (TexelOffset, f32),
-        cb: (TexelOffset, f32),
-        l: f32,
-    ) -> (f32x4, f32) {
+    fn ends(lut: &[Texel], cf: (TexelOffset, f32), cb: (TexelOffset, f32), l: f32) -> (f32x4, f32) {
         let mean = Self::fetch(lut, cf.0, cf.1) + Self::fetch(lut, cb.0, cb.1);
         (mean, l * mean.to_array()[3])
     }
@@ -129,7 +163,12 @@ impl Stein {
 
     /// Bytes of table memory.
     pub fn memory_bytes(&self) -> usize {
-        std::mem::size_of::<[Texel; STEIN_SAMPLES]>()
+        std::mem::size_of_val(&*self.lut)
+    }
+
+    /// Texels of the 1D table.
+    pub fn texel_count(&self) -> usize {
+        self.lut.len()
     }
 
     /// The batch: texel coordinates 8 wide, the end values on four lanes per segment, the
@@ -171,7 +210,7 @@ impl Stein {
         pairs: bool,
     ) {
         // Hoisted: the compiler reloaded the table pointer for every segment.
-        let lut: &[Texel; STEIN_SAMPLES] = &self.lut;
+        let lut: &[Texel] = &self.lut;
         for k in 0..CHUNK {
             (w.i_f[k], w.f_f[k]) = self.coord(sc[k].sf);
             (w.i_b[k], w.f_b[k]) = self.coord(sc[k].sb);
@@ -238,29 +277,31 @@ fn finish_pair(w: &Scratch, k: usize, out: &mut [[f32; 4]; 2]) {
     }
 }
 
-/// The byte offset of a texel in the table (`i·32`, `i < STEIN_SAMPLES`): what stage 1
-/// stores, so that stage 2 addresses a texel with the offset alone (`lut[i & mask]` cost
-/// a shift and an AND per lookup, a mask on the offset still the AND). Its only
-/// constructor masks the index, so every value is a texel's offset.
+/// The byte offset of a texel in the table (`i·32`, `i ≤ mask`, the table's texel count
+/// less one): what stage 1 stores, so that stage 2 addresses a texel with the offset alone
+/// (`lut[i & mask]` cost a shift and an AND per lookup, a mask on the offset still the
+/// AND). Its only constructor masks the index with the table's mask, so every value is a
+/// texel's offset.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(transparent)]
 struct TexelOffset(u32);
 
 impl TexelOffset {
-    /// Texel `i & (STEIN_SAMPLES − 1)`.
+    /// Texel `i & mask` (`mask` = [`Stein::mask`], the texel count − 1).
     #[inline(always)]
-    fn new(i: u32) -> Self {
-        TexelOffset((i & (STEIN_SAMPLES as u32 - 1)) * std::mem::size_of::<Texel>() as u32)
+    fn new(i: u32, mask: u32) -> Self {
+        TexelOffset((i & mask) * std::mem::size_of::<Texel>() as u32)
     }
 }
 
 /// The texel at `off`.
 #[inline(always)]
-fn texel_at(lut: &[Texel; STEIN_SAMPLES], off: TexelOffset) -> &Texel {
+fn texel_at(lut: &[Texel], off: TexelOffset) -> &Texel {
     debug_assert!((off.0 as usize) < std::mem::size_of_val(lut));
-    // SAFETY: `TexelOffset::new` is the only constructor: `off.0` is `i·32` with
-    // `i < STEIN_SAMPLES`, the start of one of the table's texels (32-byte aligned, as the
-    // table is), which the shared borrow of `lut` keeps alive.
+    // SAFETY: `TexelOffset::new` is the only constructor, called with the `mask` of the
+    // `Stein` whose `lut` this is (`Stein::coord`; `lut.len() == mask + 1`): `off.0` is
+    // `i·32` with `i < lut.len()`, the start of one of the table's texels (32-byte aligned,
+    // as the table is), which the shared borrow of `lut` keeps alive.
     #[allow(unsafe_code)]
     unsafe {
         &*lut.as_ptr().byte_add(off.0 as usize)

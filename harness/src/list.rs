@@ -42,7 +42,8 @@ pub fn list_text() -> String {
         // Why a table-backed method takes no table options.
         let opts = if m.kind == fits::MethodKind::Stein {
             format!(
-                "{opts} [no --precision: its 1D table is the TF itself, 4096 f32 texels, not a table of the integral]"
+                "{opts} [--stein-texels; no --precision: its 1D table is the TF itself, {} f32 texels by default, not a table of the integral]",
+                fits::stein::STEIN_SAMPLES
             )
         } else {
             opts

@@ -73,6 +73,15 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
     if spec.n_scalar != d.n_scalar && !desc.uses_tables() {
         unused.push(format!("--table-size {}", spec.n_scalar));
     }
+    // Said apart: the reasons below are about the method's own tables.
+    let stein_only = (spec.stein_texels != d.stein_texels
+        && !matches!(desc.kind, fits::MethodKind::Stein))
+    .then(|| {
+        format!(
+            "note: {} does not use --stein-texels {}: only stein has a 1D table of the TF",
+            desc.name, spec.stein_texels
+        )
+    });
     if spec.l_max != d.l_max && !desc.uses_build() {
         unused.push(format!("--l-max {}", num(spec.l_max)));
     }
@@ -85,12 +94,13 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
         }
     }
     if unused.is_empty() {
-        return None;
+        return stein_only;
     }
     let why = match desc.kind {
         fits::MethodKind::Stein => {
-            ": its 1D table is the TF itself (4096 f32 texels, in error only within a texel \
-             of a knot), not a table of the integral to store at a precision"
+            ": its 1D table is the TF itself (f32 texels, in error only within a texel of a \
+             knot; their count is --stein-texels), not a table of the integral to store at a \
+             precision"
         }
         fits::MethodKind::Partial | fits::MethodKind::Adaptive => {
             ": its Ψ table is TF-independent and closed-form (no fit, build or thickness axis)"
@@ -98,11 +108,15 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
         fits::MethodKind::Poly(_) => ": it has 2D tables (no thickness axis)",
         _ => ": it has no tables",
     };
-    Some(format!(
+    let note = format!(
         "note: {} does not use {}{why}",
         desc.name,
         unused.join(", ")
-    ))
+    );
+    Some(match stein_only {
+        Some(s) => format!("{note}\n{s}"),
+        None => note,
+    })
 }
 
 /// The note for an `--l-max` given below the scene's thickest segment (`thickest`, of the
@@ -164,6 +178,10 @@ pub struct TableArgs {
     /// normalisation buys at limited precision).
     #[arg(long)]
     pub no_normalize: bool,
+    /// Texels of `stein`'s 1D table of the TF, a power of two in 16..=65536 (fewer: an
+    /// L1-resident table, the TF's spikes narrower than a few texels clipped).
+    #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().stein_texels, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
+    pub stein_texels: usize,
 }
 
 impl TableArgs {
@@ -197,6 +215,9 @@ impl TableArgs {
             "--blend-steps {} is out of range; use 1..={max} (the table build's limit)",
             self.blend_steps
         );
+        if let Some(why) = fits::stein::stein_texels_problem(self.stein_texels) {
+            anyhow::bail!("--stein-texels {why}");
+        }
         Ok(TableSpec {
             n_scalar: self.table_size,
             n_thickness: self.l_slices,
@@ -207,6 +228,7 @@ impl TableArgs {
             l_axis: self.l_axis,
             blend_steps: self.blend_steps,
             normalize: !self.no_normalize,
+            stein_texels: self.stein_texels,
         })
     }
 }

@@ -320,5 +320,6 @@ pub fn default_table_args() -> TableArgs {
         build: d.build,
         blend_steps: d.blend_steps,
         no_normalize: !d.normalize,
+        stein_texels: d.stein_texels,
     }
 }

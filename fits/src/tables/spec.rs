@@ -112,6 +112,9 @@ pub struct TableSpec {
     /// Store coefficients normalised (scale and bias per order); off only to measure
     /// claim 5 of the slides.
     pub normalize: bool,
+    /// Texels of `stein`'s 1D table of the TF (a power of two in
+    /// [`crate::stein::STEIN_TEXELS`]; only `stein` reads it).
+    pub stein_texels: usize,
 }
 
 impl Default for TableSpec {
@@ -128,6 +131,7 @@ impl Default for TableSpec {
             // rounding than they remove quadrature error; see tests/tables_build.rs).
             blend_steps: 16,
             normalize: true,
+            stein_texels: crate::stein::STEIN_SAMPLES,
         }
     }
 }
