@@ -210,8 +210,16 @@ fn gpu_matches_cpu_per_method_at_f32() {
         fit: Fit::Lsq,
         ..base.clone()
     };
+    // `--stein-texels 64`: the GPU's 1D texture is the CPU's table whatever its size (with
+    // the default's 4096 texels instead the image would differ by the 64-texel table's own
+    // change, measured below: mean 8.9e-6 on this scene, 18× the bound).
+    let stein64 = TableSpec {
+        stein_texels: 64,
+        ..base.clone()
+    };
     let cases: &[(&str, &str, &TableSpec)] = &[
         ("stein", "stein", &base),
+        ("stein-64-texels", "stein", &stein64),
         ("poly0", "poly0", &base),
         ("poly1", "poly1", &base),
         ("poly2", "poly2", &base),
@@ -232,6 +240,17 @@ fn gpu_matches_cpu_per_method_at_f32() {
             check(&c, PARITY_MEAN, PARITY_P99, &mut fails);
         }
     }
+    // The 64-texel case can fail: its table changes the image by far more than the bound.
+    let cpu_image = |sp: &TableSpec| {
+        let m = Method::build("stein", &tf, sp).unwrap();
+        render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &opts).0
+    };
+    let (moved, ..) = diff(&cpu_image(&stein64), &cpu_image(&base));
+    eprintln!("stein 64 texels against 4096 on the CPU: mean {moved:.3e}");
+    assert!(
+        moved > 10.0 * PARITY_MEAN,
+        "64 texels moved the CPU image by only {moved:e}: the case shows nothing"
+    );
     // The CPU-written fans (f64 classification), the fallback path.
     gpu.set_fan_path(FanPath::Cpu);
     for &(label, name, sp) in cases.iter().filter(|c| c.0 == "poly2" || c.0 == "preint3d") {
