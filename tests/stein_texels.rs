@@ -226,3 +226,48 @@ fn the_option_reaches_stein_and_is_named_unused_elsewhere() {
         "{note}"
     );
 }
+
+#[test]
+fn segment_rows_record_the_texel_count_and_advice_pastes_it() {
+    let d = ptbench_tests::TempDir::new("test", "stein-texels-rows");
+    let run = |texels: &str, out: &std::path::Path| {
+        let cli = Cli::try_parse_from([
+            "ptbench",
+            "segments",
+            "--tf",
+            "spiky",
+            "--methods",
+            "stein,poly0",
+            "--samples",
+            "2000",
+            "--stein-texels",
+            texels,
+            "--no-plots",
+            "--quiet",
+            "--out-dir",
+            out.to_str().unwrap(),
+        ])
+        .unwrap();
+        harness::cli::run(cli).unwrap();
+        harness::sweep::read_csv(&out.join("spiky").join("segments.csv")).unwrap()
+    };
+    for (texels, paste) in [("512", " --stein-texels 512"), ("4096", "")] {
+        let rows = run(texels, &d.join(texels));
+        let stein: Vec<_> = rows.iter().filter(|r| r.method == "stein").collect();
+        assert!(!stein.is_empty());
+        assert!(
+            stein.iter().all(|r| r.table_size.to_string() == texels),
+            "stein rows' table_size: {:?}",
+            stein.iter().map(|r| r.table_size).collect::<Vec<_>>()
+        );
+        // poly0's table size is its own (the default 256), untouched by --stein-texels.
+        assert!(
+            rows.iter()
+                .filter(|r| r.method == "poly0")
+                .all(|r| r.table_size == TableSpec::default().n_scalar)
+        );
+        let cands = harness::advise::candidates(&rows);
+        let c = cands.iter().find(|c| c.method == "stein").unwrap();
+        assert_eq!(c.options, format!("--method stein{paste}"));
+    }
+}

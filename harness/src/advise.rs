@@ -111,7 +111,12 @@ fn options_of(r: &Row) -> String {
     if r.build != "-" && r.build != "direct" {
         s.push_str(&format!(" --build {}", r.build));
     }
-    if r.table_size > 0 && r.method != "partial" && r.method != "adaptive" {
+    if r.method == "stein" {
+        // Its table_size is its 1D table's texel count (0 in CSVs written before it was).
+        if r.table_size > 0 && r.table_size != fits::stein::STEIN_SAMPLES {
+            s.push_str(&format!(" --stein-texels {}", r.table_size));
+        }
+    } else if r.table_size > 0 && r.method != "partial" && r.method != "adaptive" {
         s.push_str(&format!(" --table-size {}", r.table_size));
     }
     if r.l_axis != "-" && r.l_axis != LAxis::Linear.name() {

@@ -315,8 +315,13 @@ pub fn measure(
         precision: dash(desc.uses_tables(), case.spec.precision.name()),
         build: dash(desc.uses_build(), case.spec.build.name()),
         l_max: case.spec.l_max,
+        // Texels per scalar axis of the method's table: `stein`'s 1D table of the TF
+        // counts (`--stein-texels`), so its rows say what was measured and `advise` can
+        // paste it; 0 for the methods without a table.
         table_size: if desc.uses_tables() {
             case.spec.n_scalar
+        } else if matches!(desc.kind, fits::MethodKind::Stein) {
+            case.spec.stein_texels
         } else {
             0
         },
