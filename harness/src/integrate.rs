@@ -72,23 +72,35 @@ const TIMING_MIN_RUNS: usize = 3;
 const TIMING_MAX_RUNS: usize = 50;
 const TIMING_MIN_SECS: f64 = 0.5;
 
+/// The shortest of the calls of `f` (wall clock, seconds, at least 1e-9) and their count:
+/// at least `min_runs` calls, then more until `min_secs` have passed, at most `max_runs`.
+/// The best call counts, so that one slowed by another process does not (`integrate
+/// --timing`, and the segment sweep's throughput).
+pub fn best_call(
+    min_secs: f64,
+    min_runs: usize,
+    max_runs: usize,
+    mut f: impl FnMut(),
+) -> (f64, usize) {
+    let t_all = std::time::Instant::now();
+    let (mut best, mut runs) = (f64::INFINITY, 0);
+    while runs < min_runs || (runs < max_runs && t_all.elapsed().as_secs_f64() < min_secs) {
+        let t0 = std::time::Instant::now();
+        f();
+        best = best.min(t0.elapsed().as_secs_f64());
+        runs += 1;
+    }
+    (best.max(1e-9), runs)
+}
+
 /// Times `m.integrate_batch` on `segs`: on the calling thread alone, then split into
 /// chunks over the global rayon pool; best of several runs each (wall clock).
 pub fn time_method(m: &Method, segs: &[fits::Segment]) -> Throughput {
     use rayon::prelude::*;
     let mut out = vec![[0f32; 4]; segs.len()];
     let best = |f: &mut dyn FnMut()| {
-        let t_all = std::time::Instant::now();
-        let (mut best, mut runs) = (f64::INFINITY, 0);
-        while runs < TIMING_MIN_RUNS
-            || (runs < TIMING_MAX_RUNS && t_all.elapsed().as_secs_f64() < TIMING_MIN_SECS)
-        {
-            let t0 = std::time::Instant::now();
-            f();
-            best = best.min(t0.elapsed().as_secs_f64());
-            runs += 1;
-        }
-        (segs.len() as f64 / best.max(1e-9), runs)
+        let (secs, runs) = best_call(TIMING_MIN_SECS, TIMING_MIN_RUNS, TIMING_MAX_RUNS, f);
+        (segs.len() as f64 / secs, runs)
     };
     let (one_core, runs) = best(&mut || {
         m.integrate_batch(std::hint::black_box(segs), &mut out);

@@ -73,15 +73,6 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
     if spec.n_scalar != d.n_scalar && !desc.uses_tables() {
         unused.push(format!("--table-size {}", spec.n_scalar));
     }
-    // Said apart: the reasons below are about the method's own tables.
-    let stein_only = (spec.stein_texels != d.stein_texels
-        && !matches!(desc.kind, fits::MethodKind::Stein))
-    .then(|| {
-        format!(
-            "note: {} does not use --stein-texels {}: only stein has a 1D table of the TF",
-            desc.name, spec.stein_texels
-        )
-    });
     if spec.l_max != d.l_max && !desc.uses_build() {
         unused.push(format!("--l-max {}", num(spec.l_max)));
     }
@@ -93,6 +84,15 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
             unused.push(format!("--l-axis {}", spec.l_axis.name()));
         }
     }
+    // Said apart: the reasons below are about the method's own tables.
+    let stein_only = (spec.stein_texels != d.stein_texels
+        && !matches!(desc.kind, fits::MethodKind::Stein))
+    .then(|| {
+        format!(
+            "note: {} does not use --stein-texels {}: only stein has a 1D table of the TF",
+            desc.name, spec.stein_texels
+        )
+    });
     if unused.is_empty() {
         return stein_only;
     }

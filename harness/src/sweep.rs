@@ -244,15 +244,8 @@ fn bin_name(i: usize) -> String {
 /// it runs at about 190 M/s against 70.)
 fn throughput(m: &Method, segs: &[Segment], min_time: Duration) -> (f64, f64) {
     /// The shortest of the calls of `f` made in at least `min_time` (one at least).
-    fn best(min_time: Duration, mut f: impl FnMut()) -> f64 {
-        let t0 = Instant::now();
-        let mut best = f64::INFINITY;
-        while t0.elapsed() < min_time || best == f64::INFINITY {
-            let t = Instant::now();
-            f();
-            best = best.min(t.elapsed().as_secs_f64());
-        }
-        best.max(1e-9)
+    fn best(min_time: Duration, f: impl FnMut()) -> f64 {
+        crate::integrate::best_call(min_time.as_secs_f64(), 1, usize::MAX, f).0
     }
     let mut out = vec![[0f32; 4]; segs.len()];
     let one = segs.len() as f64
