@@ -136,6 +136,45 @@ fn partial_converges_with_table_size() {
     }
 }
 
+/// Worst absolute channel difference between `partial`'s f32 path (the batch, what the
+/// renderers and `integrate --render-path` give: its pieces' opacity `1 − e^{−τ}` in f32)
+/// and its f64 `integrate` on the same f32-rounded segments, over the TFs of [`tfs`] and
+/// the built-in `spiky` and `steps`: measured 6.8e-8 (the f32 result's rounding, up to 6e-8
+/// near 1, and the f32 opacity's, up to 6e-8, mostly not adding up); bound measured × 2.
+/// The method's own error at 256² is 2e-5 ([`PARTIAL_TOL`]), 300 times the difference; a
+/// wrong lane or constant in the f32 opacity gives 1e-3 and more.
+const PARTIAL_F32_PATH_ABS: f64 = 1.4e-7;
+
+#[test]
+fn partial_f32_path_against_its_f64_integrate() {
+    let mut all = tfs();
+    all.extend(["spiky", "steps"].map(|n| fits::tf::builtin(n).unwrap()));
+    for (i, t) in all.iter().enumerate() {
+        let m = Partial::new(t, &spec(256, Precision::F32)).unwrap();
+        let segs = ptbench_tests::f32_segments(&samples(t, 90 + i as u64));
+        let mut out = vec![[0f32; 4]; segs.len()];
+        m.integrate_batch(&segs, &mut out);
+        let (mut worst, mut at) = (0.0_f64, (0.0, 0.0, 0.0));
+        for (s, o) in segs.iter().zip(&out) {
+            assert_eq!(*o, m.integrate_f32(s.sf, s.sb, s.l), "batch = per segment");
+            let f64_path = m.integrate(s.sf as f64, s.sb as f64, s.l as f64);
+            let e = Rgba::from_f32(*o).max_abs_diff(f64_path);
+            if e > worst {
+                (worst, at) = (e, (s.sf, s.sb, s.l));
+            }
+        }
+        eprintln!(
+            "partial f32 path on {}: worst abs difference to its f64 integrate {worst:.2e} at {at:?} (bound {PARTIAL_F32_PATH_ABS:e})",
+            t.name
+        );
+        assert!(
+            worst <= PARTIAL_F32_PATH_ABS,
+            "{}: {worst:e} at {at:?}",
+            t.name
+        );
+    }
+}
+
 /// The table's nodes are the closed form rounded to f32; the `γ = 1` edge is `Ψ = 0`.
 #[test]
 fn psi_table_nodes() {

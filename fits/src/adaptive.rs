@@ -38,10 +38,9 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::analytic::Analytic;
-use crate::partial::Partial;
-use crate::partial::finish_weights;
+use crate::partial::{Partial, alpha_and_transmittance_f32, finish_weights};
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{PieceWeights, alpha_and_transmittance};
+use crate::special::PieceWeights;
 use crate::stein::Stein;
 use crate::tables::{TableError, TableSpec};
 use crate::tf::TransferFunction;
@@ -284,15 +283,16 @@ impl Adaptive {
     }
 
     /// The [`LINEAR`] path: the segment as one piece of linear cell `cell`, `partial`'s
-    /// weights and composition of one piece (its bits: the piece's `α` is its weights'
-    /// sum, `Sb = Sf` needs no case of its own). The batch runs the same steps in loops
+    /// f32-path weights (its opacity by [`alpha_and_transmittance_f32`]) and composition of
+    /// one piece (its bits: the piece's `α` is its weights' sum, `Sb = Sf` needs no case of
+    /// its own). The batch runs the same steps in loops
     /// (`OnePieceKernel`).
     #[inline(always)]
     fn one_piece(&self, cell: u32, sf: f32, sb: f32, l: f32) -> [f32; 4] {
         let c = &self.analytic.cells()[cell as usize];
         let (sf, sb, l) = (sf as f64, sb as f64, l as f64);
         let (p, q) = (c.rho(sf) * l, c.rho(sb) * l);
-        let (alpha, zeta) = alpha_and_transmittance(0.5 * (p + q));
+        let (alpha, zeta) = alpha_and_transmittance_f32(0.5 * (p + q));
         let table = self.partial.table();
         let (r0, fx, fy) = table.coord(p, q);
         let w = finish_weights(table.fetch(r0, fx, fy), alpha, zeta);
@@ -433,7 +433,7 @@ impl crate::simd::BatchKernel for OnePieceKernel<'_> {
                 (kf[i], kb[i]) = (c.kappa(sf), c.kappa(sb));
             }
             for i in 0..n {
-                (alpha[i], zeta[i]) = alpha_and_transmittance(0.5 * (p[i] + q[i]));
+                (alpha[i], zeta[i]) = alpha_and_transmittance_f32(0.5 * (p[i] + q[i]));
                 (r0[i], fx[i], fy[i]) = table.coord(p[i], q[i]);
             }
             // The fetch overwrites `fx` with Ψ.

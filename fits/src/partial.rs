@@ -14,17 +14,21 @@
 //! Angel do; the front weight `1 − Ψ` from the table is clamped to `[0, α]` (where the true
 //! value lies) and the back weight is `α − front` (`= Ψ − ζ`), so both stay non-negative and
 //! `0 ≤ C ≤ α` holds under table and quantisation error. The opacity is therefore exact;
-//! all of the method's error is in the colour.
+//! all of the method's error is in the colour. That holds for the f64 `integrate`; the f32
+//! paths (`integrate_f32` and the batch, whose results are f32) take `1 − e^{−τ}` in f32
+//! ([`alpha_and_transmittance_f32`], within one f32 ulp of 1 of the exact value, under the
+//! f32 result's own rounding).
 //!
 //! **Structure.** `analytic`'s three stages with another stage 2: the split into pieces
 //! and the composition are [`Analytic`]'s (`Analytic::eval_with` per segment,
 //! `Analytic::batch_with` per block of the batch, over `analytic`'s structure of arrays
-//! of pieces); stage 2 is [`PsiTable::weights`]: `α, ζ` from
-//! [`crate::special::alpha_and_transmittance`], the texel coordinates
+//! of pieces); stage 2 is [`PsiTable::weights`] (f64) or [`PsiTable::weights_f32`] (the
+//! f32 paths): `α, ζ` from [`crate::special::alpha_and_transmittance`] or
+//! [`alpha_and_transmittance_f32`], the texel coordinates
 //! ([`PsiTable::coord`]), the bilinear fetch ([`PsiTable::fetch`]) and
 //! [`finish_weights`]. Where the CPU has AVX2 and FMA the batch runs these steps as two
-//! hand-written loops four pieces a register: `τ`, `α` and `ζ` (`alpha_zeta_lanes`, its
-//! constants memory operands from a run-time `LaneConsts`), then the coordinates, the
+//! hand-written loops: `τ`, `α` and `ζ` eight pieces a register (`alpha_zeta_lanes`,
+//! `fastmath::one_minus_exp_lanes`), then four a register the coordinates, the
 //! fetch (each cell's four texels one 16-byte read, widened and transposed) and the
 //! weights (`stage2_lanes`); elsewhere as four portable loops over all pieces of a block: `τ` and
 //! the coordinates; `α` and `ζ`; both branch-free (⌊x⌋ by the 1.5·2^52 trick, the index
@@ -35,11 +39,12 @@
 //! streams (`analytic`: 24.6 M/s).
 
 use crate::analytic::{Analytic, PIECES, Pieces};
+use crate::fastmath::one_minus_exp_f32;
+#[cfg(target_arch = "x86_64")]
+use crate::fastmath::{ExpLanes, one_minus_exp_lanes};
 use crate::methods::precision_bytes;
 use crate::segment::{Rgba, Segment, SegmentMethod};
-use crate::special::{
-    EXPM1_SERIES_DEPTH, PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi,
-};
+use crate::special::{PieceWeights, ROUND_MAGIC, alpha_and_transmittance, floor_small, psi};
 use crate::tables::precision::{hw_u8_cell, lerp_u8, quantize_channel};
 use crate::tables::{Precision, TableError, TableSpec};
 use crate::tf::TransferFunction;
@@ -210,6 +215,29 @@ impl PsiTable {
         let (alpha, zeta) = alpha_and_transmittance(0.5 * (p + q));
         finish_weights(self.lookup(p, q), alpha, zeta)
     }
+
+    /// [`PsiTable::weights`] with the f32 paths' opacity ([`alpha_and_transmittance_f32`]):
+    /// the per-segment f32 path's stage 2, as the batch runs it in its loops.
+    #[inline(always)]
+    pub fn weights_f32(&self, p: f64, q: f64) -> PieceWeights {
+        let (alpha, zeta) = alpha_and_transmittance_f32(0.5 * (p + q));
+        finish_weights(self.lookup(p, q), alpha, zeta)
+    }
+}
+
+/// A piece's `(α, ζ)` on the f32 paths (`integrate_f32` and the batch: what the renderers
+/// and `integrate --render-path` give, whose results are f32): `α = 1 − e^{−τ}` by
+/// [`one_minus_exp_f32`] of `τ` rounded to f32 (4.6e-8 absolute, 1.6e-7 relative for thin
+/// pieces; NaN gives 0), widened, and `ζ = 1 − α` in f64. The f64 `integrate` keeps
+/// [`alpha_and_transmittance`], exact to f64. Eight pieces a register on AVX2
+/// (`alpha_zeta_lanes`) where the f64 pair took four, with a 13-term series and a 12-term
+/// `exp` per lane: issue 10 goal 1, callgrind `STREAM=peer REPS=1 segment_speed partial`
+/// (see ARCHITECTURE.md). The difference to the f64 path is under the f32 result's own
+/// rounding (test `partial_f32_path_against_its_f64_integrate`).
+#[inline(always)]
+pub fn alpha_and_transmittance_f32(tau: f64) -> (f64, f64) {
+    let a = one_minus_exp_f32(tau as f32) as f64;
+    (a, 1.0 - a)
 }
 
 /// The weights from the looked-up `Ψ` and the exact `α`, `ζ`: the front weight `1 − Ψ`
@@ -300,9 +328,21 @@ impl SegmentMethod for Partial {
         self.eval(sf, sb, l)
     }
 
+    /// The f64 method's split, table and composition with the f32 paths' opacity
+    /// ([`alpha_and_transmittance_f32`]), rounded to f32, the colour at most `α`
+    /// ([`colour_at_most_alpha`]); the emulated u8 filtering as
+    /// [`SegmentMethod::integrate`], rounded.
     #[inline]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        self.eval(sf as f64, sb as f64, l as f64).to_f32()
+        let (sf, sb, l) = (sf as f64, sb as f64, l as f64);
+        if self.hw_u8 {
+            return self.eval_hw_u8(sf, sb, l).to_f32();
+        }
+        colour_at_most_alpha(
+            self.pieces
+                .eval_with(sf, sb, l, |p, q| self.table.weights_f32(p, q))
+                .to_f32(),
+        )
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
@@ -333,140 +373,96 @@ impl crate::simd::BatchKernel for PartialKernel<'_> {
             out,
             #[inline(always)]
             |pc, n| stage2(table, pc, &mut sc, n, true),
-        )
+        );
+        colours_at_most_alpha(out);
     }
 }
 
-/// The constants of [`alpha_zeta_lanes`], each in four lanes, read from memory at run
-/// time: as compile-time constants LLVM broadcast each one into a register before its use
-/// (more constants than registers: 25 broadcasts and 15 register moves a vector of four
-/// pieces); read from here, each is a memory operand of its multiply or add.
+/// [`colour_at_most_alpha`] on every result of a batch.
+#[inline(always)]
+fn colours_at_most_alpha(out: &mut [[f32; 4]]) {
+    for o in out.iter_mut() {
+        *o = colour_at_most_alpha(*o);
+    }
+}
+
+/// `[min(r, a), min(g, a), min(b, a), a]` (a NaN channel stays NaN): the f32 paths' last
+/// step. Their pieces' `α` ([`alpha_and_transmittance_f32`]) errs by up to 1.6e-7
+/// relatively, and the colour, their weighted sum, can then exceed the segment's `α` (the
+/// exact `1 − e^{−Στ}` of [`Analytic`]'s composition) by that much where the TF's colour is
+/// near 1: `ptbench stress` found 30 of 30,006 hard-corner segments one f32 ulp above `α`.
+/// Premultiplied colour is at most `α`, so the clamp moves the colour by that ulp, towards
+/// the exact value.
+#[inline(always)]
+fn colour_at_most_alpha(o: [f32; 4]) -> [f32; 4] {
+    let a = o[3];
+    let m = |c: f32| if c > a { a } else { c };
+    [m(o[0]), m(o[1]), m(o[2]), a]
+}
+
+/// The constants of [`stage2_lanes`] and [`alpha_zeta_lanes`], each in four lanes, read
+/// from memory at run time: as compile-time constants LLVM broadcast each one into a
+/// register before its use (more constants than registers: 25 broadcasts and 15 register
+/// moves a vector of four pieces in the f64 `α`/`ζ` loop this crate had); read from here,
+/// each is a memory operand of its multiply or add.
 #[repr(C, align(32))]
 struct LaneConsts {
-    /// `1/n` for `n` in `2..=13`, at `n − 2` (`taylor_one_minus_exp_neg`'s factors).
-    inv_int: [[f64; 4]; 12],
-    /// `1/n!` for `n` in `2..=13`, at `n − 2` (`exp_neg`'s polynomial).
-    inv_fact: [[f64; 4]; 12],
-    /// `exp_neg`'s: 746, log₂e, ln 2's two parts, the rounding constant, and
-    /// `ROUND_MAGIC + 1023`.
-    big: [f64; 4],
-    log2e: [f64; 4],
-    ln2_hi: [f64; 4],
-    ln2_lo: [f64; 4],
+    /// The 1.5·2^52 rounding constant of `floor_small`.
     magic: [f64; 4],
-    magic_bias: [f64; 4],
     one: [f64; 4],
     half: [f64; 4],
-    /// [`EXPM1_SERIES_DEPTH`].
-    thin: [f64; 4],
 }
 
 impl LaneConsts {
     fn new() -> Self {
-        let splat = |v: f64| [v; 4];
-        let mut inv_int = [[0.0; 4]; 12];
-        let mut inv_fact = [[0.0; 4]; 12];
-        let mut fact: u64 = 1;
-        for n in 2..=13usize {
-            inv_int[n - 2] = splat(1.0 / n as f64);
-        }
-        for n in 1..=13u64 {
-            fact *= n;
-            if n >= 2 {
-                inv_fact[n as usize - 2] = splat(1.0 / fact as f64);
-            }
-        }
+        let splat = |x: f64| [x; 4];
         LaneConsts {
-            inv_int,
-            inv_fact,
-            big: splat(746.0),
-            log2e: splat(std::f64::consts::LOG2_E),
-            // fdlibm's split of ln 2, as `exp_neg`'s.
-            ln2_hi: splat(f64::from_bits(0x3fe6_2e42_fee0_0000)),
-            ln2_lo: splat(f64::from_bits(0x3dea_39ef_3579_3c76)),
             magic: splat(ROUND_MAGIC),
-            magic_bias: splat(ROUND_MAGIC + 1023.0),
             one: splat(1.0),
             half: splat(0.5),
-            thin: splat(EXPM1_SERIES_DEPTH),
         }
     }
 }
 
-/// `τ = (p + q)/2` and [`alpha_and_transmittance`] for pieces `0..n4` (`n4` a multiple
-/// of 4, `≤ PIECES`), four a register: `taylor_one_minus_exp_neg` and
-/// [`crate::special::exp_neg`]
-/// both, each lane their operations in their order (no fused multiply-add), selected by
-/// `τ <` [`EXPM1_SERIES_DEPTH`] as `alpha_and_transmittance` selects them; the constants
-/// are [`LaneConsts`]' memory operands (test `alpha_zeta_lanes_equal_alpha_and_transmittance`).
+/// `τ = (p + q)/2` and [`alpha_and_transmittance_f32`] for pieces `0..n8` (`n8` a multiple
+/// of 8, `≤ PIECES`), eight a register: `τ` in f64 four lanes at a time (as the scalar
+/// code), rounded to f32 (`vcvtpd2ps`, round to nearest as `as f32`), `1 − e^{−τ}` by
+/// [`one_minus_exp_lanes`] (each lane [`one_minus_exp_f32`]'s operations), widened
+/// (`vcvtps2pd`, exact) and `ζ = 1 − α` in f64: the scalar function's bits (test
+/// `alpha_zeta_lanes_equal_alpha_and_transmittance_f32`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-fn alpha_zeta_lanes(pc: &mut Pieces, sc: &mut Scratch, n4: usize) {
+fn alpha_zeta_lanes(pc: &mut Pieces, sc: &mut Scratch, n8: usize) {
     use std::arch::x86_64::*;
-    let n4 = n4.min(PIECES);
+    static EXP: ExpLanes = ExpLanes::new();
+    let n8 = n8.min(PIECES);
     let c = &*sc.consts;
     // SAFETY (`ld`, `st`): this function is compiled for `avx2,fma` and runs only where
     // its caller checked the CPU has them, which covers `load4`/`store4`'s AVX contract.
     #[allow(unsafe_code)]
-    let ld = |v: &[f64; 4]| unsafe { crate::simd::load4(v) };
+    let ld = |v: &[f64]| unsafe { crate::simd::load4(v.try_into().expect("4 lanes")) };
     // SAFETY: as for `ld`.
     #[allow(unsafe_code)]
     let st = |v: &mut [f64], x| unsafe { crate::simd::store4(v, x) };
-    let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
     let mut k = 0;
-    while k + 4 <= n4 {
-        let p = ld(pc.p[k..k + 4].try_into().expect("4 lanes"));
-        let q = ld(pc.q[k..k + 4].try_into().expect("4 lanes"));
-        let tau = mul(ld(&c.half), add(p, q));
-        st(&mut pc.tau[k..k + 4], tau);
+    while k + 8 <= n8 {
+        let (h, m) = (k + 4, k + 8);
+        let half = ld(&c.half);
+        let t0 = _mm256_mul_pd(half, _mm256_add_pd(ld(&pc.p[k..h]), ld(&pc.q[k..h])));
+        let t1 = _mm256_mul_pd(half, _mm256_add_pd(ld(&pc.p[h..m]), ld(&pc.q[h..m])));
+        st(&mut pc.tau[k..h], t0);
+        st(&mut pc.tau[h..m], t1);
+        let x = _mm256_set_m128(_mm256_cvtpd_ps(t1), _mm256_cvtpd_ps(t0));
+        let a = one_minus_exp_lanes(x, crate::simd::opaque(&EXP));
+        let a0 = _mm256_cvtps_pd(_mm256_castps256_ps128(a));
+        let a1 = _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(a));
         let one = ld(&c.one);
-        // `taylor_one_minus_exp_neg`: `h = 1 − x·(1/n)·h` from `n = 13` down to 2 (the
-        // first `·h` is by 1, exact), then `x·h`.
-        let mut h = sub(one, mul(tau, ld(&c.inv_int[11])));
-        for m in (0..11).rev() {
-            h = sub(one, mul(mul(tau, ld(&c.inv_int[m])), h));
-        }
-        let thin_a = mul(tau, h);
-        // `exp_neg`, as there (`if x > 746 { 746 } else { x }`: `vminpd` returns its second
-        // operand unless the first is less, so NaN stays).
-        let x = _mm256_min_pd(ld(&c.big), tau);
-        let magic = ld(&c.magic);
-        let nx = _mm256_xor_pd(x, _mm256_set1_pd(-0.0));
-        let kk = sub(add(mul(nx, ld(&c.log2e)), magic), magic);
-        let rh = sub(nx, mul(kk, ld(&c.ln2_hi)));
-        let rl = mul(kk, ld(&c.ln2_lo));
-        let r = sub(rh, rl);
-        let cc = sub(sub(rh, r), rl);
-        let f = &c.inv_fact;
-        let r2 = mul(r, r);
-        let r4 = mul(r2, r2);
-        let r8 = mul(r4, r4);
-        let pair = |a: usize| {
-            // `(f[a] + f[a+1]·r) + (f[a+2] + f[a+3]·r)·r2`, `f[n]` at `n − 2`.
-            let lo = add(ld(&f[a - 2]), mul(ld(&f[a - 1]), r));
-            let hi = add(ld(&f[a]), mul(ld(&f[a + 1]), r));
-            add(lo, mul(hi, r2))
-        };
-        let (q0, q1, q2) = (pair(2), pair(6), pair(10));
-        let poly = add(add(q0, mul(q1, r4)), mul(q2, r8));
-        let hi = add(one, r);
-        let lo = add(sub(one, hi), r);
-        let e = add(hi, add(lo, add(cc, mul(r, add(cc, mul(r, poly))))));
-        let k1 = sub(add(mul(ld(&c.half), kk), magic), magic);
-        let k2 = sub(kk, k1);
-        let bias = ld(&c.magic_bias);
-        let pow2 = |k: __m256d| {
-            _mm256_castsi256_pd(_mm256_slli_epi64::<52>(_mm256_castpd_si256(add(k, bias))))
-        };
-        let z = mul(mul(e, pow2(k1)), pow2(k2));
-        // `alpha_and_transmittance`: thin `(a, 1 − a)`, else `(1 − z, z)`.
-        let thin = _mm256_cmp_pd::<_CMP_LT_OQ>(tau, ld(&c.thin));
-        let alpha = _mm256_blendv_pd(sub(one, z), thin_a, thin);
-        let zeta = _mm256_blendv_pd(z, sub(one, thin_a), thin);
-        st(&mut sc.alpha[k..k + 4], alpha);
-        st(&mut sc.zeta[k..k + 4], zeta);
-        k += 4;
+        st(&mut sc.alpha[k..h], a0);
+        st(&mut sc.alpha[h..m], a1);
+        st(&mut sc.zeta[k..h], _mm256_sub_pd(one, a0));
+        st(&mut sc.zeta[h..m], _mm256_sub_pd(one, a1));
+        k = m;
     }
 }
 
@@ -495,11 +491,12 @@ impl Scratch {
     }
 }
 
-/// Stage 2 of the batch on the first `n` pieces of `pc`: `τ` and [`PsiTable::weights`]'s
+/// Stage 2 of the batch on the first `n` pieces of `pc`: `τ` and [`PsiTable::weights_f32`]'s
 /// steps. Where the CPU has AVX2 and FMA (`vector`, [`crate::simd::avx2_fma`]), two loops
-/// to whole vectors of 4 (the lanes past `n` hold stale, harmless inputs and their results
-/// are never read): `τ`, `α` and `ζ` (vectorised by LLVM), then [`stage2_lanes`], the
-/// coordinates, the fetch and the weights four pieces a register. Else the portable loops:
+/// to whole vectors (the lanes past `n` hold stale, harmless inputs and their results
+/// are never read): `τ`, `α` and `ζ` eight pieces a register ([`alpha_zeta_lanes`]), then
+/// [`stage2_lanes`], the coordinates, the fetch and the weights four pieces a register.
+/// Else the portable loops:
 /// `τ` and the texel coordinates; `α` and `ζ` (both branch-free; apart, because together
 /// the loop held more constants than registers: callgrind `STREAM=peer segment_speed
 /// partial`, spiky 729.7 → 724.9 instructions a segment, with the bound on `n`); the texel
@@ -516,7 +513,7 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector:
         // SAFETY: the CPU has AVX2 and FMA (checked just above).
         #[allow(unsafe_code)]
         unsafe {
-            alpha_zeta_lanes(pc, sc, n4);
+            alpha_zeta_lanes(pc, sc, n.next_multiple_of(8).min(PIECES));
             stage2_lanes(table, pc, sc, n4)
         };
         return;
@@ -530,7 +527,7 @@ fn stage2(table: &PsiTable, pc: &mut Pieces, sc: &mut Scratch, n: usize, vector:
     // Apart from the coordinates: together, the loop held more constants than registers
     // and reloaded them.
     for i in 0..n {
-        (sc.alpha[i], sc.zeta[i]) = alpha_and_transmittance(pc.tau[i]);
+        (sc.alpha[i], sc.zeta[i]) = alpha_and_transmittance_f32(pc.tau[i]);
     }
     for i in 0..n {
         sc.psi[i] = table.fetch(sc.r0[i], sc.fx[i], sc.fy[i]);
@@ -651,20 +648,17 @@ fn stage2_lanes(table: &PsiTable, pc: &mut Pieces, sc: &Scratch, n4: usize) {
             _mm256_blend_pd::<0b1100>(bz, fb),
             _mm256_permute2f128_pd::<0x31>(zf, bz),
         ];
-        let mut flat = [0.0f64; 12];
+        // Straight into the weights (through a buffer and a copy per field: callgrind
+        // `STREAM=peer segment_speed partial` spiky 511.0 → 507.8 a segment).
+        let w: &mut [PieceWeights; 4] = (&mut pc.w[k..k + 4]).try_into().expect("4 lanes");
+        let dst = w.as_mut_ptr().cast::<f64>();
         for (m, o) in out.into_iter().enumerate() {
-            let v: &mut [f64; 4] = (&mut flat[4 * m..4 * m + 4]).try_into().expect("4 lanes");
-            // SAFETY: `v` is 32 writable bytes; unaligned store allowed.
+            // SAFETY: `PieceWeights` is `repr(C)`, three f64 without padding, so `w` is 12
+            // contiguous writable f64 and `dst + 4m` (`m < 3`) starts four of them;
+            // unaligned stores allowed.
             #[allow(unsafe_code)]
             unsafe {
-                _mm256_storeu_pd(v.as_mut_ptr(), o)
-            };
-        }
-        for (l, w) in pc.w[k..k + 4].iter_mut().enumerate() {
-            *w = PieceWeights {
-                front: flat[3 * l],
-                back: flat[3 * l + 1],
-                transmittance: flat[3 * l + 2],
+                _mm256_storeu_pd(dst.add(4 * m), o)
             };
         }
         k += 4;
@@ -681,6 +675,15 @@ mod tests {
     /// weight or axis in the emulation moves it by tens of levels).
     const HW_U8_SEGMENT_MAX: f64 = 5e-3;
     use crate::analytic::tests::{assert_batch_bits, bit_test_tfs};
+
+    /// Worst absolute error of [`alpha_and_transmittance_f32`]'s `α` against the f64 one:
+    /// measured 6.0e-8 (half an f32 ulp of 1 plus `one_minus_exp_f32`'s own 4.6e-8 at most);
+    /// bound one f32 ulp of 1 (2⁻²³ ≈ 1.19e-7). A wrong constant or lane moves it by orders.
+    const F32_ALPHA_ABS: f64 = 1.2e-7;
+    /// Worst relative error of that `α` below `τ = ¼` (thin pieces, where an absolute bound
+    /// says nothing): measured 1.6e-7; bound measured × 1.85 (`one_minus_exp_f32`'s own
+    /// unit-test bound, 3e-7: what it promises, widened to f64 exactly).
+    const F32_ALPHA_REL: f64 = 3e-7;
     use crate::simd::BatchKernel;
 
     /// The batch gives `integrate_f32`'s bits on `analytic`'s test TFs and segments, for
@@ -712,19 +715,25 @@ mod tests {
         }
     }
 
-    /// [`alpha_zeta_lanes`] gives [`alpha_and_transmittance`]'s bits from thin to
-    /// overflowing depths, at the series' threshold, and for ∞ and NaN.
+    /// [`alpha_zeta_lanes`] gives [`alpha_and_transmittance_f32`]'s bits from thin to
+    /// overflowing depths, beside f32's rounding steps and subnormals, and for ∞ and NaN.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn alpha_zeta_lanes_equal_alpha_and_transmittance() {
+    fn alpha_zeta_lanes_equal_alpha_and_transmittance_f32() {
         if !crate::simd::avx2_fma() {
             return;
         }
-        let below = f64::from_bits(EXPM1_SERIES_DEPTH.to_bits() - 1);
-        let mut depths = vec![0.0, 5e-324, 1e-300, 1e-9, 0.1, below, EXPM1_SERIES_DEPTH];
-        depths.extend([0.3, 1.0, 2.5, 37.0, 700.0, 745.9, 746.0, 746.5, 1e300]);
-        depths.extend([f64::MAX, f64::INFINITY, f64::NAN]);
+        let mut depths = vec![0.0, 5e-324, 1e-300, 1e-46, 1e-45, 1e-40, 1e-9, 0.1, 0.25];
+        depths.extend([
+            0.3, 0.34657359, 1.0, 2.5, 37.0, 86.9, 87.0, 87.1, 700.0, 746.5,
+        ]);
+        depths.extend([3.4e38, 3.5e38, 1e300, f64::MAX, f64::INFINITY, f64::NAN]);
         depths.extend((0..2000).map(|i| 1e-6 * 1.013f64.powi(i)));
+        // Halfway between two f32 values (`as f32` and `vcvtpd2ps` both round to even).
+        depths.extend((0..50).map(|i| {
+            let f = 0.01f32 + i as f32 * 0.37;
+            0.5 * (f as f64 + f32::from_bits(f.to_bits() + 1) as f64)
+        }));
         let mut pc = Pieces::boxed();
         let mut sc = Scratch::boxed();
         for chunk in depths.chunks(PIECES) {
@@ -736,13 +745,11 @@ mod tests {
             // SAFETY: the CPU has AVX2 and FMA (checked above).
             #[allow(unsafe_code)]
             unsafe {
-                alpha_zeta_lanes(&mut pc, &mut sc, n.next_multiple_of(4).min(PIECES))
+                alpha_zeta_lanes(&mut pc, &mut sc, n.next_multiple_of(8).min(PIECES))
             };
             for i in 0..n {
                 let tau = 0.5 * (pc.p[i] + pc.q[i]);
-                let (a, z) = alpha_and_transmittance(tau);
-                // A NaN's sign is not kept by LLVM (it folds `−x·c` into `x·(−c)`): NaN
-                // only. The batch tests compare the NaNs that segments give, bit for bit.
+                let (a, z) = alpha_and_transmittance_f32(tau);
                 let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || x.is_nan() && y.is_nan();
                 assert!(same(pc.tau[i], tau), "τ {tau}");
                 assert!(
@@ -753,6 +760,33 @@ mod tests {
                 assert!(same(sc.zeta[i], z), "ζ at τ = {tau}: {} vs {z}", sc.zeta[i]);
             }
         }
+    }
+
+    /// The f32 paths' `(α, ζ)` against the f64 `alpha_and_transmittance` over thin to
+    /// opaque depths: `α` within [`F32_ALPHA_ABS`] absolutely and, below `τ = ¼`, within
+    /// [`F32_ALPHA_REL`] relatively; `α + ζ = 1` to f64 rounding; NaN gives a transparent
+    /// piece.
+    #[test]
+    fn alpha_and_transmittance_f32_accuracy() {
+        let (mut abs, mut rel) = (0.0f64, 0.0f64);
+        let mut tau = 1e-30f64;
+        while tau < 200.0 {
+            let (a, z) = alpha_and_transmittance_f32(tau);
+            let (a64, _) = alpha_and_transmittance(tau);
+            abs = abs.max((a - a64).abs());
+            if tau < 0.25 {
+                rel = rel.max(((a - a64) / a64).abs());
+            }
+            assert!((a + z - 1.0).abs() <= 1e-16, "α + ζ at {tau}");
+            assert!((0.0..=1.0).contains(&a), "α {a} at {tau}");
+            tau *= 1.0009;
+        }
+        eprintln!("alpha_and_transmittance_f32: worst abs {abs:.2e}, rel (τ < 1/4) {rel:.2e}");
+        assert!(abs <= F32_ALPHA_ABS, "abs {abs:e}");
+        assert!(rel <= F32_ALPHA_REL, "rel {rel:e}");
+        assert_eq!(alpha_and_transmittance_f32(f64::NAN), (0.0, 1.0));
+        assert_eq!(alpha_and_transmittance_f32(f64::INFINITY), (1.0, 0.0));
+        assert_eq!(alpha_and_transmittance_f32(0.0), (0.0, 1.0));
     }
 
     /// The batch with the scalar composition (what CPUs without AVX2 run; where they have
@@ -769,7 +803,8 @@ mod tests {
                 let mut sc = Scratch::boxed();
                 m.pieces.batch_with_lanes::<false>(s, o, false, |pc, n| {
                     stage2(&m.table, pc, &mut sc, n, false)
-                })
+                });
+                colours_at_most_alpha(o);
             };
             assert_batch_bits(
                 &tf,

@@ -201,7 +201,10 @@ const INV_FACT: [f64; 14] = {
 /// The weights of one linear piece: `C = κf·front + κb·back`, `α = front + back`, and the
 /// transmittance `ζ = 1 − α` (computed as `exp(−τ)` so it stays exact relatively when
 /// deep).
+/// `repr(C)`: three f64 in this order, no padding, so that a run of them is a run of f64
+/// (`partial`'s AVX2 stage 2 stores four pieces' weights as three 256-bit vectors).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
 pub struct PieceWeights {
     /// `1 − Ψ`: the weight of the front colour.
     pub front: f64,
