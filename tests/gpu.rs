@@ -217,9 +217,16 @@ fn gpu_matches_cpu_per_method_at_f32() {
         stein_texels: 64,
         ..base.clone()
     };
+    // `--stein-filter nearest` (`stein_fetch_nearest.wgsl`), at 64 texels so that the
+    // lookup's change is large (checked below).
+    let stein64n = TableSpec {
+        stein_filter: fits::SteinFilter::Nearest,
+        ..stein64.clone()
+    };
     let cases: &[(&str, &str, &TableSpec)] = &[
         ("stein", "stein", &base),
         ("stein-64-texels", "stein", &stein64),
+        ("stein-64-nearest", "stein", &stein64n),
         ("poly0", "poly0", &base),
         ("poly1", "poly1", &base),
         ("poly2", "poly2", &base),
@@ -250,6 +257,12 @@ fn gpu_matches_cpu_per_method_at_f32() {
     assert!(
         moved > 10.0 * PARITY_MEAN,
         "64 texels moved the CPU image by only {moved:e}: the case shows nothing"
+    );
+    let (moved, ..) = diff(&cpu_image(&stein64n), &cpu_image(&stein64));
+    eprintln!("stein 64 texels nearest against linear on the CPU: mean {moved:.3e}");
+    assert!(
+        moved > 10.0 * PARITY_MEAN,
+        "the nearest lookup moved the CPU image by only {moved:e}: the case shows nothing"
     );
     // The CPU-written fans (f64 classification), the fallback path.
     gpu.set_fan_path(FanPath::Cpu);

@@ -49,6 +49,8 @@ mod segment_partial;
 
 /// Every method inside PT against the ray-cast reference; ordering vs the segment sweep.
 mod pt_methods;
+/// `stein`'s nearest-texel lookup (`--stein-filter nearest`).
+mod stein_filter;
 /// `stein`'s 1D table at other texel counts (`--stein-texels`).
 mod stein_texels;
 

@@ -30,6 +30,7 @@ ROWS="$OUT/rounds.csv"
 } >"$ROWS"
 # name|method|options
 CONFIGS=("stein|stein|" "stein-1024|stein|--stein-texels 1024" "stein-512|stein|--stein-texels 512"
+  "stein-nearest|stein|--stein-filter nearest" "stein-nearest-512|stein|--stein-filter nearest --stein-texels 512"
   "analytic|analytic|" "partial|partial|"
   "preint3d-128x256|preint3d|--table-size 128 --l-slices 256"
   "poly0-lsq-128|poly0|--fit lsq --table-size 128"

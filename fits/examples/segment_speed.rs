@@ -4,6 +4,7 @@
 //! this prints the best of 9 runs (wall clock) and a
 //! speed-of-light row: a kernel that only reads each segment and writes four floats.
 //! `N_SCALAR=64` changes the 2D/3D tables' size (to tell memory from arithmetic cost);
+//! `STEIN_TEXELS=256` and `STEIN_FILTER=nearest` `stein`'s 1D table and its lookup;
 //! `TF=spiky` (or `bluntfin`, `steps`) times a hard TF instead of `smooth`. `REPS=1` runs
 //! each stream once instead of 9 times (for instruction counts: `valgrind --tool=callgrind
 //! --toggle-collect='fits::simd::dispatch_avx2*'`). `STREAM=peer` times issue 10's peer stream
@@ -42,6 +43,12 @@ fn main() {
     let mut spec = TableSpec::default();
     if let Ok(n) = std::env::var("N_SCALAR") {
         spec.n_scalar = n.parse().expect("N_SCALAR: a texel count");
+    }
+    if let Ok(n) = std::env::var("STEIN_TEXELS") {
+        spec.stein_texels = n.parse().expect("STEIN_TEXELS: a power of two");
+    }
+    if let Ok(f) = std::env::var("STEIN_FILTER") {
+        spec.stein_filter = f.parse().expect("STEIN_FILTER: linear or nearest");
     }
     let l_max = spec.l_max as f32;
     let streams = if std::env::var("STREAM").is_ok_and(|s| s == "peer") {

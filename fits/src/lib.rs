@@ -33,5 +33,5 @@ pub use methods::{
     METHODS, Method, MethodDesc, MethodError, MethodKind, MethodVisitor, method_desc,
 };
 pub use segment::{Rgba, Segment, SegmentMethod};
-pub use tables::{Build, Fit, LAxis, Precision, TableSpec};
+pub use tables::{Build, Fit, LAxis, Precision, SteinFilter, TableSpec};
 pub use tf::TransferFunction;

@@ -258,7 +258,9 @@ impl Method {
                         "--stein-texels {why}"
                     ))));
                 }
-                Method::Stein(Stein::with_texels(tf, spec.stein_texels))
+                Method::Stein(
+                    Stein::with_texels(tf, spec.stein_texels).with_filter(spec.stein_filter),
+                )
             }
             MethodKind::Poly(n) => Method::Poly(PolyMethod::build(tf, n as usize, spec)?),
             MethodKind::Preint3d => Method::Preint3d(Preint3dMethod::build(tf, spec)?),

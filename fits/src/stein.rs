@@ -3,12 +3,15 @@
 //!
 //! The TF is sampled once into a 1D table of [`STEIN_SAMPLES`] texels by default (RGB + ρ,
 //! the layout of a 1D RGBA texture; [`Stein::with_texels`] for another power of two,
-//! `--stein-texels`) so the per-segment cost is two linear lookups and one `exp`.
+//! `--stein-texels`) so the per-segment cost is two linear lookups and one `exp`; or two
+//! reads of the nearest texels ([`Stein::with_filter`], `--stein-filter nearest`, as a
+//! NEAREST sampler reads a texture): no fraction to compute, broadcast and multiply.
 
 use wide::f32x4;
 
 use crate::fastmath::one_minus_exp_f32;
 use crate::segment::{Rgba, Segment, SegmentMethod};
+use crate::tables::SteinFilter;
 use crate::tables::rhobar::floor_index;
 use crate::tf::TransferFunction;
 
@@ -66,6 +69,7 @@ pub struct Stein {
     tf: TransferFunction,
     s0: f32,
     inv_ds: f32,
+    filter: SteinFilter,
 }
 
 impl Stein {
@@ -118,7 +122,21 @@ impl Stein {
             tf: tf.clone(),
             s0: lo as f32,
             inv_ds: ((n - 1) as f64 / span) as f32,
+            filter: SteinFilter::Linear,
         }
+    }
+
+    /// With lookups by `filter` (the default [`SteinFilter::Linear`]): the same table,
+    /// read at the nearest texel with [`SteinFilter::Nearest`]. `integrate` (f64, the
+    /// definition from the TF itself) is the same either way.
+    pub fn with_filter(mut self, filter: SteinFilter) -> Self {
+        self.filter = filter;
+        self
+    }
+
+    /// How the table is read.
+    pub fn filter(&self) -> SteinFilter {
+        self.filter
     }
 
     /// Texel offset ([`TexelOffset`]) and fraction of scalar `s` (clamped to the
@@ -131,6 +149,25 @@ impl Stein {
         // saturating float-to-int conversion, so the coordinate loop vectorises.
         let i = floor_index(x) & self.mask;
         (TexelOffset::new(i, self.mask), x - i as i32 as f32)
+    }
+
+    /// The offset of the texel nearest scalar `s` (coordinate as [`Stein::coord`]'s,
+    /// rounded to the nearest integer, ties to even: `x + 1.5·2²³` rounds in the adder, its
+    /// low mantissa bits are the integer; `x ≤ 65535 < 2²²`).
+    #[inline(always)]
+    #[allow(clippy::manual_clamp)] // max/min map NaN to 0; clamp would keep it
+    fn coord_nearest(&self, s: f32) -> TexelOffset {
+        const MAGIC: f32 = 12_582_912.0;
+        let x = ((s - self.s0) * self.inv_ds).max(0.0).min(self.mask as f32);
+        TexelOffset::new((x + MAGIC).to_bits() & 0x003f_ffff, self.mask)
+    }
+
+    /// Stage 2 of the nearest lookups: the sum of the two (halved) texels, their mean
+    /// (lane 3: `ρ̄`), and `τ = l·ρ̄`.
+    #[inline(always)]
+    fn ends_nearest(lut: &[Texel], f: TexelOffset, b: TexelOffset, l: f32) -> (f32x4, f32) {
+        let mean = f32x4::from(texel_at(lut, f).v) + f32x4::from(texel_at(lut, b).v);
+        (mean, l * mean.to_array()[3])
     }
 
     /// r, g, b, ρ at the texel at byte offset `off` (see [`TexelOffset`]) plus
@@ -176,6 +213,17 @@ impl Stein {
     /// hence its bits.
     #[inline(always)]
     fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
+        // The filter chosen once a batch: one loop per filter (a choice per block cost the
+        // linear loop 0.4 instructions a segment, LLVM laying out both in one function).
+        match self.filter {
+            SteinFilter::Linear => self.batch_for::<false>(segs, out),
+            SteinFilter::Nearest => self.batch_for::<true>(segs, out),
+        }
+    }
+
+    /// [`Stein::batch`] for one filter.
+    #[inline(always)]
+    fn batch_for<const NEAREST: bool>(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         // Stage 4 two segments a 256-bit register where the CPU has AVX2 (checked once per
         // batch: the checked flag is what makes `finish_pair`'s call sound).
         let pairs = crate::simd::avx2_fma();
@@ -191,18 +239,19 @@ impl Stein {
             segs,
             out,
             #[inline(always)]
-            |s, o| self.block(s, o, &mut scratch, pairs),
+            |s, o| self.block::<NEAREST>(s, o, &mut scratch, pairs),
             #[inline(always)]
             |s| self.integrate_f32(s.sf, s.sb, s.l),
         );
     }
 
     /// One block of [`CHUNK`] segments through the stages (fixed trip counts, so the
-    /// loops carry no per-segment iterator bookkeeping).
+    /// loops carry no per-segment iterator bookkeeping); `NEAREST`: stages 1 and 2 of the
+    /// nearest lookups ([`Stein::coord_nearest`], [`Stein::ends_nearest`]).
     // Indexed loops on purpose: several arrays per segment index, constant trip counts.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn block(
+    fn block<const NEAREST: bool>(
         &self,
         sc: &[Segment; CHUNK],
         oc: &mut [[f32; 4]; CHUNK],
@@ -211,19 +260,32 @@ impl Stein {
     ) {
         // Hoisted: the compiler reloaded the table pointer for every segment.
         let lut: &[Texel] = &self.lut;
-        for k in 0..CHUNK {
-            (w.i_f[k], w.f_f[k]) = self.coord(sc[k].sf);
-            (w.i_b[k], w.f_b[k]) = self.coord(sc[k].sb);
-            // Reading every field of the segment lets the loop vectorise without a scalar
-            // epilogue (an interleaved group with a gap needs one).
-            w.tau[k] = sc[k].l;
-        }
-        // Unrolled by four: the body is short enough that the loop counter was a tenth of
-        // the instructions (a plain range: `step_by` kept a counter of its own).
-        for j in 0..CHUNK / 4 {
-            for k in [4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3] {
-                let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
-                (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
+        if NEAREST {
+            for k in 0..CHUNK {
+                w.i_f[k] = self.coord_nearest(sc[k].sf);
+                w.i_b[k] = self.coord_nearest(sc[k].sb);
+                w.tau[k] = sc[k].l;
+            }
+            for j in 0..CHUNK / 4 {
+                for k in [4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3] {
+                    (w.sum[k], w.tau[k]) = Self::ends_nearest(lut, w.i_f[k], w.i_b[k], w.tau[k]);
+                }
+            }
+        } else {
+            for k in 0..CHUNK {
+                (w.i_f[k], w.f_f[k]) = self.coord(sc[k].sf);
+                (w.i_b[k], w.f_b[k]) = self.coord(sc[k].sb);
+                // Reading every field of the segment lets the loop vectorise without a
+                // scalar epilogue (an interleaved group with a gap needs one).
+                w.tau[k] = sc[k].l;
+            }
+            // Unrolled by four: the body is short enough that the loop counter was a tenth
+            // of the instructions (a plain range: `step_by` kept a counter of its own).
+            for j in 0..CHUNK / 4 {
+                for k in [4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3] {
+                    let (f, b) = ((w.i_f[k], w.f_f[k]), (w.i_b[k], w.f_b[k]));
+                    (w.sum[k], w.tau[k]) = Self::ends(lut, f, b, w.tau[k]);
+                }
             }
         }
         for t in w.tau.iter_mut() {
@@ -357,7 +419,12 @@ impl SegmentMethod for Stein {
 
     #[inline(always)]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
-        let (sum, tau) = Self::ends(&self.lut, self.coord(sf), self.coord(sb), l);
+        let (sum, tau) = match self.filter {
+            SteinFilter::Linear => Self::ends(&self.lut, self.coord(sf), self.coord(sb), l),
+            SteinFilter::Nearest => {
+                Self::ends_nearest(&self.lut, self.coord_nearest(sf), self.coord_nearest(sb), l)
+            }
+        };
         finish(sum, one_minus_exp_f32(tau))
     }
 

@@ -116,6 +116,12 @@ fn options_of(r: &Row) -> String {
         if r.table_size > 0 && r.table_size != fits::stein::STEIN_SAMPLES {
             s.push_str(&format!(" --stein-texels {}", r.table_size));
         }
+        // Its label names a filter other than the default (`stein-nearest`).
+        for f in fits::SteinFilter::ALL {
+            if *f != fits::SteinFilter::Linear && r.label.ends_with(&format!("-{}", f.name())) {
+                s.push_str(&format!(" --stein-filter {}", f.name()));
+            }
+        }
     } else if r.table_size > 0 && r.method != "partial" && r.method != "adaptive" {
         s.push_str(&format!(" --table-size {}", r.table_size));
     }
@@ -201,7 +207,18 @@ fn quick_sweep(
             cases.push((Case { desc, spec }, label));
         };
         match desc.kind {
-            MethodKind::Stein | MethodKind::Analytic => push(base, String::new()),
+            MethodKind::Analytic => push(base, String::new()),
+            MethodKind::Stein => {
+                for stein_filter in fits::SteinFilter::ALL.iter().copied() {
+                    push(
+                        TableSpec {
+                            stein_filter,
+                            ..base.clone()
+                        },
+                        String::new(),
+                    );
+                }
+            }
             MethodKind::Partial | MethodKind::Adaptive => {
                 for &precision in precs {
                     push(

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail, ensure};
 use clap::Args;
-use fits::{Fit, Method, Precision, SegmentMethod, method_desc};
+use fits::{Fit, Method, Precision, SegmentMethod, TableSpec, method_desc};
 
 use crate::options::{TableArgs, TfArgs, parse_enum};
 
@@ -117,6 +117,37 @@ pub fn time_method(m: &Method, segs: &[fits::Segment]) -> Throughput {
         threads: rayon::current_num_threads(),
         runs,
     }
+}
+
+/// Where `stein` is given a 1D table other than the default but the output is its f64
+/// `integrate` (the definition from the TF itself, no table): a note that the table options
+/// change only the render path, and the flag that writes it. `None` otherwise.
+pub fn stein_table_note(
+    desc: &fits::MethodDesc,
+    spec: &TableSpec,
+    render_path: bool,
+) -> Option<String> {
+    let d = TableSpec::default();
+    if render_path || !matches!(desc.kind, fits::MethodKind::Stein) {
+        return None;
+    }
+    let opts: Vec<String> = [
+        (spec.stein_texels != d.stein_texels)
+            .then(|| format!("--stein-texels {}", spec.stein_texels)),
+        (spec.stein_filter != d.stein_filter)
+            .then(|| format!("--stein-filter {}", spec.stein_filter.name())),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    (!opts.is_empty()).then(|| {
+        format!(
+            "note: {} change only stein's 1D table, which the output does not read: stein's f64 \
+             integrate is its formula on the TF itself; give --render-path to write what the \
+             table gives (what --timing times and the renderers use)",
+            opts.join(" and ")
+        )
+    })
 }
 
 /// The segments `(Sf, Sb, l)` rounded to f32: what `--timing` times and `--render-path`
@@ -239,6 +270,9 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         let desc = method_desc(name)?;
         let mut spec = a.table.spec(a.fit, a.precision)?;
         if let Some(n) = crate::options::unused_options_note(desc, &spec) {
+            eprintln!("{n}");
+        }
+        if let Some(n) = stein_table_note(desc, &spec, a.render_path) {
             eprintln!("{n}");
         }
         if desc.uses_tables() {

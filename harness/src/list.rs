@@ -42,7 +42,7 @@ pub fn list_text() -> String {
         // Why a table-backed method takes no table options.
         let opts = if m.kind == fits::MethodKind::Stein {
             format!(
-                "{opts} [--stein-texels; no --precision: its 1D table is the TF itself, {} f32 texels by default, not a table of the integral]",
+                "{opts} [--stein-texels --stein-filter; no --precision: its 1D table is the TF itself, {} f32 texels by default, read linearly, not a table of the integral]",
                 fits::stein::STEIN_SAMPLES
             )
         } else {
@@ -81,6 +81,14 @@ pub fn list_text() -> String {
     );
     for a in LAxis::ALL {
         let _ = writeln!(o, "  {:<14} {}", a.name(), a.about());
+    }
+    let _ = writeln!(
+        o,
+        "stein lookups (--stein-filter, stein only; default {}):",
+        spec.stein_filter
+    );
+    for f in fits::SteinFilter::ALL {
+        let _ = writeln!(o, "  {:<14} {}", f.name(), f.about());
     }
     let _ = writeln!(
         o,

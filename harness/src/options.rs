@@ -2,7 +2,7 @@
 //! options of SPEC §2.
 
 use clap::Args;
-use fits::{Build, Fit, LAxis, Precision, TableSpec, TransferFunction};
+use fits::{Build, Fit, LAxis, Precision, SteinFilter, TableSpec, TransferFunction};
 
 /// `--tf` and `--extinction-scale`.
 #[derive(Args, Clone, Debug)]
@@ -85,14 +85,23 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
         }
     }
     // Said apart: the reasons below are about the method's own tables.
-    let stein_only = (spec.stein_texels != d.stein_texels
-        && !matches!(desc.kind, fits::MethodKind::Stein))
-    .then(|| {
-        format!(
-            "note: {} does not use --stein-texels {}: only stein has a 1D table of the TF",
-            desc.name, spec.stein_texels
-        )
-    });
+    let stein_opts: Vec<String> = [
+        (spec.stein_texels != d.stein_texels)
+            .then(|| format!("--stein-texels {}", spec.stein_texels)),
+        (spec.stein_filter != d.stein_filter)
+            .then(|| format!("--stein-filter {}", spec.stein_filter.name())),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let stein_only = (!stein_opts.is_empty() && !matches!(desc.kind, fits::MethodKind::Stein))
+        .then(|| {
+            format!(
+                "note: {} does not use {}: only stein has a 1D table of the TF",
+                desc.name,
+                stein_opts.join(", ")
+            )
+        });
     if unused.is_empty() {
         return stein_only;
     }
@@ -182,6 +191,10 @@ pub struct TableArgs {
     /// L1-resident table, the TF's spikes narrower than a few texels clipped).
     #[arg(long, allow_hyphen_values = true, default_value_t = TableSpec::default().stein_texels, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
     pub stein_texels: usize,
+    /// How `stein` reads its 1D table: linear | nearest (the texel nearest each end, as a
+    /// NEAREST sampler: one read an end, no interpolation).
+    #[arg(long, default_value = "linear", value_parser = parse_enum::<SteinFilter>)]
+    pub stein_filter: SteinFilter,
 }
 
 impl TableArgs {
@@ -229,6 +242,7 @@ impl TableArgs {
             blend_steps: self.blend_steps,
             normalize: !self.no_normalize,
             stein_texels: self.stein_texels,
+            stein_filter: self.stein_filter,
         })
     }
 }
@@ -285,6 +299,10 @@ pub fn label(desc: &fits::MethodDesc, spec: &TableSpec) -> String {
     if desc.uses_build() && spec.build != Build::Direct {
         s.push('-');
         s.push_str(spec.build.name());
+    }
+    if matches!(desc.kind, fits::MethodKind::Stein) && spec.stein_filter != SteinFilter::Linear {
+        s.push('-');
+        s.push_str(spec.stein_filter.name());
     }
     s
 }

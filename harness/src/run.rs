@@ -321,5 +321,6 @@ pub fn default_table_args() -> TableArgs {
         blend_steps: d.blend_steps,
         no_normalize: !d.normalize,
         stein_texels: d.stein_texels,
+        stein_filter: d.stein_filter,
     }
 }

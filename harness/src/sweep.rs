@@ -649,7 +649,7 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
     let dir = a.out_dir.join(sanitize(&tf.name));
     let csv_path = dir.join("segments.csv");
     let options = format!(
-        "tf={} samples={} seed={} l_max={} table_size={} l_slices={} l_axis={} build={} blend_steps={} normalize={} stein_texels={} fits={:?} precisions={:?} methods={:?}",
+        "tf={} samples={} seed={} l_max={} table_size={} l_slices={} l_axis={} build={} blend_steps={} normalize={} stein_texels={} stein_filter={} fits={:?} precisions={:?} methods={:?}",
         tf.name,
         a.samples,
         a.seed,
@@ -661,6 +661,7 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
         a.table.blend_steps,
         !a.table.no_normalize,
         a.table.stein_texels,
+        a.table.stein_filter,
         a.fits.iter().map(|f| f.name()).collect::<Vec<_>>(),
         a.precisions.iter().map(|p| p.name()).collect::<Vec<_>>(),
         a.methods

@@ -24,7 +24,7 @@ pub use slices::{
     BuildReport, GPU_BUILD_NEEDS_DEVICE, SliceCacheCounters, SliceError, Slices, build_slices,
     cold, compare_to_direct, slice_cache_counters,
 };
-pub use spec::{Build, Fit, LAxis, Precision, TableSpec};
+pub use spec::{Build, Fit, LAxis, Precision, SteinFilter, TableSpec};
 
 /// Entries of the 1D `1 − exp(−x)` table.
 pub const EXP_TABLE_SIZE: usize = 4096;

@@ -90,6 +90,17 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// How `stein` reads its 1D table of the TF (`--stein-filter`): as a 1D texture is
+    /// sampled, linearly or at the nearest texel.
+    SteinFilter {
+        /// `v_i + f·(v_{i+1} − v_i)` at the texel coordinate (a LINEAR sampler).
+        Linear = "linear": "linear interpolation between the two texels around each end (a LINEAR sampler)",
+        /// The texel nearest the coordinate (a NEAREST sampler): no fraction, one read an end.
+        Nearest = "nearest": "the texel nearest each end (a NEAREST sampler): one read an end, no interpolation; errs by up to half a texel's step of the TF",
+    }
+}
+
 /// Everything a table method needs besides the TF.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TableSpec {
@@ -115,6 +126,8 @@ pub struct TableSpec {
     /// Texels of `stein`'s 1D table of the TF (a power of two in
     /// [`crate::stein::STEIN_TEXELS`]; only `stein` reads it).
     pub stein_texels: usize,
+    /// How `stein` reads its 1D table (only `stein` reads it).
+    pub stein_filter: SteinFilter,
 }
 
 impl Default for TableSpec {
@@ -132,6 +145,7 @@ impl Default for TableSpec {
             blend_steps: 16,
             normalize: true,
             stein_texels: crate::stein::STEIN_SAMPLES,
+            stein_filter: SteinFilter::Linear,
         }
     }
 }

@@ -1098,6 +1098,7 @@ fn read_buffer(device: &wgpu::Device, buf: &wgpu::Buffer) -> Result<Vec<u8>, Gpu
 
 fn shader_of(m: &Method, filter: Filter) -> Result<ShaderKind, GpuError> {
     Ok(match m {
+        Method::Stein(m) if m.filter() == fits::SteinFilter::Nearest => ShaderKind::SteinNearest,
         Method::Stein(_) if filter == Filter::Hardware => ShaderKind::SteinHw,
         Method::Stein(_) => ShaderKind::Stein,
         Method::Poly(_) if filter == Filter::Hardware => ShaderKind::PolyHw,

@@ -20,6 +20,9 @@ pub enum ShaderKind {
     Stein,
     /// `stein.wgsl` with the 1D table (an `n × 1` 2D texture) filtered by the sampler.
     SteinHw,
+    /// `stein.wgsl` reading the nearest texel (`--stein-filter nearest`; under either
+    /// `--gpu-filter`: a nearest read has nothing to filter).
+    SteinNearest,
     /// `poly.wgsl` (any order), filtered in the shader with the CPU's weights.
     Poly,
     /// `poly.wgsl` filtered by the sampler (hardware linear filtering).
@@ -44,7 +47,9 @@ impl ShaderKind {
     /// The method's WGSL.
     pub fn source(self) -> &'static str {
         match self {
-            ShaderKind::Stein | ShaderKind::SteinHw => include_str!("shaders/stein.wgsl"),
+            ShaderKind::Stein | ShaderKind::SteinHw | ShaderKind::SteinNearest => {
+                include_str!("shaders/stein.wgsl")
+            }
             ShaderKind::Poly | ShaderKind::PolyHw => include_str!("shaders/poly.wgsl"),
             ShaderKind::Preint3d | ShaderKind::Preint3dHw => {
                 include_str!("shaders/preint3d.wgsl")
@@ -94,6 +99,7 @@ impl ShaderKind {
             }
             ShaderKind::Stein => include_str!("shaders/stein_fetch_shader.wgsl").into(),
             ShaderKind::SteinHw => include_str!("shaders/stein_fetch_hardware.wgsl").into(),
+            ShaderKind::SteinNearest => include_str!("shaders/stein_fetch_nearest.wgsl").into(),
             ShaderKind::Poly => include_str!("shaders/poly_fetch_shader.wgsl").into(),
             ShaderKind::PolyHw => include_str!("shaders/poly_fetch_hardware.wgsl").into(),
             ShaderKind::Preint3d => include_str!("shaders/preint3d_fetch_shader.wgsl").into(),
@@ -116,7 +122,7 @@ impl ShaderKind {
     fn textures(self) -> &'static [wgpu::TextureViewDimension] {
         use wgpu::TextureViewDimension as D;
         match self {
-            ShaderKind::Stein => &[D::D1],
+            ShaderKind::Stein | ShaderKind::SteinNearest => &[D::D1],
             ShaderKind::SteinHw => &[D::D2],
             ShaderKind::Poly => &[D::D2Array, D::D1],
             ShaderKind::PolyHw => &[D::D2Array, D::D2],
@@ -552,7 +558,10 @@ pub fn upload(
     };
     let mut bytes = 0u64;
     let uniform: Vec<u8> = match (kind, method) {
-        (ShaderKind::Stein | ShaderKind::SteinHw, Some(Method::Stein(m))) => {
+        (
+            ShaderKind::Stein | ShaderKind::SteinHw | ShaderKind::SteinNearest,
+            Some(Method::Stein(m)),
+        ) => {
             let texels = m.texels();
             let n = texels.len() as u32;
             let data: &[u8] = bytemuck::cast_slice(&texels);

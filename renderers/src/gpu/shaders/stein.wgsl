@@ -14,7 +14,8 @@ struct SteinParams {
 @group(1) @binding(0) var<uniform> P: SteinParams;
 // The table and `stein_fetch(s)`, its linear lookup at scalar s, are prepended:
 // `stein_fetch_shader.wgsl` (textureLoad and the CPU's fraction, the default) or
-// `stein_fetch_hardware.wgsl` (the sampler's linear filtering, `--gpu-filter hardware`).
+// `stein_fetch_hardware.wgsl` (the sampler's linear filtering, `--gpu-filter hardware`), or
+// `stein_fetch_nearest.wgsl` (the nearest texel, `--stein-filter nearest`).
 
 fn integrate(sf: f32, sb: f32, l: f32) -> vec4<f32> {
     let sum = stein_fetch(sf) + stein_fetch(sb);
