@@ -202,6 +202,20 @@ fn the_option_reaches_stein_is_named_unused_elsewhere_and_refuses_unknown_values
         harness::integrate::stein_table_note(desc("stein"), &TableSpec::default(), false),
         None
     );
+    // `--gpu-filter hardware` has nothing to filter in a nearest read, and says so.
+    use harness::render_device::GpuFilterArg;
+    let note = harness::render_cmd::gpu_filter_note(
+        GpuFilterArg::Hardware,
+        &stein(64, SteinFilter::Nearest),
+    )
+    .unwrap();
+    assert!(note.contains("--stein-filter nearest"), "{note}");
+    for (f, m) in [
+        (GpuFilterArg::Hardware, stein(64, SteinFilter::Linear)),
+        (GpuFilterArg::Shader, stein(64, SteinFilter::Nearest)),
+    ] {
+        assert_eq!(harness::render_cmd::gpu_filter_note(f, &m), None);
+    }
     let e = Cli::try_parse_from(["ptbench", "segments", "--stein-filter", "cubic"])
         .unwrap_err()
         .to_string();

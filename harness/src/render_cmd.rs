@@ -246,6 +246,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     if let Some(note) = dev.build_note() {
         println!("{note}");
     }
+    if let Some(note) = gpu_filter_note(a.gpu_filter, &method) {
+        println!("{note}");
+    }
     let shading = match desc.kind {
         MethodKind::VertexLinear => Shading::VertexLinear(&method),
         _ => Shading::Segment(&method),
@@ -406,4 +409,15 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// What `--gpu-filter hardware` leaves as it is for `method`, if anything: `stein` read at
+/// the nearest texel (`--stein-filter nearest`), which has nothing to filter.
+pub fn gpu_filter_note(filter: GpuFilterArg, method: &Method) -> Option<String> {
+    let nearest = matches!(method, Method::Stein(m) if m.filter() == fits::SteinFilter::Nearest);
+    (filter == GpuFilterArg::Hardware && nearest).then(|| {
+        "note: --gpu-filter hardware leaves stein --stein-filter nearest as it is: a nearest \
+         read has nothing to filter (the GPU reads the texel, as the CPU does)"
+            .to_string()
+    })
 }
