@@ -135,9 +135,9 @@ const LANE_CELLS: usize = 256;
 const _: () = assert!(PIECES <= LANE_CELLS);
 
 /// A [`Cell`]'s `κ` as `k0 + dk·(s − s0)` in four-lane rows, for
-/// `Analytic::compose_lanes`: lanes 0–2 [`Cell::kappa`]'s operands, `k0`'s lane 3 the
-/// cell's `s0` (unused since stage 1 stores the pieces' ends relative to it; `dk`'s lane 3
-/// zero; the lane-3 results are never read). 64 bytes.
+/// `Analytic::compose_lanes`: lanes 0–2 [`Cell::kappa`]'s operands, lane 3 the constant 1
+/// (`k0` 1, `dk` 0), so that lane 3 composes the pieces' opacities `front + back` as the
+/// others their colours ([`ALPHA_COMPOSED`]; read only there). 64 bytes.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 struct LaneCell {
@@ -262,7 +262,7 @@ impl Analytic {
         let mut lanes = Box::new([LaneCell::default(); LANE_CELLS]);
         for (l, c) in lanes.iter_mut().zip(&cells) {
             *l = LaneCell {
-                k0: [c.k0[0], c.k0[1], c.k0[2], c.s0],
+                k0: [c.k0[0], c.k0[1], c.k0[2], 1.0],
                 dk: [c.dk[0], c.dk[1], c.dk[2], 0.0],
             };
         }
@@ -333,6 +333,19 @@ impl Analytic {
         l: f64,
         weights: impl Fn(f64, f64) -> PieceWeights,
     ) -> Rgba {
+        self.eval_with_alpha::<ALPHA_FINISH>(sf, sb, l, weights)
+    }
+
+    /// [`Analytic::eval_with`] with the opacity of `ALPHA` ([`ALPHA_FINISH`] or
+    /// [`ALPHA_COMPOSED`]: what [`Analytic::batch_with`] gives with the same `ALPHA`).
+    #[inline(always)]
+    pub(crate) fn eval_with_alpha<const ALPHA: u8>(
+        &self,
+        sf: f64,
+        sb: f64,
+        l: f64,
+        weights: impl Fn(f64, f64) -> PieceWeights,
+    ) -> Rgba {
         let mut acc = Acc::new();
         let mut last = (PieceWeights::default(), 0, 0.0, 0.0);
         match self.split(sf, sb, l, &mut Scan, |cell, d0, d1, p, q| {
@@ -341,7 +354,12 @@ impl Analytic {
             last = (w, cell, d0, p);
         }) {
             Kind::Zero => Rgba::ZERO,
+            Kind::Constant if ALPHA == ALPHA_COMPOSED => {
+                let (c, a) = constant_colour(last.0, &self.cells[last.1], last.2);
+                Rgba::new(c[0], c[1], c[2], a)
+            }
             Kind::Constant => constant_rgba(last.0, &self.cells[last.1], last.2, last.3),
+            Kind::Pieces if ALPHA == ALPHA_COMPOSED => acc.finish_composed(),
             Kind::Pieces => acc.finish(),
         }
     }
@@ -569,6 +587,9 @@ struct Acc {
     trans: f64,
     tau: f64,
     c: [f64; 3],
+    /// `Σ T·(front + back)`: the pieces' opacities composed front to back, as the colour
+    /// ([`Acc::finish_composed`]).
+    a: f64,
 }
 
 impl Acc {
@@ -578,6 +599,7 @@ impl Acc {
             trans: 1.0,
             tau: 0.0,
             c: [0.0; 3],
+            a: 0.0,
         }
     }
 
@@ -589,6 +611,8 @@ impl Acc {
         for ch in 0..3 {
             self.c[ch] += self.trans * (kf[ch] * w.front + kb[ch] * w.back);
         }
+        // `compose_lanes`' lane 3 (`κ = 1`: `1·front + 1·back` is this sum exactly).
+        self.a += self.trans * (w.front + w.back);
         self.trans *= w.transmittance;
         self.tau += tau;
     }
@@ -603,6 +627,14 @@ impl Acc {
             1.0 - self.trans
         };
         Rgba::new(self.c[0], self.c[1], self.c[2], alpha)
+    }
+
+    /// The RGBA of a [`Kind::Pieces`] segment with the composed opacity `Σ T·α_piece`
+    /// ([`ALPHA_COMPOSED`]): the colour's own sum with `κ = 1`, so `C ≤ α` holds by the
+    /// monotonicity of rounding where `κ ≤ 1`.
+    #[inline(always)]
+    fn finish_composed(&self) -> Rgba {
+        Rgba::new(self.c[0], self.c[1], self.c[2], self.a)
     }
 
     /// [`Acc::finish`]'s parts: colour, total depth and transmittance (its `α` is
@@ -803,6 +835,17 @@ const BLOCK: usize = 64;
 /// (at most one more than the knots) might not fit. About 25 KiB of scratch, in L1.
 pub(crate) const PIECES: usize = 160;
 
+/// The staged batch's opacity ([`Analytic::batch_with`]'s `ALPHA`): each segment's
+/// `1 − e^{−Στ}` when finished ([`Acc::finish`]: the series while thin, else `1 − T`).
+pub(crate) const ALPHA_FINISH: u8 = 0;
+/// [`ALPHA_FINISH`]'s opacity, every segment's in one vector loop after the composition
+/// ([`Analytic::stage3_vector_alpha`]; `analytic`'s batches).
+pub(crate) const ALPHA_VECTOR: u8 = 1;
+/// The pieces' opacities composed front to back as the colour, `Σ T·(front + back)`
+/// ([`Acc::finish_composed`]; a constant segment's `front + back`): no `Στ`, no series;
+/// `partial`'s f32 paths, whose pieces' `α` are f32-accurate anyway.
+pub(crate) const ALPHA_COMPOSED: u8 = 2;
+
 // The padded loops (`stage2`'s series, `stage3_vector_alpha`'s opacities) run to whole
 // vectors of 4.
 const _: () = assert!(PIECES.is_multiple_of(4) && BLOCK.is_multiple_of(4));
@@ -963,20 +1006,20 @@ impl Analytic {
     /// piece and per segment are those of [`Analytic::eval_with`] with the same weights,
     /// hence its bits. Needs `knots.len() < PIECES`.
     #[inline(always)]
-    pub(crate) fn batch_with<const VECTOR_ALPHA: bool>(
+    pub(crate) fn batch_with<const ALPHA: u8>(
         &self,
         segs: &[Segment],
         out: &mut [[f32; 4]],
         stage2: impl FnMut(&mut Pieces, usize),
     ) {
-        self.batch_with_lanes::<VECTOR_ALPHA>(segs, out, crate::simd::avx2_fma(), stage2)
+        self.batch_with_lanes::<ALPHA>(segs, out, crate::simd::avx2_fma(), stage2)
     }
 
     /// [`Analytic::batch_with`], composing with [`Analytic::compose_lanes`] if `lanes`
     /// (which must be false where the CPU lacks AVX2 or FMA), else with [`Acc`] per piece
     /// (the tests run both).
     #[inline(always)]
-    pub(crate) fn batch_with_lanes<const VECTOR_ALPHA: bool>(
+    pub(crate) fn batch_with_lanes<const ALPHA: u8>(
         &self,
         segs: &[Segment],
         out: &mut [[f32; 4]],
@@ -985,7 +1028,7 @@ impl Analytic {
     ) {
         assert_eq!(segs.len(), out.len(), "integrate_batch: length mismatch");
         let lanes = lanes && crate::simd::avx2_fma();
-        self.staged::<VECTOR_ALPHA>(
+        self.staged::<ALPHA>(
             &mut Pieces::boxed(),
             &mut Scan,
             lanes,
@@ -1010,7 +1053,7 @@ impl Analytic {
     // two strategies: grouping them in a struct would only rename them.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn staged<const VECTOR_ALPHA: bool>(
+    fn staged<const ALPHA: u8>(
         &self,
         sc: &mut Pieces,
         counts: &mut impl KnotCounts,
@@ -1059,10 +1102,12 @@ impl Analytic {
                 nseg += 1;
             }
             stage2(sc, n);
-            if VECTOR_ALPHA {
-                self.stage3_vector_alpha(sc, nseg, lanes, |j, c| output(done + j, c));
-            } else {
-                self.stage3(sc, nseg, lanes, |j, c| output(done + j, c));
+            match ALPHA {
+                ALPHA_VECTOR => {
+                    self.stage3_vector_alpha(sc, nseg, lanes, |j, c| output(done + j, c))
+                }
+                ALPHA_COMPOSED => self.stage3::<true>(sc, nseg, lanes, |j, c| output(done + j, c)),
+                _ => self.stage3::<false>(sc, nseg, lanes, |j, c| output(done + j, c)),
             }
             done += nseg;
         }
@@ -1072,16 +1117,29 @@ impl Analytic {
     /// (`Acc::finish`, [`constant_rgba`]: the opacity's branch is taken per segment).
     /// `partial` uses it: 1.2 % fewer instructions than [`Analytic::stage3_vector_alpha`]
     /// there, `analytic` 0.9 % more (callgrind, `REPS=1 segment_speed` on `spiky`).
+    /// `COMPOSED`: the opacity of [`ALPHA_COMPOSED`].
     #[inline(always)]
-    fn stage3(&self, sc: &Pieces, nseg: usize, lanes: bool, mut output: impl FnMut(usize, Rgba)) {
+    fn stage3<const COMPOSED: bool>(
+        &self,
+        sc: &Pieces,
+        nseg: usize,
+        lanes: bool,
+        mut output: impl FnMut(usize, Rgba),
+    ) {
         let mut i = 0usize;
         for j in 0..nseg {
             let end = sc.end[j] as usize;
             let c = match sc.kind[j] {
                 Kind::Zero => Rgba::ZERO,
+                Kind::Constant if COMPOSED => {
+                    let (c, a) =
+                        constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i]);
+                    Rgba::new(c[0], c[1], c[2], a)
+                }
                 Kind::Constant => {
                     constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i], sc.p[i])
                 }
+                Kind::Pieces if COMPOSED => self.compose(sc, i, end, lanes).finish_composed(),
                 Kind::Pieces => self.compose(sc, i, end, lanes).finish(),
             };
             output(j, c);
@@ -1211,6 +1269,7 @@ impl Analytic {
             trans,
             tau,
             c: [out[0], out[1], out[2]],
+            a: out[3],
         }
     }
 
@@ -1223,7 +1282,7 @@ impl Analytic {
     fn batch_f64(&self, segs: &[[f64; 3]], out: &mut [Rgba], pc: &mut Pieces, sc: &mut Scratch) {
         // The scalar composition: these segments have about one piece each, where the
         // lanes' set-up cost more than they saved (`f64_batch`: 342.2 M → 350.9 M).
-        self.staged::<true>(
+        self.staged::<ALPHA_VECTOR>(
             pc,
             &mut Hinted(0),
             false,
@@ -1241,7 +1300,7 @@ impl Analytic {
     #[inline(always)]
     fn batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         let mut sc = Scratch::boxed();
-        self.batch_with::<true>(
+        self.batch_with::<ALPHA_VECTOR>(
             segs,
             out,
             #[inline(always)]
@@ -1586,7 +1645,7 @@ pub(crate) mod tests {
             let m = Analytic::new(&tf);
             let scalar = |s: &[Segment], o: &mut [[f32; 4]]| {
                 let mut sc = Scratch::boxed();
-                m.batch_with_lanes::<true>(s, o, false, |pc, n| stage2(pc, &mut sc, n))
+                m.batch_with_lanes::<ALPHA_VECTOR>(s, o, false, |pc, n| stage2(pc, &mut sc, n))
             };
             assert_batch_bits(
                 &tf,

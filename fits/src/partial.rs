@@ -15,9 +15,11 @@
 //! value lies) and the back weight is `α − front` (`= Ψ − ζ`), so both stay non-negative and
 //! `0 ≤ C ≤ α` holds under table and quantisation error. The opacity is therefore exact;
 //! all of the method's error is in the colour. That holds for the f64 `integrate`; the f32
-//! paths (`integrate_f32` and the batch, whose results are f32) take `1 − e^{−τ}` in f32
-//! ([`alpha_and_transmittance_f32`], within one f32 ulp of 1 of the exact value, under the
-//! f32 result's own rounding).
+//! paths (`integrate_f32` and the batch, whose results are f32) take each piece's
+//! `1 − e^{−τ}` in f32 ([`alpha_and_transmittance_f32`], within one f32 ulp of 1 of the
+//! exact value, under the f32 result's own rounding) and the segment's as the pieces'
+//! composed front to back, `Σ T·α_piece`, beside the colour (`ALPHA_COMPOSED` of
+//! `analytic.rs`; no `Στ`, no series).
 //!
 //! **Structure.** `analytic`'s three stages with another stage 2: the split into pieces
 //! and the composition are [`Analytic`]'s (`Analytic::eval_with` per segment,
@@ -38,7 +40,7 @@
 //! 20.8 M segments/s with the per-segment loop, 40 M/s staged, on both bench
 //! streams (`analytic`: 24.6 M/s).
 
-use crate::analytic::{Analytic, PIECES, Pieces};
+use crate::analytic::{ALPHA_COMPOSED, Analytic, PIECES, Pieces};
 use crate::fastmath::one_minus_exp_f32;
 #[cfg(target_arch = "x86_64")]
 use crate::fastmath::{ExpLanes, one_minus_exp_lanes};
@@ -329,7 +331,8 @@ impl SegmentMethod for Partial {
     }
 
     /// The f64 method's split, table and composition with the f32 paths' opacity
-    /// ([`alpha_and_transmittance_f32`]), rounded to f32, the colour at most `α`
+    /// ([`alpha_and_transmittance_f32`] per piece, the segment's composed from the pieces':
+    /// `ALPHA_COMPOSED`), rounded to f32, the colour at most `α`
     /// ([`colour_at_most_alpha`]); the emulated u8 filtering as
     /// [`SegmentMethod::integrate`], rounded.
     #[inline]
@@ -340,7 +343,7 @@ impl SegmentMethod for Partial {
         }
         colour_at_most_alpha(
             self.pieces
-                .eval_with(sf, sb, l, |p, q| self.table.weights_f32(p, q))
+                .eval_with_alpha::<ALPHA_COMPOSED>(sf, sb, l, |p, q| self.table.weights_f32(p, q))
                 .to_f32(),
         )
     }
@@ -368,7 +371,7 @@ impl crate::simd::BatchKernel for PartialKernel<'_> {
     fn run(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
         let table = &self.0.table;
         let mut sc = Scratch::boxed();
-        self.0.pieces.batch_with::<false>(
+        self.0.pieces.batch_with::<ALPHA_COMPOSED>(
             segs,
             out,
             #[inline(always)]
@@ -387,12 +390,14 @@ fn colours_at_most_alpha(out: &mut [[f32; 4]]) {
 }
 
 /// `[min(r, a), min(g, a), min(b, a), a]` (a NaN channel stays NaN): the f32 paths' last
-/// step. Their pieces' `α` ([`alpha_and_transmittance_f32`]) errs by up to 1.6e-7
-/// relatively, and the colour, their weighted sum, can then exceed the segment's `α` (the
-/// exact `1 − e^{−Στ}` of [`Analytic`]'s composition) by that much where the TF's colour is
-/// near 1: `ptbench stress` found 30 of 30,006 hard-corner segments one f32 ulp above `α`.
-/// Premultiplied colour is at most `α`, so the clamp moves the colour by that ulp, towards
-/// the exact value.
+/// step. Their pieces' `α` ([`alpha_and_transmittance_f32`]) err by up to 1.6e-7
+/// relatively; with the segment's `α` exact (`1 − e^{−Στ}`, before the composed opacity)
+/// the colour, the pieces' weighted sum, exceeded it by that much where the TF's colour is
+/// near 1 (`ptbench stress`: 30 of 30,006 hard-corner segments one f32 ulp above `α`).
+/// The composed `α` ([`ALPHA_COMPOSED`]) is the colour's own sum with `κ = 1`, so `C ≤ α`
+/// holds by the monotonicity of rounding wherever `κ ≤ 1`; `κ`'s interpolation in a cell
+/// can round an ulp above 1, and the clamp (about 4 instructions a segment) keeps the
+/// invariant there too, moving the colour towards the true value.
 #[inline(always)]
 fn colour_at_most_alpha(o: [f32; 4]) -> [f32; 4] {
     let a = o[3];
@@ -801,9 +806,10 @@ mod tests {
             let m = Partial::new(&tf, &TableSpec::default()).unwrap();
             let scalar = |s: &[Segment], o: &mut [[f32; 4]]| {
                 let mut sc = Scratch::boxed();
-                m.pieces.batch_with_lanes::<false>(s, o, false, |pc, n| {
-                    stage2(&m.table, pc, &mut sc, n, false)
-                });
+                m.pieces
+                    .batch_with_lanes::<ALPHA_COMPOSED>(s, o, false, |pc, n| {
+                        stage2(&m.table, pc, &mut sc, n, false)
+                    });
                 colours_at_most_alpha(o);
             };
             assert_batch_bits(

@@ -439,6 +439,8 @@ impl Analytic {
                         trans: acc.trans[b],
                         tau: acc.tau[b],
                         c: [acc.c[0][b], acc.c[1][b], acc.c[2][b]],
+                        // Not composed here (`finish` reads `tau` and `trans`).
+                        a: 0.0,
                     };
                     clamp_colour(lane.finish())
                 };
