@@ -1001,10 +1001,12 @@ impl Analytic {
     /// first `n` pieces' `tau` and weights `w` (for `analytic`, [`stage2`]: loops over the
     /// block's pieces, each one elementwise step of [`piece_weights`]; for
     /// [`crate::partial`], the table lookup); stage 3 composes each segment ([`Acc`]),
-    /// with the opacities in one vector loop if `VECTOR_ALPHA`
-    /// ([`Analytic::stage3_vector_alpha`], else [`Analytic::stage3`]). The operations per
-    /// piece and per segment are those of [`Analytic::eval_with`] with the same weights,
-    /// hence its bits. Needs `knots.len() < PIECES`.
+    /// with the opacity `ALPHA` says: [`ALPHA_VECTOR`] every segment's in one vector loop
+    /// ([`Analytic::stage3_vector_alpha`]), [`ALPHA_FINISH`] each at once and
+    /// [`ALPHA_COMPOSED`] the pieces' composed ([`Analytic::stage3`]). The operations per
+    /// piece and per segment are those of [`Analytic::eval_with_alpha`] with the same
+    /// weights (`ALPHA_VECTOR`'s those of `ALPHA_FINISH`), hence its bits. Needs
+    /// `knots.len() < PIECES`.
     #[inline(always)]
     pub(crate) fn batch_with<const ALPHA: u8>(
         &self,
