@@ -815,7 +815,7 @@ impl SegmentMethod for Analytic {
 /// `integrate`'s last step: `C ≤ α` restored where rounding broke it by an ulp (the clamp
 /// moves `C` only towards the true value; not `f64::min`, which would turn a NaN into α).
 #[inline(always)]
-fn clamp_colour(c: Rgba) -> Rgba {
+pub(crate) fn clamp_colour(c: Rgba) -> Rgba {
     let clamp = |v: f64| if v > c.a { c.a } else { v };
     Rgba::new(clamp(c.r), clamp(c.g), clamp(c.b), c.a)
 }
@@ -843,7 +843,13 @@ pub(crate) const ALPHA_FINISH: u8 = 0;
 pub(crate) const ALPHA_VECTOR: u8 = 1;
 /// The pieces' opacities composed front to back as the colour, `Σ T·(front + back)`
 /// ([`Acc::finish_composed`]; a constant segment's `front + back`): no `Στ`, no series;
-/// `partial`'s f32 paths, whose pieces' `α` are f32-accurate anyway.
+/// `partial`'s f32 paths, whose pieces' `α` are f32-accurate anyway. Its results end with
+/// [`clamp_colour`], as `integrate`'s do: the composed `α` is the colour's own sum with
+/// `κ = 1`, so `C ≤ α` holds by the monotonicity of rounding wherever `κ ≤ 1`, but `κ`'s
+/// interpolation in a cell can round an ulp above 1. (With the segment's exact
+/// `1 − e^{−Στ}` beside the pieces' f32 `α`, `ptbench stress` had found 30 of 30,006
+/// hard-corner segments with the colour one f32 ulp above `α`.) Clamped before the f32
+/// rounding, which is monotone: the bits of a clamp after it.
 pub(crate) const ALPHA_COMPOSED: u8 = 2;
 
 // The padded loops (`stage2`'s series, `stage3_vector_alpha`'s opacities) run to whole
@@ -1041,7 +1047,14 @@ impl Analytic {
                 (s.sf as f64, s.sb as f64, s.l as f64)
             },
             #[inline(always)]
-            |i, c| out[i] = c.to_f32(),
+            |i, c| {
+                let c = if ALPHA == ALPHA_COMPOSED {
+                    clamp_colour(c)
+                } else {
+                    c
+                };
+                out[i] = c.to_f32()
+            },
             stage2,
         )
     }

@@ -40,7 +40,7 @@
 //! 20.8 M segments/s with the per-segment loop, 40 M/s staged, on both bench
 //! streams (`analytic`: 24.6 M/s).
 
-use crate::analytic::{ALPHA_COMPOSED, Analytic, PIECES, Pieces};
+use crate::analytic::{ALPHA_COMPOSED, Analytic, PIECES, Pieces, clamp_colour};
 use crate::fastmath::one_minus_exp_f32;
 #[cfg(target_arch = "x86_64")]
 use crate::fastmath::{ExpLanes, one_minus_exp_lanes};
@@ -332,8 +332,8 @@ impl SegmentMethod for Partial {
 
     /// The f64 method's split, table and composition with the f32 paths' opacity
     /// ([`alpha_and_transmittance_f32`] per piece, the segment's composed from the pieces':
-    /// `ALPHA_COMPOSED`), rounded to f32, the colour at most `α`
-    /// ([`colour_at_most_alpha`]); the emulated u8 filtering as
+    /// `ALPHA_COMPOSED`), the colour at most `α` (`analytic`'s `clamp_colour`, as that
+    /// mode's batch ends), rounded to f32; the emulated u8 filtering as
     /// [`SegmentMethod::integrate`], rounded.
     #[inline]
     fn integrate_f32(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
@@ -341,11 +341,11 @@ impl SegmentMethod for Partial {
         if self.hw_u8 {
             return self.eval_hw_u8(sf, sb, l).to_f32();
         }
-        colour_at_most_alpha(
+        clamp_colour(
             self.pieces
-                .eval_with_alpha::<ALPHA_COMPOSED>(sf, sb, l, |p, q| self.table.weights_f32(p, q))
-                .to_f32(),
+                .eval_with_alpha::<ALPHA_COMPOSED>(sf, sb, l, |p, q| self.table.weights_f32(p, q)),
         )
+        .to_f32()
     }
 
     fn integrate_batch(&self, segs: &[Segment], out: &mut [[f32; 4]]) {
@@ -376,33 +376,8 @@ impl crate::simd::BatchKernel for PartialKernel<'_> {
             out,
             #[inline(always)]
             |pc, n| stage2(table, pc, &mut sc, n, true),
-        );
-        colours_at_most_alpha(out);
+        )
     }
-}
-
-/// [`colour_at_most_alpha`] on every result of a batch.
-#[inline(always)]
-fn colours_at_most_alpha(out: &mut [[f32; 4]]) {
-    for o in out.iter_mut() {
-        *o = colour_at_most_alpha(*o);
-    }
-}
-
-/// `[min(r, a), min(g, a), min(b, a), a]` (a NaN channel stays NaN): the f32 paths' last
-/// step. Their pieces' `α` ([`alpha_and_transmittance_f32`]) err by up to 1.6e-7
-/// relatively; with the segment's `α` exact (`1 − e^{−Στ}`, before the composed opacity)
-/// the colour, the pieces' weighted sum, exceeded it by that much where the TF's colour is
-/// near 1 (`ptbench stress`: 30 of 30,006 hard-corner segments one f32 ulp above `α`).
-/// The composed `α` ([`ALPHA_COMPOSED`]) is the colour's own sum with `κ = 1`, so `C ≤ α`
-/// holds by the monotonicity of rounding wherever `κ ≤ 1`; `κ`'s interpolation in a cell
-/// can round an ulp above 1, and the clamp (about 4 instructions a segment) keeps the
-/// invariant there too, moving the colour towards the true value.
-#[inline(always)]
-fn colour_at_most_alpha(o: [f32; 4]) -> [f32; 4] {
-    let a = o[3];
-    let m = |c: f32| if c > a { a } else { c };
-    [m(o[0]), m(o[1]), m(o[2]), a]
 }
 
 /// The constants of [`stage2_lanes`] and [`alpha_zeta_lanes`], each in four lanes, read
@@ -810,7 +785,6 @@ mod tests {
                     .batch_with_lanes::<ALPHA_COMPOSED>(s, o, false, |pc, n| {
                         stage2(&m.table, pc, &mut sc, n, false)
                     });
-                colours_at_most_alpha(o);
             };
             assert_batch_bits(
                 &tf,
