@@ -4,8 +4,9 @@
 //! that the option makes, the default unchanged, and the option through the command line
 //! (notes, labels, the segment sweep's rows and `advise`'s options).
 
+use crate::stein_texels::{assert_batch_is_per_segment, awkward, stein_with as stein};
 use clap::Parser;
-use fits::{Method, Segment, SegmentMethod, SteinFilter, TableSpec};
+use fits::{Method, SegmentMethod, SteinFilter, TableSpec};
 use harness::cli::{Cli, Command};
 
 /// The nearest lookup against the TF sampled here in f64 at the texel nearest each end,
@@ -15,43 +16,6 @@ use harness::cli::{Cli, Command};
 /// (1.2e-7) times 2. The neighbouring texel instead errs by a texel's step of the TF, over
 /// 1e-3 on `spiky` at these counts.
 const NEAREST_ABS: f64 = 2.4e-7;
-
-/// Segments that mix what a block's lanes can hold (as `stein_texels.rs`'s): scalars
-/// inside and beyond the domain, at its ends, NaN scalars and lengths, zero, negative and
-/// huge lengths.
-fn awkward(n: usize) -> Vec<Segment> {
-    (0..n)
-        .map(|i| {
-            let u = (i as f64 * 0.618_033_988_75).fract() as f32;
-            let v = (i as f64 * 0.414_213_562_37).fract() as f32;
-            let mut s = Segment {
-                sf: -0.05 + 1.1 * u,
-                sb: -0.05 + 1.1 * v,
-                l: 2.0 * ((i % 89) as f32 / 88.0),
-            };
-            match i % 17 {
-                3 => s.l = f32::NAN,
-                5 => s.l = -1.0,
-                7 => s.sf = f32::NAN,
-                9 => (s.sf, s.sb) = (0.0, 1.0),
-                11 => (s.sf, s.sb) = (1.0, 1.0),
-                13 => s.l = 1e6,
-                _ => {}
-            }
-            s
-        })
-        .collect()
-}
-
-fn stein(n: usize, filter: SteinFilter) -> Method {
-    let tf = fits::tf::builtin("spiky").unwrap();
-    let spec = TableSpec {
-        stein_texels: n,
-        stein_filter: filter,
-        ..TableSpec::default()
-    };
-    Method::build("stein", &tf, &spec).unwrap()
-}
 
 #[test]
 fn the_nearest_batch_equals_its_per_segment_path() {
@@ -63,16 +27,7 @@ fn the_nearest_batch_equals_its_per_segment_path() {
         };
         assert_eq!(s.filter(), SteinFilter::Nearest);
         assert_eq!(s.texel_count(), n);
-        let mut out = vec![[0f32; 4]; segs.len()];
-        m.integrate_batch(&segs, &mut out);
-        for (seg, o) in segs.iter().zip(&out) {
-            let want = m.integrate_f32(seg.sf, seg.sb, seg.l);
-            assert_eq!(
-                o.map(f32::to_bits),
-                want.map(f32::to_bits),
-                "{n} texels at {seg:?}: {o:?} vs {want:?}"
-            );
-        }
+        assert_batch_is_per_segment(&m, &segs, &format!("{n} texels, nearest"));
     }
 }
 
@@ -225,27 +180,10 @@ fn the_option_reaches_stein_is_named_unused_elsewhere_and_refuses_unknown_values
 #[test]
 fn segment_rows_name_the_filter_and_advice_pastes_it() {
     let d = ptbench_tests::TempDir::new("test", "stein-filter-rows");
-    let cli = Cli::try_parse_from([
-        "ptbench",
-        "segments",
-        "--tf",
-        "spiky",
-        "--methods",
-        "stein,poly0",
-        "--samples",
-        "2000",
-        "--stein-filter",
-        "nearest",
-        "--stein-texels",
-        "512",
-        "--no-plots",
-        "--quiet",
-        "--out-dir",
-        d.join("out").to_str().unwrap(),
-    ])
-    .unwrap();
-    harness::cli::run(cli).unwrap();
-    let csv = d.join("out").join("spiky").join("segments.csv");
+    let csv = crate::stein_texels::stein_segment_rows(
+        &d.join("out"),
+        &["--stein-filter", "nearest", "--stein-texels", "512"],
+    );
     let rows = harness::sweep::read_csv(&csv).unwrap();
     assert!(
         rows.iter()

@@ -19,8 +19,9 @@ use harness::cli::{Cli, Command};
 const TABLE_ABS: f64 = 1.5e-5;
 
 /// Segments that mix what a block's lanes can hold: scalars inside and beyond the domain,
-/// at its ends, NaN scalars and lengths, zero, negative and huge lengths.
-fn awkward(n: usize) -> Vec<Segment> {
+/// at its ends, NaN scalars and lengths, zero, negative and huge lengths (also
+/// `stein_filter.rs`'s).
+pub(crate) fn awkward(n: usize) -> Vec<Segment> {
     (0..n)
         .map(|i| {
             let u = (i as f64 * 0.618_033_988_75).fract() as f32;
@@ -44,13 +45,34 @@ fn awkward(n: usize) -> Vec<Segment> {
         .collect()
 }
 
-fn stein(n: usize) -> Method {
+/// `stein` on `spiky` with `n` texels read by `filter`.
+pub(crate) fn stein_with(n: usize, filter: fits::SteinFilter) -> Method {
     let tf = fits::tf::builtin("spiky").unwrap();
     let spec = TableSpec {
         stein_texels: n,
+        stein_filter: filter,
         ..TableSpec::default()
     };
     Method::build("stein", &tf, &spec).unwrap()
+}
+
+/// `stein` on `spiky` with `n` texels, read linearly (the default).
+fn stein(n: usize) -> Method {
+    stein_with(n, fits::SteinFilter::Linear)
+}
+
+/// `m`'s batch on `segs` against its per-segment path, bit for bit (`what` names the case).
+pub(crate) fn assert_batch_is_per_segment(m: &Method, segs: &[Segment], what: &str) {
+    let mut out = vec![[0f32; 4]; segs.len()];
+    m.integrate_batch(segs, &mut out);
+    for (seg, o) in segs.iter().zip(&out) {
+        let want = m.integrate_f32(seg.sf, seg.sb, seg.l);
+        assert_eq!(
+            o.map(f32::to_bits),
+            want.map(f32::to_bits),
+            "{what} at {seg:?}: {o:?} vs {want:?}"
+        );
+    }
 }
 
 #[test]
@@ -64,16 +86,7 @@ fn the_batch_equals_the_per_segment_path_at_every_texel_count() {
         assert_eq!(s.texel_count(), n);
         assert_eq!(s.texels().len(), n);
         assert_eq!(m.memory_bytes(), 32 * n);
-        let mut out = vec![[0f32; 4]; segs.len()];
-        m.integrate_batch(&segs, &mut out);
-        for (seg, o) in segs.iter().zip(&out) {
-            let want = m.integrate_f32(seg.sf, seg.sb, seg.l);
-            assert_eq!(
-                o.map(f32::to_bits),
-                want.map(f32::to_bits),
-                "{n} texels at {seg:?}: {o:?} vs {want:?}"
-            );
-        }
+        assert_batch_is_per_segment(&m, &segs, &format!("{n} texels"));
     }
 }
 
@@ -227,32 +240,34 @@ fn the_option_reaches_stein_and_is_named_unused_elsewhere() {
     );
 }
 
+/// `ptbench segments` of `stein` and `poly0` on `spiky` (2000 samples) with `extra`
+/// options, into `out`; the path of the CSV it writes (also `stein_filter.rs`'s).
+pub(crate) fn stein_segment_rows(out: &std::path::Path, extra: &[&str]) -> std::path::PathBuf {
+    let mut args = vec![
+        "ptbench",
+        "segments",
+        "--tf",
+        "spiky",
+        "--methods",
+        "stein,poly0",
+        "--samples",
+        "2000",
+        "--no-plots",
+        "--quiet",
+        "--out-dir",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    harness::cli::run(Cli::try_parse_from(args).unwrap()).unwrap();
+    out.join("spiky").join("segments.csv")
+}
+
 #[test]
 fn segment_rows_record_the_texel_count_and_advice_pastes_it() {
     let d = ptbench_tests::TempDir::new("test", "stein-texels-rows");
-    let run = |texels: &str, out: &std::path::Path| {
-        let cli = Cli::try_parse_from([
-            "ptbench",
-            "segments",
-            "--tf",
-            "spiky",
-            "--methods",
-            "stein,poly0",
-            "--samples",
-            "2000",
-            "--stein-texels",
-            texels,
-            "--no-plots",
-            "--quiet",
-            "--out-dir",
-            out.to_str().unwrap(),
-        ])
-        .unwrap();
-        harness::cli::run(cli).unwrap();
-        harness::sweep::read_csv(&out.join("spiky").join("segments.csv")).unwrap()
-    };
     for (texels, paste) in [("512", " --stein-texels 512"), ("4096", "")] {
-        let rows = run(texels, &d.join(texels));
+        let csv = stein_segment_rows(&d.join(texels), &["--stein-texels", texels]);
+        let rows = harness::sweep::read_csv(&csv).unwrap();
         let stein: Vec<_> = rows.iter().filter(|r| r.method == "stein").collect();
         assert!(!stein.is_empty());
         assert!(

@@ -127,19 +127,10 @@ pub fn stein_table_note(
     spec: &TableSpec,
     render_path: bool,
 ) -> Option<String> {
-    let d = TableSpec::default();
     if render_path || !matches!(desc.kind, fits::MethodKind::Stein) {
         return None;
     }
-    let opts: Vec<String> = [
-        (spec.stein_texels != d.stein_texels)
-            .then(|| format!("--stein-texels {}", spec.stein_texels)),
-        (spec.stein_filter != d.stein_filter)
-            .then(|| format!("--stein-filter {}", spec.stein_filter.name())),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
+    let opts = crate::options::stein_table_options(spec);
     (!opts.is_empty()).then(|| {
         format!(
             "note: {} change only stein's 1D table, which the output does not read: stein's f64 \

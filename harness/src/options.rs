@@ -85,15 +85,7 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
         }
     }
     // Said apart: the reasons below are about the method's own tables.
-    let stein_opts: Vec<String> = [
-        (spec.stein_texels != d.stein_texels)
-            .then(|| format!("--stein-texels {}", spec.stein_texels)),
-        (spec.stein_filter != d.stein_filter)
-            .then(|| format!("--stein-filter {}", spec.stein_filter.name())),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
+    let stein_opts = stein_table_options(spec);
     let stein_only = (!stein_opts.is_empty() && !matches!(desc.kind, fits::MethodKind::Stein))
         .then(|| {
             format!(
@@ -245,6 +237,21 @@ impl TableArgs {
             stein_filter: self.stein_filter,
         })
     }
+}
+
+/// The options of `stein`'s 1D table that `spec` sets to other than the default, as
+/// written on the command line (`--stein-texels 512`, `--stein-filter nearest`).
+pub fn stein_table_options(spec: &TableSpec) -> Vec<String> {
+    let d = TableSpec::default();
+    [
+        (spec.stein_texels != d.stein_texels)
+            .then(|| format!("--stein-texels {}", spec.stein_texels)),
+        (spec.stein_filter != d.stein_filter)
+            .then(|| format!("--stein-filter {}", spec.stein_filter.name())),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
 }
 
 /// A count option's value (`--segments`, `--samples`, `--table-size`, …): a whole number,
