@@ -127,7 +127,28 @@ pub struct Analytic {
     /// where all cells fit, `knots.len() < PIECES`), the rest zero, so that a cell index
     /// masked to 8 bits needs no bounds check.
     lanes: Box<[LaneCell; LANE_CELLS]>,
+    /// Stage 1's flat split ([`Analytic::split_flat`]): the knots between `−∞` and `+∞`
+    /// (`kpad[i + 1] = knots[i]`), so that a segment's end pieces read the knot beyond
+    /// either end of the list without a branch.
+    kpad: Vec<f64>,
+    /// The interior cells' knot gaps and `ends`, for [`Analytic::split_flat`].
+    flat: FlatCells,
 }
+
+/// The interior cells' knot gap `knots[i] − knots[i − 1]` and `ends[i]` (`0` for the outer
+/// cells and the padding), cell `i` at `FLAT_PAD + i`, padded by [`FLAT_PAD`] on either
+/// side: the [`FLAT_PAD`] cells after a segment's first interior cell, or before its last,
+/// are one read of each.
+#[derive(Clone, Debug)]
+struct FlatCells {
+    gap: Vec<f64>,
+    e0: Vec<f64>,
+    e1: Vec<f64>,
+}
+
+/// The padding of [`FlatCells`], and the interior pieces [`Analytic::split_flat`] writes
+/// at once (one chunk; more where a segment has more).
+const FLAT_PAD: usize = 8;
 
 /// Entries of [`Analytic::lanes`]: every cell index of the batch (`≤ knots.len() <
 /// PIECES`) is below it, and an index as `u8` is too.
@@ -245,7 +266,7 @@ impl Analytic {
             };
             cells.push(cell);
         }
-        let ends = (0..=n)
+        let ends: Vec<[f64; 2]> = (0..=n)
             .map(|i| {
                 let c = &cells[i];
                 [
@@ -266,6 +287,20 @@ impl Analytic {
                 dk: [c.dk[0], c.dk[1], c.dk[2], 0.0],
             };
         }
+        let mut kpad = Vec::with_capacity(n + 2);
+        kpad.push(f64::NEG_INFINITY);
+        kpad.extend_from_slice(&knots);
+        kpad.push(f64::INFINITY);
+        let len = n + 1 + 2 * FLAT_PAD;
+        let mut flat = FlatCells {
+            gap: vec![0.0; len],
+            e0: vec![0.0; len],
+            e1: vec![0.0; len],
+        };
+        for i in 1..n {
+            flat.gap[FLAT_PAD + i] = knots[i] - knots[i - 1];
+            [flat.e0[FLAT_PAD + i], flat.e1[FLAT_PAD + i]] = ends[i];
+        }
         Analytic {
             tf: tf.clone(),
             knots,
@@ -274,6 +309,8 @@ impl Analytic {
             scan,
             buckets,
             lanes,
+            kpad,
+            flat,
         }
     }
 
@@ -496,6 +533,195 @@ impl Analytic {
                 rb,
             );
         }
+    }
+}
+
+impl Analytic {
+    /// [`Analytic::split`] of one segment into `sc` from piece `n` on, with the colour
+    /// restart marks of [`ALPHA_COMPOSED`] (`keep`); returns the kind and the next free
+    /// piece. The same pieces, bits and order as `split`, but for interior pieces whose
+    /// `dt` rounds to 0 (kept here: an empty piece, weights `(0, 0, 1)`, leaves the
+    /// composition's bits as they were), written without a branch on the segment's piece
+    /// count, which a stream of unrelated segments mispredicts (the one-piece test and the
+    /// exit of the loop over interior pieces, about 1.2 a segment on `spiky` by callgrind's
+    /// `--branch-sim`): the front piece ends at the nearer of the next knot and `Sb`, the
+    /// back piece starts at the nearer of the last knot and `Sf` (`kpad`'s `±∞` past the
+    /// knots), each written and counted only where its `dt > 0` (the back piece only where
+    /// there are two), and the interior pieces eight at a time from [`Analytic::flat`]
+    /// (for a segment running down the scalar axis, the eight cells before its last, in
+    /// reverse), those past the segment's count overwritten by the back piece or the next
+    /// segment. At a knot, `ρ` is the cell's `rho_at` (as `ends` was built). The direction
+    /// stays a branch (half a mispredict a segment).
+    ///
+    /// Needs `n + knots.len() + 1 + FLAT_PAD ≤ PIECES` (the caller's room per segment).
+    // `x − x` on purpose: the finiteness test below.
+    #[allow(clippy::eq_op)]
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn split_flat(&self, sf: f64, sb: f64, l: f64, sc: &mut Pieces, n: usize) -> (Kind, usize) {
+        use std::arch::x86_64::*;
+        assert!(
+            n + self.knots.len() + 1 + FLAT_PAD <= PIECES,
+            "split_flat: no room"
+        );
+        // One piece, scalar: `m < PIECES` by the room above.
+        let put = |sc: &mut Pieces, m: usize, c: usize, d0: f64, d1: f64, p: f64, q: f64| {
+            let m = m.min(PIECES - 1);
+            sc.cell[m] = c as u32;
+            sc.d0[m] = d0;
+            sc.d1[m] = d1;
+            sc.p[m] = p;
+            sc.q[m] = q;
+            sc.keep[m] = u64::MAX;
+        };
+        // As `split`.
+        if !(l > 0.0 && (sf - sf) + (sb - sb) == 0.0) {
+            return (Kind::Zero, n);
+        }
+        let ds = sb - sf;
+        let scale = l / ds;
+        let inf = f64::INFINITY.to_bits();
+        if ds == 0.0 || (scale.to_bits() & (u64::MAX >> 1)).wrapping_sub(1) >= inf - 1 {
+            let mut m = n;
+            let kind = self.split(sf, sb, l, &mut Scan, |c, d0, d1, p, q| {
+                put(sc, m, c, d0, d1, p, q);
+                m += 1;
+            });
+            sc.keep[n.min(PIECES - 1)] = 0;
+            return (kind, m);
+        }
+        let kp = &self.kpad[..];
+        let fl = &self.flat;
+        let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let ones = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+        let zero = _mm256_setzero_pd();
+        let vscale = _mm256_set1_pd(scale);
+        // Eight interior pieces at piece `m`: cells `ids`, `d0`, `d1`, `p`, `q` two
+        // vectors each.
+        let put8 = |sc: &mut Pieces, m: usize, ids: __m256i, v: [[__m256d; 2]; 4]| {
+            assert!(m + FLAT_PAD <= PIECES);
+            // SAFETY: `m + 8 ≤ PIECES` (just checked): eight writable elements of each
+            // per-piece array from `m` on; unaligned stores allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_si256(sc.cell.as_mut_ptr().add(m).cast(), ids);
+                for (h, o) in [0, 4].into_iter().enumerate() {
+                    _mm256_storeu_pd(sc.d0.as_mut_ptr().add(m + o), v[0][h]);
+                    _mm256_storeu_pd(sc.d1.as_mut_ptr().add(m + o), v[1][h]);
+                    _mm256_storeu_pd(sc.p.as_mut_ptr().add(m + o), v[2][h]);
+                    _mm256_storeu_pd(sc.q.as_mut_ptr().add(m + o), v[3][h]);
+                    _mm256_storeu_pd(sc.keep.as_mut_ptr().add(m + o).cast(), ones);
+                }
+            }
+        };
+        // `gap`, `e0`, `e1` of the eight cells from `FLAT_PAD + i` (`i + 8 ≤ len`).
+        let load8 = |i: usize| {
+            let ld = |a: &[f64]| {
+                let a: &[f64; 8] = a[i..i + 8].try_into().expect("8 cells");
+                // SAFETY: `a` is 64 readable bytes; unaligned loads allowed.
+                #[allow(unsafe_code)]
+                unsafe {
+                    [
+                        _mm256_loadu_pd(a.as_ptr()),
+                        _mm256_loadu_pd(a.as_ptr().add(4)),
+                    ]
+                }
+            };
+            (ld(&fl.gap), ld(&fl.e0), ld(&fl.e1))
+        };
+        let end_n = if sf < sb {
+            let start = self.count_le(sf);
+            let end = self.count_lt(sb);
+            let (cf, cb) = (&self.cells[start], &self.cells[end]);
+            // Front: `Sf` to the next knot or `Sb`, whichever is nearer (`Sb` on a tie).
+            let up = if kp[start + 1] < sb {
+                kp[start + 1]
+            } else {
+                sb
+            };
+            let (d0, d1) = (sf - cf.s0, up - cf.s0);
+            let dt = (up - sf) * scale;
+            put(sc, n, start, d0, d1, cf.rho(sf) * dt, cf.rho_at(d1) * dt);
+            let n1 = n + (dt > 0.0) as usize;
+            // Interior: cells `start + 1 .. end`.
+            let ni = end.saturating_sub(start + 1);
+            let mut t = 0;
+            loop {
+                let c = start + 1 + t;
+                let (g, e0, e1) = load8(FLAT_PAD + c);
+                let dt = [_mm256_mul_pd(g[0], vscale), _mm256_mul_pd(g[1], vscale)];
+                let ids = _mm256_add_epi32(_mm256_set1_epi32(c as i32), iota);
+                let p = [_mm256_mul_pd(e0[0], dt[0]), _mm256_mul_pd(e0[1], dt[1])];
+                let q = [_mm256_mul_pd(e1[0], dt[0]), _mm256_mul_pd(e1[1], dt[1])];
+                put8(sc, n1 + t, ids, [[zero; 2], g, p, q]);
+                t += FLAT_PAD;
+                if t >= ni {
+                    break;
+                }
+            }
+            let n2 = n1 + ni;
+            // Back: the last knot or `Sf`, whichever is nearer, to `Sb`.
+            let lo = if kp[end] > sf { kp[end] } else { sf };
+            let (d0, d1) = (lo - cb.s0, sb - cb.s0);
+            let dt = (sb - lo) * scale;
+            put(sc, n2, end, d0, d1, cb.rho_at(d0) * dt, cb.rho(sb) * dt);
+            n2 + ((dt > 0.0) & (end > start)) as usize
+        } else {
+            let end = self.count_lt(sf);
+            let start = self.count_le(sb);
+            let (cf, cb) = (&self.cells[end], &self.cells[start]);
+            // Front: `Sf` down to the last knot below it or `Sb`, whichever is nearer.
+            let dn = if kp[end] > sb { kp[end] } else { sb };
+            let (d0, d1) = (sf - cf.s0, dn - cf.s0);
+            let dt = (dn - sf) * scale;
+            put(sc, n, end, d0, d1, cf.rho(sf) * dt, cf.rho_at(d1) * dt);
+            let n1 = n + (dt > 0.0) as usize;
+            // Interior: cells `end − 1` down to `start + 1`, read as the eight up to
+            // each chunk's first (from `FLAT_PAD + end − 8 − t ≥ 0`: `t < end`) and
+            // reversed.
+            let ni = end.saturating_sub(start + 1);
+            let rev = |x: __m256d| _mm256_permute4x64_pd::<0b00_01_10_11>(x);
+            let neg = _mm256_set1_pd(-0.0);
+            let mut t = 0;
+            loop {
+                // The chunk's first cell `end − 1 − t` (`−1` where `end = 0`: one piece).
+                let c = end as i32 - 1 - t as i32;
+                let (g, e0, e1) = load8(FLAT_PAD + end - 8 - t);
+                let (g, e0, e1) = (
+                    [rev(g[1]), rev(g[0])],
+                    [rev(e0[1]), rev(e0[0])],
+                    [rev(e1[1]), rev(e1[0])],
+                );
+                // `dt = (−gap)·scale`, as `split`'s `−gap`.
+                let dt = [
+                    _mm256_mul_pd(_mm256_xor_pd(g[0], neg), vscale),
+                    _mm256_mul_pd(_mm256_xor_pd(g[1], neg), vscale),
+                ];
+                let ids = _mm256_sub_epi32(_mm256_set1_epi32(c), iota);
+                let p = [_mm256_mul_pd(e1[0], dt[0]), _mm256_mul_pd(e1[1], dt[1])];
+                let q = [_mm256_mul_pd(e0[0], dt[0]), _mm256_mul_pd(e0[1], dt[1])];
+                put8(sc, n1 + t, ids, [g, [zero; 2], p, q]);
+                t += FLAT_PAD;
+                if t >= ni {
+                    break;
+                }
+            }
+            let n2 = n1 + ni;
+            // Back: the first knot above `Sb` or `Sf`, whichever is nearer, down to `Sb`.
+            let hi = if kp[start + 1] < sf {
+                kp[start + 1]
+            } else {
+                sf
+            };
+            let (d0, d1) = (hi - cb.s0, sb - cb.s0);
+            let dt = (sb - hi) * scale;
+            put(sc, n2, start, d0, d1, cb.rho_at(d0) * dt, cb.rho(sb) * dt);
+            n2 + ((dt > 0.0) & (end > start)) as usize
+        };
+        // The first piece restarts the composition (with none, the next segment's).
+        sc.keep[n.min(PIECES - 1)] = 0;
+        (Kind::Pieces, end_n)
     }
 }
 
@@ -882,6 +1108,12 @@ pub(crate) struct Pieces {
     pub(crate) tau: [f64; PIECES],
     /// The piece's weights.
     pub(crate) w: [PieceWeights; PIECES],
+    // Stage 1 writes these under [`ALPHA_COMPOSED`], for [`Analytic::compose_flat_lanes`].
+    /// All ones, except 0 at the first piece of each segment (where composition restarts).
+    keep: [u64; PIECES],
+    /// The composed colour and opacity after each piece (at a segment's last piece, the
+    /// segment's).
+    acc: [[f64; 4]; PIECES],
 }
 
 impl Pieces {
@@ -901,6 +1133,8 @@ impl Pieces {
             q: [0.0; PIECES],
             tau: [0.0; PIECES],
             w: [PieceWeights::default(); PIECES],
+            keep: [0; PIECES],
+            acc: [[0.0; 4]; PIECES],
         })
     }
 }
@@ -1087,17 +1321,40 @@ impl Analytic {
             "staged: {} knots need more than the block's {PIECES} pieces",
             self.knots.len()
         );
+        // `Analytic::split_flat` for the composed opacity on AVX2, with its room.
+        let flat = cfg!(target_arch = "x86_64")
+            && ALPHA == ALPHA_COMPOSED
+            && lanes
+            && max_pieces + FLAT_PAD <= PIECES;
+        let room = if flat {
+            max_pieces + FLAT_PAD
+        } else {
+            max_pieces
+        };
         let mut done = 0;
         while done < len {
             // Stage 1.
             let mut n = 0usize;
             let mut nseg = 0;
             for idx in done..len.min(done + BLOCK) {
-                if n + max_pieces > PIECES {
+                if n + room > PIECES {
                     break;
                 }
                 let (sf, sb, l) = input(idx);
                 let sc = &mut *sc;
+                #[cfg(target_arch = "x86_64")]
+                if flat {
+                    // SAFETY: `flat` implies `lanes`, which the callers of `staged` set
+                    // only where the CPU has AVX2 and FMA; `n + room ≤ PIECES` above.
+                    #[allow(unsafe_code)]
+                    let (kind, next) = unsafe { self.split_flat(sf, sb, l, sc, n) };
+                    sc.kind[nseg] = kind;
+                    n = next;
+                    sc.end[nseg] = n as u32;
+                    nseg += 1;
+                    continue;
+                }
+                let first = n;
                 sc.kind[nseg] = self.split(
                     sf,
                     sb,
@@ -1110,9 +1367,18 @@ impl Analytic {
                         sc.d1[n] = d1;
                         sc.p[n] = p;
                         sc.q[n] = q;
+                        if ALPHA == ALPHA_COMPOSED {
+                            sc.keep[n] = u64::MAX;
+                        }
                         n += 1;
                     },
                 );
+                if ALPHA == ALPHA_COMPOSED {
+                    // The segment's first piece (or, with none, the next segment's, which
+                    // that segment's pieces and this store write again): `first <
+                    // PIECES − max_pieces` by the test above.
+                    sc.keep[first] = 0;
+                }
                 sc.end[nseg] = n as u32;
                 nseg += 1;
             }
@@ -1121,7 +1387,9 @@ impl Analytic {
                 ALPHA_VECTOR => {
                     self.stage3_vector_alpha(sc, nseg, lanes, |j, c| output(done + j, c))
                 }
-                ALPHA_COMPOSED => self.stage3::<true>(sc, nseg, lanes, |j, c| output(done + j, c)),
+                ALPHA_COMPOSED => {
+                    self.stage3_composed(sc, n, nseg, lanes, |j, c| output(done + j, c))
+                }
                 _ => self.stage3::<false>(sc, nseg, lanes, |j, c| output(done + j, c)),
             }
             done += nseg;
@@ -1160,6 +1428,54 @@ impl Analytic {
             output(j, c);
             i = end;
         }
+    }
+
+    /// Stage 3 under [`ALPHA_COMPOSED`] for the `n` pieces of `nseg` segments: where
+    /// `lanes`, every piece composed in one loop over the block
+    /// ([`Analytic::compose_flat_lanes`]: no loop per segment, whose exit a stream of
+    /// segments with varying piece counts mispredicts about once a segment), then each
+    /// segment's result read at its last piece; else [`Analytic::stage3`]. The same bits.
+    #[inline(always)]
+    fn stage3_composed(
+        &self,
+        sc: &mut Pieces,
+        n: usize,
+        nseg: usize,
+        lanes: bool,
+        mut output: impl FnMut(usize, Rgba),
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // SAFETY: `lanes` is `crate::simd::avx2_fma()` (the callers of `staged` pass
+            // it), so the CPU has AVX2 and FMA, all that `compose_flat_lanes` requires.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.compose_flat_lanes(sc, n)
+            };
+            let mut i = 0usize;
+            for j in 0..nseg {
+                let end = (sc.end[j] as usize).min(PIECES);
+                let c = match sc.kind[j] {
+                    Kind::Zero => Rgba::ZERO,
+                    Kind::Constant => {
+                        let (c, a) =
+                            constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i]);
+                        Rgba::new(c[0], c[1], c[2], a)
+                    }
+                    // `Acc::new().finish_composed()` where no piece is left.
+                    Kind::Pieces if end == i => Rgba::new(0.0, 0.0, 0.0, 0.0),
+                    Kind::Pieces => {
+                        let a = sc.acc[end - 1];
+                        Rgba::new(a[0], a[1], a[2], a[3])
+                    }
+                };
+                output(j, c);
+                i = end;
+            }
+            return;
+        }
+        let _ = n;
+        self.stage3::<true>(sc, nseg, lanes, output)
     }
 
     /// Stage 3 with the opacities apart: composition, then every segment's opacity in one
@@ -1285,6 +1601,52 @@ impl Analytic {
             tau,
             c: [out[0], out[1], out[2]],
             a: out[3],
+        }
+    }
+
+    /// [`Analytic::compose_lanes`] over the first `n` pieces of the block at once, each
+    /// segment's composition restarting at its first piece (`keep` 0 there: `C = +0`,
+    /// `T = 1`, as [`Acc::new`]) and the composed colour and opacity stored after every
+    /// piece (`acc`): per segment the operations of `compose_lanes`, hence its bits. `T`
+    /// stays in all four lanes (multiplied by the broadcast `ζ`: the same product in each).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn compose_flat_lanes(&self, sc: &mut Pieces, n: usize) {
+        use std::arch::x86_64::*;
+        let n = n.min(PIECES);
+        let one = _mm256_set1_pd(1.0);
+        let mut c = _mm256_setzero_pd();
+        let mut trans = one;
+        for k in 0..n {
+            debug_assert!((sc.cell[k] as usize) < self.cells.len());
+            let lc = &self.lanes[sc.cell[k] as u8 as usize];
+            // SAFETY: `k0` and `dk` are 32 readable bytes each (`[f64; 4]`, aligned to 32).
+            #[allow(unsafe_code)]
+            let (k0, dk) = unsafe {
+                (
+                    _mm256_load_pd(lc.k0.as_ptr()),
+                    _mm256_load_pd(lc.dk.as_ptr()),
+                )
+            };
+            // All ones to go on, 0 to restart.
+            let keep = _mm256_castsi256_pd(_mm256_set1_epi64x(sc.keep[k] as i64));
+            c = _mm256_and_pd(c, keep);
+            trans = _mm256_blendv_pd(one, trans, keep);
+            let w = &sc.w[k];
+            let kf = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.d0[k])));
+            let kb = _mm256_add_pd(k0, _mm256_mul_pd(dk, _mm256_set1_pd(sc.d1[k])));
+            let col = _mm256_add_pd(
+                _mm256_mul_pd(kf, _mm256_set1_pd(w.front)),
+                _mm256_mul_pd(kb, _mm256_set1_pd(w.back)),
+            );
+            c = _mm256_add_pd(c, _mm256_mul_pd(trans, col));
+            trans = _mm256_mul_pd(trans, _mm256_set1_pd(w.transmittance));
+            // SAFETY: `acc[k]` is 32 writable bytes; unaligned store allowed.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_pd(sc.acc[k].as_mut_ptr(), c)
+            };
         }
     }
 
@@ -1604,6 +1966,25 @@ pub(crate) mod tests {
             segs[11 * k + 5].sf = f32::NAN;
             segs[11 * k + 7].sb = segs[11 * k + 7].sf;
             segs[11 * k + 7].l = l;
+        }
+        // Ends on the knots (exactly where a knot is an f32: the ties of the split's
+        // nearer-knot choices), both ways, to the next knot and just past one.
+        let ks: Vec<f32> = tf.knots().iter().map(|&k| k as f32).collect();
+        for (i, &k) in ks.iter().enumerate() {
+            let next = ks.get(i + 1).copied().unwrap_or(k + 0.25 * w as f32);
+            let d = 1e-3 * w as f32;
+            for (sf, sb) in [
+                (k, next),
+                (next, k),
+                (k, k + d),
+                (k + d, k),
+                (k - d, k),
+                (k, k - d),
+                (k - d, next + d),
+                (next + d, k - d),
+            ] {
+                segs.push(Segment { sf, sb, l: 0.5 });
+            }
         }
         let mut out = vec![[0f32; 4]; segs.len()];
         batch(&segs, &mut out);
