@@ -132,23 +132,29 @@ pub struct Analytic {
     /// either end of the list without a branch.
     kpad: Vec<f64>,
     /// The interior cells' knot gaps and `ends`, for [`Analytic::split_flat`].
-    flat: FlatCells,
+    flat: Box<FlatCells>,
 }
 
 /// The interior cells' knot gap `knots[i] − knots[i − 1]` and `ends[i]` (`0` for the outer
 /// cells and the padding), cell `i` at `FLAT_PAD + i`, padded by [`FLAT_PAD`] on either
 /// side: the [`FLAT_PAD`] cells after a segment's first interior cell, or before its last,
 /// are one read of each.
+/// Fixed-size (the cells of a TF that [`Analytic::split_flat`] runs on fit, the others
+/// are not filled), so that an index clamped to `FLAT_LEN − 8` needs no bounds check.
 #[derive(Clone, Debug)]
 struct FlatCells {
-    gap: Vec<f64>,
-    e0: Vec<f64>,
-    e1: Vec<f64>,
+    gap: [f64; FLAT_LEN],
+    e0: [f64; FLAT_LEN],
+    e1: [f64; FLAT_LEN],
 }
 
 /// The padding of [`FlatCells`], and the interior pieces [`Analytic::split_flat`] writes
 /// at once (one chunk; more where a segment has more).
 const FLAT_PAD: usize = 8;
+
+/// Entries of [`FlatCells`]' arrays: `split_flat` runs where `knots.len() + 1 + FLAT_PAD
+/// ≤ PIECES`, so it reads below `FLAT_PAD + knots.len() + 1 + FLAT_PAD ≤ PIECES + FLAT_PAD`.
+const FLAT_LEN: usize = PIECES + 2 * FLAT_PAD;
 
 /// Entries of [`Analytic::lanes`]: every cell index of the batch (`≤ knots.len() <
 /// PIECES`) is below it, and an index as `u8` is too.
@@ -291,13 +297,12 @@ impl Analytic {
         kpad.push(f64::NEG_INFINITY);
         kpad.extend_from_slice(&knots);
         kpad.push(f64::INFINITY);
-        let len = n + 1 + 2 * FLAT_PAD;
-        let mut flat = FlatCells {
-            gap: vec![0.0; len],
-            e0: vec![0.0; len],
-            e1: vec![0.0; len],
-        };
-        for i in 1..n {
+        let mut flat = Box::new(FlatCells {
+            gap: [0.0; FLAT_LEN],
+            e0: [0.0; FLAT_LEN],
+            e1: [0.0; FLAT_LEN],
+        });
+        for i in 1..n.min(FLAT_LEN - FLAT_PAD) {
             flat.gap[FLAT_PAD + i] = knots[i] - knots[i - 1];
             [flat.e0[FLAT_PAD + i], flat.e1[FLAT_PAD + i]] = ends[i];
         }
@@ -600,9 +605,10 @@ impl Analytic {
         // Eight interior pieces at piece `m`: cells `ids`, `d0`, `d1`, `p`, `q` two
         // vectors each.
         let put8 = |sc: &mut Pieces, m: usize, ids: __m256i, v: [[__m256d; 2]; 4]| {
-            assert!(m + FLAT_PAD <= PIECES);
-            // SAFETY: `m + 8 ≤ PIECES` (just checked): eight writable elements of each
-            // per-piece array from `m` on; unaligned stores allowed.
+            // A no-op by the room above.
+            let m = m.min(PIECES - FLAT_PAD);
+            // SAFETY: `m + 8 ≤ PIECES`: eight writable elements of each per-piece array
+            // from `m` on; unaligned stores allowed.
             #[allow(unsafe_code)]
             unsafe {
                 _mm256_storeu_si256(sc.cell.as_mut_ptr().add(m).cast(), ids);
@@ -615,9 +621,10 @@ impl Analytic {
                 }
             }
         };
-        // `gap`, `e0`, `e1` of the eight cells from `FLAT_PAD + i` (`i + 8 ≤ len`).
+        // `gap`, `e0`, `e1` of the eight cells from entry `i` (a no-op clamp, as `put8`'s).
         let load8 = |i: usize| {
-            let ld = |a: &[f64]| {
+            let i = i.min(FLAT_LEN - FLAT_PAD);
+            let ld = |a: &[f64; FLAT_LEN]| {
                 let a: &[f64; 8] = a[i..i + 8].try_into().expect("8 cells");
                 // SAFETY: `a` is 64 readable bytes; unaligned loads allowed.
                 #[allow(unsafe_code)]
