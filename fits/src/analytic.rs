@@ -2259,6 +2259,93 @@ pub(crate) mod tests {
         }
     }
 
+    /// `split_flat`'s pieces are `split`'s, bit for bit and in order, on every bit-test
+    /// TF (knots up to 21: several interior chunks), segments both ways, one piece and
+    /// many, on the knots (the ties of its nearer-knot choices) and off the TF's range,
+    /// lengths from 1e-300 (interior `dt` that round to 0, which it keeps as empty pieces
+    /// and `split` drops) to 1e300 (`split_extreme`), `Sf = Sb`, NaN and `l ≤ 0`; its kind
+    /// is `split`'s, its restart marks 0 at the segment's first piece and all ones after.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn split_flat_pieces_are_split_pieces() {
+        if !crate::simd::avx2_fma() {
+            eprintln!("split_flat_pieces_are_split_pieces: SKIPPED, the CPU lacks AVX2/FMA");
+            return;
+        }
+        type Piece = (u32, u64, u64, u64, u64);
+        // Segments, pieces, and empty pieces kept.
+        let mut checked = (0usize, 0usize, 0usize);
+        for tf in bit_test_tfs() {
+            let m = Analytic::new(&tf);
+            if m.knots.len() + 1 + FLAT_PAD > PIECES {
+                continue;
+            }
+            let (lo, hi) = tf.domain();
+            let w = hi - lo;
+            let mut rnd = crate::streams::uniform01(7);
+            let mut ends: Vec<f64> = (0..40).map(|_| lo - 0.1 * w + 1.2 * w * rnd()).collect();
+            ends.extend(tf.knots());
+            ends.extend(tf.knots().iter().map(|k| k + 1e-9 * w));
+            let mut sc = Pieces::boxed();
+            for &sf in &ends {
+                for &sb in ends.iter().chain([&sf, &f64::NAN]) {
+                    for l in [0.5, 1e-300, 5e-324, 1e300, 0.0, -1.0, f64::NAN] {
+                        let mut want: Vec<Piece> = Vec::new();
+                        let bits = |c: usize, d0: f64, d1: f64, p: f64, q: f64| -> Piece {
+                            (
+                                c as u32,
+                                d0.to_bits(),
+                                d1.to_bits(),
+                                p.to_bits(),
+                                q.to_bits(),
+                            )
+                        };
+                        let kind = m.split(sf, sb, l, &mut Scan, |c, d0, d1, p, q| {
+                            want.push(bits(c, d0, d1, p, q))
+                        });
+                        // From a piece index inside the block, as the batch writes.
+                        let n0 = 3;
+                        sc.keep[n0] = 7;
+                        // SAFETY: the CPU has AVX2 and FMA (checked above).
+                        #[allow(unsafe_code)]
+                        let (k, n1) = unsafe { m.split_flat(sf, sb, l, &mut sc, n0) };
+                        let at = format!("{}: sf={sf} sb={sb} l={l}", tf.name);
+                        assert_eq!(k, kind, "kind, {at}");
+                        // `split`'s pieces in order; between them only empty pieces
+                        // (`p = q = +0`, an end at `d = +0`: interior pieces whose `dt`
+                        // rounded to 0).
+                        let mut next = want.iter().peekable();
+                        for i in n0..n1 {
+                            let got =
+                                bits(sc.cell[i] as usize, sc.d0[i], sc.d1[i], sc.p[i], sc.q[i]);
+                            if next.peek() == Some(&&got) {
+                                next.next();
+                            } else {
+                                let (_, d0, d1, p, q) = got;
+                                assert!(
+                                    p == 0 && q == 0 && (d0 == 0 || d1 == 0),
+                                    "piece {i}: {got:?}, {at}"
+                                );
+                                checked.2 += 1;
+                            }
+                        }
+                        assert!(next.next().is_none(), "pieces missing, {at}");
+                        if n1 > n0 {
+                            assert_eq!(sc.keep[n0], 0, "{at}");
+                            assert!(sc.keep[n0 + 1..n1].iter().all(|&k| k == u64::MAX), "{at}");
+                        }
+                        checked.0 += 1;
+                        checked.1 += want.len();
+                    }
+                }
+            }
+        }
+        assert!(
+            checked.0 > 10_000 && checked.1 > 20_000 && checked.2 > 0,
+            "{checked:?}"
+        );
+    }
+
     fn check_pieces(tf: &TransferFunction) {
         let tf = tf.clone();
         let m = Analytic::new(&tf);
