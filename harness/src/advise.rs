@@ -322,7 +322,7 @@ pub fn run(a: &AdviseArgs) -> anyhow::Result<()> {
                 &Provenance::capture(),
                 &format!("advise tf={} l_max={l_max} quick={}", tf.name, a.quick),
             )?;
-            println!(
+            crate::outln!(
                 "measured {} configurations; rows in {} (reuse with --from)",
                 candidates(&rows).len(),
                 path.display()
@@ -369,9 +369,9 @@ pub fn run(a: &AdviseArgs) -> anyhow::Result<()> {
             c.options
         )
     };
-    println!("advice: {}", line(first));
+    crate::outln!("advice: {}", line(first));
     if let Some(r) = best.get(1) {
-        println!("runner-up: {}", line(r));
+        crate::outln!("runner-up: {}", line(r));
     }
     Ok(())
 }

@@ -1673,8 +1673,8 @@ pub fn run(a: &ClaimsArgs) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.results.join("CLAIMS.md"));
     let v = write_report(&a.results, &t, &out)?;
     for c in &v {
-        println!("claim {:>2}: {:<22} {}", c.claim, c.verdict.text(), c.text);
+        crate::outln!("claim {:>2}: {:<22} {}", c.claim, c.verdict.text(), c.text);
     }
-    println!("wrote {}", out.display());
+    crate::outln!("wrote {}", out.display());
     Ok(())
 }

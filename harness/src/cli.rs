@@ -64,7 +64,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(a) => crate::run::run(&a)?,
-        Command::List => print!("{}", crate::list::list_text()),
+        Command::List => crate::out!("{}", crate::list::list_text()),
         Command::Integrate(a) => crate::integrate::run(&a)?,
         Command::Compare(a) => crate::compare::run(&a)?,
         Command::MeshInfo(a) => crate::mesh_cmd::run_mesh_info(&a)?,

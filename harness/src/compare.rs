@@ -107,7 +107,7 @@ pub fn check_identity(
         !strict,
         "--strict: comparing {la} with {lb} is not meaningful: {text}"
     );
-    eprintln!("warning: {text} (the metrics below compare unlike images; --strict refuses)");
+    crate::errln!("warning: {text} (the metrics below compare unlike images; --strict refuses)");
     Ok(())
 }
 
@@ -151,21 +151,25 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     let (m, diff, [ia, ib]) = compare_read(&a.a, &a.b, a.diff.as_deref())?;
     let bits = BitDiff::of(&ia, &ib);
     if a.csv {
-        println!("{}", ImageMetrics::CSV_HEADER);
-        println!("{}", m.csv_row());
+        crate::outln!("{}", ImageMetrics::CSV_HEADER);
+        crate::outln!("{}", m.csv_row());
     } else {
-        println!(
+        crate::outln!(
             "{} against {} over {} covered pixels:",
             a.a.display(),
             a.b.display(),
             m.covered_pixels
         );
-        println!(
+        crate::outln!(
             "  RMSE {:.4e}  mean {:.4e}  max {:.4e}  p99 {:.4e}  PSNR {:.2} dB",
-            m.rmse, m.mean_abs, m.max_abs, m.p99_abs, m.psnr
+            m.rmse,
+            m.mean_abs,
+            m.max_abs,
+            m.p99_abs,
+            m.psnr
         );
-        println!("  {}", bits.describe());
+        crate::outln!("  {}", bits.describe());
     }
-    eprintln!("diff image: {}", diff.display());
+    crate::errln!("diff image: {}", diff.display());
     Ok(())
 }

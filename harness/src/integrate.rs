@@ -245,7 +245,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     let tf = a.tf.load()?;
     let rows = read_segments(&a.segments)?;
     if rows.is_empty() {
-        eprintln!(
+        crate::errln!(
             "note: {}: the header and no rows; {} gets only its header{}",
             a.segments.display(),
             a.out.display(),
@@ -261,10 +261,10 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         let desc = method_desc(name)?;
         let mut spec = a.table.spec(a.fit, a.precision)?;
         if let Some(n) = crate::options::unused_options_note(desc, &spec) {
-            eprintln!("{n}");
+            crate::errln!("{n}");
         }
         if let Some(n) = stein_table_note(desc, &spec, a.render_path) {
-            eprintln!("{n}");
+            crate::errln!("{n}");
         }
         if desc.uses_tables() {
             // Cover the input's thickest segment unless --l-max was chosen (then say so where
@@ -273,7 +273,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             match a.table.l_max {
                 None if thickest > spec.l_max => {
                     spec.l_max = thickest;
-                    eprintln!(
+                    crate::errln!(
                         "note: {name}: tables built to l_max = {} (the thickest input segment)",
                         crate::options::num(thickest)
                     );
@@ -282,7 +282,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
                 Some(l) => {
                     let note = "the thickest input segment";
                     if let Some(n) = crate::options::beyond_l_max_note(desc, l, thickest, note) {
-                        eprintln!("{n}");
+                        crate::errln!("{n}");
                     }
                 }
             }
@@ -309,7 +309,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     if a.timing && !segs.is_empty() {
         for (name, m) in &methods {
             let t = time_method(m, &segs);
-            eprintln!(
+            crate::errln!(
                 "timing: {name}: {:.2} M segments/s on 1 core, {:.2} M/s on {} threads \
                  ({} segments, integrate_batch on f32 inputs, best of {} runs; CSV I/O not \
                  included)",
@@ -364,7 +364,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         Ok(())
     })?;
     if !unconverged.is_empty() {
-        eprintln!(
+        crate::errln!(
             "warning: exact did not reach its tolerance on {} of {} rows (its estimate was \
              kept; error estimate per row):",
             unconverged.len(),
@@ -372,7 +372,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         );
         for (i, e) in unconverged.iter().take(20) {
             let r = rows[*i];
-            eprintln!(
+            crate::errln!(
                 "  row {} (sf={}, sb={}, l={}): error estimate {e:e}",
                 i + 1,
                 r[0],
@@ -381,10 +381,10 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             );
         }
         if unconverged.len() > 20 {
-            eprintln!("  … and {} more", unconverged.len() - 20);
+            crate::errln!("  … and {} more", unconverged.len() - 20);
         }
     }
-    eprintln!(
+    crate::errln!(
         "wrote {} segments × {} method(s) to {}",
         rows.len(),
         methods.len(),

@@ -17,6 +17,7 @@ pub mod list;
 pub mod memory;
 pub mod mesh_cmd;
 pub mod options;
+pub mod out;
 pub mod outputs;
 pub mod plot;
 pub mod progress;

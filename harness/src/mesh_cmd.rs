@@ -79,10 +79,10 @@ impl MeshOpts {
     pub fn load(&self, spec: &str) -> anyhow::Result<(Mesh, LoadTimes)> {
         let r = self.load_quietly(spec)?;
         if let Some(w) = r.0.report().warning() {
-            eprintln!("{w}");
+            crate::errln!("{w}");
         }
         if let Some(n) = r.0.report().note() {
-            eprintln!("{n}");
+            crate::errln!("{n}");
         }
         Ok(r)
     }
@@ -245,7 +245,7 @@ pub fn mesh_info_text(mesh: &Mesh, times: &LoadTimes) -> String {
 /// Runs `ptbench mesh-info`.
 pub fn run_mesh_info(args: &MeshInfoArgs) -> anyhow::Result<()> {
     let (mesh, times) = args.opts.load_quietly(args.mesh.get())?;
-    print!("{}", mesh_info_text(&mesh, &times));
+    crate::out!("{}", mesh_info_text(&mesh, &times));
     Ok(())
 }
 
@@ -266,7 +266,7 @@ pub fn run_export(args: &ExportArgs) -> anyhow::Result<()> {
         VtkEncoding::Binary
     };
     write_vtk(&mesh, &args.out, enc)?;
-    println!(
+    crate::outln!(
         "wrote {} ({} points, {} tetrahedra, {} point scalars)",
         args.out.display(),
         mesh.positions().len(),

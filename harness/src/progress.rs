@@ -72,7 +72,7 @@ fn log_lines(pb: &ProgressBar, every: Duration) {
             }
             if waited >= every {
                 waited = Duration::ZERO;
-                eprintln!("{}", log_line(&pb));
+                crate::errln!("{}", log_line(&pb));
             }
         }
     });

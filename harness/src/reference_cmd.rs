@@ -391,7 +391,7 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     let mkey = mesh_key(&mesh);
     let cache = (!args.no_cache).then_some(args.cache_dir.as_path());
     let r = reference(&mesh, &mkey, &tf, &cam, args.integrator, cache)?;
-    println!(
+    crate::outln!(
         "reference: {} ({} tets), scalar {}, TF {}, integrator {}, {}x{}, {} threads",
         mesh.source(),
         mesh.tets().len(),
@@ -402,8 +402,8 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
         cam.height,
         rayon::current_num_threads()
     );
-    println!("camera: {}", cam.describe());
-    print!("{}", summary(&r));
+    crate::outln!("camera: {}", cam.describe());
+    crate::out!("{}", summary(&r));
     let t1 = Instant::now();
     let comment = format!(
         "ptbench reference | mesh {} | scalar {} | TF {} | integrator {} | camera {} | {}",
@@ -422,7 +422,7 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     }
     let write_s = t1.elapsed().as_secs_f64();
     if r.cached {
-        println!(
+        crate::outln!(
             "time: load {load_s:.3} s, image from the cache {} (computed earlier in setup {:.3} s + trace {:.3} s; --no-cache to recompute), write {write_s:.3} s",
             r.cache_path
                 .as_ref()
@@ -432,12 +432,13 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
             r.seconds.1
         );
     } else {
-        println!(
+        crate::outln!(
             "time: load {load_s:.3} s, setup {:.3} s, trace {:.3} s, write {write_s:.3} s",
-            r.seconds.0, r.seconds.1
+            r.seconds.0,
+            r.seconds.1
         );
     }
-    println!(
+    crate::outln!(
         "wrote {}{}",
         args.out.display(),
         args.png

@@ -127,7 +127,7 @@ pub struct RenderArgs {
 }
 
 fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
-    println!(
+    crate::outln!(
         "tets {}: drawn {} (class 1 {}, class 2 {}, cut by the near plane {}), skipped: {} invisible under the TF, {} off-screen or behind the eye, {} degenerate projections",
         st.tets,
         st.drawn(),
@@ -138,7 +138,7 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
         st.culled_offscreen,
         st.degenerate
     );
-    println!(
+    crate::outln!(
         "triangles {}, fragments {}; time: sort {:.1} ms, projection {:.1} ms, binning {:.1} ms, raster+integration {:.1} ms, frame {:.1} ms",
         st.triangles,
         st.fragments,
@@ -149,7 +149,7 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
         wall.as_secs_f64() * 1e3
     );
     if order.cycles > 0 {
-        println!("mpvo: {} visibility cycles broken", order.cycles);
+        crate::outln!("mpvo: {} visibility cycles broken", order.cycles);
     }
 }
 
@@ -164,7 +164,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mesh = a.mesh.load()?;
     let (s_lo, s_hi) = mesh.scalar_range();
     if let Some(n) = crate::options::scalar_range_note(&tf, "the mesh's", s_lo, s_hi) {
-        eprintln!("{n}");
+        crate::errln!("{n}");
     }
     let cam = a.camera.camera(mesh.bounds())?;
     // What the image is of, in its header; an --against of something else is refused here
@@ -175,9 +175,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     }
     // Open the device first, so that a machine without one learns it before any table build.
     let mut dev = Device::open(a.device, a.gpu_filter)?;
-    println!("camera: {}", cam.describe());
+    crate::outln!("camera: {}", cam.describe());
     if let Some(n) = crate::options::unused_options_note(desc, &spec) {
-        eprintln!("{n}");
+        crate::errln!("{n}");
     }
     // The tables cover the mesh's thickest cell unless --l-max was chosen (then say so where
     // the mesh has thicker cells: an explicit value is kept, even the default's 1).
@@ -187,7 +187,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             let thickest = mesh.max_thickness();
             let note = "the mesh's thickest cell";
             if let Some(n) = crate::options::beyond_l_max_note(desc, l, thickest, note) {
-                eprintln!("{n}");
+                crate::errln!("{n}");
             }
         }
     }
@@ -228,7 +228,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             m => (m, false),
         };
         if emulated {
-            println!(
+            crate::outln!(
                 "--gpu-filter hardware on the CPU: the u8 lookup emulates lavapipe's 8-bit hardware filtering"
             );
         }
@@ -237,17 +237,17 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         method
     };
     let label = crate::options::label(desc, &spec);
-    println!(
+    crate::outln!(
         "{label}: tables built in {:.3} s ({} bytes); l_max {}",
         build.as_secs_f64(),
         method.memory_bytes(),
         spec.l_max
     );
     if let Some(note) = dev.build_note() {
-        println!("{note}");
+        crate::outln!("{note}");
     }
     if let Some(note) = gpu_filter_note(a.gpu_filter, &method) {
-        println!("{note}");
+        crate::outln!("{note}");
     }
     let shading = match desc.kind {
         MethodKind::VertexLinear => Shading::VertexLinear(&method),
@@ -290,7 +290,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
                 )
             })
             .collect();
-        println!("adaptive, by path: {}", parts.join("; "));
+        crate::outln!("adaptive, by path: {}", parts.join("; "));
     }
     if let Some(n) = a.timing {
         anyhow::ensure!(
@@ -311,7 +311,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         let (m, _) = median(&mut dev, &shading)?;
         let note = dev.timing_note();
         let (sol, sol_st) = median(&mut dev, &Shading::Constant([0.01, 0.01, 0.01, 0.02]))?;
-        println!(
+        crate::outln!(
             "timing over {n} frames (median): {label} {:.1} ms ({:.1} M fragments/s); speed of light (constant integrand) {:.1} ms; integration share {:.0} %",
             m * 1e3,
             st.fragments as f64 / m / 1e6,
@@ -320,7 +320,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         );
         let threads = rayon::current_num_threads() as f64;
         let pb = (sol_st.project + sol_st.bin).as_secs_f64();
-        println!(
+        crate::outln!(
             "speed of light phases (median frame): projection+binning {:.1} ms ({:.0} ns per tet per core on {threads} threads), raster {:.1} ms ({:.1} M fragments/s)",
             pb * 1e3,
             pb * threads / st.tets.max(1) as f64 * 1e9,
@@ -328,7 +328,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             sol_st.fragments as f64 / sol_st.raster.as_secs_f64() / 1e6
         );
         if let Some(note) = note {
-            println!("{note}");
+            crate::outln!("{note}");
         }
     }
     if a.compare_sorts {
@@ -344,7 +344,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             SortArg::Mpvo => ("mpvo", order.cycles),
             SortArg::Mpvonc => ("mpvonc", order.cycles),
         };
-        println!(
+        crate::outln!(
             "centroid vs {name}: {changed} pixels differ by more than 1/255 ({name} cycles: {cycles})"
         );
     }
@@ -361,7 +361,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         cam.describe()
     );
     img.write_exr(&a.out, &comment)?;
-    println!("wrote {}", a.out.display());
+    crate::outln!("wrote {}", a.out.display());
     // What the render did, skipped and cost, beside the image.
     let prov = crate::provenance::Provenance::capture();
     let record = serde_json::json!({
@@ -380,11 +380,11 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     if !renderers::output::is_special(&a.out) {
         let side = a.out.with_extension("json");
         renderers::output::write_bytes(&side, serde_json::to_string_pretty(&record)?.as_bytes())?;
-        println!("wrote {}", side.display());
+        crate::outln!("wrote {}", side.display());
     }
     if let Some(p) = &a.png {
         img.write_png(p, a.background)?;
-        println!("wrote {}", p.display());
+        crate::outln!("wrote {}", p.display());
     }
     if let Some(r) = &a.against {
         if !a.strict {
@@ -392,10 +392,10 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         }
         let (m, diff) = crate::compare::compare_files(&a.out, r, None)?;
         if a.csv {
-            println!("{}", renderers::image::ImageMetrics::CSV_HEADER);
-            println!("{}", m.csv_row());
+            crate::outln!("{}", renderers::image::ImageMetrics::CSV_HEADER);
+            crate::outln!("{}", m.csv_row());
         } else {
-            println!(
+            crate::outln!(
                 "against {}: RMSE {:.4e} mean {:.4e} max {:.4e} p99 {:.4e} PSNR {:.2} dB over {} px; diff {}",
                 r.display(),
                 m.rmse,

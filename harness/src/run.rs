@@ -123,7 +123,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
                 )?;
             }
             Err(e) => {
-                eprintln!("segments {name}: {e:#}");
+                crate::errln!("segments {name}: {e:#}");
                 failed.push(format!("segments {name}"));
             }
         }
@@ -139,7 +139,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let measurements = crate::claims::measure(&opts, a.quiet)?;
     crate::claims::write_measurements(&measurements, &mcsv, &format!("{opts:?}"))?;
-    eprintln!(
+    crate::errln!(
         "claims measurements: {} rows in {:.1} s -> {}",
         measurements.len(),
         t0.elapsed().as_secs_f64(),
@@ -182,7 +182,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
                     }
                 }
                 Err(e) => {
-                    eprintln!("sweep {job}: {e:#}");
+                    crate::errln!("sweep {job}: {e:#}");
                     failed.push(format!("sweep {job}: {e:#}"));
                 }
             }
@@ -218,14 +218,14 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     }
     let summary_path = a.out_dir.join("SUMMARY.md");
     std::fs::write(&summary_path, &summary)?;
-    println!(
+    crate::outln!(
         "ptbench run: {} and {} written in {:.0} s",
         summary_path.display(),
         claims_path.display(),
         t_start.elapsed().as_secs_f64()
     );
     for v in &verdicts {
-        println!(
+        crate::outln!(
             "  claim {:>2}: {:<22} {}",
             v.claim,
             v.verdict.text(),
@@ -305,7 +305,7 @@ pub fn curate(out_dir: &Path, reports: &[&Path]) -> anyhow::Result<()> {
         let name = r.file_name().expect("report file name");
         std::fs::copy(r, dst.join(name))?;
     }
-    println!("curated copies in {}", dst.display());
+    crate::outln!("curated copies in {}", dst.display());
     Ok(())
 }
 

@@ -621,7 +621,7 @@ pub fn stress(a: &StressArgs) -> anyhow::Result<Vec<StressRow>> {
         .iter()
         .flat_map(|(_, t)| t.iter().map(|x| x.1.failed()))
         .sum();
-    eprintln!(
+    crate::errln!(
         "stress: {total} segments × {} configurations over {} TFs; {failed} failures (NaN, ∞, α or colour out of range); summary {}, worst inputs under {}",
         report.first().map_or(0, |r| r.1.len()),
         report.len(),

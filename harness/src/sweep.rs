@@ -625,7 +625,7 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
     let prov = Provenance::capture();
     let t0 = Instant::now();
     let s = Samples::new(tf, a.samples, a.table.l_max_or_default(), a.seed);
-    eprintln!(
+    crate::errln!(
         "{}: {} stratified samples, exact reference in {:.2} s{}",
         tf.name,
         a.samples,
@@ -667,8 +667,8 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
         a.methods
     );
     write_csv(&csv_path, &rep.rows, &prov, &options)?;
-    print!("{}", summary(&rep.rows));
-    println!("wrote {}", csv_path.display());
+    crate::out!("{}", summary(&rep.rows));
+    crate::outln!("wrote {}", csv_path.display());
     if !a.no_plots {
         let rows = read_csv(&csv_path)?;
         for p in crate::plot::segment_plots(&rows, &dir)? {
@@ -681,11 +681,11 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
                  configuration."
             };
             crate::figures::write_caption(&p, what, &csv_path)?;
-            println!("wrote {}", p.display());
+            crate::outln!("wrote {}", p.display());
         }
     }
     for (l, e) in &rep.failures {
-        eprintln!("FAILED {l}: {e:#}");
+        crate::errln!("FAILED {l}: {e:#}");
     }
     anyhow::ensure!(
         rep.failures.is_empty(),

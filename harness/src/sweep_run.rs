@@ -572,14 +572,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     if args.list {
         return Ok(());
     }
-    println!("{}", summary_text(&out.rows, &out.reuse));
+    crate::outln!("{}", summary_text(&out.rows, &out.reuse));
     if !args.no_plots {
         let dir = out.csv.with_extension("");
         for p in crate::figures::sweep_plots(&out.csv, &out.rows, &dir)? {
-            println!("wrote {}", p.display());
+            crate::outln!("wrote {}", p.display());
         }
     }
-    println!("wrote {}", out.csv.display());
+    crate::outln!("wrote {}", out.csv.display());
     anyhow::ensure!(
         out.reuse.failed.is_empty(),
         "{} case(s) failed; their rows (status failed) say why",
@@ -623,7 +623,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         })?;
         let (same, stale): (Vec<SweepRow>, Vec<SweepRow>) =
             done.into_iter().partition(|r| r.commit == prov.commit);
-        eprintln!(
+        crate::errln!(
             "sweep {name}: {} row(s) of {} were written at another commit ({other}…): moved \
              aside to {}, their cases run again (--any-commit resumes from them)",
             stale.len(),
@@ -644,7 +644,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         match MeshSource::parse(&s.mesh, s.q.as_deref(), data_dir.as_deref()) {
             Ok(src) => sources.push(Some(src)),
             Err(e) if s.optional => {
-                eprintln!(
+                crate::errln!(
                     "sweep: scene '{}' skipped: {e} (it is optional; give --data-dir to include it)",
                     s.label()
                 );
@@ -692,7 +692,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     };
     if args.list {
         for (i, c, k) in &keyed {
-            println!(
+            crate::outln!(
                 "{i:>5} {k} {} {}",
                 if is_done(k) { "done" } else { "todo" },
                 c.options_text()
@@ -711,7 +711,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         ..Reuse::default()
     };
     if reuse.skipped_done > 0 {
-        eprintln!(
+        crate::errln!(
             "sweep {name}: {} of {} cases already in {} (skipped; --retry-failed reruns failed ones)",
             reuse.skipped_done,
             keyed.len(),
@@ -771,7 +771,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                 && let Some(w) = sc.mesh.report().warning()
             {
                 let w = format!("scene '{}': {w}", spec.label());
-                pb.suspend(|| eprintln!("{w}"));
+                pb.suspend(|| crate::errln!("{w}"));
                 if !reuse.warnings.contains(&w) {
                     reuse.warnings.push(w);
                 }
@@ -828,7 +828,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                 row.error = format!("{e:#}");
                 reuse.failed.push((c.options_text(), row.error.clone()));
                 // (`println` would print nothing where the bar is hidden: --quiet or a log.)
-                pb.suspend(|| eprintln!("FAILED {}: {}", c.options_text(), row.error));
+                pb.suspend(|| crate::errln!("FAILED {}: {}", c.options_text(), row.error));
             }
         }
         row.peak_rss_bytes = peak_rss();
@@ -1275,7 +1275,7 @@ pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
         &Provenance::capture(),
         &format!("merged from {}", sources.join(" ")),
     )?;
-    println!(
+    crate::outln!(
         "merged {} rows from {} file(s) into {}",
         rows.len(),
         a.inputs.len(),
