@@ -106,6 +106,32 @@ fn fixtures(d: &Path) {
                 .to_vec(),
         ),
         ("x.q", vec![0u8; 64]),
+        (
+            "m.vtu",
+            b"<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\">\n\
+              <UnstructuredGrid><Piece NumberOfPoints=\"4\" NumberOfCells=\"1\">\n"
+                .to_vec(),
+        ),
+        ("h5.exo", {
+            let mut b = b"\x89HDF\r\n\x1a\n".to_vec();
+            b.extend((0..4000u32).map(|i| (i.wrapping_mul(2654435761) >> 24) as u8));
+            b
+        }),
+        ("cdf5.exo", {
+            let mut b = b"CDF\x05".to_vec();
+            b.extend(vec![0u8; 200]);
+            b
+        }),
+        (
+            "negpts.vtk",
+            format!("{vtk_head}POINTS -4 double\n{unit}").into_bytes(),
+        ),
+        (
+            "cellsz.vtk",
+            format!("{vtk_head}POINTS 4 double\n{unit}CELLS 1 9\n4 0 1 2 3\nCELL_TYPES 1\n10\n")
+                .into_bytes(),
+        ),
+        ("notes.txt", b"bluntfin run 3: density, 40x32x32\n".to_vec()),
     ];
     for (name, bytes) in files {
         std::fs::write(d.join(name), bytes).unwrap();

@@ -692,13 +692,16 @@ fn bad_garbage_header() {
     // Garbage keyword after a valid header.
     let s = err_text(&format!("{TET_HEAD}POINTZ 5 double\n"));
     assert!(s.contains("line 5") && s.contains("POINTZ"), "{s}");
-    // Detection sends non-VTK content to PLOT3D, which says what it expected.
+    // Text that is not legacy VTK is not read as PLOT3D (whose grid is binary, and which
+    // made "grid dimensions" of its first bytes): the message says it is a text file.
     let dir = ptbench_tests::TempDir::new("mesh", "text");
     let f = dir.join("garbage.xyz");
     std::fs::write(&f, b"not a mesh at all, just text").unwrap();
     let s = io::read_path(&f, None).unwrap_err().to_string();
     assert!(
-        s.contains("garbage.xyz") && s.contains("grid dimensions") && s.contains("big-endian"),
+        s.contains("garbage.xyz")
+            && s.contains("this is a text file")
+            && s.contains("a PLOT3D grid is binary"),
         "{s}"
     );
 }

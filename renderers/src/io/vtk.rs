@@ -250,7 +250,7 @@ impl<'a> Reader<'a> {
                         off,
                         format!("a number (value {k} of {count} of {what})"),
                         w,
-                        "",
+                        FIX_VALUE,
                     )
                 })?);
             }
@@ -264,7 +264,7 @@ impl<'a> Reader<'a> {
                         off,
                         format!("an integer (value {k} of {count} of {what})"),
                         w,
-                        "",
+                        FIX_VALUE,
                     )
                 })?);
             }
@@ -297,7 +297,7 @@ impl<'a> Reader<'a> {
                 off,
                 format!("an integer type for {what}"),
                 "a float type",
-                "",
+                "write it with an integer type (int, long or vtkIdType)",
             )),
         }
     }
@@ -310,8 +310,21 @@ fn num(c: &Cursor, off: usize, w: Option<&str>, what: &str) -> Result<usize, Mes
     w.parse::<usize>()
         .ok()
         .filter(|&n| n < 1 << 40)
-        .ok_or_else(|| c.syntax(off, format!("a non-negative count ({what})"), w, ""))
+        .ok_or_else(|| {
+            c.syntax(
+                off,
+                format!("a non-negative count ({what})"),
+                w,
+                "write a whole number of at most 2^40 there, as in `POINTS 4 float` or \
+                 `CELLS 1 5`",
+            )
+        })
 }
+
+/// The fix for a value that is not a number where the header line's count says one is (the
+/// count too large, or a value misspelt). Every such message had an empty fix.
+const FIX_VALUE: &str = "the count on the section's header line is larger than the values \
+                         that follow, or this value is misspelt; make them agree";
 
 /// Most components an array may have. VTK's SCALARS take 1 to 4; FIELD arrays any number,
 /// but a mesh array with more than 2^16 components per point is not a scalar field, and the
