@@ -132,6 +132,7 @@ fn compare_read(
         .unwrap_or_else(|| a.with_extension("diff.png"));
     crate::outputs::check_image_extension("--diff", &diff_path, "png", "the diff image is a PNG")?;
     crate::outputs::check_distinct(&[("A", a), ("B", b)], &[("--diff", &diff_path)])?;
+    crate::outputs::check_folder("--diff", &diff_path, false)?;
     let ia = Image::read_exr(a)?;
     let ib = Image::read_exr(b)?;
     let m = compare(

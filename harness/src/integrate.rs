@@ -234,6 +234,8 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         inputs.push(("--tf", p));
     }
     crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
+    crate::outputs::check_data_extension("--out", &a.out, "csv", "CSV")?;
+    crate::outputs::check_folder("--out", &a.out, false)?;
     // Method names first (cheap), and once each: the output's columns are named by method.
     for (i, name) in a.method.iter().enumerate() {
         method_desc(name)?;

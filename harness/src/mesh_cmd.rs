@@ -259,6 +259,8 @@ pub fn run_export(args: &ExportArgs) -> anyhow::Result<()> {
         inputs.push(("--q", q.as_path()));
     }
     crate::outputs::check_distinct(&inputs, &[("--out", &args.out)])?;
+    crate::outputs::check_data_extension("--out", &args.out, "vtk", "legacy VTK")?;
+    crate::outputs::check_folder("--out", &args.out, false)?;
     let (mesh, _) = args.opts.load(args.mesh.get())?;
     let enc = if args.ascii {
         VtkEncoding::Ascii

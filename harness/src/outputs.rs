@@ -83,6 +83,15 @@ const IMAGE_EXTENSIONS: &[(&str, &str)] = &[
     ("hdr", "Radiance HDR"),
 ];
 
+/// Extensions of the data files ptbench writes or reads, with the format they mean.
+const DATA_EXTENSIONS: &[(&str, &str)] = &[
+    ("csv", "CSV"),
+    ("vtk", "legacy VTK"),
+    ("vtu", "VTK XML"),
+    ("json", "JSON"),
+    ("toml", "TOML"),
+];
+
 /// Refuses an output `path` (of option `option`) whose extension is not `ext` (the format
 /// this option writes); where it names another image format, `hint` says where that format
 /// goes. A name without an extension is accepted.
@@ -118,6 +127,100 @@ pub fn check_image_extension(
     )
 }
 
+/// Refuses an output `path` (of option `option`, which writes `format`, extension `ext`)
+/// whose extension names another format ptbench knows: `export --out x.exr` wrote legacy
+/// VTK under an image's name, `integrate --out x.png` a CSV. A name without an extension,
+/// or with one ptbench does not know (`x.txt`, `x.dat`), is accepted.
+pub fn check_data_extension(
+    option: &str,
+    path: &Path,
+    ext: &str,
+    format: &str,
+) -> anyhow::Result<()> {
+    let Some(got) = path.extension().and_then(|e| e.to_str()) else {
+        return Ok(());
+    };
+    let got_l = got.to_ascii_lowercase();
+    if got_l == ext {
+        return Ok(());
+    }
+    if let Some((_, fmt)) = IMAGE_EXTENSIONS
+        .iter()
+        .chain(DATA_EXTENSIONS)
+        .find(|(e, _)| *e == got_l)
+    {
+        bail!(
+            "{option} {}: the name says {fmt}, but {option} writes {format}; give a name \
+             ending in .{ext} (e.g. {})",
+            path.display(),
+            path.with_extension(ext).display()
+        );
+    }
+    Ok(())
+}
+
+/// Refuses, before any work, an output `path` (of option `option`) that cannot be written
+/// where it is named: a folder itself, a file in the way of its folder, or a folder that
+/// does not exist where the command does not create it (`creates_folder` false). `render
+/// --out notes.csv/o.exr` rendered and only then failed; `integrate --out nofolder/o.csv`
+/// integrated every segment first.
+pub fn check_folder(option: &str, path: &Path, creates_folder: bool) -> anyhow::Result<()> {
+    if is_special(path) {
+        return Ok(());
+    }
+    if path.is_dir() {
+        bail!(
+            "{option} {}: cannot write: is a folder; give a file name",
+            path.display()
+        );
+    }
+    let Some(parent) = path.parent().filter(|d| !d.as_os_str().is_empty()) else {
+        return Ok(());
+    };
+    if parent.is_dir() {
+        return Ok(());
+    }
+    if let Some(a) = file_in_the_way(parent) {
+        bail!(
+            "{option} {}: {} is a file, not a folder; give {option} a path in a folder",
+            path.display(),
+            a.display()
+        );
+    }
+    anyhow::ensure!(
+        creates_folder,
+        "{option} {}: the folder {} does not exist; create it, or give {option} a file in \
+         an existing folder",
+        path.display(),
+        parent.display()
+    );
+    Ok(())
+}
+
+/// The nearest part of `dir` that exists, where it is not a folder (so that `dir` cannot be
+/// made).
+fn file_in_the_way(dir: &Path) -> Option<&Path> {
+    dir.ancestors()
+        .take_while(|a| !a.as_os_str().is_empty())
+        .find_map(|a| std::fs::metadata(a).ok().map(|m| (a, m)))
+        .filter(|(_, m)| !m.is_dir())
+        .map(|(a, _)| a)
+}
+
+/// Refuses, before any work, a folder option (`--cache-dir`) that ptbench makes when
+/// absent but cannot, a file standing in its way: `reference --cache-dir notes.csv` ray
+/// cast the image and only then failed.
+pub fn check_dir(option: &str, dir: &Path) -> anyhow::Result<()> {
+    if let Some(a) = file_in_the_way(dir) {
+        bail!(
+            "{option} {}: {} is a file, not a folder; give {option} a folder",
+            dir.display(),
+            a.display()
+        );
+    }
+    Ok(())
+}
+
 /// `path` as an input to list for [`check_distinct`] when it names an existing file (a
 /// mesh or TF argument may be a preset or built-in name instead).
 pub fn existing_file(path: &str) -> Option<&Path> {
@@ -146,7 +249,7 @@ fn mesh_tf_inputs<'a>(
 /// `ptbench render`'s files, checked before rendering: `--out` is OpenEXR, `--png` PNG;
 /// none of `--out`, its `.json` record, `--png` and the diff image beside `--out` (with
 /// `--against`) is an input or another output; `--timing N` is in range; `--against` has
-/// the render's size; `--png`'s folder exists.
+/// the render's size; `--out` can be written where it is named and `--png`'s folder exists.
 pub fn check_render(a: &crate::render_cmd::RenderArgs) -> anyhow::Result<()> {
     check_image_extension(
         "--out",
@@ -178,15 +281,10 @@ pub fn check_render(a: &crate::render_cmd::RenderArgs) -> anyhow::Result<()> {
             img.height
         );
     }
-    if let Some(p) = &a.png
-        && let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty())
-    {
-        anyhow::ensure!(
-            d.is_dir(),
-            "--png {}: the folder {} does not exist",
-            p.display(),
-            d.display()
-        );
+    // `render` makes --out's folder (after rendering); --png's must exist.
+    check_folder("--out", &a.out, true)?;
+    if let Some(p) = &a.png {
+        check_folder("--png", p, false)?;
     }
     let side = a.out.with_extension("json");
     let diff = a.out.with_extension("diff.png");
@@ -215,6 +313,13 @@ pub fn check_reference(a: &crate::reference_cmd::ReferenceArgs) -> anyhow::Resul
     )?;
     if let Some(p) = &a.png {
         check_image_extension("--png", p, "png", "--out takes the OpenEXR image")?;
+    }
+    check_folder("--out", &a.out, false)?;
+    if let Some(p) = &a.png {
+        check_folder("--png", p, false)?;
+    }
+    if !a.no_cache {
+        check_dir("--cache-dir", &a.cache_dir)?;
     }
     let inputs = mesh_tf_inputs(&a.mesh, &a.tf);
     let mut outputs: Vec<(&str, &Path)> = vec![("--out", &a.out)];

@@ -598,6 +598,11 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     );
     let cases = f.expand()?;
     let csv = out_path(args, &name);
+    if !args.list {
+        // Before the first case: the sweep makes these folders, unless a file is in the way.
+        crate::outputs::check_folder("--out", &csv, true)?;
+        crate::outputs::check_dir("--cache-dir", &args.cache_dir)?;
+    }
     let prov = Provenance::capture();
     let mut done: Vec<SweepRow> = if csv.exists() {
         read_rows(&csv)?
@@ -1262,6 +1267,8 @@ pub fn write_rows(
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
     let inputs: Vec<(&str, &Path)> = a.inputs.iter().map(|p| ("CSV", p.as_path())).collect();
     crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
+    crate::outputs::check_data_extension("--out", &a.out, "csv", "CSV")?;
+    crate::outputs::check_folder("--out", &a.out, false)?;
     let sets = a
         .inputs
         .iter()
