@@ -1581,7 +1581,11 @@ pub fn inputs_from_dir(dir: &Path) -> anyhow::Result<(Inputs, Vec<String>)> {
     for (name, target) in [("default", 0), ("paper-sizes", 1)] {
         let csv = dir.join("sweeps").join(format!("{name}.csv"));
         if csv.is_file() {
-            let rows = crate::sweep_run::read_rows(&csv)?;
+            let rows = crate::sweep_run::read_rows_for(
+                &csv,
+                "run the sweep again with this ptbench (`ptbench run`, or `ptbench sweep \
+                 --preset NAME`), or move the file out of the results folder",
+            )?;
             if target == 0 {
                 i.images = rows;
             } else {

@@ -543,25 +543,36 @@ pub fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Resu
     read_records_with(path, None)
 }
 
-/// [`read_records`], refusing a file whose columns are not `columns` when given.
+/// [`read_records`], refusing a file whose columns are not `columns` when given, with the
+/// message's last clause `fix` (what to do, which depends on why the file is read).
 pub fn read_records_with<T: serde::de::DeserializeOwned>(
     path: &Path,
-    columns: Option<&[String]>,
+    columns: Option<(&[String], &str)>,
 ) -> anyhow::Result<Vec<T>> {
     let mut r = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .from_path(path)
         .with_context(|| format!("{}: cannot open", path.display()))?;
-    if let Some(want) = columns {
+    if let Some((want, fix)) = columns {
         let got = r
             .headers()
             .with_context(|| format!("{}: no header", path.display()))?;
-        anyhow::ensure!(
-            got.iter().eq(want.iter().map(String::as_str)),
-            "{}: its columns are not those this ptbench writes (written by another version?); \
-             give another --out or move the file away",
-            path.display()
-        );
+        if !got.iter().eq(want.iter().map(String::as_str)) {
+            let short = |v: Vec<&str>| {
+                let s = v.join(",");
+                match s.char_indices().nth(60) {
+                    Some((i, _)) => format!("{}…", &s[..i]),
+                    None => s,
+                }
+            };
+            anyhow::bail!(
+                "{}: its columns are not those this ptbench writes (it has `{}`, this \
+                 ptbench `{}`: written by another version, or another kind of file?); {fix}",
+                path.display(),
+                short(got.iter().collect()),
+                short(want.iter().map(String::as_str).collect())
+            );
+        }
     }
     r.deserialize()
         .enumerate()

@@ -278,9 +278,16 @@ impl SweepRow {
     }
 }
 
-/// Reads a sweep CSV (`#` lines skipped), refusing one whose columns are not [`SweepRow`]'s.
+/// Reads a sweep CSV (`#` lines skipped), refusing one whose columns are not [`SweepRow`]'s
+/// with the advice for a sweep's own CSV (resumed or appended to): another `--out`.
 pub fn read_rows(path: &Path) -> anyhow::Result<Vec<SweepRow>> {
-    crate::sweep::read_records_with(path, Some(&csv_header()))
+    read_rows_for(path, "give another --out or move the file away")
+}
+
+/// [`read_rows`] with `fix` as the refusal's advice, for a CSV read as an input (`merge`,
+/// `claims`), where another `--out` would not help.
+pub fn read_rows_for(path: &Path, fix: &str) -> anyhow::Result<Vec<SweepRow>> {
+    crate::sweep::read_records_with(path, Some((&csv_header(), fix)))
 }
 
 /// The column names of [`SweepRow`].
@@ -1272,7 +1279,13 @@ pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
     let sets = a
         .inputs
         .iter()
-        .map(|p| read_rows(p))
+        .map(|p| {
+            read_rows_for(
+                p,
+                "give the CSVs that `ptbench sweep` writes (results/sweeps/<name>.csv, or \
+                 <name>.shard-K-of-N.csv with --shard) of this ptbench",
+            )
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let rows = merge_rows(sets)?;
     let sources: Vec<String> = a.inputs.iter().map(|p| p.display().to_string()).collect();
