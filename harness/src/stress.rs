@@ -51,12 +51,13 @@ pub struct StressArgs {
     #[arg(long, value_delimiter = ',', default_value = "f32,f16,u16,u12,u8",
           value_parser = crate::options::parse_enum::<Precision>)]
     pub precision: Vec<Precision>,
-    /// One segment in K is also integrated by `exact`.
+    /// One segment in K is also integrated by `exact` (1: every segment).
     #[arg(
         long,
         allow_hyphen_values = true,
         default_value_t = 1000,
-        value_name = "K"
+        value_name = "K",
+        value_parser = crate::options::parse_count::<u64>
     )]
     pub exact_every: u64,
     /// Seed of the draw.
@@ -480,7 +481,7 @@ fn run_chunk(
             analytic.integrate(w[0], w[1], w[2]).to_array()
         })
         .collect();
-    let every = a.exact_every.max(1);
+    let every = a.exact_every;
     let base = c * CHUNK as u64;
     let sub: Vec<usize> = (0..n)
         .filter(|&i| (base + i as u64).is_multiple_of(every))
@@ -566,6 +567,12 @@ pub fn stress(a: &StressArgs) -> anyhow::Result<Vec<StressRow>> {
     // Captured at the start: the commit and date the run began with.
     let prov = crate::provenance::Provenance::capture();
     anyhow::ensure!(a.segments > 0, "--segments {}: give at least 1", a.segments);
+    // 0 was taken as 1 (every segment) while STRESS.md said "one in 0".
+    anyhow::ensure!(
+        a.exact_every > 0,
+        "--exact-every 0: give K >= 1 (one segment in K is also integrated by `exact`; 1: \
+         every segment)"
+    );
     let names: Vec<String> = if a.methods.is_empty() {
         METHODS
             .iter()
