@@ -131,7 +131,22 @@ fn fixtures(d: &Path) {
             format!("{vtk_head}POINTS 4 double\n{unit}CELLS 1 9\n4 0 1 2 3\nCELL_TYPES 1\n10\n")
                 .into_bytes(),
         ),
+        (
+            "emptyaxis.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n[axes]\nmethods = []\n".to_vec(),
+        ),
         ("notes.txt", b"bluntfin run 3: density, 40x32x32\n".to_vec()),
+        (
+            "eyelook.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n\
+              cameras = [{ eye = [0, 0, 0], look = [0, 0, 0] }]\n"
+                .to_vec(),
+        ),
+        (
+            "widefov.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\ncameras = [\"orbit:2:fov179.5\"]\n"
+                .to_vec(),
+        ),
     ];
     for (name, bytes) in files {
         std::fs::write(d.join(name), bytes).unwrap();

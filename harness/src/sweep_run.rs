@@ -34,8 +34,10 @@ pub struct SweepArgs {
     /// The sweep file (TOML); or use --preset.
     #[arg(value_name = "FILE.toml", required_unless_present = "preset")]
     pub file: Option<PathBuf>,
-    /// A built-in sweep: `tiny` (seconds), `default` (the main job's), `paper` (the paper's
-    /// five mesh sizes at 1280x960 with poly2, poly4, preint3d), `full` (the whole grid).
+    /// A built-in sweep: `tiny` (seconds), `default` (the main job's), `paper-sizes` (the
+    /// main job's frame rates over the paper's five mesh sizes at 1280x960, timing only),
+    /// `paper` (the paper's five mesh sizes at 1280x960 with poly2, poly4, preint3d, against
+    /// the reference), `full` (the whole grid).
     #[arg(long, value_parser = ["tiny", "default", "paper-sizes", "paper", "full"], conflicts_with = "file")]
     pub preset: Option<String>,
     /// Output CSV (default `results/sweeps/<name>.csv`, `<name>.shard-K-of-N.csv` with --shard).
@@ -601,7 +603,12 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     let runs = f.runs.unwrap_or(3);
     anyhow::ensure!(
         (1..=1000).contains(&runs),
-        "runs = {runs}: give 1..=1000 timed frames per case"
+        "{}: give 1..=1000 timed frames per case",
+        if args.runs.is_some() {
+            format!("--runs {runs}")
+        } else {
+            format!("runs = {runs} (the sweep file's)")
+        }
     );
     let cases = f.expand()?;
     let csv = out_path(args, &name);

@@ -59,6 +59,23 @@ pub const AXES: &[&str] = &[
     "device",
 ];
 
+/// A list of a sweep file that must hold a value: an absent key takes ptbench's default,
+/// but `methods = []` was taken as absent too, and swept poly2 unasked.
+fn non_empty<'de, D, T>(d: D) -> Result<Vec<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    let v = Vec::<T>::deserialize(d)?;
+    if v.is_empty() {
+        return Err(serde::de::Error::custom(
+            "an empty list sweeps nothing; list at least one value, or leave the key out \
+             for ptbench's default",
+        ));
+    }
+    Ok(v)
+}
+
 /// A sweep file.
 #[derive(Clone, Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -94,7 +111,7 @@ pub struct SceneSpec {
     #[serde(default)]
     pub scalar: Option<String>,
     /// Cameras (default: `["default"]`, the framing view).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "non_empty")]
     pub cameras: Vec<CameraSpec>,
     /// Compare with the ray-cast reference (default true; false for timing-only scenes).
     #[serde(default)]
@@ -280,6 +297,18 @@ fn expand_cameras(specs: &[CameraSpec], scene: &str) -> anyhow::Result<Vec<Camer
             }
         }
     }
+    // Each view built once against a unit box, before any case runs: an exact camera's eye
+    // at its look point, an up along the view or a bad fov was taken here and failed every
+    // case of the camera at run time (`--list` showed them as cases to do). What such a
+    // camera's failure says does not depend on the mesh.
+    let unit = renderers::mesh::Aabb {
+        min: [0.0; 3],
+        max: [1.0; 3],
+    };
+    for v in &out {
+        v.camera(unit, (64, 48))
+            .map_err(|e| anyhow::anyhow!("scene '{scene}': camera {}: {e:#}", v.name()))?;
+    }
     Ok(out)
 }
 
@@ -288,30 +317,43 @@ fn expand_cameras(specs: &[CameraSpec], scene: &str) -> anyhow::Result<Vec<Camer
 #[serde(deny_unknown_fields, default)]
 pub struct AxesSpec {
     /// TFs: built-in names or JSON files.
+    #[serde(deserialize_with = "non_empty")]
     pub tfs: Vec<String>,
     /// Methods (registry names, `vertex-linear` included).
+    #[serde(deserialize_with = "non_empty")]
     pub methods: Vec<String>,
     /// Fits of `poly*`.
+    #[serde(deserialize_with = "non_empty")]
     pub fits: Vec<String>,
     /// Table precisions.
+    #[serde(deserialize_with = "non_empty")]
     pub precisions: Vec<String>,
     /// Table builds.
+    #[serde(deserialize_with = "non_empty")]
     pub builds: Vec<String>,
     /// Texels per scalar axis.
+    #[serde(deserialize_with = "non_empty")]
     pub table_sizes: Vec<usize>,
     /// Thickness slices of `preint3d`.
+    #[serde(deserialize_with = "non_empty")]
     pub l_slices: Vec<usize>,
     /// Thickness axes of `preint3d`.
+    #[serde(deserialize_with = "non_empty")]
     pub l_axes: Vec<String>,
     /// Framebuffers (`f32`, `u8`).
+    #[serde(deserialize_with = "non_empty")]
     pub framebuffers: Vec<String>,
     /// Sorts (`centroid`, `mpvo`).
+    #[serde(deserialize_with = "non_empty")]
     pub sorts: Vec<String>,
     /// Interpolations (`screen`, `perspective`).
+    #[serde(deserialize_with = "non_empty")]
     pub interps: Vec<String>,
     /// Image sizes `WxH`.
+    #[serde(deserialize_with = "non_empty")]
     pub sizes: Vec<String>,
     /// Devices (`cpu`, `gpu`: the wgpu renderer).
+    #[serde(deserialize_with = "non_empty")]
     pub devices: Vec<String>,
 }
 
