@@ -172,6 +172,24 @@ fn fixtures(d: &Path) {
     r.push("--no-cache".into());
     run(&r).unwrap();
     run(&base("spiky", d.join("spiky.exr"), "render")).unwrap();
+    // A segment sweep of spiky (l_max 1), for advise --from.
+    let segs = [
+        "segments",
+        "--tf",
+        "spiky",
+        "--methods",
+        "stein",
+        "--samples",
+        "16",
+        "--timing-seconds",
+        "0.01",
+        "--no-plots",
+        "--quiet",
+        "--out-dir",
+    ];
+    let mut a: Vec<String> = segs.iter().map(|x| x.to_string()).collect();
+    a.push(s(d.join("segs")));
+    run(&a).unwrap();
 }
 
 /// The rows of the table: (number, command, expected text).

@@ -43,7 +43,9 @@ pub struct AdviseArgs {
     /// The most accurate configuration at S segments/s or more on one core.
     #[arg(long, allow_hyphen_values = true, value_name = "S")]
     pub min_throughput: Option<f64>,
-    /// Use the rows of this CSV (written by `advise` or `segments`) instead of measuring.
+    /// Use the rows of this CSV (written by `advise` or `segments`) instead of measuring:
+    /// those of --tf (refused where there are none; with --l-max or --mesh, where they were
+    /// measured at another l_max).
     #[arg(long, value_name = "CSV")]
     pub from: Option<PathBuf>,
     /// Samples of the quick sweep.
@@ -286,6 +288,55 @@ fn quick_sweep(
     Ok(rows)
 }
 
+/// The rows of `--from` that answer for `--tf` (and for `--l-max` or `--mesh`, where given).
+/// Every row of the file was taken before, whatever its TF: `advise --tf smooth --from
+/// spiky/segments.csv` advised on spiky's errors as smooth's, and `--l-max 7` was ignored.
+fn from_rows(a: &AdviseArgs, p: &std::path::Path) -> anyhow::Result<Vec<Row>> {
+    use anyhow::Context;
+    let rows = crate::sweep::read_csv(p).with_context(|| {
+        format!(
+            "--from {}: not a CSV of `ptbench segments` or `ptbench advise` (e.g. \
+             results/segments/<tf>/segments.csv)",
+            p.display()
+        )
+    })?;
+    let tf = a.tf.load()?;
+    let (rows, others): (Vec<Row>, Vec<Row>) = rows.into_iter().partition(|r| r.tf == tf.name);
+    if rows.is_empty() {
+        let tfs = crate::sweep::distinct(others.iter().map(|r| r.tf.as_str()));
+        anyhow::bail!(
+            "--from {}: no rows for TF '{}' (its rows are of {}); give --tf {}, or a CSV \
+             measured with this TF (`ptbench segments --tf {}`, or advise without --from)",
+            p.display(),
+            tf.name,
+            if tfs.is_empty() {
+                "no TF: it has no rows".to_string()
+            } else {
+                tfs.join(", ")
+            },
+            tfs.first().copied().unwrap_or("NAME"),
+            a.tf.tf
+        );
+    }
+    let asked = match (a.l_max, &a.mesh) {
+        (Some(l), _) => Some((l, "--l-max")),
+        (None, Some(m)) => Some((a.mesh_opts.load(m)?.0.max_thickness(), "--mesh")),
+        (None, None) => None,
+    };
+    if let Some((l, option)) = asked {
+        let measured = crate::sweep::distinct(rows.iter().map(|r| r.l_max.to_string()));
+        anyhow::ensure!(
+            rows.iter()
+                .all(|r| (r.l_max - l).abs() <= 1e-9 * l.abs().max(r.l_max.abs())),
+            "--from {}: its rows were measured with l_max {}, not the {l} that {option} \
+             asks for; advise without --from to measure at {l}, or leave out {option}",
+            p.display(),
+            measured.join(", ")
+        );
+    }
+    Ok(rows)
+}
+
 /// Runs `ptbench advise`.
 pub fn run(a: &AdviseArgs) -> anyhow::Result<()> {
     for (v, name) in [
@@ -300,7 +351,7 @@ pub fn run(a: &AdviseArgs) -> anyhow::Result<()> {
         }
     }
     let rows = match &a.from {
-        Some(p) => crate::sweep::read_csv(p)?,
+        Some(p) => from_rows(a, p)?,
         None => {
             let tf = a.tf.load()?;
             let l_max = match (a.l_max, &a.mesh) {
