@@ -275,6 +275,24 @@ pub fn parse_count<T: TryFrom<u64>>(s: &str) -> Result<T, String> {
     T::try_from(n).map_err(|_| format!("'{s}' is too large a count"))
 }
 
+/// Refuses a comma-separated option (`option`) that lists a value twice: `segments
+/// --methods stein,stein` measured stein twice and wrote each of its rows twice, and
+/// `stress --methods stein,stein` ran and reported it twice (`integrate` refused it already).
+pub fn check_no_repeats<T: PartialEq>(
+    option: &str,
+    values: &[T],
+    name: impl Fn(&T) -> String,
+) -> anyhow::Result<()> {
+    for (i, v) in values.iter().enumerate() {
+        anyhow::ensure!(
+            !values[..i].contains(v),
+            "{option} lists '{}' twice; give each value once",
+            name(v)
+        );
+    }
+    Ok(())
+}
+
 /// `--timing N`'s value: a frame count 1..=1000, refused with that range named (a negative,
 /// zero, fractional or exponent-written count included: `-1` and `1e9` are values here, not
 /// "unexpected arguments" or "invalid digits").

@@ -573,6 +573,8 @@ pub fn stress(a: &StressArgs) -> anyhow::Result<Vec<StressRow>> {
         "--exact-every 0: give K >= 1 (one segment in K is also integrated by `exact`; 1: \
          every segment)"
     );
+    crate::options::check_no_repeats("--methods", &a.methods, |m| m.clone())?;
+    crate::options::check_no_repeats("--precision", &a.precision, |p| p.name().to_string())?;
     let names: Vec<String> = if a.methods.is_empty() {
         METHODS
             .iter()

@@ -632,6 +632,9 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
         "--timing-seconds {} must be in (0, 600]",
         a.timing_seconds
     );
+    crate::options::check_no_repeats("--methods", &a.methods, |m| m.clone())?;
+    crate::options::check_no_repeats("--fit", &a.fits, |f| f.name().to_string())?;
+    crate::options::check_no_repeats("--precision", &a.precisions, |p| p.name().to_string())?;
     let cases = expand_cases(&a.methods, &a.fits, &a.precisions, &a.table)?;
     let prov = Provenance::capture();
     let t0 = Instant::now();
