@@ -83,6 +83,10 @@ fn fixtures(d: &Path) {
             "pv_tf.json",
             br#"[{"Name":"pv","RGBPoints":[0,1,0,0,1,0,0,1],"Points":[0,0.5,0.5,0,1,0.5,0.5,0]}]"#.to_vec(),
         ),
+        (
+            "pv_unsorted.json",
+            br#"[{"Name":"pv","RGBPoints":[1,1,0,0,0,0,0,1],"Points":[0,0.5,0.5,0,1,0.5,0.5,0]}]"#.to_vec(),
+        ),
         ("short.csv", b"sf,sb,l\n0.1,0.2\n".to_vec()),
         ("nan.csv", b"sf,sb,l\n0.1,nan,0.5\n".to_vec()),
         ("hdr.csv", b"a,b,c\n0.1,0.2,0.5\n".to_vec()),

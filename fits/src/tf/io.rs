@@ -390,7 +390,26 @@ fn from_paraview(
         .map(|c| (c[0], [c[1], c[2], c[3]]))
         .collect();
     let name = tf_name(obj.get("Name").and_then(|n| n.as_str()), source);
-    TransferFunction::new(name, color, ext, source)
+    // A bad knot is named by the ParaView array it came from (point i of RGBPoints or
+    // Points), not by the native keys this file does not have ("color_points"[1]).
+    TransferFunction::new(name, color, ext, source).map_err(|e| match e {
+        TfError::BadKnot {
+            source_name,
+            key,
+            index,
+            msg,
+        } => TfError::BadKnot {
+            source_name,
+            key: match key {
+                "color_points" => "RGBPoints",
+                "extinction_points" => "Points",
+                other => other,
+            },
+            index,
+            msg,
+        },
+        other => other,
+    })
 }
 
 /// The TF's name: the one given, or where it is missing or blank the file's stem (results
