@@ -60,3 +60,39 @@ fn render_into_a_closed_stdout_writes_its_image_without_a_panic() {
 fn an_error_into_a_closed_stderr_exits_1_without_a_panic() {
     render_with(false);
 }
+
+/// `--out /dev/stdout` into a pipe (`ptbench integrate … --out /dev/stdout | head`): the
+/// link `/dev/stdout` → `/proc/self/fd/1` → `pipe:[N]` names no path, and the write was
+/// refused ("the symbolic link does not resolve") although a file as stdout worked.
+#[cfg(target_os = "linux")]
+#[test]
+fn integrate_writes_its_csv_into_a_piped_dev_stdout() {
+    let d = std::env::temp_dir().join(format!("ptbench-dev-stdout-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let segs = d.join("s.csv");
+    std::fs::write(&segs, "sf,sb,l\n0.1,0.2,0.3\n").unwrap();
+    let r = Command::new(env!("CARGO_BIN_EXE_ptbench"))
+        .args([
+            "integrate",
+            "--tf",
+            "smooth",
+            "--method",
+            "stein",
+            "--segments",
+        ])
+        .arg(&segs)
+        .args(["--out", "/dev/stdout"])
+        .output()
+        .unwrap();
+    let (out, err) = (
+        String::from_utf8_lossy(&r.stdout),
+        String::from_utf8_lossy(&r.stderr),
+    );
+    assert!(r.status.success(), "{:?}: {err}", r.status);
+    assert!(
+        out.starts_with("sf,sb,l,r,g,b,a\n0.1,0.2,0.3,"),
+        "{out}\n{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -36,8 +36,16 @@ pub fn write_file(
     };
     // A symbolic link is followed: the file it names is replaced, the link is kept.
     let target = if path.is_symlink() {
-        std::fs::canonicalize(path)
-            .map_err(|e| err(format!("the symbolic link does not resolve: {e}")))?
+        match std::fs::canonicalize(path) {
+            Ok(t) => t,
+            // A link to what is no path (`/dev/stdout` → `/proc/self/fd/1` → `pipe:[N]` when
+            // stdout is a pipe) but opens as a device or FIFO: written into through the link.
+            // `--out /dev/stdout | head` was refused: "the symbolic link does not resolve".
+            Err(_) if std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir()) => {
+                path.to_path_buf()
+            }
+            Err(e) => return Err(err(format!("the symbolic link does not resolve: {e}"))),
+        }
     } else {
         path.to_path_buf()
     };
