@@ -83,6 +83,10 @@ fn fixtures(d: &Path) {
             "pv_tf.json",
             br#"[{"Name":"pv","RGBPoints":[0,1,0,0,1,0,0,1],"Points":[0,0.5,0.5,0,1,0.5,0.5,0]}]"#.to_vec(),
         ),
+        (
+            "pv_unsorted.json",
+            br#"[{"Name":"pv","RGBPoints":[1,1,0,0,0,0,0,1],"Points":[0,0.5,0.5,0,1,0.5,0.5,0]}]"#.to_vec(),
+        ),
         ("short.csv", b"sf,sb,l\n0.1,0.2\n".to_vec()),
         ("nan.csv", b"sf,sb,l\n0.1,nan,0.5\n".to_vec()),
         ("hdr.csv", b"a,b,c\n0.1,0.2,0.5\n".to_vec()),
@@ -106,6 +110,47 @@ fn fixtures(d: &Path) {
                 .to_vec(),
         ),
         ("x.q", vec![0u8; 64]),
+        (
+            "m.vtu",
+            b"<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\">\n\
+              <UnstructuredGrid><Piece NumberOfPoints=\"4\" NumberOfCells=\"1\">\n"
+                .to_vec(),
+        ),
+        ("h5.exo", {
+            let mut b = b"\x89HDF\r\n\x1a\n".to_vec();
+            b.extend((0..4000u32).map(|i| (i.wrapping_mul(2654435761) >> 24) as u8));
+            b
+        }),
+        ("cdf5.exo", {
+            let mut b = b"CDF\x05".to_vec();
+            b.extend(vec![0u8; 200]);
+            b
+        }),
+        (
+            "negpts.vtk",
+            format!("{vtk_head}POINTS -4 double\n{unit}").into_bytes(),
+        ),
+        (
+            "cellsz.vtk",
+            format!("{vtk_head}POINTS 4 double\n{unit}CELLS 1 9\n4 0 1 2 3\nCELL_TYPES 1\n10\n")
+                .into_bytes(),
+        ),
+        (
+            "emptyaxis.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n[axes]\nmethods = []\n".to_vec(),
+        ),
+        ("notes.txt", b"bluntfin run 3: density, 40x32x32\n".to_vec()),
+        (
+            "eyelook.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n\
+              cameras = [{ eye = [0, 0, 0], look = [0, 0, 0] }]\n"
+                .to_vec(),
+        ),
+        (
+            "widefov.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\ncameras = [\"orbit:2:fov179.5\"]\n"
+                .to_vec(),
+        ),
     ];
     for (name, bytes) in files {
         std::fs::write(d.join(name), bytes).unwrap();
@@ -131,6 +176,24 @@ fn fixtures(d: &Path) {
     r.push("--no-cache".into());
     run(&r).unwrap();
     run(&base("spiky", d.join("spiky.exr"), "render")).unwrap();
+    // A segment sweep of spiky (l_max 1), for advise --from.
+    let segs = [
+        "segments",
+        "--tf",
+        "spiky",
+        "--methods",
+        "stein",
+        "--samples",
+        "16",
+        "--timing-seconds",
+        "0.01",
+        "--no-plots",
+        "--quiet",
+        "--out-dir",
+    ];
+    let mut a: Vec<String> = segs.iter().map(|x| x.to_string()).collect();
+    a.push(s(d.join("segs")));
+    run(&a).unwrap();
 }
 
 /// The rows of the table: (number, command, expected text).

@@ -1581,7 +1581,11 @@ pub fn inputs_from_dir(dir: &Path) -> anyhow::Result<(Inputs, Vec<String>)> {
     for (name, target) in [("default", 0), ("paper-sizes", 1)] {
         let csv = dir.join("sweeps").join(format!("{name}.csv"));
         if csv.is_file() {
-            let rows = crate::sweep_run::read_rows(&csv)?;
+            let rows = crate::sweep_run::read_rows_for(
+                &csv,
+                "run the sweep again with this ptbench (`ptbench run`, or `ptbench sweep \
+                 --preset NAME`), or move the file out of the results folder",
+            )?;
             if target == 0 {
                 i.images = rows;
             } else {
@@ -1673,8 +1677,8 @@ pub fn run(a: &ClaimsArgs) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.results.join("CLAIMS.md"));
     let v = write_report(&a.results, &t, &out)?;
     for c in &v {
-        println!("claim {:>2}: {:<22} {}", c.claim, c.verdict.text(), c.text);
+        crate::outln!("claim {:>2}: {:<22} {}", c.claim, c.verdict.text(), c.text);
     }
-    println!("wrote {}", out.display());
+    crate::outln!("wrote {}", out.display());
     Ok(())
 }

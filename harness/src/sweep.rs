@@ -543,25 +543,36 @@ pub fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Resu
     read_records_with(path, None)
 }
 
-/// [`read_records`], refusing a file whose columns are not `columns` when given.
+/// [`read_records`], refusing a file whose columns are not `columns` when given, with the
+/// message's last clause `fix` (what to do, which depends on why the file is read).
 pub fn read_records_with<T: serde::de::DeserializeOwned>(
     path: &Path,
-    columns: Option<&[String]>,
+    columns: Option<(&[String], &str)>,
 ) -> anyhow::Result<Vec<T>> {
     let mut r = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .from_path(path)
         .with_context(|| format!("{}: cannot open", path.display()))?;
-    if let Some(want) = columns {
+    if let Some((want, fix)) = columns {
         let got = r
             .headers()
             .with_context(|| format!("{}: no header", path.display()))?;
-        anyhow::ensure!(
-            got.iter().eq(want.iter().map(String::as_str)),
-            "{}: its columns are not those this ptbench writes (written by another version?); \
-             give another --out or move the file away",
-            path.display()
-        );
+        if !got.iter().eq(want.iter().map(String::as_str)) {
+            let short = |v: Vec<&str>| {
+                let s = v.join(",");
+                match s.char_indices().nth(60) {
+                    Some((i, _)) => format!("{}…", &s[..i]),
+                    None => s,
+                }
+            };
+            anyhow::bail!(
+                "{}: its columns are not those this ptbench writes (it has `{}`, this \
+                 ptbench `{}`: written by another version, or another kind of file?); {fix}",
+                path.display(),
+                short(got.iter().collect()),
+                short(want.iter().map(String::as_str).collect())
+            );
+        }
     }
     r.deserialize()
         .enumerate()
@@ -621,11 +632,14 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
         "--timing-seconds {} must be in (0, 600]",
         a.timing_seconds
     );
+    crate::options::check_no_repeats("--methods", &a.methods, |m| m.clone())?;
+    crate::options::check_no_repeats("--fit", &a.fits, |f| f.name().to_string())?;
+    crate::options::check_no_repeats("--precision", &a.precisions, |p| p.name().to_string())?;
     let cases = expand_cases(&a.methods, &a.fits, &a.precisions, &a.table)?;
     let prov = Provenance::capture();
     let t0 = Instant::now();
     let s = Samples::new(tf, a.samples, a.table.l_max_or_default(), a.seed);
-    eprintln!(
+    crate::errln!(
         "{}: {} stratified samples, exact reference in {:.2} s{}",
         tf.name,
         a.samples,
@@ -667,8 +681,8 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
         a.methods
     );
     write_csv(&csv_path, &rep.rows, &prov, &options)?;
-    print!("{}", summary(&rep.rows));
-    println!("wrote {}", csv_path.display());
+    crate::out!("{}", summary(&rep.rows));
+    crate::outln!("wrote {}", csv_path.display());
     if !a.no_plots {
         let rows = read_csv(&csv_path)?;
         for p in crate::plot::segment_plots(&rows, &dir)? {
@@ -681,11 +695,11 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
                  configuration."
             };
             crate::figures::write_caption(&p, what, &csv_path)?;
-            println!("wrote {}", p.display());
+            crate::outln!("wrote {}", p.display());
         }
     }
     for (l, e) in &rep.failures {
-        eprintln!("FAILED {l}: {e:#}");
+        crate::errln!("FAILED {l}: {e:#}");
     }
     anyhow::ensure!(
         rep.failures.is_empty(),

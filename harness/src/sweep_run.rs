@@ -34,8 +34,10 @@ pub struct SweepArgs {
     /// The sweep file (TOML); or use --preset.
     #[arg(value_name = "FILE.toml", required_unless_present = "preset")]
     pub file: Option<PathBuf>,
-    /// A built-in sweep: `tiny` (seconds), `default` (the main job's), `paper` (the paper's
-    /// five mesh sizes at 1280x960 with poly2, poly4, preint3d), `full` (the whole grid).
+    /// A built-in sweep: `tiny` (seconds), `default` (the main job's), `paper-sizes` (the
+    /// main job's frame rates over the paper's five mesh sizes at 1280x960, timing only),
+    /// `paper` (the paper's five mesh sizes at 1280x960 with poly2, poly4, preint3d, against
+    /// the reference), `full` (the whole grid).
     #[arg(long, value_parser = ["tiny", "default", "paper-sizes", "paper", "full"], conflicts_with = "file")]
     pub preset: Option<String>,
     /// Output CSV (default `results/sweeps/<name>.csv`, `<name>.shard-K-of-N.csv` with --shard).
@@ -278,9 +280,16 @@ impl SweepRow {
     }
 }
 
-/// Reads a sweep CSV (`#` lines skipped), refusing one whose columns are not [`SweepRow`]'s.
+/// Reads a sweep CSV (`#` lines skipped), refusing one whose columns are not [`SweepRow`]'s
+/// with the advice for a sweep's own CSV (resumed or appended to): another `--out`.
 pub fn read_rows(path: &Path) -> anyhow::Result<Vec<SweepRow>> {
-    crate::sweep::read_records_with(path, Some(&csv_header()))
+    read_rows_for(path, "give another --out or move the file away")
+}
+
+/// [`read_rows`] with `fix` as the refusal's advice, for a CSV read as an input (`merge`,
+/// `claims`), where another `--out` would not help.
+pub fn read_rows_for(path: &Path, fix: &str) -> anyhow::Result<Vec<SweepRow>> {
+    crate::sweep::read_records_with(path, Some((&csv_header(), fix)))
 }
 
 /// The column names of [`SweepRow`].
@@ -572,14 +581,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     if args.list {
         return Ok(());
     }
-    println!("{}", summary_text(&out.rows, &out.reuse));
+    crate::outln!("{}", summary_text(&out.rows, &out.reuse));
     if !args.no_plots {
         let dir = out.csv.with_extension("");
         for p in crate::figures::sweep_plots(&out.csv, &out.rows, &dir)? {
-            println!("wrote {}", p.display());
+            crate::outln!("wrote {}", p.display());
         }
     }
-    println!("wrote {}", out.csv.display());
+    crate::outln!("wrote {}", out.csv.display());
     anyhow::ensure!(
         out.reuse.failed.is_empty(),
         "{} case(s) failed; their rows (status failed) say why",
@@ -594,10 +603,20 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     let runs = f.runs.unwrap_or(3);
     anyhow::ensure!(
         (1..=1000).contains(&runs),
-        "runs = {runs}: give 1..=1000 timed frames per case"
+        "{}: give 1..=1000 timed frames per case",
+        if args.runs.is_some() {
+            format!("--runs {runs}")
+        } else {
+            format!("runs = {runs} (the sweep file's)")
+        }
     );
     let cases = f.expand()?;
     let csv = out_path(args, &name);
+    if !args.list {
+        // Before the first case: the sweep makes these folders, unless a file is in the way.
+        crate::outputs::check_folder("--out", &csv, true)?;
+        crate::outputs::check_dir("--cache-dir", &args.cache_dir)?;
+    }
     let prov = Provenance::capture();
     let mut done: Vec<SweepRow> = if csv.exists() {
         read_rows(&csv)?
@@ -623,7 +642,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         })?;
         let (same, stale): (Vec<SweepRow>, Vec<SweepRow>) =
             done.into_iter().partition(|r| r.commit == prov.commit);
-        eprintln!(
+        crate::errln!(
             "sweep {name}: {} row(s) of {} were written at another commit ({other}…): moved \
              aside to {}, their cases run again (--any-commit resumes from them)",
             stale.len(),
@@ -644,7 +663,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         match MeshSource::parse(&s.mesh, s.q.as_deref(), data_dir.as_deref()) {
             Ok(src) => sources.push(Some(src)),
             Err(e) if s.optional => {
-                eprintln!(
+                crate::errln!(
                     "sweep: scene '{}' skipped: {e} (it is optional; give --data-dir to include it)",
                     s.label()
                 );
@@ -692,7 +711,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     };
     if args.list {
         for (i, c, k) in &keyed {
-            println!(
+            crate::outln!(
                 "{i:>5} {k} {} {}",
                 if is_done(k) { "done" } else { "todo" },
                 c.options_text()
@@ -711,7 +730,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         ..Reuse::default()
     };
     if reuse.skipped_done > 0 {
-        eprintln!(
+        crate::errln!(
             "sweep {name}: {} of {} cases already in {} (skipped; --retry-failed reruns failed ones)",
             reuse.skipped_done,
             keyed.len(),
@@ -771,7 +790,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                 && let Some(w) = sc.mesh.report().warning()
             {
                 let w = format!("scene '{}': {w}", spec.label());
-                pb.suspend(|| eprintln!("{w}"));
+                pb.suspend(|| crate::errln!("{w}"));
                 if !reuse.warnings.contains(&w) {
                     reuse.warnings.push(w);
                 }
@@ -828,7 +847,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
                 row.error = format!("{e:#}");
                 reuse.failed.push((c.options_text(), row.error.clone()));
                 // (`println` would print nothing where the bar is hidden: --quiet or a log.)
-                pb.suspend(|| eprintln!("FAILED {}: {}", c.options_text(), row.error));
+                pb.suspend(|| crate::errln!("FAILED {}: {}", c.options_text(), row.error));
             }
         }
         row.peak_rss_bytes = peak_rss();
@@ -1262,10 +1281,18 @@ pub fn write_rows(
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
     let inputs: Vec<(&str, &Path)> = a.inputs.iter().map(|p| ("CSV", p.as_path())).collect();
     crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
+    crate::outputs::check_data_extension("--out", &a.out, "csv", "CSV")?;
+    crate::outputs::check_folder("--out", &a.out, false)?;
     let sets = a
         .inputs
         .iter()
-        .map(|p| read_rows(p))
+        .map(|p| {
+            read_rows_for(
+                p,
+                "give the CSVs that `ptbench sweep` writes (results/sweeps/<name>.csv, or \
+                 <name>.shard-K-of-N.csv with --shard) of this ptbench",
+            )
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let rows = merge_rows(sets)?;
     let sources: Vec<String> = a.inputs.iter().map(|p| p.display().to_string()).collect();
@@ -1275,7 +1302,7 @@ pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
         &Provenance::capture(),
         &format!("merged from {}", sources.join(" ")),
     )?;
-    println!(
+    crate::outln!(
         "merged {} rows from {} file(s) into {}",
         rows.len(),
         a.inputs.len(),
