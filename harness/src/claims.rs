@@ -1544,6 +1544,12 @@ impl Thresholds {
             value.is_finite(),
             "--set {name}={value}: give a finite number"
         );
+        // Every threshold is a ratio of two times, errors or sizes, or an error itself.
+        anyhow::ensure!(
+            value >= 0.0,
+            "--set {name}={value}: every threshold is a ratio or an error, never negative; \
+             give a number >= 0"
+        );
         *f = value;
         Ok(())
     }

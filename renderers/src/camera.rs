@@ -151,6 +151,19 @@ impl Camera {
                 "orbit distance {distance} must be positive"
             )));
         }
+        if !azimuth_deg.is_finite() {
+            return Err(CameraError::BadOption(format!(
+                "orbit azimuth {azimuth_deg} must be a finite angle in degrees"
+            )));
+        }
+        // Beyond ±90° the eye passes over the pole with the up still +z: the image of the
+        // opposite azimuth, turned upside down (an elevation of 1000° was taken as 280°).
+        if !(-90.0..=90.0).contains(&elevation_deg) {
+            return Err(CameraError::BadOption(format!(
+                "orbit elevation {elevation_deg} must be within [-90, 90] degrees above the \
+                 xy plane (a view from below is a negative elevation; turn with the azimuth)"
+            )));
+        }
         let (az, el) = (azimuth_deg.to_radians(), elevation_deg.to_radians());
         let dir = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
         let up = if el.cos().abs() < 1e-6 {
