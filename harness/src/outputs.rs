@@ -92,6 +92,13 @@ const DATA_EXTENSIONS: &[(&str, &str)] = &[
     ("toml", "TOML"),
 ];
 
+/// `path`'s extension, lower-cased, where it has one other than `ext` (lower case): what
+/// the extension checks below judge.
+fn other_extension(path: &Path, ext: &str) -> Option<String> {
+    let got = path.extension()?.to_str()?.to_ascii_lowercase();
+    (got != ext).then_some(got)
+}
+
 /// Refuses an output `path` (of option `option`) whose extension is not `ext` (the format
 /// this option writes); where it names another image format, `hint` says where that format
 /// goes. A name without an extension is accepted.
@@ -101,13 +108,9 @@ pub fn check_image_extension(
     ext: &str,
     hint: &str,
 ) -> anyhow::Result<()> {
-    let Some(got) = path.extension().and_then(|e| e.to_str()) else {
+    let Some(got_l) = other_extension(path, ext) else {
         return Ok(());
     };
-    let got_l = got.to_ascii_lowercase();
-    if got_l == ext {
-        return Ok(());
-    }
     let want = IMAGE_EXTENSIONS
         .iter()
         .find(|(e, _)| *e == ext)
@@ -137,13 +140,9 @@ pub fn check_data_extension(
     ext: &str,
     format: &str,
 ) -> anyhow::Result<()> {
-    let Some(got) = path.extension().and_then(|e| e.to_str()) else {
+    let Some(got_l) = other_extension(path, ext) else {
         return Ok(());
     };
-    let got_l = got.to_ascii_lowercase();
-    if got_l == ext {
-        return Ok(());
-    }
     if let Some((_, fmt)) = IMAGE_EXTENSIONS
         .iter()
         .chain(DATA_EXTENSIONS)
