@@ -565,21 +565,10 @@ impl Analytic {
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     fn split_flat(&self, sf: f64, sb: f64, l: f64, sc: &mut Pieces, n: usize) -> (Kind, usize) {
-        use std::arch::x86_64::*;
         assert!(
             n + self.knots.len() + 1 + FLAT_PAD <= PIECES,
             "split_flat: no room"
         );
-        // One piece, scalar: `m < PIECES` by the room above.
-        let put = |sc: &mut Pieces, m: usize, c: usize, d0: f64, d1: f64, p: f64, q: f64| {
-            let m = m.min(PIECES - 1);
-            sc.cell[m] = c as u32;
-            sc.d0[m] = d0;
-            sc.d1[m] = d1;
-            sc.p[m] = p;
-            sc.q[m] = q;
-            sc.keep[m] = u64::MAX;
-        };
         // As `split`.
         if !(l > 0.0 && (sf - sf) + (sb - sb) == 0.0) {
             return (Kind::Zero, n);
@@ -590,12 +579,41 @@ impl Analytic {
         if ds == 0.0 || (scale.to_bits() & (u64::MAX >> 1)).wrapping_sub(1) >= inf - 1 {
             let mut m = n;
             let kind = self.split(sf, sb, l, &mut Scan, |c, d0, d1, p, q| {
-                put(sc, m, c, d0, d1, p, q);
+                sc.put(m, c, d0, d1, p, q);
                 m += 1;
             });
             sc.keep[n.min(PIECES - 1)] = 0;
             return (kind, m);
         }
+        let end_n = if sf < sb {
+            self.split_flat_dir::<true>(sf, sb, scale, sc, n)
+        } else {
+            self.split_flat_dir::<false>(sf, sb, scale, sc, n)
+        };
+        // The first piece restarts the composition (with none, the next segment's).
+        sc.keep[n.min(PIECES - 1)] = 0;
+        (Kind::Pieces, end_n)
+    }
+
+    /// [`Analytic::split_flat`]'s general case for a segment running up the scalar axis
+    /// (`UP`: `Sf < Sb`) or down it, from piece `n` on; returns the next free piece. With
+    /// `start`, `end` the counts of the lower and the upper end (as `split`'s): up, the
+    /// front piece is in cell `start`, the back piece in `end` and the interior cells are
+    /// read from `start + 1` on; down, the other way round, and the eight cells before
+    /// each chunk's first are read and reversed, with `dt = (−gap)·scale` and the
+    /// pieces' ends (`d0`, `d1`) and depths (`p`, `q`) in the order `split` gives them.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn split_flat_dir<const UP: bool>(
+        &self,
+        sf: f64,
+        sb: f64,
+        scale: f64,
+        sc: &mut Pieces,
+        n: usize,
+    ) -> usize {
+        use std::arch::x86_64::*;
         let kp = &self.kpad[..];
         let fl = &self.flat;
         let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
@@ -605,7 +623,7 @@ impl Analytic {
         // Eight interior pieces at piece `m`: cells `ids`, `d0`, `d1`, `p`, `q` two
         // vectors each.
         let put8 = |sc: &mut Pieces, m: usize, ids: __m256i, v: [[__m256d; 2]; 4]| {
-            // A no-op by the room above.
+            // A no-op by the room `split_flat` asserts.
             let m = m.min(PIECES - FLAT_PAD);
             // SAFETY: `m + 8 ≤ PIECES`: eight writable elements of each per-piece array
             // from `m` on; unaligned stores allowed.
@@ -637,98 +655,78 @@ impl Analytic {
             };
             (ld(&fl.gap), ld(&fl.e0), ld(&fl.e1))
         };
-        let end_n = if sf < sb {
-            let start = self.count_le(sf);
-            let end = self.count_lt(sb);
-            let (cf, cb) = (&self.cells[start], &self.cells[end]);
-            // Front: `Sf` to the next knot or `Sb`, whichever is nearer (`Sb` on a tie).
-            let up = if kp[start + 1] < sb {
-                kp[start + 1]
-            } else {
-                sb
-            };
-            let (d0, d1) = (sf - cf.s0, up - cf.s0);
-            let dt = (up - sf) * scale;
-            put(sc, n, start, d0, d1, cf.rho(sf) * dt, cf.rho_at(d1) * dt);
-            let n1 = n + (dt > 0.0) as usize;
-            // Interior: cells `start + 1 .. end`.
-            let ni = end.saturating_sub(start + 1);
-            let mut t = 0;
-            loop {
+        // The nearer of a knot `k` and a scalar `s` below it (`s` on a tie), and above it.
+        let below = |k: f64, s: f64| if k < s { k } else { s };
+        let above = |k: f64, s: f64| if k > s { k } else { s };
+        let (lo, hi) = if UP { (sf, sb) } else { (sb, sf) };
+        let (start, end) = (self.count_le(lo), self.count_lt(hi));
+        let (front, back) = if UP { (start, end) } else { (end, start) };
+        let (cf, cb) = (&self.cells[front], &self.cells[back]);
+        // Front: `Sf` to the nearer of the next knot towards `Sb` and `Sb`.
+        let x = if UP {
+            below(kp[start + 1], sb)
+        } else {
+            above(kp[end], sb)
+        };
+        let (d0, d1) = (sf - cf.s0, x - cf.s0);
+        let dt = (x - sf) * scale;
+        sc.put(n, front, d0, d1, cf.rho(sf) * dt, cf.rho_at(d1) * dt);
+        let n1 = n + (dt > 0.0) as usize;
+        // Interior: the cells between, eight at a time.
+        let ni = end.saturating_sub(start + 1);
+        let rev = |x: __m256d| _mm256_permute4x64_pd::<0b00_01_10_11>(x);
+        let neg = _mm256_set1_pd(-0.0);
+        let mut t = 0;
+        loop {
+            let (g, e0, e1, ids) = if UP {
                 let c = start + 1 + t;
                 let (g, e0, e1) = load8(FLAT_PAD + c);
-                let dt = [_mm256_mul_pd(g[0], vscale), _mm256_mul_pd(g[1], vscale)];
-                let ids = _mm256_add_epi32(_mm256_set1_epi32(c as i32), iota);
-                let p = [_mm256_mul_pd(e0[0], dt[0]), _mm256_mul_pd(e0[1], dt[1])];
-                let q = [_mm256_mul_pd(e1[0], dt[0]), _mm256_mul_pd(e1[1], dt[1])];
-                put8(sc, n1 + t, ids, [[zero; 2], g, p, q]);
-                t += FLAT_PAD;
-                if t >= ni {
-                    break;
-                }
-            }
-            let n2 = n1 + ni;
-            // Back: the last knot or `Sf`, whichever is nearer, to `Sb`.
-            let lo = if kp[end] > sf { kp[end] } else { sf };
-            let (d0, d1) = (lo - cb.s0, sb - cb.s0);
-            let dt = (sb - lo) * scale;
-            put(sc, n2, end, d0, d1, cb.rho_at(d0) * dt, cb.rho(sb) * dt);
-            n2 + ((dt > 0.0) & (end > start)) as usize
-        } else {
-            let end = self.count_lt(sf);
-            let start = self.count_le(sb);
-            let (cf, cb) = (&self.cells[end], &self.cells[start]);
-            // Front: `Sf` down to the last knot below it or `Sb`, whichever is nearer.
-            let dn = if kp[end] > sb { kp[end] } else { sb };
-            let (d0, d1) = (sf - cf.s0, dn - cf.s0);
-            let dt = (dn - sf) * scale;
-            put(sc, n, end, d0, d1, cf.rho(sf) * dt, cf.rho_at(d1) * dt);
-            let n1 = n + (dt > 0.0) as usize;
-            // Interior: cells `end − 1` down to `start + 1`, read as the eight up to
-            // each chunk's first (from `FLAT_PAD + end − 8 − t ≥ 0`: `t < end`) and
-            // reversed.
-            let ni = end.saturating_sub(start + 1);
-            let rev = |x: __m256d| _mm256_permute4x64_pd::<0b00_01_10_11>(x);
-            let neg = _mm256_set1_pd(-0.0);
-            let mut t = 0;
-            loop {
-                // The chunk's first cell `end − 1 − t` (`−1` where `end = 0`: one piece).
+                (
+                    g,
+                    e0,
+                    e1,
+                    _mm256_add_epi32(_mm256_set1_epi32(c as i32), iota),
+                )
+            } else {
+                // The chunk's first cell `end − 1 − t` (`−1` where `end = 0`: one piece),
+                // read from `FLAT_PAD + end − 8 − t ≥ 0` (`t < end`).
                 let c = end as i32 - 1 - t as i32;
                 let (g, e0, e1) = load8(FLAT_PAD + end - 8 - t);
-                let (g, e0, e1) = (
+                (
                     [rev(g[1]), rev(g[0])],
                     [rev(e0[1]), rev(e0[0])],
                     [rev(e1[1]), rev(e1[0])],
-                );
-                // `dt = (−gap)·scale`, as `split`'s `−gap`.
-                let dt = [
-                    _mm256_mul_pd(_mm256_xor_pd(g[0], neg), vscale),
-                    _mm256_mul_pd(_mm256_xor_pd(g[1], neg), vscale),
-                ];
-                let ids = _mm256_sub_epi32(_mm256_set1_epi32(c), iota);
-                let p = [_mm256_mul_pd(e1[0], dt[0]), _mm256_mul_pd(e1[1], dt[1])];
-                let q = [_mm256_mul_pd(e0[0], dt[0]), _mm256_mul_pd(e0[1], dt[1])];
-                put8(sc, n1 + t, ids, [g, [zero; 2], p, q]);
-                t += FLAT_PAD;
-                if t >= ni {
-                    break;
-                }
-            }
-            let n2 = n1 + ni;
-            // Back: the first knot above `Sb` or `Sf`, whichever is nearer, down to `Sb`.
-            let hi = if kp[start + 1] < sf {
-                kp[start + 1]
-            } else {
-                sf
+                    _mm256_sub_epi32(_mm256_set1_epi32(c), iota),
+                )
             };
-            let (d0, d1) = (hi - cb.s0, sb - cb.s0);
-            let dt = (sb - hi) * scale;
-            put(sc, n2, start, d0, d1, cb.rho_at(d0) * dt, cb.rho(sb) * dt);
-            n2 + ((dt > 0.0) & (end > start)) as usize
+            // Down, `dt = (−gap)·scale`, as `split`'s `−gap`.
+            let sg = if UP {
+                g
+            } else {
+                [_mm256_xor_pd(g[0], neg), _mm256_xor_pd(g[1], neg)]
+            };
+            let dt = [_mm256_mul_pd(sg[0], vscale), _mm256_mul_pd(sg[1], vscale)];
+            let (ep, eq) = if UP { (e0, e1) } else { (e1, e0) };
+            let p = [_mm256_mul_pd(ep[0], dt[0]), _mm256_mul_pd(ep[1], dt[1])];
+            let q = [_mm256_mul_pd(eq[0], dt[0]), _mm256_mul_pd(eq[1], dt[1])];
+            let (d0, d1) = if UP { ([zero; 2], g) } else { (g, [zero; 2]) };
+            put8(sc, n1 + t, ids, [d0, d1, p, q]);
+            t += FLAT_PAD;
+            if t >= ni {
+                break;
+            }
+        }
+        let n2 = n1 + ni;
+        // Back: from the nearer of the last knot before `Sb` and `Sf`, to `Sb`.
+        let y = if UP {
+            above(kp[end], sf)
+        } else {
+            below(kp[start + 1], sf)
         };
-        // The first piece restarts the composition (with none, the next segment's).
-        sc.keep[n.min(PIECES - 1)] = 0;
-        (Kind::Pieces, end_n)
+        let (d0, d1) = (y - cb.s0, sb - cb.s0);
+        let dt = (sb - y) * scale;
+        sc.put(n2, back, d0, d1, cb.rho_at(d0) * dt, cb.rho(sb) * dt);
+        n2 + ((dt > 0.0) & (end > start)) as usize
     }
 }
 
@@ -1124,6 +1122,20 @@ pub(crate) struct Pieces {
 }
 
 impl Pieces {
+    /// Piece `m` (clamped to the last: a no-op where the caller's room holds, and no
+    /// bounds checks) with its restart mark "go on" ([`Analytic::split_flat`]'s scalar
+    /// pieces).
+    #[inline(always)]
+    fn put(&mut self, m: usize, c: usize, d0: f64, d1: f64, p: f64, q: f64) {
+        let m = m.min(PIECES - 1);
+        self.cell[m] = c as u32;
+        self.d0[m] = d0;
+        self.d1[m] = d1;
+        self.p[m] = p;
+        self.q[m] = q;
+        self.keep[m] = u64::MAX;
+    }
+
     /// Zeroed, on the heap (about 11 KiB).
     pub(crate) fn boxed() -> Box<Self> {
         Box::new(Pieces {
