@@ -110,6 +110,31 @@ fn fixtures(d: &Path) {
                 .to_vec(),
         ),
         ("x.q", vec![0u8; 64]),
+        // A 3×3×3 PLOT3D grid and a solution whose stagnation energy is not stored (all
+        // zeros, as in VTK's combustor): density 1..2, momentum 0.1·p in x.
+        ("g.xyz", {
+            let mut b: Vec<u8> = [3i32, 3, 3].iter().flat_map(|x| x.to_be_bytes()).collect();
+            for a in 0..3 {
+                for p in 0..27usize {
+                    let c = [p % 3, (p / 3) % 3, p / 9][a] as f32;
+                    b.extend(c.to_be_bytes());
+                }
+            }
+            b
+        }),
+        ("noenergy.q", {
+            let mut b: Vec<u8> = [3i32, 3, 3].iter().flat_map(|x| x.to_be_bytes()).collect();
+            b.extend([0u8; 16]);
+            let var = |f: &dyn Fn(usize) -> f32| -> Vec<u8> {
+                (0..27).flat_map(|p| f(p).to_be_bytes()).collect()
+            };
+            b.extend(var(&|p| 1.0 + p as f32 / 26.0));
+            b.extend(var(&|p| 0.1 * p as f32));
+            b.extend(var(&|_| 0.0));
+            b.extend(var(&|_| 0.0));
+            b.extend(var(&|_| 0.0));
+            b
+        }),
         (
             "m.vtu",
             b"<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\">\n\

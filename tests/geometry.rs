@@ -35,6 +35,7 @@ pub(crate) fn one_cell(p: [DVec3; 4], s: [f64; 4]) -> Option<Mesh> {
             tets: vec![[0, 1, 2, 3]],
             fields: vec![ScalarField::new("s", s.to_vec())],
             default_field: Some(0),
+            withheld: Vec::new(),
             records: Records::Identity,
             notes: vec![],
         },

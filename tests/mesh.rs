@@ -290,6 +290,36 @@ fn combustor_loads() {
     assert_eq!(m.scalar_name(), "density");
     assert_range(&m, "density", (0.197813, 0.710419));
     assert_range(&m, "velocity-magnitude", (0.0, 1528.9));
+    // SOURCE.md: the stagnation energy is all 0 (not stored), so energy and pressure
+    // ((γ − 1)(e₀ − ½ρ|v|²) = −0.2·ρ|v|², in [−118486, 0]) are withheld with the reason.
+    let names: Vec<&str> = m.fields().iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "density",
+            "momentum-x",
+            "momentum-y",
+            "momentum-z",
+            "velocity-magnitude"
+        ]
+    );
+    let withheld: Vec<&str> = m.withheld().iter().map(|w| w.name.as_str()).collect();
+    assert_eq!(withheld, ["energy", "pressure"]);
+    for name in ["pressure", "Energy"] {
+        let e = io::load_path(&x, Some(&q), Some(name))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("is not offered")
+                && e.contains("combq.bin")
+                && e.contains("energy is 0 at every point")
+                && e.contains("available: density"),
+            "{e}"
+        );
+    }
+    let mut m = m;
+    let e = m.set_scalar("pressure").unwrap_err().to_string();
+    assert!(e.contains("is not offered"), "{e}");
     check_invariants(&m);
 }
 
@@ -1195,6 +1225,23 @@ fn bad_plot3d_inputs() {
         e.contains("scalar 'velocity-magnitude' of point 0 is NaN"),
         "{e}"
     );
+    // Energy stored (not all 0): energy and pressure are offered, pressure
+    // (γ − 1)(e₀ − ½ρ|v|²) = 0.4·(2 − 0.5) = 0.6 at every point (ρ = 1, |ρv| = 1, e₀ = 2).
+    let mut q = Vec::new();
+    for d in [3i32, 3, 3] {
+        q.extend_from_slice(&d.to_be_bytes());
+    }
+    q.extend_from_slice(&[0u8; 16]);
+    for value in [1.0f32, 1.0, 0.0, 0.0, 2.0] {
+        for _ in 0..27 {
+            q.extend_from_slice(&value.to_be_bytes());
+        }
+    }
+    std::fs::write(&fq, &q).unwrap();
+    let m = io::load_path(&fx, Some(&fq), Some("pressure")).unwrap();
+    assert!(m.withheld().is_empty());
+    assert!(m.scalar().iter().all(|&p| (p - 0.6).abs() < 1e-12));
+    assert!(m.fields().iter().any(|f| f.name == "energy"));
 }
 
 #[test]
@@ -1414,6 +1461,7 @@ fn bad_hand_built_raw_mesh() {
         tets: vec![[0, 1, 2, 3], [0, 1, 2, 7]],
         fields: vec![ScalarField::new("s", vec![0.0; 4])],
         default_field: None,
+        withheld: Vec::new(),
         records: Records::Identity,
         notes: vec![],
     };

@@ -460,6 +460,7 @@ fn empty_raw(name: &str) -> renderers::mesh::RawMesh {
         tets: Vec::new(),
         fields: vec![renderers::mesh::ScalarField::new("s", Vec::new())],
         default_field: Some(0),
+        withheld: Vec::new(),
         records: renderers::mesh::Records::Identity,
         notes: Vec::new(),
     }

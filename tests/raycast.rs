@@ -203,6 +203,7 @@ fn unit_grid(n: usize) -> Mesh {
             tets,
             fields: vec![ScalarField::new("x", x)],
             default_field: Some(0),
+            withheld: Vec::new(),
             records: Records::Identity,
             notes: vec![],
         },

@@ -16,7 +16,8 @@ pub const DATA_DIR_ENV: &str = "PTBENCH_DATA_DIR";
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct MeshOpts {
     /// PLOT3D solution (`.q`) file for a PLOT3D grid; gives the scalars density,
-    /// momentum-x|y|z, energy, velocity-magnitude and pressure (γ = 1.4).
+    /// momentum-x|y|z, energy, velocity-magnitude and pressure (γ = 1.4; energy and pressure
+    /// only where the file stores the energy, not all zeros).
     #[arg(long, value_name = "PATH")]
     pub q: Option<PathBuf>,
     /// Point scalar to render (default: the format's natural one: the first one-component
@@ -219,6 +220,18 @@ pub fn mesh_info_text(mesh: &Mesh, times: &LoadTimes) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     ));
+    // Withheld scalars, those that share a reason on one line.
+    let mut rest = mesh.withheld();
+    while let Some(first) = rest.first() {
+        let n = rest.iter().take_while(|w| w.reason == first.reason).count();
+        let names: Vec<&str> = rest[..n].iter().map(|w| w.name.as_str()).collect();
+        s.push_str(&format!(
+            "scalars not offered: {}: {}\n",
+            names.join(", "),
+            first.reason
+        ));
+        rest = &rest[n..];
+    }
     let (mn, mean, med, mx) = stats(mesh.thickness().to_vec());
     s.push_str(&format!(
         "thickness l_max (longest edge): min {mn:.4e}, mean {mean:.4e}, median {med:.4e}, max {mx:.4e}\n"

@@ -329,6 +329,7 @@ impl PresetSpec {
             tets,
             fields: vec![ScalarField::new(self.preset.field.name(), values)],
             default_field: Some(0),
+            withheld: Vec::new(),
             records: Records::Structured {
                 dims: d,
                 per_hex: 5,

@@ -334,6 +334,7 @@ pub fn read(raw: &[u8], file: &str) -> Result<RawMesh, MeshError> {
         tets,
         fields,
         default_field,
+        withheld: Vec::new(),
         records: Records::Cells {
             origin,
             noun: "element",

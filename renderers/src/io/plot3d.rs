@@ -12,11 +12,13 @@
 //! Point scalars (from the `.q` file): `density`, `momentum-x|y|z`, `energy` (stagnation
 //! energy per volume e₀), `velocity-magnitude` (|ρv|/ρ), `pressure` (γ = 1.4:
 //! `(γ − 1)(e₀ − ½ρ|v|²)`, VTK scalar function 110). Default: `density`, unless it is
-//! constant (incompressible solvers store ρ ≡ 1), then `velocity-magnitude`.
+//! constant (incompressible solvers store ρ ≡ 1), then `velocity-magnitude`. A solution
+//! whose energy is 0 at every point does not store it: `energy` and `pressure` are then
+//! withheld ([`Withheld`]), so asking for them is an error that says why.
 
 use super::cursor::Cursor;
 use crate::generate::grid::five_split;
-use crate::mesh::{MeshError, RawMesh, Records, ScalarField};
+use crate::mesh::{MeshError, RawMesh, Records, ScalarField, Withheld};
 
 /// The ratio of specific heats used for `pressure`.
 pub const GAMMA: f64 = 1.4;
@@ -189,6 +191,7 @@ pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawM
 
     let mut fields = Vec::new();
     let mut default_field = None;
+    let mut withheld = Vec::new();
     if let Some((qb, qname)) = q {
         let mut qc = Cursor::new(qb, qname);
         qc.binary = true;
@@ -242,16 +245,43 @@ pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawM
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                 (a.min(x), b.max(x))
             });
+        // A solution whose stagnation energy is 0 at every point does not store it (VTK's
+        // combustor): `energy` is then no field, and `pressure` from it would be
+        // `−0.2·ρ|v|²`, negative everywhere. Both are withheld, with the reason.
+        let no_energy = v[4].iter().all(|&e| e == 0.0);
         for (nm, vals) in names.iter().zip(v) {
-            fields.push(ScalarField::new(*nm, vals));
+            if !(no_energy && *nm == "energy") {
+                fields.push(ScalarField::new(*nm, vals));
+            }
         }
         fields.push(ScalarField::new("velocity-magnitude", vel));
-        fields.push(ScalarField::new("pressure", pres));
+        if no_energy {
+            let reason = format!(
+                "the stagnation energy is 0 at every point of {qname} (the solution does not \
+                 store it), and pressure (γ − 1)(e₀ − ½ρ|v|²) from it would be negative \
+                 everywhere"
+            );
+            notes.push(format!(
+                "{qname}: the stagnation energy is 0 at every point (not stored): scalars \
+                 energy and pressure are not offered"
+            ));
+            for nm in ["energy", "pressure"] {
+                withheld.push(Withheld {
+                    name: nm.into(),
+                    reason: reason.clone(),
+                });
+            }
+        } else {
+            fields.push(ScalarField::new("pressure", pres));
+        }
         default_field = Some(if lo == hi {
             notes.push(format!(
                 "density is constant ({lo}) in {qname}: default scalar is velocity-magnitude"
             ));
-            5
+            fields
+                .iter()
+                .position(|f| f.name == "velocity-magnitude")
+                .expect("pushed above")
         } else {
             0
         });
@@ -262,6 +292,7 @@ pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawM
         tets,
         fields,
         default_field,
+        withheld,
         records: Records::Structured {
             dims: d,
             per_hex: 5,

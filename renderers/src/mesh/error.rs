@@ -154,6 +154,18 @@ pub enum MeshError {
         /// The names that exist.
         available: String,
     },
+    /// The requested scalar is named by the format but not carried by this file.
+    #[error("{file}: point scalar '{name}' is not offered: {reason}; available: {available}")]
+    WithheldScalar {
+        /// The path.
+        file: String,
+        /// The requested name.
+        name: String,
+        /// Why the file does not carry it.
+        reason: String,
+        /// The names that exist.
+        available: String,
+    },
     /// The mesh carries no point scalar at all.
     #[error("{file}: no point scalar to render; {fix}")]
     NoScalar {

@@ -42,7 +42,7 @@ pub use error::MeshError;
 pub use geometry::{
     Aabb, EDGES, FACES, ZERO_VOLUME_REL, longest_edge, min_height, signed_volume6, thickness,
 };
-pub use raw::{RawMesh, Records, ScalarField};
+pub use raw::{RawMesh, Records, ScalarField, Withheld};
 
 use rayon::prelude::*;
 pub use report::{Finding, MAX_RECORDS, ValidationReport};
@@ -57,6 +57,7 @@ pub struct Mesh {
     boundary: Vec<BoundaryFace>,
     thickness: Vec<f64>,
     fields: Vec<ScalarField>,
+    withheld: Vec<Withheld>,
     active: usize,
     scalar_range: (f64, f64),
     used: Vec<bool>,
@@ -66,34 +67,51 @@ pub struct Mesh {
     report: ValidationReport,
 }
 
-/// Picks the field called `name` (exact, then ASCII case-insensitive), else the default.
-fn choose_field(raw: &RawMesh, name: Option<&str>) -> Result<usize, MeshError> {
-    let names = || {
-        raw.fields
-            .iter()
-            .map(|f| f.name.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
+/// The field called `name` (exact, then ASCII case-insensitive) among `fields`; a
+/// withheld name is refused with its reason, an unknown one with the names that exist.
+fn find_field(
+    source: &str,
+    fields: &[ScalarField],
+    withheld: &[Withheld],
+    name: &str,
+) -> Result<usize, MeshError> {
+    let available = || {
+        if fields.is_empty() {
+            "none".into()
+        } else {
+            fields
+                .iter()
+                .map(|f| f.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
     };
-    match name {
-        Some(n) => raw
-            .fields
+    if let Some(i) = fields.iter().position(|f| f.name == name).or_else(|| {
+        fields
             .iter()
-            .position(|f| f.name == n)
-            .or_else(|| {
-                raw.fields
-                    .iter()
-                    .position(|f| f.name.eq_ignore_ascii_case(n))
-            })
-            .ok_or_else(|| MeshError::UnknownScalar {
-                file: raw.source.clone(),
-                name: n.to_string(),
-                available: if raw.fields.is_empty() {
-                    "none".into()
-                } else {
-                    names()
-                },
-            }),
+            .position(|f| f.name.eq_ignore_ascii_case(name))
+    }) {
+        return Ok(i);
+    }
+    if let Some(w) = withheld.iter().find(|w| w.name.eq_ignore_ascii_case(name)) {
+        return Err(MeshError::WithheldScalar {
+            file: source.to_string(),
+            name: w.name.clone(),
+            reason: w.reason.clone(),
+            available: available(),
+        });
+    }
+    Err(MeshError::UnknownScalar {
+        file: source.to_string(),
+        name: name.to_string(),
+        available: available(),
+    })
+}
+
+/// Picks the field called `name` ([`find_field`]), else the default.
+fn choose_field(raw: &RawMesh, name: Option<&str>) -> Result<usize, MeshError> {
+    match name {
+        Some(n) => find_field(&raw.source, &raw.fields, &raw.withheld, n),
         None => raw
             .default_field
             .or(if raw.fields.is_empty() { None } else { Some(0) })
@@ -375,6 +393,7 @@ impl Mesh {
             boundary: adj.boundary,
             thickness: thick,
             fields: raw.fields,
+            withheld: raw.withheld,
             active,
             scalar_range,
             used,
@@ -441,6 +460,10 @@ impl Mesh {
     pub fn fields(&self) -> &[ScalarField] {
         &self.fields
     }
+    /// The scalars the format names but this file does not carry meaningfully, and why.
+    pub fn withheld(&self) -> &[Withheld] {
+        &self.withheld
+    }
     /// The active scalar's values, one per point.
     pub fn scalar(&self) -> &[f64] {
         &self.fields[self.active].values
@@ -455,25 +478,7 @@ impl Mesh {
     }
     /// Makes another field active (validated like at build time).
     pub fn set_scalar(&mut self, name: &str) -> Result<(), MeshError> {
-        let i = self
-            .fields
-            .iter()
-            .position(|f| f.name == name)
-            .or_else(|| {
-                self.fields
-                    .iter()
-                    .position(|f| f.name.eq_ignore_ascii_case(name))
-            })
-            .ok_or_else(|| MeshError::UnknownScalar {
-                file: self.source.clone(),
-                name: name.into(),
-                available: self
-                    .fields
-                    .iter()
-                    .map(|f| f.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
+        let i = find_field(&self.source, &self.fields, &self.withheld, name)?;
         let f = &self.fields[i];
         if let Some(v) = (0..f.values.len()).find(|&v| self.used[v] && !f.values[v].is_finite()) {
             return Err(MeshError::NonFinite {

@@ -21,6 +21,17 @@ impl ScalarField {
     }
 }
 
+/// A scalar that the file names but that has no meaning in it, kept out of the fields so
+/// that `--scalar NAME` says why instead of rendering it (a PLOT3D solution whose
+/// stagnation energy is not stored, all zeros: `energy`, and `pressure` derived from it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Withheld {
+    /// The name `--scalar NAME` would use.
+    pub name: String,
+    /// Why it is not offered, for the error and `mesh-info`.
+    pub reason: String,
+}
+
 /// How tetrahedron number `t` of a [`RawMesh`] maps back to the input, for messages.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Records {
@@ -86,6 +97,8 @@ pub struct RawMesh {
     pub fields: Vec<ScalarField>,
     /// The field used when `--scalar` is not given (index into `fields`).
     pub default_field: Option<usize>,
+    /// Scalars the format names but this file does not carry meaningfully (not in `fields`).
+    pub withheld: Vec<Withheld>,
     /// How to name each tetrahedron's input record.
     pub records: Records,
     /// Loader remarks that belong in the validation report (skipped cells, blanking, ...).
