@@ -353,6 +353,8 @@ pub fn run(a: &AdviseArgs) -> anyhow::Result<()> {
     let rows = match &a.from {
         Some(p) => from_rows(a, p)?,
         None => {
+            // Before the quick sweep (a minute or more), not at its CSV.
+            crate::outputs::check_dir("--out-dir", &a.out_dir)?;
             let tf = a.tf.load()?;
             let l_max = match (a.l_max, &a.mesh) {
                 (Some(l), _) => l,

@@ -1681,6 +1681,7 @@ pub fn run(a: &ClaimsArgs) -> anyhow::Result<()> {
         a.results.display()
     );
     let out = a.out.clone().unwrap_or_else(|| a.results.join("CLAIMS.md"));
+    crate::outputs::check_folder("--out", &out, false)?;
     let v = write_report(&a.results, &t, &out)?;
     for c in &v {
         crate::outln!("claim {:>2}: {:<22} {}", c.claim, c.verdict.text(), c.text);

@@ -58,6 +58,8 @@ pub struct RunArgs {
 /// Runs the main job.
 pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     let t_start = Instant::now();
+    // Before any sweep: a file in the folder's way failed only at the first CSV.
+    crate::outputs::check_dir("--out-dir", &a.out_dir)?;
     if let Some(d) = &a.data_dir {
         anyhow::ensure!(
             d.is_dir(),

@@ -575,6 +575,7 @@ pub fn stress(a: &StressArgs) -> anyhow::Result<Vec<StressRow>> {
     );
     crate::options::check_no_repeats("--methods", &a.methods, |m| m.clone())?;
     crate::options::check_no_repeats("--precision", &a.precision, |p| p.name().to_string())?;
+    crate::outputs::check_dir("--out", &a.out)?;
     let names: Vec<String> = if a.methods.is_empty() {
         METHODS
             .iter()

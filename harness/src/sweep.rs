@@ -616,6 +616,8 @@ pub fn summary(rows: &[Row]) -> String {
 
 /// Runs `ptbench segments` for one TF; returns the CSV path.
 pub fn run(a: &SegmentsArgs) -> anyhow::Result<PathBuf> {
+    // Before the exact reference (minutes at large --samples), not at the CSV.
+    crate::outputs::check_dir("--out-dir", &a.out_dir)?;
     let tf = a.tf.load()?;
     Ok(run_for_tf(a, &tf)?.0)
 }
