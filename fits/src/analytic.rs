@@ -397,8 +397,7 @@ impl Analytic {
         }) {
             Kind::Zero => Rgba::ZERO,
             Kind::Constant if ALPHA == ALPHA_COMPOSED => {
-                let (c, a) = constant_colour(last.0, &self.cells[last.1], last.2);
-                Rgba::new(c[0], c[1], c[2], a)
+                constant_composed(last.0, &self.cells[last.1], last.2)
             }
             Kind::Constant => constant_rgba(last.0, &self.cells[last.1], last.2, last.3),
             Kind::Pieces if ALPHA == ALPHA_COMPOSED => acc.finish_composed(),
@@ -791,6 +790,14 @@ enum Kind {
 fn constant_rgba(w: PieceWeights, cell: &Cell, d: f64, tau: f64) -> Rgba {
     let (c, _) = constant_colour(w, cell, d);
     Rgba::new(c[0], c[1], c[2], one_minus_exp_neg(tau))
+}
+
+/// The RGBA of a [`Kind::Constant`] segment under [`ALPHA_COMPOSED`]: its colour and the
+/// `α` of its one piece's weights ([`constant_colour`]).
+#[inline(always)]
+fn constant_composed(w: PieceWeights, cell: &Cell, d: f64) -> Rgba {
+    let (c, a) = constant_colour(w, cell, d);
+    Rgba::new(c[0], c[1], c[2], a)
 }
 
 /// The colour of a [`Kind::Constant`] segment (and its `α` from the weights, unused).
@@ -1434,9 +1441,7 @@ impl Analytic {
             let c = match sc.kind[j] {
                 Kind::Zero => Rgba::ZERO,
                 Kind::Constant if COMPOSED => {
-                    let (c, a) =
-                        constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i]);
-                    Rgba::new(c[0], c[1], c[2], a)
+                    constant_composed(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i])
                 }
                 Kind::Constant => {
                     constant_rgba(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i], sc.p[i])
@@ -1477,9 +1482,7 @@ impl Analytic {
                 let c = match sc.kind[j] {
                     Kind::Zero => Rgba::ZERO,
                     Kind::Constant => {
-                        let (c, a) =
-                            constant_colour(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i]);
-                        Rgba::new(c[0], c[1], c[2], a)
+                        constant_composed(sc.w[i], &self.cells[sc.cell[i] as usize], sc.d0[i])
                     }
                     // `Acc::new().finish_composed()` where no piece is left.
                     Kind::Pieces if end == i => Rgba::new(0.0, 0.0, 0.0, 0.0),
