@@ -724,3 +724,100 @@ fn eye_inside_the_mesh_is_clipped_at_the_near_plane_as_the_reference() {
         assert_eq!(coverage_mismatch(&img, &reference), 0, "{name}: coverage");
     }
 }
+
+/// Front to back (`PtOptions::front_to_back`) against the default back-to-front image, per
+/// channel: the two orders round differently, and the fragments skipped behind an opaque
+/// pixel (α ≥ `OPAQUE_ALPHA` = 1 − 2⁻²⁰) could have added at most 2⁻²⁰ ≈ 9.5e-7. Measured
+/// max 1.2e-7 … 8.3e-7 (prototype, `smooth`), 9.5e-7 (`opaque`, poly2) and 1.13e-6
+/// (`opaque`, vertex-linear) at 160×120, 8.3e-7 and 9.5e-7 on the real blunt fin at
+/// 640×480 (poly2, `bluntfin` and `opaque`); the bound allows 2.2× the largest. A reversed
+/// order composited with "over", or a skip before the pixel is opaque, is off by far more.
+const FRONT_TO_BACK_MAX: f32 = 2.5e-6;
+
+#[test]
+fn front_to_back_skips_only_what_cannot_show() {
+    use renderers::pt::OPAQUE_ALPHA;
+    let (mesh, _, cam) = scene("prototype", 160, 120);
+    let b = mesh.bounds();
+    let (lo, hi) = (DVec3::from(b.min), DVec3::from(b.max));
+    let centre = 0.5 * (lo + hi);
+    // The eye inside the mesh, so that near-plane cells (drawn per pixel) are composited too.
+    let inside = Camera::look_at(
+        centre + DVec3::new(0.013, -0.007, 0.011) * (hi - lo),
+        centre + DVec3::new(1.0, 0.3, 0.2) * (hi - lo),
+        DVec3::Z,
+        Projection::Perspective { fov_deg: 70.0 },
+        96,
+        72,
+    )
+    .unwrap();
+    const { assert!(OPAQUE_ALPHA < 1.0 && 1.0 - OPAQUE_ALPHA <= 1e-6) };
+    let mut skipped_on_opaque = 0;
+    for tf_name in ["smooth", "opaque"] {
+        let tf = fits::tf::builtin(tf_name).unwrap();
+        let poly2 = Method::build("poly2", &tf, &TableSpec::default()).unwrap();
+        let analytic = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+        for (cam_name, cam) in [("framing", &cam), ("eye inside", &inside)] {
+            let order = centroid_order(&mesh, cam);
+            for (what, shading) in [
+                ("poly2", Shading::Segment(&poly2)),
+                ("vertex-linear", Shading::VertexLinear(&analytic)),
+                ("constant", Shading::Constant([0.2, 0.1, 0.05, 0.3])),
+            ] {
+                let draw = |front_to_back: bool, threads: usize| {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap();
+                    let opts = PtOptions {
+                        front_to_back,
+                        ..PtOptions::default()
+                    };
+                    pool.install(|| render(&mesh, &tf, cam, &order, &shading, &opts))
+                };
+                let (back, bs) = draw(false, 2);
+                let (front, fs) = draw(true, 2);
+                let (front1, _) = draw(true, 1);
+                let case = format!("{tf_name}, {cam_name}, {what}");
+                assert!(front == front1, "{case}: 1 and 2 threads differ");
+                assert_eq!(
+                    coverage_mismatch(&front, &back),
+                    0,
+                    "{case}: the covered pixels are the same"
+                );
+                let max = front
+                    .data
+                    .iter()
+                    .zip(&back.data)
+                    .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+                    .fold(0f32, f32::max);
+                eprintln!(
+                    "{case}: max |front − back| {max:.2e}; fragments {} of {}, {} skipped, {} visits dropped",
+                    fs.fragments, bs.fragments, fs.occluded_fragments, fs.occluded_visits
+                );
+                assert!(max <= FRONT_TO_BACK_MAX, "{case}: max difference {max}");
+                assert!(
+                    back.data.iter().any(|p| p[3] > 0.0),
+                    "{case}: something drawn"
+                );
+                assert_eq!((bs.occluded_fragments, bs.occluded_visits), (0, 0));
+                assert!(fs.fragments <= bs.fragments, "{case}");
+                if tf_name == "opaque" && what != "constant" {
+                    skipped_on_opaque += fs.occluded_fragments + fs.occluded_visits;
+                    assert!(fs.occluded_fragments > 0, "{case}");
+                }
+                if tf_name == "opaque" && what == "poly2" && cam_name == "framing" {
+                    // Measured 40,372 of 195,637 (vertex-linear, zero at the silhouettes,
+                    // saturates later: 147,096).
+                    assert!(
+                        fs.fragments * 3 < bs.fragments,
+                        "{case}: an opaque TF saturates pixels early: {} of {} fragments made",
+                        fs.fragments,
+                        bs.fragments
+                    );
+                }
+            }
+        }
+    }
+    assert!(skipped_on_opaque > 0);
+}

@@ -83,6 +83,12 @@ pub struct RenderArgs {
     /// Framebuffer precision.
     #[arg(long, value_enum, default_value = "f32")]
     pub framebuffer: FramebufferArg,
+    /// Composite front to back (the visibility order reversed, "under") and skip the
+    /// fragments of pixels already opaque (α ≥ 1 − 2⁻²⁰: what they could add is below
+    /// 2⁻²⁰ a channel); the default is back to front ("over"), the paper's and the GPU's.
+    /// CPU renderer, f32 framebuffer.
+    #[arg(long)]
+    pub front_to_back: bool,
     /// Output image (OpenEXR, premultiplied RGBA + coverage).
     #[arg(long, default_value = "results/render.exr")]
     pub out: PathBuf,
@@ -151,11 +157,31 @@ fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
     if order.cycles > 0 {
         crate::outln!("mpvo: {} visibility cycles broken", order.cycles);
     }
+    if st.occluded_fragments + st.occluded_visits > 0 {
+        crate::outln!(
+            "front to back: skipped {} fragments of opaque pixels and {} triangle visits of tiles whose box was opaque",
+            st.occluded_fragments,
+            st.occluded_visits
+        );
+    }
 }
 
 /// Runs `ptbench render`.
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     crate::outputs::check_render(a)?;
+    if a.front_to_back {
+        anyhow::ensure!(
+            a.framebuffer == FramebufferArg::F32,
+            "--front-to-back composites in f32 only; drop --framebuffer {} or --front-to-back \
+             (the limited-precision framebuffers emulate the GPU's back-to-front blending)",
+            format!("{:?}", a.framebuffer).to_lowercase()
+        );
+        anyhow::ensure!(
+            a.device == DeviceArg::Cpu,
+            "--front-to-back is the CPU renderer's; drop --device gpu or --front-to-back (the \
+             GPU blends back to front)"
+        );
+    }
     // The method, table options and TF first: a typo is reported before a large mesh
     // loads or generates (seconds for trumpet-size).
     let desc = method_desc(&a.method)?;
@@ -263,6 +289,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             FramebufferArg::F16 => Framebuffer::F16,
             FramebufferArg::U8 => Framebuffer::U8,
         },
+        front_to_back: a.front_to_back,
     };
     let sort = |s: SortArg| match s {
         SortArg::Centroid => centroid_order(&mesh, &cam),
@@ -353,11 +380,16 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot create folder", d.display()))?;
     }
     let comment = format!(
-        "ptbench render: method {label}, tf {}, sort {:?}, interp {:?}, framebuffer {:?}; camera {} | {identity}",
+        "ptbench render: method {label}, tf {}, sort {:?}, interp {:?}, framebuffer {:?}{}; camera {} | {identity}",
         tf.name,
         a.sort,
         a.interp,
         a.framebuffer,
+        if a.front_to_back {
+            ", front to back"
+        } else {
+            ""
+        },
         cam.describe()
     );
     img.write_exr(&a.out, &comment)?;
@@ -368,11 +400,13 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         "command": prov.command, "commit": prov.commit, "machine": prov.machine, "date": prov.date,
         "mesh": mesh.source(), "scalar": mesh.scalar_name(), "tf": tf.name, "method": label,
         "sort": format!("{:?}", a.sort), "interp": format!("{:?}", a.interp),
-        "framebuffer": format!("{:?}", a.framebuffer), "camera": cam.describe(), "device": dev.describe(),
+        "framebuffer": format!("{:?}", a.framebuffer), "front_to_back": a.front_to_back,
+        "camera": cam.describe(), "device": dev.describe(),
         "l_max": spec.l_max, "table_build_s": build.as_secs_f64(), "table_bytes": method.memory_bytes(),
         "tets": st.tets, "drawn_class1": st.class1, "drawn_class2": st.class2, "drawn_near_clipped": st.near_clipped,
         "skipped_invisible": st.culled_invisible, "skipped_offscreen": st.culled_offscreen,
         "skipped_degenerate": st.degenerate, "triangles": st.triangles, "fragments": st.fragments,
+        "skipped_occluded_fragments": st.occluded_fragments, "skipped_occluded_visits": st.occluded_visits,
         "sort_ms": order.time.as_secs_f64() * 1e3, "mpvo_cycles": order.cycles,
         "projection_ms": st.project.as_secs_f64() * 1e3, "binning_ms": st.bin.as_secs_f64() * 1e3,
         "raster_integration_ms": st.raster.as_secs_f64() * 1e3,

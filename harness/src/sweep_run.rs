@@ -487,6 +487,7 @@ fn pt_options(c: &CaseSpec) -> PtOptions {
             "f16" => Framebuffer::F16,
             _ => Framebuffer::F32,
         },
+        front_to_back: false,
     }
 }
 

@@ -95,6 +95,10 @@ pub struct PtOptions {
     pub interp: Interp,
     /// Framebuffer precision.
     pub framebuffer: Framebuffer,
+    /// Composite front to back ("under", the visibility order reversed) and skip the
+    /// fragments of pixels already opaque (α ≥ [`OPAQUE_ALPHA`]), where the default composites
+    /// back to front ("over", the paper's pipeline and the GPU's). f32 framebuffer only.
+    pub front_to_back: bool,
 }
 
 impl Default for PtOptions {
@@ -102,9 +106,17 @@ impl Default for PtOptions {
         PtOptions {
             interp: Interp::Screen,
             framebuffer: Framebuffer::F32,
+            front_to_back: false,
         }
     }
 }
+
+/// The opacity from which a pixel takes no more fragments under
+/// [`PtOptions::front_to_back`]: `1 − 2⁻²⁰`, so the fragments skipped behind it could have
+/// added at most `2⁻²⁰ ≈ 9.5·10⁻⁷` to any channel (its transmittance), below the f32
+/// compositing's own differences between the two orders (test
+/// `front_to_back_skips_only_what_cannot_show`).
+pub const OPAQUE_ALPHA: f32 = 1.0 - 1.0 / (1u32 << 20) as f32;
 
 /// What a render did and skipped, and how long each phase took.
 #[derive(Clone, Debug, Default)]
@@ -129,6 +141,13 @@ pub struct PtStats {
     pub triangles: usize,
     /// Fragments shaded.
     pub fragments: u64,
+    /// Under [`PtOptions::front_to_back`]: fragments not made because their pixel was
+    /// already opaque (those of the rows' covered spans trimmed or dropped; a triangle
+    /// dropped whole is counted in `occluded_visits` instead).
+    pub occluded_fragments: u64,
+    /// Under [`PtOptions::front_to_back`]: triangle visits of a tile dropped before their
+    /// set-up because every pixel of the triangle's box in the tile was opaque.
+    pub occluded_visits: u64,
     /// Tetrahedra drawn per path, for a method that picks its path per tetrahedron
     /// (`adaptive`: the paths of `fits::adaptive::PATHS`); all zero for the others.
     pub paths: [usize; 4],
@@ -827,9 +846,22 @@ pub fn render(
         },
         mode,
         fb: opts.framebuffer,
+        front_to_back: opts.front_to_back,
         tw,
         w,
         h,
+    };
+    assert!(
+        !opts.front_to_back || opts.framebuffer == Framebuffer::F32,
+        "pt::render: front-to-back compositing needs the f32 framebuffer"
+    );
+    // Front to back: the visibility order reversed (nearest first).
+    let reversed: Vec<u32>;
+    let tets: &[u32] = if opts.front_to_back {
+        reversed = order.tets.iter().rev().copied().collect();
+        &reversed
+    } else {
+        &order.tets
     };
     // Made (zeroed) in parallel: 80 kB a tile, 24 MB at 1280×960, which one thread took
     // several milliseconds to clear.
@@ -839,12 +871,13 @@ pub fn render(
             px: vec![[0.0; 4]; TILE * TILE],
             cov: vec![0.0; TILE * TILE],
             fragments: 0,
+            occ: Occlusion::default(),
         })
         .collect();
     // The visibility order in batches of BATCH_TETS: each batch projected, binned and
     // rasterised before the next (tiles keep their pixels), so the triangle records of
     // one batch only are alive at a time.
-    for batch in order.tets.chunks(BATCH_TETS) {
+    for batch in tets.chunks(BATCH_TETS) {
         // Project and classify, in visibility order. Code per tet: 0 culled by the TF,
         // 1 off-screen or behind the eye, 2 class 1, 3 class 2, 4 degenerate, 5 cut by the
         // near plane; a drawn tet's path tag in the upper four bits.
@@ -894,7 +927,7 @@ pub fn render(
                 if list.is_empty() {
                     continue;
                 }
-                let (px, cov) = (&mut tile.px, &mut tile.cov);
+                let (px, cov, occ) = (&mut tile.px, &mut tile.cov, &mut tile.occ);
                 tile.fragments += match shading {
                     Shading::Segment(m) => m.visit(TileVisit {
                         ctx: &ctx,
@@ -903,12 +936,13 @@ pub fn render(
                         chunk,
                         px,
                         cov,
+                        occ,
                     }),
                     Shading::VertexLinear(_) => {
-                        raster_tile(&ctx, ti, list, chunk, px, cov, &Interpolated)
+                        raster_tile(&ctx, ti, list, chunk, px, cov, occ, &Interpolated)
                     }
                     Shading::Constant(c) => {
-                        raster_tile(&ctx, ti, list, chunk, px, cov, &ConstantMethod(*c))
+                        raster_tile(&ctx, ti, list, chunk, px, cov, occ, &ConstantMethod(*c))
                     }
                 };
             }
@@ -928,6 +962,8 @@ pub fn render(
     }
     let t2 = Instant::now();
     stats.fragments += tiles.iter().map(|t| t.fragments).sum::<u64>();
+    stats.occluded_fragments += tiles.iter().map(|t| t.occ.fragments).sum::<u64>();
+    stats.occluded_visits += tiles.iter().map(|t| t.occ.visits).sum::<u64>();
     // The tiles' pixels into the image, a row of tiles per task.
     let mut img = Image::new(w, h);
     let mut cov = vec![0.0f32; w * h];
@@ -965,6 +1001,60 @@ struct Tile {
     px: Vec<[f32; 4]>,
     cov: Vec<f32>,
     fragments: u64,
+    occ: Occlusion,
+}
+
+/// A tile's opaque pixels under [`PtOptions::front_to_back`] (kept across batches) and
+/// what they spared.
+#[derive(Clone, Copy, Debug)]
+struct Occlusion {
+    /// Per tile row, the pixels whose α has reached [`OPAQUE_ALPHA`] (bit `k`: column `k`),
+    /// as of the last flush.
+    opaque: [u64; TILE],
+    /// Fragments not made ([`PtStats::occluded_fragments`]).
+    fragments: u64,
+    /// Triangle visits dropped ([`PtStats::occluded_visits`]).
+    visits: u64,
+}
+
+impl Default for Occlusion {
+    fn default() -> Self {
+        Occlusion {
+            opaque: [0; TILE],
+            fragments: 0,
+            visits: 0,
+        }
+    }
+}
+
+/// The span `[first, last]` (pixels from tile column `cx0`) of tile row `r` without its
+/// opaque pixels at either end, `None` where all are opaque; counts the fragments spared.
+/// Out of line: the default (back-to-front) raster only tests the flag.
+#[inline(never)]
+fn trim_span(
+    occ: &mut Occlusion,
+    r: usize,
+    cx0: usize,
+    first: i32,
+    last: i32,
+) -> Option<(i32, i32)> {
+    let c = cx0 + first as usize;
+    let len = (last - first + 1) as u32;
+    let open = !(occ.opaque[r] >> c) & (u64::MAX >> (64 - len));
+    if open == 0 {
+        occ.fragments += len as u64;
+        return None;
+    }
+    let (lead, trail) = (open.trailing_zeros(), 63 - open.leading_zeros());
+    occ.fragments += (len - (trail - lead + 1)) as u64;
+    Some((first + lead as i32, first + trail as i32))
+}
+
+/// True when every pixel of tile columns `c0..=c1` in rows `r0..=r1` is opaque.
+#[inline(always)]
+fn box_opaque(opaque: &[u64; TILE], c0: usize, c1: usize, r0: usize, r1: usize) -> bool {
+    let m = (u64::MAX >> (63 - (c1 - c0))) << c0;
+    opaque[r0..=r1].iter().all(|&o| o & m == m)
 }
 
 /// Per-code counts of one chunk's tetrahedra (the codes of [`project_tet`]).
@@ -1813,6 +1903,8 @@ struct RasterCtx<'a> {
     exact: Option<&'a Method>,
     mode: AttrMode,
     fb: Framebuffer,
+    /// [`PtOptions::front_to_back`].
+    front_to_back: bool,
     tw: usize,
     w: usize,
     h: usize,
@@ -1825,6 +1917,7 @@ struct TileVisit<'a> {
     chunk: &'a Chunk,
     px: &'a mut [[f32; 4]],
     cov: &'a mut [f32],
+    occ: &'a mut Occlusion,
 }
 
 impl MethodVisitor for TileVisit<'_> {
@@ -1837,6 +1930,7 @@ impl MethodVisitor for TileVisit<'_> {
             self.chunk,
             self.px,
             self.cov,
+            self.occ,
             &AsShader(m),
         )
     }
@@ -1929,6 +2023,9 @@ struct Frags {
     ns: usize,
     /// Their pixels in the tile, a span at a time.
     spans: Box<[Span; FRAG_CAP]>,
+    /// The tile's opaque pixels and counts under [`PtOptions::front_to_back`] (the tile's
+    /// own, copied in and out by [`raster_tile`]).
+    occ: Occlusion,
 }
 
 /// A boxed array of `FRAG_CAP` copies of `v`, made on the heap (fixed-size buffers: their
@@ -1955,6 +2052,7 @@ impl Default for Frags {
             idx: frag_buf(0),
             ns: 0,
             spans: frag_buf(Span::default()),
+            occ: Occlusion::default(),
         }
     }
 }
@@ -1966,7 +2064,7 @@ thread_local! {
 /// Shades the gathered fragments (unless they carry RGBA already) and blends them into the
 /// tile in the order they were gathered; returns their count and empties `f`.
 #[inline(always)]
-fn flush<S: Shader, V: RasterSimd>(
+fn flush<S: Shader, V: RasterSimd, const F2B: bool>(
     ctx: &RasterCtx,
     shader: &S,
     f: &mut Frags,
@@ -1985,7 +2083,24 @@ fn flush<S: Shader, V: RasterSimd>(
     let px: &mut [[f32; 4]; TILE * TILE] = px.try_into().expect("a tile's pixels");
     // A span's pixels are consecutive and distinct: blended in a plain loop, in order.
     let mut k = 0;
-    if ctx.fb == Framebuffer::F32 {
+    if F2B {
+        // Under, front to back (f32 only: `render` asserts it), then the span's pixels
+        // that became opaque marked, so that later fragments there are not made.
+        let mut rest = &f.rgba[..n];
+        for s in &f.spans[..ns] {
+            let (b, len) = (s.base as usize, s.len as usize);
+            let (src, r) = rest.split_at(len);
+            rest = r;
+            let dst = &mut px[b..b + len];
+            let mut bits = 0u64;
+            for (q, (d, src)) in dst.iter_mut().zip(src).enumerate() {
+                blend_under(d, src);
+                bits |= ((d[3] >= OPAQUE_ALPHA) as u64) << q;
+            }
+            f.occ.opaque[b / TILE] |= bits << (b % TILE);
+        }
+        k = n - rest.len();
+    } else if ctx.fb == Framebuffer::F32 {
         // (The sources split off a span at a time: one bounds check each side a span.)
         let mut rest = &f.rgba[..n];
         for s in &f.spans[..ns] {
@@ -2044,6 +2159,16 @@ fn blend_over(d: &mut [f32; 4], src: &[f32; 4]) {
         for c in 0..4 {
             d[c] = src[c] + t * d[c];
         }
+    }
+}
+
+/// `d = d + (1 − d.a)·src` per channel (premultiplied under: `src` behind what `d` holds),
+/// one pixel, a multiply then an add, unfused.
+#[inline(always)]
+fn blend_under(d: &mut [f32; 4], src: &[f32; 4]) {
+    let t = 1.0 - d[3];
+    for c in 0..4 {
+        d[c] += t * src[c];
     }
 }
 
@@ -2112,6 +2237,10 @@ fn near_fragments<S: Shader>(
                 continue;
             };
             let p = (j as usize - oy) * TILE + (i as usize - ox);
+            if ctx.front_to_back && f.occ.opaque[p / TILE] >> (p % TILE) & 1 == 1 {
+                f.occ.fragments += 1;
+                continue;
+            }
             let n = f.n;
             f.spans[f.ns] = Span {
                 base: p as u16,
@@ -2140,6 +2269,7 @@ fn near_fragments<S: Shader>(
 
 /// Rasterises the triangles `list` (indices into the chunk's, back to front) into tile `ti`
 /// (compiled for AVX2 where the CPU has it).
+#[allow(clippy::too_many_arguments)]
 fn raster_tile<S: Shader>(
     ctx: &RasterCtx,
     ti: usize,
@@ -2147,6 +2277,7 @@ fn raster_tile<S: Shader>(
     chunk: &Chunk,
     px: &mut [[f32; 4]],
     cov: &mut [f32],
+    occ: &mut Occlusion,
     shader: &S,
 ) -> u64 {
     // Per-thread scratch buffers, reused across tiles and chunks (no allocation per call).
@@ -2155,13 +2286,27 @@ fn raster_tile<S: Shader>(
         .unwrap_or_else(|| Box::new(Frags::default()));
     f.n = 0;
     f.ns = 0;
+    // The tile's opaque pixels (and counts) travel with the scratch through the raster.
+    f.occ = *occ;
     // Screen-linear segments or not, as a constant of the body (a flag tested per span
     // otherwise).
-    let n = if !S::RGBA && ctx.mode != AttrMode::Perspective {
-        raster_tile_dispatch::<S, true>(ctx, ti, list, chunk, px, cov, shader, &mut f)
-    } else {
-        raster_tile_dispatch::<S, false>(ctx, ti, list, chunk, px, cov, shader, &mut f)
+    // Front to back too (the default body without its tests).
+    let screen = !S::RGBA && ctx.mode != AttrMode::Perspective;
+    let n = match (screen, ctx.front_to_back) {
+        (true, false) => {
+            raster_tile_dispatch::<S, true, false>(ctx, ti, list, chunk, px, cov, shader, &mut f)
+        }
+        (false, false) => {
+            raster_tile_dispatch::<S, false, false>(ctx, ti, list, chunk, px, cov, shader, &mut f)
+        }
+        (true, true) => {
+            raster_tile_dispatch::<S, true, true>(ctx, ti, list, chunk, px, cov, shader, &mut f)
+        }
+        (false, true) => {
+            raster_tile_dispatch::<S, false, true>(ctx, ti, list, chunk, px, cov, shader, &mut f)
+        }
     };
+    *occ = f.occ;
     SCRATCH.with(|s| *s.borrow_mut() = Some(f));
     n
 }
@@ -2170,7 +2315,7 @@ fn raster_tile<S: Shader>(
 /// where the CPU has them, else for the baseline with [`RasterBase`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn raster_tile_dispatch<S: Shader, const SCREEN: bool>(
+fn raster_tile_dispatch<S: Shader, const SCREEN: bool, const F2B: bool>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
@@ -2184,9 +2329,11 @@ fn raster_tile_dispatch<S: Shader, const SCREEN: bool>(
     if fits::simd::avx2_fma() {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         #[allow(unsafe_code)]
-        return unsafe { raster_tile_avx2::<S, SCREEN>(ctx, ti, list, chunk, px, cov, shader, f) };
+        return unsafe {
+            raster_tile_avx2::<S, SCREEN, F2B>(ctx, ti, list, chunk, px, cov, shader, f)
+        };
     }
-    raster_tile_body::<S, SCREEN, RasterBase>(ctx, ti, list, chunk, px, cov, shader, f)
+    raster_tile_body::<S, SCREEN, RasterBase, F2B>(ctx, ti, list, chunk, px, cov, shader, f)
 }
 
 /// [`raster_tile_body`] for AVX2 + FMA CPUs (as `fits::simd::dispatch_fn` compiles it,
@@ -2195,7 +2342,7 @@ fn raster_tile_dispatch<S: Shader, const SCREEN: bool>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-fn raster_tile_avx2<S: Shader, const SCREEN: bool>(
+fn raster_tile_avx2<S: Shader, const SCREEN: bool, const F2B: bool>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
@@ -2205,7 +2352,8 @@ fn raster_tile_avx2<S: Shader, const SCREEN: bool>(
     shader: &S,
     f: &mut Frags,
 ) -> u64 {
-    let n = raster_tile_body::<S, SCREEN, RasterAvx2>(ctx, ti, list, chunk, px, cov, shader, f);
+    let n =
+        raster_tile_body::<S, SCREEN, RasterAvx2, F2B>(ctx, ti, list, chunk, px, cov, shader, f);
     std::arch::x86_64::_mm256_zeroupper();
     n
 }
@@ -2920,7 +3068,7 @@ fn inline_span<F: FnMut(usize, i32, i32)>(f: F) -> F {
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd>(
+fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd, const F2B: bool>(
     ctx: &RasterCtx,
     ti: usize,
     list: &[u32],
@@ -2955,11 +3103,24 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd>(
         if x0 > x1 || y0 > y1 {
             continue;
         }
+        // Front to back: nothing to add where the box's pixels are all opaque.
+        if F2B
+            && box_opaque(
+                &f.occ.opaque,
+                x0 as usize - ox,
+                x1 as usize - ox,
+                y0 as usize - oy,
+                y1 as usize - oy,
+            )
+        {
+            f.occ.visits += 1;
+            continue;
+        }
         if t.near != NOT_NEAR {
             let cell = &chunk.near[t.near as usize];
             near_fragments::<S>(ctx, cell, t.tag, [x0, y0, x1, y1], (ox, oy), f, cov);
             if f.n >= FLUSH_FRAGMENTS {
-                fragments += flush::<S, V>(ctx, shader, f, px);
+                fragments += flush::<S, V, F2B>(ctx, shader, f, px);
             }
             continue;
         }
@@ -2978,6 +3139,7 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd>(
         let (mut n, mut ns) = (f.n, f.ns);
         let (spans, idx, tags) = (&mut *f.spans, &mut *f.idx, &mut *f.tags);
         let (segs, rgba) = (&mut *f.segs, &mut *f.rgba);
+        let occ = &mut f.occ;
         // The fragments of row `j`'s covered span `[first, last]` (pixels from `x0`), `bits`
         // the same pixels as a mask (bit `k`: pixel `x0 + k`; the 8-lane path's row mask as
         // it is, one shift into the tile row's coverage instead of a mask made per span).
@@ -2985,9 +3147,19 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd>(
         let mut span = inline_span(
             #[inline(always)]
             |r: usize, first: i32, last: i32| {
-                let len = (last - first + 1) as usize;
                 // (`r < TILE`: the mask only spares a bounds check.)
-                let (r, c) = (r & (TILE - 1), cx0 + first as usize);
+                let r = r & (TILE - 1);
+                // Front to back: the span without its opaque ends (none left: no span).
+                let (first, last) = if F2B {
+                    match trim_span(occ, r, cx0, first, last) {
+                        Some(fl) => fl,
+                        None => return,
+                    }
+                } else {
+                    (first, last)
+                };
+                let len = (last - first + 1) as usize;
+                let c = cx0 + first as usize;
                 let base = r * TILE + c;
                 rowcov[r] |= (u64::MAX >> (63 - (last - first) as u32)) << c;
                 let n0 = n;
@@ -3113,10 +3285,10 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd>(
         // Fragments of several triangles are shaded together (shading does not read the
         // framebuffer) and blended in order, which keeps batches long for small triangles.
         if f.n >= FLUSH_FRAGMENTS {
-            fragments += flush::<S, V>(ctx, shader, f, px);
+            fragments += flush::<S, V, F2B>(ctx, shader, f, px);
         }
     }
-    fragments += flush::<S, V>(ctx, shader, f, px);
+    fragments += flush::<S, V, F2B>(ctx, shader, f, px);
     V::cover(cov, &rowcov);
     fragments
 }
