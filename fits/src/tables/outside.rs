@@ -155,11 +155,26 @@ impl Outside {
     }
 }
 
+/// The thinnest `l_max` the tables take: 4096 (the most slices) times the smallest normal
+/// f32, so that every slice's thickness `l_max / n` is a normal f32.
+pub const F32_THINNEST: f64 = f32::MIN_POSITIVE as f64 * 4096.0;
+
 /// Refuses an `l_max` beyond the f32 thicknesses the tables store and the lookups compute
 /// with ([`F32_SAFE`]): at `l_max = 1e308` the slices' thicknesses became infinite and
 /// `poly2` and `preint3d` returned black (found trying `integrate` on a row with
 /// `l = 1e308`, to which it extends `l_max`).
+///
+/// And one below [`F32_THINNEST`]: at `l_max = 1e-300` the f32 thickness was 0, `preint3d`
+/// returned α = 0 for every segment and `poly2` a colour of red alone (found trying
+/// `integrate --l-max 1e-300` as a user would).
 pub fn check_l_max(l_max: f64) -> Result<(), super::TableError> {
+    if l_max < F32_THINNEST {
+        return Err(super::TableError::BadOption(format!(
+            "l_max {l_max:e} is below the f32 thicknesses the tables hold (at least \
+             {F32_THINNEST:.1e}, so that the thinnest of 4096 slices is a normal f32); give a \
+             larger l_max, or integrate such segments with analytic or partial"
+        )));
+    }
     if l_max > F32_SAFE {
         return Err(super::TableError::BadOption(format!(
             "l_max {l_max:e} is beyond the f32 thicknesses the tables hold (at most \
