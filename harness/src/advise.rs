@@ -363,7 +363,8 @@ pub fn run(a: &AdviseArgs) -> anyhow::Result<()> {
             };
             anyhow::ensure!(
                 l_max.is_finite() && l_max > 0.0,
-                "--l-max {l_max}: give a positive length"
+                "--l-max {}: give a positive length",
+                crate::options::num(l_max)
             );
             let rows = quick_sweep(a, &tf, l_max)?;
             let path = a

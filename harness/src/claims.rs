@@ -1542,13 +1542,15 @@ impl Thresholds {
         };
         anyhow::ensure!(
             value.is_finite(),
-            "--set {name}={value}: give a finite number"
+            "--set {name}={}: give a finite number",
+            crate::options::num(value)
         );
         // Every threshold is a ratio of two times, errors or sizes, or an error itself.
         anyhow::ensure!(
             value >= 0.0,
-            "--set {name}={value}: every threshold is a ratio or an error, never negative; \
-             give a number >= 0"
+            "--set {name}={}: every threshold is a ratio or an error, never negative; \
+             give a number >= 0",
+            crate::options::num(value)
         );
         *f = value;
         Ok(())

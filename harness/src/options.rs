@@ -23,16 +23,7 @@ impl TfArgs {
     }
 }
 
-/// A number for a message: its shortest exact form where that is short (`0.25`, `1e-300` is
-/// not: `{}` of an f64 writes every digit, 301 of them for `1e-300`), else exponent form.
-pub fn num(x: f64) -> String {
-    let a = x.abs();
-    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&a) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
-}
+pub use renderers::num;
 
 /// A note for when the data's scalars `[lo, hi]` reach beyond the TF's knots: the TF is
 /// constant there (its end values), which every method now integrates as such, but the
@@ -202,7 +193,8 @@ impl TableArgs {
         let l_max = self.l_max_or_default();
         anyhow::ensure!(
             l_max.is_finite() && l_max > 0.0,
-            "--l-max {l_max} must be a positive finite thickness in world units",
+            "--l-max {} must be a positive finite thickness in world units",
+            num(l_max)
         );
         anyhow::ensure!(
             (2..=4096).contains(&self.table_size),

@@ -632,7 +632,7 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
     anyhow::ensure!(
         a.timing_seconds.is_finite() && a.timing_seconds > 0.0 && a.timing_seconds <= 600.0,
         "--timing-seconds {} must be in (0, 600]",
-        a.timing_seconds
+        crate::options::num(a.timing_seconds)
     );
     crate::options::check_no_repeats("--methods", &a.methods, |m| m.clone())?;
     crate::options::check_no_repeats("--fit", &a.fits, |f| f.name().to_string())?;

@@ -112,12 +112,14 @@ impl Camera {
         match projection {
             Projection::Orthographic { height: h } if !(h.is_finite() && h > 0.0) => {
                 return Err(CameraError::BadOption(format!(
-                    "--ortho-height {h} must be a positive world-unit height"
+                    "--ortho-height {} must be a positive world-unit height",
+                    crate::num(h)
                 )));
             }
             Projection::Perspective { fov_deg } if !(fov_deg > 0.0 && fov_deg < 179.0) => {
                 return Err(CameraError::BadOption(format!(
-                    "--fov {fov_deg} must be in (0, 179) degrees"
+                    "--fov {} must be in (0, 179) degrees",
+                    crate::num(fov_deg)
                 )));
             }
             _ => {}
@@ -148,20 +150,23 @@ impl Camera {
     ) -> Result<Self, CameraError> {
         if !(distance.is_finite() && distance > 0.0) {
             return Err(CameraError::BadOption(format!(
-                "orbit distance {distance} must be positive"
+                "orbit distance {} must be positive",
+                crate::num(distance)
             )));
         }
         if !azimuth_deg.is_finite() {
             return Err(CameraError::BadOption(format!(
-                "orbit azimuth {azimuth_deg} must be a finite angle in degrees"
+                "orbit azimuth {} must be a finite angle in degrees",
+                crate::num(azimuth_deg)
             )));
         }
         // Beyond ±90° the eye passes over the pole with the up still +z: the image of the
         // opposite azimuth, turned upside down (an elevation of 1000° was taken as 280°).
         if !(-90.0..=90.0).contains(&elevation_deg) {
             return Err(CameraError::BadOption(format!(
-                "orbit elevation {elevation_deg} must be within [-90, 90] degrees above the \
-                 xy plane (a view from below is a negative elevation; turn with the azimuth)"
+                "orbit elevation {} must be within [-90, 90] degrees above the xy plane (a \
+                 view from below is a negative elevation; turn with the azimuth)",
+                crate::num(elevation_deg)
             )));
         }
         let (az, el) = (azimuth_deg.to_radians(), elevation_deg.to_radians());

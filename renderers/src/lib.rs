@@ -31,3 +31,14 @@ pub mod scene;
 pub mod source;
 
 pub use mesh::{Mesh, MeshError};
+
+/// A number for a message: its shortest exact form where that is short (`0.25`, `1e-300` is
+/// not: `{}` of an f64 writes every digit, 301 of them for `1e-300`), else exponent form.
+pub fn num(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
