@@ -67,8 +67,8 @@ pub struct ReferenceArgs {
     /// Also write a PNG over --background.
     #[arg(long, value_name = "IMG.png")]
     pub png: Option<PathBuf>,
-    /// Background colour of the PNG, linear R,G,B in [0, 1].
-    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0", value_parser = parse_rgb, value_name = "R,G,B")]
+    /// Background colour of the PNG, linear R,G,B in [0, 1] (needs --png).
+    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0", requires = "png", value_parser = parse_rgb, value_name = "R,G,B")]
     pub background: [f32; 3],
     /// Compute even when a cached image exists (and do not write the cache).
     #[arg(long)]

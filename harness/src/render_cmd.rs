@@ -89,18 +89,19 @@ pub struct RenderArgs {
     /// Also write a PNG over the background.
     #[arg(long)]
     pub png: Option<PathBuf>,
-    /// Background of the PNG, `R,G,B` in [0, 1].
-    #[arg(long, allow_hyphen_values = true, default_value = "1,1,1", value_parser = crate::reference_cmd::parse_rgb)]
+    /// Background of the PNG, `R,G,B` in [0, 1] (needs --png: without it, it was taken and
+    /// ignored, as --csv and --strict without --against were).
+    #[arg(long, allow_hyphen_values = true, default_value = "1,1,1", requires = "png", value_parser = crate::reference_cmd::parse_rgb)]
     pub background: [f32; 3],
     /// Reference image to compare with (e.g. from `ptbench reference`).
     #[arg(long)]
     pub against: Option<PathBuf>,
     /// With --against: print the metrics as a CSV header and row.
-    #[arg(long)]
+    #[arg(long, requires = "against")]
     pub csv: bool,
     /// With --against: refuse a reference of another mesh, TF or camera (before rendering)
     /// instead of warning.
-    #[arg(long)]
+    #[arg(long, requires = "against")]
     pub strict: bool,
     /// Time N frames (median) and the "speed of light" (same rasterisation, constant
     /// integrand).
