@@ -507,6 +507,19 @@ fn reference_command_writes_and_reuses_the_cache() {
     run_cli(&args).unwrap();
     let first = Image::read_exr(&out).unwrap();
     assert!(png.exists());
+    // The image says how it was made (it said the scene alone), and its identity stays
+    // readable for `compare`.
+    let comment = Image::read_exr_comment(&out).unwrap().unwrap();
+    for field in [
+        "| command ",
+        "| commit ",
+        "| machine ",
+        "| date ",
+        "identity: mesh=",
+    ] {
+        assert!(comment.contains(field), "{field} in {comment}");
+    }
+    assert!(comment.ends_with("--size 24x18"), "{comment}");
     let cached: Vec<_> = std::fs::read_dir(&cache)
         .unwrap()
         .map(|e| e.unwrap().path())

@@ -405,13 +405,22 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     crate::outln!("camera: {}", cam.describe());
     crate::out!("{}", summary(&r));
     let t1 = Instant::now();
+    // How it was made (the command, commit, machine and date), as `render`'s JSON beside
+    // its image says: the reference's image said none of it. The identity stays last
+    // (`compare` reads its fields to the end).
+    let prov = crate::provenance::Provenance::capture();
     let comment = format!(
-        "ptbench reference | mesh {} | scalar {} | TF {} | integrator {} | camera {} | {}",
+        "ptbench reference | mesh {} | scalar {} | TF {} | integrator {} | camera {} | \
+         command {} | commit {} | machine {} | date {} | {}",
         mesh.source(),
         mesh.scalar_name(),
         tf.name,
         args.integrator.name(),
         cam.describe(),
+        prov.command,
+        prov.commit,
+        prov.machine,
+        prov.date,
         crate::compare::identity(&mesh, &tf, &cam)
     );
     r.image
