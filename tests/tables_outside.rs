@@ -246,3 +246,35 @@ fn opaque_beyond_f32() {
         eprintln!("{name:<8} opaque beyond f32: worst {worst:.2e}");
     }
 }
+
+/// An extinction near f64's largest (1e308, a valid TF) gives the `poly*` colours of 1e300:
+/// the segment is as opaque, and its colour the same weighted mean. The chromaticity
+/// limit's sums overflowed to ∞/∞ = NaN, and every `poly*` returned black, opaque segments
+/// (found trying `integrate` with a TF of extinction 1e308 as a user would).
+#[test]
+fn poly_colour_survives_extinction_near_f64_max() {
+    let ramp = |rho: f64| {
+        fits::TransferFunction::new(
+            "ramp",
+            vec![(0.0, [1.0, 0.0, 0.0]), (1.0, [0.0, 0.0, 1.0])],
+            vec![(0.0, rho), (1.0, rho)],
+            &fits::tf::TfSource::Code,
+        )
+        .unwrap()
+    };
+    let spec = TableSpec {
+        n_scalar: 64,
+        ..TableSpec::default()
+    };
+    for name in ["poly0", "poly2", "poly4"] {
+        let near = Method::build(name, &ramp(1e300), &spec).unwrap();
+        let max = Method::build(name, &ramp(1e308), &spec).unwrap();
+        for (sf, sb, l) in [(0.1, 0.9, 1.0), (0.5, 0.5, 0.3), (0.9, 0.2, 1e-3)] {
+            let (a, b) = (near.integrate(sf, sb, l), max.integrate(sf, sb, l));
+            assert!(
+                a.max_abs_diff(b) <= OPAQUE_TOL && b.r + b.b > 0.5,
+                "{name}: ({sf}, {sb}, {l}): {b:?} at 1e308, {a:?} at 1e300"
+            );
+        }
+    }
+}

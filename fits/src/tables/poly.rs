@@ -99,17 +99,28 @@ pub const LSQ_NODES: usize = 16;
 /// piece, exact for the quadratic `κρ`). Where `ρ ≡ 0` on the segment it is the plain mean
 /// `∫₀¹ κ dv` (the limit as `ρ → 0` uniformly).
 pub fn chromaticity_limit(tf: &TransferFunction, sf: f64, sb: f64) -> [f64; 3] {
-    tf.piece_sum(sf, sb, &ChromaticityLimit(tf))
+    tf.piece_sum(sf, sb, &ChromaticityLimit::new(tf))
 }
 
 /// [`chromaticity_limit`] at every pair of the ascending scalars `s` (entry `j·n + i` for
 /// `(s_i, s_j)`), the same bits ([`TransferFunction::piece_sum_grid`]).
 pub fn chromaticity_limit_grid(tf: &TransferFunction, s: &[f64]) -> Vec<[f64; 3]> {
-    tf.piece_sum_grid(s, &ChromaticityLimit(tf))
+    tf.piece_sum_grid(s, &ChromaticityLimit::new(tf))
 }
 
-/// [`chromaticity_limit`]'s sums: `∫κρ` (Simpson per piece), `∫κ` and `∫ρ`.
-struct ChromaticityLimit<'a>(&'a TransferFunction);
+/// [`chromaticity_limit`]'s sums: `∫κρ` (Simpson per piece), `∫κ` and `∫ρ`, with `ρ`
+/// multiplied by the second field (which leaves the ratio as it is).
+struct ChromaticityLimit<'a>(&'a TransferFunction, f64);
+
+impl<'a> ChromaticityLimit<'a> {
+    /// Extinctions beyond 1e300 are scaled to at most 1 first: at 1e308 the sums overflowed
+    /// to inf/inf, and every `poly*` returned black, opaque segments (found trying a TF of
+    /// extinction 1e308 as a user would). Others are taken as they are, the same bits.
+    fn new(tf: &'a TransferFunction) -> Self {
+        let max = tf.max_extinction();
+        ChromaticityLimit(tf, if max > 1e300 { 1.0 / max } else { 1.0 })
+    }
+}
 
 impl crate::tf::PieceSum for ChromaticityLimit<'_> {
     type Acc = ([f64; 3], [f64; 3], f64);
@@ -117,12 +128,12 @@ impl crate::tf::PieceSum for ChromaticityLimit<'_> {
     #[inline]
     fn add(&self, (kr, k, r): &mut Self::Acc, p: &crate::tf::Piece, a: f64, b: f64) {
         let w = b - a;
-        let rm = 0.5 * (p.rho[0] + p.rho[1]);
+        let rho = p.rho.map(|x| x * self.1);
+        let rm = 0.5 * (rho[0] + rho[1]);
         *r += w * rm;
         for ch in 0..3 {
             let km = 0.5 * (p.kappa[0][ch] + p.kappa[1][ch]);
-            kr[ch] +=
-                w / 6.0 * (p.kappa[0][ch] * p.rho[0] + 4.0 * km * rm + p.kappa[1][ch] * p.rho[1]);
+            kr[ch] += w / 6.0 * (p.kappa[0][ch] * rho[0] + 4.0 * km * rm + p.kappa[1][ch] * rho[1]);
             k[ch] += w * km;
         }
     }
