@@ -552,6 +552,26 @@ fn vtk_export_round_trips() {
     }
 }
 
+/// The export of a mesh whose active scalar is not its first field reads back with that
+/// scalar (the LOx post's export, velocity-magnitude active, read back as density ≡ 1).
+#[test]
+fn vtk_export_keeps_the_active_scalar() {
+    let text = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\n\
+                POINTS 4 double\n0 0 0\n1 0 0\n0 1 0\n0 0 1\nCELLS 1 5\n4 0 1 2 3\n\
+                CELL_TYPES 1\n10\nPOINT_DATA 4\nSCALARS flat double 1\nLOOKUP_TABLE default\n\
+                1\n1\n1\n1\nSCALARS temp double 1\nLOOKUP_TABLE default\n0\n0.25\n0.5\n1\n";
+    let mut m = Mesh::build(io::vtk::read(text.as_bytes(), "two.vtk").unwrap(), None).unwrap();
+    assert_eq!(m.scalar_name(), "flat");
+    m.set_scalar("temp").unwrap();
+    for enc in [VtkEncoding::Binary, VtkEncoding::Ascii] {
+        let bytes = to_vtk_bytes(&m, enc);
+        let back = Mesh::build(io::vtk::read(&bytes, "export.vtk").unwrap(), None).unwrap();
+        assert_eq!(back.scalar_name(), "temp", "{enc:?}");
+        assert_eq!(back.scalar(), m.scalar(), "{enc:?}");
+        assert_eq!(back.fields().len(), 2, "{enc:?}");
+    }
+}
+
 /// A 3×3×3-block unstructured VTK mesh with shuffled point ids (so that local numbering says
 /// nothing about the global one), each block cell given as one hexahedron (12) or voxel
 /// (11), two wedges (13), or six pyramids (14) around an extra centre point.

@@ -15,8 +15,11 @@ pub enum VtkEncoding {
 }
 
 /// Serialises `mesh` as legacy VTK 3.0: POINTS double, CELLS/CELL_TYPES (all tetra), and
-/// one `SCALARS name double 1` per point field (spaces in names become `_`). Zero-volume
-/// tetrahedra that validation excluded are not written.
+/// one `SCALARS name double 1` per point field (spaces in names become `_`), the active
+/// scalar first, so that the file read back renders the same one (a reader's default is
+/// its first array: `export` of the LOx post wrote density, constant 1 there, first, and
+/// the file read back rendered that instead of velocity-magnitude or `--scalar`'s choice).
+/// Zero-volume tetrahedra that validation excluded are not written.
 pub fn to_vtk_bytes(mesh: &Mesh, enc: VtkEncoding) -> Vec<u8> {
     let mut o: Vec<u8> = Vec::new();
     let bin = enc == VtkEncoding::Binary;
@@ -69,7 +72,11 @@ pub fn to_vtk_bytes(mesh: &Mesh, enc: VtkEncoding) -> Vec<u8> {
     }
     o.push(b'\n');
     head(&mut o, format!("POINT_DATA {n}\n"));
-    for f in mesh.fields() {
+    let (active, others): (Vec<_>, Vec<_>) = mesh
+        .fields()
+        .iter()
+        .partition(|f| f.name == mesh.scalar_name());
+    for f in active.into_iter().chain(others) {
         let name: String = f
             .name
             .chars()
