@@ -380,6 +380,52 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
     .unwrap();
     let rows_out = std::fs::read_to_string(&replay).unwrap().lines().count();
     assert!(rows_out > 1, "nothing replayed");
+    // The replay line the file gives reproduces the errors it records: it names the tables
+    // stress built (without `--l-max`, `integrate` built them to the thickest input, and a
+    // worst error of 0.83 replayed as 4e-3).
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let line = text.lines().nth(1).unwrap();
+    assert!(
+        line.contains("--l-max 1.0 --table-size 16 --l-slices 4 --render-path"),
+        "{line}"
+    );
+    let cmd: Vec<String> = line
+        .trim_start_matches("# ptbench ")
+        .replace("<method>", "poly2")
+        .replace("[--precision P]", "--precision f32")
+        .replace("OUT.csv", replay.to_str().unwrap())
+        .split(' ')
+        .map(String::from)
+        .collect();
+    run(&cmd.iter().map(String::as_str).collect::<Vec<_>>()).unwrap();
+    let replayed: Vec<Vec<f64>> = std::fs::read_to_string(&replay)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let (mut label, mut row, mut checked) = (String::new(), 0, 0);
+    for l in text.lines().skip(3) {
+        if let Some(c) = l.strip_prefix("# ") {
+            label = c.to_string();
+            continue;
+        }
+        if let Some(e) = label.strip_prefix("poly2-f32: error vs analytic ") {
+            let want: f64 = e.parse().unwrap();
+            let v = &replayed[row];
+            let got = (0..4)
+                .map(|c| (v[3 + c] - v[11 + c]).abs())
+                .fold(0.0, f64::max);
+            // The record's 4 digits, and the f32 rounding of both outputs (2 × 2^-24).
+            assert!(
+                (got - want).abs() <= 1e-3 * want + 1.2e-7,
+                "row {row}: replayed error {got:e}, recorded {want:e}"
+            );
+            checked += 1;
+        }
+        row += 1;
+    }
+    assert!(checked > 0, "no poly2-f32 row in {text}");
 }
 
 #[test]

@@ -188,6 +188,49 @@ impl TableArgs {
         self.l_max.unwrap_or(TableSpec::default().l_max)
     }
 
+    /// The table options as a command line repeats them: `--l-max` always (`integrate`
+    /// would otherwise build its tables to the thickest input), the others where they are
+    /// not the default (`--l-max 1.0 --table-size 16 --l-slices 4`).
+    pub fn flags(&self) -> String {
+        let d = TableSpec::default();
+        let mut f = vec![format!("--l-max {:?}", self.l_max_or_default())];
+        let mut opt = |differs: bool, s: String| {
+            if differs {
+                f.push(s);
+            }
+        };
+        opt(
+            self.table_size != d.n_scalar,
+            format!("--table-size {}", self.table_size),
+        );
+        opt(
+            self.l_slices != d.n_thickness,
+            format!("--l-slices {}", self.l_slices),
+        );
+        opt(
+            self.l_axis != d.l_axis,
+            format!("--l-axis {}", self.l_axis.name()),
+        );
+        opt(
+            self.build != d.build,
+            format!("--build {}", self.build.name()),
+        );
+        opt(
+            self.blend_steps != d.blend_steps,
+            format!("--blend-steps {}", self.blend_steps),
+        );
+        opt(self.no_normalize, "--no-normalize".into());
+        opt(
+            self.stein_texels != d.stein_texels,
+            format!("--stein-texels {}", self.stein_texels),
+        );
+        opt(
+            self.stein_filter != d.stein_filter,
+            format!("--stein-filter {}", self.stein_filter.name()),
+        );
+        f.join(" ")
+    }
+
     /// The spec for one fit and precision, after checking the options are sane.
     pub fn spec(&self, fit: Fit, precision: Precision) -> anyhow::Result<TableSpec> {
         let l_max = self.l_max_or_default();

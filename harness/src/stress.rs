@@ -669,9 +669,13 @@ fn write_worst(a: &StressArgs, tf: &TransferFunction, tallies: &Tallies) -> anyh
     renderers::output::write_bytes(&json, tf_json(tf).as_bytes())?;
     let csv = a.out.join(format!("worst-{}.csv", tf.name));
     let mut s = format!(
-        "# ptbench stress: worst inputs per configuration for TF {}; replay with\n# ptbench integrate --tf {} --method analytic,exact,<method> [--precision P] --segments {} --out OUT.csv\nsf,sb,l\n",
+        "# ptbench stress: worst inputs per configuration for TF {}; replay with\n# ptbench integrate --tf {} --method analytic,exact,<method> [--precision P] {} --render-path --segments {} --out OUT.csv\nsf,sb,l\n",
         tf.name,
         json.display(),
+        // The tables stress built, and its f32 batch path: without them the replay built
+        // its tables to the thickest input (l_max 256, not 1) and integrated in f64, and
+        // gave 4e-3 for a worst input stress had measured at 0.83.
+        a.table.flags(),
         csv.display()
     );
     for (label, t) in tallies {
