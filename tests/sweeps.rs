@@ -193,6 +193,20 @@ fn shards_merged_give_the_rows_of_one_run() {
     );
     // Merging a file into itself is refused.
     assert!(run(&["merge", s1.to_str().unwrap(), "--out", s1.to_str().unwrap()]).is_err());
+    // Every shard given: no warning; one left out: it is named (merging shard 1 alone gave
+    // half the sweep without a word).
+    use harness::sweep_run::{merge_gaps, shard_header};
+    let both = [shard_header(&s2), shard_header(&s1)];
+    assert_eq!(merge_gaps(&both, one.len()), None);
+    let w = merge_gaps(&[shard_header(&s1)], r1.len()).expect("a warning for shard 2");
+    assert!(
+        w.contains(&format!(
+            "holds {} of the sweep's {} cases",
+            r1.len(),
+            one.len()
+        )) && w.contains("shard(s) 2/2 missing"),
+        "{w}"
+    );
 }
 
 #[test]

@@ -1277,6 +1277,48 @@ pub fn write_rows(
     Ok(())
 }
 
+/// A sweep CSV's shard `(K, N)` (`None`: the whole sweep) and its sweep's case count.
+pub type ShardHeader = (Option<(usize, usize)>, usize);
+
+/// The `shard=K/N` and `cases=C` of a sweep CSV's `# options:` line (`None` where it has
+/// none: a CSV of an older ptbench, or of `merge`).
+pub fn shard_header(path: &Path) -> Option<ShardHeader> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let opts = text
+        .lines()
+        .take_while(|l| l.starts_with('#'))
+        .find_map(|l| l.strip_prefix("# options: "))?;
+    let field = |k: &str| {
+        opts.split(' ')
+            .find_map(|f| f.strip_prefix(k).and_then(|v| v.strip_prefix('=')))
+    };
+    let cases = field("cases")?.parse().ok()?;
+    let shard = field("shard")?
+        .split_once('/')
+        .and_then(|(k, n)| Some((k.parse().ok()?, n.parse().ok()?)));
+    Some((shard, cases))
+}
+
+/// The warning for a merge of shards that leaves some out: `headers` are the inputs'
+/// [`shard_header`]s, `merged` the rows merged. Merging `x.shard-1-of-2.csv` alone gave
+/// half the sweep without a word, a CSV that looked whole. `None` when nothing is missing.
+pub fn merge_gaps(headers: &[Option<ShardHeader>], merged: usize) -> Option<String> {
+    let shards: Vec<(usize, usize)> = headers.iter().flatten().filter_map(|h| h.0).collect();
+    let n = shards.first()?.1;
+    let missing: Vec<String> = (1..=n)
+        .filter(|k| !shards.contains(&(*k, n)))
+        .map(|k| format!("{k}/{n}"))
+        .collect();
+    let cases = headers.iter().flatten().map(|h| h.1).max().unwrap_or(0);
+    (!missing.is_empty()).then(|| {
+        format!(
+            "warning: the merged CSV holds {merged} of the sweep's {cases} cases: shard(s) {} \
+             missing; give every <name>.shard-K-of-{n}.csv (or run the missing shards)",
+            missing.join(", ")
+        )
+    })
+}
+
 /// Runs `ptbench merge`.
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
     let inputs: Vec<(&str, &Path)> = a.inputs.iter().map(|p| ("CSV", p.as_path())).collect();
@@ -1308,5 +1350,9 @@ pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
         a.inputs.len(),
         a.out.display()
     );
+    let headers: Vec<_> = a.inputs.iter().map(|p| shard_header(p)).collect();
+    if let Some(w) = merge_gaps(&headers, rows.len()) {
+        crate::errln!("{w}");
+    }
     Ok(())
 }
