@@ -67,8 +67,8 @@ pub struct ReferenceArgs {
     /// Also write a PNG over --background.
     #[arg(long, value_name = "IMG.png")]
     pub png: Option<PathBuf>,
-    /// Background colour of the PNG, linear R,G,B in [0, 1].
-    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0", value_parser = parse_rgb, value_name = "R,G,B")]
+    /// Background colour of the PNG, linear R,G,B in [0, 1] (needs --png).
+    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0", requires = "png", value_parser = parse_rgb, value_name = "R,G,B")]
     pub background: [f32; 3],
     /// Compute even when a cached image exists (and do not write the cache).
     #[arg(long)]
@@ -405,13 +405,22 @@ fn run_inner(args: &ReferenceArgs) -> anyhow::Result<()> {
     crate::outln!("camera: {}", cam.describe());
     crate::out!("{}", summary(&r));
     let t1 = Instant::now();
+    // How it was made (the command, commit, machine and date), as `render`'s JSON beside
+    // its image says: the reference's image said none of it. The identity stays last
+    // (`compare` reads its fields to the end).
+    let prov = crate::provenance::Provenance::capture();
     let comment = format!(
-        "ptbench reference | mesh {} | scalar {} | TF {} | integrator {} | camera {} | {}",
+        "ptbench reference | mesh {} | scalar {} | TF {} | integrator {} | camera {} | \
+         command {} | commit {} | machine {} | date {} | {}",
         mesh.source(),
         mesh.scalar_name(),
         tf.name,
         args.integrator.name(),
         cam.describe(),
+        prov.command,
+        prov.commit,
+        prov.machine,
+        prov.date,
         crate::compare::identity(&mesh, &tf, &cam)
     );
     r.image
