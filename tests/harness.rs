@@ -48,7 +48,17 @@ fn integrate_writes_round_trip_values() {
     ])
     .unwrap();
     let text = std::fs::read_to_string(&out).unwrap();
-    let mut lines = text.lines();
+    // How it was made first, as `#` lines (command, commit, machine, date, options).
+    for key in [
+        "# command: ",
+        "# commit: ",
+        "# machine: ",
+        "# date: ",
+        "# options: tf=smooth",
+    ] {
+        assert!(text.lines().any(|l| l.starts_with(key)), "{key} in {text}");
+    }
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     assert_eq!(lines.next(), Some("sf,sb,l,r,g,b,a"));
     let tf = fits::tf::builtin("smooth").unwrap();
     for line in lines {
@@ -200,6 +210,7 @@ fn integrate_render_path_writes_the_batch_output() {
     let written: Vec<Vec<f64>> = std::fs::read_to_string(&out)
         .unwrap()
         .lines()
+        .filter(|l| !l.starts_with('#'))
         .skip(1)
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
@@ -242,7 +253,7 @@ fn integrate_several_methods_names_columns() {
     .unwrap();
     let text = std::fs::read_to_string(&out).unwrap();
     assert_eq!(
-        text.lines().next(),
+        text.lines().find(|l| !l.starts_with('#')),
         Some("sf,sb,l,exact_r,exact_g,exact_b,exact_a,stein_r,stein_g,stein_b,stein_a")
     );
 }

@@ -378,7 +378,11 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
         replay.to_str().unwrap(),
     ])
     .unwrap();
-    let rows_out = std::fs::read_to_string(&replay).unwrap().lines().count();
+    let rows_out = std::fs::read_to_string(&replay)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .count();
     assert!(rows_out > 1, "nothing replayed");
     // The replay line the file gives reproduces the errors it records: it names the tables
     // stress built (without `--l-max`, `integrate` built them to the thickest input, and a
@@ -401,6 +405,7 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
     let replayed: Vec<Vec<f64>> = std::fs::read_to_string(&replay)
         .unwrap()
         .lines()
+        .filter(|l| !l.starts_with('#'))
         .skip(1)
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
@@ -948,5 +953,7 @@ fn a_segments_file_without_rows_gives_the_header_alone() {
         "--timing",
     ])
     .unwrap();
-    assert_eq!(std::fs::read_to_string(&out).unwrap(), "sf,sb,l,r,g,b,a\n");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let data: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(data, ["sf,sb,l,r,g,b,a"], "{text}");
 }

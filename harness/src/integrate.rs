@@ -259,6 +259,8 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         );
     }
     let mut methods = Vec::new();
+    // Each method's table thickness (None without tables), for the provenance line.
+    let mut l_maxes = Vec::new();
     for name in &a.method {
         let desc = method_desc(name)?;
         let mut spec = a.table.spec(a.fit, a.precision)?;
@@ -293,6 +295,11 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         let m =
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));
+        l_maxes.push(if desc.uses_tables() {
+            Some(spec.l_max)
+        } else {
+            None
+        });
     }
     let segs = f32_segments(&rows);
     // Under --render-path, each method's batch output, written below.
@@ -325,7 +332,26 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     }
     // (data row, error estimate) of every row on which `exact` did not converge.
     let mut unconverged: Vec<(usize, f64)> = Vec::new();
+    // How the file was made, as `#` lines before the header (what `read_segments` and
+    // `bench/peer/rmse.py` skip), as every other result CSV of ptbench says it.
+    let options = format!(
+        "tf={} methods={} fit={} precision={} table={} render_path={} segments={}",
+        tf.name,
+        a.method.join(","),
+        a.fit.name(),
+        a.precision.name(),
+        methods
+            .iter()
+            .zip(&l_maxes)
+            .filter_map(|((n, _), l)| l.map(|l| format!("{n}:l_max={}", crate::options::num(l))))
+            .collect::<Vec<_>>()
+            .join(";"),
+        a.render_path,
+        a.segments.display()
+    );
+    let prov = crate::provenance::Provenance::capture();
     renderers::output::write_file(&a.out, |w| {
+        prov.write_header(w, &options)?;
         write!(w, "sf,sb,l")?;
         for (name, _) in &methods {
             if methods.len() == 1 {
