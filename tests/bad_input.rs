@@ -110,6 +110,11 @@ fn fixtures(d: &Path) {
                 .to_vec(),
         ),
         ("x.q", vec![0u8; 64]),
+        ("x.png", {
+            let mut b = b"\x89PNG\r\n\x1a\n".to_vec();
+            b.extend([0u8; 64]);
+            b
+        }),
         // A 3×3×3 PLOT3D grid and a solution whose stagnation energy is not stored (all
         // zeros, as in VTK's combustor): density 1..2, momentum 0.1·p in x.
         ("g.xyz", {

@@ -108,7 +108,7 @@ impl Image {
         let meta =
             exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
                 path: path.to_path_buf(),
-                msg: format!("cannot read the OpenEXR header: {e}"),
+                msg: format!("cannot read the OpenEXR header: {e}{}", not_exr_hint(path)),
             })?;
         Ok(meta
             .headers
@@ -124,7 +124,7 @@ impl Image {
             msg,
         };
         let img = exr::prelude::read_first_flat_layer_from_file(path)
-            .map_err(|e| err(format!("cannot read OpenEXR: {e}")))?;
+            .map_err(|e| err(format!("cannot read OpenEXR: {e}{}", not_exr_hint(path))))?;
         let layer = img.layer_data;
         let (w, h) = (layer.size.x(), layer.size.y());
         let get = |name: &str| {
@@ -419,4 +419,31 @@ pub fn coverage_mismatch(a: &Image, b: &Image) -> usize {
     (0..a.data.len().min(b.data.len()))
         .filter(|&k| covered(a, k) != covered(b, k))
         .count()
+}
+
+/// What a file that is not OpenEXR is, where its first bytes say (`compare a.exr b.png`
+/// said only "file identifier missing"), with the fix; empty for an OpenEXR file or one
+/// that cannot be read.
+fn not_exr_hint(path: &Path) -> String {
+    use std::io::Read;
+    let mut head = [0u8; 8];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    let head = &head[..n];
+    let kind = if head.starts_with(&[0x76, 0x2f, 0x31, 0x01]) || n == 0 {
+        return String::new();
+    } else if head.starts_with(b"\x89PNG") {
+        "a PNG image"
+    } else if head.starts_with(&[0xff, 0xd8, 0xff]) {
+        "a JPEG image"
+    } else if head.starts_with(b"II*\0") || head.starts_with(b"MM\0*") {
+        "a TIFF image"
+    } else {
+        "not an OpenEXR file"
+    };
+    format!(
+        " ({kind}: give the OpenEXR image that `ptbench render` or `ptbench reference` wrote \
+         with --out; their --png is for viewing)"
+    )
 }
