@@ -406,6 +406,22 @@ fn gpu_errors_are_results() {
         .expect_err("exact has no GPU shader");
     assert!(matches!(e, GpuError::Unsupported(_)), "{e}");
     assert!(e.to_string().contains("exact"), "{e}");
+    // Front to back is the CPU renderer's: refused, not drawn back to front.
+    let poly2 = Method::build("poly2", &tf, &TableSpec::default()).unwrap();
+    let e = gpu
+        .render(
+            &mesh,
+            &tf,
+            &cam,
+            &order,
+            &Shading::Segment(&poly2),
+            &PtOptions {
+                front_to_back: true,
+                ..PtOptions::default()
+            },
+        )
+        .expect_err("front to back is CPU only");
+    assert!(matches!(e, GpuError::FrontToBack), "{e}");
     // An image beyond the 2D texture limit: refused naming the limit.
     let mut big = cam;
     big.width = 1 << 20;

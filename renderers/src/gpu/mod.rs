@@ -105,6 +105,11 @@ pub enum GpuError {
         "method '{0}' has no GPU shader yet; GPU methods: stein, poly0..poly4, preint3d, analytic (f32), partial (f32), vertex-linear (use --device cpu for it)"
     )]
     Unsupported(String),
+    /// [`PtOptions::front_to_back`], which only the CPU renderer does.
+    #[error(
+        "front-to-back compositing is the CPU renderer's (the GPU blends back to front with fixed-function over); use --device cpu for it"
+    )]
+    FrontToBack,
     /// wgpu reported an error (validation, out of memory, internal) inside an operation.
     #[error("GPU error during {what}: {message}")]
     Api {
@@ -428,7 +433,7 @@ impl GpuRenderer {
     /// Renders as [`crate::pt::render`] does: `mesh` with scalars `mesh.scalar()` through
     /// `cam`, the tetrahedra of `order` back to front, shaded by `shading` (`tf` for
     /// culling). Methods without a GPU shader (`exact`, `adaptive`) give
-    /// [`GpuError::Unsupported`].
+    /// [`GpuError::Unsupported`], and [`PtOptions::front_to_back`] [`GpuError::FrontToBack`].
     pub fn render(
         &mut self,
         mesh: &Mesh,
@@ -438,6 +443,9 @@ impl GpuRenderer {
         shading: &Shading,
         opts: &PtOptions,
     ) -> Result<(Image, GpuStats), GpuError> {
+        if opts.front_to_back {
+            return Err(GpuError::FrontToBack);
+        }
         let (kind, method, color) = match shading {
             Shading::Segment(m) => (shader_of(m, self.filter)?, Some(*m), [0.0; 4]),
             // vertex-linear's colours are in the vertices; its method's shader (the f32
