@@ -335,7 +335,7 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
     // How the file was made, as `#` lines before the header (what `read_segments` and
     // `bench/peer/rmse.py` skip), as every other result CSV of ptbench says it.
     let options = format!(
-        "tf={} methods={} fit={} precision={} table={} render_path={} segments={}",
+        "tf={} methods={} fit={} precision={} tables={} render_path={} segments={}",
         tf.name,
         a.method.join(","),
         a.fit.name(),
@@ -344,8 +344,8 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
             .iter()
             .zip(&l_maxes)
             .filter_map(|((n, _), l)| l.map(|l| format!("{n}:l_max={}", crate::options::num(l))))
-            .collect::<Vec<_>>()
-            .join(";"),
+            .reduce(|a, b| format!("{a};{b}"))
+            .unwrap_or_else(|| "none".into()),
         a.render_path,
         a.segments.display()
     );

@@ -90,8 +90,14 @@ fn integrate_writes_its_csv_into_a_piped_dev_stdout() {
         String::from_utf8_lossy(&r.stderr),
     );
     assert!(r.status.success(), "{:?}: {err}", r.status);
+    // The provenance lines, then the CSV.
+    assert!(out.starts_with("# ptbench "), "{out}\n{err}");
+    let data = out
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .collect::<Vec<_>>();
     assert!(
-        out.starts_with("sf,sb,l,r,g,b,a\n0.1,0.2,0.3,"),
+        data.len() >= 2 && data[0] == "sf,sb,l,r,g,b,a" && data[1].starts_with("0.1,0.2,0.3,"),
         "{out}\n{err}"
     );
     let _ = std::fs::remove_dir_all(&d);
