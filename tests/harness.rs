@@ -207,13 +207,7 @@ fn integrate_render_path_writes_the_batch_output() {
     .unwrap();
     let tf = fits::tf::builtin("spiky").unwrap();
     let segs = harness::integrate::f32_segments(&rows);
-    let written: Vec<Vec<f64>> = std::fs::read_to_string(&out)
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let written = ptbench_tests::integrate_rows(&out);
     assert_eq!(written.len(), rows.len());
     let mut f64_path_differs = false;
     for (k, name) in methods.iter().enumerate() {

@@ -378,12 +378,10 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
         replay.to_str().unwrap(),
     ])
     .unwrap();
-    let rows_out = std::fs::read_to_string(&replay)
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .count();
-    assert!(rows_out > 1, "nothing replayed");
+    assert!(
+        !ptbench_tests::integrate_rows(&replay).is_empty(),
+        "nothing replayed"
+    );
     // The replay line the file gives reproduces the errors it records: it names the tables
     // stress built (without `--l-max`, `integrate` built them to the thickest input, and a
     // worst error of 0.83 replayed as 4e-3).
@@ -402,13 +400,7 @@ fn stress_finds_no_failure_and_its_worst_inputs_replay() {
         .map(String::from)
         .collect();
     run(&cmd.iter().map(String::as_str).collect::<Vec<_>>()).unwrap();
-    let replayed: Vec<Vec<f64>> = std::fs::read_to_string(&replay)
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let replayed = ptbench_tests::integrate_rows(&replay);
     let (mut label, mut row, mut checked) = (String::new(), 0, 0);
     for l in text.lines().skip(3) {
         if let Some(c) = l.strip_prefix("# ") {

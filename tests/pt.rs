@@ -659,6 +659,22 @@ const NEAR_PLANE_MEAN: f64 = 3e-7;
 /// See [`NEAR_PLANE_MEAN`]: the p99 of the per-pixel error.
 const NEAR_PLANE_P99: f64 = 1.2e-6;
 
+/// A 96×72 perspective camera (70°) with the eye just off the centre of `mesh`'s bounds,
+/// looking along (1, 0.3, 0.2) of their extent: the eye plane cuts cells.
+fn eye_inside(mesh: &Mesh) -> Result<Camera, renderers::camera::CameraError> {
+    let b = mesh.bounds();
+    let (lo, hi) = (DVec3::from(b.min), DVec3::from(b.max));
+    let centre = 0.5 * (lo + hi);
+    Camera::look_at(
+        centre + DVec3::new(0.013, -0.007, 0.011) * (hi - lo),
+        centre + DVec3::new(1.0, 0.3, 0.2) * (hi - lo),
+        DVec3::Z,
+        Projection::Perspective { fov_deg: 70.0 },
+        96,
+        72,
+    )
+}
+
 #[test]
 fn eye_inside_the_mesh_is_clipped_at_the_near_plane_as_the_reference() {
     let src = MeshSource::parse("prototype:3000", None, None).unwrap();
@@ -669,17 +685,7 @@ fn eye_inside_the_mesh_is_clipped_at_the_near_plane_as_the_reference() {
     let (lo, hi) = (DVec3::from(b.min), DVec3::from(b.max));
     let centre = 0.5 * (lo + hi);
     let cams = [
-        (
-            "perspective, eye at the centre",
-            Camera::look_at(
-                centre + DVec3::new(0.013, -0.007, 0.011) * (hi - lo),
-                centre + DVec3::new(1.0, 0.3, 0.2) * (hi - lo),
-                DVec3::Z,
-                Projection::Perspective { fov_deg: 70.0 },
-                96,
-                72,
-            ),
-        ),
+        ("perspective, eye at the centre", eye_inside(&mesh)),
         (
             "orthographic, eye plane through the centre",
             Camera::look_at(
@@ -738,19 +744,8 @@ const FRONT_TO_BACK_MAX: f32 = 2.5e-6;
 fn front_to_back_skips_only_what_cannot_show() {
     use renderers::pt::OPAQUE_ALPHA;
     let (mesh, _, cam) = scene("prototype", 160, 120);
-    let b = mesh.bounds();
-    let (lo, hi) = (DVec3::from(b.min), DVec3::from(b.max));
-    let centre = 0.5 * (lo + hi);
     // The eye inside the mesh, so that near-plane cells (drawn per pixel) are composited too.
-    let inside = Camera::look_at(
-        centre + DVec3::new(0.013, -0.007, 0.011) * (hi - lo),
-        centre + DVec3::new(1.0, 0.3, 0.2) * (hi - lo),
-        DVec3::Z,
-        Projection::Perspective { fov_deg: 70.0 },
-        96,
-        72,
-    )
-    .unwrap();
+    let inside = eye_inside(&mesh).unwrap();
     const { assert!(OPAQUE_ALPHA < 1.0 && 1.0 - OPAQUE_ALPHA <= 1e-6) };
     let mut skipped_on_opaque = 0;
     for tf_name in ["smooth", "opaque"] {

@@ -259,8 +259,8 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         );
     }
     let mut methods = Vec::new();
-    // Each method's table thickness (None without tables), for the provenance line.
-    let mut l_maxes = Vec::new();
+    // Each table method's thickness, for the provenance line.
+    let mut tables = Vec::new();
     for name in &a.method {
         let desc = method_desc(name)?;
         let mut spec = a.table.spec(a.fit, a.precision)?;
@@ -295,11 +295,9 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         let m =
             Method::build(name, &tf, &spec).with_context(|| format!("building method {name}"))?;
         methods.push((name.clone(), m));
-        l_maxes.push(if desc.uses_tables() {
-            Some(spec.l_max)
-        } else {
-            None
-        });
+        if desc.uses_tables() {
+            tables.push(format!("{name}:l_max={}", crate::options::num(spec.l_max)));
+        }
     }
     let segs = f32_segments(&rows);
     // Under --render-path, each method's batch output, written below.
@@ -340,12 +338,11 @@ pub fn run(a: &IntegrateArgs) -> anyhow::Result<()> {
         a.method.join(","),
         a.fit.name(),
         a.precision.name(),
-        methods
-            .iter()
-            .zip(&l_maxes)
-            .filter_map(|((n, _), l)| l.map(|l| format!("{n}:l_max={}", crate::options::num(l))))
-            .reduce(|a, b| format!("{a};{b}"))
-            .unwrap_or_else(|| "none".into()),
+        if tables.is_empty() {
+            "none".into()
+        } else {
+            tables.join(";")
+        },
         a.render_path,
         a.segments.display()
     );

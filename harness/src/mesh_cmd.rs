@@ -221,16 +221,13 @@ pub fn mesh_info_text(mesh: &Mesh, times: &LoadTimes) -> String {
             .join(", ")
     ));
     // Withheld scalars, those that share a reason on one line.
-    let mut rest = mesh.withheld();
-    while let Some(first) = rest.first() {
-        let n = rest.iter().take_while(|w| w.reason == first.reason).count();
-        let names: Vec<&str> = rest[..n].iter().map(|w| w.name.as_str()).collect();
+    for group in mesh.withheld().chunk_by(|a, b| a.reason == b.reason) {
+        let names: Vec<&str> = group.iter().map(|w| w.name.as_str()).collect();
         s.push_str(&format!(
             "scalars not offered: {}: {}\n",
             names.join(", "),
-            first.reason
+            group[0].reason
         ));
-        rest = &rest[n..];
     }
     let (mn, mean, med, mx) = stats(mesh.thickness().to_vec());
     s.push_str(&format!(

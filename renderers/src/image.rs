@@ -431,9 +431,10 @@ fn not_exr_hint(path: &Path) -> String {
         .and_then(|mut f| f.read(&mut head))
         .unwrap_or(0);
     let head = &head[..n];
-    let kind = if head.starts_with(&[0x76, 0x2f, 0x31, 0x01]) || n == 0 {
+    if n == 0 || head.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
         return String::new();
-    } else if head.starts_with(b"\x89PNG") {
+    }
+    let kind = if head.starts_with(b"\x89PNG") {
         "a PNG image"
     } else if head.starts_with(&[0xff, 0xd8, 0xff]) {
         "a JPEG image"

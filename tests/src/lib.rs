@@ -148,6 +148,25 @@ pub fn f32_segments(segs: &[(f64, f64, f64)]) -> Vec<fits::Segment> {
         .collect()
 }
 
+/// The data rows of a CSV that `ptbench integrate` wrote: past its `#` provenance lines and
+/// its header, each row's numbers.
+pub fn integrate_rows(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()))
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| {
+                    x.parse()
+                        .unwrap_or_else(|_| panic!("{}: {l}", path.display()))
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// A fresh folder under the system's temporary folder, `ptbench-{kind}-{pid}-{name}`,
 /// removed when dropped unless the test is failing (a panicking thread keeps it, and says
 /// where, for a look at what the test wrote). Before, every test run left its folders

@@ -1029,8 +1029,6 @@ impl Default for Occlusion {
 
 /// The span `[first, last]` (pixels from tile column `cx0`) of tile row `r` without its
 /// opaque pixels at either end, `None` where all are opaque; counts the fragments spared.
-/// Out of line: the default (back-to-front) raster only tests the flag.
-#[inline(never)]
 fn trim_span(
     occ: &mut Occlusion,
     r: usize,
@@ -2287,7 +2285,9 @@ fn raster_tile<S: Shader>(
     f.n = 0;
     f.ns = 0;
     // The tile's opaque pixels (and counts) travel with the scratch through the raster.
-    f.occ = *occ;
+    if ctx.front_to_back {
+        f.occ = *occ;
+    }
     // Screen-linear segments or not, as a constant of the body (a flag tested per span
     // otherwise).
     // Front to back too (the default body without its tests).
@@ -2306,7 +2306,9 @@ fn raster_tile<S: Shader>(
             raster_tile_dispatch::<S, false, true>(ctx, ti, list, chunk, px, cov, shader, &mut f)
         }
     };
-    *occ = f.occ;
+    if ctx.front_to_back {
+        *occ = f.occ;
+    }
     SCRATCH.with(|s| *s.borrow_mut() = Some(f));
     n
 }
