@@ -93,9 +93,11 @@ fn explicit_l_max_is_kept_even_at_the_default_value() {
         ];
         args.extend_from_slice(extra);
         run(&args).unwrap();
+        // The data (the `#` lines say how each file was made, its date among them).
         std::fs::read_to_string(&o)
             .unwrap()
             .lines()
+            .filter(|l| !l.starts_with('#'))
             .map(String::from)
             .collect()
     };
@@ -104,6 +106,8 @@ fn explicit_l_max_is_kept_even_at_the_default_value() {
     let two = rows("two.csv", &["--l-max", "2"]);
     assert_eq!(left_out, two, "left out, the tables cover l = 2");
     assert_ne!(one, two, "--l-max 1 is kept: the tables stop at l = 1");
+    let options = std::fs::read_to_string(d.join("one.csv")).unwrap();
+    assert!(options.contains("tables=poly2:l_max=1 "), "{options}");
     let desc = |m| fits::method_desc(m).unwrap();
     let note = |m, l| harness::options::beyond_l_max_note(desc(m), l, 2.0, "the thickest one");
     let n = note("poly2", 1.0).expect("a note for poly2 below the thickest segment");
@@ -151,10 +155,16 @@ fn integrate_timing_reports_throughput_and_keeps_the_output() {
         args.extend(extra);
         run(&args).unwrap();
     }
-    assert_eq!(
-        std::fs::read_to_string(&plain).unwrap(),
-        std::fs::read_to_string(&timed).unwrap()
-    );
+    // All but the `# date:` line, which may fall in another second.
+    let undated = |p: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with("# date: "))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(undated(&plain), undated(&timed));
     let tf = fits::tf::builtin("spiky").unwrap();
     let m = fits::Method::build("analytic", &tf, &fits::TableSpec::default()).unwrap();
     let segs: Vec<fits::Segment> = (0..300)
