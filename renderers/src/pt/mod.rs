@@ -2373,26 +2373,19 @@ fn clamp_attr(v: f32, lo: f32, hi: f32) -> f32 {
 /// the CPU has it (inlined into the large raster loop, the compiler vectorised it only
 /// 2 lanes wide).
 #[inline(always)]
-fn tri_segments(
-    pl: &[[f64; 4]; 3],
-    lo: &[f32; 4],
-    hi: &[f32; 4],
-    idx: &[u16],
-    out: &mut [Segment],
-    o: (usize, usize),
-) {
+fn tri_segments(tp: &TilePlanes, lo: &[f32; 4], hi: &[f32; 4], idx: &[u16], out: &mut [Segment]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
             #[allow(unsafe_code)]
             unsafe {
-                tri_segments_avx2(pl, lo, hi, idx, out, o)
+                tri_segments_avx2(tp, lo, hi, idx, out)
             };
             return;
         }
     }
-    tri_segments_portable(pl, lo, hi, idx, out, o)
+    tri_segments_portable(tp, lo, hi, idx, out)
 }
 
 /// [`tri_segments_portable`] in AVX2 intrinsics, [`LANES`] fragments a step (f64 planes
@@ -2402,17 +2395,16 @@ fn tri_segments(
 #[target_feature(enable = "avx2")]
 #[inline(never)]
 fn tri_segments_avx2(
-    pl: &[[f64; 4]; 3],
+    tp: &TilePlanes,
     lo: &[f32; 4],
     hi: &[f32; 4],
     idx: &[u16],
     out: &mut [Segment],
-    o: (usize, usize),
 ) {
     // SAFETY: this function is compiled for AVX2 and entered only where the CPU has it.
     #[allow(unsafe_code)]
     unsafe {
-        tri_segments_lanes(pl, lo, hi, idx, out, o)
+        tri_segments_lanes(tp, lo, hi, idx, out)
     }
 }
 
@@ -2427,12 +2419,11 @@ fn tri_segments_avx2(
 #[inline(always)]
 #[allow(unsafe_code)]
 unsafe fn tri_segments_lanes(
-    pl: &[[f64; 4]; 3],
+    tp: &TilePlanes,
     lo: &[f32; 4],
     hi: &[f32; 4],
     idx: &[u16],
     out: &mut [Segment],
-    (ox, oy): (usize, usize),
 ) {
     use std::arch::x86_64::*;
     // SAFETY: the CPU has AVX2 (the precondition); the comments at the loads and stores
@@ -2441,20 +2432,21 @@ unsafe fn tri_segments_lanes(
     unsafe {
         let n = idx.len().min(out.len()) - LANES;
         // (Written out: as `map`s of closures, LLVM made a call of each.)
+        let pl = &tp.0;
         let c0 = [
-            _mm256_set1_pd(pl[0][0]),
-            _mm256_set1_pd(pl[0][1]),
-            _mm256_set1_pd(pl[0][2]),
+            _mm256_set1_ps(pl[0][0]),
+            _mm256_set1_ps(pl[0][1]),
+            _mm256_set1_ps(pl[0][2]),
         ];
         let cx = [
-            _mm256_set1_pd(pl[1][0]),
-            _mm256_set1_pd(pl[1][1]),
-            _mm256_set1_pd(pl[1][2]),
+            _mm256_set1_ps(pl[1][0]),
+            _mm256_set1_ps(pl[1][1]),
+            _mm256_set1_ps(pl[1][2]),
         ];
         let cy = [
-            _mm256_set1_pd(pl[2][0]),
-            _mm256_set1_pd(pl[2][1]),
-            _mm256_set1_pd(pl[2][2]),
+            _mm256_set1_ps(pl[2][0]),
+            _mm256_set1_ps(pl[2][1]),
+            _mm256_set1_ps(pl[2][2]),
         ];
         let lo = [
             _mm256_set1_ps(lo[0]),
@@ -2466,9 +2458,7 @@ unsafe fn tri_segments_lanes(
             _mm256_set1_ps(hi[1]),
             _mm256_set1_ps(hi[2]),
         ];
-        let (o_x, o_y) = (_mm256_set1_epi32(ox as i32), _mm256_set1_epi32(oy as i32));
         let mask = _mm256_set1_epi32(TILE as i32 - 1);
-        let half = _mm256_set1_pd(0.5);
         let zero = _mm256_setzero_ps();
         let mut k = 0;
         while k < n {
@@ -2476,66 +2466,43 @@ unsafe fn tri_segments_lanes(
             let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
             // (In bounds: `i` is 8 u16, 16 readable bytes; an unaligned load is allowed.)
             let iv = _mm256_cvtepu16_epi32(_mm_loadu_si128(i.as_ptr().cast::<__m128i>()));
-            let xi = _mm256_add_epi32(_mm256_and_si256(iv, mask), o_x);
-            let yi = _mm256_add_epi32(
-                _mm256_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv),
-                o_y,
-            );
-            let f64s = |v: __m256i| {
-                [
-                    _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_castsi256_si128(v)), half),
-                    _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_extracti128_si256::<1>(v)), half),
-                ]
-            };
-            let (xc, yc) = (f64s(xi), f64s(yi));
+            // The pixel's column and row in the tile, exact in f32.
+            let xc = _mm256_cvtepi32_ps(_mm256_and_si256(iv, mask));
+            let yc = _mm256_cvtepi32_ps(_mm256_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv));
             let mut a = [zero; 3];
             for c in 0..3 {
-                let v = |h: usize| {
-                    _mm256_cvtpd_ps(_mm256_add_pd(
-                        _mm256_add_pd(c0[c], _mm256_mul_pd(cx[c], xc[h])),
-                        _mm256_mul_pd(cy[c], yc[h]),
-                    ))
-                };
-                let v = _mm256_set_m128(v(1), v(0));
+                // `(c0 + cx·x) + cy·y`, unfused, as `block_segments` computes it.
+                let v = _mm256_add_ps(
+                    _mm256_add_ps(c0[c], _mm256_mul_ps(cx[c], xc)),
+                    _mm256_mul_ps(cy[c], yc),
+                );
                 // `if v >= lo { v } else { lo }`, then `if v > hi { hi } else { v }`.
                 let v = _mm256_blendv_ps(lo[c], v, _mm256_cmp_ps::<_CMP_GE_OS>(v, lo[c]));
                 a[c] = _mm256_blendv_ps(v, hi[c], _mm256_cmp_ps::<_CMP_GT_OS>(v, hi[c]));
             }
             // `l`: `if l > 0 { l } else { 0 }`.
             a[2] = _mm256_and_ps(a[2], _mm256_cmp_ps::<_CMP_GT_OS>(a[2], zero));
-            // Transpose to (sf, sb, l, ·) per fragment, in each 128-bit half (fragments q and
-            // q + 4); each 16-byte store's last lane is overwritten by the next fragment's
-            // store (the last one's lands in the slack), so they go in fragment order.
-            let t0 = _mm256_castps_pd(_mm256_unpacklo_ps(a[0], a[1])); // s0 b0 s1 b1 | s4 ..
-            let t1 = _mm256_castps_pd(_mm256_unpackhi_ps(a[0], a[1])); // s2 b2 s3 b3 | s6 ..
-            let t2 = _mm256_castps_pd(_mm256_unpacklo_ps(a[2], zero)); // l0 0 l1 0 | l4 ..
-            let t3 = _mm256_castps_pd(_mm256_unpackhi_ps(a[2], zero)); // l2 0 l3 0 | l6 ..
-            let f = [
-                _mm256_castpd_ps(_mm256_unpacklo_pd(t0, t2)),
-                _mm256_castpd_ps(_mm256_unpackhi_pd(t0, t2)),
-                _mm256_castpd_ps(_mm256_unpacklo_pd(t1, t3)),
-                _mm256_castpd_ps(_mm256_unpackhi_pd(t1, t3)),
-            ];
-            let dst = &mut out[k..k + LANES + 1];
-            // From the slice, not from `&mut dst[q]`: a pointer made from a reference to one
-            // 12-byte `Segment` may not write the 16 bytes below (outside that reference's
-            // provenance: undefined behaviour by Rust's aliasing rules, though the machine
-            // code is the same; issue 10 step 0's review of the `unsafe` blocks).
-            let base = dst.as_mut_ptr();
-            for (q, v) in f.iter().enumerate() {
-                // (In bounds: `Segment` is three f32 (`#[repr(C)]`), so the 16 bytes from
-                // element `q < 4` of `dst` are that element and the first field of element
-                // `q + 1`, both inside `dst` (9 elements), whose pointer `base` may write all
-                // of it; unaligned stores are allowed.)
-                _mm_storeu_ps(base.add(q).cast::<f32>(), _mm256_castps256_ps128(*v));
-            }
-            for (q, v) in f.iter().enumerate() {
-                // (As above for element `q + 4 < 8` and the first field of `q + 5 ≤ 8`.)
-                _mm_storeu_ps(
-                    base.add(q + 4).cast::<f32>(),
-                    _mm256_extractf128_ps::<1>(*v),
-                );
-            }
+            // Interleaved to eight `Segment`s, three registers: the inverse of `poly`'s
+            // stage 1 deinterleave. Float `8r + j` of the output is field `(8r + j) mod 3` of
+            // segment `(8r + j) / 3`: each field is first permuted so that its segments sit
+            // in the lanes they take in the three registers (`sf` in lanes 0, 3, 6 of the
+            // first, 1, 4, 7 of the second, 2, 5 of the third, and so on round the fields),
+            // then two blends a register pick them (12 instructions for 8 fragments, where
+            // a 4 × 4 transpose per half and eight 16-byte stores took 20).
+            let p0 = _mm256_permutevar8x32_ps(a[0], _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5));
+            let p1 = _mm256_permutevar8x32_ps(a[1], _mm256_setr_epi32(5, 0, 3, 6, 1, 4, 7, 2));
+            let p2 = _mm256_permutevar8x32_ps(a[2], _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7));
+            let r0 = _mm256_blend_ps::<0x24>(_mm256_blend_ps::<0x92>(p0, p1), p2);
+            let r1 = _mm256_blend_ps::<0x49>(_mm256_blend_ps::<0x24>(p0, p1), p2);
+            let r2 = _mm256_blend_ps::<0x92>(_mm256_blend_ps::<0x49>(p0, p1), p2);
+            let dst = &mut out[k..k + LANES];
+            // (In bounds: `Segment` is three f32 (`#[repr(C)]`), so `dst`'s 8 elements are
+            // 24 floats from its pointer, which may write all of them; unaligned stores are
+            // allowed.)
+            let base = dst.as_mut_ptr().cast::<f32>();
+            _mm256_storeu_ps(base, r0);
+            _mm256_storeu_ps(base.add(8), r1);
+            _mm256_storeu_ps(base.add(16), r2);
             k += LANES;
         }
     }
@@ -2543,48 +2510,46 @@ unsafe fn tri_segments_lanes(
 
 #[inline(always)]
 fn tri_segments_portable(
-    pl: &[[f64; 4]; 3],
+    tp: &TilePlanes,
     lo: &[f32; 4],
     hi: &[f32; 4],
     idx: &[u16],
     out: &mut [Segment],
-    o: (usize, usize),
 ) {
     let n = idx.len().min(out.len()) - LANES;
     let mut k = 0;
     while k < n {
         let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
         let s: &mut [Segment; LANES] = (&mut out[k..k + LANES]).try_into().expect("LANES");
-        block_segments(pl, lo, hi, i, o, s);
+        block_segments(tp, lo, hi, i, s);
         k += LANES;
     }
 }
 
-/// The segments of [`LANES`] fragments at tile pixels `idx` of the tile at `(ox, oy)`:
-/// `(Sf, Sb, l)` from the planes `pl` at the pixel centres (attributes 0 to 2 of a
-/// [`Tri`]'s coefficient-major planes), clamped to `[lo, hi]`, `l` at least 0; the same
-/// operations, in the same order, as the scalar path.
+/// The segments of [`LANES`] fragments at tile pixels `idx`: `(Sf, Sb, l)` from the
+/// tile's planes `tp` at the pixel centres, clamped to `[lo, hi]`, `l` at least 0; the same
+/// operations, in the same order, as the AVX2 path.
 #[inline(always)]
 fn block_segments(
-    pl: &[[f64; 4]; 3],
+    tp: &TilePlanes,
     lo: &[f32; 4],
     hi: &[f32; 4],
     idx: &[u16; LANES],
-    (ox, oy): (usize, usize),
     out: &mut [Segment; LANES],
 ) {
-    let mut xc = [0.0f64; LANES];
-    let mut yc = [0.0f64; LANES];
+    let pl = &tp.0;
+    let mut xc = [0.0f32; LANES];
+    let mut yc = [0.0f32; LANES];
     for q in 0..LANES {
         let p = idx[q] as i32;
-        xc[q] = ((p & (TILE as i32 - 1)) + ox as i32) as f64 + 0.5;
-        yc[q] = ((p >> TILE.trailing_zeros()) + oy as i32) as f64 + 0.5;
+        xc[q] = (p & (TILE as i32 - 1)) as f32;
+        yc[q] = (p >> TILE.trailing_zeros()) as f32;
     }
     let mut a = [[0.0f32; LANES]; 3];
     for c in 0..3 {
         for q in 0..LANES {
             let v = pl[0][c] + pl[1][c] * xc[q] + pl[2][c] * yc[q];
-            a[c][q] = clamp_attr(v as f32, lo[c], hi[c]);
+            a[c][q] = clamp_attr(v, lo[c], hi[c]);
         }
     }
     for q in 0..LANES {
@@ -2593,6 +2558,36 @@ fn block_segments(
             sb: a[1][q],
             l: if a[2][q] > 0.0 { a[2][q] } else { 0.0 },
         };
+    }
+}
+
+/// A triangle's attribute planes relative to one tile, in f32: `[c0, cx, cy]`, each four
+/// attributes, with `c0` the value at the centre of the tile's top-left pixel, so that the
+/// attribute at the centre of tile pixel `(x, y)` (integers below [`TILE`], exact in f32)
+/// is `(c0 + cx·x) + cy·y`. Made once a triangle visit, in f64 from the [`Tri`]'s planes
+/// (which are relative to the screen's origin), then rounded: issue 10 goal 3, 8 f32 lanes
+/// a step in [`tri_segments`] where the screen-relative planes took two 4-lane f64 halves
+/// and a conversion. The f32 planes are relative to the tile so that the terms stay the
+/// size of the attribute's values over a tile (a screen-relative `c0` is the plane
+/// extrapolated to pixel (0, 0), which can be far larger and would cancel). Error per
+/// attribute: the roundings of `c0`, `cx`, `cy`, two products and two sums, each half an
+/// ulp of its value, a few `2⁻²⁴·max(|c0|, 64·|cx|, 64·|cy|)` (measured worst 4.7 on
+/// random planes, bound 8: unit test `tile_planes_error_is_f32_rounding`), where the f64
+/// planes gave one rounding of the value. On the real blunt fin under VTK's camera,
+/// `poly2` 1280×960, the image moved by RMSE 7.7e-8, max 2.7e-5 (a pixel where the TF is
+/// steep); `poly2`'s own RGBA RMSE on issue 10's bluntfin segments is of order 1e-2.
+#[derive(Clone, Copy, Debug)]
+struct TilePlanes([[f32; 4]; 3]);
+
+impl TilePlanes {
+    #[inline(always)]
+    fn new(pl: &[[f64; 4]; 3], (ox, oy): (usize, usize)) -> TilePlanes {
+        let (x, y) = (ox as f64 + 0.5, oy as f64 + 0.5);
+        let mut c0 = [0.0f32; 4];
+        for c in 0..4 {
+            c0[c] = (pl[0][c] + pl[1][c] * x + pl[2][c] * y) as f32;
+        }
+        TilePlanes([c0, pl[1].map(|v| v as f32), pl[2].map(|v| v as f32)])
     }
 }
 
@@ -2727,14 +2722,7 @@ trait RasterSimd: Copy {
     /// (empty where `k0 > k1`); then moves to the next row.
     fn next_row(&mut self) -> (i32, i32);
     /// [`tri_segments`] as this raster's build calls it.
-    fn segments(
-        pl: &[[f64; 4]; 3],
-        lo: &[f32; 4],
-        hi: &[f32; 4],
-        idx: &[u16],
-        out: &mut [Segment],
-        o: (usize, usize),
-    );
+    fn segments(tp: &TilePlanes, lo: &[f32; 4], hi: &[f32; 4], idx: &[u16], out: &mut [Segment]);
     /// [`blend_over`] of each `src` onto its `d` (as many of each), in order.
     fn blend(d: &mut [[f32; 4]], src: &[[f32; 4]]);
     /// Sets `cov` to 1 at the pixels whose bits are set in `rows` (a mask a tile row).
@@ -2905,18 +2893,11 @@ impl RasterSimd for RasterAvx2 {
     }
 
     #[inline(always)]
-    fn segments(
-        pl: &[[f64; 4]; 3],
-        lo: &[f32; 4],
-        hi: &[f32; 4],
-        idx: &[u16],
-        out: &mut [Segment],
-        o: (usize, usize),
-    ) {
+    fn segments(tp: &TilePlanes, lo: &[f32; 4], hi: &[f32; 4], idx: &[u16], out: &mut [Segment]) {
         // SAFETY: as in `setup` (this CPU has AVX2: no run-time check a triangle).
         #[allow(unsafe_code)]
         unsafe {
-            tri_segments_lanes(pl, lo, hi, idx, out, o)
+            tri_segments_lanes(tp, lo, hi, idx, out)
         }
     }
 
@@ -3037,15 +3018,8 @@ impl RasterSimd for RasterBase {
     }
 
     #[inline(always)]
-    fn segments(
-        pl: &[[f64; 4]; 3],
-        lo: &[f32; 4],
-        hi: &[f32; 4],
-        idx: &[u16],
-        out: &mut [Segment],
-        o: (usize, usize),
-    ) {
-        tri_segments(pl, lo, hi, idx, out, o)
+    fn segments(tp: &TilePlanes, lo: &[f32; 4], hi: &[f32; 4], idx: &[u16], out: &mut [Segment]) {
+        tri_segments(tp, lo, hi, idx, out)
     }
 
     #[inline(always)]
@@ -3275,12 +3249,11 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd, const F2B: boo
             // The triangle's fragments LANES at a time, whatever its rows' lengths (thin
             // triangles have rows of one or two pixels).
             V::segments(
-                pl,
+                &TilePlanes::new(pl, (ox, oy)),
                 &t.lo,
                 &t.hi,
                 &idx[start..n + LANES],
                 &mut segs[start..n + LANES],
-                (ox, oy),
             );
         }
         (f.n, f.ns) = (n, ns);
@@ -3766,6 +3739,112 @@ mod unit {
             nan > 1000 && nan < 30_000,
             "NaN planes exercised, not most ({nan})"
         );
+    }
+
+    /// The f32 tile planes' attributes at the pixel centres are the f64 planes' within
+    /// [`TilePlanes`]' error bound, and the AVX2 `tri_segments` gives the portable one's
+    /// bits (clamps, NaN and infinite planes included): random planes over six decades of
+    /// value and gradient, tiles anywhere on a 4096² screen.
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn tile_planes_error_is_f32_rounding() {
+        use super::{LANES, TILE, TilePlanes, tri_segments_portable};
+        use fits::Segment;
+        // The bound, in units of `2⁻²⁴·max(|c0|, 64·|cx|, 64·|cy|)` of the tile planes: 4
+        // by the rounding count in `TilePlanes`' docs, doubled for the sums' larger
+        // intermediate terms. Measured worst: printed on failure.
+        const ULPS: f64 = 8.0;
+        let mut next = xorshift();
+        let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut worst = 0.0f64;
+        let idx: Vec<u16> = (0..(TILE * TILE + LANES) as u32)
+            .map(|i| (i.wrapping_mul(2_654_435_761) % (TILE * TILE) as u32) as u16)
+            .collect();
+        for case in 0..400 {
+            let (ox, oy) = (
+                TILE * (unit() * 64.0) as usize,
+                TILE * (unit() * 64.0) as usize,
+            );
+            let mut pl = [[0.0f64; 4]; 3];
+            for c in 0..4 {
+                let a = 10f64.powf(6.0 * unit() - 3.0);
+                let g = a * 10f64.powf(3.0 * unit() - 3.0);
+                let v = a * (2.0 * unit() - 1.0);
+                pl[1][c] = g * (2.0 * unit() - 1.0);
+                pl[2][c] = g * (2.0 * unit() - 1.0);
+                pl[0][c] = v - pl[1][c] * (ox as f64 + 0.5) - pl[2][c] * (oy as f64 + 0.5);
+            }
+            if case % 50 == 7 {
+                pl[1][1] = f64::NAN;
+            }
+            if case % 50 == 9 {
+                pl[0][0] = f64::INFINITY;
+            }
+            let tp = TilePlanes::new(&pl, (ox, oy));
+            let (lo, hi) = if case % 2 == 0 {
+                ([f32::NEG_INFINITY; 4], [f32::INFINITY; 4])
+            } else {
+                // Clamps that bind on part of the tile.
+                let lo = std::array::from_fn(|c| tp.0[0][c] - (tp.0[1][c] * 16.0).abs());
+                let hi = std::array::from_fn(|c| tp.0[0][c] + (tp.0[2][c] * 16.0).abs());
+                (lo, hi)
+            };
+            let seg0 = Segment {
+                sf: 0.0,
+                sb: 0.0,
+                l: 0.0,
+            };
+            let mut got = vec![seg0; idx.len()];
+            tri_segments_portable(&tp, &lo, &hi, &idx, &mut got);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut avx = vec![seg0; idx.len()];
+                // SAFETY: the CPU has AVX2 (checked just above).
+                #[allow(unsafe_code)]
+                unsafe {
+                    super::tri_segments_avx2(&tp, &lo, &hi, &idx, &mut avx)
+                };
+                for (k, (a, b)) in avx.iter().zip(&got).enumerate().take(idx.len() - LANES) {
+                    let bits = |s: &Segment| [s.sf, s.sb, s.l].map(f32::to_bits);
+                    assert_eq!(
+                        bits(a),
+                        bits(b),
+                        "case {case}, fragment {k}: {a:?} vs {b:?}"
+                    );
+                }
+            }
+            if case % 50 == 7 || case % 50 == 9 {
+                continue;
+            }
+            for (k, s) in got.iter().enumerate().take(idx.len() - LANES) {
+                let p = idx[k] as usize;
+                let (x, y) = ((ox + p % TILE) as f64 + 0.5, (oy + p / TILE) as f64 + 0.5);
+                for (c, g) in [s.sf, s.sb, s.l].into_iter().enumerate() {
+                    let want = pl[0][c] + pl[1][c] * x + pl[2][c] * y;
+                    let want = want.clamp(lo[c] as f64, hi[c] as f64);
+                    let want = if c == 2 { want.max(0.0) } else { want };
+                    let m = [
+                        tp.0[0][c].abs(),
+                        64.0 * tp.0[1][c].abs(),
+                        64.0 * tp.0[2][c].abs(),
+                    ]
+                    .into_iter()
+                    .fold(0.0f32, f32::max) as f64;
+                    let ulps = (g as f64 - want).abs() / (m * 2f64.powi(-24));
+                    worst = worst.max(ulps);
+                    assert!(
+                        ulps <= ULPS,
+                        "case {case}, pixel {p}, attribute {c}: {g} against {want}, {ulps:.2} \
+                         units (bound {ULPS})"
+                    );
+                }
+            }
+        }
+        assert!(
+            worst > 0.5,
+            "the cases exercise rounding (worst {worst:.2} units)"
+        );
+        eprintln!("tile planes: worst error {worst:.3} units of 2^-24·max term");
     }
 
     /// The inline roundings equal std's on halves, integers, their neighbours and at
