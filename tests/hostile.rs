@@ -949,3 +949,59 @@ fn a_segments_file_without_rows_gives_the_header_alone() {
     let data: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
     assert_eq!(data, ["sf,sb,l,r,g,b,a"], "{text}");
 }
+
+/// Scalars near f32's limits: the PT renderer's f32 attribute planes (relative to the tile,
+/// issue 10 goal 3) would overflow there, where the values at the pixels still fit; they
+/// are scaled by powers of two instead. One tetrahedron with scalars ±3·10³⁸ under a TF on
+/// ±3.4·10³⁸ renders as the same tetrahedron with scalars and knots divided by 10³⁸ does,
+/// and both agree with the ray caster. With the f32 planes unscaled the huge one was off by
+/// RMSE 5.8e-2 (max 0.26) against the reference.
+#[test]
+fn scalars_near_the_f32_limits_render_as_scaled_down_ones() {
+    use renderers::image::{Image, compare};
+    // Measured: `analytic` against the reference 5.6e-7 RMSE on both scales (max 7.6e-5
+    // at the silhouette, the reference's edge); huge against small 0 (same bits, the
+    // scalings being exact). Ten times the measured RMSE.
+    const RMSE_MAX: f64 = 5.6e-6;
+    let d = tmp("f32_limits");
+    let mut imgs = Vec::new();
+    for (tag, e) in [("small", "e0"), ("huge", "e38")] {
+        let vtk = format!(
+            "# vtk DataFile Version 3.0\nhuge\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 \
+             double\n0 0 0\n1 0 0\n0 1 0\n0 0 1\nCELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\n\
+             POINT_DATA 4\nSCALARS s double 1\nLOOKUP_TABLE default\n-3{e} 3{e} 1{e} -1{e}\n"
+        );
+        let tf = format!(
+            r#"{{"extinction_points": [[-3.4{e}, 1.0], [3.4{e}, 1.0]],
+                "color_points": [[-3.4{e}, 1, 0, 0], [3.4{e}, 0, 0, 1]]}}"#
+        );
+        let (m, t) = (
+            d.join(format!("{tag}.vtk")),
+            d.join(format!("{tag}_tf.json")),
+        );
+        std::fs::write(&m, vtk).unwrap();
+        std::fs::write(&t, tf).unwrap();
+        let (pt, rc) = (
+            d.join(format!("{tag}.exr")),
+            d.join(format!("{tag}_ref.exr")),
+        );
+        let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+        let common = ["--mesh", &s(&m), "--tf", &s(&t), "--size", "64x64"].map(String::from);
+        let mut a: Vec<String> = ["render", "--method", "analytic", "--out", &s(&pt)]
+            .map(String::from)
+            .to_vec();
+        a.extend(common.iter().cloned());
+        run(&a.iter().map(String::as_str).collect::<Vec<_>>()).unwrap();
+        let mut a: Vec<String> = ["reference", "--no-cache", "--out", &s(&rc)]
+            .map(String::from)
+            .to_vec();
+        a.extend(common.iter().cloned());
+        run(&a.iter().map(String::as_str).collect::<Vec<_>>()).unwrap();
+        let (pt, rc) = (Image::read_exr(&pt).unwrap(), Image::read_exr(&rc).unwrap());
+        let e = compare(&pt, &rc, ("pt", "reference"), None).unwrap();
+        assert!(e.rmse <= RMSE_MAX, "{tag}: PT against the reference {e:?}");
+        imgs.push(pt);
+    }
+    let e = compare(&imgs[0], &imgs[1], ("small", "huge"), None).unwrap();
+    assert!(e.rmse <= RMSE_MAX, "huge against small scalars: {e:?}");
+}

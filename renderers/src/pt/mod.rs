@@ -215,12 +215,17 @@ struct Tri {
     tag: u32,
     /// For a tetrahedron cut by the near plane, its index in the chunk's [`Chunk::near`]
     /// (drawn by per-pixel intersection; `bbox` is its box, the other fields unused), else
-    /// [`NOT_NEAR`].
+    /// [`NOT_NEAR`] or [`NOT_NEAR_F64`].
     near: u32,
 }
 
 /// [`Tri::near`] of a projected triangle.
 const NOT_NEAR: u32 = u32::MAX;
+
+/// [`Tri::near`] of a projected triangle whose attribute planes may not fit f32 tile
+/// planes ([`planes_fit_f32`] false: scalars near f32's limits): its segments are made from
+/// the f64 planes ([`tri_segments_f64`]).
+const NOT_NEAR_F64: u32 = u32::MAX - 1;
 
 /// The primitives of one chunk of the visibility order, in order.
 struct Chunk {
@@ -601,8 +606,30 @@ fn snapped_tri(
         hi,
         bbox: [bx0 as i32, by0 as i32, bx1 as i32, by1 as i32],
         tag,
-        near: NOT_NEAR,
+        near: if planes_fit_f32(&plane, &lo, &hi) {
+            NOT_NEAR
+        } else {
+            NOT_NEAR_F64
+        },
     }
+}
+
+/// Whether every tile visit of a triangle with attribute planes `plane` and clamp ranges
+/// `lo`, `hi` that has a fragment gets [`TilePlanes`] whose terms fit f32: per attribute
+/// `S = (|lo| + |hi|) + 128·(|cx| + |cy|) ≤ TilePlanes::MAX_TERM` (2¹²⁵; NaN fails). A
+/// visit with a fragment has a covered pixel centre within 63 pixels (each axis) of the
+/// tile's first, whose value lies in `[lo, hi]` (up to the snapping's 1/512 pixel), so the
+/// tile plane's `c0`, the terms and the sums at the tile's pixels are all at most `S`
+/// (a visit without fragments makes no segment). Per triangle, in the projection (where
+/// per visit it cost ~35 instructions: 67 M on the real blunt fin at 1280×960), the same
+/// operations in [`planes_avx2`].
+#[inline(always)]
+fn planes_fit_f32(plane: &[[f64; 4]; 3], lo: &[f32; 4], hi: &[f32; 4]) -> bool {
+    (0..3).all(|c| {
+        let s = (lo[c].abs() as f64 + hi[c].abs() as f64)
+            + 128.0 * (plane[1][c].abs() + plane[2][c].abs());
+        s <= TilePlanes::MAX_TERM
+    })
 }
 
 /// The [`Tri`] of a fan triangle that [`snap_tri`] accepted: the plane equations of its
@@ -667,7 +694,7 @@ fn tri_planes_avx2(
     #[allow(unsafe_code)]
     let a = attr.map(|a| unsafe { _mm256_loadu_pd(a.as_ptr()) });
     let ordered = !attr.iter().flatten().any(|x| x.is_nan());
-    let (plane, lo, hi) = planes_avx2(v.map(|p| p.x), v.map(|p| p.y), a, mode, ordered);
+    let (plane, lo, hi, _) = planes_avx2(v.map(|p| p.x), v.map(|p| p.y), a, mode, ordered);
     snapped_tri(snapped, plane, lo, hi, tag)
 }
 
@@ -687,7 +714,7 @@ fn planes_avx2(
     a: [std::arch::x86_64::__m256d; 3],
     mode: AttrMode,
     ordered: bool,
-) -> ([[f64; 4]; 3], [f32; 4], [f32; 4]) {
+) -> ([[f64; 4]; 3], [f32; 4], [f32; 4], bool) {
     use std::arch::x86_64::*;
     let (x0, y0) = (x[0], y[0]);
     let (e1x, e1y, e2x, e2y) = (x[1] - x0, y[1] - y0, x[2] - x0, y[2] - y0);
@@ -767,7 +794,20 @@ fn planes_avx2(
         _mm_storeu_ps(lo4.as_mut_ptr(), lo);
         _mm_storeu_ps(hi4.as_mut_ptr(), hi);
     }
-    (plane, lo4, hi4)
+    // `planes_fit_f32` in lanes (the fourth attribute's lane not tested).
+    let abs = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
+    let sum = _mm256_add_pd(
+        _mm256_add_pd(
+            _mm256_and_pd(_mm256_cvtps_pd(lo), abs),
+            _mm256_and_pd(_mm256_cvtps_pd(hi), abs),
+        ),
+        _mm256_mul_pd(
+            s(128.0),
+            _mm256_add_pd(_mm256_and_pd(gx, abs), _mm256_and_pd(gy, abs)),
+        ),
+    );
+    let fits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(sum, s(TilePlanes::MAX_TERM)));
+    (plane, lo4, hi4, fits & 0b0111 == 0b0111)
 }
 
 #[inline(always)]
@@ -1606,7 +1646,7 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
                 out.empty += outward_box_meets(px, py, w, h) as usize;
                 continue;
             }
-            let (plane, lo4, hi4) = planes_avx2(
+            let (plane, lo4, hi4, fits) = planes_avx2(
                 [thick.x, pa[0], pb[0]],
                 [thick.y, pa[1], pb[1]],
                 [at, av[a], av[b]],
@@ -1631,7 +1671,7 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
                     hi: hi4,
                     bbox,
                     tag,
-                    near: NOT_NEAR,
+                    near: if fits { NOT_NEAR } else { NOT_NEAR_F64 },
                 })
             };
         }
@@ -2432,7 +2472,7 @@ unsafe fn tri_segments_lanes(
     unsafe {
         let n = idx.len().min(out.len()) - LANES;
         // (Written out: as `map`s of closures, LLVM made a call of each.)
-        let pl = &tp.0;
+        let pl = &tp.pl;
         let c0 = [
             _mm256_set1_ps(pl[0][0]),
             _mm256_set1_ps(pl[0][1]),
@@ -2537,7 +2577,7 @@ fn block_segments(
     idx: &[u16; LANES],
     out: &mut [Segment; LANES],
 ) {
-    let pl = &tp.0;
+    let pl = &tp.pl;
     let mut xc = [0.0f32; LANES];
     let mut yc = [0.0f32; LANES];
     for q in 0..LANES {
@@ -2576,10 +2616,23 @@ fn block_segments(
 /// planes gave one rounding of the value. On the real blunt fin under VTK's camera,
 /// `poly2` 1280×960, the image moved by RMSE 7.7e-8, max 2.7e-5 (a pixel where the TF is
 /// steep); `poly2`'s own RGBA RMSE on issue 10's bluntfin segments is of order 1e-2.
+///
+/// Where an attribute's terms could overflow f32 (a triangle's [`planes_fit_f32`] false:
+/// scalars near f32's limits, whose values at the pixels may still fit), its visits' segments
+/// come from the f64 planes instead ([`tri_segments_f64`], the screen-relative planes'
+/// arithmetic before the f32 planes; unit test `tile_planes_error_is_f32_rounding`, and
+/// `tests/hostile.rs`' scalars at ±3·10³⁸).
 #[derive(Clone, Copy, Debug)]
-struct TilePlanes([[f32; 4]; 3]);
+struct TilePlanes {
+    /// `[c0, cx, cy]`, each four attributes.
+    pl: [[f32; 4]; 3],
+}
 
 impl TilePlanes {
+    /// The largest term an attribute's f32 planes may hold: 2¹²⁵, so that the sum of three
+    /// such terms stays below f32's overflow at 2¹²⁸.
+    const MAX_TERM: f64 = (1u128 << 125) as f64;
+
     #[inline(always)]
     fn new(pl: &[[f64; 4]; 3], (ox, oy): (usize, usize)) -> TilePlanes {
         let (x, y) = (ox as f64 + 0.5, oy as f64 + 0.5);
@@ -2587,7 +2640,61 @@ impl TilePlanes {
         for c in 0..4 {
             c0[c] = (pl[0][c] + pl[1][c] * x + pl[2][c] * y) as f32;
         }
-        TilePlanes([c0, pl[1].map(|v| v as f32), pl[2].map(|v| v as f32)])
+        TilePlanes {
+            pl: [c0, pl[1].map(|v| v as f32), pl[2].map(|v| v as f32)],
+        }
+    }
+}
+
+/// A triangle visit's segments ([`tri_segments`]'s) from the f32 tile planes where `f32`
+/// (the triangle's [`planes_fit_f32`]), else from the f64 planes.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn visit_segments<V: RasterSimd>(
+    pl: &[[f64; 4]; 3],
+    lo: &[f32; 4],
+    hi: &[f32; 4],
+    idx: &[u16],
+    out: &mut [Segment],
+    o: (usize, usize),
+    f32: bool,
+) {
+    if f32 {
+        V::segments(&TilePlanes::new(pl, o), lo, hi, idx, out)
+    } else {
+        tri_segments_f64(pl, lo, hi, idx, out, o)
+    }
+}
+
+/// [`tri_segments`] from the screen-relative f64 planes `pl` of the tile at `o`: each
+/// attribute `c0 + cx·x + cy·y` at the pixel centre in f64, rounded to f32 and clamped as
+/// [`block_segments`] does; for the visits whose terms would overflow f32 (rare: cold).
+#[cold]
+#[inline(never)]
+fn tri_segments_f64(
+    pl: &[[f64; 4]; 3],
+    lo: &[f32; 4],
+    hi: &[f32; 4],
+    idx: &[u16],
+    out: &mut [Segment],
+    (ox, oy): (usize, usize),
+) {
+    let n = idx.len().min(out.len()) - LANES;
+    for (&p, s) in idx[..n].iter().zip(&mut out[..n]) {
+        let p = p as usize;
+        let (x, y) = ((ox + p % TILE) as f64 + 0.5, (oy + p / TILE) as f64 + 0.5);
+        let a: [f32; 3] = std::array::from_fn(|c| {
+            clamp_attr(
+                (pl[0][c] + pl[1][c] * x + pl[2][c] * y) as f32,
+                lo[c],
+                hi[c],
+            )
+        });
+        *s = Segment {
+            sf: a[0],
+            sb: a[1],
+            l: if a[2] > 0.0 { a[2] } else { 0.0 },
+        };
     }
 }
 
@@ -3092,7 +3199,7 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd, const F2B: boo
             f.occ.visits += 1;
             continue;
         }
-        if t.near != NOT_NEAR {
+        if t.near < NOT_NEAR_F64 {
             let cell = &chunk.near[t.near as usize];
             near_fragments::<S>(ctx, cell, t.tag, [x0, y0, x1, y1], (ox, oy), f, cov);
             if f.n >= FLUSH_FRAGMENTS {
@@ -3248,12 +3355,14 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd, const F2B: boo
         if screen {
             // The triangle's fragments LANES at a time, whatever its rows' lengths (thin
             // triangles have rows of one or two pixels).
-            V::segments(
-                &TilePlanes::new(pl, (ox, oy)),
+            visit_segments::<V>(
+                pl,
                 &t.lo,
                 &t.hi,
                 &idx[start..n + LANES],
                 &mut segs[start..n + LANES],
+                (ox, oy),
+                t.near == NOT_NEAR,
             );
         }
         (f.n, f.ns) = (n, ns);
@@ -3350,7 +3459,12 @@ mod unit {
         let mut codes = [0usize; 6];
         for c in order.tets.chunks(CHUNK_TETS) {
             let (counts, chunk) = project_chunk(&fr, c);
-            got.extend(chunk.tris.into_iter().filter(|t| t.near == super::NOT_NEAR));
+            got.extend(
+                chunk
+                    .tris
+                    .into_iter()
+                    .filter(|t| t.near >= super::NOT_NEAR_F64),
+            );
             got_empty += chunk.empty;
             for (a, b) in codes.iter_mut().zip(counts.code) {
                 *a += b;
@@ -3361,7 +3475,12 @@ mod unit {
         for c in order.tets.chunks(CHUNK_TETS) {
             let (mut counts, mut chunk) = (super::Counts::default(), Chunk::new(0, tw, th));
             super::project_chunk_portable(&fr, c, &mut chunk, &mut counts);
-            port.extend(chunk.tris.into_iter().filter(|t| t.near == super::NOT_NEAR));
+            port.extend(
+                chunk
+                    .tris
+                    .into_iter()
+                    .filter(|t| t.near >= super::NOT_NEAR_F64),
+            );
             for (a, b) in port_codes.iter_mut().zip(counts.code) {
                 *a += b;
             }
@@ -3748,15 +3867,15 @@ mod unit {
     #[test]
     #[allow(clippy::needless_range_loop)]
     fn tile_planes_error_is_f32_rounding() {
-        use super::{LANES, TILE, TilePlanes, tri_segments_portable};
+        use super::{LANES, RasterBase, TILE, TilePlanes, clamp_attr, visit_segments};
         use fits::Segment;
         // The bound, in units of `2⁻²⁴·max(|c0|, 64·|cx|, 64·|cy|)` of the tile planes: 4
         // by the rounding count in `TilePlanes`' docs, doubled for the sums' larger
-        // intermediate terms. Measured worst: printed on failure.
+        // intermediate terms (measured worst 4.7: printed).
         const ULPS: f64 = 8.0;
         let mut next = xorshift();
         let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
-        let mut worst = 0.0f64;
+        let (mut worst, mut wide) = (0.0f64, 0usize);
         let idx: Vec<u16> = (0..(TILE * TILE + LANES) as u32)
             .map(|i| (i.wrapping_mul(2_654_435_761) % (TILE * TILE) as u32) as u16)
             .collect();
@@ -3765,14 +3884,21 @@ mod unit {
                 TILE * (unit() * 64.0) as usize,
                 TILE * (unit() * 64.0) as usize,
             );
+            let (x0, y0) = (ox as f64 + 0.5, oy as f64 + 0.5);
             let mut pl = [[0.0f64; 4]; 3];
+            // One case in five near f32's limits: terms that overflow f32.
+            let huge = case % 5 == 4;
             for c in 0..4 {
-                let a = 10f64.powf(6.0 * unit() - 3.0);
+                let a = if huge {
+                    1.0e38 * 10f64.powf(-unit())
+                } else {
+                    10f64.powf(6.0 * unit() - 3.0)
+                };
                 let g = a * 10f64.powf(3.0 * unit() - 3.0);
                 let v = a * (2.0 * unit() - 1.0);
                 pl[1][c] = g * (2.0 * unit() - 1.0);
                 pl[2][c] = g * (2.0 * unit() - 1.0);
-                pl[0][c] = v - pl[1][c] * (ox as f64 + 0.5) - pl[2][c] * (oy as f64 + 0.5);
+                pl[0][c] = v - pl[1][c] * x0 - pl[2][c] * y0;
             }
             if case % 50 == 7 {
                 pl[1][1] = f64::NAN;
@@ -3780,13 +3906,13 @@ mod unit {
             if case % 50 == 9 {
                 pl[0][0] = f64::INFINITY;
             }
-            let tp = TilePlanes::new(&pl, (ox, oy));
             let (lo, hi) = if case % 2 == 0 {
                 ([f32::NEG_INFINITY; 4], [f32::INFINITY; 4])
             } else {
                 // Clamps that bind on part of the tile.
-                let lo = std::array::from_fn(|c| tp.0[0][c] - (tp.0[1][c] * 16.0).abs());
-                let hi = std::array::from_fn(|c| tp.0[0][c] + (tp.0[2][c] * 16.0).abs());
+                let c0 = |c: usize| pl[0][c] + pl[1][c] * x0 + pl[2][c] * y0;
+                let lo = std::array::from_fn(|c| (c0(c) - (pl[1][c] * 16.0).abs()) as f32);
+                let hi = std::array::from_fn(|c| (c0(c) + (pl[2][c] * 16.0).abs()) as f32);
                 (lo, hi)
             };
             let seg0 = Segment {
@@ -3795,15 +3921,22 @@ mod unit {
                 l: 0.0,
             };
             let mut got = vec![seg0; idx.len()];
-            tri_segments_portable(&tp, &lo, &hi, &idx, &mut got);
+            // The f32 planes where the terms at this tile fit (the per-triangle test,
+            // `planes_fit_f32`, bounds them over the tiles with fragments).
+            let fits = (0..3).all(|c| {
+                let c0 = pl[0][c] + pl[1][c] * x0 + pl[2][c] * y0;
+                let m = c0
+                    .abs()
+                    .max(64.0 * pl[1][c].abs())
+                    .max(64.0 * pl[2][c].abs());
+                m <= TilePlanes::MAX_TERM
+            });
+            let tp = fits.then(|| TilePlanes::new(&pl, (ox, oy)));
+            visit_segments::<RasterBase>(&pl, &lo, &hi, &idx, &mut got, (ox, oy), fits);
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if fits::simd::avx2_fma() {
                 let mut avx = vec![seg0; idx.len()];
-                // SAFETY: the CPU has AVX2 (checked just above).
-                #[allow(unsafe_code)]
-                unsafe {
-                    super::tri_segments_avx2(&tp, &lo, &hi, &idx, &mut avx)
-                };
+                visit_segments::<super::RasterAvx2>(&pl, &lo, &hi, &idx, &mut avx, (ox, oy), fits);
                 for (k, (a, b)) in avx.iter().zip(&got).enumerate().take(idx.len() - LANES) {
                     let bits = |s: &Segment| [s.sf, s.sb, s.l].map(f32::to_bits);
                     assert_eq!(
@@ -3813,23 +3946,34 @@ mod unit {
                     );
                 }
             }
-            if case % 50 == 7 || case % 50 == 9 {
-                continue;
-            }
+            assert!(
+                huge || case % 50 == 9 || fits,
+                "case {case}: no tile planes"
+            );
             for (k, s) in got.iter().enumerate().take(idx.len() - LANES) {
                 let p = idx[k] as usize;
                 let (x, y) = ((ox + p % TILE) as f64 + 0.5, (oy + p / TILE) as f64 + 0.5);
                 for (c, g) in [s.sf, s.sb, s.l].into_iter().enumerate() {
-                    let want = pl[0][c] + pl[1][c] * x + pl[2][c] * y;
-                    let want = want.clamp(lo[c] as f64, hi[c] as f64);
+                    let v = pl[0][c] + pl[1][c] * x + pl[2][c] * y;
+                    if tp.is_none() || v.is_nan() {
+                        // The f64 planes: the value rounded once, clamped (a NaN plane's
+                        // NaN clamped to `lo` by either planes).
+                        let want = clamp_attr(v as f32, lo[c], hi[c]);
+                        let want = if c == 2 {
+                            if want > 0.0 { want } else { 0.0 }
+                        } else {
+                            want
+                        };
+                        assert_eq!(g.to_bits(), want.to_bits(), "case {case}, pixel {p}");
+                        wide += tp.is_none() as usize;
+                        continue;
+                    }
+                    let tp = tp.unwrap();
+                    let want = v.clamp(lo[c] as f64, hi[c] as f64);
                     let want = if c == 2 { want.max(0.0) } else { want };
-                    let m = [
-                        tp.0[0][c].abs(),
-                        64.0 * tp.0[1][c].abs(),
-                        64.0 * tp.0[2][c].abs(),
-                    ]
-                    .into_iter()
-                    .fold(0.0f32, f32::max) as f64;
+                    let m = (tp.pl[0][c].abs() as f64)
+                        .max(64.0 * tp.pl[1][c].abs() as f64)
+                        .max(64.0 * tp.pl[2][c].abs() as f64);
                     let ulps = (g as f64 - want).abs() / (m * 2f64.powi(-24));
                     worst = worst.max(ulps);
                     assert!(
@@ -3844,6 +3988,7 @@ mod unit {
             worst > 0.5,
             "the cases exercise rounding (worst {worst:.2} units)"
         );
+        assert!(wide > 100_000, "the f64 planes exercised ({wide} values)");
         eprintln!("tile planes: worst error {worst:.3} units of 2^-24·max term");
     }
 
