@@ -624,25 +624,68 @@ impl PolyMethod {
     /// The lookup of `poly<N>` (`N == self.order`), one segment through the three stages
     /// of [`PolyMethod::batch`].
     /// Segments with an end outside the domain are cut there ([`Outside`]).
+    /// Stage 2 multiplies and adds as `m` does (fused where the batch's AVX2 stages run:
+    /// [`PolyMethod::eval`]).
     #[inline(always)]
-    fn eval<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+    fn eval_with<const N: usize, M: MulAdd>(&self, sf: f32, sb: f32, l: f32, m: &M) -> [f32; 4] {
         if self.outside.either_outside(sf, sb) {
             return self
                 .outside
-                .integrate(sf, sb, l, |f, b, l| self.eval_inside::<N>(f, b, l));
+                .integrate(sf, sb, l, |f, b, l| self.eval_inside::<N, M>(f, b, l, m));
         }
-        self.eval_inside::<N>(sf, sb, l)
+        self.eval_inside::<N, M>(sf, sb, l, m)
     }
 
-    /// [`PolyMethod::eval`] for a segment inside the domain: the three stages.
+    /// [`PolyMethod::eval_with`] for a segment inside the domain: the three stages.
     #[inline(always)]
-    fn eval_inside<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+    fn eval_inside<const N: usize, M: MulAdd>(&self, sf: f32, sb: f32, l: f32, m: &M) -> [f32; 4] {
         if self.hw_u8 {
             return self.eval_hw_u8(sf, sb, l);
         }
         let (c, l) = self.coords(sf, sb, l);
-        let (p, tau) = self.blend::<N>(c.base, c.w, l);
+        let (p, tau) = self.blend::<N, M>(c.base, c.w, l, m);
         self.finish(p, tau)
+    }
+
+    /// The per-segment path with the batch's arithmetic: fused multiply-adds in stage 2
+    /// where the batch takes its AVX2 stages ([`PolyMethod::fused`]), else unfused, so
+    /// that a segment gets the same bits either way on any one machine.
+    #[inline(always)]
+    fn eval<const N: usize>(&self, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(f) = self.fused() {
+            // SAFETY: a `Fused` exists only where the CPU has AVX2 and FMA.
+            #[allow(unsafe_code)]
+            return unsafe { self.eval_fused::<N>(sf, sb, l, &f) };
+        }
+        self.eval_with::<N, Unfused>(sf, sb, l, &Unfused)
+    }
+
+    /// [`PolyMethod::eval_with`] fused, compiled for AVX2 + FMA (so that the fused
+    /// multiply-adds are instructions, not calls).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA (which a `Fused` proves).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
+    #[allow(unsafe_code)]
+    unsafe fn eval_fused<const N: usize>(&self, sf: f32, sb: f32, l: f32, f: &Fused) -> [f32; 4] {
+        self.eval_with::<N, Fused>(sf, sb, l, f)
+    }
+
+    /// Whether the batch takes its AVX2 stages (fused) for this table: the CPU has AVX2
+    /// and FMA and the texels are addressable by u32 byte offsets (tables under 4 GiB).
+    #[inline(always)]
+    fn avx2_batch(&self) -> bool {
+        crate::simd::avx2_fma() && self.texels.len() * 16 <= u32::MAX as usize
+    }
+
+    /// A [`Fused`] where the batch takes its AVX2 stages ([`PolyMethod::avx2_batch`]).
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn fused(&self) -> Option<Fused> {
+        self.avx2_batch().then_some(Fused(()))
     }
 
     /// [`PolyMethod::eval_inside`] with the emulated hardware u8 filtering
@@ -711,7 +754,13 @@ impl PolyMethod {
     /// Stage 2: bilinear fetch of the `N + 1` blocks (one 4-lane register each), Horner in
     /// `u = l / l_max`, saturate. Returns the chromaticity (lane 3 unused) and `τ = l·ρ̄`.
     #[inline(always)]
-    fn blend<const N: usize>(&self, base: u32, w: [f32; 4], l: f32) -> ([f32; 4], f32) {
+    fn blend<const N: usize, M: MulAdd>(
+        &self,
+        base: u32,
+        w: [f32; 4],
+        l: f32,
+        m: &M,
+    ) -> ([f32; 4], f32) {
         let k1 = N + 1;
         let t = &self.texels;
         let b0 = base as usize * k1;
@@ -722,17 +771,17 @@ impl PolyMethod {
         let (w0, w1) = (f32x4::splat(w[0]), f32x4::splat(w[1]));
         let (w2, w3) = (f32x4::splat(w[2]), f32x4::splat(w[3]));
         let fetch = |b: usize| {
-            w0 * f32x4::from(r0[b].0)
-                + w1 * f32x4::from(r0[k1 + b].0)
-                + w2 * f32x4::from(r1[b].0)
-                + w3 * f32x4::from(r1[k1 + b].0)
+            let s = w0 * f32x4::from(r0[b].0);
+            let s = m.mul_add(w1, f32x4::from(r0[k1 + b].0), s);
+            let s = m.mul_add(w2, f32x4::from(r1[b].0), s);
+            m.mul_add(w3, f32x4::from(r1[k1 + b].0), s)
         };
         let v0 = fetch(0);
         let tau = l * v0.to_array()[3];
         let u = f32x4::splat(l * self.inv_lmax);
         let mut p = v0;
         for b in 1..k1 {
-            p = p * u + fetch(b);
+            p = m.mul_add(p, u, fetch(b));
         }
         // fast_max/fast_min are maxps/minps: a NaN lane gives the second operand, as
         // f32::max(NaN, 0) does.
@@ -880,7 +929,9 @@ impl PolyMethod {
     /// broadcast straight from the scratch; the corners of the lower row addressed from
     /// the texels' start, those of the upper row from a second pointer one row on (no
     /// address arithmetic per segment), four segments an iteration. The same products and
-    /// sums per lane in the same order (no fused multiply-add), hence the same bits. Writes
+    /// sums per lane in the same order as [`PolyMethod::blend`] with [`Fused`] (the first
+    /// corner's product, then a fused multiply-add a corner and a Horner step), hence the
+    /// per-segment path's bits on this CPU ([`PolyMethod::eval`]). Writes
     /// the chromaticities, not yet clamped (stage 3 clamps them two segments a register:
     /// one max and one min a segment less), to `oc` and `ρ̄` (lane 3 of block 0) to `rho`;
     /// stage 3 forms `τ = l·ρ̄` in its place.
@@ -934,9 +985,9 @@ impl PolyMethod {
                     let quad = |b: usize| {
                         let o = 4 * b;
                         let s = _mm256_mul_ps(wq[0], _mm256_loadu_ps(c00.add(o)));
-                        let s = _mm256_add_ps(s, _mm256_mul_ps(wq[1], _mm256_loadu_ps(c10.add(o))));
-                        let s = _mm256_add_ps(s, _mm256_mul_ps(wq[2], _mm256_loadu_ps(c01.add(o))));
-                        _mm256_add_ps(s, _mm256_mul_ps(wq[3], _mm256_loadu_ps(c11.add(o))))
+                        let s = _mm256_fmadd_ps(wq[1], _mm256_loadu_ps(c10.add(o)), s);
+                        let s = _mm256_fmadd_ps(wq[2], _mm256_loadu_ps(c01.add(o)), s);
+                        _mm256_fmadd_ps(wq[3], _mm256_loadu_ps(c11.add(o)), s)
                     };
                     let mut pairs = [_mm256_setzero_ps(); (MAX_ORDER + 2) / 2];
                     for (m, v) in pairs.iter_mut().enumerate().take(k1.div_ceil(2)) {
@@ -955,7 +1006,7 @@ impl PolyMethod {
                     if k1 > 1 {
                         let u = _mm_broadcast_ss(&w.u[k]);
                         for b in 1..k1 {
-                            p = _mm_add_ps(_mm_mul_ps(p, u), fetched(b));
+                            p = _mm_fmadd_ps(p, u, fetched(b));
                         }
                     }
                     // Unclamped: stage 3 clamps two segments a register.
@@ -1090,7 +1141,7 @@ impl PolyMethod {
         // (checked once per batch: the checked flag is what makes `blend_block_avx2`'s call
         // sound).
         // (The AVX2 stages address texels by u32 byte offsets: tables under 4 GiB.)
-        let avx2 = crate::simd::avx2_fma() && self.texels.len() * 16 <= u32::MAX as usize;
+        let avx2 = self.avx2_batch();
         // What `blend_block_avx2`'s safety needs of the table (`from_fit`'s layout).
         assert!(
             self.n >= 2 && self.texels.len() > self.n * self.n * (N + 1),
@@ -1126,7 +1177,7 @@ impl PolyMethod {
             ro.copy_from_slice(&po[..rs.len()]);
         } else {
             for (s, o) in rs.iter().zip(ro) {
-                *o = self.eval::<N>(s.sf, s.sb, s.l);
+                *o = self.eval_with::<N, Unfused>(s.sf, s.sb, s.l, &Unfused);
             }
         }
     }
@@ -1184,7 +1235,7 @@ impl PolyMethod {
         if !avx2 {
             for k in 0..CHUNK {
                 let wk = [w.w[0][k], w.w[1][k], w.w[2][k], w.w[3][k]];
-                (oc[k], tau[k]) = self.blend::<N>(w.base[k], wk, w.len[k]);
+                (oc[k], tau[k]) = self.blend::<N, Unfused>(w.base[k], wk, w.len[k], &Unfused);
             }
         }
         // Stage 3: on AVX2 `τ = l·ρ̄` first (`ρ̄` in `tau`'s place), then either the computed
@@ -1223,7 +1274,11 @@ impl PolyMethod {
         if any_outside {
             for s in sc.iter().zip(oc.iter_mut()).take(8 * groups) {
                 if self.outside.either_outside(s.0.sf, s.0.sb) {
-                    *s.1 = self.eval::<N>(s.0.sf, s.0.sb, s.0.l);
+                    *s.1 = if avx2 {
+                        self.eval::<N>(s.0.sf, s.0.sb, s.0.l)
+                    } else {
+                        self.eval_with::<N, Unfused>(s.0.sf, s.0.sb, s.0.l, &Unfused)
+                    };
                 }
             }
         }
@@ -1286,6 +1341,51 @@ impl<const N: usize> crate::simd::BatchKernel for PolyKernel<'_, N> {
 /// instructions, was 1.7 a segment; callgrind `segment_speed` `poly2` 46.5 → 45.8, PT
 /// trumpet-size:100000 shading 46.85 → 46.29 a fragment).
 const CHUNK: usize = 128;
+
+/// `a·b + c` per lane as stage 2 computes it: [`Unfused`] (a product rounded, then a sum)
+/// or [`Fused`] (one rounding, where the CPU has FMA). The AVX2 batch stages fuse (issue 10
+/// goal 3: `poly2`'s bilinear fetch and Horner step, 5.0 instructions a fragment fewer on
+/// the real blunt fin, callgrind); the per-segment path fuses exactly where the batch takes
+/// those stages ([`PolyMethod::eval`]), so a segment has the same bits through either on
+/// one machine, and machines without FMA (or other architectures) get the unfused bits
+/// everywhere (results differ between the two kinds by about an ulp of a colour).
+trait MulAdd {
+    fn mul_add(&self, a: f32x4, b: f32x4, c: f32x4) -> f32x4;
+}
+
+/// [`MulAdd`] as a multiply and an add.
+struct Unfused;
+
+impl MulAdd for Unfused {
+    #[inline(always)]
+    fn mul_add(&self, a: f32x4, b: f32x4, c: f32x4) -> f32x4 {
+        a * b + c
+    }
+}
+
+/// [`MulAdd`] as one fused multiply-add; a value exists only where the CPU has AVX2 and
+/// FMA ([`PolyMethod::fused`]).
+#[cfg(target_arch = "x86_64")]
+struct Fused(());
+
+#[cfg(target_arch = "x86_64")]
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(&self, a: f32x4, b: f32x4, c: f32x4) -> f32x4 {
+        use std::arch::x86_64::{__m128, _mm_fmadd_ps};
+        // SAFETY: `self` proves the CPU has FMA; `f32x4` and `__m128` are both four f32 in
+        // 16 bytes.
+        #[allow(unsafe_code)]
+        unsafe {
+            let (a, b, c): (__m128, __m128, __m128) = (
+                std::mem::transmute(a),
+                std::mem::transmute(b),
+                std::mem::transmute(c),
+            );
+            std::mem::transmute(_mm_fmadd_ps(a, b, c))
+        }
+    }
+}
 
 /// One RGBA texel block, aligned like a SIMD register so a fetch is one aligned load.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -1375,6 +1475,9 @@ mod tests {
 
     #[test]
     fn batch_kernels_equal_the_per_segment_path_bit_for_bit() {
+        // Lanes where the fused stage 2 and the unfused one differ (some must: else the
+        // comparison below could not tell them apart).
+        let mut fused_differs = 0usize;
         // The AVX2 stages (eight segments a register in stage 1, two coefficient blocks a
         // register in stage 2, two segments a register in the premultiply) and the
         // portable ones against `integrate_f32`, every order, f32 and u8, batch lengths
@@ -1406,7 +1509,9 @@ mod tests {
                             );
                         }
                     }
-                    // Block by block, the AVX2 stages against the portable ones directly.
+                    // Block by block: the AVX2 stages (fused) against the per-segment path
+                    // (fused on this CPU), the portable stages against the per-segment path
+                    // unfused (what a CPU without FMA runs).
                     if crate::simd::avx2_fma() {
                         for sc in all.chunks_exact(CHUNK) {
                             let sc: &[Segment; CHUNK] = sc.try_into().unwrap();
@@ -1415,21 +1520,41 @@ mod tests {
                                 m.block_with(order, sc, false),
                             );
                             for k in 0..CHUNK {
-                                assert_eq!(
-                                    a[k].map(f32::to_bits),
-                                    b[k].map(f32::to_bits),
-                                    "poly{order} {tf_name} {precision:?} lane {k} at {:?}",
-                                    sc[k]
+                                let s = sc[k];
+                                let (fa, fb) = (
+                                    m.integrate_f32(s.sf, s.sb, s.l),
+                                    m.eval_unfused(order, s.sf, s.sb, s.l),
                                 );
+                                let what = format!("poly{order} {tf_name} {precision:?} at {s:?}");
+                                assert_eq!(a[k].map(f32::to_bits), fa.map(f32::to_bits), "{what}");
+                                assert_eq!(b[k].map(f32::to_bits), fb.map(f32::to_bits), "{what}");
+                                fused_differs += (a[k] != b[k]) as usize;
                             }
                         }
                     }
                 }
             }
         }
+        if crate::simd::avx2_fma() {
+            assert!(
+                fused_differs > 100,
+                "fused and unfused differ ({fused_differs} lanes)"
+            );
+        }
     }
 
     impl PolyMethod {
+        /// The per-segment path unfused ([`Unfused`]), whatever the CPU.
+        fn eval_unfused(&self, order: usize, sf: f32, sb: f32, l: f32) -> [f32; 4] {
+            match order {
+                0 => self.eval_with::<0, Unfused>(sf, sb, l, &Unfused),
+                1 => self.eval_with::<1, Unfused>(sf, sb, l, &Unfused),
+                2 => self.eval_with::<2, Unfused>(sf, sb, l, &Unfused),
+                3 => self.eval_with::<3, Unfused>(sf, sb, l, &Unfused),
+                _ => self.eval_with::<4, Unfused>(sf, sb, l, &Unfused),
+            }
+        }
+
         /// One block through [`PolyMethod::block`] with the AVX2 stages or without.
         fn block_with(&self, order: usize, sc: &[Segment; CHUNK], avx2: bool) -> [[f32; 4]; CHUNK] {
             let (mut w, mut tau) = (Scratch::zeroed(), [0f32; CHUNK]);
