@@ -1373,16 +1373,17 @@ impl MulAdd for Fused {
     #[inline(always)]
     fn mul_add(&self, a: f32x4, b: f32x4, c: f32x4) -> f32x4 {
         use std::arch::x86_64::{__m128, _mm_fmadd_ps};
+        use std::mem::transmute;
         // SAFETY: `self` proves the CPU has FMA; `f32x4` and `__m128` are both four f32 in
         // 16 bytes.
         #[allow(unsafe_code)]
         unsafe {
-            let (a, b, c): (__m128, __m128, __m128) = (
-                std::mem::transmute(a),
-                std::mem::transmute(b),
-                std::mem::transmute(c),
+            let (a, b, c) = (
+                transmute::<f32x4, __m128>(a),
+                transmute::<f32x4, __m128>(b),
+                transmute::<f32x4, __m128>(c),
             );
-            std::mem::transmute(_mm_fmadd_ps(a, b, c))
+            transmute::<__m128, f32x4>(_mm_fmadd_ps(a, b, c))
         }
     }
 }
