@@ -615,3 +615,76 @@ fn provenance_names_the_commit_the_binary_was_built_from() {
         "{c} against HEAD {head}"
     );
 }
+
+/// The RGB8 pixels of a PNG that ptbench wrote, with its width.
+fn png_pixels(path: &std::path::Path) -> (usize, Vec<[u8; 3]>) {
+    let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    let px = buf[..info.buffer_size()]
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    (info.width as usize, px)
+}
+
+/// `render --png` and `reference --png` of one scene composite over the same background
+/// (white by default, as `run`'s PNGs and the sweeps' panels): `reference` drew over black
+/// and `render` over white, so the two PNGs looked unlike side by side. A corner pixel is
+/// off the mesh; the covered pixels agree to within the method's error.
+#[test]
+fn render_and_reference_pngs_share_their_background() {
+    let d = tmp("png_background");
+    let common = [
+        "--mesh",
+        "prototype:400",
+        "--tf",
+        "smooth",
+        "--size",
+        "40x30",
+    ];
+    let (r, rp, o, op) = (
+        d.join("ref.exr"),
+        d.join("ref.png"),
+        d.join("pt.exr"),
+        d.join("pt.png"),
+    );
+    let mut args = vec!["reference", "--no-cache", "--out", r.to_str().unwrap()];
+    args.extend(common);
+    args.extend(["--png", rp.to_str().unwrap()]);
+    run(&args).unwrap();
+    let mut args = vec!["render", "--out", o.to_str().unwrap()];
+    args.extend(common);
+    args.extend(["--png", op.to_str().unwrap()]);
+    run(&args).unwrap();
+    let ((w, ref_px), (_, pt_px)) = (png_pixels(&rp), png_pixels(&op));
+    assert_eq!(ref_px[0], [255, 255, 255], "reference's corner");
+    assert_eq!(pt_px[0], [255, 255, 255], "render's corner");
+    let centre = (30 / 2) * w + 40 / 2;
+    assert_ne!(
+        ref_px[centre],
+        [255, 255, 255],
+        "the mesh covers the centre"
+    );
+    let worst = ref_px
+        .iter()
+        .zip(&pt_px)
+        .flat_map(|(a, b)| (0..3).map(move |c| a[c].abs_diff(b[c])))
+        .max()
+        .unwrap();
+    // poly2 against the ray caster on the default tables: well under 1 % a channel
+    // (RMSE 5e-5, max 2e-3 at 160x120), so a PNG level or two where edges round apart.
+    assert!(
+        worst <= 3,
+        "render and reference PNGs differ by {worst} levels"
+    );
+    // An explicit --background is honoured by both.
+    let rp2 = d.join("ref_black.png");
+    let mut args = vec!["reference", "--no-cache", "--out", r.to_str().unwrap()];
+    args.extend(common);
+    args.extend(["--png", rp2.to_str().unwrap(), "--background", "0,0,0"]);
+    run(&args).unwrap();
+    assert_eq!(png_pixels(&rp2).1[0], [0, 0, 0]);
+}

@@ -87,7 +87,10 @@ pub fn image_sweep(
             &d.join("reference.exr"),
             &format!("reference ray caster (analytic); camera {}", cam.describe()),
         )?;
-        reference.write_png(&d.join("reference.png"), [1.0, 1.0, 1.0])?;
+        reference.write_png(
+            &d.join("reference.png"),
+            crate::reference_cmd::PNG_BACKGROUND_RGB,
+        )?;
     }
     let mut rows = Vec::new();
     let mut failures = Vec::new();
@@ -109,7 +112,10 @@ pub fn image_sweep(
             let frame_s = t1.elapsed().as_secs_f64();
             let met = compare(&img, &reference, (&label, "reference"), None)?;
             if let Some(d) = dir {
-                img.write_png(&d.join(format!("{label}.png")), [1.0, 1.0, 1.0])?;
+                img.write_png(
+                    &d.join(format!("{label}.png")),
+                    crate::reference_cmd::PNG_BACKGROUND_RGB,
+                )?;
                 write_png_rgb(
                     &d.join(format!("{label}.diff.png")),
                     img.width,

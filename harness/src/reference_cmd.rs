@@ -67,8 +67,10 @@ pub struct ReferenceArgs {
     /// Also write a PNG over --background.
     #[arg(long, value_name = "IMG.png")]
     pub png: Option<PathBuf>,
-    /// Background colour of the PNG, linear R,G,B in [0, 1] (needs --png).
-    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0", requires = "png", value_parser = parse_rgb, value_name = "R,G,B")]
+    /// Background colour of the PNG, linear R,G,B in [0, 1] (needs --png). White by default,
+    /// as `render --png` and the PNGs of `run` and `sweep`, so that PNGs of one scene
+    /// compare side by side.
+    #[arg(long, allow_hyphen_values = true, default_value = PNG_BACKGROUND, requires = "png", value_parser = parse_rgb, value_name = "R,G,B")]
     pub background: [f32; 3],
     /// Compute even when a cached image exists (and do not write the cache).
     #[arg(long)]
@@ -83,6 +85,14 @@ pub struct ReferenceArgs {
     /// Memory budget.
     pub memory: crate::memory::MemoryArgs,
 }
+
+/// The default `--background` of every PNG that ptbench composites (`render --png`,
+/// `reference --png`, the images of `run` and the sweeps' panels): white. `reference` drew
+/// over black, `render` over white, so the two PNGs of one scene looked unlike.
+pub const PNG_BACKGROUND: &str = "1,1,1";
+
+/// [`PNG_BACKGROUND`] as linear R, G, B.
+pub const PNG_BACKGROUND_RGB: [f32; 3] = [1.0, 1.0, 1.0];
 
 /// Parses `R,G,B` in [0, 1].
 pub fn parse_rgb(s: &str) -> Result<[f32; 3], String> {

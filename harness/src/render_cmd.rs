@@ -95,9 +95,11 @@ pub struct RenderArgs {
     /// Also write a PNG over the background.
     #[arg(long)]
     pub png: Option<PathBuf>,
-    /// Background of the PNG, `R,G,B` in [0, 1] (needs --png: without it, it was taken and
-    /// ignored, as --csv and --strict without --against were).
-    #[arg(long, allow_hyphen_values = true, default_value = "1,1,1", requires = "png", value_parser = crate::reference_cmd::parse_rgb)]
+    /// Background colour of the PNG, linear R,G,B in [0, 1] (needs --png: without it, it was
+    /// taken and ignored, as --csv and --strict without --against were). White by default,
+    /// as `reference --png` and the PNGs of `run` and `sweep`, so that PNGs of one scene
+    /// compare side by side.
+    #[arg(long, allow_hyphen_values = true, default_value = crate::reference_cmd::PNG_BACKGROUND, requires = "png", value_parser = crate::reference_cmd::parse_rgb, value_name = "R,G,B")]
     pub background: [f32; 3],
     /// Reference image to compare with (e.g. from `ptbench reference`).
     #[arg(long)]
