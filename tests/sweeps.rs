@@ -166,6 +166,46 @@ fn interrupted_sweep_resumes_only_the_missing_cases() {
     assert_eq!(a, b);
 }
 
+/// A sweep killed while it appended a row (or whose disk filled) leaves that row cut short,
+/// without its newline: the resume failed on it ("found record with 27 fields, but the
+/// previous record has 57 fields") instead of running that case again. It now drops the
+/// cut row and runs its case; `merge` of such a CSV names the cut row and the fix.
+#[test]
+fn sweep_killed_mid_row_resumes() {
+    let d = tmp("sweep-cut-row");
+    let full = sweep(&d, &[]).unwrap();
+    let path = d.join("tiny.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    // Cut the last row in its middle.
+    let last = text.trim_end_matches('\n').rfind('\n').unwrap() + 1;
+    let cut = &text[..last + (text.len() - last) / 2];
+    assert!(!cut.ends_with('\n'));
+    std::fs::write(&path, cut).unwrap();
+    let m = d.join("m.csv");
+    let e = run(&[
+        "merge",
+        path.to_str().unwrap(),
+        "--out",
+        m.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(
+        msg.contains("record 4") && msg.contains("ends in a row cut short"),
+        "{msg}"
+    );
+    let resumed = sweep(&d, &[]).unwrap();
+    assert_eq!(resumed.len(), 4);
+    let after = std::fs::read_to_string(&path).unwrap();
+    assert!(after.starts_with(&text[..last]), "finished rows are kept");
+    assert_eq!(after.matches("# resumed:").count(), 1);
+    let mut a: Vec<String> = resumed.iter().map(deterministic).collect();
+    let mut b: Vec<String> = full.iter().map(deterministic).collect();
+    a.sort();
+    b.sort();
+    assert_eq!(a, b);
+}
+
 #[test]
 fn shards_merged_give_the_rows_of_one_run() {
     let d = tmp("sweep-shards");

@@ -576,8 +576,30 @@ pub fn read_records_with<T: serde::de::DeserializeOwned>(
     }
     r.deserialize()
         .enumerate()
-        .map(|(i, x)| x.with_context(|| format!("{}: record {}", path.display(), i + 1)))
+        .map(|(i, x)| {
+            x.with_context(|| {
+                let cut = if ends_cut_short(path) {
+                    "; the file ends in a row cut short (no final newline: the command that \
+                     wrote it was interrupted); run that command again (a sweep drops the row \
+                     and runs its case again), or delete the last line"
+                } else {
+                    ""
+                };
+                format!("{}: record {}{cut}", path.display(), i + 1)
+            })
+        })
         .collect()
+}
+
+/// Whether the file at `path` is not empty and does not end in a newline: its last line was
+/// cut short while it was written (a sweep appends and flushes row by row).
+pub fn ends_cut_short(path: &Path) -> bool {
+    use std::io::{Read, Seek, SeekFrom};
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut last = [0u8; 1];
+    f.seek(SeekFrom::End(-1)).is_ok() && f.read_exact(&mut last).is_ok() && last[0] != b'\n'
 }
 
 /// The one-line summary table printed after a sweep.

@@ -413,6 +413,23 @@ impl RowWriter {
     }
 }
 
+/// Cuts a sweep CSV back to its last complete line when it does not end in a newline (the
+/// sweep was killed, or the disk filled, while it appended a row): that row could not be
+/// parsed, and it stopped the resume that README promises. Returns the bytes dropped.
+pub fn drop_cut_short_row(path: &Path) -> anyhow::Result<u64> {
+    if !crate::sweep::ends_cut_short(path) {
+        return Ok(0);
+    }
+    let data = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let keep = data.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_len(keep as u64))
+        .with_context(|| format!("{}: cannot drop its cut-short last row", path.display()))?;
+    Ok((data.len() - keep) as u64)
+}
+
 /// The key of a case: FNV-1a of its options and of its inputs' identities.
 pub fn case_key(case: &CaseSpec, mesh_id: &str, tf: &TransferFunction) -> String {
     case_key_of(case, mesh_id, &crate::reference_cmd::tf_key(tf))
@@ -619,6 +636,17 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         crate::outputs::check_dir("--cache-dir", &args.cache_dir)?;
     }
     let prov = Provenance::capture();
+    if csv.exists() && !args.list {
+        let dropped = drop_cut_short_row(&csv)?;
+        if dropped > 0 {
+            crate::errln!(
+                "note: {}: its last row was cut short ({dropped} bytes without a final \
+                 newline: the sweep was interrupted while writing it); dropped it, so its case \
+                 runs again",
+                csv.display()
+            );
+        }
+    }
     let mut done: Vec<SweepRow> = if csv.exists() {
         read_rows(&csv)?
     } else {
