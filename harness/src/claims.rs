@@ -1637,6 +1637,16 @@ pub fn inputs_from_dir(dir: &Path) -> anyhow::Result<(Inputs, Vec<String>)> {
         };
         i.plots.push((name.into(), rel(&p)));
     }
+    // A folder that holds none of them gave a report of eleven "not measured" claims and
+    // no error: a wrong --results (a typo, a sub-folder) looked like a run that measured
+    // nothing.
+    anyhow::ensure!(
+        !sources.is_empty(),
+        "{}: no results of `ptbench run` here (none of segments/<TF>/segments.csv, \
+         claims/measurements.csv, sweeps/default.csv, sweeps/paper-sizes.csv); give --results \
+         the folder that `ptbench run --out-dir` wrote (default results), or run it first",
+        dir.display()
+    );
     Ok((i, sources))
 }
 
