@@ -688,3 +688,36 @@ fn render_and_reference_pngs_share_their_background() {
     run(&args).unwrap();
     assert_eq!(png_pixels(&rp2).1[0], [0, 0, 0]);
 }
+
+/// `run --quick` kept its own 2000 samples and 48x36 images over an explicit `--samples`
+/// or `--image-size`, silently; they are now kept (and `--image-size` with `--no-images`,
+/// where it has no image sweep to size, is refused: `docs/BAD_INPUT.md`).
+#[test]
+fn run_quick_keeps_explicit_samples_and_image_size() {
+    let d = tmp("run_quick_options");
+    run(&[
+        "run",
+        "--quick",
+        "--quiet",
+        "--tfs",
+        "smooth",
+        "--samples",
+        "100",
+        "--no-sizes",
+        "--image-size",
+        "40x30",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ])
+    .unwrap();
+    let rows = harness::sweep::read_csv(&d.join("segments/smooth/segments.csv")).unwrap();
+    assert!(!rows.is_empty());
+    for r in rows.iter().filter(|r| r.tau_bin == "all") {
+        assert_eq!(r.samples, 100, "{}", r.label);
+    }
+    let images = harness::sweep_run::read_rows(&d.join("sweeps/default.csv")).unwrap();
+    assert!(!images.is_empty());
+    for r in &images {
+        assert_eq!(r.size, "40x30", "{}", r.label);
+    }
+}

@@ -14,6 +14,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use anyhow::Context;
 use clap::Args;
 use fits::{Fit, Precision};
 
@@ -26,18 +27,18 @@ pub struct RunArgs {
     /// Results folder.
     #[arg(long, default_value = "results")]
     pub out_dir: PathBuf,
-    /// Samples per TF of the segment sweep.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 50_000, value_parser = crate::options::parse_count::<usize>)]
-    pub samples: usize,
+    /// Samples per TF of the segment sweep [default: 50000; with --quick, 2000].
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::options::parse_count::<usize>)]
+    pub samples: Option<usize>,
     /// Built-in TFs of the segment sweep, comma-separated (default: all).
     #[arg(long, value_delimiter = ',')]
     pub tfs: Vec<String>,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
-    /// Image size of the image sweep, `WxH`.
-    #[arg(long, default_value = "320x240", value_parser = crate::camera_args::parse_size)]
-    pub image_size: (u32, u32),
+    /// Image size of the image sweep `default`, `WxH` [default: 320x240; with --quick, 48x36].
+    #[arg(long, value_parser = crate::camera_args::parse_size, conflicts_with = "no_images", value_name = "WxH")]
+    pub image_size: Option<(u32, u32)>,
     /// Skip the image sweeps (segments and claims measurements only).
     #[arg(long)]
     pub no_images: bool,
@@ -47,7 +48,8 @@ pub struct RunArgs {
     /// Folder of the real data sets (default $PTBENCH_DATA_DIR, else ../shared/data).
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
-    /// Smaller measurements (seconds instead of minutes), for tests and quick looks.
+    /// Smaller measurements (seconds instead of minutes), for tests and quick looks; an
+    /// explicit --samples or --image-size is kept.
     #[arg(long)]
     pub quick: bool,
     /// Also copy SUMMARY.md, CLAIMS.md and the plots they link into `<out-dir>/curated/`.
@@ -75,6 +77,22 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     } else {
         a.tfs.clone()
     };
+    // Before any sweep: an unknown or repeated TF, or a sample count the segment sweep
+    // refuses, failed only at that TF's turn (after minutes of the others), and the job went
+    // on through the claims measurements and the image sweeps to fail at the end.
+    crate::options::check_no_repeats("--tfs", &tfs, |t| t.clone())?;
+    for name in &tfs {
+        fits::tf::builtin(name).with_context(|| format!("--tfs {name}"))?;
+    }
+    // --quick chose its own samples and image size over the ones given, silently.
+    let samples = a.samples.unwrap_or(if a.quick { 2_000 } else { 50_000 });
+    anyhow::ensure!(
+        (16..=100_000_000).contains(&samples),
+        "--samples {samples} is out of range; use 16..=100000000"
+    );
+    let image_size = a
+        .image_size
+        .unwrap_or(if a.quick { (48, 36) } else { (320, 240) });
     let mut failed = Vec::new();
     let prov = crate::provenance::Provenance::capture();
     let mut summary = Vec::new();
@@ -108,7 +126,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             } else {
                 default_table_args()
             },
-            samples: if a.quick { 2_000 } else { a.samples },
+            samples,
             seed: 1,
             timing_seconds: if a.quick { 0.01 } else { 0.2 },
             out_dir: a.out_dir.join("segments"),
@@ -157,11 +175,11 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         }
         for job in jobs {
             let mut file = crate::sweep_presets::preset(job, None)?;
-            if job == "default" {
-                file.axes.sizes = vec![format!("{}x{}", a.image_size.0, a.image_size.1)];
-            }
             if a.quick {
                 shrink_for_quick(&mut file, job);
+            }
+            if job == "default" {
+                file.axes.sizes = vec![format!("{}x{}", image_size.0, image_size.1)];
             }
             let (mut args, file) = crate::sweep_run::SweepArgs::for_file(file);
             args.out = Some(a.out_dir.join("sweeps").join(format!("{job}.csv")));
@@ -246,7 +264,8 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The quick variant of a built-in sweep (tests): a small mesh, two or three methods.
+/// The quick variant of a built-in sweep (tests): a small mesh, two or three methods (the
+/// `default` sweep's image size is `run`'s, 48x36 under --quick unless --image-size).
 fn shrink_for_quick(file: &mut crate::sweep_spec::SweepFile, job: &str) {
     file.runs = Some(1);
     if job == "default" {
@@ -258,7 +277,6 @@ fn shrink_for_quick(file: &mut crate::sweep_spec::SweepFile, job: &str) {
         file.axes.methods = ["vertex-linear", "stein", "poly2", "preint3d"]
             .map(String::from)
             .to_vec();
-        file.axes.sizes = vec!["48x36".into()];
     } else {
         for s in &mut file.scenes {
             s.mesh = format!("{}:800", s.mesh);
