@@ -721,3 +721,44 @@ fn run_quick_keeps_explicit_samples_and_image_size() {
         assert_eq!(r.size, "40x30", "{}", r.label);
     }
 }
+
+/// An orthographic eye far away, but within `MAX_EYE_DISTANCE_RADII` of the mesh, gives the
+/// image of a near one (from 10¹⁶ radii both renderers gave an empty image; that is now
+/// refused: `docs/BAD_INPUT.md`).
+#[test]
+fn a_far_orthographic_eye_within_the_limit_sees_the_mesh() {
+    let d = tmp("far_eye");
+    let radius = 3f64.sqrt(); // prototype's bounds are [-1, 1]³
+    let render = |k: f64, name: &str| {
+        let (o, e) = (d.join(name), format!("{k},{k},{k}"));
+        run(&[
+            "render",
+            "--mesh",
+            "prototype:400",
+            "--size",
+            "40x30",
+            "--eye",
+            &e,
+            "--look",
+            "0,0,0",
+            "--ortho-height",
+            "4",
+            "--out",
+            o.to_str().unwrap(),
+        ])
+        .unwrap();
+        renderers::image::Image::read_exr(&o).unwrap()
+    };
+    let near = render(1e3, "near.exr");
+    let far_k = 0.5 * harness::camera_args::MAX_EYE_DISTANCE_RADII * radius / 3f64.sqrt();
+    let far = render(far_k, "far.exr");
+    let m = renderers::image::compare(&far, &near, ("far", "near"), None).unwrap();
+    assert!(m.covered_pixels > 100, "{} covered", m.covered_pixels);
+    // Measured 2.35e-6 RMSE for both eyes against the ray caster; between themselves the
+    // rounding of the eye's position moves edges by far less than a pixel.
+    assert!(
+        m.rmse < 1e-4,
+        "far eye RMSE {} against the near one",
+        m.rmse
+    );
+}

@@ -21,6 +21,15 @@ mesh centre (up +z); else the default view frames the mesh (orthographic, azimut
 elevation 25, 5 % margin). Without --ortho-height or --fov the projection is orthographic \
 with the framing height.";
 
+/// How far the eye may be from the mesh centre, in bounding-sphere radii. Both renderers
+/// place each point relative to the eye in f64, rounded by about 2^-53 of the eye's
+/// distance: measured on `prototype:400` at 80x60 (orthographic, eye along (1,1,1)), PT
+/// against the ray caster gave RMSE 2.35e-6 at 1e3 and at 1e8 radii, 1.0e-4 at 1e12, and
+/// at 1e16 both images were empty ("400 degenerate projections"), silently. At 1e9 radii the
+/// rounding is about 1.1e-7 radii, under 1 % of a pixel of the largest image (32768 pixels
+/// across 2 radii: 6.1e-5 radii a pixel).
+pub const MAX_EYE_DISTANCE_RADII: f64 = 1e9;
+
 /// Camera and image size.
 #[derive(clap::Args, Debug, Clone)]
 pub struct CameraArgs {
@@ -103,8 +112,19 @@ pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
 }
 
 impl CameraArgs {
-    /// The camera for a mesh with bounding box `bounds` (used for the defaults).
+    /// The camera for a mesh with bounding box `bounds` (used for the defaults), refused
+    /// where the eye is beyond [`MAX_EYE_DISTANCE_RADII`] of it.
     pub fn camera(&self, bounds: Aabb) -> anyhow::Result<Camera> {
+        self.build(bounds, true)
+    }
+
+    /// [`Self::camera`] without the eye's distance check: for the checks of a sweep's
+    /// cameras against a unit box before the meshes load.
+    pub fn camera_at_any_distance(&self, bounds: Aabb) -> anyhow::Result<Camera> {
+        self.build(bounds, false)
+    }
+
+    fn build(&self, bounds: Aabb, check_distance: bool) -> anyhow::Result<Camera> {
         let (w, h) = self.size;
         let (lo, hi) = (DVec3::from_array(bounds.min), DVec3::from_array(bounds.max));
         anyhow::ensure!(
@@ -118,6 +138,44 @@ impl CameraArgs {
             (None, None) => framing.projection,
         };
         let centre = 0.5 * (lo + hi);
+        let radius = 0.5 * (hi - lo).length().max(1e-300);
+        // Before the camera is built: an eye at 1e200 also overflowed the view direction's
+        // length, which was refused as "--up is parallel to the view direction".
+        let too_far = |what: String, dist: f64| -> anyhow::Result<()> {
+            anyhow::ensure!(
+                !check_distance || dist <= MAX_EYE_DISTANCE_RADII * radius,
+                "{what} puts the eye {} world units from the mesh centre, {} times its \
+                 bounding radius {}: beyond {} radii, f64 rounding of the points relative to \
+                 the eye loses the mesh (an empty or wrong image); move the eye closer (an \
+                 orthographic view is the same from any distance along its direction)",
+                sig3(dist),
+                sig3(dist / radius),
+                sig3(radius),
+                crate::options::num(MAX_EYE_DISTANCE_RADII)
+            );
+            Ok(())
+        };
+        if let Some(eye) = self.eye {
+            // Scaled, so that the length of a vector of huge components does not overflow.
+            let v = eye - centre;
+            let m = v.abs().max_element();
+            let dist = if m > 0.0 { m * (v / m).length() } else { 0.0 };
+            too_far(
+                format!(
+                    "--eye {},{},{}",
+                    crate::options::num(eye.x),
+                    crate::options::num(eye.y),
+                    crate::options::num(eye.z)
+                ),
+                dist,
+            )?;
+        }
+        if let Some(dist) = self.distance.filter(|d| d.is_finite()) {
+            too_far(
+                format!("--distance {}", crate::options::num(dist)),
+                dist.abs(),
+            )?;
+        }
         let cam = if let Some(eye) = self.eye {
             Camera::look_at(
                 eye,
@@ -139,7 +197,6 @@ impl CameraArgs {
                 self.up.is_none(),
                 "--up goes with --eye (an orbit camera's up is +z)"
             );
-            let radius = 0.5 * (hi - lo).length().max(1e-300);
             Camera::orbit(
                 self.look.unwrap_or(centre),
                 self.azimuth.unwrap_or(-60.0),
@@ -154,4 +211,9 @@ impl CameraArgs {
         };
         Ok(cam)
     }
+}
+
+/// `x` with three significant digits, in exponent form (`1.73e16`).
+fn sig3(x: f64) -> String {
+    format!("{x:.2e}")
 }

@@ -224,6 +224,11 @@ impl CameraView {
         b: renderers::mesh::Aabb,
         size: (u32, u32),
     ) -> anyhow::Result<renderers::camera::Camera> {
+        self.args(size).camera(b)
+    }
+
+    /// This view as the command-line camera options, at `size`.
+    pub fn args(&self, size: (u32, u32)) -> crate::camera_args::CameraArgs {
         let mut a = crate::camera_args::CameraArgs {
             size,
             ..Default::default()
@@ -249,7 +254,7 @@ impl CameraView {
                 a.ortho_height = *ortho_height;
             }
         }
-        a.camera(b)
+        a
     }
 }
 
@@ -300,13 +305,15 @@ fn expand_cameras(specs: &[CameraSpec], scene: &str) -> anyhow::Result<Vec<Camer
     // Each view built once against a unit box, before any case runs: an exact camera's eye
     // at its look point, an up along the view or a bad fov was taken here and failed every
     // case of the camera at run time (`--list` showed them as cases to do). What such a
-    // camera's failure says does not depend on the mesh.
+    // camera's failure says does not depend on the mesh (the eye's distance from the mesh,
+    // which does, is checked when the case runs).
     let unit = renderers::mesh::Aabb {
         min: [0.0; 3],
         max: [1.0; 3],
     };
     for v in &out {
-        v.camera(unit, (64, 48))
+        v.args((64, 48))
+            .camera_at_any_distance(unit)
             .map_err(|e| anyhow::anyhow!("scene '{scene}': camera {}: {e:#}", v.name()))?;
     }
     Ok(out)
