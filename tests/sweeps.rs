@@ -206,6 +206,47 @@ fn sweep_killed_mid_row_resumes() {
     assert_eq!(a, b);
 }
 
+/// A sweep's CSV with no column header: empty (the writer treats an empty file as new, but
+/// the resume refused it: "its columns are not those this ptbench writes (it has ``"), or
+/// its provenance lines alone, the last cut (rows were appended under them without a
+/// header). Both start afresh, with the rows of a new run; `merge` of an empty file says it
+/// is empty.
+#[test]
+fn sweep_into_a_headerless_csv_starts_afresh() {
+    let d = tmp("sweep-headerless");
+    let full = sweep(&d, &[]).unwrap();
+    let mut b: Vec<String> = full.iter().map(deterministic).collect();
+    b.sort();
+    let path = d.join("tiny.csv");
+    for start in [
+        "",
+        "# ptbench 0.1.0\n# command: ptbench sweep tiny.toml\n# comm",
+    ] {
+        std::fs::write(&path, start).unwrap();
+        let rows = sweep(&d, &[]).unwrap();
+        let mut a: Vec<String> = rows.iter().map(deterministic).collect();
+        a.sort();
+        assert_eq!(a, b, "from {start:?}");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with("# ptbench "), "{text}");
+        assert_eq!(text.lines().filter(|l| l.starts_with("key,")).count(), 1);
+        assert!(!text.contains("# resumed:"));
+    }
+    std::fs::write(&path, "").unwrap();
+    let m = d.join("m.csv");
+    let e = run(&[
+        "merge",
+        path.to_str().unwrap(),
+        "--out",
+        m.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(
+        format!("{e:#}").contains("tiny.csv: no column header and no rows"),
+        "{e:#}"
+    );
+}
+
 #[test]
 fn shards_merged_give_the_rows_of_one_run() {
     let d = tmp("sweep-shards");

@@ -557,6 +557,12 @@ pub fn read_records_with<T: serde::de::DeserializeOwned>(
         let got = r
             .headers()
             .with_context(|| format!("{}: no header", path.display()))?;
+        anyhow::ensure!(
+            !(got.is_empty() || got.len() == 1 && got[0].is_empty()),
+            "{}: no column header and no rows (the file is empty, or holds only `#` lines: \
+             its writer was interrupted before it wrote a row?); {fix}",
+            path.display()
+        );
         if !got.iter().eq(want.iter().map(String::as_str)) {
             let short = |v: Vec<&str>| {
                 let s = v.join(",");

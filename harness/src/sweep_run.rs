@@ -430,6 +430,34 @@ pub fn drop_cut_short_row(path: &Path) -> anyhow::Result<u64> {
     Ok((data.len() - keep) as u64)
 }
 
+/// Whether the file holds nothing but `#` and blank lines: no column header, no rows (an
+/// empty file, or a sweep killed while it wrote its provenance lines).
+fn is_headerless(path: &Path) -> anyhow::Result<bool> {
+    let text = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    Ok(text
+        .split(|&b| b == b'\n')
+        .all(|l| l.trim_ascii().is_empty() || l.starts_with(b"#")))
+}
+
+/// Empties a headerless sweep CSV ([`is_headerless`]) that is not empty, so that
+/// [`RowWriter::open`] writes its provenance and header afresh (it wrote rows under the cut
+/// provenance lines, without a header; an empty file was refused as "its columns are not
+/// those this ptbench writes (it has ``"). Returns whether the file had content to drop.
+fn drop_headerless(path: &Path) -> anyhow::Result<bool> {
+    let len = std::fs::metadata(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?
+        .len();
+    if len == 0 || !is_headerless(path)? {
+        return Ok(false);
+    }
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_len(0))
+        .with_context(|| format!("{}: cannot empty it", path.display()))?;
+    Ok(true)
+}
+
 /// The key of a case: FNV-1a of its options and of its inputs' identities.
 pub fn case_key(case: &CaseSpec, mesh_id: &str, tf: &TransferFunction) -> String {
     case_key_of(case, mesh_id, &crate::reference_cmd::tf_key(tf))
@@ -636,6 +664,13 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
         crate::outputs::check_dir("--cache-dir", &args.cache_dir)?;
     }
     let prov = Provenance::capture();
+    if csv.exists() && !args.list && drop_headerless(&csv)? {
+        crate::errln!(
+            "note: {}: no column header (the sweep that made it was interrupted before it \
+             wrote one); starting it afresh",
+            csv.display()
+        );
+    }
     if csv.exists() && !args.list {
         let dropped = drop_cut_short_row(&csv)?;
         if dropped > 0 {
@@ -647,7 +682,7 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
             );
         }
     }
-    let mut done: Vec<SweepRow> = if csv.exists() {
+    let mut done: Vec<SweepRow> = if csv.exists() && !is_headerless(&csv)? {
         read_rows(&csv)?
     } else {
         Vec::new()
