@@ -762,3 +762,45 @@ fn a_far_orthographic_eye_within_the_limit_sees_the_mesh() {
         m.rmse
     );
 }
+
+/// `run --curate` copies what the claims report was computed from, so the curated folder
+/// gives the same verdicts again: it lacked `claims/measurements.csv` (listed under the
+/// report's Inputs, linked by no report), and `claims --results results/curated` turned
+/// claims 2, 5 and 8–10 into "not measured".
+#[test]
+fn curated_results_give_the_same_claims_again() {
+    let d = tmp("curate");
+    run(&[
+        "run",
+        "--quick",
+        "--quiet",
+        "--tfs",
+        "smooth",
+        "--no-sizes",
+        "--curate",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ])
+    .unwrap();
+    let again = d.join("again.md");
+    run(&[
+        "claims",
+        "--results",
+        d.join("curated").to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ])
+    .unwrap();
+    let verdicts = |p: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with("- **Verdict:"))
+            .map(String::from)
+            .collect()
+    };
+    let (first, second) = (verdicts(&d.join("curated/CLAIMS.md")), verdicts(&again));
+    assert_eq!(first.len(), 11);
+    assert_eq!(first, second);
+    assert!(d.join("curated/claims/measurements.csv").is_file());
+}

@@ -294,11 +294,23 @@ pub fn rel(p: &Path, base: &Path) -> String {
         .replace('\\', "/")
 }
 
-/// Copies the reports and every local file they link (relative links, so they resolve in
-/// the repository) into `<out_dir>/curated/`.
+/// Copies the reports, every local file they link (relative links, so they resolve in
+/// the repository) and the CSVs the claims report was computed from (its "Inputs") into
+/// `<out_dir>/curated/`, so that `ptbench claims --results <out_dir>/curated` gives its
+/// verdicts again (without `claims/measurements.csv`, which no report links, claims 2, 5
+/// and 8–10 came out "not measured").
 pub fn curate(out_dir: &Path, reports: &[&Path]) -> anyhow::Result<()> {
     let dst = out_dir.join("curated");
     std::fs::create_dir_all(&dst)?;
+    let (_, inputs) = crate::claims::inputs_from_dir(out_dir)?;
+    for link in &inputs {
+        let to = dst.join(link);
+        if let Some(d) = to.parent() {
+            std::fs::create_dir_all(d)?;
+        }
+        std::fs::copy(out_dir.join(link), &to)
+            .with_context(|| format!("{}: cannot copy into {}", link, dst.display()))?;
+    }
     for r in reports {
         let text = std::fs::read_to_string(r)?;
         for link in text.split("](").skip(1).filter_map(|s| s.split(')').next()) {
