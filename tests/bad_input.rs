@@ -76,6 +76,14 @@ fn fixtures(d: &Path) {
         ),
         ("trunc_tf.json", b"{\"name\":\"e\", \"color_points\": [[0,1,0\n".to_vec()),
         (
+            "inf_tf.json",
+            br#"{"name":"e","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,1e999],[1,1]]}"#.to_vec(),
+        ),
+        (
+            "nan_tf.json",
+            br#"{"name":"e","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,NaN],[1,1]]}"#.to_vec(),
+        ),
+        (
             "unknownkey_tf.json",
             br#"{"name":"e","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,1],[1,1]],"extra":1}"#.to_vec(),
         ),

@@ -189,9 +189,10 @@ impl TransferFunction {
         };
         let v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
             perr(format!(
-                "not valid JSON at line {}, column {}: {e}",
+                "not valid JSON at line {}, column {}: {e}{}",
                 e.line(),
-                e.column()
+                e.column(),
+                json_number_hint(text, &e)
             ))
         })?;
         let is_paraview = match &v {
@@ -426,4 +427,27 @@ fn tf_name(given: Option<&str>, source: &TfSource) -> String {
             .unwrap_or_else(|| "unnamed".to_string()),
         _ => "unnamed".to_string(),
     }
+}
+
+/// The fix for a JSON error at a number that JSON or f64 cannot hold: a value beyond the
+/// f64 range (`1e999`, "number out of range") or a `NaN`/`Infinity` token (some writers
+/// emit them; "expected value"). Those messages named the place but not what to write.
+fn json_number_hint(text: &str, e: &serde_json::Error) -> &'static str {
+    if e.to_string().starts_with("number out of range") {
+        return "; that number is beyond the f64 range (±1.8e308): write a finite value \
+                (an extinction of 1e300 per world unit is opaque)";
+    }
+    let at = text
+        .lines()
+        .nth(e.line().saturating_sub(1))
+        .and_then(|l| l.get(e.column().saturating_sub(1)..))
+        .unwrap_or("");
+    let at = at.trim_start_matches('-');
+    if ["NaN", "nan", "Infinity", "inf"]
+        .iter()
+        .any(|t| at.starts_with(t))
+    {
+        return "; JSON has no NaN or Infinity: write a finite number";
+    }
+    ""
 }
