@@ -625,6 +625,20 @@ fn blank_tf_names_tiny_numbers_and_unused_options_are_handled() {
     )
     .unwrap();
     assert!(n.contains("--l-axis log"), "{n}");
+    // --blend-steps is the hw-* builds' alone: said for the others (it was taken silently).
+    let blend = |build| fits::TableSpec {
+        build,
+        blend_steps: 4,
+        ..fits::TableSpec::default()
+    };
+    let n = harness::options::unused_options_note(poly2, &blend(fits::Build::Direct)).unwrap();
+    assert!(
+        n.contains("--build direct does not use --blend-steps 4: only the hw-u8 and hw-u12"),
+        "{n}"
+    );
+    assert!(harness::options::unused_options_note(poly2, &blend(fits::Build::HwU12)).is_none());
+    let n = harness::options::unused_options_note(stein, &blend(fits::Build::Direct)).unwrap();
+    assert!(n.contains("stein does not use --blend-steps 4"), "{n}");
 }
 
 /// Defect 5: `compare` and `render --against` check that both images are of the same mesh,

@@ -67,6 +67,20 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
     if spec.l_max != d.l_max && !desc.uses_build() {
         unused.push(format!("--l-max {}", num(spec.l_max)));
     }
+    // Only the hw-* builds blend thin slabs; the others ignored --blend-steps silently.
+    let hw = matches!(spec.build, fits::Build::HwU8 | fits::Build::HwU12);
+    let blend_only = spec.blend_steps != d.blend_steps;
+    if blend_only && !desc.uses_build() {
+        unused.push(format!("--blend-steps {}", spec.blend_steps));
+    }
+    let blend_note = (blend_only && desc.uses_build() && !hw).then(|| {
+        format!(
+            "note: --build {} does not use --blend-steps {}: only the hw-u8 and hw-u12 builds \
+             compose each slice from blended thin slabs",
+            spec.build.name(),
+            spec.blend_steps
+        )
+    });
     if !preint3d {
         if spec.n_thickness != d.n_thickness {
             unused.push(format!("--l-slices {}", spec.n_thickness));
@@ -85,6 +99,10 @@ pub fn unused_options_note(desc: &fits::MethodDesc, spec: &TableSpec) -> Option<
                 stein_opts.join(", ")
             )
         });
+    let stein_only = match (stein_only, blend_note) {
+        (Some(a), Some(b)) => Some(format!("{a}\n{b}")),
+        (a, b) => a.or(b),
+    };
     if unused.is_empty() {
         return stein_only;
     }
