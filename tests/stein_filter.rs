@@ -171,6 +171,24 @@ fn the_option_reaches_stein_is_named_unused_elsewhere_and_refuses_unknown_values
     ] {
         assert_eq!(harness::render_cmd::gpu_filter_note(f, &m), None);
     }
+    // On the CPU it emulates only u8 poly*, preint3d and partial tables; for a linear
+    // stein (or f32 tables) it said nothing and drew the default's image.
+    let note = harness::render_cmd::cpu_hardware_filter_unused_note(
+        "stein",
+        &stein(64, SteinFilter::Linear),
+    )
+    .unwrap();
+    assert!(
+        note.contains("emulates the 8-bit hardware filtering of u8 poly*, preint3d and partial tables only; stein"),
+        "{note}"
+    );
+    assert_eq!(
+        harness::render_cmd::cpu_hardware_filter_unused_note(
+            "stein",
+            &stein(64, SteinFilter::Nearest)
+        ),
+        None
+    );
     let e = Cli::try_parse_from(["ptbench", "segments", "--stein-filter", "cubic"])
         .unwrap_err()
         .to_string();

@@ -260,6 +260,8 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             crate::outln!(
                 "--gpu-filter hardware on the CPU: the u8 lookup emulates lavapipe's 8-bit hardware filtering"
             );
+        } else if let Some(note) = cpu_hardware_filter_unused_note(desc.name, &m) {
+            crate::outln!("{note}");
         }
         m
     } else {
@@ -446,6 +448,21 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The note for `--gpu-filter hardware` on the CPU where it emulates nothing: it emulates the
+/// 8-bit sampler filtering of u8 `poly*`, `preint3d` and `partial` tables only, and for any
+/// other method or precision the image is the default's (it was taken silently). `None`
+/// for `stein` read at the nearest texel, which [`gpu_filter_note`] speaks of.
+pub fn cpu_hardware_filter_unused_note(name: &str, method: &Method) -> Option<String> {
+    if gpu_filter_note(GpuFilterArg::Hardware, method).is_some() {
+        return None;
+    }
+    Some(format!(
+        "note: --gpu-filter hardware on the CPU emulates the 8-bit hardware filtering of u8 \
+         poly*, preint3d and partial tables only; {name} here is filtered as by --gpu-filter \
+         shader (the default's image): give --precision u8, or --device gpu"
+    ))
 }
 
 /// What `--gpu-filter hardware` leaves as it is for `method`, if anything: `stein` read at
