@@ -615,3 +615,192 @@ fn provenance_names_the_commit_the_binary_was_built_from() {
         "{c} against HEAD {head}"
     );
 }
+
+/// The RGB8 pixels of a PNG that ptbench wrote, with its width.
+fn png_pixels(path: &std::path::Path) -> (usize, Vec<[u8; 3]>) {
+    let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    let px = buf[..info.buffer_size()]
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    (info.width as usize, px)
+}
+
+/// `render --png` and `reference --png` of one scene composite over the same background
+/// (white by default, as `run`'s PNGs and the sweeps' panels): `reference` drew over black
+/// and `render` over white, so the two PNGs looked unlike side by side. A corner pixel is
+/// off the mesh; the covered pixels agree to within the method's error.
+#[test]
+fn render_and_reference_pngs_share_their_background() {
+    let d = tmp("png_background");
+    let common = [
+        "--mesh",
+        "prototype:400",
+        "--tf",
+        "smooth",
+        "--size",
+        "40x30",
+    ];
+    let (r, rp, o, op) = (
+        d.join("ref.exr"),
+        d.join("ref.png"),
+        d.join("pt.exr"),
+        d.join("pt.png"),
+    );
+    let mut args = vec!["reference", "--no-cache", "--out", r.to_str().unwrap()];
+    args.extend(common);
+    args.extend(["--png", rp.to_str().unwrap()]);
+    run(&args).unwrap();
+    let mut args = vec!["render", "--out", o.to_str().unwrap()];
+    args.extend(common);
+    args.extend(["--png", op.to_str().unwrap()]);
+    run(&args).unwrap();
+    let ((w, ref_px), (_, pt_px)) = (png_pixels(&rp), png_pixels(&op));
+    assert_eq!(ref_px[0], [255, 255, 255], "reference's corner");
+    assert_eq!(pt_px[0], [255, 255, 255], "render's corner");
+    let centre = (30 / 2) * w + 40 / 2;
+    assert_ne!(
+        ref_px[centre],
+        [255, 255, 255],
+        "the mesh covers the centre"
+    );
+    let worst = ref_px
+        .iter()
+        .zip(&pt_px)
+        .flat_map(|(a, b)| (0..3).map(move |c| a[c].abs_diff(b[c])))
+        .max()
+        .unwrap();
+    // poly2 against the ray caster on the default tables: well under 1 % a channel
+    // (RMSE 5e-5, max 2e-3 at 160x120), so a PNG level or two where edges round apart.
+    assert!(
+        worst <= 3,
+        "render and reference PNGs differ by {worst} levels"
+    );
+    // An explicit --background is honoured by both.
+    let rp2 = d.join("ref_black.png");
+    let mut args = vec!["reference", "--no-cache", "--out", r.to_str().unwrap()];
+    args.extend(common);
+    args.extend(["--png", rp2.to_str().unwrap(), "--background", "0,0,0"]);
+    run(&args).unwrap();
+    assert_eq!(png_pixels(&rp2).1[0], [0, 0, 0]);
+}
+
+/// `run --quick` kept its own 2000 samples and 48x36 images over an explicit `--samples`
+/// or `--image-size`, silently; they are now kept (and `--image-size` with `--no-images`,
+/// where it has no image sweep to size, is refused: `docs/BAD_INPUT.md`).
+#[test]
+fn run_quick_keeps_explicit_samples_and_image_size() {
+    let d = tmp("run_quick_options");
+    run(&[
+        "run",
+        "--quick",
+        "--quiet",
+        "--tfs",
+        "smooth",
+        "--samples",
+        "100",
+        "--no-sizes",
+        "--image-size",
+        "40x30",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ])
+    .unwrap();
+    let rows = harness::sweep::read_csv(&d.join("segments/smooth/segments.csv")).unwrap();
+    assert!(!rows.is_empty());
+    for r in rows.iter().filter(|r| r.tau_bin == "all") {
+        assert_eq!(r.samples, 100, "{}", r.label);
+    }
+    let images = harness::sweep_run::read_rows(&d.join("sweeps/default.csv")).unwrap();
+    assert!(!images.is_empty());
+    for r in &images {
+        assert_eq!(r.size, "40x30", "{}", r.label);
+    }
+}
+
+/// An orthographic eye far away, but within `MAX_EYE_DISTANCE_RADII` of the mesh, gives the
+/// image of a near one (from 10¹⁶ radii both renderers gave an empty image; that is now
+/// refused: `docs/BAD_INPUT.md`).
+#[test]
+fn a_far_orthographic_eye_within_the_limit_sees_the_mesh() {
+    let d = tmp("far_eye");
+    let radius = 3f64.sqrt(); // prototype's bounds are [-1, 1]³
+    let render = |k: f64, name: &str| {
+        let (o, e) = (d.join(name), format!("{k},{k},{k}"));
+        run(&[
+            "render",
+            "--mesh",
+            "prototype:400",
+            "--size",
+            "40x30",
+            "--eye",
+            &e,
+            "--look",
+            "0,0,0",
+            "--ortho-height",
+            "4",
+            "--out",
+            o.to_str().unwrap(),
+        ])
+        .unwrap();
+        renderers::image::Image::read_exr(&o).unwrap()
+    };
+    let near = render(1e3, "near.exr");
+    let far_k = 0.5 * harness::camera_args::MAX_EYE_DISTANCE_RADII * radius / 3f64.sqrt();
+    let far = render(far_k, "far.exr");
+    let m = renderers::image::compare(&far, &near, ("far", "near"), None).unwrap();
+    assert!(m.covered_pixels > 100, "{} covered", m.covered_pixels);
+    // Measured 2.35e-6 RMSE for both eyes against the ray caster; between themselves the
+    // rounding of the eye's position moves edges by far less than a pixel.
+    assert!(
+        m.rmse < 1e-4,
+        "far eye RMSE {} against the near one",
+        m.rmse
+    );
+}
+
+/// `run --curate` copies what the claims report was computed from, so the curated folder
+/// gives the same verdicts again: it lacked `claims/measurements.csv` (listed under the
+/// report's Inputs, linked by no report), and `claims --results results/curated` turned
+/// claims 2, 5 and 8–10 into "not measured".
+#[test]
+fn curated_results_give_the_same_claims_again() {
+    let d = tmp("curate");
+    run(&[
+        "run",
+        "--quick",
+        "--quiet",
+        "--tfs",
+        "smooth",
+        "--no-sizes",
+        "--curate",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ])
+    .unwrap();
+    let again = d.join("again.md");
+    run(&[
+        "claims",
+        "--results",
+        d.join("curated").to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ])
+    .unwrap();
+    let verdicts = |p: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with("- **Verdict:"))
+            .map(String::from)
+            .collect()
+    };
+    let (first, second) = (verdicts(&d.join("curated/CLAIMS.md")), verdicts(&again));
+    assert_eq!(first.len(), 11);
+    assert_eq!(first, second);
+    assert!(d.join("curated/claims/measurements.csv").is_file());
+}

@@ -166,6 +166,87 @@ fn interrupted_sweep_resumes_only_the_missing_cases() {
     assert_eq!(a, b);
 }
 
+/// A sweep killed while it appended a row (or whose disk filled) leaves that row cut short,
+/// without its newline: the resume failed on it ("found record with 27 fields, but the
+/// previous record has 57 fields") instead of running that case again. It now drops the
+/// cut row and runs its case; `merge` of such a CSV names the cut row and the fix.
+#[test]
+fn sweep_killed_mid_row_resumes() {
+    let d = tmp("sweep-cut-row");
+    let full = sweep(&d, &[]).unwrap();
+    let path = d.join("tiny.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    // Cut the last row in its middle.
+    let last = text.trim_end_matches('\n').rfind('\n').unwrap() + 1;
+    let cut = &text[..last + (text.len() - last) / 2];
+    assert!(!cut.ends_with('\n'));
+    std::fs::write(&path, cut).unwrap();
+    let m = d.join("m.csv");
+    let e = run(&[
+        "merge",
+        path.to_str().unwrap(),
+        "--out",
+        m.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(
+        msg.contains("record 4") && msg.contains("ends in a row cut short"),
+        "{msg}"
+    );
+    let resumed = sweep(&d, &[]).unwrap();
+    assert_eq!(resumed.len(), 4);
+    let after = std::fs::read_to_string(&path).unwrap();
+    assert!(after.starts_with(&text[..last]), "finished rows are kept");
+    assert_eq!(after.matches("# resumed:").count(), 1);
+    let mut a: Vec<String> = resumed.iter().map(deterministic).collect();
+    let mut b: Vec<String> = full.iter().map(deterministic).collect();
+    a.sort();
+    b.sort();
+    assert_eq!(a, b);
+}
+
+/// A sweep's CSV with no column header: empty (the writer treats an empty file as new, but
+/// the resume refused it: "its columns are not those this ptbench writes (it has ``"), or
+/// its provenance lines alone, the last cut (rows were appended under them without a
+/// header). Both start afresh, with the rows of a new run; `merge` of an empty file says it
+/// is empty.
+#[test]
+fn sweep_into_a_headerless_csv_starts_afresh() {
+    let d = tmp("sweep-headerless");
+    let full = sweep(&d, &[]).unwrap();
+    let mut b: Vec<String> = full.iter().map(deterministic).collect();
+    b.sort();
+    let path = d.join("tiny.csv");
+    for start in [
+        "",
+        "# ptbench 0.1.0\n# command: ptbench sweep tiny.toml\n# comm",
+    ] {
+        std::fs::write(&path, start).unwrap();
+        let rows = sweep(&d, &[]).unwrap();
+        let mut a: Vec<String> = rows.iter().map(deterministic).collect();
+        a.sort();
+        assert_eq!(a, b, "from {start:?}");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with("# ptbench "), "{text}");
+        assert_eq!(text.lines().filter(|l| l.starts_with("key,")).count(), 1);
+        assert!(!text.contains("# resumed:"));
+    }
+    std::fs::write(&path, "").unwrap();
+    let m = d.join("m.csv");
+    let e = run(&[
+        "merge",
+        path.to_str().unwrap(),
+        "--out",
+        m.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(
+        format!("{e:#}").contains("tiny.csv: no column header and no rows"),
+        "{e:#}"
+    );
+}
+
 #[test]
 fn shards_merged_give_the_rows_of_one_run() {
     let d = tmp("sweep-shards");

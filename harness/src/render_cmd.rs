@@ -95,9 +95,11 @@ pub struct RenderArgs {
     /// Also write a PNG over the background.
     #[arg(long)]
     pub png: Option<PathBuf>,
-    /// Background of the PNG, `R,G,B` in [0, 1] (needs --png: without it, it was taken and
-    /// ignored, as --csv and --strict without --against were).
-    #[arg(long, allow_hyphen_values = true, default_value = "1,1,1", requires = "png", value_parser = crate::reference_cmd::parse_rgb)]
+    /// Background colour of the PNG, linear R,G,B in [0, 1] (needs --png: without it, it was
+    /// taken and ignored, as --csv and --strict without --against were). White by default,
+    /// as `reference --png` and the PNGs of `run` and `sweep`, so that PNGs of one scene
+    /// compare side by side.
+    #[arg(long, allow_hyphen_values = true, default_value = crate::reference_cmd::PNG_BACKGROUND, requires = "png", value_parser = crate::reference_cmd::parse_rgb, value_name = "R,G,B")]
     pub background: [f32; 3],
     /// Reference image to compare with (e.g. from `ptbench reference`).
     #[arg(long)]
@@ -258,6 +260,8 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             crate::outln!(
                 "--gpu-filter hardware on the CPU: the u8 lookup emulates lavapipe's 8-bit hardware filtering"
             );
+        } else if let Some(note) = cpu_hardware_filter_unused_note(desc.name, &m) {
+            crate::outln!("{note}");
         }
         m
     } else {
@@ -444,6 +448,21 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The note for `--gpu-filter hardware` on the CPU where it emulates nothing: it emulates the
+/// 8-bit sampler filtering of u8 `poly*`, `preint3d` and `partial` tables only, and for any
+/// other method or precision the image is the default's (it was taken silently). `None`
+/// for `stein` read at the nearest texel, which [`gpu_filter_note`] speaks of.
+pub fn cpu_hardware_filter_unused_note(name: &str, method: &Method) -> Option<String> {
+    if gpu_filter_note(GpuFilterArg::Hardware, method).is_some() {
+        return None;
+    }
+    Some(format!(
+        "note: --gpu-filter hardware on the CPU emulates the 8-bit hardware filtering of u8 \
+         poly*, preint3d and partial tables only; {name} here is filtered as by --gpu-filter \
+         shader (the default's image): give --precision u8, or --device gpu"
+    ))
 }
 
 /// What `--gpu-filter hardware` leaves as it is for `method`, if anything: `stein` read at
