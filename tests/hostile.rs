@@ -1019,3 +1019,49 @@ fn scalars_near_the_f32_limits_render_as_scaled_down_ones() {
     let e = compare(&imgs[0], &imgs[1], ("small", "huge"), None).unwrap();
     assert!(e.rmse <= RMSE_MAX, "huge against small scalars: {e:?}");
 }
+
+/// An extreme zoom puts the vertices millions of pixels off the image, beyond what the PT
+/// raster's integer edge functions hold (`MAX_COORD`, 10⁶ pixels): those triangles were
+/// dropped, an image of "off-screen" cells with no warning (RMSE 7e-2 at
+/// `--ortho-height 1e-5`, 0.65 from 1e-6, 0.28 at `--fov 1e-4`, against the ray caster,
+/// found by the QA pass of session 28). Such tetrahedra are drawn per pixel now, as the
+/// near-plane cells are, counted in the output (`drawn_far_per_pixel`).
+#[test]
+fn an_extreme_zoom_draws_the_far_cells_per_pixel() {
+    use renderers::image::{Image, compare};
+    // Measured: 7.4e-6 (orthographic, both heights) and 9.7e-5 (`--fov 1e-4`) RMSE against
+    // the ray caster, the default `poly2`; ten times that.
+    for (view, value, rmse_max) in [
+        ("--ortho-height", "1e-5", 7.4e-5),
+        ("--ortho-height", "1e-6", 7.4e-5),
+        ("--fov", "1e-4", 9.7e-4),
+    ] {
+        let d = tmp(&format!("zoom{value}"));
+        let (pt, rc) = (d.join("pt.exr"), d.join("ref.exr"));
+        let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+        let common = ["--mesh", "prototype:400", "--size", "40x30", view, value];
+        let mut a = vec!["render", "--out"];
+        let (ps, rs) = (s(&pt), s(&rc));
+        a.push(&ps);
+        a.extend(common);
+        run(&a).unwrap();
+        let mut a = vec!["reference", "--no-cache", "--out", &rs];
+        a.extend(common);
+        run(&a).unwrap();
+        let e = compare(
+            &Image::read_exr(&pt).unwrap(),
+            &Image::read_exr(&rc).unwrap(),
+            ("pt", "reference"),
+            None,
+        )
+        .unwrap();
+        assert!(e.rmse <= rmse_max, "{view} {value}: {e:?}");
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("pt.json")).unwrap()).unwrap();
+        let far = json["drawn_far_per_pixel"].as_u64();
+        assert!(
+            far.is_some_and(|n| n > 0),
+            "{view} {value}: far cells counted: {json}"
+        );
+    }
+}

@@ -137,12 +137,20 @@ pub struct RenderArgs {
 
 fn print_stats(st: &PtStats, order: &Order, wall: Duration) {
     crate::outln!(
-        "tets {}: drawn {} (class 1 {}, class 2 {}, cut by the near plane {}), skipped: {} invisible under the TF, {} off-screen or behind the eye, {} degenerate projections",
+        "tets {}: drawn {} (class 1 {}, class 2 {}, cut by the near plane {}{}), skipped: {} invisible under the TF, {} off-screen or behind the eye, {} degenerate projections",
         st.tets,
         st.drawn(),
         st.class1,
         st.class2,
         st.near_clipped,
+        if st.far_cells > 0 {
+            format!(
+                ", reaching beyond 1e6 pixels of the image and drawn per pixel {}",
+                st.far_cells
+            )
+        } else {
+            String::new()
+        },
         st.culled_invisible,
         st.culled_offscreen,
         st.degenerate
@@ -408,7 +416,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         "framebuffer": format!("{:?}", a.framebuffer), "front_to_back": a.front_to_back,
         "camera": cam.describe(), "device": dev.describe(),
         "l_max": spec.l_max, "table_build_s": build.as_secs_f64(), "table_bytes": method.memory_bytes(),
-        "tets": st.tets, "drawn_class1": st.class1, "drawn_class2": st.class2, "drawn_near_clipped": st.near_clipped,
+        "tets": st.tets, "drawn_class1": st.class1, "drawn_class2": st.class2, "drawn_near_clipped": st.near_clipped, "drawn_far_per_pixel": st.far_cells,
         "skipped_invisible": st.culled_invisible, "skipped_offscreen": st.culled_offscreen,
         "skipped_degenerate": st.degenerate, "triangles": st.triangles, "fragments": st.fragments,
         "skipped_occluded_fragments": st.occluded_fragments, "skipped_occluded_visits": st.occluded_visits,

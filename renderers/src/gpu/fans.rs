@@ -166,7 +166,7 @@ fn near_tet(
     perspective: bool,
     cells: &mut NearCells,
 ) -> Option<Result<[GpuVertex; 6], usize>> {
-    let bbox = match near_cell(mesh, cam, t, perspective) {
+    let bbox = match near_cell(mesh, cam, t, perspective, false) {
         Near::Front => return None,
         Near::Behind => return Some(Err(1)),
         Near::Cut(_, bbox) => bbox,

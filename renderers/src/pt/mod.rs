@@ -137,6 +137,10 @@ pub struct PtStats {
     /// Tetrahedra cut by the near plane (the eye plane, where the reference's rays start),
     /// drawn by intersecting each pixel's ray with them ([`near`]).
     pub near_clipped: usize,
+    /// Tetrahedra in front of the near plane with a vertex beyond [`MAX_COORD`] pixels of
+    /// the image (extreme zoom, or vertices just in front of the eye), whose triangles the
+    /// integer raster cannot hold: drawn per pixel as the near-plane cells are.
+    pub far_cells: usize,
     /// Fan triangles rasterised (the near-plane cells not among them).
     pub triangles: usize,
     /// Fragments shaded.
@@ -160,9 +164,9 @@ pub struct PtStats {
 }
 
 impl PtStats {
-    /// Tetrahedra drawn: classes 1 and 2 and the near-plane cells.
+    /// Tetrahedra drawn: classes 1 and 2, the near-plane cells and the far ones.
     pub fn drawn(&self) -> usize {
-        self.class1 + self.class2 + self.near_clipped
+        self.class1 + self.class2 + self.near_clipped + self.far_cells
     }
 }
 
@@ -386,9 +390,16 @@ fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
     })
 }
 
-/// Coordinates beyond this many pixels off-image are not snapped (their triangles are
-/// culled as off-screen), which keeps the integer edge functions far from overflow.
+/// Coordinates beyond this many pixels off-image are not snapped, which keeps the integer
+/// edge functions far from overflow: a tetrahedron with such a vertex is drawn per pixel
+/// instead ([`PtStats::far_cells`]; a fan triangle through one is dropped).
 const MAX_COORD: f64 = 1e6;
+
+/// Whether a projected position is within [`MAX_COORD`] (false for NaN).
+#[inline(always)]
+fn beside_image(x: f64, y: f64) -> bool {
+    x.abs() < MAX_COORD && y.abs() < MAX_COORD
+}
 
 /// The snapped vertices (positive orientation) and pixel bounding box of a fan triangle, or
 /// `None` where it draws nothing: a coordinate beyond [`MAX_COORD`], zero snapped area, or
@@ -1098,7 +1109,7 @@ fn box_opaque(opaque: &[u64; TILE], c0: usize, c1: usize, r0: usize, r1: usize) 
 /// Per-code counts of one chunk's tetrahedra (the codes of [`project_tet`]).
 #[derive(Default)]
 struct Counts {
-    code: [usize; 6],
+    code: [usize; 7],
     paths: [usize; 4],
 }
 
@@ -1108,7 +1119,7 @@ impl Counts {
         if c >= 2 {
             self.paths[(c >> 4) as usize & 3] += 1;
         }
-        self.code[((c & 15) as usize).min(5)] += 1;
+        self.code[((c & 15) as usize).min(6)] += 1;
     }
 
     fn add_to(&self, stats: &mut PtStats) {
@@ -1118,6 +1129,7 @@ impl Counts {
         stats.class2 += self.code[3];
         stats.degenerate += self.code[4];
         stats.near_clipped += self.code[5];
+        stats.far_cells += self.code[6];
         for k in 0..4 {
             stats.paths[k] += self.paths[k];
         }
@@ -1449,7 +1461,13 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
         } else {
             _mm256_cmp_pd::<_CMP_GE_OQ>(dv, zero)
         };
-        if _mm256_movemask_pd(front) != 15 {
+        // A vertex beyond `MAX_COORD` (or not a number): per pixel, as `project_tet` draws
+        // it.
+        let beside = _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(xv, abs_mask), lim),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(yv, abs_mask), lim),
+        );
+        if _mm256_movemask_pd(_mm256_and_pd(front, beside)) != 15 {
             counts.add(project_tet_near(fr, t, out));
             continue;
         }
@@ -1760,10 +1778,12 @@ fn project_tet(
         Some(v) => v.2 >= 0.0,
         None => false,
     });
-    match if front {
+    // In front but reaching beyond `MAX_COORD` (or not a number): drawn per pixel too.
+    let far = front && pj.iter().flatten().any(|v| !beside_image(v.0, v.1));
+    match if front && !far {
         Near::Front
     } else {
-        near_cell(mesh, cam, t, perspective)
+        near_cell(mesh, cam, t, perspective, far)
     } {
         Near::Front => {}
         Near::Behind => return 1,
@@ -1785,7 +1805,7 @@ fn project_tet(
                 near: out.near.len() as u32,
             });
             out.near.push(cell);
-            return 5 | (((tag & 3) as u8) << 4);
+            return if far { 6 } else { 5 } | (((tag & 3) as u8) << 4);
         }
     }
     let (s, sp) = match cull_pre(tf, pre, vr, perspective, w, h) {
@@ -3503,7 +3523,7 @@ mod unit {
         let (mut class1, mut empty) = (0, vec![]);
         let mut want_codes = [0usize; 6];
         for &t in &order.tets {
-            let near = super::near_cell(mesh, cam, t as usize, perspective);
+            let near = super::near_cell(mesh, cam, t as usize, perspective, false);
             if !matches!(near, super::Near::Front) {
                 continue;
             }

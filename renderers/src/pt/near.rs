@@ -44,7 +44,7 @@ pub(crate) enum Near {
 const BOX_DEPTH_REL: f64 = 1e-12;
 
 /// Classifies tetrahedron `t` against the near plane of `cam`.
-pub(crate) fn near_cell(mesh: &Mesh, cam: &Camera, t: usize, perspective: bool) -> Near {
+pub(crate) fn near_cell(mesh: &Mesh, cam: &Camera, t: usize, perspective: bool, far: bool) -> Near {
     let pos = mesh.positions();
     let tet = mesh.tets()[t];
     let p = tet.map(|v| DVec3::from(pos[v as usize]));
@@ -56,7 +56,7 @@ pub(crate) fn near_cell(mesh: &Mesh, cam: &Camera, t: usize, perspective: bool) 
         });
     // Perspective: a vertex at depth 0 has no projection either.
     let front = if perspective { dmin > 0.0 } else { dmin >= 0.0 };
-    if front {
+    if front && !far {
         return Near::Front;
     }
     if dmax <= 0.0 {
