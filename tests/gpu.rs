@@ -1682,3 +1682,64 @@ fn gpu_draws_awkward_cells_as_the_cpu() {
     }
     assert!(fails.is_empty(), "{fails:#?}");
 }
+
+/// An extreme zoom, where the vertices project millions of pixels off the image (beyond
+/// the raster's `MAX_COORD`): both renderers draw those tetrahedra per pixel as
+/// near-plane cells (`PtStats::far_cells`), where they dropped their triangles (GPU
+/// against the reference: RMSE 6.9e-2 at the CLI's `--ortho-height 1e-5` on
+/// `prototype:400`). Both fan paths, against the ray caster and the CPU's counts.
+#[test]
+fn gpu_draws_far_cells_per_pixel_as_the_cpu() {
+    let Some(mut gpu) = gpu_or_skip("gpu_draws_far_cells_per_pixel_as_the_cpu") else {
+        return;
+    };
+    // Measured GPU against the reference, `analytic` on `smooth`, both fan paths: 9.5e-8
+    // (orthographic), 7.9e-5 (perspective, 1e-4°) RMSE; ten times that.
+    const FAR_GPU_REFERENCE_RMSE: [f64; 2] = [9.5e-7, 7.9e-4];
+    let src = MeshSource::parse("prototype:400", None, None).unwrap();
+    let mesh = load(&src, None, renderers::generate::DEFAULT_SEED).unwrap();
+    let tf = fits::tf::builtin("smooth").unwrap();
+    let m = Method::build("analytic", &tf, &TableSpec::default()).unwrap();
+    let b = mesh.bounds();
+    let (lo, hi) = (glam::DVec3::from(b.min), glam::DVec3::from(b.max));
+    let centre = 0.5 * (lo + hi);
+    let eye = centre + glam::DVec3::new(2.0, 1.0, 1.5) * (hi - lo);
+    let mut fails = Vec::new();
+    for (k, projection) in [
+        Projection::Orthographic {
+            height: 1e-6 * (hi - lo).length(),
+        },
+        Projection::Perspective { fov_deg: 1e-4 },
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let cam = Camera::look_at(eye, centre, glam::DVec3::Z, projection, 40, 30).unwrap();
+        let reference = renderers::raycast::render(&mesh, &cam, &m).image;
+        let order = mpvo_order(&mesh, &cam);
+        let opts = PtOptions::default();
+        let (_, cs) = render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &opts);
+        for fans in [FanPath::Compute, FanPath::Cpu] {
+            gpu.set_fan_path(fans);
+            let (img, gs) = gpu
+                .render(&mesh, &tf, &cam, &order, &Shading::Segment(&m), &opts)
+                .unwrap();
+            let r = compare(&img, &reference, ("gpu", "reference"), None).unwrap();
+            let label = format!("{projection:?}, {fans:?} fans");
+            eprintln!(
+                "{label}: GPU vs reference RMSE {:.3e}; far cells {} / {}",
+                r.rmse, gs.pt.far_cells, cs.far_cells
+            );
+            if cs.far_cells == 0 || gs.pt.far_cells != cs.far_cells {
+                fails.push(format!(
+                    "{label}: far cells {} / {}",
+                    gs.pt.far_cells, cs.far_cells
+                ));
+            }
+            if r.rmse.is_nan() || r.rmse > FAR_GPU_REFERENCE_RMSE[k] {
+                fails.push(format!("{label}: GPU vs reference {r:?}"));
+            }
+        }
+    }
+    assert!(fails.is_empty(), "{}", fails.join("\n"));
+}

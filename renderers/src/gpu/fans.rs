@@ -87,19 +87,19 @@ pub fn write_fans(
 ) {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let perspective = matches!(cam.projection, Projection::Perspective { .. });
-    type Part = ([usize; 6], Vec<GpuVertex>, NearCells, usize);
+    type Part = ([usize; 7], Vec<GpuVertex>, NearCells, usize);
     let parts: Vec<Part> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
-            let mut counts = [0usize; 6];
+            let mut counts = [0usize; 7];
             let mut verts = Vec::with_capacity(chunk.len() * 9);
             let mut cells = NearCells::default();
             let mut tris = 0;
             for &t in chunk {
                 let code = match near_tet(mesh, tf, cam, t as usize, perspective, &mut cells) {
-                    Some(Ok(quad)) => {
+                    Some(Ok((quad, far))) => {
                         verts.extend_from_slice(&quad);
-                        5
+                        if far { 6 } else { 5 }
                     }
                     Some(Err(code)) => code,
                     None => match cull_and_classify(mesh, tf, cam, t as usize, perspective, w, h) {
@@ -138,6 +138,7 @@ pub fn write_fans(
         stats.class2 += c[3];
         stats.degenerate += c[4];
         stats.near_clipped += c[5];
+        stats.far_cells += c[6];
         stats.triangles += tris;
         // The chunk's cells after those of the chunks before it.
         let (first_cell, first_point) = (near.tets.len() as u32, near.points.len() as u32);
@@ -165,8 +166,18 @@ fn near_tet(
     t: usize,
     perspective: bool,
     cells: &mut NearCells,
-) -> Option<Result<[GpuVertex; 6], usize>> {
-    let bbox = match near_cell(mesh, cam, t, perspective, false) {
+) -> Option<Result<([GpuVertex; 6], bool), usize>> {
+    // In front with a vertex beyond `MAX_COORD`: per pixel too, as the CPU renderer draws it
+    // (`PtStats::far_cells`).
+    let pos = mesh.positions();
+    let far = mesh.tets()[t].iter().all(|&v| {
+        cam.project(glam::DVec3::from(pos[v as usize]))
+            .is_some_and(|(_, _, d)| if perspective { d > 0.0 } else { d >= 0.0 })
+    }) && mesh.tets()[t].iter().any(|&v| {
+        cam.project(glam::DVec3::from(pos[v as usize]))
+            .is_some_and(|(x, y, _)| !crate::pt::beside_image(x, y))
+    });
+    let bbox = match near_cell(mesh, cam, t, perspective, far) {
         Near::Front => return None,
         Near::Behind => return Some(Err(1)),
         Near::Cut(_, bbox) => bbox,
@@ -185,7 +196,6 @@ fn near_tet(
         return Some(Err(1));
     };
     let first = cells.points.len() as u32;
-    let pos = mesh.positions();
     for &v in &tet {
         let p = pos[v as usize];
         cells.points.push([
@@ -196,10 +206,13 @@ fn near_tet(
         ]);
     }
     cells.tets.push([first, first + 1, first + 2, first + 3]);
-    Some(Ok(box_quad(
-        [x0 as f32, y0 as f32, x1 as f32 + 1.0, y1 as f32 + 1.0],
-        (cam.width as f32, cam.height as f32),
-        cells.tets.len() as u32 - 1,
+    Some(Ok((
+        box_quad(
+            [x0 as f32, y0 as f32, x1 as f32 + 1.0, y1 as f32 + 1.0],
+            (cam.width as f32, cam.height as f32),
+            cells.tets.len() as u32 - 1,
+        ),
+        far,
     )))
 }
 

@@ -724,6 +724,7 @@ impl GpuRenderer {
             pt.degenerate = c[4] as usize;
             pt.triangles = c[5] as usize;
             pt.near_clipped = c[6] as usize;
+            pt.far_cells = c[7] as usize;
             pt.project = gpu_ns.map_or(Duration::ZERO, |(_, p)| Duration::from_nanos(p));
             FanPath::Compute
         } else {
@@ -1005,7 +1006,7 @@ impl GpuRenderer {
             (Some(_), Some(p)) => {
                 let c = read_buffer(d, &p.counts_read)?;
                 let c: &[u32] = bytemuck::cast_slice(&c);
-                Some([c[0], c[1], c[2], c[3], c[4], c[5], c[6]])
+                Some([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]])
             }
             _ => None,
         };
@@ -1054,7 +1055,7 @@ impl GpuRenderer {
 
 /// What [`GpuRenderer::draw`] reads back: the image, the fragment count, the draw and
 /// projection pass times in ns (with timestamps), the projection's counts.
-type Draw = (Image, u64, Option<(u64, u64)>, Option<[u32; 7]>);
+type Draw = (Image, u64, Option<(u64, u64)>, Option<[u32; 8]>);
 
 /// Where a frame's fans come from.
 #[derive(Clone, Copy)]

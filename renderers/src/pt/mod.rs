@@ -139,7 +139,8 @@ pub struct PtStats {
     pub near_clipped: usize,
     /// Tetrahedra in front of the near plane with a vertex beyond [`MAX_COORD`] pixels of
     /// the image (extreme zoom, or vertices just in front of the eye), whose triangles the
-    /// integer raster cannot hold: drawn per pixel as the near-plane cells are.
+    /// integer raster cannot hold: drawn per pixel as the near-plane cells are (by the GPU
+    /// renderer too).
     pub far_cells: usize,
     /// Fan triangles rasterised (the near-plane cells not among them).
     pub triangles: usize,
@@ -397,7 +398,7 @@ const MAX_COORD: f64 = 1e6;
 
 /// Whether a projected position is within [`MAX_COORD`] (false for NaN).
 #[inline(always)]
-fn beside_image(x: f64, y: f64) -> bool {
+pub(crate) fn beside_image(x: f64, y: f64) -> bool {
     x.abs() < MAX_COORD && y.abs() < MAX_COORD
 }
 

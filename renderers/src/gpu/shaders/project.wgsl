@@ -373,6 +373,34 @@ fn cs_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         return;
     }
+    // A vertex beyond MAX_COORD (extreme zooms, vertices just in front of the eye): the
+    // fan's triangles would be dropped, so per pixel as a near-plane cell, as the CPU
+    // renderer draws it (PtStats::far_cells: counts[7]).
+    var far = false;
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        let x = project_point(p[i]);
+        far = far || !(max(abs(x.x), abs(x.y)) < MAX_COORD);
+    }
+    if far {
+        let b = near_box(p, zn);
+        if !(b.x <= b.z && b.y <= b.w) {
+            atomicAdd(&counts[1], 1u);
+            for (var j = 0u; j < 4u; j = j + 1u) {
+                clear_tri(k * 12u + j * 3u);
+            }
+            return;
+        }
+        let m = NEAR_BOX_MARGIN;
+        let q = vec4<f32>(
+            max(b.x - m, 0.0),
+            max(b.y - m, 0.0),
+            min(b.z + 1.0 + m, P.width),
+            min(b.w + 1.0 + m, P.height)
+        );
+        box_quad(k, q, order[k]);
+        atomicAdd(&counts[7], 1u);
+        return;
+    }
     // Project: continuous pixel position and view depth.
     var q: array<vec2<f32>, 4>;
     var z: array<f32, 4>;
