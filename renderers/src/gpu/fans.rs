@@ -170,13 +170,14 @@ fn near_tet(
     // In front with a vertex beyond `MAX_COORD`: per pixel too, as the CPU renderer draws it
     // (`PtStats::far_cells`).
     let pos = mesh.positions();
-    let far = mesh.tets()[t].iter().all(|&v| {
-        cam.project(glam::DVec3::from(pos[v as usize]))
-            .is_some_and(|(_, _, d)| if perspective { d > 0.0 } else { d >= 0.0 })
-    }) && mesh.tets()[t].iter().any(|&v| {
-        cam.project(glam::DVec3::from(pos[v as usize]))
-            .is_some_and(|(x, y, _)| !crate::pt::beside_image(x, y))
-    });
+    let pj = mesh.tets()[t].map(|v| cam.project(glam::DVec3::from(pos[v as usize])));
+    let far = pj
+        .iter()
+        .all(|q| q.is_some_and(|(_, _, d)| if perspective { d > 0.0 } else { d >= 0.0 }))
+        && pj
+            .iter()
+            .flatten()
+            .any(|&(x, y, _)| !crate::pt::beside_image(x, y));
     let bbox = match near_cell(mesh, cam, t, perspective, far) {
         Near::Front => return None,
         Near::Behind => return Some(Err(1)),

@@ -266,6 +266,35 @@ fn near_box(p: array<vec3<f32>, 4>, z: array<f32, 4>) -> vec4<f32> {
     return vec4<f32>(lo, hi);
 }
 
+// Culls invocation k's tetrahedron: its four triangle slots cleared, counted as `code`
+// (0 invisible under the TF, 1 off-screen or behind the eye).
+fn cull(k: u32, code: u32) {
+    atomicAdd(&counts[code], 1u);
+    for (var j = 0u; j < 4u; j = j + 1u) {
+        clear_tri(k * 12u + j * 3u);
+    }
+}
+
+// Draws invocation k's tetrahedron per pixel: the quad over near_box(p, z) widened by
+// NEAR_BOX_MARGIN, counted as `code` (6 cut by the near plane, 7 beyond MAX_COORD); culled
+// as off-screen where the box misses the image (NaN-safe: a NaN box draws nothing).
+fn near_quad(k: u32, p: array<vec3<f32>, 4>, z: array<f32, 4>, code: u32) {
+    let b = near_box(p, z);
+    if !(b.x <= b.z && b.y <= b.w) {
+        cull(k, 1u);
+        return;
+    }
+    let m = NEAR_BOX_MARGIN;
+    let q = vec4<f32>(
+        max(b.x - m, 0.0),
+        max(b.y - m, 0.0),
+        min(b.z + 1.0 + m, P.width),
+        min(b.w + 1.0 + m, P.height)
+    );
+    box_quad(k, q, order[k]);
+    atomicAdd(&counts[code], 1u);
+}
+
 // Writes triangle slot `slot` of invocation `k` (degenerate where the CPU's snap_tri would
 // refuse it for its coordinates; zero-area triangles draw nothing by themselves).
 fn tri(k: u32, slot: u32, a: FanV, b: FanV, c: FanV) -> u32 {
@@ -333,72 +362,18 @@ fn cs_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let det = dot(e1, cross(e2, e3));
         // Wholly behind, or of zero volume (nothing a ray could cross): as off-screen.
         if dmax <= 0.0 || det == 0.0 {
-            atomicAdd(&counts[1], 1u);
-            for (var j = 0u; j < 4u; j = j + 1u) {
-                clear_tri(k * 12u + j * 3u);
-            }
+            cull(k, 1u);
             return;
         }
         if invisible(lo, hi) {
-            atomicAdd(&counts[0], 1u);
-            for (var j = 0u; j < 4u; j = j + 1u) {
-                clear_tri(k * 12u + j * 3u);
-            }
+            cull(k, 0u);
             return;
         }
-        let b = near_box(p, zn);
-        // NaN-safe: a NaN box draws nothing.
-        if !(b.x <= b.z && b.y <= b.w) {
-            atomicAdd(&counts[1], 1u);
-            for (var j = 0u; j < 4u; j = j + 1u) {
-                clear_tri(k * 12u + j * 3u);
-            }
-            return;
-        }
-        let m = NEAR_BOX_MARGIN;
-        let q = vec4<f32>(
-            max(b.x - m, 0.0),
-            max(b.y - m, 0.0),
-            min(b.z + 1.0 + m, P.width),
-            min(b.w + 1.0 + m, P.height)
-        );
-        box_quad(k, q, order[k]);
-        atomicAdd(&counts[6], 1u);
+        near_quad(k, p, zn, 6u);
         return;
     }
     if invisible(lo, hi) {
-        atomicAdd(&counts[0], 1u);
-        for (var j = 0u; j < 4u; j = j + 1u) {
-            clear_tri(k * 12u + j * 3u);
-        }
-        return;
-    }
-    // A vertex beyond MAX_COORD (extreme zooms, vertices just in front of the eye): the
-    // fan's triangles would be dropped, so per pixel as a near-plane cell, as the CPU
-    // renderer draws it (PtStats::far_cells: counts[7]).
-    var far = false;
-    for (var i = 0u; i < 4u; i = i + 1u) {
-        let x = project_point(p[i]);
-        far = far || !(max(abs(x.x), abs(x.y)) < MAX_COORD);
-    }
-    if far {
-        let b = near_box(p, zn);
-        if !(b.x <= b.z && b.y <= b.w) {
-            atomicAdd(&counts[1], 1u);
-            for (var j = 0u; j < 4u; j = j + 1u) {
-                clear_tri(k * 12u + j * 3u);
-            }
-            return;
-        }
-        let m = NEAR_BOX_MARGIN;
-        let q = vec4<f32>(
-            max(b.x - m, 0.0),
-            max(b.y - m, 0.0),
-            min(b.z + 1.0 + m, P.width),
-            min(b.w + 1.0 + m, P.height)
-        );
-        box_quad(k, q, order[k]);
-        atomicAdd(&counts[7], 1u);
+        cull(k, 0u);
         return;
     }
     // Project: continuous pixel position and view depth.
@@ -423,15 +398,23 @@ fn cs_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         q[i] = vec2<f32>((u + 0.5) * P.width, (0.5 - v) * P.height);
         z[i] = depth;
     }
+    // A vertex beyond MAX_COORD (extreme zooms, vertices just in front of the eye; NaN
+    // too): the fan's triangles would be dropped, so per pixel as a near-plane cell, as
+    // the CPU renderer draws it (PtStats::far_cells: counts[7]).
+    var far = false;
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        far = far || !(max(abs(q[i].x), abs(q[i].y)) < MAX_COORD);
+    }
+    if far {
+        near_quad(k, p, zn, 7u);
+        return;
+    }
     let bx0 = min(min(q[0].x, q[1].x), min(q[2].x, q[3].x));
     let bx1 = max(max(q[0].x, q[1].x), max(q[2].x, q[3].x));
     let by0 = min(min(q[0].y, q[1].y), min(q[2].y, q[3].y));
     let by1 = max(max(q[0].y, q[1].y), max(q[2].y, q[3].y));
     if behind || bx1 < 0.0 || by1 < 0.0 || bx0 > P.width || by0 > P.height {
-        atomicAdd(&counts[1], 1u);
-        for (var j = 0u; j < 4u; j = j + 1u) {
-            clear_tri(k * 12u + j * 3u);
-        }
+        cull(k, 1u);
         return;
     }
     var sil: array<FanV, 4>;
