@@ -95,6 +95,13 @@ fn deterministic(r: &SweepRow) -> String {
     )
 }
 
+/// The rows' [`deterministic`] fields, sorted (the same rows in any order compare equal).
+fn sorted(rows: &[SweepRow]) -> Vec<String> {
+    let mut v: Vec<String> = rows.iter().map(deterministic).collect();
+    v.sort();
+    v
+}
+
 #[test]
 fn tiny_sweep_writes_one_row_per_case_and_resumes() {
     let d = tmp("sweep-tiny");
@@ -159,11 +166,7 @@ fn interrupted_sweep_resumes_only_the_missing_cases() {
         "finished rows are kept as they were"
     );
     assert!(after.contains("# resumed:"));
-    let mut a: Vec<String> = resumed.iter().map(deterministic).collect();
-    let mut b: Vec<String> = full.iter().map(deterministic).collect();
-    a.sort();
-    b.sort();
-    assert_eq!(a, b);
+    assert_eq!(sorted(&resumed), sorted(&full));
 }
 
 /// A sweep killed while it appended a row (or whose disk filled) leaves that row cut short,
@@ -199,11 +202,7 @@ fn sweep_killed_mid_row_resumes() {
     let after = std::fs::read_to_string(&path).unwrap();
     assert!(after.starts_with(&text[..last]), "finished rows are kept");
     assert_eq!(after.matches("# resumed:").count(), 1);
-    let mut a: Vec<String> = resumed.iter().map(deterministic).collect();
-    let mut b: Vec<String> = full.iter().map(deterministic).collect();
-    a.sort();
-    b.sort();
-    assert_eq!(a, b);
+    assert_eq!(sorted(&resumed), sorted(&full));
 }
 
 /// A sweep's CSV with no column header: empty (the writer treats an empty file as new, but
@@ -215,8 +214,7 @@ fn sweep_killed_mid_row_resumes() {
 fn sweep_into_a_headerless_csv_starts_afresh() {
     let d = tmp("sweep-headerless");
     let full = sweep(&d, &[]).unwrap();
-    let mut b: Vec<String> = full.iter().map(deterministic).collect();
-    b.sort();
+    let b = sorted(&full);
     let path = d.join("tiny.csv");
     for start in [
         "",
@@ -224,9 +222,7 @@ fn sweep_into_a_headerless_csv_starts_afresh() {
     ] {
         std::fs::write(&path, start).unwrap();
         let rows = sweep(&d, &[]).unwrap();
-        let mut a: Vec<String> = rows.iter().map(deterministic).collect();
-        a.sort();
-        assert_eq!(a, b, "from {start:?}");
+        assert_eq!(sorted(&rows), b, "from {start:?}");
         let text = std::fs::read_to_string(&path).unwrap();
         assert!(text.starts_with("# ptbench "), "{text}");
         assert_eq!(text.lines().filter(|l| l.starts_with("key,")).count(), 1);
