@@ -1640,6 +1640,13 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
         // 2 is (c, a) there, and lane 3 (a, a) is past `n`.
         debug_assert!(n == 4 || core.ring[3] == core.ring[0]);
         let (draw, neg) = fan_tests(core.ring, ok, xi, yi, txi, tyi, n);
+        // The thick vertex's position `t` within `[½, w − ½] × [½, h − ½]` (false for NaN):
+        // then every fan triangle's outward box meets the image (`outward_box_meets`: its
+        // box holds `floor(t − ½)` and `ceil(t − ½)`, both in `[0, w − 1]`), so an empty one
+        // is counted without the call (0.63 a tet on the real blunt fin, ~60 instructions
+        // a tet).
+        let thick_inside =
+            (0.5..=wf - 0.5).contains(&thick.x) && (0.5..=hf - 0.5).contains(&thick.y);
         // A counted loop (its branches predicted, so a triangle's loads need not wait on
         // the masks, as they did with the index from a `tzcnt` of the mask).
         for k in 0..n {
@@ -1661,8 +1668,12 @@ fn project_chunk_avx2(fr: &Frame, chunk: &[u32], out: &mut Chunk, counts: &mut C
             // Covers no pixel centre: counted where `snap_verts` accepts it, not drawn.
             let empty = _mm_cmpgt_epi32(bb, _mm_shuffle_epi32::<0b01_00_11_10>(bb));
             if _mm_movemask_ps(_mm_castsi128_ps(empty)) & 3 != 0 {
-                let (px, py) = ([thick.x, pa[0], pb[0]], [thick.y, pa[1], pb[1]]);
-                out.empty += outward_box_meets(px, py, w, h) as usize;
+                out.empty += if thick_inside {
+                    1
+                } else {
+                    let (px, py) = ([thick.x, pa[0], pb[0]], [thick.y, pa[1], pb[1]]);
+                    outward_box_meets(px, py, w, h) as usize
+                };
                 continue;
             }
             let (plane, lo4, hi4, fits) = planes_avx2(
@@ -2051,10 +2062,17 @@ const FLUSH_FRAGMENTS: usize = 2048;
 /// pixel indices, and pixels per block of [`RasterAvx2::cover`].
 const LANES: usize = 8;
 
+/// Pixel indices per step of a span's index fill ([`raster_tile_body`]): one 256-bit
+/// store, which covers most spans in one step (they average 4 to 8 pixels; at [`LANES`]
+/// a step, 1.5 steps a span, each with its bounds check).
+const IDX_STEP: usize = 16;
+
 /// Capacity of the fragment buffers: a flush is due at [`FLUSH_FRAGMENTS`], one primitive
-/// adds at most a tile's pixels, and a span's pixel indices and [`tri_segments`] write
-/// up to [`LANES`] entries past a triangle's last (overwritten later, never shaded).
-const FRAG_CAP: usize = FLUSH_FRAGMENTS + TILE * TILE + LANES;
+/// adds at most a tile's pixels, and a span's pixel indices write up to [`IDX_STEP`]
+/// entries past a triangle's last, [`tri_segments`] up to [`LANES`] (overwritten later,
+/// never shaded).
+const FRAG_CAP: usize = FLUSH_FRAGMENTS + TILE * TILE + IDX_STEP;
+const _: () = assert!(IDX_STEP >= LANES);
 
 /// A run of fragments at consecutive pixels of one tile row: `len` pixels from tile pixel
 /// `base` (one triangle's covered span of a row, or one pixel of a near-plane cell).
@@ -2422,23 +2440,26 @@ fn raster_tile_avx2<S: Shader, const SCREEN: bool, const F2B: bool>(
 }
 
 /// `v.max(lo).min(hi)` for `lo < 0 < hi` or any `lo ≤ hi` apart from signed zeros
-/// (NaN gives `lo`), as compare and select, which vectorises (`f32::max` does not here).
+/// (NaN gives `lo`), as compare and select, which vectorises (`f32::max` does not here):
+/// exactly x86's `maxps(v, lo)` then `minps(hi, v)` (the first operand where the compare
+/// holds, else the second, NaN included), one instruction each in the AVX2 path.
 #[inline(always)]
 fn clamp_attr(v: f32, lo: f32, hi: f32) -> f32 {
-    let v = if v >= lo { v } else { lo };
-    if v > hi { hi } else { v }
+    let v = if v > lo { v } else { lo };
+    if hi < v { hi } else { v }
 }
 
 /// The segments of the fragments at tile pixels `idx` (all but the last [`LANES`] entries,
-/// which are slack), [`LANES`] at a time by [`block_segments`]: compiled apart for AVX2 where
-/// the CPU has it (inlined into the large raster loop, the compiler vectorised it only
-/// 2 lanes wide).
+/// which are slack), [`LANES`] at a time by [`block_segments`]: compiled apart for AVX2 and
+/// FMA where the CPU has them (inlined into the large raster loop, the compiler vectorised
+/// it only 2 lanes wide), with fused multiply-adds there; without them unfused (a software
+/// `fma` a fragment would cost more than the raster).
 #[inline(always)]
 fn tri_segments(tp: &TilePlanes, lo: &[f32; 4], hi: &[f32; 4], idx: &[u16], out: &mut [Segment]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
+        if fits::simd::avx2_fma() {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
             #[allow(unsafe_code)]
             unsafe {
                 tri_segments_avx2(tp, lo, hi, idx, out)
@@ -2446,14 +2467,14 @@ fn tri_segments(tp: &TilePlanes, lo: &[f32; 4], hi: &[f32; 4], idx: &[u16], out:
             return;
         }
     }
-    tri_segments_portable(tp, lo, hi, idx, out)
+    tri_segments_portable::<false>(tp, lo, hi, idx, out)
 }
 
-/// [`tri_segments_portable`] in AVX2 intrinsics, [`LANES`] fragments a step (f64 planes
-/// 4 lanes at a time, the f32 clamps and the transpose 8): the same operations in the
-/// same order per lane (no fused multiply-add), so the same bits.
+/// [`tri_segments_portable`]`::<true>` (fused) in AVX2 intrinsics, [`LANES`] fragments a
+/// step: the same operations in the same order per lane, so the same bits (unit test
+/// `tile_planes_error_is_f32_rounding`).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 #[inline(never)]
 fn tri_segments_avx2(
     tp: &TilePlanes,
@@ -2475,7 +2496,7 @@ fn tri_segments_avx2(
 ///
 /// # Safety
 ///
-/// Only where the CPU has AVX2.
+/// Only where the CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 #[allow(unsafe_code)]
@@ -2487,8 +2508,8 @@ unsafe fn tri_segments_lanes(
     out: &mut [Segment],
 ) {
     use std::arch::x86_64::*;
-    // SAFETY: the CPU has AVX2 (the precondition); the comments at the loads and stores
-    // below say why they are in bounds.
+    // SAFETY: the CPU has AVX2 and FMA (the precondition); the comments at the loads and
+    // stores below say why they are in bounds.
     #[allow(unsafe_code)]
     unsafe {
         let n = idx.len().min(out.len()) - LANES;
@@ -2532,17 +2553,16 @@ unsafe fn tri_segments_lanes(
             let yc = _mm256_cvtepi32_ps(_mm256_srli_epi32::<{ TILE.trailing_zeros() as i32 }>(iv));
             let mut a = [zero; 3];
             for c in 0..3 {
-                // `(c0 + cx·x) + cy·y`, unfused, as `block_segments` computes it.
-                let v = _mm256_add_ps(
-                    _mm256_add_ps(c0[c], _mm256_mul_ps(cx[c], xc)),
-                    _mm256_mul_ps(cy[c], yc),
-                );
-                // `if v >= lo { v } else { lo }`, then `if v > hi { hi } else { v }`.
-                let v = _mm256_blendv_ps(lo[c], v, _mm256_cmp_ps::<_CMP_GE_OS>(v, lo[c]));
-                a[c] = _mm256_blendv_ps(v, hi[c], _mm256_cmp_ps::<_CMP_GT_OS>(v, hi[c]));
+                // `cy·y + (cx·x + c0)`, two fused multiply-adds, as `block_segments::<true>`
+                // computes it.
+                let v = _mm256_fmadd_ps(cy[c], yc, _mm256_fmadd_ps(cx[c], xc, c0[c]));
+                // `clamp_attr`: `if v > lo { v } else { lo }`, then `if hi < v { hi } else
+                // { v }`, which are `maxps` and `minps` with these operands (the first
+                // where the compare holds, else the second), NaN and signed zeros too.
+                a[c] = _mm256_min_ps(hi[c], _mm256_max_ps(v, lo[c]));
             }
-            // `l`: `if l > 0 { l } else { 0 }`.
-            a[2] = _mm256_and_ps(a[2], _mm256_cmp_ps::<_CMP_GT_OS>(a[2], zero));
+            // `l`: `if l > 0 { l } else { 0 }`, `maxps` likewise.
+            a[2] = _mm256_max_ps(a[2], zero);
             // Interleaved to eight `Segment`s, three registers: the inverse of `poly`'s
             // stage 1 deinterleave. Float `8r + j` of the output is field `(8r + j) mod 3` of
             // segment `(8r + j) / 3`: each field is first permuted so that its segments sit
@@ -2569,8 +2589,10 @@ unsafe fn tri_segments_lanes(
     }
 }
 
+/// [`tri_segments`] without SIMD: [`block_segments`] a block, fused (`FUSED`, the AVX2
+/// path's bits, with `f32::mul_add`: for tests, or a CPU with FMA but not AVX2) or not.
 #[inline(always)]
-fn tri_segments_portable(
+fn tri_segments_portable<const FUSED: bool>(
     tp: &TilePlanes,
     lo: &[f32; 4],
     hi: &[f32; 4],
@@ -2582,16 +2604,17 @@ fn tri_segments_portable(
     while k < n {
         let i: &[u16; LANES] = idx[k..k + LANES].try_into().expect("LANES");
         let s: &mut [Segment; LANES] = (&mut out[k..k + LANES]).try_into().expect("LANES");
-        block_segments(tp, lo, hi, i, s);
+        block_segments::<FUSED>(tp, lo, hi, i, s);
         k += LANES;
     }
 }
 
 /// The segments of [`LANES`] fragments at tile pixels `idx`: `(Sf, Sb, l)` from the
-/// tile's planes `tp` at the pixel centres, clamped to `[lo, hi]`, `l` at least 0; the same
-/// operations, in the same order, as the AVX2 path.
+/// tile's planes `tp` at the pixel centres (`cy·y + (cx·x + c0)`, as two fused
+/// multiply-adds where `FUSED`, else `(c0 + cx·x) + cy·y` rounded at each step), clamped to
+/// `[lo, hi]`, `l` at least 0; where `FUSED` the AVX2 path's operations in its order.
 #[inline(always)]
-fn block_segments(
+fn block_segments<const FUSED: bool>(
     tp: &TilePlanes,
     lo: &[f32; 4],
     hi: &[f32; 4],
@@ -2609,7 +2632,11 @@ fn block_segments(
     let mut a = [[0.0f32; LANES]; 3];
     for c in 0..3 {
         for q in 0..LANES {
-            let v = pl[0][c] + pl[1][c] * xc[q] + pl[2][c] * yc[q];
+            let v = if FUSED {
+                pl[2][c].mul_add(yc[q], pl[1][c].mul_add(xc[q], pl[0][c]))
+            } else {
+                pl[0][c] + pl[1][c] * xc[q] + pl[2][c] * yc[q]
+            };
             a[c][q] = clamp_attr(v, lo[c], hi[c]);
         }
     }
@@ -2631,9 +2658,10 @@ fn block_segments(
 /// and a conversion. The f32 planes are relative to the tile so that the terms stay the
 /// size of the attribute's values over a tile (a screen-relative `c0` is the plane
 /// extrapolated to pixel (0, 0), which can be far larger and would cancel). Error per
-/// attribute: the roundings of `c0`, `cx`, `cy`, two products and two sums, each half an
-/// ulp of its value, a few `2⁻²⁴·max(|c0|, 64·|cx|, 64·|cy|)` (measured worst 4.7 on
-/// random planes, bound 8: unit test `tile_planes_error_is_f32_rounding`), where the f64
+/// attribute: the roundings of `c0`, `cx`, `cy` and of the two fused multiply-adds (with
+/// AVX2 and FMA; else two products and two sums), each half an ulp of its value, a few
+/// `2⁻²⁴·max(|c0|, 64·|cx|, 64·|cy|)` (measured worst 4.7 unfused, 3.7 fused, on random
+/// planes, bound 8: unit test `tile_planes_error_is_f32_rounding`), where the f64
 /// planes gave one rounding of the value. On the real blunt fin under VTK's camera,
 /// `poly2` 1280×960, the image moved by RMSE 7.7e-8, max 2.7e-5 (a pixel where the TF is
 /// steep); `poly2`'s own RGBA RMSE on issue 10's bluntfin segments is of order 1e-2.
@@ -3283,13 +3311,13 @@ fn raster_tile_body<S: Shader, const SCREEN: bool, V: RasterSimd, const F2B: boo
                     // (A block at least: a loop tested at its end.)
                     let mut q = 0;
                     loop {
-                        let d: &mut [u16; LANES] = (&mut idx[n0 + q..n0 + q + LANES])
+                        let d: &mut [u16; IDX_STEP] = (&mut idx[n0 + q..n0 + q + IDX_STEP])
                             .try_into()
-                            .expect("LANES");
+                            .expect("IDX_STEP");
                         for (i, d) in d.iter_mut().enumerate() {
                             *d = (base + q + i) as u16;
                         }
-                        q += LANES;
+                        q += IDX_STEP;
                         if q >= len {
                             break;
                         }
@@ -3882,13 +3910,15 @@ mod unit {
     }
 
     /// The f32 tile planes' attributes at the pixel centres are the f64 planes' within
-    /// [`TilePlanes`]' error bound, and the AVX2 `tri_segments` gives the portable one's
-    /// bits (clamps, NaN and infinite planes included): random planes over six decades of
-    /// value and gradient, tiles anywhere on a 4096² screen.
+    /// [`TilePlanes`]' error bound, fused and unfused, and the AVX2 `tri_segments` gives the
+    /// portable fused one's bits (clamps, NaN and infinite planes included): random planes
+    /// over six decades of value and gradient, tiles anywhere on a 4096² screen.
     #[test]
     #[allow(clippy::needless_range_loop)]
     fn tile_planes_error_is_f32_rounding() {
-        use super::{LANES, RasterBase, TILE, TilePlanes, clamp_attr, visit_segments};
+        use super::{
+            LANES, RasterBase, TILE, TilePlanes, clamp_attr, tri_segments_portable, visit_segments,
+        };
         use fits::Segment;
         // The bound, in units of `2⁻²⁴·max(|c0|, 64·|cx|, 64·|cy|)` of the tile planes: 4
         // by the rounding count in `TilePlanes`' docs, doubled for the sums' larger
@@ -3896,7 +3926,7 @@ mod unit {
         const ULPS: f64 = 8.0;
         let mut next = xorshift();
         let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
-        let (mut worst, mut wide) = (0.0f64, 0usize);
+        let (mut worst, mut wide) = ([0.0f64; 2], 0usize);
         let idx: Vec<u16> = (0..(TILE * TILE + LANES) as u32)
             .map(|i| (i.wrapping_mul(2_654_435_761) % (TILE * TILE) as u32) as u16)
             .collect();
@@ -3953,17 +3983,41 @@ mod unit {
                 m <= TilePlanes::MAX_TERM
             });
             let tp = fits.then(|| TilePlanes::new(&pl, (ox, oy)));
+            // The machine's path (AVX2 and FMA here, where the CPU has them), and where the
+            // f32 planes are taken the portable loop fused and unfused.
             visit_segments::<RasterBase>(&pl, &lo, &hi, &idx, &mut got, (ox, oy), fits);
+            let portable = |fused: bool| {
+                let tp = tp.as_ref()?;
+                let mut v = vec![seg0; idx.len()];
+                if fused {
+                    tri_segments_portable::<true>(tp, &lo, &hi, &idx, &mut v);
+                } else {
+                    tri_segments_portable::<false>(tp, &lo, &hi, &idx, &mut v);
+                }
+                Some(v)
+            };
+            let (fused, unfused) = (portable(true), portable(false));
+            let bits = |s: &Segment| [s.sf, s.sb, s.l].map(f32::to_bits);
             #[cfg(target_arch = "x86_64")]
             if fits::simd::avx2_fma() {
                 let mut avx = vec![seg0; idx.len()];
                 visit_segments::<super::RasterAvx2>(&pl, &lo, &hi, &idx, &mut avx, (ox, oy), fits);
-                for (k, (a, b)) in avx.iter().zip(&got).enumerate().take(idx.len() - LANES) {
-                    let bits = |s: &Segment| [s.sf, s.sb, s.l].map(f32::to_bits);
+                // The raster's and the dispatching path's bits, and with the f32 planes the
+                // portable fused loop's.
+                let want = fused.as_ref().unwrap_or(&got);
+                for (k, ((a, b), c)) in avx.iter().zip(&got).zip(want).enumerate() {
+                    if k + LANES >= idx.len() {
+                        break;
+                    }
                     assert_eq!(
                         bits(a),
                         bits(b),
                         "case {case}, fragment {k}: {a:?} vs {b:?}"
+                    );
+                    assert_eq!(
+                        bits(a),
+                        bits(c),
+                        "case {case}, fragment {k}: {a:?} vs {c:?}"
                     );
                 }
             }
@@ -3971,14 +4025,14 @@ mod unit {
                 huge || case % 50 == 9 || fits,
                 "case {case}: no tile planes"
             );
-            for (k, s) in got.iter().enumerate().take(idx.len() - LANES) {
-                let p = idx[k] as usize;
-                let (x, y) = ((ox + p % TILE) as f64 + 0.5, (oy + p / TILE) as f64 + 0.5);
-                for (c, g) in [s.sf, s.sb, s.l].into_iter().enumerate() {
-                    let v = pl[0][c] + pl[1][c] * x + pl[2][c] * y;
-                    if tp.is_none() || v.is_nan() {
-                        // The f64 planes: the value rounded once, clamped (a NaN plane's
-                        // NaN clamped to `lo` by either planes).
+            if tp.is_none() {
+                for (k, s) in got.iter().enumerate().take(idx.len() - LANES) {
+                    let p = idx[k] as usize;
+                    let (x, y) = ((ox + p % TILE) as f64 + 0.5, (oy + p / TILE) as f64 + 0.5);
+                    for (c, g) in [s.sf, s.sb, s.l].into_iter().enumerate() {
+                        // The f64 planes: the value rounded once, clamped (a NaN plane's NaN
+                        // clamped to `lo`).
+                        let v = pl[0][c] + pl[1][c] * x + pl[2][c] * y;
                         let want = clamp_attr(v as f32, lo[c], hi[c]);
                         let want = if c == 2 {
                             if want > 0.0 { want } else { 0.0 }
@@ -3986,31 +4040,54 @@ mod unit {
                             want
                         };
                         assert_eq!(g.to_bits(), want.to_bits(), "case {case}, pixel {p}");
-                        wide += tp.is_none() as usize;
-                        continue;
+                        wide += 1;
                     }
-                    let tp = tp.unwrap();
-                    let want = v.clamp(lo[c] as f64, hi[c] as f64);
-                    let want = if c == 2 { want.max(0.0) } else { want };
-                    let m = (tp.pl[0][c].abs() as f64)
-                        .max(64.0 * tp.pl[1][c].abs() as f64)
-                        .max(64.0 * tp.pl[2][c].abs() as f64);
-                    let ulps = (g as f64 - want).abs() / (m * 2f64.powi(-24));
-                    worst = worst.max(ulps);
-                    assert!(
-                        ulps <= ULPS,
-                        "case {case}, pixel {p}, attribute {c}: {g} against {want}, {ulps:.2} \
-                         units (bound {ULPS})"
-                    );
+                }
+                continue;
+            }
+            let tp = tp.unwrap();
+            for (variant, segs) in [fused.unwrap(), unfused.unwrap()].iter().enumerate() {
+                for (k, s) in segs.iter().enumerate().take(idx.len() - LANES) {
+                    let p = idx[k] as usize;
+                    let (x, y) = ((ox + p % TILE) as f64 + 0.5, (oy + p / TILE) as f64 + 0.5);
+                    for (c, g) in [s.sf, s.sb, s.l].into_iter().enumerate() {
+                        let v = pl[0][c] + pl[1][c] * x + pl[2][c] * y;
+                        if v.is_nan() {
+                            // A NaN plane's NaN clamped to `lo`, by either planes.
+                            let want = clamp_attr(v as f32, lo[c], hi[c]);
+                            let want = if c == 2
+                                && want.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+                            {
+                                0.0
+                            } else {
+                                want
+                            };
+                            assert_eq!(g.to_bits(), want.to_bits(), "case {case}, pixel {p}");
+                            continue;
+                        }
+                        let want = v.clamp(lo[c] as f64, hi[c] as f64);
+                        let want = if c == 2 { want.max(0.0) } else { want };
+                        let m = (tp.pl[0][c].abs() as f64)
+                            .max(64.0 * tp.pl[1][c].abs() as f64)
+                            .max(64.0 * tp.pl[2][c].abs() as f64);
+                        let ulps = (g as f64 - want).abs() / (m * 2f64.powi(-24));
+                        worst[variant] = worst[variant].max(ulps);
+                        assert!(
+                            ulps <= ULPS,
+                            "case {case}, pixel {p}, attribute {c}, fused {}: {g} against \
+                             {want}, {ulps:.2} units (bound {ULPS})",
+                            variant == 0
+                        );
+                    }
                 }
             }
         }
         assert!(
-            worst > 0.5,
-            "the cases exercise rounding (worst {worst:.2} units)"
+            worst.iter().all(|&w| w > 0.5),
+            "the cases exercise rounding (worst {worst:.2?} units)"
         );
         assert!(wide > 100_000, "the f64 planes exercised ({wide} values)");
-        eprintln!("tile planes: worst error {worst:.3} units of 2^-24·max term");
+        eprintln!("tile planes: worst error {worst:.3?} units of 2^-24·max term (fused, unfused)");
     }
 
     /// The inline roundings equal std's on halves, integers, their neighbours and at
