@@ -367,6 +367,18 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
             sol_st.raster.as_secs_f64() * 1e3,
             sol_st.fragments as f64 / sol_st.raster.as_secs_f64() / 1e6
         );
+        // The frames above reuse one visibility order; a new camera sorts again first.
+        let mut sorts: Vec<f64> = (0..n).map(|_| sort(a.sort).time.as_secs_f64()).collect();
+        sorts.sort_by(f64::total_cmp);
+        let s = sorts[n / 2];
+        crate::outln!(
+            "visibility sort ({}) median {:.1} ms: a frame with a new camera {:.1} ms ({:.2} fps)",
+            clap::ValueEnum::to_possible_value(&a.sort)
+                .map_or_else(String::new, |v| v.get_name().to_string()),
+            s * 1e3,
+            (m + s) * 1e3,
+            1.0 / (m + s)
+        );
         if let Some(note) = note {
             crate::outln!("{note}");
         }
