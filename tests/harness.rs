@@ -804,3 +804,89 @@ fn curated_results_give_the_same_claims_again() {
     assert_eq!(first, second);
     assert!(d.join("curated/claims/measurements.csv").is_file());
 }
+
+/// `ptbench claims` without `--out` wrote `<results>/CLAIMS.md`, the tracked curated report
+/// of `results/curated/` too (`claims --results results/curated --set …` replaced it with
+/// other thresholds' verdicts). A curated (folder `curated`) or git-tracked report is now
+/// replaced only with `--force`; a plain results folder's report still is by default.
+#[test]
+fn claims_never_replaces_a_curated_report_without_force() {
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let tracked = repo.join("results/curated/CLAIMS.md");
+    let before = std::fs::read(&tracked).unwrap();
+    let curated = repo.join("results/curated");
+    let err = run(&["claims", "--results", curated.to_str().unwrap()]).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("CLAIMS.md is the curated report"), "{msg}");
+    assert!(
+        msg.contains("--out FILE.md") && msg.contains("--force"),
+        "{msg}"
+    );
+    assert_eq!(
+        std::fs::read(&tracked).unwrap(),
+        before,
+        "the tracked report changed"
+    );
+
+    let d = tmp("claims_curated");
+    let measurements = repo.join("results/curated/claims/measurements.csv");
+    for folder in ["curated", "plain"] {
+        std::fs::create_dir_all(d.join(folder).join("claims")).unwrap();
+        std::fs::copy(
+            &measurements,
+            d.join(folder).join("claims/measurements.csv"),
+        )
+        .unwrap();
+        std::fs::write(d.join(folder).join("CLAIMS.md"), "old report\n").unwrap();
+    }
+    let cur = d.join("curated");
+    let err = run(&["claims", "--results", cur.to_str().unwrap()]).unwrap_err();
+    assert!(
+        format!("{err:#}").contains("is the curated report"),
+        "{err:#}"
+    );
+    // Named explicitly with --out, still refused: --force is the one way to replace it.
+    let out = cur.join("CLAIMS.md");
+    let err = run(&[
+        "claims",
+        "--results",
+        cur.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(
+        format!("{err:#}").contains("is the curated report"),
+        "{err:#}"
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old report\n");
+    // Elsewhere, and with --force.
+    let beside = d.join("beside.md");
+    run(&[
+        "claims",
+        "--results",
+        cur.to_str().unwrap(),
+        "--out",
+        beside.to_str().unwrap(),
+    ])
+    .unwrap();
+    assert!(
+        std::fs::read_to_string(&beside)
+            .unwrap()
+            .starts_with("# Claims")
+    );
+    run(&["claims", "--results", cur.to_str().unwrap(), "--force"]).unwrap();
+    assert!(
+        std::fs::read_to_string(&out)
+            .unwrap()
+            .starts_with("# Claims")
+    );
+    // A plain results folder (what `ptbench run` writes) keeps the default.
+    let plain = d.join("plain");
+    run(&["claims", "--results", plain.to_str().unwrap()]).unwrap();
+    assert!(
+        std::fs::read_to_string(plain.join("CLAIMS.md"))
+            .unwrap()
+            .starts_with("# Claims")
+    );
+}

@@ -1659,9 +1659,48 @@ pub struct ClaimsArgs {
     /// Change a threshold, `NAME=VALUE` (repeatable), e.g. `--set c7_max_alpha_error=1e-2`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
-    /// Where to write the report (default `<results>/CLAIMS.md`).
+    /// Where to write the report (default `<results>/CLAIMS.md`). A curated report (a
+    /// `CLAIMS.md` in a folder named `curated`, as `ptbench run --curate` writes it, or one
+    /// tracked by git) is never replaced without `--force`: give `--out FILE.md` to write
+    /// the new report elsewhere.
     #[arg(long, value_name = "FILE.md")]
     pub out: Option<PathBuf>,
+    /// Replace a curated or git-tracked report (`--out` or `<results>/CLAIMS.md`).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Why `out` is a report that `ptbench claims` must not replace without `--force`: an
+/// existing file in a folder named `curated` (what `ptbench run --curate` writes, the
+/// tracked `results/curated/CLAIMS.md`), or one tracked by git. `None` otherwise.
+pub fn protected_report(out: &Path) -> Option<String> {
+    if !out.is_file() {
+        return None;
+    }
+    let dir = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let curated = std::fs::canonicalize(&dir)
+        .unwrap_or_else(|_| dir.clone())
+        .file_name()
+        .is_some_and(|n| n == "curated");
+    if curated {
+        return Some("the curated report (written by `ptbench run --curate`)".into());
+    }
+    let name = out.file_name()?;
+    // git is optional: where it is missing or the folder is no work tree, nothing is tracked.
+    let tracked = std::process::Command::new("git")
+        .arg("ls-files")
+        .arg("--error-unmatch")
+        .arg("--")
+        .arg(name)
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    tracked.then(|| "tracked by git".into())
 }
 
 /// Writes the report of `dir` with `t`; returns the verdicts and the path.
@@ -1694,6 +1733,18 @@ pub fn run(a: &ClaimsArgs) -> anyhow::Result<()> {
     );
     let out = a.out.clone().unwrap_or_else(|| a.results.join("CLAIMS.md"));
     crate::outputs::check_folder("--out", &out, false)?;
+    if let (false, Some(why)) = (a.force, protected_report(&out)) {
+        anyhow::bail!(
+            "{} is {why}; `ptbench claims` would replace it{}. Give --out FILE.md to write \
+             the report elsewhere, or --force to replace it",
+            out.display(),
+            if a.out.is_none() {
+                " (the default --out is <results>/CLAIMS.md)"
+            } else {
+                ""
+            }
+        );
+    }
     let v = write_report(&a.results, &t, &out)?;
     for c in &v {
         crate::outln!("claim {:>2}: {:<22} {}", c.claim, c.verdict.text(), c.text);
