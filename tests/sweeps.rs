@@ -284,6 +284,37 @@ fn shards_merged_give_the_rows_of_one_run() {
         )) && w.contains("shard(s) 2/2 missing"),
         "{w}"
     );
+    // One shard given twice (the same file, or a copy of it: two CSVs of shard 1/2) only
+    // warned that shard 2/2 was missing, and wrote the CSV; now refused, naming both paths.
+    let copy = d.join("s1-again.csv");
+    std::fs::copy(&s1, &copy).unwrap();
+    let out = d.join("twice.csv");
+    for (a, b, want) in [
+        (&s1, &s1, "are the same file, given twice"),
+        (&s1, &copy, "are both shard 1/2"),
+    ] {
+        let e = run(&[
+            "merge",
+            a.to_str().unwrap(),
+            s2.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains(want)
+                && msg.contains(a.to_str().unwrap())
+                && msg.contains(b.to_str().unwrap()),
+            "{msg}"
+        );
+        assert!(
+            !out.exists(),
+            "a merge of a shard twice wrote {}",
+            out.display()
+        );
+    }
 }
 
 #[test]

@@ -37,13 +37,16 @@ fn file_id(_: &Path) -> Option<(u64, u64)> {
 
 use renderers::output::is_special;
 
+/// Whether `a` and `b` name one file (different spellings, symbolic or hard links).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    let (ca, ia) = identity(a);
+    let (cb, ib) = identity(b);
+    ca == cb || (ia.is_some() && ia == ib)
+}
+
 /// Refuses when an output (`(option, path)`) is one of the inputs or another output.
 pub fn check_distinct(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> anyhow::Result<()> {
-    let same = |a: &Path, b: &Path| {
-        let (ca, ia) = identity(a);
-        let (cb, ib) = identity(b);
-        ca == cb || (ia.is_some() && ia == ib)
-    };
+    let same = same_file;
     for (k, (oname, o)) in outputs.iter().enumerate() {
         if is_special(o) {
             continue;

@@ -1383,12 +1383,46 @@ pub fn merge_gaps(headers: &[Option<ShardHeader>], merged: usize) -> Option<Stri
     })
 }
 
+/// Refuses a merge that names one file twice or two files of the same shard: the merged
+/// CSV looked whole but for a "missing shard" warning (`merge x.shard-1-of-2.csv
+/// x.shard-1-of-2.csv`), while the shard given twice hid that another was never given.
+/// `headers` are the inputs' [`shard_header`]s.
+pub fn check_merge_inputs(
+    inputs: &[PathBuf],
+    headers: &[Option<ShardHeader>],
+) -> anyhow::Result<()> {
+    for (j, b) in inputs.iter().enumerate() {
+        for (i, a) in inputs[..j].iter().enumerate() {
+            anyhow::ensure!(
+                !crate::outputs::same_file(a, b),
+                "{} and {} are the same file, given twice; give each shard's CSV once",
+                a.display(),
+                b.display()
+            );
+            if let (Some((Some((ka, na)), _)), Some((Some((kb, nb)), _))) =
+                (&headers[i], &headers[j])
+            {
+                anyhow::ensure!(
+                    (ka, na) != (kb, nb),
+                    "{} and {} are both shard {ka}/{na} (their `# options:` lines say \
+                     shard={ka}/{na}); give each shard's CSV once, shards 1..={na} of {na}",
+                    a.display(),
+                    b.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Runs `ptbench merge`.
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
     let inputs: Vec<(&str, &Path)> = a.inputs.iter().map(|p| ("CSV", p.as_path())).collect();
     crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
     crate::outputs::check_data_extension("--out", &a.out, "csv", "CSV")?;
     crate::outputs::check_folder("--out", &a.out, false)?;
+    let headers: Vec<_> = a.inputs.iter().map(|p| shard_header(p)).collect();
+    check_merge_inputs(&a.inputs, &headers)?;
     let sets = a
         .inputs
         .iter()
@@ -1414,7 +1448,6 @@ pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
         a.inputs.len(),
         a.out.display()
     );
-    let headers: Vec<_> = a.inputs.iter().map(|p| shard_header(p)).collect();
     if let Some(w) = merge_gaps(&headers, rows.len()) {
         crate::errln!("{w}");
     }
