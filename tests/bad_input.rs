@@ -213,6 +213,17 @@ fn fixtures(d: &Path) {
     let mut r = base("smooth", d.join("ref.exr"), "reference");
     r.push("--no-cache".into());
     run(&r).unwrap();
+    // ref.exr declaring one 100000x100000 tile (a header that asks for 40 GB a channel;
+    // `compare` aborted allocating it).
+    let mut huge = std::fs::read(d.join("ref.exr")).unwrap();
+    let mut patch = |key: &[u8], at: usize, bytes: &[u8]| {
+        let i = huge.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4 + at;
+        huge[i..i + bytes.len()].copy_from_slice(bytes);
+    };
+    let le = |v: &[i32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    patch(b"tiles\0tiledesc\0", 0, &le(&[100000, 100000]));
+    patch(b"dataWindow\0box2i\0", 0, &le(&[0, 0, 99999, 99999]));
+    std::fs::write(d.join("huge.exr"), huge).unwrap();
     run(&base("spiky", d.join("spiky.exr"), "render")).unwrap();
     // A segment sweep of spiky (l_max 1), for advise --from.
     let segs = [

@@ -440,7 +440,7 @@ fn compare_reports_metrics_and_writes_diff() {
     img.data[k][0] += 0.25;
     let a = d.join("a.exr");
     img.write_exr(&a, "perturbed").unwrap();
-    let (m, diff) = harness::compare::compare_files(&a, &g, None).unwrap();
+    let (m, diff) = harness::compare::compare_files(&a, &g, None, None).unwrap();
     assert!((m.max_abs - 0.25).abs() < 1e-6, "{m:?}");
     assert!(m.covered_pixels > 1000);
     assert!(std::fs::read(diff).unwrap().starts_with(b"\x89PNG"));

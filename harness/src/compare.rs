@@ -26,6 +26,9 @@ pub struct CompareArgs {
     /// warning.
     #[arg(long)]
     pub strict: bool,
+    /// Memory budget.
+    #[command(flatten)]
+    pub memory: crate::memory::MemoryArgs,
 }
 
 /// The start of the identity that `render` and `reference` write into an image's header:
@@ -116,8 +119,9 @@ pub fn compare_files(
     a: &std::path::Path,
     b: &std::path::Path,
     diff: Option<&std::path::Path>,
+    budget: Option<u64>,
 ) -> anyhow::Result<(ImageMetrics, PathBuf)> {
-    let (m, diff, _) = compare_read(a, b, diff)?;
+    let (m, diff, _) = compare_read(a, b, diff, budget)?;
     Ok((m, diff))
 }
 
@@ -126,6 +130,7 @@ fn compare_read(
     a: &std::path::Path,
     b: &std::path::Path,
     diff: Option<&std::path::Path>,
+    budget: Option<u64>,
 ) -> anyhow::Result<(ImageMetrics, PathBuf, [Image; 2])> {
     let diff_path = diff
         .map(PathBuf::from)
@@ -133,6 +138,8 @@ fn compare_read(
     crate::outputs::check_image_extension("--diff", &diff_path, "png", "the diff image is a PNG")?;
     crate::outputs::check_distinct(&[("A", a), ("B", b)], &[("--diff", &diff_path)])?;
     crate::outputs::check_folder("--diff", &diff_path, false)?;
+    // The errors of the covered pixels' channels (f64) and the diff image (RGB8).
+    crate::memory::check_exr_reads(&[a, b], 4 * 8 + 3, budget)?;
     let ia = Image::read_exr(a)?;
     let ib = Image::read_exr(b)?;
     let m = compare(
@@ -149,7 +156,7 @@ fn compare_read(
 /// Runs `ptbench compare`.
 pub fn run(a: &CompareArgs) -> anyhow::Result<()> {
     check_identity(&a.a, None, &a.b, a.strict)?;
-    let (m, diff, [ia, ib]) = compare_read(&a.a, &a.b, a.diff.as_deref())?;
+    let (m, diff, [ia, ib]) = compare_read(&a.a, &a.b, a.diff.as_deref(), a.memory.budget()?)?;
     let bits = BitDiff::of(&ia, &ib);
     if a.csv {
         crate::outln!("{}", ImageMetrics::CSV_HEADER);

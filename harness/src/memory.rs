@@ -98,6 +98,56 @@ pub fn image_bytes(w: u32, h: u32) -> u128 {
     w as u128 * h as u128 * 60
 }
 
+/// Bytes that reading an OpenEXR image of `w × h` pixels and `channels` channels takes:
+/// the decoded channels (up to 4 B a sample), the four channels copied out (16 B/px), the
+/// RGBA pixels (16 B/px) and the coverage (4 B/px).
+pub fn exr_read_bytes(w: usize, h: usize, channels: usize) -> u128 {
+    w as u128 * h as u128 * (channels as u128 * 4 + 36)
+}
+
+/// [`check`] of reading the OpenEXR images `paths` (held at once) under `budget`, from their
+/// headers, before a pixel is read, with `extra_per_px` bytes a pixel of the largest for the
+/// work that follows (a comparison's errors and diff image): `compare` of an image whose
+/// header declared 100000 × 100000 pixels went straight to allocating hundreds of GB.
+/// Returns each image's `(w, h)`.
+pub fn check_exr_reads(
+    paths: &[&std::path::Path],
+    extra_per_px: u128,
+    budget: Option<u64>,
+) -> anyhow::Result<Vec<(usize, usize)>> {
+    let mut total = 0u128;
+    let mut largest = 0u128;
+    let mut sizes = Vec::new();
+    let mut what = Vec::new();
+    for p in paths {
+        let (w, h, c) = renderers::image::Image::exr_extent(p)?;
+        let bytes = exr_read_bytes(w, h, c);
+        if let Some(b) = budget
+            && bytes > b as u128
+        {
+            bail!(
+                "{}: its header declares {w}x{h} pixels of {c} channels, which would take about \
+                 {bytes} bytes ({}) to read, more than the memory budget of {b} bytes ({}); give \
+                 an image that `ptbench render` or `ptbench reference` wrote, or raise the \
+                 budget with --max-memory (or ${MAX_MEMORY_ENV})",
+                p.display(),
+                gib(bytes),
+                gib(b as u128)
+            );
+        }
+        total += bytes;
+        largest = largest.max(w as u128 * h as u128);
+        sizes.push((w, h));
+        what.push(format!("{} ({w}x{h})", p.display()));
+    }
+    check(
+        &format!("reading {}", what.join(" and ")),
+        total + largest * extra_per_px,
+        budget,
+    )?;
+    Ok(sizes)
+}
+
 /// Bytes the tables of `desc` under `spec` take while built: the host texels (f32 RGBA)
 /// and the f64 thickness slices of the build, beside the stored texture.
 pub fn table_bytes(desc: &MethodDesc, spec: &TableSpec) -> u128 {

@@ -271,6 +271,7 @@ pub fn check_render(a: &crate::render_cmd::RenderArgs) -> anyhow::Result<()> {
 
     if let Some(r) = &a.against {
         // Before rendering, not after: the reference must exist and have this size.
+        crate::memory::check_exr_reads(&[r], 0, a.memory.budget()?)?;
         let img = renderers::image::Image::read_exr(r)?;
         let (w, h) = a.camera.size;
         anyhow::ensure!(

@@ -437,7 +437,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         if !a.strict {
             crate::compare::check_identity(&a.out, Some(identity.clone()), r, false)?;
         }
-        let (m, diff) = crate::compare::compare_files(&a.out, r, None)?;
+        let (m, diff) = crate::compare::compare_files(&a.out, r, None, a.memory.budget()?)?;
         if a.csv {
             crate::outln!("{}", renderers::image::ImageMetrics::CSV_HEADER);
             crate::outln!("{}", m.csv_row());

@@ -117,6 +117,23 @@ impl Image {
             .map(|t| t.to_string()))
     }
 
+    /// The size an OpenEXR file declares in its header, read without its pixels: the width,
+    /// height and channel count of its largest part (what [`Image::read_exr`] would
+    /// allocate), so that a caller can check it against a memory budget first.
+    pub fn exr_extent(path: &Path) -> Result<(usize, usize, usize), ImageError> {
+        let meta =
+            exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
+                path: path.to_path_buf(),
+                msg: format!("cannot read OpenEXR: {e}{}", not_exr_hint(path)),
+            })?;
+        Ok(meta
+            .headers
+            .iter()
+            .map(|h| (h.layer_size.x(), h.layer_size.y(), h.channels.list.len()))
+            .max_by_key(|&(w, h, c)| w as u128 * h as u128 * c.max(1) as u128)
+            .unwrap_or((0, 0, 0)))
+    }
+
     /// Reads an OpenEXR file with channels R, G, B, A (and coverage, if present).
     pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
         let err = |msg: String| ImageError::Exr {
