@@ -122,6 +122,29 @@ pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawM
     let size = xyz.len();
     let (plain, blanked) = (12 + 12 * n, 12 + 16 * n);
     let tail_zero = |from: usize| xyz[from..].iter().all(|&b| b == 0);
+    // A solution file given as the grid (`--mesh x.q`, or the two swapped) is longer than
+    // an IBLANK grid and was read as one: its density, momenta as X, Y, Z and IBLANK, a
+    // mesh of garbage rendered without a word. Its size is exactly a solution's.
+    let solution = 12 + 16 + 20 * n;
+    if size == solution && size != blanked {
+        return Err(MeshError::Inconsistent {
+            file: xyz_name.into(),
+            what: format!(
+                "this is a PLOT3D solution (Q) file, not a grid: its {size} bytes are exactly \
+                 the header, mach/alpha/re/time and the five variables of a {}×{}×{} solution \
+                 (a grid has {plain} bytes, or {blanked} with IBLANK)",
+                d[0], d[1], d[2]
+            ),
+            fix: format!(
+                "give the grid (XYZ) file as --mesh and this file as --q{}",
+                if q.is_some() {
+                    " (were they swapped?)"
+                } else {
+                    ""
+                }
+            ),
+        });
+    }
     let has_iblank = if size == plain {
         false
     } else if size >= blanked {
@@ -203,6 +226,26 @@ pub fn read(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<RawM
                     "solution dimensions {qd:?} differ from the grid's {d:?} ({xyz_name})"
                 ),
                 fix: "give the solution file that belongs to this grid".into(),
+            });
+        }
+        // The grid given as the solution (the two swapped, or the grid twice) was reported
+        // as a truncated solution.
+        let qsize = qb.len();
+        if qsize < 12 + 16 + 20 * n && (qsize == plain || qsize == blanked) {
+            return Err(MeshError::Inconsistent {
+                file: qname.into(),
+                what: format!(
+                    "this is a PLOT3D grid (XYZ) file, not a solution: its {qsize} bytes are \
+                     exactly those of a {}×{}×{} grid{} (a solution has {} bytes)",
+                    d[0],
+                    d[1],
+                    d[2],
+                    if qsize == blanked { " with IBLANK" } else { "" },
+                    12 + 16 + 20 * n
+                ),
+                fix: format!(
+                    "give the solution (Q) file as --q, with the grid {xyz_name} as --mesh"
+                ),
             });
         }
         let _header = qc.be_f32s(4, "mach, alpha, re, time")?;
