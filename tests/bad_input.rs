@@ -185,6 +185,18 @@ fn fixtures(d: &Path) {
                 .to_vec(),
         ),
         (
+            "twoscenes.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n\
+              [[scenes]]\nmesh = \"prototype:400\"\ncameras = [\"orbit:2\"]\n"
+                .to_vec(),
+        ),
+        (
+            "samelabel.toml",
+            b"name = \"x\"\n[[scenes]]\nname = \"s\"\nmesh = \"prototype:400\"\n\
+              [[scenes]]\nname = \"s\"\nmesh = \"prototype:800\"\n"
+                .to_vec(),
+        ),
+        (
             "widefov.toml",
             b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\ncameras = [\"orbit:2:fov179.5\"]\n"
                 .to_vec(),

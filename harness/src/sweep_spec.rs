@@ -651,6 +651,29 @@ impl SweepFile {
             !self.scenes.is_empty(),
             "the sweep has no scenes; add [[scenes]] with mesh = \"prototype\" (or a file)"
         );
+        // Two scenes of one label gave rows that the CSV, the plots and the summary cannot
+        // tell apart (`scene=x` for a/x.vtk and b/x.vtk), or, of one mesh, two rows of one
+        // case key, each run twice.
+        for (j, b) in self.scenes.iter().enumerate() {
+            if let Some(i) = self.scenes[..j].iter().position(|a| a.label() == b.label()) {
+                let a = &self.scenes[i];
+                anyhow::bail!(
+                    "scenes {} (mesh = \"{}\") and {} (mesh = \"{}\") have one label, '{}', \
+                     which the CSV's scene column would not tell apart; {}",
+                    i + 1,
+                    a.mesh,
+                    j + 1,
+                    b.mesh,
+                    b.label(),
+                    if a.mesh == b.mesh && a.q == b.q && a.scalar == b.scalar {
+                        "list each camera of one mesh in one scene's cameras, or give the \
+                         scenes different name = \"...\""
+                    } else {
+                        "give one of them name = \"...\""
+                    }
+                );
+            }
+        }
         let a = &self.axes;
         let tfs = or_default(&a.tfs, "smooth".to_string());
         let methods = or_default(&a.methods, "poly2".to_string());
