@@ -896,3 +896,41 @@ fn a_sweep_over_a_folded_mesh_warns() {
     let text = harness::sweep_run::summary_text(&out.rows, &out.reuse);
     assert!(text.contains("Warnings (1):"), "{text}");
 }
+
+/// A sweep camera with its eye at 1e300 was refused before any case as "--up is parallel to
+/// the view direction" (the view direction's length overflowed in the check against a unit
+/// box); the check now sees the camera's direction, and the case fails, recorded, with the
+/// distance check's reason (`render --eye 1e200,0,0` says the same).
+#[test]
+fn a_far_sweep_eye_is_refused_for_its_distance() {
+    let d = tmp("sweep-far-eye");
+    let file = d.join("far.toml");
+    std::fs::write(
+        &file,
+        "runs = 1\n[[scenes]]\nmesh = \"prototype:400\"\n\
+         cameras = [{ eye = [1e300, 0, 0], look = [0, 0, 0] }]\n\
+         [axes]\nmethods = [\"stein\"]\nsizes = [\"16x12\"]\n",
+    )
+    .unwrap();
+    let out = d.join("far.csv");
+    let e = run_file(&d, &file, &out).unwrap_err();
+    assert!(format!("{e:#}").contains("1 case(s) failed"), "{e:#}");
+    let rows = read_rows(&out).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert!(
+        rows[0]
+            .error
+            .contains("puts the eye 1.00e300 world units from the mesh centre"),
+        "{}",
+        rows[0].error
+    );
+    // The checks before any case still refuse what is wrong at any distance.
+    std::fs::write(
+        &file,
+        "[[scenes]]\nmesh = \"prototype:400\"\n\
+         cameras = [{ eye = [1e300, 0, 0], look = [0, 0, 0], up = [1, 0, 0] }]\n",
+    )
+    .unwrap();
+    let e = run(&["sweep", file.to_str().unwrap(), "--list"]).unwrap_err();
+    assert!(format!("{e:#}").contains("--up is parallel"), "{e:#}");
+}

@@ -312,8 +312,18 @@ fn expand_cameras(specs: &[CameraSpec], scene: &str) -> anyhow::Result<Vec<Camer
         max: [1.0; 3],
     };
     for v in &out {
-        v.args((64, 48))
-            .camera_at_any_distance(unit)
+        let mut a = v.args((64, 48));
+        // An eye far away (1e300) overflowed the view direction's length here and was refused
+        // as "--up is parallel to the view direction": the eye brought to distance ~1 of its
+        // look point, along the same direction, is the same camera for these checks.
+        if let (Some(eye), Some(look)) = (a.eye, a.look) {
+            let m = (eye - look).abs().max_element();
+            if m.is_finite() && m > 1.0 {
+                a.eye = Some((eye - look) / m);
+                a.look = Some(glam::DVec3::ZERO);
+            }
+        }
+        a.camera_at_any_distance(unit)
             .map_err(|e| anyhow::anyhow!("scene '{scene}': camera {}: {e:#}", v.name()))?;
     }
     Ok(out)
