@@ -934,3 +934,50 @@ fn a_far_sweep_eye_is_refused_for_its_distance() {
     let e = run(&["sweep", file.to_str().unwrap(), "--list"]).unwrap_err();
     assert!(format!("{e:#}").contains("--up is parallel"), "{e:#}");
 }
+
+/// A sweep re-run after its file changed (a method replaced) kept the old method's rows in
+/// the CSV and its summary without a word ("2 of 2 cases already in" a CSV of 3 rows);
+/// the rows of cases the sweep no longer has are now named in a warning.
+#[test]
+fn rows_of_cases_a_sweep_no_longer_has_are_named() {
+    let d = tmp("sweep-stale");
+    let rows = sweep(&d, &[]).unwrap();
+    assert_eq!(rows.len(), 4);
+    // The same sweep with stein alone: its two cases are done; poly2's two rows are stale.
+    run(&[
+        "sweep",
+        d.join("tiny.toml").to_str().unwrap(),
+        "--methods",
+        "stein",
+        "--out",
+        d.join("tiny.csv").to_str().unwrap(),
+        "--cache-dir",
+        d.join("cache").to_str().unwrap(),
+        "--quiet",
+        "--no-images",
+        "--no-plots",
+    ])
+    .unwrap();
+    let known: std::collections::HashSet<String> = rows
+        .iter()
+        .filter(|r| r.method == "stein")
+        .map(|r| r.key.clone())
+        .collect();
+    let csv = d.join("tiny.csv");
+    let w = harness::sweep_run::stale_rows_note(&csv, &rows, &known, &[]).unwrap();
+    assert!(
+        w.contains("2 row(s) are of cases that this sweep does not have") && w.contains("poly2"),
+        "{w}"
+    );
+    // Rows of a scene skipped as optional are not stale.
+    let scene = rows[0].scene.clone();
+    assert_eq!(
+        harness::sweep_run::stale_rows_note(&csv, &rows, &known, &[scene]),
+        None
+    );
+    let all: std::collections::HashSet<String> = rows.iter().map(|r| r.key.clone()).collect();
+    assert_eq!(
+        harness::sweep_run::stale_rows_note(&csv, &rows, &all, &[]),
+        None
+    );
+}

@@ -11,7 +11,7 @@
 //! says so: meshes, references (on disk, across runs), visibility orders, tables (one cold
 //! build per table configuration), speed-of-light frames.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -600,6 +600,37 @@ pub fn resolve(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<(Str
     Ok((crate::sweep::sanitize(&name), f))
 }
 
+/// The warning for the rows of `csv` (`done`) whose case is not among this sweep's case keys
+/// (`known`), the scenes skipped as optional (`skipped`, labels) aside; `None` when there are
+/// none.
+pub fn stale_rows_note(
+    csv: &Path,
+    done: &[SweepRow],
+    known: &HashSet<String>,
+    skipped: &[String],
+) -> Option<String> {
+    let stale: Vec<&SweepRow> = done
+        .iter()
+        .filter(|r| !known.contains(&r.key) && !skipped.contains(&r.scene))
+        .collect();
+    let r = stale.first()?;
+    Some(format!(
+        "warning: {}: {} row(s) are of cases that this sweep does not have (e.g. key {}: scene \
+         {}, camera {}, size {}, TF {}, {}, sort {}): the sweep file, its axes, a TF or a mesh \
+         changed since they were written; they stay in the CSV, its summary and plots; give \
+         --out another CSV for this sweep's cases alone",
+        csv.display(),
+        stale.len(),
+        r.key,
+        r.scene,
+        r.camera,
+        r.size,
+        r.tf,
+        r.label,
+        r.sort
+    ))
+}
+
 /// The CSV path of a sweep.
 pub fn out_path(args: &SweepArgs, name: &str) -> PathBuf {
     args.out.clone().unwrap_or_else(|| {
@@ -769,6 +800,31 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
             Some((i, c, case_key_of(c, id, &tf_keys[&c.tf])))
         })
         .collect();
+    // Rows of cases that this sweep no longer has (the file's axes, a TF or a mesh changed
+    // since they were written) stayed in the CSV and its summary without a word: `cases=2`
+    // in the header, "2 of 2 cases already in" the CSV, and three rows in the summary.
+    if !args.list {
+        let known: HashSet<String> = cases
+            .iter()
+            .filter_map(|c| {
+                Some(case_key_of(
+                    c,
+                    ids[c.scene_index].as_ref()?,
+                    &tf_keys[&c.tf],
+                ))
+            })
+            .collect();
+        let skipped: Vec<String> = f
+            .scenes
+            .iter()
+            .zip(&sources)
+            .filter(|(_, src)| src.is_none())
+            .map(|(s, _)| s.label())
+            .collect();
+        if let Some(w) = stale_rows_note(&csv, &done, &known, &skipped) {
+            crate::errln!("{w}");
+        }
+    }
     let is_done = |k: &str| {
         done.iter()
             .any(|r| r.key == k && (r.status == "ok" || !args.retry_failed))
