@@ -208,17 +208,22 @@ fn sweep_killed_mid_row_resumes() {
 /// A sweep's CSV with no column header: empty (the writer treats an empty file as new, but
 /// the resume refused it: "its columns are not those this ptbench writes (it has ``"), or
 /// its provenance lines alone, the last cut (rows were appended under them without a
-/// header). Both start afresh, with the rows of a new run; `merge` of an empty file says it
-/// is empty.
+/// header), or those and a cut column header. All start afresh, with the rows of a new run;
+/// `merge` of an empty file says it is empty.
 #[test]
 fn sweep_into_a_headerless_csv_starts_afresh() {
     let d = tmp("sweep-headerless");
     let full = sweep(&d, &[]).unwrap();
     let b = sorted(&full);
     let path = d.join("tiny.csv");
+    // The provenance lines and the column header cut short: its cut line was dropped as a
+    // "row cut short", the rows written under the provenance without a header, and the CSV
+    // refused from then on ("its columns are not those this ptbench writes").
+    let cut_header = "# ptbench 0.1.0\n# command: ptbench sweep tiny.toml\nkey,case_index,swe";
     for start in [
         "",
         "# ptbench 0.1.0\n# command: ptbench sweep tiny.toml\n# comm",
+        cut_header,
     ] {
         std::fs::write(&path, start).unwrap();
         let rows = sweep(&d, &[]).unwrap();

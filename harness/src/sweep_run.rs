@@ -704,7 +704,16 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     }
     if csv.exists() && !args.list {
         let dropped = drop_cut_short_row(&csv)?;
-        if dropped > 0 {
+        // The cut line was the column header (the sweep stopped while writing it): the
+        // rows were written under the provenance lines without a header, and the CSV was
+        // refused from then on as "its columns are not those this ptbench writes".
+        if dropped > 0 && drop_headerless(&csv)? {
+            crate::errln!(
+                "note: {}: its column header was cut short (the sweep that made it was \
+                 interrupted while writing it) and it holds no rows; starting it afresh",
+                csv.display()
+            );
+        } else if dropped > 0 {
             crate::errln!(
                 "note: {}: its last row was cut short ({dropped} bytes without a final \
                  newline: the sweep was interrupted while writing it); dropped it, so its case \
