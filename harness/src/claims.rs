@@ -1716,6 +1716,17 @@ pub fn write_report(dir: &Path, t: &Thresholds, out: &Path) -> anyhow::Result<Ve
 /// thresholds given.
 pub fn run(a: &ClaimsArgs) -> anyhow::Result<()> {
     let mut t = Thresholds::default();
+    // `--set X=1 --set X=2` took the last value without a word.
+    for (j, s) in a.set.iter().enumerate() {
+        let name = |s: &str| s.split_once('=').map(|(k, _)| k.trim().to_string());
+        if let Some(k) = name(s)
+            && let Some(first) = a.set[..j].iter().find(|p| name(p).as_ref() == Some(&k))
+        {
+            anyhow::bail!(
+                "--set {first} and --set {s} set the threshold {k} twice; give each threshold once"
+            );
+        }
+    }
     for s in &a.set {
         let (k, v) = s
             .split_once('=')
