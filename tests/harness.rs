@@ -890,3 +890,50 @@ fn claims_never_replaces_a_curated_report_without_force() {
             .starts_with("# Claims")
     );
 }
+
+/// A cached reference whose header declares 100000×100000 pixels (a damaged cache file) was
+/// read in full, and the read aborted allocating 40 GB a channel; it is now ray-cast again
+/// (its header is read first and does not declare the camera's size).
+#[test]
+fn a_damaged_cached_reference_is_ray_cast_again() {
+    let d = tmp("cache_huge");
+    let cache = d.join("cache");
+    let out = d.join("r.exr");
+    let args = |o: &std::path::Path| {
+        vec![
+            "reference".to_string(),
+            "--mesh".into(),
+            "prototype:400".into(),
+            "--size".into(),
+            "40x30".into(),
+            "--cache-dir".into(),
+            cache.to_str().unwrap().into(),
+            "--out".into(),
+            o.to_str().unwrap().into(),
+        ]
+    };
+    let run_s = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        run(&a)
+    };
+    run_s(args(&out)).unwrap();
+    let first = renderers::image::Image::read_exr(&out).unwrap();
+    let cached: Vec<_> = std::fs::read_dir(&cache)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "exr"))
+        .collect();
+    assert_eq!(cached.len(), 1);
+    let mut b = std::fs::read(&cached[0]).unwrap();
+    let mut patch = |key: &[u8], v: &[i32]| {
+        let i = b.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4;
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        b[i..i + bytes.len()].copy_from_slice(&bytes);
+    };
+    patch(b"tiles\0tiledesc\0", &[100000, 100000]);
+    patch(b"dataWindow\0box2i\0", &[0, 0, 99999, 99999]);
+    std::fs::write(&cached[0], b).unwrap();
+    let again = d.join("again.exr");
+    run_s(args(&again)).unwrap();
+    assert_eq!(renderers::image::Image::read_exr(&again).unwrap(), first);
+}

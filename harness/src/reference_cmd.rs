@@ -249,8 +249,14 @@ fn stats_from_json(v: &serde_json::Value) -> Option<RaycastStats> {
     })
 }
 
-/// Reads the cached image for `key` from `dir`, if present and its key matches.
-fn read_cache(dir: &Path, key: &str) -> Option<(Image, RaycastStats, (f64, f64), PathBuf)> {
+/// Reads the cached image for `key` from `dir`, if present, its key matches and its header
+/// declares `size` (a damaged cache file whose header declared 100000×100000 pixels was
+/// read, and the read aborted allocating 40 GB a channel).
+fn read_cache(
+    dir: &Path,
+    key: &str,
+    size: (usize, usize),
+) -> Option<(Image, RaycastStats, (f64, f64), PathBuf)> {
     let stem = format!("reference-{:016x}", fnv1a64(key));
     let exr = dir.join(format!("{stem}.exr"));
     let meta: serde_json::Value =
@@ -264,6 +270,10 @@ fn read_cache(dir: &Path, key: &str) -> Option<(Image, RaycastStats, (f64, f64),
         meta.get("setup_s")?.as_f64()?,
         meta.get("trace_s")?.as_f64()?,
     );
+    let (w, h, _) = Image::exr_extent(&exr).ok()?;
+    if (w, h) != size {
+        return None;
+    }
     let img = Image::read_exr(&exr).ok()?;
     Some((img, stats, secs, exr))
 }
@@ -287,7 +297,8 @@ pub fn reference(
 ) -> anyhow::Result<Reference> {
     let key = cache_key(mesh_key, tf, cam, integ);
     if let Some(dir) = cache_dir
-        && let Some((image, stats, seconds, p)) = read_cache(dir, &key)
+        && let Some((image, stats, seconds, p)) =
+            read_cache(dir, &key, (cam.width as usize, cam.height as usize))
         && image.width == cam.width as usize
         && image.height == cam.height as usize
     {
