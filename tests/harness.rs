@@ -937,3 +937,44 @@ fn a_damaged_cached_reference_is_ray_cast_again() {
     run_s(args(&again)).unwrap();
     assert_eq!(renderers::image::Image::read_exr(&again).unwrap(), first);
 }
+
+/// Each word of the `# command:` line reads back in a shell as it was typed: a path with a
+/// space was written unquoted (`--out o ü.exr`), a line break ended the `#` line inside a
+/// CSV's header, and an argument that is not UTF-8 (`--out $'\\xff.csv'`) panicked
+/// (`std::env::args`).
+#[test]
+fn command_words_read_back_as_typed() {
+    use harness::provenance::shell_word;
+    use std::ffi::OsStr;
+    let w = |s: &str| shell_word(OsStr::new(s));
+    assert_eq!(w("--out"), "--out");
+    assert_eq!(w("results/x.csv"), "results/x.csv");
+    assert_eq!(w("--eye=-13.5,24"), "--eye=-13.5,24");
+    assert_eq!(w("ünï.exr"), "ünï.exr");
+    assert_eq!(w("o ü.exr"), "'o ü.exr'");
+    assert_eq!(w("it's"), "'it'\\''s'");
+    assert_eq!(w(""), "''");
+    assert_eq!(w("$HOME"), "'$HOME'");
+    assert_eq!(w("a\nb.csv"), "$'a\\nb.csv'");
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        assert_eq!(shell_word(OsStr::from_bytes(b"\xff.csv")), "$'\\xff.csv'");
+    }
+}
+
+/// Characters beyond ASCII were dropped from an image's header comment (`--out ünï.exr`
+/// recorded as `--out n.exr`); they are escaped, and ASCII stays as it is.
+#[test]
+fn image_header_comments_keep_every_character() {
+    let d = tmp("exr_comment");
+    let p = d.join("c.exr");
+    let img = renderers::image::Image::new(2, 1);
+    img.write_exr(&p, "--out a b.exr --out ünï.exr\n").unwrap();
+    assert_eq!(
+        renderers::image::Image::read_exr_comment(&p)
+            .unwrap()
+            .unwrap(),
+        "--out a b.exr --out \\u{fc}n\\u{ef}.exr\\u{a}"
+    );
+}

@@ -195,10 +195,19 @@ fn to_u8(v: f32) -> u8 {
     (v.clamp(0.0, 1.0) * 255.0).round() as u8
 }
 
+/// `s` in the ASCII an OpenEXR text attribute holds: a character beyond it, or a control
+/// character, written as `\u{…}` (they were dropped: `--out ünï.exr` was recorded as
+/// `--out n.exr`, a command that made another file).
 fn sanitize_text(s: &str) -> String {
-    s.chars()
-        .filter(|c| c.is_ascii() && !c.is_ascii_control())
-        .collect()
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_ascii() && !c.is_ascii_control() {
+            out.push(c);
+        } else {
+            out.push_str(&format!("\\u{{{:x}}}", c as u32));
+        }
+    }
+    out
 }
 
 /// Writes an RGB8 PNG.
