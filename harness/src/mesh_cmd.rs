@@ -30,7 +30,7 @@ pub struct MeshOpts {
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
     /// Seed of generated meshes (jitter).
-    #[arg(long, allow_hyphen_values = true, default_value_t = DEFAULT_SEED)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = DEFAULT_SEED, value_parser = crate::options::parse_count::<u64>)]
     pub seed: u64,
 }
 

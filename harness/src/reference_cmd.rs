@@ -75,8 +75,9 @@ pub struct ReferenceArgs {
     /// Compute even when a cached image exists (and do not write the cache).
     #[arg(long)]
     pub no_cache: bool,
-    /// Folder of cached reference images.
-    #[arg(long, default_value = DEFAULT_CACHE_DIR, value_name = "DIR")]
+    /// Folder of cached reference images (not with --no-cache, which uses none: it was
+    /// taken and ignored).
+    #[arg(long, default_value = DEFAULT_CACHE_DIR, value_name = "DIR", conflicts_with = "no_cache")]
     pub cache_dir: PathBuf,
     /// Worker threads (default: all cores).
     #[arg(long, allow_hyphen_values = true, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
