@@ -548,8 +548,9 @@ fn reference_command_writes_and_reuses_the_cache() {
     let miss = harness::reference_cmd::reference(&mesh, &key, &tf, &other, integ, None).unwrap();
     assert!(!miss.cached);
     assert_ne!(miss.image, first);
-    // --no-cache recomputes the same image.
-    let mut nc = args.to_vec();
+    // --no-cache recomputes the same image (without --cache-dir, which it refuses).
+    let mut nc: Vec<&str> = args[..args.len() - 2].to_vec();
+    assert_eq!(args[args.len() - 2], "--cache-dir");
     nc.push("--no-cache");
     run_cli(&nc).unwrap();
     assert_eq!(Image::read_exr(&out).unwrap(), first);
