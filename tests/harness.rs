@@ -978,3 +978,20 @@ fn image_header_comments_keep_every_character() {
         "--out a b.exr --out \\u{fc}n\\u{ef}.exr\\u{a}"
     );
 }
+
+/// `render --method vertex-linear --interp perspective` was taken without a word (and
+/// recorded in the image's header); vertex-linear does not interpolate fragments (the two
+/// images are identical), and a note now says so.
+#[test]
+fn vertex_linear_names_the_interpolation_it_ignores() {
+    use harness::render_cmd::{InterpArg, interp_note};
+    let vl = fits::method_desc("vertex-linear").unwrap();
+    let n = interp_note(vl, InterpArg::Perspective).unwrap();
+    assert!(
+        n.contains("vertex-linear does not use --interp perspective"),
+        "{n}"
+    );
+    assert_eq!(interp_note(vl, InterpArg::Screen), None);
+    let poly2 = fits::method_desc("poly2").unwrap();
+    assert_eq!(interp_note(poly2, InterpArg::Perspective), None);
+}

@@ -29,6 +29,22 @@ pub enum SortArg {
     Mpvonc,
 }
 
+/// The note for `--interp perspective` with a method that does not interpolate fragments
+/// (`vertex-linear`: its colours are interpolated from the thick vertex, the image is the
+/// same bit for bit); it was taken without a word, and recorded in the image's header.
+pub fn interp_note(desc: &fits::MethodDesc, interp: InterpArg) -> Option<String> {
+    (interp == InterpArg::Perspective && matches!(desc.kind, fits::MethodKind::VertexLinear)).then(
+        || {
+            format!(
+                "note: {} does not use --interp perspective: it interpolates the thick vertex's \
+                 colour to the silhouette, not (Sf, Sb, l) per fragment; the image is the same \
+                 as with --interp screen",
+                desc.name
+            )
+        },
+    )
+}
+
 /// Fragment interpolation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum InterpArg {
@@ -214,6 +230,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mut dev = Device::open(a.device, a.gpu_filter)?;
     crate::outln!("camera: {}", cam.describe());
     if let Some(n) = crate::options::unused_options_note(desc, &spec) {
+        crate::errln!("{n}");
+    }
+    if let Some(n) = interp_note(desc, a.interp) {
         crate::errln!("{n}");
     }
     // The tables cover the mesh's thickest cell unless --l-max was chosen (then say so where
