@@ -76,6 +76,14 @@ fn fixtures(d: &Path) {
         ),
         ("trunc_tf.json", b"{\"name\":\"e\", \"color_points\": [[0,1,0\n".to_vec()),
         (
+            "span_tf.json",
+            br#"{"name":"e","color_points":[[-1e308,1,0,0],[1e308,0,0,1]],"extinction_points":[[-1e308,1],[1e308,2]]}"#.to_vec(),
+        ),
+        (
+            "f32span_tf.json",
+            br#"{"name":"wide","color_points":[[-1e40,1,0,0],[1e40,0,0,1]],"extinction_points":[[-1e40,1],[1e40,2]]}"#.to_vec(),
+        ),
+        (
             "inf_tf.json",
             br#"{"name":"e","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,1e999],[1,1]]}"#.to_vec(),
         ),

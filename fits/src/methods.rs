@@ -249,6 +249,9 @@ impl Method {
         spec: &TableSpec,
     ) -> Result<Method, MethodError> {
         let desc = method_desc(name)?;
+        if let Some(why) = f32_scalar_problem(desc, tf) {
+            return Err(MethodError::Table(TableError::BadOption(why)));
+        }
         Ok(match desc.kind {
             MethodKind::Exact => Method::Exact(Exact::new(tf)),
             MethodKind::Analytic => Method::Analytic(Analytic::new(tf)),
@@ -280,6 +283,9 @@ impl Method {
         spec: &TableSpec,
         slices: &mut crate::tables::SliceSource,
     ) -> Result<Method, MethodError> {
+        if let Some(why) = f32_scalar_problem(method_desc(name)?, tf) {
+            return Err(MethodError::Table(TableError::BadOption(why)));
+        }
         Ok(match method_desc(name)?.kind {
             MethodKind::Poly(n) => {
                 Method::Poly(PolyMethod::build_with(tf, n as usize, spec, slices)?)
@@ -361,4 +367,24 @@ impl SegmentMethod for Method {
         }
         self.visit(V(segs, out))
     }
+}
+
+/// Why the tables of `desc` cannot hold the scalars of `tf`: the `poly*` and `preint3d`
+/// tables index the scalar in f32, and a TF whose knots lie or span beyond f32 (±3.4e38)
+/// gave wrong RGBA without a word (knots at ±1e40: α 0.8647, red 0, against 0.7769 and
+/// 0.3884). `None` where they can.
+pub fn f32_scalar_problem(desc: &MethodDesc, tf: &TransferFunction) -> Option<String> {
+    if !matches!(desc.kind, MethodKind::Poly(_) | MethodKind::Preint3d) {
+        return None;
+    }
+    let (lo, hi) = tf.domain();
+    let max = f32::MAX as f64;
+    (lo.abs() > max || hi.abs() > max || hi - lo > max).then(|| {
+        format!(
+            "TF '{}': its knots span from {lo:e} to {hi:e}, beyond the f32 scalars that {}'s \
+             tables hold (±3.4e38); scale the scalars (and the mesh's) into a smaller range, \
+             or use analytic or partial",
+            tf.name, desc.name
+        )
+    })
 }

@@ -161,6 +161,30 @@ pub(crate) fn validate(
             ));
         }
     }
+    // Knots each finite but spanning more than f64 holds (-1e308 and 1e308): every
+    // interpolation divides by the span, inf; `exact` and `stein` clamped to the first knot,
+    // `analytic` and `partial` gave NaN colours and α = 0, and the table builds panicked.
+    let (lo, hi) = (
+        color[0].0.min(extinction[0].0),
+        color[color.len() - 1]
+            .0
+            .max(extinction[extinction.len() - 1].0),
+    );
+    if !(hi - lo).is_finite() {
+        let (key, index) = if color[color.len() - 1].0 >= extinction[extinction.len() - 1].0 {
+            ("color_points", color.len() - 1)
+        } else {
+            ("extinction_points", extinction.len() - 1)
+        };
+        return Err(bad(
+            key,
+            index,
+            format!(
+                "the knots span from {lo:e} to {hi:e}, a range beyond f64 (±1.8e308); scale \
+                 the scalars (and the mesh's) into a smaller range"
+            ),
+        ));
+    }
     Ok(())
 }
 
