@@ -326,14 +326,15 @@ pub fn parse_count<T: TryFrom<u64>>(s: &str) -> Result<T, String> {
     let too_large = || format!("'{s}' is too large a count; give a whole number below 1.8e19");
     if n.is_none()
         && t.parse::<f64>()
-            .is_ok_and(|v| v > u64::MAX as f64 && (v.is_infinite() || v.fract() == 0.0))
+            // 1e400 reads as inf, and is too large; the word inf is no count.
+            .is_ok_and(|v| v > u64::MAX as f64 && t.chars().any(|c| c.is_ascii_digit()))
     {
         return Err(too_large());
     }
     let n = n.ok_or_else(|| {
         format!("'{s}' is not a count; give a whole number ≥ 0, e.g. 1000000 or 1e6")
     })?;
-    T::try_from(n).map_err(|_| too_large())
+    T::try_from(n).map_err(|_| format!("'{s}' is too large a count"))
 }
 
 /// Refuses a comma-separated option (`option`) that lists a value twice: `segments
