@@ -40,6 +40,10 @@ fn fixtures(d: &Path) {
             tet("0 0 0\n1 0 0\n0 1 0\n2 2 0\n", "4 0 1 2 3", "0\n0.2\n0.5\n1\n").into_bytes(),
         ),
         (
+            "bigs.vtk",
+            tet(unit, "4 0 1 2 3", "0\n1e39\n2e39\n3e39\n").into_bytes(),
+        ),
+        (
             "badindex.vtk",
             tet(unit, "4 0 1 2 7", "0\n0.2\n0.5\n1\n").into_bytes(),
         ),
