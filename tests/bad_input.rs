@@ -40,6 +40,10 @@ fn fixtures(d: &Path) {
             tet("0 0 0\n1 0 0\n0 1 0\n2 2 0\n", "4 0 1 2 3", "0\n0.2\n0.5\n1\n").into_bytes(),
         ),
         (
+            "bigs.vtk",
+            tet(unit, "4 0 1 2 3", "0\n1e39\n2e39\n3e39\n").into_bytes(),
+        ),
+        (
             "badindex.vtk",
             tet(unit, "4 0 1 2 7", "0\n0.2\n0.5\n1\n").into_bytes(),
         ),
@@ -75,6 +79,14 @@ fn fixtures(d: &Path) {
             br#"{"name":"e","color_points":[[1,1,0,0],[0,0,0,1]],"extinction_points":[[0,1],[1,1]]}"#.to_vec(),
         ),
         ("trunc_tf.json", b"{\"name\":\"e\", \"color_points\": [[0,1,0\n".to_vec()),
+        (
+            "span_tf.json",
+            br#"{"name":"e","color_points":[[-1e308,1,0,0],[1e308,0,0,1]],"extinction_points":[[-1e308,1],[1e308,2]]}"#.to_vec(),
+        ),
+        (
+            "f32span_tf.json",
+            br#"{"name":"wide","color_points":[[-1e40,1,0,0],[1e40,0,0,1]],"extinction_points":[[-1e40,1],[1e40,2]]}"#.to_vec(),
+        ),
         (
             "inf_tf.json",
             br#"{"name":"e","color_points":[[0,1,0,0],[1,0,0,1]],"extinction_points":[[0,1e999],[1,1]]}"#.to_vec(),
@@ -185,6 +197,18 @@ fn fixtures(d: &Path) {
                 .to_vec(),
         ),
         (
+            "twoscenes.toml",
+            b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\n\
+              [[scenes]]\nmesh = \"prototype:400\"\ncameras = [\"orbit:2\"]\n"
+                .to_vec(),
+        ),
+        (
+            "samelabel.toml",
+            b"name = \"x\"\n[[scenes]]\nname = \"s\"\nmesh = \"prototype:400\"\n\
+              [[scenes]]\nname = \"s\"\nmesh = \"prototype:800\"\n"
+                .to_vec(),
+        ),
+        (
             "widefov.toml",
             b"name = \"x\"\n[[scenes]]\nmesh = \"prototype:400\"\ncameras = [\"orbit:2:fov179.5\"]\n"
                 .to_vec(),
@@ -213,6 +237,17 @@ fn fixtures(d: &Path) {
     let mut r = base("smooth", d.join("ref.exr"), "reference");
     r.push("--no-cache".into());
     run(&r).unwrap();
+    // ref.exr declaring one 100000x100000 tile (a header that asks for 40 GB a channel;
+    // `compare` aborted allocating it).
+    let mut huge = std::fs::read(d.join("ref.exr")).unwrap();
+    let mut patch = |key: &[u8], at: usize, bytes: &[u8]| {
+        let i = huge.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4 + at;
+        huge[i..i + bytes.len()].copy_from_slice(bytes);
+    };
+    let le = |v: &[i32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    patch(b"tiles\0tiledesc\0", 0, &le(&[100000, 100000]));
+    patch(b"dataWindow\0box2i\0", 0, &le(&[0, 0, 99999, 99999]));
+    std::fs::write(d.join("huge.exr"), huge).unwrap();
     run(&base("spiky", d.join("spiky.exr"), "render")).unwrap();
     // A segment sweep of spiky (l_max 1), for advise --from.
     let segs = [

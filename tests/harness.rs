@@ -440,7 +440,7 @@ fn compare_reports_metrics_and_writes_diff() {
     img.data[k][0] += 0.25;
     let a = d.join("a.exr");
     img.write_exr(&a, "perturbed").unwrap();
-    let (m, diff) = harness::compare::compare_files(&a, &g, None).unwrap();
+    let (m, diff) = harness::compare::compare_files(&a, &g, None, None).unwrap();
     assert!((m.max_abs - 0.25).abs() < 1e-6, "{m:?}");
     assert!(m.covered_pixels > 1000);
     assert!(std::fs::read(diff).unwrap().starts_with(b"\x89PNG"));
@@ -803,4 +803,195 @@ fn curated_results_give_the_same_claims_again() {
     assert_eq!(first.len(), 11);
     assert_eq!(first, second);
     assert!(d.join("curated/claims/measurements.csv").is_file());
+}
+
+/// `ptbench claims` without `--out` wrote `<results>/CLAIMS.md`, the tracked curated report
+/// of `results/curated/` too (`claims --results results/curated --set …` replaced it with
+/// other thresholds' verdicts). A curated (folder `curated`) or git-tracked report is now
+/// replaced only with `--force`; a plain results folder's report still is by default.
+#[test]
+fn claims_never_replaces_a_curated_report_without_force() {
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let tracked = repo.join("results/curated/CLAIMS.md");
+    let before = std::fs::read(&tracked).unwrap();
+    let curated = repo.join("results/curated");
+    let err = run(&["claims", "--results", curated.to_str().unwrap()]).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("CLAIMS.md is the curated report"), "{msg}");
+    assert!(
+        msg.contains("--out FILE.md") && msg.contains("--force"),
+        "{msg}"
+    );
+    assert_eq!(
+        std::fs::read(&tracked).unwrap(),
+        before,
+        "the tracked report changed"
+    );
+
+    let d = tmp("claims_curated");
+    let measurements = repo.join("results/curated/claims/measurements.csv");
+    for folder in ["curated", "plain"] {
+        std::fs::create_dir_all(d.join(folder).join("claims")).unwrap();
+        std::fs::copy(
+            &measurements,
+            d.join(folder).join("claims/measurements.csv"),
+        )
+        .unwrap();
+        std::fs::write(d.join(folder).join("CLAIMS.md"), "old report\n").unwrap();
+    }
+    let cur = d.join("curated");
+    let err = run(&["claims", "--results", cur.to_str().unwrap()]).unwrap_err();
+    assert!(
+        format!("{err:#}").contains("is the curated report"),
+        "{err:#}"
+    );
+    // Named explicitly with --out, still refused: --force is the one way to replace it.
+    let out = cur.join("CLAIMS.md");
+    let err = run(&[
+        "claims",
+        "--results",
+        cur.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap_err();
+    assert!(
+        format!("{err:#}").contains("is the curated report"),
+        "{err:#}"
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old report\n");
+    // Elsewhere, and with --force.
+    let beside = d.join("beside.md");
+    run(&[
+        "claims",
+        "--results",
+        cur.to_str().unwrap(),
+        "--out",
+        beside.to_str().unwrap(),
+    ])
+    .unwrap();
+    assert!(
+        std::fs::read_to_string(&beside)
+            .unwrap()
+            .starts_with("# Claims")
+    );
+    run(&["claims", "--results", cur.to_str().unwrap(), "--force"]).unwrap();
+    assert!(
+        std::fs::read_to_string(&out)
+            .unwrap()
+            .starts_with("# Claims")
+    );
+    // A plain results folder (what `ptbench run` writes) keeps the default.
+    let plain = d.join("plain");
+    run(&["claims", "--results", plain.to_str().unwrap()]).unwrap();
+    assert!(
+        std::fs::read_to_string(plain.join("CLAIMS.md"))
+            .unwrap()
+            .starts_with("# Claims")
+    );
+}
+
+/// A cached reference whose header declares 100000×100000 pixels (a damaged cache file) was
+/// read in full, and the read aborted allocating 40 GB a channel; it is now ray-cast again
+/// (its header is read first and does not declare the camera's size).
+#[test]
+fn a_damaged_cached_reference_is_ray_cast_again() {
+    let d = tmp("cache_huge");
+    let cache = d.join("cache");
+    let out = d.join("r.exr");
+    let args = |o: &std::path::Path| {
+        vec![
+            "reference".to_string(),
+            "--mesh".into(),
+            "prototype:400".into(),
+            "--size".into(),
+            "40x30".into(),
+            "--cache-dir".into(),
+            cache.to_str().unwrap().into(),
+            "--out".into(),
+            o.to_str().unwrap().into(),
+        ]
+    };
+    let run_s = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        run(&a)
+    };
+    run_s(args(&out)).unwrap();
+    let first = renderers::image::Image::read_exr(&out).unwrap();
+    let cached: Vec<_> = std::fs::read_dir(&cache)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "exr"))
+        .collect();
+    assert_eq!(cached.len(), 1);
+    let mut b = std::fs::read(&cached[0]).unwrap();
+    let mut patch = |key: &[u8], v: &[i32]| {
+        let i = b.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4;
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        b[i..i + bytes.len()].copy_from_slice(&bytes);
+    };
+    patch(b"tiles\0tiledesc\0", &[100000, 100000]);
+    patch(b"dataWindow\0box2i\0", &[0, 0, 99999, 99999]);
+    std::fs::write(&cached[0], b).unwrap();
+    let again = d.join("again.exr");
+    run_s(args(&again)).unwrap();
+    assert_eq!(renderers::image::Image::read_exr(&again).unwrap(), first);
+}
+
+/// Each word of the `# command:` line reads back in a shell as it was typed: a path with a
+/// space was written unquoted (`--out o ü.exr`), a line break ended the `#` line inside a
+/// CSV's header, and an argument that is not UTF-8 (`--out $'\\xff.csv'`) panicked
+/// (`std::env::args`).
+#[test]
+fn command_words_read_back_as_typed() {
+    use harness::provenance::shell_word;
+    use std::ffi::OsStr;
+    let w = |s: &str| shell_word(OsStr::new(s));
+    assert_eq!(w("--out"), "--out");
+    assert_eq!(w("results/x.csv"), "results/x.csv");
+    assert_eq!(w("--eye=-13.5,24"), "--eye=-13.5,24");
+    assert_eq!(w("ünï.exr"), "ünï.exr");
+    assert_eq!(w("o ü.exr"), "'o ü.exr'");
+    assert_eq!(w("it's"), "'it'\\''s'");
+    assert_eq!(w(""), "''");
+    assert_eq!(w("$HOME"), "'$HOME'");
+    assert_eq!(w("a\nb.csv"), "$'a\\nb.csv'");
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        assert_eq!(shell_word(OsStr::from_bytes(b"\xff.csv")), "$'\\xff.csv'");
+    }
+}
+
+/// Characters beyond ASCII were dropped from an image's header comment (`--out ünï.exr`
+/// recorded as `--out n.exr`); they are escaped, and ASCII stays as it is.
+#[test]
+fn image_header_comments_keep_every_character() {
+    let d = tmp("exr_comment");
+    let p = d.join("c.exr");
+    let img = renderers::image::Image::new(2, 1);
+    img.write_exr(&p, "--out a b.exr --out ünï.exr\n").unwrap();
+    assert_eq!(
+        renderers::image::Image::read_exr_comment(&p)
+            .unwrap()
+            .unwrap(),
+        "--out a b.exr --out \\u{fc}n\\u{ef}.exr\\u{a}"
+    );
+}
+
+/// `render --method vertex-linear --interp perspective` was taken without a word (and
+/// recorded in the image's header); vertex-linear does not interpolate fragments (the two
+/// images are identical), and a note now says so.
+#[test]
+fn vertex_linear_names_the_interpolation_it_ignores() {
+    use harness::render_cmd::{InterpArg, interp_note};
+    let vl = fits::method_desc("vertex-linear").unwrap();
+    let n = interp_note(vl, InterpArg::Perspective).unwrap();
+    assert!(
+        n.contains("vertex-linear does not use --interp perspective"),
+        "{n}"
+    );
+    assert_eq!(interp_note(vl, InterpArg::Screen), None);
+    let poly2 = fits::method_desc("poly2").unwrap();
+    assert_eq!(interp_note(poly2, InterpArg::Perspective), None);
 }

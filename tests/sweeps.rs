@@ -208,17 +208,22 @@ fn sweep_killed_mid_row_resumes() {
 /// A sweep's CSV with no column header: empty (the writer treats an empty file as new, but
 /// the resume refused it: "its columns are not those this ptbench writes (it has ``"), or
 /// its provenance lines alone, the last cut (rows were appended under them without a
-/// header). Both start afresh, with the rows of a new run; `merge` of an empty file says it
-/// is empty.
+/// header), or those and a cut column header. All start afresh, with the rows of a new run;
+/// `merge` of an empty file says it is empty.
 #[test]
 fn sweep_into_a_headerless_csv_starts_afresh() {
     let d = tmp("sweep-headerless");
     let full = sweep(&d, &[]).unwrap();
     let b = sorted(&full);
     let path = d.join("tiny.csv");
+    // The provenance lines and the column header cut short: its cut line was dropped as a
+    // "row cut short", the rows written under the provenance without a header, and the CSV
+    // refused from then on ("its columns are not those this ptbench writes").
+    let cut_header = "# ptbench 0.1.0\n# command: ptbench sweep tiny.toml\nkey,case_index,swe";
     for start in [
         "",
         "# ptbench 0.1.0\n# command: ptbench sweep tiny.toml\n# comm",
+        cut_header,
     ] {
         std::fs::write(&path, start).unwrap();
         let rows = sweep(&d, &[]).unwrap();
@@ -284,6 +289,37 @@ fn shards_merged_give_the_rows_of_one_run() {
         )) && w.contains("shard(s) 2/2 missing"),
         "{w}"
     );
+    // One shard given twice (the same file, or a copy of it: two CSVs of shard 1/2) only
+    // warned that shard 2/2 was missing, and wrote the CSV; now refused, naming both paths.
+    let copy = d.join("s1-again.csv");
+    std::fs::copy(&s1, &copy).unwrap();
+    let out = d.join("twice.csv");
+    for (a, b, want) in [
+        (&s1, &s1, "are the same file, given twice"),
+        (&s1, &copy, "are both shard 1/2"),
+    ] {
+        let e = run(&[
+            "merge",
+            a.to_str().unwrap(),
+            s2.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains(want)
+                && msg.contains(a.to_str().unwrap())
+                && msg.contains(b.to_str().unwrap()),
+            "{msg}"
+        );
+        assert!(
+            !out.exists(),
+            "a merge of a shard twice wrote {}",
+            out.display()
+        );
+    }
 }
 
 #[test]
@@ -864,4 +900,89 @@ fn a_sweep_over_a_folded_mesh_warns() {
     );
     let text = harness::sweep_run::summary_text(&out.rows, &out.reuse);
     assert!(text.contains("Warnings (1):"), "{text}");
+}
+
+/// A sweep camera with its eye at 1e300 was refused before any case as "--up is parallel to
+/// the view direction" (the view direction's length overflowed in the check against a unit
+/// box); the check now sees the camera's direction, and the case fails, recorded, with the
+/// distance check's reason (`render --eye 1e200,0,0` says the same).
+#[test]
+fn a_far_sweep_eye_is_refused_for_its_distance() {
+    let d = tmp("sweep-far-eye");
+    let file = d.join("far.toml");
+    std::fs::write(
+        &file,
+        "runs = 1\n[[scenes]]\nmesh = \"prototype:400\"\n\
+         cameras = [{ eye = [1e300, 0, 0], look = [0, 0, 0] }]\n\
+         [axes]\nmethods = [\"stein\"]\nsizes = [\"16x12\"]\n",
+    )
+    .unwrap();
+    let out = d.join("far.csv");
+    let e = run_file(&d, &file, &out).unwrap_err();
+    assert!(format!("{e:#}").contains("1 case(s) failed"), "{e:#}");
+    let rows = read_rows(&out).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert!(
+        rows[0]
+            .error
+            .contains("puts the eye 1.00e300 world units from the mesh centre"),
+        "{}",
+        rows[0].error
+    );
+    // The checks before any case still refuse what is wrong at any distance.
+    std::fs::write(
+        &file,
+        "[[scenes]]\nmesh = \"prototype:400\"\n\
+         cameras = [{ eye = [1e300, 0, 0], look = [0, 0, 0], up = [1, 0, 0] }]\n",
+    )
+    .unwrap();
+    let e = run(&["sweep", file.to_str().unwrap(), "--list"]).unwrap_err();
+    assert!(format!("{e:#}").contains("--up is parallel"), "{e:#}");
+}
+
+/// A sweep re-run after its file changed (a method replaced) kept the old method's rows in
+/// the CSV and its summary without a word ("2 of 2 cases already in" a CSV of 3 rows);
+/// the rows of cases the sweep no longer has are now named in a warning.
+#[test]
+fn rows_of_cases_a_sweep_no_longer_has_are_named() {
+    let d = tmp("sweep-stale");
+    let rows = sweep(&d, &[]).unwrap();
+    assert_eq!(rows.len(), 4);
+    // The same sweep with stein alone: its two cases are done; poly2's two rows are stale.
+    run(&[
+        "sweep",
+        d.join("tiny.toml").to_str().unwrap(),
+        "--methods",
+        "stein",
+        "--out",
+        d.join("tiny.csv").to_str().unwrap(),
+        "--cache-dir",
+        d.join("cache").to_str().unwrap(),
+        "--quiet",
+        "--no-images",
+        "--no-plots",
+    ])
+    .unwrap();
+    let known: std::collections::HashSet<String> = rows
+        .iter()
+        .filter(|r| r.method == "stein")
+        .map(|r| r.key.clone())
+        .collect();
+    let csv = d.join("tiny.csv");
+    let w = harness::sweep_run::stale_rows_note(&csv, &rows, &known, &[]).unwrap();
+    assert!(
+        w.contains("2 row(s) are of cases that this sweep does not have") && w.contains("poly2"),
+        "{w}"
+    );
+    // Rows of a scene skipped as optional are not stale.
+    let scene = rows[0].scene.clone();
+    assert_eq!(
+        harness::sweep_run::stale_rows_note(&csv, &rows, &known, &[scene]),
+        None
+    );
+    let all: std::collections::HashSet<String> = rows.iter().map(|r| r.key.clone()).collect();
+    assert_eq!(
+        harness::sweep_run::stale_rows_note(&csv, &rows, &all, &[]),
+        None
+    );
 }

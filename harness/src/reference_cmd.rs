@@ -75,8 +75,9 @@ pub struct ReferenceArgs {
     /// Compute even when a cached image exists (and do not write the cache).
     #[arg(long)]
     pub no_cache: bool,
-    /// Folder of cached reference images.
-    #[arg(long, default_value = DEFAULT_CACHE_DIR, value_name = "DIR")]
+    /// Folder of cached reference images (not with --no-cache, which uses none: it was
+    /// taken and ignored).
+    #[arg(long, default_value = DEFAULT_CACHE_DIR, value_name = "DIR", conflicts_with = "no_cache")]
     pub cache_dir: PathBuf,
     /// Worker threads (default: all cores).
     #[arg(long, allow_hyphen_values = true, value_name = "N", value_parser = crate::options::parse_count::<usize>)]
@@ -249,8 +250,14 @@ fn stats_from_json(v: &serde_json::Value) -> Option<RaycastStats> {
     })
 }
 
-/// Reads the cached image for `key` from `dir`, if present and its key matches.
-fn read_cache(dir: &Path, key: &str) -> Option<(Image, RaycastStats, (f64, f64), PathBuf)> {
+/// Reads the cached image for `key` from `dir`, if present, its key matches and its header
+/// declares `size` (a damaged cache file whose header declared 100000×100000 pixels was
+/// read, and the read aborted allocating 40 GB a channel).
+fn read_cache(
+    dir: &Path,
+    key: &str,
+    size: (usize, usize),
+) -> Option<(Image, RaycastStats, (f64, f64), PathBuf)> {
     let stem = format!("reference-{:016x}", fnv1a64(key));
     let exr = dir.join(format!("{stem}.exr"));
     let meta: serde_json::Value =
@@ -264,6 +271,10 @@ fn read_cache(dir: &Path, key: &str) -> Option<(Image, RaycastStats, (f64, f64),
         meta.get("setup_s")?.as_f64()?,
         meta.get("trace_s")?.as_f64()?,
     );
+    let (w, h, _) = Image::exr_extent(&exr).ok()?;
+    if (w, h) != size {
+        return None;
+    }
     let img = Image::read_exr(&exr).ok()?;
     Some((img, stats, secs, exr))
 }
@@ -287,7 +298,8 @@ pub fn reference(
 ) -> anyhow::Result<Reference> {
     let key = cache_key(mesh_key, tf, cam, integ);
     if let Some(dir) = cache_dir
-        && let Some((image, stats, seconds, p)) = read_cache(dir, &key)
+        && let Some((image, stats, seconds, p)) =
+            read_cache(dir, &key, (cam.width as usize, cam.height as usize))
         && image.width == cam.width as usize
         && image.height == cam.height as usize
     {

@@ -29,6 +29,22 @@ pub enum SortArg {
     Mpvonc,
 }
 
+/// The note for `--interp perspective` with a method that does not interpolate fragments
+/// (`vertex-linear`: its colours are interpolated from the thick vertex, the image is the
+/// same bit for bit); it was taken without a word, and recorded in the image's header.
+pub fn interp_note(desc: &fits::MethodDesc, interp: InterpArg) -> Option<String> {
+    (interp == InterpArg::Perspective && matches!(desc.kind, fits::MethodKind::VertexLinear)).then(
+        || {
+            format!(
+                "note: {} does not use --interp perspective: it interpolates the thick vertex's \
+                 colour to the silhouette, not (Sf, Sb, l) per fragment; the image is the same \
+                 as with --interp screen",
+                desc.name
+            )
+        },
+    )
+}
+
 /// Fragment interpolation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum InterpArg {
@@ -200,6 +216,17 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let tf = a.tf.load()?;
     let mesh = a.mesh.load()?;
     let (s_lo, s_hi) = mesh.scalar_range();
+    // The renderers' segments hold the scalars in f32: a mesh whose scalars lie beyond it
+    // (0 to 3e39) rendered with RMSE 0.29 against the ray caster (1.5e-7 scaled to 0 to 3).
+    let f32_max = f32::MAX as f64;
+    anyhow::ensure!(
+        s_lo.abs() <= f32_max && s_hi.abs() <= f32_max,
+        "{}: scalar '{}' spans from {s_lo:e} to {s_hi:e}, beyond the f32 scalars that the \
+         renderers' segments hold (±3.4e38): the image would be wrong; scale the scalars (and \
+         the TF's knots) into a smaller range",
+        a.mesh.mesh,
+        mesh.scalar_name()
+    );
     if let Some(n) = crate::options::scalar_range_note(&tf, "the mesh's", s_lo, s_hi) {
         crate::errln!("{n}");
     }
@@ -214,6 +241,9 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mut dev = Device::open(a.device, a.gpu_filter)?;
     crate::outln!("camera: {}", cam.describe());
     if let Some(n) = crate::options::unused_options_note(desc, &spec) {
+        crate::errln!("{n}");
+    }
+    if let Some(n) = interp_note(desc, a.interp) {
         crate::errln!("{n}");
     }
     // The tables cover the mesh's thickest cell unless --l-max was chosen (then say so where
@@ -449,7 +479,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
         if !a.strict {
             crate::compare::check_identity(&a.out, Some(identity.clone()), r, false)?;
         }
-        let (m, diff) = crate::compare::compare_files(&a.out, r, None)?;
+        let (m, diff) = crate::compare::compare_files(&a.out, r, None, a.memory.budget()?)?;
         if a.csv {
             crate::outln!("{}", renderers::image::ImageMetrics::CSV_HEADER);
             crate::outln!("{}", m.csv_row());

@@ -11,7 +11,7 @@
 //! says so: meshes, references (on disk, across runs), visibility orders, tables (one cold
 //! build per table configuration), speed-of-light frames.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -600,6 +600,37 @@ pub fn resolve(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<(Str
     Ok((crate::sweep::sanitize(&name), f))
 }
 
+/// The warning for the rows of `csv` (`done`) whose case is not among this sweep's case keys
+/// (`known`), the scenes skipped as optional (`skipped`, labels) aside; `None` when there are
+/// none.
+pub fn stale_rows_note(
+    csv: &Path,
+    done: &[SweepRow],
+    known: &HashSet<String>,
+    skipped: &[String],
+) -> Option<String> {
+    let stale: Vec<&SweepRow> = done
+        .iter()
+        .filter(|r| !known.contains(&r.key) && !skipped.contains(&r.scene))
+        .collect();
+    let r = stale.first()?;
+    Some(format!(
+        "warning: {}: {} row(s) are of cases that this sweep does not have (e.g. key {}: scene \
+         {}, camera {}, size {}, TF {}, {}, sort {}): the sweep file, its axes, a TF or a mesh \
+         changed since they were written; they stay in the CSV, its summary and plots; give \
+         --out another CSV for this sweep's cases alone",
+        csv.display(),
+        stale.len(),
+        r.key,
+        r.scene,
+        r.camera,
+        r.size,
+        r.tf,
+        r.label,
+        r.sort
+    ))
+}
+
 /// The CSV path of a sweep.
 pub fn out_path(args: &SweepArgs, name: &str) -> PathBuf {
     args.out.clone().unwrap_or_else(|| {
@@ -673,7 +704,16 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
     }
     if csv.exists() && !args.list {
         let dropped = drop_cut_short_row(&csv)?;
-        if dropped > 0 {
+        // The cut line was the column header (the sweep stopped while writing it): the
+        // rows were written under the provenance lines without a header, and the CSV was
+        // refused from then on as "its columns are not those this ptbench writes".
+        if dropped > 0 && drop_headerless(&csv)? {
+            crate::errln!(
+                "note: {}: its column header was cut short (the sweep that made it was \
+                 interrupted while writing it) and it holds no rows; starting it afresh",
+                csv.display()
+            );
+        } else if dropped > 0 {
             crate::errln!(
                 "note: {}: its last row was cut short ({dropped} bytes without a final \
                  newline: the sweep was interrupted while writing it); dropped it, so its case \
@@ -769,6 +809,31 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
             Some((i, c, case_key_of(c, id, &tf_keys[&c.tf])))
         })
         .collect();
+    // Rows of cases that this sweep no longer has (the file's axes, a TF or a mesh changed
+    // since they were written) stayed in the CSV and its summary without a word: `cases=2`
+    // in the header, "2 of 2 cases already in" the CSV, and three rows in the summary.
+    if !args.list {
+        let known: HashSet<String> = cases
+            .iter()
+            .filter_map(|c| {
+                Some(case_key_of(
+                    c,
+                    ids[c.scene_index].as_ref()?,
+                    &tf_keys[&c.tf],
+                ))
+            })
+            .collect();
+        let skipped: Vec<String> = f
+            .scenes
+            .iter()
+            .zip(&sources)
+            .filter(|(_, src)| src.is_none())
+            .map(|(s, _)| s.label())
+            .collect();
+        if let Some(w) = stale_rows_note(&csv, &done, &known, &skipped) {
+            crate::errln!("{w}");
+        }
+    }
     let is_done = |k: &str| {
         done.iter()
             .any(|r| r.key == k && (r.status == "ok" || !args.retry_failed))
@@ -1383,12 +1448,46 @@ pub fn merge_gaps(headers: &[Option<ShardHeader>], merged: usize) -> Option<Stri
     })
 }
 
+/// Refuses a merge that names one file twice or two files of the same shard: the merged
+/// CSV looked whole but for a "missing shard" warning (`merge x.shard-1-of-2.csv
+/// x.shard-1-of-2.csv`), while the shard given twice hid that another was never given.
+/// `headers` are the inputs' [`shard_header`]s.
+pub fn check_merge_inputs(
+    inputs: &[PathBuf],
+    headers: &[Option<ShardHeader>],
+) -> anyhow::Result<()> {
+    for (j, b) in inputs.iter().enumerate() {
+        for (i, a) in inputs[..j].iter().enumerate() {
+            anyhow::ensure!(
+                !crate::outputs::same_file(a, b),
+                "{} and {} are the same file, given twice; give each shard's CSV once",
+                a.display(),
+                b.display()
+            );
+            if let (Some((Some((ka, na)), _)), Some((Some((kb, nb)), _))) =
+                (&headers[i], &headers[j])
+            {
+                anyhow::ensure!(
+                    (ka, na) != (kb, nb),
+                    "{} and {} are both shard {ka}/{na} (their `# options:` lines say \
+                     shard={ka}/{na}); give each shard's CSV once, shards 1..={na} of {na}",
+                    a.display(),
+                    b.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Runs `ptbench merge`.
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
     let inputs: Vec<(&str, &Path)> = a.inputs.iter().map(|p| ("CSV", p.as_path())).collect();
     crate::outputs::check_distinct(&inputs, &[("--out", &a.out)])?;
     crate::outputs::check_data_extension("--out", &a.out, "csv", "CSV")?;
     crate::outputs::check_folder("--out", &a.out, false)?;
+    let headers: Vec<_> = a.inputs.iter().map(|p| shard_header(p)).collect();
+    check_merge_inputs(&a.inputs, &headers)?;
     let sets = a
         .inputs
         .iter()
@@ -1414,7 +1513,6 @@ pub fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
         a.inputs.len(),
         a.out.display()
     );
-    let headers: Vec<_> = a.inputs.iter().map(|p| shard_header(p)).collect();
     if let Some(w) = merge_gaps(&headers, rows.len()) {
         crate::errln!("{w}");
     }

@@ -117,6 +117,23 @@ impl Image {
             .map(|t| t.to_string()))
     }
 
+    /// The size an OpenEXR file declares in its header, read without its pixels: the width,
+    /// height and channel count of its largest part (what [`Image::read_exr`] would
+    /// allocate), so that a caller can check it against a memory budget first.
+    pub fn exr_extent(path: &Path) -> Result<(usize, usize, usize), ImageError> {
+        let meta =
+            exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
+                path: path.to_path_buf(),
+                msg: format!("cannot read OpenEXR: {e}{}", not_exr_hint(path)),
+            })?;
+        Ok(meta
+            .headers
+            .iter()
+            .map(|h| (h.layer_size.x(), h.layer_size.y(), h.channels.list.len()))
+            .max_by_key(|&(w, h, c)| w as u128 * h as u128 * c.max(1) as u128)
+            .unwrap_or((0, 0, 0)))
+    }
+
     /// Reads an OpenEXR file with channels R, G, B, A (and coverage, if present).
     pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
         let err = |msg: String| ImageError::Exr {
@@ -178,10 +195,19 @@ fn to_u8(v: f32) -> u8 {
     (v.clamp(0.0, 1.0) * 255.0).round() as u8
 }
 
+/// `s` in the ASCII an OpenEXR text attribute holds: a character beyond it, or a control
+/// character, written as `\u{…}` (they were dropped: `--out ünï.exr` was recorded as
+/// `--out n.exr`, a command that made another file).
 fn sanitize_text(s: &str) -> String {
-    s.chars()
-        .filter(|c| c.is_ascii() && !c.is_ascii_control())
-        .collect()
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_ascii() && !c.is_ascii_control() {
+            out.push(c);
+        } else {
+            out.push_str(&format!("\\u{{{:x}}}", c as u32));
+        }
+    }
+    out
 }
 
 /// Writes an RGB8 PNG.
