@@ -986,3 +986,41 @@ fn rows_of_cases_a_sweep_no_longer_has_are_named() {
         None
     );
 }
+
+/// A sweep scene whose scalars lie beyond f32 (0 to 3e39) rendered wrong images silently
+/// (the renderers' segments hold f32 scalars: RMSE 0.29 against the ray caster); its cases
+/// now fail with `render`'s reason, before any work on the mesh.
+#[test]
+fn a_sweep_scene_with_scalars_beyond_f32_is_refused() {
+    let d = tmp("sweep-f32-scalars");
+    let mesh = d.join("bigs.vtk");
+    std::fs::write(
+        &mesh,
+        "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 double\n\
+         0 0 0\n1 0 0\n0 1 0\n0 0 1\nCELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\nPOINT_DATA 4\n\
+         SCALARS s double 1\nLOOKUP_TABLE default\n0\n1e39\n2e39\n3e39\n",
+    )
+    .unwrap();
+    let file = d.join("bigs.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "runs = 1\n[[scenes]]\nmesh = \"{}\"\nreference = false\n\
+             [axes]\nmethods = [\"stein\"]\nsizes = [\"16x12\"]\n",
+            mesh.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = d.join("bigs.csv");
+    let e = run_file(&d, &file, &out).unwrap_err();
+    assert!(format!("{e:#}").contains("1 case(s) failed"), "{e:#}");
+    let rows = read_rows(&out).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert!(
+        rows[0]
+            .error
+            .contains("beyond the f32 scalars that the renderers' segments hold"),
+        "{}",
+        rows[0].error
+    );
+}

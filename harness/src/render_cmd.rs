@@ -216,17 +216,7 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let tf = a.tf.load()?;
     let mesh = a.mesh.load()?;
     let (s_lo, s_hi) = mesh.scalar_range();
-    // The renderers' segments hold the scalars in f32: a mesh whose scalars lie beyond it
-    // (0 to 3e39) rendered with RMSE 0.29 against the ray caster (1.5e-7 scaled to 0 to 3).
-    let f32_max = f32::MAX as f64;
-    anyhow::ensure!(
-        s_lo.abs() <= f32_max && s_hi.abs() <= f32_max,
-        "{}: scalar '{}' spans from {s_lo:e} to {s_hi:e}, beyond the f32 scalars that the \
-         renderers' segments hold (±3.4e38): the image would be wrong; scale the scalars (and \
-         the TF's knots) into a smaller range",
-        a.mesh.mesh,
-        mesh.scalar_name()
-    );
+    crate::options::check_f32_scalars(&a.mesh.mesh.to_string(), &mesh)?;
     if let Some(n) = crate::options::scalar_range_note(&tf, "the mesh's", s_lo, s_hi) {
         crate::errln!("{n}");
     }

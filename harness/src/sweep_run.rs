@@ -907,6 +907,11 @@ pub fn run_sweep(args: &SweepArgs, file: Option<SweepFile>) -> anyhow::Result<Sw
             let spec = &f.scenes[c.scene_index];
             let src = sources[c.scene_index].as_ref().expect("filtered above");
             let loaded = renderers::source::load(src, spec.scalar.as_deref(), seed)
+                .map_err(anyhow::Error::from)
+                .and_then(|mesh| {
+                    crate::options::check_f32_scalars(&spec.mesh, &mesh)?;
+                    Ok(mesh)
+                })
                 .with_context(|| format!("loading scene '{}' ({})", spec.label(), spec.mesh))
                 .map(|mesh| Scene {
                     // References are keyed by the loaded content (a copy or a touched file
