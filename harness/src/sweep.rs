@@ -666,6 +666,17 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
     crate::options::check_no_repeats("--fit", &a.fits, |f| f.name().to_string())?;
     crate::options::check_no_repeats("--precision", &a.precisions, |p| p.name().to_string())?;
     let cases = expand_cases(&a.methods, &a.fits, &a.precisions, &a.table)?;
+    // The tables' l_max range, before the exact reference and the other methods' cases
+    // (`--l-max 1e300` failed the table cases only after measuring the rest).
+    for c in &cases {
+        if matches!(
+            c.desc.kind,
+            fits::methods::MethodKind::Poly(_) | fits::methods::MethodKind::Preint3d
+        ) {
+            fits::tables::outside::check_l_max(c.spec.l_max)
+                .map_err(|e| anyhow::anyhow!("--l-max: {e} (method {})", c.desc.name))?;
+        }
+    }
     let prov = Provenance::capture();
     let t0 = Instant::now();
     let s = Samples::new(tf, a.samples, a.table.l_max_or_default(), a.seed);
