@@ -521,6 +521,17 @@ fn a_csv_with_a_byte_order_mark_and_a_wrong_size_reference_are_handled_up_front(
     std::fs::write(&csv, "\u{feff}sf,sb,l\n0.1,0.2,0.3\n").unwrap();
     let rows = harness::integrate::read_segments(&csv).unwrap();
     assert_eq!(rows, vec![[0.1, 0.2, 0.3]]);
+    // A spreadsheet's CSV with every field quoted reads the same (it was "`\"0.1\"` is not
+    // a number"); a quote inside a field is still no number.
+    let quoted = d.join("q.csv");
+    std::fs::write(&quoted, "\"sf\",\"sb\",\"l\"\n\"0.1\", \"0.2\",0.3\n").unwrap();
+    assert_eq!(
+        harness::integrate::read_segments(&quoted).unwrap(),
+        vec![[0.1, 0.2, 0.3]]
+    );
+    std::fs::write(&quoted, "sf,sb,l\n0.1,0.\"2,0.3\n").unwrap();
+    let e = harness::integrate::read_segments(&quoted).unwrap_err();
+    assert!(format!("{e:#}").contains("is not a number"), "{e:#}");
     // --against of another size, and a --png folder that does not exist: refused before
     // rendering (no output written).
     let r = d.join("R.exr");

@@ -153,7 +153,16 @@ pub fn f32_segments(rows: &[[f64; 3]]) -> Vec<fits::Segment> {
         .collect()
 }
 
-/// Reads `sf,sb,l` rows; every malformed row is an error naming the file and line.
+/// A CSV field without its surrounding whitespace and one pair of surrounding quotes.
+fn unquote(f: &str) -> &str {
+    let f = f.trim();
+    f.strip_prefix('"')
+        .and_then(|g| g.strip_suffix('"'))
+        .map_or(f, str::trim)
+}
+
+/// Reads `sf,sb,l` rows (fields may be quoted, as spreadsheets write them); every malformed
+/// row is an error naming the file and line.
 pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
     let f = std::fs::File::open(path)
         .with_context(|| format!("{}: cannot open segments file", path.display()))?;
@@ -171,7 +180,9 @@ pub fn read_segments(path: &Path) -> anyhow::Result<Vec<[f64; 3]>> {
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
-        let fields: Vec<&str> = t.split(',').map(str::trim).collect();
+        // A spreadsheet's CSV may quote every field (`"0.1","0.2","1"`): one pair of
+        // quotes around a field is CSV quoting, not part of it (numbers hold no commas).
+        let fields: Vec<&str> = t.split(',').map(unquote).collect();
         if !header_seen {
             ensure!(
                 fields == ["sf", "sb", "l"],
