@@ -840,55 +840,40 @@ fn claims_never_replaces_a_curated_report_without_force() {
         std::fs::write(d.join(folder).join("CLAIMS.md"), "old report\n").unwrap();
     }
     let cur = d.join("curated");
-    let err = run(&["claims", "--results", cur.to_str().unwrap()]).unwrap_err();
-    assert!(
-        format!("{err:#}").contains("is the curated report"),
-        "{err:#}"
-    );
+    // `ptbench claims --results <cur>` with `extra`.
+    let claims = |extra: &[&str]| {
+        let mut a = vec!["claims", "--results", cur.to_str().unwrap()];
+        a.extend(extra);
+        run(&a)
+    };
+    let curated_refused = |err: anyhow::Error| {
+        assert!(
+            format!("{err:#}").contains("is the curated report"),
+            "{err:#}"
+        )
+    };
+    curated_refused(claims(&[]).unwrap_err());
     // Named explicitly with --out, still refused: --force is the one way to replace it.
     let out = cur.join("CLAIMS.md");
-    let err = run(&[
-        "claims",
-        "--results",
-        cur.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .unwrap_err();
-    assert!(
-        format!("{err:#}").contains("is the curated report"),
-        "{err:#}"
-    );
+    curated_refused(claims(&["--out", out.to_str().unwrap()]).unwrap_err());
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "old report\n");
     // Elsewhere, and with --force.
     let beside = d.join("beside.md");
-    run(&[
-        "claims",
-        "--results",
-        cur.to_str().unwrap(),
-        "--out",
-        beside.to_str().unwrap(),
-    ])
-    .unwrap();
-    assert!(
-        std::fs::read_to_string(&beside)
-            .unwrap()
-            .starts_with("# Claims")
-    );
-    run(&["claims", "--results", cur.to_str().unwrap(), "--force"]).unwrap();
-    assert!(
-        std::fs::read_to_string(&out)
-            .unwrap()
-            .starts_with("# Claims")
-    );
+    claims(&["--out", beside.to_str().unwrap()]).unwrap();
+    let is_report = |p: &std::path::Path| {
+        assert!(
+            std::fs::read_to_string(p).unwrap().starts_with("# Claims"),
+            "{}",
+            p.display()
+        )
+    };
+    is_report(&beside);
+    claims(&["--force"]).unwrap();
+    is_report(&out);
     // A plain results folder (what `ptbench run` writes) keeps the default.
     let plain = d.join("plain");
     run(&["claims", "--results", plain.to_str().unwrap()]).unwrap();
-    assert!(
-        std::fs::read_to_string(plain.join("CLAIMS.md"))
-            .unwrap()
-            .starts_with("# Claims")
-    );
+    is_report(&plain.join("CLAIMS.md"));
 }
 
 /// A cached reference whose header declares 100000×100000 pixels (a damaged cache file) was

@@ -57,6 +57,17 @@ fn sweep(dir: &Path, extra: &[&str]) -> anyhow::Result<Vec<SweepRow>> {
 
 /// `ptbench sweep FILE --out OUT` with its reference cache in `dir`, quietly, without
 /// plots or images.
+/// Runs the one-case sweep `file` (into `dir/out.csv`): the sweep fails, its single row is
+/// recorded, and the row's error contains `want`.
+fn only_case_fails_with(dir: &Path, file: &Path, want: &str) {
+    let out = dir.join("out.csv");
+    let e = run_file(dir, file, &out).unwrap_err();
+    assert!(format!("{e:#}").contains("1 case(s) failed"), "{e:#}");
+    let rows = read_rows(&out).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert!(rows[0].error.contains(want), "{}", rows[0].error);
+}
+
 fn run_file(dir: &Path, file: &Path, out: &Path) -> anyhow::Result<()> {
     run(&[
         "sweep",
@@ -917,17 +928,10 @@ fn a_far_sweep_eye_is_refused_for_its_distance() {
          [axes]\nmethods = [\"stein\"]\nsizes = [\"16x12\"]\n",
     )
     .unwrap();
-    let out = d.join("far.csv");
-    let e = run_file(&d, &file, &out).unwrap_err();
-    assert!(format!("{e:#}").contains("1 case(s) failed"), "{e:#}");
-    let rows = read_rows(&out).unwrap();
-    assert_eq!(rows.len(), 1);
-    assert!(
-        rows[0]
-            .error
-            .contains("puts the eye 1.00e300 world units from the mesh centre"),
-        "{}",
-        rows[0].error
+    only_case_fails_with(
+        &d,
+        &file,
+        "puts the eye 1.00e300 world units from the mesh centre",
     );
     // The checks before any case still refuse what is wrong at any distance.
     std::fs::write(
@@ -1011,16 +1015,9 @@ fn a_sweep_scene_with_scalars_beyond_f32_is_refused() {
         ),
     )
     .unwrap();
-    let out = d.join("bigs.csv");
-    let e = run_file(&d, &file, &out).unwrap_err();
-    assert!(format!("{e:#}").contains("1 case(s) failed"), "{e:#}");
-    let rows = read_rows(&out).unwrap();
-    assert_eq!(rows.len(), 1);
-    assert!(
-        rows[0]
-            .error
-            .contains("beyond the f32 scalars that the renderers' segments hold"),
-        "{}",
-        rows[0].error
+    only_case_fails_with(
+        &d,
+        &file,
+        "beyond the f32 scalars that the renderers' segments hold",
     );
 }

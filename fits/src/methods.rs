@@ -374,7 +374,8 @@ impl SegmentMethod for Method {
 /// gave wrong RGBA without a word (knots at ±1e40: α 0.8647, red 0, against 0.7769 and
 /// 0.3884). `None` where they can.
 pub fn f32_scalar_problem(desc: &MethodDesc, tf: &TransferFunction) -> Option<String> {
-    if !matches!(desc.kind, MethodKind::Poly(_) | MethodKind::Preint3d) {
+    // (`uses_build`: the poly* and preint3d tables, the ones that index the scalar.)
+    if !desc.uses_build() {
         return None;
     }
     let (lo, hi) = tf.domain();

@@ -46,13 +46,12 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
 
 /// Refuses when an output (`(option, path)`) is one of the inputs or another output.
 pub fn check_distinct(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> anyhow::Result<()> {
-    let same = same_file;
     for (k, (oname, o)) in outputs.iter().enumerate() {
         if is_special(o) {
             continue;
         }
         for (iname, i) in inputs {
-            if same(o, i) {
+            if same_file(o, i) {
                 bail!(
                     "{} is both the input {iname} and the output {oname}; writing it would \
                      destroy the input: give {oname} another file",
@@ -61,7 +60,7 @@ pub fn check_distinct(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> an
             }
         }
         for (pname, p) in &outputs[..k] {
-            if same(o, p) {
+            if same_file(o, p) {
                 bail!(
                     "{} is both the output {pname} and the output {oname}; one would \
                      overwrite the other: give them different files",

@@ -668,11 +668,9 @@ pub fn run_for_tf(a: &SegmentsArgs, tf: &TransferFunction) -> anyhow::Result<(Pa
     let cases = expand_cases(&a.methods, &a.fits, &a.precisions, &a.table)?;
     // The tables' l_max range, before the exact reference and the other methods' cases
     // (`--l-max 1e300` failed the table cases only after measuring the rest).
+    // (`uses_build`: the poly* and preint3d tables, the ones built to l_max.)
     for c in &cases {
-        if matches!(
-            c.desc.kind,
-            fits::methods::MethodKind::Poly(_) | fits::methods::MethodKind::Preint3d
-        ) {
+        if c.desc.uses_build() {
             fits::tables::outside::check_l_max(c.spec.l_max)
                 .map_err(|e| anyhow::anyhow!("--l-max: {e} (method {})", c.desc.name))?;
         }

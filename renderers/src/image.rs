@@ -105,11 +105,7 @@ impl Image {
     /// The header comment of an OpenEXR file (what [`Image::write_exr`] stored: how the
     /// image was made), `None` where it has none.
     pub fn read_exr_comment(path: &Path) -> Result<Option<String>, ImageError> {
-        let meta =
-            exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
-                path: path.to_path_buf(),
-                msg: format!("cannot read the OpenEXR header: {e}{}", not_exr_hint(path)),
-            })?;
+        let meta = exr_meta(path, "cannot read the OpenEXR header")?;
         Ok(meta
             .headers
             .first()
@@ -121,11 +117,7 @@ impl Image {
     /// height and channel count of its largest part (what [`Image::read_exr`] would
     /// allocate), so that a caller can check it against a memory budget first.
     pub fn exr_extent(path: &Path) -> Result<(usize, usize, usize), ImageError> {
-        let meta =
-            exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
-                path: path.to_path_buf(),
-                msg: format!("cannot read OpenEXR: {e}{}", not_exr_hint(path)),
-            })?;
+        let meta = exr_meta(path, "cannot read OpenEXR")?;
         Ok(meta
             .headers
             .iter()
@@ -445,6 +437,14 @@ pub fn coverage_mismatch(a: &Image, b: &Image) -> usize {
     (0..a.data.len().min(b.data.len()))
         .filter(|&k| covered(a, k) != covered(b, k))
         .count()
+}
+
+/// The header of the OpenEXR file `path` (no pixels read); an error says `what` failed.
+fn exr_meta(path: &Path, what: &str) -> Result<exr::meta::MetaData, ImageError> {
+    exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
+        path: path.to_path_buf(),
+        msg: format!("{what}: {e}{}", not_exr_hint(path)),
+    })
 }
 
 /// What a file that is not OpenEXR is, where its first bytes say (`compare a.exr b.png`
